@@ -1,0 +1,101 @@
+//! Optimality certificate of the lasso (6): with residual `r = b − Dα` and correlations
+//! `c = Dᵀr`, α is optimal iff `|c_j| ≤ λ` for every atom, with `c_j = λ·sign(α_j)` on the
+//! support. [`Certificate::lasso`] returns the worst violation of these conditions together with
+//! the primal objective, a dual-feasible objective and their gap.
+
+use super::{Dictionary, Problem};
+use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, Par};
+
+/// Worst KKT violation, objective and duality gap of a lasso point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Certificate {
+    /// `max_j` of `(|c_j| − λ)₊` off the support and `|c_j − λ sign α_j|` on it.
+    pub kkt_violation: f64,
+    /// Primal objective `λ‖α‖₁ + ½‖r‖²`.
+    pub objective: f64,
+    /// Gap to the dual objective at the scaled feasible point `θ = r·min(1, λ/‖c‖∞)`.
+    pub duality_gap: f64,
+}
+
+/// `out = Aᵀ v` for the columns of `dictionary` (one dense product).
+pub fn correlate(dictionary: &Dictionary, v: &[f64], out: &mut [f64]) {
+    let a = dictionary.as_mat();
+    if a.ncols() == 0 {
+        return;
+    }
+    if a.nrows() == 0 {
+        out.fill(0.0);
+        return;
+    }
+    let dst = ColMut::from_slice_mut(out);
+    let rhs = ColRef::from_slice(v);
+    matmul(
+        dst.as_mat_mut(),
+        Accum::Replace,
+        a.transpose(),
+        rhs.as_mat(),
+        1.0,
+        Par::Seq,
+    );
+}
+
+/// `r = b − A x − e` (the `e` term only when `e` is non-empty).
+pub fn residual(dictionary: &Dictionary, b: &[f64], x: &[f64], e: &[f64], r: &mut [f64]) {
+    r.copy_from_slice(b);
+    for (j, &xj) in x.iter().enumerate() {
+        if xj != 0.0 {
+            for (ri, ai) in r.iter_mut().zip(dictionary.column(j)) {
+                *ri -= xj * ai;
+            }
+        }
+    }
+    for (ri, ei) in r.iter_mut().zip(e) {
+        *ri -= ei;
+    }
+}
+
+impl Certificate {
+    /// Certificate of the point `(x, e)` for the lasso `problem`; λ is required.
+    pub fn lasso(problem: &Problem<'_>, lambda: f64, x: &[f64], e: &[f64]) -> Certificate {
+        let dictionary = problem.dictionary();
+        let b = problem.observation();
+        let mut r = vec![0.0; b.len()];
+        residual(dictionary, b, x, e, &mut r);
+        let mut c = vec![0.0; x.len()];
+        correlate(dictionary, &r, &mut c);
+        let e_corr: &[f64] = if problem.has_identity() { &r } else { &[] };
+        let violation = |coef: f64, corr: f64| {
+            if coef != 0.0 {
+                (corr - lambda * coef.signum()).abs()
+            } else {
+                (corr.abs() - lambda).max(0.0)
+            }
+        };
+        let mut kkt = 0.0f64;
+        let mut c_max = 0.0f64;
+        for (&coef, &corr) in x.iter().zip(&c) {
+            kkt = kkt.max(violation(coef, corr));
+            c_max = c_max.max(corr.abs());
+        }
+        let e_coefs: Vec<f64> = if e.is_empty() {
+            vec![0.0; e_corr.len()]
+        } else {
+            e.to_vec()
+        };
+        for (&coef, &corr) in e_coefs.iter().zip(e_corr) {
+            kkt = kkt.max(violation(coef, corr));
+            c_max = c_max.max(corr.abs());
+        }
+        let l1: f64 = x.iter().chain(e).map(|v| v.abs()).sum();
+        let rr: f64 = r.iter().map(|v| v * v).sum();
+        let objective = lambda * l1 + 0.5 * rr;
+        let scale = if c_max > lambda { lambda / c_max } else { 1.0 };
+        let theta_b: f64 = r.iter().zip(b).map(|(ri, bi)| ri * bi).sum::<f64>() * scale;
+        let dual = theta_b - 0.5 * rr * scale * scale;
+        Certificate {
+            kkt_violation: kkt,
+            objective,
+            duality_gap: (objective - dual).max(0.0),
+        }
+    }
+}

@@ -1,0 +1,169 @@
+//! A column store for the dictionary `A ∈ Rⁿˣᵐ`, one column per earlier observation.
+//!
+//! Columns live contiguously in column-major order, so [`Dictionary::as_mat`] is a zero-copy
+//! faer view. Appending a column is amortised O(n); dropping columns from the front (temporal
+//! window, sliding map) moves a start offset and compacts only when the dead prefix outgrows
+//! the live part, so it is amortised O(n) per dropped column too. Each column keeps the norm it
+//! had before normalisation.
+
+use super::{check_finite, EngineError, Result};
+use faer::MatRef;
+
+/// Whether columns are scaled to unit norm on entry or required to have it already.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Normalization {
+    /// Scale each column to unit ℓ2 norm; zero-norm columns are an error.
+    #[default]
+    Normalize,
+    /// Require unit norm (to 1e-6 relative); anything else is an error.
+    Require,
+}
+
+/// Tolerance on `|‖a‖₂ − 1|` when unit norm is required.
+pub const UNIT_NORM_TOLERANCE: f64 = 1e-6;
+
+/// A growable column store with implicit identity block.
+#[derive(Debug, Clone, Default)]
+pub struct Dictionary {
+    rows: usize,
+    start: usize,
+    data: Vec<f64>,
+    norms: Vec<f64>,
+    normalization: Normalization,
+}
+
+impl Dictionary {
+    /// An empty dictionary for observations of length `rows`.
+    pub fn new(rows: usize, normalization: Normalization) -> Self {
+        Dictionary {
+            rows,
+            start: 0,
+            data: Vec::new(),
+            norms: Vec::new(),
+            normalization,
+        }
+    }
+
+    /// An empty dictionary with room for `capacity` columns before reallocating.
+    pub fn with_capacity(rows: usize, capacity: usize, normalization: Normalization) -> Self {
+        let mut dictionary = Self::new(rows, normalization);
+        dictionary.data.reserve(rows * capacity);
+        dictionary.norms.reserve(capacity);
+        dictionary
+    }
+
+    /// Builds a dictionary from `cols` columns stored column-major in `data`.
+    pub fn from_col_major(
+        rows: usize,
+        cols: usize,
+        data: &[f64],
+        normalization: Normalization,
+    ) -> Result<Self> {
+        if data.len() != rows * cols {
+            return Err(EngineError::DimensionMismatch {
+                what: "dictionary data length",
+                expected: rows * cols,
+                found: data.len(),
+            });
+        }
+        let mut dictionary = Self::with_capacity(rows, cols, normalization);
+        if rows > 0 {
+            for column in data.chunks_exact(rows) {
+                dictionary.push(column)?;
+            }
+        } else {
+            dictionary.norms.resize(cols, 0.0);
+        }
+        Ok(dictionary)
+    }
+
+    /// Appends one column, normalising or checking it; returns its index.
+    pub fn push(&mut self, column: &[f64]) -> Result<usize> {
+        if column.len() != self.rows {
+            return Err(EngineError::DimensionMismatch {
+                what: "dictionary column length",
+                expected: self.rows,
+                found: column.len(),
+            });
+        }
+        check_finite("dictionary column", column)?;
+        let index = self.cols();
+        let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm == 0.0 || !norm.is_finite() {
+            return Err(EngineError::ZeroNormColumn(index));
+        }
+        match self.normalization {
+            Normalization::Normalize => self.data.extend(column.iter().map(|v| v / norm)),
+            Normalization::Require => {
+                if (norm - 1.0).abs() > UNIT_NORM_TOLERANCE {
+                    return Err(EngineError::NotUnitNorm {
+                        column: index,
+                        norm,
+                    });
+                }
+                self.data.extend_from_slice(column);
+            }
+        }
+        self.norms.push(norm);
+        Ok(index)
+    }
+
+    /// Drops the `count` oldest columns (all of them if fewer remain).
+    pub fn drop_front(&mut self, count: usize) {
+        let count = count.min(self.cols());
+        self.start += count;
+        if self.start > self.cols() {
+            self.data.drain(..self.start * self.rows);
+            self.norms.drain(..self.start);
+            self.start = 0;
+        }
+    }
+
+    /// Removes all columns, keeping the allocation.
+    pub fn clear(&mut self) {
+        self.data.clear();
+        self.norms.clear();
+        self.start = 0;
+    }
+
+    /// Length `n` of each column.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Number of live columns `m`.
+    pub fn cols(&self) -> usize {
+        self.norms.len() - self.start
+    }
+
+    /// Whether there are no columns.
+    pub fn is_empty(&self) -> bool {
+        self.cols() == 0
+    }
+
+    /// Column `j` (0 = oldest live column).
+    pub fn column(&self, j: usize) -> &[f64] {
+        let offset = (self.start + j) * self.rows;
+        &self.data[offset..offset + self.rows]
+    }
+
+    /// Norm column `j` had when it was appended.
+    pub fn original_norm(&self, j: usize) -> f64 {
+        self.norms[self.start + j]
+    }
+
+    /// The live columns, column-major.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.data[self.start * self.rows..]
+    }
+
+    /// The live columns as an n×m faer view.
+    pub fn as_mat(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(self.as_slice(), self.rows, self.cols())
+    }
+
+    /// How columns are admitted.
+    pub fn normalization(&self) -> Normalization {
+        self.normalization
+    }
+}

@@ -1,0 +1,8 @@
+#![doc = include_str!("../README.md")]
+
+pub mod datasets;
+pub mod engine;
+pub mod eval;
+pub mod features;
+#[path = "../tasks/mod.rs"]
+pub mod tasks;
