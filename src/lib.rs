@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod datasets;
+pub mod atomic;
 pub mod engine;
 pub mod eval;
 pub mod features;
