@@ -18,7 +18,7 @@ pub mod homotopy;
 pub use self::clarabel::ClarabelSolver;
 pub use certificate::Certificate;
 pub use dictionary::{Dictionary, Normalization};
-pub use homotopy::{Homotopy, HomotopySettings, WarmStart};
+pub use homotopy::{Atom, Homotopy, HomotopySettings, WarmStart};
 
 use serde::Serialize;
 

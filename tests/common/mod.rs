@@ -2,6 +2,8 @@
 //! their absence is a skip locally but a failure in CI (`L1PLACE_REQUIRE_DATA=1`).
 #![allow(dead_code)]
 
+pub mod problems;
+
 use std::path::PathBuf;
 
 /// The folder holding the real datasets: `$L1PLACE_DATASETS`, else `../shared/datasets`.
