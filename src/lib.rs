@@ -1,7 +1,7 @@
 #![doc = include_str!("../README.md")]
 
-pub mod datasets;
 pub mod atomic;
+pub mod datasets;
 pub mod engine;
 pub mod eval;
 pub mod features;

@@ -38,7 +38,9 @@ fn orthonormal_dictionary_gives_soft_thresholding() {
     let dictionary = Dictionary::from_col_major(n, m, &data, Normalization::Require).unwrap();
     let b = gen.vector(n);
     for lambda in [0.01, 0.3, 0.9, 2.0] {
-        let problem = Problem::lasso(&dictionary, &b, lambda).unwrap().without_identity();
+        let problem = Problem::lasso(&dictionary, &b, lambda)
+            .unwrap()
+            .without_identity();
         let solution = Homotopy::default().solve(&problem).unwrap();
         for (j, q) in columns.iter().enumerate() {
             let c: f64 = q.iter().zip(&b).map(|(a, b)| a * b).sum();
@@ -132,7 +134,11 @@ fn wrong_warm_start_falls_back_to_the_path() {
     let mut solver = Homotopy::default();
     let reference = solver.solve(&problem).unwrap();
     solver.warm_start(WarmStart {
-        atoms: vec![(Atom::Column(0), 1.0), (Atom::Column(1), -1.0), (Atom::Identity(2), 1.0)],
+        atoms: vec![
+            (Atom::Column(0), 1.0),
+            (Atom::Column(1), -1.0),
+            (Atom::Identity(2), 1.0),
+        ],
     });
     let solution = solver.solve(&problem).unwrap();
     assert!(!solution.warm_started);
@@ -173,14 +179,23 @@ fn malformed_input_gets_typed_errors() {
     ));
     assert!(matches!(
         Problem::lasso(&dictionary, &[1.0, 0.0, 3.0], 0.1),
-        Err(EngineError::DimensionMismatch { expected: 2, found: 3, .. })
+        Err(EngineError::DimensionMismatch {
+            expected: 2,
+            found: 3,
+            ..
+        })
     ));
     assert!(matches!(
         Problem::lasso(&dictionary, &[1.0, f64::INFINITY], 0.1),
         Err(EngineError::NonFinite { index: 1, .. })
     ));
     assert_eq!(
-        Problem::new(&dictionary, &[1.0, 0.0], Formulation::Bpdn { epsilon: -1.0 }).unwrap_err(),
+        Problem::new(
+            &dictionary,
+            &[1.0, 0.0],
+            Formulation::Bpdn { epsilon: -1.0 }
+        )
+        .unwrap_err(),
         EngineError::InvalidEpsilon(-1.0)
     );
     assert_eq!(
@@ -197,8 +212,13 @@ fn malformed_input_gets_typed_errors() {
         Err(EngineError::NonFinite { .. })
     ));
     let empty = Dictionary::new(3, Normalization::Normalize);
-    let problem = Problem::lasso(&empty, &[1.0, 0.0, 0.0], 0.1).unwrap().without_identity();
-    assert_eq!(Homotopy::default().solve(&problem).unwrap_err(), EngineError::NoAtoms);
+    let problem = Problem::lasso(&empty, &[1.0, 0.0, 0.0], 0.1)
+        .unwrap()
+        .without_identity();
+    assert_eq!(
+        Homotopy::default().solve(&problem).unwrap_err(),
+        EngineError::NoAtoms
+    );
     let mut bad = Homotopy::new(HomotopySettings {
         pivot_tolerance: -1.0,
         ..Default::default()
@@ -206,6 +226,9 @@ fn malformed_input_gets_typed_errors() {
     let problem = Problem::lasso(&dictionary, &[1.0, 0.0], 0.1).unwrap();
     assert!(matches!(
         bad.solve(&problem),
-        Err(EngineError::InvalidSetting { name: "pivot_tolerance", .. })
+        Err(EngineError::InvalidSetting {
+            name: "pivot_tolerance",
+            ..
+        })
     ));
 }

@@ -706,3 +706,60 @@ fn backward_substitute(chol: &[f64], stride: usize, k: usize, rhs: &mut [f64]) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::{Dictionary, Normalization};
+
+    /// `L Lᵀ` of the factor must equal the Gram matrix of the active atoms.
+    fn assert_factor_matches(work: &Workspace, dictionary: &Dictionary) {
+        let k = work.k();
+        for i in 0..k {
+            for j in 0..=i {
+                let llt: f64 = (0..=j)
+                    .map(|p| work.chol[i * work.stride + p] * work.chol[j * work.stride + p])
+                    .sum();
+                let g = work.gram(dictionary, work.active[i], work.active[j]);
+                assert!((llt - g).abs() < 1e-12, "entry ({i},{j}): {llt} vs {g}");
+            }
+        }
+    }
+
+    #[test]
+    fn insert_and_remove_keep_the_cholesky_factor_exact() {
+        let (n, m) = (6, 5);
+        let data: Vec<f64> = (0..n * m)
+            .map(|i| ((i * 7919) % 23) as f64 - 11.0)
+            .collect();
+        let dictionary = Dictionary::from_col_major(n, m, &data, Normalization::Normalize).unwrap();
+        let b = vec![1.0; n];
+        let problem = Problem::lasso(&dictionary, &b, 0.1).unwrap();
+        let mut work = Workspace::default();
+        work.reset(&problem);
+        for atom in [0, 2, m + 1, 4, m + 3, 1] {
+            assert!(work.insert(&dictionary, atom, 1.0, 1e-12));
+            assert_factor_matches(&work, &dictionary);
+        }
+        for position in [2, 0, 3, 1] {
+            work.remove(position);
+            assert_factor_matches(&work, &dictionary);
+        }
+        assert_eq!(work.k(), 2);
+    }
+
+    #[test]
+    fn dependent_atom_is_refused_by_the_pivot_guard() {
+        let dictionary =
+            Dictionary::from_col_major(2, 2, &[1.0, 0.0, 1.0, 0.0], Normalization::Require)
+                .unwrap();
+        let b = [1.0, 0.0];
+        let problem = Problem::lasso(&dictionary, &b, 0.1).unwrap();
+        let mut work = Workspace::default();
+        work.reset(&problem);
+        assert!(work.insert(&dictionary, 0, 1.0, 1e-12));
+        assert!(!work.insert(&dictionary, 1, 1.0, 1e-12));
+        assert!(!work.insert(&dictionary, 2, 1.0, 1e-12));
+        assert!(work.insert(&dictionary, 3, 1.0, 1e-12));
+    }
+}
