@@ -475,13 +475,11 @@ impl Workspace {
                     continue;
                 }
                 let (cj, aj) = (self.c[j], self.a[j]);
+                // γ = num/den < current γ ⇔ num < γ·den for den > 0: divide only for winners.
                 for (num, den) in [(lambda - cj, 1.0 - aj), (lambda + cj, 1.0 + aj)] {
-                    if den > 1e-12 {
-                        let g = num.max(0.0) / den;
-                        if g < gamma {
-                            gamma = g;
-                            event = Event::Enter(j);
-                        }
+                    if den > 1e-12 && num < gamma * den {
+                        gamma = num.max(0.0) / den;
+                        event = Event::Enter(j);
                     }
                 }
             }

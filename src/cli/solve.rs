@@ -1,0 +1,273 @@
+//! `l1place solve`: the engine on its own. Reads a dictionary and observations from .npy/.csv
+//! (one atom / one observation per column), solves each observation with the chosen solver(s)
+//! and reports coefficients, objective, status, steps, KKT violation and the median solve time
+//! over `--repeat` runs (solve only, I/O excluded).
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use l1place::datasets::matrix::{read_matrix, Orientation};
+use l1place::engine::{
+    ClarabelSolver, Dictionary, Formulation, Homotopy, Normalization, Problem, Solution, Solver,
+};
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Arguments of `l1place solve`.
+#[derive(Debug, Args)]
+pub struct SolveArgs {
+    /// Dictionary A (n×m): .npy or .csv with one atom per column.
+    #[arg(long)]
+    dict: PathBuf,
+    /// Observations B (n×k): .npy or .csv with one observation per column (a 1-D .npy is one).
+    #[arg(long)]
+    obs: PathBuf,
+    /// Lasso weight λ (> 0).
+    #[arg(long, default_value_t = 0.05)]
+    lambda: f64,
+    /// Solve over D = A instead of D = [A I].
+    #[arg(long)]
+    no_identity: bool,
+    /// Require unit-norm atoms instead of normalising them.
+    #[arg(long)]
+    require_unit_norm: bool,
+    /// Which problem: lasso (6), basis pursuit (4) or BPDN (5).
+    #[arg(long, value_enum, default_value_t = ProblemKind::Lasso)]
+    problem: ProblemKind,
+    /// Residual bound ε for BPDN (≥ 0).
+    #[arg(long, default_value_t = 0.1)]
+    epsilon: f64,
+    /// Solver; auto = homotopy, or clarabel for basis pursuit.
+    #[arg(long, value_enum, default_value_t = SolverKind::Auto)]
+    solver: SolverKind,
+    /// Repeat each solve K times and report the median time.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
+    /// Print the full result as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Problem choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ProblemKind {
+    /// min λ‖α‖₁ + ½‖Dα − b‖².
+    Lasso,
+    /// min ‖α‖₁ s.t. Dα = b.
+    Bp,
+    /// min ‖α‖₁ s.t. ‖Dα − b‖ ≤ ε.
+    Bpdn,
+}
+
+/// Solver choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SolverKind {
+    /// Homotopy, or Clarabel where the homotopy does not apply (basis pursuit).
+    Auto,
+    /// LARS-lasso homotopy.
+    Homotopy,
+    /// Clarabel interior point.
+    Clarabel,
+    /// Both, with their differences.
+    Both,
+}
+
+/// One solver's answer for one observation.
+#[derive(Debug, Serialize)]
+struct SolverReport {
+    solver: &'static str,
+    #[serde(flatten)]
+    solution: Solution,
+    /// Dictionary column with the largest |x_j|.
+    argmax_x: Option<usize>,
+    /// Median solve time over the repeats, seconds.
+    median_seconds: f64,
+}
+
+/// Differences between the two solvers.
+#[derive(Debug, Serialize)]
+struct Difference {
+    objective: f64,
+    relative_objective: f64,
+    max_coefficient: f64,
+}
+
+/// Everything reported for one observation.
+#[derive(Debug, Serialize)]
+struct ObservationReport {
+    column: usize,
+    results: Vec<SolverReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    difference: Option<Difference>,
+}
+
+/// The whole answer.
+#[derive(Debug, Serialize)]
+struct SolveReport {
+    dictionary: PathBuf,
+    observations: PathBuf,
+    rows: usize,
+    atoms: usize,
+    identity: bool,
+    formulation: Formulation,
+    repeat: u32,
+    reports: Vec<ObservationReport>,
+}
+
+/// Runs `l1place solve`.
+pub fn run(args: SolveArgs) -> Result<()> {
+    let formulation = match args.problem {
+        ProblemKind::Lasso => Formulation::Lasso {
+            lambda: args.lambda,
+        },
+        ProblemKind::Bp => Formulation::BasisPursuit,
+        ProblemKind::Bpdn => Formulation::Bpdn {
+            epsilon: args.epsilon,
+        },
+    };
+    let a = read_matrix(&args.dict, Orientation::ColumnPerFrame)?;
+    let b = read_matrix(&args.obs, Orientation::ColumnPerFrame)?;
+    if b.rows != a.rows {
+        bail!(
+            "{}: observations have {} rows but the dictionary {} has {}",
+            args.obs.display(),
+            b.rows,
+            args.dict.display(),
+            a.rows
+        );
+    }
+    let normalization = if args.require_unit_norm {
+        Normalization::Require
+    } else {
+        Normalization::Normalize
+    };
+    let dictionary = Dictionary::from_col_major(a.rows, a.cols, &a.data, normalization)
+        .with_context(|| args.dict.display().to_string())?;
+    let solvers: &[&'static str] = match (args.solver, args.problem) {
+        (SolverKind::Auto, ProblemKind::Bp) | (SolverKind::Clarabel, _) => &["clarabel"],
+        (SolverKind::Auto | SolverKind::Homotopy, _) => &["homotopy"],
+        (SolverKind::Both, _) => &["homotopy", "clarabel"],
+    };
+    let mut homotopy = Homotopy::default();
+    let mut clarabel = ClarabelSolver::default();
+    let mut reports = Vec::with_capacity(b.cols);
+    for column in 0..b.cols {
+        let observation = b.column(column);
+        let problem = Problem::new(&dictionary, observation, formulation)
+            .with_context(|| format!("{} column {column}", args.obs.display()))?
+            .with_identity(!args.no_identity);
+        let mut results = Vec::new();
+        for &name in solvers {
+            let solver: &mut dyn Solver = match name {
+                "homotopy" => &mut homotopy,
+                _ => &mut clarabel,
+            };
+            results.push(timed_solve(solver, name, &problem, args.repeat)?);
+        }
+        let difference = match results.as_slice() {
+            [h, c] => Some(difference(&h.solution, &c.solution)),
+            _ => None,
+        };
+        reports.push(ObservationReport {
+            column,
+            results,
+            difference,
+        });
+    }
+    let report = SolveReport {
+        dictionary: args.dict,
+        observations: args.obs,
+        rows: dictionary.rows(),
+        atoms: dictionary.cols(),
+        identity: !args.no_identity,
+        formulation,
+        repeat: args.repeat,
+        reports,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_human(&report);
+    }
+    Ok(())
+}
+
+/// Solves `repeat` times and keeps the last solution with the median time.
+fn timed_solve(
+    solver: &mut dyn Solver,
+    name: &'static str,
+    problem: &Problem<'_>,
+    repeat: u32,
+) -> Result<SolverReport> {
+    let mut times = Vec::with_capacity(repeat as usize);
+    let mut last = None;
+    for _ in 0..repeat {
+        let solution = solver.solve(problem).with_context(|| format!("{name} solver"))?;
+        times.push(solution.seconds);
+        last = Some(solution);
+    }
+    let solution = last.context("no repeat ran")?;
+    times.sort_by(f64::total_cmp);
+    let argmax_x = solution
+        .x
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| **v != 0.0)
+        .max_by(|p, q| p.1.abs().total_cmp(&q.1.abs()))
+        .map(|(j, _)| j);
+    Ok(SolverReport {
+        solver: name,
+        median_seconds: times[times.len() / 2],
+        argmax_x,
+        solution,
+    })
+}
+
+fn difference(h: &Solution, c: &Solution) -> Difference {
+    let max_coefficient = h
+        .x
+        .iter()
+        .chain(&h.e)
+        .zip(c.x.iter().chain(&c.e))
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f64::max);
+    let objective = h.objective - c.objective;
+    Difference {
+        objective,
+        relative_objective: objective.abs() / c.objective.abs().max(1e-300),
+        max_coefficient,
+    }
+}
+
+fn print_human(report: &SolveReport) {
+    println!(
+        "{} atoms of length {}{}, {}",
+        report.atoms,
+        report.rows,
+        if report.identity { " plus identity" } else { "" },
+        report.formulation.name()
+    );
+    for observation in &report.reports {
+        for r in &observation.results {
+            let s = &r.solution;
+            println!(
+                "obs {:>4} {:<9} objective {:.10e}  {:?}  steps {:>4}  active {:>4}  kkt {:.1e}  argmax {}  innovation {:.3}  {:.3} ms",
+                observation.column,
+                r.solver,
+                s.objective,
+                s.status,
+                s.steps,
+                s.active,
+                s.kkt_violation,
+                r.argmax_x.map_or("-".to_string(), |j| j.to_string()),
+                s.innovation_share(),
+                r.median_seconds * 1e3
+            );
+        }
+        if let Some(d) = &observation.difference {
+            println!(
+                "         difference: objective {:.2e} (relative {:.2e}), max coefficient {:.2e}",
+                d.objective, d.relative_objective, d.max_coefficient
+            );
+        }
+    }
+}
