@@ -6,6 +6,7 @@
 pub mod confusion;
 pub mod csv;
 pub mod metrics;
+pub mod plots;
 
 pub use confusion::{CategorizationMetrics, ConfusionMatrix};
 pub use metrics::{
