@@ -305,6 +305,19 @@ fn csv_quotes_fields_that_need_it() {
     write_csv(&path, &["x", "y", "z"], rows).unwrap();
     assert_eq!(read(&path), "x,y,z\n\"a,b\",\"say \"\"hi\"\"\",3\n");
 
+    assert!(matches!(
+        write_csv(&path, &[], Vec::<Vec<String>>::new()),
+        Err(EvalError::Empty(_))
+    ));
+    assert!(matches!(
+        write_csv(&path, &["x", "y"], vec![vec!["1".to_string()]]),
+        Err(EvalError::DimensionMismatch {
+            expected: 2,
+            found: 1,
+            ..
+        })
+    ));
+
     let path = dir.path().join("confusion.csv");
     let m = unbalanced();
     let names: Vec<String> = ["a", "b", "c", "d"].map(String::from).to_vec();
@@ -467,7 +480,21 @@ fn plots_survive_degenerate_data() {
         &[(1, 0)],
     )
     .unwrap();
+    let names: Vec<String> = (0..500)
+        .map(|i| {
+            if i % 2 == 0 {
+                String::new()
+            } else {
+                "x\n\ty".repeat(20)
+            }
+        })
+        .collect();
+    let counts: Vec<Vec<usize>> = (0..500)
+        .map(|i| (0..501).map(|j| (i * j) % 7).collect())
+        .collect();
+    plot_confusion(&p("degenerate_confusion.png"), "\n\t", &names, &counts).unwrap();
     for name in [
+        "degenerate_confusion.png",
         "degenerate_lines.png",
         "degenerate_pr.png",
         "degenerate_traj.png",

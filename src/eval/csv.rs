@@ -22,11 +22,24 @@ fn line(w: &mut dyn Write, fields: impl Iterator<Item = String>) -> std::io::Res
 }
 
 /// Writes a header line and one line per row to `path`, atomically.
+///
+/// Errors: [`EvalError::Empty`] for an empty header, [`EvalError::DimensionMismatch`] for a
+/// row whose length differs from the header's (nothing is written then).
 pub fn write_csv<I>(path: &Path, header: &[&str], rows: I) -> Result<()>
 where
     I: IntoIterator<Item = Vec<String>>,
 {
-    let rows = rows.into_iter();
+    if header.is_empty() {
+        return Err(EvalError::Empty("CSV header"));
+    }
+    let rows: Vec<Vec<String>> = rows.into_iter().collect();
+    if let Some(row) = rows.iter().find(|r| r.len() != header.len()) {
+        return Err(EvalError::DimensionMismatch {
+            what: "CSV row length",
+            expected: header.len(),
+            found: row.len(),
+        });
+    }
     crate::atomic::write_with(path, |w| {
         line(w, header.iter().map(|h| h.to_string()))?;
         for row in rows {

@@ -104,6 +104,35 @@ fn axis_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - span * 0.05, hi + span * 0.05)
 }
 
+/// The chart corner whose box (a third of the width, a quarter of the height) holds the
+/// fewest points, so the legend hides as little data as possible.
+fn emptiest_corner(
+    points: &[(f64, f64)],
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> SeriesLabelPosition {
+    let count = |left: bool, upper: bool| {
+        points
+            .iter()
+            .filter(|&&(x, y)| {
+                let u = (x - x0) / (x1 - x0);
+                let v = (y - y0) / (y1 - y0);
+                (if left { u <= 0.35 } else { u >= 0.65 })
+                    && (if upper { v >= 0.75 } else { v <= 0.25 })
+            })
+            .count()
+    };
+    [
+        (SeriesLabelPosition::UpperLeft, count(true, true)),
+        (SeriesLabelPosition::UpperRight, count(false, true)),
+        (SeriesLabelPosition::LowerRight, count(false, false)),
+        (SeriesLabelPosition::LowerLeft, count(true, false)),
+    ]
+    .into_iter()
+    .min_by_key(|&(_, n)| n)
+    .map_or(SeriesLabelPosition::UpperLeft, |(corner, _)| corner)
+}
+
 fn legend_line(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
     move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
 }
@@ -405,10 +434,12 @@ pub fn plot_confusion(
                     [(x, y), (x + cell_w, y + cell_h)],
                     color.filled(),
                 ))?;
-                root.draw(&Rectangle::new(
-                    [(x, y), (x + cell_w, y + cell_h)],
-                    RGBColor(200, 200, 200).stroke_width(1),
-                ))?;
+                if cell_w.min(cell_h) >= 4 {
+                    root.draw(&Rectangle::new(
+                        [(x, y), (x + cell_w, y + cell_h)],
+                        RGBColor(200, 200, 200).stroke_width(1),
+                    ))?;
+                }
                 if number_size >= 7.0 {
                     let ink = if share > 0.55 { WHITE } else { BLACK };
                     root.draw(&Text::new(
@@ -475,6 +506,8 @@ pub fn plot_lines(
         .collect();
     let (x0, x1) = axis_range(clean.iter().flatten().map(|p| p.0));
     let (y0, y1) = axis_range(clean.iter().flatten().map(|p| p.1));
+    let all: Vec<(f64, f64)> = clean.iter().flatten().copied().collect();
+    let corner = emptiest_corner(&all, (x0, x1), (y0, y1));
     render(path, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(title, (FONT, 24))
@@ -502,7 +535,7 @@ pub fn plot_lines(
         if !series.is_empty() {
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
+                .position(corner)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font((FONT, 16))
