@@ -1,16 +1,416 @@
-//! Clarabel forms of (4), (5) and (6). Placeholder until the interior-point forms land.
+//! Interior-point forms of (4), (5) and (6) through Clarabel, used to cross-check the homotopy
+//! and to certify solutions. Every atom coefficient is split `α = u − v` with `u, v ≥ 0`
+//! (`N` atoms: the `m` columns of `A`, then the `n` unit columns of `I` when present), and
+//! Clarabel's standard form `min ½zᵀPz + qᵀz s.t. Gz + s = h, s ∈ K` is filled as follows:
+//!
+//! * lasso (6), a QP in `z = [u; v; r]` with the residual as a variable so `P` is diagonal:
+//!   `min λ·1ᵀ(u + v) + ½‖r‖²  s.t.  D u − D v + r = b  (zero cone),  u, v ≥ 0`;
+//! * basis pursuit (4), an LP in `z = [u; v]`:
+//!   `min 1ᵀ(u + v)  s.t.  D u − D v = b  (zero cone),  u, v ≥ 0`;
+//! * BPDN (5), an SOCP in `z = [u; v]`:
+//!   `min 1ᵀ(u + v)  s.t.  (ε, b − D u + D v) ∈ SOC(n + 1),  u, v ≥ 0`.
+//!
+//! The constraint matrix is built column by column straight from the dense dictionary
+//! (exact zeros skipped); the identity block contributes one entry per column, never a dense
+//! n×n block. Shortcuts that need no solver: `b = 0` (any formulation) and BPDN with
+//! `‖b‖₂ ≤ ε` return `α = 0` in zero steps; BPDN with `ε = 0` is solved as basis pursuit.
 
-use super::{EngineError, Problem, Result, Solution, Solver};
+use super::{
+    certificate::residual, Certificate, EngineError, Formulation, Problem, Result, Solution,
+    Solver, Status,
+};
+use ::clarabel::algebra::CscMatrix;
+use ::clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use std::time::Instant;
 
-/// Interior-point cross-check solver.
+/// A coefficient counts as active when `|α_j| > ACTIVE_RELATIVE · max_k |α_k|`.
+///
+/// Interior-point iterates are never exactly sparse; off-support coefficients sit at the level
+/// of the barrier parameter (≈ 1e-12 with the default tolerances). The same support is used
+/// for the lasso KKT certificate.
+pub const ACTIVE_RELATIVE: f64 = 1e-9;
+
+/// Settings of the interior-point cross-check solver.
+///
+/// The defaults are tight enough for cross-checking the homotopy to 1e-7 relative objective;
+/// Clarabel's own defaults are 1e-8 on every tolerance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClarabelSettings {
+    /// Absolute duality-gap tolerance (Clarabel `tol_gap_abs`), in `(0, 1)`.
+    pub eps_abs: f64,
+    /// Relative duality-gap tolerance (Clarabel `tol_gap_rel`), in `(0, 1)`.
+    pub eps_rel: f64,
+    /// Primal and dual feasibility tolerance, relative to the data (Clarabel `tol_feas`), in `(0, 1)`.
+    pub eps_feas: f64,
+    /// Maximum number of interior-point iterations, at least 1.
+    pub max_iter: u32,
+    /// Wall-time limit in seconds, `> 0` (infinity for none).
+    pub time_limit: f64,
+    /// Print Clarabel's iteration log to stdout.
+    pub verbose: bool,
+}
+
+impl Default for ClarabelSettings {
+    fn default() -> Self {
+        ClarabelSettings {
+            eps_abs: 1e-10,
+            eps_rel: 1e-10,
+            eps_feas: 1e-10,
+            max_iter: 200,
+            time_limit: f64::INFINITY,
+            verbose: false,
+        }
+    }
+}
+
+impl ClarabelSettings {
+    /// Checks every field, naming the first one out of range.
+    pub fn validate(&self) -> Result<()> {
+        for (name, value) in [
+            ("eps_abs", self.eps_abs),
+            ("eps_rel", self.eps_rel),
+            ("eps_feas", self.eps_feas),
+        ] {
+            if !(value > 0.0 && value < 1.0) {
+                return Err(EngineError::InvalidSetting {
+                    name,
+                    value: value.to_string(),
+                    reason: "a tolerance must lie in (0, 1)",
+                });
+            }
+        }
+        if self.max_iter == 0 {
+            return Err(EngineError::InvalidSetting {
+                name: "max_iter",
+                value: self.max_iter.to_string(),
+                reason: "at least one iteration is needed",
+            });
+        }
+        if !(self.time_limit > 0.0) {
+            return Err(EngineError::InvalidSetting {
+                name: "time_limit",
+                value: self.time_limit.to_string(),
+                reason: "the time limit must be > 0 (infinity for none)",
+            });
+        }
+        Ok(())
+    }
+
+    fn to_clarabel(&self) -> DefaultSettings<f64> {
+        DefaultSettings {
+            max_iter: self.max_iter,
+            time_limit: self.time_limit,
+            verbose: self.verbose,
+            tol_gap_abs: self.eps_abs,
+            tol_gap_rel: self.eps_rel,
+            tol_feas: self.eps_feas,
+            ..DefaultSettings::default()
+        }
+    }
+}
+
+/// Interior-point solver for all three formulations (Clarabel, QDLDL sparse LDLᵀ).
+///
+/// Status mapping: Clarabel `Solved` → [`Status::Solved`]; `AlmostSolved` (only the reduced
+/// tolerances, ≈ 5e-5, were met) → [`Status::NumericalError`], since a cross-check must not
+/// pass on reduced accuracy; `MaxIterations`/`MaxTime` → [`Status::MaxIterations`];
+/// (almost) primal or dual infeasible → [`Status::Infeasible`], with `α = 0` and an infinite
+/// objective; `NumericalError`/`InsufficientProgress`/anything else → [`Status::NumericalError`].
 #[derive(Debug, Clone, Default)]
-pub struct ClarabelSolver;
+pub struct ClarabelSolver {
+    /// Tolerances and limits.
+    pub settings: ClarabelSettings,
+}
+
+impl ClarabelSolver {
+    /// A solver with the given settings.
+    pub fn new(settings: ClarabelSettings) -> Self {
+        ClarabelSolver { settings }
+    }
+}
+
+/// Which conic program is assembled.
+#[derive(Debug, Clone, Copy)]
+enum Form {
+    Lasso(f64),
+    BasisPursuit,
+    Bpdn(f64),
+}
+
+/// The assembled conic program in Clarabel's standard form.
+struct Conic {
+    p: CscMatrix<f64>,
+    q: Vec<f64>,
+    g: CscMatrix<f64>,
+    h: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+/// Builds the constraint matrix `G` for `z = [u; v; (r)]`.
+///
+/// Rows `d_row .. d_row + n` hold `±D` (and `+I` on `r` for the lasso); rows
+/// `nn_row .. nn_row + 2N` hold `−I` on `[u; v]` (the nonnegative cone). `total_rows` is the
+/// height of `G`.
+fn constraint_matrix(
+    problem: &Problem<'_>,
+    d_row: usize,
+    nn_row: usize,
+    total_rows: usize,
+    residual_block: bool,
+) -> CscMatrix<f64> {
+    let dictionary = problem.dictionary();
+    let n = dictionary.rows();
+    let m = dictionary.cols();
+    let atoms = problem.atoms();
+    let nnz_a = dictionary.as_slice().iter().filter(|v| **v != 0.0).count();
+    let identity_nnz = if problem.has_identity() { n } else { 0 };
+    let nnz = 2 * (nnz_a + identity_nnz + atoms) + if residual_block { n } else { 0 };
+    let ncols = 2 * atoms + if residual_block { n } else { 0 };
+
+    let mut colptr = Vec::with_capacity(ncols + 1);
+    let mut rowval = Vec::with_capacity(nnz);
+    let mut nzval = Vec::with_capacity(nnz);
+    colptr.push(0);
+    for (half, sign) in [(0usize, 1.0f64), (1, -1.0)] {
+        for j in 0..atoms {
+            if j < m {
+                for (i, &a) in dictionary.column(j).iter().enumerate() {
+                    if a != 0.0 {
+                        rowval.push(d_row + i);
+                        nzval.push(sign * a);
+                    }
+                }
+            } else {
+                rowval.push(d_row + (j - m));
+                nzval.push(sign);
+            }
+            rowval.push(nn_row + half * atoms + j);
+            nzval.push(-1.0);
+            colptr.push(rowval.len());
+        }
+    }
+    if residual_block {
+        for i in 0..n {
+            rowval.push(d_row + i);
+            nzval.push(1.0);
+            colptr.push(rowval.len());
+        }
+    }
+    CscMatrix::new(total_rows, ncols, colptr, rowval, nzval)
+}
+
+fn assemble(problem: &Problem<'_>, form: Form) -> Conic {
+    let n = problem.dictionary().rows();
+    let atoms = problem.atoms();
+    let b = problem.observation();
+    match form {
+        Form::Lasso(lambda) => {
+            let dim = 2 * atoms + n;
+            // P = diag(0, …, 0, 1, …, 1): entries only on the r block, trivially upper triangular.
+            let mut colptr = vec![0; 2 * atoms + 1];
+            colptr.extend(1..=n);
+            let p = CscMatrix::new(
+                dim,
+                dim,
+                colptr,
+                (2 * atoms..dim).collect(),
+                vec![1.0; n],
+            );
+            let mut q = vec![lambda; 2 * atoms];
+            q.resize(dim, 0.0);
+            let g = constraint_matrix(problem, 0, n, n + 2 * atoms, true);
+            let mut h = b.to_vec();
+            h.resize(n + 2 * atoms, 0.0);
+            Conic {
+                p,
+                q,
+                g,
+                h,
+                cones: vec![
+                    SupportedConeT::ZeroConeT(n),
+                    SupportedConeT::NonnegativeConeT(2 * atoms),
+                ],
+            }
+        }
+        Form::BasisPursuit => {
+            let dim = 2 * atoms;
+            let g = constraint_matrix(problem, 0, n, n + dim, false);
+            let mut h = b.to_vec();
+            h.resize(n + dim, 0.0);
+            Conic {
+                p: CscMatrix::zeros((dim, dim)),
+                q: vec![1.0; dim],
+                g,
+                h,
+                cones: vec![
+                    SupportedConeT::ZeroConeT(n),
+                    SupportedConeT::NonnegativeConeT(dim),
+                ],
+            }
+        }
+        Form::Bpdn(epsilon) => {
+            let dim = 2 * atoms;
+            // Row 0: s₀ = ε; rows 1..=n: s = b − D(u − v); then the nonnegative rows.
+            let g = constraint_matrix(problem, 1, n + 1, n + 1 + dim, false);
+            let mut h = Vec::with_capacity(n + 1 + dim);
+            h.push(epsilon);
+            h.extend_from_slice(b);
+            h.resize(n + 1 + dim, 0.0);
+            Conic {
+                p: CscMatrix::zeros((dim, dim)),
+                q: vec![1.0; dim],
+                g,
+                h,
+                cones: vec![
+                    SupportedConeT::SecondOrderConeT(n + 1),
+                    SupportedConeT::NonnegativeConeT(dim),
+                ],
+            }
+        }
+    }
+}
+
+fn map_status(status: SolverStatus) -> Status {
+    match status {
+        SolverStatus::Solved => Status::Solved,
+        SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
+        SolverStatus::PrimalInfeasible
+        | SolverStatus::DualInfeasible
+        | SolverStatus::AlmostPrimalInfeasible
+        | SolverStatus::AlmostDualInfeasible => Status::Infeasible,
+        _ => Status::NumericalError,
+    }
+}
+
+/// Number of coefficients with `|α_j| > ACTIVE_RELATIVE · max_k |α_k|`, and that threshold.
+fn active_support(coefficients: &[f64]) -> (usize, f64) {
+    let max = coefficients.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    let threshold = ACTIVE_RELATIVE * max;
+    let count = if max == 0.0 {
+        0
+    } else {
+        coefficients.iter().filter(|v| v.abs() > threshold).count()
+    };
+    (count, threshold)
+}
 
 impl Solver for ClarabelSolver {
-    fn solve(&mut self, _problem: &Problem<'_>) -> Result<Solution> {
-        Err(EngineError::Unsupported {
-            solver: "clarabel",
-            formulation: "anything yet",
+    /// Solves (4), (5) or (6); see the module docs for the exact conic forms.
+    ///
+    /// `objective` is recomputed from the returned α: `λ‖α‖₁ + ½‖b − Dα‖²` for the lasso,
+    /// `‖α‖₁` otherwise. For the lasso, `kkt_violation` comes from [`Certificate::lasso`] on α
+    /// restricted to its active support (see [`ACTIVE_RELATIVE`]). `duality_gap` is Clarabel's
+    /// absolute gap. The coefficients are returned as computed (`u − v`), tiny entries included.
+    fn solve(&mut self, problem: &Problem<'_>) -> Result<Solution> {
+        self.settings.validate()?;
+        let start = Instant::now();
+        if problem.atoms() == 0 {
+            return Err(EngineError::NoAtoms);
+        }
+        let dictionary = problem.dictionary();
+        let (n, m) = (dictionary.rows(), dictionary.cols());
+        let b = problem.observation();
+        let e_len = if problem.has_identity() { n } else { 0 };
+        let b_norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+
+        let form = match problem.formulation() {
+            Formulation::Lasso { lambda } => Form::Lasso(lambda),
+            Formulation::BasisPursuit => Form::BasisPursuit,
+            Formulation::Bpdn { epsilon } if epsilon == 0.0 => Form::BasisPursuit,
+            Formulation::Bpdn { epsilon } => Form::Bpdn(epsilon),
+        };
+        let trivial = b_norm == 0.0 || matches!(form, Form::Bpdn(eps) if b_norm <= eps);
+        if trivial {
+            let objective = match form {
+                Form::Lasso(_) => 0.5 * b_norm * b_norm,
+                _ => 0.0,
+            };
+            return Ok(Solution {
+                x: vec![0.0; m],
+                e: vec![0.0; e_len],
+                objective,
+                status: Status::Solved,
+                steps: 0,
+                active: 0,
+                kkt_violation: match form {
+                    Form::Lasso(lambda) => {
+                        Certificate::lasso(problem, lambda, &vec![0.0; m], &vec![0.0; e_len])
+                            .kkt_violation
+                    }
+                    _ => 0.0,
+                },
+                duality_gap: Some(0.0),
+                seconds: start.elapsed().as_secs_f64(),
+                warm_started: false,
+            });
+        }
+
+        let conic = assemble(problem, form);
+        let mut solver = DefaultSolver::new(
+            &conic.p,
+            &conic.q,
+            &conic.g,
+            &conic.h,
+            &conic.cones,
+            self.settings.to_clarabel(),
+        )
+        .map_err(|err| EngineError::Backend(err.to_string()))?;
+        solver.solve();
+
+        let status = map_status(solver.solution.status);
+        let steps = solver.solution.iterations as usize;
+        if status == Status::Infeasible {
+            return Ok(Solution {
+                x: vec![0.0; m],
+                e: vec![0.0; e_len],
+                objective: f64::INFINITY,
+                status,
+                steps,
+                active: 0,
+                kkt_violation: 0.0,
+                duality_gap: None,
+                seconds: start.elapsed().as_secs_f64(),
+                warm_started: false,
+            });
+        }
+
+        let atoms = problem.atoms();
+        let z = &solver.solution.x;
+        let alpha: Vec<f64> = (0..atoms).map(|j| z[j] - z[atoms + j]).collect();
+        let (active, threshold) = active_support(&alpha);
+        let (x, e) = alpha.split_at(m);
+        let (x, e) = (x.to_vec(), e.to_vec());
+        let l1: f64 = alpha.iter().map(|v| v.abs()).sum();
+        let gap = solver.info.gap_abs;
+        let duality_gap = gap.is_finite().then_some(gap);
+
+        let (objective, kkt_violation) = match form {
+            Form::Lasso(lambda) => {
+                let mut r = vec![0.0; n];
+                residual(dictionary, b, &x, &e, &mut r);
+                let objective = lambda * l1 + 0.5 * r.iter().map(|v| v * v).sum::<f64>();
+                let clip = |v: &f64| if v.abs() > threshold { *v } else { 0.0 };
+                let xs: Vec<f64> = x.iter().map(clip).collect();
+                let es: Vec<f64> = e.iter().map(clip).collect();
+                let certificate = Certificate::lasso(problem, lambda, &xs, &es);
+                (objective, certificate.kkt_violation)
+            }
+            _ => (l1, 0.0),
+        };
+
+        Ok(Solution {
+            x,
+            e,
+            objective,
+            status,
+            steps,
+            active,
+            kkt_violation,
+            duality_gap,
+            seconds: start.elapsed().as_secs_f64(),
+            warm_started: false,
         })
     }
 }
