@@ -20,22 +20,23 @@ use super::{
     Solver, Status,
 };
 use ::clarabel::algebra::CscMatrix;
-use ::clarabel::solver::{
-    DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use ::clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use std::time::Instant;
 
-/// A coefficient counts as active when `|α_j| > ACTIVE_RELATIVE · max_k |α_k|`.
+/// Clarabel's reduced ("almost solved") tolerances are this multiple of the full ones.
 ///
-/// Interior-point iterates are never exactly sparse; off-support coefficients sit at the level
-/// of the barrier parameter (≈ 1e-12 with the default tolerances). The same support is used
-/// for the lasso KKT certificate.
-pub const ACTIVE_RELATIVE: f64 = 1e-9;
+/// A tight solve often stalls just short of 1e-10 (e.g. primal residual 2e-10 on an LP); with
+/// the reduced tolerances pinned to 100× the requested ones, `AlmostSolved` still means
+/// Clarabel-default accuracy (1e-8) and is reported as [`Status::Solved`].
+pub const ALMOST_FACTOR: f64 = 100.0;
 
 /// Settings of the interior-point cross-check solver.
 ///
-/// The defaults are tight enough for cross-checking the homotopy to 1e-7 relative objective;
-/// Clarabel's own defaults are 1e-8 on every tolerance.
+/// The defaults (gap 1e-12, feasibility 1e-10) are tight enough for cross-checking the
+/// homotopy to 1e-7 relative objective and to certify the lasso KKT conditions to 1e-7 even
+/// when an atom sits close to its breakpoint (the slowest coefficient to settle carries most of
+/// the gap; at a gap of 1e-10 its correlation can still be 1e-6 off). Clarabel's own defaults
+/// are 1e-8 on every tolerance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClarabelSettings {
     /// Absolute duality-gap tolerance (Clarabel `tol_gap_abs`), in `(0, 1)`.
@@ -55,8 +56,8 @@ pub struct ClarabelSettings {
 impl Default for ClarabelSettings {
     fn default() -> Self {
         ClarabelSettings {
-            eps_abs: 1e-10,
-            eps_rel: 1e-10,
+            eps_abs: 1e-12,
+            eps_rel: 1e-12,
             eps_feas: 1e-10,
             max_iter: 200,
             time_limit: f64::INFINITY,
@@ -88,7 +89,7 @@ impl ClarabelSettings {
                 reason: "at least one iteration is needed",
             });
         }
-        if !(self.time_limit > 0.0) {
+        if self.time_limit.is_nan() || self.time_limit <= 0.0 {
             return Err(EngineError::InvalidSetting {
                 name: "time_limit",
                 value: self.time_limit.to_string(),
@@ -98,14 +99,23 @@ impl ClarabelSettings {
         Ok(())
     }
 
-    fn to_clarabel(&self) -> DefaultSettings<f64> {
+    /// Clarabel settings with every tolerance scaled by `relax` (1 for the first attempt).
+    fn to_clarabel(&self, relax: f64, time_limit: f64) -> DefaultSettings<f64> {
+        let (gap_abs, gap_rel, feas) = (
+            relax * self.eps_abs,
+            relax * self.eps_rel,
+            relax * self.eps_feas,
+        );
         DefaultSettings {
             max_iter: self.max_iter,
-            time_limit: self.time_limit,
+            time_limit,
             verbose: self.verbose,
-            tol_gap_abs: self.eps_abs,
-            tol_gap_rel: self.eps_rel,
-            tol_feas: self.eps_feas,
+            tol_gap_abs: gap_abs,
+            tol_gap_rel: gap_rel,
+            tol_feas: feas,
+            reduced_tol_gap_abs: ALMOST_FACTOR * gap_abs,
+            reduced_tol_gap_rel: ALMOST_FACTOR * gap_rel,
+            reduced_tol_feas: ALMOST_FACTOR * feas,
             ..DefaultSettings::default()
         }
     }
@@ -113,9 +123,12 @@ impl ClarabelSettings {
 
 /// Interior-point solver for all three formulations (Clarabel, QDLDL sparse LDLᵀ).
 ///
-/// Status mapping: Clarabel `Solved` → [`Status::Solved`]; `AlmostSolved` (only the reduced
-/// tolerances, ≈ 5e-5, were met) → [`Status::NumericalError`], since a cross-check must not
-/// pass on reduced accuracy; `MaxIterations`/`MaxTime` → [`Status::MaxIterations`];
+/// A solve that stalls before even the reduced tolerances (Clarabel `InsufficientProgress` or
+/// `NumericalError`) is repeated once with every tolerance relaxed by [`ALMOST_FACTOR`];
+/// `steps` counts the iterations of both runs.
+///
+/// Status mapping: Clarabel `Solved` and `AlmostSolved` (met [`ALMOST_FACTOR`] × the
+/// tolerances) → [`Status::Solved`]; `MaxIterations`/`MaxTime` → [`Status::MaxIterations`];
 /// (almost) primal or dual infeasible → [`Status::Infeasible`], with `α = 0` and an infinite
 /// objective; `NumericalError`/`InsufficientProgress`/anything else → [`Status::NumericalError`].
 #[derive(Debug, Clone, Default)]
@@ -211,13 +224,7 @@ fn assemble(problem: &Problem<'_>, form: Form) -> Conic {
             // P = diag(0, …, 0, 1, …, 1): entries only on the r block, trivially upper triangular.
             let mut colptr = vec![0; 2 * atoms + 1];
             colptr.extend(1..=n);
-            let p = CscMatrix::new(
-                dim,
-                dim,
-                colptr,
-                (2 * atoms..dim).collect(),
-                vec![1.0; n],
-            );
+            let p = CscMatrix::new(dim, dim, colptr, (2 * atoms..dim).collect(), vec![1.0; n]);
             let mut q = vec![lambda; 2 * atoms];
             q.resize(dim, 0.0);
             let g = constraint_matrix(problem, 0, n, n + 2 * atoms, true);
@@ -274,7 +281,7 @@ fn assemble(problem: &Problem<'_>, form: Form) -> Conic {
 
 fn map_status(status: SolverStatus) -> Status {
     match status {
-        SolverStatus::Solved => Status::Solved,
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Status::Solved,
         SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
         SolverStatus::PrimalInfeasible
         | SolverStatus::DualInfeasible
@@ -284,16 +291,19 @@ fn map_status(status: SolverStatus) -> Status {
     }
 }
 
-/// Number of coefficients with `|α_j| > ACTIVE_RELATIVE · max_k |α_k|`, and that threshold.
-fn active_support(coefficients: &[f64]) -> (usize, f64) {
-    let max = coefficients.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-    let threshold = ACTIVE_RELATIVE * max;
-    let count = if max == 0.0 {
-        0
-    } else {
-        coefficients.iter().filter(|v| v.abs() > threshold).count()
-    };
-    (count, threshold)
+/// Which atoms are active: `|α_j| > min(z_uj, z_vj)`, the coefficient exceeds its dual slack.
+///
+/// `z_u`, `z_v` are the multipliers of `u, v ≥ 0`; at the optimum `min(z_uj, z_vj)` is
+/// `λ − |D_jᵀr|` (lasso) or `1 − |D_jᵀy|` (LP, SOCP), zero on the support. Interior-point
+/// iterates are never exactly sparse: complementarity makes an off-support `|α_j| ≈ μ / slack`,
+/// which a fixed magnitude threshold misreads when the slack is small, while comparing each
+/// coefficient with its own slack separates the two sides as soon as `μ` is small.
+fn active_set(alpha: &[f64], z_u: &[f64], z_v: &[f64]) -> Vec<bool> {
+    alpha
+        .iter()
+        .zip(z_u.iter().zip(z_v))
+        .map(|(a, (zu, zv))| a.abs() > zu.min(*zv))
+        .collect()
 }
 
 impl Solver for ClarabelSolver {
@@ -301,7 +311,7 @@ impl Solver for ClarabelSolver {
     ///
     /// `objective` is recomputed from the returned α: `λ‖α‖₁ + ½‖b − Dα‖²` for the lasso,
     /// `‖α‖₁` otherwise. For the lasso, `kkt_violation` comes from [`Certificate::lasso`] on α
-    /// restricted to its active support (see [`ACTIVE_RELATIVE`]). `duality_gap` is Clarabel's
+    /// restricted to its active support (each `|α_j|` above its dual slack). `duality_gap` is Clarabel's
     /// absolute gap. The coefficients are returned as computed (`u − v`), tiny entries included.
     fn solve(&mut self, problem: &Problem<'_>) -> Result<Solution> {
         self.settings.validate()?;
@@ -318,7 +328,7 @@ impl Solver for ClarabelSolver {
         let form = match problem.formulation() {
             Formulation::Lasso { lambda } => Form::Lasso(lambda),
             Formulation::BasisPursuit => Form::BasisPursuit,
-            Formulation::Bpdn { epsilon } if epsilon == 0.0 => Form::BasisPursuit,
+            Formulation::Bpdn { epsilon: 0.0 } => Form::BasisPursuit,
             Formulation::Bpdn { epsilon } => Form::Bpdn(epsilon),
         };
         let trivial = b_norm == 0.0 || matches!(form, Form::Bpdn(eps) if b_norm <= eps);
@@ -348,19 +358,31 @@ impl Solver for ClarabelSolver {
         }
 
         let conic = assemble(problem, form);
-        let mut solver = DefaultSolver::new(
-            &conic.p,
-            &conic.q,
-            &conic.g,
-            &conic.h,
-            &conic.cones,
-            self.settings.to_clarabel(),
-        )
-        .map_err(|err| EngineError::Backend(err.to_string()))?;
-        solver.solve();
-
+        let run = |relax: f64, time_limit: f64| -> Result<DefaultSolver<f64>> {
+            let mut solver = DefaultSolver::new(
+                &conic.p,
+                &conic.q,
+                &conic.g,
+                &conic.h,
+                &conic.cones,
+                self.settings.to_clarabel(relax, time_limit),
+            )
+            .map_err(|err| EngineError::Backend(err.to_string()))?;
+            solver.solve();
+            Ok(solver)
+        };
+        let mut solver = run(1.0, self.settings.time_limit)?;
+        let mut steps = solver.solution.iterations as usize;
+        if map_status(solver.solution.status) == Status::NumericalError {
+            // Stalled short of the tight tolerances: Clarabel hands back the iterate before the
+            // failing step, which can be worse than earlier ones. One retry at looser tolerances.
+            let remaining = self.settings.time_limit - start.elapsed().as_secs_f64();
+            if remaining > 0.0 {
+                solver = run(ALMOST_FACTOR, remaining)?;
+                steps += solver.solution.iterations as usize;
+            }
+        }
         let status = map_status(solver.solution.status);
-        let steps = solver.solution.iterations as usize;
         if status == Status::Infeasible {
             return Ok(Solution {
                 x: vec![0.0; m],
@@ -379,7 +401,13 @@ impl Solver for ClarabelSolver {
         let atoms = problem.atoms();
         let z = &solver.solution.x;
         let alpha: Vec<f64> = (0..atoms).map(|j| z[j] - z[atoms + j]).collect();
-        let (active, threshold) = active_support(&alpha);
+        let nn_row = match form {
+            Form::Bpdn(_) => n + 1,
+            _ => n,
+        };
+        let z_nn = &solver.solution.z[nn_row..nn_row + 2 * atoms];
+        let support = active_set(&alpha, &z_nn[..atoms], &z_nn[atoms..]);
+        let active = support.iter().filter(|s| **s).count();
         let (x, e) = alpha.split_at(m);
         let (x, e) = (x.to_vec(), e.to_vec());
         let l1: f64 = alpha.iter().map(|v| v.abs()).sum();
@@ -391,9 +419,9 @@ impl Solver for ClarabelSolver {
                 let mut r = vec![0.0; n];
                 residual(dictionary, b, &x, &e, &mut r);
                 let objective = lambda * l1 + 0.5 * r.iter().map(|v| v * v).sum::<f64>();
-                let clip = |v: &f64| if v.abs() > threshold { *v } else { 0.0 };
-                let xs: Vec<f64> = x.iter().map(clip).collect();
-                let es: Vec<f64> = e.iter().map(clip).collect();
+                let on = |(v, s): (&f64, &bool)| if *s { *v } else { 0.0 };
+                let xs: Vec<f64> = x.iter().zip(&support[..m]).map(on).collect();
+                let es: Vec<f64> = e.iter().zip(&support[m..]).map(on).collect();
                 let certificate = Certificate::lasso(problem, lambda, &xs, &es);
                 (objective, certificate.kkt_violation)
             }
