@@ -338,7 +338,8 @@ fn place_components(kind: usize, g: &StripGeometry, rng: &mut Rng) -> Vec<Compon
     let h = g.height as f64;
     let m = g.margin as f64;
     let mut c = Vec::new();
-    let wave = |rng: &mut Rng, period_lo: f64, period_hi: f64, angle: f64, amp: f64| {
+    let wave = |rng: &mut Rng, period_lo: f64, period_hi: f64, angle: f64, amp: (f64, f64)| {
+        let amp = rng.range(amp.0, amp.1);
         let k = std::f64::consts::TAU / rng.range(period_lo, period_hi);
         Component {
             shape: Shape::Wave {
@@ -417,7 +418,7 @@ fn place_components(kind: usize, g: &StripGeometry, rng: &mut Rng) -> Vec<Compon
             }
             for _ in 0..2 {
                 let angle = rng.range(0.0, std::f64::consts::PI);
-                c.push(wave(rng, 10.0, 28.0, angle, rng.range(0.15, 0.35)));
+                c.push(wave(rng, 10.0, 28.0, angle, (0.15, 0.35)));
             }
         }
         2 => {
@@ -468,7 +469,7 @@ fn place_components(kind: usize, g: &StripGeometry, rng: &mut Rng) -> Vec<Compon
                 });
             }
             let angle = rng.range(-0.3, 0.3);
-            c.push(wave(rng, 60.0, 150.0, angle, rng.range(0.3, 0.6)));
+            c.push(wave(rng, 60.0, 150.0, angle, (0.3, 0.6)));
             for _ in 0..rng.below(3) {
                 let w = rng.range(5.0, 9.0);
                 c.push(rect(
@@ -487,7 +488,7 @@ fn place_components(kind: usize, g: &StripGeometry, rng: &mut Rng) -> Vec<Compon
         let comp = match rng.below(3) {
             0 => {
                 let angle = rng.range(0.0, std::f64::consts::PI);
-                wave(rng, 8.0, 40.0, angle, rng.range(0.1, 0.3))
+                wave(rng, 8.0, 40.0, angle, (0.1, 0.3))
             }
             1 => Component {
                 shape: Shape::Blob {
@@ -523,11 +524,12 @@ fn twin_components(
     g: &StripGeometry,
     rng: &mut Rng,
 ) -> Vec<Component> {
-    let mut c: Vec<Component> = source
-        .iter()
-        .filter(|_| rng.unit() > 0.15)
-        .map(|comp| comp.perturbed(rng))
-        .collect();
+    let mut c = Vec::with_capacity(source.len());
+    for comp in source {
+        if rng.unit() > 0.15 {
+            c.push(comp.perturbed(rng));
+        }
+    }
     let fresh = place_components(kind, g, rng);
     c.extend(fresh.into_iter().filter(|_| rng.unit() < 0.2));
     c
@@ -698,7 +700,7 @@ fn build_places(
 ) -> (Vec<Vec<Component>>, Vec<usize>, Vec<Option<usize>>) {
     let mut textures: Vec<Vec<Component>> = Vec::with_capacity(config.places);
     let mut types = Vec::with_capacity(config.places);
-    let mut twins = Vec::with_capacity(config.places);
+    let mut twins: Vec<Option<usize>> = Vec::with_capacity(config.places);
     for p in 0..config.places {
         let kind = rng.below(TYPE_NAMES.len());
         let candidates: Vec<usize> = (0..p)
