@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 pub use ground_truth::{GroundTruth, GroundTruthSpec, Setting};
 pub use labels::{labelled_folders, LabelledSet};
 pub use matrix::{read_matrix, write_csv, write_npy, FeatureMatrix, Orientation};
-pub use sequence::{list_images, resolve_sources};
+pub use sequence::{exclude_files, list_images, resolve_sources};
 pub use synthetic::{generate, SyntheticConfig, SyntheticWorld};
 
 /// Result type of this module.
@@ -149,6 +149,17 @@ pub enum Source {
     Matrix(PathBuf),
     /// The built-in synthetic world.
     Synthetic,
+}
+
+impl Source {
+    /// The same source without the image files in `exclude` (e.g. the `--gt` file when it sits
+    /// in the image folder, as rtabmap-corridor's `ground_truth.bmp` does).
+    pub fn excluding(self, exclude: &[PathBuf]) -> Source {
+        match self {
+            Source::Images(images) => Source::Images(exclude_files(images, exclude)),
+            other => other,
+        }
+    }
 }
 
 /// Interprets command-line sources: the literal `synthetic`, one `.npy`/`.csv` matrix, or any

@@ -121,6 +121,17 @@ fn push_source(source: &Path, images: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
+/// `images` without the files in `exclude` (compared after canonicalisation), e.g. a
+/// ground-truth matrix image stored beside the frames it describes.
+pub fn exclude_files(images: Vec<PathBuf>, exclude: &[PathBuf]) -> Vec<PathBuf> {
+    let canonical = |p: &Path| fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let excluded: Vec<PathBuf> = exclude.iter().map(|p| canonical(p)).collect();
+    images
+        .into_iter()
+        .filter(|p| !excluded.contains(&canonical(p)))
+        .collect()
+}
+
 /// The paths in a list file, resolved relative to the list file's folder.
 fn read_list(list: &Path) -> Result<Vec<PathBuf>> {
     let text = fs::read_to_string(list).map_err(|e| DatasetError::io(list, e))?;
