@@ -83,6 +83,26 @@ fn default_world_is_generated_quickly_with_a_few_hundred_frames() {
 }
 
 #[test]
+fn default_configuration_is_valid_and_bad_fields_are_named() {
+    assert!(SyntheticConfig::default().validate().is_ok());
+    let bad = SyntheticConfig {
+        place_gap: 1.0,
+        ..SyntheticConfig::default()
+    };
+    let err = bad.validate().unwrap_err();
+    assert!(err.to_string().contains("place_gap"), "{err}");
+    let empty = SyntheticConfig {
+        places: 0,
+        ..SyntheticConfig::default()
+    };
+    assert!(empty.validate().is_err());
+    assert!(
+        generate(&empty).is_empty(),
+        "degenerate worlds are empty, not a panic"
+    );
+}
+
+#[test]
 fn same_seed_gives_identical_worlds_and_different_seeds_differ() {
     let config = SyntheticConfig::default();
     let a = generate(&config);
@@ -117,18 +137,22 @@ fn ground_truth_pairs_are_revisits_of_one_place_outside_the_window() {
         // Every frame of a revisit has a match, no frame of a first visit has one.
         assert_eq!(gt.matches(i).is_empty(), !revisit, "frame {i}");
     }
-    // Revisit structure is symmetric: i matches j exactly when their poses are close, so
-    // reversing time gives the same pairs.
+    // Exact: the pairs are precisely the (i, j), j + window < i, whose poses are within the
+    // radius, a relation symmetric in the poses.
+    let close = |i: usize, j: usize| {
+        let (p, q) = (world.poses[i], world.poses[j]);
+        (p[0] - q[0]).hypot(p[1] - q[1]) <= world.radius
+    };
+    let mut pairs = 0;
     for i in 0..world.len() {
-        for &j in gt.matches(i) {
-            let back = l1place::datasets::GroundTruth::from_poses(
-                &[world.poses[j], world.poses[i]],
-                world.radius,
-                0,
-            );
-            assert!(back.is_match(1, 0));
+        for j in 0..world.len() {
+            let expected = j + window < i && close(i, j);
+            assert_eq!(gt.is_match(i, j), expected, "({i}, {j})");
+            assert_eq!(close(i, j), close(j, i));
+            pairs += usize::from(expected);
         }
     }
+    assert_eq!(pairs, gt.positives());
 }
 
 #[test]

@@ -38,7 +38,10 @@ pub struct GroundTruth {
 }
 
 impl GroundTruth {
-    /// Ground truth from explicit pairs `(query, candidate)`; indices must be in range.
+    /// Ground truth from explicit pairs `(query, candidate)`.
+    ///
+    /// # Panics
+    /// When a query index is not below `frames` (readers check indices before calling this).
     pub fn from_pairs(
         setting: Setting,
         frames: usize,
@@ -140,7 +143,7 @@ impl GroundTruth {
                 setting,
                 queries,
                 references,
-                format!("{height} × {width}"),
+                format!("{height} rows × {width} columns"),
             ));
         }
         let image = decode_image(path)?.into_rgb16();

@@ -138,7 +138,12 @@ pub fn read_npy(path: &Path, orientation: Orientation) -> Result<FeatureMatrix> 
         )));
     }
     let c_order = npy.order() == npyz::Order::C;
-    let shape = npy.shape().to_vec();
+    if npy.shape() != shape.as_slice() {
+        return Err(malformed(format!(
+            "ambiguous header: shape {:?} or {shape:?}",
+            npy.shape()
+        )));
+    }
     let values: Vec<f64> = match npy.try_data::<f64>() {
         Ok(data) => data
             .collect::<std::io::Result<Vec<f64>>>()

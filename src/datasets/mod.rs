@@ -82,7 +82,7 @@ pub enum DatasetError {
     #[error("{}: the matrix holds no data", .0.display())]
     EmptyMatrix(PathBuf),
     /// Ground truth whose size does not match the number of frames.
-    #[error("{}: ground truth is for {found} frames but the sequence has {expected}", path.display())]
+    #[error("{}: ground truth has {found}, the sequence needs {expected}", path.display())]
     GroundTruthSize {
         /// The ground-truth file.
         path: PathBuf,
@@ -116,6 +116,16 @@ pub enum DatasetError {
         spec: String,
         /// Why it is rejected.
         reason: String,
+    },
+    /// A configuration field with an unusable value.
+    #[error("invalid {field} = {value}: {reason}")]
+    InvalidConfig {
+        /// The field name.
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// The accepted range.
+        reason: &'static str,
     },
     /// A labelled root folder without class sub-folders.
     #[error("{}: no class sub-folders", .0.display())]

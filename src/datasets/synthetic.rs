@@ -25,6 +25,7 @@
 use crate::features::GreyImage;
 
 use super::ground_truth::GroundTruth;
+use super::{DatasetError, Result};
 
 /// Names of the place types, indexed by type label.
 pub const TYPE_NAMES: [&str; 4] = ["corridor", "office", "kitchen", "hall"];
@@ -80,6 +81,61 @@ impl Default for SyntheticConfig {
             place_gap: 4.0,
             radius: 1.5,
         }
+    }
+}
+
+impl SyntheticConfig {
+    /// Checks every field; [`generate`] never panics, but only a valid configuration gives
+    /// the world described in the module documentation.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &'static str, value: String, reason: &'static str| {
+            Err(DatasetError::InvalidConfig {
+                field,
+                value,
+                reason,
+            })
+        };
+        let unit = |v: f64| v.is_finite() && (0.0..=1.0).contains(&v);
+        if self.places == 0 {
+            return bad("places", self.places.to_string(), "at least 1");
+        }
+        if self.frames_per_place == 0 {
+            return bad("frames_per_place", "0".into(), "at least 1");
+        }
+        if self.width < 8 || self.height < 6 {
+            let size = format!("{}x{}", self.width, self.height);
+            return bad("width x height", size, "at least 8x6");
+        }
+        if !(self.noise.is_finite() && self.noise >= 0.0) {
+            return bad("noise", self.noise.to_string(), "finite and non-negative");
+        }
+        if !(self.jitter.is_finite() && self.jitter >= 0.0 && self.jitter < self.width as f64 / 2.0)
+        {
+            return bad("jitter", self.jitter.to_string(), "in [0, width / 2)");
+        }
+        if !(self.illumination.is_finite() && (0.0..=2.0).contains(&self.illumination)) {
+            return bad("illumination", self.illumination.to_string(), "in [0, 2]");
+        }
+        if !unit(self.aliasing) {
+            return bad("aliasing", self.aliasing.to_string(), "in [0, 1]");
+        }
+        if !unit(self.occlusion) {
+            return bad("occlusion", self.occlusion.to_string(), "in [0, 1]");
+        }
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return bad("radius", self.radius.to_string(), "finite and positive");
+        }
+        if !(self.segment.is_finite() && self.segment > 0.0) {
+            return bad("segment", self.segment.to_string(), "finite and positive");
+        }
+        if !(self.place_gap.is_finite() && self.place_gap > self.radius) {
+            return bad(
+                "place_gap",
+                self.place_gap.to_string(),
+                "finite and above radius",
+            );
+        }
+        Ok(())
     }
 }
 
