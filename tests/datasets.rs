@@ -354,6 +354,11 @@ fn csv_header_is_skipped_only_on_the_first_line() {
     fs::write(&path, "a,b\n1, 2\n3,4\n\n").unwrap();
     let m = read_matrix(&path, Orientation::RowPerFrame).unwrap();
     assert_eq!((m.rows, m.cols, m.data), (2, 2, vec![1.0, 2.0, 3.0, 4.0]));
+    fs::write(&path, "\u{feff}1,2\n").unwrap();
+    assert_eq!(
+        read_matrix(&path, Orientation::RowPerFrame).unwrap().data,
+        [1.0, 2.0]
+    );
     fs::write(&path, "1,2\na,b\n").unwrap();
     let err = read_matrix(&path, Orientation::RowPerFrame).unwrap_err();
     assert!(
@@ -462,6 +467,13 @@ fn pairs_csv_ground_truth_checks_indices_with_the_line_number() {
     );
     fs::write(&path, "1,2.5\n").unwrap();
     assert!(GroundTruth::from_pairs_csv(&path, Setting::Loop, 6, 6).is_err());
+    // Written and read back.
+    let out = dir.path().join("out.csv");
+    gt.write_pairs_csv(&out).unwrap();
+    assert_eq!(
+        GroundTruth::from_pairs_csv(&out, Setting::Loop, 6, 6).unwrap(),
+        gt
+    );
     // Match: query index then reference index, each within its own set.
     fs::write(&path, "0,9\n").unwrap();
     let gt = GroundTruth::from_pairs_csv(&path, Setting::Match, 1, 10).unwrap();

@@ -109,6 +109,21 @@ impl GroundTruth {
         }
     }
 
+    /// Writes the pairs as a CSV `query,candidate` (0-based, with a header), atomically;
+    /// [`GroundTruth::from_pairs_csv`] reads it back.
+    pub fn write_pairs_csv(&self, path: &Path) -> Result<()> {
+        crate::atomic::write_with(path, |w: &mut dyn std::io::Write| {
+            w.write_all(b"query,candidate\n")?;
+            for (i, list) in self.matches.iter().enumerate() {
+                for j in list {
+                    writeln!(w, "{i},{j}")?;
+                }
+            }
+            Ok(())
+        })
+        .map_err(|e| DatasetError::io(path, e))
+    }
+
     /// Two traversals of `k` frames each played as one sequence of `2k`: frame `k + q`
     /// revisits frames `q − tol ..= q + tol` of the first traversal.
     pub fn aligned_loop(k: usize, tol: usize) -> GroundTruth {

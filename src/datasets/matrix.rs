@@ -272,6 +272,7 @@ pub(crate) struct NumberTable {
 /// line may be a header, every row must have the length of the first.
 pub(crate) fn read_number_table(path: &Path) -> Result<NumberTable> {
     let text = std::fs::read_to_string(path).map_err(|e| DatasetError::io(path, e))?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let mut table = NumberTable {
         rows: Vec::new(),
         lines: Vec::new(),

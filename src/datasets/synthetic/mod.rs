@@ -37,7 +37,7 @@ use texture::{place_components, twin_components, Component, Strip, StripGeometry
 /// Names of the place types, indexed by type label.
 pub const TYPE_NAMES: [&str; 4] = ["corridor", "office", "kitchen", "hall"];
 
-/// Parameters of the synthetic world; `Default` gives ~480 frames of 64×48.
+/// Parameters of the synthetic world; `Default` gives 500 frames of 64×48.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SyntheticConfig {
     /// Seed of every random choice; equal seeds give identical worlds.
