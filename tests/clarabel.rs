@@ -84,9 +84,11 @@ fn orthonormal_lasso_is_soft_thresholding_of_correlations() {
             assert_eq!(solution.status, Status::Solved);
             assert!(solution.e.is_empty());
             let mut expected_objective = 0.5 * dot(&b, &b);
+            let mut expected_active = 0;
             for (j, &xj) in solution.x.iter().enumerate() {
                 let c = dot(a.column(j), &b);
                 let expected = soft_threshold(c, lambda);
+                expected_active += usize::from(expected != 0.0);
                 assert!(
                     (xj - expected).abs() <= 1e-7,
                     "trial {trial} λ {lambda} x[{j}] = {xj}, soft threshold {expected}"
@@ -386,4 +388,36 @@ fn iteration_limit_is_reported_as_max_iterations() {
         .unwrap();
     assert_eq!(solution.status, Status::MaxIterations);
     assert_eq!(solution.steps, 2);
+}
+
+#[test]
+fn dictionaries_with_exact_zeros_are_solved_as_dense_ones() {
+    // The constraint matrix skips exact zeros; the answer must not depend on it.
+    let mut rng = StdRng::seed_from_u64(79);
+    let (n, m) = (30, 50);
+    let data: Vec<f64> = (0..n * m)
+        .map(|k| {
+            let v = normal(&mut rng);
+            // Keep at least the diagonal-ish entry so no column is all zero.
+            if k % n == (k / n) % n || rng.random::<f64>() < 0.3 {
+                v
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let a = Dictionary::from_col_major(n, m, &data, Normalization::Normalize).unwrap();
+    let b = unit(gaussian(&mut rng, n));
+    for identity in [true, false] {
+        let problem = Problem::lasso(&a, &b, 0.05)
+            .unwrap()
+            .with_identity(identity);
+        let solution = solve(&problem);
+        assert_eq!(solution.status, Status::Solved);
+        assert!(
+            solution.kkt_violation <= 1e-7,
+            "kkt {:e}",
+            solution.kkt_violation
+        );
+    }
 }
