@@ -103,6 +103,8 @@ fn orthonormal_lasso_is_soft_thresholding_of_correlations() {
                 "kkt {}",
                 solution.kkt_violation
             );
+            // The active count is the closed-form support, not every non-zero IPM entry.
+            assert_eq!(solution.active, expected_active, "trial {trial} λ {lambda}");
         }
     }
 }
