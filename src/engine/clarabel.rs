@@ -23,11 +23,13 @@ use ::clarabel::algebra::CscMatrix;
 use ::clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use std::time::Instant;
 
-/// Clarabel's reduced ("almost solved") tolerances are this multiple of the full ones.
+/// Clarabel's reduced ("almost solved") tolerances are this multiple of the full ones, and a
+/// stalled solve is retried once with every tolerance relaxed by it.
 ///
-/// A tight solve often stalls just short of 1e-10 (e.g. primal residual 2e-10 on an LP); with
-/// the reduced tolerances pinned to 100× the requested ones, `AlmostSolved` still means
-/// Clarabel-default accuracy (1e-8) and is reported as [`Status::Solved`].
+/// A tight solve often stalls just short of its tolerances (e.g. an LP whose primal residual
+/// stops at 2e-10); with the reduced tolerances pinned to 100× the requested ones (gap 1e-10,
+/// feasibility 1e-8 with the defaults) `AlmostSolved` is still accurate and is reported as
+/// [`Status::Solved`].
 pub const ALMOST_FACTOR: f64 = 100.0;
 
 /// Settings of the interior-point cross-check solver.
@@ -310,9 +312,12 @@ impl Solver for ClarabelSolver {
     /// Solves (4), (5) or (6); see the module docs for the exact conic forms.
     ///
     /// `objective` is recomputed from the returned α: `λ‖α‖₁ + ½‖b − Dα‖²` for the lasso,
-    /// `‖α‖₁` otherwise. For the lasso, `kkt_violation` comes from [`Certificate::lasso`] on α
-    /// restricted to its active support (each `|α_j|` above its dual slack). `duality_gap` is Clarabel's
-    /// absolute gap. The coefficients are returned as computed (`u − v`), tiny entries included.
+    /// `‖α‖₁` otherwise. `active` counts the atoms whose `|α_j|` exceeds their dual slack
+    /// (`λ − |D_jᵀr|` for the lasso, `1 − |D_jᵀy|` otherwise). For the lasso, `kkt_violation`
+    /// comes from [`Certificate::lasso`] on α restricted to that support. `duality_gap` is
+    /// Clarabel's absolute gap. The coefficients are returned as computed (`u − v`), tiny
+    /// off-support entries (≈ μ / slack) included. Infeasible problems return `α = 0`,
+    /// an infinite objective and no gap.
     fn solve(&mut self, problem: &Problem<'_>) -> Result<Solution> {
         self.settings.validate()?;
         let start = Instant::now();
