@@ -1,10 +1,13 @@
 //! Command-line front end: clap definitions and the thin glue from arguments to tasks. This is
 //! the only place that prints, owns progress bars and decides exit codes.
 
+mod solve;
+
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
-/// Sparse ℓ1 data association for robotics.
+/// Sparse ℓ1 data association for robotics: loop closure, place categorization and keyframe
+/// discovery from one lasso engine, on any descriptor, online.
 #[derive(Debug, Parser)]
 #[command(name = "l1place", version, about, long_about = None)]
 pub struct Cli {
@@ -15,18 +18,15 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Print the version of the engine.
-    Version,
+    /// Solve lasso / basis pursuit / BPDN for observations against a dictionary.
+    Solve(solve::SolveArgs),
 }
 
 /// Parses the command line, runs the subcommand, prints errors as one line.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
-    let outcome: anyhow::Result<()> = match cli.command {
-        Command::Version => {
-            println!("l1place {}", env!("CARGO_PKG_VERSION"));
-            Ok(())
-        }
+    let outcome = match cli.command {
+        Command::Solve(args) => solve::run(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

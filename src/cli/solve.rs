@@ -22,7 +22,7 @@ pub struct SolveArgs {
     #[arg(long)]
     obs: PathBuf,
     /// Lasso weight λ (> 0).
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     lambda: f64,
     /// Solve over D = A instead of D = [A I].
     #[arg(long)]
@@ -34,7 +34,7 @@ pub struct SolveArgs {
     #[arg(long, value_enum, default_value_t = ProblemKind::Lasso)]
     problem: ProblemKind,
     /// Residual bound ε for BPDN (≥ 0).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     epsilon: f64,
     /// Solver; auto = homotopy, or clarabel for basis pursuit.
     #[arg(long, value_enum, default_value_t = SolverKind::Auto)]
@@ -201,7 +201,9 @@ fn timed_solve(
     let mut times = Vec::with_capacity(repeat as usize);
     let mut last = None;
     for _ in 0..repeat {
-        let solution = solver.solve(problem).with_context(|| format!("{name} solver"))?;
+        let solution = solver
+            .solve(problem)
+            .with_context(|| format!("{name} solver"))?;
         times.push(solution.seconds);
         last = Some(solution);
     }
@@ -223,13 +225,12 @@ fn timed_solve(
 }
 
 fn difference(h: &Solution, c: &Solution) -> Difference {
-    let max_coefficient = h
-        .x
-        .iter()
-        .chain(&h.e)
-        .zip(c.x.iter().chain(&c.e))
-        .map(|(p, q)| (p - q).abs())
-        .fold(0.0, f64::max);
+    let max_coefficient =
+        h.x.iter()
+            .chain(&h.e)
+            .zip(c.x.iter().chain(&c.e))
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max);
     let objective = h.objective - c.objective;
     Difference {
         objective,
@@ -243,7 +244,11 @@ fn print_human(report: &SolveReport) {
         "{} atoms of length {}{}, {}",
         report.atoms,
         report.rows,
-        if report.identity { " plus identity" } else { "" },
+        if report.identity {
+            " plus identity"
+        } else {
+            ""
+        },
         report.formulation.name()
     );
     for observation in &report.reports {

@@ -25,7 +25,7 @@ pub type Result<T> = std::result::Result<T, DatasetError>;
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
     /// The operating system refused to read or write a path.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The path involved.
         path: PathBuf,

@@ -15,7 +15,7 @@ pub mod clarabel;
 pub mod dictionary;
 pub mod homotopy;
 
-pub use self::clarabel::ClarabelSolver;
+pub use self::clarabel::{ClarabelSettings, ClarabelSolver};
 pub use certificate::Certificate;
 pub use dictionary::{Dictionary, Normalization};
 pub use homotopy::{Atom, Homotopy, HomotopySettings, WarmStart};
