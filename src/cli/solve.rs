@@ -7,10 +7,12 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use l1place::datasets::matrix::{read_matrix, Orientation};
 use l1place::engine::{
-    ClarabelSolver, Dictionary, Formulation, Homotopy, Normalization, Problem, Solution, Solver,
+    certificate::correlate, ClarabelSolver, Dictionary, Formulation, Homotopy, Normalization,
+    Problem, Solution, Solver,
 };
 use serde::Serialize;
 use std::path::PathBuf;
+use std::time::Instant;
 
 /// Arguments of `l1place solve`.
 #[derive(Debug, Args)]
@@ -110,6 +112,8 @@ struct SolveReport {
     identity: bool,
     formulation: Formulation,
     repeat: u32,
+    /// Median time of one dense product `Aᵀv` (the homotopy's per-step floor), seconds.
+    product_seconds: f64,
     reports: Vec<ObservationReport>,
 }
 
@@ -173,6 +177,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
             difference,
         });
     }
+    let product_seconds = time_product(&dictionary, args.repeat.max(5));
     let report = SolveReport {
         dictionary: args.dict,
         observations: args.obs,
@@ -181,6 +186,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
         identity: !args.no_identity,
         formulation,
         repeat: args.repeat,
+        product_seconds,
         reports,
     };
     if args.json {
@@ -224,6 +230,22 @@ fn timed_solve(
     })
 }
 
+/// Median over `repeat` runs of one product `Aᵀv` with a unit v.
+fn time_product(dictionary: &Dictionary, repeat: u32) -> f64 {
+    let n = dictionary.rows();
+    let v = vec![1.0 / (n.max(1) as f64).sqrt(); n];
+    let mut out = vec![0.0; dictionary.cols()];
+    let mut times: Vec<f64> = (0..repeat)
+        .map(|_| {
+            let started = Instant::now();
+            correlate(dictionary, &v, &mut out);
+            started.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
 fn difference(h: &Solution, c: &Solution) -> Difference {
     let max_coefficient =
         h.x.iter()
@@ -250,6 +272,10 @@ fn print_human(report: &SolveReport) {
             ""
         },
         report.formulation.name()
+    );
+    println!(
+        "one dense product Aᵀv: {:.3} ms (the per-step floor)",
+        report.product_seconds * 1e3
     );
     for observation in &report.reports {
         for r in &observation.results {
