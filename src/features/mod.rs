@@ -1,4 +1,26 @@
 //! Image → unit-norm descriptor. This is the only module that uses the `image` crate.
+//!
+//! A descriptor `d = f(I) / ‖f(I)‖₂` of a grey image `I` is one of: an area-averaged
+//! thumbnail with zero mean (optionally patch-normalised), a HOG over 8×8 cells and 2×2-cell
+//! L2-Hys blocks, or the 512-value Oliva–Torralba GIST; [`DescriptorSpec`] names them with the
+//! strings `thumb:8x6`, `thumb:8x6:patch3`, `hog:64x48`, `gist` (and `file` for descriptors
+//! read from a matrix). [`load_grey`] decodes png/jpeg/bmp/pnm files, [`describe`] computes one
+//! descriptor and [`Extractor::describe_paths`] decodes and describes many files in parallel.
+
+mod decode;
+mod error;
+mod extractor;
+mod gist;
+mod hog;
+mod resize;
+mod spec;
+mod thumb;
+
+pub use decode::{load_grey, load_grey_u8_raw};
+pub use error::{FeatureError, Result};
+pub use extractor::{describe, DescribedFrames, Extractor};
+pub use gist::{GistExtractor, GIST_SIZE};
+pub use spec::{DescriptorSpec, GIST_DIM, MAX_SIDE};
 
 /// A grey image with `f32` intensities in `[0, 1]`, row-major.
 #[derive(Debug, Clone, PartialEq)]
@@ -21,8 +43,62 @@ impl GreyImage {
         }
     }
 
+    /// An image from row-major pixels; errors if the length is not `width * height`.
+    pub fn from_pixels(width: usize, height: usize, pixels: Vec<f32>) -> Result<Self> {
+        let image = GreyImage {
+            width,
+            height,
+            pixels,
+        };
+        image.validate()?;
+        Ok(image)
+    }
+
+    /// An image whose pixel `(x, y)` is `f(x, y)`.
+    pub fn from_fn(width: usize, height: usize, mut f: impl FnMut(usize, usize) -> f32) -> Self {
+        let mut pixels = Vec::with_capacity(width * height);
+        for y in 0..height {
+            for x in 0..width {
+                pixels.push(f(x, y));
+            }
+        }
+        GreyImage {
+            width,
+            height,
+            pixels,
+        }
+    }
+
     /// Intensity at column `x`, row `y`.
     pub fn get(&self, x: usize, y: usize) -> f32 {
         self.pixels[y * self.width + x]
+    }
+
+    /// Checks size (at least 2×2), buffer length and that every pixel is finite.
+    pub fn validate(&self) -> Result<()> {
+        if self.pixels.len() != self.width * self.height {
+            return Err(FeatureError::BufferSizeMismatch {
+                width: self.width,
+                height: self.height,
+                found: self.pixels.len(),
+            });
+        }
+        if self.width < 2 || self.height < 2 {
+            return Err(FeatureError::ImageTooSmall {
+                width: self.width,
+                height: self.height,
+                min_width: 2,
+                min_height: 2,
+            });
+        }
+        if let Some((index, &value)) = self
+            .pixels
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+        {
+            return Err(FeatureError::NonFinitePixel { index, value });
+        }
+        Ok(())
     }
 }

@@ -1,0 +1,275 @@
+//! GIST descriptor (Oliva & Torralba 2001), following the reference `LMgist.m` with
+//! `imageSize = 128`, `orientationsPerScale = [8 8 8 8]`, `numberBlocks = 4`,
+//! `fc_prefilt = 4` and `boundaryExtension = 32`:
+//!
+//! 1. area-average the image to 128×128 (aspect ratio not kept), rescale to `[0, 255]`;
+//! 2. prefilter: `I ← log(1 + I)`, symmetric padding by 5, whitening `I ← I − L(I)` with the
+//!    Gaussian low-pass `L` of transfer function `exp(−(f_x² + f_y²)/s²)`, `s = 4/√ln 2`
+//!    cycles/image (so the image is multiplied by the high-pass `1 − exp(−f²/s²)`), then local
+//!    contrast normalisation `I ← I / (0.2 + √|L(I²)|)`, cropped back to 128×128;
+//! 3. symmetric padding by 32 to 192×192 and one forward FFT; for each of the 32 Gabor
+//!    transfer functions of `createGabor([8 8 8 8], 192)`,
+//!    `G(f, θ) = exp(−10·a·(|f|/(n·b) − 1)² − 2·c·π·θ_r²)` with `a = 0.35`,
+//!    `b = 0.3/1.85^scale`, `c = 16·8²/32² = 1`, `θ_r = θ + π·o/8` wrapped to `[−π, π]`,
+//!    the magnitude `|IFFT(FFT(I)·G)|` cropped to 128×128 and averaged over 4×4 blocks;
+//! 4. concatenation (filter-major, blocks column-major as in the reference) into 512 values,
+//!    scaled to unit ℓ2 norm.
+//!
+//! 2-D FFTs are row FFTs, a transpose, row FFTs, a transpose, with `rustfft` plans made once
+//! in [`GistExtractor::new`]; the filter bank is precomputed there too and shared across
+//! threads by reference.
+
+use std::f64::consts::PI;
+use std::sync::{Arc, OnceLock};
+
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftPlanner};
+
+use super::resize::resize_area;
+use super::{FeatureError, GreyImage, Result};
+
+/// Side of the resized image.
+pub const GIST_SIZE: usize = 128;
+const PREFILTER_PAD: usize = 5;
+const BOUNDARY: usize = 32;
+const BLOCKS: usize = 4;
+const ORIENTATIONS: usize = 8;
+const SCALES: usize = 4;
+const FC_PREFILT: f64 = 4.0;
+
+type C64 = Complex<f64>;
+
+/// A square 2-D FFT of side `n` (forward and unnormalised-then-scaled inverse).
+struct Fft2 {
+    n: usize,
+    forward: Arc<dyn Fft<f64>>,
+    inverse: Arc<dyn Fft<f64>>,
+}
+
+impl Fft2 {
+    fn new(planner: &mut FftPlanner<f64>, n: usize) -> Self {
+        Fft2 {
+            n,
+            forward: planner.plan_fft_forward(n),
+            inverse: planner.plan_fft_inverse(n),
+        }
+    }
+
+    fn scratch(&self) -> Vec<C64> {
+        let len = self
+            .forward
+            .get_inplace_scratch_len()
+            .max(self.inverse.get_inplace_scratch_len());
+        vec![C64::default(); len]
+    }
+
+    fn run(&self, fft: &dyn Fft<f64>, buf: &mut [C64], scratch: &mut [C64]) {
+        fft.process_with_scratch(buf, scratch);
+        transpose(buf, self.n);
+        fft.process_with_scratch(buf, scratch);
+        transpose(buf, self.n);
+    }
+
+    fn forward(&self, buf: &mut [C64], scratch: &mut [C64]) {
+        self.run(&*self.forward, buf, scratch);
+    }
+
+    /// Inverse FFT including the `1/n²` factor (MATLAB's `ifft2`).
+    fn inverse(&self, buf: &mut [C64], scratch: &mut [C64]) {
+        self.run(&*self.inverse, buf, scratch);
+        let s = 1.0 / (self.n * self.n) as f64;
+        buf.iter_mut().for_each(|v| *v *= s);
+    }
+}
+
+fn transpose(buf: &mut [C64], n: usize) {
+    for i in 0..n {
+        for j in i + 1..n {
+            buf.swap(i * n + j, j * n + i);
+        }
+    }
+}
+
+/// Signed frequency of FFT index `k` of `n` (the `fftshift` of `-n/2..n/2-1`).
+fn freq(k: usize, n: usize) -> f64 {
+    if k < n / 2 {
+        k as f64
+    } else {
+        k as f64 - n as f64
+    }
+}
+
+/// MATLAB `padarray(img, [p p], 'symmetric')` of a square `n×n` image.
+fn pad_symmetric(img: &[f64], n: usize, p: usize) -> Vec<C64> {
+    let m = n + 2 * p;
+    let src = |i: usize| -> usize {
+        let i = i as isize - p as isize;
+        let n = n as isize;
+        let j = if i < 0 {
+            -i - 1
+        } else if i >= n {
+            2 * n - i - 1
+        } else {
+            i
+        };
+        j.clamp(0, n - 1) as usize
+    };
+    let mut out = Vec::with_capacity(m * m);
+    for y in 0..m {
+        let sy = src(y);
+        for x in 0..m {
+            out.push(C64::new(img[sy * n + src(x)], 0.0));
+        }
+    }
+    out
+}
+
+/// Precomputed FFT plans and filters for GIST; build once, share by reference.
+pub struct GistExtractor {
+    pre: Fft2,
+    /// Gaussian low-pass of the prefilter, `(128 + 10)²` values in FFT order.
+    lowpass: Vec<f64>,
+    gabor_fft: Fft2,
+    /// 32 Gabor transfer functions, each `192²` values in FFT order.
+    gabor: Vec<Vec<f64>>,
+}
+
+impl std::fmt::Debug for GistExtractor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GistExtractor")
+            .field("filters", &self.gabor.len())
+            .finish()
+    }
+}
+
+impl Default for GistExtractor {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl GistExtractor {
+    /// Plans the FFTs and builds the prefilter and the 4×8 Gabor bank.
+    pub fn new() -> Self {
+        let mut planner = FftPlanner::new();
+        let np = GIST_SIZE + 2 * PREFILTER_PAD; // even
+        let s1 = FC_PREFILT / 2f64.ln().sqrt();
+        let lowpass = (0..np * np)
+            .map(|i| {
+                let (fy, fx) = (freq(i / np, np), freq(i % np, np));
+                (-(fx * fx + fy * fy) / (s1 * s1)).exp()
+            })
+            .collect();
+        let ng = GIST_SIZE + 2 * BOUNDARY;
+        let mut gabor = Vec::with_capacity(SCALES * ORIENTATIONS);
+        for scale in 0..SCALES {
+            for o in 0..ORIENTATIONS {
+                let a = 0.35;
+                let b = 0.3 / 1.85f64.powi(scale as i32);
+                let c = 16.0 * (ORIENTATIONS * ORIENTATIONS) as f64 / (32.0 * 32.0);
+                let angle = PI / ORIENTATIONS as f64 * o as f64;
+                let g = (0..ng * ng)
+                    .map(|i| {
+                        let (fy, fx) = (freq(i / ng, ng), freq(i % ng, ng));
+                        let fr = (fx * fx + fy * fy).sqrt();
+                        let mut tr = fy.atan2(fx) + angle;
+                        if tr < -PI {
+                            tr += 2.0 * PI;
+                        } else if tr > PI {
+                            tr -= 2.0 * PI;
+                        }
+                        (-10.0 * a * (fr / ng as f64 / b - 1.0).powi(2) - 2.0 * c * PI * tr * tr)
+                            .exp()
+                    })
+                    .collect();
+                gabor.push(g);
+            }
+        }
+        GistExtractor {
+            pre: Fft2::new(&mut planner, np),
+            lowpass,
+            gabor_fft: Fft2::new(&mut planner, ng),
+            gabor,
+        }
+    }
+
+    /// A process-wide extractor, built on first use.
+    pub fn shared() -> &'static GistExtractor {
+        static SHARED: OnceLock<GistExtractor> = OnceLock::new();
+        SHARED.get_or_init(GistExtractor::new)
+    }
+
+    /// Whitening and local contrast normalisation of a 128×128 image in `[0, 255]`.
+    fn prefilter(&self, img: &[f64]) -> Vec<f64> {
+        let n = GIST_SIZE;
+        let np = self.pre.n;
+        let logged: Vec<f64> = img.iter().map(|v| (v + 1.0).ln()).collect();
+        let padded = pad_symmetric(&logged, n, PREFILTER_PAD);
+        let mut scratch = self.pre.scratch();
+        let mut spec = padded.clone();
+        self.pre.forward(&mut spec, &mut scratch);
+        spec.iter_mut()
+            .zip(&self.lowpass)
+            .for_each(|(v, g)| *v *= *g);
+        self.pre.inverse(&mut spec, &mut scratch);
+        let white: Vec<f64> = padded.iter().zip(&spec).map(|(p, l)| p.re - l.re).collect();
+        let mut sq: Vec<C64> = white.iter().map(|v| C64::new(v * v, 0.0)).collect();
+        self.pre.forward(&mut sq, &mut scratch);
+        sq.iter_mut().zip(&self.lowpass).for_each(|(v, g)| *v *= *g);
+        self.pre.inverse(&mut sq, &mut scratch);
+        let mut out = Vec::with_capacity(n * n);
+        for y in PREFILTER_PAD..PREFILTER_PAD + n {
+            for x in PREFILTER_PAD..PREFILTER_PAD + n {
+                let i = y * np + x;
+                out.push(white[i] / (0.2 + sq[i].norm().sqrt()));
+            }
+        }
+        out
+    }
+
+    /// The 512-value GIST descriptor of `image` (unit ℓ2 norm).
+    pub fn describe(&self, image: &GreyImage) -> Result<Vec<f64>> {
+        let n = GIST_SIZE;
+        let mut img = resize_area(image, n, n);
+        let (lo, hi) = img
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        if !(hi - lo > 1e-9) {
+            return Err(FeatureError::ConstantImage);
+        }
+        img.iter_mut().for_each(|v| *v = 255.0 * (*v - lo) / (hi - lo));
+        let filtered = self.prefilter(&img);
+        let ng = self.gabor_fft.n;
+        let mut spectrum = pad_symmetric(&filtered, n, BOUNDARY);
+        let mut scratch = self.gabor_fft.scratch();
+        self.gabor_fft.forward(&mut spectrum, &mut scratch);
+        let block = n / BLOCKS;
+        let mut out = Vec::with_capacity(self.gabor.len() * BLOCKS * BLOCKS);
+        let mut buf = vec![C64::default(); ng * ng];
+        for g in &self.gabor {
+            buf.iter_mut()
+                .zip(&spectrum)
+                .zip(g)
+                .for_each(|((b, s), g)| *b = s * *g);
+            self.gabor_fft.inverse(&mut buf, &mut scratch);
+            let mut sums = [0.0f64; BLOCKS * BLOCKS];
+            for y in 0..n {
+                let row = &buf[(y + BOUNDARY) * ng + BOUNDARY..(y + BOUNDARY) * ng + BOUNDARY + n];
+                for (x, v) in row.iter().enumerate() {
+                    // Column-major block index, as MATLAB's reshape.
+                    sums[(y / block) + BLOCKS * (x / block)] += v.norm();
+                }
+            }
+            let area = (block * block) as f64;
+            out.extend(sums.iter().map(|s| s / area));
+        }
+        let norm = out.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if !(norm > 0.0 && norm.is_finite()) {
+            return Err(FeatureError::ConstantImage);
+        }
+        out.iter_mut().for_each(|x| *x /= norm);
+        Ok(out)
+    }
+}
