@@ -65,16 +65,15 @@ impl Extractor {
     /// Validates `spec` and precomputes what it needs; `file` is an `InvalidSpec` error.
     pub fn new(spec: DescriptorSpec) -> Result<Self> {
         spec.validate()?;
-        let gist = match spec {
-            DescriptorSpec::Gist => Some(GistExtractor::new()),
-            DescriptorSpec::File => {
-                return Err(FeatureError::InvalidSpec(
+        let gist =
+            match spec {
+                DescriptorSpec::Gist => Some(GistExtractor::new()),
+                DescriptorSpec::File => return Err(FeatureError::InvalidSpec(
                     "file: descriptors are read from a feature matrix, not computed from images"
                         .into(),
-                ))
-            }
-            _ => None,
-        };
+                )),
+                _ => None,
+            };
         Ok(Extractor { spec, gist })
     }
 

@@ -239,7 +239,8 @@ impl GistExtractor {
         if !(hi - lo > 1e-9) {
             return Err(FeatureError::ConstantImage);
         }
-        img.iter_mut().for_each(|v| *v = 255.0 * (*v - lo) / (hi - lo));
+        img.iter_mut()
+            .for_each(|v| *v = 255.0 * (*v - lo) / (hi - lo));
         let filtered = self.prefilter(&img);
         let ng = self.gabor_fft.n;
         let mut spectrum = pad_symmetric(&filtered, n, BOUNDARY);

@@ -91,11 +91,7 @@ impl GreyImage {
                 min_height: 2,
             });
         }
-        if let Some((index, &value)) = self
-            .pixels
-            .iter()
-            .enumerate()
-            .find(|(_, v)| !v.is_finite())
+        if let Some((index, &value)) = self.pixels.iter().enumerate().find(|(_, v)| !v.is_finite())
         {
             return Err(FeatureError::NonFinitePixel { index, value });
         }

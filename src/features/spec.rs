@@ -95,7 +95,9 @@ impl DescriptorSpec {
             DescriptorSpec::Hog { width, height } => {
                 let ok = |s: usize| (16..=MAX_SIDE).contains(&s) && s % 8 == 0;
                 if !ok(width) || !ok(height) {
-                    return bad(format!("HOG sides must be multiples of 8 in 16..={MAX_SIDE}"));
+                    return bad(format!(
+                        "HOG sides must be multiples of 8 in 16..={MAX_SIDE}"
+                    ));
                 }
                 Ok(())
             }
