@@ -236,7 +236,7 @@ impl GistExtractor {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
                 (lo.min(v), hi.max(v))
             });
-        if !(hi - lo > 1e-9) {
+        if hi - lo <= 1e-9 || !(hi - lo).is_finite() {
             return Err(FeatureError::ConstantImage);
         }
         img.iter_mut()
