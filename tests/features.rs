@@ -456,3 +456,17 @@ fn real_corridor_frame_gives_finite_unit_descriptors() {
         assert_unit(&d, s);
     }
 }
+
+#[test]
+fn real_corridor_ground_truth_matrix_reads_exactly() {
+    let Some(root) = common::dataset("rtabmap-corridor") else {
+        return;
+    };
+    let (width, height, values) = load_grey_u8_raw(&root.join("ground_truth.bmp")).unwrap();
+    assert_eq!((width, height), (84, 84));
+    assert!(values.iter().all(|&v| v == 0 || v == 255));
+    assert_eq!(values.iter().filter(|&&v| v != 0).count(), 228);
+    // Row 41 (0-based 40) revisits images 1, 2, 3 (0-based 0, 1, 2).
+    let row: Vec<usize> = (0..84).filter(|&j| values[40 * 84 + j] != 0).collect();
+    assert_eq!(row, vec![0, 1, 2]);
+}

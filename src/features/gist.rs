@@ -80,12 +80,33 @@ impl Fft2 {
         let s = 1.0 / (self.n * self.n) as f64;
         buf.iter_mut().for_each(|v| *v *= s);
     }
+
+    /// Unnormalised inverse FFT, exact only on the rows and columns `crop`, left
+    /// *transposed*: afterwards `buf[x * n + y]` holds the value at row `y`, column `x`.
+    fn inverse_cropped_transposed(
+        &self,
+        buf: &mut [C64],
+        scratch: &mut [C64],
+        crop: std::ops::Range<usize>,
+    ) {
+        let n = self.n;
+        self.inverse.process_with_scratch(buf, scratch);
+        transpose(buf, n);
+        self.inverse
+            .process_with_scratch(&mut buf[crop.start * n..crop.end * n], scratch);
+    }
 }
 
+/// In-place transpose of a square `n×n` matrix, in cache-sized tiles.
 fn transpose(buf: &mut [C64], n: usize) {
-    for i in 0..n {
-        for j in i + 1..n {
-            buf.swap(i * n + j, j * n + i);
+    const TILE: usize = 16;
+    for i0 in (0..n).step_by(TILE) {
+        for j0 in (i0..n).step_by(TILE) {
+            for i in i0..(i0 + TILE).min(n) {
+                for j in j0.max(i + 1)..(j0 + TILE).min(n) {
+                    buf.swap(i * n + j, j * n + i);
+                }
+            }
         }
     }
 }
@@ -221,7 +242,7 @@ impl GistExtractor {
         for y in PREFILTER_PAD..PREFILTER_PAD + n {
             for x in PREFILTER_PAD..PREFILTER_PAD + n {
                 let i = y * np + x;
-                out.push(white[i] / (0.2 + sq[i].norm().sqrt()));
+                out.push(white[i] / (0.2 + sq[i].norm_sqr().sqrt().sqrt()));
             }
         }
         out
@@ -254,16 +275,21 @@ impl GistExtractor {
                 .zip(&spectrum)
                 .zip(g)
                 .for_each(|((b, s), g)| *b = s * *g);
-            self.gabor_fft.inverse(&mut buf, &mut scratch);
+            self.gabor_fft.inverse_cropped_transposed(
+                &mut buf,
+                &mut scratch,
+                BOUNDARY..BOUNDARY + n,
+            );
             let mut sums = [0.0f64; BLOCKS * BLOCKS];
-            for y in 0..n {
-                let row = &buf[(y + BOUNDARY) * ng + BOUNDARY..(y + BOUNDARY) * ng + BOUNDARY + n];
-                for (x, v) in row.iter().enumerate() {
+            for x in 0..n {
+                let col = &buf[(x + BOUNDARY) * ng + BOUNDARY..(x + BOUNDARY) * ng + BOUNDARY + n];
+                for (y, v) in col.iter().enumerate() {
                     // Column-major block index, as MATLAB's reshape.
-                    sums[(y / block) + BLOCKS * (x / block)] += v.norm();
+                    sums[(y / block) + BLOCKS * (x / block)] += v.norm_sqr().sqrt();
                 }
             }
-            let area = (block * block) as f64;
+            // The inverse above leaves out MATLAB's 1/n² factor.
+            let area = (block * block) as f64 * (ng * ng) as f64;
             out.extend(sums.iter().map(|s| s / area));
         }
         let norm = out.iter().map(|x| x * x).sum::<f64>().sqrt();
