@@ -417,6 +417,15 @@ fn describe_paths_keeps_order_skips_or_fails_on_the_first_bad_frame() {
         let direct = extractor.describe(&load_grey(path).unwrap()).unwrap();
         assert_eq!(*d, direct);
     }
+    // The same result on a single thread.
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let single = one
+        .install(|| extractor.describe_paths(&paths, false, &|_| {}))
+        .unwrap();
+    assert_eq!(single, frames);
 
     // Two bad frames: a corrupt file at 3 and a constant image at 7.
     std::fs::write(&paths[3], b"not an image").unwrap();
