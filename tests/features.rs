@@ -223,6 +223,32 @@ fn gist_has_512_values_and_is_bit_identical_across_calls_and_threads() {
     assert!(cosine(&first, &other) < 0.999);
 }
 
+/// GIST energy per orientation, summed over the 4 scales and 16 blocks.
+fn gist_orientation_energy(d: &[f64]) -> [f64; 8] {
+    let mut sums = [0.0; 8];
+    for (i, v) in d.iter().enumerate() {
+        sums[(i / 16) % 8] += v;
+    }
+    sums
+}
+
+#[test]
+fn gist_energy_goes_to_the_orientation_of_the_stripes() {
+    let vertical = GreyImage::from_fn(128, 128, |x, _| {
+        0.5 + 0.4 * (x as f32 * std::f32::consts::TAU / 8.0).sin()
+    });
+    let gist = spec("gist");
+    for (image, expected) in [(rotate90(&vertical), 4), (vertical, 0)] {
+        let energy = gist_orientation_energy(&describe(&gist, &image).unwrap());
+        let best = (0..8)
+            .max_by(|&a, &b| energy[a].total_cmp(&energy[b]))
+            .unwrap();
+        assert_eq!(best, expected, "{energy:?}");
+        let total: f64 = energy.iter().sum();
+        assert!(energy[expected] > 0.5 * total, "{energy:?}");
+    }
+}
+
 #[test]
 fn spec_strings_round_trip_and_garbage_is_rejected() {
     for s in ALL

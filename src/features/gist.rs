@@ -300,3 +300,56 @@ impl GistExtractor {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn naive_dft2(x: &[C64], n: usize, sign: f64) -> Vec<C64> {
+        let mut out = vec![C64::default(); n * n];
+        for (k, o) in out.iter_mut().enumerate() {
+            let (ky, kx) = (k / n, k % n);
+            for (j, v) in x.iter().enumerate() {
+                let (y, xx) = (j / n, j % n);
+                let phase = sign * 2.0 * PI * ((ky * y + kx * xx) as f64) / n as f64;
+                *o += v * C64::from_polar(1.0, phase);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn fft2_matches_the_naive_dft_and_the_cropped_inverse_matches_the_full_one() {
+        let n = 12;
+        let mut planner = FftPlanner::new();
+        let fft = Fft2::new(&mut planner, n);
+        let x: Vec<C64> = (0..n * n)
+            .map(|i| C64::new((i as f64 * 0.37).sin(), (i as f64 * 0.11).cos()))
+            .collect();
+        let mut scratch = fft.scratch();
+        let mut f = x.clone();
+        fft.forward(&mut f, &mut scratch);
+        let expected = naive_dft2(&x, n, -1.0);
+        assert!(f.iter().zip(&expected).all(|(a, b)| (a - b).norm() < 1e-9));
+        let mut back = f.clone();
+        fft.inverse(&mut back, &mut scratch);
+        assert!(back.iter().zip(&x).all(|(a, b)| (a - b).norm() < 1e-12));
+        let mut cropped = f.clone();
+        fft.inverse_cropped_transposed(&mut cropped, &mut scratch, 3..9);
+        for y in 3..9 {
+            for xx in 3..9 {
+                let v = cropped[xx * n + y] / (n * n) as f64;
+                assert!((v - x[y * n + xx]).norm() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn symmetric_padding_mirrors_including_the_edge_pixel() {
+        // MATLAB padarray([a b c], 2, 'symmetric') = [b a a b c c b].
+        let img: Vec<f64> = (0..9).map(f64::from).collect();
+        let p = pad_symmetric(&img, 3, 2);
+        let first_row: Vec<f64> = p[2 * 7..3 * 7].iter().map(|c| c.re).collect();
+        assert_eq!(first_row, vec![1.0, 0.0, 0.0, 1.0, 2.0, 2.0, 1.0]);
+    }
+}
