@@ -33,17 +33,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         first.height,
         rayon::current_num_threads()
     );
-    let start = Instant::now();
-    let decoded: usize = paths
-        .par_iter()
-        .map(|p| load_grey(p).map(|i| i.pixels.len()).unwrap_or(0))
-        .sum();
-    let secs = start.elapsed().as_secs_f64();
-    println!(
-        "{:<22} {:>9.1} fps ({decoded} pixels)",
-        "decode only",
-        paths.len() as f64 / secs
-    );
+    // Twice: the first pass also warms the file cache.
+    for pass in ["decode only (cold)", "decode only (warm)"] {
+        let start = Instant::now();
+        let decoded: usize = paths
+            .par_iter()
+            .map(|p| load_grey(p).map(|i| i.pixels.len()).unwrap_or(0))
+            .sum();
+        let secs = start.elapsed().as_secs_f64();
+        println!(
+            "{pass:<22} {:>9.1} fps  ({decoded} pixels)",
+            paths.len() as f64 / secs
+        );
+    }
     for spec in ["thumb:8x6", "thumb:32x24:patch5", "hog:64x48", "gist"] {
         let spec: DescriptorSpec = spec.parse()?;
         let extractor = Extractor::new(spec)?;
