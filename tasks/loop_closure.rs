@@ -12,6 +12,8 @@
 //! mass outside the neighbourhood; and the product of neighbourhood mass and `(1 − ‖e‖₁/‖α‖₁)`.
 //! The nearest-neighbour baseline ([`Method::Nn`]) scores by cosine similarity instead.
 
+use crate::datasets::GroundTruth;
+use crate::eval::{pr_curve, recall_at_n, Detection, LoopMetrics, PrPoint};
 use crate::engine::{
     certificate::correlate, Dictionary, EngineError, Homotopy, Normalization, Problem, Solver,
     Status,
@@ -417,4 +419,58 @@ fn top_by<K: PartialOrd>(len: usize, k: usize, key: impl Fn(usize) -> K) -> Vec<
     order.truncate(keep);
     order.sort_by(cmp);
     order
+}
+
+/// Detections of a run scored against ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoopEvaluation {
+    /// The summary numbers at τ.
+    #[serde(flatten)]
+    pub metrics: LoopMetrics,
+    /// Recall@5 over the ranked candidates.
+    pub recall_at_5: f64,
+    /// Recall@10 over the ranked candidates.
+    pub recall_at_10: f64,
+    /// The precision–recall curve.
+    #[serde(skip)]
+    pub pr: Vec<PrPoint>,
+    /// One detection per frame that had a hypothesis.
+    #[serde(skip)]
+    pub detections: Vec<Detection>,
+}
+
+/// Scores `records` against `truth` (already restricted to candidates outside the window)
+/// with the records' own scores and acceptance threshold τ.
+pub fn evaluate(records: &[LoopRecord], truth: &GroundTruth, tau: f64) -> LoopEvaluation {
+    evaluate_with(records, truth, tau, |r| r.score)
+}
+
+/// As [`evaluate`], with the score of each record given by `score`.
+pub fn evaluate_with(
+    records: &[LoopRecord],
+    truth: &GroundTruth,
+    tau: f64,
+    score: impl Fn(&LoopRecord) -> f64,
+) -> LoopEvaluation {
+    let detections: Vec<Detection> = records
+        .iter()
+        .filter(|r| r.frame < truth.frames)
+        .map(|r| Detection {
+            query: r.frame,
+            hypothesis: r.hypothesis,
+            score: score(r),
+            correct: r.hypothesis.is_some_and(|h| truth.is_match(r.frame, h)),
+        })
+        .collect();
+    let positives = truth.frames_with_match();
+    let ranked: Vec<Vec<usize>> = records.iter().map(|r| r.candidates.clone()).collect();
+    let frames: Vec<usize> = records.iter().map(|r| r.frame).collect();
+    let is_match = |q: usize, c: usize| frames[q] < truth.frames && truth.is_match(frames[q], c);
+    LoopEvaluation {
+        metrics: LoopMetrics::from_detections(records.len(), positives, &detections, tau),
+        recall_at_5: recall_at_n(&ranked, is_match, positives, 5),
+        recall_at_10: recall_at_n(&ranked, is_match, positives, 10),
+        pr: pr_curve(&detections, positives),
+        detections,
+    }
 }

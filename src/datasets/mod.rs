@@ -4,6 +4,7 @@
 //! categorization ([`labels`]) and the built-in synthetic world with exact ground truth
 //! ([`synthetic`]). Every failure is a [`DatasetError`] that names the file and the problem.
 
+pub mod frames;
 pub mod ground_truth;
 pub mod labels;
 pub mod matrix;
@@ -12,6 +13,7 @@ pub mod synthetic;
 
 use std::path::{Path, PathBuf};
 
+pub use frames::{load_frames, Frames, FramesError};
 pub use ground_truth::{GroundTruth, GroundTruthSpec, Setting};
 pub use labels::{labelled_folders, LabelledSet};
 pub use matrix::{read_matrix, write_csv, write_npy, FeatureMatrix, Orientation};

@@ -1,0 +1,167 @@
+//! From a [`Source`] and a descriptor spec to the descriptors a task consumes: one unit-norm
+//! vector per frame, with the frame names and, for the synthetic world, its poses, exact
+//! ground truth and place labels. Images are decoded and described in parallel; feature
+//! matrices are read as they are (`--descriptor file`), one row per frame.
+
+use super::{read_matrix, DatasetError, Orientation, Source, SyntheticConfig, SyntheticWorld};
+use crate::features::{DescriptorSpec, Extractor, FeatureError};
+use rayon::prelude::*;
+use std::path::PathBuf;
+
+/// Errors while turning a source into descriptors.
+#[derive(Debug, thiserror::Error)]
+pub enum FramesError {
+    /// A reader failed.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// Decoding or describing failed.
+    #[error(transparent)]
+    Feature(#[from] FeatureError),
+    /// `--descriptor file` needs a matrix source, and a matrix source needs `file`.
+    #[error("descriptor {spec} does not fit source {source_kind}: {reason}")]
+    SpecMismatch {
+        /// The spec given.
+        spec: String,
+        /// What the source was.
+        source_kind: &'static str,
+        /// What to do instead.
+        reason: &'static str,
+    },
+    /// A source that yields no frames.
+    #[error("the source holds no frames")]
+    Empty,
+}
+
+/// Descriptors of a sequence of frames, in playing order.
+#[derive(Debug, Clone)]
+pub struct Frames {
+    /// The spec that produced them.
+    pub spec: DescriptorSpec,
+    /// Descriptor length.
+    pub dimension: usize,
+    /// One unit-norm descriptor per frame.
+    pub descriptors: Vec<Vec<f64>>,
+    /// A name per frame: the file path, or `synthetic:k` / `matrix:k`.
+    pub names: Vec<String>,
+    /// Frames left out by `skip_unreadable`, with the reason.
+    pub skipped: Vec<(PathBuf, String)>,
+    /// The synthetic world, when the source was `synthetic`.
+    pub world: Option<SyntheticWorld>,
+}
+
+impl Frames {
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.descriptors.len()
+    }
+
+    /// Whether there are no frames.
+    pub fn is_empty(&self) -> bool {
+        self.descriptors.is_empty()
+    }
+}
+
+/// Loads and describes the frames of `source`. `progress(done, total)` is called from worker
+/// threads as frames finish (the CLI draws a bar; the library never prints).
+pub fn load_frames(
+    source: &Source,
+    spec: DescriptorSpec,
+    synthetic: &SyntheticConfig,
+    skip_unreadable: bool,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Frames, FramesError> {
+    let frames = match source {
+        Source::Matrix(path) => {
+            if spec != DescriptorSpec::File {
+                return Err(FramesError::SpecMismatch {
+                    spec: spec.to_string(),
+                    source_kind: "a feature matrix",
+                    reason: "use --descriptor file with a .npy/.csv source",
+                });
+            }
+            let matrix = read_matrix(path, Orientation::RowPerFrame)?;
+            let mut descriptors = Vec::with_capacity(matrix.cols);
+            for k in 0..matrix.cols {
+                descriptors.push(unit(matrix.column(k)).ok_or_else(|| {
+                    DatasetError::InvalidSpec {
+                        spec: path.display().to_string(),
+                        reason: format!("frame {k} has a zero-norm descriptor"),
+                    }
+                })?);
+            }
+            Frames {
+                spec,
+                dimension: matrix.rows,
+                names: (0..matrix.cols).map(|k| format!("matrix:{k}")).collect(),
+                descriptors,
+                skipped: Vec::new(),
+                world: None,
+            }
+        }
+        Source::Images(paths) => {
+            let extractor = Extractor::new(reject_file(spec, "images")?)?;
+            let total = paths.len();
+            let described =
+                extractor.describe_paths(paths, skip_unreadable, &|done| progress(done, total))?;
+            Frames {
+                spec,
+                dimension: extractor.dim(),
+                names: described
+                    .paths
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect(),
+                descriptors: described.descriptors,
+                skipped: described.skipped,
+                world: None,
+            }
+        }
+        Source::Synthetic => {
+            let extractor = Extractor::new(reject_file(spec, "the synthetic world")?)?;
+            let world = super::generate(synthetic);
+            let total = world.frames.len();
+            let done = std::sync::atomic::AtomicUsize::new(0);
+            let descriptors = world
+                .frames
+                .par_iter()
+                .map(|image| {
+                    let d = extractor.describe(image);
+                    progress(
+                        done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
+                        total,
+                    );
+                    d
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Frames {
+                spec,
+                dimension: extractor.dim(),
+                names: (0..total).map(|k| format!("synthetic:{k}")).collect(),
+                descriptors,
+                skipped: Vec::new(),
+                world: Some(world),
+            }
+        }
+    };
+    if frames.is_empty() {
+        return Err(FramesError::Empty);
+    }
+    Ok(frames)
+}
+
+fn reject_file(spec: DescriptorSpec, source_kind: &'static str) -> Result<DescriptorSpec, FramesError> {
+    if spec == DescriptorSpec::File {
+        return Err(FramesError::SpecMismatch {
+            spec: spec.to_string(),
+            source_kind,
+            reason: "`file` reads descriptors from a .npy/.csv source; pick thumb/hog/gist",
+        });
+    }
+    Ok(spec)
+}
+
+/// `v/‖v‖₂`, or `None` for a zero vector.
+fn unit(v: &[f64]) -> Option<Vec<f64>> {
+    let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    (norm > 0.0 && norm.is_finite()).then(|| v.iter().map(|x| x / norm).collect())
+}
