@@ -253,10 +253,12 @@ class Peer:
 
 
 def repeats_for(seconds, budget):
-    """How many timed repeats fit in `budget` seconds per observation kind (5 observations)."""
+    """How many timed repeats fit in `budget` seconds per observation kind (5 observations);
+    at least 3 for solves under a second, so every median is over more than one run."""
     if seconds <= 0:
         return MAX_REPEAT
-    return max(1, min(MAX_REPEAT, int(budget / (OBS_PER_KIND * seconds))))
+    least = 3 if seconds < 1.0 else 1
+    return max(least, min(MAX_REPEAT, int(budget / (OBS_PER_KIND * seconds))))
 
 
 def run_peer(np, peer: Peer, obs, budget):
@@ -366,8 +368,16 @@ def machine_info(np, binary):
         "cpu": cpu,
         "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "versions": versions,
+        "loadavg_at_start": _loadavg(),
         "env": {k: os.environ.get(k) for k in (*THREAD_VARS, "OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")},
     }
+
+
+def _loadavg():
+    try:
+        return Path("/proc/loadavg").read_text().split()[:3]
+    except OSError:
+        return None
 
 
 def blas_info(spams_ok):
@@ -400,15 +410,20 @@ def fmt_ratio(r):
 
 
 def main():
+    global PEER_TIMEOUT
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="n ∈ {48, 256}, m ∈ {500, 2000}, shorter budgets")
     ap.add_argument("--out", type=Path, default=HERE / "out", help="output folder (default benches/out)")
     ap.add_argument("--binary", type=Path, default=ROOT / "target" / "release" / "l1place",
                     help="l1place binary (default target/release/l1place; build it with cargo build --release)")
     ap.add_argument("--cells", help="comma-separated NxM cells instead of the default set, e.g. 960x8000")
+    ap.add_argument("--peer-timeout", type=float, default=PEER_TIMEOUT,
+                    help=f"seconds one SPAMS/sklearn solve may take before it is recorded as not finished "
+                         f"(default {PEER_TIMEOUT:.0f})")
     ap.add_argument("--no-spams", action="store_true", help="skip SPAMS")
     ap.add_argument("--no-sklearn", action="store_true", help="skip scikit-learn")
     args = ap.parse_args()
+    PEER_TIMEOUT = args.peer_timeout
 
     import multiprocessing as mp
 
@@ -437,7 +452,7 @@ def main():
     cells = QUICK_CELLS if args.quick else FULL_CELLS
     if args.cells:
         cells = [tuple(int(v) for v in c.lower().split("x")) for c in args.cells.split(",")]
-    budget = 1.0 if args.quick else 4.0  # seconds of timed repeats per solver, cell and kind
+    budget = 1.0 if args.quick else 6.0  # seconds of timed repeats per solver, cell and kind
     ctx = mp.get_context("spawn")
     rows = []
     started = time.perf_counter()
@@ -488,15 +503,20 @@ def main():
                               for i, r in enumerate(pr["per_obs"])]
                 argmax[name] = [int(np.argmax(np.abs(r["alpha"][:m]))) if np.any(r["alpha"][:m]) else None
                                 for r in pr["per_obs"]]
-            worst = 0.0
+            # Relative gap of each solver to the best objective of the three, worst over observations.
+            gaps = {s: 0.0 for s in objs}
             for i in range(OBS_PER_KIND):
-                vals = [objs[s][i] for s in objs if i < len(objs[s])]
-                best = min(vals)
-                worst = max(worst, max((v - best) / abs(best) for v in vals))
+                vals = {s: objs[s][i] for s in objs if i < len(objs[s])}
+                best = min(vals.values())
+                for s, val in vals.items():
+                    gaps[s] = max(gaps[s], (val - best) / abs(best))
+            worst = max(gaps.values())
+            worst_solver = max(gaps, key=gaps.get)
             planted = {}
             if kind == "revisit":
                 for s, am in argmax.items():
-                    planted[s] = f"{sum(1 for i, j in enumerate(am) if j == cell['planted'][i])}/{len(am)}"
+                    if am:
+                        planted[s] = f"{sum(1 for i, j in enumerate(am) if j == cell['planted'][i])}/{len(am)}"
             l1_med = statistics.median(s["median_seconds"] for s in l1)
             steps_med = statistics.median(s["steps"] for s in l1)
             floor_med = statistics.median((s["steps"] + 1) * per_step for s in l1)
@@ -517,6 +537,8 @@ def main():
                 "ratio_floor": l1_med / floor_med,
                 "objectives": {s: v for s, v in objs.items()},
                 "worst_rel_objective_diff": worst,
+                "worst_rel_objective_diff_solver": worst_solver,
+                "rel_objective_gap_to_best": gaps,
                 "objectives_agree": worst <= 1e-6,
                 "argmax": argmax,
                 "planted_columns": cell["planted"] if kind == "revisit" else None,
@@ -537,7 +559,7 @@ def main():
                     entry["error"] = pr["error"]
                 if pr["dnf"]:
                     entry["seconds"] = None
-                    entry["note"] = f"did not finish within {PEER_TIMEOUT:.0f} s"
+                    entry["note"] = f"did not finish within {PEER_TIMEOUT:g} s"
                     row[f"ratio_{name}"] = None
                 else:
                     entry["seconds"] = statistics.median(entry["per_obs_seconds"])
@@ -576,7 +598,7 @@ def render(info, rows, floor_source, spams_note, total, quick):
         f"{lib['num_threads']} thread{'s' if lib['num_threads'] != 1 else ''}, "
         f"{Path(lib['filepath']).parent.parent.name if lib['filepath'] else '?'})"
         for lib in info["blas"])
-    env = ", ".join(f"{k}={val}" for k, val in info["env"].items() if val is not None)
+    env = ", ".join(f"{k}={'(unset)' if val is None else val}" for k, val in info["env"].items())
     floor_label = ("l1place's own timing of one Aᵀv (`product_seconds` in the JSON)"
                    if floor_source == "l1place" else
                    "**numpy gemv floor**: one Aᵀv timed with numpy, single-threaded, in this run "
@@ -585,7 +607,8 @@ def render(info, rows, floor_source, spams_note, total, quick):
         "# l1place vs SPAMS vs scikit-learn (lasso, D = [A I], λ = 0.05)",
         "",
         f"- machine: {info['cpu']}, nproc {info['nproc']}; {info['date']}{' (--quick)' if quick else ''}; "
-        f"run took {total:.0f} s",
+        f"run took {total:.0f} s; load average at start {' '.join(info['loadavg_at_start'] or ['?'])}, "
+        f"at end {' '.join(_loadavg() or ['?'])}",
         f"- versions: l1place {v.get('l1place') or '?'} ({v.get('l1place_git') or '?'}), python {v['python']}, "
         f"numpy {v['numpy']}, scikit-learn {v['scikit-learn']}, spams-bin {v.get('spams-bin') or 'not installed'}",
         f"- BLAS (threadpoolctl): {blas}",
@@ -613,15 +636,24 @@ def render(info, rows, floor_source, spams_note, total, quick):
             if p.get("skipped"):
                 return "skipped"
             if p["dnf"]:
-                return f"did not finish within {PEER_TIMEOUT:.0f} s"
+                return f"did not finish within {PEER_TIMEOUT:g} s"
             return fmt_ms(p["seconds"])
 
         if r["kind"] == "revisit":
             counts = [r["planted_argmax"].get(s, "—").split("/")[0] for s in ("l1place", "spams", "sklearn")]
             planted = "/".join(counts) + f" of {OBS_PER_KIND}"
+            partial = [s for s in ("spams", "sklearn") if s in r["planted_argmax"]
+                       and not r["planted_argmax"][s].endswith(f"/{OBS_PER_KIND}")]
+            if partial:
+                planted += " (" + ", ".join(f"{s} {r['planted_argmax'][s]}" for s in partial) + ")"
         else:
             planted = "—"
-        agree = f"{'yes' if r['objectives_agree'] else 'no'} ({r['worst_rel_objective_diff']:.1e})"
+        agree = f"{'yes' if r['objectives_agree'] else 'no'} ({r['worst_rel_objective_diff']:.1e}"
+        if r["worst_rel_objective_diff"] > 1e-12:
+            agree += f" {r['worst_rel_objective_diff_solver']}"
+            if r["worst_rel_objective_diff_solver"] != "l1place":
+                agree += f"; l1place {r['rel_objective_gap_to_best']['l1place']:.0e}"
+        agree += ")"
         lines.append(
             f"| {r['n']} | {r['m']} | {r['kind']} | {r['l1place']['steps']:g} | {fmt_ms(r['l1place']['seconds'])} "
             f"| {fmt_ms(r['floor']['seconds'])} | {fmt_ratio(r['ratio_floor'])} | {peer_ms('spams')} "
@@ -635,7 +667,9 @@ def render(info, rows, floor_source, spams_note, total, quick):
         if r["ratio_sklearn"] is not None and r["ratio_sklearn"] > 0.1:
             misses.append(f"l1place/sklearn {r['ratio_sklearn']:.2f} > 0.1")
         if not r["objectives_agree"]:
-            misses.append(f"objectives differ by {r['worst_rel_objective_diff']:.1e}")
+            misses.append(f"objectives differ by {r['worst_rel_objective_diff']:.1e} "
+                          f"({r['worst_rel_objective_diff_solver']} is furthest from the best; l1place "
+                          f"{r['rel_objective_gap_to_best']['l1place']:.1e})")
         if misses:
             notes.append(f"- n={r['n']} m={r['m']} {r['kind']}: " + "; ".join(misses))
     lines += ["", "Targets: l1place ≤ 3× floor, ≤ 0.5× SPAMS, ≤ 0.1× scikit-learn. Cells missing a target:"]

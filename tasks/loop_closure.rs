@@ -1,23 +1,29 @@
-//! Online loop-closure detection (Latif et al., RSS 2014).
+//! Online loop-closure detection (Latif et al., RSS 2014) with a sequence-aware confidence.
 //!
 //! Frame i is described by a unit vector b. The dictionary A holds every earlier frame j with
 //! `i − j > W` (the temporal window W keeps the frames just seen out). Solve the lasso (6) over
-//! `D = [A I]`, normalise `α̂ = α/‖α‖₂`, take the hypothesis `j* = argmax_j |x̂_j|` and a
-//! confidence score; accept when the score ≥ τ. Then the frame waits W frames and joins A. The
-//! dictionary and the solver's workspaces persist across frames.
+//! `D = [A I]` and normalise `α̂ = α/‖α‖₂`. Each frame leaves *evidence* `v_i(j)` for every
+//! candidate j: for the ℓ1 method `v_i(j) = |x̂_j|·(1 − ‖e‖₁/‖α‖₁)` — the coefficient, discounted
+//! by the share of b that nothing in the map explains; for the nearest-neighbour baseline
+//! `v_i(j) = max(0, bᵀa_j)`. Confidence measures ([`Score`]):
 //!
-//! Confidence measures ([`Score`]), all computed for every frame so they can be compared on one
-//! run: the paper's `|x̂_j*|`; the neighbourhood mass `Σ_{|j−j*|≤r} |x̂_j|` (a revisit spreads
-//! over consecutive frames); the distinctiveness `1 − s₂/s₁` of that mass against the best
-//! mass outside the neighbourhood; and the product of neighbourhood mass and `(1 − ‖e‖₁/‖α‖₁)`.
-//! The nearest-neighbour baseline ([`Method::Nn`]) scores by cosine similarity instead.
+//! * `coefficient`: the paper's `max_j |x̂_j|` (cosine for the baseline);
+//! * `explained`: `max_j v_i(j)`;
+//! * `sequence` (default): a revisit is a run of frames, so the evidence of the last K frames
+//!   is summed along the diagonal through (i, j), forwards or backwards, allowing one frame of
+//!   slack: `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ k + d)`.
+//!
+//! The hypothesis is the candidate with the best score and is accepted when the score ≥ τ.
+//! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005) this lifts recall at 100 %
+//! precision from 0.25 (`coefficient`) to 0.73; see the README. The dictionary, the solver
+//! workspaces and the evidence history persist across frames.
 
 use crate::datasets::GroundTruth;
-use crate::eval::{pr_curve, recall_at_n, Detection, LoopMetrics, PrPoint};
 use crate::engine::{
     certificate::correlate, Dictionary, EngineError, Homotopy, Normalization, Problem, Solver,
     Status,
 };
+use crate::eval::{pr_curve, recall_at_n, Detection, LoopMetrics, PrPoint};
 use serde::Serialize;
 use std::collections::VecDeque;
 
@@ -31,32 +37,28 @@ pub enum Method {
     Nn,
 }
 
-/// Confidence measure of an ℓ1 hypothesis.
+/// Confidence measure of a hypothesis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Score {
-    /// `|x̂_j*|`, the paper's score.
+    /// `max_j |x̂_j|`, the paper's score (cosine similarity for the baseline).
     Coefficient,
-    /// `Σ |x̂_j|` over the temporal neighbourhood of j*.
-    Neighbourhood,
-    /// `1 − s₂/s₁`: neighbourhood mass against the best mass outside it.
-    Distinct,
-    /// Neighbourhood mass times `1 − ‖e‖₁/‖α‖₁`.
+    /// `max_j |x̂_j|·(1 − innovation share)`.
     Explained,
+    /// Evidence summed along the diagonal over the last K frames.
+    Sequence,
 }
 
-/// The values of every confidence measure for one frame.
+/// The values of every confidence measure for one frame, each at its own best candidate.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Scores {
-    /// `|x̂_j*|`.
+    /// `max_j |x̂_j|` (cosine for the baseline).
     pub coefficient: f64,
-    /// Neighbourhood mass.
-    pub neighbourhood: f64,
-    /// Distinctiveness against the runner-up.
-    pub distinct: f64,
-    /// Neighbourhood mass times the explained share.
+    /// `max_j v_i(j)`.
     pub explained: f64,
-    /// Cosine similarity of b with the hypothesis frame.
+    /// `max_j S(i, j)`.
+    pub sequence: f64,
+    /// Cosine similarity of b with the chosen hypothesis.
     pub cosine: f64,
 }
 
@@ -65,9 +67,8 @@ impl Scores {
     pub fn get(&self, score: Score) -> f64 {
         match score {
             Score::Coefficient => self.coefficient,
-            Score::Neighbourhood => self.neighbourhood,
-            Score::Distinct => self.distinct,
             Score::Explained => self.explained,
+            Score::Sequence => self.sequence,
         }
     }
 }
@@ -121,10 +122,10 @@ pub struct LoopSettings {
     pub tau: f64,
     /// Temporal window W: frame j is a candidate for frame i only when `i − j > W`.
     pub window: usize,
-    /// Confidence measure for the ℓ1 method.
+    /// Confidence measure.
     pub score: Score,
-    /// Radius r of the temporal neighbourhood used by the neighbourhood scores.
-    pub neighbourhood: usize,
+    /// Frames K summed by the sequence score.
+    pub sequence: usize,
     /// Number of ranked candidates kept per frame (for Recall@N).
     pub keep_candidates: usize,
     /// |x̂_j| above which a coefficient is recorded for the sparsity-pattern plot.
@@ -135,11 +136,11 @@ impl Default for LoopSettings {
     fn default() -> Self {
         LoopSettings {
             method: Method::L1,
-            lambda: 0.05,
-            tau: 0.5,
+            lambda: 0.005,
+            tau: 0.3,
             window: 10,
-            score: Score::Neighbourhood,
-            neighbourhood: 2,
+            score: Score::Sequence,
+            sequence: 5,
             keep_candidates: 10,
             pattern_threshold: 0.1,
         }
@@ -154,6 +155,13 @@ impl LoopSettings {
         }
         if !(self.lambda.is_finite() && self.lambda > 0.0) {
             return Err(LoopError::InvalidLambda(self.lambda));
+        }
+        if self.sequence == 0 {
+            return Err(LoopError::InvalidSetting {
+                name: "sequence",
+                value: "0".into(),
+                reason: "the sequence score needs at least one frame",
+            });
         }
         if !(0.0..=1.0).contains(&self.pattern_threshold) {
             return Err(LoopError::InvalidSetting {
@@ -207,6 +215,8 @@ pub struct LoopDetector {
     solver: Homotopy,
     frames: usize,
     similarity: Vec<f64>,
+    /// Evidence `v_i(·)` of the last K frames, newest last, indexed by column.
+    history: VecDeque<Vec<f64>>,
 }
 
 impl LoopDetector {
@@ -221,6 +231,7 @@ impl LoopDetector {
             solver: Homotopy::default(),
             frames: 0,
             similarity: Vec::new(),
+            history: VecDeque::new(),
         })
     }
 
@@ -243,10 +254,7 @@ impl LoopDetector {
     pub fn process(&mut self, descriptor: &[f64]) -> Result<LoopRecord, LoopError> {
         let frame = self.frames;
         let unit = self.unit_descriptor(frame, descriptor)?;
-        let record = match self.settings.method {
-            Method::L1 => self.solve_l1(frame, &unit)?,
-            Method::Nn => self.nearest_neighbour(frame, &unit),
-        };
+        let record = self.query(frame, &unit)?;
         self.pending.push_back(unit);
         while self.pending.len() > self.settings.window {
             if let Some(oldest) = self.pending.pop_front() {
@@ -257,6 +265,63 @@ impl LoopDetector {
         }
         self.frames += 1;
         Ok(record)
+    }
+
+    /// Adds a frame straight to the dictionary (a reference map), bypassing the window.
+    pub fn insert_reference(&mut self, descriptor: &[f64]) -> Result<(), LoopError> {
+        let frame = self.dictionary.cols();
+        let unit = self.unit_descriptor(frame, descriptor)?;
+        self.dictionary
+            .push(&unit)
+            .map_err(|source| LoopError::BadDescriptor { frame, source })?;
+        Ok(())
+    }
+
+    /// Scores one frame against the current dictionary without adding it to the map.
+    pub fn locate(&mut self, descriptor: &[f64]) -> Result<LoopRecord, LoopError> {
+        let frame = self.frames;
+        let unit = self.unit_descriptor(frame, descriptor)?;
+        let record = self.query(frame, &unit)?;
+        self.frames += 1;
+        Ok(record)
+    }
+
+    /// Solves (or matches) one unit descriptor and scores its candidates.
+    fn query(&mut self, frame: usize, b: &[f64]) -> Result<LoopRecord, LoopError> {
+        let mut record = self.empty_record(frame);
+        let mut evidence = self.history_slot();
+        if !self.dictionary.is_empty() {
+            let started = std::time::Instant::now();
+            self.cosines(b);
+            match self.settings.method {
+                Method::L1 => self.solve_l1(b, &mut record, &mut evidence)?,
+                Method::Nn => {
+                    evidence.extend(self.similarity.iter().map(|c| c.max(0.0)));
+                    record.scores.coefficient = evidence.iter().copied().fold(0.0, f64::max);
+                    record.scores.explained = record.scores.coefficient;
+                    record.solve_seconds = started.elapsed().as_secs_f64();
+                }
+            }
+        }
+        self.history.push_back(evidence);
+        while self.history.len() > self.settings.sequence {
+            self.history.pop_front();
+        }
+        if !self.dictionary.is_empty() {
+            self.choose_hypothesis(&mut record);
+        }
+        Ok(record)
+    }
+
+    /// A cleared evidence vector, reusing the oldest history slot when it is about to retire.
+    fn history_slot(&mut self) -> Vec<f64> {
+        let mut slot = if self.history.len() >= self.settings.sequence {
+            self.history.pop_front().unwrap_or_default()
+        } else {
+            Vec::new()
+        };
+        slot.clear();
+        slot
     }
 
     fn unit_descriptor(&self, frame: usize, descriptor: &[f64]) -> Result<Vec<f64>, LoopError> {
@@ -302,108 +367,96 @@ impl LoopDetector {
         }
     }
 
-    fn nearest_neighbour(&mut self, frame: usize, b: &[f64]) -> LoopRecord {
-        let started = std::time::Instant::now();
-        let mut record = self.empty_record(frame);
-        if self.dictionary.is_empty() {
-            return record;
-        }
-        self.cosines(b);
-        let similarity = &self.similarity;
-        let ranked = top_by(similarity.len(), self.settings.keep_candidates, |j| {
-            similarity[j]
-        });
-        let best = ranked[0];
-        let cosine = self.similarity[best];
-        record.hypothesis = Some(self.first_frame + best);
-        record.scores.cosine = cosine;
-        record.score = cosine.max(0.0);
-        record.accepted = record.score >= self.settings.tau;
-        record.candidates = ranked.iter().map(|j| self.first_frame + j).collect();
-        record.solve_seconds = started.elapsed().as_secs_f64();
-        record
-    }
-
-    fn solve_l1(&mut self, frame: usize, b: &[f64]) -> Result<LoopRecord, LoopError> {
-        let mut record = self.empty_record(frame);
-        if self.dictionary.is_empty() {
-            return Ok(record);
-        }
+    fn solve_l1(
+        &mut self,
+        b: &[f64],
+        record: &mut LoopRecord,
+        evidence: &mut Vec<f64>,
+    ) -> Result<(), LoopError> {
+        let frame = record.frame;
         let problem = Problem::lasso(&self.dictionary, b, self.settings.lambda)
             .map_err(|source| LoopError::BadDescriptor { frame, source })?;
         let solution = self
             .solver
             .solve(&problem)
             .map_err(|source| LoopError::BadDescriptor { frame, source })?;
-        let x_hat = solution.x_hat();
-        let magnitude: Vec<f64> = x_hat.iter().map(|v| v.abs()).collect();
-        let (best, coefficient) =
-            magnitude.iter().enumerate().fold(
-                (0, 0.0),
-                |acc, (j, &v)| if v > acc.1 { (j, v) } else { acc },
-            );
+        let norm = solution.l2_norm();
+        let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
         record.innovation_share = solution.innovation_share();
         record.steps = solution.steps;
         record.status = solution.status;
         record.solve_seconds = solution.seconds;
-        record.pattern = magnitude
+        let explained = 1.0 - record.innovation_share;
+        evidence.extend(solution.x.iter().map(|x| x.abs() * scale * explained));
+        record.scores.coefficient = solution
+            .x
+            .iter()
+            .map(|x| x.abs() * scale)
+            .fold(0.0, f64::max);
+        record.scores.explained = evidence.iter().copied().fold(0.0, f64::max);
+        record.pattern = solution
+            .x
             .iter()
             .enumerate()
-            .filter(|(_, v)| **v > self.settings.pattern_threshold)
-            .map(|(j, v)| (self.first_frame + j, *v))
+            .filter(|(_, x)| x.abs() * scale > self.settings.pattern_threshold)
+            .map(|(j, x)| (self.first_frame + j, x.abs() * scale))
             .collect();
-        // Rank by |x̂|, then by cosine similarity for the atoms the lasso left at zero.
-        self.cosines(b);
-        let similarity = &self.similarity;
-        let order = top_by(magnitude.len(), self.settings.keep_candidates, |j| {
-            (magnitude[j], similarity[j])
-        });
-        let best = if coefficient > 0.0 { best } else { order[0] };
-        record.candidates = order.iter().map(|j| self.first_frame + j).collect();
-        record.hypothesis = Some(self.first_frame + best);
-        let radius = self.settings.neighbourhood;
-        let near = |j: usize| j.abs_diff(best) <= radius;
-        let neighbourhood: f64 = magnitude
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| near(*j))
-            .map(|(_, v)| v)
-            .sum();
-        let runner_up = best_window_mass(&magnitude, radius, near);
-        let distinct = if neighbourhood > 0.0 {
-            1.0 - runner_up / neighbourhood
-        } else {
-            0.0
-        };
-        record.scores = Scores {
-            coefficient,
-            neighbourhood: neighbourhood.min(1.0),
-            distinct: distinct.clamp(0.0, 1.0),
-            explained: (neighbourhood * (1.0 - record.innovation_share)).clamp(0.0, 1.0),
-            cosine: self.similarity[best],
-        };
-        record.score = record.scores.get(self.settings.score);
-        record.accepted = record.score >= self.settings.tau;
-        Ok(record)
+        Ok(())
     }
-}
 
-/// Largest mass of a window of radius r whose centre is outside the excluded set.
-fn best_window_mass(magnitude: &[f64], radius: usize, excluded: impl Fn(usize) -> bool) -> f64 {
-    let mut best = 0.0f64;
-    for (centre, &value) in magnitude.iter().enumerate() {
-        if value == 0.0 || excluded(centre) {
-            continue;
+    /// Sequence score `S(i, j)` of candidate column j from the evidence history.
+    fn sequence_score(&self, j: usize) -> f64 {
+        let newest = self.history.len() - 1;
+        let k_max = self.settings.sequence;
+        let mut best = 0.0f64;
+        for direction in [1i64, -1] {
+            let mut total = 0.0;
+            for (k, evidence) in self.history.iter().rev().enumerate() {
+                let centre = j as i64 - direction * k as i64;
+                let around = (centre - 1).max(0)..=(centre + 1);
+                total += around
+                    .filter_map(|c| evidence.get(c as usize))
+                    .copied()
+                    .fold(0.0, f64::max);
+                if k == newest {
+                    break;
+                }
+            }
+            best = best.max(total / k_max as f64);
         }
-        let lo = centre.saturating_sub(radius);
-        let hi = (centre + radius + 1).min(magnitude.len());
-        let mass: f64 = (lo..hi)
-            .filter(|j| !excluded(*j))
-            .map(|j| magnitude[j])
-            .sum();
-        best = best.max(mass);
+        best
     }
-    best
+
+    /// Picks the hypothesis and ranked candidates for the configured score.
+    fn choose_hypothesis(&self, record: &mut LoopRecord) {
+        let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
+        let candidates: Vec<usize> = (0..current.len()).filter(|&j| current[j] > 0.0).collect();
+        let sequence: Vec<f64> = candidates.iter().map(|&j| self.sequence_score(j)).collect();
+        record.scores.sequence = sequence.iter().copied().fold(0.0, f64::max);
+        let mut key = vec![0.0; self.dictionary.cols()];
+        match self.settings.score {
+            Score::Sequence => {
+                for (&j, &s) in candidates.iter().zip(&sequence) {
+                    key[j] = s;
+                }
+            }
+            Score::Coefficient | Score::Explained => {
+                for &j in &candidates {
+                    key[j] = current[j];
+                }
+            }
+        }
+        let similarity = &self.similarity;
+        let order = top_by(key.len(), self.settings.keep_candidates, |j| {
+            (key[j], similarity[j])
+        });
+        let best = order[0];
+        record.hypothesis = Some(self.first_frame + best);
+        record.candidates = order.iter().map(|j| self.first_frame + j).collect();
+        record.scores.cosine = similarity[best];
+        record.score = record.scores.get(self.settings.score);
+        record.accepted = record.hypothesis.is_some() && record.score >= self.settings.tau;
+    }
 }
 
 /// Indices `0..len` of the `k` largest keys, best first (`len > 0`).

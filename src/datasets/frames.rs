@@ -149,7 +149,10 @@ pub fn load_frames(
     Ok(frames)
 }
 
-fn reject_file(spec: DescriptorSpec, source_kind: &'static str) -> Result<DescriptorSpec, FramesError> {
+fn reject_file(
+    spec: DescriptorSpec,
+    source_kind: &'static str,
+) -> Result<DescriptorSpec, FramesError> {
     if spec == DescriptorSpec::File {
         return Err(FramesError::SpecMismatch {
             spec: spec.to_string(),
