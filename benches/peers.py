@@ -60,9 +60,9 @@ FULL_CELLS = [(n, m) for n in (48, 256, 960) for m in (500, 2000, 8000)]
 QUICK_CELLS = [(n, m) for n in (48, 256) for m in (500, 2000)]
 KINDS = ("revisit", "new_place")
 MAX_REPEAT = 21
-# lars_path's default max_iter=500 would end long paths (n = 960 new places) before α_min; a
-# larger cap changes nothing for paths that reach α_min first. Set to 500 for the literal default.
-SKLEARN_MAX_ITER = 100_000
+# lars_path is called with its default max_iter (500); a path that needs more iterations ends
+# before α_min, which the table flags (the paths here take at most ~200).
+SKLEARN_DEFAULT_MAX_ITER = 500
 
 
 # --------------------------------------------------------------------------------------------
@@ -182,7 +182,7 @@ def worker_main(conn, dict_path, peer):
 
         def solve(b):
             _, _, coefs, n_iter = lars_path(
-                d, b, alpha_min=LAMBDA / n, method="lasso", max_iter=SKLEARN_MAX_ITER, return_n_iter=True
+                d, b, alpha_min=LAMBDA / n, method="lasso", return_n_iter=True
             )
             return coefs[:, -1].copy(), int(n_iter)
 
@@ -663,9 +663,13 @@ def render(info, rows, floor_source, spams_note, total, quick):
         if r["ratio_floor"] > 3:
             misses.append(f"l1place/floor {r['ratio_floor']:.2f} > 3")
         if r["ratio_spams"] is not None and r["ratio_spams"] > 0.5:
-            misses.append(f"l1place/SPAMS {r['ratio_spams']:.2f} > 0.5")
+            misses.append(f"l1place/SPAMS {r['ratio_spams']:.2f} > 0.5 "
+                          f"(SPAMS itself at {r['spams']['seconds'] / r['floor']['seconds']:.2f}× the floor)")
         if r["ratio_sklearn"] is not None and r["ratio_sklearn"] > 0.1:
-            misses.append(f"l1place/sklearn {r['ratio_sklearn']:.2f} > 0.1")
+            misses.append(f"l1place/sklearn {r['ratio_sklearn']:.2f} > 0.1 "
+                          f"(sklearn itself at {r['sklearn']['seconds'] / r['floor']['seconds']:.2f}× the floor)")
+        if max((i or 0) for i in r["sklearn"].get("n_iter", [0])) >= SKLEARN_DEFAULT_MAX_ITER:
+            misses.append(f"sklearn reached its default max_iter={SKLEARN_DEFAULT_MAX_ITER} before alpha_min")
         if not r["objectives_agree"]:
             misses.append(f"objectives differ by {r['worst_rel_objective_diff']:.1e} "
                           f"({r['worst_rel_objective_diff_solver']} is furthest from the best; l1place "

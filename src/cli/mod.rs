@@ -1,6 +1,8 @@
 //! Command-line front end: clap definitions and the thin glue from arguments to tasks. This is
 //! the only place that prints, owns progress bars and decides exit codes.
 
+mod common;
+mod loops;
 mod solve;
 
 use clap::{Parser, Subcommand};
@@ -20,6 +22,10 @@ pub struct Cli {
 enum Command {
     /// Solve lasso / basis pursuit / BPDN for observations against a dictionary.
     Solve(solve::SolveArgs),
+    /// Online loop-closure detection over the frames of SOURCE... played in order.
+    Loops(loops::LoopsArgs),
+    /// Place recognition of a query traversal against a fixed reference map.
+    Match(loops::MatchArgs),
 }
 
 /// Parses the command line, runs the subcommand, prints errors as one line.
@@ -27,6 +33,8 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
         Command::Solve(args) => solve::run(args),
+        Command::Loops(args) => loops::run_loops(args),
+        Command::Match(args) => loops::run_match(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,134 @@
+//! Pieces shared by the subcommands: descriptor and output arguments, progress bars, loading
+//! frames with a bar, the run folder, and atomic JSON output.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use l1place::datasets::{load_frames, parse_sources, Frames, Source, SyntheticConfig};
+use l1place::features::DescriptorSpec;
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+/// How frames become descriptors.
+#[derive(Debug, Clone, Args)]
+pub struct DescriptorArgs {
+    /// Descriptor: thumb:WxH[:patchK], hog:WxH, gist, or file (SOURCE is a .npy/.csv matrix,
+    /// one row per frame).
+    #[arg(long, default_value = "hog:64x48")]
+    pub descriptor: DescriptorSpec,
+    /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
+    #[arg(long)]
+    pub skip_unreadable: bool,
+    /// Seed of the built-in synthetic world (SOURCE = synthetic).
+    #[arg(long, default_value_t = SyntheticConfig::default().seed)]
+    pub seed: u64,
+}
+
+/// Where results go.
+#[derive(Debug, Clone, Args)]
+pub struct OutputArgs {
+    /// Output folder for summary.json, CSVs and plots (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the summary JSON on stdout instead of the human summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl OutputArgs {
+    /// The output folder, created if needed.
+    pub fn folder(&self, command: &str) -> Result<PathBuf> {
+        let folder = match &self.out {
+            Some(path) => path.clone(),
+            None => {
+                let stamp = SystemTime::now()
+                    .duration_since(UNIX_EPOCH)
+                    .map(|d| d.as_millis())
+                    .unwrap_or(0);
+                PathBuf::from("runs").join(format!("{command}-{stamp}"))
+            }
+        };
+        std::fs::create_dir_all(&folder)
+            .with_context(|| format!("cannot create output folder {}", folder.display()))?;
+        Ok(folder)
+    }
+}
+
+/// A progress bar on stderr for `total` items; hidden when stderr is not a terminal.
+pub fn progress_bar(total: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(total as u64);
+    let style =
+        ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} ({per_sec}, eta {eta})")
+            .map(|s| s.progress_chars("=> "))
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar.set_message(what.to_string());
+    bar
+}
+
+/// Frames loaded from the command line's sources, with how long description took.
+pub struct Loaded {
+    /// The descriptors and their provenance.
+    pub frames: Frames,
+    /// The sources as given.
+    pub sources: Vec<String>,
+    /// Wall time of reading and describing, seconds.
+    pub describe_seconds: f64,
+}
+
+/// Parses `sources` (minus `exclude`), decodes and describes them with a progress bar.
+pub fn load(sources: &[String], exclude: &[PathBuf], args: &DescriptorArgs) -> Result<Loaded> {
+    let source: Source = parse_sources(sources)?.excluding(exclude);
+    let synthetic = SyntheticConfig {
+        seed: args.seed,
+        ..SyntheticConfig::default()
+    };
+    let started = Instant::now();
+    let bar = progress_bar(0, "describe");
+    let frames = load_frames(
+        &source,
+        args.descriptor,
+        &synthetic,
+        args.skip_unreadable,
+        &|done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+    )
+    .with_context(|| format!("reading {}", sources.join(" ")))?;
+    bar.finish_and_clear();
+    for (path, reason) in &frames.skipped {
+        eprintln!("warning: skipped {}: {reason}", path.display());
+    }
+    Ok(Loaded {
+        frames,
+        sources: sources.to_vec(),
+        describe_seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Writes `value` as pretty JSON to `path` atomically.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    l1place::atomic::write(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Prints `text` on stdout; a closed pipe (e.g. `| head`) ends the program quietly.
+pub fn emit(text: &str) {
+    let mut out = std::io::stdout().lock();
+    if writeln!(out, "{text}").and_then(|_| out.flush()).is_err() {
+        std::process::exit(0);
+    }
+}
+
+/// Skipped files as `[path, reason]` pairs for summaries.
+pub fn skipped_list(frames: &Frames) -> Vec<(String, String)> {
+    frames
+        .skipped
+        .iter()
+        .map(|(p, r)| (p.display().to_string(), r.clone()))
+        .collect()
+}

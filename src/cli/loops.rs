@@ -1,0 +1,562 @@
+//! `l1place loops` and `l1place match`: online loop closure over a played sequence, and place
+//! recognition of queries against a fixed reference map. Both run the ℓ1 method, the cosine
+//! nearest-neighbour baseline, or both through the same pipeline, then write summary.json,
+//! detections.csv, pr.csv and the plots into the output folder.
+
+use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use l1place::datasets::{GroundTruth, GroundTruthSpec};
+use l1place::eval::{csv::write_csv, plots, PrPoint};
+use l1place::tasks::loop_closure::{
+    evaluate, LoopDetector, LoopEvaluation, LoopRecord, LoopSettings, Method, Score,
+};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Which methods to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MethodChoice {
+    /// Sparse ℓ1 representation.
+    L1,
+    /// Cosine nearest neighbour.
+    Nn,
+    /// Both, side by side in one summary.
+    Both,
+}
+
+impl MethodChoice {
+    fn methods(self) -> Vec<Method> {
+        match self {
+            MethodChoice::L1 => vec![Method::L1],
+            MethodChoice::Nn => vec![Method::Nn],
+            MethodChoice::Both => vec![Method::L1, Method::Nn],
+        }
+    }
+}
+
+/// Detector parameters shared by `loops` and `match`.
+#[derive(Debug, Clone, Args)]
+pub struct DetectorArgs {
+    /// Lasso weight λ (> 0).
+    #[arg(long, default_value_t = LoopSettings::default().lambda, allow_negative_numbers = true)]
+    pub lambda: f64,
+    /// Acceptance threshold τ on the score, in [0, 1].
+    #[arg(long, default_value_t = LoopSettings::default().tau, allow_negative_numbers = true)]
+    pub tau: f64,
+    /// Confidence measure.
+    #[arg(long, value_enum, default_value_t = Score::Sequence)]
+    pub score: Score,
+    /// Frames K summed by the sequence score.
+    #[arg(long, default_value_t = LoopSettings::default().sequence)]
+    pub sequence: usize,
+    /// l1, nn (cosine nearest neighbour) or both.
+    #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
+    pub method: MethodChoice,
+}
+
+impl DetectorArgs {
+    fn settings(&self, method: Method, window: usize) -> LoopSettings {
+        LoopSettings {
+            method,
+            lambda: self.lambda,
+            tau: self.tau,
+            window,
+            score: self.score,
+            sequence: self.sequence,
+            ..LoopSettings::default()
+        }
+    }
+}
+
+/// Arguments of `l1place loops`.
+#[derive(Debug, Args)]
+pub struct LoopsArgs {
+    /// Image folders, image files, .txt lists, one .npy/.csv matrix, or `synthetic`.
+    #[arg(required = true)]
+    sources: Vec<String>,
+    #[command(flatten)]
+    descriptor: DescriptorArgs,
+    #[command(flatten)]
+    detector: DetectorArgs,
+    /// Temporal window W: frame j is a candidate for frame i only when i − j > W.
+    #[arg(long, default_value_t = 10)]
+    window: usize,
+    /// Ground truth: matrix image (.bmp/.png), CSV of pairs i,j, CSV of poses (with --radius),
+    /// or aligned:TOL for two traversals played one after the other.
+    #[arg(long)]
+    gt: Option<String>,
+    /// Radius in metres when --gt is a CSV of poses.
+    #[arg(long)]
+    radius: Option<f64>,
+    #[command(flatten)]
+    output: OutputArgs,
+}
+
+/// Arguments of `l1place match`.
+#[derive(Debug, Args)]
+pub struct MatchArgs {
+    /// The reference traversal (the map).
+    #[arg(long, required = true, num_args = 1..)]
+    reference: Vec<String>,
+    /// The query traversal.
+    #[arg(long, required = true, num_args = 1..)]
+    query: Vec<String>,
+    #[command(flatten)]
+    descriptor: DescriptorArgs,
+    #[command(flatten)]
+    detector: DetectorArgs,
+    /// Ground truth: pairs CSV (query, reference), matrix image, or aligned:TOL.
+    #[arg(long)]
+    gt: Option<String>,
+    #[command(flatten)]
+    output: OutputArgs,
+}
+
+/// The run's parameters as recorded in the summary.
+#[derive(Debug, Serialize)]
+struct Parameters {
+    descriptor: String,
+    lambda: f64,
+    tau: f64,
+    window: usize,
+    score: Score,
+    sequence: usize,
+    ground_truth: Option<String>,
+}
+
+/// One method's results.
+#[derive(Debug, Serialize)]
+struct MethodSummary {
+    method: Method,
+    frames: usize,
+    /// Accepted hypotheses at τ.
+    accepted: usize,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    evaluation: Option<LoopEvaluation>,
+    ms_per_frame: f64,
+    solve_ms_per_frame: f64,
+    steps_per_frame: f64,
+    #[serde(skip)]
+    records: Vec<LoopRecord>,
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, Serialize)]
+struct Summary {
+    command: &'static str,
+    sources: Vec<String>,
+    frames: usize,
+    parameters: Parameters,
+    describe_seconds: f64,
+    skipped: Vec<(String, String)>,
+    #[serde(flatten)]
+    results: Results,
+}
+
+/// One method flat at the top level, or `l1` and `nn` sections.
+#[derive(Debug, Serialize)]
+#[serde(untagged)]
+enum Results {
+    Single(Box<MethodSummary>),
+    Both {
+        l1: Box<MethodSummary>,
+        nn: Box<MethodSummary>,
+    },
+}
+
+impl Results {
+    fn from_vec(mut summaries: Vec<MethodSummary>) -> Result<Results> {
+        Ok(match summaries.len() {
+            1 => Results::Single(Box::new(summaries.remove(0))),
+            2 => {
+                let nn = Box::new(summaries.remove(1));
+                let l1 = Box::new(summaries.remove(0));
+                Results::Both { l1, nn }
+            }
+            n => bail!("internal: {n} methods"),
+        })
+    }
+
+    fn all(&self) -> Vec<&MethodSummary> {
+        match self {
+            Results::Single(one) => vec![one],
+            Results::Both { l1, nn } => vec![l1, nn],
+        }
+    }
+}
+
+/// Runs `l1place loops`.
+pub fn run_loops(args: LoopsArgs) -> Result<()> {
+    let gt_file = args
+        .gt
+        .as_deref()
+        .filter(|g| !g.starts_with("aligned:"))
+        .map(PathBuf::from);
+    let loaded = common::load(&args.sources, gt_file.as_slice(), &args.descriptor)?;
+    let frames = loaded.frames.len();
+    if args.window >= frames {
+        bail!(
+            "--window {} leaves no candidates: the sequence has only {frames} frames",
+            args.window
+        );
+    }
+    let truth = loop_truth(&args, &loaded)?;
+    let mut summaries = Vec::new();
+    for method in args.detector.method.methods() {
+        let settings = args.detector.settings(method, args.window);
+        let mut detector = LoopDetector::new(settings, loaded.frames.dimension)?;
+        let started = Instant::now();
+        let bar = common::progress_bar(frames, method_name(method));
+        let mut records = Vec::with_capacity(frames);
+        for (k, descriptor) in loaded.frames.descriptors.iter().enumerate() {
+            let record = detector
+                .process(descriptor)
+                .with_context(|| loaded.frames.names[k].clone())?;
+            records.push(record);
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        summaries.push(summarise(
+            method,
+            records,
+            truth.as_ref(),
+            args.detector.tau,
+            started.elapsed().as_secs_f64() + loaded.describe_seconds,
+        ));
+    }
+    let summary = Summary {
+        command: "loops",
+        sources: loaded.sources.clone(),
+        frames,
+        parameters: parameters(&args.descriptor, &args.detector, args.window, &args.gt),
+        describe_seconds: loaded.describe_seconds,
+        skipped: common::skipped_list(&loaded.frames),
+        results: Results::from_vec(summaries)?,
+    };
+    let poses = loaded.frames.world.as_ref().map(|w| w.poses.clone());
+    finish(
+        &summary,
+        &args.output,
+        "loops",
+        &loaded,
+        truth.as_ref(),
+        poses,
+    )
+}
+
+/// Runs `l1place match`.
+pub fn run_match(args: MatchArgs) -> Result<()> {
+    let gt_file = args
+        .gt
+        .as_deref()
+        .filter(|g| !g.starts_with("aligned:"))
+        .map(PathBuf::from);
+    let reference = common::load(&args.reference, gt_file.as_slice(), &args.descriptor)?;
+    let query = common::load(&args.query, gt_file.as_slice(), &args.descriptor)?;
+    if reference.frames.is_empty() {
+        bail!("the reference set {} is empty", args.reference.join(" "));
+    }
+    let truth = match &args.gt {
+        Some(spec) => Some(
+            spec.parse::<GroundTruthSpec>()?
+                .load_match(query.frames.len(), reference.frames.len())
+                .with_context(|| format!("ground truth {spec}"))?,
+        ),
+        None => None,
+    };
+    let mut summaries = Vec::new();
+    for method in args.detector.method.methods() {
+        let settings = args.detector.settings(method, 0);
+        let mut detector = LoopDetector::new(settings, reference.frames.dimension)?;
+        for (k, d) in reference.frames.descriptors.iter().enumerate() {
+            detector
+                .insert_reference(d)
+                .with_context(|| reference.frames.names[k].clone())?;
+        }
+        let started = Instant::now();
+        let bar = common::progress_bar(query.frames.len(), method_name(method));
+        let mut records = Vec::with_capacity(query.frames.len());
+        for (k, d) in query.frames.descriptors.iter().enumerate() {
+            records.push(
+                detector
+                    .locate(d)
+                    .with_context(|| query.frames.names[k].clone())?,
+            );
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        summaries.push(summarise(
+            method,
+            records,
+            truth.as_ref(),
+            args.detector.tau,
+            started.elapsed().as_secs_f64() + query.describe_seconds,
+        ));
+    }
+    let summary = Summary {
+        command: "match",
+        sources: [args.reference.clone(), args.query.clone()].concat(),
+        frames: query.frames.len(),
+        parameters: parameters(&args.descriptor, &args.detector, 0, &args.gt),
+        describe_seconds: reference.describe_seconds + query.describe_seconds,
+        skipped: [
+            common::skipped_list(&reference.frames),
+            common::skipped_list(&query.frames),
+        ]
+        .concat(),
+        results: Results::from_vec(summaries)?,
+    };
+    finish(
+        &summary,
+        &args.output,
+        "match",
+        &query,
+        truth.as_ref(),
+        None,
+    )
+}
+
+fn method_name(method: Method) -> &'static str {
+    match method {
+        Method::L1 => "l1",
+        Method::Nn => "nn",
+    }
+}
+
+fn parameters(
+    descriptor: &DescriptorArgs,
+    detector: &DetectorArgs,
+    window: usize,
+    gt: &Option<String>,
+) -> Parameters {
+    Parameters {
+        descriptor: descriptor.descriptor.to_string(),
+        lambda: detector.lambda,
+        tau: detector.tau,
+        window,
+        score: detector.score,
+        sequence: detector.sequence,
+        ground_truth: gt.clone(),
+    }
+}
+
+/// Ground truth of a `loops` run: from --gt, or the synthetic world's own.
+fn loop_truth(args: &LoopsArgs, loaded: &Loaded) -> Result<Option<GroundTruth>> {
+    let frames = loaded.frames.len();
+    let truth = match (&args.gt, &loaded.frames.world) {
+        (Some(spec), _) => spec
+            .parse::<GroundTruthSpec>()?
+            .load_loop(frames, args.radius, args.window)
+            .with_context(|| format!("ground truth {spec}"))?,
+        (None, Some(world)) => world.ground_truth(args.window),
+        (None, None) => return Ok(None),
+    };
+    Ok(Some(truth.outside_window(args.window)))
+}
+
+fn summarise(
+    method: Method,
+    records: Vec<LoopRecord>,
+    truth: Option<&GroundTruth>,
+    tau: f64,
+    seconds: f64,
+) -> MethodSummary {
+    let frames = records.len().max(1) as f64;
+    MethodSummary {
+        method,
+        frames: records.len(),
+        accepted: records.iter().filter(|r| r.accepted).count(),
+        evaluation: truth.map(|t| evaluate(&records, t, tau)),
+        ms_per_frame: seconds * 1e3 / frames,
+        solve_ms_per_frame: records.iter().map(|r| r.solve_seconds).sum::<f64>() * 1e3 / frames,
+        steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64 / frames,
+        records,
+    }
+}
+
+/// Writes every output file and prints the summary.
+fn finish(
+    summary: &Summary,
+    output: &OutputArgs,
+    command: &str,
+    queries: &Loaded,
+    truth: Option<&GroundTruth>,
+    poses: Option<Vec<[f64; 2]>>,
+) -> Result<()> {
+    let folder = output.folder(command)?;
+    let methods = summary.results.all();
+    write_detections(&folder.join("detections.csv"), &methods, queries, truth)?;
+    let curves: Vec<(&str, &[PrPoint])> = methods
+        .iter()
+        .filter_map(|m| {
+            m.evaluation
+                .as_ref()
+                .map(|e| (method_name(m.method), e.pr.as_slice()))
+        })
+        .collect();
+    if !curves.is_empty() {
+        let rows = curves.iter().flat_map(|(name, points)| {
+            points.iter().map(move |p| {
+                vec![
+                    name.to_string(),
+                    p.threshold.to_string(),
+                    p.precision.to_string(),
+                    p.recall.to_string(),
+                ]
+            })
+        });
+        write_csv(
+            &folder.join("pr.csv"),
+            &["method", "threshold", "precision", "recall"],
+            rows,
+        )?;
+        plots::plot_pr_curves(&folder.join("pr.png"), "precision–recall", &curves)?;
+    }
+    if let Some(l1) = methods.iter().find(|m| m.method == Method::L1) {
+        let dots: Vec<(usize, usize)> = l1
+            .records
+            .iter()
+            .flat_map(|r| r.pattern.iter().map(move |&(j, _)| (r.frame, j)))
+            .collect();
+        let gt_cells: Vec<(usize, usize)> = truth
+            .map(|t| {
+                (0..t.frames)
+                    .flat_map(|i| t.matches(i).iter().map(move |&j| (i, j)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        plots::plot_sparsity_pattern(
+            &folder.join("sparsity.png"),
+            "sparsity pattern of x̂ (|x̂| > 0.1) over ground truth",
+            l1.records.len(),
+            &dots,
+            &gt_cells,
+        )?;
+        let timing: Vec<(f64, f64)> = l1
+            .records
+            .iter()
+            .map(|r| (r.dictionary_size as f64, r.solve_seconds * 1e3))
+            .collect();
+        plots::plot_lines(
+            &folder.join("timing.png"),
+            "per-frame solve time",
+            "dictionary size (columns)",
+            "solve time (ms)",
+            &[("l1", timing)],
+        )?;
+        if let Some(poses) = &poses {
+            let edges: Vec<(usize, usize, bool)> = l1
+                .records
+                .iter()
+                .filter(|r| r.accepted)
+                .filter_map(|r| {
+                    r.hypothesis
+                        .map(|h| (r.frame, h, truth.is_some_and(|t| t.is_match(r.frame, h))))
+                })
+                .collect();
+            plots::plot_trajectory(
+                &folder.join("trajectory.png"),
+                "trajectory with accepted loop closures",
+                poses,
+                &edges,
+            )?;
+        }
+    }
+    common::write_json(&folder.join("summary.json"), summary)?;
+    if output.json {
+        emit(&serde_json::to_string_pretty(summary)?);
+    } else {
+        print_human(summary, &folder);
+    }
+    Ok(())
+}
+
+fn write_detections(
+    path: &Path,
+    methods: &[&MethodSummary],
+    queries: &Loaded,
+    truth: Option<&GroundTruth>,
+) -> Result<()> {
+    let rows = methods.iter().flat_map(|m| {
+        m.records.iter().map(move |r| {
+            let correct = match (truth, r.hypothesis) {
+                (Some(t), Some(h)) => (r.frame < t.frames && t.is_match(r.frame, h)).to_string(),
+                _ => String::new(),
+            };
+            vec![
+                method_name(m.method).to_string(),
+                r.frame.to_string(),
+                queries
+                    .frames
+                    .names
+                    .get(r.frame)
+                    .cloned()
+                    .unwrap_or_default(),
+                r.hypothesis.map_or(String::new(), |h| h.to_string()),
+                r.score.to_string(),
+                r.accepted.to_string(),
+                correct,
+                r.innovation_share.to_string(),
+                r.steps.to_string(),
+                r.dictionary_size.to_string(),
+                (r.solve_seconds * 1e3).to_string(),
+            ]
+        })
+    });
+    write_csv(
+        path,
+        &[
+            "method",
+            "frame",
+            "name",
+            "hypothesis",
+            "score",
+            "accepted",
+            "correct",
+            "innovation_share",
+            "steps",
+            "dictionary_size",
+            "solve_ms",
+        ],
+        rows,
+    )?;
+    Ok(())
+}
+
+fn print_human(summary: &Summary, folder: &Path) {
+    emit(&format!(
+        "{} {} frames ({}), described in {:.2} s",
+        summary.command, summary.frames, summary.parameters.descriptor, summary.describe_seconds
+    ));
+    for m in summary.results.all() {
+        let mut line = format!(
+            "  {:<3} accepted {:>5} at τ={}  {:.2} ms/frame",
+            method_name(m.method),
+            m.accepted,
+            summary.parameters.tau,
+            m.ms_per_frame
+        );
+        if let Some(e) = &m.evaluation {
+            let x = &e.metrics;
+            line.push_str(&format!(
+                "  | loops {}  precision {:.3}  recall {:.3}  recall@100%P {:.3}  AP {:.3}  recall@1 {:.3}",
+                x.frames_with_loop,
+                x.precision,
+                x.recall,
+                x.recall_at_100_precision,
+                x.average_precision,
+                x.recall_at_1
+            ));
+            if summary.command == "match" {
+                line.push_str(&format!(
+                    "  R@5 {:.3}  R@10 {:.3}",
+                    e.recall_at_5, e.recall_at_10
+                ));
+            }
+        }
+        emit(&line);
+    }
+    emit(&format!("  outputs in {}", folder.display()));
+}
