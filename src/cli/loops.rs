@@ -429,7 +429,7 @@ fn finish(
             .unwrap_or_default();
         plots::plot_sparsity_pattern(
             &folder.join("sparsity.png"),
-            "sparsity pattern of x̂ (|x̂| > 0.1) over ground truth",
+            "sparsity pattern: frames whose coefficient exceeds 0.1 of the norm of alpha",
             l1.records.len(),
             &dots,
             &gt_cells,

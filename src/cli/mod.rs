@@ -2,6 +2,8 @@
 //! the only place that prints, owns progress bars and decides exit codes.
 
 mod common;
+mod demo;
+mod describe;
 mod loops;
 mod solve;
 
@@ -17,26 +19,42 @@ pub struct Cli {
     command: Command,
 }
 
+impl Cli {
+    /// Parses an argument vector (used by `demo` to run the other subcommands).
+    fn try_parse_args(args: &[String]) -> anyhow::Result<Cli> {
+        Ok(Cli::try_parse_from(args)?)
+    }
+}
+
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// All tasks on the built-in synthetic world, with its exact ground truth.
+    Demo(demo::DemoArgs),
     /// Solve lasso / basis pursuit / BPDN for observations against a dictionary.
     Solve(solve::SolveArgs),
     /// Online loop-closure detection over the frames of SOURCE... played in order.
     Loops(loops::LoopsArgs),
     /// Place recognition of a query traversal against a fixed reference map.
     Match(loops::MatchArgs),
+    /// Write the descriptors of SOURCE... as a .npy matrix, one row per frame.
+    Describe(describe::DescribeArgs),
+}
+
+/// Runs one parsed command.
+fn dispatch(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Demo(args) => demo::run(args),
+        Command::Solve(args) => solve::run(args),
+        Command::Loops(args) => loops::run_loops(args),
+        Command::Match(args) => loops::run_match(args),
+        Command::Describe(args) => describe::run(args),
+    }
 }
 
 /// Parses the command line, runs the subcommand, prints errors as one line.
 pub fn run() -> ExitCode {
-    let cli = Cli::parse();
-    let outcome = match cli.command {
-        Command::Solve(args) => solve::run(args),
-        Command::Loops(args) => loops::run_loops(args),
-        Command::Match(args) => loops::run_match(args),
-    };
-    match outcome {
+    match dispatch(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
