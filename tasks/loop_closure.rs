@@ -137,7 +137,7 @@ impl Default for LoopSettings {
         LoopSettings {
             method: Method::L1,
             lambda: 0.005,
-            tau: 0.3,
+            tau: 0.4,
             window: 10,
             score: Score::Sequence,
             sequence: 5,

@@ -1,0 +1,257 @@
+//! The binary: the demo runs and writes its summary, `solve`/`describe` work end to end, and
+//! every bad input ends with one line on stderr naming the problem and a non-zero exit code.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn l1place(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_l1place"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// Asserts a clean failure: non-zero exit, no panic, one error line containing `needle`.
+fn fails_with(args: &[&str], needle: &str) {
+    let out = l1place(args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    // clap adds its usage hint under its own one-line error; that is still one error line.
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| {
+            !l.trim().is_empty()
+                && !l.starts_with("For more information")
+                && !l.starts_with("Usage:")
+        })
+        .collect();
+    assert!(
+        lines.iter().any(|l| l.contains(needle)),
+        "{args:?}: expected {needle:?} in {stderr}"
+    );
+    assert_eq!(lines.len(), 1, "{args:?}: more than one line: {stderr}");
+}
+
+fn write_npy_f64(path: &Path, rows: usize, cols: usize, data: &[f64]) {
+    let matrix = l1place::datasets::FeatureMatrix {
+        rows,
+        cols,
+        data: data.to_vec(),
+    };
+    l1place::datasets::write_npy(
+        path,
+        &matrix,
+        l1place::datasets::Orientation::ColumnPerFrame,
+    )
+    .unwrap();
+}
+
+#[test]
+fn demo_runs_and_writes_a_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = l1place(&["demo", "--out", dir.path().to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = std::fs::read_to_string(dir.path().join("loops/summary.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    for key in ["l1", "nn"] {
+        for field in [
+            "frames_with_loop",
+            "precision",
+            "recall",
+            "recall_at_100_precision",
+            "average_precision",
+            "recall_at_1",
+            "ms_per_frame",
+        ] {
+            assert!(
+                json[key][field].is_number(),
+                "{key}.{field} missing in {summary}"
+            );
+        }
+    }
+    assert!(
+        json["l1"]["average_precision"].as_f64().unwrap()
+            > json["nn"]["average_precision"].as_f64().unwrap()
+    );
+    for file in [
+        "pr.png",
+        "pr.csv",
+        "detections.csv",
+        "sparsity.png",
+        "trajectory.png",
+        "timing.png",
+    ] {
+        assert!(
+            dir.path().join("loops").join(file).is_file(),
+            "{file} missing"
+        );
+    }
+}
+
+#[test]
+fn solve_reports_both_solvers_and_their_difference() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("A.npy"), dir.path().join("B.npy"));
+    let data: Vec<f64> = (0..6 * 10).map(|k| ((k * 37) % 11) as f64 - 5.0).collect();
+    write_npy_f64(&a, 6, 10, &data);
+    write_npy_f64(&b, 6, 1, &data[6..12]);
+    let out = l1place(&[
+        "solve",
+        "--dict",
+        a.to_str().unwrap(),
+        "--obs",
+        b.to_str().unwrap(),
+        "--solver",
+        "both",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report = &json["reports"][0];
+    assert_eq!(report["results"][0]["argmax_x"], 1, "b is column 1");
+    assert!(report["difference"]["relative_objective"].as_f64().unwrap() < 1e-7);
+}
+
+#[test]
+fn solve_bad_input_is_one_line_and_non_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b, short) = (
+        dir.path().join("A.npy"),
+        dir.path().join("B.npy"),
+        dir.path().join("S.npy"),
+    );
+    write_npy_f64(&a, 3, 2, &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+    write_npy_f64(&b, 3, 1, &[1.0, 1.0, 0.0]);
+    write_npy_f64(&short, 2, 1, &[1.0, 1.0]);
+    let zero = dir.path().join("Z.npy");
+    write_npy_f64(&zero, 3, 2, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    let nan = dir.path().join("nan.csv");
+    std::fs::write(&nan, "1,0\nNaN,1\n0,0\n").unwrap();
+    let garbage = dir.path().join("garbage.npy");
+    std::fs::write(&garbage, b"\x93NUMPY\x01\x00garbage").unwrap();
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    fails_with(
+        &["solve", "--dict", a, "--obs", b, "--lambda", "0"],
+        "lambda must be finite and > 0",
+    );
+    fails_with(
+        &["solve", "--dict", a, "--obs", b, "--lambda", "-1"],
+        "lambda",
+    );
+    fails_with(
+        &[
+            "solve",
+            "--dict",
+            a,
+            "--obs",
+            b,
+            "--problem",
+            "bpdn",
+            "--epsilon",
+            "-0.5",
+        ],
+        "epsilon",
+    );
+    fails_with(
+        &["solve", "--dict", a, "--obs", short.to_str().unwrap()],
+        "rows",
+    );
+    fails_with(
+        &["solve", "--dict", zero.to_str().unwrap(), "--obs", b],
+        "zero norm",
+    );
+    fails_with(
+        &["solve", "--dict", nan.to_str().unwrap(), "--obs", b],
+        "non-finite",
+    );
+    fails_with(
+        &["solve", "--dict", garbage.to_str().unwrap(), "--obs", b],
+        "garbage.npy",
+    );
+    fails_with(
+        &["solve", "--dict", "/nonexistent/A.npy", "--obs", b],
+        "/nonexistent/A.npy",
+    );
+    fails_with(
+        &[
+            "solve",
+            "--dict",
+            a,
+            "--obs",
+            b,
+            "--problem",
+            "bp",
+            "--solver",
+            "homotopy",
+        ],
+        "basis pursuit",
+    );
+}
+
+#[test]
+fn loops_bad_input_is_one_line_and_non_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let empty = empty.to_str().unwrap();
+    fails_with(
+        &["loops", "synthetic", "--tau", "1.5"],
+        "tau must be in [0, 1]",
+    );
+    fails_with(
+        &["loops", "synthetic", "--window", "100000"],
+        "--window 100000",
+    );
+    fails_with(&["loops", empty], "empty");
+    fails_with(
+        &["match", "--reference", empty, "--query", "synthetic"],
+        "empty",
+    );
+    fails_with(
+        &["loops", "synthetic", "--descriptor", "hog:abc"],
+        "hog:abc",
+    );
+    let pairs = dir.path().join("pairs.csv");
+    std::fs::write(&pairs, "3,1\n9999,2\n").unwrap();
+    fails_with(
+        &["loops", "synthetic", "--gt", pairs.to_str().unwrap()],
+        "line 2",
+    );
+    let Some(rtabmap) = common::dataset("rtabmap-corridor") else {
+        return;
+    };
+    let gt = rtabmap.join("ground_truth.bmp");
+    let first = rtabmap.join("1.jpg");
+    let list = dir.path().join("list.txt");
+    std::fs::write(&list, format!("{}\n{}\n", first.display(), first.display())).unwrap();
+    fails_with(
+        &[
+            "loops",
+            list.to_str().unwrap(),
+            "--gt",
+            gt.to_str().unwrap(),
+            "--window",
+            "0",
+        ],
+        "84",
+    );
+    let corrupt = dir.path().join("corrupt");
+    std::fs::create_dir(&corrupt).unwrap();
+    std::fs::copy(&first, corrupt.join("1.jpg")).unwrap();
+    std::fs::write(corrupt.join("2.jpg"), b"not a jpeg at all").unwrap();
+    fails_with(
+        &["loops", corrupt.to_str().unwrap(), "--window", "0"],
+        "2.jpg",
+    );
+}
