@@ -203,6 +203,21 @@ pub struct LoopRecord {
     pub solve_seconds: f64,
 }
 
+/// Everything a detector needs to continue where it stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapState {
+    /// Descriptor length n.
+    pub dimension: usize,
+    /// Frames processed so far.
+    pub frames: usize,
+    /// Frame index of the first dictionary column.
+    pub first_frame: usize,
+    /// Dictionary columns (unit norm), column-major, n values each.
+    pub columns: Vec<f64>,
+    /// Descriptors of the frames still inside the temporal window, oldest first.
+    pub pending: Vec<Vec<f64>>,
+}
+
 /// The online detector: dictionary, pending window and solver workspaces.
 #[derive(Debug, Clone)]
 pub struct LoopDetector {
@@ -233,6 +248,44 @@ impl LoopDetector {
             similarity: Vec::new(),
             history: VecDeque::new(),
         })
+    }
+
+    /// The map as plain data: every candidate column, the frames still inside the window and
+    /// the frame count, enough to continue after a restart ([`LoopDetector::from_state`]).
+    pub fn state(&self) -> MapState {
+        MapState {
+            dimension: self.dictionary.rows(),
+            frames: self.frames,
+            first_frame: self.first_frame,
+            columns: self.dictionary.as_slice().to_vec(),
+            pending: self.pending.iter().cloned().collect(),
+        }
+    }
+
+    /// A detector that continues from `state`. The sequence score's evidence history is not
+    /// part of the map, so the first K − 1 frames after a restart see a shorter sequence.
+    pub fn from_state(settings: LoopSettings, state: MapState) -> Result<Self, LoopError> {
+        let mut detector = LoopDetector::new(settings, state.dimension)?;
+        let n = state.dimension.max(1);
+        for (k, column) in state.columns.chunks(n).enumerate() {
+            detector
+                .dictionary
+                .push(column)
+                .map_err(|source| LoopError::BadDescriptor { frame: k, source })?;
+        }
+        for (k, descriptor) in state.pending.into_iter().enumerate() {
+            if descriptor.len() != state.dimension {
+                return Err(LoopError::DescriptorLength {
+                    frame: k,
+                    expected: state.dimension,
+                    found: descriptor.len(),
+                });
+            }
+            detector.pending.push_back(descriptor);
+        }
+        detector.first_frame = state.first_frame;
+        detector.frames = state.frames;
+        Ok(detector)
     }
 
     /// Its settings.

@@ -195,3 +195,34 @@ fn frames_inside_the_window_are_never_candidates() {
         }
     }
 }
+
+#[test]
+fn a_detector_restored_from_its_state_continues_identically() {
+    let spec: DescriptorSpec = "thumb:8x6".parse().unwrap();
+    let frames = load_frames(
+        &Source::Synthetic,
+        spec,
+        &SyntheticConfig::default(),
+        false,
+        &|_, _| {},
+    )
+    .unwrap();
+    let settings = LoopSettings {
+        score: l1place::tasks::loop_closure::Score::Explained,
+        ..Default::default()
+    };
+    let mut straight = LoopDetector::new(settings.clone(), frames.dimension).unwrap();
+    let mut first = LoopDetector::new(settings.clone(), frames.dimension).unwrap();
+    let (head, tail) = frames.descriptors.split_at(200);
+    for d in head {
+        straight.process(d).unwrap();
+        first.process(d).unwrap();
+    }
+    let mut resumed = LoopDetector::from_state(settings, first.state()).unwrap();
+    for d in tail {
+        let a = straight.process(d).unwrap();
+        let b = resumed.process(d).unwrap();
+        assert_eq!(a.hypothesis, b.hypothesis, "frame {}", a.frame);
+        assert!((a.score - b.score).abs() < 1e-12);
+    }
+}
