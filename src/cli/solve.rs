@@ -3,6 +3,7 @@
 //! and reports coefficients, objective, status, steps, KKT violation and the median solve time
 //! over `--repeat` runs (solve only, I/O excluded).
 
+use super::common::emit;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use l1place::datasets::matrix::{read_matrix, Orientation};
@@ -73,10 +74,18 @@ enum SolverKind {
     Both,
 }
 
+/// A concrete solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+enum Engine {
+    Homotopy,
+    Clarabel,
+}
+
 /// One solver's answer for one observation.
 #[derive(Debug, Serialize)]
 struct SolverReport {
-    solver: &'static str,
+    solver: Engine,
     #[serde(flatten)]
     solution: Solution,
     /// Dictionary column with the largest |x_j|.
@@ -146,10 +155,10 @@ pub fn run(args: SolveArgs) -> Result<()> {
     };
     let dictionary = Dictionary::from_col_major(a.rows, a.cols, &a.data, normalization)
         .with_context(|| args.dict.display().to_string())?;
-    let solvers: &[&'static str] = match (args.solver, args.problem) {
-        (SolverKind::Auto, ProblemKind::Bp) | (SolverKind::Clarabel, _) => &["clarabel"],
-        (SolverKind::Auto | SolverKind::Homotopy, _) => &["homotopy"],
-        (SolverKind::Both, _) => &["homotopy", "clarabel"],
+    let solvers: &[Engine] = match (args.solver, args.problem) {
+        (SolverKind::Auto, ProblemKind::Bp) | (SolverKind::Clarabel, _) => &[Engine::Clarabel],
+        (SolverKind::Auto | SolverKind::Homotopy, _) => &[Engine::Homotopy],
+        (SolverKind::Both, _) => &[Engine::Homotopy, Engine::Clarabel],
     };
     let mut homotopy = Homotopy::default();
     let mut clarabel = ClarabelSolver::default();
@@ -162,8 +171,8 @@ pub fn run(args: SolveArgs) -> Result<()> {
         let mut results = Vec::new();
         for &name in solvers {
             let solver: &mut dyn Solver = match name {
-                "homotopy" => &mut homotopy,
-                _ => &mut clarabel,
+                Engine::Homotopy => &mut homotopy,
+                Engine::Clarabel => &mut clarabel,
             };
             results.push(timed_solve(solver, name, &problem, args.repeat)?);
         }
@@ -190,7 +199,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
         reports,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        emit(&serde_json::to_string_pretty(&report)?);
     } else {
         print_human(&report);
     }
@@ -200,7 +209,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
 /// Solves `repeat` times and keeps the last solution with the median time.
 fn timed_solve(
     solver: &mut dyn Solver,
-    name: &'static str,
+    name: Engine,
     problem: &Problem<'_>,
     repeat: u32,
 ) -> Result<SolverReport> {
@@ -209,7 +218,7 @@ fn timed_solve(
     for _ in 0..repeat {
         let solution = solver
             .solve(problem)
-            .with_context(|| format!("{name} solver"))?;
+            .with_context(|| format!("{name:?} solver"))?;
         times.push(solution.seconds);
         last = Some(solution);
     }
@@ -262,7 +271,7 @@ fn difference(h: &Solution, c: &Solution) -> Difference {
 }
 
 fn print_human(report: &SolveReport) {
-    println!(
+    emit(&format!(
         "{} atoms of length {}{}, {}",
         report.atoms,
         report.rows,
@@ -272,18 +281,18 @@ fn print_human(report: &SolveReport) {
             ""
         },
         report.formulation.name()
-    );
-    println!(
+    ));
+    emit(&format!(
         "one dense product Aᵀv: {:.3} ms (the per-step floor)",
         report.product_seconds * 1e3
-    );
+    ));
     for observation in &report.reports {
         for r in &observation.results {
             let s = &r.solution;
-            println!(
+            emit(&format!(
                 "obs {:>4} {:<9} objective {:.10e}  {:?}  steps {:>4}  active {:>4}  kkt {:.1e}  argmax {}  innovation {:.3}  {:.3} ms",
                 observation.column,
-                r.solver,
+                format!("{:?}", r.solver).to_lowercase(),
                 s.objective,
                 s.status,
                 s.steps,
@@ -292,13 +301,13 @@ fn print_human(report: &SolveReport) {
                 r.argmax_x.map_or("-".to_string(), |j| j.to_string()),
                 s.innovation_share(),
                 r.median_seconds * 1e3
-            );
+            ));
         }
         if let Some(d) = &observation.difference {
-            println!(
+            emit(&format!(
                 "         difference: objective {:.2e} (relative {:.2e}), max coefficient {:.2e}",
                 d.objective, d.relative_objective, d.max_coefficient
-            );
+            ));
         }
     }
 }
