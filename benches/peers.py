@@ -150,6 +150,35 @@ def make_cell(np, n, m, out: Path) -> dict:
     }
 
 
+def make_real_cell(np, summer_npy: Path, winter_npy: Path, out: Path) -> dict:
+    """A cell from real descriptors (`l1place describe`, one row per frame): A = every summer
+    frame, the "revisit" observations = winter frames at evenly spaced positions (their planted
+    column is the same-numbered summer frame), "new place" = fresh random directions."""
+    summer = np.load(summer_npy).T.astype(np.float64)
+    winter = np.load(winter_npy).T.astype(np.float64)
+    n, m = summer.shape
+    a = summer / np.linalg.norm(summer, axis=0)
+    rng = np.random.default_rng([SEED, n, m, 7])
+    planted = np.linspace(m // 10, m - m // 10, OBS_PER_KIND).astype(int)
+    revisit = winter[:, planted] / np.linalg.norm(winter[:, planted], axis=0)
+    new_place = np.stack([unit(np, rng, n) for _ in range(OBS_PER_KIND)], axis=1)
+    cell = out / f"real_n{n}_m{m}"
+    cell.mkdir(parents=True, exist_ok=True)
+    paths = {"dict": cell / "A.npy", "revisit": cell / "revisit.npy", "new_place": cell / "new_place.npy"}
+    np.save(paths["dict"], np.ascontiguousarray(a))
+    np.save(paths["revisit"], revisit)
+    np.save(paths["new_place"], new_place)
+    return {
+        "n": n,
+        "m": m,
+        "paths": {k: str(v) for k, v in paths.items()},
+        "planted": [int(j) for j in planted],
+        "consecutive_cosine": float(np.mean(np.sum(a[:, 1:] * a[:, :-1], axis=0))),
+        "a": a,
+        "obs": {"revisit": revisit, "new_place": new_place},
+    }
+
+
 def objective(np, a, b, x, e, lam=LAMBDA):
     r = a @ x + e - b
     return lam * (np.abs(x).sum() + np.abs(e).sum()) + 0.5 * float(r @ r)
@@ -420,6 +449,9 @@ def main():
     ap.add_argument("--peer-timeout", type=float, default=PEER_TIMEOUT,
                     help=f"seconds one SPAMS/sklearn solve may take before it is recorded as not finished "
                          f"(default {PEER_TIMEOUT:.0f})")
+    ap.add_argument("--real", nargs=2, type=Path, metavar=("SUMMER.npy", "WINTER.npy"),
+                    help="add a cell of real descriptors: A = the first file's frames, revisits = "
+                         "frames of the second (e.g. Nordland summer/winter from `l1place describe`)")
     ap.add_argument("--no-spams", action="store_true", help="skip SPAMS")
     ap.add_argument("--no-sklearn", action="store_true", help="skip scikit-learn")
     args = ap.parse_args()
@@ -457,8 +489,11 @@ def main():
     rows = []
     started = time.perf_counter()
     floor_source = None
+    if args.real:
+        cells = list(cells) + [("real", args.real)]
     for n, m in cells:
-        cell = make_cell(np, n, m, out)
+        cell = make_real_cell(np, *m, out) if n == "real" else make_cell(np, n, m, out)
+        n, m = cell["n"], cell["m"]
         a = cell["a"]
         gemv = numpy_gemv_seconds(np, a)
         peers = {}

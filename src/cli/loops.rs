@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use l1place::datasets::{GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, LoopDetector, LoopEvaluation, LoopRecord, LoopSettings, Method, Score,
+    evaluate, LoopDetector, LoopError, LoopEvaluation, LoopRecord, LoopSettings, Method, Score,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -207,23 +207,13 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     for method in args.detector.method.methods() {
         let settings = args.detector.settings(method, args.window);
         let mut detector = LoopDetector::new(settings, loaded.frames.dimension)?;
-        let started = Instant::now();
-        let bar = common::progress_bar(frames, method_name(method));
-        let mut records = Vec::with_capacity(frames);
-        for (k, descriptor) in loaded.frames.descriptors.iter().enumerate() {
-            let record = detector
-                .process(descriptor)
-                .with_context(|| loaded.frames.names[k].clone())?;
-            records.push(record);
-            bar.inc(1);
-        }
-        bar.finish_and_clear();
+        let (records, seconds) = run_frames(&loaded, method, |d| detector.process(d))?;
         summaries.push(summarise(
             method,
             records,
             truth.as_ref(),
             args.detector.tau,
-            started.elapsed().as_secs_f64() + loaded.describe_seconds,
+            seconds + loaded.describe_seconds,
         ));
     }
     let summary = Summary {
@@ -275,24 +265,13 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
                 .insert_reference(d)
                 .with_context(|| reference.frames.names[k].clone())?;
         }
-        let started = Instant::now();
-        let bar = common::progress_bar(query.frames.len(), method_name(method));
-        let mut records = Vec::with_capacity(query.frames.len());
-        for (k, d) in query.frames.descriptors.iter().enumerate() {
-            records.push(
-                detector
-                    .locate(d)
-                    .with_context(|| query.frames.names[k].clone())?,
-            );
-            bar.inc(1);
-        }
-        bar.finish_and_clear();
+        let (records, seconds) = run_frames(&query, method, |d| detector.locate(d))?;
         summaries.push(summarise(
             method,
             records,
             truth.as_ref(),
             args.detector.tau,
-            started.elapsed().as_secs_f64() + query.describe_seconds,
+            seconds + query.describe_seconds,
         ));
     }
     let summary = Summary {
@@ -316,6 +295,24 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         truth.as_ref(),
         None,
     )
+}
+
+/// Feeds every frame to `step` behind a progress bar; returns the records and the wall time.
+fn run_frames(
+    loaded: &Loaded,
+    method: Method,
+    mut step: impl FnMut(&[f64]) -> Result<LoopRecord, LoopError>,
+) -> Result<(Vec<LoopRecord>, f64)> {
+    let frames = &loaded.frames;
+    let started = Instant::now();
+    let bar = common::progress_bar(frames.len(), method_name(method));
+    let mut records = Vec::with_capacity(frames.len());
+    for (descriptor, name) in frames.descriptors.iter().zip(&frames.names) {
+        records.push(step(descriptor).with_context(|| name.clone())?);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok((records, started.elapsed().as_secs_f64()))
 }
 
 fn method_name(method: Method) -> &'static str {

@@ -235,7 +235,7 @@ pub fn plot_sparsity_pattern(
             .draw_series(dots.iter().map(|&(f, a)| {
                 Circle::new((f as f64 + 0.5, a as f64 + 0.5), radius, BLACK.filled())
             }))?
-            .label("coefficient > τ")
+            .label("coefficient above threshold")
             .legend(|(x, y)| Circle::new((x + 6, y), 4, BLACK.filled()));
         chart
             .configure_series_labels()
