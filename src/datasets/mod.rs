@@ -7,6 +7,7 @@
 pub mod frames;
 pub mod ground_truth;
 pub mod labels;
+pub mod map;
 pub mod matrix;
 pub mod sequence;
 pub mod synthetic;
@@ -16,6 +17,7 @@ use std::path::{Path, PathBuf};
 pub use frames::{load_frames, Frames, FramesError};
 pub use ground_truth::{GroundTruth, GroundTruthSpec, Setting};
 pub use labels::{labelled_folders, LabelledSet};
+pub use map::{MapError, PlaceMap};
 pub use matrix::{read_matrix, write_csv, write_npy, FeatureMatrix, Orientation};
 pub use sequence::{exclude_files, list_images, resolve_sources};
 pub use synthetic::{generate, SyntheticConfig, SyntheticWorld};
