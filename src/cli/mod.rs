@@ -6,6 +6,7 @@ mod demo;
 mod describe;
 mod loops;
 mod solve;
+mod stream;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -39,6 +40,9 @@ enum Command {
     Match(loops::MatchArgs),
     /// Write the descriptors of SOURCE... as a .npy matrix, one row per frame.
     Describe(describe::DescribeArgs),
+    /// Online loop closure over JSON lines on stdin (descriptors or image paths), one JSON
+    /// line per frame on stdout; --map keeps the map across runs.
+    Stream(stream::StreamArgs),
 }
 
 /// Runs one parsed command.
@@ -49,6 +53,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Loops(args) => loops::run_loops(args),
         Command::Match(args) => loops::run_match(args),
         Command::Describe(args) => describe::run(args),
+        Command::Stream(args) => stream::run(args),
     }
 }
 

@@ -55,7 +55,7 @@ pub enum MapError {
     #[error("{}: not an l1place map (bad magic bytes)", .0.display())]
     BadMagic(PathBuf),
     /// Written by a newer build.
-    #[error("{}: map format version {found}, this build reads ≤ {supported}", path.display())]
+    #[error("{}: map format version: found {found}, this build reads ≤ {supported}", path.display())]
     NewerVersion {
         /// The map file.
         path: PathBuf,
@@ -286,6 +286,18 @@ impl PlaceMap {
         })
     }
 
+    /// [`PlaceMap::load`] when `path` exists, `None` when it does not (a map not yet saved).
+    pub fn open(path: &Path) -> Result<Option<PlaceMap>, MapError> {
+        match std::fs::metadata(path) {
+            Ok(_) => PlaceMap::load(path).map(Some),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
+            Err(source) => Err(MapError::Io {
+                path: path.to_path_buf(),
+                source,
+            }),
+        }
+    }
+
     /// Reads and verifies a map. Never panics and never allocates more than the file's size,
     /// whatever the file holds.
     pub fn load(path: &Path) -> Result<PlaceMap, MapError> {
@@ -340,7 +352,7 @@ impl PlaceMap {
         file.seek(SeekFrom::Start(0)).map_err(io_err)?;
         let body = found - 4;
         let mut crc = crc32fast::Hasher::new();
-        let mut chunk = vec![0u8; 1 << 20];
+        let mut chunk = vec![0u8; body.min(1 << 16) as usize];
         let mut left = body;
         while left > 0 {
             let take = left.min(chunk.len() as u64) as usize;
@@ -429,12 +441,10 @@ impl Fields<'_> {
         if len > self.left {
             return Err(self.too_large(format!("{len} bytes of {what}")));
         }
-        self.inner
-            .read_exact(buf)
-            .map_err(|source| MapError::Io {
-                path: self.path.to_path_buf(),
-                source,
-            })?;
+        self.inner.read_exact(buf).map_err(|source| MapError::Io {
+            path: self.path.to_path_buf(),
+            source,
+        })?;
         self.left -= len;
         Ok(())
     }

@@ -1,0 +1,424 @@
+//! `l1place stream`: online loop closure fed by another process. Each line on stdin is one JSON
+//! frame, `{"id": "...", "descriptor": [...]}` or `{"id": "...", "image": "path"}`; each frame
+//! gets one JSON line on stdout, flushed at once:
+//! `{"id", "frame", "hypothesis_id", "hypothesis_frame", "score", "accepted",
+//! "innovation_share", "keyframe", "solve_ms"}`, where `keyframe` is
+//! `innovation_share > τ_keyframe` (`--keyframe-tau`, default 0.5). A line that cannot be used
+//! gets `{"error": "...", "line": N}` (1-based, with `"id"` when it was readable) and the stream
+//! goes on; blank lines are ignored. With `--map FILE` the detector continues from FILE when it
+//! exists and saves it at end of input (and every `--save-every` frames).
+//!
+//! This module also holds [`MapFile`], the glue between a detector and its map file that
+//! `loops --map` shares.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use l1place::datasets::PlaceMap;
+use l1place::features::{load_grey, DescriptorSpec, Extractor};
+use l1place::tasks::loop_closure::{
+    LoopDetector, LoopRecord, LoopSettings, MapState, Method, Score,
+};
+use serde::{Deserialize, Serialize};
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+/// A map file in use by a run: where it lives, the spec it is built with, and the state it held
+/// when the run started (if it existed).
+pub struct MapFile {
+    /// The file.
+    pub path: PathBuf,
+    /// The descriptor spec of the run (and of the map).
+    pub spec: DescriptorSpec,
+    /// The map as loaded, `None` when the file did not exist yet.
+    pub loaded: Option<PlaceMap>,
+}
+
+impl MapFile {
+    /// Opens `path`: loads and verifies it when it exists and checks it was built with `spec`
+    /// (`None`: take the map's own spec, or `default` for a new map). Never writes.
+    pub fn open(
+        path: &Path,
+        spec: Option<DescriptorSpec>,
+        default: DescriptorSpec,
+    ) -> Result<Self> {
+        let loaded = PlaceMap::open(path)?;
+        let spec = match (&loaded, spec) {
+            (Some(map), Some(spec)) => {
+                map.check_spec(&spec)
+                    .with_context(|| format!("map {}", path.display()))?;
+                spec
+            }
+            (Some(map), None) => map.spec.parse().with_context(|| {
+                format!("map {}: descriptor spec {:?}", path.display(), map.spec)
+            })?,
+            (None, spec) => spec.unwrap_or(default),
+        };
+        Ok(MapFile {
+            path: path.to_path_buf(),
+            spec,
+            loaded,
+        })
+    }
+
+    /// Frames the map held when the run started (0 for a new map).
+    pub fn frames_before(&self) -> usize {
+        self.loaded.as_ref().map_or(0, |m| m.state.frames)
+    }
+
+    /// The loaded map's state, to continue from.
+    pub fn state(&self) -> Option<&MapState> {
+        self.loaded.as_ref().map(|m| &m.state)
+    }
+
+    /// The loaded map's frame ids (empty for a new map).
+    pub fn ids(&self) -> Vec<String> {
+        self.loaded
+            .as_ref()
+            .map_or_else(Vec::new, |m| m.ids.clone())
+    }
+
+    /// Checks that the map's descriptors have `dimension` values.
+    pub fn check_dimension(&self, dimension: usize) -> Result<()> {
+        if let Some(map) = &self.loaded {
+            map.check_dimension(dimension)
+                .with_context(|| format!("map {}", self.path.display()))?;
+        }
+        Ok(())
+    }
+
+    /// A detector continuing from the map, or a new one for descriptors of `dimension` values.
+    pub fn detector(&self, settings: LoopSettings, dimension: usize) -> Result<LoopDetector> {
+        Ok(match self.state() {
+            Some(state) => LoopDetector::from_state(settings, state.clone())
+                .with_context(|| format!("map {}", self.path.display()))?,
+            None => LoopDetector::new(settings, dimension)?,
+        })
+    }
+
+    /// Saves `detector`'s state with `ids` (one per stored frame) atomically.
+    pub fn save(&self, detector: &LoopDetector, ids: &mut Vec<String>) -> Result<()> {
+        let map = PlaceMap {
+            spec: self.spec.to_string(),
+            ids: std::mem::take(ids),
+            settings_json: serde_json::to_string(detector.settings())?,
+            state: detector.state(),
+        };
+        let saved = map.save(&self.path);
+        *ids = map.ids;
+        saved.with_context(|| format!("cannot save map {}", self.path.display()))
+    }
+}
+
+/// Arguments of `l1place stream`.
+#[derive(Debug, Args)]
+pub struct StreamArgs {
+    /// Map file: continue from it when it exists, save it at end of input.
+    #[arg(long, value_name = "FILE")]
+    map: Option<PathBuf>,
+    /// With --map: also save every N frames.
+    #[arg(long, value_name = "N", requires = "map")]
+    save_every: Option<usize>,
+    /// Descriptor of `image` lines: thumb:WxH[:patchK], hog:WxH, gist; `file` (default for a
+    /// new map) accepts `descriptor` lines only. Defaults to the map's own when --map exists.
+    #[arg(long)]
+    descriptor: Option<DescriptorSpec>,
+    /// Lasso weight λ (> 0).
+    #[arg(long, default_value_t = LoopSettings::default().lambda, allow_negative_numbers = true)]
+    lambda: f64,
+    /// Acceptance threshold τ on the score, in [0, 1].
+    #[arg(long, default_value_t = LoopSettings::default().tau, allow_negative_numbers = true)]
+    tau: f64,
+    /// Temporal window W: frame j is a candidate for frame i only when i − j > W.
+    #[arg(long, default_value_t = 10)]
+    window: usize,
+    /// Confidence measure.
+    #[arg(long, value_enum, default_value_t = Score::Sequence)]
+    score: Score,
+    /// Frames K summed by the sequence score.
+    #[arg(long, default_value_t = LoopSettings::default().sequence)]
+    sequence: usize,
+    /// l1 or nn (cosine nearest neighbour).
+    #[arg(long, value_enum, default_value_t = Method::L1)]
+    method: Method,
+    /// A frame is a keyframe when its innovation share exceeds this, in [0, 1].
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    keyframe_tau: f64,
+}
+
+/// One input line.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Input {
+    #[serde(default)]
+    id: Option<serde_json::Value>,
+    #[serde(default)]
+    descriptor: Option<Vec<f64>>,
+    #[serde(default)]
+    image: Option<PathBuf>,
+}
+
+/// The answer for one frame.
+#[derive(Debug, Serialize)]
+struct Reply<'a> {
+    id: &'a str,
+    frame: usize,
+    hypothesis_id: Option<&'a str>,
+    hypothesis_frame: Option<usize>,
+    score: f64,
+    accepted: bool,
+    innovation_share: f64,
+    keyframe: bool,
+    solve_ms: f64,
+}
+
+/// The answer for a line that could not be used.
+#[derive(Debug, Serialize)]
+struct ErrorReply<'a> {
+    error: String,
+    line: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    id: Option<&'a str>,
+}
+
+/// The running stream: detector (created at the first frame when the dimension is not known
+/// before), ids of every stored frame, and how frames are described.
+struct Stream {
+    settings: LoopSettings,
+    spec: DescriptorSpec,
+    extractor: Option<Extractor>,
+    detector: Option<LoopDetector>,
+    ids: Vec<String>,
+    first_frame: usize,
+    keyframe_tau: f64,
+}
+
+impl Stream {
+    /// Describes and processes one parsed line; the id and the error message on failure.
+    fn frame(
+        &mut self,
+        input: Input,
+    ) -> std::result::Result<(String, LoopRecord), (Option<String>, String)> {
+        let frames = self
+            .detector
+            .as_ref()
+            .map_or(self.first_frame, LoopDetector::frames);
+        let id = match input.id {
+            None | Some(serde_json::Value::Null) => frames.to_string(),
+            Some(serde_json::Value::String(s)) => s,
+            Some(serde_json::Value::Number(n)) => n.to_string(),
+            Some(other) => {
+                return Err((
+                    None,
+                    format!("\"id\" must be a string or a number, got {other}"),
+                ))
+            }
+        };
+        let fail = |id: &str, message: String| (Some(id.to_string()), message);
+        let descriptor = match (input.descriptor, input.image) {
+            (Some(d), None) => d,
+            (None, Some(path)) => match &self.extractor {
+                Some(extractor) => load_grey(&path)
+                    .and_then(|image| extractor.describe(&image))
+                    .map_err(|e| fail(&id, format!("{:#}", anyhow::Error::from(e))))?,
+                None => {
+                    return Err(fail(
+                        &id,
+                        format!(
+                            "this stream uses --descriptor {}: send \"descriptor\" lines, or \
+                             start it with an image descriptor such as --descriptor thumb:8x6",
+                            self.spec
+                        ),
+                    ))
+                }
+            },
+            (Some(_), Some(_)) => {
+                return Err(fail(
+                    &id,
+                    "give \"descriptor\" or \"image\", not both".into(),
+                ))
+            }
+            (None, None) => {
+                return Err(fail(
+                    &id,
+                    "a frame needs \"descriptor\" or \"image\"".into(),
+                ))
+            }
+        };
+        if self.detector.is_none() {
+            if descriptor.is_empty() {
+                return Err(fail(&id, "empty descriptor".into()));
+            }
+            let detector = LoopDetector::new(self.settings.clone(), descriptor.len())
+                .map_err(|e| fail(&id, e.to_string()))?;
+            self.detector = Some(detector);
+        }
+        let detector = self
+            .detector
+            .as_mut()
+            .ok_or_else(|| fail(&id, "no detector".into()))?;
+        let record = detector
+            .process(&descriptor)
+            .map_err(|e| fail(&id, e.to_string()))?;
+        self.ids.push(id.clone());
+        Ok((id, record))
+    }
+
+    /// The output line for input line `number` (1-based) and whether it was a frame; `None`
+    /// for a blank line.
+    fn answer(&mut self, bytes: &[u8], number: usize) -> Option<(String, bool)> {
+        let Ok(text) = std::str::from_utf8(bytes) else {
+            return Some((
+                error_line("the line is not UTF-8".into(), number, None),
+                false,
+            ));
+        };
+        let text = text.trim();
+        if text.is_empty() {
+            return None;
+        }
+        Some(match serde_json::from_str::<Input>(text) {
+            Err(e) => (
+                error_line(format!("malformed JSON: {e}"), number, None),
+                false,
+            ),
+            Ok(parsed) => match self.frame(parsed) {
+                Ok((id, record)) => (self.reply(&id, &record), true),
+                Err((id, message)) => (error_line(message, number, id.as_deref()), false),
+            },
+        })
+    }
+
+    /// The reply line for a processed frame.
+    fn reply(&self, id: &str, record: &LoopRecord) -> String {
+        let hypothesis_id = record.hypothesis.and_then(|h| {
+            h.checked_sub(self.first_frame)
+                .and_then(|k| self.ids.get(k))
+                .map(String::as_str)
+        });
+        let reply = Reply {
+            id,
+            frame: record.frame,
+            hypothesis_id,
+            hypothesis_frame: record.hypothesis,
+            score: record.score,
+            accepted: record.accepted,
+            innovation_share: record.innovation_share,
+            keyframe: record.innovation_share > self.keyframe_tau,
+            solve_ms: record.solve_seconds * 1e3,
+        };
+        serde_json::to_string(&reply).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
+    }
+}
+
+fn error_line(error: String, line: usize, id: Option<&str>) -> String {
+    serde_json::to_string(&ErrorReply { error, line, id })
+        .unwrap_or_else(|_| format!("{{\"error\":\"unprintable\",\"line\":{line}}}"))
+}
+
+/// Runs `l1place stream`.
+pub fn run(args: StreamArgs) -> Result<()> {
+    if !(0.0..=1.0).contains(&args.keyframe_tau) {
+        bail!(
+            "--keyframe-tau must be in [0, 1], got {}",
+            args.keyframe_tau
+        );
+    }
+    if args.save_every == Some(0) {
+        bail!("--save-every must be at least 1");
+    }
+    let settings = LoopSettings {
+        method: args.method,
+        lambda: args.lambda,
+        tau: args.tau,
+        window: args.window,
+        score: args.score,
+        sequence: args.sequence,
+        ..LoopSettings::default()
+    };
+    settings.validate()?;
+    let map = match &args.map {
+        Some(path) => Some(MapFile::open(path, args.descriptor, DescriptorSpec::File)?),
+        None => None,
+    };
+    let spec = map
+        .as_ref()
+        .map(|m| m.spec)
+        .or(args.descriptor)
+        .unwrap_or(DescriptorSpec::File);
+    let extractor = match spec {
+        DescriptorSpec::File => None,
+        spec => Some(Extractor::new(spec)?),
+    };
+    if let (Some(map), Some(dim)) = (&map, spec.dim()) {
+        map.check_dimension(dim)?;
+    }
+    let detector = match (&map, spec.dim()) {
+        (Some(m), _) if m.loaded.is_some() => Some(m.detector(settings.clone(), 0)?),
+        (_, Some(dim)) => Some(LoopDetector::new(settings.clone(), dim)?),
+        _ => None,
+    };
+    let mut stream = Stream {
+        settings,
+        spec,
+        extractor,
+        detector,
+        ids: map.as_ref().map(MapFile::ids).unwrap_or_default(),
+        first_frame: map
+            .as_ref()
+            .and_then(|m| m.state().map(|s| s.first_frame))
+            .unwrap_or(0),
+        keyframe_tau: args.keyframe_tau,
+    };
+
+    let mut input = std::io::stdin().lock();
+    let mut output = std::io::stdout().lock();
+    let mut buffer = Vec::new();
+    let mut number = 0usize;
+    let mut processed = 0usize;
+    let mut saved = 0usize;
+    let mut failure = None;
+    loop {
+        buffer.clear();
+        match input.read_until(b'\n', &mut buffer) {
+            Ok(0) => break,
+            Ok(_) => {}
+            Err(e) => {
+                failure = Some(anyhow::Error::from(e).context("reading stdin"));
+                break;
+            }
+        }
+        number += 1;
+        let Some((line, frame)) = stream.answer(&buffer, number) else {
+            continue;
+        };
+        processed += usize::from(frame);
+        if writeln!(output, "{line}")
+            .and_then(|_| output.flush())
+            .is_err()
+        {
+            break; // the reader is gone: stop, but still save what was learnt
+        }
+        if let (Some(map), Some(every), Some(detector)) = (&map, args.save_every, &stream.detector)
+        {
+            if processed >= saved + every {
+                saved = processed;
+                if let Err(e) = map.save(detector, &mut stream.ids) {
+                    eprintln!("warning: {e:#}");
+                }
+            }
+        }
+    }
+    if let Some(map) = &map {
+        match &stream.detector {
+            Some(detector) => map.save(detector, &mut stream.ids)?,
+            None => eprintln!(
+                "note: no frame was processed, map {} not written",
+                map.path.display()
+            ),
+        }
+    }
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
