@@ -4,12 +4,13 @@
 //! detections.csv, pr.csv and the plots into the output folder.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
+use super::stream::MapFile;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use l1place::datasets::{GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, LoopDetector, LoopError, LoopEvaluation, LoopRecord, LoopSettings, Method, Score,
+    evaluate, LoopDetector, LoopEvaluation, LoopRecord, LoopSettings, Method, Score,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -90,6 +91,15 @@ pub struct LoopsArgs {
     /// Radius in metres when --gt is a CSV of poses.
     #[arg(long)]
     radius: Option<f64>,
+    /// Persistent map: continue from FILE when it exists (it must have been built with the same
+    /// --descriptor; frame indices continue from its frame count) and save it at the end. A
+    /// continued run cannot be evaluated (--gt indexes one run's frames). With --method both,
+    /// the map follows the l1 pass.
+    #[arg(long, value_name = "FILE")]
+    map: Option<PathBuf>,
+    /// With --map: also save the map every N frames.
+    #[arg(long, value_name = "N", requires = "map")]
+    save_every: Option<usize>,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -151,8 +161,20 @@ struct Summary {
     parameters: Parameters,
     describe_seconds: f64,
     skipped: Vec<(String, String)>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    map: Option<MapSummary>,
     #[serde(flatten)]
     results: Results,
+}
+
+/// The persistent map of a `loops --map` run.
+#[derive(Debug, Serialize)]
+struct MapSummary {
+    file: PathBuf,
+    /// Frames the map held before this run (this run's frame indices start here).
+    frames_before: usize,
+    /// Frames it holds after.
+    frames_after: usize,
 }
 
 /// One method flat at the top level, or `l1` and `nn` sections.
@@ -189,25 +211,74 @@ impl Results {
 
 /// Runs `l1place loops`.
 pub fn run_loops(args: LoopsArgs) -> Result<()> {
+    if args.save_every == Some(0) {
+        bail!("--save-every must be at least 1");
+    }
+    let map = match &args.map {
+        Some(path) => Some(MapFile::open(
+            path,
+            Some(args.descriptor.descriptor),
+            args.descriptor.descriptor,
+        )?),
+        None => None,
+    };
+    let before = map.as_ref().map_or(0, MapFile::frames_before);
+    let continued = map.as_ref().is_some_and(|m| m.loaded.is_some());
+    if continued && args.gt.is_some() {
+        bail!(
+            "--gt cannot be combined with --map {} (the map already holds {before} frames and \
+             ground truth indexes the frames of one run): evaluate the whole sequence in one run",
+            args.map.as_deref().unwrap_or(Path::new("")).display()
+        );
+    }
     let gt_file = args
         .gt
         .as_deref()
         .filter(|g| !g.starts_with("aligned:"))
         .map(PathBuf::from);
-    let loaded = common::load(&args.sources, gt_file.as_slice(), &args.descriptor)?;
+    let mut loaded = common::load(&args.sources, gt_file.as_slice(), &args.descriptor)?;
     let frames = loaded.frames.len();
-    if args.window >= frames {
+    if let Some(map) = &map {
+        map.check_dimension(loaded.frames.dimension)?;
+    }
+    if args.window >= before + frames {
         bail!(
-            "--window {} leaves no candidates: the sequence has only {frames} frames",
-            args.window
+            "--window {} leaves no candidates: the sequence has only {} frames",
+            args.window,
+            before + frames
         );
     }
-    let truth = loop_truth(&args, &loaded)?;
+    let truth = if continued {
+        None
+    } else {
+        loop_truth(&args, &loaded)?
+    };
     let mut summaries = Vec::new();
-    for method in args.detector.method.methods() {
+    let mut ids = map.as_ref().map(MapFile::ids).unwrap_or_default();
+    for (pass, method) in args.detector.method.methods().into_iter().enumerate() {
         let settings = args.detector.settings(method, args.window);
-        let mut detector = LoopDetector::new(settings, loaded.frames.dimension)?;
-        let (records, seconds) = run_frames(&loaded, method, |d| detector.process(d))?;
+        let mut detector = match &map {
+            Some(map) => map.detector(settings, loaded.frames.dimension)?,
+            None => LoopDetector::new(settings, loaded.frames.dimension)?,
+        };
+        // The map follows the first pass; the second (nn of --method both) starts from the
+        // same loaded map and is not saved.
+        let saving = map.as_ref().filter(|_| pass == 0);
+        let mut done = 0;
+        let (records, seconds) = run_frames(&loaded, method, |d| {
+            let record = detector.process(d)?;
+            if let Some(map) = saving {
+                ids.push(loaded.frames.names[done].clone());
+                done += 1;
+                if args.save_every.is_some_and(|n| done % n == 0) {
+                    map.save(&detector, &mut ids)?;
+                }
+            }
+            Ok(record)
+        })?;
+        if let Some(map) = saving {
+            map.save(&detector, &mut ids)?;
+        }
         summaries.push(summarise(
             method,
             records,
@@ -223,9 +294,22 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         parameters: parameters(&args.descriptor, &args.detector, args.window, &args.gt),
         describe_seconds: loaded.describe_seconds,
         skipped: common::skipped_list(&loaded.frames),
+        map: map.as_ref().map(|m| MapSummary {
+            file: m.path.clone(),
+            frames_before: before,
+            frames_after: before + frames,
+        }),
         results: Results::from_vec(summaries)?,
     };
-    let poses = loaded.frames.world.as_ref().map(|w| w.poses.clone());
+    let poses = if continued {
+        None
+    } else {
+        loaded.frames.world.as_ref().map(|w| w.poses.clone())
+    };
+    if continued {
+        // Records carry global frame indices: name them with the map's ids before this run's.
+        loaded.frames.names = ids;
+    }
     finish(
         &summary,
         &args.output,
@@ -265,7 +349,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
                 .insert_reference(d)
                 .with_context(|| reference.frames.names[k].clone())?;
         }
-        let (records, seconds) = run_frames(&query, method, |d| detector.locate(d))?;
+        let (records, seconds) = run_frames(&query, method, |d| Ok(detector.locate(d)?))?;
         summaries.push(summarise(
             method,
             records,
@@ -285,6 +369,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             common::skipped_list(&query.frames),
         ]
         .concat(),
+        map: None,
         results: Results::from_vec(summaries)?,
     };
     finish(
@@ -301,7 +386,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
 fn run_frames(
     loaded: &Loaded,
     method: Method,
-    mut step: impl FnMut(&[f64]) -> Result<LoopRecord, LoopError>,
+    mut step: impl FnMut(&[f64]) -> Result<LoopRecord>,
 ) -> Result<(Vec<LoopRecord>, f64)> {
     let frames = &loaded.frames;
     let started = Instant::now();
@@ -554,6 +639,14 @@ fn print_human(summary: &Summary, folder: &Path) {
             }
         }
         emit(&line);
+    }
+    if let Some(map) = &summary.map {
+        emit(&format!(
+            "  map {}: {} frames before, {} after",
+            map.file.display(),
+            map.frames_before,
+            map.frames_after
+        ));
     }
     emit(&format!("  outputs in {}", folder.display()));
 }
