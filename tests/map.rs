@@ -1,0 +1,737 @@
+//! The persistent place map: a saved map loads back identical; every damaged file (truncated,
+//! a flipped byte, wrong magic, newer version, absurd header sizes, random garbage) is a typed
+//! error, never a panic or a huge allocation, and leaves the file as it was; a 100,000-frame map
+//! saves and loads in well under a second; `loops --map` continues a map across runs; and a
+//! `loops --save-every 1` run killed with SIGKILL at random moments never leaves a corrupt map.
+
+mod common;
+
+use l1place::datasets::map::{FORMAT_VERSION, MAGIC};
+use l1place::datasets::{write_npy, FeatureMatrix, MapError, Orientation, PlaceMap};
+use l1place::features::DescriptorSpec;
+use l1place::tasks::loop_closure::{LoopDetector, LoopSettings, MapState};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+// ---------------------------------------------------------------------------------------------
+// A per-thread allocation meter: the largest single allocation, live bytes and their peak.
+
+struct Metered;
+
+thread_local! {
+    static LARGEST: Cell<usize> = const { Cell::new(0) };
+    static LIVE: Cell<isize> = const { Cell::new(0) };
+    static PEAK: Cell<isize> = const { Cell::new(0) };
+}
+
+fn note_alloc(size: usize) {
+    let _ = LARGEST.try_with(|c| c.set(c.get().max(size)));
+    let _ = LIVE.try_with(|live| {
+        let now = live.get() + size as isize;
+        live.set(now);
+        let _ = PEAK.try_with(|p| p.set(p.get().max(now)));
+    });
+}
+
+fn note_free(size: usize) {
+    let _ = LIVE.try_with(|live| live.set(live.get() - size as isize));
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts sizes.
+unsafe impl GlobalAlloc for Metered {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note_alloc(layout.size());
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note_alloc(layout.size());
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        note_free(layout.size());
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note_free(layout.size());
+        note_alloc(new_size);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Metered = Metered;
+
+/// Runs `f` and returns its result with the largest single allocation it made on this thread.
+fn largest_allocation<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    LARGEST.with(|c| c.set(0));
+    let value = f();
+    (value, LARGEST.with(Cell::get))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Fixtures.
+
+fn rng(seed: u64) -> StdRng {
+    StdRng::seed_from_u64(seed)
+}
+
+fn unit(rng: &mut StdRng, n: usize) -> Vec<f64> {
+    let v: Vec<f64> = (0..n).map(|_| rng.random::<f64>() - 0.5).collect();
+    let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    v.into_iter().map(|x| x / norm).collect()
+}
+
+/// A map of `columns` dictionary columns and `pending` window frames of `n` values.
+fn sample_map(seed: u64, n: usize, columns: usize, pending: usize) -> PlaceMap {
+    let mut r = rng(seed);
+    let data: Vec<f64> = (0..columns).flat_map(|_| unit(&mut r, n)).collect();
+    let pending_list: Vec<Vec<f64>> = (0..pending).map(|_| unit(&mut r, n)).collect();
+    PlaceMap {
+        spec: "thumb:8x6".into(),
+        ids: (0..columns + pending)
+            .map(|k| format!("images/frame-ü-{k}.jpg"))
+            .collect(),
+        settings_json: serde_json::to_string(&LoopSettings::default()).unwrap(),
+        state: MapState {
+            dimension: n,
+            frames: columns + pending,
+            first_frame: 0,
+            columns: data,
+            pending: pending_list,
+        },
+    }
+}
+
+/// A saved small map and its bytes.
+fn saved_small(dir: &Path) -> (PathBuf, Vec<u8>) {
+    let path = dir.join("small.map");
+    sample_map(1, 6, 7, 3).save(&path).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    (path, bytes)
+}
+
+/// Loads `bytes` written to a file, checks the file is unchanged afterwards, and returns the
+/// result with the largest allocation the load made.
+fn load_bytes(dir: &Path, bytes: &[u8]) -> (Result<PlaceMap, MapError>, usize) {
+    let path = dir.join("damaged.map");
+    std::fs::write(&path, bytes).unwrap();
+    let (result, largest) = largest_allocation(|| PlaceMap::load(&path));
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        bytes,
+        "load changed the file"
+    );
+    if let Err(e) = &result {
+        assert!(
+            e.to_string().contains("damaged.map"),
+            "the message names the file: {e}"
+        );
+    }
+    (result, largest)
+}
+
+/// Replaces the stored length and checksum so a hand-made file passes both checks.
+fn reseal(mut bytes: Vec<u8>) -> Vec<u8> {
+    let len = bytes.len() as u64;
+    bytes[12..20].copy_from_slice(&len.to_le_bytes());
+    let body = bytes.len() - 4;
+    let crc = crc32fast::hash(&bytes[..body]);
+    bytes[body..].copy_from_slice(&crc.to_le_bytes());
+    bytes
+}
+
+/// A hand-made header: magic, version, length placeholder, spec, the five counts.
+fn header(spec: &str, counts: [u64; 5]) -> Vec<u8> {
+    let mut b = MAGIC.to_vec();
+    b.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    b.extend_from_slice(&0u64.to_le_bytes());
+    b.extend_from_slice(&(spec.len() as u32).to_le_bytes());
+    b.extend_from_slice(spec.as_bytes());
+    for c in counts {
+        b.extend_from_slice(&c.to_le_bytes());
+    }
+    b
+}
+
+const SMALL_ALLOCATION: usize = 1 << 20;
+
+// ---------------------------------------------------------------------------------------------
+// The format.
+
+#[test]
+fn a_saved_map_loads_back_identical_and_saving_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = sample_map(7, 48, 300, 10);
+    let path = dir.path().join("a.map");
+    map.save(&path).unwrap();
+    let loaded = PlaceMap::load(&path).unwrap();
+    assert_eq!(loaded, map);
+    let again = dir.path().join("b.map");
+    loaded.save(&again).unwrap();
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        std::fs::read(&again).unwrap()
+    );
+    assert_eq!(loaded.stored(), 310);
+    assert_eq!(loaded.id_of(309), Some("images/frame-ü-309.jpg"));
+    let spec: DescriptorSpec = "thumb:8x6".parse().unwrap();
+    assert!(loaded.check_spec(&spec).is_ok());
+    let other: DescriptorSpec = "hog:64x48".parse().unwrap();
+    assert!(matches!(
+        loaded.check_spec(&other),
+        Err(MapError::SpecMismatch { .. })
+    ));
+    assert!(matches!(
+        loaded.check_dimension(47),
+        Err(MapError::DimensionMismatch { map: 48, given: 47 })
+    ));
+}
+
+#[test]
+fn a_detector_restored_from_a_loaded_map_behaves_as_one_restored_from_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let settings = LoopSettings {
+        window: 4,
+        ..LoopSettings::default()
+    };
+    let mut r = rng(3);
+    let walk: Vec<Vec<f64>> = (0..60).map(|_| unit(&mut r, 24)).collect();
+    let mut detector = LoopDetector::new(settings.clone(), 24).unwrap();
+    for d in &walk[..40] {
+        detector.process(d).unwrap();
+    }
+    let map = PlaceMap {
+        spec: "file".into(),
+        ids: (0..40).map(|k| k.to_string()).collect(),
+        settings_json: "{}".into(),
+        state: detector.state(),
+    };
+    let path = dir.path().join("d.map");
+    map.save(&path).unwrap();
+    let loaded = PlaceMap::load(&path).unwrap();
+    let mut from_file = LoopDetector::from_state(settings.clone(), loaded.state).unwrap();
+    let mut from_memory = LoopDetector::from_state(settings, detector.state()).unwrap();
+    for d in walk[..10].iter().chain(&walk[40..]) {
+        let (a, b) = (
+            from_file.process(d).unwrap(),
+            from_memory.process(d).unwrap(),
+        );
+        assert_eq!(
+            (a.frame, a.hypothesis, a.accepted),
+            (b.frame, b.hypothesis, b.accepted)
+        );
+        assert_eq!(a.score, b.score);
+    }
+    assert_eq!(from_file.frames(), 70);
+}
+
+#[test]
+fn an_inconsistent_map_is_refused_before_writing() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.map");
+    let mut map = sample_map(2, 8, 5, 2);
+    map.ids.pop();
+    assert!(matches!(
+        map.save(&path),
+        Err(MapError::Inconsistent { .. })
+    ));
+    assert!(!path.exists());
+}
+
+#[test]
+fn every_truncation_is_a_typed_error_and_leaves_the_file_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, bytes) = saved_small(dir.path());
+    for len in 0..bytes.len() {
+        let (result, largest) = load_bytes(dir.path(), &bytes[..len]);
+        assert!(
+            matches!(result, Err(MapError::Truncated { .. })),
+            "length {len}: {result:?}"
+        );
+        assert!(largest < SMALL_ALLOCATION);
+    }
+    let mut longer = bytes.clone();
+    longer.push(0);
+    assert!(matches!(
+        load_bytes(dir.path(), &longer).0,
+        Err(MapError::TrailingData { .. })
+    ));
+}
+
+#[test]
+fn one_flipped_byte_anywhere_is_detected() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, bytes) = saved_small(dir.path());
+    for i in 0..bytes.len() {
+        for bit in [0u8, 5] {
+            let mut damaged = bytes.clone();
+            damaged[i] ^= 1 << bit;
+            let (result, _) = load_bytes(dir.path(), &damaged);
+            let ok = match i {
+                0..8 => matches!(result, Err(MapError::BadMagic(_))),
+                8..12 => matches!(
+                    result,
+                    Err(MapError::NewerVersion { .. } | MapError::UnknownVersion(_))
+                ),
+                12..20 => matches!(
+                    result,
+                    Err(MapError::Truncated { .. } | MapError::TrailingData { .. })
+                ),
+                _ => matches!(result, Err(MapError::ChecksumMismatch { .. })),
+            };
+            assert!(ok, "byte {i} bit {bit}: {result:?}");
+        }
+    }
+}
+
+#[test]
+fn wrong_magic_is_not_a_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, mut bytes) = saved_small(dir.path());
+    bytes[..8].copy_from_slice(b"NOTAMAP\0");
+    assert!(matches!(
+        load_bytes(dir.path(), &bytes).0,
+        Err(MapError::BadMagic(_))
+    ));
+    let text = b"{\"this\": \"is json\"}\n".to_vec();
+    let err = load_bytes(dir.path(), &text).0.unwrap_err();
+    assert!(matches!(err, MapError::BadMagic(_)));
+    assert!(err.to_string().contains("not an l1place map"), "{err}");
+}
+
+#[test]
+fn a_newer_version_names_both_versions() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, mut bytes) = saved_small(dir.path());
+    bytes[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+    let err = load_bytes(dir.path(), &bytes).0.unwrap_err();
+    assert!(
+        matches!(err, MapError::NewerVersion { found, supported, .. } if found == FORMAT_VERSION + 1 && supported == FORMAT_VERSION),
+        "{err:?}"
+    );
+    let expected = format!(
+        "found {}, this build reads ≤ {}",
+        FORMAT_VERSION + 1,
+        FORMAT_VERSION
+    );
+    assert!(err.to_string().contains(&expected), "{err}");
+}
+
+#[test]
+fn absurd_header_sizes_are_refused_without_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let pad = |mut b: Vec<u8>, len: usize| {
+        b.resize(len, 0);
+        reseal(b)
+    };
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        (
+            "10^15 columns",
+            pad(
+                header("thumb:8x6", [48, 7, 0, 1_000_000_000_000_000, 0]),
+                200,
+            ),
+        ),
+        (
+            "10^15 pending",
+            pad(
+                header("thumb:8x6", [48, 7, 0, 0, 1_000_000_000_000_000]),
+                200,
+            ),
+        ),
+        (
+            "u64::MAX dimension",
+            pad(header("thumb:8x6", [u64::MAX, 7, 0, 2, 0]), 200),
+        ),
+        (
+            "overflowing counts",
+            pad(header("file", [1, 7, 0, u64::MAX, u64::MAX]), 200),
+        ),
+        (
+            "10^6 ids",
+            pad(header("file", [1, 7, 0, 1_000_000, 0]), 200),
+        ),
+        (
+            "an overflowing payload",
+            pad(header("file", [u64::MAX / 9, 0, 0, 3, 0]), 200),
+        ),
+        ("a 4 GiB spec", {
+            let mut b = header("", [0; 5]);
+            b[20..24].copy_from_slice(&u32::MAX.to_le_bytes());
+            pad(b, 200)
+        }),
+        ("a 4 GiB id", {
+            let mut b = header("file", [1, 1, 0, 1, 0]);
+            b.extend_from_slice(&u32::MAX.to_le_bytes());
+            pad(b, 200)
+        }),
+    ];
+    for (name, bytes) in cases {
+        let (result, largest) = load_bytes(dir.path(), &bytes);
+        assert!(
+            matches!(result, Err(MapError::TooLarge { .. })),
+            "{name}: {result:?}"
+        );
+        assert!(
+            largest < SMALL_ALLOCATION,
+            "{name}: allocated {largest} bytes"
+        );
+    }
+    // Sizes that fit but contents that do not: zero dimension, bad UTF-8, NaN, leftovers.
+    let mut zero = header("file", [0, 0, 0, 0, 0]);
+    zero.extend_from_slice(&0u32.to_le_bytes());
+    let mut utf8 = header("\u{0}", [1, 1, 0, 0, 0]);
+    utf8[24] = 0xFF;
+    utf8.extend_from_slice(&0u32.to_le_bytes());
+    let mut nan = header("file", [1, 1, 0, 1, 0]);
+    nan.extend_from_slice(&1u32.to_le_bytes());
+    nan.push(b'a');
+    nan.extend_from_slice(&0u32.to_le_bytes());
+    nan.extend_from_slice(&f64::NAN.to_le_bytes());
+    let mut extra = nan.clone();
+    let last = extra.len() - 8;
+    extra[last..].copy_from_slice(&1.0f64.to_le_bytes());
+    extra.extend_from_slice(&[0; 3]);
+    for (name, mut bytes) in [
+        ("zero", zero),
+        ("utf8", utf8),
+        ("nan", nan),
+        ("extra", extra),
+    ] {
+        bytes.extend_from_slice(&[0; 4]);
+        let (result, _) = load_bytes(dir.path(), &reseal(bytes));
+        assert!(
+            matches!(result, Err(MapError::Malformed { .. })),
+            "{name}: {result:?}"
+        );
+    }
+}
+
+#[test]
+fn random_garbage_never_panics_nor_allocates_much() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, valid) = saved_small(dir.path());
+    let mut r = rng(2024);
+    for case in 0..400 {
+        let len = r.random_range(0..600usize);
+        let mut bytes: Vec<u8> = (0..len).map(|_| r.random::<u8>()).collect();
+        match case % 4 {
+            // Pure noise.
+            0 => {}
+            // Noise behind a valid prefix, resealed: the parser sees arbitrary fields.
+            1 if len >= 24 => {
+                bytes[..8].copy_from_slice(&MAGIC);
+                bytes[8..12].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+                bytes = reseal(bytes);
+            }
+            // A valid map with a few bytes after the prefix overwritten, resealed.
+            2 | 3 => {
+                bytes = valid.clone();
+                for _ in 0..r.random_range(1..6usize) {
+                    let i = r.random_range(20..bytes.len() - 4);
+                    bytes[i] = r.random::<u8>();
+                }
+                bytes = reseal(bytes);
+            }
+            _ => {}
+        }
+        let (result, largest) = load_bytes(dir.path(), &bytes);
+        if let Ok(map) = &result {
+            assert!(map.inconsistency().is_none(), "case {case}: loaded {map:?}");
+        }
+        assert!(
+            largest < SMALL_ALLOCATION.max(8 * bytes.len()),
+            "case {case}: allocated {largest} bytes for {} bytes",
+            bytes.len()
+        );
+    }
+}
+
+/// 100,000 frames of 48 values: measured save and load times and the loaded map's memory.
+#[test]
+fn a_100k_frame_map_saves_and_loads_well_under_a_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("big.map");
+    let (frames, n) = (100_000, 48);
+    let map = sample_map(9, n, frames - 10, 10);
+    let raw = frames * n * 8;
+
+    let started = Instant::now();
+    map.save(&path).unwrap();
+    let save = started.elapsed();
+
+    LIVE.with(|l| l.set(0));
+    PEAK.with(|p| p.set(0));
+    let started = Instant::now();
+    let loaded = PlaceMap::load(&path).unwrap();
+    let load = started.elapsed();
+    let live = LIVE.with(Cell::get) as f64;
+    let peak = PEAK.with(Cell::get) as f64;
+    let size = std::fs::metadata(&path).unwrap().len();
+    eprintln!(
+        "100k x 48 map: file {:.1} MB, save {:.0} ms, load {:.0} ms, loaded map {:.1} MB \
+         ({:.3}x the raw {:.1} MB of descriptors), peak during load {:.3}x",
+        size as f64 / 1e6,
+        save.as_secs_f64() * 1e3,
+        load.as_secs_f64() * 1e3,
+        live / 1e6,
+        live / raw as f64,
+        raw as f64 / 1e6,
+        peak / raw as f64
+    );
+    assert_eq!(loaded, map);
+    assert!(save < Duration::from_secs(1), "save took {save:?}");
+    assert!(load < Duration::from_secs(1), "load took {load:?}");
+    assert!(live < 1.5 * raw as f64, "loaded map holds {live} bytes");
+}
+
+// ---------------------------------------------------------------------------------------------
+// `loops --map` end to end.
+
+fn l1place() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_l1place"))
+}
+
+/// Writes frames (each of the same length) as a row-per-frame `.npy`.
+fn write_frames(path: &Path, frames: &[Vec<f64>]) {
+    let matrix = FeatureMatrix {
+        rows: frames[0].len(),
+        cols: frames.len(),
+        data: frames.concat(),
+    };
+    write_npy(path, &matrix, Orientation::RowPerFrame).unwrap();
+}
+
+/// A smooth random walk on the sphere: consecutive frames are similar, distant ones are not.
+fn walk(seed: u64, frames: usize, n: usize) -> Vec<Vec<f64>> {
+    let mut r = rng(seed);
+    let mut x = unit(&mut r, n);
+    (0..frames)
+        .map(|_| {
+            let step = unit(&mut r, n);
+            let next: Vec<f64> = x.iter().zip(&step).map(|(a, b)| a + 0.35 * b).collect();
+            let norm = next.iter().map(|v| v * v).sum::<f64>().sqrt();
+            x = next.into_iter().map(|v| v / norm).collect();
+            x.clone()
+        })
+        .collect()
+}
+
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn a_second_loops_run_detects_loops_against_the_first_runs_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let route = walk(11, 150, 48);
+    let mut r = rng(12);
+    // The second run revisits frames 30..80 of the first, with noise.
+    let revisit: Vec<Vec<f64>> = route[30..80]
+        .iter()
+        .map(|f| {
+            let noise = unit(&mut r, 48);
+            f.iter().zip(&noise).map(|(a, b)| a + 0.05 * b).collect()
+        })
+        .collect();
+    write_frames(&d.join("first.npy"), &route);
+    write_frames(&d.join("second.npy"), &revisit);
+    let map = d.join("route.map");
+    let loops = |source: &str, out: &str| {
+        run_ok(
+            l1place()
+                .arg("loops")
+                .arg(d.join(source))
+                .args(["--descriptor", "file", "--window", "5", "--json"])
+                .arg("--map")
+                .arg(&map)
+                .arg("--out")
+                .arg(d.join(out)),
+        )
+    };
+    loops("first.npy", "one");
+    let first = PlaceMap::load(&map).unwrap();
+    assert_eq!(first.state.frames, 150);
+    assert_eq!(first.ids.len(), 150);
+    assert_eq!(first.spec, "file");
+    let summary: serde_json::Value = serde_json::from_str(&loops("second.npy", "two")).unwrap();
+    assert_eq!(summary["map"]["frames_before"], 150);
+    assert_eq!(summary["map"]["frames_after"], 200);
+    let second = PlaceMap::load(&map).unwrap();
+    assert_eq!(second.state.frames, 200);
+    assert_eq!(&second.ids[..150], &first.ids[..]);
+
+    let detections = std::fs::read_to_string(d.join("two/detections.csv")).unwrap();
+    let mut rows = 0;
+    let mut right = 0;
+    for line in detections.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let frame: usize = f[1].parse().unwrap();
+        assert_eq!(frame, 150 + rows, "frame indices continue from the map");
+        rows += 1;
+        if let Ok(h) = f[3].parse::<usize>() {
+            if (h as i64 - (30 + frame as i64 - 150)).abs() <= 2 {
+                right += 1;
+            }
+        }
+    }
+    assert_eq!(rows, 50);
+    assert!(
+        right >= 45,
+        "only {right} of 50 revisits found the first run's frame"
+    );
+}
+
+#[test]
+fn a_map_of_another_descriptor_is_refused_and_left_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_frames(&d.join("a.npy"), &walk(1, 40, 48));
+    write_frames(&d.join("short.npy"), &walk(2, 40, 12));
+    let map = d.join("a.map");
+    run_ok(
+        l1place()
+            .arg("loops")
+            .arg(d.join("a.npy"))
+            .args(["--descriptor", "file", "--map"])
+            .arg(&map)
+            .arg("--out")
+            .arg(d.join("out")),
+    );
+    let before = std::fs::read(&map).unwrap();
+    let fails = |args: &[&std::ffi::OsStr], needle: &str| {
+        let out = l1place().args(args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+        assert!(stderr.contains(needle), "expected {needle:?}: {stderr}");
+        assert_eq!(std::fs::read(&map).unwrap(), before, "the map was touched");
+    };
+    let (map_s, out_s) = (map.as_os_str(), d.join("o2"));
+    let a = d.join("a.npy");
+    let short = d.join("short.npy");
+    fails(
+        &[
+            "loops".as_ref(),
+            a.as_os_str(),
+            "--descriptor".as_ref(),
+            "thumb:8x6".as_ref(),
+            "--map".as_ref(),
+            map_s,
+        ],
+        "built with descriptor file",
+    );
+    fails(
+        &[
+            "loops".as_ref(),
+            short.as_os_str(),
+            "--descriptor".as_ref(),
+            "file".as_ref(),
+            "--map".as_ref(),
+            map_s,
+            "--out".as_ref(),
+            out_s.as_os_str(),
+        ],
+        "48 values",
+    );
+    fails(
+        &[
+            "loops".as_ref(),
+            a.as_os_str(),
+            "--descriptor".as_ref(),
+            "file".as_ref(),
+            "--map".as_ref(),
+            map_s,
+            "--gt".as_ref(),
+            "aligned:2".as_ref(),
+        ],
+        "--gt cannot be combined with --map",
+    );
+    std::fs::write(&map, b"garbage").unwrap();
+    let garbage = std::fs::read(&map).unwrap();
+    let out = l1place()
+        .arg("loops")
+        .arg(&a)
+        .args(["--descriptor", "file", "--map"])
+        .arg(&map)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not an l1place map"));
+    assert_eq!(std::fs::read(&map).unwrap(), garbage);
+}
+
+/// A `loops --save-every 1` run killed with SIGKILL at random moments: after every kill the
+/// map is absent (never saved yet) or a complete map that loads and passes its checksum, and
+/// it never loses frames an earlier run had saved.
+#[test]
+fn a_killed_run_never_leaves_a_corrupt_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let source = d.join("long.npy");
+    let mut r = rng(77);
+    let frames: Vec<Vec<f64>> = (0..4000).map(|_| unit(&mut r, 48)).collect();
+    write_frames(&source, &frames);
+    let map = d.join("killed.map");
+    let mut saved_frames = 0;
+    let mut seen_saved = false;
+    for kill in 0..20 {
+        let mut child = l1place()
+            .arg("loops")
+            .arg(&source)
+            .args(["--descriptor", "file", "--method", "nn", "--window", "5"])
+            .args(["--save-every", "1", "--map"])
+            .arg(&map)
+            .arg("--out")
+            .arg(d.join("out"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let delay = r.random_range(5..=300u64);
+        std::thread::sleep(Duration::from_millis(delay));
+        child.kill().unwrap(); // SIGKILL
+        let status = child.wait().unwrap();
+        match PlaceMap::load(&map) {
+            Ok(loaded) => {
+                seen_saved = true;
+                assert!(loaded.inconsistency().is_none());
+                assert_eq!(loaded.stored(), loaded.state.frames);
+                assert!(
+                    loaded.state.frames >= saved_frames,
+                    "kill {kill}: the map went back from {saved_frames} to {} frames",
+                    loaded.state.frames
+                );
+                saved_frames = loaded.state.frames;
+            }
+            Err(MapError::Io { source, .. })
+                if source.kind() == std::io::ErrorKind::NotFound && !seen_saved => {}
+            Err(e) => panic!("kill {kill} after {delay} ms ({status}): {e}"),
+        }
+    }
+    assert!(seen_saved, "no run lived long enough to save");
+    // Temporary files left by kills that landed in the middle of a save.
+    let interrupted = std::fs::read_dir(d)
+        .unwrap()
+        .filter(|e| {
+            let name = e.as_ref().unwrap().file_name();
+            name.to_string_lossy().starts_with(".killed.map.tmp")
+        })
+        .count();
+    eprintln!(
+        "after 20 kills the map holds {saved_frames} frames; {interrupted} kills interrupted \
+         a save"
+    );
+}
