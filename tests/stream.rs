@@ -1,0 +1,221 @@
+//! `l1place stream`: one JSON line out per JSON line in, in order and flushed at once (a caller
+//! can write a line and wait for its answer); malformed lines get an error line with their line
+//! number and the stream goes on; with `--map` the map exists after end of input and a second
+//! stream continues the frame count and finds the first stream's frames.
+
+mod common;
+
+use l1place::datasets::PlaceMap;
+use serde_json::{json, Value};
+use std::io::{BufRead, BufReader, Write};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+
+fn spawn(args: &[&str], map: Option<&Path>) -> Child {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_l1place"));
+    cmd.arg("stream").args(args);
+    if let Some(map) = map {
+        cmd.arg("--map").arg(map);
+    }
+    cmd.stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary runs")
+}
+
+/// Feeds `lines` to a stream and returns its stdout lines as JSON, checking it exits cleanly.
+fn run(args: &[&str], map: Option<&Path>, lines: &[String]) -> Vec<Value> {
+    let mut child = spawn(args, map);
+    {
+        let mut stdin = child.stdin.take().unwrap();
+        for line in lines {
+            writeln!(stdin, "{line}").unwrap();
+        }
+    }
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "stream failed: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON: {l}: {e}")))
+        .collect()
+}
+
+/// A deterministic pseudo-random descriptor of `n` values.
+fn descriptor(seed: u64, n: usize) -> Vec<f64> {
+    let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    (0..n)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        })
+        .collect()
+}
+
+fn frame(id: &str, d: &[f64]) -> String {
+    json!({"id": id, "descriptor": d}).to_string()
+}
+
+#[test]
+fn one_line_out_per_line_in_with_numbered_errors() {
+    let image = common::dataset("rtabmap-corridor").map(|dir| dir.join("1.jpg"));
+    let mut lines: Vec<String> = (0..6)
+        .map(|k| frame(&format!("d{k}"), &descriptor(k, 48)))
+        .collect();
+    if let Some(image) = &image {
+        lines.push(json!({"id": "corridor-1", "image": image}).to_string());
+    }
+    lines.push("{\"id\": \"broken\", \"descriptor\": [1, 2,".into()); // malformed JSON
+    lines.push(frame("short", &[1.0, 2.0])); // wrong length
+    lines.push(json!({"id": "neither"}).to_string());
+    lines.push(json!({"id": "gone", "image": "no/such/file.png"}).to_string());
+    lines.push(frame("last", &descriptor(0, 48)));
+    let out = run(
+        &["--descriptor", "thumb:8x6", "--window", "2"],
+        None,
+        &lines,
+    );
+    assert_eq!(
+        out.len(),
+        lines.len(),
+        "one output line per input line: {out:?}"
+    );
+
+    let mut frame_index = 0;
+    for (k, (reply, line)) in out.iter().zip(&lines).enumerate() {
+        let sent: Option<Value> = serde_json::from_str(line).ok();
+        let sent_id = sent.as_ref().and_then(|s| s["id"].as_str());
+        if let Some(error) = reply.get("error") {
+            assert_eq!(reply["line"], k + 1, "the error names its line: {reply}");
+            assert!(error.as_str().is_some_and(|e| !e.is_empty()));
+            if sent.is_some() {
+                assert_eq!(reply["id"].as_str(), sent_id, "{reply}");
+            }
+            continue;
+        }
+        assert_eq!(reply["id"].as_str(), sent_id, "in order: {reply}");
+        assert_eq!(reply["frame"], frame_index, "{reply}");
+        frame_index += 1;
+        for field in ["score", "innovation_share", "solve_ms"] {
+            assert!(reply[field].is_number(), "{field} in {reply}");
+        }
+        assert!(reply["accepted"].is_boolean() && reply["keyframe"].is_boolean());
+        assert!(reply.get("hypothesis_id").is_some() && reply.get("hypothesis_frame").is_some());
+    }
+    let errors: Vec<&str> = out
+        .iter()
+        .filter_map(|r| r.get("error").and_then(Value::as_str))
+        .collect();
+    assert_eq!(errors.len(), 4, "{errors:?}");
+    assert!(errors[0].contains("malformed JSON"), "{}", errors[0]);
+    assert!(
+        errors[1].contains("2 values") && errors[1].contains("48"),
+        "{}",
+        errors[1]
+    );
+    assert!(errors[3].contains("no/such/file.png"), "{}", errors[3]);
+    // The last frame repeats the first: frames 0..=2 are past the window and it finds frame 0.
+    let last = out.last().unwrap();
+    assert_eq!(last["hypothesis_id"], "d0", "{last}");
+    assert_eq!(last["hypothesis_frame"], 0);
+    assert_eq!(last["keyframe"], false);
+}
+
+#[test]
+fn each_answer_arrives_before_the_next_line_is_sent() {
+    let mut child = spawn(&["--window", "1"], None);
+    let mut stdin = child.stdin.take().unwrap();
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    for k in 0..5u64 {
+        writeln!(stdin, "{}", frame(&format!("f{k}"), &descriptor(k, 16))).unwrap();
+        stdin.flush().unwrap();
+        let mut answer = String::new();
+        stdout.read_line(&mut answer).unwrap();
+        let reply: Value = serde_json::from_str(&answer).unwrap();
+        assert_eq!(reply["id"], format!("f{k}"));
+        assert_eq!(reply["frame"], k);
+    }
+    drop(stdin);
+    assert!(child.wait().unwrap().success());
+}
+
+#[test]
+fn a_map_survives_the_end_of_a_stream_and_the_next_stream_continues_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("stream.map");
+    let first: Vec<String> = (0..20)
+        .map(|k| frame(&format!("run1-{k}"), &descriptor(100 + k, 32)))
+        .collect();
+    let out = run(&["--window", "3"], Some(&map), &first);
+    assert_eq!(out.len(), 20);
+    let saved = PlaceMap::load(&map).expect("the map exists after EOF");
+    assert_eq!(saved.state.frames, 20);
+    assert_eq!(saved.ids[7], "run1-7");
+    assert_eq!(saved.spec, "file");
+
+    // The second stream revisits frames 5..10 of the first.
+    let second: Vec<String> = (5..10)
+        .map(|k| frame(&format!("run2-{k}"), &descriptor(100 + k, 32)))
+        .collect();
+    let out = run(&["--window", "3"], Some(&map), &second);
+    let frames: Vec<u64> = out.iter().map(|r| r["frame"].as_u64().unwrap()).collect();
+    assert_eq!(
+        frames,
+        vec![20, 21, 22, 23, 24],
+        "the frame count continues"
+    );
+    for (k, reply) in (5..10).zip(&out) {
+        assert_eq!(reply["hypothesis_id"], format!("run1-{k}"), "{reply}");
+        assert_eq!(reply["hypothesis_frame"], k);
+    }
+    assert_eq!(PlaceMap::load(&map).unwrap().state.frames, 25);
+
+    // Another descriptor is refused with one line, and the map is left as it was.
+    let before = std::fs::read(&map).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_l1place"))
+        .args(["stream", "--descriptor", "thumb:8x6", "--map"])
+        .arg(&map)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("built with descriptor file"), "{stderr}");
+    assert_eq!(std::fs::read(&map).unwrap(), before);
+}
+
+#[test]
+fn save_every_keeps_the_map_current_while_the_stream_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("live.map");
+    let mut child = spawn(&["--save-every", "2"], Some(&map));
+    let mut stdin = child.stdin.take().unwrap();
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    for k in 0..4u64 {
+        writeln!(stdin, "{}", frame(&format!("f{k}"), &descriptor(k, 8))).unwrap();
+        stdin.flush().unwrap();
+        let mut answer = String::new();
+        stdout.read_line(&mut answer).unwrap();
+    }
+    // Four frames answered, the map saved after the second and the fourth (before EOF).
+    let mut frames = 0;
+    for _ in 0..100 {
+        if let Ok(m) = PlaceMap::load(&map) {
+            frames = m.state.frames;
+            if frames == 4 {
+                break;
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert_eq!(frames, 4);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(PlaceMap::load(&map).unwrap().state.frames, 4);
+}
