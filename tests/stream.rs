@@ -67,6 +67,8 @@ fn one_line_out_per_line_in_with_numbered_errors() {
     let mut lines: Vec<String> = (0..6)
         .map(|k| frame(&format!("d{k}"), &descriptor(k, 48)))
         .collect();
+    // Fields the stream does not know (a timestamp) are ignored.
+    lines.push(json!({"id": "extra", "descriptor": descriptor(9, 48), "stamp": 1.5}).to_string());
     if let Some(image) = &image {
         lines.push(json!({"id": "corridor-1", "image": image}).to_string());
     }

@@ -5,8 +5,8 @@
 //! "innovation_share", "keyframe", "solve_ms"}`, where `keyframe` is
 //! `innovation_share > τ_keyframe` (`--keyframe-tau`, default 0.5). A line that cannot be used
 //! gets `{"error": "...", "line": N}` (1-based, with `"id"` when it was readable) and the stream
-//! goes on; blank lines are ignored. With `--map FILE` the detector continues from FILE when it
-//! exists and saves it at end of input (and every `--save-every` frames).
+//! goes on; blank lines and unknown fields are ignored. With `--map FILE` the detector continues
+//! from FILE when it exists and saves it at end of input (and every `--save-every` frames).
 //!
 //! This module also holds [`MapFile`], the glue between a detector and its map file that
 //! `loops --map` shares.
@@ -145,9 +145,8 @@ pub struct StreamArgs {
     keyframe_tau: f64,
 }
 
-/// One input line.
+/// One input line; other fields (a timestamp, a pose) are ignored.
 #[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
 struct Input {
     #[serde(default)]
     id: Option<serde_json::Value>,
