@@ -214,7 +214,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     if args.save_every == Some(0) {
         bail!("--save-every must be at least 1");
     }
-    let map = match &args.map {
+    let mut map = match &args.map {
         Some(path) => Some(MapFile::open(
             path,
             Some(args.descriptor.descriptor),
@@ -255,10 +255,12 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     };
     let mut summaries = Vec::new();
     let mut ids = map.as_ref().map(MapFile::ids).unwrap_or_default();
-    for (pass, method) in args.detector.method.methods().into_iter().enumerate() {
+    let methods = args.detector.method.methods();
+    for (pass, &method) in methods.iter().enumerate() {
         let settings = args.detector.settings(method, args.window);
-        let mut detector = match &map {
-            Some(map) => map.detector(settings, loaded.frames.dimension)?,
+        let keep = pass + 1 < methods.len();
+        let mut detector = match &mut map {
+            Some(map) => map.detector(settings, loaded.frames.dimension, keep)?,
             None => LoopDetector::new(settings, loaded.frames.dimension)?,
         };
         // The map follows the first pass; the second (nn of --method both) starts from the

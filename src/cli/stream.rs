@@ -87,12 +87,27 @@ impl MapFile {
     }
 
     /// A detector continuing from the map, or a new one for descriptors of `dimension` values.
-    pub fn detector(&self, settings: LoopSettings, dimension: usize) -> Result<LoopDetector> {
-        Ok(match self.state() {
-            Some(state) => LoopDetector::from_state(settings, state.clone())
-                .with_context(|| format!("map {}", self.path.display()))?,
-            None => LoopDetector::new(settings, dimension)?,
-        })
+    /// With `keep` the loaded state stays for another detector (`--method both`); otherwise its
+    /// descriptors move into the detector instead of being copied.
+    pub fn detector(
+        &mut self,
+        settings: LoopSettings,
+        dimension: usize,
+        keep: bool,
+    ) -> Result<LoopDetector> {
+        let context = || format!("map {}", self.path.display());
+        let state = match self.loaded.as_mut().map(|m| &mut m.state) {
+            None => return Ok(LoopDetector::new(settings, dimension)?),
+            Some(state) if keep => state.clone(),
+            Some(state) => MapState {
+                dimension: state.dimension,
+                frames: state.frames,
+                first_frame: state.first_frame,
+                columns: std::mem::take(&mut state.columns),
+                pending: std::mem::take(&mut state.pending),
+            },
+        };
+        LoopDetector::from_state(settings, state).with_context(context)
     }
 
     /// Saves `detector`'s state with `ids` (one per stored frame) atomically.
@@ -335,7 +350,7 @@ pub fn run(args: StreamArgs) -> Result<()> {
         ..LoopSettings::default()
     };
     settings.validate()?;
-    let map = match &args.map {
+    let mut map = match &args.map {
         Some(path) => Some(MapFile::open(path, args.descriptor, DescriptorSpec::File)?),
         None => None,
     };
@@ -351,8 +366,8 @@ pub fn run(args: StreamArgs) -> Result<()> {
     if let (Some(map), Some(dim)) = (&map, spec.dim()) {
         map.check_dimension(dim)?;
     }
-    let detector = match (&map, spec.dim()) {
-        (Some(m), _) if m.loaded.is_some() => Some(m.detector(settings.clone(), 0)?),
+    let detector = match (&mut map, spec.dim()) {
+        (Some(m), _) if m.loaded.is_some() => Some(m.detector(settings.clone(), 0, false)?),
         (_, Some(dim)) => Some(LoopDetector::new(settings.clone(), dim)?),
         _ => None,
     };
