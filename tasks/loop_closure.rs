@@ -18,6 +18,7 @@
 //! precision from 0.25 (`coefficient`) to 0.73; see the README. The dictionary, the solver
 //! workspaces and the evidence history persist across frames.
 
+pub use crate::datasets::map::MapState;
 use crate::datasets::GroundTruth;
 use crate::engine::{
     certificate::correlate, Dictionary, EngineError, Homotopy, Normalization, Problem, Solver,
@@ -201,21 +202,6 @@ pub struct LoopRecord {
     pub status: Status,
     /// Solve time in seconds (descriptor given; excludes description).
     pub solve_seconds: f64,
-}
-
-/// Everything a detector needs to continue where it stopped.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MapState {
-    /// Descriptor length n.
-    pub dimension: usize,
-    /// Frames processed so far.
-    pub frames: usize,
-    /// Frame index of the first dictionary column.
-    pub first_frame: usize,
-    /// Dictionary columns (unit norm), column-major, n values each.
-    pub columns: Vec<f64>,
-    /// Descriptors of the frames still inside the temporal window, oldest first.
-    pub pending: Vec<Vec<f64>>,
 }
 
 /// The online detector: dictionary, pending window and solver workspaces.

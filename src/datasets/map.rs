@@ -25,11 +25,25 @@
 //! the ids.
 
 use crate::features::DescriptorSpec;
-use crate::tasks::loop_closure::MapState;
 use std::borrow::Cow;
 use std::fs::File;
 use std::io::{self, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
+
+/// Everything a detector needs to continue where it stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapState {
+    /// Descriptor length n.
+    pub dimension: usize,
+    /// Frames processed so far.
+    pub frames: usize,
+    /// Frame index of the first dictionary column.
+    pub first_frame: usize,
+    /// Dictionary columns (unit norm), column-major, n values each.
+    pub columns: Vec<f64>,
+    /// Descriptors of the frames still inside the temporal window, oldest first.
+    pub pending: Vec<Vec<f64>>,
+}
 
 /// The first eight bytes of every map file.
 pub const MAGIC: [u8; 8] = *b"L1PLMAP\0";
