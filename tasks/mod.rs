@@ -2,3 +2,5 @@
 //! keyframe discovery. Tasks take descriptors and return records; they never print.
 
 pub mod loop_closure;
+pub mod categorize;
+pub mod keyframes;

@@ -1,7 +1,9 @@
 //! Command-line front end: clap definitions and the thin glue from arguments to tasks. This is
 //! the only place that prints, owns progress bars and decides exit codes.
 
+mod categorize;
 mod common;
+mod keyframes;
 mod loops;
 mod solve;
 
@@ -26,6 +28,10 @@ enum Command {
     Loops(loops::LoopsArgs),
     /// Place recognition of a query traversal against a fixed reference map.
     Match(loops::MatchArgs),
+    /// Place categorization of labelled test images against labelled training images.
+    Categorize(categorize::CategorizeArgs),
+    /// Online keyframe discovery: keep the frames the keyframes so far cannot explain.
+    Keyframes(keyframes::KeyframesArgs),
 }
 
 /// Parses the command line, runs the subcommand, prints errors as one line.
@@ -35,6 +41,8 @@ pub fn run() -> ExitCode {
         Command::Solve(args) => solve::run(args),
         Command::Loops(args) => loops::run_loops(args),
         Command::Match(args) => loops::run_match(args),
+        Command::Categorize(args) => categorize::run(args),
+        Command::Keyframes(args) => keyframes::run(args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

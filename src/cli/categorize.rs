@@ -1,0 +1,395 @@
+//! `l1place categorize`: place categorization of labelled test images against labelled
+//! training images, by the sparse ℓ1 code over `[A₁ … A_c I]`, the cosine 1-nearest-neighbour
+//! baseline, or both through the same evaluation. Writes summary.json, predictions.csv and
+//! confusion.png (confusion-nn.png for the baseline when both run).
+
+use super::common::{self, emit, OutputArgs};
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use l1place::datasets::{labelled_folders, synthetic::categorization_split, SyntheticConfig};
+use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
+use l1place::features::{DescriptorSpec, Extractor, GreyImage};
+use l1place::tasks::categorize::{
+    evaluate, CategorizeSettings, Categorizer, CategoryRecord, Method, Rule,
+};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Which classifiers to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MethodChoice {
+    /// Sparse ℓ1 code.
+    L1,
+    /// Cosine 1-nearest neighbour.
+    Nn,
+    /// Both, side by side in one summary.
+    Both,
+}
+
+impl MethodChoice {
+    fn methods(self) -> Vec<Method> {
+        match self {
+            MethodChoice::L1 => vec![Method::L1],
+            MethodChoice::Nn => vec![Method::Nn],
+            MethodChoice::Both => vec![Method::L1, Method::Nn],
+        }
+    }
+}
+
+/// Arguments of `l1place categorize`.
+#[derive(Debug, Args)]
+pub struct CategorizeArgs {
+    /// Training root with one sub-folder per class (classes sorted by name), or `synthetic`
+    /// for the built-in labelled synthetic split (then --test is `synthetic` or omitted).
+    #[arg(long)]
+    train: String,
+    /// Test root with one sub-folder per class; every test class must exist in training.
+    #[arg(long)]
+    test: Option<String>,
+    /// Descriptor: thumb:WxH[:patchK], hog:WxH or gist.
+    #[arg(long, default_value = "gist")]
+    descriptor: DescriptorSpec,
+    /// Lasso weight λ (> 0).
+    #[arg(long, default_value_t = CategorizeSettings::default().lambda, allow_negative_numbers = true)]
+    lambda: f64,
+    /// Decision rule of the ℓ1 method: sum (signed coefficient sum, the paper) or residual
+    /// (smallest class-wise reconstruction residual, Wright et al. 2009).
+    #[arg(long, value_enum, default_value_t = Rule::Sum)]
+    rule: Rule,
+    /// l1, nn (cosine 1-nearest neighbour) or both.
+    #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
+    method: MethodChoice,
+    /// Never abstain: take the best class even when the innovation outweighs every class.
+    #[arg(long)]
+    no_abstain: bool,
+    /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
+    #[arg(long)]
+    skip_unreadable: bool,
+    /// Seed of the synthetic split (--train synthetic).
+    #[arg(long, default_value_t = SyntheticConfig::default().seed)]
+    seed: u64,
+    #[command(flatten)]
+    output: OutputArgs,
+}
+
+/// Labelled descriptors of one side (train or test).
+struct Side {
+    names: Vec<String>,
+    descriptors: Vec<Vec<f64>>,
+    labels: Vec<usize>,
+    skipped: Vec<(String, String)>,
+}
+
+/// One method's results.
+#[derive(Debug, Serialize)]
+struct MethodSummary {
+    method: Method,
+    #[serde(flatten)]
+    metrics: CategorizationMetrics,
+    /// Wall time of classifying all test images, seconds.
+    classify_seconds: f64,
+    /// Mean per-image classification time (one core), ms.
+    ms_per_image: f64,
+    steps_per_image: f64,
+    #[serde(skip)]
+    records: Vec<CategoryRecord>,
+}
+
+/// What summary.json holds.
+#[derive(Debug, Serialize)]
+struct Summary {
+    command: &'static str,
+    train: String,
+    test: String,
+    descriptor: String,
+    lambda: f64,
+    rule: Rule,
+    abstain: bool,
+    train_images: usize,
+    test_images: usize,
+    describe_seconds: f64,
+    skipped: Vec<(String, String)>,
+    #[serde(flatten)]
+    results: Results,
+}
+
+/// One method flat at the top level, or `l1` and `nn` sections.
+#[derive(Debug, Serialize)]
+#[serde(untagged)]
+enum Results {
+    Single(Box<MethodSummary>),
+    Both {
+        l1: Box<MethodSummary>,
+        nn: Box<MethodSummary>,
+    },
+}
+
+impl Results {
+    fn all(&self) -> Vec<&MethodSummary> {
+        match self {
+            Results::Single(one) => vec![one],
+            Results::Both { l1, nn } => vec![l1, nn],
+        }
+    }
+}
+
+/// Runs `l1place categorize`.
+pub fn run(args: CategorizeArgs) -> Result<()> {
+    let settings = CategorizeSettings {
+        method: Method::L1,
+        rule: args.rule,
+        lambda: args.lambda,
+        abstain: !args.no_abstain,
+    };
+    settings.validate()?;
+    if args.descriptor == DescriptorSpec::File {
+        bail!("--descriptor file is not supported by categorize: pick thumb, hog or gist");
+    }
+    let extractor = Extractor::new(args.descriptor)?;
+    let started = Instant::now();
+    let (classes, train, test, test_name) = if args.train == "synthetic" {
+        if let Some(test) = args.test.as_deref().filter(|t| *t != "synthetic") {
+            bail!("--train synthetic makes its own test set; drop --test {test}");
+        }
+        let (classes, train, test) = synthetic_sides(&extractor, args.seed)?;
+        (classes, train, test, "synthetic".to_string())
+    } else {
+        let Some(test_root) = args.test.clone() else {
+            bail!("--test DIR is required unless --train is synthetic");
+        };
+        let (classes, train, test) = folder_sides(
+            &extractor,
+            Path::new(&args.train),
+            Path::new(&test_root),
+            args.skip_unreadable,
+        )?;
+        (classes, train, test, test_root)
+    };
+    let describe_seconds = started.elapsed().as_secs_f64();
+    let mut summaries = Vec::new();
+    for method in args.method.methods() {
+        let settings = CategorizeSettings {
+            method,
+            ..settings.clone()
+        };
+        let model = Categorizer::new(
+            settings,
+            &train.descriptors,
+            &train.labels,
+            classes.len(),
+            Some(&classes),
+        )?;
+        let bar = common::progress_bar(test.descriptors.len(), method_name(method));
+        let started = Instant::now();
+        let records = model.classify_all(&test.descriptors, &|| bar.inc(1))?;
+        let classify_seconds = started.elapsed().as_secs_f64();
+        bar.finish_and_clear();
+        let metrics = evaluate(&records, &test.labels, &classes)?;
+        let n = records.len().max(1) as f64;
+        summaries.push(MethodSummary {
+            method,
+            metrics,
+            classify_seconds,
+            ms_per_image: records.iter().map(|r| r.seconds).sum::<f64>() * 1e3 / n,
+            steps_per_image: records.iter().map(|r| r.steps).sum::<usize>() as f64 / n,
+            records,
+        });
+    }
+    let results = if summaries.len() == 2 {
+        let nn = Box::new(summaries.remove(1));
+        let l1 = Box::new(summaries.remove(0));
+        Results::Both { l1, nn }
+    } else {
+        Results::Single(Box::new(summaries.remove(0)))
+    };
+    let summary = Summary {
+        command: "categorize",
+        train: args.train.clone(),
+        test: test_name,
+        descriptor: args.descriptor.to_string(),
+        lambda: args.lambda,
+        rule: args.rule,
+        abstain: !args.no_abstain,
+        train_images: train.descriptors.len(),
+        test_images: test.descriptors.len(),
+        describe_seconds,
+        skipped: [train.skipped, test.skipped.clone()].concat(),
+        results,
+    };
+    finish(&summary, &args.output, &classes, &test)
+}
+
+fn method_name(method: Method) -> &'static str {
+    match method {
+        Method::L1 => "l1",
+        Method::Nn => "nn",
+    }
+}
+
+/// The built-in synthetic split: 6 training and 3 test places per type, 10 frames each.
+fn synthetic_sides(extractor: &Extractor, seed: u64) -> Result<(Vec<String>, Side, Side)> {
+    let config = SyntheticConfig {
+        seed,
+        ..SyntheticConfig::default()
+    };
+    let split = categorization_split(&config, 6, 3, 10);
+    let side = |images: &[GreyImage], labels: &[usize], what: &str| -> Result<Side> {
+        let descriptors = images
+            .par_iter()
+            .map(|image| extractor.describe(image))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Side {
+            names: (0..images.len()).map(|k| format!("synthetic-{what}:{k}")).collect(),
+            descriptors,
+            labels: labels.to_vec(),
+            skipped: Vec::new(),
+        })
+    };
+    let train = side(&split.train, &split.train_labels, "train")?;
+    let test = side(&split.test, &split.test_labels, "test")?;
+    Ok((split.type_names, train, test))
+}
+
+/// Reads both labelled roots, maps test classes onto training classes by name, describes.
+fn folder_sides(
+    extractor: &Extractor,
+    train_root: &Path,
+    test_root: &Path,
+    skip_unreadable: bool,
+) -> Result<(Vec<String>, Side, Side)> {
+    let train = labelled_folders(train_root)
+        .with_context(|| format!("training set {}", train_root.display()))?;
+    let test = labelled_folders(test_root)
+        .with_context(|| format!("test set {}", test_root.display()))?;
+    if train.classes.len() < 2 {
+        bail!(
+            "{}: categorization needs at least 2 classes, found {} ({})",
+            train_root.display(),
+            train.classes.len(),
+            train.classes.join(", ")
+        );
+    }
+    let mut map = Vec::with_capacity(test.classes.len());
+    for name in &test.classes {
+        match train.classes.iter().position(|c| c == name) {
+            Some(k) => map.push(k),
+            None => bail!(
+                "test class {name:?} ({}) is missing from the training set {} (classes: {})",
+                test_root.join(name).display(),
+                train_root.display(),
+                train.classes.join(", ")
+            ),
+        }
+    }
+    let train_side = describe_side(
+        extractor,
+        &train.items,
+        &(0..train.classes.len()).collect::<Vec<_>>(),
+        skip_unreadable,
+        "train",
+    )?;
+    let test_side = describe_side(extractor, &test.items, &map, skip_unreadable, "test")?;
+    Ok((train.classes, train_side, test_side))
+}
+
+fn describe_side(
+    extractor: &Extractor,
+    items: &[(PathBuf, usize)],
+    map: &[usize],
+    skip_unreadable: bool,
+    what: &str,
+) -> Result<Side> {
+    let paths: Vec<PathBuf> = items.iter().map(|(p, _)| p.clone()).collect();
+    let bar = common::progress_bar(paths.len(), what);
+    let described = extractor.describe_paths(&paths, skip_unreadable, &|done| {
+        bar.set_position(done as u64)
+    })?;
+    bar.finish_and_clear();
+    for (path, reason) in &described.skipped {
+        eprintln!("warning: skipped {}: {reason}", path.display());
+    }
+    Ok(Side {
+        names: described
+            .paths
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect(),
+        labels: described.indices.iter().map(|&k| map[items[k].1]).collect(),
+        descriptors: described.descriptors,
+        skipped: described
+            .skipped
+            .iter()
+            .map(|(p, r)| (p.display().to_string(), r.clone()))
+            .collect(),
+    })
+}
+
+/// Writes the outputs and prints the summary.
+fn finish(summary: &Summary, output: &OutputArgs, classes: &[String], test: &Side) -> Result<()> {
+    let folder = output.folder("categorize")?;
+    let methods = summary.results.all();
+    let mut header: Vec<String> = ["method", "file", "truth", "prediction"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    header.extend(classes.iter().map(|c| format!("score_{c}")));
+    let rows = methods.iter().flat_map(|m| {
+        m.records.iter().map(move |r| {
+            let mut row = vec![
+                method_name(m.method).to_string(),
+                test.names[r.sample].clone(),
+                classes[test.labels[r.sample]].clone(),
+                r.prediction
+                    .map_or_else(|| "none".to_string(), |p| classes[p].clone()),
+            ];
+            row.extend(r.scores.iter().map(|s| s.to_string()));
+            row
+        })
+    });
+    let header_refs: Vec<&str> = header.iter().map(String::as_str).collect();
+    write_csv(&folder.join("predictions.csv"), &header_refs, rows)?;
+    for m in &methods {
+        let file = match (m.method, methods.len()) {
+            (Method::Nn, 2) => "confusion-nn.png",
+            _ => "confusion.png",
+        };
+        plots::plot_confusion(
+            &folder.join(file),
+            &format!(
+                "{} {} — mean class accuracy {:.3}",
+                method_name(m.method),
+                summary.descriptor,
+                m.metrics.mean_class_accuracy
+            ),
+            classes,
+            &m.metrics.confusion,
+        )?;
+    }
+    common::write_json(&folder.join("summary.json"), summary)?;
+    if output.json {
+        emit(&serde_json::to_string_pretty(summary)?);
+    } else {
+        emit(&format!(
+            "categorize {} classes, {} train / {} test images ({}), described in {:.2} s",
+            classes.len(),
+            summary.train_images,
+            summary.test_images,
+            summary.descriptor,
+            summary.describe_seconds
+        ));
+        for m in &methods {
+            emit(&format!(
+                "  {:<3} mean class accuracy {:.3}  accuracy {:.3}  no decision {:.3}  {:.2} ms/image",
+                method_name(m.method),
+                m.metrics.mean_class_accuracy,
+                m.metrics.accuracy,
+                m.metrics.no_decision_rate,
+                m.ms_per_image
+            ));
+        }
+        emit(&format!("  outputs in {}", folder.display()));
+    }
+    Ok(())
+}

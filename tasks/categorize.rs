@@ -1,0 +1,407 @@
+//! Place categorization by sparse representation (Carrillo et al., IROS 2014; Wright et al.
+//! 2009).
+//!
+//! The training descriptors of class i form the block `A_i`; the dictionary is
+//! `D = [A₁ … A_c I]`, the identity block `I` absorbing whatever no training image explains.
+//! A test descriptor b (unit norm) is coded by the lasso (6) `min λ‖α‖₁ + ½‖Dα − b‖₂²`,
+//! `α = [x; e]`, normalised `α̂ = α/‖α‖₂`. Decision rules ([`Rule`]):
+//!
+//! * `sum` (the paper): class score `s_i = Σ_{j∈A_i} x̂_j` (signed), decision `argmax_i s_i`;
+//! * `residual` (Wright et al. SRC): `r_i = ‖b − A_i x_i − e‖₂`, decision `argmin_i r_i`
+//!   (the reported score is `−r_i`, so larger is better for both rules).
+//!
+//! **No decision.** The identity block is one more "class": it wins, and the record carries no
+//! prediction, when the innovation's ℓ1 mass exceeds every class's ℓ1 mass,
+//! `‖e‖₁ > max_i Σ_{j∈A_i} |x_j|` (b is better explained as new than as any known kind of
+//! place). The rule is the same for both decision rules and can be switched off
+//! ([`CategorizeSettings::abstain`]). The baseline [`Method::Nn`] decides by the cosine
+//! nearest training descriptor (score of a class: its best cosine) and never abstains.
+
+use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
+use crate::eval::{CategorizationMetrics, ConfusionMatrix};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::ops::Range;
+use std::time::Instant;
+
+/// How a class is scored from the ℓ1 code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Rule {
+    /// Signed sum of the normalised coefficients of the class block (the paper).
+    Sum,
+    /// Smallest class-wise reconstruction residual `‖b − A_i x_i − e‖₂` (Wright et al. 2009).
+    Residual,
+}
+
+/// Which classifier.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Sparse ℓ1 code over `[A₁ … A_c I]`.
+    L1,
+    /// Cosine 1-nearest-neighbour baseline.
+    Nn,
+}
+
+/// Errors of the categorization task.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CategorizeError {
+    /// λ must be finite and > 0.
+    #[error("lambda must be finite and > 0, got {0}")]
+    InvalidLambda(f64),
+    /// Categorization needs at least two classes.
+    #[error("categorization needs at least 2 classes, got {0}")]
+    TooFewClasses(usize),
+    /// A class without training descriptors.
+    #[error("class {class} ({name}) has no training descriptors")]
+    EmptyClass {
+        /// Class index.
+        class: usize,
+        /// Class name (or its index as text).
+        name: String,
+    },
+    /// A label not below the number of classes.
+    #[error("label {label} of sample {sample} is out of range for {classes} classes")]
+    LabelOutOfRange {
+        /// Sample index.
+        sample: usize,
+        /// Its label.
+        label: usize,
+        /// Number of classes.
+        classes: usize,
+    },
+    /// Two lengths that must agree do not.
+    #[error("dimension mismatch in {what}: expected {expected}, found {found}")]
+    DimensionMismatch {
+        /// What was being sized.
+        what: &'static str,
+        /// The size required.
+        expected: usize,
+        /// The size given.
+        found: usize,
+    },
+    /// A descriptor the engine rejects (NaN/∞, zero norm).
+    #[error("{what} {index}: {source}")]
+    BadDescriptor {
+        /// `training descriptor` or `test descriptor`.
+        what: &'static str,
+        /// Its index.
+        index: usize,
+        /// The engine's complaint.
+        source: EngineError,
+    },
+}
+
+/// Settings of the classifier; [`CategorizeSettings::validate`] checks them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CategorizeSettings {
+    /// ℓ1 code or nearest-neighbour baseline.
+    pub method: Method,
+    /// Decision rule of the ℓ1 method.
+    pub rule: Rule,
+    /// Lasso weight λ (> 0).
+    pub lambda: f64,
+    /// Whether the identity block may win ("no decision"); see the module docs.
+    pub abstain: bool,
+}
+
+impl Default for CategorizeSettings {
+    fn default() -> Self {
+        CategorizeSettings {
+            method: Method::L1,
+            rule: Rule::Sum,
+            lambda: 0.02,
+            abstain: true,
+        }
+    }
+}
+
+impl CategorizeSettings {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<(), CategorizeError> {
+        if !(self.lambda.is_finite() && self.lambda > 0.0) {
+            return Err(CategorizeError::InvalidLambda(self.lambda));
+        }
+        Ok(())
+    }
+}
+
+/// The classifier's verdict on one test descriptor.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CategoryRecord {
+    /// Index of the test descriptor.
+    pub sample: usize,
+    /// Decided class, `None` when the identity block won (no decision).
+    pub prediction: Option<usize>,
+    /// Best class by score, even when no decision was taken.
+    pub best: usize,
+    /// One score per class (larger is better): `s_i`, `−r_i` or the best cosine.
+    pub scores: Vec<f64>,
+    /// `‖e‖₁` (0 for the baseline).
+    pub innovation_l1: f64,
+    /// `Σ_{j∈A_i}|x_j|` of the best-mass class (0 for the baseline).
+    pub best_class_l1: f64,
+    /// Homotopy steps (0 for the baseline).
+    pub steps: usize,
+    /// Classification time in seconds (descriptor given).
+    pub seconds: f64,
+}
+
+/// Training descriptors arranged as class blocks, ready to classify.
+#[derive(Debug, Clone)]
+pub struct Categorizer {
+    settings: CategorizeSettings,
+    dictionary: Dictionary,
+    blocks: Vec<Range<usize>>,
+}
+
+impl Categorizer {
+    /// Builds `[A₁ … A_c]` from `train` with `labels` in `0..classes` (any order; each class
+    /// becomes one contiguous block, in class order). `names` (optional, one per class) only
+    /// serves error messages.
+    pub fn new(
+        settings: CategorizeSettings,
+        train: &[Vec<f64>],
+        labels: &[usize],
+        classes: usize,
+        names: Option<&[String]>,
+    ) -> Result<Self, CategorizeError> {
+        settings.validate()?;
+        if classes < 2 {
+            return Err(CategorizeError::TooFewClasses(classes));
+        }
+        if labels.len() != train.len() {
+            return Err(CategorizeError::DimensionMismatch {
+                what: "training labels",
+                expected: train.len(),
+                found: labels.len(),
+            });
+        }
+        if let Some((sample, &label)) = labels.iter().enumerate().find(|(_, &l)| l >= classes) {
+            return Err(CategorizeError::LabelOutOfRange {
+                sample,
+                label,
+                classes,
+            });
+        }
+        let dimension = train.first().map_or(0, Vec::len);
+        let mut dictionary = Dictionary::with_capacity(dimension, train.len(), Normalization::Normalize);
+        let mut blocks = Vec::with_capacity(classes);
+        for class in 0..classes {
+            let start = dictionary.cols();
+            for (index, d) in train.iter().enumerate().filter(|(k, _)| labels[*k] == class) {
+                if d.len() != dimension {
+                    return Err(CategorizeError::DimensionMismatch {
+                        what: "training descriptor length",
+                        expected: dimension,
+                        found: d.len(),
+                    });
+                }
+                dictionary
+                    .push(d)
+                    .map_err(|source| CategorizeError::BadDescriptor {
+                        what: "training descriptor",
+                        index,
+                        source,
+                    })?;
+            }
+            if dictionary.cols() == start {
+                let name = names
+                    .and_then(|n| n.get(class).cloned())
+                    .unwrap_or_else(|| class.to_string());
+                return Err(CategorizeError::EmptyClass { class, name });
+            }
+            blocks.push(start..dictionary.cols());
+        }
+        Ok(Categorizer {
+            settings,
+            dictionary,
+            blocks,
+        })
+    }
+
+    /// Its settings.
+    pub fn settings(&self) -> &CategorizeSettings {
+        &self.settings
+    }
+
+    /// Descriptor length.
+    pub fn dimension(&self) -> usize {
+        self.dictionary.rows()
+    }
+
+    /// Number of classes.
+    pub fn classes(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Classifies one descriptor; `solver` keeps its workspaces across calls.
+    pub fn classify(
+        &self,
+        solver: &mut Homotopy,
+        sample: usize,
+        b: &[f64],
+    ) -> Result<CategoryRecord, CategorizeError> {
+        let started = Instant::now();
+        if b.len() != self.dimension() {
+            return Err(CategorizeError::DimensionMismatch {
+                what: "test descriptor length",
+                expected: self.dimension(),
+                found: b.len(),
+            });
+        }
+        let bad = |source| CategorizeError::BadDescriptor {
+            what: "test descriptor",
+            index: sample,
+            source,
+        };
+        crate::engine::check_finite("descriptor", b).map_err(bad)?;
+        let norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            return Err(bad(EngineError::ZeroNormColumn(sample)));
+        }
+        let b: Vec<f64> = b.iter().map(|v| v / norm).collect();
+        let mut record = match self.settings.method {
+            Method::Nn => self.nearest(sample, &b),
+            Method::L1 => self.sparse(solver, sample, &b).map_err(bad)?,
+        };
+        record.seconds = started.elapsed().as_secs_f64();
+        Ok(record)
+    }
+
+    /// Classifies every descriptor of `test` in parallel (one solver per worker thread),
+    /// calling `progress()` after each; records come back in input order.
+    pub fn classify_all(
+        &self,
+        test: &[Vec<f64>],
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<Vec<CategoryRecord>, CategorizeError> {
+        test.par_iter()
+            .enumerate()
+            .map_init(Homotopy::default, |solver, (k, b)| {
+                let record = self.classify(solver, k, b);
+                progress();
+                record
+            })
+            .collect()
+    }
+
+    fn nearest(&self, sample: usize, b: &[f64]) -> CategoryRecord {
+        let scores: Vec<f64> = self
+            .blocks
+            .iter()
+            .map(|block| {
+                block
+                    .clone()
+                    .map(|j| dot(self.dictionary.column(j), b))
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .collect();
+        let best = argmax(&scores);
+        CategoryRecord {
+            sample,
+            prediction: Some(best),
+            best,
+            scores,
+            innovation_l1: 0.0,
+            best_class_l1: 0.0,
+            steps: 0,
+            seconds: 0.0,
+        }
+    }
+
+    fn sparse(
+        &self,
+        solver: &mut Homotopy,
+        sample: usize,
+        b: &[f64],
+    ) -> Result<CategoryRecord, EngineError> {
+        let problem = Problem::lasso(&self.dictionary, b, self.settings.lambda)?;
+        let solution = solver.solve(&problem)?;
+        let x_hat = solution.x_hat();
+        let mass: Vec<f64> = self
+            .blocks
+            .iter()
+            .map(|block| solution.x[block.clone()].iter().map(|v| v.abs()).sum())
+            .collect();
+        let scores: Vec<f64> = match self.settings.rule {
+            Rule::Sum => self
+                .blocks
+                .iter()
+                .map(|block| x_hat[block.clone()].iter().sum())
+                .collect(),
+            Rule::Residual => {
+                // r = b − e, then subtract each class's part.
+                let base: Vec<f64> = b.iter().zip(&solution.e).map(|(b, e)| b - e).collect();
+                let mut r = vec![0.0; b.len()];
+                self.blocks
+                    .iter()
+                    .map(|block| {
+                        r.copy_from_slice(&base);
+                        for j in block.clone() {
+                            let xj = solution.x[j];
+                            if xj != 0.0 {
+                                for (ri, aij) in r.iter_mut().zip(self.dictionary.column(j)) {
+                                    *ri -= xj * aij;
+                                }
+                            }
+                        }
+                        -r.iter().map(|v| v * v).sum::<f64>().sqrt()
+                    })
+                    .collect()
+            }
+        };
+        let best = argmax(&scores);
+        let innovation_l1: f64 = solution.e.iter().map(|v| v.abs()).sum();
+        let best_class_l1 = mass.iter().copied().fold(0.0, f64::max);
+        let abstained = self.settings.abstain && innovation_l1 > best_class_l1;
+        Ok(CategoryRecord {
+            sample,
+            prediction: (!abstained).then_some(best),
+            best,
+            scores,
+            innovation_l1,
+            best_class_l1,
+            steps: solution.steps,
+            seconds: 0.0,
+        })
+    }
+}
+
+/// Confusion matrix and summary metrics of `records` against the true labels `truth`
+/// (indexed by `record.sample`), with the class names.
+pub fn evaluate(
+    records: &[CategoryRecord],
+    truth: &[usize],
+    names: &[String],
+) -> Result<CategorizationMetrics, crate::eval::EvalError> {
+    let mut matrix = ConfusionMatrix::new(names.len());
+    for r in records {
+        let label = truth
+            .get(r.sample)
+            .copied()
+            .ok_or(crate::eval::EvalError::DimensionMismatch {
+                what: "test labels",
+                expected: r.sample + 1,
+                found: truth.len(),
+            })?;
+        matrix.add(label, r.prediction)?;
+    }
+    matrix.summary(names)
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Index of the largest value (first on ties; NaN never wins).
+fn argmax(values: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &v) in values.iter().enumerate() {
+        if v > values[best] {
+            best = i;
+        }
+    }
+    best
+}

@@ -1,0 +1,224 @@
+//! Online keyframe discovery (Latif et al., RSS 2014, §V): keep a frame when the keyframes so
+//! far cannot explain it.
+//!
+//! The first frame is a keyframe. Every later frame b (unit norm) is coded by the lasso (6)
+//! over `D = [K I]`, K the keyframes kept so far, and its *innovation share*
+//! `‖e‖₁ / ‖α‖₁ ∈ [0, 1]` measured. A share **strictly above** τ makes it a keyframe, appended
+//! to K. Boundary behaviour: at τ = 1 only the first frame is kept (the share never exceeds 1);
+//! at τ = 0 every frame with any innovation is kept; a frame equal to a keyframe has
+//! `x = 1 − λ` on that keyframe and `e = 0`, share 0, and is never kept twice.
+//!
+//! Coverage ([`place_coverage`], [`ground_truth_coverage`]) measures how much of the route the
+//! kept frames still represent.
+
+use crate::datasets::GroundTruth;
+use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
+use serde::Serialize;
+use std::time::Instant;
+
+/// Errors of the keyframe task.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KeyframeError {
+    /// τ must lie in [0, 1].
+    #[error("tau must be in [0, 1], got {0}")]
+    InvalidTau(f64),
+    /// λ must be finite and > 0.
+    #[error("lambda must be finite and > 0, got {0}")]
+    InvalidLambda(f64),
+    /// A descriptor had the wrong length.
+    #[error("frame {frame}: descriptor has {found} values, the keyframes hold {expected}")]
+    DescriptorLength {
+        /// Frame index.
+        frame: usize,
+        /// Length of the keyframes' descriptors.
+        expected: usize,
+        /// Length given.
+        found: usize,
+    },
+    /// A descriptor with NaN/∞ or zero norm.
+    #[error("frame {frame}: {source}")]
+    BadDescriptor {
+        /// Frame index.
+        frame: usize,
+        /// What was wrong.
+        source: EngineError,
+    },
+}
+
+/// Settings of the selector; [`KeyframeSettings::validate`] checks them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct KeyframeSettings {
+    /// Lasso weight λ (> 0).
+    pub lambda: f64,
+    /// Innovation-share threshold τ ∈ [0, 1]; a share strictly above τ keeps the frame.
+    pub tau: f64,
+}
+
+impl Default for KeyframeSettings {
+    /// λ = 0.05 and τ = 0.5, chosen on the synthetic world (HOG 64×48): coverage 1.0 of the
+    /// places with about a fifth of the frames kept (see `tests/keyframes.rs`).
+    fn default() -> Self {
+        KeyframeSettings {
+            lambda: 0.05,
+            tau: 0.5,
+        }
+    }
+}
+
+impl KeyframeSettings {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<(), KeyframeError> {
+        if !(0.0..=1.0).contains(&self.tau) {
+            return Err(KeyframeError::InvalidTau(self.tau));
+        }
+        if !(self.lambda.is_finite() && self.lambda > 0.0) {
+            return Err(KeyframeError::InvalidLambda(self.lambda));
+        }
+        Ok(())
+    }
+}
+
+/// What the selector says about one frame.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct KeyframeRecord {
+    /// Frame index (0-based, in played order).
+    pub frame: usize,
+    /// `‖e‖₁ / ‖α‖₁` against the keyframes before it (1 for the first frame).
+    pub innovation_share: f64,
+    /// Whether it became a keyframe.
+    pub kept: bool,
+    /// Keyframes in the dictionary when it was solved.
+    pub keyframes_before: usize,
+    /// Homotopy steps.
+    pub steps: usize,
+    /// Solve time in seconds.
+    pub seconds: f64,
+}
+
+/// The online selector: the keyframe dictionary and the solver workspaces.
+#[derive(Debug, Clone)]
+pub struct KeyframeSelector {
+    settings: KeyframeSettings,
+    dictionary: Dictionary,
+    solver: Homotopy,
+    kept: Vec<usize>,
+    frames: usize,
+}
+
+impl KeyframeSelector {
+    /// A selector for descriptors of length `dimension`.
+    pub fn new(settings: KeyframeSettings, dimension: usize) -> Result<Self, KeyframeError> {
+        settings.validate()?;
+        Ok(KeyframeSelector {
+            settings,
+            dictionary: Dictionary::new(dimension, Normalization::Normalize),
+            solver: Homotopy::default(),
+            kept: Vec::new(),
+            frames: 0,
+        })
+    }
+
+    /// Its settings.
+    pub fn settings(&self) -> &KeyframeSettings {
+        &self.settings
+    }
+
+    /// Frame indices kept so far.
+    pub fn keyframes(&self) -> &[usize] {
+        &self.kept
+    }
+
+    /// Processes the next frame's descriptor.
+    pub fn process(&mut self, descriptor: &[f64]) -> Result<KeyframeRecord, KeyframeError> {
+        let frame = self.frames;
+        let started = Instant::now();
+        let expected = self.dictionary.rows();
+        if descriptor.len() != expected {
+            return Err(KeyframeError::DescriptorLength {
+                frame,
+                expected,
+                found: descriptor.len(),
+            });
+        }
+        let bad = |source| KeyframeError::BadDescriptor { frame, source };
+        crate::engine::check_finite("descriptor", descriptor).map_err(bad)?;
+        let norm = descriptor.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            return Err(bad(EngineError::ZeroNormColumn(frame)));
+        }
+        let b: Vec<f64> = descriptor.iter().map(|v| v / norm).collect();
+        let keyframes_before = self.dictionary.cols();
+        let (share, steps, kept) = if self.dictionary.is_empty() {
+            (1.0, 0, true)
+        } else {
+            let problem = Problem::lasso(&self.dictionary, &b, self.settings.lambda).map_err(bad)?;
+            let solution = self.solver.solve(&problem).map_err(bad)?;
+            let share = solution.innovation_share();
+            (share, solution.steps, share > self.settings.tau)
+        };
+        if kept {
+            self.dictionary.push(&b).map_err(bad)?;
+            self.kept.push(frame);
+        }
+        self.frames += 1;
+        Ok(KeyframeRecord {
+            frame,
+            innovation_share: share,
+            kept,
+            keyframes_before,
+            steps,
+            seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// Runs the selector over every descriptor in order.
+pub fn select(
+    settings: &KeyframeSettings,
+    descriptors: &[Vec<f64>],
+) -> Result<Vec<KeyframeRecord>, KeyframeError> {
+    let dimension = descriptors.first().map_or(0, Vec::len);
+    let mut selector = KeyframeSelector::new(settings.clone(), dimension)?;
+    descriptors.iter().map(|d| selector.process(d)).collect()
+}
+
+/// Share of the distinct places (labels in `place`, one per frame) with at least one kept
+/// frame; 0 for no frames.
+pub fn place_coverage(kept: &[bool], place: &[usize]) -> f64 {
+    let places = place.iter().copied().max().map_or(0, |m| m + 1);
+    let mut present = vec![false; places];
+    let mut covered = vec![false; places];
+    for (&p, &k) in place.iter().zip(kept) {
+        present[p] = true;
+        covered[p] |= k;
+    }
+    let total = present.iter().filter(|&&p| p).count();
+    if total == 0 {
+        return 0.0;
+    }
+    covered.iter().filter(|&&c| c).count() as f64 / total as f64
+}
+
+/// Share of frames represented by a kept frame: frame i is covered when it is kept, or a kept
+/// frame is one of its ground-truth matches, or it is a ground-truth match of a kept frame
+/// (loop ground truth lists only earlier frames, so the relation is read both ways).
+pub fn ground_truth_coverage(kept: &[bool], truth: &GroundTruth) -> f64 {
+    let n = kept.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let mut covered: Vec<bool> = kept.to_vec();
+    for i in 0..n.min(truth.frames) {
+        for &j in truth.matches(i) {
+            if j < n {
+                if kept[j] {
+                    covered[i] = true;
+                }
+                if kept[i] {
+                    covered[j] = true;
+                }
+            }
+        }
+    }
+    covered.iter().filter(|&&c| c).count() as f64 / n as f64
+}

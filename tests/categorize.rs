@@ -1,0 +1,356 @@
+//! Place categorization: the ℓ1 classifier over `[A₁ … A_c I]` decides known clusters exactly,
+//! abstains (no decision) on an input unlike every class, rejects malformed input with typed
+//! errors, and on scene15 beats the cosine 1-NN baseline on the same descriptor.
+
+mod common;
+
+use common::problems::Problems;
+use l1place::datasets::labelled_folders;
+use l1place::features::{DescriptorSpec, Extractor};
+use l1place::tasks::categorize::{
+    evaluate, CategorizeError, CategorizeSettings, Categorizer, Method, Rule,
+};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn unit(v: Vec<f64>) -> Vec<f64> {
+    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    v.into_iter().map(|x| x / n).collect()
+}
+
+/// `classes` clusters in R^n: each a random centre plus small noise; `per_class` samples each.
+fn clusters(
+    rng: &mut Problems,
+    n: usize,
+    classes: usize,
+    per_class: usize,
+    noise: f64,
+    centres: &[Vec<f64>],
+) -> (Vec<Vec<f64>>, Vec<usize>) {
+    let mut data = Vec::new();
+    let mut labels = Vec::new();
+    for (c, centre) in centres.iter().enumerate().take(classes) {
+        for _ in 0..per_class {
+            data.push(unit((0..n).map(|k| centre[k] + noise * rng.normal()).collect()));
+            labels.push(c);
+        }
+    }
+    (data, labels)
+}
+
+fn centres(rng: &mut Problems, n: usize, classes: usize) -> Vec<Vec<f64>> {
+    (0..classes)
+        .map(|_| unit((0..n).map(|_| rng.normal()).collect()))
+        .collect()
+}
+
+fn names(c: usize) -> Vec<String> {
+    (0..c).map(|k| format!("class{k}")).collect()
+}
+
+#[test]
+fn clusters_of_unit_vectors_are_categorized_exactly_by_every_rule_and_the_baseline() {
+    let mut rng = Problems::new(7);
+    let (n, c) = (64, 5);
+    let centres = centres(&mut rng, n, c);
+    let (train, train_labels) = clusters(&mut rng, n, c, 12, 0.15, &centres);
+    let (test, test_labels) = clusters(&mut rng, n, c, 8, 0.15, &centres);
+    for (method, rule) in [
+        (Method::L1, Rule::Sum),
+        (Method::L1, Rule::Residual),
+        (Method::Nn, Rule::Sum),
+    ] {
+        let settings = CategorizeSettings {
+            method,
+            rule,
+            ..CategorizeSettings::default()
+        };
+        let model = Categorizer::new(settings, &train, &train_labels, c, None).unwrap();
+        let records = model.classify_all(&test, &|| {}).unwrap();
+        let m = evaluate(&records, &test_labels, &names(c)).unwrap();
+        assert_eq!(m.accuracy, 1.0, "{method:?} {rule:?}: {:?}", m.confusion);
+        assert_eq!(m.no_decision_rate, 0.0);
+    }
+}
+
+#[test]
+fn training_order_does_not_matter_blocks_are_formed_by_label() {
+    let mut rng = Problems::new(8);
+    let (n, c) = (32, 3);
+    let centres = centres(&mut rng, n, c);
+    let (mut train, mut labels) = clusters(&mut rng, n, c, 6, 0.1, &centres);
+    // Interleave the classes.
+    let mut order: Vec<usize> = (0..train.len()).collect();
+    order.sort_by_key(|&k| (k % 6, k / 6));
+    train = order.iter().map(|&k| train[k].clone()).collect();
+    labels = order.iter().map(|&k| labels[k]).collect();
+    let model =
+        Categorizer::new(CategorizeSettings::default(), &train, &labels, c, None).unwrap();
+    let mut solver = Default::default();
+    for (class, centre) in centres.iter().enumerate() {
+        let r = model.classify(&mut solver, 0, centre).unwrap();
+        assert_eq!(r.prediction, Some(class));
+    }
+}
+
+#[test]
+fn an_input_unlike_every_class_gets_no_decision() {
+    // Training vectors live in the first 8 coordinates; the query lives in the other 56, so it
+    // is orthogonal to every training column and only the identity block can explain it.
+    let mut rng = Problems::new(9);
+    let n = 64;
+    let mut train = Vec::new();
+    let mut labels = Vec::new();
+    for c in 0..3 {
+        for _ in 0..5 {
+            let mut v = vec![0.0; n];
+            v[c] = 1.0;
+            for x in v.iter_mut().take(8) {
+                *x += 0.2 * rng.normal();
+            }
+            train.push(unit(v));
+            labels.push(c);
+        }
+    }
+    let query = unit((0..n).map(|k| if k < 8 { 0.0 } else { rng.normal() }).collect());
+    for rule in [Rule::Sum, Rule::Residual] {
+        let settings = CategorizeSettings {
+            rule,
+            ..CategorizeSettings::default()
+        };
+        let model = Categorizer::new(settings, &train, &labels, 3, None).unwrap();
+        let r = model.classify(&mut Default::default(), 0, &query).unwrap();
+        assert_eq!(r.prediction, None, "{rule:?}: {r:?}");
+        assert!(r.innovation_l1 > r.best_class_l1);
+        // A query on a class axis is decided.
+        let mut on_axis = vec![0.0; n];
+        on_axis[1] = 1.0;
+        let r = model.classify(&mut Default::default(), 1, &on_axis).unwrap();
+        assert_eq!(r.prediction, Some(1), "{rule:?}: {r:?}");
+    }
+}
+
+#[test]
+fn bad_settings_and_data_are_typed_errors() {
+    let a = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
+    let ok = CategorizeSettings::default();
+    let bad_lambda = CategorizeSettings {
+        lambda: 0.0,
+        ..ok.clone()
+    };
+    assert_eq!(
+        Categorizer::new(bad_lambda, &a, &[0, 1], 2, None).unwrap_err(),
+        CategorizeError::InvalidLambda(0.0)
+    );
+    let negative = CategorizeSettings {
+        lambda: -1.0,
+        ..ok.clone()
+    };
+    assert!(matches!(
+        negative.validate(),
+        Err(CategorizeError::InvalidLambda(_))
+    ));
+    assert_eq!(
+        Categorizer::new(ok.clone(), &a, &[0, 0], 1, None).unwrap_err(),
+        CategorizeError::TooFewClasses(1)
+    );
+    let names = vec!["Office".to_string(), "Kitchen".to_string(), "Hall".to_string()];
+    assert_eq!(
+        Categorizer::new(ok.clone(), &a, &[0, 2], 3, Some(&names)).unwrap_err(),
+        CategorizeError::EmptyClass {
+            class: 1,
+            name: "Kitchen".into()
+        }
+    );
+    assert!(matches!(
+        Categorizer::new(ok.clone(), &[vec![1.0, 0.0], vec![1.0]], &[0, 1], 2, None),
+        Err(CategorizeError::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        Categorizer::new(ok.clone(), &a, &[0, 5], 2, None),
+        Err(CategorizeError::LabelOutOfRange { label: 5, .. })
+    ));
+    let model = Categorizer::new(ok, &a, &[0, 1], 2, None).unwrap();
+    assert!(matches!(
+        model.classify(&mut Default::default(), 0, &[1.0, 0.0, 0.0]),
+        Err(CategorizeError::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        model.classify(&mut Default::default(), 0, &[0.0, 0.0]),
+        Err(CategorizeError::BadDescriptor { .. })
+    ));
+}
+
+// ---- command line -------------------------------------------------------------------------
+
+fn write_png(path: &Path, seed: u32) {
+    let img = image::GrayImage::from_fn(32, 32, |x, y| {
+        image::Luma([((x * 7 + y * 13 + seed * 31) % 251) as u8])
+    });
+    img.save(path).unwrap();
+}
+
+/// A labelled root with the given classes and images per class.
+fn labelled_root(dir: &Path, classes: &[(&str, usize)]) -> PathBuf {
+    for (name, count) in classes {
+        let folder = dir.join(name);
+        std::fs::create_dir_all(&folder).unwrap();
+        for k in 0..*count {
+            write_png(&folder.join(format!("{k}.png")), k as u32 + name.len() as u32);
+        }
+    }
+    dir.to_path_buf()
+}
+
+/// Runs the binary; returns (success, stdout, stderr).
+fn l1place(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_l1place"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn assert_one_line_error(stderr: &str, needle: &str) {
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one line expected: {stderr}");
+    assert!(lines[0].starts_with("error:"), "{stderr}");
+    assert!(lines[0].contains(needle), "{needle:?} not in {stderr}");
+}
+
+#[test]
+fn cli_rejects_bad_labelled_sets_with_one_line_naming_the_problem() {
+    let tmp = tempfile::tempdir().unwrap();
+    let good = labelled_root(&tmp.path().join("good"), &[("A", 2), ("B", 2)]);
+    let one = labelled_root(&tmp.path().join("one"), &[("A", 2)]);
+    let extra = labelled_root(&tmp.path().join("extra"), &[("A", 1), ("Z", 1)]);
+    let empty = labelled_root(&tmp.path().join("empty"), &[("A", 2), ("B", 0)]);
+    let out = tmp.path().join("out");
+    let (g, o, e, x) = (
+        good.to_str().unwrap(),
+        one.to_str().unwrap(),
+        empty.to_str().unwrap(),
+        extra.to_str().unwrap(),
+    );
+    let o_out = out.to_str().unwrap();
+    let run = |train: &str, test: &str, more: &[&str]| {
+        let mut args = vec![
+            "categorize",
+            "--train",
+            train,
+            "--test",
+            test,
+            "--descriptor",
+            "thumb:8x6",
+            "--out",
+            o_out,
+        ];
+        args.extend_from_slice(more);
+        l1place(&args)
+    };
+    let (ok, _, stderr) = run(o, g, &[]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "at least 2 classes");
+    let (ok, _, stderr) = run(e, g, &[]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "class \"B\" has no images");
+    let (ok, _, stderr) = run(g, x, &[]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "test class \"Z\"");
+    let (ok, _, stderr) = run(g, g, &["--lambda", "0"]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "lambda");
+    let (ok, _, stderr) = run(g, g, &["--lambda", "-0.1"]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "lambda");
+    // And the good set runs, writing its outputs.
+    let (ok, stdout, stderr) = run(g, g, &["--method", "both", "--json"]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(summary["l1"]["mean_class_accuracy"].is_number());
+    assert!(summary["nn"]["mean_class_accuracy"].is_number());
+    for file in ["summary.json", "predictions.csv", "confusion.png", "confusion-nn.png"] {
+        assert!(out.join(file).is_file(), "{file}");
+    }
+}
+
+#[test]
+fn cli_synthetic_split_is_learnable_and_l1_beats_chance() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let (ok, stdout, stderr) = l1place(&[
+        "categorize",
+        "--train",
+        "synthetic",
+        "--descriptor",
+        "hog:64x48",
+        "--method",
+        "both",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let l1 = s["l1"]["mean_class_accuracy"].as_f64().unwrap();
+    let nn = s["nn"]["mean_class_accuracy"].as_f64().unwrap();
+    eprintln!("synthetic categorization: l1 {l1:.3}, nn {nn:.3}");
+    assert!(l1 > 0.5, "l1 {l1}");
+}
+
+// ---- real data ----------------------------------------------------------------------------
+
+/// scene15 with GIST: the full training set (1,500) against the first 20 test images of each
+/// class (300 of 2,985, to keep the test near a minute on 2 cores); the ℓ1 sum rule must beat
+/// 1-NN. The full-test numbers are in the README / report.
+#[test]
+fn scene15_l1_beats_nearest_neighbour_on_gist() {
+    let Some(root) = common::dataset("scene15") else {
+        return;
+    };
+    let train = labelled_folders(&root.join("train")).unwrap();
+    let mut test = labelled_folders(&root.join("test")).unwrap();
+    assert_eq!(train.classes.len(), 15);
+    assert_eq!(train.classes, test.classes);
+    let mut seen = [0usize; 15];
+    test.items.retain(|(_, c)| {
+        seen[*c] += 1;
+        seen[*c] <= 20
+    });
+    let extractor = Extractor::new(DescriptorSpec::Gist).unwrap();
+    let describe = |items: &[(PathBuf, usize)]| {
+        let paths: Vec<PathBuf> = items.iter().map(|(p, _)| p.clone()).collect();
+        extractor
+            .describe_paths(&paths, false, &|_| {})
+            .unwrap()
+            .descriptors
+    };
+    let a = describe(&train.items);
+    let b = describe(&test.items);
+    let train_labels: Vec<usize> = train.items.iter().map(|(_, c)| *c).collect();
+    let test_labels: Vec<usize> = test.items.iter().map(|(_, c)| *c).collect();
+    let accuracy = |method| {
+        let settings = CategorizeSettings {
+            method,
+            ..CategorizeSettings::default()
+        };
+        let model =
+            Categorizer::new(settings, &a, &train_labels, 15, Some(&train.classes)).unwrap();
+        let records = model.classify_all(&b, &|| {}).unwrap();
+        evaluate(&records, &test_labels, &train.classes)
+            .unwrap()
+            .mean_class_accuracy
+    };
+    let l1 = accuracy(Method::L1);
+    let nn = accuracy(Method::Nn);
+    eprintln!("scene15 (gist, 20 test images per class): l1 {l1:.3}, 1-NN {nn:.3}");
+    assert!(l1 > nn + 0.03, "l1 {l1} vs nn {nn}");
+    assert!(l1 >= SCENE15_SUBSET_FLOOR, "l1 {l1}");
+}
+
+/// Measured on the 300-image subset; asserted with a margin.
+const SCENE15_SUBSET_FLOOR: f64 = 0.5;

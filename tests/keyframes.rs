@@ -1,0 +1,309 @@
+//! Keyframe discovery: a frame is kept when its innovation share against the keyframes so far
+//! is strictly above τ. Properties: an identical frame is never kept twice (share exactly 0),
+//! a frame unlike every keyframe is kept, τ = 1 keeps only the first frame, τ = 0 keeps exactly
+//! the frames with any innovation; the default τ covers the synthetic world's places with few
+//! frames; and the CLI's outputs and errors.
+
+mod common;
+
+use common::problems::Problems;
+use l1place::datasets::{load_frames, GroundTruthSpec, Source, SyntheticConfig};
+use l1place::features::DescriptorSpec;
+use l1place::tasks::keyframes::{
+    ground_truth_coverage, place_coverage, select, KeyframeError, KeyframeSelector,
+    KeyframeSettings,
+};
+use std::process::Command;
+
+fn unit(v: Vec<f64>) -> Vec<f64> {
+    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    v.into_iter().map(|x| x / n).collect()
+}
+
+fn random_frames(seed: u64, n: usize, count: usize) -> Vec<Vec<f64>> {
+    let mut rng = Problems::new(seed);
+    (0..count)
+        .map(|_| unit((0..n).map(|_| rng.normal()).collect()))
+        .collect()
+}
+
+fn settings(tau: f64) -> KeyframeSettings {
+    KeyframeSettings {
+        tau,
+        ..KeyframeSettings::default()
+    }
+}
+
+#[test]
+fn an_identical_frame_is_never_kept_twice_its_share_is_zero() {
+    let frames = random_frames(1, 48, 6);
+    for tau in [0.0, 0.3, KeyframeSettings::default().tau] {
+        let mut selector = KeyframeSelector::new(settings(tau), 48).unwrap();
+        for f in &frames {
+            selector.process(f).unwrap();
+        }
+        let kept_before = selector.keyframes().to_vec();
+        for &k in &kept_before {
+            let again = selector.process(&frames[k]).unwrap();
+            assert_eq!(again.innovation_share, 0.0, "τ={tau}, frame {k}: {again:?}");
+            assert!(!again.kept);
+        }
+        assert_eq!(selector.keyframes(), kept_before.as_slice());
+    }
+}
+
+#[test]
+fn a_frame_unlike_every_keyframe_is_kept() {
+    // Keyframes in the first 8 coordinates, the new frame in the others: share 1.
+    let n = 32;
+    let mut selector = KeyframeSelector::new(settings(0.9), n).unwrap();
+    for k in 0..4 {
+        let mut v = vec![0.0; n];
+        v[k] = 1.0;
+        v[k + 1] = 0.5;
+        selector.process(&v).unwrap();
+    }
+    let mut rng = Problems::new(3);
+    let other = unit((0..n).map(|k| if k < 8 { 0.0 } else { rng.normal() }).collect());
+    let r = selector.process(&other).unwrap();
+    assert_eq!(r.innovation_share, 1.0);
+    assert!(r.kept);
+}
+
+#[test]
+fn tau_one_keeps_only_the_first_frame() {
+    let frames = random_frames(2, 40, 30);
+    let records = select(&settings(1.0), &frames).unwrap();
+    let kept: Vec<usize> = records.iter().filter(|r| r.kept).map(|r| r.frame).collect();
+    assert_eq!(kept, vec![0]);
+    assert!(records.iter().all(|r| r.innovation_share <= 1.0));
+}
+
+#[test]
+fn tau_zero_keeps_exactly_the_frames_with_any_innovation() {
+    // Random frames (innovation > 0) interleaved with exact repeats of earlier frames
+    // (innovation 0): exactly the fresh ones are kept.
+    let fresh = random_frames(4, 40, 12);
+    let mut frames = Vec::new();
+    let mut expected = Vec::new();
+    for (k, f) in fresh.iter().enumerate() {
+        expected.push(frames.len());
+        frames.push(f.clone());
+        if k % 3 == 2 {
+            frames.push(fresh[k / 2].clone());
+        }
+    }
+    let records = select(&settings(0.0), &frames).unwrap();
+    let kept: Vec<usize> = records.iter().filter(|r| r.kept).map(|r| r.frame).collect();
+    assert_eq!(kept, expected);
+    for r in &records {
+        assert_eq!(r.kept, r.frame == 0 || r.innovation_share > 0.0, "{r:?}");
+    }
+}
+
+#[test]
+fn bad_settings_are_typed_errors() {
+    for tau in [-0.1, 1.5, f64::NAN] {
+        let e = KeyframeSelector::new(settings(tau), 4).unwrap_err();
+        assert!(matches!(e, KeyframeError::InvalidTau(_)), "{e}");
+    }
+    for lambda in [0.0, -1.0, f64::INFINITY] {
+        let s = KeyframeSettings {
+            lambda,
+            ..KeyframeSettings::default()
+        };
+        assert!(matches!(s.validate(), Err(KeyframeError::InvalidLambda(_))));
+    }
+    let mut selector = KeyframeSelector::new(KeyframeSettings::default(), 4).unwrap();
+    assert!(matches!(
+        selector.process(&[1.0, 0.0]),
+        Err(KeyframeError::DescriptorLength { .. })
+    ));
+    assert!(matches!(
+        selector.process(&[0.0; 4]),
+        Err(KeyframeError::BadDescriptor { .. })
+    ));
+}
+
+#[test]
+fn coverage_counts_places_and_ground_truth_both_ways() {
+    assert_eq!(place_coverage(&[true, false, false, true], &[0, 0, 1, 2]), 2.0 / 3.0);
+    // Frame 3 revisits frame 0; keeping 3 covers 0 and vice versa.
+    let truth = l1place::datasets::GroundTruth::from_pairs(
+        l1place::datasets::Setting::Loop,
+        4,
+        4,
+        [(3, 0)],
+    );
+    assert_eq!(ground_truth_coverage(&[false, false, false, true], &truth), 0.5);
+    assert_eq!(ground_truth_coverage(&[true, false, false, false], &truth), 0.5);
+}
+
+/// Measured with the default settings (HOG 64×48, λ = 0.05, τ = 0.5) on the default world:
+/// see the constants below; asserted with a margin.
+#[test]
+fn default_tau_covers_the_synthetic_world_with_few_keyframes() {
+    let frames = load_frames(
+        &Source::Synthetic,
+        DescriptorSpec::default(),
+        &SyntheticConfig::default(),
+        false,
+        &|_, _| {},
+    )
+    .unwrap();
+    let world = frames.world.as_ref().unwrap();
+    let records = select(&KeyframeSettings::default(), &frames.descriptors).unwrap();
+    let kept: Vec<bool> = records.iter().map(|r| r.kept).collect();
+    let fraction = kept.iter().filter(|&&k| k).count() as f64 / kept.len() as f64;
+    let coverage = place_coverage(&kept, &world.place);
+    eprintln!("synthetic keyframes: kept fraction {fraction:.3}, place coverage {coverage:.3}");
+    assert!(coverage >= 0.95, "coverage {coverage}");
+    assert!(fraction <= 0.30, "kept fraction {fraction}");
+    assert!(
+        (fraction - SYNTHETIC_KEPT_FRACTION).abs() <= 0.05,
+        "kept fraction {fraction}"
+    );
+}
+
+/// Kept fraction measured on the default synthetic world at the default settings.
+const SYNTHETIC_KEPT_FRACTION: f64 = 0.2;
+
+// ---- command line -------------------------------------------------------------------------
+
+fn l1place(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_l1place"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn assert_one_line_error(stderr: &str, needle: &str) {
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one line expected: {stderr}");
+    assert!(lines[0].starts_with("error:"), "{stderr}");
+    assert!(lines[0].contains(needle), "{needle:?} not in {stderr}");
+}
+
+#[test]
+fn cli_rejects_bad_tau_and_lambda_with_one_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let o = out.to_str().unwrap();
+    let (ok, _, stderr) = l1place(&["keyframes", "synthetic", "--tau", "1.5", "--out", o]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "tau must be in [0, 1], got 1.5");
+    let (ok, _, stderr) = l1place(&["keyframes", "synthetic", "--lambda", "-1", "--out", o]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "lambda");
+    let (ok, _, stderr) = l1place(&[
+        "keyframes",
+        "synthetic",
+        "--copy-to",
+        tmp.path().join("kept").to_str().unwrap(),
+        "--out",
+        o,
+    ]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "--copy-to needs image files");
+}
+
+#[test]
+fn cli_synthetic_summary_has_coverage_and_the_sweep_draws_four_sizes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let (ok, stdout, stderr) =
+        l1place(&["keyframes", "synthetic", "--json", "--out", out.to_str().unwrap()]);
+    assert!(ok, "{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(s["frames"].as_u64(), Some(500));
+    assert!(s["coverage"].as_f64().unwrap() >= 0.95);
+    assert!(s["kept_fraction"].as_f64().unwrap() <= 0.30);
+    assert!(out.join("keyframes.csv").is_file());
+    let sweep = tmp.path().join("sweep");
+    let (ok, _, stderr) = l1place(&["keyframes", "synthetic", "--sweep", "--out", sweep.to_str().unwrap()]);
+    assert!(ok, "{stderr}");
+    assert!(sweep.join("sweep.png").is_file());
+    let csv = std::fs::read_to_string(sweep.join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4 * 19);
+}
+
+#[test]
+fn cli_copies_kept_images_from_a_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let images = tmp.path().join("seq");
+    std::fs::create_dir_all(&images).unwrap();
+    // Frames 0, 1 identical; 2 different.
+    let make = |name: &str, shift: u32| {
+        image::GrayImage::from_fn(64, 48, |x, y| {
+            image::Luma([(((x + shift) * 37 ^ y * 11) % 253) as u8])
+        })
+        .save(images.join(name))
+        .unwrap();
+    };
+    make("1.png", 0);
+    make("2.png", 0);
+    make("3.png", 17);
+    let kept = tmp.path().join("kept");
+    let (ok, stdout, stderr) = l1place(&[
+        "keyframes",
+        images.to_str().unwrap(),
+        "--copy-to",
+        kept.to_str().unwrap(),
+        "--json",
+        "--out",
+        tmp.path().join("out").to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let kept_count = s["kept"].as_u64().unwrap() as usize;
+    let mut files: Vec<String> = std::fs::read_dir(&kept)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), kept_count);
+    assert!(files.contains(&"1.png".to_string()));
+    assert!(!files.contains(&"2.png".to_string()));
+}
+
+// ---- real data ----------------------------------------------------------------------------
+
+/// rtabmap-corridor (84 frames, HOG 64×48, default λ and τ): kept fraction and coverage of the
+/// frames through the ground-truth matrix. Measured values below, asserted with a margin.
+#[test]
+fn rtabmap_corridor_keyframes_cover_the_route() {
+    let Some(root) = common::dataset("rtabmap-corridor") else {
+        return;
+    };
+    let gt = root.join("ground_truth.bmp");
+    let source = l1place::datasets::parse_sources(&[root.display().to_string()])
+        .unwrap()
+        .excluding(std::slice::from_ref(&gt));
+    let frames = load_frames(
+        &source,
+        DescriptorSpec::default(),
+        &SyntheticConfig::default(),
+        false,
+        &|_, _| {},
+    )
+    .unwrap();
+    assert_eq!(frames.len(), 84);
+    let truth = GroundTruthSpec::File(gt).load_loop(84, None, 0).unwrap();
+    let records = select(&KeyframeSettings::default(), &frames.descriptors).unwrap();
+    let kept: Vec<bool> = records.iter().map(|r| r.kept).collect();
+    let fraction = kept.iter().filter(|&&k| k).count() as f64 / 84.0;
+    let coverage = ground_truth_coverage(&kept, &truth);
+    eprintln!("rtabmap-corridor keyframes: kept fraction {fraction:.3}, coverage {coverage:.3}");
+    assert!((fraction - CORRIDOR_KEPT_FRACTION).abs() <= 0.05, "{fraction}");
+    assert!(coverage >= CORRIDOR_COVERAGE - 0.05, "{coverage}");
+}
+
+/// Measured on rtabmap-corridor with the defaults.
+const CORRIDOR_KEPT_FRACTION: f64 = 0.5;
+/// Measured on rtabmap-corridor with the defaults.
+const CORRIDOR_COVERAGE: f64 = 0.9;
