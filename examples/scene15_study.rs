@@ -62,9 +62,14 @@ fn main() {
         })
         .collect();
     let per_class: usize = args.get(5).map_or(0, |s| s.parse().expect("PER_CLASS"));
-    let cache = PathBuf::from(
-        std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/scene15-cache".into()),
-    );
+    let centers: Vec<bool> = args
+        .get(6)
+        .map_or("1", String::as_str)
+        .split(',')
+        .map(|s| s == "1")
+        .collect();
+    let cache =
+        PathBuf::from(std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/scene15-cache".into()));
     std::fs::create_dir_all(&cache).expect("cache folder");
     let train = labelled_folders(&root.join("train")).expect("train");
     let mut test = labelled_folders(&root.join("test")).expect("test");
@@ -89,17 +94,21 @@ fn main() {
             &test_paths,
             &cache.join(format!("{tag}-test{per_class}.npy")),
         );
-        let mut runs = vec![(Method::Nn, Rule::Sum, lambdas[0])];
-        for &rule in &rules {
-            for &lambda in &lambdas {
-                runs.push((Method::L1, rule, lambda));
+        let mut runs = Vec::new();
+        for &center in &centers {
+            runs.push((Method::Nn, Rule::Sum, lambdas[0], center));
+            for &rule in &rules {
+                for &lambda in &lambdas {
+                    runs.push((Method::L1, rule, lambda, center));
+                }
             }
         }
-        for (method, rule, lambda) in runs {
+        for (method, rule, lambda, center) in runs {
             let settings = CategorizeSettings {
                 method,
                 rule,
                 lambda,
+                center,
                 ..CategorizeSettings::default()
             };
             let model = Categorizer::new(
@@ -119,7 +128,7 @@ fn main() {
             // ms per test image: summed per-image time (one core's view).
             let ms = records.iter().map(|r| r.seconds).sum::<f64>() * 1e3 / records.len() as f64;
             println!(
-                "{spec}\t{method:?}\t{rule:?}\t{lambda}\t{:.4}\t{:.4}\t{:.4}\t{ms:.1}\t{steps:.0}\t(wall {wall:.1}s)",
+                "{spec}\tcenter={center}\t{method:?}\t{rule:?}\t{lambda}\t{:.4}\t{:.4}\t{:.4}\t{ms:.1}\t{steps:.0}\t(wall {wall:.1}s)",
                 m.mean_class_accuracy, m.accuracy, m.no_decision_rate
             );
             if method == Method::Nn {
@@ -136,7 +145,7 @@ fn main() {
                 .collect();
             let f = evaluate(&forced, &test_labels, &train.classes).expect("evaluate");
             println!(
-                "{spec}\t{method:?}\t{rule:?}\t{lambda}\t{:.4}\t{:.4}\t(no abstain)",
+                "{spec}\tcenter={center}\t{method:?}\t{rule:?}\t{lambda}\t{:.4}\t{:.4}\t(no abstain)",
                 f.mean_class_accuracy, f.accuracy
             );
         }

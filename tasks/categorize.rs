@@ -11,11 +11,21 @@
 //!   (the reported score is `−r_i`, so larger is better for both rules).
 //!
 //! **No decision.** The identity block is one more "class": it wins, and the record carries no
-//! prediction, when the innovation's ℓ1 mass exceeds every class's ℓ1 mass,
-//! `‖e‖₁ > max_i Σ_{j∈A_i} |x_j|` (b is better explained as new than as any known kind of
-//! place). The rule is the same for both decision rules and can be switched off
-//! ([`CategorizeSettings::abstain`]). The baseline [`Method::Nn`] decides by the cosine
-//! nearest training descriptor (score of a class: its best cosine) and never abstains.
+//! prediction, when the innovation reconstructs more of b than any class does,
+//! `‖e‖₂ > max_i ‖A_i x_i‖₂` (b is better explained as new than as any known kind of place).
+//! The ℓ2 energy is used rather than the ℓ1 mass `‖e‖₁` vs `Σ_{j∈A_i}|x_j|`: the innovation is
+//! spread over n coordinates, so its ℓ1 mass grows like √n and, measured on scene15 with GIST
+//! (n = 512), the ℓ1 comparison abstained on 36–98 % of the test images. The rule is the same
+//! for both decision rules and can be switched off ([`CategorizeSettings::abstain`]).
+//! The baseline [`Method::Nn`] decides by the cosine nearest training descriptor (score of a
+//! class: its best cosine) and never abstains.
+//!
+//! **Centring** ([`CategorizeSettings::center`]): descriptors such as GIST and HOG are
+//! non-negative and share a large common component, so every pair of images has a high
+//! cosine. Subtracting the mean training descriptor (then re-normalising, train and test
+//! alike) leaves the part that tells classes apart. Measured on scene15 with GIST it does not
+//! pay (mean class accuracy 0.675 centred vs 0.677 raw on a 600-image test subset, and the
+//! ℓ2 no-decision rule then abstains more), so it is off by default.
 
 use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
 use crate::eval::{CategorizationMetrics, ConfusionMatrix};
@@ -104,6 +114,8 @@ pub struct CategorizeSettings {
     pub lambda: f64,
     /// Whether the identity block may win ("no decision"); see the module docs.
     pub abstain: bool,
+    /// Subtract the mean training descriptor from every descriptor (then re-normalise).
+    pub center: bool,
 }
 
 impl Default for CategorizeSettings {
@@ -111,8 +123,9 @@ impl Default for CategorizeSettings {
         CategorizeSettings {
             method: Method::L1,
             rule: Rule::Sum,
-            lambda: 0.02,
+            lambda: 0.1,
             abstain: true,
+            center: false,
         }
     }
 }
@@ -138,10 +151,10 @@ pub struct CategoryRecord {
     pub best: usize,
     /// One score per class (larger is better): `s_i`, `−r_i` or the best cosine.
     pub scores: Vec<f64>,
-    /// `‖e‖₁` (0 for the baseline).
-    pub innovation_l1: f64,
-    /// `Σ_{j∈A_i}|x_j|` of the best-mass class (0 for the baseline).
-    pub best_class_l1: f64,
+    /// `‖e‖₂`, the innovation's energy (0 for the baseline).
+    pub innovation_norm: f64,
+    /// `max_i ‖A_i x_i‖₂`, the best class's reconstruction energy (0 for the baseline).
+    pub best_class_norm: f64,
     /// Homotopy steps (0 for the baseline).
     pub steps: usize,
     /// Classification time in seconds (descriptor given).
@@ -154,6 +167,8 @@ pub struct Categorizer {
     settings: CategorizeSettings,
     dictionary: Dictionary,
     blocks: Vec<Range<usize>>,
+    /// Mean training descriptor subtracted before normalising (empty: none).
+    mean: Vec<f64>,
 }
 
 impl Categorizer {
@@ -186,20 +201,44 @@ impl Categorizer {
             });
         }
         let dimension = train.first().map_or(0, Vec::len);
-        let mut dictionary = Dictionary::with_capacity(dimension, train.len(), Normalization::Normalize);
+        if let Some(d) = train.iter().find(|d| d.len() != dimension) {
+            return Err(CategorizeError::DimensionMismatch {
+                what: "training descriptor length",
+                expected: dimension,
+                found: d.len(),
+            });
+        }
+        let mean = if settings.center && !train.is_empty() {
+            let mut mean = vec![0.0; dimension];
+            for d in train {
+                let norm = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+                if norm > 0.0 && norm.is_finite() {
+                    mean.iter_mut().zip(d).for_each(|(m, v)| *m += v / norm);
+                }
+            }
+            mean.iter_mut().for_each(|m| *m /= train.len() as f64);
+            mean
+        } else {
+            Vec::new()
+        };
+        let mut dictionary =
+            Dictionary::with_capacity(dimension, train.len(), Normalization::Normalize);
         let mut blocks = Vec::with_capacity(classes);
         for class in 0..classes {
             let start = dictionary.cols();
-            for (index, d) in train.iter().enumerate().filter(|(k, _)| labels[*k] == class) {
-                if d.len() != dimension {
-                    return Err(CategorizeError::DimensionMismatch {
-                        what: "training descriptor length",
-                        expected: dimension,
-                        found: d.len(),
-                    });
-                }
+            for (index, d) in train
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| labels[*k] == class)
+            {
+                let bad = |source| CategorizeError::BadDescriptor {
+                    what: "training descriptor",
+                    index,
+                    source,
+                };
+                let d = centred(d, &mean).ok_or(bad(EngineError::ZeroNormColumn(index)))?;
                 dictionary
-                    .push(d)
+                    .push(&d)
                     .map_err(|source| CategorizeError::BadDescriptor {
                         what: "training descriptor",
                         index,
@@ -218,6 +257,7 @@ impl Categorizer {
             settings,
             dictionary,
             blocks,
+            mean,
         })
     }
 
@@ -257,11 +297,7 @@ impl Categorizer {
             source,
         };
         crate::engine::check_finite("descriptor", b).map_err(bad)?;
-        let norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm == 0.0 {
-            return Err(bad(EngineError::ZeroNormColumn(sample)));
-        }
-        let b: Vec<f64> = b.iter().map(|v| v / norm).collect();
+        let b = centred(b, &self.mean).ok_or_else(|| bad(EngineError::ZeroNormColumn(sample)))?;
         let mut record = match self.settings.method {
             Method::Nn => self.nearest(sample, &b),
             Method::L1 => self.sparse(solver, sample, &b).map_err(bad)?,
@@ -304,8 +340,8 @@ impl Categorizer {
             prediction: Some(best),
             best,
             scores,
-            innovation_l1: 0.0,
-            best_class_l1: 0.0,
+            innovation_norm: 0.0,
+            best_class_norm: 0.0,
             steps: 0,
             seconds: 0.0,
         }
@@ -320,10 +356,23 @@ impl Categorizer {
         let problem = Problem::lasso(&self.dictionary, b, self.settings.lambda)?;
         let solution = solver.solve(&problem)?;
         let x_hat = solution.x_hat();
-        let mass: Vec<f64> = self
+        // ‖A_i x_i‖₂ for every class, from the non-zero coefficients only.
+        let mut part = vec![0.0; b.len()];
+        let energy: Vec<f64> = self
             .blocks
             .iter()
-            .map(|block| solution.x[block.clone()].iter().map(|v| v.abs()).sum())
+            .map(|block| {
+                part.iter_mut().for_each(|v| *v = 0.0);
+                for j in block.clone() {
+                    let xj = solution.x[j];
+                    if xj != 0.0 {
+                        for (p, aij) in part.iter_mut().zip(self.dictionary.column(j)) {
+                            *p += xj * aij;
+                        }
+                    }
+                }
+                part.iter().map(|v| v * v).sum::<f64>().sqrt()
+            })
             .collect();
         let scores: Vec<f64> = match self.settings.rule {
             Rule::Sum => self
@@ -353,16 +402,16 @@ impl Categorizer {
             }
         };
         let best = argmax(&scores);
-        let innovation_l1: f64 = solution.e.iter().map(|v| v.abs()).sum();
-        let best_class_l1 = mass.iter().copied().fold(0.0, f64::max);
-        let abstained = self.settings.abstain && innovation_l1 > best_class_l1;
+        let innovation_norm = solution.e.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let best_class_norm = energy.iter().copied().fold(0.0, f64::max);
+        let abstained = self.settings.abstain && innovation_norm > best_class_norm;
         Ok(CategoryRecord {
             sample,
             prediction: (!abstained).then_some(best),
             best,
             scores,
-            innovation_l1,
-            best_class_l1,
+            innovation_norm,
+            best_class_norm,
             steps: solution.steps,
             seconds: 0.0,
         })
@@ -378,17 +427,33 @@ pub fn evaluate(
 ) -> Result<CategorizationMetrics, crate::eval::EvalError> {
     let mut matrix = ConfusionMatrix::new(names.len());
     for r in records {
-        let label = truth
-            .get(r.sample)
-            .copied()
-            .ok_or(crate::eval::EvalError::DimensionMismatch {
-                what: "test labels",
-                expected: r.sample + 1,
-                found: truth.len(),
-            })?;
+        let label =
+            truth
+                .get(r.sample)
+                .copied()
+                .ok_or(crate::eval::EvalError::DimensionMismatch {
+                    what: "test labels",
+                    expected: r.sample + 1,
+                    found: truth.len(),
+                })?;
         matrix.add(label, r.prediction)?;
     }
     matrix.summary(names)
+}
+
+/// `(d − mean)/‖d − mean‖₂` (no subtraction when `mean` is empty); `None` for a zero result.
+fn centred(d: &[f64], mean: &[f64]) -> Option<Vec<f64>> {
+    let norm = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if !(norm > 0.0 && norm.is_finite()) {
+        return None;
+    }
+    let v: Vec<f64> = if mean.is_empty() {
+        d.to_vec()
+    } else {
+        d.iter().zip(mean).map(|(v, m)| v / norm - m).collect()
+    };
+    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    (n > 1e-12 * norm.max(1.0) && n.is_finite()).then(|| v.iter().map(|x| x / n).collect())
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -55,12 +55,15 @@ pub struct KeyframeSettings {
 }
 
 impl Default for KeyframeSettings {
-    /// λ = 0.05 and τ = 0.5, chosen on the synthetic world (HOG 64×48): coverage 1.0 of the
-    /// places with about a fifth of the frames kept (see `tests/keyframes.rs`).
+    /// λ = 0.028 and τ = 0.12, chosen on the default synthetic world with GIST descriptors:
+    /// every place covered with 30.6 % of the frames kept (see `tests/keyframes.rs`). The
+    /// innovation only appears once λ is below the per-coordinate residual (≈ ‖r‖₂/√n), so λ
+    /// must shrink with the descriptor length: HOG 64×48 (n = 1260) keeps almost nothing at
+    /// λ = 0.05.
     fn default() -> Self {
         KeyframeSettings {
-            lambda: 0.05,
-            tau: 0.5,
+            lambda: 0.028,
+            tau: 0.12,
         }
     }
 }
@@ -151,7 +154,8 @@ impl KeyframeSelector {
         let (share, steps, kept) = if self.dictionary.is_empty() {
             (1.0, 0, true)
         } else {
-            let problem = Problem::lasso(&self.dictionary, &b, self.settings.lambda).map_err(bad)?;
+            let problem =
+                Problem::lasso(&self.dictionary, &b, self.settings.lambda).map_err(bad)?;
             let solution = self.solver.solve(&problem).map_err(bad)?;
             let share = solution.innovation_share();
             (share, solution.steps, share > self.settings.tau)

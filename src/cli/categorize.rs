@@ -64,6 +64,9 @@ pub struct CategorizeArgs {
     /// Never abstain: take the best class even when the innovation outweighs every class.
     #[arg(long)]
     no_abstain: bool,
+    /// Subtract the mean training descriptor before coding (measured not to help GIST).
+    #[arg(long)]
+    center: bool,
     /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
     #[arg(long)]
     skip_unreadable: bool,
@@ -107,6 +110,7 @@ struct Summary {
     lambda: f64,
     rule: Rule,
     abstain: bool,
+    center: bool,
     train_images: usize,
     test_images: usize,
     describe_seconds: f64,
@@ -142,6 +146,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         rule: args.rule,
         lambda: args.lambda,
         abstain: !args.no_abstain,
+        center: args.center,
     };
     settings.validate()?;
     if args.descriptor == DescriptorSpec::File {
@@ -212,6 +217,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         lambda: args.lambda,
         rule: args.rule,
         abstain: !args.no_abstain,
+        center: args.center,
         train_images: train.descriptors.len(),
         test_images: test.descriptors.len(),
         describe_seconds,
@@ -241,7 +247,9 @@ fn synthetic_sides(extractor: &Extractor, seed: u64) -> Result<(Vec<String>, Sid
             .map(|image| extractor.describe(image))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Side {
-            names: (0..images.len()).map(|k| format!("synthetic-{what}:{k}")).collect(),
+            names: (0..images.len())
+                .map(|k| format!("synthetic-{what}:{k}"))
+                .collect(),
             descriptors,
             labels: labels.to_vec(),
             skipped: Vec::new(),
@@ -261,8 +269,8 @@ fn folder_sides(
 ) -> Result<(Vec<String>, Side, Side)> {
     let train = labelled_folders(train_root)
         .with_context(|| format!("training set {}", train_root.display()))?;
-    let test = labelled_folders(test_root)
-        .with_context(|| format!("test set {}", test_root.display()))?;
+    let test =
+        labelled_folders(test_root).with_context(|| format!("test set {}", test_root.display()))?;
     if train.classes.len() < 2 {
         bail!(
             "{}: categorization needs at least 2 classes, found {} ({})",

@@ -28,8 +28,16 @@ pub struct KeyframesArgs {
     /// Image folders, image files, .txt lists, one .npy/.csv matrix, or `synthetic`.
     #[arg(required = true)]
     sources: Vec<String>,
-    #[command(flatten)]
-    descriptor: DescriptorArgs,
+    /// Descriptor: thumb:WxH[:patchK], hog:WxH, gist, or file (SOURCE is a .npy/.csv matrix,
+    /// one row per frame). GIST is the default: the default λ and τ were chosen with it.
+    #[arg(long, default_value = "gist")]
+    descriptor: DescriptorSpec,
+    /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
+    #[arg(long)]
+    skip_unreadable: bool,
+    /// Seed of the built-in synthetic world (SOURCE = synthetic).
+    #[arg(long, default_value_t = l1place::datasets::SyntheticConfig::default().seed)]
+    seed: u64,
     /// Innovation-share threshold τ in [0, 1]: a share strictly above τ keeps the frame.
     #[arg(long, default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true, conflicts_with = "sweep")]
     tau: f64,
@@ -47,6 +55,17 @@ pub struct KeyframesArgs {
     gt: Option<String>,
     #[command(flatten)]
     output: OutputArgs,
+}
+
+impl KeyframesArgs {
+    /// The shared descriptor arguments for `spec`.
+    fn descriptor_args(&self, spec: DescriptorSpec) -> DescriptorArgs {
+        DescriptorArgs {
+            descriptor: spec,
+            skip_unreadable: self.skip_unreadable,
+            seed: self.seed,
+        }
+    }
 }
 
 /// What summary.json holds.
@@ -103,12 +122,18 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     if args.sweep {
         return run_sweep(&args, &gt_file);
     }
-    let loaded = common::load(&args.sources, &gt_file, &args.descriptor)?;
+    let loaded = common::load(
+        &args.sources,
+        &gt_file,
+        &args.descriptor_args(args.descriptor),
+    )?;
     let truth = truth(&args, &loaded)?;
     let started = Instant::now();
     let bar = common::progress_bar(loaded.frames.len(), "keyframes");
-    let mut selector =
-        l1place::tasks::keyframes::KeyframeSelector::new(settings.clone(), loaded.frames.dimension)?;
+    let mut selector = l1place::tasks::keyframes::KeyframeSelector::new(
+        settings.clone(),
+        loaded.frames.dimension,
+    )?;
     let mut records = Vec::with_capacity(loaded.frames.len());
     for (k, d) in loaded.frames.descriptors.iter().enumerate() {
         records.push(
@@ -131,7 +156,7 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         kept_fraction: kept as f64 / frames.max(1) as f64,
         coverage,
         coverage_basis: basis,
-        descriptor: args.descriptor.descriptor.to_string(),
+        descriptor: args.descriptor.to_string(),
         tau: args.tau,
         lambda: args.lambda,
         ground_truth: args.gt.clone(),
@@ -223,8 +248,8 @@ fn copy_kept(records: &[KeyframeRecord], loaded: &Loaded, target: &Path) -> Resu
         } else {
             format!("{:06}-{name}", r.frame)
         };
-        let bytes = std::fs::read(source)
-            .with_context(|| format!("cannot read {}", source.display()))?;
+        let bytes =
+            std::fs::read(source).with_context(|| format!("cannot read {}", source.display()))?;
         let destination = target.join(&name);
         l1place::atomic::write(&destination, &bytes)
             .with_context(|| format!("cannot write {}", destination.display()))?;
@@ -244,10 +269,7 @@ fn run_sweep(args: &KeyframesArgs, gt_file: &[PathBuf]) -> Result<()> {
             height: h,
             patch_norm: None,
         };
-        let descriptor = DescriptorArgs {
-            descriptor: spec,
-            ..args.descriptor.clone()
-        };
+        let descriptor = args.descriptor_args(spec);
         let loaded = common::load(&args.sources, gt_file, &descriptor)?;
         let truth = truth(args, &loaded)?;
         let bar = common::progress_bar(taus.len(), &format!("{w}x{h}"));
@@ -275,7 +297,10 @@ fn run_sweep(args: &KeyframesArgs, gt_file: &[PathBuf]) -> Result<()> {
         let results = results.into_iter().collect::<Result<Vec<_>>>()?;
         series.push((
             format!("thumb {w}×{h}"),
-            results.iter().map(|p| (p.tau, p.kept_fraction)).collect::<Vec<_>>(),
+            results
+                .iter()
+                .map(|p| (p.tau, p.kept_fraction))
+                .collect::<Vec<_>>(),
         ));
         sources = loaded.sources.clone();
         points.extend(results);
