@@ -267,7 +267,7 @@ fn cli_copies_kept_images_from_a_folder() {
     // Frames 0, 1 identical; 2 different.
     let make = |name: &str, shift: u32| {
         image::GrayImage::from_fn(64, 48, |x, y| {
-            image::Luma([(((x + shift) * 37 ^ y * 11) % 253) as u8])
+            image::Luma([((((x + shift) * 37) ^ (y * 11)) % 253) as u8])
         })
         .save(images.join(name))
         .unwrap();
