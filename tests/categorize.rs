@@ -296,7 +296,7 @@ fn cli_rejects_bad_labelled_sets_with_one_line_naming_the_problem() {
 }
 
 #[test]
-fn cli_synthetic_split_is_learnable_and_l1_beats_chance() {
+fn cli_synthetic_split_is_learnable_and_l1_is_not_behind_nn() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
     let (ok, stdout, stderr) = l1place(&[
@@ -316,7 +316,9 @@ fn cli_synthetic_split_is_learnable_and_l1_beats_chance() {
     let l1 = s["l1"]["mean_class_accuracy"].as_f64().unwrap();
     let nn = s["nn"]["mean_class_accuracy"].as_f64().unwrap();
     eprintln!("synthetic categorization: l1 {l1:.3}, nn {nn:.3}");
-    assert!(l1 > 0.5, "l1 {l1}");
+    // Measured: l1 0.725, nn 0.692 (HOG 64×48, 4 types, 3 unseen test places per type).
+    assert!(l1 >= 0.68, "l1 {l1}");
+    assert!(l1 >= nn, "l1 {l1} vs nn {nn}");
 }
 
 // ---- real data ----------------------------------------------------------------------------
@@ -369,5 +371,5 @@ fn scene15_l1_beats_nearest_neighbour_on_gist() {
     assert!(l1 >= SCENE15_SUBSET_FLOOR, "l1 {l1}");
 }
 
-/// Measured on the 300-image subset; asserted with a margin.
-const SCENE15_SUBSET_FLOOR: f64 = 0.5;
+/// Measured on the 300-image subset: l1 0.697, 1-NN 0.537; asserted with a margin.
+const SCENE15_SUBSET_FLOOR: f64 = 0.65;
