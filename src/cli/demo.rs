@@ -17,19 +17,27 @@ pub struct DemoArgs {
 
 /// The demo's parts: a title and the subcommand arguments after `l1place`.
 fn parts() -> Vec<(&'static str, Vec<&'static str>)> {
-    vec![(
-        "loop closure on the synthetic route (8×6 thumbnails, the paper's raw-image basis)",
-        vec![
-            "loops",
-            "synthetic",
-            "--descriptor",
-            "thumb:8x6",
-            "--method",
-            "both",
-            "--tau",
-            "0.4",
-        ],
-    )]
+    vec![
+        (
+            "loop closure on the synthetic route (8×6 thumbnails, the paper's raw-image basis)",
+            vec![
+                "loops",
+                "synthetic",
+                "--descriptor",
+                "thumb:8x6",
+                "--method",
+                "both",
+            ],
+        ),
+        (
+            "place categorization of unseen synthetic places (GIST, class-sum rule vs 1-NN)",
+            vec!["categorize", "--train", "synthetic", "--method", "both"],
+        ),
+        (
+            "keyframe discovery along the synthetic route (GIST)",
+            vec!["keyframes", "synthetic"],
+        ),
+    ]
 }
 
 /// Runs `l1place demo`.

@@ -1,9 +1,11 @@
 //! Command-line front end: clap definitions and the thin glue from arguments to tasks. This is
 //! the only place that prints, owns progress bars and decides exit codes.
 
+mod categorize;
 mod common;
 mod demo;
 mod describe;
+mod keyframes;
 mod loops;
 mod solve;
 mod stream;
@@ -43,6 +45,10 @@ enum Command {
     /// Online loop closure over JSON lines on stdin (descriptors or image paths), one JSON
     /// line per frame on stdout; --map keeps the map across runs.
     Stream(stream::StreamArgs),
+    /// Place categorization of labelled test images against labelled training images.
+    Categorize(categorize::CategorizeArgs),
+    /// Online keyframe discovery: keep the frames the keyframes so far cannot explain.
+    Keyframes(keyframes::KeyframesArgs),
 }
 
 /// Runs one parsed command.
@@ -54,6 +60,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Match(args) => loops::run_match(args),
         Command::Describe(args) => describe::run(args),
         Command::Stream(args) => stream::run(args),
+        Command::Categorize(args) => categorize::run(args),
+        Command::Keyframes(args) => keyframes::run(args),
     }
 }
 
