@@ -44,15 +44,7 @@ pub enum Rule {
     Residual,
 }
 
-/// Which classifier.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// Sparse ℓ1 code over `[A₁ … A_c I]`.
-    L1,
-    /// Cosine 1-nearest-neighbour baseline.
-    Nn,
-}
+pub use super::Method;
 
 /// Errors of the categorization task.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -28,15 +28,7 @@ use crate::eval::{pr_curve, recall_at_n, Detection, LoopMetrics, PrPoint};
 use serde::Serialize;
 use std::collections::VecDeque;
 
-/// How hypotheses are produced.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// Sparse ℓ1 representation over `[A I]`.
-    L1,
-    /// Cosine nearest neighbour over the same candidates.
-    Nn,
-}
+pub use super::Method;
 
 /// Confidence measure of a hypothesis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]

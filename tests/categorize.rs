@@ -5,13 +5,13 @@
 mod common;
 
 use common::problems::Problems;
+use common::{assert_one_line_error, l1place};
 use l1place::datasets::labelled_folders;
 use l1place::features::{DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
     evaluate, CategorizeError, CategorizeSettings, Categorizer, Method, Rule,
 };
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn unit(v: Vec<f64>) -> Vec<f64> {
     let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -212,26 +212,6 @@ fn labelled_root(dir: &Path, classes: &[(&str, usize)]) -> PathBuf {
         }
     }
     dir.to_path_buf()
-}
-
-/// Runs the binary; returns (success, stdout, stderr).
-fn l1place(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_l1place"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn assert_one_line_error(stderr: &str, needle: &str) {
-    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-    assert_eq!(lines.len(), 1, "one line expected: {stderr}");
-    assert!(lines[0].starts_with("error:"), "{stderr}");
-    assert!(lines[0].contains(needle), "{needle:?} not in {stderr}");
 }
 
 #[test]

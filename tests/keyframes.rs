@@ -7,13 +7,13 @@
 mod common;
 
 use common::problems::Problems;
+use common::{assert_one_line_error, l1place};
 use l1place::datasets::{load_frames, GroundTruthSpec, Source, SyntheticConfig};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::keyframes::{
     ground_truth_coverage, place_coverage, select, KeyframeError, KeyframeSelector,
     KeyframeSettings,
 };
-use std::process::Command;
 
 fn unit(v: Vec<f64>) -> Vec<f64> {
     let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -183,25 +183,6 @@ fn default_tau_covers_the_synthetic_world_with_few_keyframes() {
 const SYNTHETIC_KEPT_FRACTION: f64 = 0.306;
 
 // ---- command line -------------------------------------------------------------------------
-
-fn l1place(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_l1place"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn assert_one_line_error(stderr: &str, needle: &str) {
-    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-    assert_eq!(lines.len(), 1, "one line expected: {stderr}");
-    assert!(lines[0].starts_with("error:"), "{stderr}");
-    assert!(lines[0].contains(needle), "{needle:?} not in {stderr}");
-}
 
 #[test]
 fn cli_rejects_bad_tau_and_lambda_with_one_line() {

@@ -3,9 +3,10 @@
 //! baseline, or both through the same evaluation. Writes summary.json, predictions.csv and
 //! confusion.png (confusion-nn.png for the baseline when both run).
 
+use super::common::MethodChoice;
 use super::common::{self, emit, OutputArgs};
 use anyhow::{bail, Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use l1place::datasets::{labelled_folders, synthetic::categorization_split, SyntheticConfig};
 use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
 use l1place::features::{DescriptorSpec, Extractor, GreyImage};
@@ -16,27 +17,6 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Which classifiers to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum MethodChoice {
-    /// Sparse ℓ1 code.
-    L1,
-    /// Cosine 1-nearest neighbour.
-    Nn,
-    /// Both, side by side in one summary.
-    Both,
-}
-
-impl MethodChoice {
-    fn methods(self) -> Vec<Method> {
-        match self {
-            MethodChoice::L1 => vec![Method::L1],
-            MethodChoice::Nn => vec![Method::Nn],
-            MethodChoice::Both => vec![Method::L1, Method::Nn],
-        }
-    }
-}
 
 /// Arguments of `l1place categorize`.
 #[derive(Debug, Args)]

@@ -6,6 +6,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use l1place::datasets::{load_frames, parse_sources, Frames, Source, SyntheticConfig};
 use l1place::features::DescriptorSpec;
+use l1place::tasks::Method;
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -131,4 +132,26 @@ pub fn skipped_list(frames: &Frames) -> Vec<(String, String)> {
         .iter()
         .map(|(p, r)| (p.display().to_string(), r.clone()))
         .collect()
+}
+
+/// Which methods a subcommand runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodChoice {
+    /// Sparse ℓ1 code.
+    L1,
+    /// Cosine nearest neighbour.
+    Nn,
+    /// Both, side by side in one summary.
+    Both,
+}
+
+impl MethodChoice {
+    /// The methods to run, ℓ1 first.
+    pub fn methods(self) -> Vec<Method> {
+        match self {
+            MethodChoice::L1 => vec![Method::L1],
+            MethodChoice::Nn => vec![Method::Nn],
+            MethodChoice::Both => vec![Method::L1, Method::Nn],
+        }
+    }
 }

@@ -3,10 +3,11 @@
 //! nearest-neighbour baseline, or both through the same pipeline, then write summary.json,
 //! detections.csv, pr.csv and the plots into the output folder.
 
+use super::common::MethodChoice;
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
 use super::stream::MapFile;
 use anyhow::{bail, Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use l1place::datasets::{GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
@@ -15,27 +16,6 @@ use l1place::tasks::loop_closure::{
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Which methods to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum MethodChoice {
-    /// Sparse ℓ1 representation.
-    L1,
-    /// Cosine nearest neighbour.
-    Nn,
-    /// Both, side by side in one summary.
-    Both,
-}
-
-impl MethodChoice {
-    fn methods(self) -> Vec<Method> {
-        match self {
-            MethodChoice::L1 => vec![Method::L1],
-            MethodChoice::Nn => vec![Method::Nn],
-            MethodChoice::Both => vec![Method::L1, Method::Nn],
-        }
-    }
-}
 
 /// Detector parameters shared by `loops` and `match`.
 #[derive(Debug, Clone, Args)]
