@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use super::matrix::read_number_table;
-use super::{decode_image, extension_lower, image_dimensions, DatasetError, Result};
+use super::{extension_lower, image_dimensions, matrix_image, DatasetError, Result};
 
 /// Whether queries and candidates are one sequence or two separate sets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -152,7 +152,7 @@ impl GroundTruth {
                 height,
             });
         }
-        if width as usize != references || height as usize != queries {
+        if width != references || height != queries {
             return Err(size_error(
                 path,
                 setting,
@@ -161,11 +161,12 @@ impl GroundTruth {
                 format!("{height} rows × {width} columns"),
             ));
         }
-        let image = decode_image(path)?.into_rgb16();
-        let pairs = image
-            .enumerate_pixels()
-            .filter(|(_, _, p)| p.0.iter().any(|&c| c != 0))
-            .map(|(x, y, _)| (y as usize, x as usize));
+        let (width, _, values) = matrix_image(path)?;
+        let pairs = values
+            .iter()
+            .enumerate()
+            .filter(|(_, &v)| v != 0)
+            .map(|(k, _)| (k / width, k % width));
         Ok(GroundTruth::from_pairs(setting, queries, references, pairs))
     }
 

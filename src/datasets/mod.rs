@@ -101,9 +101,9 @@ pub enum DatasetError {
         /// The image.
         path: PathBuf,
         /// Width in pixels.
-        width: u32,
+        width: usize,
         /// Height in pixels.
-        height: u32,
+        height: usize,
     },
     /// An image the decoder cannot read.
     #[error("{}: unreadable image: {reason}", path.display())]
@@ -220,30 +220,19 @@ pub(crate) fn extension_lower(path: &Path) -> Option<String> {
         .map(|e| e.to_ascii_lowercase())
 }
 
-/// Decodes an image file with the `image` crate (private to this module until it is folded
-/// into `features`).
-pub(crate) fn decode_image(path: &Path) -> Result<image::DynamicImage> {
-    let unreadable = |reason: String| DatasetError::UnreadableImage {
+/// Reads an image's dimensions and its 8-bit values (see [`crate::features::load_grey_u8_raw`]).
+pub(crate) fn matrix_image(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
+    let unreadable = |e: crate::features::FeatureError| DatasetError::UnreadableImage {
         path: path.to_path_buf(),
-        reason,
+        reason: std::error::Error::source(&e).map_or_else(|| e.to_string(), |s| s.to_string()),
     };
-    image::ImageReader::open(path)
-        .map_err(|e| DatasetError::io(path, e))?
-        .with_guessed_format()
-        .map_err(|e| DatasetError::io(path, e))?
-        .decode()
-        .map_err(|e| unreadable(e.to_string()))
+    crate::features::load_grey_u8_raw(path).map_err(unreadable)
 }
 
-/// Reads an image's dimensions without decoding its pixels.
-pub(crate) fn image_dimensions(path: &Path) -> Result<(u32, u32)> {
-    image::ImageReader::open(path)
-        .map_err(|e| DatasetError::io(path, e))?
-        .with_guessed_format()
-        .map_err(|e| DatasetError::io(path, e))?
-        .into_dimensions()
-        .map_err(|e| DatasetError::UnreadableImage {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })
+/// Reads an image's width and height without decoding its pixels.
+pub(crate) fn image_dimensions(path: &Path) -> Result<(usize, usize)> {
+    crate::features::image_dimensions(path).map_err(|e| DatasetError::UnreadableImage {
+        path: path.to_path_buf(),
+        reason: std::error::Error::source(&e).map_or_else(|| e.to_string(), |s| s.to_string()),
+    })
 }

@@ -22,6 +22,21 @@ fn decode(path: &Path) -> Result<DynamicImage> {
         .map_err(unreadable)
 }
 
+/// Reads an image's width and height without decoding its pixels.
+pub fn image_dimensions(path: &Path) -> Result<(usize, usize)> {
+    let unreadable = |source: image::ImageError| FeatureError::UnreadableImage {
+        path: path.to_path_buf(),
+        source,
+    };
+    let (width, height) = ImageReader::open(path)
+        .map_err(|e| unreadable(image::ImageError::IoError(e)))?
+        .with_guessed_format()
+        .map_err(|e| unreadable(image::ImageError::IoError(e)))?
+        .into_dimensions()
+        .map_err(unreadable)?;
+    Ok((width as usize, height as usize))
+}
+
 /// Decodes an image file into grey intensities in `[0, 1]` (colour is converted to luma).
 pub fn load_grey(path: &Path) -> Result<GreyImage> {
     let luma = decode(path)?.to_luma32f();

@@ -16,7 +16,7 @@ mod resize;
 mod spec;
 mod thumb;
 
-pub use decode::{load_grey, load_grey_u8_raw};
+pub use decode::{image_dimensions, load_grey, load_grey_u8_raw};
 pub use error::{FeatureError, Result};
 pub use extractor::{describe, DescribedFrames, Extractor};
 pub use gist::{GistExtractor, GIST_SIZE};
