@@ -255,3 +255,102 @@ fn loops_bad_input_is_one_line_and_non_zero() {
         "2.jpg",
     );
 }
+
+#[test]
+fn match_saves_its_reference_map_and_answers_the_same_from_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (reference, query) = (dir.path().join("ref.npy"), dir.path().join("query.npy"));
+    let mut gen = common::problems::Problems::new(3);
+    let walk = gen.sphere_walk(12, 60, 0.3);
+    let matrix = l1place::datasets::FeatureMatrix {
+        rows: 12,
+        cols: 60,
+        data: walk.clone(),
+    };
+    l1place::datasets::write_npy(
+        &reference,
+        &matrix,
+        l1place::datasets::Orientation::RowPerFrame,
+    )
+    .unwrap();
+    let noisy: Vec<f64> = walk.iter().map(|v| v + 0.02 * gen.normal()).collect();
+    let matrix = l1place::datasets::FeatureMatrix {
+        rows: 12,
+        cols: 60,
+        data: noisy,
+    };
+    l1place::datasets::write_npy(&query, &matrix, l1place::datasets::Orientation::RowPerFrame)
+        .unwrap();
+    let map = dir.path().join("ref.map");
+    let (r, q, m) = (
+        reference.to_str().unwrap(),
+        query.to_str().unwrap(),
+        map.to_str().unwrap(),
+    );
+    let hypotheses = |out: &str| -> Vec<String> {
+        let text = std::fs::read_to_string(Path::new(out).join("detections.csv")).unwrap();
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(3).unwrap().to_string())
+            .collect()
+    };
+    let first = dir.path().join("first");
+    let second = dir.path().join("second");
+    let out = l1place(&[
+        "match",
+        "--reference",
+        r,
+        "--query",
+        q,
+        "--descriptor",
+        "file",
+        "--map",
+        m,
+        "--out",
+        first.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(map.is_file());
+    let out = l1place(&[
+        "match",
+        "--query",
+        q,
+        "--descriptor",
+        "file",
+        "--map",
+        m,
+        "--out",
+        second.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        hypotheses(first.to_str().unwrap()),
+        hypotheses(second.to_str().unwrap())
+    );
+    let before = std::fs::read(&map).unwrap();
+    fails_with(
+        &[
+            "match",
+            "--query",
+            q,
+            "--descriptor",
+            "thumb:8x6",
+            "--map",
+            m,
+        ],
+        "built with descriptor file",
+    );
+    assert_eq!(
+        std::fs::read(&map).unwrap(),
+        before,
+        "a refused map is left untouched"
+    );
+}

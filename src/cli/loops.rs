@@ -8,7 +8,8 @@ use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
 use super::stream::MapFile;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use l1place::datasets::{GroundTruth, GroundTruthSpec};
+use l1place::datasets::map::{MapState, PlaceMap};
+use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
     evaluate, LoopDetector, LoopEvaluation, LoopRecord, LoopSettings, Method, Score,
@@ -87,9 +88,13 @@ pub struct LoopsArgs {
 /// Arguments of `l1place match`.
 #[derive(Debug, Args)]
 pub struct MatchArgs {
-    /// The reference traversal (the map).
-    #[arg(long, required = true, num_args = 1..)]
+    /// The reference traversal (the map); may be left out when --map FILE exists.
+    #[arg(long, num_args = 1.., required_unless_present = "map")]
     reference: Vec<String>,
+    /// Reference map file: with --reference the reference set is also saved there; without
+    /// it the reference set is read from there (built with the same --descriptor).
+    #[arg(long, value_name = "FILE")]
+    map: Option<PathBuf>,
     /// The query traversal.
     #[arg(long, required = true, num_args = 1..)]
     query: Vec<String>,
@@ -309,7 +314,16 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         .as_deref()
         .filter(|g| !g.starts_with("aligned:"))
         .map(PathBuf::from);
-    let reference = common::load(&args.reference, gt_file.as_slice(), &args.descriptor)?;
+    let reference = match (&args.map, args.reference.is_empty()) {
+        (Some(path), true) => reference_from_map(path, &args.descriptor)?,
+        _ => {
+            let loaded = common::load(&args.reference, gt_file.as_slice(), &args.descriptor)?;
+            if let Some(path) = &args.map {
+                save_reference_map(path, &loaded)?;
+            }
+            loaded
+        }
+    };
     let query = common::load(&args.query, gt_file.as_slice(), &args.descriptor)?;
     if reference.frames.is_empty() {
         bail!("the reference set {} is empty", args.reference.join(" "));
@@ -362,6 +376,47 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         truth.as_ref(),
         None,
     )
+}
+
+/// The reference set stored in a map file, as if it had just been described.
+fn reference_from_map(path: &Path, descriptor: &DescriptorArgs) -> Result<Loaded> {
+    let map = PlaceMap::load(path)?;
+    map.check_spec(&descriptor.descriptor)
+        .with_context(|| format!("map {}", path.display()))?;
+    let n = map.state.dimension;
+    let mut descriptors: Vec<Vec<f64>> = map.state.columns.chunks(n).map(<[f64]>::to_vec).collect();
+    descriptors.extend(map.state.pending);
+    Ok(Loaded {
+        frames: Frames {
+            spec: descriptor.descriptor,
+            dimension: n,
+            descriptors,
+            names: map.ids,
+            skipped: Vec::new(),
+            world: None,
+        },
+        sources: vec![path.display().to_string()],
+        describe_seconds: 0.0,
+    })
+}
+
+/// Saves a described reference set as a map (every frame stored, none pending).
+fn save_reference_map(path: &Path, reference: &Loaded) -> Result<()> {
+    let frames = &reference.frames;
+    let map = PlaceMap {
+        spec: frames.spec.to_string(),
+        ids: frames.names.clone(),
+        settings_json: "{}".into(),
+        state: MapState {
+            dimension: frames.dimension,
+            frames: frames.len(),
+            first_frame: 0,
+            columns: frames.descriptors.concat(),
+            pending: Vec::new(),
+        },
+    };
+    map.save(path)
+        .with_context(|| format!("cannot save map {}", path.display()))
 }
 
 /// Feeds every frame to `step` behind a progress bar; returns the records and the wall time.
