@@ -121,6 +121,28 @@ impl KeyframeSelector {
         })
     }
 
+    /// A selector that continues with earlier keyframes (unit columns, column-major); frame
+    /// indices of the new run start at 0.
+    pub fn with_keyframes(
+        settings: KeyframeSettings,
+        dimension: usize,
+        keyframes: &[f64],
+    ) -> Result<Self, KeyframeError> {
+        let mut selector = Self::new(settings, dimension)?;
+        for (k, column) in keyframes.chunks(dimension.max(1)).enumerate() {
+            selector
+                .dictionary
+                .push(column)
+                .map_err(|source| KeyframeError::BadDescriptor { frame: k, source })?;
+        }
+        Ok(selector)
+    }
+
+    /// Every keyframe descriptor (earlier runs' included), column-major.
+    pub fn keyframe_columns(&self) -> &[f64] {
+        self.dictionary.as_slice()
+    }
+
     /// Its settings.
     pub fn settings(&self) -> &KeyframeSettings {
         &self.settings

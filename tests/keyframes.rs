@@ -318,3 +318,85 @@ fn rtabmap_corridor_keyframes_cover_the_route() {
 const CORRIDOR_KEPT_FRACTION: f64 = 0.714;
 /// Measured on rtabmap-corridor with the defaults.
 const CORRIDOR_COVERAGE: f64 = 1.0;
+
+#[test]
+fn keyframes_continued_through_a_map_match_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut gen = Problems::new(21);
+    let walk = gen.sphere_walk(16, 80, 0.4);
+    let write = |name: &str, cols: std::ops::Range<usize>| {
+        let path = dir.path().join(name);
+        let matrix = l1place::datasets::FeatureMatrix {
+            rows: 16,
+            cols: cols.len(),
+            data: walk[cols.start * 16..cols.end * 16].to_vec(),
+        };
+        l1place::datasets::write_npy(&path, &matrix, l1place::datasets::Orientation::RowPerFrame)
+            .unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let (all, head, tail) = (
+        write("all.npy", 0..80),
+        write("head.npy", 0..50),
+        write("tail.npy", 50..80),
+    );
+    let map = dir.path().join("kf.map");
+    let m = map.to_str().unwrap();
+    let kept = |args: &[&str]| -> usize {
+        let (ok, stdout, stderr) = l1place(args);
+        assert!(ok, "{stderr}");
+        let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        json["kept"].as_u64().unwrap() as usize
+    };
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let one_run = kept(&[
+        "keyframes",
+        &all,
+        "--descriptor",
+        "file",
+        "--tau",
+        "0.3",
+        "--out",
+        o,
+        "--json",
+    ]);
+    let first = kept(&[
+        "keyframes",
+        &head,
+        "--descriptor",
+        "file",
+        "--tau",
+        "0.3",
+        "--map",
+        m,
+        "--out",
+        o,
+        "--json",
+    ]);
+    let second = kept(&[
+        "keyframes",
+        &tail,
+        "--descriptor",
+        "file",
+        "--tau",
+        "0.3",
+        "--map",
+        m,
+        "--out",
+        o,
+        "--json",
+    ]);
+    assert!(
+        one_run > 1 && one_run < 80,
+        "kept {one_run} of 80: the test needs some frames dropped"
+    );
+    assert_eq!(
+        first + second,
+        one_run,
+        "a map continues the keyframe dictionary"
+    );
+    let stored = l1place::datasets::map::PlaceMap::load(&map).unwrap();
+    assert_eq!(stored.stored(), one_run);
+    assert_eq!(stored.state.frames, 80);
+}

@@ -7,9 +7,11 @@
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use l1place::datasets::map::{MapState, PlaceMap};
 use l1place::datasets::{GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots};
 use l1place::features::DescriptorSpec;
+use l1place::tasks::keyframes::KeyframeSelector;
 use l1place::tasks::keyframes::{
     ground_truth_coverage, place_coverage, select, KeyframeRecord, KeyframeSettings,
 };
@@ -18,6 +20,38 @@ use serde::Serialize;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Saves every keyframe (the map's earlier ones, then this run's) atomically.
+fn save_keyframe_map(
+    path: &Path,
+    args: &KeyframesArgs,
+    loaded: &Loaded,
+    records: &[KeyframeRecord],
+    selector: &KeyframeSelector,
+    previous: Option<PlaceMap>,
+) -> Result<()> {
+    let (mut ids, frames_before) = previous.map_or((Vec::new(), 0), |m| (m.ids, m.state.frames));
+    ids.extend(
+        records
+            .iter()
+            .filter(|r| r.kept)
+            .map(|r| loaded.frames.names[r.frame].clone()),
+    );
+    let map = PlaceMap {
+        spec: args.descriptor.to_string(),
+        ids,
+        settings_json: serde_json::to_string(selector.settings())?,
+        state: MapState {
+            dimension: loaded.frames.dimension,
+            frames: frames_before + records.len(),
+            first_frame: 0,
+            columns: selector.keyframe_columns().to_vec(),
+            pending: Vec::new(),
+        },
+    };
+    map.save(path)
+        .with_context(|| format!("cannot save map {}", path.display()))
+}
 
 /// Thumbnail sizes of the sweep.
 const SWEEP_SIZES: [(usize, usize); 4] = [(8, 6), (16, 12), (32, 24), (64, 48)];
@@ -53,6 +87,10 @@ pub struct KeyframesArgs {
     /// Ground truth for coverage: matrix image (.bmp/.png), CSV of pairs, or aligned:TOL.
     #[arg(long)]
     gt: Option<String>,
+    /// Keyframe map: continue with the keyframes stored in FILE when it exists (same
+    /// --descriptor), and save every keyframe there at the end.
+    #[arg(long, value_name = "FILE", conflicts_with = "sweep")]
+    map: Option<PathBuf>,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -130,10 +168,30 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     let truth = truth(&args, &loaded)?;
     let started = Instant::now();
     let bar = common::progress_bar(loaded.frames.len(), "keyframes");
-    let mut selector = l1place::tasks::keyframes::KeyframeSelector::new(
-        settings.clone(),
-        loaded.frames.dimension,
-    )?;
+    let previous = match &args.map {
+        Some(path) => PlaceMap::open(path)?,
+        None => None,
+    };
+    if let (Some(map), Some(path)) = (&previous, &args.map) {
+        map.check_spec(&args.descriptor)
+            .and_then(|_| map.check_dimension(loaded.frames.dimension))
+            .with_context(|| format!("map {}", path.display()))?;
+        if truth.is_some() {
+            bail!(
+                "coverage needs every keyframe among this run's frames; --map {} already holds {} keyframes from earlier runs",
+                path.display(),
+                map.stored()
+            );
+        }
+    }
+    let mut selector = match &previous {
+        Some(map) => KeyframeSelector::with_keyframes(
+            settings.clone(),
+            loaded.frames.dimension,
+            &map.state.columns,
+        )?,
+        None => KeyframeSelector::new(settings.clone(), loaded.frames.dimension)?,
+    };
     let mut records = Vec::with_capacity(loaded.frames.len());
     for (k, d) in loaded.frames.descriptors.iter().enumerate() {
         records.push(
@@ -145,6 +203,9 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
+    if let Some(path) = &args.map {
+        save_keyframe_map(path, &args, &loaded, &records, &selector, previous)?;
+    }
     let (coverage, basis) = coverage(&records, &loaded, truth.as_ref());
     let frames = records.len();
     let kept = records.iter().filter(|r| r.kept).count();
