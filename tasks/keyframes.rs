@@ -157,21 +157,20 @@ impl KeyframeSelector {
     pub fn process(&mut self, descriptor: &[f64]) -> Result<KeyframeRecord, KeyframeError> {
         let frame = self.frames;
         let started = Instant::now();
-        let expected = self.dictionary.rows();
-        if descriptor.len() != expected {
-            return Err(KeyframeError::DescriptorLength {
-                frame,
-                expected,
-                found: descriptor.len(),
-            });
-        }
         let bad = |source| KeyframeError::BadDescriptor { frame, source };
-        crate::engine::check_finite("descriptor", descriptor).map_err(bad)?;
-        let norm = descriptor.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm == 0.0 {
-            return Err(bad(EngineError::ZeroNormColumn(frame)));
-        }
-        let b: Vec<f64> = descriptor.iter().map(|v| v / norm).collect();
+        let b =
+            super::unit_descriptor(descriptor, self.dictionary.rows(), frame).map_err(|fault| {
+                match fault {
+                    super::DescriptorFault::Length { expected, found } => {
+                        KeyframeError::DescriptorLength {
+                            frame,
+                            expected,
+                            found,
+                        }
+                    }
+                    super::DescriptorFault::Invalid(source) => bad(source),
+                }
+            })?;
         let keyframes_before = self.dictionary.cols();
         let (share, steps, kept) = if self.dictionary.is_empty() {
             (1.0, 0, true)

@@ -356,24 +356,18 @@ impl LoopDetector {
     }
 
     fn unit_descriptor(&self, frame: usize, descriptor: &[f64]) -> Result<Vec<f64>, LoopError> {
-        let expected = self.dictionary.rows();
-        if descriptor.len() != expected {
-            return Err(LoopError::DescriptorLength {
-                frame,
-                expected,
-                found: descriptor.len(),
-            });
-        }
-        crate::engine::check_finite("descriptor", descriptor)
-            .map_err(|source| LoopError::BadDescriptor { frame, source })?;
-        let norm = descriptor.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm == 0.0 {
-            return Err(LoopError::BadDescriptor {
-                frame,
-                source: EngineError::ZeroNormColumn(frame),
-            });
-        }
-        Ok(descriptor.iter().map(|v| v / norm).collect())
+        super::unit_descriptor(descriptor, self.dictionary.rows(), frame).map_err(|fault| {
+            match fault {
+                super::DescriptorFault::Length { expected, found } => LoopError::DescriptorLength {
+                    frame,
+                    expected,
+                    found,
+                },
+                super::DescriptorFault::Invalid(source) => {
+                    LoopError::BadDescriptor { frame, source }
+                }
+            }
+        })
     }
 
     fn cosines(&mut self, b: &[f64]) {

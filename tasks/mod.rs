@@ -17,3 +17,33 @@ pub enum Method {
     /// Cosine nearest neighbour over the same candidates.
     Nn,
 }
+
+/// Why a frame's descriptor was refused.
+pub(crate) enum DescriptorFault {
+    /// It has `found` values where the map holds `expected`.
+    Length { expected: usize, found: usize },
+    /// NaN/∞ entries or zero norm.
+    Invalid(crate::engine::EngineError),
+}
+
+/// `d / ‖d‖₂` after checking its length, finiteness and non-zero norm (frame `frame`).
+pub(crate) fn unit_descriptor(
+    descriptor: &[f64],
+    expected: usize,
+    frame: usize,
+) -> Result<Vec<f64>, DescriptorFault> {
+    if descriptor.len() != expected {
+        return Err(DescriptorFault::Length {
+            expected,
+            found: descriptor.len(),
+        });
+    }
+    crate::engine::check_finite("descriptor", descriptor).map_err(DescriptorFault::Invalid)?;
+    let norm = descriptor.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if norm == 0.0 {
+        return Err(DescriptorFault::Invalid(
+            crate::engine::EngineError::ZeroNormColumn(frame),
+        ));
+    }
+    Ok(descriptor.iter().map(|v| v / norm).collect())
+}

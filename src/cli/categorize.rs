@@ -3,8 +3,8 @@
 //! baseline, or both through the same evaluation. Writes summary.json, predictions.csv and
 //! confusion.png (confusion-nn.png for the baseline when both run).
 
-use super::common::MethodChoice;
 use super::common::{self, emit, OutputArgs};
+use super::common::{MethodChoice, MethodResults};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::{labelled_folders, synthetic::categorization_split, SyntheticConfig};
@@ -96,27 +96,7 @@ struct Summary {
     describe_seconds: f64,
     skipped: Vec<(String, String)>,
     #[serde(flatten)]
-    results: Results,
-}
-
-/// One method flat at the top level, or `l1` and `nn` sections.
-#[derive(Debug, Serialize)]
-#[serde(untagged)]
-enum Results {
-    Single(Box<MethodSummary>),
-    Both {
-        l1: Box<MethodSummary>,
-        nn: Box<MethodSummary>,
-    },
-}
-
-impl Results {
-    fn all(&self) -> Vec<&MethodSummary> {
-        match self {
-            Results::Single(one) => vec![one],
-            Results::Both { l1, nn } => vec![l1, nn],
-        }
-    }
+    results: MethodResults<MethodSummary>,
 }
 
 /// Runs `l1place categorize`.
@@ -182,13 +162,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
             records,
         });
     }
-    let results = if summaries.len() == 2 {
-        let nn = Box::new(summaries.remove(1));
-        let l1 = Box::new(summaries.remove(0));
-        Results::Both { l1, nn }
-    } else {
-        Results::Single(Box::new(summaries.remove(0)))
-    };
+    let results = MethodResults::from_vec(summaries)?;
     let summary = Summary {
         command: "categorize",
         train: args.train.clone(),

@@ -155,3 +155,41 @@ impl MethodChoice {
         }
     }
 }
+
+/// One method's summary flat at the top level, or `l1` and `nn` sections (`--method both`).
+#[derive(Debug, Serialize)]
+#[serde(untagged)]
+pub enum MethodResults<T> {
+    /// One method.
+    Single(Box<T>),
+    /// Both methods, ℓ1 first.
+    Both {
+        /// The ℓ1 method.
+        l1: Box<T>,
+        /// The nearest-neighbour baseline.
+        nn: Box<T>,
+    },
+}
+
+impl<T> MethodResults<T> {
+    /// From the summaries in [`MethodChoice::methods`] order (one or two).
+    pub fn from_vec(mut summaries: Vec<T>) -> Result<Self> {
+        Ok(match summaries.len() {
+            1 => MethodResults::Single(Box::new(summaries.remove(0))),
+            2 => {
+                let nn = Box::new(summaries.remove(1));
+                let l1 = Box::new(summaries.remove(0));
+                MethodResults::Both { l1, nn }
+            }
+            n => anyhow::bail!("internal: {n} methods"),
+        })
+    }
+
+    /// Every summary, ℓ1 first.
+    pub fn all(&self) -> Vec<&T> {
+        match self {
+            MethodResults::Single(one) => vec![one],
+            MethodResults::Both { l1, nn } => vec![l1, nn],
+        }
+    }
+}

@@ -3,8 +3,8 @@
 //! nearest-neighbour baseline, or both through the same pipeline, then write summary.json,
 //! detections.csv, pr.csv and the plots into the output folder.
 
-use super::common::MethodChoice;
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
+use super::common::{MethodChoice, MethodResults};
 use super::stream::MapFile;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -149,7 +149,7 @@ struct Summary {
     #[serde(skip_serializing_if = "Option::is_none")]
     map: Option<MapSummary>,
     #[serde(flatten)]
-    results: Results,
+    results: MethodResults<MethodSummary>,
 }
 
 /// The persistent map of a `loops --map` run.
@@ -160,38 +160,6 @@ struct MapSummary {
     frames_before: usize,
     /// Frames it holds after.
     frames_after: usize,
-}
-
-/// One method flat at the top level, or `l1` and `nn` sections.
-#[derive(Debug, Serialize)]
-#[serde(untagged)]
-enum Results {
-    Single(Box<MethodSummary>),
-    Both {
-        l1: Box<MethodSummary>,
-        nn: Box<MethodSummary>,
-    },
-}
-
-impl Results {
-    fn from_vec(mut summaries: Vec<MethodSummary>) -> Result<Results> {
-        Ok(match summaries.len() {
-            1 => Results::Single(Box::new(summaries.remove(0))),
-            2 => {
-                let nn = Box::new(summaries.remove(1));
-                let l1 = Box::new(summaries.remove(0));
-                Results::Both { l1, nn }
-            }
-            n => bail!("internal: {n} methods"),
-        })
-    }
-
-    fn all(&self) -> Vec<&MethodSummary> {
-        match self {
-            Results::Single(one) => vec![one],
-            Results::Both { l1, nn } => vec![l1, nn],
-        }
-    }
 }
 
 /// Runs `l1place loops`.
@@ -286,7 +254,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
             frames_before: before,
             frames_after: before + frames,
         }),
-        results: Results::from_vec(summaries)?,
+        results: MethodResults::from_vec(summaries)?,
     };
     let poses = if continued {
         None
@@ -366,7 +334,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         ]
         .concat(),
         map: None,
-        results: Results::from_vec(summaries)?,
+        results: MethodResults::from_vec(summaries)?,
     };
     finish(
         &summary,
