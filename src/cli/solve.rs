@@ -31,8 +31,11 @@ pub struct SolveArgs {
     #[arg(long)]
     no_identity: bool,
     /// Require unit-norm atoms instead of normalising them.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "no_normalize")]
     require_unit_norm: bool,
+    /// Solve on A exactly as given (columns of any non-zero norm): the general lasso.
+    #[arg(long)]
+    no_normalize: bool,
     /// Which problem: lasso (6), basis pursuit (4) or BPDN (5).
     #[arg(long, value_enum, default_value_t = ProblemKind::Lasso)]
     problem: ProblemKind,
@@ -148,10 +151,10 @@ pub fn run(args: SolveArgs) -> Result<()> {
             a.rows
         );
     }
-    let normalization = if args.require_unit_norm {
-        Normalization::Require
-    } else {
-        Normalization::Normalize
+    let normalization = match (args.require_unit_norm, args.no_normalize) {
+        (true, _) => Normalization::Require,
+        (_, true) => Normalization::AsGiven,
+        _ => Normalization::Normalize,
     };
     let dictionary = Dictionary::from_col_major(a.rows, a.cols, &a.data, normalization)
         .with_context(|| args.dict.display().to_string())?;

@@ -63,7 +63,25 @@ impl Certificate {
         residual(dictionary, b, x, e, &mut r);
         let mut c = vec![0.0; x.len()];
         correlate(dictionary, &r, &mut c);
-        let e_corr: &[f64] = if problem.has_identity() { &r } else { &[] };
+        let e: Vec<f64> = match (problem.has_identity(), e.is_empty()) {
+            (false, _) => Vec::new(),
+            (true, true) => vec![0.0; b.len()],
+            (true, false) => e.to_vec(),
+        };
+        Certificate::from_correlations(lambda, b, &r, &c, x, &e)
+    }
+
+    /// Certificate from the residual `r = b − Ax − e` and the column correlations `c = Aᵀr`
+    /// already computed; `e` is empty when there is no identity block (else of length n, and
+    /// the identity atoms' correlations are `r` itself).
+    pub fn from_correlations(
+        lambda: f64,
+        b: &[f64],
+        r: &[f64],
+        c: &[f64],
+        x: &[f64],
+        e: &[f64],
+    ) -> Certificate {
         let violation = |coef: f64, corr: f64| {
             if coef != 0.0 {
                 (corr - lambda * coef.signum()).abs()
@@ -73,16 +91,8 @@ impl Certificate {
         };
         let mut kkt = 0.0f64;
         let mut c_max = 0.0f64;
-        for (&coef, &corr) in x.iter().zip(&c) {
-            kkt = kkt.max(violation(coef, corr));
-            c_max = c_max.max(corr.abs());
-        }
-        let e_coefs: Vec<f64> = if e.is_empty() {
-            vec![0.0; e_corr.len()]
-        } else {
-            e.to_vec()
-        };
-        for (&coef, &corr) in e_coefs.iter().zip(e_corr) {
+        let identity_corr: &[f64] = if e.is_empty() { &[] } else { r };
+        for (&coef, &corr) in x.iter().zip(c).chain(e.iter().zip(identity_corr)) {
             kkt = kkt.max(violation(coef, corr));
             c_max = c_max.max(corr.abs());
         }

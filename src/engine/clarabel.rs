@@ -359,6 +359,8 @@ impl Solver for ClarabelSolver {
                 duality_gap: Some(0.0),
                 seconds: start.elapsed().as_secs_f64(),
                 warm_started: false,
+                passes: 0,
+                rounds: 0,
             });
         }
 
@@ -400,6 +402,8 @@ impl Solver for ClarabelSolver {
                 duality_gap: None,
                 seconds: start.elapsed().as_secs_f64(),
                 warm_started: false,
+                passes: 0,
+                rounds: 0,
             });
         }
 
@@ -444,6 +448,8 @@ impl Solver for ClarabelSolver {
             duality_gap,
             seconds: start.elapsed().as_secs_f64(),
             warm_started: false,
+            passes: 0,
+            rounds: 0,
         })
     }
 }

@@ -4,7 +4,8 @@
 //! faer view. Appending a column is amortised O(n); dropping columns from the front (temporal
 //! window, sliding map) moves a start offset and compacts only when the dead prefix outgrows
 //! the live part, so it is amortised O(n) per dropped column too. Each column keeps the norm it
-//! had before normalisation.
+//! had before normalisation. Columns are scaled to unit norm by default (what the tasks use),
+//! checked to have it, or kept as given for the general lasso.
 
 use super::{check_finite, EngineError, Result};
 use faer::MatRef;
@@ -17,6 +18,8 @@ pub enum Normalization {
     Normalize,
     /// Require unit norm (to 1e-6 relative); anything else is an error.
     Require,
+    /// Keep columns exactly as given (any non-zero norm): the general lasso on A.
+    AsGiven,
 }
 
 /// Tolerance on `|‖a‖₂ − 1|` when unit norm is required.
@@ -103,6 +106,7 @@ impl Dictionary {
                 }
                 self.data.extend_from_slice(column);
             }
+            Normalization::AsGiven => self.data.extend_from_slice(column),
         }
         self.norms.push(norm);
         Ok(index)

@@ -13,12 +13,16 @@
 pub mod certificate;
 pub mod clarabel;
 pub mod dictionary;
+mod factor;
 pub mod homotopy;
+pub mod map_access;
+mod path;
 
 pub use self::clarabel::{ClarabelSettings, ClarabelSolver};
 pub use certificate::Certificate;
 pub use dictionary::{Dictionary, Normalization};
 pub use homotopy::{Atom, Homotopy, HomotopySettings, WarmStart};
+pub use map_access::{MapAccess, ShardedMap, TopCorrelations};
 
 use serde::Serialize;
 
@@ -127,6 +131,7 @@ pub struct Problem<'a> {
     observation: &'a [f64],
     formulation: Formulation,
     identity: bool,
+    correlations: Option<&'a [f64]>,
 }
 
 impl<'a> Problem<'a> {
@@ -158,6 +163,7 @@ impl<'a> Problem<'a> {
             observation,
             formulation,
             identity: true,
+            correlations: None,
         })
     }
 
@@ -176,6 +182,18 @@ impl<'a> Problem<'a> {
     pub fn with_identity(mut self, identity: bool) -> Self {
         self.identity = identity;
         self
+    }
+
+    /// Hands in `Aᵀb` (length m) computed by the caller (e.g. for its own cosines), so the
+    /// solver does not compute it again; a wrong length is an error at solve time.
+    pub fn with_correlations(mut self, correlations: &'a [f64]) -> Self {
+        self.correlations = Some(correlations);
+        self
+    }
+
+    /// `Aᵀb` if the caller handed it in.
+    pub fn correlations(&self) -> Option<&'a [f64]> {
+        self.correlations
     }
 
     /// The dictionary `A`.
@@ -268,6 +286,11 @@ pub struct Solution {
     pub seconds: f64,
     /// Whether a warm start was offered and accepted.
     pub warm_started: bool,
+    /// Full passes `Aᵀv` over the dictionary made by the solve (first correlations, one
+    /// certificate per working-set round); 0 where the solver does not count them.
+    pub passes: usize,
+    /// Working-set rounds (1 when the first working set held the answer).
+    pub rounds: usize,
 }
 
 impl Solution {

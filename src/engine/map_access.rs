@@ -1,0 +1,234 @@
+//! What the working-set solver asks of the map `A ∈ Rⁿˣᵐ`, behind one trait.
+//!
+//! A solve needs three things of the map: its columns by index (for the few candidates it
+//! works on), the full product `Aᵀv` (one pass: the first correlations `Aᵀb` and the
+//! certificate `Aᵀr`), and, from that product, the columns with the largest `|aⱼᵀv|` together
+//! with the largest value among all the others. [`MapAccess::top_correlations`] answers the
+//! last question; the dense in-memory [`Dictionary`] implements it with one pass and a
+//! selection, and [`ShardedMap`] shows how a map split across shards (or machines, or a vector
+//! database) answers it: each shard returns its own top k and the largest of its rest, and the
+//! merge keeps the global top k and the largest of everything else.
+
+use super::certificate::correlate;
+use super::{Dictionary, Normalization};
+
+/// The columns with the largest `|aⱼᵀv|` and the largest value over all other columns.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TopCorrelations {
+    /// `(j, aⱼᵀv)`, sorted by decreasing `|aⱼᵀv|`.
+    pub best: Vec<(usize, f64)>,
+    /// `max |aⱼᵀv|` over the columns not in `best` (0 when there are none).
+    pub rest_max: f64,
+}
+
+/// Read access to a dictionary for the working-set solver.
+pub trait MapAccess {
+    /// Length `n` of each column.
+    fn rows(&self) -> usize;
+    /// Number of columns `m`.
+    fn cols(&self) -> usize;
+    /// Column `j`.
+    fn column(&self, j: usize) -> &[f64];
+    /// `out = Aᵀv` (length m): one pass over the map.
+    fn correlate_all(&self, v: &[f64], out: &mut [f64]);
+    /// The `k` columns with the largest `|aⱼᵀv|` and the largest value among the rest.
+    fn top_correlations(&self, v: &[f64], k: usize) -> TopCorrelations {
+        let mut all = vec![0.0; self.cols()];
+        self.correlate_all(v, &mut all);
+        select_top(&all, k, 0)
+    }
+}
+
+impl MapAccess for Dictionary {
+    fn rows(&self) -> usize {
+        Dictionary::rows(self)
+    }
+
+    fn cols(&self) -> usize {
+        Dictionary::cols(self)
+    }
+
+    fn column(&self, j: usize) -> &[f64] {
+        Dictionary::column(self, j)
+    }
+
+    fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
+        correlate(self, v, out);
+    }
+}
+
+/// The `k` entries of `values` with the largest magnitude (indices offset by `offset`),
+/// sorted by decreasing magnitude, and the largest magnitude among the others.
+pub fn select_top(values: &[f64], k: usize, offset: usize) -> TopCorrelations {
+    let k = k.min(values.len());
+    let mut order: Vec<usize> = (0..values.len()).collect();
+    let key = |j: &usize| std::cmp::Reverse(OrderedAbs(values[*j]));
+    if k < order.len() {
+        order.select_nth_unstable_by_key(k, key);
+    }
+    let rest_max = order[k..]
+        .iter()
+        .map(|&j| values[j].abs())
+        .fold(0.0, f64::max);
+    order.truncate(k);
+    order.sort_unstable_by_key(key);
+    TopCorrelations {
+        best: order.into_iter().map(|j| (j + offset, values[j])).collect(),
+        rest_max,
+    }
+}
+
+/// `|v|` with a total order (NaN sorts as the smallest).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct OrderedAbs(f64);
+
+impl Eq for OrderedAbs {}
+
+impl PartialOrd for OrderedAbs {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for OrderedAbs {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        let (a, b) = (self.0.abs(), other.0.abs());
+        match (a.is_nan(), b.is_nan()) {
+            (true, true) => std::cmp::Ordering::Equal,
+            (true, false) => std::cmp::Ordering::Less,
+            (false, true) => std::cmp::Ordering::Greater,
+            _ => a.total_cmp(&b),
+        }
+    }
+}
+
+/// A map split into consecutive shards, each a [`Dictionary`] that answers for its own
+/// columns: the model of a map spread over processes or machines.
+#[derive(Debug, Clone, Default)]
+pub struct ShardedMap {
+    shards: Vec<Dictionary>,
+    starts: Vec<usize>,
+    rows: usize,
+}
+
+impl ShardedMap {
+    /// Splits `dictionary` into `count` shards of (nearly) equal size.
+    pub fn split(dictionary: &Dictionary, count: usize) -> ShardedMap {
+        let (n, m) = (dictionary.rows(), dictionary.cols());
+        let count = count.max(1);
+        let mut shards = Vec::with_capacity(count);
+        let mut starts = Vec::with_capacity(count);
+        for s in 0..count {
+            let (lo, hi) = (s * m / count, (s + 1) * m / count);
+            let data = &dictionary.as_slice()[lo * n..hi * n];
+            // The columns are already admitted: copy them bit for bit.
+            let shard = Dictionary::from_col_major(n, hi - lo, data, Normalization::AsGiven)
+                .expect("columns of a valid dictionary are valid");
+            starts.push(lo);
+            shards.push(shard);
+        }
+        ShardedMap {
+            shards,
+            starts,
+            rows: n,
+        }
+    }
+
+    fn locate(&self, j: usize) -> (usize, usize) {
+        let s = self.starts.partition_point(|&start| start <= j) - 1;
+        (s, j - self.starts[s])
+    }
+}
+
+impl MapAccess for ShardedMap {
+    fn rows(&self) -> usize {
+        self.rows
+    }
+
+    fn cols(&self) -> usize {
+        self.shards.iter().map(|s| s.cols()).sum()
+    }
+
+    fn column(&self, j: usize) -> &[f64] {
+        let (s, local) = self.locate(j);
+        self.shards[s].column(local)
+    }
+
+    fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
+        for (shard, &start) in self.shards.iter().zip(&self.starts) {
+            correlate(shard, v, &mut out[start..start + shard.cols()]);
+        }
+    }
+
+    fn top_correlations(&self, v: &[f64], k: usize) -> TopCorrelations {
+        // Each shard answers alone (in a real deployment: in parallel, remotely).
+        let mut merged = Vec::new();
+        let mut rest_max = 0.0f64;
+        for (shard, &start) in self.shards.iter().zip(&self.starts) {
+            let mut local = vec![0.0; shard.cols()];
+            correlate(shard, v, &mut local);
+            let top = select_top(&local, k, start);
+            rest_max = rest_max.max(top.rest_max);
+            merged.extend(top.best);
+        }
+        let values: Vec<f64> = merged.iter().map(|&(_, c)| c).collect();
+        let top = select_top(&values, k, 0);
+        TopCorrelations {
+            best: top.best.iter().map(|&(i, c)| (merged[i].0, c)).collect(),
+            rest_max: rest_max.max(top.rest_max),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dictionary() -> Dictionary {
+        let (n, m) = (4, 11);
+        // Distinct columns (no ties in |aⱼᵀv|): a small linear congruential sequence.
+        let mut state = 12345u64;
+        let data: Vec<f64> = (0..n * m)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
+        Dictionary::from_col_major(n, m, &data, Normalization::Normalize).unwrap()
+    }
+
+    #[test]
+    fn selection_returns_the_largest_magnitudes_and_the_rest() {
+        let top = select_top(&[0.1, -0.9, 0.5, 0.3, -0.6], 2, 10);
+        assert_eq!(top.best, vec![(11, -0.9), (14, -0.6)]);
+        assert_eq!(top.rest_max, 0.5);
+        let all = select_top(&[0.2], 5, 0);
+        assert_eq!(all.best, vec![(0, 0.2)]);
+        assert_eq!(all.rest_max, 0.0);
+    }
+
+    #[test]
+    fn sharded_map_answers_like_the_whole_map() {
+        let whole = dictionary();
+        let v = [0.3, -0.2, 0.9, 0.1];
+        for shards in [1, 2, 3, 11] {
+            let split = ShardedMap::split(&whole, shards);
+            assert_eq!(split.cols(), whole.cols());
+            for j in 0..whole.cols() {
+                assert_eq!(MapAccess::column(&split, j), whole.column(j));
+            }
+            for k in [0, 1, 4, 20] {
+                let a = whole.top_correlations(&v, k);
+                let b = split.top_correlations(&v, k);
+                assert_eq!(a.best.len(), b.best.len());
+                for ((ja, ca), (jb, cb)) in a.best.iter().zip(&b.best) {
+                    assert_eq!(ja, jb);
+                    assert!((ca - cb).abs() < 1e-15);
+                }
+                assert!((a.rest_max - b.rest_max).abs() < 1e-15);
+            }
+        }
+    }
+}
