@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
-"""Side-by-side comparison of the l1place homotopy with SPAMS and scikit-learn.
+"""Side-by-side comparison of the l1place homotopy with SPAMS, scikit-learn, celer and skglm.
 
-    python3 benches/peers.py [--quick] [--out DIR]
+    python3 benches/peers.py [--quick] [--cells CELLS] [--out DIR]
 
 On first run this creates benches/.venv and installs numpy, scikit-learn, threadpoolctl and
-spams-bin there with pip (nothing is installed globally), then re-executes itself inside it.
+pillow there with pip, then tries the optional peers spams-bin, celer and skglm (nothing is
+installed globally; a peer that does not install or import is reported as missing), then
+re-executes itself inside it.
 
-For every cell (n, m) and observation kind ("revisit", "new_place") it solves, in one run,
+For every cell, value of λ and observation kind ("revisit", "new_place") it solves, in one run,
 
-    min_α  λ‖α‖₁ + ½‖Dα − b‖²,   D = [A I],   λ = 0.05
+    min_α  λ‖α‖₁ + ½‖Dα − b‖²,   D = [A I]
 
 with
   * l1place   `l1place solve --dict A.npy --obs B.npy --lambda λ --repeat K --json`
@@ -16,11 +18,19 @@ with
   * SPAMS     `spams.lasso(X=b, D=[A I], lambda1=λ, mode=2, numThreads=1)`
               (mode 2 is min ½‖x − Dα‖² + λ1‖α‖₁, so λ1 = λ),
   * sklearn   `sklearn.linear_model.lars_path(D, b, alpha_min=λ/n, method="lasso")`
-              (objective (1/(2n))‖y − Xw‖² + α‖w‖₁, so α = λ/n has the same minimiser),
+  * celer     `celer.Lasso(alpha=λ/n, fit_intercept=False, tol=…).fit(D, b)`
+  * skglm     `skglm.Lasso(alpha=λ/n, fit_intercept=False, tol=…).fit(D, b)`
+              (the last three minimise (1/(2n))‖y − Xw‖² + α‖w‖₁, so α = λ/n has the same
+              minimiser),
 
 timing each peer call with time.perf_counter in a single-threaded worker process (so a peer
 that needs more than PEER_TIMEOUT seconds for one solve can be stopped and recorded as "did not
-finish"). All three solutions are checked against one objective computed here in numpy.
+finish"). All solutions are checked against one objective computed here in numpy.
+
+Cells: the synthetic grid (random walks on the sphere, n × m), `100k` (48 × 100,000, whose
+l1place time is also given in units of one Aᵀv product measured in the same run) and `real`
+(rtabmap-corridor frames in hog:64x48 against their own maps of earlier frames, as `loops`
+solves them, at λ = 0.005 and 0.05).
 
 Everything is single-threaded: OMP/OPENBLAS/MKL_NUM_THREADS=1 are set before numpy is imported,
 SPAMS gets numThreads=1, and threadpoolctl limits and reports the BLAS libraries loaded.
@@ -34,7 +44,7 @@ import json
 import math
 import os
 import platform
-import shutil
+import re
 import statistics
 import subprocess
 import sys
@@ -45,24 +55,55 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 VENV = HERE / ".venv"
 STAMP = VENV / ".peers-installed"
-REQUIRED = ["numpy", "scikit-learn", "threadpoolctl"]
-OPTIONAL = ["spams-bin"]
+REQUIRED = ["numpy", "scikit-learn", "threadpoolctl", "pillow"]
+OPTIONAL = ["spams-bin", "celer", "skglm"]
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
-LAMBDA = 0.05
+PEERS = ("spams", "sklearn", "celer", "skglm")
+PEER_LABEL = {"l1place": "l1place", "spams": "SPAMS", "sklearn": "sklearn", "celer": "celer",
+              "skglm": "skglm"}
+PEER_MODULE = {"spams": "spams", "sklearn": "sklearn", "celer": "celer", "skglm": "skglm"}
+PEER_PACKAGE = {"spams": "spams-bin", "sklearn": "scikit-learn", "celer": "celer", "skglm": "skglm"}
+
+LAMBDA = 0.05  # synthetic cells
+REAL_LAMBDAS = (0.005, 0.05)  # the real cell: the current `loops` default and the synthetic λ
 STEP = 0.2  # random-walk step on the sphere: a_{t+1} = normalize(a_t + STEP·z/√n)
 NOISE = 0.05  # revisit noise: b = normalize(a_j + NOISE·u), ‖u‖ = 1
 OBS_PER_KIND = 5
 SEED = 2014
 PEER_TIMEOUT = 30.0  # seconds for one peer solve before it is recorded as "did not finish"
+L1PLACE_TIMEOUT = 600.0  # seconds for one `l1place solve` process
 FULL_CELLS = [(n, m) for n in (48, 256, 960) for m in (500, 2000, 8000)]
 QUICK_CELLS = [(n, m) for n in (48, 256) for m in (500, 2000)]
+BIG_CELL = (48, 100_000)
 KINDS = ("revisit", "new_place")
 MAX_REPEAT = 21
-# lars_path is called with its default max_iter (500); a path that needs more iterations ends
-# before α_min, which the table flags (the paths here take at most ~200).
-SKLEARN_DEFAULT_MAX_ITER = 500
+# lars_path gets max_iter large enough for every path here (its default, 500, ends the hog:64x48
+# paths before α_min); the table still flags a path that reaches it.
+SKLEARN_MAX_ITER = 20_000
+# celer stops when its duality gap (in its own (1/n) scaling) is below tol; skglm when its
+# largest optimality violation (gradient units, (1/n) scaling) is below tol. Both are set
+# relative to α = λ/n: the loosest of 1e-2, 1e-4, 1e-6 (·α) whose objectives agreed with SPAMS to
+# ≤ 1e-6 relative with a margin on rtabmap-corridor frames 30 and 83 in hog:64x48 (1e-4: ≤ 5e-10;
+# 1e-2: up to 5e-6 for skglm); every other cell is checked by the table's agreement column.
+CELER_TOL_REL = 1e-4  # tol = CELER_TOL_REL · α
+SKGLM_TOL_REL = 1e-4  # tol = SKGLM_TOL_REL · α
+CD_MAX_ITER = 1_000  # outer (working-set) iterations for celer and skglm
+CD_MAX_EPOCHS = 200_000
+AGREE = 1e-6  # objectives agree when every solver is within this relative gap of the best
+
+# The real cell: rtabmap-corridor, frames played in order, the map of frame i is frames
+# 0..=i-W-1 (the temporal window W of `loops`), 0-based indices.
+REAL_DATASET = "rtabmap-corridor"
+REAL_DESCRIPTOR = "hog:64x48"
+REAL_WINDOW = 10
+REAL_FRAMES = {"revisit": (49, 57, 66, 74, 83), "new_place": (20, 25, 30, 35, 39)}
+
+# Targets of issue 9 (listed under the table when missed).
+TARGET_SYNTHETIC = 0.5  # l1place / fastest peer, every synthetic cell
+TARGET_REAL = 0.05  # l1place / fastest peer, the real HOG cell
+TARGET_BIG_PRODUCTS = {"new_place": 5.0, "revisit": 3.0}  # 100k × 48: l1place in Aᵀv products
 
 
 # --------------------------------------------------------------------------------------------
@@ -84,7 +125,10 @@ def _pip(python: Path, packages: list[str]) -> bool:
 
 
 def bootstrap() -> None:
-    """Creates benches/.venv if needed and re-executes this script inside it."""
+    """Creates benches/.venv if needed, installs what is missing and re-executes inside it.
+
+    The stamp file records every package tried (package → installed?), so a package added to
+    the lists later is installed on the next run; a failed optional one is not retried."""
     for var in THREAD_VARS:
         os.environ[var] = "1"
     if _in_venv():
@@ -93,16 +137,27 @@ def bootstrap() -> None:
     if not python.exists():
         print(f"peers.py: creating {VENV}", file=sys.stderr, flush=True)
         subprocess.run([sys.executable, "-m", "venv", str(VENV)], check=True)
-    if not STAMP.exists():
-        if not _pip(python, REQUIRED):
-            sys.exit("peers.py: could not install " + ", ".join(REQUIRED) + " into " + str(VENV))
-        optional_ok = {pkg: _pip(python, [pkg]) for pkg in OPTIONAL}
-        STAMP.write_text(json.dumps(optional_ok) + "\n")
+    tried = {}
+    if STAMP.exists():
+        try:
+            tried = json.loads(STAMP.read_text())
+        except ValueError:
+            tried = {}
+    required = [pkg for pkg in REQUIRED if not tried.get(pkg)]
+    if required:
+        if not _pip(python, required):
+            sys.exit("peers.py: could not install " + ", ".join(required) + " into " + str(VENV))
+        tried.update({pkg: True for pkg in required})
+    optional = [pkg for pkg in OPTIONAL if pkg not in tried]
+    tried.update({pkg: _pip(python, [pkg]) for pkg in optional})
+    if required or optional:
+        STAMP.write_text(json.dumps(tried) + "\n")
     os.execv(str(python), [str(python), str(Path(__file__).resolve()), *sys.argv[1:]])
 
 
 # --------------------------------------------------------------------------------------------
-# Problems.
+# Problems. A cell is a list of problems per kind; a problem is one observation b against one
+# dictionary file (the synthetic cells share one dictionary, the real cell has one per frame).
 # --------------------------------------------------------------------------------------------
 
 
@@ -121,8 +176,19 @@ def sphere_walk(np, rng, n, m):
     return a
 
 
-def make_cell(np, n, m, out: Path) -> dict:
-    """Writes A, the revisit and new-place observations of one cell; returns their paths."""
+def _save(np, path: Path, array):
+    np.save(path, np.ascontiguousarray(array))
+    return str(path)
+
+
+def _cell(label, group, n, m_label, lambdas, problems, consecutive, note=None):
+    return {"label": label, "group": group, "n": n, "m": m_label, "lambdas": list(lambdas),
+            "problems": problems, "consecutive_cosine": consecutive, "note": note}
+
+
+def make_synthetic_cell(np, n, m, out: Path, group="synthetic") -> dict:
+    """A random-walk dictionary with revisits (a stored column plus noise; truth = that column)
+    and new places (fresh random directions)."""
     rng = np.random.default_rng([SEED, n, m])
     a = sphere_walk(np, rng, n, m)
     planted = np.sort(rng.choice(np.arange(m // 10, m - m // 10), OBS_PER_KIND, replace=False))
@@ -131,29 +197,24 @@ def make_cell(np, n, m, out: Path) -> dict:
         b = a[:, j] + NOISE * unit(np, rng, n)
         revisit[:, i] = b / np.linalg.norm(b)
     new_place = np.stack([unit(np, rng, n) for _ in range(OBS_PER_KIND)], axis=1)
-    cell = out / f"n{n}_m{m}"
-    cell.mkdir(parents=True, exist_ok=True)
-    paths = {"dict": cell / "A.npy", "revisit": cell / "revisit.npy", "new_place": cell / "new_place.npy"}
-    np.save(paths["dict"], np.ascontiguousarray(a))
-    np.save(paths["revisit"], revisit)
-    np.save(paths["new_place"], new_place)
-    np.save(cell / "planted.npy", planted)
-    consecutive = float(np.mean(np.sum(a[:, 1:] * a[:, :-1], axis=0)))
-    return {
-        "n": n,
-        "m": m,
-        "paths": {k: str(v) for k, v in paths.items()},
-        "planted": [int(j) for j in planted],
-        "consecutive_cosine": consecutive,
-        "a": a,
-        "obs": {"revisit": revisit, "new_place": new_place},
+    folder = out / f"n{n}_m{m}"
+    folder.mkdir(parents=True, exist_ok=True)
+    dict_path = _save(np, folder / "A.npy", a)
+    np.save(folder / "planted.npy", planted)
+    problems = {
+        "revisit": [{"dict": dict_path, "a": a, "b": revisit[:, i], "truth": {int(j)}, "label": f"col {j}"}
+                    for i, j in enumerate(planted)],
+        "new_place": [{"dict": dict_path, "a": a, "b": new_place[:, i], "truth": None, "label": f"random {i}"}
+                      for i in range(OBS_PER_KIND)],
     }
+    consecutive = float(np.mean(np.sum(a[:, 1:] * a[:, :-1], axis=0)))
+    return _cell(f"{n}×{m}", group, n, str(m), [LAMBDA], problems, consecutive)
 
 
-def make_real_cell(np, summer_npy: Path, winter_npy: Path, out: Path) -> dict:
-    """A cell from real descriptors (`l1place describe`, one row per frame): A = every summer
-    frame, the "revisit" observations = winter frames at evenly spaced positions (their planted
-    column is the same-numbered summer frame), "new place" = fresh random directions."""
+def make_pair_cell(np, summer_npy: Path, winter_npy: Path, out: Path) -> dict:
+    """A cell from real descriptors (`l1place describe`, one row per frame): A = every frame of
+    the first file, the revisits = frames of the second at evenly spaced positions (their truth
+    is the same-numbered frame of the first), new places = fresh random directions."""
     summer = np.load(summer_npy).T.astype(np.float64)
     winter = np.load(winter_npy).T.astype(np.float64)
     n, m = summer.shape
@@ -162,24 +223,81 @@ def make_real_cell(np, summer_npy: Path, winter_npy: Path, out: Path) -> dict:
     planted = np.linspace(m // 10, m - m // 10, OBS_PER_KIND).astype(int)
     revisit = winter[:, planted] / np.linalg.norm(winter[:, planted], axis=0)
     new_place = np.stack([unit(np, rng, n) for _ in range(OBS_PER_KIND)], axis=1)
-    cell = out / f"real_n{n}_m{m}"
-    cell.mkdir(parents=True, exist_ok=True)
-    paths = {"dict": cell / "A.npy", "revisit": cell / "revisit.npy", "new_place": cell / "new_place.npy"}
-    np.save(paths["dict"], np.ascontiguousarray(a))
-    np.save(paths["revisit"], revisit)
-    np.save(paths["new_place"], new_place)
-    return {
-        "n": n,
-        "m": m,
-        "paths": {k: str(v) for k, v in paths.items()},
-        "planted": [int(j) for j in planted],
-        "consecutive_cosine": float(np.mean(np.sum(a[:, 1:] * a[:, :-1], axis=0))),
-        "a": a,
-        "obs": {"revisit": revisit, "new_place": new_place},
+    folder = out / f"pair_n{n}_m{m}"
+    folder.mkdir(parents=True, exist_ok=True)
+    dict_path = _save(np, folder / "A.npy", a)
+    problems = {
+        "revisit": [{"dict": dict_path, "a": a, "b": revisit[:, i], "truth": {int(j)}, "label": f"frame {j}"}
+                    for i, j in enumerate(planted)],
+        "new_place": [{"dict": dict_path, "a": a, "b": new_place[:, i], "truth": None, "label": f"random {i}"}
+                      for i in range(OBS_PER_KIND)],
     }
+    consecutive = float(np.mean(np.sum(a[:, 1:] * a[:, :-1], axis=0)))
+    return _cell(f"{summer_npy.stem}/{winter_npy.stem}", "pair", n, str(m), [LAMBDA], problems, consecutive)
 
 
-def objective(np, a, b, x, e, lam=LAMBDA):
+def read_ground_truth(np, path: Path):
+    """The square ground-truth image as a boolean matrix (row i revisits column j), or None."""
+    try:
+        from PIL import Image
+
+        with Image.open(path) as img:
+            return np.asarray(img.convert("L")) > 0
+    except Exception as err:  # noqa: BLE001
+        print(f"peers.py: ground truth {path} unreadable ({err}); no argmax check", file=sys.stderr)
+        return None
+
+
+def make_real_cell(np, binary: Path, datasets: Path, out: Path) -> dict:
+    """rtabmap-corridor in hog:64x48: query frame i against its map, frames 0..=i-W-1, exactly
+    the problem `loops` solves for frame i (unit-norm columns, D = [A I])."""
+    source = datasets / REAL_DATASET
+    label = f"{REAL_DATASET} {REAL_DESCRIPTOR}"
+    if not source.is_dir():
+        return _cell(label, "real", None, "—", REAL_LAMBDAS, {}, None,
+                     note=f"{source} not found; real cell skipped")
+    folder = out / f"real_{REAL_DATASET}"
+    folder.mkdir(parents=True, exist_ok=True)
+    x_path = folder / "X.npy"
+    # The image files in natural order, without the ground-truth image that sits beside them.
+    images = sorted((p for p in source.iterdir() if p.suffix.lower() in (".jpg", ".jpeg", ".png")),
+                    key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)])
+    cmd = [str(binary), "describe", *map(str, images), "--descriptor", REAL_DESCRIPTOR, "--out", str(x_path)]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=L1PLACE_TIMEOUT)
+        failure = proc.stderr.strip() if proc.returncode != 0 else None
+    except subprocess.TimeoutExpired:
+        failure = f"no answer within {L1PLACE_TIMEOUT:g} s"
+    if failure is not None or not images:
+        return _cell(label, "real", None, "—", REAL_LAMBDAS, {}, None,
+                     note=f"`l1place describe` of {source} failed: {failure or 'no images'}; real cell skipped")
+    frames = np.load(x_path).astype(np.float64)  # rows = frames
+    x = frames.T / np.linalg.norm(frames.T, axis=0)  # one unit-norm column per frame
+    n, count = x.shape
+    gt = read_ground_truth(np, source / "ground_truth.bmp")
+    problems = {kind: [] for kind in KINDS}
+    sizes = []
+    for kind, indices in REAL_FRAMES.items():
+        for i in indices:
+            if i >= count or i - REAL_WINDOW < 1:
+                continue
+            m = i - REAL_WINDOW
+            a = np.asfortranarray(x[:, :m])
+            truth = None
+            if gt is not None and gt.shape[0] > i:
+                truth = {int(j) for j in np.flatnonzero(gt[i, :m])}
+                if kind == "new_place" and truth:
+                    print(f"peers.py: note: real new-place frame {i} has ground-truth matches {sorted(truth)}",
+                          file=sys.stderr)
+            problems[kind].append({"dict": _save(np, folder / f"A_frame{i}.npy", a), "a": a, "b": x[:, i].copy(),
+                                   "truth": truth if kind == "revisit" else None, "label": f"frame {i}"})
+            sizes.append(m)
+    consecutive = float(np.mean(np.sum(x[:, 1:] * x[:, :-1], axis=0)))
+    m_label = f"{min(sizes)}–{max(sizes)}" if sizes else "—"
+    return _cell(label, "real", n, m_label, REAL_LAMBDAS, problems, consecutive)
+
+
+def objective(np, a, b, x, e, lam):
     r = a @ x + e - b
     return lam * (np.abs(x).sum() + np.abs(e).sum()) + 0.5 * float(r @ r)
 
@@ -189,76 +307,117 @@ def objective(np, a, b, x, e, lam=LAMBDA):
 # --------------------------------------------------------------------------------------------
 
 
-def worker_main(conn, dict_path, peer):
+def _peer_solver(np, peer):
+    """solve(d, b, lam) → (alpha over D = [A I], iterations or None) for one peer."""
+    if peer == "spams":
+        import spams
+
+        def solve(d, b, lam):
+            n = d.shape[0]
+            x = np.asfortranarray(b.reshape(n, 1), dtype=np.float64)
+            alpha = spams.lasso(X=x, D=d, lambda1=lam, mode=2, numThreads=1)
+            return np.asarray(alpha.todense()).ravel(), None
+    elif peer == "sklearn":
+        from sklearn.linear_model import lars_path
+
+        def solve(d, b, lam):
+            _, _, coefs, n_iter = lars_path(d, b, alpha_min=lam / d.shape[0], method="lasso",
+                                            max_iter=SKLEARN_MAX_ITER, return_n_iter=True)
+            return coefs[:, -1].copy(), int(n_iter)
+    else:
+        module = __import__(peer)
+        estimators = {}
+
+        def solve(d, b, lam):
+            alpha = lam / d.shape[0]
+            est = estimators.get(alpha)
+            if est is None:
+                tol = (CELER_TOL_REL if peer == "celer" else SKGLM_TOL_REL) * alpha
+                est = module.Lasso(alpha=alpha, fit_intercept=False, tol=tol, max_iter=CD_MAX_ITER,
+                                   max_epochs=CD_MAX_EPOCHS)
+                estimators[alpha] = est
+            est.fit(d, b)
+            n_iter = getattr(est, "n_iter_", None)
+            return est.coef_.copy(), None if n_iter is None else int(np.max(n_iter))
+    return solve
+
+
+def worker_main(conn, peer):
     for var in THREAD_VARS:
         os.environ[var] = "1"
+    import warnings
+
     import numpy as np
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
-    a = np.asfortranarray(np.load(dict_path), dtype=np.float64)
-    n, m = a.shape
-    d = np.asfortranarray(np.hstack([a, np.eye(n)]))
-    if peer == "spams":
-        import spams
-
-        def solve(b):
-            x = np.asfortranarray(b.reshape(n, 1), dtype=np.float64)
-            alpha = spams.lasso(X=x, D=d, lambda1=LAMBDA, mode=2, numThreads=1)
-            return np.asarray(alpha.todense()).ravel(), None
-    else:
-        from sklearn.linear_model import lars_path
-
-        def solve(b):
-            _, _, coefs, n_iter = lars_path(
-                d, b, alpha_min=LAMBDA / n, method="lasso", return_n_iter=True
-            )
-            return coefs[:, -1].copy(), int(n_iter)
-
+    try:
+        solve = _peer_solver(np, peer)
+        # A tiny untimed solve first: numba-compiled peers (skglm) compile here, not in a timing.
+        rng = np.random.default_rng(0)
+        tiny = np.asfortranarray(np.hstack([rng.standard_normal((8, 20)), np.eye(8)]))
+        solve(tiny, rng.standard_normal(8), 0.05)
+    except Exception as err:  # noqa: BLE001
+        conn.send(f"error: {type(err).__name__}: {err}")
+        return
     conn.send("ready")
+    loaded_path, d = None, None
     while True:
         task = conn.recv()
         if task is None:
             return
-        b, repeat = task
+        dict_path, lam, b, repeat = task
+        if dict_path != loaded_path:
+            a = np.asfortranarray(np.load(dict_path), dtype=np.float64)
+            d = np.asfortranarray(np.hstack([a, np.eye(a.shape[0])]))
+            loaded_path = dict_path
         b = np.ascontiguousarray(b, dtype=np.float64)
         times = []
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            alpha, n_iter = solve(b)
-            times.append(time.perf_counter() - t0)
-        conn.send((times, alpha, n_iter))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                alpha, n_iter = solve(d, b, lam)
+                times.append(time.perf_counter() - t0)
+        names = sorted({w.category.__name__ for w in caught})
+        conn.send((times, alpha, n_iter, names))
 
 
 class Peer:
     """One peer solver in its own spawned process."""
 
-    def __init__(self, ctx, dict_path, name):
-        self.ctx, self.dict_path, self.name = ctx, dict_path, name
+    def __init__(self, ctx, name):
+        self.ctx, self.name = ctx, name
         self.proc = None
         self.conn = None
 
-    def start(self, timeout=120.0):
+    def start(self, timeout=300.0):
         parent, child = self.ctx.Pipe()
-        self.proc = self.ctx.Process(target=worker_main, args=(child, self.dict_path, self.name), daemon=True)
+        self.proc = self.ctx.Process(target=worker_main, args=(child, self.name), daemon=True)
         self.proc.start()
         child.close()
         self.conn = parent
         if not parent.poll(timeout):
             self.stop()
-            raise RuntimeError(f"{self.name} worker did not start")
-        msg = parent.recv()
-        assert msg == "ready", msg
+            raise RuntimeError(f"{self.name} worker did not start within {timeout:g} s")
+        try:
+            msg = parent.recv()
+        except EOFError:
+            self.stop()
+            raise RuntimeError(f"{self.name} worker died while starting")
+        if msg != "ready":
+            self.stop()
+            raise RuntimeError(f"{self.name} worker: {msg}")
 
-    def run(self, b, repeat, timeout):
-        """(times, alpha, n_iter), or None when the call did not finish within `timeout`."""
+    def run(self, dict_path, lam, b, repeat, timeout):
+        """(times, alpha, n_iter, warnings), or None when the call did not finish in `timeout`."""
         if self.proc is None:
             self.start()
         try:
-            self.conn.send((b, repeat))
+            self.conn.send((dict_path, lam, b, repeat))
             if self.conn.poll(timeout):
                 return self.conn.recv()
-        except (EOFError, BrokenPipeError, ConnectionResetError):
+        except (EOFError, BrokenPipeError, ConnectionResetError, OSError):
             self.stop()
             raise RuntimeError(f"{self.name} worker died")
         self.stop()
@@ -281,32 +440,29 @@ class Peer:
         self.conn = None
 
 
-def repeats_for(seconds, budget):
-    """How many timed repeats fit in `budget` seconds per observation kind (5 observations);
-    at least 3 for solves under a second, so every median is over more than one run."""
+def repeats_for(seconds, budget, count):
+    """How many timed repeats fit in `budget` seconds for `count` observations; at least 3 for
+    solves under a second, so every median is over more than one run."""
     if seconds <= 0:
         return MAX_REPEAT
     least = 3 if seconds < 1.0 else 1
-    return max(least, min(MAX_REPEAT, int(budget / (OBS_PER_KIND * seconds))))
+    return max(least, min(MAX_REPEAT, int(budget / (max(count, 1) * seconds))))
 
 
-def run_peer(np, peer: Peer, obs, budget):
-    """Solves each observation column; one untimed-for-selection first solve picks the repeats."""
+def run_peer(peer: Peer, problems, lam, budget):
+    """Solves each problem: one untimed warm-up solve (which also picks K), then K timed ones."""
     per_obs = []
-    for i in range(obs.shape[1]):
-        b = obs[:, i]
-        first = peer.run(b, 1, PEER_TIMEOUT)
+    for i, p in enumerate(problems):
+        first = peer.run(p["dict"], lam, p["b"], 1, PEER_TIMEOUT)
         if first is None:
             return {"dnf": True, "obs_done": i, "per_obs": per_obs}
-        times, alpha, n_iter = first
-        k = repeats_for(times[0], budget)
-        if k > 1:
-            more = peer.run(b, k, PEER_TIMEOUT * k + 30)
-            if more is None:
-                return {"dnf": True, "obs_done": i, "per_obs": per_obs}
-            times, alpha, n_iter = more
+        k = repeats_for(first[0][0], budget, len(problems))
+        timed = peer.run(p["dict"], lam, p["b"], k, PEER_TIMEOUT * k + 30)
+        if timed is None:
+            return {"dnf": True, "obs_done": i, "per_obs": per_obs}
+        times, alpha, n_iter, warned = timed
         per_obs.append({"median_seconds": statistics.median(times), "repeat": len(times),
-                        "alpha": alpha, "n_iter": n_iter})
+                        "alpha": alpha, "n_iter": n_iter, "warnings": warned})
     return {"dnf": False, "per_obs": per_obs}
 
 
@@ -315,22 +471,49 @@ def run_peer(np, peer: Peer, obs, budget):
 # --------------------------------------------------------------------------------------------
 
 
-def run_l1place(binary, dict_path, obs_path, repeat, timeout):
-    cmd = [str(binary), "solve", "--dict", dict_path, "--obs", obs_path, "--lambda", str(LAMBDA),
+def run_l1place(binary, dict_path, obs_path, lam, repeat):
+    cmd = [str(binary), "solve", "--dict", dict_path, "--obs", obs_path, "--lambda", repr(lam),
            "--repeat", str(repeat), "--json"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=L1PLACE_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f"`{' '.join(cmd)}` did not finish within {L1PLACE_TIMEOUT:g} s")
     if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.strip()}")
+        raise RuntimeError(f"`{' '.join(cmd)}` failed: {proc.stderr.strip()}")
     return json.loads(proc.stdout)
 
 
-def l1place_kind(binary, dict_path, obs_path, budget):
-    probe = run_l1place(binary, dict_path, obs_path, 1, 600)
-    t = statistics.median(r["results"][0]["median_seconds"] for r in probe["reports"])
-    k = repeats_for(t, budget)
-    # The probe doubles as the warm-up; with room for repeats, run again with K of them.
-    report = probe if k == 1 else run_l1place(binary, dict_path, obs_path, k, 600)
-    return report, k
+def l1place_problems(np, binary, problems, lam, budget, folder: Path, prefix: str):
+    """Per problem: the l1place result with its median time and that run's `product_seconds`.
+    Problems sharing a dictionary go to one process; a first run with one repeat is the warm-up
+    (and picks K), the reported times come from a second run with K repeats."""
+    groups = {}
+    for i, p in enumerate(problems):
+        groups.setdefault(p["dict"], []).append(i)
+    results = [None] * len(problems)
+    k_used = []
+    for g, (dict_path, indices) in enumerate(groups.items()):
+        obs_path = folder / f"{prefix}_{g}.npy"
+        np.save(obs_path, np.stack([problems[i]["b"] for i in indices], axis=1))
+        probe = run_l1place(binary, dict_path, str(obs_path), lam, 1)
+        t = statistics.median(r["results"][0]["median_seconds"] for r in probe["reports"])
+        k = repeats_for(t, budget, len(problems))
+        report = run_l1place(binary, dict_path, str(obs_path), lam, k)
+        k_used.append(k)
+        for i, rep in zip(indices, report["reports"]):
+            res = rep["results"][0]
+            results[i] = {
+                "median_seconds": res["median_seconds"],
+                "steps": res["steps"],
+                "active": res["active"],
+                "status": res["status"],
+                "kkt_violation": res["kkt_violation"],
+                "objective_reported": res["objective"],
+                "x": np.asarray(res["x"]),
+                "e": np.asarray(res["e"]),
+                "product_seconds": report.get("product_seconds"),
+            }
+    return results, k_used
 
 
 def numpy_gemv_seconds(np, a):
@@ -362,6 +545,15 @@ def numpy_gemv_seconds(np, a):
 # --------------------------------------------------------------------------------------------
 
 
+def _version(package):
+    try:
+        from importlib.metadata import version
+
+        return version(package)
+    except Exception:  # noqa: BLE001
+        return None
+
+
 def machine_info(np, binary):
     cpu = "unknown"
     try:
@@ -372,15 +564,8 @@ def machine_info(np, binary):
     except OSError:
         pass
     versions = {"python": platform.python_version(), "numpy": np.__version__}
-    import sklearn
-
-    versions["scikit-learn"] = sklearn.__version__
-    try:
-        from importlib.metadata import version
-
-        versions["spams-bin"] = version("spams-bin")
-    except Exception:  # noqa: BLE001
-        versions["spams-bin"] = None
+    for package in PEER_PACKAGE.values():
+        versions[package] = _version(package)
     try:
         versions["l1place"] = subprocess.run([str(binary), "--version"], capture_output=True,
                                              text=True).stdout.strip()
@@ -409,17 +594,150 @@ def _loadavg():
         return None
 
 
-def blas_info(spams_ok):
-    """BLAS/OpenMP libraries loaded once numpy, sklearn (and SPAMS) are imported."""
+def blas_info(available):
+    """BLAS/OpenMP libraries loaded once numpy and the available peers are imported."""
     from threadpoolctl import threadpool_info
 
-    import sklearn.linear_model  # noqa: F401
-
-    if spams_ok:
-        import spams  # noqa: F401
+    for name in available:
+        __import__(PEER_MODULE[name])
     keep = ("user_api", "internal_api", "prefix", "version", "architecture", "num_threads",
             "threading_layer", "filepath")
     return [{k: lib.get(k) for k in keep} for lib in threadpool_info()]
+
+
+def available_peers(args):
+    """(names of peers to run, note per peer that will not run)."""
+    chosen, notes = [], {}
+    for name in PEERS:
+        if getattr(args, f"no_{name}"):
+            notes[name] = f"{PEER_LABEL[name]} skipped (--no-{name})"
+            continue
+        try:
+            __import__(PEER_MODULE[name])
+        except Exception as err:  # noqa: BLE001
+            notes[name] = (f"{PEER_LABEL[name]} missing ({PEER_PACKAGE[name]} did not install or import: "
+                           f"{type(err).__name__}: {err})")
+            print("peers.py: " + notes[name], file=sys.stderr)
+            continue
+        chosen.append(name)
+    return chosen, notes
+
+
+# --------------------------------------------------------------------------------------------
+# One row: a cell, a λ and a kind.
+# --------------------------------------------------------------------------------------------
+
+
+def _median_or_none(values):
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else None
+
+
+def run_row(np, args, cell, lam, kind, peers, skipped, budget, folder):
+    problems = cell["problems"][kind]
+    t0 = time.perf_counter()
+    row = {"cell": cell["label"], "group": cell["group"], "n": cell["n"], "m": cell["m"], "lambda": lam,
+           "kind": kind, "observations": [p["label"] for p in problems],
+           "dictionary_columns": [int(p["a"].shape[1]) for p in problems]}
+    try:
+        prefix = "".join(c if c.isalnum() else "_" for c in f"{cell['label']}_{lam:g}_{kind}")
+        l1, k = l1place_problems(np, args.binary, problems, lam, budget, folder, prefix)
+        row["l1place"] = {"repeat": k}
+    except (RuntimeError, json.JSONDecodeError, KeyError) as err:
+        l1 = None
+        row["l1place"] = {"error": str(err)}
+        print(f"peers.py: {err}", file=sys.stderr)
+    peer_runs = {}
+    for name, peer in peers.items():
+        try:
+            peer_runs[name] = run_peer(peer, problems, lam, budget)
+        except RuntimeError as err:
+            peer_runs[name] = {"dnf": True, "error": str(err), "per_obs": []}
+        if peer_runs[name]["dnf"]:
+            peer.stop()
+
+    # Objectives, all computed here from the returned coefficients.
+    objs, argmax = {}, {}
+    if l1 is not None:
+        objs["l1place"] = [objective(np, p["a"], p["b"], s["x"], s["e"], lam) for p, s in zip(problems, l1)]
+        argmax["l1place"] = [int(np.argmax(np.abs(s["x"]))) if np.any(s["x"]) else None for s in l1]
+    for name, pr in peer_runs.items():
+        objs[name] = [objective(np, p["a"], p["b"], r["alpha"][:p["a"].shape[1]], r["alpha"][p["a"].shape[1]:], lam)
+                      for p, r in zip(problems, pr["per_obs"])]
+        argmax[name] = [int(np.argmax(np.abs(r["alpha"][:p["a"].shape[1]]))) if np.any(r["alpha"][:p["a"].shape[1]])
+                        else None for p, r in zip(problems, pr["per_obs"])]
+    # Relative gap of each solver to the best objective of all, worst over observations.
+    gaps = {s: 0.0 for s in objs}
+    for i in range(len(problems)):
+        vals = {s: objs[s][i] for s in objs if i < len(objs[s])}
+        if len(vals) < 2:
+            continue
+        best = min(vals.values())
+        for s, val in vals.items():
+            gaps[s] = max(gaps[s], (val - best) / abs(best))
+    worst = max(gaps.values()) if gaps else None
+    row.update({
+        "objectives": objs,
+        "rel_objective_gap_to_best": gaps,
+        "worst_rel_objective_diff": worst,
+        "worst_rel_objective_diff_solver": max(gaps, key=gaps.get) if gaps else None,
+        "objectives_agree": None if worst is None or len(objs) < 2 else bool(worst <= AGREE),
+        "argmax": argmax,
+        "truth": [sorted(p["truth"]) if p["truth"] is not None else None for p in problems],
+    })
+    if kind == "revisit" and problems and all(p["truth"] is not None for p in problems):
+        row["truth_argmax"] = {s: sum(1 for j, p in zip(am, problems) if j in p["truth"]) for s, am in argmax.items()}
+
+    if l1 is not None:
+        l1_med = statistics.median(s["median_seconds"] for s in l1)
+        products = [s["median_seconds"] / s["product_seconds"] for s in l1 if s.get("product_seconds")]
+        gemv = [numpy_gemv_seconds(np, p["a"]) for p in problems[:1]]
+        row["l1place"].update({
+            "seconds": l1_med,
+            "steps": statistics.median(s["steps"] for s in l1),
+            "active": statistics.median(s["active"] for s in l1),
+            "status": sorted({s["status"] for s in l1}),
+            "max_kkt_violation": max(s["kkt_violation"] for s in l1),
+            "per_obs_seconds": [s["median_seconds"] for s in l1],
+            "per_obs_steps": [s["steps"] for s in l1],
+            "per_obs_product_seconds": [s["product_seconds"] for s in l1],
+            "max_reported_vs_numpy_objective": max(
+                abs(s["objective_reported"] - o) / abs(o) for s, o in zip(l1, objs["l1place"])),
+        })
+        row["products"] = {
+            "l1place_in_products": statistics.median(products) if products else None,
+            "product_seconds": _median_or_none(s["product_seconds"] for s in l1),
+            "numpy_gemv_seconds_first_dictionary": gemv[0] if gemv else None,
+            "floor_seconds": statistics.median((s["steps"] + 1) * (s["product_seconds"] or 0) for s in l1)
+            if products else None,
+        }
+    for name in PEERS:
+        pr = peer_runs.get(name)
+        if pr is None:
+            row[name] = {"skipped": True, "note": skipped.get(name, "not run")}
+            continue
+        entry = {"dnf": pr["dnf"], "per_obs_seconds": [r["median_seconds"] for r in pr["per_obs"]],
+                 "repeat": [r["repeat"] for r in pr["per_obs"]], "n_iter": [r["n_iter"] for r in pr["per_obs"]],
+                 "warnings": sorted({w for r in pr["per_obs"] for w in r["warnings"]})}
+        if pr.get("error"):
+            entry["error"] = pr["error"]
+        entry["seconds"] = None if pr["dnf"] else statistics.median(entry["per_obs_seconds"])
+        if pr["dnf"]:
+            entry["note"] = pr.get("error") or f"did not finish within {PEER_TIMEOUT:g} s"
+        row[name] = entry
+    finished = {name: row[name]["seconds"] for name in PEERS if row[name].get("seconds") is not None}
+    row["fastest_peer"] = min(finished, key=finished.get) if finished else None
+    row["fastest_peer_seconds"] = finished.get(row["fastest_peer"])
+    l1_seconds = row["l1place"].get("seconds")
+    row["ratios"] = {name: l1_seconds / s for name, s in finished.items()} if l1_seconds else {}
+    row["ratio_fastest"] = (l1_seconds / row["fastest_peer_seconds"]
+                            if l1_seconds and row["fastest_peer_seconds"] else None)
+    print(f"peers.py: {cell['label']} λ={lam:g} {kind}: l1place {fmt_ms(l1_seconds)} ms"
+          + (f" ({row['l1place']['steps']:g} steps)" if l1 is not None else "")
+          + "".join(f", {PEER_LABEL[p]} {fmt_ms(row[p].get('seconds'))} ms" for p in PEERS if not row[p].get("skipped"))
+          + (f", worst rel obj diff {worst:.1e}" if worst is not None else "")
+          + f" [{time.perf_counter() - t0:.1f} s]", file=sys.stderr, flush=True)
+    return row
 
 
 # --------------------------------------------------------------------------------------------
@@ -438,22 +756,54 @@ def fmt_ratio(r):
     return "—" if r is None else (f"{r:.2f}" if r < 10 else f"{r:.0f}")
 
 
+def parse_cells(spec, quick):
+    """The cells to run: synthetic (n, m) pairs plus the named cells "100k" and "real".
+    Without --cells: the grid (quick or full) plus 100k and real (full only)."""
+    if spec is None:
+        return (QUICK_CELLS, []) if quick else (FULL_CELLS, ["100k", "real"])
+    grid, named = [], []
+    for token in (t.strip().lower() for t in spec.split(",") if t.strip()):
+        if token in ("100k", "real"):
+            named.append(token)
+        elif token == "quick":
+            grid += QUICK_CELLS
+        elif token == "full":
+            grid += FULL_CELLS
+        else:
+            try:
+                n, m = (int(v) for v in token.split("x"))
+                if n < 1 or m < 1:
+                    raise ValueError
+            except ValueError:
+                sys.exit(f"peers.py: --cells: {token!r} is not NxM, quick, full, 100k or real")
+            grid.append((n, m))
+    return grid, named
+
+
 def main():
     global PEER_TIMEOUT
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="n ∈ {48, 256}, m ∈ {500, 2000}, shorter budgets")
+    ap.add_argument("--quick", action="store_true",
+                    help="n ∈ {48, 256}, m ∈ {500, 2000} (no 100k or real cell unless --cells names them), "
+                         "shorter budgets")
     ap.add_argument("--out", type=Path, default=HERE / "out", help="output folder (default benches/out)")
     ap.add_argument("--binary", type=Path, default=ROOT / "target" / "release" / "l1place",
                     help="l1place binary (default target/release/l1place; build it with cargo build --release)")
-    ap.add_argument("--cells", help="comma-separated NxM cells instead of the default set, e.g. 960x8000")
+    ap.add_argument("--cells",
+                    help="comma-separated cells instead of the default set: NxM (synthetic), quick, full "
+                         "(the synthetic grids), 100k (48×100000), real (rtabmap-corridor hog:64x48); "
+                         "e.g. --cells real,100k")
+    ap.add_argument("--datasets", type=Path,
+                    default=Path(os.environ.get("L1PLACE_DATASETS", ROOT.parent / "shared" / "datasets")),
+                    help="folder holding rtabmap-corridor (default $L1PLACE_DATASETS, else ../shared/datasets)")
     ap.add_argument("--peer-timeout", type=float, default=PEER_TIMEOUT,
-                    help=f"seconds one SPAMS/sklearn solve may take before it is recorded as not finished "
+                    help=f"seconds one peer solve may take before it is recorded as not finished "
                          f"(default {PEER_TIMEOUT:.0f})")
     ap.add_argument("--real", nargs=2, type=Path, metavar=("SUMMER.npy", "WINTER.npy"),
                     help="add a cell of real descriptors: A = the first file's frames, revisits = "
                          "frames of the second (e.g. Nordland summer/winter from `l1place describe`)")
-    ap.add_argument("--no-spams", action="store_true", help="skip SPAMS")
-    ap.add_argument("--no-sklearn", action="store_true", help="skip scikit-learn")
+    for name in PEERS:
+        ap.add_argument(f"--no-{name}", action="store_true", help=f"skip {PEER_LABEL[name]}")
     args = ap.parse_args()
     PEER_TIMEOUT = args.peer_timeout
 
@@ -469,164 +819,67 @@ def main():
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
 
-    spams_ok, spams_note = not args.no_spams, None
-    if spams_ok:
-        try:
-            import spams  # noqa: F401
-        except Exception as err:  # noqa: BLE001
-            spams_ok, spams_note = False, f"SPAMS unavailable ({type(err).__name__}: {err}); skipped"
-            print("peers.py: " + spams_note, file=sys.stderr)
-    elif args.no_spams:
-        spams_note = "SPAMS skipped (--no-spams)"
-
+    chosen, skipped = available_peers(args)
     info = machine_info(np, args.binary)
-    info["blas"] = blas_info(spams_ok)
-    cells = QUICK_CELLS if args.quick else FULL_CELLS
-    if args.cells:
-        cells = [tuple(int(v) for v in c.lower().split("x")) for c in args.cells.split(",")]
-    budget = 1.0 if args.quick else 6.0  # seconds of timed repeats per solver, cell and kind
+    info["blas"] = blas_info(chosen)
+    grid, named = parse_cells(args.cells, args.quick)
+    budget = 1.0 if args.quick else 6.0  # seconds of timed repeats per solver, cell, λ and kind
     ctx = mp.get_context("spawn")
-    rows = []
+    rows, cell_notes = [], []
     started = time.perf_counter()
-    floor_source = None
+    makers = [lambda n=n, m=m: make_synthetic_cell(np, n, m, out) for n, m in grid]
+    if "100k" in named:
+        makers.append(lambda: make_synthetic_cell(np, *BIG_CELL, out, group="100k"))
+    if "real" in named:
+        makers.append(lambda: make_real_cell(np, args.binary, args.datasets.resolve(), out))
     if args.real:
-        cells = list(cells) + [("real", args.real)]
-    for n, m in cells:
-        cell = make_real_cell(np, *m, out) if n == "real" else make_cell(np, n, m, out)
-        n, m = cell["n"], cell["m"]
-        a = cell["a"]
-        gemv = numpy_gemv_seconds(np, a)
-        peers = {}
-        if spams_ok:
-            peers["spams"] = Peer(ctx, cell["paths"]["dict"], "spams")
-        if not args.no_sklearn:
-            peers["sklearn"] = Peer(ctx, cell["paths"]["dict"], "sklearn")
-        for kind in KINDS:
-            obs = cell["obs"][kind]
-            t0 = time.perf_counter()
-            report, k = l1place_kind(args.binary, cell["paths"]["dict"], cell["paths"][kind], budget)
-            cli_floor = report.get("product_seconds")
-            per_step = cli_floor if cli_floor is not None else gemv
-            floor_source = "l1place" if cli_floor is not None else "numpy"
-            l1 = []
-            for rep in report["reports"]:
-                res = rep["results"][0]
-                l1.append({
-                    "median_seconds": res["median_seconds"],
-                    "steps": res["steps"],
-                    "active": res["active"],
-                    "status": res["status"],
-                    "kkt_violation": res["kkt_violation"],
-                    "objective_reported": res["objective"],
-                    "argmax_x": res["argmax_x"],
-                    "x": np.asarray(res["x"]),
-                    "e": np.asarray(res["e"]),
-                })
-            peer_runs = {}
-            for name, peer in peers.items():
-                try:
-                    peer_runs[name] = run_peer(np, peer, obs, budget)
-                except RuntimeError as err:
-                    peer_runs[name] = {"dnf": True, "error": str(err), "per_obs": []}
-                if peer_runs[name]["dnf"]:
-                    peer.stop()
-            # Objectives, all computed here from the returned coefficients.
-            objs = {"l1place": [objective(np, a, obs[:, i], s["x"], s["e"]) for i, s in enumerate(l1)]}
-            argmax = {"l1place": [int(np.argmax(np.abs(s["x"]))) if np.any(s["x"]) else None for s in l1]}
-            for name, pr in peer_runs.items():
-                objs[name] = [objective(np, a, obs[:, i], r["alpha"][:m], r["alpha"][m:])
-                              for i, r in enumerate(pr["per_obs"])]
-                argmax[name] = [int(np.argmax(np.abs(r["alpha"][:m]))) if np.any(r["alpha"][:m]) else None
-                                for r in pr["per_obs"]]
-            # Relative gap of each solver to the best objective of the three, worst over observations.
-            gaps = {s: 0.0 for s in objs}
-            for i in range(OBS_PER_KIND):
-                vals = {s: objs[s][i] for s in objs if i < len(objs[s])}
-                best = min(vals.values())
-                for s, val in vals.items():
-                    gaps[s] = max(gaps[s], (val - best) / abs(best))
-            worst = max(gaps.values())
-            worst_solver = max(gaps, key=gaps.get)
-            planted = {}
-            if kind == "revisit":
-                for s, am in argmax.items():
-                    if am:
-                        planted[s] = f"{sum(1 for i, j in enumerate(am) if j == cell['planted'][i])}/{len(am)}"
-            l1_med = statistics.median(s["median_seconds"] for s in l1)
-            steps_med = statistics.median(s["steps"] for s in l1)
-            floor_med = statistics.median((s["steps"] + 1) * per_step for s in l1)
-            row = {
-                "n": n, "m": m, "kind": kind,
-                "l1place": {
-                    "seconds": l1_med, "steps": steps_med, "repeat": k,
-                    "active": statistics.median(s["active"] for s in l1),
-                    "status": sorted({s["status"] for s in l1}),
-                    "max_kkt_violation": max(s["kkt_violation"] for s in l1),
-                    "per_obs_seconds": [s["median_seconds"] for s in l1],
-                    "per_obs_steps": [s["steps"] for s in l1],
-                    "max_reported_vs_numpy_objective": max(
-                        abs(s["objective_reported"] - o) / abs(o) for s, o in zip(l1, objs["l1place"])),
-                },
-                "floor": {"seconds": floor_med, "per_product_seconds": per_step, "source": floor_source,
-                          "numpy_gemv_seconds": gemv, "l1place_product_seconds": cli_floor},
-                "ratio_floor": l1_med / floor_med,
-                "objectives": {s: v for s, v in objs.items()},
-                "worst_rel_objective_diff": worst,
-                "worst_rel_objective_diff_solver": worst_solver,
-                "rel_objective_gap_to_best": gaps,
-                "objectives_agree": worst <= 1e-6,
-                "argmax": argmax,
-                "planted_columns": cell["planted"] if kind == "revisit" else None,
-                "planted_argmax": planted,
-                "consecutive_cosine": cell["consecutive_cosine"],
-            }
-            for name in ("spams", "sklearn"):
-                pr = peer_runs.get(name)
-                if pr is None:
-                    row[name] = {"skipped": True, "note": spams_note if name == "spams" else "--no-sklearn"}
-                    row[f"ratio_{name}"] = None
-                    continue
-                entry = {"dnf": pr["dnf"], "per_obs_seconds": [r["median_seconds"] for r in pr["per_obs"]],
-                         "repeat": [r["repeat"] for r in pr["per_obs"]]}
-                if name == "sklearn":
-                    entry["n_iter"] = [r["n_iter"] for r in pr["per_obs"]]
-                if pr.get("error"):
-                    entry["error"] = pr["error"]
-                if pr["dnf"]:
-                    entry["seconds"] = None
-                    entry["note"] = f"did not finish within {PEER_TIMEOUT:g} s"
-                    row[f"ratio_{name}"] = None
-                else:
-                    entry["seconds"] = statistics.median(entry["per_obs_seconds"])
-                    row[f"ratio_{name}"] = l1_med / entry["seconds"]
-                row[name] = entry
-            rows.append(row)
-            print(f"peers.py: n={n} m={m} {kind}: l1place {fmt_ms(l1_med)} ms ({steps_med:g} steps), "
-                  + ", ".join(f"{p} {fmt_ms(row[p].get('seconds'))} ms" for p in ("spams", "sklearn")
-                              if not row[p].get("skipped"))
-                  + f", worst rel obj diff {worst:.1e} [{time.perf_counter() - t0:.1f} s]",
-                  file=sys.stderr, flush=True)
+        makers.append(lambda: make_pair_cell(np, *args.real, out))
+    for make in makers:
+        cell = make()
+        if cell["note"]:
+            cell_notes.append(f"{cell['label']}: {cell['note']}")
+            print(f"peers.py: {cell_notes[-1]}", file=sys.stderr)
+            continue
+        folder = out / "obs"
+        folder.mkdir(exist_ok=True)
+        peers = {name: Peer(ctx, name) for name in chosen}
+        for lam in cell["lambdas"]:
+            for kind in KINDS:
+                if cell["problems"].get(kind):
+                    row = run_row(np, args, cell, lam, kind, peers, skipped, budget, folder)
+                    row["consecutive_cosine"] = cell["consecutive_cosine"]
+                    rows.append(row)
         for peer in peers.values():
             peer.stop()
 
     total = time.perf_counter() - started
-    md = render(info, rows, floor_source, spams_note, total, args.quick)
+    md = render(info, rows, skipped, cell_notes, total, args.quick)
     print(md)
-    (out / "peers.md").write_text(md)
-    (out / "peers.json").write_text(json.dumps(
-        {"machine": info, "lambda": LAMBDA, "step": STEP, "noise": NOISE, "observations_per_kind": OBS_PER_KIND,
+    write_atomic(out / "peers.md", md)
+    write_atomic(out / "peers.json", json.dumps(
+        {"machine": info, "step": STEP, "noise": NOISE, "observations_per_kind": OBS_PER_KIND,
          "seed": SEED, "peer_timeout_seconds": PEER_TIMEOUT, "quick": args.quick, "total_seconds": total,
-         "spams_note": spams_note, "rows": rows}, indent=1, default=_json_default) + "\n")
+         "tolerances": {"celer_tol_rel_alpha": CELER_TOL_REL, "skglm_tol_rel_alpha": SKGLM_TOL_REL,
+                        "sklearn_max_iter": SKLEARN_MAX_ITER, "agree": AGREE},
+         "peer_notes": skipped, "cell_notes": cell_notes, "rows": rows}, indent=1, default=_json_default) + "\n")
     print(f"peers.py: wrote {out / 'peers.md'} and {out / 'peers.json'} in {total:.0f} s", file=sys.stderr)
+
+
+def write_atomic(path: Path, text: str):
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def _json_default(o):
     if hasattr(o, "tolist"):
         return o.tolist()
+    if isinstance(o, set):
+        return sorted(o)
     raise TypeError(type(o))
 
 
-def render(info, rows, floor_source, spams_note, total, quick):
+def render(info, rows, skipped, cell_notes, total, quick):
     v = info["versions"]
     blas = "; ".join(
         f"{lib['internal_api']} {lib['version']} ({lib['prefix']}, {lib.get('architecture') or '-'}, "
@@ -634,86 +887,114 @@ def render(info, rows, floor_source, spams_note, total, quick):
         f"{Path(lib['filepath']).parent.parent.name if lib['filepath'] else '?'})"
         for lib in info["blas"])
     env = ", ".join(f"{k}={'(unset)' if val is None else val}" for k, val in info["env"].items())
-    floor_label = ("l1place's own timing of one Aᵀv (`product_seconds` in the JSON)"
-                   if floor_source == "l1place" else
-                   "**numpy gemv floor**: one Aᵀv timed with numpy, single-threaded, in this run "
-                   "(the l1place CLI did not report `product_seconds`)")
+    peer_versions = ", ".join(f"{pkg} {v.get(pkg) or 'not installed'}" for pkg in PEER_PACKAGE.values())
     lines = [
-        "# l1place vs SPAMS vs scikit-learn (lasso, D = [A I], λ = 0.05)",
+        "# l1place vs SPAMS, scikit-learn, celer and skglm (lasso, D = [A I])",
         "",
         f"- machine: {info['cpu']}, nproc {info['nproc']}; {info['date']}{' (--quick)' if quick else ''}; "
         f"run took {total:.0f} s; load average at start {' '.join(info['loadavg_at_start'] or ['?'])}, "
         f"at end {' '.join(_loadavg() or ['?'])}",
         f"- versions: l1place {v.get('l1place') or '?'} ({v.get('l1place_git') or '?'}), python {v['python']}, "
-        f"numpy {v['numpy']}, scikit-learn {v['scikit-learn']}, spams-bin {v.get('spams-bin') or 'not installed'}",
+        f"numpy {v['numpy']}, {peer_versions}",
         f"- BLAS (threadpoolctl): {blas}",
         f"- environment: {env}",
-        f"- everything single-threaded; times are medians over {OBS_PER_KIND} observations per kind of the "
-        "per-observation median over the repeats; ms",
-        f"- floor = (l1place steps + 1) × one Aᵀv; per-product time from {floor_label}",
-        "- ratios are l1place / peer (below 1: l1place faster); objectives are recomputed in numpy from "
-        "each solver's coefficients, λ‖α‖₁ + ½‖Dα − b‖², agree = worst relative difference to the best "
-        "of the three ≤ 1e-6; planted argmax = revisits whose argmax |x_j| is the planted column "
-        "(l1place/SPAMS/sklearn)",
+        f"- everything single-threaded; times are medians over the observations of a row ({OBS_PER_KIND} per "
+        "kind) of the per-observation median over K repeats, after one untimed warm-up solve; ms",
+        "- Aᵀv = l1place's time in units of one dense product Aᵀv (`product_seconds` of the same "
+        "`l1place solve` run, its own median)",
+        "- fastest = the fastest peer that finished; l1place/fastest below 1: l1place faster",
+        f"- objectives are recomputed in numpy from each solver's coefficients, λ‖α‖₁ + ½‖Dα − b‖²; agree = "
+        f"every solver within {AGREE:g} relative of the best; truth argmax = revisits whose argmax |x_j| is "
+        "a true match (synthetic: the planted column; real: a ground-truth match), per solver "
+        "(l1place/SPAMS/sklearn/celer/skglm)",
+        f"- celer and skglm: fit_intercept=False, tol = {CELER_TOL_REL:g}·α and {SKGLM_TOL_REL:g}·α "
+        f"(α = λ/n); lars_path: max_iter={SKLEARN_MAX_ITER}",
+        f"- real cell: {REAL_DATASET} in {REAL_DESCRIPTOR}, query frame i (0-based) against its map, frames "
+        f"0..i−{REAL_WINDOW + 1} (as `loops` with window {REAL_WINDOW}); revisits {list(REAL_FRAMES['revisit'])}, "
+        f"new places {list(REAL_FRAMES['new_place'])}; m is the range of map sizes",
     ]
-    if spams_note:
-        lines.append(f"- {spams_note}")
+    lines += [f"- {note}" for note in skipped.values()]
+    lines += [f"- {note}" for note in cell_notes]
     lines += [
         "",
-        "| n | m | kind | l1place steps | l1place ms | floor ms | l1place/floor | SPAMS ms | l1place/SPAMS "
-        "| sklearn ms | l1place/sklearn | objectives agree (worst rel diff) | planted argmax (l1place/SPAMS/sklearn) |",
-        "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|",
+        "| cell | n | m | λ | kind | l1place steps | l1place ms | l1place in Aᵀv | SPAMS ms | sklearn ms "
+        "| celer ms | skglm ms | fastest | l1place/fastest | objectives agree (worst rel diff) | truth argmax |",
+        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---|---|",
     ]
     notes = []
     for r in rows:
         def peer_ms(name):
             p = r[name]
             if p.get("skipped"):
-                return "skipped"
+                return "missing" if "missing" in p["note"] else "skipped"
             if p["dnf"]:
-                return f"did not finish within {PEER_TIMEOUT:g} s"
+                return "failed" if p.get("error") else f"> {PEER_TIMEOUT:g} s"
             return fmt_ms(p["seconds"])
 
-        if r["kind"] == "revisit":
-            counts = [r["planted_argmax"].get(s, "—").split("/")[0] for s in ("l1place", "spams", "sklearn")]
-            planted = "/".join(counts) + f" of {OBS_PER_KIND}"
-            partial = [s for s in ("spams", "sklearn") if s in r["planted_argmax"]
-                       and not r["planted_argmax"][s].endswith(f"/{OBS_PER_KIND}")]
-            if partial:
-                planted += " (" + ", ".join(f"{s} {r['planted_argmax'][s]}" for s in partial) + ")"
+        l1 = r["l1place"]
+        if "truth_argmax" in r:
+            count = len(r["observations"])
+            truth = "/".join(str(r["truth_argmax"].get(s, "—")) for s in ("l1place", *PEERS)) + f" of {count}"
         else:
-            planted = "—"
-        agree = f"{'yes' if r['objectives_agree'] else 'no'} ({r['worst_rel_objective_diff']:.1e}"
-        if r["worst_rel_objective_diff"] > 1e-12:
-            agree += f" {r['worst_rel_objective_diff_solver']}"
-            if r["worst_rel_objective_diff_solver"] != "l1place":
-                agree += f"; l1place {r['rel_objective_gap_to_best']['l1place']:.0e}"
-        agree += ")"
-        lines.append(
-            f"| {r['n']} | {r['m']} | {r['kind']} | {r['l1place']['steps']:g} | {fmt_ms(r['l1place']['seconds'])} "
-            f"| {fmt_ms(r['floor']['seconds'])} | {fmt_ratio(r['ratio_floor'])} | {peer_ms('spams')} "
-            f"| {fmt_ratio(r['ratio_spams'])} | {peer_ms('sklearn')} | {fmt_ratio(r['ratio_sklearn'])} "
-            f"| {agree} | {planted} |")
-        misses = []
-        if r["ratio_floor"] > 3:
-            misses.append(f"l1place/floor {r['ratio_floor']:.2f} > 3")
-        if r["ratio_spams"] is not None and r["ratio_spams"] > 0.5:
-            misses.append(f"l1place/SPAMS {r['ratio_spams']:.2f} > 0.5 "
-                          f"(SPAMS itself at {r['spams']['seconds'] / r['floor']['seconds']:.2f}× the floor)")
-        if r["ratio_sklearn"] is not None and r["ratio_sklearn"] > 0.1:
-            misses.append(f"l1place/sklearn {r['ratio_sklearn']:.2f} > 0.1 "
-                          f"(sklearn itself at {r['sklearn']['seconds'] / r['floor']['seconds']:.2f}× the floor)")
-        if max((i or 0) for i in r["sklearn"].get("n_iter", [0])) >= SKLEARN_DEFAULT_MAX_ITER:
-            misses.append(f"sklearn reached its default max_iter={SKLEARN_DEFAULT_MAX_ITER} before alpha_min")
-        if not r["objectives_agree"]:
-            misses.append(f"objectives differ by {r['worst_rel_objective_diff']:.1e} "
-                          f"({r['worst_rel_objective_diff_solver']} is furthest from the best; l1place "
-                          f"{r['rel_objective_gap_to_best']['l1place']:.1e})")
-        if misses:
-            notes.append(f"- n={r['n']} m={r['m']} {r['kind']}: " + "; ".join(misses))
-    lines += ["", "Targets: l1place ≤ 3× floor, ≤ 0.5× SPAMS, ≤ 0.1× scikit-learn. Cells missing a target:"]
+            truth = "—"
+        worst = r["worst_rel_objective_diff"]
+        if worst is None:
+            agree = "—"
+        else:
+            agree = f"{'yes' if r['objectives_agree'] else 'no'} ({worst:.1e}"
+            if worst > 1e-12:
+                agree += f" {PEER_LABEL[r['worst_rel_objective_diff_solver']]}"
+                if r["worst_rel_objective_diff_solver"] != "l1place" and "l1place" in r["rel_objective_gap_to_best"]:
+                    agree += f"; l1place {r['rel_objective_gap_to_best']['l1place']:.0e}"
+            agree += ")"
+        products = (r.get("products") or {}).get("l1place_in_products")
+        steps, ms = (f"{l1['steps']:g}", fmt_ms(l1["seconds"])) if "steps" in l1 else ("failed", "failed")
+        cells = [r["cell"], r["n"], r["m"], f"{r['lambda']:g}", r["kind"], steps, ms,
+                 "—" if products is None else f"{products:.1f}", *(peer_ms(p) for p in PEERS),
+                 PEER_LABEL.get(r["fastest_peer"], "—"), fmt_ratio(r["ratio_fastest"]), agree, truth]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+        notes += row_notes(r)
+    lines += ["", f"Targets (issue 9): l1place ≤ {TARGET_SYNTHETIC}× the fastest peer in every synthetic cell, "
+              f"≤ {TARGET_REAL}× on the real HOG cell; 100k × 48: a new place ≤ "
+              f"{TARGET_BIG_PRODUCTS['new_place']:g} Aᵀv products, a revisit ≤ {TARGET_BIG_PRODUCTS['revisit']:g}; "
+              f"all objectives within {AGREE:g}. Rows missing a target or with a warning:"]
     lines += notes or ["- none"]
     return "\n".join(lines) + "\n"
+
+
+def row_notes(r):
+    """The targets a row misses and anything else worth a line under the table."""
+    misses = []
+    l1 = r["l1place"]
+    if "error" in l1:
+        misses.append(f"l1place failed: {l1['error']}")
+    else:
+        if any(s != "solved" for s in l1["status"]):
+            misses.append(f"l1place status {', '.join(l1['status'])}")
+        target = TARGET_REAL if r["group"] == "real" else TARGET_SYNTHETIC
+        if r["group"] in ("synthetic", "100k", "real") and r["ratio_fastest"] is not None and r["ratio_fastest"] > target:
+            misses.append(f"l1place/fastest ({PEER_LABEL[r['fastest_peer']]}) {r['ratio_fastest']:.2f} > {target:g}")
+        products = (r.get("products") or {}).get("l1place_in_products")
+        if r["group"] == "100k" and products is not None and products > TARGET_BIG_PRODUCTS[r["kind"]]:
+            misses.append(f"l1place {products:.1f} Aᵀv products > {TARGET_BIG_PRODUCTS[r['kind']]:g}")
+    for name in PEERS:
+        p = r[name]
+        if p.get("skipped"):
+            continue
+        if p["dnf"]:
+            misses.append(f"{PEER_LABEL[name]}: {p['note']}")
+        if p.get("warnings"):
+            misses.append(f"{PEER_LABEL[name]} warned: {', '.join(p['warnings'])}")
+    if max((i or 0) for i in r["sklearn"].get("n_iter", [0]) or [0]) >= SKLEARN_MAX_ITER:
+        misses.append(f"sklearn reached max_iter={SKLEARN_MAX_ITER} before alpha_min")
+    if r["objectives_agree"] is False:
+        misses.append(f"objectives differ by {r['worst_rel_objective_diff']:.1e} "
+                      f"({PEER_LABEL[r['worst_rel_objective_diff_solver']]} is furthest from the best"
+                      + (f"; l1place {r['rel_objective_gap_to_best']['l1place']:.1e}"
+                         if "l1place" in r["rel_objective_gap_to_best"] else "") + ")")
+    if not misses:
+        return []
+    return [f"- {r['cell']} λ={r['lambda']:g} {r['kind']}: " + "; ".join(misses)]
 
 
 if __name__ == "__main__":
