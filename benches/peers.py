@@ -726,7 +726,13 @@ def run_row(np, args, cell, lam, kind, peers, skipped, budget, folder):
             entry["note"] = pr.get("error") or f"did not finish within {PEER_TIMEOUT:g} s"
         row[name] = entry
     finished = {name: row[name]["seconds"] for name in PEERS if row[name].get("seconds") is not None}
-    row["fastest_peer"] = min(finished, key=finished.get) if finished else None
+    # The fastest peer is the fastest whose objectives agree with the best (an answer that is
+    # off by more than AGREE does not set the pace); only when none agrees, the fastest of all.
+    agreeing = {name: t for name, t in finished.items() if gaps.get(name, math.inf) <= AGREE}
+    pool = agreeing or finished
+    row["fastest_peer"] = min(pool, key=pool.get) if pool else None
+    faster = [name for name in finished if name not in pool and finished[name] < finished[row["fastest_peer"]]]
+    row["faster_but_disagreeing"] = faster
     row["fastest_peer_seconds"] = finished.get(row["fastest_peer"])
     l1_seconds = row["l1place"].get("seconds")
     row["ratios"] = {name: l1_seconds / s for name, s in finished.items()} if l1_seconds else {}
@@ -753,7 +759,15 @@ def fmt_ms(s):
 
 
 def fmt_ratio(r):
-    return "—" if r is None else (f"{r:.2f}" if r < 10 else f"{r:.0f}")
+    if r is None:
+        return "—"
+    if r < 0.1:
+        return f"{r:.2g}"
+    return f"{r:.2f}" if r < 10 else f"{r:.0f}"
+
+
+def fmt_count(c):
+    return "—" if c is None else (f"{c:.1f}" if c < 100 else f"{c:,.0f}")
 
 
 def parse_cells(spec, quick):
@@ -834,23 +848,25 @@ def main():
         makers.append(lambda: make_real_cell(np, args.binary, args.datasets.resolve(), out))
     if args.real:
         makers.append(lambda: make_pair_cell(np, *args.real, out))
+    # One worker per peer for the whole run (started on first use, restarted after a time-out):
+    # starting one costs seconds (imports, skglm's numba compilation).
+    peers = {name: Peer(ctx, name) for name in chosen}
+    folder = out / "obs"
+    folder.mkdir(exist_ok=True)
     for make in makers:
         cell = make()
         if cell["note"]:
             cell_notes.append(f"{cell['label']}: {cell['note']}")
             print(f"peers.py: {cell_notes[-1]}", file=sys.stderr)
             continue
-        folder = out / "obs"
-        folder.mkdir(exist_ok=True)
-        peers = {name: Peer(ctx, name) for name in chosen}
         for lam in cell["lambdas"]:
             for kind in KINDS:
                 if cell["problems"].get(kind):
                     row = run_row(np, args, cell, lam, kind, peers, skipped, budget, folder)
                     row["consecutive_cosine"] = cell["consecutive_cosine"]
                     rows.append(row)
-        for peer in peers.values():
-            peer.stop()
+    for peer in peers.values():
+        peer.stop()
 
     total = time.perf_counter() - started
     md = render(info, rows, skipped, cell_notes, total, args.quick)
@@ -902,7 +918,8 @@ def render(info, rows, skipped, cell_notes, total, quick):
         "kind) of the per-observation median over K repeats, after one untimed warm-up solve; ms",
         "- Aᵀv = l1place's time in units of one dense product Aᵀv (`product_seconds` of the same "
         "`l1place solve` run, its own median)",
-        "- fastest = the fastest peer that finished; l1place/fastest below 1: l1place faster",
+        f"- fastest = the fastest peer that finished with objectives within {AGREE:g} of the best (the fastest "
+        "of all when none did); l1place/fastest below 1: l1place faster",
         f"- objectives are recomputed in numpy from each solver's coefficients, λ‖α‖₁ + ½‖Dα − b‖²; agree = "
         f"every solver within {AGREE:g} relative of the best; truth argmax = revisits whose argmax |x_j| is "
         "a true match (synthetic: the planted column; real: a ground-truth match), per solver "
@@ -950,7 +967,7 @@ def render(info, rows, skipped, cell_notes, total, quick):
         products = (r.get("products") or {}).get("l1place_in_products")
         steps, ms = (f"{l1['steps']:g}", fmt_ms(l1["seconds"])) if "steps" in l1 else ("failed", "failed")
         cells = [r["cell"], r["n"], r["m"], f"{r['lambda']:g}", r["kind"], steps, ms,
-                 "—" if products is None else f"{products:.1f}", *(peer_ms(p) for p in PEERS),
+                 fmt_count(products), *(peer_ms(p) for p in PEERS),
                  PEER_LABEL.get(r["fastest_peer"], "—"), fmt_ratio(r["ratio_fastest"]), agree, truth]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
         notes += row_notes(r)
@@ -985,6 +1002,9 @@ def row_notes(r):
             misses.append(f"{PEER_LABEL[name]}: {p['note']}")
         if p.get("warnings"):
             misses.append(f"{PEER_LABEL[name]} warned: {', '.join(p['warnings'])}")
+    if r.get("faster_but_disagreeing"):
+        misses.append("faster but not counted as fastest, objectives off by more than "
+                      f"{AGREE:g}: {', '.join(PEER_LABEL[p] for p in r['faster_but_disagreeing'])}")
     if max((i or 0) for i in r["sklearn"].get("n_iter", [0]) or [0]) >= SKLEARN_MAX_ITER:
         misses.append(f"sklearn reached max_iter={SKLEARN_MAX_ITER} before alpha_min")
     if r["objectives_agree"] is False:
