@@ -265,7 +265,7 @@ def make_real_cell(np, binary: Path, datasets: Path, out: Path) -> dict:
     cmd = [str(binary), "describe", *map(str, images), "--descriptor", REAL_DESCRIPTOR, "--out", str(x_path)]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=L1PLACE_TIMEOUT)
-        failure = proc.stderr.strip() if proc.returncode != 0 else None
+        failure = (proc.stderr.strip() or f"exit code {proc.returncode}") if proc.returncode != 0 else None
     except subprocess.TimeoutExpired:
         failure = f"no answer within {L1PLACE_TIMEOUT:g} s"
     if failure is not None or not images:
@@ -479,7 +479,7 @@ def run_l1place(binary, dict_path, obs_path, lam, repeat):
     except subprocess.TimeoutExpired:
         raise RuntimeError(f"`{' '.join(cmd)}` did not finish within {L1PLACE_TIMEOUT:g} s")
     if proc.returncode != 0:
-        raise RuntimeError(f"`{' '.join(cmd)}` failed: {proc.stderr.strip()}")
+        raise RuntimeError(f"`{' '.join(cmd)}` failed: {proc.stderr.strip() or f'exit code {proc.returncode}'}")
     return json.loads(proc.stdout)
 
 
@@ -667,26 +667,28 @@ def run_row(np, args, cell, lam, kind, peers, skipped, budget, folder):
         argmax[name] = [int(np.argmax(np.abs(r["alpha"][:p["a"].shape[1]]))) if np.any(r["alpha"][:p["a"].shape[1]])
                         else None for p, r in zip(problems, pr["per_obs"])]
     # Relative gap of each solver to the best objective of all, worst over observations.
-    gaps = {s: 0.0 for s in objs}
+    # Only observations solved by two or more solvers count; one solver alone agrees with nothing.
+    gaps = {}
     for i in range(len(problems)):
         vals = {s: objs[s][i] for s in objs if i < len(objs[s])}
         if len(vals) < 2:
             continue
         best = min(vals.values())
         for s, val in vals.items():
-            gaps[s] = max(gaps[s], (val - best) / abs(best))
+            gaps[s] = max(gaps.get(s, 0.0), (val - best) / abs(best))
     worst = max(gaps.values()) if gaps else None
     row.update({
         "objectives": objs,
         "rel_objective_gap_to_best": gaps,
         "worst_rel_objective_diff": worst,
-        "worst_rel_objective_diff_solver": max(gaps, key=gaps.get) if gaps else None,
-        "objectives_agree": None if worst is None or len(objs) < 2 else bool(worst <= AGREE),
+        "worst_rel_objective_diff_solver": max(gaps, key=gaps.get) if worst is not None else None,
+        "objectives_agree": None if worst is None else bool(worst <= AGREE),
         "argmax": argmax,
         "truth": [sorted(p["truth"]) if p["truth"] is not None else None for p in problems],
     })
     if kind == "revisit" and problems and all(p["truth"] is not None for p in problems):
-        row["truth_argmax"] = {s: sum(1 for j, p in zip(am, problems) if j in p["truth"]) for s, am in argmax.items()}
+        row["truth_argmax"] = {s: sum(1 for j, p in zip(am, problems) if j in p["truth"])
+                               for s, am in argmax.items() if len(am) == len(problems)}
 
     if l1 is not None:
         l1_med = statistics.median(s["median_seconds"] for s in l1)
