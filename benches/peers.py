@@ -84,11 +84,12 @@ MAX_REPEAT = 21
 SKLEARN_MAX_ITER = 20_000
 # celer stops when its duality gap (in its own (1/n) scaling) is below tol; skglm when its
 # largest optimality violation (gradient units, (1/n) scaling) is below tol. Both are set
-# relative to α = λ/n: the loosest of 1e-2, 1e-4, 1e-6 (·α) whose objectives agreed with SPAMS to
-# ≤ 1e-6 relative with a margin on rtabmap-corridor frames 30 and 83 in hog:64x48 (1e-4: ≤ 5e-10;
-# 1e-2: up to 5e-6 for skglm); every other cell is checked by the table's agreement column.
-CELER_TOL_REL = 1e-4  # tol = CELER_TOL_REL · α
-SKGLM_TOL_REL = 1e-4  # tol = SKGLM_TOL_REL · α
+# relative to α = λ/n. On rtabmap-corridor frames 30 and 83 in hog:64x48, 1e-2·α left skglm up
+# to 5e-6 from SPAMS and 1e-4·α ≤ 5e-10; but 1e-4·α left celer 3.1e-7 off on the 100k × 48 new
+# places (a 3× margin), and 1e-5·α brings that to 4e-9 (48 × 2000: 2.4e-7 → 2e-8). The other
+# cells are checked by the table's agreement column.
+CELER_TOL_REL = 1e-5  # tol = CELER_TOL_REL · α
+SKGLM_TOL_REL = 1e-5  # tol = SKGLM_TOL_REL · α
 CD_MAX_ITER = 1_000  # outer (working-set) iterations for celer and skglm
 CD_MAX_EPOCHS = 200_000
 AGREE = 1e-6  # objectives agree when every solver is within this relative gap of the best
