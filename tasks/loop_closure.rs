@@ -40,6 +40,54 @@ pub enum Score {
     Explained,
     /// Evidence summed along the diagonal over the last K frames.
     Sequence,
+    /// `1 − S₂/S₁`: how far the best sequence score S₁ stands above the best one S₂ outside
+    /// the hypothesis's neighbourhood, on a scale that does not depend on the descriptor.
+    Margin,
+    /// `S₁ / S̄`: the best sequence score over the mean of each frame's own best evidence, 1 when
+    /// every frame of the sequence put its strongest evidence on the hypothesis's line.
+    Consistency,
+    /// The mean over the last K frames, along the hypothesis's line, of the normalised cosine
+    /// `ν = (cos(b, a_j) − μ)/(cos(b, b₋₁) − μ)` clipped to [0, 1] (μ: the mean cosine of b over
+    /// the map, b₋₁: the frame before): 1 when every frame is as similar to the hypothesis as
+    /// to the frame just before it (DBoW2's normalised score), whatever the descriptor.
+    Normalised,
+}
+
+/// How the lasso weight is set for each frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum LambdaRule {
+    /// `λ = lambda · λ₀` with `λ₀ = ‖Dᵀb‖∞`, the smallest λ with α = 0: the same sparsity
+    /// whatever the descriptor's length.
+    Relative,
+    /// `λ = lambda` as given.
+    Absolute,
+}
+
+/// What each frame leaves as evidence for candidate j (ℓ1 method).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Evidence {
+    /// `|x̂_j|·(1 − ‖e‖₁/‖α‖₁)`.
+    Explained,
+    /// `|x̂_j| = |x_j|/‖α‖₂`.
+    Coefficient,
+    /// `|x_j|/‖α‖₁`, the share of the representation's ℓ1 mass on j.
+    Mass,
+    /// `Explained` divided by η, the `Explained` evidence the frame gives its predecessor when
+    /// that is the only column (DBoW2's normaliser), clipped to [0, 1].
+    Calibrated,
+}
+
+/// Which recent frames are kept out of the candidates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Exclusion {
+    /// Exactly the last W frames.
+    Fixed,
+    /// The last W frames and every older frame still connected to the present (see
+    /// [`LoopSettings::connect`]), up to [`LoopSettings::max_window`] frames.
+    Adaptive,
 }
 
 /// The values of every confidence measure for one frame, each at its own best candidate.
@@ -51,6 +99,12 @@ pub struct Scores {
     pub explained: f64,
     /// `max_j S(i, j)`.
     pub sequence: f64,
+    /// `1 − S₂/S₁` at the best sequence hypothesis.
+    pub margin: f64,
+    /// `S₁ / S̄` at the best sequence hypothesis.
+    pub consistency: f64,
+    /// Normalised cosine ν along the hypothesis's line, averaged over the last K frames.
+    pub normalised: f64,
     /// Cosine similarity of b with the chosen hypothesis.
     pub cosine: f64,
 }
@@ -62,6 +116,9 @@ impl Scores {
             Score::Coefficient => self.coefficient,
             Score::Explained => self.explained,
             Score::Sequence => self.sequence,
+            Score::Margin => self.margin,
+            Score::Consistency => self.consistency,
+            Score::Normalised => self.normalised,
         }
     }
 }
@@ -109,16 +166,34 @@ pub enum LoopError {
 pub struct LoopSettings {
     /// Method producing hypotheses.
     pub method: Method,
-    /// Lasso weight λ.
+    /// Lasso weight: relative to `λ₀ = ‖Dᵀb‖∞` or absolute, as `lambda_rule` says.
     pub lambda: f64,
+    /// How `lambda` is read.
+    pub lambda_rule: LambdaRule,
+    /// What a frame's solution leaves as evidence for each candidate.
+    pub evidence: Evidence,
     /// Acceptance threshold τ ∈ [0, 1] on the chosen score.
     pub tau: f64,
-    /// Temporal window W: frame j is a candidate for frame i only when `i − j > W`.
+    /// Temporal window W: frame j is a candidate for frame i only when `i − j > W` (a lower
+    /// bound when `exclusion` is adaptive).
     pub window: usize,
+    /// Fixed or adaptive exclusion of the recent past.
+    pub exclusion: Exclusion,
+    /// Adaptive exclusion: an old frame p stays out while its normalised similarity to the
+    /// present, `(cos(b, p) − μ)/(cos(b, b₋₁) − μ)` with μ the mean cosine of b over the map
+    /// and b₋₁ the previous frame, is at least this.
+    pub connect: f64,
+    /// Adaptive exclusion: at most this many recent frames are kept out.
+    pub max_window: usize,
     /// Confidence measure.
     pub score: Score,
-    /// Frames K summed by the sequence score.
+    /// Frames K summed by the sequence score (K = 1: single image).
     pub sequence: usize,
+    /// Largest slope (frames of the map per frame played) searched by the sequence score;
+    /// slopes run geometrically from `1/max_slope` to `max_slope` (1 alone when 1).
+    pub max_slope: f64,
+    /// Sequence score: also search diagonals run backwards (a route driven in reverse).
+    pub backward: bool,
     /// Number of ranked candidates kept per frame (for Recall@N).
     pub keep_candidates: usize,
     /// |x̂_j| above which a coefficient is recorded for the sparsity-pattern plot.
@@ -130,10 +205,17 @@ impl Default for LoopSettings {
         LoopSettings {
             method: Method::L1,
             lambda: 0.005,
+            lambda_rule: LambdaRule::Absolute,
+            evidence: Evidence::Explained,
             tau: 0.4,
             window: 10,
+            exclusion: Exclusion::Fixed,
+            connect: 0.5,
+            max_window: 300,
             score: Score::Sequence,
             sequence: 5,
+            max_slope: 1.0,
+            backward: true,
             keep_candidates: 10,
             pattern_threshold: 0.1,
         }
@@ -154,6 +236,34 @@ impl LoopSettings {
                 name: "sequence",
                 value: "0".into(),
                 reason: "the sequence score needs at least one frame",
+            });
+        }
+        if !(self.max_slope.is_finite() && (1.0..=8.0).contains(&self.max_slope)) {
+            return Err(LoopError::InvalidSetting {
+                name: "max_slope",
+                value: self.max_slope.to_string(),
+                reason: "must be in [1, 8]",
+            });
+        }
+        if !(self.connect.is_finite() && self.connect > 0.0) {
+            return Err(LoopError::InvalidSetting {
+                name: "connect",
+                value: self.connect.to_string(),
+                reason: "must be finite and > 0",
+            });
+        }
+        if self.max_window < self.window {
+            return Err(LoopError::InvalidSetting {
+                name: "max_window",
+                value: self.max_window.to_string(),
+                reason: "must be at least the window W",
+            });
+        }
+        if self.lambda_rule == LambdaRule::Relative && self.lambda >= 1.0 {
+            return Err(LoopError::InvalidSetting {
+                name: "lambda",
+                value: self.lambda.to_string(),
+                reason: "a relative lambda must be below 1 (at λ₀ every coefficient is 0)",
             });
         }
         if !(0.0..=1.0).contains(&self.pattern_threshold) {
@@ -210,6 +320,10 @@ pub struct LoopDetector {
     similarity: Vec<f64>,
     /// Evidence `v_i(·)` of the last K frames, newest last, indexed by column.
     history: VecDeque<Vec<f64>>,
+    /// Normalised cosines ν of the last K frames, newest last, indexed by column.
+    normalised: VecDeque<Vec<f64>>,
+    /// The previous frame's unit descriptor (the normaliser of ν).
+    previous: Option<Vec<f64>>,
 }
 
 impl LoopDetector {
@@ -225,6 +339,8 @@ impl LoopDetector {
             frames: 0,
             similarity: Vec::new(),
             history: VecDeque::new(),
+            normalised: VecDeque::new(),
+            previous: None,
         })
     }
 
@@ -286,8 +402,13 @@ impl LoopDetector {
         let frame = self.frames;
         let unit = self.unit_descriptor(frame, descriptor)?;
         let record = self.query(frame, &unit)?;
+        let previous = self.pending.back().map(|p| dot(p, &unit));
+        let background = mean(&self.similarity);
         self.pending.push_back(unit);
         while self.pending.len() > self.settings.window {
+            if self.still_connected(previous, background) {
+                break;
+            }
             if let Some(oldest) = self.pending.pop_front() {
                 self.dictionary
                     .push(&oldest)
@@ -296,6 +417,32 @@ impl LoopDetector {
         }
         self.frames += 1;
         Ok(record)
+    }
+
+    /// Adaptive exclusion: whether the oldest pending frame is still connected to the newest
+    /// (normalised similarity ≥ `connect`), given the newest frame's cosine with the one before
+    /// it and its mean cosine over the map.
+    fn still_connected(&self, previous: Option<f64>, background: Option<f64>) -> bool {
+        if self.settings.exclusion == Exclusion::Fixed
+            || self.pending.len() > self.settings.max_window
+        {
+            return false;
+        }
+        let (Some(previous), Some(background), Some(oldest), Some(newest)) = (
+            previous,
+            background,
+            self.pending.front(),
+            self.pending.back(),
+        ) else {
+            return false;
+        };
+        let scale = previous - background;
+        scale > 0.0 && (dot(oldest, newest) - background) >= self.settings.connect * scale
+    }
+
+    /// Frames currently kept out of the candidates (W, or more under adaptive exclusion).
+    pub fn excluded(&self) -> usize {
+        self.pending.len()
     }
 
     /// Adds a frame straight to the dictionary (a reference map), bypassing the window.
@@ -338,10 +485,38 @@ impl LoopDetector {
         while self.history.len() > self.settings.sequence {
             self.history.pop_front();
         }
+        let nu = self.normalised_cosines(b);
+        self.normalised.push_back(nu);
+        while self.normalised.len() > self.settings.sequence {
+            self.normalised.pop_front();
+        }
+        self.previous = Some(b.to_vec());
         if !self.dictionary.is_empty() {
             self.choose_hypothesis(&mut record);
         }
         Ok(record)
+    }
+
+    /// `ν_j = (cos(b, a_j) − μ)/(cos(b, b₋₁) − μ)` clipped to [0, 1]; all 0 without a previous
+    /// frame more similar to b than the map's mean.
+    fn normalised_cosines(&self, b: &[f64]) -> Vec<f64> {
+        let columns = if self.dictionary.is_empty() {
+            0
+        } else {
+            self.similarity.len()
+        };
+        let background = mean(&self.similarity[..columns]).unwrap_or(0.0);
+        let scale = self
+            .previous
+            .as_ref()
+            .map_or(0.0, |p| dot(p, b) - background);
+        if scale <= 0.0 {
+            return vec![0.0; columns];
+        }
+        self.similarity[..columns]
+            .iter()
+            .map(|c| ((c - background) / scale).clamp(0.0, 1.0))
+            .collect()
     }
 
     /// A cleared evidence vector, reusing the oldest history slot when it is about to retire.
@@ -399,7 +574,14 @@ impl LoopDetector {
         evidence: &mut Vec<f64>,
     ) -> Result<(), LoopError> {
         let frame = record.frame;
-        let problem = Problem::lasso(&self.dictionary, b, self.settings.lambda)
+        let lambda = match self.settings.lambda_rule {
+            LambdaRule::Absolute => self.settings.lambda,
+            LambdaRule::Relative => {
+                let top = self.similarity.iter().chain(b).map(|v| v.abs());
+                self.settings.lambda * top.fold(0.0, f64::max)
+            }
+        };
+        let problem = Problem::lasso(&self.dictionary, b, lambda)
             .map_err(|source| LoopError::BadDescriptor { frame, source })?;
         let solution = self
             .solver
@@ -411,8 +593,35 @@ impl LoopDetector {
         record.steps = solution.steps;
         record.status = solution.status;
         record.solve_seconds = solution.seconds;
-        let explained = 1.0 - record.innovation_share;
-        evidence.extend(solution.x.iter().map(|x| x.abs() * scale * explained));
+        let factor = match self.settings.evidence {
+            Evidence::Explained => scale * (1.0 - record.innovation_share),
+            Evidence::Calibrated => {
+                let eta = self
+                    .previous
+                    .as_ref()
+                    .map_or(0.0, |p| single_column_evidence(p, b, lambda));
+                if eta > 0.0 {
+                    scale * (1.0 - record.innovation_share) / eta
+                } else {
+                    0.0
+                }
+            }
+            Evidence::Coefficient => scale,
+            Evidence::Mass => {
+                let total = solution.l1_norm();
+                if total > 0.0 {
+                    1.0 / total
+                } else {
+                    0.0
+                }
+            }
+        };
+        let clip = if self.settings.evidence == Evidence::Calibrated {
+            1.0
+        } else {
+            f64::INFINITY
+        };
+        evidence.extend(solution.x.iter().map(|x| (x.abs() * factor).min(clip)));
         record.scores.coefficient = solution
             .x
             .iter()
@@ -429,25 +638,80 @@ impl LoopDetector {
         Ok(())
     }
 
-    /// Sequence score `S(i, j)` of candidate column j from the evidence history.
-    fn sequence_score(&self, j: usize) -> f64 {
-        let newest = self.history.len() - 1;
-        let k_max = self.settings.sequence;
+    /// The slopes searched by the sequence score, forward then (if enabled) backward.
+    fn slopes(&self) -> Vec<f64> {
+        let top = self.settings.max_slope;
+        let mut forward = vec![1.0];
+        if top > 1.0 {
+            // Geometric steps of at most 2^(1/4) between 1/top and top.
+            let steps = (4.0 * top.log2()).ceil() as i32;
+            forward = (-steps..=steps)
+                .map(|s| top.powf(f64::from(s) / f64::from(steps)))
+                .collect();
+        }
+        let backward = forward.iter().map(|v| -v);
+        let mut all = forward.clone();
+        if self.settings.backward {
+            all.extend(backward);
+        }
+        all
+    }
+
+    /// Sequence scores `S(i, j)` of every column j: the mean over the last K frames of the
+    /// evidence (dilated by one frame of slack) along the best line of the searched slopes.
+    fn sequence_scores(&self, columns: usize) -> Vec<f64> {
+        let k_max = self.settings.sequence as f64;
+        let dilated: Vec<Vec<f64>> = self
+            .history
+            .iter()
+            .rev()
+            .map(|evidence| {
+                (0..evidence.len())
+                    .map(|c| {
+                        let lo = c.saturating_sub(1);
+                        let hi = (c + 1).min(evidence.len() - 1);
+                        evidence[lo..=hi].iter().copied().fold(0.0, f64::max)
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut best = vec![0.0f64; columns];
+        for slope in self.slopes() {
+            for (j, out) in best.iter_mut().enumerate() {
+                let mut total = 0.0;
+                for (k, evidence) in dilated.iter().enumerate() {
+                    let c = j as f64 - slope * k as f64;
+                    let c = c.round();
+                    if c >= 0.0 {
+                        total += evidence.get(c as usize).copied().unwrap_or(0.0);
+                    }
+                }
+                *out = out.max(total / k_max);
+            }
+        }
+        best
+    }
+
+    /// The best mean over the searched slopes of `history` (newest last) along the line
+    /// through column j, with one frame of slack.
+    fn line_score(&self, history: &VecDeque<Vec<f64>>, j: usize) -> f64 {
         let mut best = 0.0f64;
-        for direction in [1i64, -1] {
+        for slope in self.slopes() {
             let mut total = 0.0;
-            for (k, evidence) in self.history.iter().rev().enumerate() {
-                let centre = j as i64 - direction * k as i64;
-                let around = (centre - 1).max(0)..=(centre + 1);
-                total += around
-                    .filter_map(|c| evidence.get(c as usize))
+            for (k, values) in history.iter().rev().enumerate() {
+                let c = (j as f64 - slope * k as f64).round();
+                if c < 0.0 {
+                    continue;
+                }
+                let c = c as usize;
+                total += values
+                    .get(c.saturating_sub(1)..(c + 2).min(values.len()))
+                    .unwrap_or(&[])
+                    .iter()
                     .copied()
                     .fold(0.0, f64::max);
-                if k == newest {
-                    break;
-                }
             }
-            best = best.max(total / k_max as f64);
+            best = best.max(total / self.settings.sequence as f64);
         }
         best
     }
@@ -455,22 +719,42 @@ impl LoopDetector {
     /// Picks the hypothesis and ranked candidates for the configured score.
     fn choose_hypothesis(&self, record: &mut LoopRecord) {
         let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
-        let candidates: Vec<usize> = (0..current.len()).filter(|&j| current[j] > 0.0).collect();
-        let sequence: Vec<f64> = candidates.iter().map(|&j| self.sequence_score(j)).collect();
-        record.scores.sequence = sequence.iter().copied().fold(0.0, f64::max);
-        let mut key = vec![0.0; self.dictionary.cols()];
-        match self.settings.score {
-            Score::Sequence => {
-                for (&j, &s) in candidates.iter().zip(&sequence) {
-                    key[j] = s;
-                }
-            }
-            Score::Coefficient | Score::Explained => {
-                for &j in &candidates {
-                    key[j] = current[j];
-                }
+        let columns = self.dictionary.cols();
+        // Only frames that the current frame itself gives evidence to are hypotheses.
+        let mut sequence = self.sequence_scores(columns);
+        for (j, s) in sequence.iter_mut().enumerate() {
+            if current.get(j).is_none_or(|&v| v <= 0.0) {
+                *s = 0.0;
             }
         }
+        let (best_seq, s1) = argmax(&sequence);
+        record.scores.sequence = s1;
+        let reach = self
+            .settings
+            .window
+            .max(self.pending.len())
+            .max(self.settings.sequence)
+            .max(2);
+        let s2 = sequence
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| j.abs_diff(best_seq) > reach)
+            .map(|(_, &s)| s)
+            .fold(0.0, f64::max);
+        record.scores.margin = if s1 > 0.0 { 1.0 - s2 / s1 } else { 0.0 };
+        let own: f64 = self
+            .history
+            .iter()
+            .map(|evidence| evidence.iter().copied().fold(0.0, f64::max))
+            .sum::<f64>()
+            / self.settings.sequence as f64;
+        record.scores.consistency = if own > 0.0 { (s1 / own).min(1.0) } else { 0.0 };
+        let key: Vec<f64> = match self.settings.score {
+            Score::Sequence | Score::Margin | Score::Consistency | Score::Normalised => sequence,
+            Score::Coefficient | Score::Explained => (0..columns)
+                .map(|j| current.get(j).copied().unwrap_or(0.0))
+                .collect(),
+        };
         let similarity = &self.similarity;
         let order = top_by(key.len(), self.settings.keep_candidates, |j| {
             (key[j], similarity[j])
@@ -479,9 +763,63 @@ impl LoopDetector {
         record.hypothesis = Some(self.first_frame + best);
         record.candidates = order.iter().map(|j| self.first_frame + j).collect();
         record.scores.cosine = similarity[best];
+        record.scores.normalised = self.line_score(&self.normalised, best);
         record.score = record.scores.get(self.settings.score);
         record.accepted = record.hypothesis.is_some() && record.score >= self.settings.tau;
     }
+}
+
+/// The `Explained` evidence `|x̂|·(1 − ‖e‖₁/‖α‖₁)` of the lasso over `[a I]` (a single unit
+/// column plus the identity): for a fixed x the innovation is `soft(b − a x, λ)`, so x minimises
+/// the convex `λ|x| + Σ_k huber_λ(b_k − a_k x)` on the segment between 0 and `aᵀb`.
+fn single_column_evidence(a: &[f64], b: &[f64], lambda: f64) -> f64 {
+    let huber = |t: f64| {
+        if t.abs() <= lambda {
+            0.5 * t * t
+        } else {
+            lambda * t.abs() - 0.5 * lambda * lambda
+        }
+    };
+    let cost =
+        |x: f64| lambda * x.abs() + a.iter().zip(b).map(|(p, q)| huber(q - p * x)).sum::<f64>();
+    let c = dot(a, b);
+    let (mut lo, mut hi) = (c.min(0.0), c.max(0.0));
+    let ratio = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..60 {
+        let (m1, m2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+        if cost(m1) <= cost(m2) {
+            hi = m2;
+        } else {
+            lo = m1;
+        }
+    }
+    let x = 0.5 * (lo + hi);
+    let soft = |t: f64| t.signum() * (t.abs() - lambda).max(0.0);
+    let e: Vec<f64> = a.iter().zip(b).map(|(p, q)| soft(q - p * x)).collect();
+    let l1 = x.abs() + e.iter().map(|v| v.abs()).sum::<f64>();
+    let l2 = (x * x + e.iter().map(|v| v * v).sum::<f64>()).sqrt();
+    if l1 == 0.0 || l2 == 0.0 {
+        return 0.0;
+    }
+    (x.abs() / l2) * (x.abs() / l1)
+}
+
+/// `aᵀb`.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The mean of `values`, `None` when empty.
+fn mean(values: &[f64]) -> Option<f64> {
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
+
+/// Index and value of the largest entry (0 and 0 when empty or all ≤ 0).
+fn argmax(values: &[f64]) -> (usize, f64) {
+    values.iter().enumerate().fold(
+        (0, 0.0),
+        |(bj, bv), (j, &v)| if v > bv { (j, v) } else { (bj, bv) },
+    )
 }
 
 /// Indices `0..len` of the `k` largest keys, best first (`len > 0`).

@@ -10,7 +10,7 @@
 //!
 //! The route visits the places in order in `revisit_loops + 1` legs; after each leg but the
 //! last it revisits a run of 4–8 already-seen places, forwards or backwards. One visit yields
-//! `frames_per_place` frames at evenly spaced positions with a random phase; a frame shows a
+//! `frames_per_place × density` frames at evenly spaced positions with a random phase; a frame shows a
 //! `width × height` window of the place's strip at an offset proportional to the position
 //! (consecutive frames overlap), shifted by a few pixels of viewpoint jitter. Each visit has
 //! its own illumination (gain, offset and a linear gradient, saturating at 0 and 1; the first
@@ -44,8 +44,12 @@ pub struct SyntheticConfig {
     pub seed: u64,
     /// Number of distinct places.
     pub places: usize,
-    /// Frames recorded per visit of a place.
+    /// Frames recorded per visit of a place at density 1.
     pub frames_per_place: usize,
+    /// Frame density (the inverse of the camera's speed): a visit records
+    /// `round(frames_per_place × density)` frames, so 2 is twice as many frames over the same
+    /// route, each closer to the last.
+    pub density: f64,
     /// Number of loops that revisit earlier places.
     pub revisit_loops: usize,
     /// Frame width in pixels.
@@ -76,6 +80,7 @@ impl Default for SyntheticConfig {
             seed: 2014,
             places: 30,
             frames_per_place: 10,
+            density: 1.0,
             revisit_loops: 3,
             width: 64,
             height: 48,
@@ -108,6 +113,9 @@ impl SyntheticConfig {
         }
         if self.frames_per_place == 0 {
             return bad("frames_per_place", "0".into(), "at least 1");
+        }
+        if !(self.density.is_finite() && self.density > 0.0 && self.density <= 16.0) {
+            return bad("density", self.density.to_string(), "in (0, 16]");
         }
         if self.width < 8 || self.height < 6 {
             let size = format!("{}x{}", self.width, self.height);
@@ -143,6 +151,18 @@ impl SyntheticConfig {
             );
         }
         Ok(())
+    }
+}
+
+impl SyntheticConfig {
+    /// Frames recorded per visit: `round(frames_per_place × density)`, at least 1.
+    pub fn frames_per_visit(&self) -> usize {
+        let f = (self.frames_per_place as f64 * self.density).round();
+        if f.is_finite() && f >= 1.0 {
+            f as usize
+        } else {
+            1
+        }
     }
 }
 
@@ -293,7 +313,7 @@ pub fn generate(config: &SyntheticConfig) -> SyntheticWorld {
         .map(|(c, &kind)| Strip::render(c, kind, &g))
         .collect();
     let route = plan_route(config, &mut rng);
-    let f = config.frames_per_place.max(1);
+    let f = config.frames_per_visit();
     let mut world = SyntheticWorld {
         frames: Vec::with_capacity(route.len() * f),
         poses: Vec::new(),

@@ -1,0 +1,210 @@
+//! The study behind the loop-closure defaults: runs the detector over a grid of settings on
+//! named sets and prints, for each, the threshold-free metrics and the operating point at τ
+//! beside the best recall reachable at precision ≥ 0.9 (the target is precision ≥ 0.85
+//! and recall ≥ 0.7 × that best recall).
+//!
+//! `cargo run --release --example loop_defaults -- SETS [key=v1,v2 ...]`, where SETS is a
+//! comma-separated list of `corridor:DESCRIPTOR` (rtabmap-corridor), `synthetic:DENSITY:DESCRIPTOR`
+//! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
+//! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`
+//! (coefficient|explained|sequence|margin), `k`, `slope`, `exclusion` (fixed|adaptive),
+//! `connect`, `tau`, `window`. Datasets are read from `$L1PLACE_DATASETS` or
+//! `../shared/datasets`.
+
+use anyhow::{bail, Context, Result};
+use clap::ValueEnum;
+use l1place::datasets::{list_images, SyntheticConfig};
+use l1place::datasets::{load_frames, Frames, GroundTruth, GroundTruthSpec, Source};
+use l1place::eval::PrPoint;
+use l1place::features::DescriptorSpec;
+use l1place::tasks::loop_closure::{
+    evaluate, Evidence, Exclusion, LambdaRule, LoopDetector, LoopSettings, Method, Score,
+};
+use std::path::PathBuf;
+use std::time::Instant;
+
+fn root() -> PathBuf {
+    std::env::var_os("L1PLACE_DATASETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("../shared/datasets"))
+}
+
+/// Ground truth of a set for a given window.
+type TruthFor = Box<dyn Fn(usize) -> Result<GroundTruth>>;
+
+/// Frames of one named set and a function giving its ground truth for a window.
+fn load(set: &str) -> Result<(Frames, TruthFor)> {
+    let (kind, rest) = set.split_once(':').context("SET is kind:...")?;
+    match kind {
+        "corridor" => {
+            let folder = root().join("rtabmap-corridor");
+            let gt = folder.join("ground_truth.bmp");
+            let source = Source::Images(list_images(&folder)?).excluding(std::slice::from_ref(&gt));
+            let spec: DescriptorSpec = rest.parse()?;
+            let frames = load_frames(
+                &source,
+                spec,
+                &SyntheticConfig::default(),
+                false,
+                &|_, _| {},
+            )?;
+            let n = frames.len();
+            let truth = move |w: usize| -> Result<GroundTruth> {
+                Ok(gt
+                    .display()
+                    .to_string()
+                    .parse::<GroundTruthSpec>()?
+                    .load_loop(n, None, w)?
+                    .outside_window(w))
+            };
+            Ok((frames, Box::new(truth)))
+        }
+        "synthetic" => {
+            let (density, desc) = rest.split_once(':').context("synthetic:DENSITY:DESC")?;
+            let config = SyntheticConfig {
+                density: density.parse()?,
+                ..SyntheticConfig::default()
+            };
+            let frames = load_frames(
+                &Source::Synthetic,
+                desc.parse()?,
+                &config,
+                false,
+                &|_, _| {},
+            )?;
+            let world = frames.world.clone().context("synthetic world")?;
+            Ok((
+                frames,
+                Box::new(move |w| Ok(world.ground_truth(w).outside_window(w))),
+            ))
+        }
+        "nordland" => {
+            let (step, desc) = rest.split_once(':').context("nordland:STEP:DESC")?;
+            let step: usize = step.parse()?;
+            let mut images = Vec::new();
+            for season in ["summer", "winter"] {
+                let all = list_images(&root().join("nordland").join(season))?;
+                images.extend(all.into_iter().step_by(step));
+            }
+            let frames = load_frames(
+                &Source::Images(images),
+                desc.parse()?,
+                &SyntheticConfig::default(),
+                false,
+                &|_, _| {},
+            )?;
+            let n = frames.len();
+            Ok((
+                frames,
+                Box::new(move |w| {
+                    Ok("aligned:2"
+                        .parse::<GroundTruthSpec>()?
+                        .load_loop(n, None, w)?
+                        .outside_window(w))
+                }),
+            ))
+        }
+        _ => bail!("unknown set kind {kind}"),
+    }
+}
+
+/// Best recall over the thresholds whose precision is at least `floor`.
+fn best_recall(pr: &[PrPoint], floor: f64) -> f64 {
+    pr.iter()
+        .filter(|p| p.precision >= floor)
+        .map(|p| p.recall)
+        .fold(0.0, f64::max)
+}
+
+fn parse_enum<T: ValueEnum>(s: &str) -> Result<T> {
+    T::from_str(s, true).map_err(|e| anyhow::anyhow!("{s}: {e}"))
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let Some(sets) = args.first() else {
+        bail!("usage: loop_defaults SETS [key=v1,v2 ...]");
+    };
+    // Every combination of the given values.
+    let mut grid: Vec<Vec<(String, String)>> = vec![Vec::new()];
+    for pair in &args[1..] {
+        let (key, values) = pair.split_once('=').context("key=v1,v2")?;
+        grid = grid
+            .into_iter()
+            .flat_map(|g| {
+                values.split(',').map(move |v| {
+                    let mut g = g.clone();
+                    g.push((key.to_string(), v.to_string()));
+                    g
+                })
+            })
+            .collect();
+    }
+    for set in sets.split(',') {
+        let (frames, truth_for) = load(set)?;
+        for combo in &grid {
+            let mut s = LoopSettings::default();
+            for (key, value) in combo {
+                match key.as_str() {
+                    "method" => s.method = parse_enum::<Method>(value)?,
+                    "lambda" => s.lambda = value.parse()?,
+                    "evidence" => s.evidence = parse_enum::<Evidence>(value)?,
+                    "rule" => s.lambda_rule = parse_enum::<LambdaRule>(value)?,
+                    "score" => s.score = parse_enum::<Score>(value)?,
+                    "k" => s.sequence = value.parse()?,
+                    "slope" => s.max_slope = value.parse()?,
+                    "exclusion" => s.exclusion = parse_enum::<Exclusion>(value)?,
+                    "connect" => s.connect = value.parse()?,
+                    "tau" => s.tau = value.parse()?,
+                    "window" => s.window = value.parse()?,
+                    _ => bail!("unknown key {key}"),
+                }
+            }
+            let truth = truth_for(s.window)?;
+            let started = Instant::now();
+            let mut detector = LoopDetector::new(s.clone(), frames.dimension)?;
+            let mut records = Vec::with_capacity(frames.len());
+            let mut excluded = 0;
+            for d in &frames.descriptors {
+                records.push(detector.process(d)?);
+                excluded = excluded.max(detector.excluded());
+            }
+            if std::env::var_os("DUMP").is_some() {
+                for r in &records {
+                    let ok = r.hypothesis.is_some_and(|h| truth.is_match(r.frame, h));
+                    let loopy = !truth.matches(r.frame.min(truth.frames - 1)).is_empty();
+                    println!(
+                        "{} {:?} gt={} ok={} seq {:.3} nu {:.3} cos {:.3} share {:.2}",
+                        r.frame,
+                        r.hypothesis,
+                        loopy as u8,
+                        ok as u8,
+                        r.scores.sequence,
+                        r.scores.normalised,
+                        r.scores.cosine,
+                        r.innovation_share
+                    );
+                }
+            }
+            let ms = started.elapsed().as_secs_f64() * 1e3 / frames.len() as f64;
+            let e = evaluate(&records, &truth, s.tau);
+            let m = &e.metrics;
+            let best = best_recall(&e.pr, 0.9);
+            let ok = m.precision >= 0.85 && m.recall >= 0.7 * best;
+            let label: Vec<String> = combo.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            println!(
+                "{set:<24} {:<60} AP {:.3} R@100P {:.3} R@1 {:.3} | τ: acc {:>4} P {:.3} R {:.3} | bestR@P.9 {:.3} {} | excl≤{excluded} {ms:.1} ms/f",
+                label.join(" "),
+                m.average_precision,
+                m.recall_at_100_precision,
+                m.recall_at_1,
+                m.detections,
+                m.precision,
+                m.recall,
+                best,
+                if ok { "OK" } else { "--" },
+            );
+        }
+    }
+    Ok(())
+}
