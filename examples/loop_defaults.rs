@@ -7,7 +7,7 @@
 //! comma-separated list of `corridor:DESCRIPTOR` (rtabmap-corridor), `synthetic:DENSITY:DESCRIPTOR`
 //! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
 //! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`
-//! (coefficient|explained|sequence|margin), `k`, `slope`, `exclusion` (fixed|adaptive),
+//! (coefficient|explained|sequence), `k`, `slope`, `exclusion` (fixed|adaptive),
 //! `connect`, `tau`, `window`. Datasets are read from `$L1PLACE_DATASETS` or
 //! `../shared/datasets`.
 
@@ -18,7 +18,7 @@ use l1place::datasets::{load_frames, Frames, GroundTruth, GroundTruthSpec, Sourc
 use l1place::eval::PrPoint;
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{
-    evaluate, Evidence, Exclusion, LambdaRule, LoopDetector, LoopSettings, Method, Score,
+    evaluate, Exclusion, LambdaRule, LoopDetector, LoopSettings, Method, Score,
 };
 use std::path::PathBuf;
 use std::time::Instant;
@@ -148,7 +148,6 @@ fn main() -> Result<()> {
                 match key.as_str() {
                     "method" => s.method = parse_enum::<Method>(value)?,
                     "lambda" => s.lambda = value.parse()?,
-                    "evidence" => s.evidence = parse_enum::<Evidence>(value)?,
                     "rule" => s.lambda_rule = parse_enum::<LambdaRule>(value)?,
                     "score" => s.score = parse_enum::<Score>(value)?,
                     "k" => s.sequence = value.parse()?,
@@ -168,23 +167,6 @@ fn main() -> Result<()> {
             for d in &frames.descriptors {
                 records.push(detector.process(d)?);
                 excluded = excluded.max(detector.excluded());
-            }
-            if std::env::var_os("DUMP").is_some() {
-                for r in &records {
-                    let ok = r.hypothesis.is_some_and(|h| truth.is_match(r.frame, h));
-                    let loopy = !truth.matches(r.frame.min(truth.frames - 1)).is_empty();
-                    println!(
-                        "{} {:?} gt={} ok={} seq {:.3} nu {:.3} cos {:.3} share {:.2}",
-                        r.frame,
-                        r.hypothesis,
-                        loopy as u8,
-                        ok as u8,
-                        r.scores.sequence,
-                        r.scores.normalised,
-                        r.scores.cosine,
-                        r.innovation_share
-                    );
-                }
             }
             let ms = started.elapsed().as_secs_f64() * 1e3 / frames.len() as f64;
             let e = evaluate(&records, &truth, s.tau);

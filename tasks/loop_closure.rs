@@ -40,17 +40,6 @@ pub enum Score {
     Explained,
     /// Evidence summed along the diagonal over the last K frames.
     Sequence,
-    /// `1 − S₂/S₁`: how far the best sequence score S₁ stands above the best one S₂ outside
-    /// the hypothesis's neighbourhood, on a scale that does not depend on the descriptor.
-    Margin,
-    /// `S₁ / S̄`: the best sequence score over the mean of each frame's own best evidence, 1 when
-    /// every frame of the sequence put its strongest evidence on the hypothesis's line.
-    Consistency,
-    /// The mean over the last K frames, along the hypothesis's line, of the normalised cosine
-    /// `ν = (cos(b, a_j) − μ)/(cos(b, b₋₁) − μ)` clipped to [0, 1] (μ: the mean cosine of b over
-    /// the map, b₋₁: the frame before): 1 when every frame is as similar to the hypothesis as
-    /// to the frame just before it (DBoW2's normalised score), whatever the descriptor.
-    Normalised,
 }
 
 /// How the lasso weight is set for each frame.
@@ -62,21 +51,6 @@ pub enum LambdaRule {
     Relative,
     /// `λ = lambda` as given.
     Absolute,
-}
-
-/// What each frame leaves as evidence for candidate j (ℓ1 method).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Evidence {
-    /// `|x̂_j|·(1 − ‖e‖₁/‖α‖₁)`.
-    Explained,
-    /// `|x̂_j| = |x_j|/‖α‖₂`.
-    Coefficient,
-    /// `|x_j|/‖α‖₁`, the share of the representation's ℓ1 mass on j.
-    Mass,
-    /// `Explained` divided by η, the `Explained` evidence the frame gives its predecessor when
-    /// that is the only column (DBoW2's normaliser), clipped to [0, 1].
-    Calibrated,
 }
 
 /// Which recent frames are kept out of the candidates.
@@ -99,12 +73,6 @@ pub struct Scores {
     pub explained: f64,
     /// `max_j S(i, j)`.
     pub sequence: f64,
-    /// `1 − S₂/S₁` at the best sequence hypothesis.
-    pub margin: f64,
-    /// `S₁ / S̄` at the best sequence hypothesis.
-    pub consistency: f64,
-    /// Normalised cosine ν along the hypothesis's line, averaged over the last K frames.
-    pub normalised: f64,
     /// Cosine similarity of b with the chosen hypothesis.
     pub cosine: f64,
 }
@@ -116,9 +84,6 @@ impl Scores {
             Score::Coefficient => self.coefficient,
             Score::Explained => self.explained,
             Score::Sequence => self.sequence,
-            Score::Margin => self.margin,
-            Score::Consistency => self.consistency,
-            Score::Normalised => self.normalised,
         }
     }
 }
@@ -170,8 +135,6 @@ pub struct LoopSettings {
     pub lambda: f64,
     /// How `lambda` is read.
     pub lambda_rule: LambdaRule,
-    /// What a frame's solution leaves as evidence for each candidate.
-    pub evidence: Evidence,
     /// Acceptance threshold τ ∈ [0, 1] on the chosen score.
     pub tau: f64,
     /// Temporal window W: frame j is a candidate for frame i only when `i − j > W` (a lower
@@ -204,12 +167,11 @@ impl Default for LoopSettings {
     fn default() -> Self {
         LoopSettings {
             method: Method::L1,
-            lambda: 0.005,
-            lambda_rule: LambdaRule::Absolute,
-            evidence: Evidence::Explained,
-            tau: 0.4,
+            lambda: 0.02,
+            lambda_rule: LambdaRule::Relative,
+            tau: 0.35,
             window: 10,
-            exclusion: Exclusion::Fixed,
+            exclusion: Exclusion::Adaptive,
             connect: 0.5,
             max_window: 300,
             score: Score::Sequence,
@@ -320,10 +282,6 @@ pub struct LoopDetector {
     similarity: Vec<f64>,
     /// Evidence `v_i(·)` of the last K frames, newest last, indexed by column.
     history: VecDeque<Vec<f64>>,
-    /// Normalised cosines ν of the last K frames, newest last, indexed by column.
-    normalised: VecDeque<Vec<f64>>,
-    /// The previous frame's unit descriptor (the normaliser of ν).
-    previous: Option<Vec<f64>>,
 }
 
 impl LoopDetector {
@@ -339,8 +297,6 @@ impl LoopDetector {
             frames: 0,
             similarity: Vec::new(),
             history: VecDeque::new(),
-            normalised: VecDeque::new(),
-            previous: None,
         })
     }
 
@@ -485,38 +441,11 @@ impl LoopDetector {
         while self.history.len() > self.settings.sequence {
             self.history.pop_front();
         }
-        let nu = self.normalised_cosines(b);
-        self.normalised.push_back(nu);
-        while self.normalised.len() > self.settings.sequence {
-            self.normalised.pop_front();
-        }
-        self.previous = Some(b.to_vec());
+
         if !self.dictionary.is_empty() {
             self.choose_hypothesis(&mut record);
         }
         Ok(record)
-    }
-
-    /// `ν_j = (cos(b, a_j) − μ)/(cos(b, b₋₁) − μ)` clipped to [0, 1]; all 0 without a previous
-    /// frame more similar to b than the map's mean.
-    fn normalised_cosines(&self, b: &[f64]) -> Vec<f64> {
-        let columns = if self.dictionary.is_empty() {
-            0
-        } else {
-            self.similarity.len()
-        };
-        let background = mean(&self.similarity[..columns]).unwrap_or(0.0);
-        let scale = self
-            .previous
-            .as_ref()
-            .map_or(0.0, |p| dot(p, b) - background);
-        if scale <= 0.0 {
-            return vec![0.0; columns];
-        }
-        self.similarity[..columns]
-            .iter()
-            .map(|c| ((c - background) / scale).clamp(0.0, 1.0))
-            .collect()
     }
 
     /// A cleared evidence vector, reusing the oldest history slot when it is about to retire.
@@ -593,35 +522,8 @@ impl LoopDetector {
         record.steps = solution.steps;
         record.status = solution.status;
         record.solve_seconds = solution.seconds;
-        let factor = match self.settings.evidence {
-            Evidence::Explained => scale * (1.0 - record.innovation_share),
-            Evidence::Calibrated => {
-                let eta = self
-                    .previous
-                    .as_ref()
-                    .map_or(0.0, |p| single_column_evidence(p, b, lambda));
-                if eta > 0.0 {
-                    scale * (1.0 - record.innovation_share) / eta
-                } else {
-                    0.0
-                }
-            }
-            Evidence::Coefficient => scale,
-            Evidence::Mass => {
-                let total = solution.l1_norm();
-                if total > 0.0 {
-                    1.0 / total
-                } else {
-                    0.0
-                }
-            }
-        };
-        let clip = if self.settings.evidence == Evidence::Calibrated {
-            1.0
-        } else {
-            f64::INFINITY
-        };
-        evidence.extend(solution.x.iter().map(|x| (x.abs() * factor).min(clip)));
+        let explained = 1.0 - record.innovation_share;
+        evidence.extend(solution.x.iter().map(|x| x.abs() * scale * explained));
         record.scores.coefficient = solution
             .x
             .iter()
@@ -692,30 +594,6 @@ impl LoopDetector {
         best
     }
 
-    /// The best mean over the searched slopes of `history` (newest last) along the line
-    /// through column j, with one frame of slack.
-    fn line_score(&self, history: &VecDeque<Vec<f64>>, j: usize) -> f64 {
-        let mut best = 0.0f64;
-        for slope in self.slopes() {
-            let mut total = 0.0;
-            for (k, values) in history.iter().rev().enumerate() {
-                let c = (j as f64 - slope * k as f64).round();
-                if c < 0.0 {
-                    continue;
-                }
-                let c = c as usize;
-                total += values
-                    .get(c.saturating_sub(1)..(c + 2).min(values.len()))
-                    .unwrap_or(&[])
-                    .iter()
-                    .copied()
-                    .fold(0.0, f64::max);
-            }
-            best = best.max(total / self.settings.sequence as f64);
-        }
-        best
-    }
-
     /// Picks the hypothesis and ranked candidates for the configured score.
     fn choose_hypothesis(&self, record: &mut LoopRecord) {
         let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
@@ -727,30 +605,9 @@ impl LoopDetector {
                 *s = 0.0;
             }
         }
-        let (best_seq, s1) = argmax(&sequence);
-        record.scores.sequence = s1;
-        let reach = self
-            .settings
-            .window
-            .max(self.pending.len())
-            .max(self.settings.sequence)
-            .max(2);
-        let s2 = sequence
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| j.abs_diff(best_seq) > reach)
-            .map(|(_, &s)| s)
-            .fold(0.0, f64::max);
-        record.scores.margin = if s1 > 0.0 { 1.0 - s2 / s1 } else { 0.0 };
-        let own: f64 = self
-            .history
-            .iter()
-            .map(|evidence| evidence.iter().copied().fold(0.0, f64::max))
-            .sum::<f64>()
-            / self.settings.sequence as f64;
-        record.scores.consistency = if own > 0.0 { (s1 / own).min(1.0) } else { 0.0 };
+        record.scores.sequence = sequence.iter().copied().fold(0.0, f64::max);
         let key: Vec<f64> = match self.settings.score {
-            Score::Sequence | Score::Margin | Score::Consistency | Score::Normalised => sequence,
+            Score::Sequence => sequence,
             Score::Coefficient | Score::Explained => (0..columns)
                 .map(|j| current.get(j).copied().unwrap_or(0.0))
                 .collect(),
@@ -763,45 +620,9 @@ impl LoopDetector {
         record.hypothesis = Some(self.first_frame + best);
         record.candidates = order.iter().map(|j| self.first_frame + j).collect();
         record.scores.cosine = similarity[best];
-        record.scores.normalised = self.line_score(&self.normalised, best);
         record.score = record.scores.get(self.settings.score);
         record.accepted = record.hypothesis.is_some() && record.score >= self.settings.tau;
     }
-}
-
-/// The `Explained` evidence `|x̂|·(1 − ‖e‖₁/‖α‖₁)` of the lasso over `[a I]` (a single unit
-/// column plus the identity): for a fixed x the innovation is `soft(b − a x, λ)`, so x minimises
-/// the convex `λ|x| + Σ_k huber_λ(b_k − a_k x)` on the segment between 0 and `aᵀb`.
-fn single_column_evidence(a: &[f64], b: &[f64], lambda: f64) -> f64 {
-    let huber = |t: f64| {
-        if t.abs() <= lambda {
-            0.5 * t * t
-        } else {
-            lambda * t.abs() - 0.5 * lambda * lambda
-        }
-    };
-    let cost =
-        |x: f64| lambda * x.abs() + a.iter().zip(b).map(|(p, q)| huber(q - p * x)).sum::<f64>();
-    let c = dot(a, b);
-    let (mut lo, mut hi) = (c.min(0.0), c.max(0.0));
-    let ratio = (5f64.sqrt() - 1.0) / 2.0;
-    for _ in 0..60 {
-        let (m1, m2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-        if cost(m1) <= cost(m2) {
-            hi = m2;
-        } else {
-            lo = m1;
-        }
-    }
-    let x = 0.5 * (lo + hi);
-    let soft = |t: f64| t.signum() * (t.abs() - lambda).max(0.0);
-    let e: Vec<f64> = a.iter().zip(b).map(|(p, q)| soft(q - p * x)).collect();
-    let l1 = x.abs() + e.iter().map(|v| v.abs()).sum::<f64>();
-    let l2 = (x * x + e.iter().map(|v| v * v).sum::<f64>()).sqrt();
-    if l1 == 0.0 || l2 == 0.0 {
-        return 0.0;
-    }
-    (x.abs() / l2) * (x.abs() / l1)
 }
 
 /// `aᵀb`.
@@ -812,14 +633,6 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// The mean of `values`, `None` when empty.
 fn mean(values: &[f64]) -> Option<f64> {
     (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
-}
-
-/// Index and value of the largest entry (0 and 0 when empty or all ≤ 0).
-fn argmax(values: &[f64]) -> (usize, f64) {
-    values.iter().enumerate().fold(
-        (0, 0.0),
-        |(bj, bv), (j, &v)| if v > bv { (j, v) } else { (bj, bv) },
-    )
 }
 
 /// Indices `0..len` of the `k` largest keys, best first (`len > 0`).

@@ -5,7 +5,9 @@
 use super::common::{self, emit, DescriptorArgs};
 use anyhow::{bail, Result};
 use clap::Args;
-use l1place::datasets::{write_csv, write_npy, FeatureMatrix, Orientation};
+use l1place::datasets::{parse_sources, write_csv, write_npy, FeatureMatrix, Orientation, Source};
+use l1place::features::image_dimensions;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// Arguments of `l1place describe`.
@@ -37,6 +39,9 @@ pub fn run(args: DescribeArgs) -> Result<()> {
             args.out.display()
         );
     }
+    for source in &args.sources {
+        warn_mixed_sizes(source, &args.exclude);
+    }
     let loaded = common::load(&args.sources, &args.exclude, &args.descriptor)?;
     let frames = &loaded.frames;
     let matrix = FeatureMatrix {
@@ -58,4 +63,34 @@ pub fn run(args: DescribeArgs) -> Result<()> {
         loaded.describe_seconds
     ));
     Ok(())
+}
+
+/// Warns (stderr) about the images of one source whose size differs from the most common
+/// size there: a ground-truth image left in the folder would otherwise become a frame.
+fn warn_mixed_sizes(source: &str, exclude: &[PathBuf]) {
+    let Ok(Source::Images(paths)) =
+        parse_sources(std::slice::from_ref(&source.to_string())).map(|s| s.excluding(exclude))
+    else {
+        return;
+    };
+    let sizes: Vec<_> = paths
+        .iter()
+        .filter_map(|p| image_dimensions(p).ok().map(|d| (p, d)))
+        .collect();
+    let mut counts = BTreeMap::new();
+    for (_, d) in &sizes {
+        *counts.entry(*d).or_insert(0usize) += 1;
+    }
+    let Some((&common, _)) = counts.iter().max_by_key(|(_, &n)| n) else {
+        return;
+    };
+    for (path, (w, h)) in sizes.iter().filter(|(_, d)| *d != common) {
+        eprintln!(
+            "warning: {} is {w}x{h} but most images of {source} are {}x{} (left in the folder by \
+             mistake? --exclude it)",
+            path.display(),
+            common.0,
+            common.1
+        );
+    }
 }

@@ -12,7 +12,8 @@ use l1place::datasets::map::{MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, LoopDetector, LoopEvaluation, LoopRecord, LoopSettings, Method, Score,
+    evaluate, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord, LoopSettings,
+    Method, Score,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -21,32 +22,43 @@ use std::time::Instant;
 /// Detector parameters shared by `loops` and `match`.
 #[derive(Debug, Clone, Args)]
 pub struct DetectorArgs {
-    /// Lasso weight λ (> 0).
+    /// Lasso weight: a fraction of λ₀ = ‖Dᵀb‖∞ in (0, 1) (--lambda-rule relative, the default,
+    /// the same sparsity for any descriptor length) or λ itself (absolute, > 0).
     #[arg(long, default_value_t = LoopSettings::default().lambda, allow_negative_numbers = true)]
     pub lambda: f64,
+    /// How --lambda is read: relative to λ₀ or absolute.
+    #[arg(long, value_enum, default_value_t = LoopSettings::default().lambda_rule)]
+    pub lambda_rule: LambdaRule,
     /// Acceptance threshold τ on the score, in [0, 1].
     #[arg(long, default_value_t = LoopSettings::default().tau, allow_negative_numbers = true)]
     pub tau: f64,
     /// Confidence measure.
     #[arg(long, value_enum, default_value_t = Score::Sequence)]
     pub score: Score,
-    /// Frames K summed by the sequence score.
+    /// Frames K summed by the sequence score; K = 1 is single-image recognition.
     #[arg(long, default_value_t = LoopSettings::default().sequence)]
     pub sequence: usize,
+    /// Largest slope (reference frames per query frame) the sequence score searches, from
+    /// 1/S to S in geometric steps; 1 searches the unit slope only.
+    #[arg(long, default_value_t = LoopSettings::default().max_slope)]
+    pub max_slope: f64,
     /// l1, nn (cosine nearest neighbour) or both.
     #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
     pub method: MethodChoice,
 }
 
 impl DetectorArgs {
-    fn settings(&self, method: Method, window: usize) -> LoopSettings {
+    fn settings(&self, method: Method, window: usize, exclusion: Exclusion) -> LoopSettings {
         LoopSettings {
             method,
             lambda: self.lambda,
+            lambda_rule: self.lambda_rule,
             tau: self.tau,
             window,
+            exclusion,
             score: self.score,
             sequence: self.sequence,
+            max_slope: self.max_slope,
             ..LoopSettings::default()
         }
     }
@@ -62,9 +74,14 @@ pub struct LoopsArgs {
     descriptor: DescriptorArgs,
     #[command(flatten)]
     detector: DetectorArgs,
-    /// Temporal window W: frame j is a candidate for frame i only when i − j > W.
+    /// Temporal window W: frame j is a candidate for frame i only when i − j > W (a lower
+    /// bound under adaptive exclusion).
     #[arg(long, default_value_t = 10)]
     window: usize,
+    /// fixed: exactly the last W frames are kept out; adaptive: also every older frame still
+    /// as similar to the present as half the way from the map's mean to the previous frame.
+    #[arg(long, value_enum, default_value_t = LoopSettings::default().exclusion)]
+    exclusion: Exclusion,
     /// Ground truth: matrix image (.bmp/.png), CSV of pairs i,j, CSV of poses (with --radius),
     /// or aligned:TOL for two traversals played one after the other.
     #[arg(long)]
@@ -114,6 +131,8 @@ pub struct MatchArgs {
 struct Parameters {
     descriptor: String,
     lambda: f64,
+    lambda_rule: LambdaRule,
+    max_slope: f64,
     tau: f64,
     window: usize,
     score: Score,
@@ -210,7 +229,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     let mut ids = map.as_ref().map(MapFile::ids).unwrap_or_default();
     let methods = args.detector.method.methods();
     for (pass, &method) in methods.iter().enumerate() {
-        let settings = args.detector.settings(method, args.window);
+        let settings = args.detector.settings(method, args.window, args.exclusion);
         let keep = pass + 1 < methods.len();
         let mut detector = match &mut map {
             Some(map) => map.detector(settings, loaded.frames.dimension, keep)?,
@@ -306,7 +325,11 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
     };
     let mut summaries = Vec::new();
     for method in args.detector.method.methods() {
-        let settings = args.detector.settings(method, 0);
+        // A reference traversal is matched forwards only.
+        let settings = LoopSettings {
+            backward: false,
+            ..args.detector.settings(method, 0, Exclusion::Fixed)
+        };
         let mut detector = LoopDetector::new(settings, reference.frames.dimension)?;
         for (k, d) in reference.frames.descriptors.iter().enumerate() {
             detector
@@ -421,6 +444,8 @@ fn parameters(
     Parameters {
         descriptor: descriptor.descriptor.to_string(),
         lambda: detector.lambda,
+        lambda_rule: detector.lambda_rule,
+        max_slope: detector.max_slope,
         tau: detector.tau,
         window,
         score: detector.score,
