@@ -4,7 +4,9 @@
 
 use l1place::datasets::{load_frames, parse_sources, GroundTruthSpec, SyntheticConfig};
 use l1place::features::DescriptorSpec;
-use l1place::tasks::loop_closure::{evaluate_with, LoopDetector, LoopSettings, Method, Score};
+use l1place::tasks::loop_closure::{
+    evaluate_with, LambdaRule, LoopDetector, LoopSettings, Method, Score,
+};
 use std::path::PathBuf;
 
 fn main() -> anyhow::Result<()> {
@@ -46,6 +48,7 @@ fn main() -> anyhow::Result<()> {
             let settings = LoopSettings {
                 method,
                 lambda: if lambda > 0.0 { lambda } else { 0.005 },
+                lambda_rule: LambdaRule::Absolute,
                 window,
                 score,
                 ..Default::default()
