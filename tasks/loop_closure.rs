@@ -1,7 +1,9 @@
 //! Online loop-closure detection (Latif et al., RSS 2014) with a sequence-aware confidence.
 //!
 //! Frame i is described by a unit vector b. The dictionary A holds every earlier frame j with
-//! `i − j > W` (the temporal window W keeps the frames just seen out). Solve the lasso (6) over
+//! `i − j > W` (the temporal window W keeps the frames just seen out; under adaptive exclusion
+//! also the older frames still connected to the present). λ is a fraction of `λ₀ = ‖Dᵀb‖∞` by
+//! default, so sparsity does not depend on the descriptor's length. Solve the lasso (6) over
 //! `D = [A I]` and normalise `α̂ = α/‖α‖₂`. Each frame leaves *evidence* `v_i(j)` for every
 //! candidate j: for the ℓ1 method `v_i(j) = |x̂_j|·(1 − ‖e‖₁/‖α‖₁)` — the coefficient, discounted
 //! by the share of b that nothing in the map explains; for the nearest-neighbour baseline
@@ -10,12 +12,13 @@
 //! * `coefficient`: the paper's `max_j |x̂_j|` (cosine for the baseline);
 //! * `explained`: `max_j v_i(j)`;
 //! * `sequence` (default): a revisit is a run of frames, so the evidence of the last K frames
-//!   is summed along the diagonal through (i, j), forwards or backwards, allowing one frame of
-//!   slack: `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ k + d)`.
+//!   is summed along the line through (i, j) of the best searched slope v (1 by default, or
+//!   1/S … S), forwards or backwards, allowing one frame of slack:
+//!   `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ round(v k) + d)`.
 //!
 //! The hypothesis is the candidate with the best score and is accepted when the score ≥ τ.
-//! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005) this lifts recall at 100 %
-//! precision from 0.25 (`coefficient`) to 0.73; see the README. The dictionary, the solver
+//! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005 absolute) this lifts recall at
+//! 100 % precision from 0.25 (`coefficient`) to 0.73; see the README for the defaults. The dictionary, the solver
 //! workspaces and the evidence history persist across frames.
 
 pub use crate::datasets::map::MapState;
