@@ -1,7 +1,9 @@
 //! Online loop-closure detection (Latif et al., RSS 2014) with a sequence-aware confidence.
 //!
 //! Frame i is described by a unit vector b. The dictionary A holds every earlier frame j with
-//! `i − j > W` (the temporal window W keeps the frames just seen out). Solve the lasso (6) over
+//! `i − j > W` (the temporal window W keeps the frames just seen out; under adaptive exclusion
+//! also the older frames still connected to the present). λ is a fraction of `λ₀ = ‖Dᵀb‖∞` by
+//! default, so sparsity does not depend on the descriptor's length. Solve the lasso (6) over
 //! `D = [A I]` and normalise `α̂ = α/‖α‖₂`. Each frame leaves *evidence* `v_i(j)` for every
 //! candidate j: for the ℓ1 method `v_i(j) = |x̂_j|·(1 − ‖e‖₁/‖α‖₁)` — the coefficient, discounted
 //! by the share of b that nothing in the map explains; for the nearest-neighbour baseline
@@ -10,12 +12,13 @@
 //! * `coefficient`: the paper's `max_j |x̂_j|` (cosine for the baseline);
 //! * `explained`: `max_j v_i(j)`;
 //! * `sequence` (default): a revisit is a run of frames, so the evidence of the last K frames
-//!   is summed along the diagonal through (i, j), forwards or backwards, allowing one frame of
-//!   slack: `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ k + d)`.
+//!   is summed along the line through (i, j) of the best searched slope v (1 by default, or
+//!   1/S … S), forwards or backwards, allowing one frame of slack:
+//!   `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ round(v k) + d)`.
 //!
 //! The hypothesis is the candidate with the best score and is accepted when the score ≥ τ.
-//! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005) this lifts recall at 100 %
-//! precision from 0.25 (`coefficient`) to 0.73; see the README. The dictionary, the solver
+//! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005 absolute) this lifts recall at
+//! 100 % precision from 0.25 (`coefficient`) to 0.73; see the README for the defaults. The dictionary, the solver
 //! workspaces and the evidence history persist across frames.
 
 pub use crate::datasets::map::MapState;
@@ -40,6 +43,28 @@ pub enum Score {
     Explained,
     /// Evidence summed along the diagonal over the last K frames.
     Sequence,
+}
+
+/// How the lasso weight is set for each frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum LambdaRule {
+    /// `λ = lambda · λ₀` with `λ₀ = ‖Dᵀb‖∞`, the smallest λ with α = 0: the same sparsity
+    /// whatever the descriptor's length.
+    Relative,
+    /// `λ = lambda` as given.
+    Absolute,
+}
+
+/// Which recent frames are kept out of the candidates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Exclusion {
+    /// Exactly the last W frames.
+    Fixed,
+    /// The last W frames and every older frame still connected to the present (see
+    /// [`LoopSettings::connect`]), up to [`LoopSettings::max_window`] frames.
+    Adaptive,
 }
 
 /// The values of every confidence measure for one frame, each at its own best candidate.
@@ -109,16 +134,32 @@ pub enum LoopError {
 pub struct LoopSettings {
     /// Method producing hypotheses.
     pub method: Method,
-    /// Lasso weight λ.
+    /// Lasso weight: relative to `λ₀ = ‖Dᵀb‖∞` or absolute, as `lambda_rule` says.
     pub lambda: f64,
+    /// How `lambda` is read.
+    pub lambda_rule: LambdaRule,
     /// Acceptance threshold τ ∈ [0, 1] on the chosen score.
     pub tau: f64,
-    /// Temporal window W: frame j is a candidate for frame i only when `i − j > W`.
+    /// Temporal window W: frame j is a candidate for frame i only when `i − j > W` (a lower
+    /// bound when `exclusion` is adaptive).
     pub window: usize,
+    /// Fixed or adaptive exclusion of the recent past.
+    pub exclusion: Exclusion,
+    /// Adaptive exclusion: an old frame p stays out while its normalised similarity to the
+    /// present, `(cos(b, p) − μ)/(cos(b, b₋₁) − μ)` with μ the mean cosine of b over the map
+    /// and b₋₁ the previous frame, is at least this.
+    pub connect: f64,
+    /// Adaptive exclusion: at most this many recent frames are kept out.
+    pub max_window: usize,
     /// Confidence measure.
     pub score: Score,
-    /// Frames K summed by the sequence score.
+    /// Frames K summed by the sequence score (K = 1: single image).
     pub sequence: usize,
+    /// Largest slope (frames of the map per frame played) searched by the sequence score;
+    /// slopes run geometrically from `1/max_slope` to `max_slope` (1 alone when 1).
+    pub max_slope: f64,
+    /// Sequence score: also search diagonals run backwards (a route driven in reverse).
+    pub backward: bool,
     /// Number of ranked candidates kept per frame (for Recall@N).
     pub keep_candidates: usize,
     /// |x̂_j| above which a coefficient is recorded for the sparsity-pattern plot.
@@ -129,11 +170,17 @@ impl Default for LoopSettings {
     fn default() -> Self {
         LoopSettings {
             method: Method::L1,
-            lambda: 0.005,
-            tau: 0.4,
+            lambda: 0.02,
+            lambda_rule: LambdaRule::Relative,
+            tau: 0.35,
             window: 10,
+            exclusion: Exclusion::Adaptive,
+            connect: 0.5,
+            max_window: 300,
             score: Score::Sequence,
             sequence: 5,
+            max_slope: 1.0,
+            backward: true,
             keep_candidates: 10,
             pattern_threshold: 0.1,
         }
@@ -154,6 +201,34 @@ impl LoopSettings {
                 name: "sequence",
                 value: "0".into(),
                 reason: "the sequence score needs at least one frame",
+            });
+        }
+        if !(self.max_slope.is_finite() && (1.0..=8.0).contains(&self.max_slope)) {
+            return Err(LoopError::InvalidSetting {
+                name: "max_slope",
+                value: self.max_slope.to_string(),
+                reason: "must be in [1, 8]",
+            });
+        }
+        if !(self.connect.is_finite() && self.connect > 0.0) {
+            return Err(LoopError::InvalidSetting {
+                name: "connect",
+                value: self.connect.to_string(),
+                reason: "must be finite and > 0",
+            });
+        }
+        if self.max_window < self.window {
+            return Err(LoopError::InvalidSetting {
+                name: "max_window",
+                value: self.max_window.to_string(),
+                reason: "must be at least the window W",
+            });
+        }
+        if self.lambda_rule == LambdaRule::Relative && self.lambda >= 1.0 {
+            return Err(LoopError::InvalidSetting {
+                name: "lambda",
+                value: self.lambda.to_string(),
+                reason: "a relative lambda must be below 1 (at λ₀ every coefficient is 0)",
             });
         }
         if !(0.0..=1.0).contains(&self.pattern_threshold) {
@@ -286,8 +361,13 @@ impl LoopDetector {
         let frame = self.frames;
         let unit = self.unit_descriptor(frame, descriptor)?;
         let record = self.query(frame, &unit)?;
+        let previous = self.pending.back().map(|p| dot(p, &unit));
+        let background = mean(&self.similarity);
         self.pending.push_back(unit);
         while self.pending.len() > self.settings.window {
+            if self.still_connected(previous, background) {
+                break;
+            }
             if let Some(oldest) = self.pending.pop_front() {
                 self.dictionary
                     .push(&oldest)
@@ -296,6 +376,32 @@ impl LoopDetector {
         }
         self.frames += 1;
         Ok(record)
+    }
+
+    /// Adaptive exclusion: whether the oldest pending frame is still connected to the newest
+    /// (normalised similarity ≥ `connect`), given the newest frame's cosine with the one before
+    /// it and its mean cosine over the map.
+    fn still_connected(&self, previous: Option<f64>, background: Option<f64>) -> bool {
+        if self.settings.exclusion == Exclusion::Fixed
+            || self.pending.len() > self.settings.max_window
+        {
+            return false;
+        }
+        let (Some(previous), Some(background), Some(oldest), Some(newest)) = (
+            previous,
+            background,
+            self.pending.front(),
+            self.pending.back(),
+        ) else {
+            return false;
+        };
+        let scale = previous - background;
+        scale > 0.0 && (dot(oldest, newest) - background) >= self.settings.connect * scale
+    }
+
+    /// Frames currently kept out of the candidates (W, or more under adaptive exclusion).
+    pub fn excluded(&self) -> usize {
+        self.pending.len()
     }
 
     /// Adds a frame straight to the dictionary (a reference map), bypassing the window.
@@ -338,6 +444,7 @@ impl LoopDetector {
         while self.history.len() > self.settings.sequence {
             self.history.pop_front();
         }
+
         if !self.dictionary.is_empty() {
             self.choose_hypothesis(&mut record);
         }
@@ -399,7 +506,14 @@ impl LoopDetector {
         evidence: &mut Vec<f64>,
     ) -> Result<(), LoopError> {
         let frame = record.frame;
-        let problem = Problem::lasso(&self.dictionary, b, self.settings.lambda)
+        let lambda = match self.settings.lambda_rule {
+            LambdaRule::Absolute => self.settings.lambda,
+            LambdaRule::Relative => {
+                let top = self.similarity.iter().chain(b).map(|v| v.abs());
+                self.settings.lambda * top.fold(0.0, f64::max)
+            }
+        };
+        let problem = Problem::lasso(&self.dictionary, b, lambda)
             .map_err(|source| LoopError::BadDescriptor { frame, source })?;
         let solution = self
             .solver
@@ -429,25 +543,56 @@ impl LoopDetector {
         Ok(())
     }
 
-    /// Sequence score `S(i, j)` of candidate column j from the evidence history.
-    fn sequence_score(&self, j: usize) -> f64 {
-        let newest = self.history.len() - 1;
-        let k_max = self.settings.sequence;
-        let mut best = 0.0f64;
-        for direction in [1i64, -1] {
-            let mut total = 0.0;
-            for (k, evidence) in self.history.iter().rev().enumerate() {
-                let centre = j as i64 - direction * k as i64;
-                let around = (centre - 1).max(0)..=(centre + 1);
-                total += around
-                    .filter_map(|c| evidence.get(c as usize))
-                    .copied()
-                    .fold(0.0, f64::max);
-                if k == newest {
-                    break;
+    /// The slopes searched by the sequence score, forward then (if enabled) backward.
+    fn slopes(&self) -> Vec<f64> {
+        let top = self.settings.max_slope;
+        let mut forward = vec![1.0];
+        if top > 1.0 {
+            // Geometric steps of at most 2^(1/4) between 1/top and top.
+            let steps = (4.0 * top.log2()).ceil() as i32;
+            forward = (-steps..=steps)
+                .map(|s| top.powf(f64::from(s) / f64::from(steps)))
+                .collect();
+        }
+        let backward = forward.iter().map(|v| -v);
+        let mut all = forward.clone();
+        if self.settings.backward {
+            all.extend(backward);
+        }
+        all
+    }
+
+    /// Sequence scores `S(i, j)` of every column j: the mean over the last K frames of the
+    /// evidence (dilated by one frame of slack) along the best line of the searched slopes.
+    fn sequence_scores(&self, columns: usize) -> Vec<f64> {
+        let k_max = self.settings.sequence as f64;
+        let dilated: Vec<Vec<f64>> = self
+            .history
+            .iter()
+            .rev()
+            .map(|evidence| {
+                (0..evidence.len())
+                    .map(|c| {
+                        let lo = c.saturating_sub(1);
+                        let hi = (c + 1).min(evidence.len() - 1);
+                        evidence[lo..=hi].iter().copied().fold(0.0, f64::max)
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut best = vec![0.0f64; columns];
+        for slope in self.slopes() {
+            for (j, out) in best.iter_mut().enumerate() {
+                let mut total = 0.0;
+                for (k, evidence) in dilated.iter().enumerate() {
+                    let c = j as f64 - slope * k as f64;
+                    let c = c.round();
+                    if c >= 0.0 {
+                        total += evidence.get(c as usize).copied().unwrap_or(0.0);
+                    }
                 }
+                *out = out.max(total / k_max);
             }
-            best = best.max(total / k_max as f64);
         }
         best
     }
@@ -455,22 +600,21 @@ impl LoopDetector {
     /// Picks the hypothesis and ranked candidates for the configured score.
     fn choose_hypothesis(&self, record: &mut LoopRecord) {
         let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
-        let candidates: Vec<usize> = (0..current.len()).filter(|&j| current[j] > 0.0).collect();
-        let sequence: Vec<f64> = candidates.iter().map(|&j| self.sequence_score(j)).collect();
-        record.scores.sequence = sequence.iter().copied().fold(0.0, f64::max);
-        let mut key = vec![0.0; self.dictionary.cols()];
-        match self.settings.score {
-            Score::Sequence => {
-                for (&j, &s) in candidates.iter().zip(&sequence) {
-                    key[j] = s;
-                }
-            }
-            Score::Coefficient | Score::Explained => {
-                for &j in &candidates {
-                    key[j] = current[j];
-                }
+        let columns = self.dictionary.cols();
+        // Only frames that the current frame itself gives evidence to are hypotheses.
+        let mut sequence = self.sequence_scores(columns);
+        for (j, s) in sequence.iter_mut().enumerate() {
+            if current.get(j).is_none_or(|&v| v <= 0.0) {
+                *s = 0.0;
             }
         }
+        record.scores.sequence = sequence.iter().copied().fold(0.0, f64::max);
+        let key: Vec<f64> = match self.settings.score {
+            Score::Sequence => sequence,
+            Score::Coefficient | Score::Explained => (0..columns)
+                .map(|j| current.get(j).copied().unwrap_or(0.0))
+                .collect(),
+        };
         let similarity = &self.similarity;
         let order = top_by(key.len(), self.settings.keep_candidates, |j| {
             (key[j], similarity[j])
@@ -482,6 +626,16 @@ impl LoopDetector {
         record.score = record.scores.get(self.settings.score);
         record.accepted = record.hypothesis.is_some() && record.score >= self.settings.tau;
     }
+}
+
+/// `aᵀb`.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The mean of `values`, `None` when empty.
+fn mean(values: &[f64]) -> Option<f64> {
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
 }
 
 /// Indices `0..len` of the `k` largest keys, best first (`len > 0`).
