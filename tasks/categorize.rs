@@ -83,8 +83,16 @@ pub enum CategorizeError {
         /// The size given.
         found: usize,
     },
-    /// A descriptor the engine rejects (NaN/∞, zero norm).
-    #[error("{what} {index}: {source}")]
+    /// A descriptor of zero norm after centring (e.g. equal to the training mean).
+    #[error("{what} {index} has zero norm after centring")]
+    ZeroNormDescriptor {
+        /// `training descriptor` or `test descriptor`.
+        what: &'static str,
+        /// Its index.
+        index: usize,
+    },
+    /// A descriptor the engine rejects (NaN/∞; the engine's reason follows in the chain).
+    #[error("{what} {index}")]
     BadDescriptor {
         /// `training descriptor` or `test descriptor`.
         what: &'static str,
@@ -223,12 +231,10 @@ impl Categorizer {
                 .enumerate()
                 .filter(|(k, _)| labels[*k] == class)
             {
-                let bad = |source| CategorizeError::BadDescriptor {
+                let d = centred(d, &mean).ok_or(CategorizeError::ZeroNormDescriptor {
                     what: "training descriptor",
                     index,
-                    source,
-                };
-                let d = centred(d, &mean).ok_or(bad(EngineError::ZeroNormColumn(index)))?;
+                })?;
                 dictionary
                     .push(&d)
                     .map_err(|source| CategorizeError::BadDescriptor {
@@ -289,7 +295,10 @@ impl Categorizer {
             source,
         };
         crate::engine::check_finite("descriptor", b).map_err(bad)?;
-        let b = centred(b, &self.mean).ok_or_else(|| bad(EngineError::ZeroNormColumn(sample)))?;
+        let b = centred(b, &self.mean).ok_or(CategorizeError::ZeroNormDescriptor {
+            what: "test descriptor",
+            index: sample,
+        })?;
         let mut record = match self.settings.method {
             Method::Nn => self.nearest(sample, &b),
             Method::L1 => self.sparse(solver, sample, &b).map_err(bad)?,
@@ -453,12 +462,13 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Index of the largest value (first on ties; NaN never wins).
+/// Index of the largest value; NaN never wins (0 when every value is NaN).
 fn argmax(values: &[f64]) -> usize {
-    let mut best = 0;
+    let mut best: Option<usize> = None;
     for (i, &v) in values.iter().enumerate() {
-        if v > values[best] {
-            best = i;
+        if !v.is_nan() && best.is_none_or(|b| v > values[b]) {
+            best = Some(i);
         }
     }
-    best
+    best.unwrap_or(0)
 }

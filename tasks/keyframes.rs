@@ -35,8 +35,14 @@ pub enum KeyframeError {
         /// Length given.
         found: usize,
     },
-    /// A descriptor with NaN/∞ or zero norm.
-    #[error("frame {frame}: {source}")]
+    /// A descriptor of zero norm (a blank or constant image, all-zero features).
+    #[error("frame {frame}: the descriptor has zero norm")]
+    ZeroNormDescriptor {
+        /// Frame index.
+        frame: usize,
+    },
+    /// A descriptor with NaN/∞ the engine rejects (the engine's reason follows in the chain).
+    #[error("frame {frame}")]
     BadDescriptor {
         /// Frame index.
         frame: usize,
@@ -159,8 +165,8 @@ impl KeyframeSelector {
         let started = Instant::now();
         let bad = |source| KeyframeError::BadDescriptor { frame, source };
         let b =
-            super::unit_descriptor(descriptor, self.dictionary.rows(), frame).map_err(|fault| {
-                match fault {
+            super::unit_descriptor(descriptor, self.dictionary.rows()).map_err(
+                |fault| match fault {
                     super::DescriptorFault::Length { expected, found } => {
                         KeyframeError::DescriptorLength {
                             frame,
@@ -169,8 +175,9 @@ impl KeyframeSelector {
                         }
                     }
                     super::DescriptorFault::Invalid(source) => bad(source),
-                }
-            })?;
+                    super::DescriptorFault::ZeroNorm => KeyframeError::ZeroNormDescriptor { frame },
+                },
+            )?;
         let keyframes_before = self.dictionary.cols();
         let (share, steps, kept) = if self.dictionary.is_empty() {
             (1.0, 0, true)

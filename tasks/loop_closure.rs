@@ -94,8 +94,14 @@ pub enum LoopError {
         /// Length given.
         found: usize,
     },
-    /// A descriptor with NaN/∞ or zero norm.
-    #[error("frame {frame}: {source}")]
+    /// A descriptor of zero norm (a blank or constant image, all-zero features).
+    #[error("frame {frame}: the descriptor has zero norm")]
+    ZeroNormDescriptor {
+        /// Frame index.
+        frame: usize,
+    },
+    /// A descriptor with NaN/∞ the engine rejects (the engine's reason follows in the chain).
+    #[error("frame {frame}")]
     BadDescriptor {
         /// Frame index.
         frame: usize,
@@ -218,7 +224,9 @@ impl LoopDetector {
         settings.validate()?;
         Ok(LoopDetector {
             settings,
-            dictionary: Dictionary::new(dimension, Normalization::Normalize),
+            // Descriptors enter already unit-norm (`unit_descriptor`) and are stored bit for bit,
+            // so a detector restored from its map holds exactly the same columns.
+            dictionary: Dictionary::new(dimension, Normalization::Require),
             first_frame: 0,
             pending: VecDeque::new(),
             solver: Homotopy::default(),
@@ -228,28 +236,43 @@ impl LoopDetector {
         })
     }
 
-    /// The map as plain data: every candidate column, the frames still inside the window and
-    /// the frame count, enough to continue after a restart ([`LoopDetector::from_state`]).
+    /// The map as plain data: every candidate column, the frames still inside the window, the
+    /// sequence score's evidence history and the frame count, enough to continue after a
+    /// restart exactly as if there had been none ([`LoopDetector::from_state`]).
     pub fn state(&self) -> MapState {
+        self.state_from(0)
+    }
+
+    /// [`LoopDetector::state`] with only the dictionary columns from `column` on: what changed
+    /// since a save that held `column` columns (for append-only saves).
+    pub fn state_from(&self, column: usize) -> MapState {
+        let n = self.dictionary.rows();
+        let start = (column * n).min(self.dictionary.as_slice().len());
         MapState {
-            dimension: self.dictionary.rows(),
+            dimension: n,
             frames: self.frames,
             first_frame: self.first_frame,
-            columns: self.dictionary.as_slice().to_vec(),
+            columns: self.dictionary.as_slice()[start..].to_vec(),
             pending: self.pending.iter().cloned().collect(),
+            history: self.history.iter().cloned().collect(),
         }
     }
 
-    /// A detector that continues from `state`. The sequence score's evidence history is not
-    /// part of the map, so the first K − 1 frames after a restart see a shorter sequence.
+    /// A detector that continues from `state`, with its evidence history (the last K entries
+    /// of it when K changed), so a split run answers as an uninterrupted one.
     pub fn from_state(settings: LoopSettings, state: MapState) -> Result<Self, LoopError> {
         let mut detector = LoopDetector::new(settings, state.dimension)?;
         let n = state.dimension.max(1);
         for (k, column) in state.columns.chunks(n).enumerate() {
-            detector
-                .dictionary
-                .push(column)
-                .map_err(|source| LoopError::BadDescriptor { frame: k, source })?;
+            let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let pushed = if (norm - 1.0).abs() <= 1e-12 || norm == 0.0 || !norm.is_finite() {
+                detector.dictionary.push(column)
+            } else {
+                // A map written elsewhere with columns not quite unit: normalise them once.
+                let unit: Vec<f64> = column.iter().map(|v| v / norm).collect();
+                detector.dictionary.push(&unit)
+            };
+            pushed.map_err(|source| LoopError::BadDescriptor { frame: k, source })?;
         }
         for (k, descriptor) in state.pending.into_iter().enumerate() {
             if descriptor.len() != state.dimension {
@@ -260,6 +283,18 @@ impl LoopDetector {
                 });
             }
             detector.pending.push_back(descriptor);
+        }
+        let columns = detector.dictionary.cols();
+        let keep = state.history.len().min(detector.settings.sequence);
+        for (k, evidence) in state.history.into_iter().rev().take(keep).rev().enumerate() {
+            if evidence.len() > columns {
+                return Err(LoopError::InvalidSetting {
+                    name: "history",
+                    value: format!("entry {k} of {} values", evidence.len()),
+                    reason: "longer than the dictionary",
+                });
+            }
+            detector.history.push_back(evidence);
         }
         detector.first_frame = state.first_frame;
         detector.frames = state.frames;
@@ -356,17 +391,14 @@ impl LoopDetector {
     }
 
     fn unit_descriptor(&self, frame: usize, descriptor: &[f64]) -> Result<Vec<f64>, LoopError> {
-        super::unit_descriptor(descriptor, self.dictionary.rows(), frame).map_err(|fault| {
-            match fault {
-                super::DescriptorFault::Length { expected, found } => LoopError::DescriptorLength {
-                    frame,
-                    expected,
-                    found,
-                },
-                super::DescriptorFault::Invalid(source) => {
-                    LoopError::BadDescriptor { frame, source }
-                }
-            }
+        super::unit_descriptor(descriptor, self.dictionary.rows()).map_err(|fault| match fault {
+            super::DescriptorFault::Length { expected, found } => LoopError::DescriptorLength {
+                frame,
+                expected,
+                found,
+            },
+            super::DescriptorFault::Invalid(source) => LoopError::BadDescriptor { frame, source },
+            super::DescriptorFault::ZeroNorm => LoopError::ZeroNormDescriptor { frame },
         })
     }
 

@@ -22,15 +22,16 @@ pub enum Method {
 pub(crate) enum DescriptorFault {
     /// It has `found` values where the map holds `expected`.
     Length { expected: usize, found: usize },
-    /// NaN/∞ entries or zero norm.
+    /// NaN/∞ entries.
     Invalid(crate::engine::EngineError),
+    /// All zeros: nothing to normalise.
+    ZeroNorm,
 }
 
-/// `d / ‖d‖₂` after checking its length, finiteness and non-zero norm (frame `frame`).
+/// `d / ‖d‖₂` after checking its length, finiteness and non-zero norm.
 pub(crate) fn unit_descriptor(
     descriptor: &[f64],
     expected: usize,
-    frame: usize,
 ) -> Result<Vec<f64>, DescriptorFault> {
     if descriptor.len() != expected {
         return Err(DescriptorFault::Length {
@@ -41,9 +42,7 @@ pub(crate) fn unit_descriptor(
     crate::engine::check_finite("descriptor", descriptor).map_err(DescriptorFault::Invalid)?;
     let norm = descriptor.iter().map(|v| v * v).sum::<f64>().sqrt();
     if norm == 0.0 {
-        return Err(DescriptorFault::Invalid(
-            crate::engine::EngineError::ZeroNormColumn(frame),
-        ));
+        return Err(DescriptorFault::ZeroNorm);
     }
     Ok(descriptor.iter().map(|v| v / norm).collect())
 }

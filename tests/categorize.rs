@@ -186,7 +186,7 @@ fn bad_settings_and_data_are_typed_errors() {
     ));
     assert!(matches!(
         model.classify(&mut Default::default(), 0, &[0.0, 0.0]),
-        Err(CategorizeError::BadDescriptor { .. })
+        Err(CategorizeError::ZeroNormDescriptor { .. } | CategorizeError::BadDescriptor { .. })
     ));
 }
 

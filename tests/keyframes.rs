@@ -125,7 +125,7 @@ fn bad_settings_are_typed_errors() {
     ));
     assert!(matches!(
         selector.process(&[0.0; 4]),
-        Err(KeyframeError::BadDescriptor { .. })
+        Err(KeyframeError::ZeroNormDescriptor { frame: 0 })
     ));
 }
 

@@ -157,7 +157,7 @@ fn invalid_settings_and_descriptors_get_typed_errors() {
     ));
     assert!(matches!(
         detector.process(&[0.0, 0.0, 0.0]),
-        Err(LoopError::BadDescriptor { .. })
+        Err(LoopError::ZeroNormDescriptor { frame: 0 })
     ));
     assert!(matches!(
         detector.process(&[f64::NAN, 0.0, 1.0]),

@@ -1,5 +1,6 @@
 //! Pieces shared by the subcommands: descriptor and output arguments, progress bars, loading
-//! frames with a bar, the run folder, and atomic JSON output.
+//! frames with a bar, the run folder, atomic JSON output, the skipped-frame list of summaries,
+//! solver-status counts and the one-line error message (each cause printed once).
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -125,13 +126,69 @@ pub fn emit(text: &str) {
     }
 }
 
-/// Skipped files as `[path, reason]` pairs for summaries.
-pub fn skipped_list(frames: &Frames) -> Vec<(String, String)> {
+/// A frame left out by `--skip-unreadable`: a frame without a decision.
+#[derive(Debug, Clone, Serialize)]
+pub struct SkippedFrame {
+    /// Which source set (`reference` or `query` for `match`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub set: Option<&'static str>,
+    /// Its position in the source as given (the index ground truth uses).
+    pub index: usize,
+    /// The file.
+    pub file: String,
+    /// Why it was skipped.
+    pub reason: String,
+}
+
+/// Skipped frames of `frames` for summaries, with their source positions.
+pub fn skipped_list(frames: &Frames, set: Option<&'static str>) -> Vec<SkippedFrame> {
     frames
         .skipped
         .iter()
-        .map(|(p, r)| (p.display().to_string(), r.clone()))
+        .zip(frames.skipped_positions())
+        .map(|((p, r), index)| SkippedFrame {
+            set,
+            index,
+            file: p.display().to_string(),
+            reason: r.clone(),
+        })
         .collect()
+}
+
+/// The snake_case name of a solver status (`solved`, `max_iterations`, `degenerate`, …).
+pub fn status_name(status: l1place::engine::Status) -> String {
+    match serde_json::to_value(status) {
+        Ok(serde_json::Value::String(name)) => name,
+        _ => format!("{status:?}"),
+    }
+}
+
+/// How many solves ended in each status.
+pub fn count_statuses(
+    statuses: impl IntoIterator<Item = l1place::engine::Status>,
+) -> std::collections::BTreeMap<String, usize> {
+    let mut counts = std::collections::BTreeMap::new();
+    for status in statuses {
+        *counts.entry(status_name(status)).or_insert(0) += 1;
+    }
+    counts
+}
+
+/// The error and its causes on one line, `a: b: c`, leaving out a cause whose text the line
+/// already ends with (a message that embeds its source would otherwise print it twice).
+pub fn error_line(error: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if text.is_empty() || line.ends_with(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
 }
 
 /// Which methods a subcommand runs.

@@ -7,7 +7,7 @@
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use l1place::datasets::map::{MapState, PlaceMap};
+use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots};
 use l1place::features::DescriptorSpec;
@@ -47,6 +47,7 @@ fn save_keyframe_map(
             first_frame: 0,
             columns: selector.keyframe_columns().to_vec(),
             pending: Vec::new(),
+            history: Vec::new(),
         },
     };
     map.save(path)
@@ -127,7 +128,7 @@ struct Summary {
     describe_seconds: f64,
     ms_per_frame: f64,
     steps_per_frame: f64,
-    skipped: Vec<(String, String)>,
+    skipped: Vec<common::SkippedFrame>,
 }
 
 /// One point of the sweep.
@@ -168,6 +169,8 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     let truth = truth(&args, &loaded)?;
     let started = Instant::now();
     let bar = common::progress_bar(loaded.frames.len(), "keyframes");
+    // The write lock is held from before the map is read until it is saved.
+    let _lock = args.map.as_deref().map(MapLock::acquire).transpose()?;
     let previous = match &args.map {
         Some(path) => PlaceMap::open(path)?,
         None => None,
@@ -225,7 +228,7 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         ms_per_frame: seconds * 1e3 / frames.max(1) as f64,
         steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64
             / frames.max(1) as f64,
-        skipped: common::skipped_list(&loaded.frames),
+        skipped: common::skipped_list(&loaded.frames, None),
     };
     let folder = args.output.folder("keyframes")?;
     write_csv(
@@ -233,7 +236,7 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         &["frame", "file", "innovation_share", "kept"],
         records.iter().map(|r| {
             vec![
-                r.frame.to_string(),
+                loaded.frames.position(r.frame).to_string(),
                 loaded.frames.names[r.frame].clone(),
                 r.innovation_share.to_string(),
                 r.kept.to_string(),
@@ -268,7 +271,7 @@ fn truth(args: &KeyframesArgs, loaded: &Loaded) -> Result<Option<GroundTruth>> {
     match &args.gt {
         Some(spec) => Ok(Some(
             spec.parse::<GroundTruthSpec>()?
-                .load_loop(loaded.frames.len(), None, 0)
+                .load_loop(loaded.frames.source_frames, None, 0)
                 .with_context(|| format!("ground truth {spec}"))?,
         )),
         None => Ok(None),
@@ -281,7 +284,11 @@ fn coverage(
     loaded: &Loaded,
     truth: Option<&GroundTruth>,
 ) -> (Option<f64>, Option<&'static str>) {
-    let kept: Vec<bool> = records.iter().map(|r| r.kept).collect();
+    // Indexed by source position: a skipped frame is a frame not kept.
+    let mut kept = vec![false; loaded.frames.source_frames.max(records.len())];
+    for r in records {
+        kept[loaded.frames.position(r.frame)] = r.kept;
+    }
     match (truth, &loaded.frames.world) {
         (Some(t), _) => (Some(ground_truth_coverage(&kept, t)), Some("ground_truth")),
         (None, Some(world)) => (Some(place_coverage(&kept, &world.place)), Some("places")),

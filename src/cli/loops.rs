@@ -1,14 +1,16 @@
 //! `l1place loops` and `l1place match`: online loop closure over a played sequence, and place
 //! recognition of queries against a fixed reference map. Both run the ℓ1 method, the cosine
 //! nearest-neighbour baseline, or both through the same pipeline, then write summary.json,
-//! detections.csv, pr.csv and the plots into the output folder.
+//! detections.csv, pr.csv and the plots into the output folder. Frames are numbered by their
+//! position in the source as given: a frame skipped as unreadable keeps its number, has no
+//! decision, and is listed in the summary, so index-based ground truth stays aligned.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
-use super::common::{MethodChoice, MethodResults};
+use super::common::{MethodChoice, MethodResults, SkippedFrame};
 use super::stream::MapFile;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use l1place::datasets::map::{MapState, PlaceMap};
+use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
@@ -133,6 +135,8 @@ struct MethodSummary {
     ms_per_frame: f64,
     solve_ms_per_frame: f64,
     steps_per_frame: f64,
+    /// How many solves ended in each status (`solved`, `max_iterations`, `degenerate`, …).
+    statuses: std::collections::BTreeMap<String, usize>,
     #[serde(skip)]
     records: Vec<LoopRecord>,
 }
@@ -145,7 +149,7 @@ struct Summary {
     frames: usize,
     parameters: Parameters,
     describe_seconds: f64,
-    skipped: Vec<(String, String)>,
+    skipped: Vec<SkippedFrame>,
     #[serde(skip_serializing_if = "Option::is_none")]
     map: Option<MapSummary>,
     #[serde(flatten)]
@@ -218,15 +222,15 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         };
         // The map follows the first pass; the second (nn of --method both) starts from the
         // same loaded map and is not saved.
-        let saving = map.as_ref().filter(|_| pass == 0);
+        let mut saving = map.as_mut().filter(|_| pass == 0);
         let mut done = 0;
         let (records, seconds) = run_frames(&loaded, method, |d| {
             let record = detector.process(d)?;
-            if let Some(map) = saving {
+            if let Some(map) = saving.as_deref_mut() {
                 ids.push(loaded.frames.names[done].clone());
                 done += 1;
                 if args.save_every.is_some_and(|n| done % n == 0) {
-                    map.save(&detector, &mut ids)?;
+                    map.save_progress(&detector, &mut ids)?;
                 }
             }
             Ok(record)
@@ -234,6 +238,11 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         if let Some(map) = saving {
             map.save(&detector, &mut ids)?;
         }
+        let records = if continued {
+            records // global map indices; no ground truth to align with
+        } else {
+            to_source(records, &loaded.frames, &loaded.frames)
+        };
         summaries.push(summarise(
             method,
             records,
@@ -248,7 +257,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         frames,
         parameters: parameters(&args.descriptor, &args.detector, args.window, &args.gt),
         describe_seconds: loaded.describe_seconds,
-        skipped: common::skipped_list(&loaded.frames),
+        skipped: common::skipped_list(&loaded.frames, None),
         map: map.as_ref().map(|m| MapSummary {
             file: m.path.clone(),
             frames_before: before,
@@ -263,7 +272,10 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     };
     if continued {
         // Records carry global frame indices: name them with the map's ids before this run's.
+        let (positions, source_frames) = Frames::contiguous(ids.len());
         loaded.frames.names = ids;
+        loaded.frames.positions = positions;
+        loaded.frames.source_frames = source_frames;
     }
     finish(
         &summary,
@@ -299,7 +311,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
     let truth = match &args.gt {
         Some(spec) => Some(
             spec.parse::<GroundTruthSpec>()?
-                .load_match(query.frames.len(), reference.frames.len())
+                .load_match(query.frames.source_frames, reference.frames.source_frames)
                 .with_context(|| format!("ground truth {spec}"))?,
         ),
         None => None,
@@ -314,6 +326,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
                 .with_context(|| reference.frames.names[k].clone())?;
         }
         let (records, seconds) = run_frames(&query, method, |d| Ok(detector.locate(d)?))?;
+        let records = to_source(records, &query.frames, &reference.frames);
         summaries.push(summarise(
             method,
             records,
@@ -329,8 +342,8 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         parameters: parameters(&args.descriptor, &args.detector, 0, &args.gt),
         describe_seconds: reference.describe_seconds + query.describe_seconds,
         skipped: [
-            common::skipped_list(&reference.frames),
-            common::skipped_list(&query.frames),
+            common::skipped_list(&reference.frames, Some("reference")),
+            common::skipped_list(&query.frames, Some("query")),
         ]
         .concat(),
         map: None,
@@ -354,12 +367,15 @@ fn reference_from_map(path: &Path, descriptor: &DescriptorArgs) -> Result<Loaded
     let n = map.state.dimension;
     let mut descriptors: Vec<Vec<f64>> = map.state.columns.chunks(n).map(<[f64]>::to_vec).collect();
     descriptors.extend(map.state.pending);
+    let (positions, source_frames) = Frames::contiguous(descriptors.len());
     Ok(Loaded {
         frames: Frames {
             spec: descriptor.descriptor,
             dimension: n,
             descriptors,
             names: map.ids,
+            positions,
+            source_frames,
             skipped: Vec::new(),
             world: None,
         },
@@ -381,10 +397,33 @@ fn save_reference_map(path: &Path, reference: &Loaded) -> Result<()> {
             first_frame: 0,
             columns: frames.descriptors.concat(),
             pending: Vec::new(),
+            history: Vec::new(),
         },
     };
+    let _lock = MapLock::acquire(path)?;
     map.save(path)
         .with_context(|| format!("cannot save map {}", path.display()))
+}
+
+/// Renumbers records from described-frame order to source positions: the record's own frame
+/// through `queries`, its hypothesis, candidates and pattern through `candidates` (the same
+/// frames for `loops`, the reference set for `match`).
+fn to_source(
+    mut records: Vec<LoopRecord>,
+    queries: &Frames,
+    candidates: &Frames,
+) -> Vec<LoopRecord> {
+    for r in &mut records {
+        r.frame = queries.position(r.frame);
+        r.hypothesis = r.hypothesis.map(|h| candidates.position(h));
+        for c in &mut r.candidates {
+            *c = candidates.position(*c);
+        }
+        for (j, _) in &mut r.pattern {
+            *j = candidates.position(*j);
+        }
+    }
+    records
 }
 
 /// Feeds every frame to `step` behind a progress bar; returns the records and the wall time.
@@ -431,7 +470,7 @@ fn parameters(
 
 /// Ground truth of a `loops` run: from --gt, or the synthetic world's own.
 fn loop_truth(args: &LoopsArgs, loaded: &Loaded) -> Result<Option<GroundTruth>> {
-    let frames = loaded.frames.len();
+    let frames = loaded.frames.source_frames;
     let truth = match (&args.gt, &loaded.frames.world) {
         (Some(spec), _) => spec
             .parse::<GroundTruthSpec>()?
@@ -459,6 +498,7 @@ fn summarise(
         ms_per_frame: seconds * 1e3 / frames,
         solve_ms_per_frame: records.iter().map(|r| r.solve_seconds).sum::<f64>() * 1e3 / frames,
         steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64 / frames,
+        statuses: common::count_statuses(records.iter().map(|r| r.status)),
         records,
     }
 }
@@ -514,10 +554,11 @@ fn finish(
                     .collect()
             })
             .unwrap_or_default();
+        let size = l1.records.iter().map(|r| r.frame + 1).max().unwrap_or(0);
         plots::plot_sparsity_pattern(
             &folder.join("sparsity.png"),
             "sparsity pattern: frames whose coefficient exceeds 0.1 of the norm of alpha",
-            l1.records.len(),
+            size,
             &dots,
             &gt_cells,
         )?;
@@ -577,8 +618,8 @@ fn write_detections(
                 r.frame.to_string(),
                 queries
                     .frames
-                    .names
-                    .get(r.frame)
+                    .at_position(r.frame)
+                    .and_then(|k| queries.frames.names.get(k))
                     .cloned()
                     .unwrap_or_default(),
                 r.hypothesis.map_or(String::new(), |h| h.to_string()),
@@ -587,6 +628,7 @@ fn write_detections(
                 correct,
                 r.innovation_share.to_string(),
                 r.steps.to_string(),
+                common::status_name(r.status),
                 r.dictionary_size.to_string(),
                 (r.solve_seconds * 1e3).to_string(),
             ]
@@ -604,6 +646,7 @@ fn write_detections(
             "correct",
             "innovation_share",
             "steps",
+            "status",
             "dictionary_size",
             "solve_ms",
         ],
@@ -644,6 +687,18 @@ fn print_human(summary: &Summary, folder: &Path) {
             }
         }
         emit(&line);
+    }
+    if !summary.skipped.is_empty() {
+        let indices: Vec<String> = summary
+            .skipped
+            .iter()
+            .map(|s| s.index.to_string())
+            .collect();
+        emit(&format!(
+            "  skipped {} unreadable frames (no decision): {}",
+            summary.skipped.len(),
+            indices.join(" ")
+        ));
     }
     if let Some(map) = &summary.map {
         emit(&format!(

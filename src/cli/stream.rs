@@ -2,7 +2,7 @@
 //! frame, `{"id": "...", "descriptor": [...]}` or `{"id": "...", "image": "path"}`; each frame
 //! gets one JSON line on stdout, flushed at once:
 //! `{"id", "frame", "hypothesis_id", "hypothesis_frame", "score", "accepted",
-//! "innovation_share", "keyframe", "solve_ms"}`, where `keyframe` is
+//! "innovation_share", "keyframe", "status", "solve_ms"}`, where `keyframe` is
 //! `innovation_share > τ_keyframe` (`--keyframe-tau`, default 0.5). A line that cannot be used
 //! gets `{"error": "...", "line": N}` (1-based, with `"id"` when it was readable) and the stream
 //! goes on; blank lines and unknown fields are ignored. With `--map FILE` the detector continues
@@ -13,6 +13,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use l1place::datasets::map::{MapAppender, MapDelta};
 use l1place::datasets::PlaceMap;
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
 use l1place::tasks::loop_closure::{
@@ -22,8 +23,8 @@ use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 
-/// A map file in use by a run: where it lives, the spec it is built with, and the state it held
-/// when the run started (if it existed).
+/// A map file in use by a run: where it lives, the spec it is built with, the state it held
+/// when the run started (if it existed), and its write lock, held until the run ends.
 pub struct MapFile {
     /// The file.
     pub path: PathBuf,
@@ -31,17 +32,20 @@ pub struct MapFile {
     pub spec: DescriptorSpec,
     /// The map as loaded, `None` when the file did not exist yet.
     pub loaded: Option<PlaceMap>,
+    /// The lock and what the file holds, for append-only saves.
+    writer: MapAppender,
 }
 
 impl MapFile {
-    /// Opens `path`: loads and verifies it when it exists and checks it was built with `spec`
-    /// (`None`: take the map's own spec, or `default` for a new map). Never writes.
+    /// Locks `path` (a second writer is refused at once), loads and verifies it when it exists
+    /// and checks it was built with `spec` (`None`: take the map's own spec, or `default` for a
+    /// new map). Never writes the map.
     pub fn open(
         path: &Path,
         spec: Option<DescriptorSpec>,
         default: DescriptorSpec,
     ) -> Result<Self> {
-        let loaded = PlaceMap::open(path)?;
+        let (writer, loaded) = MapAppender::open(path)?;
         let spec = match (&loaded, spec) {
             (Some(map), Some(spec)) => {
                 map.check_spec(&spec)
@@ -57,6 +61,7 @@ impl MapFile {
             path: path.to_path_buf(),
             spec,
             loaded,
+            writer,
         })
     }
 
@@ -105,22 +110,45 @@ impl MapFile {
                 first_frame: state.first_frame,
                 columns: std::mem::take(&mut state.columns),
                 pending: std::mem::take(&mut state.pending),
+                history: std::mem::take(&mut state.history),
             },
         };
         LoopDetector::from_state(settings, state).with_context(context)
     }
 
-    /// Saves `detector`'s state with `ids` (one per stored frame) atomically.
-    pub fn save(&self, detector: &LoopDetector, ids: &mut Vec<String>) -> Result<()> {
+    /// Saves `detector`'s state with `ids` (one per stored frame) as a whole, atomically
+    /// (the end of a run: compacts the segments of intermediate saves).
+    pub fn save(&mut self, detector: &LoopDetector, ids: &mut Vec<String>) -> Result<()> {
         let map = PlaceMap {
             spec: self.spec.to_string(),
             ids: std::mem::take(ids),
             settings_json: serde_json::to_string(detector.settings())?,
             state: detector.state(),
         };
-        let saved = map.save(&self.path);
+        let saved = self.writer.save(&map);
         *ids = map.ids;
         saved.with_context(|| format!("cannot save map {}", self.path.display()))
+    }
+
+    /// An intermediate save (`--save-every`): appends only what changed since the last save
+    /// (the first save of a new map writes it whole).
+    pub fn save_progress(&mut self, detector: &LoopDetector, ids: &mut Vec<String>) -> Result<()> {
+        if !self.writer.can_append() {
+            return self.save(detector, ids);
+        }
+        let (columns, saved_ids) = self.writer.saved();
+        let tail = detector.state_from(columns);
+        let delta = MapDelta {
+            frames: tail.frames,
+            first_frame: tail.first_frame,
+            new_columns: &tail.columns,
+            new_ids: ids.get(saved_ids..).unwrap_or_default(),
+            pending: &tail.pending,
+            history: &tail.history,
+        };
+        self.writer
+            .append(&delta)
+            .with_context(|| format!("cannot save map {}", self.path.display()))
     }
 }
 
@@ -182,6 +210,8 @@ struct Reply<'a> {
     accepted: bool,
     innovation_share: f64,
     keyframe: bool,
+    /// Solver status (`solved`, `max_iterations`, `degenerate`, …).
+    status: String,
     solve_ms: f64,
 }
 
@@ -233,7 +263,7 @@ impl Stream {
             (None, Some(path)) => match &self.extractor {
                 Some(extractor) => load_grey(&path)
                     .and_then(|image| extractor.describe(&image))
-                    .map_err(|e| fail(&id, format!("{:#}", anyhow::Error::from(e))))?,
+                    .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?,
                 None => {
                     return Err(fail(
                         &id,
@@ -263,7 +293,7 @@ impl Stream {
                 return Err(fail(&id, "empty descriptor".into()));
             }
             let detector = LoopDetector::new(self.settings.clone(), descriptor.len())
-                .map_err(|e| fail(&id, e.to_string()))?;
+                .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?;
             self.detector = Some(detector);
         }
         let detector = self
@@ -272,7 +302,7 @@ impl Stream {
             .ok_or_else(|| fail(&id, "no detector".into()))?;
         let record = detector
             .process(&descriptor)
-            .map_err(|e| fail(&id, e.to_string()))?;
+            .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?;
         self.ids.push(id.clone());
         Ok((id, record))
     }
@@ -318,6 +348,7 @@ impl Stream {
             accepted: record.accepted,
             innovation_share: record.innovation_share,
             keyframe: record.innovation_share > self.keyframe_tau,
+            status: super::common::status_name(record.status),
             solve_ms: record.solve_seconds * 1e3,
         };
         serde_json::to_string(&reply).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
@@ -412,17 +443,18 @@ pub fn run(args: StreamArgs) -> Result<()> {
         {
             break; // the reader is gone: stop, but still save what was learnt
         }
-        if let (Some(map), Some(every), Some(detector)) = (&map, args.save_every, &stream.detector)
+        if let (Some(map), Some(every), Some(detector)) =
+            (&mut map, args.save_every, &stream.detector)
         {
             if processed >= saved + every {
                 saved = processed;
-                if let Err(e) = map.save(detector, &mut stream.ids) {
+                if let Err(e) = map.save_progress(detector, &mut stream.ids) {
                     eprintln!("warning: {e:#}");
                 }
             }
         }
     }
-    if let Some(map) = &map {
+    if let Some(map) = &mut map {
         match &stream.detector {
             Some(detector) => map.save(detector, &mut stream.ids)?,
             None => eprintln!(

@@ -1,7 +1,9 @@
 //! From a [`Source`] and a descriptor spec to the descriptors a task consumes: one unit-norm
 //! vector per frame, with the frame names and, for the synthetic world, its poses, exact
 //! ground truth and place labels. Images are decoded and described in parallel; feature
-//! matrices are read as they are (`--descriptor file`), one row per frame.
+//! matrices are read as they are (`--descriptor file`), one row per frame. Each frame keeps its
+//! position in the source as given ([`Frames::positions`]): frames skipped as unreadable leave
+//! gaps, so ground truth indexed by source position stays aligned.
 
 use super::{read_matrix, DatasetError, Orientation, Source, SyntheticConfig, SyntheticWorld};
 use crate::features::{DescriptorSpec, Extractor, FeatureError};
@@ -43,7 +45,11 @@ pub struct Frames {
     pub descriptors: Vec<Vec<f64>>,
     /// A name per frame: the file path, or `synthetic:k` / `matrix:k`.
     pub names: Vec<String>,
-    /// Frames left out by `skip_unreadable`, with the reason.
+    /// Position in the source of each frame (strictly increasing; gaps are skipped frames).
+    pub positions: Vec<usize>,
+    /// Frames in the source as given, skipped ones included.
+    pub source_frames: usize,
+    /// Frames left out by `skip_unreadable`, with the reason, in source order.
     pub skipped: Vec<(PathBuf, String)>,
     /// The synthetic world, when the source was `synthetic`.
     pub world: Option<SyntheticWorld>,
@@ -58,6 +64,36 @@ impl Frames {
     /// Whether there are no frames.
     pub fn is_empty(&self) -> bool {
         self.descriptors.is_empty()
+    }
+
+    /// Frames numbered 0, 1, … with nothing skipped.
+    pub fn contiguous(count: usize) -> (Vec<usize>, usize) {
+        ((0..count).collect(), count)
+    }
+
+    /// The source position of frame `k` (its index among the described frames).
+    pub fn position(&self, k: usize) -> usize {
+        self.positions.get(k).copied().unwrap_or(k)
+    }
+
+    /// The described frame at source position `position`, if it was not skipped.
+    pub fn at_position(&self, position: usize) -> Option<usize> {
+        self.positions.binary_search(&position).ok()
+    }
+
+    /// Source positions of the skipped frames, in order (one per entry of `skipped`).
+    pub fn skipped_positions(&self) -> Vec<usize> {
+        let mut kept = self.positions.iter().peekable();
+        (0..self.source_frames)
+            .filter(|p| {
+                if kept.peek() == Some(&p) {
+                    kept.next();
+                    false
+                } else {
+                    true
+                }
+            })
+            .collect()
     }
 }
 
@@ -89,11 +125,14 @@ pub fn load_frames(
                     }
                 })?);
             }
+            let (positions, source_frames) = Frames::contiguous(matrix.cols);
             Frames {
                 spec,
                 dimension: matrix.rows,
                 names: (0..matrix.cols).map(|k| format!("matrix:{k}")).collect(),
                 descriptors,
+                positions,
+                source_frames,
                 skipped: Vec::new(),
                 world: None,
             }
@@ -112,6 +151,8 @@ pub fn load_frames(
                     .map(|p| p.display().to_string())
                     .collect(),
                 descriptors: described.descriptors,
+                positions: described.indices,
+                source_frames: total,
                 skipped: described.skipped,
                 world: None,
             }
@@ -133,11 +174,14 @@ pub fn load_frames(
                     d
                 })
                 .collect::<Result<Vec<_>, _>>()?;
+            let (positions, source_frames) = Frames::contiguous(total);
             Frames {
                 spec,
                 dimension: extractor.dim(),
                 names: (0..total).map(|k| format!("synthetic:{k}")).collect(),
                 descriptors,
+                positions,
+                source_frames,
                 skipped: Vec::new(),
                 world: Some(world),
             }

@@ -14,7 +14,20 @@
 //! | … | Σ(4 + len) | m + p frame ids (`str` each): columns first, then pending, oldest first |
 //! | … | 4 + j | the settings that produced the map (`str`, JSON of `LoopSettings`) |
 //! | … | 8·n·(m + p) | payload: the m columns (column-major), then the p pending descriptors, `f64` |
+//! | … | 8 + Σ | (version ≥ 2) evidence history: count h (`u64`), then h sparse vectors |
 //! | end − 4 | 4 | CRC-32 (IEEE) of every byte before it |
+//!
+//! A sparse vector is its length, its count of non-zeros k (`u64` each) and k pairs of index
+//! (`u64`) and value (`f64`).
+//!
+//! **Append segments.** Behind that base, [`MapAppender`] adds what changed since the last save
+//! without rewriting the file: each segment is the magic `L1PLSEG\0`, a body length (`u64`),
+//! the body — frames, first frame, new columns c, new ids k, pending p, history h (`u64` each),
+//! the k new ids, the c new columns, then the p pending descriptors and h history vectors that
+//! replace the previous ones — and a CRC-32 of the segment. A segment cut short by a crash
+//! (its stated length runs past the end of the file) was never committed and is ignored; the
+//! next writer truncates it. Anything else after the base is an error. A full save
+//! ([`PlaceMap::save`]) writes the base alone again.
 //!
 //! Reading checks, in order: the magic, the version, the stored length against the file's
 //! length ([`MapError::Truncated`] / [`MapError::TrailingData`]), the checksum over the whole
@@ -23,15 +36,20 @@
 //! ([`MapError::TooLarge`]). The payload is written with one bulk write and read with one read
 //! straight into the final `f64` buffer, so a loaded map costs its raw descriptor bytes plus
 //! the ids.
+//!
+//! **One writer per map.** [`MapLock`] is an advisory lock on a sidecar file `.NAME.lock`
+//! beside the map, holding the holder's PID; a second writer is refused at once
+//! ([`MapError::Locked`]) and a crashed holder's lock is released by the operating system.
+//! Every successful save removes the temporaries `.NAME.tmpPID` that a killed writer left.
 
 use crate::features::DescriptorSpec;
 use std::borrow::Cow;
-use std::fs::File;
-use std::io::{self, BufReader, Read, Seek, SeekFrom};
+use std::fs::{File, OpenOptions};
+use std::io::{self, BufReader, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// Everything a detector needs to continue where it stopped.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct MapState {
     /// Descriptor length n.
     pub dimension: usize,
@@ -43,12 +61,17 @@ pub struct MapState {
     pub columns: Vec<f64>,
     /// Descriptors of the frames still inside the temporal window, oldest first.
     pub pending: Vec<Vec<f64>>,
+    /// Evidence of the last frames for the sequence score, oldest first, each as long as the
+    /// dictionary was at that frame (empty for maps of format version 1).
+    pub history: Vec<Vec<f64>>,
 }
 
 /// The first eight bytes of every map file.
 pub const MAGIC: [u8; 8] = *b"L1PLMAP\0";
+/// The first eight bytes of every append segment.
+pub const SEGMENT_MAGIC: [u8; 8] = *b"L1PLSEG\0";
 /// The format version this build writes, and the newest it reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the spec: magic, version, total length.
 const PREFIX: u64 = 8 + 4 + 8;
 /// Smallest possible file: prefix, empty spec, five counts, empty settings, checksum.
@@ -57,8 +80,8 @@ const MIN_LENGTH: u64 = PREFIX + 4 + 5 * 8 + 4 + 4;
 /// Everything that can go wrong reading or writing a map; each message names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum MapError {
-    /// The operating system refused to read or write the file.
-    #[error("{}: {source}", path.display())]
+    /// The operating system refused to read or write the file (the cause follows in the chain).
+    #[error("{}", path.display())]
     Io {
         /// The map file.
         path: PathBuf,
@@ -144,6 +167,14 @@ pub enum MapError {
         map: String,
         /// The spec in use.
         given: String,
+    },
+    /// Another process holds the map's write lock.
+    #[error("{}: the map is in use by another writer{}; wait for it to finish", path.display(), holder_text(*holder))]
+    Locked {
+        /// The map file.
+        path: PathBuf,
+        /// PID of the holder, when it could be read from the lock file.
+        holder: Option<u32>,
     },
     /// The map's descriptors have another length than the ones in use.
     #[error("the map holds descriptors of {map} values, this run has {given}")]
@@ -241,12 +272,25 @@ impl PlaceMap {
         {
             return Some("a string longer than 4 GiB".into());
         }
+        let columns = self.state.columns.len() / n;
+        if let Some(k) = self.state.history.iter().position(|h| h.len() > columns) {
+            return Some(format!(
+                "history entry {k} has {} values for {columns} columns",
+                self.state.history[k].len()
+            ));
+        }
         None
     }
 
     /// Writes the map to `path` atomically (temporary file, fsync, rename): an interrupted save
-    /// leaves the previous file intact.
+    /// leaves the previous file intact. Afterwards the temporaries of killed writers of this
+    /// map are removed.
     pub fn save(&self, path: &Path) -> Result<(), MapError> {
+        self.save_base(path).map(|_| ())
+    }
+
+    /// [`PlaceMap::save`], returning the length of the file written.
+    fn save_base(&self, path: &Path) -> Result<u64, MapError> {
         if let Some(reason) = self.inconsistency() {
             return Err(MapError::Inconsistent {
                 path: path.to_path_buf(),
@@ -271,13 +315,18 @@ impl PlaceMap {
             state.columns.len() / state.dimension,
             state.pending.len(),
         ] {
-            header.extend_from_slice(&(count as u64).to_le_bytes());
+            put_u64(&mut header, count);
         }
         for id in &self.ids {
             put_str(&mut header, id);
         }
         put_str(&mut header, &self.settings_json);
-        let total = (header.len() + payload_bytes + 4) as u64;
+        let mut history = Vec::new();
+        put_u64(&mut history, state.history.len());
+        for entry in &state.history {
+            put_sparse(&mut history, entry);
+        }
+        let total = (header.len() + payload_bytes + history.len() + 4) as u64;
         header[12..20].copy_from_slice(&total.to_le_bytes());
 
         let columns = le_bytes(&state.columns);
@@ -287,17 +336,21 @@ impl PlaceMap {
         crc.update(&header);
         crc.update(&columns);
         crc.update(&pending);
+        crc.update(&history);
         let checksum = crc.finalize();
         crate::atomic::write_with(path, |w| {
             w.write_all(&header)?;
             w.write_all(&columns)?;
             w.write_all(&pending)?;
+            w.write_all(&history)?;
             w.write_all(&checksum.to_le_bytes())
         })
         .map_err(|source| MapError::Io {
             path: path.to_path_buf(),
             source,
-        })
+        })?;
+        remove_stale_temporaries(path);
+        Ok(total)
     }
 
     /// [`PlaceMap::load`] when `path` exists, `None` when it does not (a map not yet saved).
@@ -312,71 +365,149 @@ impl PlaceMap {
         }
     }
 
-    /// Reads and verifies a map. Never panics and never allocates more than the file's size,
-    /// whatever the file holds.
+    /// Reads and verifies a map with its append segments. Never panics and never allocates
+    /// more than the file's size, whatever the file holds.
     pub fn load(path: &Path) -> Result<PlaceMap, MapError> {
-        let io_err = |source| MapError::Io {
+        load_with_end(path).map(|(map, _)| map)
+    }
+}
+
+/// Loads a map and returns it with the length of its committed part (base and complete
+/// segments; a torn last segment lies beyond it).
+fn load_with_end(path: &Path) -> Result<(PlaceMap, u64), MapError> {
+    let io_err = |source| MapError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut file = File::open(path).map_err(io_err)?;
+    let found = file.metadata().map_err(io_err)?.len();
+
+    let mut prefix = [0u8; PREFIX as usize];
+    let got = read_up_to(&mut file, &mut prefix).map_err(io_err)?;
+    let magic_len = got.min(MAGIC.len());
+    if prefix[..magic_len] != MAGIC[..magic_len] {
+        return Err(MapError::BadMagic(path.to_path_buf()));
+    }
+    if (got as u64) < PREFIX {
+        return Err(MapError::Truncated {
             path: path.to_path_buf(),
-            source,
+            expected: MIN_LENGTH,
+            found,
+        });
+    }
+    let version = u32::from_le_bytes(prefix[8..12].try_into().unwrap_or_default());
+    if version == 0 {
+        return Err(MapError::UnknownVersion(path.to_path_buf()));
+    }
+    if version > FORMAT_VERSION {
+        return Err(MapError::NewerVersion {
+            path: path.to_path_buf(),
+            found: version,
+            supported: FORMAT_VERSION,
+        });
+    }
+    let expected = u64::from_le_bytes(prefix[12..20].try_into().unwrap_or_default());
+    if found < expected.max(MIN_LENGTH) {
+        return Err(MapError::Truncated {
+            path: path.to_path_buf(),
+            expected: expected.max(MIN_LENGTH),
+            found,
+        });
+    }
+    if found > expected && version < 2 {
+        return Err(MapError::TrailingData {
+            path: path.to_path_buf(),
+            expected,
+            found,
+        });
+    }
+
+    // Checksum over everything before the base's last four bytes, in fixed-size chunks.
+    file.seek(SeekFrom::Start(0)).map_err(io_err)?;
+    let body = expected - 4;
+    let mut crc = crc32fast::Hasher::new();
+    let mut chunk = vec![0u8; body.min(1 << 16) as usize];
+    let mut left = body;
+    while left > 0 {
+        let take = left.min(chunk.len() as u64) as usize;
+        file.read_exact(&mut chunk[..take]).map_err(io_err)?;
+        crc.update(&chunk[..take]);
+        left -= take as u64;
+    }
+    let mut stored = [0u8; 4];
+    file.read_exact(&mut stored).map_err(io_err)?;
+    let stored = u32::from_le_bytes(stored);
+    let computed = crc.finalize();
+    if stored != computed {
+        return Err(MapError::ChecksumMismatch {
+            path: path.to_path_buf(),
+            stored,
+            computed,
+        });
+    }
+    drop(chunk);
+
+    file.seek(SeekFrom::Start(PREFIX)).map_err(io_err)?;
+    let mut reader = Fields {
+        inner: BufReader::with_capacity(1 << 16, file),
+        left: body - PREFIX,
+        path,
+    };
+    let mut map = reader.parse(version)?;
+    let mut file = reader.inner;
+    file.seek(SeekFrom::Start(expected)).map_err(io_err)?;
+    let end = read_segments(&mut file, path, expected, found, &mut map)?;
+    if let Some(reason) = map.inconsistency() {
+        return Err(MapError::Malformed {
+            path: path.to_path_buf(),
+            reason,
+        });
+    }
+    Ok((map, end))
+}
+
+/// Applies the complete segments between `start` and `found` to `map`; returns where the
+/// committed part ends (before a torn last segment, if any).
+fn read_segments(
+    file: &mut BufReader<File>,
+    path: &Path,
+    start: u64,
+    found: u64,
+    map: &mut PlaceMap,
+) -> Result<u64, MapError> {
+    let io_err = |source| MapError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let trailing = |at: u64| MapError::TrailingData {
+        path: path.to_path_buf(),
+        expected: at,
+        found,
+    };
+    let mut at = start;
+    while at < found {
+        let left = found - at;
+        let mut head = [0u8; 16];
+        let take = left.min(16) as usize;
+        file.read_exact(&mut head[..take]).map_err(io_err)?;
+        let magic = take.min(SEGMENT_MAGIC.len());
+        if head[..magic] != SEGMENT_MAGIC[..magic] {
+            return Err(trailing(at));
+        }
+        if take < 16 {
+            return Ok(at); // torn inside the segment header
+        }
+        let length = u64::from_le_bytes(head[8..16].try_into().unwrap_or_default());
+        let Some(size) = length.checked_add(20).filter(|&size| size <= left) else {
+            return Ok(at); // torn: the segment runs past the end of the file
         };
-        let mut file = File::open(path).map_err(io_err)?;
-        let found = file.metadata().map_err(io_err)?.len();
-
-        let mut prefix = [0u8; PREFIX as usize];
-        let got = read_up_to(&mut file, &mut prefix).map_err(io_err)?;
-        let magic_len = got.min(MAGIC.len());
-        if prefix[..magic_len] != MAGIC[..magic_len] {
-            return Err(MapError::BadMagic(path.to_path_buf()));
-        }
-        if (got as u64) < PREFIX {
-            return Err(MapError::Truncated {
-                path: path.to_path_buf(),
-                expected: MIN_LENGTH,
-                found,
-            });
-        }
-        let version = u32::from_le_bytes(prefix[8..12].try_into().unwrap_or_default());
-        if version == 0 {
-            return Err(MapError::UnknownVersion(path.to_path_buf()));
-        }
-        if version > FORMAT_VERSION {
-            return Err(MapError::NewerVersion {
-                path: path.to_path_buf(),
-                found: version,
-                supported: FORMAT_VERSION,
-            });
-        }
-        let expected = u64::from_le_bytes(prefix[12..20].try_into().unwrap_or_default());
-        if found < expected.max(MIN_LENGTH) {
-            return Err(MapError::Truncated {
-                path: path.to_path_buf(),
-                expected: expected.max(MIN_LENGTH),
-                found,
-            });
-        }
-        if found > expected {
-            return Err(MapError::TrailingData {
-                path: path.to_path_buf(),
-                expected,
-                found,
-            });
-        }
-
-        // Checksum over everything before the last four bytes, in fixed-size chunks.
-        file.seek(SeekFrom::Start(0)).map_err(io_err)?;
-        let body = found - 4;
+        let mut body = vec![0u8; length as usize + 4];
+        file.read_exact(&mut body).map_err(io_err)?;
+        let (body, stored) = body.split_at(length as usize);
+        let stored = u32::from_le_bytes(stored.try_into().unwrap_or_default());
         let mut crc = crc32fast::Hasher::new();
-        let mut chunk = vec![0u8; body.min(1 << 16) as usize];
-        let mut left = body;
-        while left > 0 {
-            let take = left.min(chunk.len() as u64) as usize;
-            file.read_exact(&mut chunk[..take]).map_err(io_err)?;
-            crc.update(&chunk[..take]);
-            left -= take as u64;
-        }
-        let mut stored = [0u8; 4];
-        file.read_exact(&mut stored).map_err(io_err)?;
-        let stored = u32::from_le_bytes(stored);
+        crc.update(&head);
+        crc.update(body);
         let computed = crc.finalize();
         if stored != computed {
             return Err(MapError::ChecksumMismatch {
@@ -385,15 +516,277 @@ impl PlaceMap {
                 computed,
             });
         }
-        drop(chunk);
-
-        file.seek(SeekFrom::Start(PREFIX)).map_err(io_err)?;
-        let mut reader = Fields {
-            inner: BufReader::with_capacity(1 << 16, file),
-            left: body - PREFIX,
+        let mut fields = Fields {
+            inner: body,
+            left: length,
             path,
         };
-        reader.parse()
+        fields.apply_segment(map)?;
+        at += size;
+    }
+    Ok(at)
+}
+
+/// What changed since the last save, borrowed from the detector: the input of one append
+/// segment ([`MapAppender::append`]).
+#[derive(Debug, Clone, Copy)]
+pub struct MapDelta<'a> {
+    /// Frames processed so far.
+    pub frames: usize,
+    /// Frame index of the first dictionary column.
+    pub first_frame: usize,
+    /// Dictionary columns added since the last save, column-major.
+    pub new_columns: &'a [f64],
+    /// Ids of the frames stored since the last save.
+    pub new_ids: &'a [String],
+    /// The frames inside the temporal window now (they replace the stored ones).
+    pub pending: &'a [Vec<f64>],
+    /// The evidence history now (it replaces the stored one).
+    pub history: &'a [Vec<f64>],
+}
+
+/// A map file held by one writer: the lock, and what the file holds, so that saves can append
+/// only what changed ([`MapAppender::append`]) and a final save compacts the file
+/// ([`MapAppender::save`]).
+#[derive(Debug)]
+pub struct MapAppender {
+    path: PathBuf,
+    _lock: MapLock,
+    /// Committed length of the file, `None` before its first save.
+    end: Option<u64>,
+    /// Dictionary columns in the file.
+    columns: usize,
+    /// Frame ids in the file.
+    ids: usize,
+    /// Descriptor length of the map in the file.
+    dimension: usize,
+}
+
+impl MapAppender {
+    /// Locks `path` for writing and loads it when it exists (a torn last segment is dropped).
+    pub fn open(path: &Path) -> Result<(MapAppender, Option<PlaceMap>), MapError> {
+        let lock = MapLock::acquire(path)?;
+        let loaded = match std::fs::metadata(path) {
+            Ok(_) => Some(load_with_end(path)?),
+            Err(e) if e.kind() == io::ErrorKind::NotFound => None,
+            Err(source) => {
+                return Err(MapError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                })
+            }
+        };
+        let mut appender = MapAppender {
+            path: path.to_path_buf(),
+            _lock: lock,
+            end: None,
+            columns: 0,
+            ids: 0,
+            dimension: 0,
+        };
+        let map = loaded.map(|(map, end)| {
+            appender.end = Some(end);
+            appender.note(&map);
+            map
+        });
+        Ok((appender, map))
+    }
+
+    /// The map file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn note(&mut self, map: &PlaceMap) {
+        self.dimension = map.state.dimension;
+        self.columns = map.state.columns.len() / map.state.dimension.max(1);
+        self.ids = map.ids.len();
+    }
+
+    /// Dictionary columns and frame ids the file holds (what a delta starts after).
+    pub fn saved(&self) -> (usize, usize) {
+        (self.columns, self.ids)
+    }
+
+    /// Whether the file exists, so that [`MapAppender::append`] can add to it.
+    pub fn can_append(&self) -> bool {
+        self.end.is_some()
+    }
+
+    /// Writes the whole map atomically (compacting any segments).
+    pub fn save(&mut self, map: &PlaceMap) -> Result<(), MapError> {
+        let end = map.save_base(&self.path)?;
+        self.end = Some(end);
+        self.note(map);
+        Ok(())
+    }
+
+    /// Appends one segment with what changed and syncs it; a crash while appending leaves the
+    /// previous contents, which the next load reads.
+    pub fn append(&mut self, delta: &MapDelta<'_>) -> Result<(), MapError> {
+        let Some(end) = self.end else {
+            return Err(MapError::Inconsistent {
+                path: self.path.clone(),
+                reason: "nothing to append to: the map was never saved".into(),
+            });
+        };
+        let n = self.dimension.max(1);
+        let bad = |reason: String| MapError::Inconsistent {
+            path: self.path.clone(),
+            reason,
+        };
+        if delta.new_columns.len() % n != 0 {
+            return Err(bad(format!(
+                "{} new column values for dimension {n}",
+                delta.new_columns.len()
+            )));
+        }
+        if let Some(k) = delta.pending.iter().position(|p| p.len() != n) {
+            return Err(bad(format!("pending descriptor {k} is not of length {n}")));
+        }
+        let new_columns = delta.new_columns.len() / n;
+        let mut body = Vec::with_capacity(64 + 8 * delta.new_columns.len());
+        for count in [
+            delta.frames,
+            delta.first_frame,
+            new_columns,
+            delta.new_ids.len(),
+            delta.pending.len(),
+            delta.history.len(),
+        ] {
+            put_u64(&mut body, count);
+        }
+        for id in delta.new_ids {
+            put_str(&mut body, id);
+        }
+        body.extend_from_slice(&le_bytes(delta.new_columns));
+        for p in delta.pending {
+            body.extend_from_slice(&le_bytes(p));
+        }
+        for h in delta.history {
+            put_sparse(&mut body, h);
+        }
+        let mut segment = Vec::with_capacity(body.len() + 20);
+        segment.extend_from_slice(&SEGMENT_MAGIC);
+        put_u64(&mut segment, body.len());
+        segment.extend_from_slice(&body);
+        let checksum = crc32fast::hash(&segment);
+        segment.extend_from_slice(&checksum.to_le_bytes());
+        let io_err = |source| MapError::Io {
+            path: self.path.clone(),
+            source,
+        };
+        let mut file = OpenOptions::new()
+            .write(true)
+            .open(&self.path)
+            .map_err(io_err)?;
+        file.set_len(end).map_err(io_err)?; // drop a torn segment of an earlier writer
+        file.seek(SeekFrom::Start(end)).map_err(io_err)?;
+        file.write_all(&segment).map_err(io_err)?;
+        file.sync_data().map_err(io_err)?;
+        self.end = Some(end + segment.len() as u64);
+        self.columns += new_columns;
+        self.ids += delta.new_ids.len();
+        remove_stale_temporaries(&self.path);
+        Ok(())
+    }
+}
+
+/// An advisory write lock on a map file, held until dropped; the operating system releases it
+/// when the holder dies. The lock lives on `.NAME.lock` beside the map (the map itself is
+/// replaced by every save), which records the holder's PID.
+#[derive(Debug)]
+pub struct MapLock {
+    _file: File,
+}
+
+impl MapLock {
+    /// Takes the lock of the map at `path`, or fails at once with [`MapError::Locked`].
+    pub fn acquire(path: &Path) -> Result<MapLock, MapError> {
+        let lock_path = sidecar(path, "lock");
+        let io_err = |source| MapError::Io {
+            path: lock_path.clone(),
+            source,
+        };
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock_path)
+            .map_err(io_err)?;
+        match fs4::FileExt::try_lock(&file) {
+            Ok(()) => {}
+            Err(fs4::TryLockError::WouldBlock) => {
+                let mut text = String::new();
+                let _ = file.read_to_string(&mut text);
+                return Err(MapError::Locked {
+                    path: path.to_path_buf(),
+                    holder: text.trim().parse().ok(),
+                });
+            }
+            Err(fs4::TryLockError::Error(source)) => return Err(io_err(source)),
+        }
+        file.set_len(0).map_err(io_err)?;
+        file.seek(SeekFrom::Start(0)).map_err(io_err)?;
+        write!(file, "{}", std::process::id()).map_err(io_err)?;
+        file.flush().map_err(io_err)?;
+        Ok(MapLock { _file: file })
+    }
+
+    /// The lock file of the map at `path`.
+    pub fn lock_path(path: &Path) -> PathBuf {
+        sidecar(path, "lock")
+    }
+}
+
+/// `.NAME.suffix` beside `path`.
+fn sidecar(path: &Path, suffix: &str) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.{suffix}"))
+}
+
+fn holder_text(holder: Option<u32>) -> String {
+    holder.map_or_else(String::new, |pid| format!(" (PID {pid})"))
+}
+
+/// Removes `.NAME.tmpPID` files of `path` whose writer is no longer running.
+fn remove_stale_temporaries(path: &Path) {
+    let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return;
+    };
+    let folder = match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent,
+        _ => Path::new("."),
+    };
+    let prefix = format!(".{name}.tmp");
+    let Ok(entries) = std::fs::read_dir(folder) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(pid) = file_name
+            .to_str()
+            .and_then(|f| f.strip_prefix(&prefix))
+            .and_then(|pid| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !process_alive(pid) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// Whether process `pid` is running (Linux: `/proc/PID`; elsewhere assumed running).
+fn process_alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        Path::new("/proc").join(pid.to_string()).exists()
+    } else {
+        true
     }
 }
 
@@ -401,6 +794,21 @@ impl PlaceMap {
 fn put_str(out: &mut Vec<u8>, s: &str) {
     out.extend_from_slice(&(s.len() as u32).to_le_bytes());
     out.extend_from_slice(s.as_bytes());
+}
+
+fn put_u64(out: &mut Vec<u8>, value: usize) {
+    out.extend_from_slice(&(value as u64).to_le_bytes());
+}
+
+/// Appends a vector as its length, its non-zero count and (index, value) pairs.
+fn put_sparse(out: &mut Vec<u8>, values: &[f64]) {
+    put_u64(out, values.len());
+    let nonzero = values.iter().filter(|v| **v != 0.0).count();
+    put_u64(out, nonzero);
+    for (k, v) in values.iter().enumerate().filter(|(_, v)| **v != 0.0) {
+        put_u64(out, k);
+        out.extend_from_slice(&v.to_le_bytes());
+    }
 }
 
 /// `values` as little-endian bytes, without a copy on little-endian machines.
@@ -426,15 +834,15 @@ fn read_up_to(file: &mut File, buf: &mut [u8]) -> io::Result<usize> {
     Ok(got)
 }
 
-/// A reader of the checksummed body that knows how many bytes remain before the checksum and
-/// refuses any claim beyond them before allocating.
-struct Fields<'a> {
-    inner: BufReader<File>,
+/// A reader of a checksummed body that knows how many bytes remain and refuses any claim
+/// beyond them before allocating.
+struct Fields<'a, R> {
+    inner: R,
     left: u64,
     path: &'a Path,
 }
 
-impl Fields<'_> {
+impl<R: Read> Fields<'_, R> {
     fn too_large(&self, claimed: String) -> MapError {
         MapError::TooLarge {
             path: self.path.to_path_buf(),
@@ -492,6 +900,10 @@ impl Fields<'_> {
 
     /// `count` little-endian `f64`s, read with one read into the returned buffer.
     fn floats(&mut self, count: usize, what: &str) -> Result<Vec<f64>, MapError> {
+        let bytes = (count as u64).checked_mul(8);
+        if bytes.is_none_or(|b| b > self.left) {
+            return Err(self.too_large(format!("{count} values of {what}")));
+        }
         let mut values = vec![0.0f64; count];
         self.bytes(bytemuck::cast_slice_mut(&mut values), what)?;
         if cfg!(target_endian = "big") {
@@ -505,7 +917,65 @@ impl Fields<'_> {
         Ok(values)
     }
 
-    fn parse(&mut self) -> Result<PlaceMap, MapError> {
+    /// `count` descriptors of `dimension` values.
+    fn descriptors(
+        &mut self,
+        count: usize,
+        dimension: usize,
+        what: &str,
+    ) -> Result<Vec<Vec<f64>>, MapError> {
+        let values = count
+            .checked_mul(dimension)
+            .ok_or_else(|| self.too_large(format!("{count} {what} of {dimension} values")))?;
+        Ok(self
+            .floats(values, what)?
+            .chunks_exact(dimension)
+            .map(<[f64]>::to_vec)
+            .collect())
+    }
+
+    /// `count` sparse vectors (length, non-zeros, then index/value pairs).
+    /// Entries longer than `max_len` (the dictionary's columns) are refused before allocating.
+    fn history(&mut self, count: usize, max_len: usize) -> Result<Vec<Vec<f64>>, MapError> {
+        if (count as u64).saturating_mul(16) > self.left {
+            return Err(self.too_large(format!("{count} history entries")));
+        }
+        let mut history = Vec::with_capacity(count);
+        for k in 0..count {
+            let len = self.count("history length")?;
+            let nonzero = self.count("history non-zeros")?;
+            if nonzero > len {
+                return Err(self.malformed(format!(
+                    "history entry {k}: {nonzero} non-zeros in {len} values"
+                )));
+            }
+            if (nonzero as u64).saturating_mul(16) > self.left {
+                return Err(self.too_large(format!("{nonzero} history non-zeros")));
+            }
+            if len > max_len {
+                return Err(self.malformed(format!(
+                    "history entry {k} has {len} values for {max_len} columns"
+                )));
+            }
+            let mut entry = vec![0.0; len];
+            let mut last = None;
+            for _ in 0..nonzero {
+                let index = self.count("history index")?;
+                let value = f64::from_le_bytes(self.u64("history value")?.to_le_bytes());
+                if index >= len || last.is_some_and(|l| index <= l) || !value.is_finite() {
+                    return Err(
+                        self.malformed(format!("history entry {k}: bad entry {index} = {value}"))
+                    );
+                }
+                last = Some(index);
+                entry[index] = value;
+            }
+            history.push(entry);
+        }
+        Ok(history)
+    }
+
+    fn parse(&mut self, version: u32) -> Result<PlaceMap, MapError> {
         let spec = self.string("descriptor spec")?;
         let dimension = self.count("dimension")?;
         let frames = self.count("frames")?;
@@ -537,11 +1007,13 @@ impl Fields<'_> {
         }
         let settings_json = self.string("settings")?;
         let columns = self.floats(columns * dimension, "columns")?;
-        let pending_list: Vec<Vec<f64>> = self
-            .floats(pending * dimension, "pending descriptors")?
-            .chunks_exact(dimension)
-            .map(<[f64]>::to_vec)
-            .collect();
+        let pending_list = self.descriptors(pending, dimension, "pending descriptors")?;
+        let history = if version >= 2 {
+            let count = self.count("history entries")?;
+            self.history(count, columns.len() / dimension)?
+        } else {
+            Vec::new()
+        };
         if self.left != 0 {
             return Err(self.malformed(format!(
                 "{} unexplained bytes before the checksum",
@@ -558,7 +1030,43 @@ impl Fields<'_> {
                 first_frame,
                 columns,
                 pending: pending_list,
+                history,
             },
         })
+    }
+
+    /// Applies one segment body to `map`.
+    fn apply_segment(&mut self, map: &mut PlaceMap) -> Result<(), MapError> {
+        let frames = self.count("frames")?;
+        let first_frame = self.count("first frame")?;
+        let columns = self.count("new columns")?;
+        let ids = self.count("new ids")?;
+        let pending = self.count("pending")?;
+        let history = self.count("history entries")?;
+        if (ids as u64).saturating_mul(4) > self.left {
+            return Err(self.too_large(format!("{ids} new ids")));
+        }
+        let n = map.state.dimension;
+        let mut new_ids = Vec::with_capacity(ids);
+        for _ in 0..ids {
+            new_ids.push(self.string("frame id")?);
+        }
+        let values = columns
+            .checked_mul(n)
+            .ok_or_else(|| self.too_large(format!("{columns} new columns")))?;
+        let new_columns = self.floats(values, "new columns")?;
+        let pending = self.descriptors(pending, n, "pending descriptors")?;
+        let max_len = (map.state.columns.len() + new_columns.len()) / n;
+        let history = self.history(history, max_len)?;
+        if self.left != 0 {
+            return Err(self.malformed(format!("{} unexplained bytes in a segment", self.left)));
+        }
+        map.ids.extend(new_ids);
+        map.state.columns.extend_from_slice(&new_columns);
+        map.state.frames = frames;
+        map.state.first_frame = first_frame;
+        map.state.pending = pending;
+        map.state.history = history;
+        Ok(())
     }
 }

@@ -20,7 +20,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
     /// Writing an output file failed.
-    #[error("cannot write {}: {source}", path.display())]
+    #[error("cannot write {}", path.display())]
     Io {
         /// The file being written.
         path: PathBuf,
@@ -28,9 +28,14 @@ pub enum EvalError {
         #[source]
         source: std::io::Error,
     },
-    /// The plotting library reported an error.
-    #[error("plotting failed: {0}")]
-    Plot(String),
+    /// The plotting library reported an error while drawing a file.
+    #[error("cannot plot {}: {reason}", path.display())]
+    Plot {
+        /// The plot being drawn.
+        path: PathBuf,
+        /// What the plotting library said.
+        reason: String,
+    },
     /// An input that must not be empty was empty (names what).
     #[error("nothing to evaluate: {0} is empty")]
     Empty(&'static str),

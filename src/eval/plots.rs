@@ -44,15 +44,16 @@ type Root<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
 
 /// Registers the embedded font with plotters, once per process.
-fn ensure_font() -> Result<()> {
+fn ensure_font(path: &Path) -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok());
     if ok {
         Ok(())
     } else {
-        Err(EvalError::Plot(
-            "the embedded font could not be loaded".into(),
-        ))
+        Err(EvalError::Plot {
+            path: path.to_path_buf(),
+            reason: "the embedded font could not be loaded".into(),
+        })
     }
 }
 
@@ -61,7 +62,11 @@ fn render<F>(path: &Path, draw: F) -> Result<()>
 where
     F: FnOnce(&Root<'_>) -> DrawResult,
 {
-    ensure_font()?;
+    ensure_font(path)?;
+    let plot_error = |e: String| EvalError::Plot {
+        path: path.to_path_buf(),
+        reason: e,
+    };
     let (w, h) = PLOT_SIZE;
     let mut buffer = vec![255u8; w as usize * h as usize * 3];
     {
@@ -71,12 +76,12 @@ where
             .map_err(Into::into)
             .and_then(|()| draw(&root))
             .and_then(|()| root.present().map_err(Into::into));
-        drawn.map_err(|e| EvalError::Plot(e.to_string()))?;
+        drawn.map_err(|e| plot_error(e.to_string()))?;
     }
     let mut png = Vec::new();
     PngEncoder::new(&mut png)
         .write_image(&buffer, w, h, ExtendedColorType::Rgb8)
-        .map_err(|e| EvalError::Plot(e.to_string()))?;
+        .map_err(|e| plot_error(e.to_string()))?;
     crate::atomic::write(path, &png).map_err(io_error(path))
 }
 
