@@ -1,7 +1,8 @@
 //! Hostile input. Readers fed seeded random garbage and mutated valid files answer with a typed
 //! error, never a panic; the engine on numerically nasty problems (near-duplicate columns,
 //! wildly scaled columns, b almost orthogonal to everything, λ just below λ₀) returns a finite
-//! solution with its certificate, or says `Degenerate`.
+//! solution with its certificate, or says `Degenerate` — for at most a bounded share of the
+//! problems, and still with a finite result.
 
 mod common;
 
@@ -72,7 +73,13 @@ fn ground_truth_and_image_readers_never_panic_on_garbage() {
     });
 }
 
-fn assert_certified_or_degenerate(dictionary: &Dictionary, b: &[f64], lambda: f64, what: &str) {
+/// Solves and checks the result; returns whether it was `Degenerate`.
+fn assert_certified_or_degenerate(
+    dictionary: &Dictionary,
+    b: &[f64],
+    lambda: f64,
+    what: &str,
+) -> bool {
     let problem = Problem::lasso(dictionary, b, lambda).unwrap();
     let solution = Homotopy::default().solve(&problem).unwrap();
     assert!(
@@ -86,14 +93,17 @@ fn assert_certified_or_degenerate(dictionary: &Dictionary, b: &[f64], lambda: f6
             "{what}: Solved but KKT {}",
             solution.kkt_violation
         ),
-        Status::Degenerate => {}
+        Status::Degenerate => return true,
         other => panic!("{what}: status {other:?}"),
     }
+    false
 }
 
 #[test]
 fn engine_survives_numerically_hostile_problems() {
     let mut gen = Problems::new(1234);
+    let mut degenerate = 0;
+    let mut solves = 0;
     for case in 0..40 {
         let n = gen.int(4, 64);
         let m = gen.int(2, 300);
@@ -125,18 +135,18 @@ fn engine_survives_numerically_hostile_problems() {
             .iter()
             .chain(&b)
             .fold(0.0f64, |acc, v| acc.max(v.abs()));
-        assert_certified_or_degenerate(
+        degenerate += usize::from(assert_certified_or_degenerate(
             &dictionary,
             &b,
             lambda0 * (1.0 - 1e-12),
             &format!("case {case}: λ just below λ₀"),
-        );
-        assert_certified_or_degenerate(
+        ));
+        degenerate += usize::from(assert_certified_or_degenerate(
             &dictionary,
             &b,
             0.01,
             &format!("case {case}: near duplicates"),
-        );
+        ));
         // b almost orthogonal to every column: project the columns out of a random vector.
         let mut orthogonal = gen.unit(n);
         for j in 0..cols.min(n / 2) {
@@ -145,11 +155,18 @@ fn engine_survives_numerically_hostile_problems() {
             orthogonal.iter_mut().zip(a).for_each(|(o, x)| *o -= p * x);
         }
         normalize(&mut orthogonal);
-        assert_certified_or_degenerate(
+        degenerate += usize::from(assert_certified_or_degenerate(
             &dictionary,
             &orthogonal,
             0.05,
             &format!("case {case}: orthogonal b"),
-        );
+        ));
+        solves += 3;
     }
+    eprintln!("hostile problems: {degenerate} of {solves} solves Degenerate");
+    // Degenerate is an honest answer for near-duplicate atoms, not a free pass: bounded.
+    assert!(
+        degenerate * 4 <= solves,
+        "{degenerate} of {solves} hostile solves were Degenerate (at most a quarter allowed)"
+    );
 }

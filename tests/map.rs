@@ -1034,3 +1034,91 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
         .unwrap();
     assert_eq!(std::fs::read(&path).unwrap(), full);
 }
+
+/// Rows (frame, hypothesis, score, accepted, status) of a detections.csv.
+fn detection_rows(path: &Path) -> Vec<(usize, String, f64, String, String)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (frame, hypothesis, score, accepted, status) = (
+        at("frame"),
+        at("hypothesis"),
+        at("score"),
+        at("accepted"),
+        at("status"),
+    );
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (
+                f[frame].parse().unwrap(),
+                f[hypothesis].to_string(),
+                f[score].parse().unwrap(),
+                f[accepted].to_string(),
+                f[status].to_string(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn split_loops_runs_answer_exactly_as_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let route = walk(31, 70, 24);
+    let frames: Vec<Vec<f64>> = route.iter().chain(&route[10..50]).cloned().collect();
+    let loops = |frames: &[Vec<f64>], map: &Path, out: &str, save_every: Option<&str>| {
+        let source = d.join(format!("{out}.npy"));
+        write_frames(&source, frames);
+        let mut cmd = l1place();
+        cmd.arg("loops")
+            .arg(&source)
+            .args(["--descriptor", "file", "--window", "4", "--map"])
+            .arg(map)
+            .arg("--out")
+            .arg(d.join(out));
+        if let Some(n) = save_every {
+            cmd.args(["--save-every", n]);
+        }
+        run_ok(&mut cmd);
+        detection_rows(&d.join(out).join("detections.csv"))
+    };
+    let whole = loops(&frames, &d.join("whole.map"), "whole", None);
+    assert!(
+        whole.iter().filter(|r| r.3 == "true").count() > 5,
+        "too few accepted loops to compare"
+    );
+    for splits in [vec![6], vec![33, 71], vec![6, 7, 80, 109]] {
+        let map = d.join(format!("split{}.map", splits.len()));
+        let mut rows = Vec::new();
+        let mut start = 0;
+        for (k, &end) in splits.iter().chain([frames.len()].iter()).enumerate() {
+            let every = (k % 2 == 1).then_some("3");
+            rows.extend(loops(
+                &frames[start..end],
+                &map,
+                &format!("s{}-{k}", splits.len()),
+                every,
+            ));
+            start = end;
+        }
+        assert_eq!(rows.len(), whole.len());
+        for (a, b) in rows.iter().zip(&whole) {
+            assert_eq!(
+                (a.0, &a.1, &a.3, &a.4),
+                (b.0, &b.1, &b.3, &b.4),
+                "split at {splits:?}"
+            );
+            assert!(
+                (a.2 - b.2).abs() <= 1e-12,
+                "split at {splits:?}: {a:?} vs {b:?}"
+            );
+        }
+        let (split_map, whole_map) = (
+            PlaceMap::load(&map).unwrap(),
+            PlaceMap::load(&d.join("whole.map")).unwrap(),
+        );
+        assert_eq!(split_map.state, whole_map.state, "split at {splits:?}");
+    }
+}

@@ -221,3 +221,118 @@ fn save_every_keeps_the_map_current_while_the_stream_runs() {
     child.wait().unwrap();
     assert_eq!(PlaceMap::load(&map).unwrap().state.frames, 4);
 }
+
+/// Feeds `lines` from a writer thread (so a long input cannot fill both pipes) and returns the
+/// stdout lines as JSON.
+fn run_threaded(args: &[&str], map: Option<&Path>, lines: Vec<String>) -> Vec<Value> {
+    let mut child = spawn(args, map);
+    let mut stdin = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || {
+        for line in lines {
+            writeln!(stdin, "{line}").unwrap();
+        }
+    });
+    let stdout = child.stdout.take().unwrap();
+    let replies: Vec<Value> = BufReader::new(stdout)
+        .lines()
+        .map(|l| {
+            let l = l.unwrap();
+            serde_json::from_str(&l).unwrap_or_else(|e| panic!("not JSON: {l}: {e}"))
+        })
+        .collect();
+    writer.join().unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "stream failed: {stderr}");
+    replies
+}
+
+/// A route of 40 frames, then a revisit of frames 5..35: the sequence score has loops to find.
+fn route_with_revisit(n: usize) -> Vec<Vec<f64>> {
+    (0..40)
+        .chain(5..35)
+        .map(|k| descriptor(1000 + k, n))
+        .collect()
+}
+
+#[test]
+fn split_streams_answer_exactly_as_one_stream() {
+    let frames = route_with_revisit(8);
+    let lines: Vec<String> = frames
+        .iter()
+        .enumerate()
+        .map(|(k, d)| frame(&format!("f{k}"), d))
+        .collect();
+    let args = ["--descriptor", "file", "--window", "3", "--save-every", "4"];
+    let dir = tempfile::tempdir().unwrap();
+    let whole_map = dir.path().join("whole.map");
+    let whole = run_threaded(&args, Some(&whole_map), lines.clone());
+    assert_eq!(whole.len(), frames.len());
+    let accepted = whole.iter().filter(|r| r["accepted"] == true).count();
+    assert!(
+        accepted > 0,
+        "the revisit was never accepted: nothing to compare"
+    );
+    for splits in [vec![1, 45], vec![9, 38, 41, 60]] {
+        let map = dir.path().join(format!("split-{}.map", splits.len()));
+        let mut replies = Vec::new();
+        let mut start = 0;
+        for &end in splits.iter().chain([lines.len()].iter()) {
+            replies.extend(run_threaded(&args, Some(&map), lines[start..end].to_vec()));
+            start = end;
+        }
+        assert_eq!(replies.len(), whole.len());
+        for (a, b) in replies.iter().zip(&whole) {
+            for field in [
+                "id",
+                "frame",
+                "hypothesis_id",
+                "hypothesis_frame",
+                "accepted",
+                "keyframe",
+                "status",
+            ] {
+                assert_eq!(a[field], b[field], "split at {splits:?}: {field} of {b}");
+            }
+            let (x, y) = (a["score"].as_f64().unwrap(), b["score"].as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-12,
+                "split at {splits:?}: score {x} vs {y} at {b}"
+            );
+        }
+        assert_eq!(
+            PlaceMap::load(&map).unwrap(),
+            PlaceMap::load(&whole_map).unwrap(),
+            "split at {splits:?}: the maps differ"
+        );
+    }
+}
+
+/// A shorter version of the soak (`examples/stream_soak.rs` runs 100,000 lines): 3,000 lines,
+/// 1 % malformed, one answer per line in order, errors exactly on the malformed lines.
+#[test]
+fn a_long_stream_with_malformed_lines_answers_every_line_in_order() {
+    let total = 3000;
+    let lines: Vec<String> = (0..total)
+        .map(|k| {
+            if k % 100 == 37 {
+                format!("{{\"id\": \"bad{k}\", \"descriptor\": [1, 2,")
+            } else {
+                frame(&format!("f{k}"), &descriptor(k as u64, 8))
+            }
+        })
+        .collect();
+    let replies = run_threaded(&["--descriptor", "file", "--method", "nn"], None, lines);
+    assert_eq!(replies.len(), total, "one answer per line");
+    let mut frame_index = 0;
+    for (k, reply) in replies.iter().enumerate() {
+        if k % 100 == 37 {
+            assert_eq!(reply["line"], k + 1, "{reply}");
+            assert!(reply["error"].as_str().unwrap().contains("malformed JSON"));
+        } else {
+            assert_eq!(reply["id"], format!("f{k}"), "answers in input order");
+            assert_eq!(reply["frame"], frame_index);
+            frame_index += 1;
+        }
+    }
+}

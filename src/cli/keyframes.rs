@@ -161,6 +161,9 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     if args.sweep {
         return run_sweep(&args, &gt_file);
     }
+    // The write lock is taken first (a second writer is refused before any work) and held
+    // until the map is saved.
+    let _lock = args.map.as_deref().map(MapLock::acquire).transpose()?;
     let loaded = common::load(
         &args.sources,
         &gt_file,
@@ -169,8 +172,6 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     let truth = truth(&args, &loaded)?;
     let started = Instant::now();
     let bar = common::progress_bar(loaded.frames.len(), "keyframes");
-    // The write lock is held from before the map is read until it is saved.
-    let _lock = args.map.as_deref().map(MapLock::acquire).transpose()?;
     let previous = match &args.map {
         Some(path) => PlaceMap::open(path)?,
         None => None,

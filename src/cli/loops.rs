@@ -164,6 +164,8 @@ struct MapSummary {
     frames_before: usize,
     /// Frames it holds after.
     frames_after: usize,
+    /// Wall time spent saving the map (every --save-every save and the final one), seconds.
+    save_seconds: f64,
 }
 
 /// Runs `l1place loops`.
@@ -262,6 +264,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
             file: m.path.clone(),
             frames_before: before,
             frames_after: before + frames,
+            save_seconds: m.save_seconds,
         }),
         results: MethodResults::from_vec(summaries)?,
     };
@@ -702,10 +705,11 @@ fn print_human(summary: &Summary, folder: &Path) {
     }
     if let Some(map) = &summary.map {
         emit(&format!(
-            "  map {}: {} frames before, {} after",
+            "  map {}: {} frames before, {} after, {:.2} s saving",
             map.file.display(),
             map.frames_before,
-            map.frames_after
+            map.frames_after,
+            map.save_seconds
         ));
     }
     emit(&format!("  outputs in {}", folder.display()));

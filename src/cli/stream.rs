@@ -34,6 +34,8 @@ pub struct MapFile {
     pub loaded: Option<PlaceMap>,
     /// The lock and what the file holds, for append-only saves.
     writer: MapAppender,
+    /// Wall time spent saving so far, seconds.
+    pub save_seconds: f64,
 }
 
 impl MapFile {
@@ -62,6 +64,7 @@ impl MapFile {
             spec,
             loaded,
             writer,
+            save_seconds: 0.0,
         })
     }
 
@@ -119,6 +122,7 @@ impl MapFile {
     /// Saves `detector`'s state with `ids` (one per stored frame) as a whole, atomically
     /// (the end of a run: compacts the segments of intermediate saves).
     pub fn save(&mut self, detector: &LoopDetector, ids: &mut Vec<String>) -> Result<()> {
+        let started = std::time::Instant::now();
         let map = PlaceMap {
             spec: self.spec.to_string(),
             ids: std::mem::take(ids),
@@ -127,6 +131,7 @@ impl MapFile {
         };
         let saved = self.writer.save(&map);
         *ids = map.ids;
+        self.save_seconds += started.elapsed().as_secs_f64();
         saved.with_context(|| format!("cannot save map {}", self.path.display()))
     }
 
@@ -136,6 +141,7 @@ impl MapFile {
         if !self.writer.can_append() {
             return self.save(detector, ids);
         }
+        let started = std::time::Instant::now();
         let (columns, saved_ids) = self.writer.saved();
         let tail = detector.state_from(columns);
         let delta = MapDelta {
@@ -146,9 +152,9 @@ impl MapFile {
             pending: &tail.pending,
             history: &tail.history,
         };
-        self.writer
-            .append(&delta)
-            .with_context(|| format!("cannot save map {}", self.path.display()))
+        let appended = self.writer.append(&delta);
+        self.save_seconds += started.elapsed().as_secs_f64();
+        appended.with_context(|| format!("cannot save map {}", self.path.display()))
     }
 }
 
