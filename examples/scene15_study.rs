@@ -1,14 +1,21 @@
-//! Scene-15 categorization study: describes train/ and test/ once per descriptor (cached as
-//! .npy under $STUDY_CACHE, default /tmp/scene15-cache), then runs the 1-NN baseline and the
-//! ℓ1 classifier for each rule and λ, printing mean per-class accuracy and ms per test image.
+//! Scene-15 categorization study with honest model selection: for each descriptor (optionally
+//! followed by `@K`, a PCA to K components fitted on the training split), λ is chosen for each
+//! rule by k-fold cross-validation inside the 1,500 training images only
+//! ([`select_lambda`]); then the test split is classified once with the chosen λ by the ℓ1
+//! rules and the cosine 1-NN baseline. Descriptors are cached as .npy under $STUDY_CACHE
+//! (default /tmp/scene15-cache).
 //!
-//! `cargo run --release --example scene15_study -- ROOT DESCRIPTORS LAMBDAS [RULES] [PER_CLASS]`
-//! e.g. `... ../shared/datasets/scene15 gist,hog:64x64 0.01,0.02,0.05 sum,residual 0`
-//! (PER_CLASS > 0 keeps only that many test images per class).
+//! `cargo run --release --example scene15_study -- ROOT DESCRIPTORS LAMBDAS [RULES] [FOLDS]
+//! [HELD_OUT_PER_CLASS] [TEST_PER_CLASS]`, e.g.
+//! `... ../shared/datasets/scene15 centrist:2@256,phog:3,gist 0.01,0.02,0.05,0.1 sum,residual 5 4 0`
+//! (HELD_OUT_PER_CLASS caps the held-out images scored per class and fold, 0 = all;
+//! TEST_PER_CLASS > 0 keeps only that many test images per class, for quick looks).
 
 use l1place::datasets::{labelled_folders, read_matrix, write_npy, FeatureMatrix, Orientation};
 use l1place::features::{DescriptorSpec, Extractor};
-use l1place::tasks::categorize::{evaluate, CategorizeSettings, Categorizer, Method, Rule};
+use l1place::tasks::categorize::{
+    evaluate, select_lambda, CategorizeSettings, Categorizer, Method, Rule, SelectionSettings,
+};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -22,13 +29,13 @@ fn describe(spec: DescriptorSpec, paths: &[PathBuf], cache: &Path) -> Vec<Vec<f6
         .describe_paths(paths, false, &|_| {})
         .expect("describe");
     eprintln!(
-        "described {} images with {spec} in {:.1} s",
+        "described {} images with {spec} in {:.1} s ({:.2} ms/image)",
         paths.len(),
-        started.elapsed().as_secs_f64()
+        started.elapsed().as_secs_f64(),
+        started.elapsed().as_secs_f64() * 1e3 / paths.len() as f64
     );
-    let rows = extractor.dim();
     let matrix = FeatureMatrix {
-        rows,
+        rows: extractor.dim(),
         cols: described.descriptors.len(),
         data: described.descriptors.concat(),
     };
@@ -36,117 +43,134 @@ fn describe(spec: DescriptorSpec, paths: &[PathBuf], cache: &Path) -> Vec<Vec<f6
     described.descriptors
 }
 
+fn list<T>(arg: Option<&String>, default: &str, parse: impl Fn(&str) -> T) -> Vec<T> {
+    arg.map_or(default, String::as_str)
+        .split(',')
+        .map(parse)
+        .collect()
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let root = PathBuf::from(args.get(1).expect("ROOT"));
-    let specs: Vec<DescriptorSpec> = args
-        .get(2)
-        .map_or("gist", String::as_str)
-        .split(',')
-        .map(|s| s.parse().expect("descriptor"))
-        .collect();
-    let lambdas: Vec<f64> = args
-        .get(3)
-        .map_or("0.02", String::as_str)
-        .split(',')
-        .map(|s| s.parse().expect("lambda"))
-        .collect();
-    let rules: Vec<Rule> = args
-        .get(4)
-        .map_or("sum", String::as_str)
-        .split(',')
-        .map(|s| match s {
-            "sum" => Rule::Sum,
-            "residual" => Rule::Residual,
-            other => panic!("rule {other}"),
-        })
-        .collect();
-    let per_class: usize = args.get(5).map_or(0, |s| s.parse().expect("PER_CLASS"));
-    let centers: Vec<bool> = args
+    let configs: Vec<(DescriptorSpec, Option<usize>)> = list(args.get(2), "gist", |s| {
+        let (spec, pca) = match s.split_once('@') {
+            Some((spec, k)) => (spec, Some(k.parse().expect("PCA components"))),
+            None => (s, None),
+        };
+        (spec.parse().expect("descriptor"), pca)
+    });
+    let grid: Vec<f64> = list(args.get(3), "0.01,0.02,0.05,0.1", |s| {
+        s.parse().expect("lambda")
+    });
+    let rules: Vec<Rule> = list(args.get(4), "sum", |s| match s {
+        "sum" => Rule::Sum,
+        "residual" => Rule::Residual,
+        other => panic!("rule {other}"),
+    });
+    let folds: usize = args.get(5).map_or(5, |s| s.parse().expect("FOLDS"));
+    let held: usize = args
         .get(6)
-        .map_or("1", String::as_str)
-        .split(',')
-        .map(|s| s == "1")
-        .collect();
+        .map_or(0, |s| s.parse().expect("HELD_OUT_PER_CLASS"));
+    let per_class: usize = args
+        .get(7)
+        .map_or(0, |s| s.parse().expect("TEST_PER_CLASS"));
     let cache =
         PathBuf::from(std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/scene15-cache".into()));
     std::fs::create_dir_all(&cache).expect("cache folder");
     let train = labelled_folders(&root.join("train")).expect("train");
-    let mut test = labelled_folders(&root.join("test")).expect("test");
+    let test = labelled_folders(&root.join("test")).expect("test");
     assert_eq!(train.classes, test.classes);
-    if per_class > 0 {
-        let mut seen = vec![0; test.classes.len()];
-        test.items.retain(|(_, c)| {
+    // The first TEST_PER_CLASS test images of each class (all when 0).
+    let mut seen = vec![0; test.classes.len()];
+    let keep: Vec<bool> = test
+        .items
+        .iter()
+        .map(|(_, c)| {
             seen[*c] += 1;
-            seen[*c] <= per_class
-        });
-    }
+            per_class == 0 || seen[*c] <= per_class
+        })
+        .collect();
+    let classes = train.classes.len();
     let train_paths: Vec<PathBuf> = train.items.iter().map(|(p, _)| p.clone()).collect();
     let train_labels: Vec<usize> = train.items.iter().map(|(_, c)| *c).collect();
     let test_paths: Vec<PathBuf> = test.items.iter().map(|(p, _)| p.clone()).collect();
-    let test_labels: Vec<usize> = test.items.iter().map(|(_, c)| *c).collect();
-    println!("descriptor\tmethod\trule\tlambda\tmean_class_acc\taccuracy\tno_decision\tms_per_test\tsteps");
-    for spec in specs {
+    let test_labels: Vec<usize> = test
+        .items
+        .iter()
+        .zip(&keep)
+        .filter(|(_, &k)| k)
+        .map(|((_, c), _)| *c)
+        .collect();
+    let selection = SelectionSettings {
+        folds,
+        grid,
+        held_out_per_class: (held > 0).then_some(held),
+    };
+    println!("descriptor\tpca\tmethod\trule\tlambda\tcv_mean_class_acc\ttest_mean_class_acc\ttest_accuracy\tno_decision\tms_per_test\tsteps");
+    for (spec, pca) in configs {
         let tag = spec.to_string().replace(':', "_");
         let a = describe(spec, &train_paths, &cache.join(format!("{tag}-train.npy")));
-        let b_all = describe(
-            spec,
-            &test_paths,
-            &cache.join(format!("{tag}-test{per_class}.npy")),
-        );
-        let mut runs = Vec::new();
-        for &center in &centers {
-            runs.push((Method::Nn, Rule::Sum, lambdas[0], center));
-            for &rule in &rules {
-                for &lambda in &lambdas {
-                    runs.push((Method::L1, rule, lambda, center));
-                }
-            }
-        }
-        for (method, rule, lambda, center) in runs {
-            let settings = CategorizeSettings {
+        let b: Vec<Vec<f64>> = describe(spec, &test_paths, &cache.join(format!("{tag}-test.npy")))
+            .into_iter()
+            .zip(&keep)
+            .filter(|(_, &k)| k)
+            .map(|(d, _)| d)
+            .collect();
+        let mut runs = vec![(Method::Nn, Rule::Sum)];
+        runs.extend(rules.iter().map(|&r| (Method::L1, r)));
+        for (method, rule) in runs {
+            let base = CategorizeSettings {
                 method,
                 rule,
-                lambda,
-                center,
+                pca,
                 ..CategorizeSettings::default()
             };
-            let model = Categorizer::new(
-                settings,
-                &a,
-                &train_labels,
-                train.classes.len(),
-                Some(&train.classes),
-            )
-            .expect("model");
+            let (lambda, cv) = if method == Method::L1 {
+                let started = Instant::now();
+                let s = select_lambda(&base, &selection, &a, &train_labels, classes)
+                    .expect("selection");
+                eprintln!(
+                    "{spec} pca={pca:?} {rule:?}: CV over {:?} -> {:?} no-decision {:?} ({} held out, {:.0} s)",
+                    s.grid,
+                    s.mean_class_accuracy
+                        .iter()
+                        .map(|v| (v * 1e3).round() / 1e3)
+                        .collect::<Vec<_>>(),
+                    s.no_decision_rate
+                        .iter()
+                        .map(|v| (v * 1e3).round() / 1e3)
+                        .collect::<Vec<_>>(),
+                    s.held_out,
+                    started.elapsed().as_secs_f64()
+                );
+                let best = s
+                    .grid
+                    .iter()
+                    .position(|&l| l == s.lambda)
+                    .map_or(f64::NAN, |k| s.mean_class_accuracy[k]);
+                (s.lambda, best)
+            } else {
+                (base.lambda, f64::NAN)
+            };
+            let settings = CategorizeSettings { lambda, ..base };
+            let model =
+                Categorizer::new(settings, &a, &train_labels, classes, Some(&train.classes))
+                    .expect("model");
             let started = Instant::now();
-            let records = model.classify_all(&b_all, &|| {}).expect("classify");
+            let records = model.classify_all(&b, &|| {}).expect("classify");
             let wall = started.elapsed().as_secs_f64();
             let m = evaluate(&records, &test_labels, &train.classes).expect("evaluate");
-            let steps =
-                records.iter().map(|r| r.steps).sum::<usize>() as f64 / records.len() as f64;
+            let n = records.len() as f64;
+            let steps = records.iter().map(|r| r.steps).sum::<usize>() as f64 / n;
             // ms per test image: summed per-image time (one core's view).
-            let ms = records.iter().map(|r| r.seconds).sum::<f64>() * 1e3 / records.len() as f64;
+            let ms = records.iter().map(|r| r.seconds).sum::<f64>() * 1e3 / n;
             println!(
-                "{spec}\tcenter={center}\t{method:?}\t{rule:?}\t{lambda}\t{:.4}\t{:.4}\t{:.4}\t{ms:.1}\t{steps:.0}\t(wall {wall:.1}s)",
-                m.mean_class_accuracy, m.accuracy, m.no_decision_rate
-            );
-            if method == Method::Nn {
-                continue;
-            }
-            // Same codes without abstaining: how much the no-decision rule costs.
-            let forced: Vec<_> = records
-                .iter()
-                .map(|r| {
-                    let mut r = r.clone();
-                    r.prediction = Some(r.best);
-                    r
-                })
-                .collect();
-            let f = evaluate(&forced, &test_labels, &train.classes).expect("evaluate");
-            println!(
-                "{spec}\tcenter={center}\t{method:?}\t{rule:?}\t{lambda}\t{:.4}\t{:.4}\t(no abstain)",
-                f.mean_class_accuracy, f.accuracy
+                "{spec}\t{}\t{method:?}\t{rule:?}\t{lambda}\t{cv:.4}\t{:.4}\t{:.4}\t{:.4}\t{ms:.1}\t{steps:.0}\t(wall {wall:.1}s)",
+                pca.map_or("-".to_string(), |k| k.to_string()),
+                m.mean_class_accuracy,
+                m.accuracy,
+                m.no_decision_rate
             );
         }
     }

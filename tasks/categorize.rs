@@ -29,6 +29,7 @@
 
 use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
 use crate::eval::{CategorizationMetrics, ConfusionMatrix};
+use crate::features::Pca;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::ops::Range;
@@ -83,6 +84,12 @@ pub enum CategorizeError {
         /// The size given.
         found: usize,
     },
+    /// The principal-component projection cannot be fitted or applied.
+    #[error("{0}")]
+    Projection(String),
+    /// Cross-validation settings that cannot work on these data.
+    #[error("cross-validation: {0}")]
+    InvalidSelection(String),
     /// A descriptor the engine rejects (NaN/∞, zero norm).
     #[error("{what} {index}: {source}")]
     BadDescriptor {
@@ -108,6 +115,9 @@ pub struct CategorizeSettings {
     pub abstain: bool,
     /// Subtract the mean training descriptor from every descriptor (then re-normalise).
     pub center: bool,
+    /// Project every descriptor onto this many principal axes of the training descriptors
+    /// (fitted in [`Categorizer::new`], so on the training split only); `None`: no projection.
+    pub pca: Option<usize>,
 }
 
 impl Default for CategorizeSettings {
@@ -118,6 +128,7 @@ impl Default for CategorizeSettings {
             lambda: 0.1,
             abstain: true,
             center: false,
+            pca: None,
         }
     }
 }
@@ -127,6 +138,11 @@ impl CategorizeSettings {
     pub fn validate(&self) -> Result<(), CategorizeError> {
         if !(self.lambda.is_finite() && self.lambda > 0.0) {
             return Err(CategorizeError::InvalidLambda(self.lambda));
+        }
+        if self.pca == Some(0) {
+            return Err(CategorizeError::Projection(
+                "PCA needs at least 1 component, got 0".into(),
+            ));
         }
         Ok(())
     }
@@ -161,6 +177,8 @@ pub struct Categorizer {
     blocks: Vec<Range<usize>>,
     /// Mean training descriptor subtracted before normalising (empty: none).
     mean: Vec<f64>,
+    /// Projection applied to every descriptor first, fitted on the training descriptors.
+    pca: Option<Pca>,
 }
 
 impl Categorizer {
@@ -200,6 +218,26 @@ impl Categorizer {
                 found: d.len(),
             });
         }
+        let (pca, projected) = match settings.pca {
+            Some(k) => {
+                let pca = Pca::fit(train, k).map_err(|e| {
+                    CategorizeError::Projection(format!("training descriptors: {e}"))
+                })?;
+                let projected = train
+                    .iter()
+                    .enumerate()
+                    .map(|(index, d)| {
+                        pca.project(d).map_err(|e| {
+                            CategorizeError::Projection(format!("training descriptor {index}: {e}"))
+                        })
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                (Some(pca), Some(projected))
+            }
+            None => (None, None),
+        };
+        let train = projected.as_deref().unwrap_or(train);
+        let dimension = train.first().map_or(0, Vec::len);
         let mean = if settings.center && !train.is_empty() {
             let mut mean = vec![0.0; dimension];
             for d in train {
@@ -250,6 +288,7 @@ impl Categorizer {
             dictionary,
             blocks,
             mean,
+            pca,
         })
     }
 
@@ -258,9 +297,9 @@ impl Categorizer {
         &self.settings
     }
 
-    /// Descriptor length.
+    /// Length of the descriptors it takes (before any projection).
     pub fn dimension(&self) -> usize {
-        self.dictionary.rows()
+        self.pca.as_ref().map_or(self.dictionary.rows(), Pca::dim)
     }
 
     /// Number of classes.
@@ -289,6 +328,13 @@ impl Categorizer {
             source,
         };
         crate::engine::check_finite("descriptor", b).map_err(bad)?;
+        let projected = match &self.pca {
+            Some(pca) => Some(pca.project(b).map_err(|e| {
+                CategorizeError::Projection(format!("test descriptor {sample}: {e}"))
+            })?),
+            None => None,
+        };
+        let b = projected.as_deref().unwrap_or(b);
         let b = centred(b, &self.mean).ok_or_else(|| bad(EngineError::ZeroNormColumn(sample)))?;
         let mut record = match self.settings.method {
             Method::Nn => self.nearest(sample, &b),
@@ -431,6 +477,170 @@ pub fn evaluate(
         matrix.add(label, r.prediction)?;
     }
     matrix.summary(names)
+}
+
+/// How λ is chosen by [`select_lambda`]: stratified k-fold cross-validation on the training
+/// descriptors only.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SelectionSettings {
+    /// Number of folds k (≥ 2); the r-th training sample of each class (in input order) is
+    /// held out in fold `r mod k`.
+    pub folds: usize,
+    /// Candidate λ values, tried in this order.
+    pub grid: Vec<f64>,
+    /// Score at most this many held-out samples per class in each fold (`None`: all), to make
+    /// a grid affordable; every fold's dictionary still holds all its training samples.
+    pub held_out_per_class: Option<usize>,
+}
+
+impl Default for SelectionSettings {
+    fn default() -> Self {
+        SelectionSettings {
+            folds: 5,
+            grid: vec![0.005, 0.01, 0.02, 0.05, 0.1, 0.2],
+            held_out_per_class: None,
+        }
+    }
+}
+
+/// What [`select_lambda`] measured and chose; written into summaries.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LambdaSelection {
+    /// How: `"k-fold stratified cross-validation on the training split"`.
+    pub protocol: String,
+    /// Number of folds.
+    pub folds: usize,
+    /// Held-out samples scored per class and fold (`None`: all).
+    pub held_out_per_class: Option<usize>,
+    /// Held-out samples scored in all.
+    pub held_out: usize,
+    /// The candidates.
+    pub grid: Vec<f64>,
+    /// Mean per-class accuracy of the held-out predictions, one per candidate.
+    pub mean_class_accuracy: Vec<f64>,
+    /// No-decision rate of the held-out predictions, one per candidate.
+    pub no_decision_rate: Vec<f64>,
+    /// The candidate with the best mean per-class accuracy (the larger λ on ties).
+    pub lambda: f64,
+}
+
+/// Chooses λ for `settings` (its method, rule, projection, …) by k-fold cross-validation on
+/// `train` alone: every candidate codes each held-out fold against a dictionary of the other
+/// folds (a projection is refitted on those folds), and the held-out predictions of all folds
+/// are scored together by mean per-class accuracy.
+pub fn select_lambda(
+    settings: &CategorizeSettings,
+    selection: &SelectionSettings,
+    train: &[Vec<f64>],
+    labels: &[usize],
+    classes: usize,
+) -> Result<LambdaSelection, CategorizeError> {
+    let bad = |msg: String| Err(CategorizeError::InvalidSelection(msg));
+    let k = selection.folds;
+    if k < 2 {
+        return bad(format!("at least 2 folds are needed, got {k}"));
+    }
+    if selection.grid.is_empty() {
+        return bad("the λ grid is empty".into());
+    }
+    if let Some(&l) = selection
+        .grid
+        .iter()
+        .find(|l| !(l.is_finite() && **l > 0.0))
+    {
+        return Err(CategorizeError::InvalidLambda(l));
+    }
+    if selection.held_out_per_class == Some(0) {
+        return bad("held-out samples per class must be at least 1, got 0".into());
+    }
+    if labels.len() != train.len() {
+        return Err(CategorizeError::DimensionMismatch {
+            what: "training labels",
+            expected: train.len(),
+            found: labels.len(),
+        });
+    }
+    let mut rank = vec![0usize; train.len()];
+    let mut count = vec![0usize; classes];
+    for (i, &l) in labels.iter().enumerate() {
+        if l >= classes {
+            return Err(CategorizeError::LabelOutOfRange {
+                sample: i,
+                label: l,
+                classes,
+            });
+        }
+        rank[i] = count[l];
+        count[l] += 1;
+    }
+    if let Some((class, &n)) = count.iter().enumerate().find(|(_, &n)| n < k) {
+        return bad(format!(
+            "class {class} has {n} training samples, {k} folds need at least {k}"
+        ));
+    }
+    let names: Vec<String> = (0..classes).map(|c| c.to_string()).collect();
+    let folds: Vec<(Vec<usize>, Vec<usize>)> = (0..k)
+        .map(|f| {
+            let fit: Vec<usize> = (0..train.len()).filter(|&i| rank[i] % k != f).collect();
+            let held: Vec<usize> = (0..train.len())
+                .filter(|&i| rank[i] % k == f)
+                .filter(|&i| {
+                    selection
+                        .held_out_per_class
+                        .is_none_or(|cap| rank[i] / k < cap)
+                })
+                .collect();
+            (fit, held)
+        })
+        .collect();
+    let held_out = folds.iter().map(|(_, h)| h.len()).sum();
+    let mut result = LambdaSelection {
+        protocol: format!("{k}-fold stratified cross-validation on the training split"),
+        folds: k,
+        held_out_per_class: selection.held_out_per_class,
+        held_out,
+        grid: selection.grid.clone(),
+        mean_class_accuracy: Vec::new(),
+        no_decision_rate: Vec::new(),
+        lambda: selection.grid[0],
+    };
+    // Fit each fold's model once (the projection is the expensive part), then vary λ.
+    let models: Vec<(Categorizer, Vec<Vec<f64>>, Vec<usize>)> = folds
+        .iter()
+        .map(|(fit, held)| {
+            let a: Vec<Vec<f64>> = fit.iter().map(|&i| train[i].clone()).collect();
+            let la: Vec<usize> = fit.iter().map(|&i| labels[i]).collect();
+            let model = Categorizer::new(settings.clone(), &a, &la, classes, None)?;
+            let b: Vec<Vec<f64>> = held.iter().map(|&i| train[i].clone()).collect();
+            let lb: Vec<usize> = held.iter().map(|&i| labels[i]).collect();
+            Ok((model, b, lb))
+        })
+        .collect::<Result<_, CategorizeError>>()?;
+    let mut best = f64::NEG_INFINITY;
+    for &lambda in &selection.grid {
+        let mut matrix = ConfusionMatrix::new(classes);
+        for (model, b, lb) in &models {
+            let mut model = model.clone();
+            model.settings.lambda = lambda;
+            for r in model.classify_all(b, &|| {})? {
+                matrix
+                    .add(lb[r.sample], r.prediction)
+                    .map_err(|e| CategorizeError::InvalidSelection(e.to_string()))?;
+            }
+        }
+        let m = matrix
+            .summary(&names)
+            .map_err(|e| CategorizeError::InvalidSelection(e.to_string()))?;
+        let better = m.mean_class_accuracy > best
+            || (m.mean_class_accuracy == best && lambda > result.lambda);
+        if better {
+            best = m.mean_class_accuracy;
+            result.lambda = lambda;
+        }
+        result.mean_class_accuracy.push(m.mean_class_accuracy);
+        result.no_decision_rate.push(m.no_decision_rate);
+    }
+    Ok(result)
 }
 
 /// `(d − mean)/‖d − mean‖₂` (no subtraction when `mean` is empty); `None` for a zero result.

@@ -20,7 +20,7 @@ use std::time::Instant;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum KeyframeError {
     /// τ must lie in [0, 1].
-    #[error("tau must be in [0, 1], got {0}")]
+    #[error("innovation-share threshold tau must be in [0, 1], got {0}")]
     InvalidTau(f64),
     /// λ must be finite and > 0.
     #[error("lambda must be finite and > 0, got {0}")]

@@ -9,7 +9,8 @@ use common::{assert_one_line_error, l1place};
 use l1place::datasets::labelled_folders;
 use l1place::features::{DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
-    evaluate, CategorizeError, CategorizeSettings, Categorizer, Method, Rule,
+    evaluate, select_lambda, CategorizeError, CategorizeSettings, Categorizer, Method, Rule,
+    SelectionSettings,
 };
 use std::path::{Path, PathBuf};
 
@@ -190,6 +191,97 @@ fn bad_settings_and_data_are_typed_errors() {
     ));
 }
 
+// ---- model selection and projection ---------------------------------------------------------
+
+#[test]
+fn cross_validation_prefers_a_lambda_that_keeps_the_class_structure() {
+    // Noisy clusters: a huge λ (beyond λ₀ = 1 every code is zero) cannot decide, a moderate
+    // one can; the held-out accuracy of the chosen λ is high and recorded per candidate.
+    let mut rng = Problems::new(21);
+    let (n, c) = (48, 4);
+    let centres = centres(&mut rng, n, c);
+    let (train, labels) = clusters(&mut rng, n, c, 10, 0.15, &centres);
+    let selection = SelectionSettings {
+        folds: 5,
+        grid: vec![0.05, 2.0],
+        held_out_per_class: None,
+    };
+    let chosen = select_lambda(
+        &CategorizeSettings::default(),
+        &selection,
+        &train,
+        &labels,
+        c,
+    )
+    .unwrap();
+    assert_eq!(chosen.lambda, 0.05, "{chosen:?}");
+    assert_eq!(chosen.held_out, 40);
+    assert_eq!(chosen.mean_class_accuracy.len(), 2);
+    assert!(chosen.mean_class_accuracy[0] >= 0.9, "{chosen:?}");
+    assert!(chosen.mean_class_accuracy[1] < chosen.mean_class_accuracy[0]);
+    assert!(chosen.protocol.contains("5-fold"));
+    // A cap on held-out samples scores fewer of them.
+    let capped = SelectionSettings {
+        held_out_per_class: Some(1),
+        ..selection.clone()
+    };
+    let few = select_lambda(&CategorizeSettings::default(), &capped, &train, &labels, c).unwrap();
+    assert_eq!(few.held_out, 5 * c);
+}
+
+#[test]
+fn cross_validation_refuses_settings_the_data_cannot_support() {
+    let mut rng = Problems::new(22);
+    let centres = centres(&mut rng, 16, 3);
+    let (train, labels) = clusters(&mut rng, 16, 3, 4, 0.1, &centres);
+    let s = CategorizeSettings::default();
+    let sel = |folds, grid: Vec<f64>| SelectionSettings {
+        folds,
+        grid,
+        held_out_per_class: None,
+    };
+    for (selection, needle) in [
+        (sel(1, vec![0.1]), "at least 2 folds"),
+        (sel(5, vec![0.1]), "class 0 has 4 training samples"),
+        (sel(2, vec![]), "grid is empty"),
+    ] {
+        match select_lambda(&s, &selection, &train, &labels, 3) {
+            Err(CategorizeError::InvalidSelection(msg)) => assert!(msg.contains(needle), "{msg}"),
+            other => panic!("{selection:?}: {other:?}"),
+        }
+    }
+    assert_eq!(
+        select_lambda(&s, &sel(2, vec![0.1, -3.0]), &train, &labels, 3).unwrap_err(),
+        CategorizeError::InvalidLambda(-3.0)
+    );
+}
+
+#[test]
+fn a_projection_fitted_on_training_keeps_clusters_separable() {
+    let mut rng = Problems::new(23);
+    let (n, c) = (200, 5);
+    let centres = centres(&mut rng, n, c);
+    let (train, train_labels) = clusters(&mut rng, n, c, 12, 0.05, &centres);
+    let (test, test_labels) = clusters(&mut rng, n, c, 6, 0.05, &centres);
+    let settings = CategorizeSettings {
+        pca: Some(10),
+        ..CategorizeSettings::default()
+    };
+    let model = Categorizer::new(settings, &train, &train_labels, c, None).unwrap();
+    assert_eq!(model.dimension(), n);
+    let records = model.classify_all(&test, &|| {}).unwrap();
+    let m = evaluate(&records, &test_labels, &names(c)).unwrap();
+    assert!(m.accuracy >= 0.95, "{:?}", m.confusion);
+    let too_many = CategorizeSettings {
+        pca: Some(100),
+        ..CategorizeSettings::default()
+    };
+    assert!(matches!(
+        Categorizer::new(too_many, &train, &train_labels, c, None),
+        Err(CategorizeError::Projection(msg)) if msg.contains("100")
+    ));
+}
+
 // ---- command line -------------------------------------------------------------------------
 
 fn write_png(path: &Path, seed: u32) {
@@ -353,3 +445,137 @@ fn scene15_l1_beats_nearest_neighbour_on_gist() {
 
 /// Measured on the 300-image subset: l1 0.697, 1-NN 0.537; asserted with a margin.
 const SCENE15_SUBSET_FLOOR: f64 = 0.65;
+
+// ---- descriptors from files ---------------------------------------------------------------
+
+fn write_rows(path: &Path, rows: &[Vec<f64>]) {
+    let matrix = l1place::datasets::FeatureMatrix {
+        rows: rows[0].len(),
+        cols: rows.len(),
+        data: rows.concat(),
+    };
+    l1place::datasets::write_npy(path, &matrix, l1place::datasets::Orientation::RowPerFrame)
+        .unwrap();
+}
+
+fn write_labels(path: &Path, labels: &[usize], names: &[&str]) {
+    let text: String = labels.iter().map(|&l| format!("{}\n", names[l])).collect();
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn cli_file_descriptors_with_labels_select_lambda_on_training_only() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let mut rng = Problems::new(31);
+    let (n, c) = (40, 3);
+    let centres = centres(&mut rng, n, c);
+    let (train, train_labels) = clusters(&mut rng, n, c, 10, 0.15, &centres);
+    let (test, test_labels) = clusters(&mut rng, n, c, 5, 0.15, &centres);
+    let class_names = ["kitchen", "office", "corridor"];
+    write_rows(&dir.join("train.npy"), &train);
+    write_rows(&dir.join("test.npy"), &test);
+    write_labels(&dir.join("train.txt"), &train_labels, &class_names);
+    write_labels(&dir.join("test.txt"), &test_labels, &class_names);
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_string();
+    let out = path("out");
+    let (ok, stdout, stderr) = l1place(&[
+        "categorize",
+        "--descriptor",
+        "file",
+        "--train",
+        &path("train.npy"),
+        "--train-labels",
+        &path("train.txt"),
+        "--test",
+        &path("test.npy"),
+        "--test-labels",
+        &path("test.txt"),
+        "--select",
+        "lambda",
+        "--lambdas",
+        "0.05,2",
+        "--folds",
+        "5",
+        "--method",
+        "both",
+        "--json",
+        "--out",
+        &out,
+    ]);
+    assert!(ok, "{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(s["selection"]["lambda"].as_f64(), Some(0.05), "{s}");
+    assert_eq!(s["lambda"].as_f64(), Some(0.05));
+    assert_eq!(s["selection"]["held_out"].as_u64(), Some(30));
+    assert!(s["selection"]["protocol"]
+        .as_str()
+        .unwrap()
+        .contains("training split"));
+    // Classes in natural order of their names; the summary keeps names and no-decision rate.
+    let classes: Vec<&str> = s["l1"]["classes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(classes, ["corridor", "kitchen", "office"]);
+    assert!(s["l1"]["no_decision_rate"].as_f64().is_some());
+    assert!(
+        s["l1"]["mean_class_accuracy"].as_f64().unwrap() >= 0.9,
+        "{s}"
+    );
+    assert!(Path::new(&out).join("confusion.png").is_file());
+    assert!(Path::new(&out).join("confusion-nn.png").is_file());
+
+    // Mismatched labels and unknown test classes are one-line errors naming the file.
+    std::fs::write(dir.join("short.txt"), "kitchen\noffice\n").unwrap();
+    std::fs::write(
+        dir.join("alien.txt"),
+        test_labels
+            .iter()
+            .enumerate()
+            .map(|(k, &l)| {
+                if k == 2 {
+                    "garage\n".to_string()
+                } else {
+                    format!("{}\n", class_names[l])
+                }
+            })
+            .collect::<String>(),
+    )
+    .unwrap();
+    for (train_labels, test_labels, needle) in [
+        ("short.txt", "test.txt", "2 labels for the 30 rows"),
+        ("train.txt", "alien.txt", "line 3: class \"garage\""),
+    ] {
+        let (ok, _, stderr) = l1place(&[
+            "categorize",
+            "--descriptor",
+            "file",
+            "--train",
+            &path("train.npy"),
+            "--train-labels",
+            &path(train_labels),
+            "--test",
+            &path("test.npy"),
+            "--test-labels",
+            &path(test_labels),
+            "--out",
+            &out,
+        ]);
+        assert!(!ok);
+        assert_one_line_error(&stderr, needle);
+    }
+    let (ok, _, stderr) = l1place(&[
+        "categorize",
+        "--descriptor",
+        "file",
+        "--train",
+        &path("train.npy"),
+        "--test",
+        &path("test.npy"),
+    ]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "--train-labels");
+}

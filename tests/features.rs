@@ -1,6 +1,8 @@
 //! Properties of the descriptor layer: every descriptor is a finite unit vector, thumbnails are
 //! invariant to gain and offset, HOG bins follow the gradient orientation, GIST is
-//! deterministic, spec strings round-trip, and bad input is a typed error.
+//! deterministic, CENTRIST ignores monotone brightness changes but sees layout, PHOG bins follow
+//! the gradient, PCA projects to unit vectors, spec strings round-trip, and bad input is a
+//! typed error.
 
 mod common;
 
@@ -504,4 +506,146 @@ fn real_corridor_ground_truth_matrix_reads_exactly() {
     // Row 41 (0-based 40) revisits images 1, 2, 3 (0-based 0, 1, 2).
     let row: Vec<usize> = (0..84).filter(|&j| values[40 * 84 + j] != 0).collect();
     assert_eq!(row, vec![0, 1, 2]);
+}
+
+/// The scene descriptors with spatial layout, at their default and smallest levels.
+const PYRAMIDS: [&str; 5] = ["centrist", "centrist:0", "centrist:1", "phog", "phog:0"];
+
+#[test]
+fn pyramid_descriptors_are_finite_unit_vectors_of_their_stated_dimension() {
+    let images = [
+        ("random 100x80", random_image(100, 80, 3)),
+        ("structured 64x32", structured_image(64, 32)),
+        ("structured 256x256", structured_image(256, 256)),
+        ("random 11x10", random_image(11, 10, 4)),
+    ];
+    for s in PYRAMIDS {
+        let sp = spec(s);
+        for (name, image) in &images {
+            let d = describe(&sp, image).unwrap_or_else(|e| panic!("{s} on {name}: {e}"));
+            assert_eq!(Some(d.len()), sp.dim(), "{s} on {name}");
+            assert_unit(&d, &format!("{s} on {name}"));
+        }
+    }
+    assert_eq!(spec("centrist").dim(), Some(31 * 256));
+    assert_eq!(spec("centrist:1").dim(), Some(6 * 256));
+    assert_eq!(spec("phog").dim(), Some(85 * 12));
+    assert_eq!(spec("phog:4").dim(), Some(341 * 12));
+}
+
+#[test]
+fn pyramid_specs_round_trip_and_bad_levels_are_rejected() {
+    assert_eq!(spec("centrist"), DescriptorSpec::Centrist { levels: 2 });
+    assert_eq!(spec("phog"), DescriptorSpec::Phog { levels: 3 });
+    for s in ["centrist:0", "centrist:2", "phog:1", "phog:4"] {
+        assert_eq!(spec(s).to_string(), s);
+        let back: DescriptorSpec = serde_json::from_str(&format!("\"{s}\"")).unwrap();
+        assert_eq!(back, spec(s));
+    }
+    for bad in [
+        "centrist:3",
+        "centrist:x",
+        "centrist:-1",
+        "centrist:1:2",
+        "phog:5",
+        "phog:",
+    ] {
+        match bad.parse::<DescriptorSpec>() {
+            Err(FeatureError::InvalidSpec(msg)) => assert!(msg.contains(bad), "{bad}: {msg}"),
+            other => panic!("{bad:?} gave {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn pyramid_descriptors_refuse_constant_and_too_small_images() {
+    let flat = GreyImage::from_fn(64, 48, |_, _| 0.37);
+    for s in PYRAMIDS {
+        assert!(
+            matches!(describe(&spec(s), &flat), Err(FeatureError::ConstantImage)),
+            "{s}"
+        );
+    }
+    // centrist:2 and phog:2 need 4 interior pixels per side, 6 in all.
+    let tiny = random_image(5, 9, 5);
+    for s in ["centrist:2", "phog:2"] {
+        assert!(
+            matches!(
+                describe(&spec(s), &tiny),
+                Err(FeatureError::ImageTooSmall { min_width: 6, .. })
+            ),
+            "{s}"
+        );
+    }
+}
+
+#[test]
+fn centrist_ignores_brightness_but_sees_where_the_structure_is() {
+    let image = structured_image(96, 80);
+    // Any increasing map of intensities keeps the census codes, hence the descriptor.
+    let gamma = GreyImage::from_fn(96, 80, |x, y| 0.1 + 0.8 * image.get(x, y).powf(2.2));
+    let c = spec("centrist");
+    let d = describe(&c, &image).unwrap();
+    assert!(max_diff(&d, &describe(&c, &gamma).unwrap()) < 1e-12);
+    // Flipping the image upside down swaps the census bits of the rows above and below, so
+    // the whole-image histogram (level 0) is the same up to a permutation of the codes; but
+    // the structure moves between blocks, so the finer levels change.
+    let flipped = GreyImage::from_fn(96, 80, |x, y| image.get(x, 79 - y));
+    let f = describe(&c, &flipped).unwrap();
+    let (d0, d_rest) = d.split_at(256);
+    let (f0, f_rest) = f.split_at(256);
+    let sorted = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    assert!(max_diff(&sorted(d0), &sorted(f0)) < 1e-12);
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let cos = cosine(d_rest, f_rest) / (norm(d_rest) * norm(f_rest));
+    assert!(cos < 0.99, "finer levels barely changed: cosine {cos}");
+}
+
+#[test]
+fn phog_mass_follows_the_gradient_orientation_and_turns_with_the_image() {
+    let stripes = GreyImage::from_fn(96, 72, |x, _| {
+        0.5 + 0.4 * (x as f32 * std::f32::consts::TAU / 12.0).sin()
+    });
+    let p = spec("phog:2");
+    let shares = |d: &[f64]| {
+        let mut sums = [0.0; 12];
+        for (i, v) in d.iter().enumerate() {
+            sums[i % 12] += v * v;
+        }
+        sums
+    };
+    // Gradient along x: θ = 0°, the bins centred at 7.5° and 172.5°.
+    let s = shares(&describe(&p, &stripes).unwrap());
+    assert!(s[0] + s[11] > 0.95, "{s:?}");
+    // A quarter turn: θ = 90°, the bins centred at 82.5° and 97.5°.
+    let s = shares(&describe(&p, &rotate90(&stripes)).unwrap());
+    assert!(s[5] + s[6] > 0.95, "{s:?}");
+}
+
+#[test]
+fn pca_fitted_on_descriptors_projects_to_unit_vectors_and_refuses_bad_input() {
+    let data: Vec<Vec<f64>> = (0..12)
+        .map(|k| describe(&spec("phog:1"), &random_image(40, 30, 100 + k)).unwrap())
+        .collect();
+    let pca = l1place::features::Pca::fit(&data, 5).unwrap();
+    assert_eq!((pca.dim(), pca.components()), (60, 5));
+    for d in &data {
+        assert_unit(&pca.project(d).unwrap(), "projection");
+    }
+    // The training descriptors are spread most along the first axis.
+    let spread = |axis: usize| {
+        data.iter()
+            .map(|d| pca.coordinates(d).unwrap()[axis].powi(2))
+            .sum::<f64>()
+    };
+    assert!(spread(0) >= spread(4));
+    assert!(matches!(
+        l1place::features::Pca::fit(&data, 12),
+        Err(FeatureError::InvalidProjection(msg)) if msg.contains("12")
+    ));
+    assert!(pca.project(&[0.5; 7]).is_err());
 }

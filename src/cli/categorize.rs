@@ -1,17 +1,25 @@
 //! `l1place categorize`: place categorization of labelled test images against labelled
 //! training images, by the sparse ℓ1 code over `[A₁ … A_c I]`, the cosine 1-nearest-neighbour
 //! baseline, or both through the same evaluation. Writes summary.json, predictions.csv and
-//! confusion.png (confusion-nn.png for the baseline when both run).
+//! confusion.png (confusion-nn.png for the baseline when both run). Descriptors come from
+//! images (`--descriptor centrist|phog|gist|hog|thumb`) or from feature matrices with labels
+//! files (`--descriptor file`); `--select lambda` chooses λ by k-fold cross-validation on the
+//! training side only and records the choice in the summary.
 
 use super::common::{self, emit, OutputArgs};
 use super::common::{MethodChoice, MethodResults};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use l1place::datasets::{labelled_folders, synthetic::categorization_split, SyntheticConfig};
+use l1place::datasets::labels::read_labels;
+use l1place::datasets::sequence::natural_cmp;
+use l1place::datasets::{
+    labelled_folders, read_matrix, synthetic::categorization_split, Orientation, SyntheticConfig,
+};
 use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
 use l1place::features::{DescriptorSpec, Extractor, GreyImage};
 use l1place::tasks::categorize::{
-    evaluate, CategorizeSettings, Categorizer, CategoryRecord, Method, Rule,
+    evaluate, select_lambda, CategorizeSettings, Categorizer, CategoryRecord, LambdaSelection,
+    Method, Rule, SelectionSettings,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -21,19 +29,42 @@ use std::time::Instant;
 /// Arguments of `l1place categorize`.
 #[derive(Debug, Args)]
 pub struct CategorizeArgs {
-    /// Training root with one sub-folder per class (classes sorted by name), or `synthetic`
-    /// for the built-in labelled synthetic split (then --test is `synthetic` or omitted).
+    /// Training root with one sub-folder per class (classes sorted by name), `synthetic` for
+    /// the built-in labelled synthetic split (then --test is `synthetic` or omitted), or with
+    /// --descriptor file a feature matrix (.npy/.csv, one row per image).
     #[arg(long)]
     train: String,
-    /// Test root with one sub-folder per class; every test class must exist in training.
+    /// Test root with one sub-folder per class (every test class must exist in training), or
+    /// with --descriptor file a feature matrix (.npy/.csv, one row per image).
     #[arg(long)]
     test: Option<String>,
-    /// Descriptor: thumb:WxH[:patchK], hog:WxH or gist.
+    /// Descriptor: centrist[:L], phog[:L], gist, hog:WxH, thumb:WxH[:patchK], or file
+    /// (--train/--test are feature matrices, labelled by --train-labels/--test-labels).
     #[arg(long, default_value = "gist")]
     descriptor: DescriptorSpec,
-    /// Lasso weight λ (> 0).
+    /// With --descriptor file: one class name per line, line k labelling row k of --train.
+    #[arg(long)]
+    train_labels: Option<PathBuf>,
+    /// With --descriptor file: one class name per line, line k labelling row k of --test.
+    #[arg(long)]
+    test_labels: Option<PathBuf>,
+    /// Lasso weight λ (> 0); ignored with --select lambda.
     #[arg(long, default_value_t = CategorizeSettings::default().lambda, allow_negative_numbers = true)]
     lambda: f64,
+    /// Choose a parameter by k-fold cross-validation on the training side only
+    /// (`lambda`: the λ of --lambdas with the best mean per-class accuracy).
+    #[arg(long, value_enum)]
+    select: Option<Select>,
+    /// Candidate λ values for --select lambda, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = SelectionSettings::default().grid, allow_negative_numbers = true)]
+    lambdas: Vec<f64>,
+    /// Number of cross-validation folds for --select.
+    #[arg(long, default_value_t = SelectionSettings::default().folds)]
+    folds: usize,
+    /// Project descriptors onto this many principal axes fitted on the training side
+    /// (speeds up long descriptors such as centrist).
+    #[arg(long)]
+    pca: Option<usize>,
     /// Decision rule of the ℓ1 method: sum (signed coefficient sum, the paper) or residual
     /// (smallest class-wise reconstruction residual, Wright et al. 2009).
     #[arg(long, value_enum, default_value_t = Rule::Sum)]
@@ -55,6 +86,13 @@ pub struct CategorizeArgs {
     seed: u64,
     #[command(flatten)]
     output: OutputArgs,
+}
+
+/// A parameter `--select` chooses by cross-validation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Select {
+    /// The lasso weight λ, among --lambdas.
+    Lambda,
 }
 
 /// Labelled descriptors of one side (train or test).
@@ -88,9 +126,13 @@ struct Summary {
     test: String,
     descriptor: String,
     lambda: f64,
+    /// How λ was chosen (absent: given by --lambda).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    selection: Option<LambdaSelection>,
     rule: Rule,
     abstain: bool,
     center: bool,
+    pca: Option<usize>,
     train_images: usize,
     test_images: usize,
     describe_seconds: f64,
@@ -107,20 +149,36 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         lambda: args.lambda,
         abstain: !args.no_abstain,
         center: args.center,
+        pca: args.pca,
     };
     settings.validate()?;
-    if args.descriptor == DescriptorSpec::File {
-        bail!("--descriptor file is not supported by categorize: pick thumb, hog or gist");
-    }
-    let extractor = Extractor::new(args.descriptor)?;
     let started = Instant::now();
-    let (classes, train, test, test_name) = if args.train == "synthetic" {
+    let (classes, train, test, test_name) = if args.descriptor == DescriptorSpec::File {
+        let Some(test_path) = args.test.clone() else {
+            bail!("--test FILE is required with --descriptor file");
+        };
+        let (Some(train_labels), Some(test_labels)) = (&args.train_labels, &args.test_labels)
+        else {
+            bail!("--descriptor file needs --train-labels FILE and --test-labels FILE");
+        };
+        let (classes, train, test) = matrix_sides(
+            Path::new(&args.train),
+            train_labels,
+            Path::new(&test_path),
+            test_labels,
+        )?;
+        (classes, train, test, test_path)
+    } else if args.train_labels.is_some() || args.test_labels.is_some() {
+        bail!("--train-labels/--test-labels go with --descriptor file only");
+    } else if args.train == "synthetic" {
+        let extractor = Extractor::new(args.descriptor)?;
         if let Some(test) = args.test.as_deref().filter(|t| *t != "synthetic") {
             bail!("--train synthetic makes its own test set; drop --test {test}");
         }
         let (classes, train, test) = synthetic_sides(&extractor, args.seed)?;
         (classes, train, test, "synthetic".to_string())
     } else {
+        let extractor = Extractor::new(args.descriptor)?;
         let Some(test_root) = args.test.clone() else {
             bail!("--test DIR is required unless --train is synthetic");
         };
@@ -133,6 +191,28 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         (classes, train, test, test_root)
     };
     let describe_seconds = started.elapsed().as_secs_f64();
+    let selection = match args.select {
+        Some(Select::Lambda) => {
+            let selection = SelectionSettings {
+                folds: args.folds,
+                grid: args.lambdas.clone(),
+                held_out_per_class: None,
+            };
+            let chosen = select_lambda(
+                &settings,
+                &selection,
+                &train.descriptors,
+                &train.labels,
+                classes.len(),
+            )?;
+            Some(chosen)
+        }
+        None => None,
+    };
+    let settings = CategorizeSettings {
+        lambda: selection.as_ref().map_or(settings.lambda, |s| s.lambda),
+        ..settings
+    };
     let mut summaries = Vec::new();
     for method in args.method.methods() {
         let settings = CategorizeSettings {
@@ -168,10 +248,12 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         train: args.train.clone(),
         test: test_name,
         descriptor: args.descriptor.to_string(),
-        lambda: args.lambda,
+        lambda: settings.lambda,
+        selection,
         rule: args.rule,
         abstain: !args.no_abstain,
         center: args.center,
+        pca: args.pca,
         train_images: train.descriptors.len(),
         test_images: test.descriptors.len(),
         describe_seconds,
@@ -212,6 +294,76 @@ fn synthetic_sides(extractor: &Extractor, seed: u64) -> Result<(Vec<String>, Sid
     let train = side(&split.train, &split.train_labels, "train")?;
     let test = side(&split.test, &split.test_labels, "test")?;
     Ok((split.type_names, train, test))
+}
+
+/// Reads the feature matrices and labels files of `--descriptor file`; classes are the
+/// training labels' distinct names in natural order, every test label must be one of them.
+fn matrix_sides(
+    train_path: &Path,
+    train_labels: &Path,
+    test_path: &Path,
+    test_labels: &Path,
+) -> Result<(Vec<String>, Side, Side)> {
+    let read = |path: &Path, labels: &Path, what: &str| -> Result<(Vec<Vec<f64>>, Vec<String>)> {
+        let m = read_matrix(path, Orientation::RowPerFrame)
+            .with_context(|| format!("{what} descriptors {}", path.display()))?;
+        let names =
+            read_labels(labels).with_context(|| format!("{what} labels {}", labels.display()))?;
+        if names.len() != m.cols {
+            bail!(
+                "{what} labels {}: {} labels for the {} rows of {}",
+                labels.display(),
+                names.len(),
+                m.cols,
+                path.display()
+            );
+        }
+        Ok(((0..m.cols).map(|k| m.column(k).to_vec()).collect(), names))
+    };
+    let (a, train_names) = read(train_path, train_labels, "training")?;
+    let (b, test_names) = read(test_path, test_labels, "test")?;
+    let mut classes: Vec<String> = train_names.clone();
+    classes.sort_by(|x, y| natural_cmp(x, y));
+    classes.dedup();
+    if classes.len() < 2 {
+        bail!(
+            "training labels {}: categorization needs at least 2 classes, found {} ({})",
+            train_labels.display(),
+            classes.len(),
+            classes.join(", ")
+        );
+    }
+    let index = |names: &[String], file: &Path| -> Result<Vec<usize>> {
+        names
+            .iter()
+            .enumerate()
+            .map(|(k, n)| {
+                classes.iter().position(|c| c == n).with_context(|| {
+                    format!(
+                        "{}, line {}: class {n:?} is not among the training classes ({})",
+                        file.display(),
+                        k + 1,
+                        classes.join(", ")
+                    )
+                })
+            })
+            .collect()
+    };
+    let side = |d: Vec<Vec<f64>>, labels: Vec<usize>, file: &Path| Side {
+        names: (0..d.len())
+            .map(|k| format!("{}:{k}", file.display()))
+            .collect(),
+        descriptors: d,
+        labels,
+        skipped: Vec::new(),
+    };
+    let train_index = index(&train_names, train_labels)?;
+    let test_index = index(&test_names, test_labels)?;
+    Ok((
+        classes.clone(),
+        side(a, train_index, train_path),
+        side(b, test_index, test_path),
+    ))
 }
 
 /// Reads both labelled roots, maps test classes onto training classes by name, describes.

@@ -72,8 +72,9 @@ pub struct KeyframesArgs {
     /// Seed of the built-in synthetic world (SOURCE = synthetic).
     #[arg(long, default_value_t = l1place::datasets::SyntheticConfig::default().seed)]
     seed: u64,
-    /// Innovation-share threshold τ in [0, 1]: a share strictly above τ keeps the frame.
-    #[arg(long, default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true, conflicts_with = "sweep")]
+    /// Innovation-share threshold in [0, 1]: a frame whose share ‖e‖₁/‖α‖₁ is strictly above
+    /// it becomes a keyframe (`--tau` is an alias; elsewhere τ is a score threshold).
+    #[arg(long = "innovation", visible_alias = "tau", value_name = "SHARE", default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true, conflicts_with = "sweep")]
     tau: f64,
     /// Sweep τ = 0.05 … 0.95 for thumbnails 8x6, 16x12, 32x24, 64x48 (ignores --descriptor).
     #[arg(long)]

@@ -59,3 +59,19 @@ pub fn labelled_folders(root: &Path) -> Result<LabelledSet> {
     }
     Ok(set)
 }
+
+/// Reads a labels file for feature matrices: one class name (or number) per line, line `k`
+/// labelling row `k`; surrounding blanks and a final newline are ignored, an empty line in
+/// between or an empty file is an error naming the line.
+pub fn read_labels(path: &Path) -> Result<Vec<String>> {
+    let text = fs::read_to_string(path).map_err(|e| DatasetError::io(path, e))?;
+    let lines: Vec<&str> = text.trim_end().lines().map(str::trim).collect();
+    if let Some(k) = lines.iter().position(|l| l.is_empty()) {
+        return Err(DatasetError::MalformedCsv {
+            path: path.to_path_buf(),
+            line: k + 1,
+            reason: "empty label (one class name per line expected)".to_string(),
+        });
+    }
+    Ok(lines.into_iter().map(str::to_string).collect())
+}

@@ -51,6 +51,9 @@ pub enum FeatureError {
         /// Its value.
         value: f32,
     },
+    /// A principal-component projection that cannot be fitted or applied.
+    #[error("PCA: {0}")]
+    InvalidProjection(String),
     /// A readable frame whose descriptor failed; names the file.
     #[error("cannot describe {}", path.display())]
     Frame {

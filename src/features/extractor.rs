@@ -9,7 +9,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use super::gist::GistExtractor;
-use super::{hog, load_grey, thumb, DescriptorSpec, FeatureError, GreyImage, Result};
+use super::{
+    centrist, hog, load_grey, phog, thumb, DescriptorSpec, FeatureError, GreyImage, Result,
+};
 
 /// The descriptor of `image` under `spec`: finite, unit ℓ2 norm, deterministic.
 ///
@@ -35,6 +37,8 @@ fn describe_with<'a>(
         } => thumb::thumbnail(image, width, height, patch_norm),
         DescriptorSpec::Hog { width, height } => hog::hog(image, width, height),
         DescriptorSpec::Gist => gist().describe(image),
+        DescriptorSpec::Centrist { levels } => centrist::centrist(image, levels),
+        DescriptorSpec::Phog { levels } => phog::phog(image, levels),
         DescriptorSpec::File => Err(FeatureError::InvalidSpec(
             "file: descriptors are read from a feature matrix, not computed from images".into(),
         )),

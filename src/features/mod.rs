@@ -2,25 +2,38 @@
 //!
 //! A descriptor `d = f(I) / ‖f(I)‖₂` of a grey image `I` is one of: an area-averaged
 //! thumbnail with zero mean (optionally patch-normalised), a HOG over 8×8 cells and 2×2-cell
-//! L2-Hys blocks, or the 512-value Oliva–Torralba GIST; [`DescriptorSpec`] names them with the
-//! strings `thumb:8x6`, `thumb:8x6:patch3`, `hog:64x48`, `gist` (and `file` for descriptors
-//! read from a matrix). [`load_grey`] decodes png/jpeg/bmp/pnm files, [`describe`] computes one
+//! L2-Hys blocks, the 512-value Oliva–Torralba GIST, or one of two scene descriptors with
+//! spatial layout: CENTRIST (census-transform histograms over a spatial pyramid) and PHOG
+//! (gradient-orientation histograms over a spatial pyramid); [`DescriptorSpec`] names them with
+//! the strings `thumb:8x6`, `thumb:8x6:patch3`, `hog:64x48`, `gist`, `centrist:2`, `phog:3`
+//! (and `file` for descriptors read from a matrix). [`Pca`] projects descriptors onto the
+//! principal axes of a training set. [`load_grey`] decodes png/jpeg/bmp/pnm files, [`describe`] computes one
 //! descriptor and [`Extractor::describe_paths`] decodes and describes many files in parallel.
 
+mod centrist;
 mod decode;
 mod error;
 mod extractor;
 mod gist;
 mod hog;
+mod pca;
+mod phog;
+mod pyramid;
 mod resize;
 mod spec;
 mod thumb;
 
+pub use centrist::{centrist_dim, CENSUS_BINS};
 pub use decode::{image_dimensions, load_grey, load_grey_u8_raw};
 pub use error::{FeatureError, Result};
 pub use extractor::{describe, DescribedFrames, Extractor};
 pub use gist::{GistExtractor, GIST_SIZE};
-pub use spec::{DescriptorSpec, GIST_DIM, MAX_SIDE};
+pub use pca::Pca;
+pub use phog::{phog_dim, PHOG_BINS};
+pub use spec::{
+    DescriptorSpec, DEFAULT_CENTRIST_LEVEL, DEFAULT_PHOG_LEVEL, GIST_DIM, MAX_CENTRIST_LEVEL,
+    MAX_PHOG_LEVEL, MAX_SIDE,
+};
 
 /// A grey image with `f32` intensities in `[0, 1]`, row-major.
 #[derive(Debug, Clone, PartialEq)]

@@ -7,18 +7,30 @@
 //! | `thumb:WxH:patchK` | the same thumbnail, each pixel normalised over its `K×K` neighbourhood | `W·H` |
 //! | `hog:WxH` | HOG of the image resized to `W×H`: 8×8 cells, 9 bins, 2×2-cell blocks | `(W/8−1)(H/8−1)·36` |
 //! | `gist` | Oliva–Torralba GIST: 4 scales × 8 orientations × 4×4 blocks | `512` |
+//! | `centrist[:L]` | census-transform histograms over an `L+1`-level pyramid with overlapping blocks (default `L = 2`) | `31·256 = 7936` for `L = 2` |
+//! | `phog[:L]` | gradient-orientation histograms (12 bins) over an `L+1`-level pyramid (default `L = 3`) | `85·12 = 1020` for `L = 3` |
 //! | `file` | descriptors read from a feature matrix, not computed here | — |
 //!
 //! Constraints: thumbnail sides `1..=1024` with `W·H ≥ 2`; `K` odd, `3 ≤ K ≤ max(W, H)`;
-//! HOG sides multiples of 8 in `16..=1024`. Parsing ignores ASCII case and surrounding blanks.
+//! HOG sides multiples of 8 in `16..=1024`; CENTRIST levels `0..=2`, PHOG levels `0..=4`. Parsing ignores ASCII case and surrounding blanks.
 
 use std::fmt;
 use std::str::FromStr;
 
+use super::centrist::centrist_dim;
+use super::phog::phog_dim;
 use super::FeatureError;
 
 /// Largest accepted thumbnail or HOG side, in pixels.
 pub const MAX_SIDE: usize = 1024;
+/// Finest accepted CENTRIST level (`centrist:2` already has 7936 values).
+pub const MAX_CENTRIST_LEVEL: usize = 2;
+/// CENTRIST level of the bare spec `centrist` (Wu & Rehg's spatial PACT).
+pub const DEFAULT_CENTRIST_LEVEL: usize = 2;
+/// Finest accepted PHOG level.
+pub const MAX_PHOG_LEVEL: usize = 4;
+/// PHOG level of the bare spec `phog` (Bosch et al.).
+pub const DEFAULT_PHOG_LEVEL: usize = 3;
 /// GIST descriptor length: 4 scales × 8 orientations × 4×4 blocks.
 pub const GIST_DIM: usize = 512;
 
@@ -43,6 +55,16 @@ pub enum DescriptorSpec {
     },
     /// Oliva–Torralba GIST (512 values).
     Gist,
+    /// CENTRIST: census-transform histograms over a spatial pyramid with overlapping blocks.
+    Centrist {
+        /// Finest pyramid level `L` (levels `0..=L`).
+        levels: usize,
+    },
+    /// PHOG: gradient-orientation histograms over a spatial pyramid.
+    Phog {
+        /// Finest pyramid level `L` (levels `0..=L`).
+        levels: usize,
+    },
     /// Descriptors come from a feature matrix; nothing is computed from images.
     File,
 }
@@ -63,6 +85,8 @@ impl DescriptorSpec {
             DescriptorSpec::Thumb { width, height, .. } => Some(width * height),
             DescriptorSpec::Hog { width, height } => Some((width / 8 - 1) * (height / 8 - 1) * 36),
             DescriptorSpec::Gist => Some(GIST_DIM),
+            DescriptorSpec::Centrist { levels } => Some(centrist_dim(levels)),
+            DescriptorSpec::Phog { levels } => Some(phog_dim(levels)),
             DescriptorSpec::File => None,
         }
     }
@@ -101,7 +125,16 @@ impl DescriptorSpec {
                 }
                 Ok(())
             }
-            DescriptorSpec::Gist | DescriptorSpec::File => Ok(()),
+            DescriptorSpec::Centrist { levels } if levels > MAX_CENTRIST_LEVEL => bad(format!(
+                "CENTRIST levels must be in 0..={MAX_CENTRIST_LEVEL}"
+            )),
+            DescriptorSpec::Phog { levels } if levels > MAX_PHOG_LEVEL => {
+                bad(format!("PHOG levels must be in 0..={MAX_PHOG_LEVEL}"))
+            }
+            DescriptorSpec::Gist
+            | DescriptorSpec::File
+            | DescriptorSpec::Centrist { .. }
+            | DescriptorSpec::Phog { .. } => Ok(()),
         }
     }
 }
@@ -122,9 +155,22 @@ impl fmt::Display for DescriptorSpec {
             }
             DescriptorSpec::Hog { width, height } => write!(f, "hog:{width}x{height}"),
             DescriptorSpec::Gist => f.write_str("gist"),
+            DescriptorSpec::Centrist { levels } => write!(f, "centrist:{levels}"),
+            DescriptorSpec::Phog { levels } => write!(f, "phog:{levels}"),
             DescriptorSpec::File => f.write_str("file"),
         }
     }
+}
+
+fn parse_level(s: &str, whole: &str) -> Result<usize, FeatureError> {
+    s.parse::<usize>()
+        .ok()
+        .filter(|_| s.bytes().all(|b| b.is_ascii_digit()))
+        .ok_or_else(|| {
+            FeatureError::InvalidSpec(format!(
+                "{whole:?}: expected a pyramid level such as 2, found {s:?}"
+            ))
+        })
 }
 
 fn parse_size(s: &str, whole: &str) -> Result<(usize, usize), FeatureError> {
@@ -154,6 +200,18 @@ impl FromStr for DescriptorSpec {
         let spec = match (kind, rest.as_slice()) {
             ("gist", []) => DescriptorSpec::Gist,
             ("file", []) => DescriptorSpec::File,
+            ("centrist", []) => DescriptorSpec::Centrist {
+                levels: DEFAULT_CENTRIST_LEVEL,
+            },
+            ("centrist", [l]) => DescriptorSpec::Centrist {
+                levels: parse_level(l, input)?,
+            },
+            ("phog", []) => DescriptorSpec::Phog {
+                levels: DEFAULT_PHOG_LEVEL,
+            },
+            ("phog", [l]) => DescriptorSpec::Phog {
+                levels: parse_level(l, input)?,
+            },
             ("hog", [size]) => {
                 let (width, height) = parse_size(size, input)?;
                 DescriptorSpec::Hog { width, height }
@@ -183,7 +241,7 @@ impl FromStr for DescriptorSpec {
             }
             _ => {
                 return Err(FeatureError::InvalidSpec(format!(
-                    "{input:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, gist or file"
+                    "{input:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, gist, centrist[:L], phog[:L] or file"
                 )))
             }
         };

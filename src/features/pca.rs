@@ -1,0 +1,181 @@
+//! Principal-component projection fitted on a training set, for descriptors too long to code
+//! quickly (CENTRIST has 7936 values). With `X` the `m × n` training descriptors and `μ` their
+//! mean, the axes `u_1 … u_k` are the leading eigenvectors of the scatter `(X − μ)ᵀ(X − μ)`,
+//! computed through the `m × m` Gram matrix `(X − μ)(X − μ)ᵀ = V Λ Vᵀ` when `m < n`
+//! (`u_i = (X − μ)ᵀ v_i / √λ_i`). A descriptor `d` maps to `P(d) = Uᵀ(d − μ) / ‖Uᵀ(d − μ)‖₂`,
+//! unit norm like every descriptor. Fit it on the training split only.
+
+use faer::{Mat, Side};
+
+use super::{FeatureError, Result};
+
+/// A fitted projection onto the leading principal axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pca {
+    mean: Vec<f64>,
+    /// `k × n`, one unit axis per row (row-major).
+    axes: Vec<f64>,
+    dim: usize,
+    components: usize,
+}
+
+impl Pca {
+    /// Fits `components` axes on `data` (each of one length); at most `min(m − 1, n)` axes
+    /// with a non-zero variance exist, asking for more is an error naming both numbers.
+    pub fn fit(data: &[Vec<f64>], components: usize) -> Result<Pca> {
+        let m = data.len();
+        let n = data.first().map_or(0, Vec::len);
+        let bad = |msg: String| Err(FeatureError::InvalidProjection(msg));
+        if components == 0 {
+            return bad("the number of components must be at least 1, got 0".into());
+        }
+        if m < 2 || n == 0 {
+            return bad(format!(
+                "fitting needs at least 2 non-empty descriptors, got {m}"
+            ));
+        }
+        if let Some((k, d)) = data.iter().enumerate().find(|(_, d)| d.len() != n) {
+            return bad(format!(
+                "descriptor {k} has length {}, the first has {n}",
+                d.len()
+            ));
+        }
+        if let Some(k) = data.iter().position(|d| d.iter().any(|v| !v.is_finite())) {
+            return bad(format!("descriptor {k} is not finite"));
+        }
+        let most = (m - 1).min(n);
+        if components > most {
+            return bad(format!(
+                "{components} components asked, {m} descriptors of length {n} give at most {most}"
+            ));
+        }
+        let mut mean = vec![0.0; n];
+        for d in data {
+            mean.iter_mut().zip(d).for_each(|(a, v)| *a += v);
+        }
+        mean.iter_mut().for_each(|a| *a /= m as f64);
+        let xc = Mat::from_fn(m, n, |i, j| data[i][j] - mean[j]);
+        let mut axes = Vec::with_capacity(components * n);
+        if m < n {
+            let gram = &xc * xc.transpose();
+            let eig = gram
+                .self_adjoint_eigen(Side::Lower)
+                .map_err(|e| FeatureError::InvalidProjection(format!("{e:?}")))?;
+            let (u, s) = (eig.U(), eig.S().column_vector());
+            for c in 0..components {
+                let k = m - 1 - c;
+                let lambda = s[k];
+                if !(lambda > 1e-12 * s[m - 1].max(f64::MIN_POSITIVE)) {
+                    return bad(format!(
+                        "only {c} of the {components} components have a non-zero variance"
+                    ));
+                }
+                let v = u.col(k);
+                let axis = xc.transpose() * v;
+                let scale = lambda.sqrt();
+                axes.extend((0..n).map(|j| axis[j] / scale));
+            }
+        } else {
+            let scatter = xc.transpose() * &xc;
+            let eig = scatter
+                .self_adjoint_eigen(Side::Lower)
+                .map_err(|e| FeatureError::InvalidProjection(format!("{e:?}")))?;
+            let u = eig.U();
+            for c in 0..components {
+                axes.extend((0..n).map(|j| u[(j, n - 1 - c)]));
+            }
+        }
+        Ok(Pca {
+            mean,
+            axes,
+            dim: n,
+            components,
+        })
+    }
+
+    /// Input descriptor length.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Number of axes (output length).
+    pub fn components(&self) -> usize {
+        self.components
+    }
+
+    /// `Uᵀ(d − μ)`, unnormalised.
+    pub fn coordinates(&self, d: &[f64]) -> Result<Vec<f64>> {
+        if d.len() != self.dim {
+            return Err(FeatureError::InvalidProjection(format!(
+                "descriptor of length {} given to a projection fitted on length {}",
+                d.len(),
+                self.dim
+            )));
+        }
+        let centred: Vec<f64> = d.iter().zip(&self.mean).map(|(v, m)| v - m).collect();
+        Ok(self
+            .axes
+            .chunks(self.dim)
+            .map(|axis| axis.iter().zip(&centred).map(|(a, v)| a * v).sum())
+            .collect())
+    }
+
+    /// `P(d)`: the coordinates scaled to unit norm; a descriptor at the mean is an error.
+    pub fn project(&self, d: &[f64]) -> Result<Vec<f64>> {
+        let mut c = self.coordinates(d)?;
+        let norm = c.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(norm > 0.0 && norm.is_finite()) {
+            return Err(FeatureError::InvalidProjection(
+                "the descriptor has no component along the fitted axes".into(),
+            ));
+        }
+        c.iter_mut().for_each(|v| *v /= norm);
+        Ok(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn points() -> Vec<Vec<f64>> {
+        // Spread 10 along (1, 1, 0, 0), 1 along (0, 0, 1, 0), nothing along the rest.
+        (0..8)
+            .map(|k| {
+                let a = (k as f64 - 3.5) * 10.0;
+                let b = if k % 2 == 0 { 1.0 } else { -1.0 };
+                vec![a + 5.0, a + 5.0, b, 2.0]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn first_axis_is_the_direction_of_largest_spread_by_either_route() {
+        let data = points();
+        for pca in [
+            Pca::fit(&data, 2).unwrap(),
+            Pca::fit(&data[..3], 2).unwrap(),
+        ] {
+            let a = &pca.axes[..4];
+            let r = std::f64::consts::FRAC_1_SQRT_2;
+            assert!(
+                (a[0].abs() - r).abs() < 1e-9 && (a[1] - a[0]).abs() < 1e-9,
+                "{a:?}"
+            );
+            assert!(a[3].abs() < 1e-9);
+        }
+        let pca = Pca::fit(&data, 2).unwrap();
+        let p = pca.project(&data[0]).unwrap();
+        assert!((p.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn too_many_components_or_bad_input_are_errors() {
+        let data = points();
+        assert!(Pca::fit(&data, 0).is_err());
+        assert!(Pca::fit(&data, 5).is_err());
+        assert!(Pca::fit(&data[..1], 1).is_err());
+        let pca = Pca::fit(&data, 1).unwrap();
+        assert!(pca.project(&[1.0, 2.0]).is_err());
+    }
+}
