@@ -65,7 +65,7 @@ impl Pca {
             for c in 0..components {
                 let k = m - 1 - c;
                 let lambda = s[k];
-                if !(lambda > 1e-12 * s[m - 1].max(f64::MIN_POSITIVE)) {
+                if lambda.is_nan() || lambda <= 1e-12 * s[m - 1].max(f64::MIN_POSITIVE) {
                     return bad(format!(
                         "only {c} of the {components} components have a non-zero variance"
                     ));
