@@ -379,6 +379,9 @@ impl SupportPath {
                     (dot(candidates.column(t), &self.u) - candidates.weights[t] * s).abs()
                 })
                 .fold(0.0f64, f64::max);
+            if drift <= limits.drift_tolerance || attempt == 1 {
+                return;
+            }
             self.rebuild(candidates, limits.pivot_tolerance);
         }
     }
