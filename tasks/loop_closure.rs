@@ -218,7 +218,9 @@ impl LoopDetector {
         settings.validate()?;
         Ok(LoopDetector {
             settings,
-            dictionary: Dictionary::new(dimension, Normalization::Normalize),
+            // Every column arrives unit-norm (`unit_descriptor`, or a saved map's columns): store
+            // it as it is, so a detector continued from its map holds the very same bits.
+            dictionary: Dictionary::new(dimension, Normalization::Require),
             first_frame: 0,
             pending: VecDeque::new(),
             solver: Homotopy::default(),

@@ -1,0 +1,182 @@
+"""Type stubs of the l1place bindings (the Rust extension l1place._l1place)."""
+
+import os
+from typing import Any, Hashable, Literal, Optional, Sequence, TypedDict, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+ArrayLike = npt.ArrayLike
+PathLike = Union[str, os.PathLike[str]]
+
+class Solution:
+    """The result of one solve: coefficients, innovation and the solver's diagnostics."""
+
+    @property
+    def x(self) -> npt.NDArray[np.float64]:
+        """Coefficients of the columns of A (length m)."""
+    @property
+    def e(self) -> npt.NDArray[np.float64]:
+        """Coefficients of the identity block (length n; empty without identity)."""
+    @property
+    def objective(self) -> float:
+        """Objective value of the problem solved."""
+    @property
+    def status(self) -> Literal["solved", "max_iterations", "degenerate", "infeasible", "numerical_error"]:
+        """How the solve ended."""
+    @property
+    def kkt_violation(self) -> float:
+        """Worst violation of the lasso optimality conditions (0 when not a lasso)."""
+    @property
+    def steps(self) -> int:
+        """Homotopy breakpoints or interior-point iterations."""
+    @property
+    def active(self) -> int:
+        """Number of non-zero coefficients."""
+    @property
+    def duality_gap(self) -> Optional[float]:
+        """Duality gap where the solver reports one."""
+    @property
+    def innovation_share(self) -> float:
+        """||e||_1 / ||alpha||_1 in [0, 1]."""
+    @property
+    def seconds(self) -> float:
+        """Wall time of the solve in seconds."""
+
+def solve(
+    a: ArrayLike,
+    b: ArrayLike,
+    lam: float = 0.05,
+    identity: bool = True,
+    problem: Literal["lasso", "bp", "bpdn"] = "lasso",
+    epsilon: Optional[float] = None,
+    normalize: bool = True,
+    solver: Literal["auto", "homotopy", "clarabel"] = "auto",
+) -> Solution:
+    """Solve the lasso (or basis pursuit, or BPDN with `epsilon`) of b over D = [A I].
+
+    A is n x m with one atom per column (normalised unless normalize=False); b has length n.
+    Raises ValueError for bad input. The GIL is released during the solve.
+    """
+
+def describe(
+    paths: Union[PathLike, Sequence[PathLike]],
+    descriptor: str = "hog:64x48",
+    exclude: Sequence[PathLike] = (),
+) -> npt.NDArray[np.float64]:
+    """Descriptors of image folders / files / .txt lists / "synthetic", shape (frames, dim).
+
+    The same numbers as `l1place describe`. descriptor: "thumb:WxH[:patchK]", "hog:WxH" or
+    "gist". Raises OSError for missing files and ValueError for undecodable images or specs.
+    """
+
+class Scores(TypedDict):
+    coefficient: float
+    explained: float
+    sequence: float
+    cosine: float
+
+class LoopRecord(TypedDict):
+    frame: int
+    id: str
+    hypothesis: Optional[int]
+    hypothesis_id: Optional[str]
+    score: float
+    accepted: bool
+    status: str
+    innovation_share: float
+    candidates: list[int]
+    scores: Scores
+    dictionary_size: int
+    steps: int
+    solve_seconds: float
+
+class LoopDetector:
+    """Online loop-closure detection over descriptors of length `dim`.
+
+    Keywords: descriptor="file", method="l1"|"nn", lam=0.005, tau=0.4, window=10,
+    score="coefficient"|"explained"|"sequence" (default), sequence=5, keep_candidates=10,
+    pattern_threshold=0.1.
+    """
+
+    def __init__(
+        self,
+        dim: int,
+        *,
+        descriptor: str = ...,
+        method: Literal["l1", "nn"] = ...,
+        lam: float = ...,
+        tau: float = ...,
+        window: int = ...,
+        score: Literal["coefficient", "explained", "sequence"] = ...,
+        sequence: int = ...,
+        keep_candidates: int = ...,
+        pattern_threshold: float = ...,
+    ) -> None: ...
+    def add(self, descriptor: ArrayLike, id: Optional[Any] = None) -> LoopRecord:
+        """Process the next frame's descriptor and return its record."""
+    def save(self, path: PathLike) -> None:
+        """Save the map in the CLI's --map format, atomically."""
+    @classmethod
+    def load(
+        cls,
+        path: PathLike,
+        *,
+        descriptor: str = ...,
+        method: Literal["l1", "nn"] = ...,
+        lam: float = ...,
+        tau: float = ...,
+        window: int = ...,
+        score: Literal["coefficient", "explained", "sequence"] = ...,
+        sequence: int = ...,
+        keep_candidates: int = ...,
+        pattern_threshold: float = ...,
+    ) -> "LoopDetector":
+        """Continue from a map written by save() or by the CLI's --map."""
+    @property
+    def frames(self) -> int:
+        """Frames processed so far."""
+    @property
+    def dim(self) -> int:
+        """Descriptor length."""
+    @property
+    def descriptor(self) -> str:
+        """The descriptor name stored in saved maps."""
+    @property
+    def settings(self) -> dict[str, Any]:
+        """The settings in use."""
+    def __len__(self) -> int: ...
+
+class Categorizer:
+    """Place categorization by sparse representation over labelled training descriptors.
+
+    Keywords: method="l1"|"nn", rule="sum"|"residual", lam=0.1, abstain=True, center=False.
+    """
+
+    def __init__(
+        self,
+        train: ArrayLike,
+        labels: Sequence[Hashable],
+        *,
+        method: Literal["l1", "nn"] = ...,
+        rule: Literal["sum", "residual"] = ...,
+        lam: float = ...,
+        abstain: bool = ...,
+        center: bool = ...,
+    ) -> None: ...
+    def predict(self, descriptors: ArrayLike) -> list[Optional[Hashable]]:
+        """One label per row, or None for no decision."""
+    @property
+    def classes(self) -> list[Hashable]:
+        """The class labels in order of first appearance."""
+    @property
+    def dim(self) -> int:
+        """Descriptor length."""
+    @property
+    def settings(self) -> dict[str, Any]:
+        """The settings in use."""
+
+def keyframes(descriptors: ArrayLike, *, lam: float = ..., tau: float = ...) -> list[int]:
+    """Sorted indices of the frames kept as keyframes (innovation share above tau)."""

@@ -1,0 +1,153 @@
+//! `Categorizer(train, labels)`: place categorization by sparse representation over the
+//! training descriptors, class by class, plus the identity block (no decision). Labels are any
+//! hashable Python values; classes are numbered in order of first appearance.
+
+use crate::arrays;
+use crate::errors::IntoPy;
+use crate::settings::{apply_kwargs, choice_name, Value};
+use l1place::tasks::categorize::{CategorizeSettings, Categorizer};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+const KEYWORDS: &[&str] = &["method", "rule", "lam", "abstain", "center"];
+
+fn set_field(
+    settings: &mut CategorizeSettings,
+    name: &str,
+    value: Value<'_, '_>,
+) -> PyResult<bool> {
+    match name {
+        "method" => settings.method = value.choice(name)?,
+        "rule" => settings.rule = value.choice(name)?,
+        "lam" => settings.lambda = value.f64(name)?,
+        "abstain" => settings.abstain = value.bool(name)?,
+        "center" => settings.center = value.bool(name)?,
+        _ => return Ok(false),
+    }
+    Ok(true)
+}
+
+/// Place categorization (Carrillo et al., IROS 2014) from labelled training descriptors.
+///
+/// Categorizer(train, labels, *, method="l1", rule="sum", lam=0.1, abstain=True, center=False)
+///
+/// `train` is (samples, dim), one descriptor per row; `labels` one hashable label per row
+/// (at least two distinct ones). `predict(descriptors)` codes each row over
+/// `[A_1 ... A_c I]` and returns its label, or None when the innovation explains it better
+/// than any class (no decision; `abstain=False` always decides).
+#[pyclass(module = "l1place", name = "Categorizer")]
+pub struct PyCategorizer {
+    inner: Categorizer,
+    classes: Vec<Py<PyAny>>,
+}
+
+#[pymethods]
+impl PyCategorizer {
+    #[new]
+    #[pyo3(signature = (train, labels, **settings))]
+    fn new(
+        py: Python<'_>,
+        train: &Bound<'_, PyAny>,
+        labels: &Bound<'_, PyAny>,
+        settings: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let mut chosen = CategorizeSettings::default();
+        apply_kwargs(settings, "Categorizer", KEYWORDS, |name, value| {
+            set_field(&mut chosen, name, value)
+        })?;
+        let array = arrays::float64(train, "train", 2)?;
+        let train = arrays::owned_rows(arrays::matrix(&array, "train")?);
+        let index = PyDict::new(py);
+        let mut classes: Vec<Py<PyAny>> = Vec::new();
+        let mut numbered = Vec::with_capacity(train.len());
+        for label in labels.try_iter()? {
+            let label = label?;
+            let class = match index.get_item(&label)? {
+                Some(k) => k.extract::<usize>()?,
+                None => {
+                    index.set_item(&label, classes.len())?;
+                    classes.push(label.unbind());
+                    classes.len() - 1
+                }
+            };
+            numbered.push(class);
+        }
+        if numbered.len() != train.len() {
+            return Err(PyValueError::new_err(format!(
+                "labels: {} labels for {} training descriptors",
+                numbered.len(),
+                train.len()
+            )));
+        }
+        let names: Vec<String> = classes
+            .iter()
+            .map(|c| c.bind(py).str().map(|s| s.to_string()))
+            .collect::<PyResult<_>>()?;
+        let count = classes.len();
+        let inner = py
+            .detach(|| Categorizer::new(chosen, &train, &numbered, count, Some(&names)))
+            .py()?;
+        Ok(PyCategorizer { inner, classes })
+    }
+
+    /// Labels of `descriptors` ((samples, dim), or one 1-D descriptor), one per row: a label
+    /// of the training set, or None for no decision. Raises ValueError for rows of the wrong
+    /// length, with NaN/inf or zero norm. The GIL is released while classifying (in parallel).
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        descriptors: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyList>> {
+        let array = arrays::float64(descriptors, "descriptors", 2)
+            .or_else(|e| arrays::float64(descriptors, "descriptors", 1).map_err(|_| e))?;
+        let rows = if array.as_array().ndim() == 1 {
+            vec![arrays::vector(&array, "descriptors")?.to_vec()]
+        } else {
+            arrays::owned_rows(arrays::matrix(&array, "descriptors")?)
+        };
+        let inner = &self.inner;
+        let records = py.detach(|| inner.classify_all(&rows, &|| {})).py()?;
+        let labels: Vec<Option<&Py<PyAny>>> = records
+            .iter()
+            .map(|r| r.prediction.and_then(|c| self.classes.get(c)))
+            .collect();
+        PyList::new(
+            py,
+            labels.into_iter().map(|l| l.map(|l| l.bind(py).clone())),
+        )
+    }
+
+    /// The class labels in class order (order of first appearance in `labels`).
+    #[getter]
+    fn classes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        PyList::new(py, self.classes.iter().map(|c| c.bind(py).clone()))
+    }
+
+    /// Descriptor length.
+    #[getter]
+    fn dim(&self) -> usize {
+        self.inner.dimension()
+    }
+
+    /// The settings in use, as a dict of the keywords.
+    #[getter]
+    fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.inner.settings();
+        let dict = PyDict::new(py);
+        dict.set_item("method", choice_name(&s.method))?;
+        dict.set_item("rule", choice_name(&s.rule))?;
+        dict.set_item("lam", s.lambda)?;
+        dict.set_item("abstain", s.abstain)?;
+        dict.set_item("center", s.center)?;
+        Ok(dict)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Categorizer(classes={}, dim={})",
+            self.classes.len(),
+            self.inner.dimension()
+        )
+    }
+}

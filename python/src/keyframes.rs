@@ -1,0 +1,47 @@
+//! `keyframes(descriptors)`: online keyframe discovery over the rows of a matrix, in order;
+//! returns the indices of the kept frames.
+
+use crate::arrays;
+use crate::settings::apply_kwargs;
+use l1place::tasks::keyframes::{KeyframeSelector, KeyframeSettings};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+const KEYWORDS: &[&str] = &["lam", "tau"];
+
+/// Keyframe discovery (Latif et al., RSS 2014): keep a frame when the keyframes so far cannot
+/// explain it.
+///
+/// keyframes(descriptors, *, lam=0.028, tau=0.12) -> list[int]
+///
+/// `descriptors` is (frames, dim), one descriptor per row, in playing order. The first frame
+/// is kept; a later frame is kept when its innovation share ||e||_1/||alpha||_1 against the
+/// keyframes kept so far exceeds `tau`. Returns the sorted indices of the kept frames. The GIL
+/// is released while solving.
+#[pyfunction]
+#[pyo3(signature = (descriptors, **settings))]
+pub fn keyframes(
+    py: Python<'_>,
+    descriptors: &Bound<'_, PyAny>,
+    settings: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Vec<usize>> {
+    let mut chosen = KeyframeSettings::default();
+    apply_kwargs(settings, "keyframes", KEYWORDS, |name, value| {
+        match name {
+            "lam" => chosen.lambda = value.f64(name)?,
+            "tau" => chosen.tau = value.f64(name)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    })?;
+    let array = arrays::float64(descriptors, "descriptors", 2)?;
+    let view = arrays::matrix(&array, "descriptors")?;
+    py.detach(|| {
+        let mut selector = KeyframeSelector::new(chosen, view.ncols())?;
+        for row in view.rows() {
+            selector.process(&arrays::slice(row))?;
+        }
+        Ok(selector.keyframes().to_vec())
+    })
+    .map_err(|e: l1place::tasks::keyframes::KeyframeError| crate::errors::to_py(&e, None))
+}

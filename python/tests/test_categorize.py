@@ -1,0 +1,68 @@
+"""Categorizer: labels in, labels out, no decision for what no class explains, errors."""
+
+import numpy as np
+import pytest
+
+import l1place
+
+
+def clusters(rng, centres, per_class, noise=0.15):
+    rows, labels = [], []
+    for label, centre in centres.items():
+        for _ in range(per_class):
+            rows.append(centre + noise * rng.standard_normal(centre.size))
+            labels.append(label)
+    return np.array(rows), labels
+
+
+@pytest.fixture
+def data():
+    rng = np.random.default_rng(5)
+    dim = 40
+    centres = {name: rng.standard_normal(dim) for name in ("kitchen", "corridor", "office")}
+    train, labels = clusters(rng, centres, 20)
+    test, truth = clusters(rng, centres, 10)
+    return rng, train, labels, test, truth
+
+
+@pytest.mark.parametrize("settings", [{}, {"rule": "residual"}, {"method": "nn"}, {"center": True}])
+def test_predicts_the_training_labels(data, settings):
+    _, train, labels, test, truth = data
+    categorizer = l1place.Categorizer(train, labels, **settings)
+    assert categorizer.classes == ["kitchen", "corridor", "office"]
+    assert categorizer.dim == 40
+    predicted = categorizer.predict(test)
+    assert len(predicted) == len(truth)
+    correct = sum(p == t for p, t in zip(predicted, truth))
+    assert correct >= 0.9 * len(truth)
+
+
+def test_no_decision_for_a_descriptor_no_class_explains(data):
+    rng, train, labels, _, _ = data
+    categorizer = l1place.Categorizer(train, labels)
+    stranger = rng.standard_normal(40)
+    assert categorizer.predict(stranger) == [None]
+    always = l1place.Categorizer(train, labels, abstain=False)
+    assert always.predict(stranger)[0] in ("kitchen", "corridor", "office")
+    # A 1-D descriptor, a list of rows and a float32 matrix all work.
+    assert always.predict(train[0].tolist()) == ["kitchen"]
+    assert always.predict(train[:3].astype(np.float32)) == ["kitchen"] * 3
+
+
+def test_errors(data):
+    _, train, labels, _, _ = data
+    with pytest.raises(ValueError, match="categorization needs at least 2 classes, got 1"):
+        l1place.Categorizer(train, ["a"] * len(labels))
+    with pytest.raises(ValueError, match="labels: 59 labels for 60 training descriptors"):
+        l1place.Categorizer(train, labels[:-1])
+    with pytest.raises(ValueError, match="lambda must be finite and > 0"):
+        l1place.Categorizer(train, labels, lam=-0.1)
+    with pytest.raises(ValueError, match="rule"):
+        l1place.Categorizer(train, labels, rule="vote")
+    categorizer = l1place.Categorizer(train, labels)
+    with pytest.raises(ValueError, match="dimension mismatch in test descriptor length: expected 40, found 3"):
+        categorizer.predict(np.ones((2, 3)))
+    bad = train.copy()
+    bad[4, 0] = np.nan
+    with pytest.raises(ValueError, match="training descriptor 4"):
+        l1place.Categorizer(bad, labels)

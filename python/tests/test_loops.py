@@ -1,0 +1,203 @@
+"""LoopDetector: the same answers as the CLI's `loops`, maps shared with the CLI, save/load,
+and errors."""
+
+import csv
+import math
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import l1place
+from conftest import run_cli
+
+KEYS = {
+    "frame", "id", "hypothesis", "hypothesis_id", "score", "accepted", "status",
+    "innovation_share", "candidates", "scores", "dictionary_size", "steps", "solve_seconds",
+}
+COMPARED = ("frame", "hypothesis", "score", "accepted", "innovation_share", "candidates", "scores")
+
+
+@pytest.fixture(scope="module")
+def world():
+    """The synthetic world's 500 thumb:8x6 descriptors (a route driven with revisits)."""
+    return l1place.describe("synthetic", descriptor="thumb:8x6")
+
+
+def run(detector, descriptors, start=0):
+    return [detector.add(d, id=f"f{start + k}") for k, d in enumerate(descriptors)]
+
+
+def same(a, b, but_sequence=False):
+    a, b = ({k: r[k] for k in COMPARED} for r in (a, b))
+    if but_sequence:
+        a["scores"] = {k: v for k, v in a["scores"].items() if k != "sequence"}
+        b["scores"] = {k: v for k, v in b["scores"].items() if k != "sequence"}
+    return a == b
+
+
+def unit(row):
+    """row / ||row||_2 with the CLI's operations in the CLI's order (a sequential sum), so the
+    bits match what `l1place loops frames.npy` reads (it normalises a matrix's rows)."""
+    total = 0.0
+    for value in row.tolist():
+        total += value * value
+    norm = math.sqrt(total)
+    return np.array([value / norm for value in row.tolist()])
+
+
+def test_add_returns_a_record_and_finds_the_revisits(world):
+    detector = l1place.LoopDetector(48, descriptor="thumb:8x6")
+    records = run(detector, world)
+    assert set(records[0]) == KEYS
+    assert records[0]["hypothesis"] is None and not records[0]["accepted"]
+    assert records[0]["id"] == "f0" and records[0]["status"] == "solved"
+    assert len(detector) == detector.frames == 500
+    accepted = [r for r in records if r["accepted"]]
+    # The synthetic route revisits its places: a working detector accepts loops.
+    assert len(accepted) >= 50
+    for r in accepted:
+        assert r["hypothesis"] < r["frame"] - 10  # never inside the temporal window
+        assert r["hypothesis_id"] == f"f{r['hypothesis']}"
+
+
+def cli_loops(cli, tmp_path, descriptors, *flags):
+    """Per-frame records of `l1place loops frames.npy --descriptor file`, from detections.csv
+    (floats written in shortest round-trip form, so the comparison is exact)."""
+    frames = tmp_path / "frames.npy"
+    np.save(frames, descriptors)
+    out = tmp_path / "run"
+    run_cli(cli, "loops", frames, "--descriptor", "file", *flags, "--out", out)
+    with open(out / "detections.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def same_as_cli(ours, theirs):
+    assert len(ours) == len(theirs)
+    for a, b in zip(ours, theirs):
+        assert a["hypothesis"] == (int(b["hypothesis"]) if b["hypothesis"] else None), (a, b)
+        assert a["score"] == float(b["score"]) and str(a["accepted"]).lower() == b["accepted"]
+        assert a["innovation_share"] == float(b["innovation_share"])
+        assert a["steps"] == int(b["steps"]) and a["dictionary_size"] == int(b["dictionary_size"])
+
+
+@pytest.mark.parametrize("score", ["explained", "sequence"])
+def test_python_answers_as_the_cli(cli, tmp_path, world, score):
+    read = np.array([unit(row) for row in world[:300]])
+    ours = run(l1place.LoopDetector(48, lam=0.01, tau=0.3, window=8, score=score), read)
+    theirs = cli_loops(
+        cli, tmp_path, world[:300], "--lambda", "0.01", "--tau", "0.3", "--window", "8",
+        "--score", score,
+    )
+    same_as_cli(ours, theirs)
+
+
+@pytest.mark.parametrize("score", ["explained", "sequence"])
+def test_a_saved_and_loaded_detector_answers_identically(tmp_path, world, score):
+    whole = run(l1place.LoopDetector(48, score=score, window=7), world)
+    first = l1place.LoopDetector(48, score=score, window=7)
+    run(first, world[:250])
+    path = tmp_path / "route.map"
+    first.save(path)
+    loaded = l1place.LoopDetector.load(path)
+    assert loaded.frames == 250 and loaded.settings == first.settings
+    again = l1place.LoopDetector.load(path)
+    rest = run(loaded, world[250:], start=250)
+    # Two loads of one file answer identically from the first frame on.
+    assert all(same(a, b) for a, b in zip(rest, run(again, world[250:], start=250)))
+    # The map holds every stored frame, bit for bit; the sequence score's evidence of the last
+    # K frames is not part of the map format, so that score matches again once K new frames
+    # are in (every other answer matches from the first frame when it is not the one used).
+    settled = first.settings["sequence"] - 1
+    for k, (a, b) in enumerate(zip(rest, whole[250:])):
+        if k >= settled:
+            assert same(a, b), (a, b)
+            assert a["hypothesis_id"] == b["hypothesis_id"]
+        elif score == "explained":
+            assert same(a, b, but_sequence=True), (a, b)
+
+
+def test_maps_are_shared_with_the_cli(cli, tmp_path, world):
+    path = tmp_path / "shared.map"
+    read = np.array([unit(row) for row in world])
+    first = l1place.LoopDetector(48, window=10)  # descriptor "file", as the CLI's matrix input
+    run(first, read[:200])
+    first.save(path)
+    ours = run(l1place.LoopDetector.load(path), read[200:260], start=200)
+    # The stream names hypotheses by the ids Python stored (on a copy: the stream saves).
+    copy = tmp_path / "copy.map"
+    shutil.copy(path, copy)
+    line = json.dumps({"id": "again", "descriptor": world[120].tolist()}) + "\n"
+    answer = json.loads(run_cli(cli, "stream", "--map", copy, input_text=line).stdout)
+    assert answer["frame"] == 200 and answer["hypothesis_frame"] < 190
+    assert answer["hypothesis_id"] == f"f{answer['hypothesis_frame']}"
+    # The CLI continues the Python map exactly as Python does.
+    theirs = cli_loops(cli, tmp_path, world[200:260], "--map", path, "--window", "10")
+    same_as_cli(ours, theirs)
+    # The CLI saved its continuation; Python reads it back and goes on.
+    continued = l1place.LoopDetector.load(path)
+    assert continued.frames == 260 and continued.descriptor == "file"
+    assert continued.add(world[260])["frame"] == 260
+    # A map the CLI wrote from images loads too, with its descriptor.
+    cli_map = tmp_path / "cli.map"
+    run_cli(cli, "loops", "synthetic", "--descriptor", "thumb:8x6", "--map", cli_map,
+            "--out", tmp_path / "run2")
+    loaded = l1place.LoopDetector.load(cli_map)
+    assert (loaded.frames, loaded.dim, loaded.descriptor) == (500, 48, "thumb:8x6")
+    assert loaded.add(world[3])["frame"] == 500
+    with pytest.raises(ValueError, match="built with descriptor thumb:8x6"):
+        l1place.LoopDetector.load(cli_map, descriptor="hog:64x48")
+
+
+def test_bad_frames_raise_value_errors_and_leave_the_detector_unchanged():
+    detector = l1place.LoopDetector(4)
+    detector.add(np.array([1.0, 0.0, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="frame 1: descriptor has 3 values, the map holds 4"):
+        detector.add(np.ones(3))
+    with pytest.raises(ValueError, match="frame 1: non-finite value NaN in descriptor at index 2"):
+        detector.add(np.array([1.0, 0.0, np.nan, 0.0]))
+    with pytest.raises(ValueError, match="zero norm"):
+        detector.add(np.zeros(4))
+    with pytest.raises(ValueError, match="dtype complex128"):
+        detector.add(np.ones(4, dtype=complex))
+    assert detector.frames == 1
+    # Converted dtypes and non-contiguous views are accepted.
+    assert detector.add(np.array([0, 1, 0, 0], dtype=np.int32))["frame"] == 1
+    assert detector.add(np.eye(4)[:, 2])["frame"] == 2
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ValueError, match=r"tau must be in \[0, 1\], got 2"):
+        l1place.LoopDetector(8, tau=2.0)
+    with pytest.raises(ValueError, match="lambda must be finite and > 0, got 0"):
+        l1place.LoopDetector(8, lam=0.0)
+    with pytest.raises(ValueError, match="method"):
+        l1place.LoopDetector(8, method="dbow")
+    with pytest.raises(TypeError, match="unexpected keyword argument 'lambda_'"):
+        l1place.LoopDetector(8, lambda_=0.1)
+    with pytest.raises(ValueError, match="descriptor thumb:8x6 has 48 values, not dim = 8"):
+        l1place.LoopDetector(8, descriptor="thumb:8x6")
+    with pytest.raises(ValueError, match="window"):
+        l1place.LoopDetector(8, window=-1)
+
+
+def test_unreadable_maps_raise_with_the_file_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no-such.map"):
+        l1place.LoopDetector.load(tmp_path / "no-such.map")
+    detector = l1place.LoopDetector(4)
+    for k in range(12):
+        detector.add(np.roll([1.0, 0.5, 0.0, 0.0], k))
+    path = tmp_path / "small.map"
+    detector.save(path)
+    data = path.read_bytes()
+    (tmp_path / "cut.map").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="cut.map: truncated map"):
+        l1place.LoopDetector.load(tmp_path / "cut.map")
+    flipped = bytearray(data)
+    flipped[len(data) // 2] ^= 0xFF
+    (tmp_path / "flip.map").write_bytes(bytes(flipped))
+    with pytest.raises(ValueError, match="checksum mismatch"):
+        l1place.LoopDetector.load(tmp_path / "flip.map")
+    with pytest.raises(OSError, match="cannot save map"):
+        detector.save(tmp_path / "no-such-folder" / "x.map")
