@@ -96,9 +96,9 @@ class LoopRecord(TypedDict):
 class LoopDetector:
     """Online loop-closure detection over descriptors of length `dim`.
 
-    Keywords: descriptor="file", method="l1"|"nn", lam=0.005, tau=0.4, window=10,
-    score="coefficient"|"explained"|"sequence" (default), sequence=5, keep_candidates=10,
-    pattern_threshold=0.1.
+    Keywords (left out: the library's defaults, shown by `settings`): descriptor="file",
+    method="l1"|"nn", lam, tau, window, score="coefficient"|"explained"|"sequence", sequence,
+    keep_candidates, pattern_threshold.
     """
 
     def __init__(
@@ -152,7 +152,8 @@ class LoopDetector:
 class Categorizer:
     """Place categorization by sparse representation over labelled training descriptors.
 
-    Keywords: method="l1"|"nn", rule="sum"|"residual", lam=0.1, abstain=True, center=False.
+    Keywords (left out: the library's defaults, shown by `settings`): method="l1"|"nn",
+    rule="sum"|"residual", lam, abstain, center.
     """
 
     def __init__(

@@ -30,8 +30,10 @@ fn set_field(
 
 /// Place categorization (Carrillo et al., IROS 2014) from labelled training descriptors.
 ///
-/// Categorizer(train, labels, *, method="l1", rule="sum", lam=0.1, abstain=True, center=False)
+/// Categorizer(train, labels, *, method="l1"|"nn", rule="sum"|"residual", lam, abstain, center)
 ///
+/// Keywords left out take the library's defaults (those of the CLI's `categorize`); the
+/// `settings` property shows the values in use.
 /// `train` is (samples, dim), one descriptor per row; `labels` one hashable label per row
 /// (at least two distinct ones). `predict(descriptors)` codes each row over
 /// `[A_1 ... A_c I]` and returns its label, or None when the innovation explains it better

@@ -12,8 +12,9 @@ const KEYWORDS: &[&str] = &["lam", "tau"];
 /// Keyframe discovery (Latif et al., RSS 2014): keep a frame when the keyframes so far cannot
 /// explain it.
 ///
-/// keyframes(descriptors, *, lam=0.028, tau=0.12) -> list[int]
+/// keyframes(descriptors, *, lam, tau) -> list[int]
 ///
+/// `lam` and `tau` left out take the library's defaults (those of the CLI's `keyframes`).
 /// `descriptors` is (frames, dim), one descriptor per row, in playing order. The first frame
 /// is kept; a later frame is kept when its innovation share ||e||_1/||alpha||_1 against the
 /// keyframes kept so far exceeds `tau`. Returns the sorted indices of the kept frames. The GIL

@@ -94,9 +94,11 @@ fn map_lock(_path: &Path) -> PyResult<MapLockSeam> {
 
 /// Online loop-closure detection (Latif et al., RSS 2014) over descriptors of length `dim`.
 ///
-/// LoopDetector(dim, *, descriptor="file", method="l1", lam=0.005, tau=0.4, window=10,
-/// score="sequence", sequence=5, keep_candidates=10, pattern_threshold=0.1)
+/// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam, tau, window,
+/// score="coefficient"|"explained"|"sequence", sequence, keep_candidates, pattern_threshold)
 ///
+/// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
+/// `settings` property shows the values in use.
 /// Each `add(descriptor)` solves the lasso over the frames older than `window` plus the
 /// identity, and returns a dict for the frame. `descriptor` names how the descriptors were
 /// made (e.g. "thumb:8x6" when they come from `describe`; "file" for any other source) and is
