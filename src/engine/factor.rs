@@ -94,6 +94,7 @@ impl Factor {
     }
 
     /// `L Lᵀ ← L Lᵀ + x xᵀ` (`x` is consumed as workspace).
+    #[allow(clippy::needless_range_loop)] // rows of L and entries of x advance together
     pub fn update(&mut self, x: &mut [f64]) {
         let stride = self.stride;
         for i in 0..self.k {
@@ -119,7 +120,7 @@ impl Factor {
         p.extend_from_slice(&x[..k]);
         self.forward(&mut p);
         let rest = 1.0 - dot(&p, &p);
-        if !(rest > tolerance) {
+        if rest.is_nan() || rest <= tolerance {
             self.scratch = p;
             return false;
         }

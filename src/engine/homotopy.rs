@@ -19,7 +19,7 @@
 
 use super::certificate::Certificate;
 use super::map_access::{select_top, MapAccess};
-use super::path::{Candidates, PathEnd, PathLimits, PathOutcome, SupportPath, Target};
+use super::path::{Candidates, Guess, PathEnd, PathLimits, PathOutcome, SupportPath, Target};
 use super::{check_finite, EngineError, Formulation, Problem, Result, Solution, Solver, Status};
 use std::time::Instant;
 
@@ -390,12 +390,7 @@ impl Solver for Homotopy {
 }
 
 /// The guess as candidate positions with signs (columns) and rows with signs.
-fn guess_atoms(
-    guess: &WarmStart,
-    working: &[usize],
-    n: usize,
-    identity: bool,
-) -> (Vec<(usize, f64)>, Vec<(usize, f64)>) {
+fn guess_atoms(guess: &WarmStart, working: &[usize], n: usize, identity: bool) -> Guess {
     let position: std::collections::HashMap<usize, usize> =
         working.iter().enumerate().map(|(p, &j)| (j, p)).collect();
     let mut columns = Vec::new();

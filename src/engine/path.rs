@@ -109,6 +109,12 @@ impl Candidates {
     }
 }
 
+/// A guessed support: candidate positions with signs, and clipped rows with their signs.
+pub type Guess = (Vec<(usize, f64)>, Vec<(usize, f64)>);
+
+/// An exact solution on the working set: `(candidate, coefficient)` pairs and the innovation.
+pub type SupportSolution = (Vec<(usize, f64)>, Vec<f64>);
+
 /// Tolerances and limits of one path.
 #[derive(Debug, Clone, Copy)]
 pub struct PathLimits {
@@ -387,6 +393,7 @@ impl SupportPath {
     }
 
     /// The first event along the current direction and its step γ.
+    #[allow(clippy::needless_range_loop)] // candidates are read across five parallel arrays
     fn step_length(
         &self,
         weights: &[f64],
@@ -595,7 +602,7 @@ impl SupportPath {
         candidates: &Candidates,
         b: &[f64],
         tolerance: f64,
-    ) -> (Vec<(usize, f64)>, Vec<f64>) {
+    ) -> SupportSolution {
         self.rebuild(candidates, tolerance);
         let lambda = self.lambda;
         let masked: Vec<f64> = b
@@ -646,9 +653,9 @@ impl SupportPath {
         candidates: &Candidates,
         b: &[f64],
         lambda: f64,
-        guess: &(Vec<(usize, f64)>, Vec<(usize, f64)>),
+        guess: &Guess,
         tolerance: f64,
-    ) -> Option<(Vec<(usize, f64)>, Vec<f64>)> {
+    ) -> Option<SupportSolution> {
         let (columns, rows) = guess;
         self.lambda = lambda;
         for &(i, sigma) in rows {
