@@ -545,8 +545,10 @@ impl LoopDetector {
                 self.settings.lambda * top.fold(0.0, f64::max)
             }
         };
+        // The cosines are the solver's first correlations: hand them in, saving a pass over A.
         let problem = Problem::lasso(&self.dictionary, b, lambda)
-            .map_err(|source| LoopError::BadDescriptor { frame, source })?;
+            .map_err(|source| LoopError::BadDescriptor { frame, source })?
+            .with_correlations(&self.similarity);
         let solution = self
             .solver
             .solve(&problem)

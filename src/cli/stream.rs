@@ -171,7 +171,7 @@ pub struct StreamArgs {
     /// new map) accepts `descriptor` lines only. Defaults to the map's own when --map exists.
     #[arg(long)]
     descriptor: Option<DescriptorSpec>,
-    /// Lasso weight λ (> 0).
+    /// Lasso weight as a fraction of λ₀ = ‖Dᵀb‖∞, in (0, 1): the loop detector's default rule.
     #[arg(long, default_value_t = LoopSettings::default().lambda, allow_negative_numbers = true)]
     lambda: f64,
     /// Acceptance threshold τ on the score, in [0, 1].
