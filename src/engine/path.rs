@@ -530,12 +530,23 @@ impl SupportPath {
         self.row_excluded.fill(false);
     }
 
+    /// `row[S]` in the reusable column buffer (hand it back to `self.column` after use), so a
+    /// row event allocates nothing.
+    fn active_entries(&mut self, row: &[f64]) -> Vec<f64> {
+        let mut x = std::mem::take(&mut self.column);
+        x.clear();
+        x.extend(self.active.iter().map(|&t| row[t]));
+        x
+    }
+
     /// Row i becomes clipped: its identity atom enters.
     fn clip_row(&mut self, candidates: &Candidates, i: usize, tolerance: f64) {
         let sigma = self.z[i].signum();
         let row = candidates.row(i);
-        let mut x: Vec<f64> = self.active.iter().map(|&t| row[t]).collect();
-        if !self.factor.downdate(&mut x, tolerance) {
+        let mut x = self.active_entries(row);
+        let accepted = self.factor.downdate(&mut x, tolerance);
+        self.column = x;
+        if !accepted {
             self.row_excluded[i] = true;
             self.degenerate = true;
             return;
@@ -551,8 +562,9 @@ impl SupportPath {
     fn unclip_row(&mut self, candidates: &Candidates, i: usize) {
         let sigma = self.clip[i];
         let row = candidates.row(i);
-        let mut x: Vec<f64> = self.active.iter().map(|&t| row[t]).collect();
+        let mut x = self.active_entries(row);
         self.factor.update(&mut x);
+        self.column = x;
         self.rank_one(row, 1.0);
         for (ht, rt) in self.h.iter_mut().zip(row) {
             *ht -= sigma * rt;
