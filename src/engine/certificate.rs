@@ -3,6 +3,7 @@
 //! support. [`Certificate::lasso`] returns the worst violation of these conditions together with
 //! the primal objective, a dual-feasible objective and their gap.
 
+use super::scan::max_abs;
 use super::{Dictionary, Problem};
 use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, Par};
 
@@ -82,6 +83,28 @@ impl Certificate {
         x: &[f64],
         e: &[f64],
     ) -> Certificate {
+        let support: Vec<(usize, f64)> = x
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v != 0.0)
+            .map(|(j, &v)| (j, v))
+            .collect();
+        Certificate::from_support(lambda, b, r, c, &support, e)
+    }
+
+    /// As [`Certificate::from_correlations`] with the columns' coefficients given as their
+    /// support `(j, x_j)`: one vectorised pass over `c`, whatever the number of columns.
+    pub fn from_support(
+        lambda: f64,
+        b: &[f64],
+        r: &[f64],
+        c: &[f64],
+        support: &[(usize, f64)],
+        e: &[f64],
+    ) -> Certificate {
+        // Off the support the violation is (|c_j| − λ)₊; on it |c_j − λ·sign x_j|, which is
+        // never smaller, so the maximum over all columns of the first and over the support of
+        // the second is the exact worst violation.
         let violation = |coef: f64, corr: f64| {
             if coef != 0.0 {
                 (corr - lambda * coef.signum()).abs()
@@ -89,14 +112,18 @@ impl Certificate {
                 (corr.abs() - lambda).max(0.0)
             }
         };
-        let mut kkt = 0.0f64;
-        let mut c_max = 0.0f64;
         let identity_corr: &[f64] = if e.is_empty() { &[] } else { r };
-        for (&coef, &corr) in x.iter().zip(c).chain(e.iter().zip(identity_corr)) {
-            kkt = kkt.max(violation(coef, corr));
-            c_max = c_max.max(corr.abs());
+        let column_max = max_abs(c);
+        let c_max = column_max.max(max_abs(identity_corr));
+        let mut kkt = (column_max - lambda).max(0.0);
+        for &(j, coef) in support {
+            kkt = kkt.max(violation(coef, c[j]));
         }
-        let l1: f64 = x.iter().chain(e).map(|v| v.abs()).sum();
+        for (&coef, &corr) in e.iter().zip(identity_corr) {
+            kkt = kkt.max(violation(coef, corr));
+        }
+        let l1: f64 = support.iter().map(|(_, v)| v.abs()).sum::<f64>()
+            + e.iter().map(|v| v.abs()).sum::<f64>();
         let rr: f64 = r.iter().map(|v| v * v).sum();
         let objective = lambda * l1 + 0.5 * rr;
         let scale = if c_max > lambda { lambda / c_max } else { 1.0 };

@@ -156,6 +156,15 @@ impl Dictionary {
         self.norms[self.start + j]
     }
 
+    /// `‖a_j‖₂` of the stored column: 1 when columns were normalised on entry, else the norm
+    /// measured on entry.
+    pub fn column_norm(&self, j: usize) -> f64 {
+        match self.normalization {
+            Normalization::Normalize => 1.0,
+            Normalization::Require | Normalization::AsGiven => self.original_norm(j),
+        }
+    }
+
     /// The live columns, column-major.
     pub fn as_slice(&self) -> &[f64] {
         &self.data[self.start * self.rows..]

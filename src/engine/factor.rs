@@ -178,8 +178,20 @@ impl Factor {
 }
 
 /// `xᵀy`.
+#[inline(always)]
 pub fn dot(x: &[f64], y: &[f64]) -> f64 {
-    x.iter().zip(y).map(|(a, b)| a * b).sum()
+    // Four partial sums, so the compiler can keep them in one vector register.
+    let n = x.len().min(y.len());
+    let (x, y) = (&x[..n], &y[..n]);
+    let mut lanes = [0.0f64; 4];
+    for (a, b) in x.chunks_exact(4).zip(y.chunks_exact(4)) {
+        for ((lane, ai), bi) in lanes.iter_mut().zip(a).zip(b) {
+            *lane += ai * bi;
+        }
+    }
+    let tail = n - n % 4;
+    let rest: f64 = x[tail..].iter().zip(&y[tail..]).map(|(a, b)| a * b).sum();
+    (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]) + rest
 }
 
 #[cfg(test)]

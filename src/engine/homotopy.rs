@@ -20,7 +20,9 @@
 use super::certificate::Certificate;
 use super::map_access::{select_top, MapAccess};
 use super::path::{Candidates, Guess, PathEnd, PathLimits, PathOutcome, SupportPath, Target};
+use super::scan::visit_above;
 use super::{check_finite, EngineError, Formulation, Problem, Result, Solution, Solver, Status};
+use std::collections::HashSet;
 use std::time::Instant;
 
 /// Settings of the homotopy solver.
@@ -267,20 +269,20 @@ impl Homotopy {
                 .into_iter()
                 .map(|(p, x)| (self.candidates.index(p), x))
                 .collect();
-            let mut x = vec![0.0; m];
-            for &(j, value) in &support {
-                x[j] = value;
-            }
             let r = residual(map, b, &support, &e);
             self.c.resize(m, 0.0);
             map.correlate_all(&r, &mut self.c);
             passes += 1;
-            let certificate = Certificate::from_correlations(end.lambda, b, &r, &self.c, &x, &e);
+            let certificate = Certificate::from_support(end.lambda, b, &r, &self.c, &support, &e);
             let tolerance = self.settings.kkt_tolerance * end.lambda.max(1.0);
             let violators = outside_violators(&self.c, &working, end.lambda, 0.1 * tolerance);
             let done = violators.is_empty() || working.len() == m;
             if done {
                 self.last_support = support.iter().map(|&(j, _)| j).collect();
+                let mut x = vec![0.0; m];
+                for &(j, value) in &support {
+                    x[j] = value;
+                }
                 let status = status_of(
                     end.outcome,
                     certificate.kkt_violation,
@@ -332,9 +334,12 @@ impl Homotopy {
         if m <= s.min_working_set {
             return (0..m).collect();
         }
-        let column_max = self.c0.iter().fold(0.0f64, |a, c| a.max(c.abs()));
+        // The strong rule's count is needed only up to the largest working set, so the top
+        // `max_working_set` correlations (one heap pass) answer both it and λ₀.
+        let top = select_top(&self.c0, s.max_working_set.min(m), 0);
+        let column_max = top.best.first().map_or(0.0, |(_, c)| c.abs());
         let row_max = if identity {
-            b.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+            super::scan::max_abs(b)
         } else {
             0.0
         };
@@ -342,20 +347,12 @@ impl Homotopy {
         let strong = match target {
             Target::Lambda(lambda) => {
                 let cut = 2.0 * lambda - lambda0;
-                self.c0.iter().filter(|c| c.abs() >= cut).count()
+                top.best.iter().filter(|(_, c)| c.abs() >= cut).count()
             }
             Target::Residual(_) => s.max_working_set,
         };
         let size = strong.clamp(s.min_working_set, s.max_working_set).min(m);
-        let mut working: Vec<usize> = select_top(&self.c0, size, 0)
-            .best
-            .into_iter()
-            .map(|(j, _)| j)
-            .collect();
-        let mut member = vec![false; m];
-        for &j in &working {
-            member[j] = true;
-        }
+        let mut working: Vec<usize> = top.best[..size].iter().map(|&(j, _)| j).collect();
         let hinted = warm
             .into_iter()
             .flat_map(|w| w.atoms.iter())
@@ -364,9 +361,9 @@ impl Homotopy {
                 super::Atom::Identity(_) => None,
             })
             .chain(self.last_support.iter().copied());
+        let mut member: HashSet<usize> = working.iter().copied().collect();
         for j in hinted {
-            if j < m && !member[j] {
-                member[j] = true;
+            if j < m && member.insert(j) {
                 working.push(j);
             }
         }
@@ -426,16 +423,17 @@ fn residual(map: &dyn MapAccess, b: &[f64], support: &[(usize, f64)], e: &[f64])
     r
 }
 
-/// Columns outside the working set with `|c_j| > λ + slack`, by decreasing `|c_j|`.
+/// Columns outside the working set with `|c_j| > λ + slack`, by decreasing `|c_j|`: one scan of
+/// `c`, with membership looked up only for the (few) columns above the bound.
 fn outside_violators(c: &[f64], working: &[usize], lambda: f64, slack: f64) -> Vec<usize> {
-    let mut member = vec![false; c.len()];
-    for &j in working {
-        member[j] = true;
+    let bound = lambda + slack;
+    let mut violators = Vec::new();
+    visit_above(c, || bound, |j, _| violators.push(j));
+    if !violators.is_empty() {
+        let member: HashSet<usize> = working.iter().copied().collect();
+        violators.retain(|j| !member.contains(j));
+        violators.sort_unstable_by(|&i, &j| c[j].abs().total_cmp(&c[i].abs()));
     }
-    let mut violators: Vec<usize> = (0..c.len())
-        .filter(|&j| !member[j] && c[j].abs() > lambda + slack)
-        .collect();
-    violators.sort_unstable_by(|&i, &j| c[j].abs().total_cmp(&c[i].abs()));
     violators
 }
 

@@ -10,7 +10,11 @@
 //! merge keeps the global top k and the largest of everything else.
 
 use super::certificate::correlate;
+use super::scan::visit_above;
 use super::{Dictionary, Normalization};
+use std::cell::Cell;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 /// The columns with the largest `|aⱼᵀv|` and the largest value over all other columns.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -29,6 +33,11 @@ pub trait MapAccess {
     fn cols(&self) -> usize;
     /// Column `j`.
     fn column(&self, j: usize) -> &[f64];
+    /// `‖a_j‖₂`.
+    fn column_norm(&self, j: usize) -> f64 {
+        let column = self.column(j);
+        super::factor::dot(column, column).sqrt()
+    }
     /// `out = Aᵀv` (length m): one pass over the map.
     fn correlate_all(&self, v: &[f64], out: &mut [f64]);
     /// The `k` columns with the largest `|aⱼᵀv|` and the largest value among the rest.
@@ -52,54 +61,72 @@ impl MapAccess for Dictionary {
         Dictionary::column(self, j)
     }
 
+    fn column_norm(&self, j: usize) -> f64 {
+        Dictionary::column_norm(self, j)
+    }
+
     fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
         correlate(self, v, out);
     }
 }
 
 /// The `k` entries of `values` with the largest magnitude (indices offset by `offset`),
-/// sorted by decreasing magnitude, and the largest magnitude among the others.
+/// sorted by decreasing magnitude (ties by increasing index), and the largest magnitude among
+/// the others. One pass with a k-sized heap: no allocation of the order of `values.len()`.
 pub fn select_top(values: &[f64], k: usize, offset: usize) -> TopCorrelations {
     let k = k.min(values.len());
-    let mut order: Vec<usize> = (0..values.len()).collect();
-    let key = |j: &usize| std::cmp::Reverse(OrderedAbs(values[*j]));
-    if k < order.len() {
-        order.select_nth_unstable_by_key(k, key);
+    if k == 0 {
+        return TopCorrelations {
+            best: Vec::new(),
+            rest_max: super::scan::max_abs(values),
+        };
     }
-    let rest_max = order[k..]
-        .iter()
-        .map(|&j| values[j].abs())
-        .fold(0.0, f64::max);
-    order.truncate(k);
-    order.sort_unstable_by_key(key);
-    TopCorrelations {
-        best: order.into_iter().map(|j| (j + offset, values[j])).collect(),
-        rest_max,
-    }
+    // A min-heap of the k best so far; entries at or below its smallest are skipped a block
+    // at a time.
+    let key = |j: usize| Reverse(rank_key(values[j], j));
+    let mut heap: BinaryHeap<Reverse<u128>> = (0..k).map(key).collect();
+    let smallest = |heap: &BinaryHeap<Reverse<u128>>| heap.peek().map_or(0.0, |r| key_abs(r.0));
+    let floor = Cell::new(smallest(&heap));
+    let mut evicted = 0.0f64;
+    let skipped = visit_above(
+        &values[k..],
+        || floor.get(),
+        |i, _| {
+            let mut entry = heap.peek_mut().expect("the heap holds k > 0 entries");
+            let Reverse(old) = std::mem::replace(&mut *entry, key(k + i));
+            drop(entry);
+            evicted = evicted.max(values[key_index(old)].abs());
+            floor.set(smallest(&heap));
+        },
+    );
+    let rest_max = skipped.max(evicted);
+    // Ascending in the reversed key: by decreasing |v|, then increasing index.
+    let best = heap
+        .into_sorted_vec()
+        .into_iter()
+        .map(|Reverse(key)| {
+            let j = key_index(key);
+            (j + offset, values[j])
+        })
+        .collect();
+    TopCorrelations { best, rest_max }
 }
 
-/// `|v|` with a total order (NaN sorts as the smallest).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct OrderedAbs(f64);
-
-impl Eq for OrderedAbs {}
-
-impl PartialOrd for OrderedAbs {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
+/// One integer that orders entries by `|v|` (NaN as 0), then by lower index: the bits of a
+/// non-negative float order as the float does, so comparisons are single integer compares.
+fn rank_key(v: f64, j: usize) -> u128 {
+    let bits = if v.is_nan() { 0 } else { v.abs().to_bits() };
+    ((bits as u128) << 64) | (u64::MAX - j as u64) as u128
 }
 
-impl Ord for OrderedAbs {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        let (a, b) = (self.0.abs(), other.0.abs());
-        match (a.is_nan(), b.is_nan()) {
-            (true, true) => std::cmp::Ordering::Equal,
-            (true, false) => std::cmp::Ordering::Less,
-            (false, true) => std::cmp::Ordering::Greater,
-            _ => a.total_cmp(&b),
-        }
-    }
+/// The `|v|` a [`rank_key`] was made from (0 for NaN).
+fn key_abs(key: u128) -> f64 {
+    f64::from_bits((key >> 64) as u64)
+}
+
+/// The index a [`rank_key`] was made from.
+fn key_index(key: u128) -> usize {
+    (u64::MAX - key as u64) as usize
 }
 
 /// A map split into consecutive shards, each a [`Dictionary`] that answers for its own
@@ -154,6 +181,11 @@ impl MapAccess for ShardedMap {
         self.shards[s].column(local)
     }
 
+    fn column_norm(&self, j: usize) -> f64 {
+        let (s, local) = self.locate(j);
+        self.shards[s].column_norm(local)
+    }
+
     fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
         for (shard, &start) in self.shards.iter().zip(&self.starts) {
             correlate(shard, v, &mut out[start..start + shard.cols()]);
@@ -204,6 +236,19 @@ mod tests {
         let top = select_top(&[0.1, -0.9, 0.5, 0.3, -0.6], 2, 10);
         assert_eq!(top.best, vec![(11, -0.9), (14, -0.6)]);
         assert_eq!(top.rest_max, 0.5);
+        let with_nan = select_top(&[f64::NAN, 0.1, -0.4, f64::NAN, 0.3], 2, 0);
+        assert_eq!(with_nan.best, vec![(2, -0.4), (4, 0.3)]);
+        assert_eq!(with_nan.rest_max, 0.1);
+        let ties = select_top(&[0.5, -0.5, 0.5, 0.1], 2, 0);
+        assert_eq!(ties.best, vec![(0, 0.5), (1, -0.5)]);
+        let long: Vec<f64> = (0..1000).map(|i| ((i * 7919) % 1000) as f64).collect();
+        let top = select_top(&long, 10, 0);
+        let values: Vec<f64> = top.best.iter().map(|&(_, v)| v).collect();
+        assert_eq!(
+            values,
+            (990..1000).rev().map(|v| v as f64).collect::<Vec<_>>()
+        );
+        assert_eq!(top.rest_max, 989.0);
         let all = select_top(&[0.2], 5, 0);
         assert_eq!(all.best, vec![(0, 0.2)]);
         assert_eq!(all.rest_max, 0.0);

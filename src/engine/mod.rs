@@ -17,6 +17,7 @@ mod factor;
 pub mod homotopy;
 pub mod map_access;
 mod path;
+pub mod scan;
 
 pub use self::clarabel::{ClarabelSettings, ClarabelSolver};
 pub use certificate::Certificate;

@@ -23,6 +23,7 @@
 use super::factor::{dot, Factor};
 use super::map_access::MapAccess;
 use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, MatRef, Par};
+use std::cell::{OnceCell, RefCell};
 
 /// The working set: a few dictionary columns copied out, column- and row-major.
 #[derive(Debug, Clone, Default)]
@@ -30,7 +31,10 @@ pub struct Candidates {
     n: usize,
     columns: Vec<usize>,
     col_major: Vec<f64>,
-    row_major: Vec<f64>,
+    /// The rows, built on the first row event only (a path without one never pays for it).
+    row_major: OnceCell<Vec<f64>>,
+    /// The previous row buffer, kept for its allocation.
+    spare_rows: RefCell<Vec<f64>>,
     /// `Â_Wᵀ b` for the unit-norm copies `â = a/‖a‖`.
     c0: Vec<f64>,
     /// `1/‖a_p‖`: the weight of candidate p in the weighted lasso on unit columns.
@@ -44,7 +48,6 @@ impl Candidates {
     /// well conditioned as the directions of the columns allow, whatever their norms.
     pub fn gather(&mut self, map: &dyn MapAccess, columns: &[usize], c0_full: &[f64]) {
         let n = map.rows();
-        let w = columns.len();
         self.n = n;
         self.columns.clear();
         self.columns.extend_from_slice(columns);
@@ -53,17 +56,14 @@ impl Candidates {
         self.weights.clear();
         for &j in columns {
             let column = map.column(j);
-            let norm = dot(column, column).sqrt();
+            let norm = map.column_norm(j);
             let scale = if norm > 0.0 { 1.0 / norm } else { 1.0 };
             self.col_major.extend(column.iter().map(|v| v * scale));
             self.c0.push(c0_full[j] * scale);
             self.weights.push(scale);
         }
-        self.row_major.resize(n * w, 0.0);
-        for (p, column) in self.col_major.chunks_exact(n.max(1)).enumerate().take(w) {
-            for (i, &value) in column.iter().enumerate() {
-                self.row_major[i * w + p] = value;
-            }
+        if let Some(rows) = self.row_major.take() {
+            *self.spare_rows.get_mut() = rows;
         }
     }
 
@@ -83,30 +83,58 @@ impl Candidates {
     }
 
     fn row(&self, i: usize) -> &[f64] {
-        let w = self.len();
-        &self.row_major[i * w..(i + 1) * w]
+        let (n, w) = (self.n, self.len());
+        let rows = self.row_major.get_or_init(|| {
+            let mut rows = self.spare_rows.take();
+            rows.resize(n * w, 0.0);
+            transpose(&self.col_major, n, w, &mut rows);
+            rows
+        });
+        &rows[i * w..(i + 1) * w]
     }
 
     /// `out = A_Wᵀ v`.
     fn correlate(&self, v: &[f64], out: &mut [f64]) {
-        let w = self.len();
-        if w == 0 {
-            return;
-        }
-        if self.n == 0 {
-            out.fill(0.0);
-            return;
-        }
-        let a = MatRef::from_column_major_slice(&self.col_major, self.n, w);
-        matmul(
-            ColMut::from_slice_mut(out).as_mat_mut(),
-            Accum::Replace,
-            a.transpose(),
-            ColRef::from_slice(v).as_mat(),
-            1.0,
-            Par::Seq,
-        );
+        transpose_times(&self.col_major, self.n, v, out);
     }
+}
+
+/// `out = Cᵀ v` for the n-row column-major block `cols` (faer's vectorised product).
+fn transpose_times(cols: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
+    let k = if n == 0 { out.len() } else { cols.len() / n };
+    if k == 0 {
+        return;
+    }
+    if n == 0 {
+        out.fill(0.0);
+        return;
+    }
+    let a = MatRef::from_column_major_slice(cols, n, k);
+    matmul(
+        ColMut::from_slice_mut(&mut out[..k]).as_mat_mut(),
+        Accum::Replace,
+        a.transpose(),
+        ColRef::from_slice(v).as_mat(),
+        1.0,
+        Par::Seq,
+    );
+}
+
+/// `out = C x` for the n-row column-major block `cols` with `x.len()` columns.
+fn times(cols: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
+    if x.is_empty() || n == 0 {
+        out.fill(0.0);
+        return;
+    }
+    let a = MatRef::from_column_major_slice(&cols[..n * x.len()], n, x.len());
+    matmul(
+        ColMut::from_slice_mut(out).as_mat_mut(),
+        Accum::Replace,
+        a,
+        ColRef::from_slice(x).as_mat(),
+        1.0,
+        Par::Seq,
+    );
 }
 
 /// A guessed support: candidate positions with signs, and clipped rows with their signs.
@@ -185,13 +213,19 @@ pub struct SupportPath {
     lambda: f64,
     /// Active candidates (positions in W), their signs and coefficients.
     active: Vec<usize>,
+    /// The active candidates' columns, contiguous (n × k, column-major), for `A_S d` and
+    /// `A_Sᵀu` as vectorised products.
+    active_columns: Vec<f64>,
+    /// `A_Sᵀu`, the drift check's product.
+    a_active: Vec<f64>,
     signs: Vec<f64>,
     coef: Vec<f64>,
     position: Vec<usize>,
     excluded: Vec<bool>,
     /// Per row: 0 when quadratic, σ = ±1 when clipped.
     clip: Vec<f64>,
-    row_excluded: Vec<bool>,
+    /// Per row: 0, or ∞ when it was set aside as dependent.
+    row_penalty: Vec<f64>,
     /// `z = b − A_S x_S`.
     z: Vec<f64>,
     /// `v = A_S d`.
@@ -222,6 +256,7 @@ impl SupportPath {
         self.n = n;
         self.w = w;
         self.active.clear();
+        self.active_columns.clear();
         self.signs.clear();
         self.coef.clear();
         self.position.clear();
@@ -230,8 +265,8 @@ impl SupportPath {
         self.excluded.resize(w, false);
         self.clip.clear();
         self.clip.resize(n, 0.0);
-        self.row_excluded.clear();
-        self.row_excluded.resize(n, false);
+        self.row_penalty.clear();
+        self.row_penalty.resize(n, 0.0);
         self.z.clear();
         self.z.extend_from_slice(b);
         self.v.clear();
@@ -266,6 +301,39 @@ impl SupportPath {
 
     /// Follows the path from `λ₀` down to the target.
     pub fn run(&mut self, candidates: &Candidates, target: Target, limits: &PathLimits) -> PathEnd {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU was just checked to support the features the function enables.
+                return unsafe { self.run_avx2(candidates, target, limits) };
+            }
+        }
+        self.run_body(candidates, target, limits)
+    }
+
+    /// [`SupportPath::run`] with the per-breakpoint loops (inlined into it) compiled for AVX2
+    /// and FMA: the O(n) row work of each breakpoint in four lanes instead of two.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn run_avx2(
+        &mut self,
+        candidates: &Candidates,
+        target: Target,
+        limits: &PathLimits,
+    ) -> PathEnd {
+        self.run_body(candidates, target, limits)
+    }
+
+    /// The path loop: direction, step length, advance, event, until the target.
+    #[inline(always)]
+    fn run_body(
+        &mut self,
+        candidates: &Candidates,
+        target: Target,
+        limits: &PathLimits,
+    ) -> PathEnd {
         let lambda0 = self.lambda0(candidates);
         self.lambda = lambda0;
         let at_start = match target {
@@ -351,6 +419,7 @@ impl SupportPath {
     }
 
     /// `d = M⁻¹(s − h_S)`, `v = A_S d`, `u`, `a = P d + h`; rebuilds on drift.
+    #[inline(always)]
     fn direction(&mut self, candidates: &Candidates, limits: &PathLimits) {
         for attempt in 0..2 {
             let k = self.active.len();
@@ -361,12 +430,7 @@ impl SupportPath {
                     .push(candidates.weights[t] * self.signs[q] - self.h[t]);
             }
             self.factor.solve(&mut self.d);
-            self.v.fill(0.0);
-            for (&t, &dq) in self.active.iter().zip(&self.d) {
-                for (vi, ai) in self.v.iter_mut().zip(candidates.column(t)) {
-                    *vi += dq * ai;
-                }
-            }
+            times(&self.active_columns, self.n, &self.d, &mut self.v);
             for ((ui, &vi), &sigma) in self.u.iter_mut().zip(&self.v).zip(&self.clip) {
                 *ui = if sigma != 0.0 { sigma } else { vi };
             }
@@ -377,13 +441,14 @@ impl SupportPath {
                     *at += dq * pt;
                 }
             }
+            self.a_active.resize(k, 0.0);
+            transpose_times(&self.active_columns, self.n, &self.u, &mut self.a_active);
             let drift = self
                 .active
                 .iter()
                 .zip(&self.signs)
-                .map(|(&t, s)| {
-                    (dot(candidates.column(t), &self.u) - candidates.weights[t] * s).abs()
-                })
+                .zip(&self.a_active)
+                .map(|((&t, s), a)| (a - candidates.weights[t] * s).abs())
                 .fold(0.0f64, f64::max);
             if drift <= limits.drift_tolerance || attempt == 1 {
                 return;
@@ -394,6 +459,7 @@ impl SupportPath {
 
     /// The first event along the current direction and its step γ.
     #[allow(clippy::needless_range_loop)] // candidates are read across five parallel arrays
+    #[inline(always)]
     fn step_length(
         &self,
         weights: &[f64],
@@ -429,26 +495,14 @@ impl SupportPath {
             }
         }
         if self.identity {
-            for i in 0..self.n {
-                if i == changed_row || self.row_excluded[i] {
-                    continue;
-                }
-                let (zi, vi, sigma) = (self.z[i], self.v[i], self.clip[i]);
-                if sigma == 0.0 {
-                    for (num, den) in [(lambda - zi, 1.0 - vi), (lambda + zi, 1.0 + vi)] {
-                        if den > 1e-12 && num < gamma * den {
-                            gamma = num.max(0.0) / den;
-                            event = Event::Clip(i);
-                        }
-                    }
+            let (row_gamma, row) = self.first_row_event(changed_row);
+            if row_gamma < gamma {
+                gamma = row_gamma;
+                event = if self.clip[row] == 0.0 {
+                    Event::Clip(row)
                 } else {
-                    // e_i = z_i − λσ_i reaches 0: σ(z − γv) = λ − γ.
-                    let (num, den) = (sigma * zi - lambda, sigma * vi - 1.0);
-                    if den > 1e-12 && num < gamma * den {
-                        gamma = num.max(0.0) / den;
-                        event = Event::Unclip(i);
-                    }
-                }
+                    Event::Unclip(row)
+                };
             }
         }
         if let Target::Residual(eps) = target {
@@ -463,6 +517,35 @@ impl SupportPath {
         (gamma, event)
     }
 
+    /// The smallest step at which a row changes side (a quadratic row's `|z_i − γv_i|` reaches
+    /// `λ − γ`, or a clipped row's innovation reaches 0) and that row, skipping `changed_row`
+    /// and rows set aside; `(∞, NONE)` when none does. Each row's step is computed without
+    /// branches, [`ROW_LANES`] rows at a time with a running minimum per lane, so the scan
+    /// vectorises.
+    #[inline(always)]
+    fn first_row_event(&self, changed_row: usize) -> (f64, usize) {
+        let choice = scan_rows_body(self.lambda, &self.z, &self.v, &self.clip, &self.row_penalty);
+        if choice.1 != NONE && choice.1 == changed_row {
+            // The row that just changed side may not change back at once: look again without it.
+            return self.first_row_event_without(changed_row);
+        }
+        choice
+    }
+
+    /// [`SupportPath::first_row_event`] with one more row left out (rare: only when the row
+    /// that just changed side is the first to change again).
+    fn first_row_event_without(&self, skipped: usize) -> (f64, usize) {
+        let lambda = self.lambda;
+        let mut choice = (f64::INFINITY, NONE);
+        for i in (0..self.n).filter(|&i| i != skipped) {
+            let g = row_step(lambda, self.z[i], self.v[i], self.clip[i]) + self.row_penalty[i];
+            if g < choice.0 {
+                choice = (g, i);
+            }
+        }
+        choice
+    }
+
     /// The residual `r`: z on quadratic rows, λσ on clipped rows.
     pub fn residual(&self) -> Vec<f64> {
         self.z
@@ -472,6 +555,7 @@ impl SupportPath {
             .collect()
     }
 
+    #[inline(always)]
     fn advance(&mut self, gamma: f64) {
         for (coef, dq) in self.coef.iter_mut().zip(&self.d) {
             *coef += gamma * dq;
@@ -504,6 +588,7 @@ impl SupportPath {
         let mut gram: Vec<f64> = self.active.iter().map(|&s| column[s]).collect();
         if self.factor.insert(&mut gram, column[t], tolerance) {
             self.p.extend_from_slice(&column);
+            self.active_columns.extend_from_slice(candidates.column(t));
             self.position[t] = self.active.len();
             self.active.push(t);
             self.signs.push(sign);
@@ -519,6 +604,7 @@ impl SupportPath {
     fn leave(&mut self, q: usize) {
         self.factor.remove(q);
         self.p.drain(q * self.w..(q + 1) * self.w);
+        self.active_columns.drain(q * self.n..(q + 1) * self.n);
         let t = self.active.remove(q);
         self.signs.remove(q);
         self.coef.remove(q);
@@ -527,7 +613,7 @@ impl SupportPath {
             self.position[other] = pos;
         }
         self.excluded.fill(false);
-        self.row_excluded.fill(false);
+        self.row_penalty.fill(0.0);
     }
 
     /// `row[S]` in the reusable column buffer (hand it back to `self.column` after use), so a
@@ -540,6 +626,7 @@ impl SupportPath {
     }
 
     /// Row i becomes clipped: its identity atom enters.
+    #[inline(always)]
     fn clip_row(&mut self, candidates: &Candidates, i: usize, tolerance: f64) {
         let sigma = self.z[i].signum();
         let row = candidates.row(i);
@@ -547,7 +634,7 @@ impl SupportPath {
         let accepted = self.factor.downdate(&mut x, tolerance);
         self.column = x;
         if !accepted {
-            self.row_excluded[i] = true;
+            self.row_penalty[i] = f64::INFINITY;
             self.degenerate = true;
             return;
         }
@@ -559,6 +646,7 @@ impl SupportPath {
     }
 
     /// Row i returns to the quadratic part: its identity atom leaves.
+    #[inline(always)]
     fn unclip_row(&mut self, candidates: &Candidates, i: usize) {
         let sigma = self.clip[i];
         let row = candidates.row(i);
@@ -571,10 +659,11 @@ impl SupportPath {
         }
         self.clip[i] = 0.0;
         self.excluded.fill(false);
-        self.row_excluded.fill(false);
+        self.row_penalty.fill(0.0);
     }
 
     /// `P ← P + sign · row_W row_Sᵀ`.
+    #[inline(always)]
     fn rank_one(&mut self, row: &[f64], sign: f64) {
         for (q, &t) in self.active.iter().enumerate() {
             let scale = sign * row[t];
@@ -593,6 +682,7 @@ impl SupportPath {
         let signs = std::mem::take(&mut self.signs);
         let coefs = std::mem::take(&mut self.coef);
         self.p.clear();
+        self.active_columns.clear();
         self.factor.clear();
         for &t in &active {
             self.position[t] = INACTIVE;
@@ -718,4 +808,116 @@ fn first_crossing(r: &[f64], u: &[f64], eps: f64) -> Option<f64> {
     }
     let gamma = (ru - discriminant.sqrt()) / uu;
     (gamma >= 0.0).then_some(gamma)
+}
+
+/// Rows per block of the row scan.
+const ROW_LANES: usize = 4;
+
+/// The step γ ≥ 0 at which row i changes side at λ (∞ when it does not): a quadratic row
+/// (`σ = 0`) clips when `|z − γv| = λ − γ`, a clipped row returns when its innovation
+/// `σ(z − γv) − (λ − γ)` reaches 0. Branch-free, so a block of rows vectorises.
+#[inline(always)]
+fn row_step(lambda: f64, z: f64, v: f64, sigma: f64) -> f64 {
+    #[inline(always)]
+    fn ratio(num: f64, den: f64) -> f64 {
+        let num = if num > 0.0 { num } else { 0.0 };
+        if den > 1e-12 {
+            num / den
+        } else {
+            f64::INFINITY
+        }
+    }
+    let down = ratio(lambda - z, 1.0 - v);
+    let up = ratio(lambda + z, 1.0 + v);
+    let quadratic = if down < up { down } else { up };
+    let clipped = ratio(sigma * z - lambda, sigma * v - 1.0);
+    if sigma == 0.0 {
+        quadratic
+    } else {
+        clipped
+    }
+}
+
+/// The first row event `(γ, i)` over all rows (see [`row_step`]; `penalty` is 0 or ∞ per
+/// row), lowest index on ties: [`ROW_LANES`] rows per block with a running minimum per lane.
+#[inline(always)]
+fn scan_rows_body(
+    lambda: f64,
+    z: &[f64],
+    v: &[f64],
+    clip: &[f64],
+    penalty: &[f64],
+) -> (f64, usize) {
+    let n = z.len().min(v.len()).min(clip.len()).min(penalty.len());
+    let blocks = n / ROW_LANES;
+    let mut best = [f64::INFINITY; ROW_LANES];
+    let mut at = [0.0f64; ROW_LANES];
+    for block in 0..blocks {
+        let range = block * ROW_LANES..(block + 1) * ROW_LANES;
+        let z: &[f64; ROW_LANES] = z[range.clone()].try_into().expect("a full block");
+        let v: &[f64; ROW_LANES] = v[range.clone()].try_into().expect("a full block");
+        let clip: &[f64; ROW_LANES] = clip[range.clone()].try_into().expect("a full block");
+        let penalty: &[f64; ROW_LANES] = penalty[range].try_into().expect("a full block");
+        for lane in 0..ROW_LANES {
+            let g = row_step(lambda, z[lane], v[lane], clip[lane]) + penalty[lane];
+            let better = g < best[lane];
+            best[lane] = if better { g } else { best[lane] };
+            // The block index as a float keeps the lane arithmetic in one register type.
+            at[lane] = if better { block as f64 } else { at[lane] };
+        }
+    }
+    let mut choice = (f64::INFINITY, NONE);
+    for lane in 0..ROW_LANES {
+        let i = at[lane] as usize * ROW_LANES + lane;
+        if best[lane] < choice.0
+            || (best[lane] == choice.0 && best[lane].is_finite() && i < choice.1)
+        {
+            choice = (best[lane], i);
+        }
+    }
+    for i in blocks * ROW_LANES..n {
+        let g = row_step(lambda, z[i], v[i], clip[i]) + penalty[i];
+        if g < choice.0 {
+            choice = (g, i);
+        }
+    }
+    choice
+}
+
+/// `rows = colsᵀ` for an n × w column-major `cols`, in tiles of 8 columns so that both the
+/// reads (8 column streams) and the writes (one cache line per row) stay sequential.
+fn transpose(cols: &[f64], n: usize, w: usize, rows: &mut [f64]) {
+    const TILE: usize = 8;
+    if n == 0 {
+        return;
+    }
+    for start in (0..w).step_by(TILE) {
+        let width = TILE.min(w - start);
+        let tile = &cols[start * n..(start + width) * n];
+        for (i, row) in rows.chunks_exact_mut(w).enumerate() {
+            let out = &mut row[start..start + width];
+            for (q, value) in out.iter_mut().enumerate() {
+                *value = tile[q * n + i];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::transpose;
+
+    #[test]
+    fn tiled_transpose_matches_the_definition() {
+        for (n, w) in [(1, 1), (3, 8), (5, 9), (17, 23), (4, 0)] {
+            let cols: Vec<f64> = (0..n * w).map(|v| v as f64).collect();
+            let mut rows = vec![f64::NAN; n * w];
+            transpose(&cols, n, w, &mut rows);
+            for i in 0..n {
+                for p in 0..w {
+                    assert_eq!(rows[i * w + p], cols[p * n + i], "n {n} w {w} ({i}, {p})");
+                }
+            }
+        }
+    }
 }
