@@ -101,7 +101,7 @@ impl Candidates {
 
 /// `out = Cᵀ v` for the n-row column-major block `cols` (faer's vectorised product).
 fn transpose_times(cols: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
-    let k = if n == 0 { out.len() } else { cols.len() / n };
+    let k = cols.len().checked_div(n).unwrap_or(out.len());
     if k == 0 {
         return;
     }
