@@ -97,8 +97,11 @@ class LoopDetector:
     """Online loop-closure detection over descriptors of length `dim`.
 
     Keywords (left out: the library's defaults, shown by `settings`): descriptor="file",
-    method="l1"|"nn", lam, tau, window, score="coefficient"|"explained"|"sequence", sequence,
-    keep_candidates, pattern_threshold.
+    method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau, window,
+    exclusion="fixed"|"adaptive", connect, max_window,
+    score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
+    keep_candidates, pattern_threshold. `lam` is relative to lam0 = max|D^T b| of each frame
+    unless lambda_rule="absolute".
     """
 
     def __init__(
@@ -108,10 +111,16 @@ class LoopDetector:
         descriptor: str = ...,
         method: Literal["l1", "nn"] = ...,
         lam: float = ...,
+        lambda_rule: Literal["relative", "absolute"] = ...,
         tau: float = ...,
         window: int = ...,
+        exclusion: Literal["fixed", "adaptive"] = ...,
+        connect: float = ...,
+        max_window: int = ...,
         score: Literal["coefficient", "explained", "sequence"] = ...,
         sequence: int = ...,
+        max_slope: float = ...,
+        backward: bool = ...,
         keep_candidates: int = ...,
         pattern_threshold: float = ...,
     ) -> None: ...
@@ -127,10 +136,16 @@ class LoopDetector:
         descriptor: str = ...,
         method: Literal["l1", "nn"] = ...,
         lam: float = ...,
+        lambda_rule: Literal["relative", "absolute"] = ...,
         tau: float = ...,
         window: int = ...,
+        exclusion: Literal["fixed", "adaptive"] = ...,
+        connect: float = ...,
+        max_window: int = ...,
         score: Literal["coefficient", "explained", "sequence"] = ...,
         sequence: int = ...,
+        max_slope: float = ...,
+        backward: bool = ...,
         keep_candidates: int = ...,
         pattern_threshold: float = ...,
     ) -> "LoopDetector":
@@ -153,7 +168,8 @@ class Categorizer:
     """Place categorization by sparse representation over labelled training descriptors.
 
     Keywords (left out: the library's defaults, shown by `settings`): method="l1"|"nn",
-    rule="sum"|"residual", lam, abstain, center.
+    rule="sum"|"residual", lam, abstain, center, pca (None or the number of principal
+    components the descriptors are projected on).
     """
 
     def __init__(
@@ -166,6 +182,7 @@ class Categorizer:
         lam: float = ...,
         abstain: bool = ...,
         center: bool = ...,
+        pca: Optional[int] = ...,
     ) -> None: ...
     def predict(self, descriptors: ArrayLike) -> list[Optional[Hashable]]:
         """One label per row, or None for no decision."""

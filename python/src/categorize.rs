@@ -10,7 +10,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-const KEYWORDS: &[&str] = &["method", "rule", "lam", "abstain", "center"];
+const KEYWORDS: &[&str] = &["method", "rule", "lam", "abstain", "center", "pca"];
 
 fn set_field(
     settings: &mut CategorizeSettings,
@@ -23,6 +23,7 @@ fn set_field(
         "lam" => settings.lambda = value.f64(name)?,
         "abstain" => settings.abstain = value.bool(name)?,
         "center" => settings.center = value.bool(name)?,
+        "pca" => settings.pca = value.optional_usize(name)?,
         _ => return Ok(false),
     }
     Ok(true)
@@ -30,7 +31,8 @@ fn set_field(
 
 /// Place categorization (Carrillo et al., IROS 2014) from labelled training descriptors.
 ///
-/// Categorizer(train, labels, *, method="l1"|"nn", rule="sum"|"residual", lam, abstain, center)
+/// Categorizer(train, labels, *, method="l1"|"nn", rule="sum"|"residual", lam, abstain, center,
+/// pca=None|k)
 ///
 /// Keywords left out take the library's defaults (those of the CLI's `categorize`); the
 /// `settings` property shows the values in use.
@@ -142,6 +144,7 @@ impl PyCategorizer {
         dict.set_item("lam", s.lambda)?;
         dict.set_item("abstain", s.abstain)?;
         dict.set_item("center", s.center)?;
+        dict.set_item("pca", s.pca)?;
         Ok(dict)
     }
 

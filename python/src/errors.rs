@@ -8,14 +8,21 @@ use pyo3::PyErr;
 use std::error::Error;
 use std::io;
 
-/// `error: source: source …` on one line, the way the CLI prints it.
+/// `error: source: source …` on one line, the way the CLI prints it (its `error_line`): a
+/// cause whose text is empty or already ends the line is left out (a message that embeds its
+/// source would otherwise print it twice).
 pub fn one_line(error: &(dyn Error + 'static)) -> String {
-    let mut text = error.to_string();
-    let mut source = error.source();
-    while let Some(cause) = source {
-        text.push_str(": ");
-        text.push_str(&cause.to_string());
-        source = cause.source();
+    let mut text = String::new();
+    let mut current: Option<&(dyn Error + 'static)> = Some(error);
+    while let Some(cause) = current {
+        let part = cause.to_string();
+        if !part.is_empty() && !text.ends_with(&part) {
+            if !text.is_empty() {
+                text.push_str(": ");
+            }
+            text.push_str(&part);
+        }
+        current = cause.source();
     }
     text
 }

@@ -2,14 +2,15 @@
 //! with the map file of the CLI (`--map`): `save` writes a `PlaceMap` that `l1place loops
 //! --map` and `l1place stream --map` continue, and `load` continues a map either wrote.
 //!
-//! Map lock seam: the CLI is gaining a lock on map files (`datasets::map`, being added). Every
-//! save and load here goes through [`map_lock`], which holds no lock yet: the lock type is to
-//! be acquired there, and only there, once it lands.
+//! Every save and load takes the map's write lock ([`MapLock`], the one `loops`, `stream` and
+//! `keyframes --map` take), so a map in use by a CLI run (or another detector) is refused at
+//! once with the CLI's message instead of being read half-written or overwritten.
 
 use crate::arrays;
-use crate::errors::IntoPy;
+use crate::errors::{to_py, IntoPy};
 use crate::settings::{apply_kwargs, choice_name, Value};
 use crate::solve::status_name;
+use l1place::datasets::map::{MapError, MapLock};
 use l1place::datasets::PlaceMap;
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings};
@@ -23,10 +24,16 @@ const KEYWORDS: &[&str] = &[
     "descriptor",
     "method",
     "lam",
+    "lambda_rule",
     "tau",
     "window",
+    "exclusion",
+    "connect",
+    "max_window",
     "score",
     "sequence",
+    "max_slope",
+    "backward",
     "keep_candidates",
     "pattern_threshold",
 ];
@@ -37,10 +44,16 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
     match name {
         "method" => settings.method = value.choice(name)?,
         "lam" | "lambda" => settings.lambda = value.f64(name)?,
+        "lambda_rule" => settings.lambda_rule = value.choice(name)?,
         "tau" => settings.tau = value.f64(name)?,
         "window" => settings.window = value.usize(name)?,
+        "exclusion" => settings.exclusion = value.choice(name)?,
+        "connect" => settings.connect = value.f64(name)?,
+        "max_window" => settings.max_window = value.usize(name)?,
         "score" => settings.score = value.choice(name)?,
         "sequence" => settings.sequence = value.usize(name)?,
+        "max_slope" => settings.max_slope = value.f64(name)?,
+        "backward" => settings.backward = value.bool(name)?,
         "keep_candidates" => settings.keep_candidates = value.usize(name)?,
         "pattern_threshold" => settings.pattern_threshold = value.f64(name)?,
         _ => return Ok(false),
@@ -83,22 +96,48 @@ fn stored_settings(map: &PlaceMap) -> PyResult<LoopSettings> {
     Ok(settings)
 }
 
-/// Held while a map file is read or written. SEAM: acquire the CLI's map lock here once
-/// `datasets::map` offers it (e.g. `MapLock::acquire(path)`); today it holds nothing.
-struct MapLockSeam;
+/// Takes the write lock of the map at `path` (held until dropped); a map another writer holds
+/// is a `ValueError` with the CLI's message (`PATH: the map is in use by another writer (PID
+/// n); wait for it to finish`), a lock file that cannot be created an `OSError` prefixed by
+/// `context`.
+fn map_lock(path: &Path, context: impl FnOnce() -> String) -> PyResult<MapLock> {
+    match MapLock::acquire(path) {
+        Err(error @ MapError::Locked { .. }) => Err(to_py(&error, None)),
+        other => other.py_context(context),
+    }
+}
 
-/// Takes the map lock for `path` (see [`MapLockSeam`]).
-fn map_lock(_path: &Path) -> PyResult<MapLockSeam> {
-    Ok(MapLockSeam)
+/// The lock for reading the map at `path`: `None` when its folder is read-only (the lock file
+/// cannot be created there, by this reader or by any writer).
+fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
+    match MapLock::acquire(path) {
+        Ok(lock) => Ok(Some(lock)),
+        Err(MapError::Io { source, .. })
+            if matches!(
+                source.kind(),
+                std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem
+            ) =>
+        {
+            Ok(None)
+        }
+        Err(error @ MapError::Locked { .. }) => Err(to_py(&error, None)),
+        Err(error) => Err(to_py(
+            &error,
+            Some(&format!("cannot load map {}", path.display())),
+        )),
+    }
 }
 
 /// Online loop-closure detection (Latif et al., RSS 2014) over descriptors of length `dim`.
 ///
-/// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam, tau, window,
-/// score="coefficient"|"explained"|"sequence", sequence, keep_candidates, pattern_threshold)
+/// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
+/// lambda_rule="relative"|"absolute", tau, window, exclusion="fixed"|"adaptive", connect,
+/// max_window, score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
+/// keep_candidates, pattern_threshold)
 ///
 /// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
-/// `settings` property shows the values in use.
+/// `settings` property shows the values in use. `lam` is relative to λ0 = max|Dᵀb| of each
+/// frame unless `lambda_rule="absolute"` (the CLI's `--lambda` and `--lambda-rule`).
 /// Each `add(descriptor)` solves the lasso over the frames older than `window` plus the
 /// identity, and returns a dict for the frame. `descriptor` names how the descriptors were
 /// made (e.g. "thumb:8x6" when they come from `describe`; "file" for any other source) and is
@@ -212,7 +251,7 @@ impl PyLoopDetector {
                 .map_err(|e| PyValueError::new_err(e.to_string()))?,
             state: self.inner.state(),
         };
-        let _lock = map_lock(&path)?;
+        let _lock = map_lock(&path, || format!("cannot save map {}", path.display()))?;
         py.detach(|| map.save(&path))
             .py_context(|| format!("cannot save map {}", path.display()))
     }
@@ -229,8 +268,13 @@ impl PyLoopDetector {
         path: PathBuf,
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
+        // A missing map is reported by the load itself (no lock file is left behind for it);
+        // a read-only folder, where no writer can take the lock either, is read unlocked.
         let map = {
-            let _lock = map_lock(&path)?;
+            let _lock = match path.try_exists() {
+                Ok(true) => read_lock(&path)?,
+                _ => None,
+            };
             py.detach(|| PlaceMap::load(&path)).py()?
         };
         let context = || format!("map {}", path.display());
@@ -281,10 +325,16 @@ impl PyLoopDetector {
         let dict = PyDict::new(py);
         dict.set_item("method", choice_name(&s.method))?;
         dict.set_item("lam", s.lambda)?;
+        dict.set_item("lambda_rule", choice_name(&s.lambda_rule))?;
         dict.set_item("tau", s.tau)?;
         dict.set_item("window", s.window)?;
+        dict.set_item("exclusion", choice_name(&s.exclusion))?;
+        dict.set_item("connect", s.connect)?;
+        dict.set_item("max_window", s.max_window)?;
         dict.set_item("score", choice_name(&s.score))?;
         dict.set_item("sequence", s.sequence)?;
+        dict.set_item("max_slope", s.max_slope)?;
+        dict.set_item("backward", s.backward)?;
         dict.set_item("keep_candidates", s.keep_candidates)?;
         dict.set_item("pattern_threshold", s.pattern_threshold)?;
         Ok(dict)

@@ -45,6 +45,15 @@ impl Value<'_, '_> {
         }
     }
 
+    /// A non-negative integer or `None` (`null` in JSON).
+    pub fn optional_usize(&self, name: &str) -> PyResult<Option<usize>> {
+        match self {
+            Value::Py(v) if v.is_none() => Ok(None),
+            Value::Json(serde_json::Value::Null) => Ok(None),
+            _ => self.usize(name).map(Some),
+        }
+    }
+
     /// A boolean.
     pub fn bool(&self, name: &str) -> PyResult<bool> {
         match self {

@@ -2,15 +2,19 @@
 and errors."""
 
 import csv
-import math
+import fcntl
 import json
+import math
+import os
 import shutil
+import subprocess
+import time
 
 import numpy as np
 import pytest
 
 import l1place
-from conftest import run_cli
+from conftest import cli_error, run_cli
 
 KEYS = {
     "frame", "id", "hypothesis", "hypothesis_id", "score", "accepted", "status",
@@ -106,16 +110,12 @@ def test_a_saved_and_loaded_detector_answers_identically(tmp_path, world, score)
     rest = run(loaded, world[250:], start=250)
     # Two loads of one file answer identically from the first frame on.
     assert all(same(a, b) for a, b in zip(rest, run(again, world[250:], start=250)))
-    # The map holds every stored frame, bit for bit; the sequence score's evidence of the last
-    # K frames is not part of the map format, so that score matches again once K new frames
-    # are in (every other answer matches from the first frame when it is not the one used).
-    settled = first.settings["sequence"] - 1
-    for k, (a, b) in enumerate(zip(rest, whole[250:])):
-        if k >= settled:
-            assert same(a, b), (a, b)
-            assert a["hypothesis_id"] == b["hypothesis_id"]
-        elif score == "explained":
-            assert same(a, b, but_sequence=True), (a, b)
+    # The map holds every stored frame and the sequence score's evidence of the last K frames
+    # (map format 2), bit for bit: the continued run answers as the uninterrupted one from its
+    # first frame on, whatever the score.
+    for a, b in zip(rest, whole[250:]):
+        assert same(a, b), (a, b)
+        assert a["hypothesis_id"] == b["hypothesis_id"]
 
 
 def test_maps_are_shared_with_the_cli(cli, tmp_path, world):
@@ -201,3 +201,70 @@ def test_unreadable_maps_raise_with_the_file_named(tmp_path):
         l1place.LoopDetector.load(tmp_path / "flip.map")
     with pytest.raises(OSError, match="cannot save map"):
         detector.save(tmp_path / "no-such-folder" / "x.map")
+
+
+def in_use(path, pid):
+    """The CLI's message for a map whose lock process `pid` holds."""
+    return f"{path}: the map is in use by another writer (PID {pid}); wait for it to finish"
+
+
+def hold_lock(path):
+    """Holds the write lock of the map at `path` the way the CLI does (an advisory lock on
+    `.NAME.lock` holding the PID); returns the open file (closing it releases the lock)."""
+    lock = open(path.parent / f".{path.name}.lock", "a+")
+    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    lock.truncate(0)
+    lock.write(str(os.getpid()))
+    lock.flush()
+    return lock
+
+
+def test_a_held_map_lock_refuses_save_and_load_with_the_cli_message(cli, tmp_path, world):
+    detector = l1place.LoopDetector(48)
+    run(detector, world[:30])
+    path = tmp_path / "held.map"
+    detector.save(path)
+    # A CLI run holds the lock for as long as it runs: a stream waiting on its input.
+    stream = subprocess.Popen(
+        [str(cli), "stream", "--map", str(path)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        lock_file = tmp_path / ".held.map.lock"
+        for _ in range(200):
+            if lock_file.exists() and lock_file.read_text() == str(stream.pid):
+                break
+            time.sleep(0.05)
+        assert lock_file.read_text() == str(stream.pid)
+        message = in_use(path, stream.pid)
+        with pytest.raises(ValueError) as saving:
+            detector.save(path)
+        assert str(saving.value) == message
+        with pytest.raises(ValueError) as loading:
+            l1place.LoopDetector.load(path)
+        assert str(loading.value) == message
+        # The CLI refuses a second writer with the very same line.
+        second = run_cli(cli, "stream", "--map", path, input_text="", check=False)
+        assert cli_error(second) == message
+    finally:
+        stream.communicate(input="")
+    assert stream.returncode == 0, stream.stderr
+    # Released: both work again, and a Python holder is refused by the CLI the same way.
+    detector.save(path)
+    assert l1place.LoopDetector.load(path).frames == 30
+    held = hold_lock(path)
+    try:
+        message = in_use(path, os.getpid())
+        with pytest.raises(ValueError, match="in use by another writer"):
+            detector.save(path)
+        done = run_cli(cli, "loops", "synthetic", "--descriptor", "thumb:8x6", "--map", path,
+                       "--out", tmp_path / "run", check=False)
+        assert cli_error(done) == message
+    finally:
+        held.close()
+
+
+def test_loading_a_missing_map_leaves_no_lock_file(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        l1place.LoopDetector.load(tmp_path / "absent.map")
+    assert list(tmp_path.iterdir()) == []
