@@ -97,6 +97,22 @@ def test_python_answers_as_the_cli(cli, tmp_path, world, score):
     same_as_cli(ours, theirs)
 
 
+def test_every_setting_the_cli_takes_is_a_keyword_with_the_same_answers(cli, tmp_path, world):
+    read = np.array([unit(row) for row in world[:300]])
+    keywords = dict(lam=0.002, lambda_rule="absolute", exclusion="fixed", window=12,
+                    sequence=3, max_slope=2.0)
+    detector = l1place.LoopDetector(48, **keywords)
+    assert {k: detector.settings[k] for k in keywords} == keywords
+    theirs = cli_loops(
+        cli, tmp_path, world[:300], "--lambda", "0.002", "--lambda-rule", "absolute",
+        "--exclusion", "fixed", "--window", "12", "--sequence", "3", "--max-slope", "2",
+    )
+    same_as_cli(run(detector, read), theirs)
+    # The rule matters: the same lam read relative to each frame's lam0 answers otherwise.
+    relative = run(l1place.LoopDetector(48, **{**keywords, "lambda_rule": "relative"}), read)
+    assert [r["steps"] for r in relative] != [int(r["steps"]) for r in theirs]
+
+
 @pytest.mark.parametrize("score", ["explained", "sequence"])
 def test_a_saved_and_loaded_detector_answers_identically(tmp_path, world, score):
     whole = run(l1place.LoopDetector(48, score=score, window=7), world)

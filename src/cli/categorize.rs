@@ -48,7 +48,7 @@ pub struct CategorizeArgs {
     /// With --descriptor file: one class name per line, line k labelling row k of --test.
     #[arg(long)]
     test_labels: Option<PathBuf>,
-    /// Lasso weight λ (> 0); ignored with --select lambda.
+    /// Lasso weight λ (> 0, absolute); ignored with --select lambda.
     #[arg(long, default_value_t = CategorizeSettings::default().lambda, allow_negative_numbers = true)]
     lambda: f64,
     /// Choose a parameter by k-fold cross-validation on the training side only
@@ -143,6 +143,10 @@ struct Summary {
 
 /// Runs `l1place categorize`.
 pub fn run(args: CategorizeArgs) -> Result<()> {
+    let args = CategorizeArgs {
+        descriptor: common::infer_descriptor(std::slice::from_ref(&args.train), args.descriptor),
+        ..args
+    };
     let settings = CategorizeSettings {
         method: Method::L1,
         rule: args.rule,

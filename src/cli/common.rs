@@ -1,6 +1,15 @@
-//! Pieces shared by the subcommands: descriptor and output arguments, progress bars, loading
-//! frames with a bar, the run folder, atomic JSON output, the skipped-frame list of summaries,
-//! solver-status counts and the one-line error message (each cause printed once).
+//! Pieces shared by the subcommands: descriptor and output arguments, the descriptor a SOURCE
+//! implies (a `.npy`/`.csv` matrix is `file`), progress bars, loading frames with a bar, the run
+//! folder, atomic JSON output, checks of output targets before a run, the skipped-frame list of
+//! summaries, solver-status counts and the one-line error message (each cause printed once).
+//!
+//! **Defaults, one rule.** Each command's default descriptor is the one its default λ and τ
+//! were chosen with (hog:64x48 for `loops`, `match` and `describe`; gist for `categorize` and
+//! `keyframes`), and a feature-matrix SOURCE is always read as `file`. λ is relative to
+//! λ₀ = ‖Dᵀb‖∞ of each frame where a frame is coded against a growing map (`loops`, `match`,
+//! `stream`: the same sparsity whatever the descriptor's length) and absolute where it was
+//! chosen for one descriptor (`categorize`, `keyframes`, `solve`); every `--lambda` help says
+//! which. [`LAMBDA_RULE_HELP`] is that rule, printed below each command's options.
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -11,13 +20,71 @@ use l1place::tasks::Method;
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+/// The defaults rule, shown after the options of every command that takes a descriptor or λ.
+pub const LAMBDA_RULE_HELP: &str = "Defaults: the descriptor is the one the command's λ and τ \
+were chosen with (hog:64x48 for loops, match, describe; gist for categorize, keyframes); a \
+.npy/.csv SOURCE is a feature matrix and is read as --descriptor file. λ is relative to \
+λ₀ = ‖Dᵀb‖∞ of each frame in loops, match and stream (--lambda-rule absolute to give λ \
+itself), absolute in categorize, keyframes and solve.";
+
+/// Whether `--descriptor` was spelled out on the command line, recorded once by the parser
+/// ([`note_descriptor_given`]); unset (a run built by `demo`) counts as not given.
+static DESCRIPTOR_GIVEN: OnceLock<bool> = OnceLock::new();
+
+/// Records whether the command line spelled out `--descriptor` (clap's value source).
+pub fn note_descriptor_given(given: bool) {
+    let _ = DESCRIPTOR_GIVEN.set(given);
+}
+
+/// The descriptor `sources` are read with: `file` when they are one `.npy`/`.csv` feature
+/// matrix (the extension says so) and `--descriptor` was left at its default, `given`
+/// otherwise (an image descriptor spelled out for a matrix is then refused where it is
+/// checked: by a map built with another descriptor, or by the reader, naming both).
+pub fn infer_descriptor(sources: &[String], given: DescriptorSpec) -> DescriptorSpec {
+    let matrix = matches!(parse_sources(sources), Ok(Source::Matrix(_)));
+    if matrix && !DESCRIPTOR_GIVEN.get().copied().unwrap_or(false) {
+        DescriptorSpec::File
+    } else {
+        given
+    }
+}
+
+/// Checks before a run that `target` can take the files a run will write there: it is (or
+/// can be created as) a folder and a file can be written in it.
+pub fn check_output_folder(target: &Path, flag: &str) -> Result<()> {
+    if target.exists() && !target.is_dir() {
+        anyhow::bail!("{flag} {}: not a folder", target.display());
+    }
+    std::fs::create_dir_all(target)
+        .with_context(|| format!("{flag} {}: cannot create the folder", target.display()))?;
+    let probe = target.join(format!(".l1place-probe-{}", std::process::id()));
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("{flag} {}: cannot write there", target.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Checks before a run that `--copy-to target` can be honoured: `sources` are image files
+/// (a matrix or the synthetic world has no files to copy) and `target` is a writable folder.
+pub fn check_copy_to(target: &Path, sources: &[String]) -> Result<()> {
+    if !matches!(parse_sources(sources), Ok(Source::Images(_))) {
+        anyhow::bail!(
+            "--copy-to needs image files as SOURCE; {} has no files to copy into {}",
+            sources.join(" "),
+            target.display()
+        );
+    }
+    check_output_folder(target, "--copy-to")
+}
 
 /// How frames become descriptors.
 #[derive(Debug, Clone, Args)]
 pub struct DescriptorArgs {
     /// Descriptor: thumb:WxH[:patchK], hog:WxH, gist, or file (SOURCE is a .npy/.csv matrix,
-    /// one row per frame).
+    /// one row per frame; inferred from the extension).
     #[arg(long, default_value = "hog:64x48")]
     pub descriptor: DescriptorSpec,
     /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
@@ -26,6 +93,16 @@ pub struct DescriptorArgs {
     /// Seed of the built-in synthetic world (SOURCE = synthetic).
     #[arg(long, default_value_t = SyntheticConfig::default().seed)]
     pub seed: u64,
+}
+
+impl DescriptorArgs {
+    /// The same arguments with the descriptor `sources` imply ([`infer_descriptor`]).
+    pub fn for_sources(self, sources: &[String]) -> Self {
+        DescriptorArgs {
+            descriptor: infer_descriptor(sources, self.descriptor),
+            ..self
+        }
+    }
 }
 
 /// Where results go.

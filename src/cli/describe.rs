@@ -1,14 +1,15 @@
 //! `l1place describe`: the descriptors themselves, one unit-norm vector per frame, written as a
 //! `.npy` (or `.csv`) matrix with one row per frame, so other tools can use ours and ours
-//! theirs (`--descriptor file`).
+//! theirs (a `.npy`/`.csv` SOURCE is read as `--descriptor file`). `--out` is a matrix file or,
+//! as for every other command, a folder (which receives `descriptors.npy`).
 
 use super::common::{self, emit, DescriptorArgs};
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::Args;
 use l1place::datasets::{parse_sources, write_csv, write_npy, FeatureMatrix, Orientation, Source};
 use l1place::features::image_dimensions;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `l1place describe`.
 #[derive(Debug, Args)]
@@ -21,24 +22,35 @@ pub struct DescribeArgs {
     /// Files to leave out (e.g. a ground-truth image kept in the image folder).
     #[arg(long)]
     exclude: Vec<PathBuf>,
-    /// Output matrix: .npy (f64) or .csv, one row per frame.
+    /// Output: a matrix file ending in .npy (f64) or .csv, one row per frame; or a folder (an
+    /// existing one, or any path without those extensions), which receives descriptors.npy.
     #[arg(long)]
     out: PathBuf,
 }
 
-/// Runs `l1place describe`.
-pub fn run(args: DescribeArgs) -> Result<()> {
-    let extension = args
-        .out
+/// The matrix file `--out` names: `out` itself when it ends in .npy/.csv and is not a folder,
+/// else `out/descriptors.npy` (the folder is created).
+fn output_file(out: &Path) -> Result<(PathBuf, bool)> {
+    let extension = out
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    if !matches!(extension.as_deref(), Some("npy") | Some("csv")) {
-        bail!(
-            "{}: the output must end in .npy or .csv",
-            args.out.display()
-        );
+    match extension.as_deref() {
+        Some(e @ ("npy" | "csv")) if !out.is_dir() => Ok((out.to_path_buf(), e == "csv")),
+        _ => {
+            common::check_output_folder(out, "--out")?;
+            Ok((out.join("descriptors.npy"), false))
+        }
     }
+}
+
+/// Runs `l1place describe`.
+pub fn run(args: DescribeArgs) -> Result<()> {
+    let args = DescribeArgs {
+        descriptor: args.descriptor.for_sources(&args.sources),
+        ..args
+    };
+    let (out, csv) = output_file(&args.out)?;
     for source in &args.sources {
         warn_mixed_sizes(source, &args.exclude);
     }
@@ -49,17 +61,17 @@ pub fn run(args: DescribeArgs) -> Result<()> {
         cols: frames.len(),
         data: frames.descriptors.concat(),
     };
-    if extension.as_deref() == Some("csv") {
-        write_csv(&args.out, &matrix, Orientation::RowPerFrame)?;
+    if csv {
+        write_csv(&out, &matrix, Orientation::RowPerFrame)?;
     } else {
-        write_npy(&args.out, &matrix, Orientation::RowPerFrame)?;
+        write_npy(&out, &matrix, Orientation::RowPerFrame)?;
     }
     emit(&format!(
         "{} frames × {} values ({}) written to {} in {:.2} s",
         matrix.cols,
         matrix.rows,
         frames.spec,
-        args.out.display(),
+        out.display(),
         loaded.describe_seconds
     ));
     Ok(())

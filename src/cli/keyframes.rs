@@ -80,7 +80,7 @@ pub struct KeyframesArgs {
     /// Sweep τ = 0.05 … 0.95 for thumbnails 8x6, 16x12, 32x24, 64x48 (ignores --descriptor).
     #[arg(long)]
     sweep: bool,
-    /// Lasso weight λ (> 0).
+    /// Lasso weight λ (> 0, absolute).
     #[arg(long, default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
     lambda: f64,
     /// Copy the kept image files into this folder.
@@ -144,6 +144,10 @@ struct SweepPoint {
 
 /// Runs `l1place keyframes`.
 pub fn run(args: KeyframesArgs) -> Result<()> {
+    let args = KeyframesArgs {
+        descriptor: common::infer_descriptor(&args.sources, args.descriptor),
+        ..args
+    };
     let settings = KeyframeSettings {
         lambda: args.lambda,
         tau: args.tau,
@@ -151,6 +155,9 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     settings.validate()?;
     if args.sweep && args.copy_to.is_some() {
         bail!("--copy-to needs one τ; it cannot be combined with --sweep");
+    }
+    if let Some(target) = &args.copy_to {
+        common::check_copy_to(target, &args.sources)?;
     }
     let gt_file: Vec<PathBuf> = args
         .gt

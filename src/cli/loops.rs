@@ -189,6 +189,10 @@ struct MapSummary {
 
 /// Runs `l1place loops`.
 pub fn run_loops(args: LoopsArgs) -> Result<()> {
+    let args = LoopsArgs {
+        descriptor: args.descriptor.for_sources(&args.sources),
+        ..args
+    };
     if args.save_every == Some(0) {
         bail!("--save-every must be at least 1");
     }
@@ -311,6 +315,10 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
 
 /// Runs `l1place match`.
 pub fn run_match(args: MatchArgs) -> Result<()> {
+    let args = MatchArgs {
+        descriptor: args.descriptor.for_sources(&args.query),
+        ..args
+    };
     let gt_file = args
         .gt
         .as_deref()
@@ -326,10 +334,16 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             loaded
         }
     };
-    let query = common::load(&args.query, gt_file.as_slice(), &args.descriptor)?;
     if reference.frames.is_empty() {
-        bail!("the reference set {} is empty", args.reference.join(" "));
+        match (&args.map, args.reference.is_empty()) {
+            (Some(path), true) => bail!(
+                "the map {} holds no frames: build it with --reference SOURCE --map {0}",
+                path.display()
+            ),
+            _ => bail!("the reference set {} is empty", args.reference.join(" ")),
+        }
     }
+    let query = common::load(&args.query, gt_file.as_slice(), &args.descriptor)?;
     let truth = match &args.gt {
         Some(spec) => Some(
             spec.parse::<GroundTruthSpec>()?

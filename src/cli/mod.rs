@@ -10,7 +10,8 @@ mod loops;
 mod solve;
 mod stream;
 
-use clap::{Parser, Subcommand};
+use clap::parser::ValueSource;
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 
 /// Sparse ℓ1 data association for robotics: loop closure, place categorization and keyframe
@@ -35,19 +36,26 @@ enum Command {
     /// All tasks on the built-in synthetic world, with its exact ground truth.
     Demo(demo::DemoArgs),
     /// Solve lasso / basis pursuit / BPDN for observations against a dictionary.
+    #[command(after_help = common::LAMBDA_RULE_HELP)]
     Solve(solve::SolveArgs),
     /// Online loop-closure detection over the frames of SOURCE... played in order.
+    #[command(after_help = common::LAMBDA_RULE_HELP)]
     Loops(loops::LoopsArgs),
     /// Place recognition of a query traversal against a fixed reference map.
+    #[command(after_help = common::LAMBDA_RULE_HELP)]
     Match(loops::MatchArgs),
     /// Write the descriptors of SOURCE... as a .npy matrix, one row per frame.
+    #[command(after_help = common::LAMBDA_RULE_HELP)]
     Describe(describe::DescribeArgs),
     /// Online loop closure over JSON lines on stdin (descriptors or image paths), one JSON
     /// line per frame on stdout; --map keeps the map across runs.
+    #[command(after_help = common::LAMBDA_RULE_HELP)]
     Stream(stream::StreamArgs),
     /// Place categorization of labelled test images against labelled training images.
+    #[command(after_help = common::LAMBDA_RULE_HELP)]
     Categorize(categorize::CategorizeArgs),
     /// Online keyframe discovery: keep the frames the keyframes so far cannot explain.
+    #[command(after_help = common::LAMBDA_RULE_HELP)]
     Keyframes(keyframes::KeyframesArgs),
 }
 
@@ -65,9 +73,20 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-/// Parses the command line, runs the subcommand, prints errors as one line.
+/// Parses the command line (noting whether `--descriptor` was spelled out, so a matrix SOURCE
+/// can imply `file`), runs the subcommand, prints errors as one line.
 pub fn run() -> ExitCode {
-    match dispatch(Cli::parse()) {
+    let matches = Cli::command().get_matches();
+    let given = matches.subcommand().is_some_and(|(_, sub)| {
+        sub.ids().any(|id| id == "descriptor")
+            && sub.value_source("descriptor") == Some(ValueSource::CommandLine)
+    });
+    common::note_descriptor_given(given);
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(cli) => cli,
+        Err(error) => error.exit(),
+    };
+    match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {}", common::error_line(&error));

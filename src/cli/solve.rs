@@ -1,9 +1,10 @@
 //! `l1place solve`: the engine on its own. Reads a dictionary and observations from .npy/.csv
-//! (one atom / one observation per column), solves each observation with the chosen solver(s)
-//! and reports coefficients, objective, status, steps, KKT violation and the median solve time
-//! over `--repeat` runs (solve only, I/O excluded).
+//! (one atom / one observation per column, or per row with `--layout rows`, the layout
+//! `describe` writes), solves each observation with the chosen solver(s) and reports
+//! coefficients, objective, status, steps, KKT violation and the median solve time over
+//! `--repeat` runs (solve only, I/O excluded), behind a progress bar.
 
-use super::common::emit;
+use super::common::{self, emit};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use l1place::datasets::matrix::{read_matrix, Orientation};
@@ -18,13 +19,18 @@ use std::time::Instant;
 /// Arguments of `l1place solve`.
 #[derive(Debug, Args)]
 pub struct SolveArgs {
-    /// Dictionary A (n×m): .npy or .csv with one atom per column.
+    /// Dictionary A (n×m): .npy or .csv with one atom per column (per row with --layout rows).
     #[arg(long)]
     dict: PathBuf,
-    /// Observations B (n×k): .npy or .csv with one observation per column (a 1-D .npy is one).
+    /// Observations B (n×k): .npy or .csv with one observation per column (per row with
+    /// --layout rows); a 1-D .npy is one observation.
     #[arg(long)]
     obs: PathBuf,
-    /// Lasso weight λ (> 0).
+    /// How --dict and --obs hold their vectors: columns (n×m, the mathematical layout) or rows
+    /// (m×n: one atom / observation per row, as `l1place describe` writes).
+    #[arg(long, value_enum, default_value_t = Layout::Columns)]
+    layout: Layout,
+    /// Lasso weight λ (> 0), absolute: the engine's own parameter (see the defaults rule).
     #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     lambda: f64,
     /// Solve over D = A instead of D = [A I].
@@ -51,6 +57,34 @@ pub struct SolveArgs {
     /// Print the full result as JSON on stdout.
     #[arg(long)]
     json: bool,
+}
+
+/// How the matrix files hold their vectors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+enum Layout {
+    /// One atom / observation per column (n×m).
+    Columns,
+    /// One atom / observation per row (m×n), as `describe` writes.
+    Rows,
+}
+
+impl Layout {
+    /// The reader's orientation for this layout.
+    fn orientation(self) -> Orientation {
+        match self {
+            Layout::Columns => Orientation::ColumnPerFrame,
+            Layout::Rows => Orientation::RowPerFrame,
+        }
+    }
+
+    /// "column" or "row".
+    fn noun(self) -> &'static str {
+        match self {
+            Layout::Columns => "column",
+            Layout::Rows => "row",
+        }
+    }
 }
 
 /// Problem choice.
@@ -121,6 +155,8 @@ struct SolveReport {
     observations: PathBuf,
     rows: usize,
     atoms: usize,
+    /// How the files were read: one vector per column or per row.
+    layout: Layout,
     identity: bool,
     formulation: Formulation,
     repeat: u32,
@@ -140,15 +176,21 @@ pub fn run(args: SolveArgs) -> Result<()> {
             epsilon: args.epsilon,
         },
     };
-    let a = read_matrix(&args.dict, Orientation::ColumnPerFrame)?;
-    let b = read_matrix(&args.obs, Orientation::ColumnPerFrame)?;
+    let a = read_matrix(&args.dict, args.layout.orientation())?;
+    let b = read_matrix(&args.obs, args.layout.orientation())?;
     if b.rows != a.rows {
         bail!(
-            "{}: observations have {} rows but the dictionary {} has {}",
+            "{}: observations have {} values but the atoms of {} have {} (read one vector per \
+             {}; --layout {} reads the other way)",
             args.obs.display(),
             b.rows,
             args.dict.display(),
-            a.rows
+            a.rows,
+            args.layout.noun(),
+            match args.layout {
+                Layout::Columns => "rows",
+                Layout::Rows => "columns",
+            }
         );
     }
     let normalization = match (args.require_unit_norm, args.no_normalize) {
@@ -166,6 +208,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
     let mut homotopy = Homotopy::default();
     let mut clarabel = ClarabelSolver::default();
     let mut reports = Vec::with_capacity(b.cols);
+    let bar = common::progress_bar(b.cols * solvers.len() * args.repeat as usize, "solve");
     for column in 0..b.cols {
         let observation = b.column(column);
         let problem = Problem::new(&dictionary, observation, formulation)
@@ -177,7 +220,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
                 Engine::Homotopy => &mut homotopy,
                 Engine::Clarabel => &mut clarabel,
             };
-            results.push(timed_solve(solver, name, &problem, args.repeat)?);
+            results.push(timed_solve(solver, name, &problem, args.repeat, &bar)?);
         }
         let difference = match results.as_slice() {
             [h, c] => Some(difference(&h.solution, &c.solution)),
@@ -189,12 +232,14 @@ pub fn run(args: SolveArgs) -> Result<()> {
             difference,
         });
     }
+    bar.finish_and_clear();
     let product_seconds = time_product(&dictionary, args.repeat.max(5));
     let report = SolveReport {
         dictionary: args.dict,
         observations: args.obs,
         rows: dictionary.rows(),
         atoms: dictionary.cols(),
+        layout: args.layout,
         identity: !args.no_identity,
         formulation,
         repeat: args.repeat,
@@ -209,12 +254,14 @@ pub fn run(args: SolveArgs) -> Result<()> {
     Ok(())
 }
 
-/// Solves `repeat` times and keeps the last solution with the median time.
+/// Solves `repeat` times (one `bar` step each) and keeps the last solution with the median
+/// time.
 fn timed_solve(
     solver: &mut dyn Solver,
     name: Engine,
     problem: &Problem<'_>,
     repeat: u32,
+    bar: &indicatif::ProgressBar,
 ) -> Result<SolverReport> {
     let mut times = Vec::with_capacity(repeat as usize);
     let mut last = None;
@@ -224,6 +271,7 @@ fn timed_solve(
             .with_context(|| format!("{name:?} solver"))?;
         times.push(solution.seconds);
         last = Some(solution);
+        bar.inc(1);
     }
     let solution = last.context("no repeat ran")?;
     times.sort_by(f64::total_cmp);
@@ -275,9 +323,11 @@ fn difference(h: &Solution, c: &Solution) -> Difference {
 
 fn print_human(report: &SolveReport) {
     emit(&format!(
-        "{} atoms of length {}{}, {}",
+        "{} atoms of length {} (one per {} of {}){}, {}",
         report.atoms,
         report.rows,
+        report.layout.noun(),
+        report.dictionary.display(),
         if report.identity {
             " plus identity"
         } else {

@@ -2,8 +2,12 @@
 //! frame, `{"id": "...", "descriptor": [...]}` or `{"id": "...", "image": "path"}`; each frame
 //! gets one JSON line on stdout, flushed at once:
 //! `{"id", "frame", "hypothesis_id", "hypothesis_frame", "score", "accepted",
-//! "innovation_share", "keyframe", "status", "solve_ms"}`, where `keyframe` is
-//! `innovation_share > τ_keyframe` (`--keyframe-tau`, default 0.5). A line that cannot be used
+//! "innovation_share", "keyframe", "keyframe_share", "status", "solve_ms"}`. `keyframe` follows
+//! the rule of `l1place keyframes` through its selector: the frame's innovation share over the
+//! keyframes so far (`keyframe_share`, the lasso at `--keyframe-lambda` over `[K I]`) is
+//! strictly above `--keyframe-tau`, with that command's defaults; with `--map` the keyframes of
+//! the stored frames are found again by replaying them, so a continued stream flags the frames
+//! an uninterrupted one would. `innovation_share` is the loop solve's. A line that cannot be used
 //! gets `{"error": "...", "line": N}` (1-based, with `"id"` when it was readable) and the stream
 //! goes on; blank lines and unknown fields are ignored. With `--map FILE` the detector continues
 //! from FILE when it exists and saves it at end of input (and every `--save-every` frames).
@@ -16,8 +20,9 @@ use clap::Args;
 use l1place::datasets::map::{MapAppender, MapDelta};
 use l1place::datasets::PlaceMap;
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
+use l1place::tasks::keyframes::{KeyframeSelector, KeyframeSettings};
 use l1place::tasks::loop_closure::{
-    LoopDetector, LoopRecord, LoopSettings, MapState, Method, Score,
+    LambdaRule, LoopDetector, LoopRecord, LoopSettings, MapState, Method, Score,
 };
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
@@ -171,9 +176,13 @@ pub struct StreamArgs {
     /// new map) accepts `descriptor` lines only. Defaults to the map's own when --map exists.
     #[arg(long)]
     descriptor: Option<DescriptorSpec>,
-    /// Lasso weight as a fraction of λ₀ = ‖Dᵀb‖∞, in (0, 1): the loop detector's default rule.
+    /// Lasso weight: a fraction of λ₀ = ‖Dᵀb‖∞ in (0, 1) (--lambda-rule relative, the default,
+    /// as in `loops`) or λ itself (absolute, > 0).
     #[arg(long, default_value_t = LoopSettings::default().lambda, allow_negative_numbers = true)]
     lambda: f64,
+    /// How --lambda is read: relative to λ₀ or absolute.
+    #[arg(long, value_enum, default_value_t = LoopSettings::default().lambda_rule)]
+    lambda_rule: LambdaRule,
     /// Acceptance threshold τ on the score, in [0, 1].
     #[arg(long, default_value_t = LoopSettings::default().tau, allow_negative_numbers = true)]
     tau: f64,
@@ -189,9 +198,14 @@ pub struct StreamArgs {
     /// l1 or nn (cosine nearest neighbour).
     #[arg(long, value_enum, default_value_t = Method::L1)]
     method: Method,
-    /// A frame is a keyframe when its innovation share exceeds this, in [0, 1].
-    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    /// A frame is a keyframe when its innovation share over the keyframes so far is strictly
+    /// above this, in [0, 1] (`l1place keyframes --innovation`, with its default).
+    #[arg(long, default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true)]
     keyframe_tau: f64,
+    /// Lasso weight λ (> 0, absolute) of the keyframe test (`l1place keyframes --lambda`, with
+    /// its default).
+    #[arg(long, default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
+    keyframe_lambda: f64,
 }
 
 /// One input line; other fields (a timestamp, a pose) are ignored.
@@ -216,6 +230,8 @@ struct Reply<'a> {
     accepted: bool,
     innovation_share: f64,
     keyframe: bool,
+    /// Innovation share over the keyframes so far (the keyframe test's).
+    keyframe_share: f64,
     /// Solver status (`solved`, `max_iterations`, `degenerate`, …).
     status: String,
     solve_ms: f64,
@@ -230,24 +246,54 @@ struct ErrorReply<'a> {
     id: Option<&'a str>,
 }
 
-/// The running stream: detector (created at the first frame when the dimension is not known
-/// before), ids of every stored frame, and how frames are described.
+/// The running stream: detector and keyframe selector (created at the first frame when the
+/// dimension is not known before), ids of every stored frame, and how frames are described.
 struct Stream {
     settings: LoopSettings,
     spec: DescriptorSpec,
     extractor: Option<Extractor>,
     detector: Option<LoopDetector>,
+    keyframes: Option<KeyframeSelector>,
+    keyframe_settings: KeyframeSettings,
     ids: Vec<String>,
     first_frame: usize,
-    keyframe_tau: f64,
+}
+
+/// One processed frame: the loop record and the keyframe test's share and decision.
+struct Processed {
+    id: String,
+    record: LoopRecord,
+    keyframe_share: f64,
+    keyframe: bool,
+}
+
+/// `d / ‖d‖₂` with the operations in the loop detector's order (a sequential sum of squares),
+/// so the keyframe selector sees the very bits the map stores for the frame.
+fn unit(descriptor: &[f64]) -> Vec<f64> {
+    let norm = descriptor.iter().map(|v| v * v).sum::<f64>().sqrt();
+    descriptor.iter().map(|v| v / norm).collect()
+}
+
+/// A keyframe selector for descriptors of `dimension` values that has seen the frames `state`
+/// stores (dictionary columns, then the frames inside the window, oldest first).
+fn keyframe_selector(
+    settings: &KeyframeSettings,
+    dimension: usize,
+    state: Option<&MapState>,
+) -> Result<KeyframeSelector> {
+    let mut selector = KeyframeSelector::new(settings.clone(), dimension)?;
+    if let Some(state) = state {
+        let columns = state.columns.chunks(state.dimension.max(1));
+        for descriptor in columns.chain(state.pending.iter().map(Vec::as_slice)) {
+            selector.process(descriptor)?;
+        }
+    }
+    Ok(selector)
 }
 
 impl Stream {
     /// Describes and processes one parsed line; the id and the error message on failure.
-    fn frame(
-        &mut self,
-        input: Input,
-    ) -> std::result::Result<(String, LoopRecord), (Option<String>, String)> {
+    fn frame(&mut self, input: Input) -> std::result::Result<Processed, (Option<String>, String)> {
         let frames = self
             .detector
             .as_ref()
@@ -302,6 +348,11 @@ impl Stream {
                 .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?;
             self.detector = Some(detector);
         }
+        if self.keyframes.is_none() {
+            let selector = keyframe_selector(&self.keyframe_settings, descriptor.len(), None)
+                .map_err(|e| fail(&id, super::common::error_line(&e)))?;
+            self.keyframes = Some(selector);
+        }
         let detector = self
             .detector
             .as_mut()
@@ -309,8 +360,20 @@ impl Stream {
         let record = detector
             .process(&descriptor)
             .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?;
+        // The detector accepted the descriptor (length, finite, non-zero): so does the selector.
+        let keyframe = self
+            .keyframes
+            .as_mut()
+            .ok_or_else(|| fail(&id, "no keyframe selector".into()))?
+            .process(&unit(&descriptor))
+            .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?;
         self.ids.push(id.clone());
-        Ok((id, record))
+        Ok(Processed {
+            id,
+            record,
+            keyframe_share: keyframe.innovation_share,
+            keyframe: keyframe.kept,
+        })
     }
 
     /// The output line for input line `number` (1-based) and whether it was a frame; `None`
@@ -332,14 +395,15 @@ impl Stream {
                 false,
             ),
             Ok(parsed) => match self.frame(parsed) {
-                Ok((id, record)) => (self.reply(&id, &record), true),
+                Ok(processed) => (self.reply(&processed), true),
                 Err((id, message)) => (error_line(message, number, id.as_deref()), false),
             },
         })
     }
 
     /// The reply line for a processed frame.
-    fn reply(&self, id: &str, record: &LoopRecord) -> String {
+    fn reply(&self, processed: &Processed) -> String {
+        let (id, record) = (processed.id.as_str(), &processed.record);
         let hypothesis_id = record.hypothesis.and_then(|h| {
             h.checked_sub(self.first_frame)
                 .and_then(|k| self.ids.get(k))
@@ -353,7 +417,8 @@ impl Stream {
             score: record.score,
             accepted: record.accepted,
             innovation_share: record.innovation_share,
-            keyframe: record.innovation_share > self.keyframe_tau,
+            keyframe: processed.keyframe,
+            keyframe_share: processed.keyframe_share,
             status: super::common::status_name(record.status),
             solve_ms: record.solve_seconds * 1e3,
         };
@@ -377,9 +442,20 @@ pub fn run(args: StreamArgs) -> Result<()> {
     if args.save_every == Some(0) {
         bail!("--save-every must be at least 1");
     }
+    if !(args.keyframe_lambda.is_finite() && args.keyframe_lambda > 0.0) {
+        bail!(
+            "--keyframe-lambda must be finite and > 0, got {}",
+            args.keyframe_lambda
+        );
+    }
+    let keyframe_settings = KeyframeSettings {
+        lambda: args.keyframe_lambda,
+        tau: args.keyframe_tau,
+    };
     let settings = LoopSettings {
         method: args.method,
         lambda: args.lambda,
+        lambda_rule: args.lambda_rule,
         tau: args.tau,
         window: args.window,
         score: args.score,
@@ -403,6 +479,18 @@ pub fn run(args: StreamArgs) -> Result<()> {
     if let (Some(map), Some(dim)) = (&map, spec.dim()) {
         map.check_dimension(dim)?;
     }
+    let keyframes = match (&map, spec.dim()) {
+        (Some(m), _) if m.loaded.is_some() => Some(
+            keyframe_selector(
+                &keyframe_settings,
+                m.state().map_or(0, |s| s.dimension),
+                m.state(),
+            )
+            .with_context(|| format!("map {}: replaying its keyframes", m.path.display()))?,
+        ),
+        (_, Some(dim)) => Some(keyframe_selector(&keyframe_settings, dim, None)?),
+        _ => None,
+    };
     let detector = match (&mut map, spec.dim()) {
         (Some(m), _) if m.loaded.is_some() => Some(m.detector(settings.clone(), 0, false)?),
         (_, Some(dim)) => Some(LoopDetector::new(settings.clone(), dim)?),
@@ -418,7 +506,8 @@ pub fn run(args: StreamArgs) -> Result<()> {
             .as_ref()
             .and_then(|m| m.state().map(|s| s.first_frame))
             .unwrap_or(0),
-        keyframe_tau: args.keyframe_tau,
+        keyframes,
+        keyframe_settings,
     };
 
     let mut input = std::io::stdin().lock();
