@@ -289,6 +289,8 @@ pub struct LoopDetector {
     solver: Homotopy,
     frames: usize,
     similarity: Vec<f64>,
+    /// Signed normalised coefficients `x̂` of the last ℓ1 solve (empty for the baseline).
+    coefficients: Vec<f64>,
     /// Evidence `v_i(·)` of the last K frames, newest last, indexed by column.
     history: VecDeque<Vec<f64>>,
 }
@@ -307,6 +309,7 @@ impl LoopDetector {
             solver: Homotopy::default(),
             frames: 0,
             similarity: Vec::new(),
+            coefficients: Vec::new(),
             history: VecDeque::new(),
         })
     }
@@ -434,6 +437,23 @@ impl LoopDetector {
         scale > 0.0 && (dot(oldest, newest) - background) >= self.settings.connect * scale
     }
 
+    /// Evidence `v_i(j)` the last processed frame left for each dictionary column (empty before
+    /// the dictionary holds a column).
+    pub fn evidence(&self) -> &[f64] {
+        self.history.back().map_or(&[], Vec::as_slice)
+    }
+
+    /// Cosines `aⱼᵀb` of the last processed frame with each dictionary column.
+    pub fn cosines(&self) -> &[f64] {
+        &self.similarity
+    }
+
+    /// Signed normalised coefficients `x̂_j` of the last ℓ1 solve, one per dictionary column
+    /// (empty for the nearest-neighbour method).
+    pub fn coefficients(&self) -> &[f64] {
+        &self.coefficients
+    }
+
     /// Frames currently kept out of the candidates (W, or more under adaptive exclusion).
     pub fn excluded(&self) -> usize {
         self.pending.len()
@@ -464,7 +484,7 @@ impl LoopDetector {
         let mut evidence = self.history_slot();
         if !self.dictionary.is_empty() {
             let started = std::time::Instant::now();
-            self.cosines(b);
+            self.correlate_map(b);
             match self.settings.method {
                 Method::L1 => self.solve_l1(b, &mut record, &mut evidence)?,
                 Method::Nn => {
@@ -509,7 +529,7 @@ impl LoopDetector {
         })
     }
 
-    fn cosines(&mut self, b: &[f64]) {
+    fn correlate_map(&mut self, b: &[f64]) {
         self.similarity.resize(self.dictionary.cols(), 0.0);
         correlate(&self.dictionary, b, &mut self.similarity);
     }
@@ -560,6 +580,9 @@ impl LoopDetector {
         record.status = solution.status;
         record.solve_seconds = solution.seconds;
         let explained = 1.0 - record.innovation_share;
+        self.coefficients.clear();
+        self.coefficients
+            .extend(solution.x.iter().map(|x| x * scale));
         evidence.extend(solution.x.iter().map(|x| x.abs() * scale * explained));
         record.scores.coefficient = solution
             .x

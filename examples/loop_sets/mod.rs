@@ -1,0 +1,105 @@
+//! The named evaluation sets of the loop-closure studies (`corridor:DESCRIPTOR`,
+//! `synthetic:DENSITY:DESCRIPTOR`, `nordland:STEP:DESCRIPTOR`), each with its ground truth for a
+//! given window, and the best-recall helper the studies report. Datasets are read from
+//! `$L1PLACE_DATASETS` or `../shared/datasets`.
+
+use anyhow::{bail, Context, Result};
+use l1place::datasets::{list_images, SyntheticConfig};
+use l1place::datasets::{load_frames, Frames, GroundTruth, GroundTruthSpec, Source};
+use l1place::eval::PrPoint;
+use l1place::features::DescriptorSpec;
+use std::path::PathBuf;
+
+/// The datasets folder.
+pub fn root() -> PathBuf {
+    std::env::var_os("L1PLACE_DATASETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("../shared/datasets"))
+}
+
+/// Ground truth of a set for a given window.
+pub type TruthFor = Box<dyn Fn(usize) -> Result<GroundTruth>>;
+
+/// Frames of one named set and a function giving its ground truth for a window.
+pub fn load(set: &str) -> Result<(Frames, TruthFor)> {
+    let (kind, rest) = set.split_once(':').context("SET is kind:...")?;
+    match kind {
+        "corridor" => {
+            let folder = root().join("rtabmap-corridor");
+            let gt = folder.join("ground_truth.bmp");
+            let source = Source::Images(list_images(&folder)?).excluding(std::slice::from_ref(&gt));
+            let spec: DescriptorSpec = rest.parse()?;
+            let frames = load_frames(
+                &source,
+                spec,
+                &SyntheticConfig::default(),
+                false,
+                &|_, _| {},
+            )?;
+            let n = frames.len();
+            let truth = move |w: usize| -> Result<GroundTruth> {
+                Ok(gt
+                    .display()
+                    .to_string()
+                    .parse::<GroundTruthSpec>()?
+                    .load_loop(n, None, w)?
+                    .outside_window(w))
+            };
+            Ok((frames, Box::new(truth)))
+        }
+        "synthetic" => {
+            let (density, desc) = rest.split_once(':').context("synthetic:DENSITY:DESC")?;
+            let config = SyntheticConfig {
+                density: density.parse()?,
+                ..SyntheticConfig::default()
+            };
+            let frames = load_frames(
+                &Source::Synthetic,
+                desc.parse()?,
+                &config,
+                false,
+                &|_, _| {},
+            )?;
+            let world = frames.world.clone().context("synthetic world")?;
+            Ok((
+                frames,
+                Box::new(move |w| Ok(world.ground_truth(w).outside_window(w))),
+            ))
+        }
+        "nordland" => {
+            let (step, desc) = rest.split_once(':').context("nordland:STEP:DESC")?;
+            let step: usize = step.parse()?;
+            let mut images = Vec::new();
+            for season in ["summer", "winter"] {
+                let all = list_images(&root().join("nordland").join(season))?;
+                images.extend(all.into_iter().step_by(step));
+            }
+            let frames = load_frames(
+                &Source::Images(images),
+                desc.parse()?,
+                &SyntheticConfig::default(),
+                false,
+                &|_, _| {},
+            )?;
+            let n = frames.len();
+            Ok((
+                frames,
+                Box::new(move |w| {
+                    Ok("aligned:2"
+                        .parse::<GroundTruthSpec>()?
+                        .load_loop(n, None, w)?
+                        .outside_window(w))
+                }),
+            ))
+        }
+        _ => bail!("unknown set kind {kind}"),
+    }
+}
+
+/// Best recall over the thresholds whose precision is at least `floor`.
+pub fn best_recall(pr: &[PrPoint], floor: f64) -> f64 {
+    pr.iter()
+        .filter(|p| p.precision >= floor)
+        .map(|p| p.recall)
+        .fold(0.0, f64::max)
+}
