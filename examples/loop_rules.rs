@@ -97,6 +97,199 @@ enum Slack {
     Sum,
 }
 
+/// Sequence scores of frame i over its columns, from evidence vectors `ev` (one per frame).
+fn seq_on(ev: &[Vec<f64>], i: usize, k: usize, slack: Slack) -> Vec<f64> {
+    let current = &ev[i];
+    let mut best = vec![0.0f64; current.len()];
+    for slope in [1i64, -1] {
+        for (j, out) in best.iter_mut().enumerate() {
+            if current[j] <= 0.0 {
+                continue;
+            }
+            let mut total = 0.0;
+            for back in 0..k.min(i + 1) {
+                let v = &ev[i - back];
+                let c = j as i64 - slope * back as i64;
+                let mut acc = 0.0f64;
+                for d in -1..=1 {
+                    let cd = c + d;
+                    if cd >= 0 && (cd as usize) < v.len() {
+                        let x = v[cd as usize];
+                        acc = match slack {
+                            Slack::Max => acc.max(x),
+                            Slack::Sum => acc + x,
+                        };
+                    }
+                }
+                total += acc;
+            }
+            *out = out.max(total / k as f64);
+        }
+    }
+    best
+}
+
+/// Discount variants: evidence `|x̂|·explained^p`, or `|x̂|·explained / median(explained so far)`.
+fn discount_study(set: &str, frames: &[Frame], truth: &GroundTruth, k: usize) {
+    let grid: Vec<f64> = (4..=19).map(|t| f64::from(t) * 0.05).collect();
+    let explained: Vec<f64> = frames
+        .iter()
+        .map(|f| 1.0 - f.record.innovation_share)
+        .collect();
+    let raw: Vec<Vec<f64>> = frames
+        .iter()
+        .zip(&explained)
+        .map(|(f, &e)| {
+            f.evidence
+                .iter()
+                .map(|v| if e > 0.0 { v / e } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    let mut running = Vec::new();
+    let median_so_far: Vec<f64> = explained
+        .iter()
+        .zip(frames)
+        .map(|(&e, f)| {
+            if f.record.dictionary_size > 0 {
+                running.push(e);
+            }
+            if running.is_empty() {
+                return 1.0;
+            }
+            let memory: usize = std::env::var("MEMORY")
+                .ok()
+                .and_then(|m| m.parse().ok())
+                .unwrap_or(100_000);
+            let mut v = running[running.len().saturating_sub(memory)..].to_vec();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2].max(1e-3)
+        })
+        .collect();
+    let global = *median_so_far.last().unwrap_or(&1.0);
+    if std::env::var_os("TRACE").is_some() {
+        let line: Vec<String> = explained
+            .iter()
+            .zip(&median_so_far)
+            .step_by(20)
+            .map(|(e, m)| format!("{e:.2}/{m:.2}"))
+            .collect();
+        println!("{set} explained/median every 20: {}", line.join(" "));
+    }
+    for (label, slack) in [("max", Slack::Max), ("sum", Slack::Sum)] {
+        for variant in ["p1", "rmed", "rmed-p0.5", "global"] {
+            let ev: Vec<Vec<f64>> = raw
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let e = explained[i];
+                    let f = match variant {
+                        "p0" => 1.0,
+                        "p0.5" => e.sqrt(),
+                        "p1" => e,
+                        "rmed" => e / median_so_far[i],
+                        "global" => e / global,
+                        _ => (e / median_so_far[i]).sqrt(),
+                    };
+                    r.iter().map(|x| x * f).collect()
+                })
+                .collect();
+            let scale = match slack {
+                Slack::Max => 1.0,
+                Slack::Sum => 1.0 / 3.0,
+            };
+            let records: Vec<LoopRecord> = (0..frames.len())
+                .map(|i| {
+                    let mut r = frames[i].record.clone();
+                    let sc = seq_on(&ev, i, k, slack);
+                    match argmax(&sc) {
+                        Some((j, v)) => {
+                            r.hypothesis = Some(j);
+                            r.score = v * scale;
+                        }
+                        None => {
+                            r.hypothesis = None;
+                            r.score = 0.0;
+                        }
+                    }
+                    r
+                })
+                .collect();
+            let e = evaluate_with(&records, truth, 0.5, |r| r.score);
+            let best = best_recall(&e.pr, 0.9);
+            let flags: String = grid
+                .iter()
+                .map(|&t| {
+                    let at = evaluate_with(&records, truth, t, |r| r.score).metrics;
+                    flag(at.precision, at.recall, best)
+                })
+                .collect();
+            let m = &e.metrics;
+            println!(
+                "{set:<22} l1  disc-{label}-{variant:<10} AP {:.3} R@100P {:.3} R@1 {:.3} bestR@P.9 {:.3} τ 0.20..0.95 {flags}",
+                m.average_precision, m.recall_at_100_precision, m.recall_at_1, best,
+            );
+        }
+    }
+}
+
+/// Decisions only: frame i is accepted when its raw score is at least `t` times the median raw
+/// score of the earlier frames that were not accepted (after `warm` of them; none before).
+/// Prints where the operating point meets the target against the raw score's best recall.
+fn decision_study(set: &str, frames: &[Frame], truth: &GroundTruth, k: usize) {
+    let grid: Vec<f64> = (0..16).map(|t| 1.0 + f64::from(t) * 0.2).collect();
+    for name in ["seq", "place"] {
+        let base: Vec<Option<(usize, f64)>> = (0..frames.len())
+            .map(|i| rule(frames, i, k, name))
+            .collect();
+        let raw = records_of(
+            frames,
+            &base,
+            &base
+                .iter()
+                .map(|b| b.map_or(0.0, |x| x.1))
+                .collect::<Vec<_>>(),
+        );
+        let e = evaluate_with(&raw, truth, 0.5, |r| r.score);
+        let best = best_recall(&e.pr, 0.9);
+        for warm in [10usize, 20, 30] {
+            let mut flags = String::new();
+            let mut points = Vec::new();
+            for &t in &grid {
+                let mut null: Vec<f64> = Vec::new();
+                let (mut tp, mut acc) = (0usize, 0usize);
+                for (i, b) in base.iter().enumerate() {
+                    let Some((j, s)) = *b else { continue };
+                    let accepted = null.len() >= warm && {
+                        let mut v = null.clone();
+                        v.sort_by(f64::total_cmp);
+                        s >= t * v[v.len() / 2]
+                    };
+                    if accepted {
+                        acc += 1;
+                        if i < truth.frames && truth.is_match(i, j) {
+                            tp += 1;
+                        }
+                    } else {
+                        null.push(s);
+                    }
+                }
+                let p = if acc > 0 { tp as f64 / acc as f64 } else { 1.0 };
+                let r = tp as f64 / truth.frames_with_match().max(1) as f64;
+                flags.push(flag(p, r, best));
+                points.push(format!("{p:.2}/{r:.2}"));
+            }
+            println!(
+                "{set:<22} l1  dec-{name}-w{warm:<3} AP {:.3} R@100P {:.3} bestR@P.9 {:.3} t 1..4 {flags} {}",
+                e.metrics.average_precision,
+                e.metrics.recall_at_100_precision,
+                best,
+                points[3..10].join(" ")
+            );
+        }
+    }
+}
+
 /// Sequence scores of frame i over its columns.
 fn sequence(frames: &[Frame], i: usize, k: usize, positive: bool, slack: Slack) -> Vec<f64> {
     fn pick(f: &Frame, positive: bool) -> &[f64] {
@@ -249,6 +442,48 @@ fn calibrate(base: &[Option<(usize, f64)>], rejected_only: Option<f64>, robust: 
     out
 }
 
+/// Each frame's base score over the mean (or median) base score of the earlier frames (all, or
+/// only those whose own relative score stayed below `rejected_at`).
+fn relative(
+    base: &[Option<(usize, f64)>],
+    rejected_at: Option<f64>,
+    robust: bool,
+    warm: usize,
+) -> Vec<f64> {
+    let memory: usize = std::env::var("MEMORY")
+        .ok()
+        .and_then(|m| m.parse().ok())
+        .unwrap_or(100_000);
+    let mut null: Vec<f64> = Vec::new();
+    let mut out = Vec::with_capacity(base.len());
+    for b in base {
+        let Some((_, s)) = *b else {
+            out.push(0.0);
+            continue;
+        };
+        let centre = if null.len() >= warm {
+            if robust {
+                let mut v = null.clone();
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            } else {
+                null.iter().sum::<f64>() / null.len() as f64
+            }
+        } else {
+            f64::INFINITY
+        };
+        let r = if centre > 0.0 { s / centre } else { 0.0 };
+        if rejected_at.is_none_or(|t| r < t) {
+            null.push(s);
+            if null.len() > memory {
+                null.remove(0);
+            }
+        }
+        out.push(r);
+    }
+    out
+}
+
 fn records_of(frames: &[Frame], base: &[Option<(usize, f64)>], score: &[f64]) -> Vec<LoopRecord> {
     (0..frames.len())
         .map(|i| {
@@ -263,15 +498,58 @@ fn records_of(frames: &[Frame], base: &[Option<(usize, f64)>], score: &[f64]) ->
 fn report(set: &str, method: Method, frames: &[Frame], truth: &GroundTruth, k: usize) {
     let taus: Vec<f64> = (4..=19).map(|t| f64::from(t) * 0.05).collect();
     let zs: Vec<f64> = (2..=17).map(|t| f64::from(t) * 0.5).collect();
+    {
+        let q = |mut v: Vec<f64>, p: f64| -> f64 {
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            v.sort_by(f64::total_cmp);
+            v[((v.len() - 1) as f64 * p).round() as usize]
+        };
+        let mut tp = Vec::new();
+        let mut neg = Vec::new();
+        let mut expl = Vec::new();
+        let mut r1 = Vec::new();
+        let mut r3 = Vec::new();
+        let mut cprev = Vec::new();
+        for (i, f) in frames.iter().enumerate() {
+            let Some((j, s)) = rule(frames, i, k, "seq") else {
+                continue;
+            };
+            expl.push(1.0 - f.record.innovation_share);
+            r1.push(f.reference.0);
+            r3.push(f.reference.1);
+            cprev.push(f.record.scores.cosine);
+            if truth.is_match(i, j) {
+                tp.push(s);
+            } else if truth.matches(i).is_empty() {
+                neg.push(s);
+            }
+        }
+        println!(
+            "{set:<22} {method:?} S* TP q10/50/90 {:.3}/{:.3}/{:.3} | non-revisit q50/90/100 {:.3}/{:.3}/{:.3} | explained q50 {:.3} | ref1 q50 {:.3} ref3 q50 {:.3}",
+            q(tp.clone(), 0.1), q(tp.clone(), 0.5), q(tp.clone(), 0.9),
+            q(neg.clone(), 0.5), q(neg.clone(), 0.9), q(neg.clone(), 1.0),
+            q(expl, 0.5), q(r1, 0.5), q(r3, 0.5)
+        );
+    }
     let grid: Vec<f64> = (1..=16).map(|t| f64::from(t) * 0.1).collect();
     for name in ["seq", "place", "pos"] {
         let base: Vec<Option<(usize, f64)>> = (0..frames.len())
             .map(|i| rule(frames, i, k, name))
             .collect();
-        for (label, summed) in [("eta1", false), ("eta3", true)] {
+        for (label, summed, memory) in [
+            ("eta1", false, k),
+            ("eta3", true, k),
+            ("eta1m25", false, 25),
+            ("eta3m25", true, 25),
+            ("eta1m100", false, 100),
+            ("eta3m100", true, 100),
+            ("eta3m1k", true, 1000),
+        ] {
             let score: Vec<f64> = (0..frames.len())
                 .map(|i| {
-                    let n = k.min(i + 1);
+                    let n = memory.min(i + 1);
                     let r = (0..n)
                         .map(|b| {
                             let (single, sum) = frames[i - b].reference;
@@ -309,6 +587,46 @@ fn report(set: &str, method: Method, frames: &[Frame], truth: &GroundTruth, k: u
                 m.recall_at_100_precision,
                 m.recall_at_1,
                 best,
+            );
+        }
+    }
+    let grid_rel: Vec<f64> = (0..16).map(|t| 1.0 + f64::from(t) * 0.2).collect();
+    for name in ["seq", "place"] {
+        let base: Vec<Option<(usize, f64)>> = (0..frames.len())
+            .map(|i| rule(frames, i, k, name))
+            .collect();
+        for (label, robust, warm) in [
+            ("rel", false, 5),
+            ("relmed", true, 5),
+            ("rel20", false, 20),
+            ("relmed20", true, 20),
+            ("relmed30", true, 30),
+        ] {
+            let all = records_of(frames, &base, &relative(&base, None, robust, warm));
+            let e = evaluate_with(&all, truth, 0.5, |r| r.score);
+            let best = best_recall(&e.pr, 0.9);
+            let mut flags = String::new();
+            let mut flags_rej = String::new();
+            let mut ap_rej = Vec::new();
+            for &t in &grid_rel {
+                let at = evaluate_with(&all, truth, t, |r| r.score).metrics;
+                flags.push(flag(at.precision, at.recall, best));
+                let rej = records_of(frames, &base, &relative(&base, Some(t), robust, warm));
+                let e = evaluate_with(&rej, truth, t, |r| r.score);
+                let at = e.metrics;
+                flags_rej.push(flag(at.precision, at.recall, best_recall(&e.pr, 0.9)));
+                ap_rej.push(at.average_precision);
+            }
+            let m = &e.metrics;
+            println!(
+                "{set:<22} {:<3} {name}-{label:<8} AP {:.3} R@100P {:.3} R@1 {:.3} bestR@P.9 {:.3} τ 1..4 all {flags} rej {flags_rej} AP(rej) {:.3}..{:.3}",
+                format!("{method:?}").to_lowercase(),
+                m.average_precision,
+                m.recall_at_100_precision,
+                m.recall_at_1,
+                best,
+                ap_rej.iter().copied().fold(1.0, f64::min),
+                ap_rej.iter().copied().fold(0.0, f64::max),
             );
         }
     }
@@ -455,6 +773,14 @@ fn main() -> Result<()> {
                     positive,
                     reference,
                 });
+            }
+            if method == Method::L1 && std::env::var_os("DECISION").is_some() {
+                decision_study(set, &frames, &truth, k);
+                continue;
+            }
+            if method == Method::L1 && std::env::var_os("DISCOUNT").is_some() {
+                discount_study(set, &frames, &truth, k);
+                continue;
             }
             report(set, method, &frames, &truth, k);
         }

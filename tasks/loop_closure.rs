@@ -178,7 +178,7 @@ impl Default for LoopSettings {
             method: Method::L1,
             lambda: 0.02,
             lambda_rule: LambdaRule::Relative,
-            tau: 0.35,
+            tau: 0.45,
             window: 10,
             exclusion: Exclusion::Adaptive,
             connect: 0.5,

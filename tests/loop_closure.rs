@@ -85,7 +85,7 @@ fn synthetic_world_defaults_accept_a_usable_operating_point() {
         "synthetic l1 {:?}, best recall at P >= 0.9 {best:.3}",
         l1.metrics
     );
-    // Measured: precision 0.861, recall 0.865 at τ = 0.35; best recall at P ≥ 0.9 0.825.
+    // Measured: precision 0.944, recall 0.755 at τ = 0.45; best recall at P ≥ 0.9 0.825.
     assert!(l1.metrics.precision >= 0.8, "{:?}", l1.metrics);
     assert!(l1.metrics.recall >= 0.7 * best, "{:?}", l1.metrics);
     let nn = synthetic_evaluation(
@@ -117,6 +117,12 @@ fn synthetic_world_average_precision_holds_at_two_and_four_times_the_frame_densi
             "density {density}: {:?}",
             e.metrics
         );
+        // The default τ holds its meaning at the higher density too: it accepts loops, and
+        // mostly right ones (measured at τ = 0.45: precision 0.932 at 2x, 0.873 at 4x).
+        if density == 2.0 {
+            assert!(e.metrics.detections > 0, "{:?}", e.metrics);
+            assert!(e.metrics.precision >= 0.8, "{:?}", e.metrics);
+        }
     }
 }
 
