@@ -8,13 +8,13 @@
 //! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
 //! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`
 //! (coefficient|explained|sequence), `k`, `slope`, `exclusion` (fixed|adaptive),
-//! `connect`, `tau`, `window`. Datasets are read from `$L1PLACE_DATASETS` or
+//! `connect`, `tau`, `window`, `slack` (max|place). Datasets are read from `$L1PLACE_DATASETS` or
 //! `../shared/datasets`.
 
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
 use l1place::tasks::loop_closure::{
-    evaluate, Exclusion, LambdaRule, LoopDetector, LoopSettings, Method, Score,
+    evaluate, Exclusion, LambdaRule, LoopDetector, LoopSettings, Method, Score, Slack,
 };
 use std::time::Instant;
 
@@ -62,6 +62,7 @@ fn main() -> Result<()> {
                     "connect" => s.connect = value.parse()?,
                     "tau" => s.tau = value.parse()?,
                     "window" => s.window = value.parse()?,
+                    "slack" => s.slack = parse_enum::<Slack>(value)?,
                     _ => bail!("unknown key {key}"),
                 }
             }

@@ -14,7 +14,8 @@
 //! * `sequence` (default): a revisit is a run of frames, so the evidence of the last K frames
 //!   is summed along the line through (i, j) of the best searched slope v (1 by default, or
 //!   1/S … S), forwards or backwards, allowing one frame of slack:
-//!   `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ round(v k) + d)`.
+//!   `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ round(v k) + d)` (with [`Slack::Place`]
+//!   the mean over `|d| ≤ 1` instead of the maximum: place-level evidence).
 //!
 //! The hypothesis is the candidate with the best score and is accepted when the score ≥ τ.
 //! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005 absolute) this lifts recall at
@@ -54,6 +55,16 @@ pub enum LambdaRule {
     Relative,
     /// `λ = lambda` as given.
     Absolute,
+}
+
+/// How the sequence score reads the ±1 column of slack around each point of its line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Slack {
+    /// The largest evidence of the three columns: the frame's best match near the line.
+    Max,
+    /// A third of their sum: place-level evidence, as categorization sums a class.
+    Place,
 }
 
 /// Which recent frames are kept out of the candidates.
@@ -166,6 +177,8 @@ pub struct LoopSettings {
     pub max_slope: f64,
     /// Sequence score: also search diagonals run backwards (a route driven in reverse).
     pub backward: bool,
+    /// Sequence score: the best of the ±1 columns around the line, or their mean.
+    pub slack: Slack,
     /// Number of ranked candidates kept per frame (for Recall@N).
     pub keep_candidates: usize,
     /// |x̂_j| above which a coefficient is recorded for the sparsity-pattern plot.
@@ -187,6 +200,7 @@ impl Default for LoopSettings {
             sequence: 5,
             max_slope: 1.0,
             backward: true,
+            slack: Slack::Max,
             keep_candidates: 10,
             pattern_threshold: 0.1,
         }
@@ -632,7 +646,11 @@ impl LoopDetector {
                     .map(|c| {
                         let lo = c.saturating_sub(1);
                         let hi = (c + 1).min(evidence.len() - 1);
-                        evidence[lo..=hi].iter().copied().fold(0.0, f64::max)
+                        let near = evidence[lo..=hi].iter().copied();
+                        match self.settings.slack {
+                            Slack::Max => near.fold(0.0, f64::max),
+                            Slack::Place => near.sum::<f64>() / 3.0,
+                        }
                     })
                     .collect()
             })

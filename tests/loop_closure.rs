@@ -8,6 +8,7 @@ use l1place::datasets::{load_frames, Frames, GroundTruthSpec, Source, SyntheticC
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{
     evaluate, Exclusion, LoopDetector, LoopError, LoopEvaluation, LoopRecord, LoopSettings, Method,
+    Slack,
 };
 use std::collections::BTreeSet;
 
@@ -224,6 +225,20 @@ fn rtabmap_corridor_l1_beats_nearest_neighbour() {
     assert!(l1.metrics.average_precision > nn.metrics.average_precision);
     assert!(l1.metrics.recall_at_100_precision > nn.metrics.recall_at_100_precision);
     assert!(l1.metrics.average_precision >= 0.8);
+    // Place-level evidence (the ±1 slack averaged, not maximised) gathers a revisit whose
+    // coefficients spread over neighbouring frames: measured R@100P 0.727, AP 0.898.
+    let place = LoopSettings {
+        slack: Slack::Place,
+        ..settings.clone()
+    };
+    let place = evaluate(&run(&frames.descriptors, place), &truth, settings.tau);
+    eprintln!("rtabmap-corridor l1, place slack {:?}", place.metrics);
+    assert!(
+        place.metrics.recall_at_100_precision >= 0.6,
+        "{:?}",
+        place.metrics
+    );
+    assert!(place.metrics.average_precision >= l1.metrics.average_precision);
 }
 
 #[test]

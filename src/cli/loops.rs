@@ -15,7 +15,7 @@ use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
     evaluate, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord, LoopSettings,
-    Method, Score,
+    Method, Score, Slack,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -44,6 +44,10 @@ pub struct DetectorArgs {
     /// 1/S to S in geometric steps; 1 searches the unit slope only.
     #[arg(long, default_value_t = LoopSettings::default().max_slope)]
     pub max_slope: f64,
+    /// Sequence score: max takes the best of the ±1 columns around the line, place their mean
+    /// (place-level evidence; its scores run lower, so pair it with a lower --tau).
+    #[arg(long, value_enum, default_value_t = LoopSettings::default().slack)]
+    pub slack: Slack,
     /// l1, nn (cosine nearest neighbour) or both.
     #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
     pub method: MethodChoice,
@@ -61,6 +65,7 @@ impl DetectorArgs {
             score: self.score,
             sequence: self.sequence,
             max_slope: self.max_slope,
+            slack: self.slack,
             ..LoopSettings::default()
         }
     }
@@ -139,6 +144,7 @@ struct Parameters {
     window: usize,
     score: Score,
     sequence: usize,
+    slack: Slack,
     ground_truth: Option<String>,
 }
 
@@ -492,6 +498,7 @@ fn parameters(
         window,
         score: detector.score,
         sequence: detector.sequence,
+        slack: detector.slack,
         ground_truth: gt.clone(),
     }
 }
