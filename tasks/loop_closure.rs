@@ -14,7 +14,8 @@
 //! * `sequence` (default): a revisit is a run of frames, so the evidence of the last K frames
 //!   is summed along the line through (i, j) of the best searched slope v (1 by default, or
 //!   1/S … S), forwards or backwards, allowing one frame of slack:
-//!   `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ round(v k) + d)`.
+//!   `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ round(v k) + d)` (with [`Slack::Place`]
+//!   the mean over `|d| ≤ 1` instead of the maximum: place-level evidence).
 //!
 //! The hypothesis is the candidate with the best score and is accepted when the score ≥ τ.
 //! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005 absolute) this lifts recall at
@@ -54,6 +55,16 @@ pub enum LambdaRule {
     Relative,
     /// `λ = lambda` as given.
     Absolute,
+}
+
+/// How the sequence score reads the ±1 column of slack around each point of its line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Slack {
+    /// The largest evidence of the three columns: the frame's best match near the line.
+    Max,
+    /// A third of their sum: place-level evidence, as categorization sums a class.
+    Place,
 }
 
 /// Which recent frames are kept out of the candidates.
@@ -166,6 +177,8 @@ pub struct LoopSettings {
     pub max_slope: f64,
     /// Sequence score: also search diagonals run backwards (a route driven in reverse).
     pub backward: bool,
+    /// Sequence score: the best of the ±1 columns around the line, or their mean.
+    pub slack: Slack,
     /// Number of ranked candidates kept per frame (for Recall@N).
     pub keep_candidates: usize,
     /// |x̂_j| above which a coefficient is recorded for the sparsity-pattern plot.
@@ -178,7 +191,7 @@ impl Default for LoopSettings {
             method: Method::L1,
             lambda: 0.02,
             lambda_rule: LambdaRule::Relative,
-            tau: 0.35,
+            tau: 0.45,
             window: 10,
             exclusion: Exclusion::Adaptive,
             connect: 0.5,
@@ -187,6 +200,7 @@ impl Default for LoopSettings {
             sequence: 5,
             max_slope: 1.0,
             backward: true,
+            slack: Slack::Max,
             keep_candidates: 10,
             pattern_threshold: 0.1,
         }
@@ -289,6 +303,8 @@ pub struct LoopDetector {
     solver: Homotopy,
     frames: usize,
     similarity: Vec<f64>,
+    /// Signed normalised coefficients `x̂` of the last ℓ1 solve (empty for the baseline).
+    coefficients: Vec<f64>,
     /// Evidence `v_i(·)` of the last K frames, newest last, indexed by column.
     history: VecDeque<Vec<f64>>,
 }
@@ -307,6 +323,7 @@ impl LoopDetector {
             solver: Homotopy::default(),
             frames: 0,
             similarity: Vec::new(),
+            coefficients: Vec::new(),
             history: VecDeque::new(),
         })
     }
@@ -434,6 +451,23 @@ impl LoopDetector {
         scale > 0.0 && (dot(oldest, newest) - background) >= self.settings.connect * scale
     }
 
+    /// Evidence `v_i(j)` the last processed frame left for each dictionary column (empty before
+    /// the dictionary holds a column).
+    pub fn evidence(&self) -> &[f64] {
+        self.history.back().map_or(&[], Vec::as_slice)
+    }
+
+    /// Cosines `aⱼᵀb` of the last processed frame with each dictionary column.
+    pub fn cosines(&self) -> &[f64] {
+        &self.similarity
+    }
+
+    /// Signed normalised coefficients `x̂_j` of the last ℓ1 solve, one per dictionary column
+    /// (empty for the nearest-neighbour method).
+    pub fn coefficients(&self) -> &[f64] {
+        &self.coefficients
+    }
+
     /// Frames currently kept out of the candidates (W, or more under adaptive exclusion).
     pub fn excluded(&self) -> usize {
         self.pending.len()
@@ -464,7 +498,7 @@ impl LoopDetector {
         let mut evidence = self.history_slot();
         if !self.dictionary.is_empty() {
             let started = std::time::Instant::now();
-            self.cosines(b);
+            self.correlate_map(b);
             match self.settings.method {
                 Method::L1 => self.solve_l1(b, &mut record, &mut evidence)?,
                 Method::Nn => {
@@ -509,7 +543,7 @@ impl LoopDetector {
         })
     }
 
-    fn cosines(&mut self, b: &[f64]) {
+    fn correlate_map(&mut self, b: &[f64]) {
         self.similarity.resize(self.dictionary.cols(), 0.0);
         correlate(&self.dictionary, b, &mut self.similarity);
     }
@@ -560,6 +594,9 @@ impl LoopDetector {
         record.status = solution.status;
         record.solve_seconds = solution.seconds;
         let explained = 1.0 - record.innovation_share;
+        self.coefficients.clear();
+        self.coefficients
+            .extend(solution.x.iter().map(|x| x * scale));
         evidence.extend(solution.x.iter().map(|x| x.abs() * scale * explained));
         record.scores.coefficient = solution
             .x
@@ -609,7 +646,11 @@ impl LoopDetector {
                     .map(|c| {
                         let lo = c.saturating_sub(1);
                         let hi = (c + 1).min(evidence.len() - 1);
-                        evidence[lo..=hi].iter().copied().fold(0.0, f64::max)
+                        let near = evidence[lo..=hi].iter().copied();
+                        match self.settings.slack {
+                            Slack::Max => near.fold(0.0, f64::max),
+                            Slack::Place => near.sum::<f64>() / 3.0,
+                        }
                     })
                     .collect()
             })
