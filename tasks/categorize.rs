@@ -132,6 +132,9 @@ pub struct CategorizeSettings {
     /// Project every descriptor onto this many principal axes of the training descriptors
     /// (fitted in [`Categorizer::new`], so on the training split only); `None`: no projection.
     pub pca: Option<usize>,
+    /// Whitening strength of the projection in `[0, 1]` (coordinate i divided by `σ_i^w`;
+    /// 0: none), see [`Pca::whitened`]; only used with `pca`.
+    pub whiten: f64,
 }
 
 impl Default for CategorizeSettings {
@@ -143,6 +146,7 @@ impl Default for CategorizeSettings {
             abstain: true,
             center: false,
             pca: None,
+            whiten: 0.0,
         }
     }
 }
@@ -152,6 +156,12 @@ impl CategorizeSettings {
     pub fn validate(&self) -> Result<(), CategorizeError> {
         if !(self.lambda.is_finite() && self.lambda > 0.0) {
             return Err(CategorizeError::InvalidLambda(self.lambda));
+        }
+        if !(0.0..=1.0).contains(&self.whiten) {
+            return Err(CategorizeError::Projection(format!(
+                "whitening strength must be in [0, 1], got {}",
+                self.whiten
+            )));
         }
         if self.pca == Some(0) {
             return Err(CategorizeError::Projection(
@@ -234,9 +244,11 @@ impl Categorizer {
         }
         let (pca, projected) = match settings.pca {
             Some(k) => {
-                let pca = Pca::fit(train, k).map_err(|e| {
-                    CategorizeError::Projection(format!("training descriptors: {e}"))
-                })?;
+                let pca = Pca::fit(train, k)
+                    .and_then(|p| p.whitened(settings.whiten))
+                    .map_err(|e| {
+                        CategorizeError::Projection(format!("training descriptors: {e}"))
+                    })?;
                 let projected = train
                     .iter()
                     .enumerate()
@@ -550,6 +562,46 @@ pub fn select_lambda(
     labels: &[usize],
     classes: usize,
 ) -> Result<LambdaSelection, CategorizeError> {
+    let variant = [(settings.method, settings.rule)];
+    let mut chosen = select(settings, selection, train, labels, None, classes, &variant)?;
+    Ok(chosen.remove(0))
+}
+
+/// [`select_lambda`] for several (method, rule) variants over the same fold models (each
+/// fold's projection is fitted once), optionally with one companion descriptor per training
+/// sample (e.g. the descriptor of its mirrored image), added as an extra atom of the same
+/// class whenever the sample is in a fold's training part and never held out: a held-out
+/// image's companion is not in its fold's dictionary. One selection per variant, in order.
+pub fn select_lambdas(
+    settings: &CategorizeSettings,
+    selection: &SelectionSettings,
+    train: &[Vec<f64>],
+    labels: &[usize],
+    companions: Option<&[Vec<f64>]>,
+    classes: usize,
+    variants: &[(Method, Rule)],
+) -> Result<Vec<LambdaSelection>, CategorizeError> {
+    if let Some(companions) = companions.filter(|c| c.len() != train.len()) {
+        return Err(CategorizeError::DimensionMismatch {
+            what: "companion descriptors",
+            expected: train.len(),
+            found: companions.len(),
+        });
+    }
+    select(
+        settings, selection, train, labels, companions, classes, variants,
+    )
+}
+
+fn select(
+    settings: &CategorizeSettings,
+    selection: &SelectionSettings,
+    train: &[Vec<f64>],
+    labels: &[usize],
+    companions: Option<&[Vec<f64>]>,
+    classes: usize,
+    variants: &[(Method, Rule)],
+) -> Result<Vec<LambdaSelection>, CategorizeError> {
     let bad = |msg: String| Err(CategorizeError::InvalidSelection(msg));
     let k = selection.folds;
     if k < 2 {
@@ -609,7 +661,7 @@ pub fn select_lambda(
         })
         .collect();
     let held_out = folds.iter().map(|(_, h)| h.len()).sum();
-    let mut result = LambdaSelection {
+    let template = LambdaSelection {
         protocol: format!("{k}-fold stratified cross-validation on the training split"),
         folds: k,
         held_out_per_class: selection.held_out_per_class,
@@ -623,39 +675,50 @@ pub fn select_lambda(
     let models: Vec<(Categorizer, Vec<Vec<f64>>, Vec<usize>)> = folds
         .iter()
         .map(|(fit, held)| {
-            let a: Vec<Vec<f64>> = fit.iter().map(|&i| train[i].clone()).collect();
-            let la: Vec<usize> = fit.iter().map(|&i| labels[i]).collect();
+            let mut a: Vec<Vec<f64>> = fit.iter().map(|&i| train[i].clone()).collect();
+            let mut la: Vec<usize> = fit.iter().map(|&i| labels[i]).collect();
+            if let Some(c) = companions {
+                a.extend(fit.iter().map(|&i| c[i].clone()));
+                la.extend(fit.iter().map(|&i| labels[i]));
+            }
             let model = Categorizer::new(settings.clone(), &a, &la, classes, None)?;
             let b: Vec<Vec<f64>> = held.iter().map(|&i| train[i].clone()).collect();
             let lb: Vec<usize> = held.iter().map(|&i| labels[i]).collect();
             Ok((model, b, lb))
         })
         .collect::<Result<_, CategorizeError>>()?;
-    let mut best = f64::NEG_INFINITY;
-    for &lambda in &selection.grid {
-        let mut matrix = ConfusionMatrix::new(classes);
-        for (model, b, lb) in &models {
-            let mut model = model.clone();
-            model.settings.lambda = lambda;
-            for r in model.classify_all(b, &|| {})? {
-                matrix
-                    .add(lb[r.sample], r.prediction)
-                    .map_err(|e| CategorizeError::InvalidSelection(e.to_string()))?;
+    let mut results = Vec::with_capacity(variants.len());
+    for &(method, rule) in variants {
+        let mut result = template.clone();
+        let mut best = f64::NEG_INFINITY;
+        for &lambda in &selection.grid {
+            let mut matrix = ConfusionMatrix::new(classes);
+            for (model, b, lb) in &models {
+                let mut model = model.clone();
+                model.settings.lambda = lambda;
+                model.settings.method = method;
+                model.settings.rule = rule;
+                for r in model.classify_all(b, &|| {})? {
+                    matrix
+                        .add(lb[r.sample], r.prediction)
+                        .map_err(|e| CategorizeError::InvalidSelection(e.to_string()))?;
+                }
             }
+            let m = matrix
+                .summary(&names)
+                .map_err(|e| CategorizeError::InvalidSelection(e.to_string()))?;
+            let better = m.mean_class_accuracy > best
+                || (m.mean_class_accuracy == best && lambda > result.lambda);
+            if better {
+                best = m.mean_class_accuracy;
+                result.lambda = lambda;
+            }
+            result.mean_class_accuracy.push(m.mean_class_accuracy);
+            result.no_decision_rate.push(m.no_decision_rate);
         }
-        let m = matrix
-            .summary(&names)
-            .map_err(|e| CategorizeError::InvalidSelection(e.to_string()))?;
-        let better = m.mean_class_accuracy > best
-            || (m.mean_class_accuracy == best && lambda > result.lambda);
-        if better {
-            best = m.mean_class_accuracy;
-            result.lambda = lambda;
-        }
-        result.mean_class_accuracy.push(m.mean_class_accuracy);
-        result.no_decision_rate.push(m.no_decision_rate);
+        results.push(result);
     }
-    Ok(result)
+    Ok(results)
 }
 
 /// `(d − mean)/‖d − mean‖₂` (no subtraction when `mean` is empty); `None` for a zero result.

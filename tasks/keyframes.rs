@@ -8,6 +8,12 @@
 //! at τ = 0 every frame with any innovation is kept; a frame equal to a keyframe has
 //! `x = 1 − λ` on that keyframe and `e = 0`, share 0, and is never kept twice.
 //!
+//! **Rules** ([`KeyframeRule`]): `innovation` reads the share above; `concentration` reads
+//! `1 − max_j |x_j| / ‖α‖₁`, the share of the code that its single best keyframe does not
+//! carry, so a frame spread over several keyframes (a mixture of places, or a place none of
+//! them shows) is kept, and a frame is dropped only when one keyframe, the one that will stand
+//! for it, explains it. λ is absolute or relative to `λ₀ = ‖[K I]ᵀb‖∞` ([`LambdaRule`]).
+//!
 //! Coverage ([`place_coverage`], [`ground_truth_coverage`]) measures how much of the route the
 //! kept frames still represent.
 
@@ -15,6 +21,18 @@ use crate::datasets::GroundTruth;
 use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
 use serde::Serialize;
 use std::time::Instant;
+
+pub use super::loop_closure::LambdaRule;
+
+/// What a frame's code is read as to decide whether it is new.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum KeyframeRule {
+    /// `‖e‖₁ / ‖α‖₁`: the share of the code on the innovation (the paper).
+    Innovation,
+    /// `1 − max_j |x_j| / ‖α‖₁`: the share not carried by the single best keyframe.
+    Concentration,
+}
 
 /// Errors of the keyframe task.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -56,8 +74,12 @@ pub enum KeyframeError {
 pub struct KeyframeSettings {
     /// Lasso weight λ (> 0).
     pub lambda: f64,
-    /// Innovation-share threshold τ ∈ [0, 1]; a share strictly above τ keeps the frame.
+    /// Threshold τ ∈ [0, 1] on the rule's share; a share strictly above τ keeps the frame.
     pub tau: f64,
+    /// Which share is compared with τ.
+    pub rule: KeyframeRule,
+    /// Whether `lambda` is absolute or a fraction of `λ₀`.
+    pub lambda_rule: LambdaRule,
 }
 
 impl Default for KeyframeSettings {
@@ -70,6 +92,8 @@ impl Default for KeyframeSettings {
         KeyframeSettings {
             lambda: 0.028,
             tau: 0.12,
+            rule: KeyframeRule::Innovation,
+            lambda_rule: LambdaRule::Absolute,
         }
     }
 }
@@ -80,7 +104,9 @@ impl KeyframeSettings {
         if !(0.0..=1.0).contains(&self.tau) {
             return Err(KeyframeError::InvalidTau(self.tau));
         }
-        if !(self.lambda.is_finite() && self.lambda > 0.0) {
+        if !(self.lambda.is_finite() && self.lambda > 0.0)
+            || (self.lambda_rule == LambdaRule::Relative && self.lambda >= 1.0)
+        {
             return Err(KeyframeError::InvalidLambda(self.lambda));
         }
         Ok(())
@@ -94,6 +120,8 @@ pub struct KeyframeRecord {
     pub frame: usize,
     /// `‖e‖₁ / ‖α‖₁` against the keyframes before it (1 for the first frame).
     pub innovation_share: f64,
+    /// The share the rule compared with τ (equal to `innovation_share` for `innovation`).
+    pub share: f64,
     /// Whether it became a keyframe.
     pub kept: bool,
     /// Keyframes in the dictionary when it was solved.
@@ -179,15 +207,39 @@ impl KeyframeSelector {
                 },
             )?;
         let keyframes_before = self.dictionary.cols();
-        let (share, steps, kept) = if self.dictionary.is_empty() {
-            (1.0, 0, true)
+        let (innovation, share, steps) = if self.dictionary.is_empty() {
+            (1.0, 1.0, 0)
         } else {
-            let problem =
-                Problem::lasso(&self.dictionary, &b, self.settings.lambda).map_err(bad)?;
+            let lambda = match self.settings.lambda_rule {
+                LambdaRule::Absolute => self.settings.lambda,
+                LambdaRule::Relative => {
+                    let a = self.dictionary.as_slice();
+                    let top = a
+                        .chunks(b.len())
+                        .map(|col| col.iter().zip(&b).map(|(x, y)| x * y).sum::<f64>().abs())
+                        .chain(b.iter().map(|v| v.abs()))
+                        .fold(0.0, f64::max);
+                    self.settings.lambda * top
+                }
+            };
+            let problem = Problem::lasso(&self.dictionary, &b, lambda).map_err(bad)?;
             let solution = self.solver.solve(&problem).map_err(bad)?;
-            let share = solution.innovation_share();
-            (share, solution.steps, share > self.settings.tau)
+            let innovation = solution.innovation_share();
+            let share = match self.settings.rule {
+                KeyframeRule::Innovation => innovation,
+                KeyframeRule::Concentration => {
+                    let total = solution.l1_norm();
+                    let top = solution.x.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                    if total > 0.0 {
+                        1.0 - top / total
+                    } else {
+                        1.0
+                    }
+                }
+            };
+            (innovation, share, solution.steps)
         };
+        let kept = self.dictionary.is_empty() || share > self.settings.tau;
         if kept {
             self.dictionary.push(&b).map_err(bad)?;
             self.kept.push(frame);
@@ -195,7 +247,8 @@ impl KeyframeSelector {
         self.frames += 1;
         Ok(KeyframeRecord {
             frame,
-            innovation_share: share,
+            innovation_share: innovation,
+            share,
             kept,
             keyframes_before,
             steps,

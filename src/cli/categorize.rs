@@ -65,6 +65,10 @@ pub struct CategorizeArgs {
     /// (speeds up long descriptors such as centrist).
     #[arg(long)]
     pca: Option<usize>,
+    /// Whitening strength of the --pca projection in [0, 1]: coordinate i is divided by
+    /// σ_i^W (0: plain projection, 1: full whitening).
+    #[arg(long, default_value_t = CategorizeSettings::default().whiten)]
+    whiten: f64,
     /// Decision rule of the ℓ1 method: sum (signed coefficient sum, the paper) or residual
     /// (smallest class-wise reconstruction residual, Wright et al. 2009).
     #[arg(long, value_enum, default_value_t = Rule::Sum)]
@@ -133,6 +137,7 @@ struct Summary {
     abstain: bool,
     center: bool,
     pca: Option<usize>,
+    whiten: f64,
     train_images: usize,
     test_images: usize,
     describe_seconds: f64,
@@ -150,6 +155,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         abstain: !args.no_abstain,
         center: args.center,
         pca: args.pca,
+        whiten: args.whiten,
     };
     settings.validate()?;
     let started = Instant::now();
@@ -254,6 +260,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         abstain: !args.no_abstain,
         center: args.center,
         pca: args.pca,
+        whiten: args.whiten,
         train_images: train.descriptors.len(),
         test_images: test.descriptors.len(),
         describe_seconds,

@@ -11,10 +11,10 @@ use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots};
 use l1place::features::DescriptorSpec;
-use l1place::tasks::keyframes::KeyframeSelector;
 use l1place::tasks::keyframes::{
     ground_truth_coverage, place_coverage, select, KeyframeRecord, KeyframeSettings,
 };
+use l1place::tasks::keyframes::{KeyframeRule, KeyframeSelector, LambdaRule};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::HashSet;
@@ -80,9 +80,16 @@ pub struct KeyframesArgs {
     /// Sweep τ = 0.05 … 0.95 for thumbnails 8x6, 16x12, 32x24, 64x48 (ignores --descriptor).
     #[arg(long)]
     sweep: bool,
-    /// Lasso weight λ (> 0).
+    /// Lasso weight λ (> 0; below 1 with --lambda-rule relative).
     #[arg(long, default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
     lambda: f64,
+    /// relative: λ = LAMBDA·‖[K I]ᵀb‖∞ per frame; absolute: λ = LAMBDA.
+    #[arg(long, value_enum, default_value_t = KeyframeSettings::default().lambda_rule)]
+    lambda_rule: LambdaRule,
+    /// What is compared with the threshold: innovation (‖e‖₁/‖α‖₁) or concentration
+    /// (1 − max_j |x_j|/‖α‖₁, the share the best keyframe does not carry).
+    #[arg(long, value_enum, default_value_t = KeyframeSettings::default().rule)]
+    rule: KeyframeRule,
     /// Copy the kept image files into this folder.
     #[arg(long)]
     copy_to: Option<PathBuf>,
@@ -147,6 +154,8 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     let settings = KeyframeSettings {
         lambda: args.lambda,
         tau: args.tau,
+        rule: args.rule,
+        lambda_rule: args.lambda_rule,
     };
     settings.validate()?;
     if args.sweep && args.copy_to.is_some() {
@@ -349,6 +358,8 @@ fn run_sweep(args: &KeyframesArgs, gt_file: &[PathBuf]) -> Result<()> {
                 let settings = KeyframeSettings {
                     lambda: args.lambda,
                     tau,
+                    rule: args.rule,
+                    lambda_rule: args.lambda_rule,
                 };
                 let records = select(&settings, &loaded.frames.descriptors)?;
                 let kept = records.iter().filter(|r| r.kept).count();

@@ -3,7 +3,10 @@
 //! mean, the axes `u_1 … u_k` are the leading eigenvectors of the scatter `(X − μ)ᵀ(X − μ)`,
 //! computed through the `m × m` Gram matrix `(X − μ)(X − μ)ᵀ = V Λ Vᵀ` when `m < n`
 //! (`u_i = (X − μ)ᵀ v_i / √λ_i`). A descriptor `d` maps to `P(d) = Uᵀ(d − μ) / ‖Uᵀ(d − μ)‖₂`,
-//! unit norm like every descriptor. Fit it on the training split only.
+//! unit norm like every descriptor. With whitening of strength `w ∈ [0, 1]`
+//! ([`Pca::whitened`]) coordinate i is divided by `σ_i^w` first (`σ_i²` the variance along
+//! `u_i`; `w = 1` is full whitening, `w = ½` the square-root compromise), so the leading axes no
+//! longer dominate every cosine. Fit it on the training split only.
 
 use faer::{Mat, Side};
 
@@ -15,14 +18,34 @@ pub struct Pca {
     mean: Vec<f64>,
     /// `k × n`, one unit axis per row (row-major).
     axes: Vec<f64>,
+    /// Divisor of each coordinate (1 without whitening).
+    scale: Vec<f64>,
+    /// Variance along each axis.
+    variances: Vec<f64>,
     dim: usize,
     components: usize,
+}
+
+/// How the axes are computed: through the `m × m` Gram matrix or the `n × n` scatter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Route {
+    Gram,
+    Scatter,
 }
 
 impl Pca {
     /// Fits `components` axes on `data` (each of one length); at most `min(m − 1, n)` axes
     /// with a non-zero variance exist, asking for more is an error naming both numbers.
     pub fn fit(data: &[Vec<f64>], components: usize) -> Result<Pca> {
+        let route = if data.len() < data.first().map_or(0, Vec::len) {
+            Route::Gram
+        } else {
+            Route::Scatter
+        };
+        Self::fit_by(data, components, route)
+    }
+
+    fn fit_by(data: &[Vec<f64>], components: usize, route: Route) -> Result<Pca> {
         let m = data.len();
         let n = data.first().map_or(0, Vec::len);
         let bad = |msg: String| Err(FeatureError::InvalidProjection(msg));
@@ -56,7 +79,9 @@ impl Pca {
         mean.iter_mut().for_each(|a| *a /= m as f64);
         let xc = Mat::from_fn(m, n, |i, j| data[i][j] - mean[j]);
         let mut axes = Vec::with_capacity(components * n);
-        if m < n {
+        let mut variances = Vec::with_capacity(components);
+        let denominator = (m - 1) as f64;
+        if route == Route::Gram {
             let gram = &xc * xc.transpose();
             let eig = gram
                 .self_adjoint_eigen(Side::Lower)
@@ -74,23 +99,54 @@ impl Pca {
                 let axis = xc.transpose() * v;
                 let scale = lambda.sqrt();
                 axes.extend((0..n).map(|j| axis[j] / scale));
+                variances.push(lambda / denominator);
             }
         } else {
             let scatter = xc.transpose() * &xc;
             let eig = scatter
                 .self_adjoint_eigen(Side::Lower)
                 .map_err(|e| FeatureError::InvalidProjection(format!("{e:?}")))?;
-            let u = eig.U();
+            let (u, s) = (eig.U(), eig.S().column_vector());
             for c in 0..components {
+                let lambda = s[n - 1 - c];
+                if lambda.is_nan() || lambda <= 1e-12 * s[n - 1].max(f64::MIN_POSITIVE) {
+                    return bad(format!(
+                        "only {c} of the {components} components have a non-zero variance"
+                    ));
+                }
                 axes.extend((0..n).map(|j| u[(j, n - 1 - c)]));
+                variances.push(lambda / denominator);
             }
         }
         Ok(Pca {
             mean,
             axes,
+            scale: vec![1.0; components],
+            variances,
             dim: n,
             components,
         })
+    }
+
+    /// The same axes with coordinate i divided by `σ_i^strength` (`strength` in `[0, 1]`:
+    /// 0 leaves the projection as fitted, 1 whitens fully); a strength outside is an error.
+    pub fn whitened(mut self, strength: f64) -> Result<Pca> {
+        if !(0.0..=1.0).contains(&strength) {
+            return Err(FeatureError::InvalidProjection(format!(
+                "whitening strength must be in [0, 1], got {strength}"
+            )));
+        }
+        self.scale = self
+            .variances
+            .iter()
+            .map(|v| v.sqrt().powf(strength))
+            .collect();
+        Ok(self)
+    }
+
+    /// Variance of the training descriptors along each axis, largest first.
+    pub fn variances(&self) -> &[f64] {
+        &self.variances
     }
 
     /// Input descriptor length.
@@ -103,7 +159,7 @@ impl Pca {
         self.components
     }
 
-    /// `Uᵀ(d − μ)`, unnormalised.
+    /// `Uᵀ(d − μ)` (each coordinate divided by its whitening scale), unnormalised.
     pub fn coordinates(&self, d: &[f64]) -> Result<Vec<f64>> {
         if d.len() != self.dim {
             return Err(FeatureError::InvalidProjection(format!(
@@ -116,7 +172,8 @@ impl Pca {
         Ok(self
             .axes
             .chunks(self.dim)
-            .map(|axis| axis.iter().zip(&centred).map(|(a, v)| a * v).sum())
+            .zip(&self.scale)
+            .map(|(axis, s)| axis.iter().zip(&centred).map(|(a, v)| a * v).sum::<f64>() / s)
             .collect())
     }
 
@@ -170,7 +227,6 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "open defect: the Gram route (fewer samples than dimensions) tilts this axis by 0.07"]
     fn gram_route_finds_the_same_first_axis() {
         // Three points (fewer than the 4 dimensions), b uncorrelated with a.
         let few = vec![
@@ -179,6 +235,49 @@ mod tests {
             vec![15.0, 15.0, 1.0, 2.0],
         ];
         assert_first_axis_is_11_direction(&Pca::fit(&few, 2).unwrap());
+    }
+
+    #[test]
+    fn gram_and_scatter_routes_agree_on_fewer_samples_than_dimensions() {
+        // 6 pseudo-random points in 9 dimensions with distinct variances along 5 axes.
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let data: Vec<Vec<f64>> = (0..6)
+            .map(|_| (0..9).map(|j| next() * (9 - j) as f64).collect())
+            .collect();
+        let gram = Pca::fit_by(&data, 4, Route::Gram).unwrap();
+        let scatter = Pca::fit_by(&data, 4, Route::Scatter).unwrap();
+        for c in 0..4 {
+            let (g, s) = (&gram.axes[c * 9..][..9], &scatter.axes[c * 9..][..9]);
+            let cos: f64 = g.iter().zip(s).map(|(a, b)| a * b).sum();
+            assert!(
+                (cos.abs() - 1.0).abs() < 1e-9,
+                "axis {c}: |cos| = {}",
+                cos.abs()
+            );
+            let rel = (gram.variances[c] - scatter.variances[c]).abs() / scatter.variances[c];
+            assert!(rel < 1e-9, "axis {c}: variances differ by {rel}");
+        }
+    }
+
+    #[test]
+    fn full_whitening_gives_every_axis_unit_variance() {
+        let data = points();
+        let pca = Pca::fit(&data, 2).unwrap().whitened(1.0).unwrap();
+        for c in 0..2 {
+            let coords: Vec<f64> = data
+                .iter()
+                .map(|d| pca.coordinates(d).unwrap()[c])
+                .collect();
+            let var = coords.iter().map(|v| v * v).sum::<f64>() / (data.len() - 1) as f64;
+            assert!((var - 1.0).abs() < 1e-9, "axis {c}: variance {var}");
+        }
+        assert!(Pca::fit(&data, 2).unwrap().whitened(1.5).is_err());
     }
 
     #[test]
