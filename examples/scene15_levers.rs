@@ -2,8 +2,9 @@
 //! only (the test split is not read unless `TEST` is given): for each configuration, λ is
 //! chosen per rule by [`select_lambda`] and the CV mean per-class accuracy of the sum rule,
 //! the residual rule and the cosine 1-NN are printed. A configuration is
-//! `PART[+PART…][@K[~W]][|mirror]`: parts are `centrist`, `centrist254` (census bins 0 and 255
-//! dropped, each block renormalised), `gist`, `phog`, each optionally `*WEIGHT` (every part is
+//! `PART[+PART…][@K[~W]][|mirror]`: parts are `centrist` (the library's, census codes 0 and
+//! 255 left out), `centrist256` (all 256 codes, the first round's descriptor, read from its
+//! cache `centrist_2-train.npy` / `-test.npy` only), `gist`, `phog`, each optionally `*WEIGHT` (every part is
 //! unit-norm before weighting; the concatenation is renormalised); `@K` a PCA to K axes fitted
 //! on each fold's training part, `~W` its whitening strength; `|mirror` adds the left–right
 //! mirrored training images as extra atoms of the same class (never held out: a held-out
@@ -17,7 +18,7 @@
 //! CV-chosen λ of each rule, printing the time per test image.
 
 use l1place::datasets::{labelled_folders, read_matrix, write_npy, FeatureMatrix, Orientation};
-use l1place::features::{load_grey, DescriptorSpec, Extractor, GreyImage, CENSUS_BINS};
+use l1place::features::{load_grey, DescriptorSpec, Extractor, GreyImage};
 use l1place::tasks::categorize::{
     evaluate, select_lambdas, CategorizeSettings, Categorizer, Method, Rule, SelectionSettings,
 };
@@ -57,17 +58,6 @@ fn cached(spec: DescriptorSpec, paths: &[PathBuf], file: &Path, mirror: bool) ->
 fn flipped(image: &GreyImage) -> GreyImage {
     let w = image.width;
     GreyImage::from_fn(w, image.height, |x, y| image.get(w - 1 - x, y))
-}
-
-/// Census bins 0 and 255 removed from every block, each block renormalised, then the whole.
-fn drop_flat_codes(d: &[f64]) -> Vec<f64> {
-    let mut out = Vec::with_capacity(d.len());
-    for block in d.chunks(CENSUS_BINS) {
-        let kept = &block[1..CENSUS_BINS - 1];
-        let n = kept.iter().map(|v| v * v).sum::<f64>().sqrt();
-        out.extend(kept.iter().map(|v| if n > 0.0 { v / n } else { 0.0 }));
-    }
-    unit(out)
 }
 
 fn unit(mut v: Vec<f64>) -> Vec<f64> {
@@ -119,9 +109,9 @@ struct Sets {
 
 impl Sets {
     fn part(&self, name: &str, side: &str) -> Vec<Vec<f64>> {
-        let (spec, drop) = match name {
+        let (spec, legacy) = match name {
             "centrist" => ("centrist:2", false),
-            "centrist254" => ("centrist:2", true),
+            "centrist256" => ("centrist:2", true),
             "gist" => ("gist", false),
             "phog" => ("phog:3", false),
             other => panic!("part {other}"),
@@ -133,13 +123,14 @@ impl Sets {
             "test" => (&self.test, false),
             _ => (&self.train, true),
         };
-        let file = self.cache.join(format!("{tag}-{side}.npy"));
-        let d = cached(spec, paths, &file, mirror);
-        if drop {
-            d.iter().map(|v| drop_flat_codes(v)).collect()
-        } else {
-            d
+        if legacy {
+            let file = self.cache.join(format!("{tag}-{side}.npy"));
+            let m = read_matrix(&file, Orientation::RowPerFrame).expect("legacy cache");
+            return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
         }
+        let dim = spec.dim().unwrap();
+        let file = self.cache.join(format!("{tag}-{dim}-{side}.npy"));
+        cached(spec, paths, &file, mirror)
     }
 
     fn descriptors(&self, config: &Config, side: &str) -> Vec<Vec<f64>> {

@@ -27,7 +27,7 @@
 //! pay (mean class accuracy 0.675 centred vs 0.677 raw on a 600-image test subset, and the
 //! ℓ2 no-decision rule then abstains more), so it is off by default.
 //!
-//! **Projection** ([`CategorizeSettings::pca`]): long descriptors (CENTRIST, 7936 values) are
+//! **Projection** ([`CategorizeSettings::pca`]): long descriptors (CENTRIST, 7874 values) are
 //! projected onto principal axes fitted on the training descriptors in [`Categorizer::new`].
 //! **Model selection** ([`select_lambda`]): λ is chosen by stratified k-fold cross-validation
 //! on the training descriptors alone (each fold's model, projection included, is fitted on the

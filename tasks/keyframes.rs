@@ -83,16 +83,17 @@ pub struct KeyframeSettings {
 }
 
 impl Default for KeyframeSettings {
-    /// λ = 0.028 and τ = 0.12, chosen on the default synthetic world with GIST descriptors:
-    /// every place covered with 30.6 % of the frames kept (see `tests/keyframes.rs`). The
-    /// innovation only appears once λ is below the per-coordinate residual (≈ ‖r‖₂/√n), so λ
-    /// must shrink with the descriptor length: HOG 64×48 (n = 1260) keeps almost nothing at
-    /// λ = 0.05.
+    /// The concentration rule with λ = 0.04 (absolute) and τ = 0.7, chosen on the default
+    /// synthetic world with GIST descriptors as the setting with the fewest kept frames at
+    /// place coverage ≥ 0.95 (17.4 % kept, coverage 0.967; `examples/keyframe_study.rs`), and
+    /// reported on rtabmap-corridor (34.5 %, 0.976) and Nordland summer + winter (76.6 %, 0.894).
+    /// The innovation only appears once λ is below the per-coordinate residual (≈ ‖r‖₂/√n), so
+    /// an absolute λ must shrink with the descriptor length.
     fn default() -> Self {
         KeyframeSettings {
-            lambda: 0.028,
-            tau: 0.12,
-            rule: KeyframeRule::Innovation,
+            lambda: 0.04,
+            tau: 0.7,
+            rule: KeyframeRule::Concentration,
             lambda_rule: LambdaRule::Absolute,
         }
     }

@@ -527,8 +527,8 @@ fn pyramid_descriptors_are_finite_unit_vectors_of_their_stated_dimension() {
             assert_unit(&d, &format!("{s} on {name}"));
         }
     }
-    assert_eq!(spec("centrist").dim(), Some(31 * 256));
-    assert_eq!(spec("centrist:1").dim(), Some(6 * 256));
+    assert_eq!(spec("centrist").dim(), Some(31 * 254));
+    assert_eq!(spec("centrist:1").dim(), Some(6 * 254));
     assert_eq!(spec("phog").dim(), Some(85 * 12));
     assert_eq!(spec("phog:4").dim(), Some(341 * 12));
 }
@@ -589,11 +589,13 @@ fn centrist_ignores_brightness_but_sees_where_the_structure_is() {
     assert!(max_diff(&d, &describe(&c, &gamma).unwrap()) < 1e-12);
     // Flipping the image upside down swaps the census bits of the rows above and below, so
     // the whole-image histogram (level 0) is the same up to a permutation of the codes; but
-    // the structure moves between blocks, so the finer levels change.
+    // the structure moves between blocks, so the finer levels change. (The flat codes 0 and
+    // 255 that CENTRIST leaves out map to themselves.)
     let flipped = GreyImage::from_fn(96, 80, |x, y| image.get(x, 79 - y));
     let f = describe(&c, &flipped).unwrap();
-    let (d0, d_rest) = d.split_at(256);
-    let (f0, f_rest) = f.split_at(256);
+    let bins = l1place::features::CENTRIST_BINS;
+    let (d0, d_rest) = d.split_at(bins);
+    let (f0, f_rest) = f.split_at(bins);
     let sorted = |v: &[f64]| {
         let mut v = v.to_vec();
         v.sort_by(f64::total_cmp);

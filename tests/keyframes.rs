@@ -1,8 +1,10 @@
 //! Keyframe discovery: a frame is kept when its innovation share against the keyframes so far
 //! is strictly above τ. Properties: an identical frame is never kept twice (share exactly 0),
 //! a frame unlike every keyframe is kept, τ = 1 keeps only the first frame, τ = 0 keeps exactly
-//! the frames with any innovation; the default τ covers the synthetic world's places with few
-//! frames; and the CLI's outputs and errors.
+//! the frames with any innovation (these for the paper's innovation rule); the concentration
+//! rule keeps a frame split between two keyframes that the innovation rule drops; the default
+//! settings cover the synthetic world's places and the corridor with few frames; and the CLI's
+//! outputs and errors.
 
 mod common;
 
@@ -11,8 +13,8 @@ use common::{assert_one_line_error, l1place};
 use l1place::datasets::{load_frames, GroundTruthSpec, Source, SyntheticConfig};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::keyframes::{
-    ground_truth_coverage, place_coverage, select, KeyframeError, KeyframeSelector,
-    KeyframeSettings,
+    ground_truth_coverage, place_coverage, select, KeyframeError, KeyframeRule, KeyframeSelector,
+    KeyframeSettings, LambdaRule,
 };
 
 fn unit(v: Vec<f64>) -> Vec<f64> {
@@ -27,10 +29,43 @@ fn random_frames(seed: u64, n: usize, count: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// The paper's innovation rule at the first round's λ = 0.028 (absolute).
 fn settings(tau: f64) -> KeyframeSettings {
     KeyframeSettings {
         tau,
-        ..KeyframeSettings::default()
+        lambda: 0.028,
+        rule: KeyframeRule::Innovation,
+        lambda_rule: LambdaRule::Absolute,
+    }
+}
+
+#[test]
+fn a_frame_split_between_two_keyframes_is_kept_by_concentration_only() {
+    // Keyframes k0 (flat over coordinates 0..8) and k1 (over 8..16); the frame
+    // (k0 + k1)/√2 is fully explained (no innovation: the residual λ(k0 + k1) correlates
+    // λ/√8 < λ with every identity column) but by two keyframes equally: concentration share
+    // 1/2, innovation share 0.
+    let n = 16;
+    let basis = |k: usize| unit((0..n).map(|i| f64::from(u8::from(i / 8 == k))).collect());
+    let mixed = unit(vec![1.0; n]);
+    for (rule, kept) in [
+        (KeyframeRule::Innovation, false),
+        (KeyframeRule::Concentration, true),
+    ] {
+        let s = KeyframeSettings {
+            rule,
+            tau: 0.3,
+            ..settings(0.3)
+        };
+        let mut selector = KeyframeSelector::new(s, n).unwrap();
+        selector.process(&basis(0)).unwrap();
+        assert!(selector.process(&basis(1)).unwrap().kept);
+        let r = selector.process(&mixed).unwrap();
+        assert_eq!(r.innovation_share, 0.0, "{rule:?}: {r:?}");
+        assert_eq!(r.kept, kept, "{rule:?}: {r:?}");
+        if rule == KeyframeRule::Concentration {
+            assert!((r.share - 0.5).abs() < 1e-9, "{r:?}");
+        }
     }
 }
 
@@ -152,8 +187,8 @@ fn coverage_counts_places_and_ground_truth_both_ways() {
     );
 }
 
-/// Measured with the default settings (GIST, λ = 0.028, τ = 0.12) on the default world:
-/// every place covered with 30.6 % of the frames kept. Asserted one-sided (coverage at least,
+/// Measured with the default settings (GIST, concentration rule, λ = 0.04, τ = 0.7) on the
+/// default world: 96.7 % of the places covered with 17.4 % of the frames kept. Asserted one-sided (coverage at least,
 /// kept fraction at most), so a tighter selector passes.
 #[test]
 fn default_tau_covers_the_synthetic_world_with_few_keyframes() {
@@ -178,9 +213,9 @@ fn default_tau_covers_the_synthetic_world_with_few_keyframes() {
     );
 }
 
-/// Kept fraction 0.306 measured on the default synthetic world at the default settings, plus
-/// a margin.
-const SYNTHETIC_KEPT_CEILING: f64 = 0.32;
+/// Kept fraction 0.174 measured on the default synthetic world at the default settings, plus
+/// a margin (the target is 0.25).
+const SYNTHETIC_KEPT_CEILING: f64 = 0.22;
 
 // ---- command line -------------------------------------------------------------------------
 
@@ -225,7 +260,7 @@ fn cli_synthetic_summary_has_coverage_and_the_sweep_draws_four_sizes() {
     let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(s["frames"].as_u64(), Some(500));
     assert!(s["coverage"].as_f64().unwrap() >= 0.95);
-    assert!(s["kept_fraction"].as_f64().unwrap() <= 0.32);
+    assert!(s["kept_fraction"].as_f64().unwrap() <= SYNTHETIC_KEPT_CEILING);
     assert!(out.join("keyframes.csv").is_file());
     let sweep = tmp.path().join("sweep");
     let (ok, _, stderr) = l1place(&[
@@ -314,9 +349,10 @@ fn rtabmap_corridor_keyframes_cover_the_route() {
     assert!(coverage >= CORRIDOR_COVERAGE_FLOOR, "{coverage}");
 }
 
-/// Kept fraction 0.714 measured on rtabmap-corridor with the defaults, plus a margin.
-const CORRIDOR_KEPT_CEILING: f64 = 0.76;
-/// Coverage 1.0 measured on rtabmap-corridor with the defaults; the floor is 0.95.
+/// Kept fraction 0.345 measured on rtabmap-corridor with the defaults, plus a margin (the
+/// issue's target is 0.60).
+const CORRIDOR_KEPT_CEILING: f64 = 0.42;
+/// Coverage 0.976 measured on rtabmap-corridor with the defaults; the floor is 0.95.
 const CORRIDOR_COVERAGE_FLOOR: f64 = 0.95;
 
 #[test]

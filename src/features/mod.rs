@@ -23,7 +23,7 @@ mod resize;
 mod spec;
 mod thumb;
 
-pub use centrist::{centrist_dim, CENSUS_BINS};
+pub use centrist::{centrist_dim, CENSUS_BINS, CENTRIST_BINS};
 pub use decode::{image_dimensions, load_grey, load_grey_u8_raw};
 pub use error::{FeatureError, Result};
 pub use extractor::{describe, DescribedFrames, Extractor};

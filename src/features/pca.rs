@@ -1,5 +1,5 @@
 //! Principal-component projection fitted on a training set, for descriptors too long to code
-//! quickly (CENTRIST has 7936 values). With `X` the `m × n` training descriptors and `μ` their
+//! quickly (CENTRIST has 7874 values). With `X` the `m × n` training descriptors and `μ` their
 //! mean, the axes `u_1 … u_k` are the leading eigenvectors of the scatter `(X − μ)ᵀ(X − μ)`,
 //! computed through the `m × m` Gram matrix `(X − μ)(X − μ)ᵀ = V Λ Vᵀ` when `m < n`
 //! (`u_i = (X − μ)ᵀ v_i / √λ_i`). A descriptor `d` maps to `P(d) = Uᵀ(d − μ) / ‖Uᵀ(d − μ)‖₂`,

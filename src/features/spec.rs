@@ -7,7 +7,7 @@
 //! | `thumb:WxH:patchK` | the same thumbnail, each pixel normalised over its `K×K` neighbourhood | `W·H` |
 //! | `hog:WxH` | HOG of the image resized to `W×H`: 8×8 cells, 9 bins, 2×2-cell blocks | `(W/8−1)(H/8−1)·36` |
 //! | `gist` | Oliva–Torralba GIST: 4 scales × 8 orientations × 4×4 blocks | `512` |
-//! | `centrist[:L]` | census-transform histograms over an `L+1`-level pyramid with overlapping blocks (default `L = 2`) | `31·256 = 7936` for `L = 2` |
+//! | `centrist[:L]` | census-transform histograms over an `L+1`-level pyramid with overlapping blocks (default `L = 2`) | `31·254 = 7874` for `L = 2` |
 //! | `phog[:L]` | gradient-orientation histograms (12 bins) over an `L+1`-level pyramid (default `L = 3`) | `85·12 = 1020` for `L = 3` |
 //! | `file` | descriptors read from a feature matrix, not computed here | — |
 //!
@@ -23,7 +23,7 @@ use super::FeatureError;
 
 /// Largest accepted thumbnail or HOG side, in pixels.
 pub const MAX_SIDE: usize = 1024;
-/// Finest accepted CENTRIST level (`centrist:2` already has 7936 values).
+/// Finest accepted CENTRIST level (`centrist:2` already has 7874 values).
 pub const MAX_CENTRIST_LEVEL: usize = 2;
 /// CENTRIST level of the bare spec `centrist` (Wu & Rehg's spatial PACT).
 pub const DEFAULT_CENTRIST_LEVEL: usize = 2;
