@@ -451,6 +451,7 @@ pub fn run(args: StreamArgs) -> Result<()> {
     let keyframe_settings = KeyframeSettings {
         lambda: args.keyframe_lambda,
         tau: args.keyframe_tau,
+        ..KeyframeSettings::default()
     };
     let settings = LoopSettings {
         method: args.method,
