@@ -198,8 +198,8 @@ pub struct StreamArgs {
     /// l1 or nn (cosine nearest neighbour).
     #[arg(long, value_enum, default_value_t = Method::L1)]
     method: Method,
-    /// A frame is a keyframe when its innovation share over the keyframes so far is strictly
-    /// above this, in [0, 1] (`l1place keyframes --innovation`, with its default).
+    /// A frame is a keyframe when the share its rule compares (as `l1place keyframes`, whose
+    /// default rule and threshold these are) is strictly above this, in [0, 1].
     #[arg(long, default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true)]
     keyframe_tau: f64,
     /// Lasso weight λ (> 0, absolute) of the keyframe test (`l1place keyframes --lambda`, with
