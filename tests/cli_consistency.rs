@@ -459,7 +459,8 @@ fn the_stream_flags_the_keyframes_l1place_keyframes_keeps() {
     // Neither every frame nor only the first: the rule decides.
     assert!(count > 1 && count < kept.len(), "{count} keyframes");
     // Other flags move the decision: a higher threshold keeps fewer.
-    let strict = stream(&["--keyframe-tau", "0.6"], &rows);
+    let stricter = (l1place::tasks::keyframes::KeyframeSettings::default().tau + 1.0) / 2.0;
+    let strict = stream(&["--keyframe-tau", &stricter.to_string()], &rows);
     let fewer = strict.iter().filter(|r| r["keyframe"] == true).count();
     assert!(fewer < count, "{fewer} vs {count}");
     let (ok, _, stderr) = l1place(&["stream", "--keyframe-lambda", "0"]);

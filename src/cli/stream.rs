@@ -3,8 +3,8 @@
 //! gets one JSON line on stdout, flushed at once:
 //! `{"id", "frame", "hypothesis_id", "hypothesis_frame", "score", "accepted",
 //! "innovation_share", "keyframe", "keyframe_share", "status", "solve_ms"}`. `keyframe` follows
-//! the rule of `l1place keyframes` through its selector: the frame's innovation share over the
-//! keyframes so far (`keyframe_share`, the lasso at `--keyframe-lambda` over `[K I]`) is
+//! the rule of `l1place keyframes` through its selector: the share its rule compares over the
+//! keyframes so far (`keyframe_share`, from the lasso at `--keyframe-lambda` over `[K I]`) is
 //! strictly above `--keyframe-tau`, with that command's defaults; with `--map` the keyframes of
 //! the stored frames are found again by replaying them, so a continued stream flags the frames
 //! an uninterrupted one would. `innovation_share` is the loop solve's. A line that cannot be used
@@ -230,7 +230,8 @@ struct Reply<'a> {
     accepted: bool,
     innovation_share: f64,
     keyframe: bool,
-    /// Innovation share over the keyframes so far (the keyframe test's).
+    /// The share the keyframe rule compared with `--keyframe-tau` (the innovation share for the
+    /// innovation rule, the share the best keyframe does not carry for concentration).
     keyframe_share: f64,
     /// Solver status (`solved`, `max_iterations`, `degenerate`, …).
     status: String,
@@ -371,7 +372,7 @@ impl Stream {
         Ok(Processed {
             id,
             record,
-            keyframe_share: keyframe.innovation_share,
+            keyframe_share: keyframe.share,
             keyframe: keyframe.kept,
         })
     }
