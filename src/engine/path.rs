@@ -23,7 +23,7 @@
 use super::factor::{dot, Factor};
 use super::map_access::MapAccess;
 use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, MatRef, Par};
-use std::cell::{OnceCell, RefCell};
+use std::sync::{Mutex, OnceLock, PoisonError};
 
 /// The working set: a few dictionary columns copied out, column- and row-major.
 #[derive(Debug, Clone, Default)]
@@ -32,9 +32,9 @@ pub struct Candidates {
     columns: Vec<usize>,
     col_major: Vec<f64>,
     /// The rows, built on the first row event only (a path without one never pays for it).
-    row_major: OnceCell<Vec<f64>>,
+    row_major: OnceLock<Vec<f64>>,
     /// The previous row buffer, kept for its allocation.
-    spare_rows: RefCell<Vec<f64>>,
+    spare_rows: SpareBuffer,
     /// `Â_Wᵀ b` for the unit-norm copies `â = a/‖a‖`.
     c0: Vec<f64>,
     /// `1/‖a_p‖`: the weight of candidate p in the weighted lasso on unit columns.
@@ -63,7 +63,7 @@ impl Candidates {
             self.weights.push(scale);
         }
         if let Some(rows) = self.row_major.take() {
-            *self.spare_rows.get_mut() = rows;
+            self.spare_rows.put(rows);
         }
     }
 
@@ -86,6 +86,7 @@ impl Candidates {
         let (n, w) = (self.n, self.len());
         let rows = self.row_major.get_or_init(|| {
             let mut rows = self.spare_rows.take();
+            rows.clear();
             rows.resize(n * w, 0.0);
             transpose(&self.col_major, n, w, &mut rows);
             rows
@@ -135,6 +136,27 @@ fn times(cols: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
         1.0,
         Par::Seq,
     );
+}
+
+/// A buffer kept only for its allocation, shareable between threads (a solver may be moved
+/// or shared across threads, e.g. from Python); a clone starts empty.
+#[derive(Debug, Default)]
+struct SpareBuffer(Mutex<Vec<f64>>);
+
+impl SpareBuffer {
+    fn put(&mut self, buffer: Vec<f64>) {
+        *self.0.get_mut().unwrap_or_else(PoisonError::into_inner) = buffer;
+    }
+
+    fn take(&self) -> Vec<f64> {
+        std::mem::take(&mut *self.0.lock().unwrap_or_else(PoisonError::into_inner))
+    }
+}
+
+impl Clone for SpareBuffer {
+    fn clone(&self) -> Self {
+        SpareBuffer::default()
+    }
 }
 
 /// A guessed support: candidate positions with signs, and clipped rows with their signs.
@@ -906,6 +928,14 @@ fn transpose(cols: &[f64], n: usize, w: usize, rows: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::transpose;
+
+    #[test]
+    fn the_solver_state_can_be_shared_between_threads() {
+        fn shared<T: Send + Sync>() {}
+        shared::<super::Candidates>();
+        shared::<super::SupportPath>();
+        shared::<crate::engine::homotopy::Homotopy>();
+    }
 
     #[test]
     fn tiled_transpose_matches_the_definition() {
