@@ -196,5 +196,12 @@ class Categorizer:
     def settings(self) -> dict[str, Any]:
         """The settings in use."""
 
-def keyframes(descriptors: ArrayLike, *, lam: float = ..., tau: float = ...) -> list[int]:
-    """Sorted indices of the frames kept as keyframes (innovation share above tau)."""
+def keyframes(
+    descriptors: ArrayLike,
+    *,
+    lam: float = ...,
+    tau: float = ...,
+    rule: Literal["concentration", "innovation"] = ...,
+    lambda_rule: Literal["absolute", "relative"] = ...,
+) -> list[int]:
+    """Sorted indices of the frames kept as keyframes (the rule's share above tau)."""

@@ -7,18 +7,20 @@ use l1place::tasks::keyframes::{KeyframeSelector, KeyframeSettings};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-const KEYWORDS: &[&str] = &["lam", "tau"];
+const KEYWORDS: &[&str] = &["lam", "tau", "rule", "lambda_rule"];
 
 /// Keyframe discovery (Latif et al., RSS 2014): keep a frame when the keyframes so far cannot
 /// explain it.
 ///
-/// keyframes(descriptors, *, lam, tau) -> list[int]
+/// keyframes(descriptors, *, lam, tau, rule, lambda_rule) -> list[int]
 ///
-/// `lam` and `tau` left out take the library's defaults (those of the CLI's `keyframes`).
+/// Settings left out take the library's defaults (those of the CLI's `keyframes`).
 /// `descriptors` is (frames, dim), one descriptor per row, in playing order. The first frame
-/// is kept; a later frame is kept when its innovation share ||e||_1/||alpha||_1 against the
-/// keyframes kept so far exceeds `tau`. Returns the sorted indices of the kept frames. The GIL
-/// is released while solving.
+/// is kept; a later frame is kept when the share its `rule` compares against the keyframes
+/// kept so far exceeds `tau`: "concentration" (the default; 1 − max_j |x_j|/||alpha||_1, the
+/// share the best keyframe does not carry) or "innovation" (the paper's ||e||_1/||alpha||_1).
+/// `lambda_rule` is "absolute" (the default) or "relative" (lam times ||[K I]^T b||_inf).
+/// Returns the sorted indices of the kept frames. The GIL is released while solving.
 #[pyfunction]
 #[pyo3(signature = (descriptors, **settings))]
 pub fn keyframes(
@@ -31,6 +33,8 @@ pub fn keyframes(
         match name {
             "lam" => chosen.lambda = value.f64(name)?,
             "tau" => chosen.tau = value.f64(name)?,
+            "rule" => chosen.rule = value.choice(name)?,
+            "lambda_rule" => chosen.lambda_rule = value.choice(name)?,
             _ => return Ok(false),
         }
         Ok(true)

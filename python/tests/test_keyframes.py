@@ -9,13 +9,18 @@ import l1place
 from conftest import run_cli
 
 
-@pytest.mark.parametrize("lam,tau", [(0.028, 0.12), (0.01, 0.3)])
-def test_the_kept_frames_match_the_cli(cli, tmp_path, lam, tau):
+@pytest.mark.parametrize("options", [
+    {"lam": 0.028, "tau": 0.12, "rule": "innovation"},
+    {"lam": 0.01, "tau": 0.3, "rule": "innovation"},
+    {},
+])
+def test_the_kept_frames_match_the_cli(cli, tmp_path, options):
     descriptors = l1place.describe("synthetic", descriptor="thumb:8x6")
-    ours = l1place.keyframes(descriptors, lam=lam, tau=tau)
+    ours = l1place.keyframes(descriptors, **options)
     out = tmp_path / "run"
-    run_cli(cli, "keyframes", "synthetic", "--descriptor", "thumb:8x6", "--lambda", lam,
-            "--tau", tau, "--out", out)
+    flags = {"lam": "--lambda", "tau": "--tau", "rule": "--rule"}
+    args = [arg for key, value in options.items() for arg in (flags[key], value)]
+    run_cli(cli, "keyframes", "synthetic", "--descriptor", "thumb:8x6", *args, "--out", out)
     with open(out / "keyframes.csv", newline="") as f:
         theirs = [int(row["frame"]) for row in csv.DictReader(f) if row["kept"] == "true"]
     assert ours == theirs
