@@ -56,16 +56,8 @@ pub(crate) fn census(image: &GreyImage) -> Vec<u8> {
 
 /// The `centrist:levels` descriptor of `image` (unit ℓ2 norm).
 pub(crate) fn centrist(image: &GreyImage, levels: usize) -> Result<Vec<f64>> {
-    let side = 1usize << levels;
+    pyramid::check_size(image, levels)?;
     let (w, h) = (image.width, image.height);
-    if w < side + 2 || h < side + 2 {
-        return Err(FeatureError::ImageTooSmall {
-            width: w,
-            height: h,
-            min_width: side + 2,
-            min_height: side + 2,
-        });
-    }
     let first = image.pixels[0];
     if image.pixels.iter().all(|&v| v == first) {
         return Err(FeatureError::ConstantImage);

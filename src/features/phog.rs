@@ -23,16 +23,8 @@ pub const fn phog_dim(levels: usize) -> usize {
 
 /// The `phog:levels` descriptor of `image` (unit ℓ2 norm).
 pub(crate) fn phog(image: &GreyImage, levels: usize) -> Result<Vec<f64>> {
-    let side = 1usize << levels;
+    pyramid::check_size(image, levels)?;
     let (w, h) = (image.width, image.height);
-    if w < side + 2 || h < side + 2 {
-        return Err(FeatureError::ImageTooSmall {
-            width: w,
-            height: h,
-            min_width: side + 2,
-            min_height: side + 2,
-        });
-    }
     let (mw, mh) = (w - 2, h - 2);
     let px = &image.pixels;
     let mut bins = Vec::with_capacity(mw * mh);

@@ -145,6 +145,22 @@ pub(crate) fn describe(
     Ok(out)
 }
 
+/// Refuses an image too small for a pyramid of `levels` (one interior pixel per finest cell
+/// beside a one-pixel border): the check every pyramid descriptor makes first.
+pub(crate) fn check_size(image: &super::GreyImage, levels: usize) -> Result<()> {
+    let side = 1usize << levels;
+    let (w, h) = (image.width, image.height);
+    if w < side + 2 || h < side + 2 {
+        return Err(FeatureError::ImageTooSmall {
+            width: w,
+            height: h,
+            min_width: side + 2,
+            min_height: side + 2,
+        });
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
