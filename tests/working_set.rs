@@ -71,6 +71,14 @@ fn a_working_set_that_misses_the_answer_grows_until_certified() {
     );
 }
 
+/// A solver that follows the path only (no active-set jump).
+fn path_only() -> Homotopy {
+    Homotopy::new(HomotopySettings {
+        active_set_iterations: 0,
+        ..Default::default()
+    })
+}
+
 #[test]
 fn long_descriptors_with_many_innovation_atoms_agree_with_clarabel() {
     let mut gen = Problems::new(1260);
@@ -79,23 +87,73 @@ fn long_descriptors_with_many_innovation_atoms_agree_with_clarabel() {
         // b is not explained by the map, so most of it is innovation (a new place).
         let (dictionary, b) = gen.problem(Shape::Random, 1260, 70);
         let problem = Problem::lasso(&dictionary, &b, lambda).unwrap();
-        let ours = Homotopy::default().solve(&problem).unwrap();
         let reference = clarabel.solve(&problem).unwrap();
-        let innovation = ours.e.iter().filter(|v| **v != 0.0).count();
+        let path = path_only().solve(&problem).unwrap();
+        let jumped = Homotopy::default().solve(&problem).unwrap();
+        let innovation = path.e.iter().filter(|v| **v != 0.0).count();
         assert!(
             innovation > 100,
             "case {case}: only {innovation} identity atoms active"
         );
-        assert!(ours.steps > innovation, "case {case}: {} steps", ours.steps);
-        assert_eq!(ours.status, Status::Solved, "case {case}");
-        assert!(ours.kkt_violation <= 1e-8, "case {case}");
+        // The path pays a breakpoint per identity atom; the jump moves rows in bulk.
+        assert!(path.steps > innovation, "case {case}: {} steps", path.steps);
         assert!(
-            relative(ours.objective, reference.objective) < 1e-7,
-            "case {case}: {} vs clarabel {}",
-            ours.objective,
-            reference.objective
+            jumped.steps < innovation / 2,
+            "case {case}: the jump took {} steps for {innovation} identity atoms",
+            jumped.steps
         );
+        for ours in [&path, &jumped] {
+            assert_eq!(ours.status, Status::Solved, "case {case}");
+            assert!(ours.kkt_violation <= 1e-8, "case {case}");
+            assert!(
+                relative(ours.objective, reference.objective) < 1e-7,
+                "case {case}: {} vs clarabel {}",
+                ours.objective,
+                reference.objective
+            );
+        }
     }
+}
+
+#[test]
+fn the_active_set_jump_and_the_path_give_the_same_answer() {
+    // Revisits and new places at small and large λ, with and without the identity block: the
+    // jump (or its fallback to the path) must end where the path ends, certified.
+    let mut gen = Problems::new(4242);
+    let mut jumped = 0;
+    let cases = 60;
+    for case in 0..cases {
+        let shape = if case % 2 == 0 {
+            Shape::Revisit
+        } else {
+            Shape::Random
+        };
+        let n = [48, 256, 600][case % 3];
+        let (dictionary, b) = gen.problem(shape, n, 200 + 37 * case);
+        let lambda = [0.002, 0.01, 0.05, 0.2][case % 4];
+        let problem = Problem::lasso(&dictionary, &b, lambda)
+            .unwrap()
+            .with_identity(case % 5 != 0);
+        let path = path_only().solve(&problem).unwrap();
+        let ours = Homotopy::default().solve(&problem).unwrap();
+        assert_eq!(ours.status, Status::Solved, "case {case}");
+        assert_eq!(path.status, Status::Solved, "case {case}");
+        assert!(
+            relative(ours.objective, path.objective) < 1e-9,
+            "case {case}: {} vs path {}",
+            ours.objective,
+            path.objective
+        );
+        for (a, b) in ours.x.iter().zip(&path.x) {
+            assert!((a - b).abs() < 1e-7, "case {case}: {a} vs {b}");
+        }
+        jumped += usize::from(ours.steps < path.steps);
+    }
+    eprintln!("{jumped} of {cases} solves took the jump");
+    assert!(
+        jumped >= cases / 4,
+        "only {jumped} of {cases} solves took the jump"
+    );
 }
 
 #[test]

@@ -5,7 +5,10 @@
 //! Only a few columns of A ever enter it, so the path is followed on a *working set* W: the
 //! columns with the largest `|aⱼᵀb|` (sized by the strong rule `|aⱼᵀb| ≥ 2λ − λ₀`, within
 //! bounds), the support of the previous solve and any warm-start guess ([`SupportPath`] does
-//! the path, with the identity block out of the factorization). Its exact solution is then
+//! the path, with the identity block out of the factorization). For the lasso the path runs
+//! only a few breakpoints; from there an active-set jump ([`super::active_set`]) reaches the
+//! target λ in a few Newton iterations instead of one breakpoint per clipped row, and the path
+//! finishes the job only when the jump gives up. Its exact solution is then
 //! certified over all of A by one pass `c = Aᵀr`: every column must satisfy `|c_j| ≤ λ`. The
 //! columns that do not are added to W and the path is run again. Each round costs one pass over
 //! the map; the first correlations `Aᵀb` are one more pass unless the caller hands them in
@@ -17,9 +20,12 @@
 //! cannot be reached ends [`Status::Infeasible`]. All workspaces live in [`Homotopy`] and are
 //! reused across solves.
 
+use super::active_set::{ActiveSet, JumpLimits};
 use super::certificate::Certificate;
 use super::map_access::{select_top, MapAccess};
-use super::path::{Candidates, Guess, PathEnd, PathLimits, PathOutcome, SupportPath, Target};
+use super::path::{
+    Candidates, Guess, PathEnd, PathLimits, PathOutcome, SupportPath, SupportSolution, Target,
+};
 use super::scan::visit_above;
 use super::{check_finite, EngineError, Formulation, Problem, Result, Solution, Solver, Status};
 use std::collections::HashSet;
@@ -44,6 +50,8 @@ pub struct HomotopySettings {
     pub max_working_set: usize,
     /// Working-set rounds before the path is run on the whole map.
     pub max_rounds: usize,
+    /// Active-set iterations tried before the path on a lasso (0: the path only).
+    pub active_set_iterations: usize,
 }
 
 impl Default for HomotopySettings {
@@ -57,6 +65,7 @@ impl Default for HomotopySettings {
             min_working_set: 32,
             max_working_set: 128,
             max_rounds: 4,
+            active_set_iterations: 64,
         }
     }
 }
@@ -104,7 +113,24 @@ impl HomotopySettings {
             drift_tolerance: self.drift_tolerance,
         }
     }
+
+    fn jump_limits(&self) -> JumpLimits {
+        JumpLimits {
+            iterations: self.active_set_iterations,
+            entries: JUMP_ENTRIES,
+            stage_ratio: JUMP_STAGE_RATIO,
+            pivot_tolerance: self.pivot_tolerance,
+        }
+    }
 }
+
+/// Columns that may enter per active-set iteration: dictionary columns are correlated, so
+/// letting all violators in at once oscillates.
+const JUMP_ENTRIES: usize = 8;
+/// Breakpoints of the path before the jump takes over (most easy problems end within them).
+const JUMP_LEAD_STEPS: usize = 8;
+/// Ratio between the active-set jump's λ stages.
+const JUMP_STAGE_RATIO: f64 = 0.5;
 
 /// One atom of `D = [A I]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -146,6 +172,7 @@ pub struct Homotopy {
     pub settings: HomotopySettings,
     warm: Option<WarmStart>,
     path: SupportPath,
+    jump: ActiveSet,
     candidates: Candidates,
     /// Columns of the previous solve's support (hints for the next working set).
     last_support: Vec<usize>,
@@ -228,6 +255,7 @@ impl Homotopy {
         let limits = self.settings.limits();
         let mut total_steps = 0;
         let mut rounds = 0;
+        let mut jump_allowed = self.settings.active_set_iterations > 0;
         loop {
             rounds += 1;
             self.candidates.gather(map, &working, &self.c0);
@@ -243,20 +271,28 @@ impl Homotopy {
                 _ => None,
             };
             let warm_started = warm_solution.is_some();
-            let (end, (support, e)) = match warm_solution {
-                Some(solution) => (
+            let jumped = match (warm_solution, target) {
+                (Some(solution), _) => Some((solution, 0)),
+                (None, Target::Lambda(lambda)) if jump_allowed => {
+                    self.try_jump(b, lambda, identity, warm.is_some(), &limits)
+                }
+                (None, _) => None,
+            };
+            let from_path = jumped.is_none();
+            let (end, (support, e)) = match jumped {
+                Some((solution, iterations)) => (
                     PathEnd {
                         lambda: match target {
                             Target::Lambda(lambda) => lambda,
                             Target::Residual(_) => unreachable!("guesses are tried for lasso"),
                         },
-                        steps: 0,
+                        steps: iterations,
                         outcome: PathOutcome::Reached,
                     },
                     solution,
                 ),
                 None => {
-                    if rounds > 1 || warm.is_some() {
+                    if rounds > 1 || warm.is_some() || jump_allowed {
                         self.path.reset(&self.candidates, b, identity);
                     }
                     let end = self.path.run(&self.candidates, target, &limits);
@@ -287,8 +323,13 @@ impl Homotopy {
                     end.outcome,
                     certificate.kkt_violation,
                     tolerance,
-                    self.path.degenerate,
+                    from_path && self.path.degenerate,
                 );
+                if status != Status::Solved && !from_path && !warm_started {
+                    // The jump's answer failed the certificate: the path decides.
+                    jump_allowed = false;
+                    continue;
+                }
                 let objective = match formulation {
                     Formulation::Lasso { .. } => certificate.objective,
                     _ => x.iter().chain(&e).map(|v| v.abs()).sum(),
@@ -317,6 +358,45 @@ impl Homotopy {
                 let grow = working.len().max(16);
                 working.extend(violators.into_iter().take(grow));
             }
+        }
+    }
+
+    /// A few breakpoints of the path, then, unless they reached `lambda`, the active-set jump
+    /// from there: the solution (from whichever got there) and the steps taken. `None` when
+    /// the jump gave up; the path must then be reset.
+    fn try_jump(
+        &mut self,
+        b: &[f64],
+        lambda: f64,
+        identity: bool,
+        dirty: bool,
+        limits: &PathLimits,
+    ) -> Option<(SupportSolution, usize)> {
+        if dirty {
+            self.path.reset(&self.candidates, b, identity);
+        }
+        let lead = PathLimits {
+            max_steps: JUMP_LEAD_STEPS.min(limits.max_steps),
+            ..*limits
+        };
+        let end = self
+            .path
+            .run(&self.candidates, Target::Lambda(lambda), &lead);
+        let steps = end.steps;
+        match end.outcome {
+            PathOutcome::Reached if !self.path.degenerate => {
+                let exact = self.path.exact_coefficients(&self.candidates, b, 1e-14);
+                Some((exact, steps))
+            }
+            PathOutcome::MaxSteps if !self.path.degenerate => {
+                let start = self.path.state();
+                let limits = self.settings.jump_limits();
+                let (solution, iterations) =
+                    self.jump
+                        .jump(&self.candidates, b, lambda, &start, identity, &limits)?;
+                Some((solution, steps + iterations))
+            }
+            _ => None,
         }
     }
 

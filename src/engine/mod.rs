@@ -10,6 +10,7 @@
 //! The identity block `I` is implicit: never stored, its Gram entries and correlations are read
 //! from `A` and the residual. The engine knows nothing of images or tasks.
 
+mod active_set;
 pub mod certificate;
 pub mod clarabel;
 pub mod dictionary;

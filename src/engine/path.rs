@@ -22,7 +22,7 @@
 
 use super::factor::{dot, Factor};
 use super::map_access::MapAccess;
-use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, MatRef, Par};
+use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, MatMut, MatRef, Par};
 use std::sync::{Mutex, OnceLock, PoisonError};
 
 /// The working set: a few dictionary columns copied out, column- and row-major.
@@ -94,14 +94,19 @@ impl Candidates {
         &rows[i * w..(i + 1) * w]
     }
 
+    /// The weight `1/‖a_p‖` of candidate `p`.
+    pub fn weight(&self, p: usize) -> f64 {
+        self.weights[p]
+    }
+
     /// `out = A_Wᵀ v`.
-    fn correlate(&self, v: &[f64], out: &mut [f64]) {
+    pub(super) fn correlate(&self, v: &[f64], out: &mut [f64]) {
         transpose_times(&self.col_major, self.n, v, out);
     }
 }
 
 /// `out = Cᵀ v` for the n-row column-major block `cols` (faer's vectorised product).
-fn transpose_times(cols: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
+pub(super) fn transpose_times(cols: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
     let k = cols.len().checked_div(n).unwrap_or(out.len());
     if k == 0 {
         return;
@@ -121,8 +126,23 @@ fn transpose_times(cols: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
     );
 }
 
+/// `out = Lᵀ R` (k × k, column-major) for the n × k column-major blocks `left` and `right`.
+pub(super) fn gram(left: &[f64], right: &[f64], n: usize, k: usize, out: &mut [f64]) {
+    if k == 0 {
+        return;
+    }
+    matmul(
+        MatMut::from_column_major_slice_mut(&mut out[..k * k], k, k),
+        Accum::Replace,
+        MatRef::from_column_major_slice(&left[..n * k], n, k).transpose(),
+        MatRef::from_column_major_slice(&right[..n * k], n, k),
+        1.0,
+        Par::Seq,
+    );
+}
+
 /// `out = C x` for the n-row column-major block `cols` with `x.len()` columns.
-fn times(cols: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
+pub(super) fn times(cols: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
     if x.is_empty() || n == 0 {
         out.fill(0.0);
         return;
@@ -164,6 +184,19 @@ pub type Guess = (Vec<(usize, f64)>, Vec<(usize, f64)>);
 
 /// An exact solution on the working set: `(candidate, coefficient)` pairs and the innovation.
 pub type SupportSolution = (Vec<(usize, f64)>, Vec<f64>);
+
+/// Where a path stands: its active candidates with their signs, the rows' clip signs and λ.
+#[derive(Debug, Clone, Copy)]
+pub struct PathState<'a> {
+    /// Active candidate positions.
+    pub active: &'a [usize],
+    /// Their signs.
+    pub signs: &'a [f64],
+    /// Per row: 0 when quadratic, σ when clipped.
+    pub clip: &'a [f64],
+    /// λ at this point of the path.
+    pub lambda: f64,
+}
 
 /// Tolerances and limits of one path.
 #[derive(Debug, Clone, Copy)]
@@ -304,6 +337,16 @@ impl SupportPath {
         self.h.resize(w, 0.0);
         self.factor.clear();
         self.degenerate = false;
+    }
+
+    /// The path's current point.
+    pub fn state(&self) -> PathState<'_> {
+        PathState {
+            active: &self.active,
+            signs: &self.signs,
+            clip: &self.clip,
+            lambda: self.lambda,
+        }
     }
 
     /// `λ₀ = ‖D_Wᵀb‖∞` of the freshly reset path.

@@ -1,0 +1,343 @@
+//! A primal–dual active-set jump to the target λ of the lasso over `D = [A_W I]`, tried before
+//! the homotopy path.
+//!
+//! In its Huber form (see [`super::path`]) the solution at λ is fixed by four things: the active
+//! columns S with their signs s and the clipped rows C with their signs σ. Given them, the
+//! coefficients are one k_A×k_A solve, `y_S = M⁻¹(A_Sᵀg − λ w∘s)` with `M = A_{Q,S}ᵀA_{Q,S}`,
+//! `g = b` on the quadratic rows Q and `λσ` on C. The active-set method (Ito–Kunisch's
+//! primal–dual active set, a semismooth Newton method) guesses S and C, solves, and corrects
+//! the guess from the result: a column stays while its coefficient keeps its sign, a column
+//! enters while it violates `|a_tᵀr| ≤ λw_t` (the strongest few per iteration, since
+//! dictionary columns are correlated), and every row is reclassified at once by `|z_i| > λ`
+//! (identity atoms are orthogonal, so rows can change in bulk). Where the path pays one
+//! breakpoint per row that clips (hundreds for a long descriptor), this pays a few iterations
+//! of O(n·(w + k_A²)). It starts where the caller's first few path breakpoints left off and
+//! descends to the target in geometric λ stages, so that each stage starts near its answer; a
+//! stage that does not settle within a few iterations is retried from the last settled one
+//! with a shorter step (Newton's method converges only from nearby). A column whose pivot is
+//! tiny is set aside, as on the path. When the steps become too short or the budget runs out,
+//! the jump gives up and the caller runs the path; the certificate over the whole map judges
+//! whatever comes out.
+
+use super::factor::Factor;
+use super::path::{Candidates, PathState, SupportSolution};
+
+/// Budget and tolerances of one jump.
+#[derive(Debug, Clone, Copy)]
+pub struct JumpLimits {
+    /// Active-set iterations over all stages before giving up.
+    pub iterations: usize,
+    /// Columns that may enter in one iteration.
+    pub entries: usize,
+    /// Ratio between consecutive λ stages (in (0, 1)).
+    pub stage_ratio: f64,
+    /// Relative pivot below which the support is taken as dependent (the jump gives up).
+    pub pivot_tolerance: f64,
+}
+
+/// The jump's workspace, reused across solves.
+#[derive(Debug, Clone, Default)]
+pub struct ActiveSet {
+    /// Active candidates (positions in W) and their signs.
+    active: Vec<usize>,
+    signs: Vec<f64>,
+    /// Membership by candidate position.
+    state: Vec<Membership>,
+    /// Per row: 0 when quadratic, σ = ±1 when clipped.
+    clip: Vec<f64>,
+    /// `A_S` and `A_{Q,S}` (clipped rows zeroed), n × k column-major.
+    columns: Vec<f64>,
+    masked: Vec<f64>,
+    gram: Vec<f64>,
+    factor: Factor,
+    y: Vec<f64>,
+    g: Vec<f64>,
+    /// `z = b − A_S y_S`.
+    z: Vec<f64>,
+    /// `r`: z on quadratic rows, λσ on clipped rows.
+    r: Vec<f64>,
+    /// `c = A_Wᵀ r`.
+    c: Vec<f64>,
+    entering: Vec<(f64, usize)>,
+    /// The guess of the last converged stage (active, signs, clip, membership).
+    saved: (Vec<usize>, Vec<f64>, Vec<f64>, Vec<Membership>),
+}
+
+/// Iterations at one λ stage before it is retried with a shorter step.
+const STAGE_ITERATIONS: usize = 12;
+/// Stage ratio above which the jump gives up (the path is better at such short steps).
+const MAX_RATIO: f64 = 0.95;
+
+/// Where a candidate stands in the jump.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+enum Membership {
+    #[default]
+    Out,
+    Active,
+    /// Dependent on the active columns: kept out for the rest of the jump.
+    Aside,
+}
+
+/// Whether one iteration's solve satisfied every condition, or how the guess was corrected.
+enum Verdict {
+    Optimal,
+    Corrected,
+    Stuck,
+}
+
+impl ActiveSet {
+    /// The exact solution at `lambda` on the working set and the iterations it took, starting
+    /// from the path's state `start` at `start.lambda`; `None` when the jump gave up (dependent
+    /// support, no progress, budget spent).
+    pub fn jump(
+        &mut self,
+        candidates: &Candidates,
+        b: &[f64],
+        lambda: f64,
+        start: &PathState<'_>,
+        identity: bool,
+        limits: &JumpLimits,
+    ) -> Option<(SupportSolution, usize)> {
+        let w = candidates.len();
+        self.active.clear();
+        self.active.extend_from_slice(start.active);
+        self.signs.clear();
+        self.signs.extend_from_slice(start.signs);
+        self.state.clear();
+        self.state.resize(w, Membership::Out);
+        for &t in start.active {
+            self.state[t] = Membership::Active;
+        }
+        self.clip.clear();
+        self.clip.extend_from_slice(start.clip);
+        let mut reached = start.lambda;
+        let mut ratio = limits.stage_ratio;
+        let mut iterations = 0;
+        self.save();
+        while reached > lambda {
+            let stage = (reached * ratio).max(lambda);
+            let budget = limits.iterations.saturating_sub(iterations);
+            let (verdict, used) = self.stage(candidates, b, stage, identity, limits, budget);
+            iterations += used;
+            match verdict {
+                Verdict::Optimal => {
+                    reached = stage;
+                    ratio = (ratio * ratio).max(limits.stage_ratio);
+                    self.save();
+                }
+                _ if iterations < limits.iterations && ratio < MAX_RATIO => {
+                    // Too long a step for Newton's method: back to the last answer, shorter.
+                    ratio = ratio.sqrt();
+                    self.restore();
+                }
+                _ => return None,
+            }
+        }
+        Some((self.solution(candidates, lambda, identity), iterations))
+    }
+
+    /// Active-set iterations at one λ, at most [`STAGE_ITERATIONS`] and `budget`: how the
+    /// last one ended and how many were taken.
+    fn stage(
+        &mut self,
+        candidates: &Candidates,
+        b: &[f64],
+        lambda: f64,
+        identity: bool,
+        limits: &JumpLimits,
+        budget: usize,
+    ) -> (Verdict, usize) {
+        let mut verdict = Verdict::Stuck;
+        for used in 1..=budget.min(STAGE_ITERATIONS) {
+            self.solve_support(candidates, b, lambda, limits.pivot_tolerance);
+            verdict = self.correct(candidates, lambda, identity, limits.entries);
+            if !matches!(verdict, Verdict::Corrected) {
+                return (verdict, used);
+            }
+        }
+        (verdict, budget.min(STAGE_ITERATIONS))
+    }
+
+    /// Keeps the current guess as the last converged stage.
+    fn save(&mut self) {
+        self.saved.0.clone_from(&self.active);
+        self.saved.1.clone_from(&self.signs);
+        self.saved.2.clone_from(&self.clip);
+        self.saved.3.clone_from(&self.state);
+    }
+
+    /// Returns to the last converged stage.
+    fn restore(&mut self) {
+        self.active.clone_from(&self.saved.0);
+        self.signs.clone_from(&self.saved.1);
+        self.clip.clone_from(&self.saved.2);
+        self.state.clone_from(&self.saved.3);
+    }
+
+    /// `y_S` and `z` for the current guess at `lambda`.
+    fn solve_support(&mut self, candidates: &Candidates, b: &[f64], lambda: f64, tolerance: f64) {
+        let n = b.len();
+        while !self.factor_support(candidates, n, tolerance) {}
+        self.g.clear();
+        self.g.extend(
+            b.iter()
+                .zip(&self.clip)
+                .map(|(&bi, &s)| if s != 0.0 { lambda * s } else { bi }),
+        );
+        self.y.clear();
+        self.y.resize(self.active.len(), 0.0);
+        super::path::transpose_times(&self.columns, n, &self.g, &mut self.y);
+        for ((y, &t), &s) in self.y.iter_mut().zip(&self.active).zip(&self.signs) {
+            *y -= lambda * candidates.weight(t) * s;
+        }
+        self.factor.solve(&mut self.y);
+        self.z.clear();
+        self.z.resize(n, 0.0);
+        super::path::times(&self.columns, n, &self.y, &mut self.z);
+        for (zi, bi) in self.z.iter_mut().zip(b) {
+            *zi = bi - *zi;
+        }
+        self.r.clear();
+        self.r.extend(
+            self.z
+                .iter()
+                .zip(&self.clip)
+                .map(|(&z, &s)| if s != 0.0 { lambda * s } else { z }),
+        );
+        self.c.resize(candidates.len(), 0.0);
+        candidates.correlate(&self.r, &mut self.c);
+    }
+
+    /// Factors `M = A_{Q,S}ᵀA_{Q,S}` for the current guess; a column whose pivot is tiny
+    /// (dependent on the others on the quadratic rows) is set aside for the rest of the jump
+    /// and `false` asks for a refactorization without it.
+    fn factor_support(&mut self, candidates: &Candidates, n: usize, tolerance: f64) -> bool {
+        let k = self.active.len();
+        self.columns.clear();
+        self.masked.clear();
+        for &t in &self.active {
+            let column = candidates.column(t);
+            self.columns.extend_from_slice(column);
+            let masked = column.iter().zip(&self.clip);
+            self.masked
+                .extend(masked.map(|(&a, &s)| if s != 0.0 { 0.0 } else { a }));
+        }
+        self.gram.clear();
+        self.gram.resize(k * k, 0.0);
+        super::path::gram(&self.masked, &self.columns, n, k, &mut self.gram);
+        self.factor.clear();
+        for q in 0..k {
+            let column = &mut self.gram[q * k..q * k + q + 1];
+            let (above, diagonal) = column.split_at_mut(q);
+            if !self.factor.insert(above, diagonal[0], tolerance) {
+                let t = self.active.remove(q);
+                self.signs.remove(q);
+                self.state[t] = Membership::Aside;
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Checks the optimality conditions at `lambda` and, when one fails, corrects the guess.
+    fn correct(
+        &mut self,
+        candidates: &Candidates,
+        lambda: f64,
+        identity: bool,
+        entries: usize,
+    ) -> Verdict {
+        let slack = lambda * 1e-10;
+        let signs_hold = self.y.iter().zip(&self.signs).all(|(y, s)| y * s > 0.0);
+        let rows_hold = !identity
+            || self.z.iter().zip(&self.clip).all(|(&z, &s)| {
+                if s != 0.0 {
+                    s * z >= lambda - slack
+                } else {
+                    z.abs() <= lambda + slack
+                }
+            });
+        self.entering.clear();
+        let mut aside_violates = false;
+        for (t, &c) in self.c.iter().enumerate() {
+            let weight = candidates.weight(t);
+            let excess = (c.abs() - weight * lambda) / weight;
+            match self.state[t] {
+                Membership::Out if excess > slack => self.entering.push((excess, t)),
+                Membership::Aside => aside_violates |= excess > slack,
+                _ => {}
+            }
+        }
+        if signs_hold && rows_hold && self.entering.is_empty() {
+            return if aside_violates {
+                Verdict::Stuck
+            } else {
+                Verdict::Optimal
+            };
+        }
+        let mut changed = false;
+        let mut kept = 0;
+        for q in 0..self.active.len() {
+            let (t, s, y) = (self.active[q], self.signs[q], self.y[q]);
+            let bound = candidates.weight(t) * lambda;
+            let u = y + bound * s;
+            if u.abs() > bound {
+                self.active[kept] = t;
+                self.signs[kept] = u.signum();
+                changed |= u.signum() != s;
+                kept += 1;
+            } else {
+                self.state[t] = Membership::Out;
+                changed = true;
+            }
+        }
+        self.active.truncate(kept);
+        self.signs.truncate(kept);
+        let mut rows_changed = false;
+        if identity {
+            for (s, &z) in self.clip.iter_mut().zip(&self.z) {
+                let new = if z.abs() > lambda { z.signum() } else { 0.0 };
+                rows_changed |= new != *s;
+                *s = new;
+            }
+        }
+        // Columns enter only against a settled residual: while rows or signs still change,
+        // the violations are those of a wrong residual, and letting them in overshoots.
+        if !rows_changed && !changed {
+            self.entering
+                .sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            for &(_, t) in self.entering.iter().take(entries.max(1)) {
+                self.state[t] = Membership::Active;
+                self.active.push(t);
+                self.signs.push(self.c[t].signum());
+                changed = true;
+            }
+        }
+        changed |= rows_changed;
+        if changed {
+            Verdict::Corrected
+        } else {
+            Verdict::Stuck
+        }
+    }
+
+    /// The converged support as `(candidate, coefficient on A)` pairs and the innovation.
+    fn solution(&self, candidates: &Candidates, lambda: f64, identity: bool) -> SupportSolution {
+        let support = self
+            .active
+            .iter()
+            .zip(&self.y)
+            .map(|(&t, &y)| (t, y * candidates.weight(t)))
+            .collect();
+        let e = if identity {
+            self.z
+                .iter()
+                .zip(&self.clip)
+                .map(|(&z, &s)| if s != 0.0 { z - lambda * s } else { 0.0 })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        (support, e)
+    }
+}
