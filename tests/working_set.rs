@@ -128,7 +128,8 @@ fn the_active_set_jump_and_the_path_give_the_same_answer() {
         } else {
             Shape::Random
         };
-        let n = [48, 256, 600][case % 3];
+        // Rows outnumber the working set, where the jump is tried.
+        let n = [160, 256, 600][case % 3];
         let (dictionary, b) = gen.problem(shape, n, 200 + 37 * case);
         let lambda = [0.002, 0.01, 0.05, 0.2][case % 4];
         let problem = Problem::lasso(&dictionary, &b, lambda)

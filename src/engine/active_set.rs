@@ -59,6 +59,7 @@ pub struct ActiveSet {
     /// `c = A_Wᵀ r`.
     c: Vec<f64>,
     entering: Vec<(f64, usize)>,
+    clipping: Vec<(f64, usize)>,
     /// The guess of the last converged stage (active, signs, clip, membership).
     saved: (Vec<usize>, Vec<f64>, Vec<f64>, Vec<Membership>),
 }
@@ -293,14 +294,7 @@ impl ActiveSet {
         }
         self.active.truncate(kept);
         self.signs.truncate(kept);
-        let mut rows_changed = false;
-        if identity {
-            for (s, &z) in self.clip.iter_mut().zip(&self.z) {
-                let new = if z.abs() > lambda { z.signum() } else { 0.0 };
-                rows_changed |= new != *s;
-                *s = new;
-            }
-        }
+        let rows_changed = identity && self.reclassify_rows(lambda);
         // Columns enter only against a settled residual: while rows or signs still change,
         // the violations are those of a wrong residual, and letting them in overshoots.
         if !rows_changed && !changed {
@@ -319,6 +313,36 @@ impl ActiveSet {
         } else {
             Verdict::Stuck
         }
+    }
+
+    /// Moves every clipped row whose residual fell inside `±λ` back to the quadratic part and
+    /// clips the quadratic rows outside it, the strongest first and at most half the rows the
+    /// columns leave free (clipping more would leave `M` singular and overshoot); whether any
+    /// row changed.
+    fn reclassify_rows(&mut self, lambda: f64) -> bool {
+        let quadratic = self.clip.iter().filter(|s| **s == 0.0).count();
+        let room = (quadratic.saturating_sub(self.active.len()) / 2).max(1);
+        let mut changed = false;
+        self.clipping.clear();
+        for (i, (s, &z)) in self.clip.iter_mut().zip(&self.z).enumerate() {
+            if *s != 0.0 {
+                let new = if z.abs() > lambda { z.signum() } else { 0.0 };
+                changed |= new != *s;
+                *s = new;
+            } else if z.abs() > lambda {
+                self.clipping.push((z.abs() - lambda, i));
+            }
+        }
+        if self.clipping.len() > room {
+            self.clipping
+                .select_nth_unstable_by(room, |a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            self.clipping.truncate(room);
+        }
+        for &(_, i) in &self.clipping {
+            self.clip[i] = self.z[i].signum();
+            changed = true;
+        }
+        changed
     }
 
     /// The converged support as `(candidate, coefficient on A)` pairs and the innovation.

@@ -273,7 +273,7 @@ impl Homotopy {
             let warm_started = warm_solution.is_some();
             let jumped = match (warm_solution, target) {
                 (Some(solution), _) => Some((solution, 0)),
-                (None, Target::Lambda(lambda)) if jump_allowed => {
+                (None, Target::Lambda(lambda)) if jump_allowed && b.len() > working.len() => {
                     self.try_jump(b, lambda, identity, warm.is_some(), &limits)
                 }
                 (None, _) => None,
