@@ -697,7 +697,16 @@ impl MapAppender {
 /// replaced by every save), which records the holder's PID.
 #[derive(Debug)]
 pub struct MapLock {
-    _file: File,
+    file: File,
+}
+
+impl Drop for MapLock {
+    /// Unlocks explicitly before the file closes: a child process forked by another thread
+    /// (between its fork and exec) may briefly share the descriptor, and closing ours alone
+    /// would leave the lock held until that child execs.
+    fn drop(&mut self) {
+        let _ = fs4::FileExt::unlock(&self.file);
+    }
 }
 
 impl MapLock {
@@ -731,7 +740,7 @@ impl MapLock {
         file.seek(SeekFrom::Start(0)).map_err(io_err)?;
         write!(file, "{}", std::process::id()).map_err(io_err)?;
         file.flush().map_err(io_err)?;
-        Ok(MapLock { _file: file })
+        Ok(MapLock { file })
     }
 
     /// The lock file of the map at `path`.
