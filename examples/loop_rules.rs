@@ -16,6 +16,8 @@
 //! * `pos`: `seq` on the positive coefficients only;
 //! * `pos-ratioR`: `ratioR` on the positive coefficients only;
 //! * `place`: the slack sums over ±1 instead of taking the maximum (place-level evidence).
+//!
+//! `CALIB=1`: self-calibrated decisions that keep the raw ranking (see `calib_study`).
 
 use anyhow::{bail, Context, Result};
 use l1place::datasets::GroundTruth;
@@ -285,6 +287,205 @@ fn decision_study(set: &str, frames: &[Frame], truth: &GroundTruth, k: usize) {
                 e.metrics.recall_at_100_precision,
                 best,
                 points[3..10].join(" ")
+            );
+        }
+    }
+}
+
+/// Running median of the last `memory` values pushed.
+struct Median {
+    values: std::collections::VecDeque<f64>,
+    memory: usize,
+}
+
+impl Median {
+    fn new(memory: usize) -> Self {
+        Median {
+            values: Default::default(),
+            memory,
+        }
+    }
+    fn push(&mut self, v: f64) {
+        self.values.push_back(v);
+        if self.values.len() > self.memory {
+            self.values.pop_front();
+        }
+    }
+    fn get(&self) -> Option<f64> {
+        let mut v: Vec<f64> = self.values.iter().copied().collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    }
+    fn len(&self) -> usize {
+        self.values.len()
+    }
+}
+
+/// Self-calibrated decisions that keep the ranking (and so AP) of the raw score: frame i is
+/// accepted when `S ≥ t·θ_i`, θ_i a label-free scale from the run so far. Prints, per scale and
+/// over a grid of t, where the operating point meets the target (`+`), against the raw score's
+/// best recall at precision ≥ 0.9. Scales: `expl-M`, the median explained share `1 − share`
+/// of the last M frames with a map; `kexpl`, the mean explained share of the K frames the
+/// score sums; `rej-M`, the median score of the last M frames not accepted; `all-M`, the median
+/// score of the last M frames. No frame is accepted before `WARM` frames had a map.
+fn calib_study(set: &str, frames: &[Frame], truth: &GroundTruth, k: usize) {
+    let warm: usize = std::env::var("WARM")
+        .ok()
+        .and_then(|m| m.parse().ok())
+        .unwrap_or(10);
+    let taus: Vec<f64> = (4..=19).map(|t| f64::from(t) * 0.05).collect();
+    let ts: Vec<f64> = (0..16).map(|t| 1.0 + f64::from(t) * 0.2).collect();
+    let positives = truth.frames_with_match().max(1);
+    let explained: Vec<f64> = frames
+        .iter()
+        .map(|f| 1.0 - f.record.innovation_share)
+        .collect();
+    for name in ["seq", "place"] {
+        let base: Vec<Option<(usize, f64)>> = (0..frames.len())
+            .map(|i| rule(frames, i, k, name))
+            .collect();
+        let raw = records_of(
+            frames,
+            &base,
+            &base
+                .iter()
+                .map(|b| b.map_or(0.0, |x| x.1))
+                .collect::<Vec<_>>(),
+        );
+        let e = evaluate_with(&raw, truth, 0.5, |r| r.score);
+        let best = best_recall(&e.pr, 0.9);
+        let scales: Vec<(String, bool)> = [
+            ("abs", false),
+            ("expl-all", false),
+            ("expl-50", false),
+            ("expl-200", false),
+            ("kexpl", false),
+            ("cur", false),
+            ("cons", false),
+            ("ksum", false),
+            ("kl2", false),
+            ("kexpl75", false),
+            ("kexpl50", false),
+            ("kexpl25", false),
+            ("rej-25", true),
+            ("rej-50", true),
+            ("rej-100", true),
+            ("all-50", true),
+            ("all-200", true),
+        ]
+        .iter()
+        .map(|(s, r)| (s.to_string(), *r))
+        .collect();
+        {
+            // S/ē as a score in its own right: its AP and its own best recall.
+            let score: Vec<f64> = (0..frames.len())
+                .map(|i| {
+                    let n = k.min(i + 1);
+                    let mean = (0..n).map(|d| explained[i - d]).sum::<f64>() / n as f64;
+                    base[i].map_or(0.0, |x| if mean > 0.0 { x.1 / mean } else { 0.0 })
+                })
+                .collect();
+            let recs = records_of(frames, &base, &score);
+            let e2 = evaluate_with(&recs, truth, 0.5, |r| r.score);
+            let best2 = best_recall(&e2.pr, 0.9);
+            let flags: String = taus
+                .iter()
+                .map(|&t| {
+                    let at = evaluate_with(&recs, truth, t, |r| r.score).metrics;
+                    flag(at.precision, at.recall, best2)
+                })
+                .collect();
+            println!(
+                "{set:<22} {name:<5} S/ē-score AP {:.3} R@100P {:.3} R@1 {:.3} bestR@P.9 {:.3} grid τ .2..0.95 {flags}",
+                e2.metrics.average_precision,
+                e2.metrics.recall_at_100_precision,
+                e2.metrics.recall_at_1,
+                best2
+            );
+        }
+        for (scale, ratio_grid) in &scales {
+            let grid = if *ratio_grid { &ts } else { &taus };
+            let mut flags = String::new();
+            let mut points = Vec::new();
+            for &t in grid {
+                let memory: usize = scale
+                    .rsplit('-')
+                    .next()
+                    .and_then(|m| m.parse().ok())
+                    .unwrap_or(usize::MAX);
+                let mut med = Median::new(memory);
+                let mut seen = 0usize;
+                let (mut tp, mut acc) = (0usize, 0usize);
+                for (i, b) in base.iter().enumerate() {
+                    if frames[i].record.dictionary_size == 0 {
+                        continue;
+                    }
+                    seen += 1;
+                    let s = b.map_or(0.0, |x| x.1);
+                    if scale.starts_with("expl") {
+                        med.push(explained[i]);
+                    }
+                    let theta = match scale.as_str() {
+                        "abs" => Some(1.0),
+                        "cur" => Some(explained[i]),
+                        "ksum" | "kl2" => {
+                            let n = k.min(i + 1);
+                            let u = (0..n)
+                                .map(|d| {
+                                    let ev = &frames[i - d].evidence;
+                                    if scale == "ksum" {
+                                        ev.iter().sum::<f64>()
+                                    } else {
+                                        ev.iter().map(|v| v * v).sum::<f64>().sqrt()
+                                    }
+                                })
+                                .sum::<f64>();
+                            Some(u / n as f64)
+                        }
+                        "cons" => {
+                            let n = k.min(i + 1);
+                            let u = (0..n)
+                                .map(|d| frames[i - d].evidence.iter().copied().fold(0.0, f64::max))
+                                .sum::<f64>();
+                            Some(u / n as f64)
+                        }
+                        _ if scale.starts_with("kexpl") => {
+                            let n = k.min(i + 1);
+                            let mean = (0..n).map(|d| explained[i - d]).sum::<f64>() / n as f64;
+                            let p = scale[5..].parse::<f64>().map_or(1.0, |p| p / 100.0);
+                            Some(mean.powf(p))
+                        }
+                        _ if med.len() >= warm.min(memory) => med.get(),
+                        _ => None,
+                    };
+                    let accepted =
+                        seen > warm && b.is_some() && theta.is_some_and(|th| s >= t * th);
+                    if accepted {
+                        acc += 1;
+                        let (j, _) = b.unwrap_or((0, 0.0));
+                        if i < truth.frames && truth.is_match(i, j) {
+                            tp += 1;
+                        }
+                    }
+                    if scale.starts_with("all") || (scale.starts_with("rej") && !accepted) {
+                        med.push(s);
+                    }
+                }
+                let p = if acc > 0 { tp as f64 / acc as f64 } else { 1.0 };
+                let r = tp as f64 / positives as f64;
+                flags.push(flag(p, r, best));
+                points.push(format!("{p:.2}/{r:.2}"));
+            }
+            println!(
+                "{set:<22} {name:<5} {scale:<9} AP {:.3} bestR@P.9 {:.3} grid {} {flags} {}",
+                e.metrics.average_precision,
+                best,
+                if *ratio_grid {
+                    "t 1..4   "
+                } else {
+                    "τ .2..0.95"
+                },
+                points.join(" ")
             );
         }
     }
@@ -773,6 +974,10 @@ fn main() -> Result<()> {
                     positive,
                     reference,
                 });
+            }
+            if method == Method::L1 && std::env::var_os("CALIB").is_some() {
+                calib_study(set, &frames, &truth, k);
+                continue;
             }
             if method == Method::L1 && std::env::var_os("DECISION").is_some() {
                 decision_study(set, &frames, &truth, k);
