@@ -8,13 +8,13 @@
 //! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
 //! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`
 //! (coefficient|explained|sequence), `k`, `slope`, `exclusion` (fixed|adaptive),
-//! `connect`, `tau`, `window`, `slack` (max|place). Datasets are read from `$L1PLACE_DATASETS` or
+//! `connect`, `tau`, `window`, `slack` (max|place), `decision` (explained|score). Datasets are read from `$L1PLACE_DATASETS` or
 //! `../shared/datasets`.
 
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
 use l1place::tasks::loop_closure::{
-    evaluate, Exclusion, LambdaRule, LoopDetector, LoopSettings, Method, Score, Slack,
+    evaluate, Decision, Exclusion, LambdaRule, LoopDetector, LoopSettings, Method, Score, Slack,
 };
 use std::time::Instant;
 
@@ -63,6 +63,7 @@ fn main() -> Result<()> {
                     "tau" => s.tau = value.parse()?,
                     "window" => s.window = value.parse()?,
                     "slack" => s.slack = parse_enum::<Slack>(value)?,
+                    "decision" => s.decision = parse_enum::<Decision>(value)?,
                     _ => bail!("unknown key {key}"),
                 }
             }

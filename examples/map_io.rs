@@ -31,6 +31,7 @@ fn main() {
             columns,
             pending,
             history: Vec::new(),
+            explained: Vec::new(),
         },
     };
     let dir = tempfile::tempdir().expect("a temporary folder");
@@ -53,6 +54,7 @@ fn main() {
                 new_ids: &ids,
                 pending: &map.state.pending,
                 history: &[],
+                explained: &[],
             })
             .expect("append");
     }

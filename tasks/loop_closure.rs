@@ -28,7 +28,7 @@ use crate::engine::{
     certificate::correlate, Dictionary, EngineError, Homotopy, Normalization, Problem, Solver,
     Status,
 };
-use crate::eval::{pr_curve, recall_at_n, Detection, LoopMetrics, PrPoint};
+use crate::eval::{pr_curve, precision_recall_at, recall_at_n, Detection, LoopMetrics, PrPoint};
 use serde::Serialize;
 use std::collections::VecDeque;
 
@@ -65,6 +65,20 @@ pub enum Slack {
     Max,
     /// A third of their sum: place-level evidence, as categorization sums a class.
     Place,
+}
+
+/// When a hypothesis is accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Decision {
+    /// `score ≥ τ`.
+    Score,
+    /// `score ≥ τ·ē`, ē the mean explained share `1 − ‖e‖₁/‖α‖₁` of the frames the score
+    /// reads (the last K for `sequence`, the frame itself for `explained`, 1 for `coefficient`
+    /// and for the baseline): the score's discount taken out of the test, so τ bounds the
+    /// normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) while the
+    /// ranking keeps the discount.
+    Explained,
 }
 
 /// Which recent frames are kept out of the candidates.
@@ -155,8 +169,10 @@ pub struct LoopSettings {
     pub lambda: f64,
     /// How `lambda` is read.
     pub lambda_rule: LambdaRule,
-    /// Acceptance threshold τ ∈ [0, 1] on the chosen score.
+    /// Acceptance threshold τ ∈ [0, 1] on the chosen score (scaled as `decision` says).
     pub tau: f64,
+    /// How τ decides.
+    pub decision: Decision,
     /// Temporal window W: frame j is a candidate for frame i only when `i − j > W` (a lower
     /// bound when `exclusion` is adaptive).
     pub window: usize,
@@ -191,7 +207,8 @@ impl Default for LoopSettings {
             method: Method::L1,
             lambda: 0.02,
             lambda_rule: LambdaRule::Relative,
-            tau: 0.45,
+            tau: 0.6,
+            decision: Decision::Explained,
             window: 10,
             exclusion: Exclusion::Adaptive,
             connect: 0.5,
@@ -273,8 +290,10 @@ pub struct LoopRecord {
     pub score: f64,
     /// Every confidence measure.
     pub scores: Scores,
-    /// Whether score ≥ τ.
+    /// Whether score ≥ threshold (and score > 0).
     pub accepted: bool,
+    /// What the score was compared with: τ, or τ·ē under [`Decision::Explained`].
+    pub threshold: f64,
     /// `‖e‖₁ / ‖α‖₁` (1 for the nearest-neighbour method).
     pub innovation_share: f64,
     /// Candidates best first (up to `keep_candidates`).
@@ -307,6 +326,8 @@ pub struct LoopDetector {
     coefficients: Vec<f64>,
     /// Evidence `v_i(·)` of the last K frames, newest last, indexed by column.
     history: VecDeque<Vec<f64>>,
+    /// Explained share of the frames of `history` (1 for the baseline), newest last.
+    explained: VecDeque<f64>,
 }
 
 impl LoopDetector {
@@ -325,6 +346,7 @@ impl LoopDetector {
             similarity: Vec::new(),
             coefficients: Vec::new(),
             history: VecDeque::new(),
+            explained: VecDeque::new(),
         })
     }
 
@@ -347,6 +369,7 @@ impl LoopDetector {
             columns: self.dictionary.as_slice()[start..].to_vec(),
             pending: self.pending.iter().cloned().collect(),
             history: self.history.iter().cloned().collect(),
+            explained: self.explained.iter().copied().collect(),
         }
     }
 
@@ -387,6 +410,18 @@ impl LoopDetector {
                 });
             }
             detector.history.push_back(evidence);
+        }
+        // A map older than format version 3 has no explained shares: its frames count as fully
+        // explained (the stricter threshold) until they leave the history.
+        let shares = state.explained.len();
+        for k in 0..keep {
+            let from_end = keep - k;
+            let share = if from_end <= shares {
+                state.explained[shares - from_end]
+            } else {
+                1.0
+            };
+            detector.explained.push_back(share);
         }
         detector.first_frame = state.first_frame;
         detector.frames = state.frames;
@@ -510,8 +545,15 @@ impl LoopDetector {
             }
         }
         self.history.push_back(evidence);
+        self.explained.push_back(match self.settings.method {
+            Method::L1 => 1.0 - record.innovation_share,
+            Method::Nn => 1.0,
+        });
         while self.history.len() > self.settings.sequence {
             self.history.pop_front();
+        }
+        while self.explained.len() > self.settings.sequence {
+            self.explained.pop_front();
         }
 
         if !self.dictionary.is_empty() {
@@ -555,6 +597,7 @@ impl LoopDetector {
             score: 0.0,
             scores: Scores::default(),
             accepted: false,
+            threshold: self.settings.tau,
             innovation_share: 1.0,
             candidates: Vec::new(),
             pattern: Vec::new(),
@@ -699,7 +742,23 @@ impl LoopDetector {
         record.candidates = order.iter().map(|j| self.first_frame + j).collect();
         record.scores.cosine = similarity[best];
         record.score = record.scores.get(self.settings.score);
-        record.accepted = record.hypothesis.is_some() && record.score >= self.settings.tau;
+        record.threshold = self.settings.tau * self.decision_scale();
+        record.accepted =
+            record.hypothesis.is_some() && record.score > 0.0 && record.score >= record.threshold;
+    }
+
+    /// The factor ē that [`Decision::Explained`] scales τ by (1 under [`Decision::Score`]).
+    fn decision_scale(&self) -> f64 {
+        match (self.settings.decision, self.settings.score) {
+            (Decision::Score, _) | (_, Score::Coefficient) => 1.0,
+            (Decision::Explained, Score::Explained) => {
+                self.explained.back().copied().unwrap_or(1.0)
+            }
+            (Decision::Explained, Score::Sequence) if !self.explained.is_empty() => {
+                self.explained.iter().sum::<f64>() / self.explained.len() as f64
+            }
+            (Decision::Explained, Score::Sequence) => 1.0,
+        }
     }
 }
 
@@ -747,9 +806,24 @@ pub struct LoopEvaluation {
 }
 
 /// Scores `records` against `truth` (already restricted to candidates outside the window)
-/// with the records' own scores and acceptance threshold τ.
+/// with the records' own scores; the operating point is the records' own decisions
+/// (`accepted`, which is `score ≥ tau` under [`Decision::Score`]).
 pub fn evaluate(records: &[LoopRecord], truth: &GroundTruth, tau: f64) -> LoopEvaluation {
-    evaluate_with(records, truth, tau, |r| r.score)
+    let mut evaluation = evaluate_with(records, truth, tau, |r| r.score);
+    let decided: Vec<Detection> = evaluation
+        .detections
+        .iter()
+        .zip(records.iter().filter(|r| r.frame < truth.frames))
+        .map(|(d, r)| Detection {
+            score: if r.accepted { 1.0 } else { 0.0 },
+            ..*d
+        })
+        .collect();
+    let at = precision_recall_at(&decided, evaluation.metrics.frames_with_loop, 1.0);
+    evaluation.metrics.detections = at.detections;
+    evaluation.metrics.precision = at.precision;
+    evaluation.metrics.recall = at.recall;
+    evaluation
 }
 
 /// As [`evaluate`], with the score of each record given by `score`.

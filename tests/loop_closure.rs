@@ -7,8 +7,8 @@ mod common;
 use l1place::datasets::{load_frames, Frames, GroundTruthSpec, Source, SyntheticConfig};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{
-    evaluate, Exclusion, LoopDetector, LoopError, LoopEvaluation, LoopRecord, LoopSettings, Method,
-    Slack,
+    evaluate, Decision, Exclusion, LoopDetector, LoopError, LoopEvaluation, LoopRecord,
+    LoopSettings, Method, Slack,
 };
 use std::collections::BTreeSet;
 
@@ -86,7 +86,8 @@ fn synthetic_world_defaults_accept_a_usable_operating_point() {
         "synthetic l1 {:?}, best recall at P >= 0.9 {best:.3}",
         l1.metrics
     );
-    // Measured: precision 0.944, recall 0.755 at τ = 0.45; best recall at P ≥ 0.9 0.825.
+    // Measured (explained decision, τ = 0.6): precision 0.976, recall 0.620; best recall at
+    // P ≥ 0.9 0.825.
     assert!(l1.metrics.precision >= 0.8, "{:?}", l1.metrics);
     assert!(l1.metrics.recall >= 0.7 * best, "{:?}", l1.metrics);
     let nn = synthetic_evaluation(
@@ -119,7 +120,7 @@ fn synthetic_world_average_precision_holds_at_two_and_four_times_the_frame_densi
             e.metrics
         );
         // The default τ holds its meaning at the higher density too: it accepts loops, and
-        // mostly right ones (measured at τ = 0.45: precision 0.932 at 2x, 0.873 at 4x).
+        // mostly right ones (measured at τ = 0.6: precision 0.961 at 2x, 0.917 at 4x).
         if density == 2.0 {
             assert!(e.metrics.detections > 0, "{:?}", e.metrics);
             assert!(e.metrics.precision >= 0.8, "{:?}", e.metrics);
@@ -220,8 +221,18 @@ fn rtabmap_corridor_l1_beats_nearest_neighbour() {
         "rtabmap-corridor l1 {:?}\nrtabmap-corridor nn {:?}",
         l1.metrics, nn.metrics
     );
-    // Measured at the defaults (λ = 0.02 λ₀, τ = 0.35, chosen on the synthetic world):
-    // l1 R@100P 0.455, AP 0.858, R@1 0.886; the R@100P ≥ 0.6 is missed.
+    // Measured at the defaults (λ = 0.02 λ₀, τ = 0.6 on the explained decision, chosen on the
+    // synthetic world): l1 R@100P 0.455, AP 0.858, R@1 0.886; the R@100P ≥ 0.6 is
+    // missed. The operating point: 31 accepted, precision 0.871, recall 0.614 (best recall at
+    // P ≥ 0.9: 0.864); under the plain `score ≥ τ` decision no τ chosen on the synthetic world
+    // accepted more than a few of the corridor's loops.
+    let best = best_recall_at_09(&l1);
+    assert!(l1.metrics.precision >= 0.8, "{:?}", l1.metrics);
+    assert!(
+        l1.metrics.recall >= 0.5 * best,
+        "{:?} (best {best})",
+        l1.metrics
+    );
     assert!(l1.metrics.average_precision > nn.metrics.average_precision);
     assert!(l1.metrics.recall_at_100_precision > nn.metrics.recall_at_100_precision);
     assert!(l1.metrics.average_precision >= 0.8);
@@ -340,4 +351,78 @@ fn a_detector_restored_from_its_state_continues_identically() {
         assert_eq!(a.hypothesis, b.hypothesis, "frame {}", a.frame);
         assert!((a.score - b.score).abs() < 1e-12);
     }
+}
+
+#[test]
+fn the_explained_decision_continues_identically_from_a_state() {
+    // The sequence score's decision reads the explained shares of the last K frames: the state
+    // carries them, so a restored detector accepts exactly what an uninterrupted one does.
+    let frames = synthetic(1.0, "thumb:8x6");
+    let settings = LoopSettings::default();
+    let mut straight = LoopDetector::new(settings.clone(), frames.dimension).unwrap();
+    let mut first = LoopDetector::new(settings.clone(), frames.dimension).unwrap();
+    let (head, tail) = frames.descriptors.split_at(150);
+    for d in head {
+        straight.process(d).unwrap();
+        first.process(d).unwrap();
+    }
+    let mut resumed = LoopDetector::from_state(settings, first.state()).unwrap();
+    let mut accepted = 0;
+    for d in tail {
+        // Everything but the solve time.
+        let a = LoopRecord {
+            solve_seconds: 0.0,
+            ..straight.process(d).unwrap()
+        };
+        let b = LoopRecord {
+            solve_seconds: 0.0,
+            ..resumed.process(d).unwrap()
+        };
+        assert_eq!(a, b, "frame {}", a.frame);
+        accepted += usize::from(a.accepted);
+    }
+    assert!(accepted > 0);
+}
+
+#[test]
+fn the_explained_decision_scales_tau_by_the_explained_share() {
+    // Under the explained decision the threshold is τ times the mean explained share of the
+    // frames summed, so it lies in (0, τ] and is below τ whenever the map leaves something
+    // unexplained; the plain decision compares with τ itself. Both accept exactly when the
+    // score reaches the threshold.
+    let frames = synthetic(1.0, "thumb:8x6");
+    let explained = run(&frames.descriptors, LoopSettings::default());
+    let plain = run(
+        &frames.descriptors,
+        LoopSettings {
+            decision: Decision::Score,
+            ..Default::default()
+        },
+    );
+    let tau = LoopSettings::default().tau;
+    let mut lowered = 0;
+    for (e, p) in explained.iter().zip(&plain) {
+        assert_eq!(e.hypothesis, p.hypothesis);
+        assert!(e.threshold <= tau + 1e-12 && e.threshold >= 0.0, "{e:?}");
+        assert_eq!(p.threshold, tau);
+        assert_eq!(
+            p.accepted,
+            p.hypothesis.is_some() && p.score >= tau && p.score > 0.0
+        );
+        assert_eq!(
+            e.accepted,
+            e.hypothesis.is_some() && e.score >= e.threshold && e.score > 0.0
+        );
+        lowered += usize::from(e.threshold < tau - 1e-9);
+    }
+    assert!(
+        lowered > explained.len() / 2,
+        "{lowered} of {}",
+        explained.len()
+    );
+    let (a, b) = (
+        explained.iter().filter(|r| r.accepted).count(),
+        plain.iter().filter(|r| r.accepted).count(),
+    );
+    assert!(a > b, "explained accepts {a}, plain {b}");
 }

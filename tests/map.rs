@@ -104,6 +104,7 @@ fn sample_map(seed: u64, n: usize, columns: usize, pending: usize) -> PlaceMap {
             columns: data,
             pending: pending_list,
             history: Vec::new(),
+            explained: Vec::new(),
         },
     }
 }
@@ -275,9 +276,12 @@ fn one_flipped_byte_anywhere_is_detected() {
             let (result, _) = load_bytes(dir.path(), &damaged);
             let ok = match i {
                 0..8 => matches!(result, Err(MapError::BadMagic(_))),
+                // A flip to an older version that exists is caught by the checksum.
                 8..12 => matches!(
                     result,
-                    Err(MapError::NewerVersion { .. } | MapError::UnknownVersion(_))
+                    Err(MapError::NewerVersion { .. }
+                        | MapError::UnknownVersion(_)
+                        | MapError::ChecksumMismatch { .. })
                 ),
                 // A shorter stated length moves the checksum: a mismatch, or trailing data.
                 12..20 => matches!(
@@ -401,6 +405,7 @@ fn absurd_header_sizes_are_refused_without_allocating() {
     let last = extra.len() - 8;
     extra[last..].copy_from_slice(&1.0f64.to_le_bytes());
     extra.extend_from_slice(&0u64.to_le_bytes()); // no history entries
+    extra.extend_from_slice(&0u64.to_le_bytes()); // no explained shares
     extra.extend_from_slice(&[0; 3]);
     for (name, mut bytes) in [
         ("zero", zero),
@@ -895,6 +900,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                                 new_ids: &ids[saved_ids..],
                                 pending: &tail.pending,
                                 history: &tail.history,
+                                explained: &tail.explained,
                             })
                             .unwrap();
                         let reread = PlaceMap::load(&path).unwrap();
@@ -933,6 +939,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                             new_ids: &ids[saved_ids..],
                             pending: &tail.pending,
                             history: &tail.history,
+                            explained: &tail.explained,
                         })
                         .unwrap();
                 }
@@ -981,6 +988,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
             new_ids: &ids,
             pending: &pending,
             history: &history,
+            explained: &[],
         })
         .unwrap();
     drop(writer);
@@ -1030,6 +1038,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
             new_ids: &ids,
             pending: &pending,
             history: &history,
+            explained: &[],
         })
         .unwrap();
     assert_eq!(std::fs::read(&path).unwrap(), full);

@@ -96,6 +96,7 @@ proptest! {
                 columns: (0..columns * n).map(value).collect(),
                 pending: (0..pending).map(|p| (0..n).map(|k| value(1000 + p * n + k)).collect()).collect(),
                 history,
+                explained: Vec::new(),
             },
         };
         let dir = tempfile::tempdir().unwrap();

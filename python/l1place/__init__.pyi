@@ -97,8 +97,8 @@ class LoopDetector:
     """Online loop-closure detection over descriptors of length `dim`.
 
     Keywords (left out: the library's defaults, shown by `settings`): descriptor="file",
-    method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau, window,
-    exclusion="fixed"|"adaptive", connect, max_window,
+    method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau,
+    decision="explained"|"score", window, exclusion="fixed"|"adaptive", connect, max_window,
     score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
     keep_candidates, pattern_threshold. `lam` is relative to lam0 = max|D^T b| of each frame
     unless lambda_rule="absolute".
@@ -113,6 +113,7 @@ class LoopDetector:
         lam: float = ...,
         lambda_rule: Literal["relative", "absolute"] = ...,
         tau: float = ...,
+        decision: Literal["explained", "score"] = ...,
         window: int = ...,
         exclusion: Literal["fixed", "adaptive"] = ...,
         connect: float = ...,
@@ -138,6 +139,7 @@ class LoopDetector:
         lam: float = ...,
         lambda_rule: Literal["relative", "absolute"] = ...,
         tau: float = ...,
+        decision: Literal["explained", "score"] = ...,
         window: int = ...,
         exclusion: Literal["fixed", "adaptive"] = ...,
         connect: float = ...,

@@ -26,6 +26,7 @@ const KEYWORDS: &[&str] = &[
     "lam",
     "lambda_rule",
     "tau",
+    "decision",
     "window",
     "exclusion",
     "connect",
@@ -46,6 +47,7 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
         "lam" | "lambda" => settings.lambda = value.f64(name)?,
         "lambda_rule" => settings.lambda_rule = value.choice(name)?,
         "tau" => settings.tau = value.f64(name)?,
+        "decision" => settings.decision = value.choice(name)?,
         "window" => settings.window = value.usize(name)?,
         "exclusion" => settings.exclusion = value.choice(name)?,
         "connect" => settings.connect = value.f64(name)?,
@@ -131,7 +133,7 @@ fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
 /// Online loop-closure detection (Latif et al., RSS 2014) over descriptors of length `dim`.
 ///
 /// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
-/// lambda_rule="relative"|"absolute", tau, window, exclusion="fixed"|"adaptive", connect,
+/// lambda_rule="relative"|"absolute", tau, decision="explained"|"score", window, exclusion="fixed"|"adaptive", connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
 /// keep_candidates, pattern_threshold)
 ///
@@ -217,7 +219,7 @@ impl PyLoopDetector {
 
     /// Process the next frame's descriptor (1-D, length dim; normalised here) and return a
     /// dict: frame, id, hypothesis (earlier frame index or None), hypothesis_id, score,
-    /// accepted (score >= tau), status, innovation_share, candidates (best first), scores
+    /// accepted (score >= tau, or >= tau times the explained share under decision="explained"), status, innovation_share, candidates (best first), scores
     /// (every confidence measure), dictionary_size, steps, solve_seconds. `id` (default: the
     /// frame index) is stored in saved maps. Raises ValueError for a descriptor of the wrong
     /// length, with NaN/inf or zero norm; the detector is then unchanged.
@@ -327,6 +329,7 @@ impl PyLoopDetector {
         dict.set_item("lam", s.lambda)?;
         dict.set_item("lambda_rule", choice_name(&s.lambda_rule))?;
         dict.set_item("tau", s.tau)?;
+        dict.set_item("decision", choice_name(&s.decision))?;
         dict.set_item("window", s.window)?;
         dict.set_item("exclusion", choice_name(&s.exclusion))?;
         dict.set_item("connect", s.connect)?;

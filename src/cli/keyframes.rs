@@ -48,6 +48,7 @@ fn save_keyframe_map(
             columns: selector.keyframe_columns().to_vec(),
             pending: Vec::new(),
             history: Vec::new(),
+            explained: Vec::new(),
         },
     };
     map.save(path)

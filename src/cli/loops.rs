@@ -14,8 +14,8 @@ use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord, LoopSettings,
-    Method, Score, Slack,
+    evaluate, Decision, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord,
+    LoopSettings, Method, Score, Slack,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -34,6 +34,10 @@ pub struct DetectorArgs {
     /// Acceptance threshold τ on the score, in [0, 1].
     #[arg(long, default_value_t = LoopSettings::default().tau, allow_negative_numbers = true)]
     pub tau: f64,
+    /// How τ decides: explained accepts when score ≥ τ·ē (ē: the mean explained share of the
+    /// frames the score reads, so τ bounds the normalised coefficients), score when score ≥ τ.
+    #[arg(long, value_enum, default_value_t = LoopSettings::default().decision)]
+    pub decision: Decision,
     /// Confidence measure.
     #[arg(long, value_enum, default_value_t = Score::Sequence)]
     pub score: Score,
@@ -60,6 +64,7 @@ impl DetectorArgs {
             lambda: self.lambda,
             lambda_rule: self.lambda_rule,
             tau: self.tau,
+            decision: self.decision,
             window,
             exclusion,
             score: self.score,
@@ -141,6 +146,7 @@ struct Parameters {
     lambda_rule: LambdaRule,
     max_slope: f64,
     tau: f64,
+    decision: Decision,
     window: usize,
     score: Score,
     sequence: usize,
@@ -444,6 +450,7 @@ fn save_reference_map(path: &Path, reference: &Loaded) -> Result<()> {
             columns: frames.descriptors.concat(),
             pending: Vec::new(),
             history: Vec::new(),
+            explained: Vec::new(),
         },
     };
     let _lock = MapLock::acquire(path)?;
@@ -509,6 +516,7 @@ fn parameters(
         lambda_rule: detector.lambda_rule,
         max_slope: detector.max_slope,
         tau: detector.tau,
+        decision: detector.decision,
         window,
         score: detector.score,
         sequence: detector.sequence,

@@ -119,6 +119,7 @@ impl MapFile {
                 columns: std::mem::take(&mut state.columns),
                 pending: std::mem::take(&mut state.pending),
                 history: std::mem::take(&mut state.history),
+                explained: std::mem::take(&mut state.explained),
             },
         };
         LoopDetector::from_state(settings, state).with_context(context)
@@ -156,6 +157,7 @@ impl MapFile {
             new_ids: ids.get(saved_ids..).unwrap_or_default(),
             pending: &tail.pending,
             history: &tail.history,
+            explained: &tail.explained,
         };
         let appended = self.writer.append(&delta);
         self.save_seconds += started.elapsed().as_secs_f64();

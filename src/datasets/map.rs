@@ -15,6 +15,7 @@
 //! | … | 4 + j | the settings that produced the map (`str`, JSON of `LoopSettings`) |
 //! | … | 8·n·(m + p) | payload: the m columns (column-major), then the p pending descriptors, `f64` |
 //! | … | 8 + Σ | (version ≥ 2) evidence history: count h (`u64`), then h sparse vectors |
+//! | … | 8 + 8·e | (version ≥ 3) explained shares of the history's frames: count e (`u64`), then e `f64` |
 //! | end − 4 | 4 | CRC-32 (IEEE) of every byte before it |
 //!
 //! A sparse vector is its length, its count of non-zeros k (`u64` each) and k pairs of index
@@ -24,7 +25,8 @@
 //! without rewriting the file: each segment is the magic `L1PLSEG\0`, a body length (`u64`),
 //! the body — frames, first frame, new columns c, new ids k, pending p, history h (`u64` each),
 //! the k new ids, the c new columns, then the p pending descriptors and h history vectors that
-//! replace the previous ones — and a CRC-32 of the segment. A segment cut short by a crash
+//! replace the previous ones, and (version ≥ 3) the explained shares as in the base — and a
+//! CRC-32 of the segment. A segment cut short by a crash
 //! (its stated length runs past the end of the file) was never committed and is ignored; the
 //! next writer truncates it. Anything else after the base is an error. A full save
 //! ([`PlaceMap::save`]) writes the base alone again.
@@ -64,6 +66,9 @@ pub struct MapState {
     /// Evidence of the last frames for the sequence score, oldest first, each as long as the
     /// dictionary was at that frame (empty for maps of format version 1).
     pub history: Vec<Vec<f64>>,
+    /// Explained share `1 − ‖e‖₁/‖α‖₁` of the frames of `history`, oldest first (what the
+    /// explained decision averages; empty for maps before format version 3).
+    pub explained: Vec<f64>,
 }
 
 /// The first eight bytes of every map file.
@@ -71,7 +76,7 @@ pub const MAGIC: [u8; 8] = *b"L1PLMAP\0";
 /// The first eight bytes of every append segment.
 pub const SEGMENT_MAGIC: [u8; 8] = *b"L1PLSEG\0";
 /// The format version this build writes, and the newest it reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Bytes before the spec: magic, version, total length.
 const PREFIX: u64 = 8 + 4 + 8;
 /// Smallest possible file: prefix, empty spec, five counts, empty settings, checksum.
@@ -326,6 +331,7 @@ impl PlaceMap {
         for entry in &state.history {
             put_sparse(&mut history, entry);
         }
+        put_floats(&mut history, &state.explained);
         let total = (header.len() + payload_bytes + history.len() + 4) as u64;
         header[12..20].copy_from_slice(&total.to_le_bytes());
 
@@ -456,7 +462,7 @@ fn load_with_end(path: &Path) -> Result<(PlaceMap, u64), MapError> {
     let mut map = reader.parse(version)?;
     let mut file = reader.inner;
     file.seek(SeekFrom::Start(expected)).map_err(io_err)?;
-    let end = read_segments(&mut file, path, expected, found, &mut map)?;
+    let end = read_segments(&mut file, path, expected, found, &mut map, version)?;
     if let Some(reason) = map.inconsistency() {
         return Err(MapError::Malformed {
             path: path.to_path_buf(),
@@ -474,6 +480,7 @@ fn read_segments(
     start: u64,
     found: u64,
     map: &mut PlaceMap,
+    version: u32,
 ) -> Result<u64, MapError> {
     let io_err = |source| MapError::Io {
         path: path.to_path_buf(),
@@ -521,7 +528,7 @@ fn read_segments(
             left: length,
             path,
         };
-        fields.apply_segment(map)?;
+        fields.apply_segment(map, version)?;
         at += size;
     }
     Ok(at)
@@ -543,6 +550,8 @@ pub struct MapDelta<'a> {
     pub pending: &'a [Vec<f64>],
     /// The evidence history now (it replaces the stored one).
     pub history: &'a [Vec<f64>],
+    /// The explained shares of the history's frames now (they replace the stored ones).
+    pub explained: &'a [f64],
 }
 
 /// A map file held by one writer: the lock, and what the file holds, so that saves can append
@@ -666,6 +675,7 @@ impl MapAppender {
         for h in delta.history {
             put_sparse(&mut body, h);
         }
+        put_floats(&mut body, delta.explained);
         let mut segment = Vec::with_capacity(body.len() + 20);
         segment.extend_from_slice(&SEGMENT_MAGIC);
         put_u64(&mut segment, body.len());
@@ -801,6 +811,12 @@ fn put_u64(out: &mut Vec<u8>, value: usize) {
 }
 
 /// Appends a vector as its length, its non-zero count and (index, value) pairs.
+/// A count (`u64`) and that many `f64`.
+fn put_floats(out: &mut Vec<u8>, values: &[f64]) {
+    put_u64(out, values.len());
+    out.extend_from_slice(&le_bytes(values));
+}
+
 fn put_sparse(out: &mut Vec<u8>, values: &[f64]) {
     put_u64(out, values.len());
     let nonzero = values.iter().filter(|v| **v != 0.0).count();
@@ -1014,6 +1030,7 @@ impl<R: Read> Fields<'_, R> {
         } else {
             Vec::new()
         };
+        let explained = self.explained(version)?;
         if self.left != 0 {
             return Err(self.malformed(format!(
                 "{} unexplained bytes before the checksum",
@@ -1031,12 +1048,22 @@ impl<R: Read> Fields<'_, R> {
                 columns,
                 pending: pending_list,
                 history,
+                explained,
             },
         })
     }
 
     /// Applies one segment body to `map`.
-    fn apply_segment(&mut self, map: &mut PlaceMap) -> Result<(), MapError> {
+    /// The explained shares (version ≥ 3; none before).
+    fn explained(&mut self, version: u32) -> Result<Vec<f64>, MapError> {
+        if version < 3 {
+            return Ok(Vec::new());
+        }
+        let count = self.count("explained shares")?;
+        self.floats(count, "explained shares")
+    }
+
+    fn apply_segment(&mut self, map: &mut PlaceMap, version: u32) -> Result<(), MapError> {
         let frames = self.count("frames")?;
         let first_frame = self.count("first frame")?;
         let columns = self.count("new columns")?;
@@ -1058,6 +1085,7 @@ impl<R: Read> Fields<'_, R> {
         let pending = self.descriptors(pending, n, "pending descriptors")?;
         let max_len = (map.state.columns.len() + new_columns.len()) / n;
         let history = self.history(history, max_len)?;
+        let explained = self.explained(version)?;
         if self.left != 0 {
             return Err(self.malformed(format!("{} unexplained bytes in a segment", self.left)));
         }
@@ -1067,6 +1095,7 @@ impl<R: Read> Fields<'_, R> {
         map.state.first_frame = first_frame;
         map.state.pending = pending;
         map.state.history = history;
+        map.state.explained = explained;
         Ok(())
     }
 }
