@@ -17,7 +17,12 @@
 //!   `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ round(v k) + d)` (with [`Slack::Place`]
 //!   the mean over `|d| ≤ 1` instead of the maximum: place-level evidence).
 //!
-//! The hypothesis is the candidate with the best score and is accepted when the score ≥ τ.
+//! The hypothesis is the candidate with the best score. It is accepted when the score ≥ τ·ē
+//! ([`Decision::Explained`], the default), ē the mean explained share `1 − ‖e‖₁/‖α‖₁` of the
+//! frames the score reads: the discount ranks hypotheses but is taken out of the test, so τ
+//! bounds the normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) and
+//! keeps its meaning on descriptors whose maps explain less. [`Decision::Score`] tests
+//! score ≥ τ.
 //! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005 absolute) this lifts recall at
 //! 100 % precision from 0.25 (`coefficient`) to 0.73; see the README for the defaults. The dictionary, the solver
 //! workspaces and the evidence history persist across frames.
