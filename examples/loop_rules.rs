@@ -15,7 +15,9 @@
 //! * `cons`: `S(j*)/U`, U the mean over the K frames of each frame's own best evidence;
 //! * `pos`: `seq` on the positive coefficients only;
 //! * `pos-ratioR`: `ratioR` on the positive coefficients only;
-//! * `place`: the slack sums over ±1 instead of taking the maximum (place-level evidence).
+//! * `place`: the slack sums over ±1 instead of taking the maximum (place-level evidence);
+//! * `place-loweR`: Lowe's ratio on place-level evidence, `P*/(P* + P₂)`, P₂ the best place more
+//!   than R columns from the hypothesis.
 //!
 //! `CALIB=1`: self-calibrated decisions that keep the raw ranking (see `calib_study`).
 
@@ -566,6 +568,8 @@ const RULES: &[&str] = &[
     "pos-ratio5",
     "place",
     "place-ratio5",
+    "place-lowe2",
+    "place-lowe5",
 ];
 
 /// The hypothesis and score of frame i under `rule`.
@@ -591,6 +595,16 @@ fn rule(frames: &[Frame], i: usize, k: usize, name: &str) -> Option<(usize, f64)
             } else {
                 0.0
             }
+        }
+        _ if name.contains("lowe") => {
+            let r: usize = name.rsplit("lowe").next().unwrap_or("5").parse().ok()?;
+            let second = s
+                .iter()
+                .enumerate()
+                .filter(|(c, _)| c.abs_diff(j) > r)
+                .map(|(_, v)| *v)
+                .fold(0.0, f64::max);
+            top / (top + second)
         }
         _ => {
             let r: usize = name.rsplit("ratio").next().unwrap_or("5").parse().ok()?;

@@ -39,6 +39,12 @@ use std::collections::VecDeque;
 
 pub use super::Method;
 
+/// The sequence length K that `match` (a query traversal against a reference traversal) uses
+/// unless told otherwise: chosen on the first third of Nordland's winter queries (Recall@1 rose
+/// with K up to 20, the largest tried) and confirmed on the other two thirds
+/// (`examples/loop_match.rs`). Loop closure within one run keeps [`LoopSettings::sequence`].
+pub const MATCH_SEQUENCE: usize = 20;
+
 /// Confidence measure of a hypothesis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]

@@ -15,7 +15,7 @@ use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord,
-    LoopSettings, Method, Score, Slack,
+    LoopSettings, Method, Score, Slack, MATCH_SEQUENCE,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -41,9 +41,10 @@ pub struct DetectorArgs {
     /// Confidence measure.
     #[arg(long, value_enum, default_value_t = Score::Sequence)]
     pub score: Score,
-    /// Frames K summed by the sequence score; K = 1 is single-image recognition.
-    #[arg(long, default_value_t = LoopSettings::default().sequence)]
-    pub sequence: usize,
+    /// Frames K summed by the sequence score; K = 1 is single-image recognition [default: 5 for
+    /// loops (chosen on rtabmap-corridor), 20 for match (chosen on Nordland)].
+    #[arg(long)]
+    pub sequence: Option<usize>,
     /// Largest slope (reference frames per query frame) the sequence score searches, from
     /// 1/S to S in geometric steps; 1 searches the unit slope only.
     #[arg(long, default_value_t = LoopSettings::default().max_slope)]
@@ -58,6 +59,11 @@ pub struct DetectorArgs {
 }
 
 impl DetectorArgs {
+    /// The sequence length K: as given, or the loops default.
+    fn k(&self) -> usize {
+        self.sequence.unwrap_or(LoopSettings::default().sequence)
+    }
+
     fn settings(&self, method: Method, window: usize, exclusion: Exclusion) -> LoopSettings {
         LoopSettings {
             method,
@@ -68,7 +74,7 @@ impl DetectorArgs {
             window,
             exclusion,
             score: self.score,
-            sequence: self.sequence,
+            sequence: self.k(),
             max_slope: self.max_slope,
             slack: self.slack,
             ..LoopSettings::default()
@@ -329,6 +335,10 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
 pub fn run_match(args: MatchArgs) -> Result<()> {
     let args = MatchArgs {
         descriptor: args.descriptor.for_sources(&args.query),
+        detector: DetectorArgs {
+            sequence: Some(args.detector.sequence.unwrap_or(MATCH_SEQUENCE)),
+            ..args.detector
+        },
         ..args
     };
     let gt_file = args
@@ -519,7 +529,7 @@ fn parameters(
         decision: detector.decision,
         window,
         score: detector.score,
-        sequence: detector.sequence,
+        sequence: detector.k(),
         slack: detector.slack,
         ground_truth: gt.clone(),
     }
