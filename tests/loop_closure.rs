@@ -426,3 +426,32 @@ fn the_explained_decision_scales_tau_by_the_explained_share() {
     );
     assert!(a > b, "explained accepts {a}, plain {b}");
 }
+
+#[test]
+fn match_sums_twenty_frames_and_loops_five_unless_told() {
+    // K was chosen per command: 5 for loops (rtabmap-corridor), 20 for match (Nordland); an
+    // explicit --sequence wins in both.
+    let dir = tempfile::tempdir().unwrap();
+    let sequence_of = |args: &[&str]| -> u64 {
+        let out = dir.path().join(format!("run{}", args.len()));
+        let mut all = args.to_vec();
+        all.extend([
+            "--descriptor",
+            "thumb:8x6",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let (ok, stdout, stderr) = common::l1place(&all);
+        assert!(ok, "{stderr}");
+        let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        summary["parameters"]["sequence"].as_u64().unwrap()
+    };
+    let pair = ["--reference", "synthetic", "--query", "synthetic"];
+    assert_eq!(sequence_of(&["loops", "synthetic"]), 5);
+    assert_eq!(sequence_of(&[&["match"][..], &pair].concat()), 20);
+    assert_eq!(
+        sequence_of(&[&["match"][..], &pair, &["--sequence", "3"]].concat()),
+        3
+    );
+}
