@@ -14,8 +14,8 @@ use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord, LoopSettings,
-    Method, Score, Slack,
+    evaluate, Decision, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord,
+    LoopSettings, Method, Score, Slack, MATCH_SEQUENCE,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -34,12 +34,17 @@ pub struct DetectorArgs {
     /// Acceptance threshold τ on the score, in [0, 1].
     #[arg(long, default_value_t = LoopSettings::default().tau, allow_negative_numbers = true)]
     pub tau: f64,
+    /// How τ decides: explained accepts when score ≥ τ·ē (ē: the mean explained share of the
+    /// frames the score reads, so τ bounds the normalised coefficients), score when score ≥ τ.
+    #[arg(long, value_enum, default_value_t = LoopSettings::default().decision)]
+    pub decision: Decision,
     /// Confidence measure.
     #[arg(long, value_enum, default_value_t = Score::Sequence)]
     pub score: Score,
-    /// Frames K summed by the sequence score; K = 1 is single-image recognition.
-    #[arg(long, default_value_t = LoopSettings::default().sequence)]
-    pub sequence: usize,
+    /// Frames K summed by the sequence score; K = 1 is single-image recognition [default: 5 for
+    /// loops (chosen on rtabmap-corridor), 20 for match (chosen on Nordland)].
+    #[arg(long)]
+    pub sequence: Option<usize>,
     /// Largest slope (reference frames per query frame) the sequence score searches, from
     /// 1/S to S in geometric steps; 1 searches the unit slope only.
     #[arg(long, default_value_t = LoopSettings::default().max_slope)]
@@ -54,16 +59,22 @@ pub struct DetectorArgs {
 }
 
 impl DetectorArgs {
+    /// The sequence length K: as given, or the loops default.
+    fn k(&self) -> usize {
+        self.sequence.unwrap_or(LoopSettings::default().sequence)
+    }
+
     fn settings(&self, method: Method, window: usize, exclusion: Exclusion) -> LoopSettings {
         LoopSettings {
             method,
             lambda: self.lambda,
             lambda_rule: self.lambda_rule,
             tau: self.tau,
+            decision: self.decision,
             window,
             exclusion,
             score: self.score,
-            sequence: self.sequence,
+            sequence: self.k(),
             max_slope: self.max_slope,
             slack: self.slack,
             ..LoopSettings::default()
@@ -141,6 +152,7 @@ struct Parameters {
     lambda_rule: LambdaRule,
     max_slope: f64,
     tau: f64,
+    decision: Decision,
     window: usize,
     score: Score,
     sequence: usize,
@@ -323,6 +335,10 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
 pub fn run_match(args: MatchArgs) -> Result<()> {
     let args = MatchArgs {
         descriptor: args.descriptor.for_sources(&args.query),
+        detector: DetectorArgs {
+            sequence: Some(args.detector.sequence.unwrap_or(MATCH_SEQUENCE)),
+            ..args.detector
+        },
         ..args
     };
     let gt_file = args
@@ -444,6 +460,7 @@ fn save_reference_map(path: &Path, reference: &Loaded) -> Result<()> {
             columns: frames.descriptors.concat(),
             pending: Vec::new(),
             history: Vec::new(),
+            explained: Vec::new(),
         },
     };
     let _lock = MapLock::acquire(path)?;
@@ -509,9 +526,10 @@ fn parameters(
         lambda_rule: detector.lambda_rule,
         max_slope: detector.max_slope,
         tau: detector.tau,
+        decision: detector.decision,
         window,
         score: detector.score,
-        sequence: detector.sequence,
+        sequence: detector.k(),
         slack: detector.slack,
         ground_truth: gt.clone(),
     }
