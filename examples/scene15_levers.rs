@@ -2,17 +2,16 @@
 //! only (the test split is not read unless `TEST` is given): for each configuration, λ is
 //! chosen per rule by [`select_lambda`] and the CV mean per-class accuracy of the sum rule,
 //! the residual rule and the cosine 1-NN are printed. A configuration is
-//! `PART[+PART…][@K[~W]][|mirror]`: parts are `centrist` (the library's, census codes 0 and
-//! 255 left out), `centrist256` (all 256 codes, the first round's descriptor, read from its
-//! cache `centrist_2-train.npy` / `-test.npy` only), `gist`, `phog`, each optionally `*WEIGHT` (every part is
-//! unit-norm before weighting; the concatenation is renormalised); `@K` a PCA to K axes fitted
+//! `SPEC[@K[~W]][|mirror]`: `SPEC` any descriptor spec of the library, e.g. `centrist`,
+//! `centrist+gist*0.6` or `centrist^0.5+gist^0.5*0.6` (a concatenation is combined from its
+//! cached parts by `ConcatSpec::combine`, the code `describe` runs); `@K` a PCA to K axes fitted
 //! on each fold's training part, `~W` its whitening strength; `|mirror` adds the left–right
 //! mirrored training images as extra atoms of the same class (never held out: a held-out
 //! image's mirror is not in its fold's dictionary). Descriptors are read from / written to
 //! $STUDY_CACHE (default /tmp/scene15-cache), as `scene15_study` does.
 //!
 //! `cargo run --release --example scene15_levers -- ROOT CONFIGS LAMBDAS FOLDS HELD [TEST]`,
-//! e.g. `... ../shared/datasets/scene15 'centrist@256;centrist254+gist*0.7@256~0.5'
+//! e.g. `... ../shared/datasets/scene15 'centrist@256;centrist+gist*0.6@256~0.5'
 //! 0.02,0.05,0.1 5 3` (configurations separated by `;`). With `TEST=1` the last
 //! configuration is also trained on all 1,500 and evaluated once on the test split with the
 //! CV-chosen λ of each rule, printing the time per test image.
@@ -60,14 +59,8 @@ fn flipped(image: &GreyImage) -> GreyImage {
     GreyImage::from_fn(w, image.height, |x, y| image.get(w - 1 - x, y))
 }
 
-fn unit(mut v: Vec<f64>) -> Vec<f64> {
-    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    v.iter_mut().for_each(|x| *x /= n);
-    v
-}
-
 struct Config {
-    parts: Vec<(String, f64)>,
+    spec: DescriptorSpec,
     pca: Option<usize>,
     whiten: f64,
     mirror: bool,
@@ -85,15 +78,8 @@ fn parse(s: &str) -> Config {
         },
         None => (s, None, 0.0),
     };
-    let parts = s
-        .split('+')
-        .map(|p| match p.split_once('*') {
-            Some((n, w)) => (n.to_string(), w.parse().unwrap()),
-            None => (p.to_string(), 1.0),
-        })
-        .collect();
     Config {
-        parts,
+        spec: s.parse().expect("descriptor spec"),
         pca,
         whiten,
         mirror,
@@ -101,51 +87,39 @@ fn parse(s: &str) -> Config {
 }
 
 struct Sets {
-    root: PathBuf,
     cache: PathBuf,
     train: Vec<PathBuf>,
     test: Vec<PathBuf>,
 }
 
 impl Sets {
-    fn part(&self, name: &str, side: &str) -> Vec<Vec<f64>> {
-        let (spec, legacy) = match name {
-            "centrist" => ("centrist:2", false),
-            "centrist256" => ("centrist:2", true),
-            "gist" => ("gist", false),
-            "phog" => ("phog:3", false),
-            other => panic!("part {other}"),
-        };
-        let spec: DescriptorSpec = spec.parse().unwrap();
+    /// A single descriptor of every image of `side` (train, test or mirror), cached.
+    fn single(&self, spec: DescriptorSpec, side: &str) -> Vec<Vec<f64>> {
         let tag = spec.to_string().replace(':', "_");
         let (paths, mirror) = match side {
             "train" => (&self.train, false),
             "test" => (&self.test, false),
             _ => (&self.train, true),
         };
-        if legacy {
-            let file = self.cache.join(format!("{tag}-{side}.npy"));
-            let m = read_matrix(&file, Orientation::RowPerFrame).expect("legacy cache");
-            return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
-        }
         let dim = spec.dim().unwrap();
         let file = self.cache.join(format!("{tag}-{dim}-{side}.npy"));
         cached(spec, paths, &file, mirror)
     }
 
+    /// The descriptors of `config.spec`: a concatenation is combined from its cached parts by
+    /// the library's own [`ConcatSpec::combine`], so the study measures exactly the spec.
     fn descriptors(&self, config: &Config, side: &str) -> Vec<Vec<f64>> {
-        let parts: Vec<(Vec<Vec<f64>>, f64)> = config
-            .parts
-            .iter()
-            .map(|(n, w)| (self.part(n, side), *w))
+        let DescriptorSpec::Concat(concat) = config.spec else {
+            return self.single(config.spec, side);
+        };
+        let parts: Vec<Vec<Vec<f64>>> = concat
+            .parts()
+            .map(|p| self.single(p.kind.spec(), side))
             .collect();
-        (0..parts[0].0.len())
+        (0..parts[0].len())
             .map(|i| {
-                let mut v = Vec::new();
-                for (p, w) in &parts {
-                    v.extend(p[i].iter().map(|x| x * w));
-                }
-                unit(v)
+                let row: Vec<&[f64]> = parts.iter().map(|p| p[i].as_slice()).collect();
+                concat.combine(&row).expect("combine")
             })
             .collect()
     }
@@ -171,12 +145,10 @@ fn main() {
     let labels: Vec<usize> = train.items.iter().map(|(_, c)| *c).collect();
     let test_labels: Vec<usize> = test.items.iter().map(|(_, c)| *c).collect();
     let sets = Sets {
-        root,
         cache,
         train: train.items.iter().map(|(p, _)| p.clone()).collect(),
         test: test.items.iter().map(|(p, _)| p.clone()).collect(),
     };
-    let _ = &sets.root;
     let selection = SelectionSettings {
         folds,
         grid: grid.clone(),

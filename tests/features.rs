@@ -651,3 +651,51 @@ fn pca_fitted_on_descriptors_projects_to_unit_vectors_and_refuses_bad_input() {
     ));
     assert!(pca.project(&[0.5; 7]).is_err());
 }
+
+#[test]
+fn concatenated_descriptor_is_its_parts_normalised_weighted_and_joined() {
+    let image = structured_image(96, 72);
+    let concat = spec("centrist:1^0.5+gist*0.6+hog:32x16");
+    assert_eq!(concat.to_string(), "centrist:1^0.5+gist*0.6+hog:32x16");
+    assert_eq!(spec(&concat.to_string()), concat);
+    let back: DescriptorSpec = serde_json::from_str(&format!("\"{concat}\"")).unwrap();
+    assert_eq!(back, concat);
+    let d = describe(&concat, &image).unwrap();
+    assert_eq!(Some(d.len()), concat.dim());
+    assert_unit(&d, "concatenation");
+    // The extractor (its own GIST bank) agrees with `describe`.
+    let e = Extractor::new(concat).unwrap().describe(&image).unwrap();
+    assert!(max_diff(&d, &e) < 1e-12);
+    // Block by block: the power-normalised unit part times its weight, over the common norm.
+    let centrist = describe(&spec("centrist:1"), &image).unwrap();
+    let gist = describe(&spec("gist"), &image).unwrap();
+    let hog = describe(&spec("hog:32x16"), &image).unwrap();
+    let mut sqrt: Vec<f64> = centrist.iter().map(|v| v.sqrt()).collect();
+    let n = sqrt.iter().map(|v| v * v).sum::<f64>().sqrt();
+    sqrt.iter_mut().for_each(|v| *v /= n);
+    let total = (1.0f64 + 0.36 + 1.0).sqrt();
+    let expected: Vec<f64> = sqrt
+        .iter()
+        .map(|v| v / total)
+        .chain(gist.iter().map(|v| 0.6 * v / total))
+        .chain(hog.iter().map(|v| v / total))
+        .collect();
+    assert!(max_diff(&d, &expected) < 1e-12);
+    // A constant image has no part to normalise; bad parts are typed errors naming the input.
+    let flat = GreyImage::from_fn(64, 48, |_, _| 0.5);
+    assert!(matches!(
+        describe(&concat, &flat),
+        Err(FeatureError::ConstantImage)
+    ));
+    for bad in ["centrist+file", "gist*0", "gist^2", "centrist+centrist:9"] {
+        match bad.parse::<DescriptorSpec>() {
+            Err(FeatureError::InvalidSpec(msg)) => {
+                assert!(
+                    msg.contains(bad.split('+').next_back().unwrap()),
+                    "{bad}: {msg}"
+                )
+            }
+            other => panic!("{bad:?} gave {other:?}"),
+        }
+    }
+}

@@ -38,8 +38,10 @@ pub struct CategorizeArgs {
     /// with --descriptor file a feature matrix (.npy/.csv, one row per image).
     #[arg(long)]
     test: Option<String>,
-    /// Descriptor: centrist[:L], phog[:L], gist, hog:WxH, thumb:WxH[:patchK], or file
-    /// (--train/--test are feature matrices, labelled by --train-labels/--test-labels).
+    /// Descriptor: centrist[:L], phog[:L], gist, hog:WxH, thumb:WxH[:patchK], a concatenation
+    /// such as centrist+gist*0.6 (PART[^P][*W] joined by +, each part unit-norm before its
+    /// weight), or file (--train/--test are feature matrices, labelled by
+    /// --train-labels/--test-labels).
     #[arg(long, default_value = "gist")]
     descriptor: DescriptorSpec,
     /// With --descriptor file: one class name per line, line k labelling row k of --train.

@@ -63,8 +63,8 @@ pub struct KeyframesArgs {
     /// Image folders, image files, .txt lists, one .npy/.csv matrix, or `synthetic`.
     #[arg(required = true)]
     sources: Vec<String>,
-    /// Descriptor: thumb:WxH[:patchK], hog:WxH, gist, or file (SOURCE is a .npy/.csv matrix,
-    /// one row per frame). GIST is the default: the default λ and τ were chosen with it.
+    /// Descriptor: thumb:WxH[:patchK], hog:WxH, gist, centrist[:L], phog[:L], a concatenation
+    /// such as centrist+gist*0.6, or file (SOURCE is a .npy/.csv matrix, one row per frame). GIST is the default: the default λ and τ were chosen with it.
     #[arg(long, default_value = "gist")]
     descriptor: DescriptorSpec,
     /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.

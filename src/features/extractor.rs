@@ -10,7 +10,8 @@ use rayon::prelude::*;
 
 use super::gist::GistExtractor;
 use super::{
-    centrist, hog, load_grey, phog, thumb, DescriptorSpec, FeatureError, GreyImage, Result,
+    centrist, hog, load_grey, phog, thumb, DescriptorSpec, FeatureError, GreyImage, PartKind,
+    Result,
 };
 
 /// The descriptor of `image` under `spec`: finite, unit ℓ2 norm, deterministic.
@@ -19,12 +20,12 @@ use super::{
 /// [`FeatureError::ConstantImage`] when the image has no variance at the descriptor's scale,
 /// [`FeatureError::ImageTooSmall`] / buffer errors for malformed images.
 pub fn describe(spec: &DescriptorSpec, image: &GreyImage) -> Result<Vec<f64>> {
-    describe_with(spec, GistExtractor::shared, image)
+    describe_with(spec, &GistExtractor::shared, image)
 }
 
 fn describe_with<'a>(
     spec: &DescriptorSpec,
-    gist: impl FnOnce() -> &'a GistExtractor,
+    gist: &dyn Fn() -> &'a GistExtractor,
     image: &GreyImage,
 ) -> Result<Vec<f64>> {
     spec.validate()?;
@@ -39,6 +40,14 @@ fn describe_with<'a>(
         DescriptorSpec::Gist => gist().describe(image),
         DescriptorSpec::Centrist { levels } => centrist::centrist(image, levels),
         DescriptorSpec::Phog { levels } => phog::phog(image, levels),
+        DescriptorSpec::Concat(concat) => {
+            let parts = concat
+                .parts()
+                .map(|part| describe_with(&part.kind.spec(), gist, image))
+                .collect::<Result<Vec<_>>>()?;
+            let parts: Vec<&[f64]> = parts.iter().map(Vec::as_slice).collect();
+            concat.combine(&parts)
+        }
         DescriptorSpec::File => Err(FeatureError::InvalidSpec(
             "file: descriptors are read from a feature matrix, not computed from images".into(),
         )),
@@ -72,6 +81,9 @@ impl Extractor {
         let gist =
             match spec {
                 DescriptorSpec::Gist => Some(GistExtractor::new()),
+                DescriptorSpec::Concat(c) if c.parts().any(|p| p.kind == PartKind::Gist) => {
+                    Some(GistExtractor::new())
+                }
                 DescriptorSpec::File => return Err(FeatureError::InvalidSpec(
                     "file: descriptors are read from a feature matrix, not computed from images"
                         .into(),
@@ -94,8 +106,8 @@ impl Extractor {
     /// The descriptor of one image (see [`describe`]).
     pub fn describe(&self, image: &GreyImage) -> Result<Vec<f64>> {
         match &self.gist {
-            Some(g) => describe_with(&self.spec, || g, image),
-            None => describe_with(&self.spec, GistExtractor::shared, image),
+            Some(g) => describe_with(&self.spec, &|| g, image),
+            None => describe_with(&self.spec, &GistExtractor::shared, image),
         }
     }
 

@@ -6,11 +6,13 @@
 //! spatial layout: CENTRIST (census-transform histograms over a spatial pyramid) and PHOG
 //! (gradient-orientation histograms over a spatial pyramid); [`DescriptorSpec`] names them with
 //! the strings `thumb:8x6`, `thumb:8x6:patch3`, `hog:64x48`, `gist`, `centrist:2`, `phog:3`
-//! (and `file` for descriptors read from a matrix). [`Pca`] projects descriptors onto the
+//! (and `file` for descriptors read from a matrix); `centrist+gist*0.6` concatenates
+//! descriptors, each block normalised and weighted ([`ConcatSpec`]). [`Pca`] projects descriptors onto the
 //! principal axes of a training set. [`load_grey`] decodes png/jpeg/bmp/pnm files, [`describe`] computes one
 //! descriptor and [`Extractor::describe_paths`] decodes and describes many files in parallel.
 
 mod centrist;
+mod concat;
 mod decode;
 mod error;
 mod extractor;
@@ -24,6 +26,7 @@ mod spec;
 mod thumb;
 
 pub use centrist::{centrist_dim, CENSUS_BINS, CENTRIST_BINS};
+pub use concat::{ConcatSpec, Part, PartKind, MAX_PARTS, MAX_WEIGHT};
 pub use decode::{image_dimensions, load_grey, load_grey_u8_raw};
 pub use error::{FeatureError, Result};
 pub use extractor::{describe, DescribedFrames, Extractor};

@@ -10,6 +10,7 @@
 //! | `centrist[:L]` | census-transform histograms over an `L+1`-level pyramid with overlapping blocks (default `L = 2`) | `31·254 = 7874` for `L = 2` |
 //! | `phog[:L]` | gradient-orientation histograms (12 bins) over an `L+1`-level pyramid (default `L = 3`) | `85·12 = 1020` for `L = 3` |
 //! | `file` | descriptors read from a feature matrix, not computed here | — |
+//! | `PART+PART…`, `PART = BASE[^P][*W]` | concatenation, each part power-normalised, unit-norm, weighted (see [`ConcatSpec`]), e.g. `centrist+gist*0.6` | sum of the parts |
 //!
 //! Constraints: thumbnail sides `1..=1024` with `W·H ≥ 2`; `K` odd, `3 ≤ K ≤ max(W, H)`;
 //! HOG sides multiples of 8 in `16..=1024`; CENTRIST levels `0..=2`, PHOG levels `0..=4`. Parsing ignores ASCII case and surrounding blanks.
@@ -18,6 +19,7 @@ use std::fmt;
 use std::str::FromStr;
 
 use super::centrist::centrist_dim;
+use super::concat::ConcatSpec;
 use super::phog::phog_dim;
 use super::FeatureError;
 
@@ -67,6 +69,8 @@ pub enum DescriptorSpec {
     },
     /// Descriptors come from a feature matrix; nothing is computed from images.
     File,
+    /// Several descriptors of the image concatenated, each block normalised and weighted.
+    Concat(ConcatSpec),
 }
 
 impl Default for DescriptorSpec {
@@ -88,6 +92,7 @@ impl DescriptorSpec {
             DescriptorSpec::Centrist { levels } => Some(centrist_dim(levels)),
             DescriptorSpec::Phog { levels } => Some(phog_dim(levels)),
             DescriptorSpec::File => None,
+            DescriptorSpec::Concat(c) => Some(c.dim()),
         }
     }
 
@@ -131,6 +136,7 @@ impl DescriptorSpec {
             DescriptorSpec::Phog { levels } if levels > MAX_PHOG_LEVEL => {
                 bad(format!("PHOG levels must be in 0..={MAX_PHOG_LEVEL}"))
             }
+            DescriptorSpec::Concat(c) => c.validate(),
             DescriptorSpec::Gist
             | DescriptorSpec::File
             | DescriptorSpec::Centrist { .. }
@@ -158,6 +164,7 @@ impl fmt::Display for DescriptorSpec {
             DescriptorSpec::Centrist { levels } => write!(f, "centrist:{levels}"),
             DescriptorSpec::Phog { levels } => write!(f, "phog:{levels}"),
             DescriptorSpec::File => f.write_str("file"),
+            DescriptorSpec::Concat(c) => c.fmt(f),
         }
     }
 }
@@ -194,6 +201,9 @@ impl FromStr for DescriptorSpec {
 
     fn from_str(input: &str) -> Result<Self, FeatureError> {
         let s = input.trim().to_ascii_lowercase();
+        if s.contains(['+', '^', '*']) {
+            return Ok(DescriptorSpec::Concat(ConcatSpec::parse(&s, input)?));
+        }
         let mut parts = s.split(':');
         let kind = parts.next().unwrap_or_default();
         let rest: Vec<&str> = parts.collect();
@@ -241,7 +251,7 @@ impl FromStr for DescriptorSpec {
             }
             _ => {
                 return Err(FeatureError::InvalidSpec(format!(
-                    "{input:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, gist, centrist[:L], phog[:L] or file"
+                    "{input:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, gist, centrist[:L], phog[:L], file or PART+PART (PART = BASE[^P][*W])"
                 )))
             }
         };
