@@ -14,10 +14,13 @@
 //! e.g. `... ../shared/datasets/scene15 'centrist@256;centrist+gist*0.6@256~0.5'
 //! 0.02,0.05,0.1 5 3` (configurations separated by `;`). With `TEST=1` the last
 //! configuration is also trained on all 1,500 and evaluated once on the test split with the
-//! CV-chosen λ of each rule, printing the time per test image.
+//! CV-chosen λ of each rule, printing the time per test image; with `TEST=time` nothing is
+//! selected (every rule runs at the first λ of the grid) and the test split is not scored:
+//! every 50th test image is decoded, described and classified on one thread, printing the
+//! CPU time of each stage. The ℓ1 rules are `$STUDY_RULES` (default `sum,residual`).
 
 use l1place::datasets::{labelled_folders, read_matrix, write_npy, FeatureMatrix, Orientation};
-use l1place::features::{load_grey, DescriptorSpec, Extractor, GreyImage};
+use l1place::features::{load_grey, DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
     evaluate, select_lambdas, CategorizeSettings, Categorizer, Method, Rule, SelectionSettings,
 };
@@ -35,7 +38,7 @@ fn cached(spec: DescriptorSpec, paths: &[PathBuf], file: &Path, mirror: bool) ->
         .par_iter()
         .map(|p| {
             let image = load_grey(p).expect("image");
-            let image = if mirror { flipped(&image) } else { image };
+            let image = if mirror { image.mirrored() } else { image };
             extractor.describe(&image).expect("describe")
         })
         .collect();
@@ -52,11 +55,6 @@ fn cached(spec: DescriptorSpec, paths: &[PathBuf], file: &Path, mirror: bool) ->
     };
     write_npy(file, &matrix, Orientation::RowPerFrame).expect("write cache");
     described
-}
-
-fn flipped(image: &GreyImage) -> GreyImage {
-    let w = image.width;
-    GreyImage::from_fn(w, image.height, |x, y| image.get(w - 1 - x, y))
 }
 
 struct Config {
@@ -135,7 +133,7 @@ fn main() {
     let grid: Vec<f64> = args[3].split(',').map(|s| s.parse().unwrap()).collect();
     let folds: usize = args[4].parse().unwrap();
     let held: usize = args[5].parse().unwrap();
-    let final_test = args.get(6).is_some_and(|s| s == "1");
+    let mode = args.get(6).filter(|s| *s == "1" || *s == "time");
     let cache =
         PathBuf::from(std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/scene15-cache".into()));
     std::fs::create_dir_all(&cache).unwrap();
@@ -154,8 +152,14 @@ fn main() {
         grid: grid.clone(),
         held_out_per_class: Some(held),
     };
+    // The ℓ1 rules to select λ for ($STUDY_RULES, default sum,residual), then the 1-NN.
+    let rules: Vec<Rule> = std::env::var("STUDY_RULES")
+        .unwrap_or_else(|_| "sum,residual".into())
+        .split(',')
+        .map(|r| <Rule as clap::ValueEnum>::from_str(r, true).expect("rule"))
+        .collect();
     println!(
-        "config\tsum_lambda\tsum_cv\tresidual_lambda\tresidual_cv\tnn_cv\tsum_cv_grid\tseconds"
+        "config\t(rule: CV-chosen λ, CV mean class accuracy)…\tnn_cv\tfirst_rule_cv_grid\tseconds"
     );
     let mut last = None;
     for (name, config) in &configs {
@@ -172,11 +176,27 @@ fn main() {
             whiten: config.whiten,
             ..CategorizeSettings::default()
         };
-        let variants = [
-            (Method::L1, Rule::Sum),
-            (Method::L1, Rule::Residual),
-            (Method::Nn, Rule::Sum),
-        ];
+        let mut variants: Vec<(Method, Rule)> = rules.iter().map(|&r| (Method::L1, r)).collect();
+        variants.push((Method::Nn, Rule::Sum));
+        if mode.is_some_and(|m| m == "time") {
+            // Timing only: no selection, every rule at the first λ of the grid.
+            let mut variants = vec![(Method::Nn, Rule::Sum)];
+            variants.extend(rules.iter().map(|&r| (Method::L1, r)));
+            let models: Vec<Categorizer> = variants
+                .iter()
+                .map(|&(method, rule)| {
+                    let settings = CategorizeSettings {
+                        method,
+                        rule,
+                        lambda: grid[0],
+                        ..settings.clone()
+                    };
+                    Categorizer::new(settings, &a, &la, classes, None).unwrap()
+                })
+                .collect();
+            timing(config, &models, &sets.test);
+            continue;
+        }
         let mut chosen = select_lambdas(
             &settings,
             &selection,
@@ -187,25 +207,24 @@ fn main() {
             &variants,
         )
         .unwrap();
-        let (nn, res, sum) = (
-            chosen.pop().unwrap(),
-            chosen.pop().unwrap(),
-            chosen.pop().unwrap(),
-        );
+        let nn = chosen.pop().unwrap();
         let best = |s: &l1place::tasks::categorize::LambdaSelection| {
             s.grid
                 .iter()
                 .position(|&l| l == s.lambda)
                 .map_or(f64::NAN, |k| s.mean_class_accuracy[k])
         };
+        let cells: Vec<String> = rules
+            .iter()
+            .zip(&chosen)
+            .map(|(r, s)| format!("{r:?}: {} {:.3}", s.lambda, best(s)))
+            .collect();
         println!(
-            "{name}\t{}\t{:.3}\t{}\t{:.3}\t{:.3}\t{:?}\t{:.0}",
-            sum.lambda,
-            best(&sum),
-            res.lambda,
-            best(&res),
+            "{name}\t{}\t{:.3}\t{:?}\t{:.0}",
+            cells.join("\t"),
             nn.mean_class_accuracy[0],
-            sum.mean_class_accuracy
+            chosen[0]
+                .mean_class_accuracy
                 .iter()
                 .map(|v| (v * 1e3).round() / 1e3)
                 .collect::<Vec<_>>(),
@@ -215,27 +234,36 @@ fn main() {
             a.extend(m);
             la.extend(labels.iter().copied());
         }
-        last = Some((config, a, la, sum.lambda, res.lambda));
+        let lambdas: Vec<f64> = chosen.iter().map(|s| s.lambda).collect();
+        last = Some((config, a, la, lambdas));
     }
-    if !final_test {
+    if mode != Some(&"1".to_string()) {
         return;
     }
-    let (config, a, la, sum_lambda, res_lambda) = last.unwrap();
+    let (config, a, la, lambdas) = last.unwrap();
+    let mut variants = vec![(Method::Nn, Rule::Sum, lambdas[0])];
+    variants.extend(
+        rules
+            .iter()
+            .zip(&lambdas)
+            .map(|(&r, &l)| (Method::L1, r, l)),
+    );
+    let models: Vec<Categorizer> = variants
+        .iter()
+        .map(|&(method, rule, lambda)| {
+            let settings = CategorizeSettings {
+                method,
+                rule,
+                lambda,
+                pca: config.pca,
+                whiten: config.whiten,
+                ..CategorizeSettings::default()
+            };
+            Categorizer::new(settings, &a, &la, classes, Some(&train.classes)).unwrap()
+        })
+        .collect();
     let b = sets.descriptors(config, "test");
-    for (method, rule, lambda) in [
-        (Method::Nn, Rule::Sum, sum_lambda),
-        (Method::L1, Rule::Sum, sum_lambda),
-        (Method::L1, Rule::Residual, res_lambda),
-    ] {
-        let settings = CategorizeSettings {
-            method,
-            rule,
-            lambda,
-            pca: config.pca,
-            whiten: config.whiten,
-            ..CategorizeSettings::default()
-        };
-        let model = Categorizer::new(settings, &a, &la, classes, Some(&train.classes)).unwrap();
+    for (model, &(method, rule, lambda)) in models.iter().zip(&variants) {
         let started = Instant::now();
         let records = model.classify_all(&b, &|| {}).unwrap();
         let wall = started.elapsed().as_secs_f64();
@@ -246,6 +274,91 @@ fn main() {
         println!(
             "TEST {method:?} {rule:?} λ={lambda}: mean class acc {:.4}, accuracy {:.4}, no decision {:.4}, {ms:.2} ms/image (summed per-image), {steps:.0} steps, wall {wall:.1} s for {} images, {} atoms",
             m.mean_class_accuracy, m.accuracy, m.no_decision_rate, records.len(), a.len()
+        );
+    }
+}
+
+/// CPU time of the calling thread in seconds (Linux `/proc/thread-self/schedstat`), so that a
+/// loaded machine does not inflate the per-image costs.
+fn thread_cpu() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
+
+/// Where the time per test image goes, on one thread, over every 50th test image: decoding,
+/// each descriptor part, and classification by each model (the 1-NN's time is the PCA
+/// projection plus 1,500 dot products, so `l1 − nn` is the solve and the rule).
+fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
+    let parts: Vec<DescriptorSpec> = match config.spec {
+        DescriptorSpec::Concat(c) => c.parts().map(|p| p.kind.spec()).collect(),
+        single => vec![single],
+    };
+    let extractors: Vec<Extractor> = parts.iter().map(|&p| Extractor::new(p).unwrap()).collect();
+    // One solver per model, reused across images as `classify_all` does on each thread.
+    let mut solvers: Vec<_> = models
+        .iter()
+        .map(|_| l1place::engine::Homotopy::default())
+        .collect();
+    let images: Vec<&PathBuf> = test.iter().step_by(50).collect();
+    let mut decode = 0.0;
+    let mut per_part = vec![0.0; parts.len()];
+    let mut combine = 0.0;
+    let mut per_model = vec![0.0; models.len()];
+    let mut steps = vec![0usize; models.len()];
+    for (k, path) in images.iter().enumerate() {
+        let t = thread_cpu();
+        let image = load_grey(path).unwrap();
+        decode += thread_cpu() - t;
+        let mut ds = Vec::new();
+        for (e, acc) in extractors.iter().zip(per_part.iter_mut()) {
+            let t = thread_cpu();
+            ds.push(e.describe(&image).unwrap());
+            *acc += thread_cpu() - t;
+        }
+        let t = thread_cpu();
+        let d = match config.spec {
+            DescriptorSpec::Concat(c) => {
+                let rows: Vec<&[f64]> = ds.iter().map(Vec::as_slice).collect();
+                c.combine(&rows).unwrap()
+            }
+            _ => ds.pop().unwrap(),
+        };
+        combine += thread_cpu() - t;
+        for (((model, acc), st), solver) in models
+            .iter()
+            .zip(per_model.iter_mut())
+            .zip(steps.iter_mut())
+            .zip(solvers.iter_mut())
+        {
+            let t = thread_cpu();
+            let r = model.classify(solver, k, &d).unwrap();
+            *acc += thread_cpu() - t;
+            *st += r.steps;
+        }
+    }
+    let n = images.len() as f64;
+    let ms = |s: f64| s * 1e3 / n;
+    println!(
+        "TIME {} images, one thread, CPU ms per image: decode {:.2}",
+        images.len(),
+        ms(decode)
+    );
+    for (p, s) in parts.iter().zip(&per_part) {
+        println!("TIME describe {p}: {:.2}", ms(*s));
+    }
+    println!("TIME combine: {:.2}", ms(combine));
+    for ((m, s), count) in models.iter().zip(&per_model).zip(&steps) {
+        let st = m.settings();
+        println!(
+            "TIME classify {:?} {:?} λ={} (pca {:?}): {:.2} ms, {:.1} steps",
+            st.method,
+            st.rule,
+            st.lambda,
+            st.pca,
+            ms(*s),
+            *count as f64 / n
         );
     }
 }

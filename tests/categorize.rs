@@ -580,3 +580,63 @@ fn cli_file_descriptors_with_labels_select_lambda_on_training_only() {
     assert!(!ok);
     assert_one_line_error(&stderr, "--train-labels");
 }
+
+#[test]
+fn cli_mirror_adds_each_training_image_mirrored_as_an_example_of_its_class() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (train, test) = (tmp.path().join("train"), tmp.path().join("test"));
+    // Asymmetric random textures; the test images are the training images mirrored.
+    let mut state = 7u32;
+    for class in ["A", "B", "C"] {
+        std::fs::create_dir_all(train.join(class)).unwrap();
+        std::fs::create_dir_all(test.join(class)).unwrap();
+        for k in 0..3 {
+            let img = image::GrayImage::from_fn(32, 24, |_, _| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                image::Luma([(state >> 24) as u8])
+            });
+            img.save(train.join(class).join(format!("{k}.png")))
+                .unwrap();
+            image::imageops::flip_horizontal(&img)
+                .save(test.join(class).join(format!("{k}.png")))
+                .unwrap();
+        }
+    }
+    let out = tmp.path().join("out");
+    let run = |more: &[&str]| {
+        let mut args = vec![
+            "categorize",
+            "--train",
+            train.to_str().unwrap(),
+            "--test",
+            test.to_str().unwrap(),
+            "--descriptor",
+            "thumb:16x12",
+            "--lambda",
+            "0.01",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ];
+        args.extend_from_slice(more);
+        l1place(&args)
+    };
+    let (ok, stdout, stderr) = run(&["--mirror", "--select", "lambda", "--folds", "3"]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(summary["mirror"], true);
+    assert_eq!(summary["train_images"], 9);
+    // Every test image is one of the mirrored atoms, so each is found.
+    let accuracy = summary["mean_class_accuracy"].as_f64().unwrap();
+    assert!(accuracy > 0.99, "{accuracy}");
+    let (ok, _, stderr) = l1place(&[
+        "categorize",
+        "--train",
+        "synthetic",
+        "--mirror",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "--mirror");
+}

@@ -699,3 +699,16 @@ fn concatenated_descriptor_is_its_parts_normalised_weighted_and_joined() {
         }
     }
 }
+
+#[test]
+fn mirrored_image_reverses_every_row_and_twice_is_the_image() {
+    let image = random_image(7, 5, 3);
+    let m = image.mirrored();
+    assert_eq!((m.width, m.height), (7, 5));
+    for y in 0..5 {
+        for x in 0..7 {
+            assert_eq!(m.get(x, y), image.get(6 - x, y));
+        }
+    }
+    assert_eq!(m.mirrored(), image);
+}

@@ -18,7 +18,7 @@ use l1place::datasets::{
 use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
 use l1place::features::{DescriptorSpec, Extractor, GreyImage};
 use l1place::tasks::categorize::{
-    evaluate, select_lambda, CategorizeSettings, Categorizer, CategoryRecord, LambdaSelection,
+    evaluate, select_lambdas, CategorizeSettings, Categorizer, CategoryRecord, LambdaSelection,
     Method, Rule, SelectionSettings,
 };
 use rayon::prelude::*;
@@ -84,6 +84,11 @@ pub struct CategorizeArgs {
     /// Subtract the mean training descriptor before coding (measured not to help GIST).
     #[arg(long)]
     center: bool,
+    /// Add the left–right mirror of every training image as one more training example of its
+    /// class (image folders only; cross-validation never holds a mirror out, and a held-out
+    /// image's own mirror stays out of its fold's dictionary).
+    #[arg(long)]
+    mirror: bool,
     /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
     #[arg(long)]
     skip_unreadable: bool,
@@ -107,6 +112,8 @@ struct Side {
     descriptors: Vec<Vec<f64>>,
     labels: Vec<usize>,
     skipped: Vec<(String, String)>,
+    /// The descriptor of each image's mirror (training side with --mirror only).
+    mirrors: Option<Vec<Vec<f64>>>,
 }
 
 /// One method's results.
@@ -140,6 +147,8 @@ struct Summary {
     center: bool,
     pca: Option<usize>,
     whiten: f64,
+    /// Whether the mirrored training images were extra examples.
+    mirror: bool,
     train_images: usize,
     test_images: usize,
     describe_seconds: f64,
@@ -169,6 +178,9 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         let Some(test_path) = args.test.clone() else {
             bail!("--test FILE is required with --descriptor file");
         };
+        if args.mirror {
+            bail!("--mirror needs training images in folders, not --descriptor file");
+        }
         let (Some(train_labels), Some(test_labels)) = (&args.train_labels, &args.test_labels)
         else {
             bail!("--descriptor file needs --train-labels FILE and --test-labels FILE");
@@ -183,6 +195,9 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
     } else if args.train_labels.is_some() || args.test_labels.is_some() {
         bail!("--train-labels/--test-labels go with --descriptor file only");
     } else if args.train == "synthetic" {
+        if args.mirror {
+            bail!("--mirror needs training images in folders, not --train synthetic");
+        }
         let extractor = Extractor::new(args.descriptor)?;
         if let Some(test) = args.test.as_deref().filter(|t| *t != "synthetic") {
             bail!("--train synthetic makes its own test set; drop --test {test}");
@@ -199,6 +214,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
             Path::new(&args.train),
             Path::new(&test_root),
             args.skip_unreadable,
+            args.mirror,
         )?;
         (classes, train, test, test_root)
     };
@@ -210,20 +226,31 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
                 grid: args.lambdas.clone(),
                 held_out_per_class: None,
             };
-            let chosen = select_lambda(
+            let variant = [(settings.method, settings.rule)];
+            let mut chosen = select_lambdas(
                 &settings,
                 &selection,
                 &train.descriptors,
                 &train.labels,
+                train.mirrors.as_deref(),
                 classes.len(),
+                &variant,
             )?;
-            Some(chosen)
+            Some(chosen.remove(0))
         }
         None => None,
     };
     let settings = CategorizeSettings {
         lambda: selection.as_ref().map_or(settings.lambda, |s| s.lambda),
         ..settings
+    };
+    // The training examples: the images, then their mirrors with the same labels.
+    let (atoms, atom_labels) = match &train.mirrors {
+        Some(m) => (
+            [train.descriptors.clone(), m.clone()].concat(),
+            [train.labels.clone(), train.labels.clone()].concat(),
+        ),
+        None => (train.descriptors.clone(), train.labels.clone()),
     };
     let mut summaries = Vec::new();
     for method in args.method.methods() {
@@ -233,8 +260,8 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         };
         let model = Categorizer::new(
             settings,
-            &train.descriptors,
-            &train.labels,
+            &atoms,
+            &atom_labels,
             classes.len(),
             Some(&classes),
         )?;
@@ -267,6 +294,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         center: args.center,
         pca: args.pca,
         whiten: args.whiten,
+        mirror: args.mirror,
         train_images: train.descriptors.len(),
         test_images: test.descriptors.len(),
         describe_seconds,
@@ -302,6 +330,7 @@ fn synthetic_sides(extractor: &Extractor, seed: u64) -> Result<(Vec<String>, Sid
             descriptors,
             labels: labels.to_vec(),
             skipped: Vec::new(),
+            mirrors: None,
         })
     };
     let train = side(&split.train, &split.train_labels, "train")?;
@@ -369,6 +398,7 @@ fn matrix_sides(
         descriptors: d,
         labels,
         skipped: Vec::new(),
+        mirrors: None,
     };
     let train_index = index(&train_names, train_labels)?;
     let test_index = index(&test_names, test_labels)?;
@@ -385,6 +415,7 @@ fn folder_sides(
     train_root: &Path,
     test_root: &Path,
     skip_unreadable: bool,
+    mirror: bool,
 ) -> Result<(Vec<String>, Side, Side)> {
     let train = labelled_folders(train_root)
         .with_context(|| format!("training set {}", train_root.display()))?;
@@ -410,13 +441,22 @@ fn folder_sides(
             ),
         }
     }
-    let train_side = describe_side(
+    let mut train_side = describe_side(
         extractor,
         &train.items,
         &(0..train.classes.len()).collect::<Vec<_>>(),
         skip_unreadable,
         "train",
     )?;
+    if mirror {
+        // The kept images decoded and described once already; their mirrors do too.
+        let paths: Vec<PathBuf> = train_side.names.iter().map(PathBuf::from).collect();
+        let bar = common::progress_bar(paths.len(), "mirror");
+        let mirrored = extractor
+            .describe_mirrored_paths(&paths, false, &|done| bar.set_position(done as u64))?;
+        bar.finish_and_clear();
+        train_side.mirrors = Some(mirrored.descriptors);
+    }
     let test_side = describe_side(extractor, &test.items, &map, skip_unreadable, "test")?;
     Ok((train.classes, train_side, test_side))
 }
@@ -445,6 +485,7 @@ fn describe_side(
             .collect(),
         labels: described.indices.iter().map(|&k| map[items[k].1]).collect(),
         descriptors: described.descriptors,
+        mirrors: None,
         skipped: described
             .skipped
             .iter()

@@ -123,6 +123,27 @@ impl Extractor {
         skip_unreadable: bool,
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<DescribedFrames> {
+        self.describe_paths_by(paths, skip_unreadable, progress, false)
+    }
+
+    /// [`Extractor::describe_paths`] of the left–right mirrored images
+    /// ([`GreyImage::mirrored`]), e.g. to add mirrored training images as extra examples.
+    pub fn describe_mirrored_paths(
+        &self,
+        paths: &[PathBuf],
+        skip_unreadable: bool,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Result<DescribedFrames> {
+        self.describe_paths_by(paths, skip_unreadable, progress, true)
+    }
+
+    fn describe_paths_by(
+        &self,
+        paths: &[PathBuf],
+        skip_unreadable: bool,
+        progress: &(dyn Fn(usize) + Sync),
+        mirror: bool,
+    ) -> Result<DescribedFrames> {
         let done = AtomicUsize::new(0);
         let first_error = AtomicUsize::new(usize::MAX);
         let results: Vec<Option<Result<Vec<f64>>>> = paths
@@ -134,6 +155,7 @@ impl Extractor {
                     return None;
                 }
                 let result = load_grey(path).and_then(|image| {
+                    let image = if mirror { image.mirrored() } else { image };
                     self.describe(&image).map_err(|e| FeatureError::Frame {
                         path: path.clone(),
                         source: Box::new(e),

@@ -85,6 +85,20 @@ impl GreyImage {
         }
     }
 
+    /// The image mirrored left to right (column `x` becomes column `width − 1 − x`).
+    pub fn mirrored(&self) -> GreyImage {
+        let pixels = self
+            .pixels
+            .chunks(self.width.max(1))
+            .flat_map(|row| row.iter().rev().copied())
+            .collect();
+        GreyImage {
+            width: self.width,
+            height: self.height,
+            pixels,
+        }
+    }
+
     /// Intensity at column `x`, row `y`.
     pub fn get(&self, x: usize, y: usize) -> f32 {
         self.pixels[y * self.width + x]
