@@ -5,7 +5,8 @@
 //!
 //! `cargo run --release --example keyframe_study -- DATASETS SETS RULES LAMBDAS TAUS`, e.g.
 //! `... ../shared/datasets synthetic,corridor innovation:absolute,concentration:relative
-//! 0.028,0.05 0.1,0.2,0.3` (SETS from synthetic, corridor, nordland).
+//! 0.028,0.05 0.1,0.2,0.3` (SETS from synthetic, corridor, nordland); `STUDY_STRIDES=4,5`
+//! adds the content-blind rows "keep every K-th frame".
 
 use l1place::datasets::{
     load_frames, parse_sources, read_matrix, write_npy, FeatureMatrix, GroundTruth,
@@ -119,8 +120,25 @@ fn main() {
     let lambdas: Vec<f64> = list(4).iter().map(|s| s.parse().unwrap()).collect();
     let taus: Vec<f64> = list(5).iter().map(|s| s.parse().unwrap()).collect();
     println!("set\trule\tlambda_rule\tlambda\ttau\tframes\tkept_fraction\tcoverage\tms_per_frame");
+    // `$STUDY_STRIDES` (e.g. 4,5,6): also report the content-blind baseline that keeps every
+    // K-th frame, to show what each coverage measure asks of a selector.
+    let strides: Vec<usize> = std::env::var("STUDY_STRIDES")
+        .map(|s| s.split(',').map(|k| k.parse().expect("stride")).collect())
+        .unwrap_or_default();
     for name in list(2) {
         let (d, truth) = set(&name, &root, &cache);
+        for &k in &strides {
+            let kept: Vec<bool> = (0..d.len()).map(|i| i % k == 0).collect();
+            let fraction = kept.iter().filter(|&&x| x).count() as f64 / kept.len() as f64;
+            let coverage = match &truth {
+                Truth::Places(p) => place_coverage(&kept, p),
+                Truth::Loops(t) => ground_truth_coverage(&kept, t),
+            };
+            println!(
+                "{name}\tstride {k}\t-\t-\t-\t{}\t{fraction:.3}\t{coverage:.3}\t0",
+                d.len()
+            );
+        }
         let mut grid = Vec::new();
         for &(rule, lambda_rule) in &rules {
             for &lambda in &lambdas {

@@ -180,6 +180,10 @@ fn main() {
         variants.push((Method::Nn, Rule::Sum));
         if mode.is_some_and(|m| m == "time") {
             // Timing only: no selection, every rule at the first λ of the grid.
+            if let Some(m) = &extra {
+                a.extend(m.iter().cloned());
+                la.extend(labels.iter().copied());
+            }
             let mut variants = vec![(Method::Nn, Rule::Sum)];
             variants.extend(rules.iter().map(|&r| (Method::L1, r)));
             let models: Vec<Categorizer> = variants

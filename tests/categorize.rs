@@ -621,10 +621,20 @@ fn cli_mirror_adds_each_training_image_mirrored_as_an_example_of_its_class() {
         args.extend_from_slice(more);
         l1place(&args)
     };
-    let (ok, stdout, stderr) = run(&["--mirror", "--select", "lambda", "--folds", "3"]);
+    let (ok, stdout, stderr) = run(&[
+        "--mirror",
+        "--select",
+        "lambda",
+        "--folds",
+        "3",
+        "--held-out-per-class",
+        "1",
+    ]);
     assert!(ok, "{stderr}");
     let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(summary["mirror"], true);
+    assert_eq!(summary["selection"]["held_out_per_class"], 1);
+    assert_eq!(summary["selection"]["held_out"], 9);
     assert_eq!(summary["train_images"], 9);
     // Every test image is one of the mirrored atoms, so each is found.
     let accuracy = summary["mean_class_accuracy"].as_f64().unwrap();

@@ -3,8 +3,10 @@
 //! baseline, or both through the same evaluation. Writes summary.json, predictions.csv and
 //! confusion.png (confusion-nn.png for the baseline when both run). Descriptors come from
 //! images (`--descriptor centrist|phog|gist|hog|thumb`) or from feature matrices with labels
-//! files (`--descriptor file`); `--select lambda` chooses λ by k-fold cross-validation on the
-//! training side only and records the choice in the summary.
+//! files (`--descriptor file`); a concatenation such as `centrist+gist*0.6` is one spec.
+//! `--mirror` adds each training image's left–right mirror as one more example of its class.
+//! `--select lambda` chooses λ by k-fold cross-validation on the training side only and records
+//! the choice in the summary.
 
 use super::common::{self, emit, OutputArgs};
 use super::common::{MethodChoice, MethodResults};
@@ -63,6 +65,10 @@ pub struct CategorizeArgs {
     /// Number of cross-validation folds for --select.
     #[arg(long, default_value_t = SelectionSettings::default().folds)]
     folds: usize,
+    /// Score at most this many held-out images per class in each fold of --select (default:
+    /// all); every fold's dictionary still holds all its other training images.
+    #[arg(long)]
+    held_out_per_class: Option<usize>,
     /// Project descriptors onto this many principal axes fitted on the training side
     /// (speeds up long descriptors such as centrist).
     #[arg(long)]
@@ -224,7 +230,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
             let selection = SelectionSettings {
                 folds: args.folds,
                 grid: args.lambdas.clone(),
-                held_out_per_class: None,
+                held_out_per_class: args.held_out_per_class,
             };
             let variant = [(settings.method, settings.rule)];
             let mut chosen = select_lambdas(

@@ -173,7 +173,7 @@ impl Pca {
             .axes
             .chunks(self.dim)
             .zip(&self.scale)
-            .map(|(axis, s)| dot4(axis, &centred) / s)
+            .map(|(axis, s)| axis.iter().zip(&centred).map(|(a, v)| a * v).sum::<f64>() / s)
             .collect())
     }
 
@@ -189,25 +189,6 @@ impl Pca {
         c.iter_mut().for_each(|v| *v /= norm);
         Ok(c)
     }
-}
-
-/// `aᵀb` with four independent partial sums, so the loop is not bound by the latency of one
-/// floating-point addition chain (the projection is most of the 1-NN's time per image).
-fn dot4(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 #[cfg(test)]
