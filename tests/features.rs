@@ -1,8 +1,9 @@
 //! Properties of the descriptor layer: every descriptor is a finite unit vector, thumbnails are
 //! invariant to gain and offset, HOG bins follow the gradient orientation, GIST is
 //! deterministic, CENTRIST ignores monotone brightness changes but sees layout, PHOG bins follow
-//! the gradient, PCA projects to unit vectors, spec strings round-trip, and bad input is a
-//! typed error.
+//! the gradient, PCA projects to unit vectors, spec strings round-trip, a concatenation is its
+//! parts normalised, weighted and joined, mirroring reverses rows, and bad input is a typed
+//! error.
 
 mod common;
 

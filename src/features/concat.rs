@@ -6,7 +6,8 @@
 //! `centrist+gist*0.6` or `centrist^0.5+gist^0.5*0.6`. Part `i` with unit-norm descriptor `d_i`
 //! contributes the block `W_i · p_i / ‖p_i‖₂` with `p_i = sign(d_i)|d_i|^P_i` (power
 //! normalisation: `P = 0.5` turns a non-negative histogram into its Hellinger embedding
-//! `√(h/‖h‖₁)`; `P = 1`, the default, leaves it as it is), and the concatenation is scaled to unit
+//! `√(h/‖h‖₁)`, e.g. of GIST's energies; CENTRIST and PHOG are square roots already; `P = 1`,
+//! the default, leaves it as it is), and the concatenation is scaled to unit
 //! ℓ2 norm. `P` is in `(0, 1]`, `W` in `(0, 1000]`, both with at most three decimals (they are
 //! kept in thousandths so that specs compare and hash exactly). A single part with a modifier,
 //! e.g. `centrist^0.5`, is a one-part concatenation.
