@@ -2,23 +2,25 @@
 //! only (the test split is not read unless `TEST` is given): for each configuration, λ is
 //! chosen per rule by [`select_lambda`] and the CV mean per-class accuracy of the sum rule,
 //! the residual rule and the cosine 1-NN are printed. A configuration is
-//! `PART[+PART…][@K[~W]][|mirror]`: parts are `centrist` (the library's, census codes 0 and
-//! 255 left out), `centrist256` (all 256 codes, the first round's descriptor, read from its
-//! cache `centrist_2-train.npy` / `-test.npy` only), `gist`, `phog`, each optionally `*WEIGHT` (every part is
-//! unit-norm before weighting; the concatenation is renormalised); `@K` a PCA to K axes fitted
+//! `SPEC[@K[~W]][|mirror]`: `SPEC` any descriptor spec of the library, e.g. `centrist`,
+//! `centrist+gist*0.6` or `centrist^0.5+gist^0.5*0.6` (a concatenation is combined from its
+//! cached parts by `ConcatSpec::combine`, the code `describe` runs); `@K` a PCA to K axes fitted
 //! on each fold's training part, `~W` its whitening strength; `|mirror` adds the left–right
 //! mirrored training images as extra atoms of the same class (never held out: a held-out
 //! image's mirror is not in its fold's dictionary). Descriptors are read from / written to
 //! $STUDY_CACHE (default /tmp/scene15-cache), as `scene15_study` does.
 //!
 //! `cargo run --release --example scene15_levers -- ROOT CONFIGS LAMBDAS FOLDS HELD [TEST]`,
-//! e.g. `... ../shared/datasets/scene15 'centrist@256;centrist254+gist*0.7@256~0.5'
+//! e.g. `... ../shared/datasets/scene15 'centrist@256;centrist+gist*0.6@256~0.5'
 //! 0.02,0.05,0.1 5 3` (configurations separated by `;`). With `TEST=1` the last
 //! configuration is also trained on all 1,500 and evaluated once on the test split with the
-//! CV-chosen λ of each rule, printing the time per test image.
+//! CV-chosen λ of each rule, printing the time per test image; with `TEST=time` nothing is
+//! selected (every rule runs at the first λ of the grid) and the test split is not scored:
+//! every 50th test image is decoded, described and classified on one thread, printing the
+//! CPU time of each stage. The ℓ1 rules are `$STUDY_RULES` (default `sum,residual`).
 
 use l1place::datasets::{labelled_folders, read_matrix, write_npy, FeatureMatrix, Orientation};
-use l1place::features::{load_grey, DescriptorSpec, Extractor, GreyImage};
+use l1place::features::{load_grey, DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
     evaluate, select_lambdas, CategorizeSettings, Categorizer, Method, Rule, SelectionSettings,
 };
@@ -36,7 +38,7 @@ fn cached(spec: DescriptorSpec, paths: &[PathBuf], file: &Path, mirror: bool) ->
         .par_iter()
         .map(|p| {
             let image = load_grey(p).expect("image");
-            let image = if mirror { flipped(&image) } else { image };
+            let image = if mirror { image.mirrored() } else { image };
             extractor.describe(&image).expect("describe")
         })
         .collect();
@@ -55,19 +57,8 @@ fn cached(spec: DescriptorSpec, paths: &[PathBuf], file: &Path, mirror: bool) ->
     described
 }
 
-fn flipped(image: &GreyImage) -> GreyImage {
-    let w = image.width;
-    GreyImage::from_fn(w, image.height, |x, y| image.get(w - 1 - x, y))
-}
-
-fn unit(mut v: Vec<f64>) -> Vec<f64> {
-    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    v.iter_mut().for_each(|x| *x /= n);
-    v
-}
-
 struct Config {
-    parts: Vec<(String, f64)>,
+    spec: DescriptorSpec,
     pca: Option<usize>,
     whiten: f64,
     mirror: bool,
@@ -85,15 +76,8 @@ fn parse(s: &str) -> Config {
         },
         None => (s, None, 0.0),
     };
-    let parts = s
-        .split('+')
-        .map(|p| match p.split_once('*') {
-            Some((n, w)) => (n.to_string(), w.parse().unwrap()),
-            None => (p.to_string(), 1.0),
-        })
-        .collect();
     Config {
-        parts,
+        spec: s.parse().expect("descriptor spec"),
         pca,
         whiten,
         mirror,
@@ -101,51 +85,39 @@ fn parse(s: &str) -> Config {
 }
 
 struct Sets {
-    root: PathBuf,
     cache: PathBuf,
     train: Vec<PathBuf>,
     test: Vec<PathBuf>,
 }
 
 impl Sets {
-    fn part(&self, name: &str, side: &str) -> Vec<Vec<f64>> {
-        let (spec, legacy) = match name {
-            "centrist" => ("centrist:2", false),
-            "centrist256" => ("centrist:2", true),
-            "gist" => ("gist", false),
-            "phog" => ("phog:3", false),
-            other => panic!("part {other}"),
-        };
-        let spec: DescriptorSpec = spec.parse().unwrap();
+    /// A single descriptor of every image of `side` (train, test or mirror), cached.
+    fn single(&self, spec: DescriptorSpec, side: &str) -> Vec<Vec<f64>> {
         let tag = spec.to_string().replace(':', "_");
         let (paths, mirror) = match side {
             "train" => (&self.train, false),
             "test" => (&self.test, false),
             _ => (&self.train, true),
         };
-        if legacy {
-            let file = self.cache.join(format!("{tag}-{side}.npy"));
-            let m = read_matrix(&file, Orientation::RowPerFrame).expect("legacy cache");
-            return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
-        }
         let dim = spec.dim().unwrap();
         let file = self.cache.join(format!("{tag}-{dim}-{side}.npy"));
         cached(spec, paths, &file, mirror)
     }
 
+    /// The descriptors of `config.spec`: a concatenation is combined from its cached parts by
+    /// the library's own [`ConcatSpec::combine`], so the study measures exactly the spec.
     fn descriptors(&self, config: &Config, side: &str) -> Vec<Vec<f64>> {
-        let parts: Vec<(Vec<Vec<f64>>, f64)> = config
-            .parts
-            .iter()
-            .map(|(n, w)| (self.part(n, side), *w))
+        let DescriptorSpec::Concat(concat) = config.spec else {
+            return self.single(config.spec, side);
+        };
+        let parts: Vec<Vec<Vec<f64>>> = concat
+            .parts()
+            .map(|p| self.single(p.kind.spec(), side))
             .collect();
-        (0..parts[0].0.len())
+        (0..parts[0].len())
             .map(|i| {
-                let mut v = Vec::new();
-                for (p, w) in &parts {
-                    v.extend(p[i].iter().map(|x| x * w));
-                }
-                unit(v)
+                let row: Vec<&[f64]> = parts.iter().map(|p| p[i].as_slice()).collect();
+                concat.combine(&row).expect("combine")
             })
             .collect()
     }
@@ -161,7 +133,7 @@ fn main() {
     let grid: Vec<f64> = args[3].split(',').map(|s| s.parse().unwrap()).collect();
     let folds: usize = args[4].parse().unwrap();
     let held: usize = args[5].parse().unwrap();
-    let final_test = args.get(6).is_some_and(|s| s == "1");
+    let mode = args.get(6).filter(|s| *s == "1" || *s == "time");
     let cache =
         PathBuf::from(std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/scene15-cache".into()));
     std::fs::create_dir_all(&cache).unwrap();
@@ -171,19 +143,23 @@ fn main() {
     let labels: Vec<usize> = train.items.iter().map(|(_, c)| *c).collect();
     let test_labels: Vec<usize> = test.items.iter().map(|(_, c)| *c).collect();
     let sets = Sets {
-        root,
         cache,
         train: train.items.iter().map(|(p, _)| p.clone()).collect(),
         test: test.items.iter().map(|(p, _)| p.clone()).collect(),
     };
-    let _ = &sets.root;
     let selection = SelectionSettings {
         folds,
         grid: grid.clone(),
         held_out_per_class: Some(held),
     };
+    // The ℓ1 rules to select λ for ($STUDY_RULES, default sum,residual), then the 1-NN.
+    let rules: Vec<Rule> = std::env::var("STUDY_RULES")
+        .unwrap_or_else(|_| "sum,residual".into())
+        .split(',')
+        .map(|r| <Rule as clap::ValueEnum>::from_str(r, true).expect("rule"))
+        .collect();
     println!(
-        "config\tsum_lambda\tsum_cv\tresidual_lambda\tresidual_cv\tnn_cv\tsum_cv_grid\tseconds"
+        "config\t(rule: CV-chosen λ, CV mean class accuracy)…\tnn_cv\tfirst_rule_cv_grid\tseconds"
     );
     let mut last = None;
     for (name, config) in &configs {
@@ -200,11 +176,31 @@ fn main() {
             whiten: config.whiten,
             ..CategorizeSettings::default()
         };
-        let variants = [
-            (Method::L1, Rule::Sum),
-            (Method::L1, Rule::Residual),
-            (Method::Nn, Rule::Sum),
-        ];
+        let mut variants: Vec<(Method, Rule)> = rules.iter().map(|&r| (Method::L1, r)).collect();
+        variants.push((Method::Nn, Rule::Sum));
+        if mode.is_some_and(|m| m == "time") {
+            // Timing only: no selection, every rule at the first λ of the grid.
+            if let Some(m) = &extra {
+                a.extend(m.iter().cloned());
+                la.extend(labels.iter().copied());
+            }
+            let mut variants = vec![(Method::Nn, Rule::Sum)];
+            variants.extend(rules.iter().map(|&r| (Method::L1, r)));
+            let models: Vec<Categorizer> = variants
+                .iter()
+                .map(|&(method, rule)| {
+                    let settings = CategorizeSettings {
+                        method,
+                        rule,
+                        lambda: grid[0],
+                        ..settings.clone()
+                    };
+                    Categorizer::new(settings, &a, &la, classes, None).unwrap()
+                })
+                .collect();
+            timing(config, &models, &sets.test);
+            continue;
+        }
         let mut chosen = select_lambdas(
             &settings,
             &selection,
@@ -215,25 +211,24 @@ fn main() {
             &variants,
         )
         .unwrap();
-        let (nn, res, sum) = (
-            chosen.pop().unwrap(),
-            chosen.pop().unwrap(),
-            chosen.pop().unwrap(),
-        );
+        let nn = chosen.pop().unwrap();
         let best = |s: &l1place::tasks::categorize::LambdaSelection| {
             s.grid
                 .iter()
                 .position(|&l| l == s.lambda)
                 .map_or(f64::NAN, |k| s.mean_class_accuracy[k])
         };
+        let cells: Vec<String> = rules
+            .iter()
+            .zip(&chosen)
+            .map(|(r, s)| format!("{r:?}: {} {:.3}", s.lambda, best(s)))
+            .collect();
         println!(
-            "{name}\t{}\t{:.3}\t{}\t{:.3}\t{:.3}\t{:?}\t{:.0}",
-            sum.lambda,
-            best(&sum),
-            res.lambda,
-            best(&res),
+            "{name}\t{}\t{:.3}\t{:?}\t{:.0}",
+            cells.join("\t"),
             nn.mean_class_accuracy[0],
-            sum.mean_class_accuracy
+            chosen[0]
+                .mean_class_accuracy
                 .iter()
                 .map(|v| (v * 1e3).round() / 1e3)
                 .collect::<Vec<_>>(),
@@ -243,27 +238,36 @@ fn main() {
             a.extend(m);
             la.extend(labels.iter().copied());
         }
-        last = Some((config, a, la, sum.lambda, res.lambda));
+        let lambdas: Vec<f64> = chosen.iter().map(|s| s.lambda).collect();
+        last = Some((config, a, la, lambdas));
     }
-    if !final_test {
+    if mode != Some(&"1".to_string()) {
         return;
     }
-    let (config, a, la, sum_lambda, res_lambda) = last.unwrap();
+    let (config, a, la, lambdas) = last.unwrap();
+    let mut variants = vec![(Method::Nn, Rule::Sum, lambdas[0])];
+    variants.extend(
+        rules
+            .iter()
+            .zip(&lambdas)
+            .map(|(&r, &l)| (Method::L1, r, l)),
+    );
+    let models: Vec<Categorizer> = variants
+        .iter()
+        .map(|&(method, rule, lambda)| {
+            let settings = CategorizeSettings {
+                method,
+                rule,
+                lambda,
+                pca: config.pca,
+                whiten: config.whiten,
+                ..CategorizeSettings::default()
+            };
+            Categorizer::new(settings, &a, &la, classes, Some(&train.classes)).unwrap()
+        })
+        .collect();
     let b = sets.descriptors(config, "test");
-    for (method, rule, lambda) in [
-        (Method::Nn, Rule::Sum, sum_lambda),
-        (Method::L1, Rule::Sum, sum_lambda),
-        (Method::L1, Rule::Residual, res_lambda),
-    ] {
-        let settings = CategorizeSettings {
-            method,
-            rule,
-            lambda,
-            pca: config.pca,
-            whiten: config.whiten,
-            ..CategorizeSettings::default()
-        };
-        let model = Categorizer::new(settings, &a, &la, classes, Some(&train.classes)).unwrap();
+    for (model, &(method, rule, lambda)) in models.iter().zip(&variants) {
         let started = Instant::now();
         let records = model.classify_all(&b, &|| {}).unwrap();
         let wall = started.elapsed().as_secs_f64();
@@ -274,6 +278,91 @@ fn main() {
         println!(
             "TEST {method:?} {rule:?} λ={lambda}: mean class acc {:.4}, accuracy {:.4}, no decision {:.4}, {ms:.2} ms/image (summed per-image), {steps:.0} steps, wall {wall:.1} s for {} images, {} atoms",
             m.mean_class_accuracy, m.accuracy, m.no_decision_rate, records.len(), a.len()
+        );
+    }
+}
+
+/// CPU time of the calling thread in seconds (Linux `/proc/thread-self/schedstat`), so that a
+/// loaded machine does not inflate the per-image costs.
+fn thread_cpu() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
+
+/// Where the time per test image goes, on one thread, over every 50th test image: decoding,
+/// each descriptor part, and classification by each model (the 1-NN's time is the PCA
+/// projection plus 1,500 dot products, so `l1 − nn` is the solve and the rule).
+fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
+    let parts: Vec<DescriptorSpec> = match config.spec {
+        DescriptorSpec::Concat(c) => c.parts().map(|p| p.kind.spec()).collect(),
+        single => vec![single],
+    };
+    let extractors: Vec<Extractor> = parts.iter().map(|&p| Extractor::new(p).unwrap()).collect();
+    // One solver per model, reused across images as `classify_all` does on each thread.
+    let mut solvers: Vec<_> = models
+        .iter()
+        .map(|_| l1place::engine::Homotopy::default())
+        .collect();
+    let images: Vec<&PathBuf> = test.iter().step_by(50).collect();
+    let mut decode = 0.0;
+    let mut per_part = vec![0.0; parts.len()];
+    let mut combine = 0.0;
+    let mut per_model = vec![0.0; models.len()];
+    let mut steps = vec![0usize; models.len()];
+    for (k, path) in images.iter().enumerate() {
+        let t = thread_cpu();
+        let image = load_grey(path).unwrap();
+        decode += thread_cpu() - t;
+        let mut ds = Vec::new();
+        for (e, acc) in extractors.iter().zip(per_part.iter_mut()) {
+            let t = thread_cpu();
+            ds.push(e.describe(&image).unwrap());
+            *acc += thread_cpu() - t;
+        }
+        let t = thread_cpu();
+        let d = match config.spec {
+            DescriptorSpec::Concat(c) => {
+                let rows: Vec<&[f64]> = ds.iter().map(Vec::as_slice).collect();
+                c.combine(&rows).unwrap()
+            }
+            _ => ds.pop().unwrap(),
+        };
+        combine += thread_cpu() - t;
+        for (((model, acc), st), solver) in models
+            .iter()
+            .zip(per_model.iter_mut())
+            .zip(steps.iter_mut())
+            .zip(solvers.iter_mut())
+        {
+            let t = thread_cpu();
+            let r = model.classify(solver, k, &d).unwrap();
+            *acc += thread_cpu() - t;
+            *st += r.steps;
+        }
+    }
+    let n = images.len() as f64;
+    let ms = |s: f64| s * 1e3 / n;
+    println!(
+        "TIME {} images, one thread, CPU ms per image: decode {:.2}",
+        images.len(),
+        ms(decode)
+    );
+    for (p, s) in parts.iter().zip(&per_part) {
+        println!("TIME describe {p}: {:.2}", ms(*s));
+    }
+    println!("TIME combine: {:.2}", ms(combine));
+    for ((m, s), count) in models.iter().zip(&per_model).zip(&steps) {
+        let st = m.settings();
+        println!(
+            "TIME classify {:?} {:?} λ={} (pca {:?}): {:.2} ms, {:.1} steps",
+            st.method,
+            st.rule,
+            st.lambda,
+            st.pca,
+            ms(*s),
+            *count as f64 / n
         );
     }
 }

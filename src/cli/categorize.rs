@@ -3,8 +3,10 @@
 //! baseline, or both through the same evaluation. Writes summary.json, predictions.csv and
 //! confusion.png (confusion-nn.png for the baseline when both run). Descriptors come from
 //! images (`--descriptor centrist|phog|gist|hog|thumb`) or from feature matrices with labels
-//! files (`--descriptor file`); `--select lambda` chooses λ by k-fold cross-validation on the
-//! training side only and records the choice in the summary.
+//! files (`--descriptor file`); a concatenation such as `centrist+gist*0.6` is one spec.
+//! `--mirror` adds each training image's left–right mirror as one more example of its class.
+//! `--select lambda` chooses λ by k-fold cross-validation on the training side only and records
+//! the choice in the summary.
 
 use super::common::{self, emit, OutputArgs};
 use super::common::{MethodChoice, MethodResults};
@@ -18,7 +20,7 @@ use l1place::datasets::{
 use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
 use l1place::features::{DescriptorSpec, Extractor, GreyImage};
 use l1place::tasks::categorize::{
-    evaluate, select_lambda, CategorizeSettings, Categorizer, CategoryRecord, LambdaSelection,
+    evaluate, select_lambdas, CategorizeSettings, Categorizer, CategoryRecord, LambdaSelection,
     Method, Rule, SelectionSettings,
 };
 use rayon::prelude::*;
@@ -38,8 +40,10 @@ pub struct CategorizeArgs {
     /// with --descriptor file a feature matrix (.npy/.csv, one row per image).
     #[arg(long)]
     test: Option<String>,
-    /// Descriptor: centrist[:L], phog[:L], gist, hog:WxH, thumb:WxH[:patchK], or file
-    /// (--train/--test are feature matrices, labelled by --train-labels/--test-labels).
+    /// Descriptor: centrist[:L], phog[:L], gist, hog:WxH, thumb:WxH[:patchK], a concatenation
+    /// such as centrist+gist*0.6 (PART[^P][*W] joined by +, each part unit-norm before its
+    /// weight), or file (--train/--test are feature matrices, labelled by
+    /// --train-labels/--test-labels).
     #[arg(long, default_value = "gist")]
     descriptor: DescriptorSpec,
     /// With --descriptor file: one class name per line, line k labelling row k of --train.
@@ -61,6 +65,10 @@ pub struct CategorizeArgs {
     /// Number of cross-validation folds for --select.
     #[arg(long, default_value_t = SelectionSettings::default().folds)]
     folds: usize,
+    /// Score at most this many held-out images per class in each fold of --select (default:
+    /// all); every fold's dictionary still holds all its other training images.
+    #[arg(long)]
+    held_out_per_class: Option<usize>,
     /// Project descriptors onto this many principal axes fitted on the training side
     /// (speeds up long descriptors such as centrist).
     #[arg(long)]
@@ -82,6 +90,11 @@ pub struct CategorizeArgs {
     /// Subtract the mean training descriptor before coding (measured not to help GIST).
     #[arg(long)]
     center: bool,
+    /// Add the left–right mirror of every training image as one more training example of its
+    /// class (image folders only; cross-validation never holds a mirror out, and a held-out
+    /// image's own mirror stays out of its fold's dictionary).
+    #[arg(long)]
+    mirror: bool,
     /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
     #[arg(long)]
     skip_unreadable: bool,
@@ -105,6 +118,8 @@ struct Side {
     descriptors: Vec<Vec<f64>>,
     labels: Vec<usize>,
     skipped: Vec<(String, String)>,
+    /// The descriptor of each image's mirror (training side with --mirror only).
+    mirrors: Option<Vec<Vec<f64>>>,
 }
 
 /// One method's results.
@@ -138,6 +153,8 @@ struct Summary {
     center: bool,
     pca: Option<usize>,
     whiten: f64,
+    /// Whether the mirrored training images were extra examples.
+    mirror: bool,
     train_images: usize,
     test_images: usize,
     describe_seconds: f64,
@@ -167,6 +184,9 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         let Some(test_path) = args.test.clone() else {
             bail!("--test FILE is required with --descriptor file");
         };
+        if args.mirror {
+            bail!("--mirror needs training images in folders, not --descriptor file");
+        }
         let (Some(train_labels), Some(test_labels)) = (&args.train_labels, &args.test_labels)
         else {
             bail!("--descriptor file needs --train-labels FILE and --test-labels FILE");
@@ -181,6 +201,9 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
     } else if args.train_labels.is_some() || args.test_labels.is_some() {
         bail!("--train-labels/--test-labels go with --descriptor file only");
     } else if args.train == "synthetic" {
+        if args.mirror {
+            bail!("--mirror needs training images in folders, not --train synthetic");
+        }
         let extractor = Extractor::new(args.descriptor)?;
         if let Some(test) = args.test.as_deref().filter(|t| *t != "synthetic") {
             bail!("--train synthetic makes its own test set; drop --test {test}");
@@ -197,6 +220,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
             Path::new(&args.train),
             Path::new(&test_root),
             args.skip_unreadable,
+            args.mirror,
         )?;
         (classes, train, test, test_root)
     };
@@ -206,22 +230,33 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
             let selection = SelectionSettings {
                 folds: args.folds,
                 grid: args.lambdas.clone(),
-                held_out_per_class: None,
+                held_out_per_class: args.held_out_per_class,
             };
-            let chosen = select_lambda(
+            let variant = [(settings.method, settings.rule)];
+            let mut chosen = select_lambdas(
                 &settings,
                 &selection,
                 &train.descriptors,
                 &train.labels,
+                train.mirrors.as_deref(),
                 classes.len(),
+                &variant,
             )?;
-            Some(chosen)
+            Some(chosen.remove(0))
         }
         None => None,
     };
     let settings = CategorizeSettings {
         lambda: selection.as_ref().map_or(settings.lambda, |s| s.lambda),
         ..settings
+    };
+    // The training examples: the images, then their mirrors with the same labels.
+    let (atoms, atom_labels) = match &train.mirrors {
+        Some(m) => (
+            [train.descriptors.clone(), m.clone()].concat(),
+            [train.labels.clone(), train.labels.clone()].concat(),
+        ),
+        None => (train.descriptors.clone(), train.labels.clone()),
     };
     let mut summaries = Vec::new();
     for method in args.method.methods() {
@@ -231,8 +266,8 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         };
         let model = Categorizer::new(
             settings,
-            &train.descriptors,
-            &train.labels,
+            &atoms,
+            &atom_labels,
             classes.len(),
             Some(&classes),
         )?;
@@ -265,6 +300,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         center: args.center,
         pca: args.pca,
         whiten: args.whiten,
+        mirror: args.mirror,
         train_images: train.descriptors.len(),
         test_images: test.descriptors.len(),
         describe_seconds,
@@ -300,6 +336,7 @@ fn synthetic_sides(extractor: &Extractor, seed: u64) -> Result<(Vec<String>, Sid
             descriptors,
             labels: labels.to_vec(),
             skipped: Vec::new(),
+            mirrors: None,
         })
     };
     let train = side(&split.train, &split.train_labels, "train")?;
@@ -367,6 +404,7 @@ fn matrix_sides(
         descriptors: d,
         labels,
         skipped: Vec::new(),
+        mirrors: None,
     };
     let train_index = index(&train_names, train_labels)?;
     let test_index = index(&test_names, test_labels)?;
@@ -383,6 +421,7 @@ fn folder_sides(
     train_root: &Path,
     test_root: &Path,
     skip_unreadable: bool,
+    mirror: bool,
 ) -> Result<(Vec<String>, Side, Side)> {
     let train = labelled_folders(train_root)
         .with_context(|| format!("training set {}", train_root.display()))?;
@@ -408,13 +447,22 @@ fn folder_sides(
             ),
         }
     }
-    let train_side = describe_side(
+    let mut train_side = describe_side(
         extractor,
         &train.items,
         &(0..train.classes.len()).collect::<Vec<_>>(),
         skip_unreadable,
         "train",
     )?;
+    if mirror {
+        // The kept images decoded and described once already; their mirrors do too.
+        let paths: Vec<PathBuf> = train_side.names.iter().map(PathBuf::from).collect();
+        let bar = common::progress_bar(paths.len(), "mirror");
+        let mirrored = extractor
+            .describe_mirrored_paths(&paths, false, &|done| bar.set_position(done as u64))?;
+        bar.finish_and_clear();
+        train_side.mirrors = Some(mirrored.descriptors);
+    }
     let test_side = describe_side(extractor, &test.items, &map, skip_unreadable, "test")?;
     Ok((train.classes, train_side, test_side))
 }
@@ -443,6 +491,7 @@ fn describe_side(
             .collect(),
         labels: described.indices.iter().map(|&k| map[items[k].1]).collect(),
         descriptors: described.descriptors,
+        mirrors: None,
         skipped: described
             .skipped
             .iter()
