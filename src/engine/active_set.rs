@@ -45,10 +45,18 @@ pub struct ActiveSet {
     state: Vec<Membership>,
     /// Per row: 0 when quadratic, σ = ±1 when clipped.
     clip: Vec<f64>,
-    /// `A_S` and `A_{Q,S}` (clipped rows zeroed), n × k column-major.
+    /// `A_S` (for the candidates `columns_of`) and `A_{Q,S}` (clipped rows zeroed), n × k
+    /// column-major.
     columns: Vec<f64>,
+    columns_of: Vec<usize>,
     masked: Vec<f64>,
+    /// `M` (row-major) for the columns `gram_columns` and the rows marked quadratic.
     gram: Vec<f64>,
+    gram_columns: Vec<usize>,
+    gram_quadratic: Vec<bool>,
+    /// A copy of `M` for the factorization, and scratch for reshaping it.
+    work: Vec<f64>,
+    row: Vec<f64>,
     factor: Factor,
     y: Vec<f64>,
     g: Vec<f64>,
@@ -111,11 +119,18 @@ impl ActiveSet {
         }
         self.clip.clear();
         self.clip.extend_from_slice(start.clip);
+        self.gram_columns.clear();
+        self.gram_quadratic.clear();
+        self.columns_of.clear();
         let mut reached = start.lambda;
         let mut ratio = limits.stage_ratio;
         let mut iterations = 0;
         self.save();
-        while reached > lambda {
+        // A start at the target itself (the previous working-set round's answer) gets one
+        // stage there and no retries.
+        let mut first = true;
+        while reached > lambda || first {
+            first = false;
             let stage = (reached * ratio).max(lambda);
             let budget = limits.iterations.saturating_sub(iterations);
             let (verdict, used) = self.stage(candidates, b, stage, identity, limits, budget);
@@ -126,7 +141,7 @@ impl ActiveSet {
                     ratio = (ratio * ratio).max(limits.stage_ratio);
                     self.save();
                 }
-                _ if iterations < limits.iterations && ratio < MAX_RATIO => {
+                _ if iterations < limits.iterations && ratio < MAX_RATIO && reached > lambda => {
                     // Too long a step for Newton's method: back to the last answer, shorter.
                     ratio = ratio.sqrt();
                     self.restore();
@@ -134,6 +149,9 @@ impl ActiveSet {
                 _ => return None,
             }
         }
+        // The answer from a freshly built M, so no rank-one drift reaches it.
+        self.gram_columns.clear();
+        self.solve_support(candidates, b, lambda, limits.pivot_tolerance);
         Some((self.solution(candidates, lambda, identity), iterations))
     }
 
@@ -213,24 +231,23 @@ impl ActiveSet {
     /// (dependent on the others on the quadratic rows) is set aside for the rest of the jump
     /// and `false` asks for a refactorization without it.
     fn factor_support(&mut self, candidates: &Candidates, n: usize, tolerance: f64) -> bool {
-        let k = self.active.len();
-        self.columns.clear();
-        self.masked.clear();
-        for &t in &self.active {
-            let column = candidates.column(t);
-            self.columns.extend_from_slice(column);
-            let masked = column.iter().zip(&self.clip);
-            self.masked
-                .extend(masked.map(|(&a, &s)| if s != 0.0 { 0.0 } else { a }));
+        // `columns` already holds the longest common prefix of its columns and the support.
+        let same = (self.columns_of.iter().zip(&self.active))
+            .take_while(|(a, b)| a == b)
+            .count();
+        self.columns.truncate(same * n);
+        for &t in &self.active[same..] {
+            self.columns.extend_from_slice(candidates.column(t));
         }
-        self.gram.clear();
-        self.gram.resize(k * k, 0.0);
-        super::path::gram(&self.masked, &self.columns, n, k, &mut self.gram);
+        self.columns_of.clone_from(&self.active);
+        self.update_gram(candidates, n);
+        let k = self.active.len();
+        self.work.clone_from(&self.gram);
         self.factor.clear();
         for q in 0..k {
-            let column = &mut self.gram[q * k..q * k + q + 1];
-            let (above, diagonal) = column.split_at_mut(q);
-            if !self.factor.insert(above, diagonal[0], tolerance) {
+            let row = &mut self.work[q * k..q * k + q + 1];
+            let (before, diagonal) = row.split_at_mut(q);
+            if !self.factor.insert(before, diagonal[0], tolerance) {
                 let t = self.active.remove(q);
                 self.signs.remove(q);
                 self.state[t] = Membership::Aside;
@@ -238,6 +255,107 @@ impl ActiveSet {
             }
         }
         true
+    }
+
+    /// Brings `M` (k × k, row-major, in the order of `active`) up to date. Between iterations
+    /// most of the support stays: columns that left are dropped, each row that changed class
+    /// is a rank-one change `± a_{i,S} a_{i,S}ᵀ`, and each new column costs one product with
+    /// the others, O(n·k), instead of O(n·k²) for all of `M`. Rebuilt from scratch when the
+    /// order differs (a retried stage) or many rows changed.
+    fn update_gram(&mut self, candidates: &Candidates, n: usize) {
+        let state = &self.state;
+        let survivors: Vec<usize> = (self.gram_columns.iter())
+            .copied()
+            .filter(|&t| state[t] == Membership::Active)
+            .collect();
+        let kept = survivors.len();
+        let prefix = self.gram_quadratic.len() == n
+            && kept <= self.active.len()
+            && survivors[..] == self.active[..kept];
+        let changed = if prefix {
+            let rows = self.clip.iter().zip(&self.gram_quadratic);
+            rows.filter(|(&s, &q)| (s == 0.0) != q).count()
+        } else {
+            n
+        };
+        let k = self.active.len();
+        if changed * 4 > n || kept == 0 {
+            self.masked.clear();
+            for &t in &self.active {
+                let column = candidates.column(t).iter().zip(&self.clip);
+                self.masked
+                    .extend(column.map(|(&a, &s)| if s != 0.0 { 0.0 } else { a }));
+            }
+            self.gram.clear();
+            self.gram.resize(k * k, 0.0);
+            super::path::gram(&self.masked, &self.columns, n, k, &mut self.gram);
+        } else {
+            self.compact_gram(&survivors);
+            for i in 0..n {
+                let quadratic = self.clip[i] == 0.0;
+                if quadratic != self.gram_quadratic[i] {
+                    let sign = if quadratic { 1.0 } else { -1.0 };
+                    self.row.clear();
+                    self.row
+                        .extend(survivors.iter().map(|&t| candidates.column(t)[i]));
+                    for (p, &rp) in self.row.iter().enumerate() {
+                        let line = &mut self.gram[p * kept..(p + 1) * kept];
+                        for (g, &rq) in line.iter_mut().zip(&self.row) {
+                            *g += sign * rp * rq;
+                        }
+                    }
+                }
+            }
+            self.grow_gram(candidates, n, kept);
+        }
+        self.gram_columns.clone_from(&self.active);
+        self.gram_quadratic.clear();
+        self.gram_quadratic
+            .extend(self.clip.iter().map(|&s| s == 0.0));
+    }
+
+    /// Keeps the rows and columns of `M` that belong to `survivors` (in their order).
+    fn compact_gram(&mut self, survivors: &[usize]) {
+        let old = self.gram_columns.len();
+        if survivors.len() == old {
+            return;
+        }
+        let keep: Vec<usize> = (0..old)
+            .filter(|&p| self.state[self.gram_columns[p]] == Membership::Active)
+            .collect();
+        self.work.clear();
+        for &p in &keep {
+            self.work
+                .extend(keep.iter().map(|&q| self.gram[p * old + q]));
+        }
+        std::mem::swap(&mut self.gram, &mut self.work);
+    }
+
+    /// Appends the columns `active[kept..]` to `M`: for each, its products with every active
+    /// column on the quadratic rows.
+    fn grow_gram(&mut self, candidates: &Candidates, n: usize, kept: usize) {
+        let k = self.active.len();
+        if k == kept {
+            return;
+        }
+        self.work.clear();
+        self.work.resize(k * k, 0.0);
+        for p in 0..kept {
+            self.work[p * k..p * k + kept].copy_from_slice(&self.gram[p * kept..(p + 1) * kept]);
+        }
+        let mut products = vec![0.0; k];
+        for q in kept..k {
+            let column = candidates.column(self.active[q]).iter().zip(&self.clip);
+            self.masked.clear();
+            self.masked
+                .extend(column.map(|(&a, &s)| if s != 0.0 { 0.0 } else { a }));
+            super::path::transpose_times(&self.columns, n, &self.masked, &mut products);
+            for (p, &value) in products.iter().enumerate() {
+                self.work[q * k + p] = value;
+                self.work[p * k + q] = value;
+            }
+        }
+        std::mem::swap(&mut self.gram, &mut self.work);
     }
 
     /// Checks the optimality conditions at `lambda` and, when one fails, corrects the guess.

@@ -24,7 +24,8 @@ use super::active_set::{ActiveSet, JumpLimits};
 use super::certificate::Certificate;
 use super::map_access::{select_top, MapAccess};
 use super::path::{
-    Candidates, Guess, PathEnd, PathLimits, PathOutcome, SupportPath, SupportSolution, Target,
+    Candidates, Guess, PathEnd, PathLimits, PathOutcome, PathState, SupportPath, SupportSolution,
+    Target,
 };
 use super::scan::visit_above;
 use super::{check_finite, EngineError, Formulation, Problem, Result, Solution, Solver, Status};
@@ -256,6 +257,8 @@ impl Homotopy {
         let mut total_steps = 0;
         let mut rounds = 0;
         let mut jump_allowed = self.settings.active_set_iterations > 0;
+        // The previous round's answer, in candidate positions (a grown working set keeps them).
+        let mut prior: Option<Prior> = None;
         loop {
             rounds += 1;
             self.candidates.gather(map, &working, &self.c0);
@@ -274,7 +277,13 @@ impl Homotopy {
             let jumped = match (warm_solution, target) {
                 (Some(solution), _) => Some((solution, 0)),
                 (None, Target::Lambda(lambda)) if jump_allowed && b.len() > working.len() => {
-                    self.try_jump(b, lambda, identity, warm.is_some(), &limits)
+                    let resumed = prior.as_ref().and_then(|prior| {
+                        let start = prior.state(lambda);
+                        let limits = self.settings.jump_limits();
+                        self.jump
+                            .jump(&self.candidates, b, lambda, &start, identity, &limits)
+                    });
+                    resumed.or_else(|| self.try_jump(b, lambda, identity, warm.is_some(), &limits))
                 }
                 (None, _) => None,
             };
@@ -301,6 +310,7 @@ impl Homotopy {
                 }
             };
             total_steps += end.steps;
+            prior = Some(Prior::of(&support, &e, b.len()));
             let support: Vec<(usize, f64)> = support
                 .into_iter()
                 .map(|(p, x)| (self.candidates.index(p), x))
@@ -463,6 +473,40 @@ impl Solver for Homotopy {
             problem.has_identity(),
             problem.correlations(),
         )
+    }
+}
+
+/// A working-set round's answer as a support guess: candidate positions with signs, and the
+/// clip sign of every row (that of its innovation).
+struct Prior {
+    active: Vec<usize>,
+    signs: Vec<f64>,
+    clip: Vec<f64>,
+}
+
+impl Prior {
+    fn of(support: &[(usize, f64)], e: &[f64], n: usize) -> Prior {
+        let nonzero = support.iter().filter(|(_, x)| *x != 0.0);
+        let (active, signs) = nonzero.map(|&(p, x)| (p, x.signum())).unzip();
+        let mut clip: Vec<f64> = e
+            .iter()
+            .map(|v| if *v != 0.0 { v.signum() } else { 0.0 })
+            .collect();
+        clip.resize(n, 0.0);
+        Prior {
+            active,
+            signs,
+            clip,
+        }
+    }
+
+    fn state(&self, lambda: f64) -> PathState<'_> {
+        PathState {
+            active: &self.active,
+            signs: &self.signs,
+            clip: &self.clip,
+            lambda,
+        }
     }
 }
 
