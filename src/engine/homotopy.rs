@@ -364,6 +364,8 @@ impl Homotopy {
             }
             if rounds >= self.settings.max_rounds {
                 working = (0..m).collect();
+                // The whole map renumbers the candidates: the prior's positions no longer hold.
+                prior = None;
             } else {
                 let grow = working.len().max(16);
                 working.extend(violators.into_iter().take(grow));
