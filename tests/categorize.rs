@@ -346,6 +346,12 @@ fn cli_rejects_bad_labelled_sets_with_one_line_naming_the_problem() {
     let (ok, _, stderr) = run(g, x, &[]);
     assert!(!ok);
     assert_one_line_error(&stderr, "test class \"Z\"");
+    // A feature matrix given where image folders are expected says what to do instead.
+    let matrix = tmp.path().join("features.csv");
+    std::fs::write(&matrix, "0.1,0.2\n0.3,0.4\n").unwrap();
+    let (ok, _, stderr) = run(matrix.to_str().unwrap(), g, &[]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "--descriptor file");
     let (ok, _, stderr) = run(g, g, &["--lambda", "0"]);
     assert!(!ok);
     assert_one_line_error(&stderr, "lambda");

@@ -423,6 +423,15 @@ fn folder_sides(
     skip_unreadable: bool,
     mirror: bool,
 ) -> Result<(Vec<String>, Side, Side)> {
+    for (role, root) in [("training set", train_root), ("test set", test_root)] {
+        if root.is_file() {
+            bail!(
+                "{role} {}: a file, not a folder with one sub-folder per class (a feature \
+                 matrix needs --descriptor file with --train-labels and --test-labels)",
+                root.display()
+            );
+        }
+    }
     let train = labelled_folders(train_root)
         .with_context(|| format!("training set {}", train_root.display()))?;
     let test =
