@@ -563,7 +563,7 @@ pub fn select_lambda(
     classes: usize,
 ) -> Result<LambdaSelection, CategorizeError> {
     let variant = [(settings.method, settings.rule)];
-    let mut chosen = select(settings, selection, train, labels, None, classes, &variant)?;
+    let mut chosen = select_lambdas(settings, selection, train, labels, None, classes, &variant)?;
     Ok(chosen.remove(0))
 }
 
@@ -588,20 +588,6 @@ pub fn select_lambdas(
             found: companions.len(),
         });
     }
-    select(
-        settings, selection, train, labels, companions, classes, variants,
-    )
-}
-
-fn select(
-    settings: &CategorizeSettings,
-    selection: &SelectionSettings,
-    train: &[Vec<f64>],
-    labels: &[usize],
-    companions: Option<&[Vec<f64>]>,
-    classes: usize,
-    variants: &[(Method, Rule)],
-) -> Result<Vec<LambdaSelection>, CategorizeError> {
     let bad = |msg: String| Err(CategorizeError::InvalidSelection(msg));
     let k = selection.folds;
     if k < 2 {

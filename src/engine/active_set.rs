@@ -20,7 +20,7 @@
 //! whatever comes out.
 
 use super::factor::Factor;
-use super::path::{Candidates, PathState, SupportSolution};
+use super::path::{innovation, Candidates, PathState, SupportSolution};
 
 /// Budget and tolerances of one jump.
 #[derive(Debug, Clone, Copy)]
@@ -57,6 +57,7 @@ pub struct ActiveSet {
     /// A copy of `M` for the factorization, and scratch for reshaping it.
     work: Vec<f64>,
     row: Vec<f64>,
+    products: Vec<f64>,
     factor: Factor,
     y: Vec<f64>,
     g: Vec<f64>,
@@ -264,14 +265,11 @@ impl ActiveSet {
     /// order differs (a retried stage) or many rows changed.
     fn update_gram(&mut self, candidates: &Candidates, n: usize) {
         let state = &self.state;
-        let survivors: Vec<usize> = (self.gram_columns.iter())
-            .copied()
-            .filter(|&t| state[t] == Membership::Active)
-            .collect();
-        let kept = survivors.len();
+        let surviving = || (self.gram_columns.iter()).filter(|&&t| state[t] == Membership::Active);
+        let kept = surviving().count();
         let prefix = self.gram_quadratic.len() == n
             && kept <= self.active.len()
-            && survivors[..] == self.active[..kept];
+            && surviving().eq(&self.active[..kept]);
         let changed = if prefix {
             let rows = self.clip.iter().zip(&self.gram_quadratic);
             rows.filter(|(&s, &q)| (s == 0.0) != q).count()
@@ -290,12 +288,13 @@ impl ActiveSet {
             self.gram.resize(k * k, 0.0);
             super::path::gram(&self.masked, &self.columns, n, k, &mut self.gram);
         } else {
-            self.compact_gram(&survivors);
+            self.compact_gram(kept);
             for i in 0..n {
                 let quadratic = self.clip[i] == 0.0;
                 if quadratic != self.gram_quadratic[i] {
                     let sign = if quadratic { 1.0 } else { -1.0 };
                     self.row.clear();
+                    let survivors = &self.active[..kept];
                     self.row
                         .extend(survivors.iter().map(|&t| candidates.column(t)[i]));
                     for (p, &rp) in self.row.iter().enumerate() {
@@ -314,10 +313,10 @@ impl ActiveSet {
             .extend(self.clip.iter().map(|&s| s == 0.0));
     }
 
-    /// Keeps the rows and columns of `M` that belong to `survivors` (in their order).
-    fn compact_gram(&mut self, survivors: &[usize]) {
+    /// Keeps the rows and columns of `M` whose columns are still active (`kept` of them).
+    fn compact_gram(&mut self, kept: usize) {
         let old = self.gram_columns.len();
-        if survivors.len() == old {
+        if kept == old {
             return;
         }
         let keep: Vec<usize> = (0..old)
@@ -343,7 +342,8 @@ impl ActiveSet {
         for p in 0..kept {
             self.work[p * k..p * k + kept].copy_from_slice(&self.gram[p * kept..(p + 1) * kept]);
         }
-        let mut products = vec![0.0; k];
+        let mut products = std::mem::take(&mut self.products);
+        products.resize(k, 0.0);
         for q in kept..k {
             let column = candidates.column(self.active[q]).iter().zip(&self.clip);
             self.masked.clear();
@@ -355,6 +355,7 @@ impl ActiveSet {
                 self.work[p * k + q] = value;
             }
         }
+        self.products = products;
         std::mem::swap(&mut self.gram, &mut self.work);
     }
 
@@ -471,15 +472,6 @@ impl ActiveSet {
             .zip(&self.y)
             .map(|(&t, &y)| (t, y * candidates.weight(t)))
             .collect();
-        let e = if identity {
-            self.z
-                .iter()
-                .zip(&self.clip)
-                .map(|(&z, &s)| if s != 0.0 { z - lambda * s } else { 0.0 })
-                .collect()
-        } else {
-            Vec::new()
-        };
-        (support, e)
+        (support, innovation(&self.z, &self.clip, lambda, identity))
     }
 }

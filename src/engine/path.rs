@@ -794,15 +794,7 @@ impl SupportPath {
             }
         }
         self.coef = coef;
-        let e = if self.identity {
-            self.z
-                .iter()
-                .zip(&self.clip)
-                .map(|(&z, &s)| if s != 0.0 { z - lambda * s } else { 0.0 })
-                .collect()
-        } else {
-            Vec::new()
-        };
+        let e = innovation(&self.z, &self.clip, lambda, self.identity);
         let support = self
             .active
             .iter()
@@ -859,6 +851,17 @@ impl SupportPath {
         });
         columns_hold.then_some((support, e))
     }
+}
+
+/// The innovation `e`: `z − λσ` on clipped rows, 0 elsewhere (empty without the identity).
+pub(super) fn innovation(z: &[f64], clip: &[f64], lambda: f64, identity: bool) -> Vec<f64> {
+    if !identity {
+        return Vec::new();
+    }
+    z.iter()
+        .zip(clip)
+        .map(|(&z, &s)| if s != 0.0 { z - lambda * s } else { 0.0 })
+        .collect()
 }
 
 /// Smallest γ ≥ 0 with `‖r − γu‖₂ = ε`, if the segment crosses that sphere.
