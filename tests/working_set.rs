@@ -60,7 +60,13 @@ fn a_working_set_that_misses_the_answer_grows_until_certified() {
         for (a, b) in grown.x.iter().zip(&full.x) {
             assert!((a - b).abs() < 1e-7, "case {case}: {a} vs {b}");
         }
-        assert!(grown.passes == grown.rounds + 1);
+        // Aᵀb, then round 1's certificate over the whole map; later rounds may screen.
+        assert!(
+            grown.passes >= 2 && grown.passes <= grown.rounds + 1,
+            "case {case}: {} passes in {} rounds",
+            grown.passes,
+            grown.rounds
+        );
         if grown.rounds >= 2 {
             second_rounds += 1;
         }

@@ -19,7 +19,7 @@
 //! the jump gives up and the caller runs the path; the certificate over the whole map judges
 //! whatever comes out.
 
-use super::factor::Factor;
+use super::factor::{long_dot, Factor};
 use super::path::{innovation, Candidates, PathState, SupportSolution};
 
 /// Budget and tolerances of one jump.
@@ -65,7 +65,7 @@ pub struct ActiveSet {
     z: Vec<f64>,
     /// `r`: z on quadratic rows, λσ on clipped rows.
     r: Vec<f64>,
-    /// `c = A_Wᵀ r`.
+    /// `c = A_Wᵀ r` for the candidates outside the support (0 on it).
     c: Vec<f64>,
     entering: Vec<(f64, usize)>,
     clipping: Vec<(f64, usize)>,
@@ -224,8 +224,15 @@ impl ActiveSet {
                 .zip(&self.clip)
                 .map(|(&z, &s)| if s != 0.0 { lambda * s } else { z }),
         );
+        // Only the columns outside the support are checked (`correct`), and near the answer
+        // most of the working set is in it: their products would be wasted.
         self.c.resize(candidates.len(), 0.0);
-        candidates.correlate(&self.r, &mut self.c);
+        for (t, c) in self.c.iter_mut().enumerate() {
+            *c = match self.state[t] {
+                Membership::Active => 0.0,
+                _ => long_dot(candidates.column(t), &self.r),
+            };
+        }
     }
 
     /// Factors `M = A_{Q,S}ᵀA_{Q,S}` for the current guess; a column whose pivot is tiny

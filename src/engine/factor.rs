@@ -181,17 +181,50 @@ impl Factor {
 #[inline(always)]
 pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     // Four partial sums, so the compiler can keep them in one vector register.
+    lanes_dot::<4>(x, y)
+}
+
+/// `xᵀy` for long vectors (a column of the map): compiled for AVX2 when the CPU has it, in
+/// sixteen partial sums (four independent vector chains).
+pub fn long_dot(x: &[f64], y: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU was just checked to support the features the function enables.
+            return unsafe { long_dot_avx2(x, y) };
+        }
+    }
+    lanes_dot::<16>(x, y)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn long_dot_avx2(x: &[f64], y: &[f64]) -> f64 {
+    lanes_dot::<16>(x, y)
+}
+
+/// `xᵀy` in `L` partial sums, summed pairwise at the end.
+#[inline(always)]
+fn lanes_dot<const L: usize>(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len().min(y.len());
     let (x, y) = (&x[..n], &y[..n]);
-    let mut lanes = [0.0f64; 4];
-    for (a, b) in x.chunks_exact(4).zip(y.chunks_exact(4)) {
+    let mut lanes = [0.0f64; L];
+    for (a, b) in x.chunks_exact(L).zip(y.chunks_exact(L)) {
         for ((lane, ai), bi) in lanes.iter_mut().zip(a).zip(b) {
             *lane += ai * bi;
         }
     }
-    let tail = n - n % 4;
+    let tail = n - n % L;
     let rest: f64 = x[tail..].iter().zip(&y[tail..]).map(|(a, b)| a * b).sum();
-    (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]) + rest
+    let mut width = L;
+    while width > 1 {
+        width /= 2;
+        for i in 0..width {
+            lanes[i] += lanes[i + width];
+        }
+    }
+    lanes[0] + rest
 }
 
 #[cfg(test)]

@@ -28,6 +28,7 @@ use super::path::{
     Target,
 };
 use super::scan::visit_above;
+use super::screen::rescreen;
 use super::{check_finite, EngineError, Formulation, Problem, Result, Solution, Solver, Status};
 use std::collections::HashSet;
 use std::time::Instant;
@@ -66,7 +67,7 @@ impl Default for HomotopySettings {
             min_working_set: 32,
             max_working_set: 128,
             max_rounds: 4,
-            active_set_iterations: 64,
+            active_set_iterations: 128,
         }
     }
 }
@@ -259,6 +260,7 @@ impl Homotopy {
         let mut jump_allowed = self.settings.active_set_iterations > 0;
         // The previous round's answer, in candidate positions (a grown working set keeps them).
         let mut prior: Option<Prior> = None;
+        let mut previous_residual: Option<Vec<f64>> = None;
         loop {
             rounds += 1;
             self.candidates.gather(map, &working, &self.c0);
@@ -317,12 +319,21 @@ impl Homotopy {
                 .collect();
             let r = residual(map, b, &support, &e);
             self.c.resize(m, 0.0);
-            map.correlate_all(&r, &mut self.c);
-            passes += 1;
+            // Round 1 reads the whole map; a later round only the columns its residual's
+            // move could have brought to the bound (a pass counts when it read all of it).
+            let full = match &previous_residual {
+                Some(previous) => rescreen(map, &r, previous, &mut self.c, end.lambda, &working),
+                None => {
+                    map.correlate_all(&r, &mut self.c);
+                    true
+                }
+            };
+            passes += usize::from(full);
             let certificate = Certificate::from_support(end.lambda, b, &r, &self.c, &support, &e);
             let tolerance = self.settings.kkt_tolerance * end.lambda.max(1.0);
             let violators = outside_violators(&self.c, &working, end.lambda, 0.1 * tolerance);
             let done = violators.is_empty() || working.len() == m;
+            previous_residual = Some(r);
             if done {
                 self.last_support = support.iter().map(|&(j, _)| j).collect();
                 let mut x = vec![0.0; m];

@@ -40,6 +40,12 @@ pub trait MapAccess {
     }
     /// `out = Aᵀv` (length m): one pass over the map.
     fn correlate_all(&self, v: &[f64], out: &mut [f64]);
+    /// `out[j] = aⱼᵀv` for the listed columns only (the other entries are left alone).
+    fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
+        for &j in columns {
+            out[j] = super::factor::long_dot(self.column(j), v);
+        }
+    }
     /// The `k` columns with the largest `|aⱼᵀv|` and the largest value among the rest.
     fn top_correlations(&self, v: &[f64], k: usize) -> TopCorrelations {
         let mut all = vec![0.0; self.cols()];

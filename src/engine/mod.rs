@@ -19,6 +19,7 @@ pub mod homotopy;
 pub mod map_access;
 mod path;
 pub mod scan;
+mod screen;
 
 pub use self::clarabel::{ClarabelSettings, ClarabelSolver};
 pub use certificate::Certificate;
@@ -288,8 +289,9 @@ pub struct Solution {
     pub seconds: f64,
     /// Whether a warm start was offered and accepted.
     pub warm_started: bool,
-    /// Full passes `Aᵀv` over the dictionary made by the solve (first correlations, one
-    /// certificate per working-set round); 0 where the solver does not count them.
+    /// Full passes `Aᵀv` over the dictionary made by the solve (first correlations, round 1's
+    /// certificate, and each later round's certificate that could not be screened down to
+    /// part of the map); 0 where the solver does not count them.
     pub passes: usize,
     /// Working-set rounds (1 when the first working set held the answer).
     pub rounds: usize,

@@ -1,0 +1,129 @@
+//! The certificate pass of a later working-set round, computed only where it can matter.
+//!
+//! Between two rounds the residual moves by `d = ‖r − r′‖₂`, and by Cauchy–Schwarz every
+//! column's correlation moves by at most `d·‖a_j‖`: `|a_jᵀr| ≤ |a_jᵀr′| + d‖a_j‖`. A column
+//! whose bound stays below λ (with a margin far above the rounding of a dot product) cannot
+//! violate the optimality conditions, so only the others, and the working set whose exact
+//! values the certificate reads, need their product. Late rounds add a handful of columns and
+//! move the residual little, so their pass reads a few percent of the map. The skipped
+//! entries keep their bound, which is again a valid start for the next round.
+
+use super::map_access::MapAccess;
+
+/// Above this fraction of columns to compute, one dense pass is cheaper than gathering them.
+const DENSE_FRACTION: f64 = 0.5;
+
+/// Relative and absolute margins on the bound (a dot product of length n ≤ 10⁵ in f64 is off
+/// by far less).
+const RELATIVE_MARGIN: f64 = 1e-9;
+const ABSOLUTE_MARGIN: f64 = 1e-12;
+
+/// Turns `c`, correlations (or upper bounds on their magnitude) with the residual `previous`,
+/// into exact correlations with `r` on the columns of `exact` and on every column that could
+/// exceed `lambda` in magnitude, and into upper bounds on `|a_jᵀr|` (all below `lambda`) on the
+/// others. Returns whether the whole map was read.
+pub fn rescreen(
+    map: &dyn MapAccess,
+    r: &[f64],
+    previous: &[f64],
+    c: &mut [f64],
+    lambda: f64,
+    exact: &[usize],
+) -> bool {
+    let m = c.len();
+    let shift = r
+        .iter()
+        .zip(previous)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum::<f64>()
+        .sqrt();
+    let r_norm = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let mut needed = vec![false; m];
+    for &j in exact {
+        needed[j] = true;
+    }
+    let mut count = 0;
+    for (j, (value, need)) in c.iter_mut().zip(needed.iter_mut()).enumerate() {
+        let norm = map.column_norm(j);
+        let bound = (value.abs() + shift * norm) * (1.0 + RELATIVE_MARGIN)
+            + ABSOLUTE_MARGIN * norm * r_norm;
+        if *need || !(bound < lambda) {
+            *need = true;
+            count += 1;
+        } else {
+            *value = bound;
+        }
+    }
+    if count as f64 > DENSE_FRACTION * m as f64 {
+        map.correlate_all(r, c);
+        return true;
+    }
+    let columns: Vec<usize> = (0..m).filter(|&j| needed[j]).collect();
+    map.correlate_columns(r, &columns, c);
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::{Dictionary, Normalization};
+
+    fn correlations(map: &Dictionary, v: &[f64]) -> Vec<f64> {
+        let mut c = vec![0.0; map.cols()];
+        map.correlate_all(v, &mut c);
+        c
+    }
+
+    #[test]
+    fn screened_entries_bound_the_exact_ones_and_the_rest_are_exact() {
+        let n = 40;
+        let mut map = Dictionary::new(n, Normalization::AsGiven);
+        let mut state = 7u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        for j in 0..300 {
+            let scale = [0.01, 1.0, 30.0][j % 3];
+            let column: Vec<f64> = (0..n).map(|_| scale * next()).collect();
+            map.push(&column).unwrap();
+        }
+        let previous: Vec<f64> = (0..n).map(|_| 0.1 * next()).collect();
+        let r: Vec<f64> = previous.iter().map(|v| v + 0.002 * next()).collect();
+        let exact_now = correlations(&map, &r);
+        let lambda = 0.5 * exact_now.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut c = correlations(&map, &previous);
+        let full = rescreen(&map, &r, &previous, &mut c, lambda, &[3, 4]);
+        assert!(!full, "a small shift must not need the whole map");
+        let mut skipped = 0;
+        for (j, (&got, &want)) in c.iter().zip(&exact_now).enumerate() {
+            if (got - want).abs() <= 1e-12 * (1.0 + want.abs()) {
+                continue;
+            }
+            skipped += 1;
+            assert!(
+                got >= want.abs() && got < lambda,
+                "column {j}: {got} vs {want}"
+            );
+            assert!(j != 3 && j != 4, "a column asked for exactly was skipped");
+        }
+        assert!(skipped > 0, "nothing was screened out");
+    }
+
+    #[test]
+    fn a_large_shift_reads_the_whole_map() {
+        let n = 8;
+        let mut map = Dictionary::new(n, Normalization::Normalize);
+        for j in 0..20 {
+            let column: Vec<f64> = (0..n).map(|i| ((i * 7 + j * 3) % 5) as f64 - 2.0).collect();
+            map.push(&column).unwrap();
+        }
+        let previous = vec![0.0; n];
+        let r: Vec<f64> = (0..n).map(|i| i as f64 - 3.5).collect();
+        let mut c = vec![0.0; 20];
+        assert!(rescreen(&map, &r, &previous, &mut c, 0.1, &[]));
+        assert_eq!(c, correlations(&map, &r));
+    }
+}
