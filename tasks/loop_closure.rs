@@ -34,6 +34,7 @@ use crate::engine::{
     Status,
 };
 use crate::eval::{pr_curve, precision_recall_at, recall_at_n, Detection, LoopMetrics, PrPoint};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::VecDeque;
 
@@ -169,6 +170,18 @@ pub enum LoopError {
         /// What was wrong.
         source: EngineError,
     },
+}
+
+impl LoopError {
+    /// The frame the error is about, if it is about one.
+    pub fn frame(&self) -> Option<usize> {
+        match self {
+            LoopError::DescriptorLength { frame, .. }
+            | LoopError::ZeroNormDescriptor { frame }
+            | LoopError::BadDescriptor { frame, .. } => Some(*frame),
+            _ => None,
+        }
+    }
 }
 
 /// Settings of the detector; [`LoopSettings::validate`] checks them.
@@ -319,6 +332,19 @@ pub struct LoopRecord {
     pub status: Status,
     /// Solve time in seconds (descriptor given; excludes description).
     pub solve_seconds: f64,
+}
+
+/// Frames solved by one solver in a row by [`LoopDetector::locate_batch`] (its warm starts
+/// run within such a chunk).
+pub const BATCH_CHUNK: usize = 256;
+
+/// One frame's answer before the sequence score: its record so far, its cosines with the
+/// dictionary, its evidence and its normalised coefficients.
+struct FrameAnswer {
+    record: LoopRecord,
+    similarity: Vec<f64>,
+    evidence: Vec<f64>,
+    coefficients: Vec<f64>,
 }
 
 /// The online detector: dictionary, pending window and solver workspaces.
@@ -538,23 +564,94 @@ impl LoopDetector {
         Ok(record)
     }
 
+    /// Scores many frames against the current dictionary without adding them to the map,
+    /// solving them in parallel: the same records as [`LoopDetector::locate`] called on each
+    /// in turn, up to rounding (every [`BATCH_CHUNK`] frames start from a fresh solver, so the
+    /// answer does not depend on the number of threads). `done(k)` is told after each block
+    /// of k frames.
+    pub fn locate_batch(
+        &mut self,
+        descriptors: &[Vec<f64>],
+        mut done: impl FnMut(usize),
+    ) -> Result<Vec<LoopRecord>, LoopError> {
+        let block = BATCH_CHUNK * rayon::current_num_threads().max(1);
+        let mut records = Vec::with_capacity(descriptors.len());
+        for frames in descriptors.chunks(block) {
+            let first = self.frames;
+            let answers: Vec<Result<FrameAnswer, LoopError>> = frames
+                .par_chunks(BATCH_CHUNK)
+                .enumerate()
+                .flat_map_iter(|(c, chunk)| {
+                    let mut solver = Homotopy::new(self.solver.settings.clone());
+                    let start = first + c * BATCH_CHUNK;
+                    let answers: Vec<_> = (chunk.iter().enumerate())
+                        .map(|(i, d)| {
+                            let unit = self.unit_descriptor(start + i, d)?;
+                            self.answer(&mut solver, start + i, &unit)
+                        })
+                        .collect();
+                    answers
+                })
+                .collect();
+            for answer in answers {
+                records.push(self.score(answer?));
+                self.frames += 1;
+            }
+            done(frames.len());
+        }
+        Ok(records)
+    }
+
     /// Solves (or matches) one unit descriptor and scores its candidates.
     fn query(&mut self, frame: usize, b: &[f64]) -> Result<LoopRecord, LoopError> {
-        let mut record = self.empty_record(frame);
-        let mut evidence = self.history_slot();
+        let mut solver = std::mem::take(&mut self.solver);
+        let answer = self.answer(&mut solver, frame, b);
+        self.solver = solver;
+        Ok(self.score(answer?))
+    }
+
+    /// What one frame's solve (or match) against the dictionary gives, before the sequence
+    /// score: it reads the detector and changes nothing, so frames can be solved in parallel.
+    fn answer(
+        &self,
+        solver: &mut Homotopy,
+        frame: usize,
+        b: &[f64],
+    ) -> Result<FrameAnswer, LoopError> {
+        let mut answer = FrameAnswer {
+            record: self.empty_record(frame),
+            similarity: vec![0.0; self.dictionary.cols()],
+            evidence: Vec::new(),
+            coefficients: Vec::new(),
+        };
         if !self.dictionary.is_empty() {
             let started = std::time::Instant::now();
-            self.correlate_map(b);
+            correlate(&self.dictionary, b, &mut answer.similarity);
             match self.settings.method {
-                Method::L1 => self.solve_l1(b, &mut record, &mut evidence)?,
+                Method::L1 => self.solve_l1(solver, b, &mut answer)?,
                 Method::Nn => {
-                    evidence.extend(self.similarity.iter().map(|c| c.max(0.0)));
-                    record.scores.coefficient = evidence.iter().copied().fold(0.0, f64::max);
-                    record.scores.explained = record.scores.coefficient;
-                    record.solve_seconds = started.elapsed().as_secs_f64();
+                    let evidence = &mut answer.evidence;
+                    evidence.extend(answer.similarity.iter().map(|c| c.max(0.0)));
+                    let best = evidence.iter().copied().fold(0.0, f64::max);
+                    answer.record.scores.coefficient = best;
+                    answer.record.scores.explained = best;
+                    answer.record.solve_seconds = started.elapsed().as_secs_f64();
                 }
             }
         }
+        Ok(answer)
+    }
+
+    /// Adds a frame's answer to the evidence history and picks its hypothesis.
+    fn score(&mut self, answer: FrameAnswer) -> LoopRecord {
+        let FrameAnswer {
+            mut record,
+            similarity,
+            evidence,
+            coefficients,
+        } = answer;
+        self.similarity = similarity;
+        self.coefficients = coefficients;
         self.history.push_back(evidence);
         self.explained.push_back(match self.settings.method {
             Method::L1 => 1.0 - record.innovation_share,
@@ -566,22 +663,10 @@ impl LoopDetector {
         while self.explained.len() > self.settings.sequence {
             self.explained.pop_front();
         }
-
         if !self.dictionary.is_empty() {
             self.choose_hypothesis(&mut record);
         }
-        Ok(record)
-    }
-
-    /// A cleared evidence vector, reusing the oldest history slot when it is about to retire.
-    fn history_slot(&mut self) -> Vec<f64> {
-        let mut slot = if self.history.len() >= self.settings.sequence {
-            self.history.pop_front().unwrap_or_default()
-        } else {
-            Vec::new()
-        };
-        slot.clear();
-        slot
+        record
     }
 
     fn unit_descriptor(&self, frame: usize, descriptor: &[f64]) -> Result<Vec<f64>, LoopError> {
@@ -594,11 +679,6 @@ impl LoopDetector {
             super::DescriptorFault::Invalid(source) => LoopError::BadDescriptor { frame, source },
             super::DescriptorFault::ZeroNorm => LoopError::ZeroNormDescriptor { frame },
         })
-    }
-
-    fn correlate_map(&mut self, b: &[f64]) {
-        self.similarity.resize(self.dictionary.cols(), 0.0);
-        correlate(&self.dictionary, b, &mut self.similarity);
     }
 
     fn empty_record(&self, frame: usize) -> LoopRecord {
@@ -620,25 +700,25 @@ impl LoopDetector {
     }
 
     fn solve_l1(
-        &mut self,
+        &self,
+        solver: &mut Homotopy,
         b: &[f64],
-        record: &mut LoopRecord,
-        evidence: &mut Vec<f64>,
+        answer: &mut FrameAnswer,
     ) -> Result<(), LoopError> {
+        let record = &mut answer.record;
         let frame = record.frame;
         let lambda = match self.settings.lambda_rule {
             LambdaRule::Absolute => self.settings.lambda,
             LambdaRule::Relative => {
-                let top = self.similarity.iter().chain(b).map(|v| v.abs());
+                let top = answer.similarity.iter().chain(b).map(|v| v.abs());
                 self.settings.lambda * top.fold(0.0, f64::max)
             }
         };
         // The cosines are the solver's first correlations: hand them in, saving a pass over A.
         let problem = Problem::lasso(&self.dictionary, b, lambda)
             .map_err(|source| LoopError::BadDescriptor { frame, source })?
-            .with_correlations(&self.similarity);
-        let solution = self
-            .solver
+            .with_correlations(&answer.similarity);
+        let solution = solver
             .solve(&problem)
             .map_err(|source| LoopError::BadDescriptor { frame, source })?;
         let norm = solution.l2_norm();
@@ -648,16 +728,16 @@ impl LoopDetector {
         record.status = solution.status;
         record.solve_seconds = solution.seconds;
         let explained = 1.0 - record.innovation_share;
-        self.coefficients.clear();
-        self.coefficients
-            .extend(solution.x.iter().map(|x| x * scale));
-        evidence.extend(solution.x.iter().map(|x| x.abs() * scale * explained));
+        answer.coefficients = solution.x.iter().map(|x| x * scale).collect();
+        answer.evidence = (solution.x.iter())
+            .map(|x| x.abs() * scale * explained)
+            .collect();
         record.scores.coefficient = solution
             .x
             .iter()
             .map(|x| x.abs() * scale)
             .fold(0.0, f64::max);
-        record.scores.explained = evidence.iter().copied().fold(0.0, f64::max);
+        record.scores.explained = answer.evidence.iter().copied().fold(0.0, f64::max);
         record.pattern = solution
             .x
             .iter()

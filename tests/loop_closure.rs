@@ -455,3 +455,51 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
         3
     );
 }
+
+/// `locate_batch` (frames solved in parallel) gives the records of `locate` called frame by
+/// frame, and the same records whatever the number of threads.
+#[test]
+fn batched_location_matches_frame_by_frame_location() {
+    let frames = synthetic(1.0, "thumb:8x6");
+    let (reference, query) = frames.descriptors.split_at(300);
+    let query = &query[..query.len().min(600)];
+    let settings = LoopSettings {
+        sequence: 5,
+        ..Default::default()
+    };
+    let detector = || {
+        let mut d = LoopDetector::new(settings.clone(), frames.dimension).unwrap();
+        for r in reference {
+            d.insert_reference(r).unwrap();
+        }
+        d
+    };
+    let mut one_by_one = detector();
+    let straight: Vec<LoopRecord> = query
+        .iter()
+        .map(|q| one_by_one.locate(q).unwrap())
+        .collect();
+    let batched = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut told = 0;
+        let records = pool
+            .install(|| detector().locate_batch(query, |k| told += k))
+            .unwrap();
+        assert_eq!(told, query.len());
+        records
+    };
+    let single = batched(1);
+    let triple = batched(3);
+    assert_eq!(single.len(), straight.len());
+    for ((a, b), c) in straight.iter().zip(&single).zip(&triple) {
+        assert_eq!(a.frame, b.frame);
+        assert_eq!(a.hypothesis, b.hypothesis, "frame {}", a.frame);
+        assert!((a.score - b.score).abs() < 1e-9, "frame {}", a.frame);
+        assert_eq!(b.hypothesis, c.hypothesis, "frame {}", b.frame);
+        assert_eq!(b.score, c.score, "frame {}", b.frame);
+        assert_eq!(b.accepted, c.accepted);
+    }
+}

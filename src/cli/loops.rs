@@ -387,7 +387,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
                 .insert_reference(d)
                 .with_context(|| reference.frames.names[k].clone())?;
         }
-        let (records, seconds) = run_frames(&query, method, |d| Ok(detector.locate(d)?))?;
+        let (records, seconds) = locate_frames(&query, method, &mut detector)?;
         let records = to_source(records, &query.frames, &reference.frames);
         summaries.push(summarise(
             method,
@@ -503,6 +503,28 @@ fn run_frames(
         records.push(step(descriptor).with_context(|| name.clone())?);
         bar.inc(1);
     }
+    bar.finish_and_clear();
+    Ok((records, started.elapsed().as_secs_f64()))
+}
+
+/// Scores every query frame against a fixed reference with [`LoopDetector::locate_batch`]
+/// (frames solved in parallel), with a progress bar; the records and the wall time.
+fn locate_frames(
+    loaded: &Loaded,
+    method: Method,
+    detector: &mut LoopDetector,
+) -> Result<(Vec<LoopRecord>, f64)> {
+    let frames = &loaded.frames;
+    let started = Instant::now();
+    let bar = common::progress_bar(frames.len(), method_name(method));
+    let records = detector
+        .locate_batch(&frames.descriptors, |k| bar.inc(k as u64))
+        .map_err(|error| match error.frame() {
+            Some(k) if k < frames.names.len() => {
+                anyhow::Error::new(error).context(frames.names[k].clone())
+            }
+            _ => anyhow::Error::new(error),
+        })?;
     bar.finish_and_clear();
     Ok((records, started.elapsed().as_secs_f64()))
 }

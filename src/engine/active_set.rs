@@ -65,7 +65,7 @@ pub struct ActiveSet {
     z: Vec<f64>,
     /// `r`: z on quadratic rows, λσ on clipped rows.
     r: Vec<f64>,
-    /// `c = A_Wᵀ r` for the candidates outside the support (0 on it).
+    /// `c = A_Wᵀ r` for the candidates outside the support (0 on it), once signs and rows hold.
     c: Vec<f64>,
     entering: Vec<(f64, usize)>,
     clipping: Vec<(f64, usize)>,
@@ -224,8 +224,11 @@ impl ActiveSet {
                 .zip(&self.clip)
                 .map(|(&z, &s)| if s != 0.0 { lambda * s } else { z }),
         );
-        // Only the columns outside the support are checked (`correct`), and near the answer
-        // most of the working set is in it: their products would be wasted.
+    }
+
+    /// `c = A_Wᵀ r` on the candidates outside the support, the only ones `correct` checks
+    /// (near the answer most of the working set is in the support).
+    fn correlate_outside(&mut self, candidates: &Candidates) {
         self.c.resize(candidates.len(), 0.0);
         for (t, c) in self.c.iter_mut().enumerate() {
             *c = match self.state[t] {
@@ -386,13 +389,18 @@ impl ActiveSet {
             });
         self.entering.clear();
         let mut aside_violates = false;
-        for (t, &c) in self.c.iter().enumerate() {
-            let weight = candidates.weight(t);
-            let excess = (c.abs() - weight * lambda) / weight;
-            match self.state[t] {
-                Membership::Out if excess > slack => self.entering.push((excess, t)),
-                Membership::Aside => aside_violates |= excess > slack,
-                _ => {}
+        // While signs or rows are wrong the guess changes without any column entering, so
+        // the columns' correlations are needed only once both hold.
+        if signs_hold && rows_hold {
+            self.correlate_outside(candidates);
+            for (t, &c) in self.c.iter().enumerate() {
+                let weight = candidates.weight(t);
+                let excess = (c.abs() - weight * lambda) / weight;
+                match self.state[t] {
+                    Membership::Out if excess > slack => self.entering.push((excess, t)),
+                    Membership::Aside => aside_violates |= excess > slack,
+                    _ => {}
+                }
             }
         }
         if signs_hold && rows_hold && self.entering.is_empty() {

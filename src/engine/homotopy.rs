@@ -66,7 +66,7 @@ impl Default for HomotopySettings {
             kkt_tolerance: 1e-8,
             min_working_set: 32,
             max_working_set: 128,
-            max_rounds: 4,
+            max_rounds: 8,
             active_set_iterations: 128,
         }
     }

@@ -47,11 +47,12 @@ pub fn rescreen(
         let norm = map.column_norm(j);
         let bound = (value.abs() + shift * norm) * (1.0 + RELATIVE_MARGIN)
             + ABSOLUTE_MARGIN * norm * r_norm;
-        if *need || !(bound < lambda) {
+        // A NaN bound is never below λ: that column is computed.
+        if !*need && bound < lambda {
+            *value = bound;
+        } else {
             *need = true;
             count += 1;
-        } else {
-            *value = bound;
         }
     }
     if count as f64 > DENSE_FRACTION * m as f64 {
