@@ -790,16 +790,21 @@ impl LoopDetector {
             })
             .collect();
         let mut best = vec![0.0f64; columns];
+        let mut totals = vec![0.0f64; columns];
         for slope in self.slopes() {
-            for (j, out) in best.iter_mut().enumerate() {
-                let mut total = 0.0;
-                for (k, evidence) in dilated.iter().enumerate() {
-                    let c = j as f64 - slope * k as f64;
-                    let c = c.round();
-                    if c >= 0.0 {
-                        total += evidence.get(c as usize).copied().unwrap_or(0.0);
-                    }
+            totals.fill(0.0);
+            for (k, evidence) in dilated.iter().enumerate() {
+                // Frame k back on the line through column j is column round(j − slope·k),
+                // that is j + ⌊0.5 − slope·k⌋ (rounding half away from zero for j ≥ slope·k):
+                // one shifted slice per frame instead of a rounding per entry.
+                let offset = (0.5 - slope * k as f64).floor() as isize;
+                let first = (-offset).max(0) as usize;
+                let last = (evidence.len() as isize - offset).clamp(0, columns as isize) as usize;
+                for j in first..last {
+                    totals[j] += evidence[(j as isize + offset) as usize];
                 }
+            }
+            for (out, total) in best.iter_mut().zip(&totals) {
                 *out = out.max(total / k_max);
             }
         }
