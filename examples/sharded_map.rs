@@ -50,6 +50,17 @@ fn median(mut values: Vec<f64>) -> f64 {
     values[values.len() / 2]
 }
 
+/// Median seconds of `repeat` dense products `Aᵀv` over `map`.
+fn pass_seconds(map: &Dictionary, v: &[f64], repeat: usize) -> f64 {
+    let mut out = vec![0.0; map.cols()];
+    let times = (0..repeat).map(|_| {
+        let started = Instant::now();
+        correlate(map, v, &mut out);
+        started.elapsed().as_secs_f64()
+    });
+    median(times.collect())
+}
+
 /// Median seconds of `repeat` solves and the last solution.
 fn time_solves(map: &dyn MapAccess, b: &[f64], repeat: usize) -> (f64, Solution) {
     let mut times = Vec::new();
@@ -87,16 +98,7 @@ fn main() {
     let new_places: Vec<Vec<f64>> = (0..5)
         .map(|_| normalized((0..n).map(|_| rng.next()).collect()))
         .collect();
-    let mut c = vec![0.0; m];
-    let pass = median(
-        (0..repeat)
-            .map(|_| {
-                let started = Instant::now();
-                correlate(&map, &new_places[0], &mut c);
-                started.elapsed().as_secs_f64()
-            })
-            .collect(),
-    );
+    let pass = pass_seconds(&map, &new_places[0], repeat);
     println!(
         "{m} × {n} random-walk map, λ = 0.05, medians of {repeat}; one pass Aᵀv {:.3} ms",
         pass * 1e3
@@ -123,16 +125,7 @@ fn main() {
                 Normalization::AsGiven,
             )
             .expect("valid columns");
-            let mut out = vec![0.0; part.cols()];
-            let share = median(
-                (0..repeat)
-                    .map(|_| {
-                        let started = Instant::now();
-                        correlate(&part, &observations[0], &mut out);
-                        started.elapsed().as_secs_f64()
-                    })
-                    .collect(),
-            );
+            let share = pass_seconds(&part, &observations[0], repeat);
             let seconds = median(solves.iter().map(|(t, _)| *t).collect());
             let range = |f: fn(&Solution) -> usize| {
                 let values: Vec<usize> = solves.iter().map(|(_, s)| f(s)).collect();

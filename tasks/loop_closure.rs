@@ -334,6 +334,14 @@ pub struct LoopRecord {
     pub solve_seconds: f64,
 }
 
+/// Vectors a frame's answer fills, reused from frame to frame by the online detector.
+#[derive(Default)]
+struct Buffers {
+    similarity: Vec<f64>,
+    evidence: Vec<f64>,
+    coefficients: Vec<f64>,
+}
+
 /// Frames solved by one solver in a row by [`LoopDetector::locate_batch`] (its warm starts
 /// run within such a chunk).
 pub const BATCH_CHUNK: usize = 256;
@@ -587,7 +595,7 @@ impl LoopDetector {
                     let answers: Vec<_> = (chunk.iter().enumerate())
                         .map(|(i, d)| {
                             let unit = self.unit_descriptor(start + i, d)?;
-                            self.answer(&mut solver, start + i, &unit)
+                            self.answer(&mut solver, start + i, &unit, Buffers::default())
                         })
                         .collect();
                     answers
@@ -602,12 +610,28 @@ impl LoopDetector {
         Ok(records)
     }
 
-    /// Solves (or matches) one unit descriptor and scores its candidates.
+    /// Solves (or matches) one unit descriptor and scores its candidates, reusing the last
+    /// frame's cosine and coefficient vectors and the evidence slot about to retire.
     fn query(&mut self, frame: usize, b: &[f64]) -> Result<LoopRecord, LoopError> {
+        let buffers = Buffers {
+            similarity: std::mem::take(&mut self.similarity),
+            evidence: self.history_slot(),
+            coefficients: std::mem::take(&mut self.coefficients),
+        };
         let mut solver = std::mem::take(&mut self.solver);
-        let answer = self.answer(&mut solver, frame, b);
+        let answer = self.answer(&mut solver, frame, b, buffers);
         self.solver = solver;
         Ok(self.score(answer?))
+    }
+
+    /// The evidence vector of the oldest history entry when it is about to retire (else a
+    /// new one).
+    fn history_slot(&mut self) -> Vec<f64> {
+        if self.history.len() >= self.settings.sequence {
+            self.history.pop_front().unwrap_or_default()
+        } else {
+            Vec::new()
+        }
     }
 
     /// What one frame's solve (or match) against the dictionary gives, before the sequence
@@ -617,12 +641,22 @@ impl LoopDetector {
         solver: &mut Homotopy,
         frame: usize,
         b: &[f64],
+        buffers: Buffers,
     ) -> Result<FrameAnswer, LoopError> {
+        let Buffers {
+            mut similarity,
+            mut evidence,
+            mut coefficients,
+        } = buffers;
+        similarity.clear();
+        similarity.resize(self.dictionary.cols(), 0.0);
+        evidence.clear();
+        coefficients.clear();
         let mut answer = FrameAnswer {
             record: self.empty_record(frame),
-            similarity: vec![0.0; self.dictionary.cols()],
-            evidence: Vec::new(),
-            coefficients: Vec::new(),
+            similarity,
+            evidence,
+            coefficients,
         };
         if !self.dictionary.is_empty() {
             let started = std::time::Instant::now();
@@ -728,10 +762,10 @@ impl LoopDetector {
         record.status = solution.status;
         record.solve_seconds = solution.seconds;
         let explained = 1.0 - record.innovation_share;
-        answer.coefficients = solution.x.iter().map(|x| x * scale).collect();
-        answer.evidence = (solution.x.iter())
-            .map(|x| x.abs() * scale * explained)
-            .collect();
+        answer
+            .coefficients
+            .extend(solution.x.iter().map(|x| x * scale));
+        (answer.evidence).extend(solution.x.iter().map(|x| x.abs() * scale * explained));
         record.scores.coefficient = solution
             .x
             .iter()

@@ -391,7 +391,8 @@ impl ActiveSet {
         let mut aside_violates = false;
         // While signs or rows are wrong the guess changes without any column entering, so
         // the columns' correlations are needed only once both hold.
-        if signs_hold && rows_hold {
+        let settled = signs_hold && rows_hold;
+        if settled {
             self.correlate_outside(candidates);
             for (t, &c) in self.c.iter().enumerate() {
                 let weight = candidates.weight(t);
@@ -403,7 +404,7 @@ impl ActiveSet {
                 }
             }
         }
-        if signs_hold && rows_hold && self.entering.is_empty() {
+        if settled && self.entering.is_empty() {
             return if aside_violates {
                 Verdict::Stuck
             } else {

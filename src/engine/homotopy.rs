@@ -28,7 +28,7 @@ use super::path::{
     Target,
 };
 use super::scan::visit_above;
-use super::screen::rescreen;
+use super::screen::Screen;
 use super::{check_finite, EngineError, Formulation, Problem, Result, Solution, Solver, Status};
 use std::collections::HashSet;
 use std::time::Instant;
@@ -175,6 +175,7 @@ pub struct Homotopy {
     warm: Option<WarmStart>,
     path: SupportPath,
     jump: ActiveSet,
+    screen: Screen,
     candidates: Candidates,
     /// Columns of the previous solve's support (hints for the next working set).
     last_support: Vec<usize>,
@@ -322,7 +323,9 @@ impl Homotopy {
             // Round 1 reads the whole map; a later round only the columns its residual's
             // move could have brought to the bound (a pass counts when it read all of it).
             let full = match &previous_residual {
-                Some(previous) => rescreen(map, &r, previous, &mut self.c, end.lambda, &working),
+                Some(previous) => {
+                    (self.screen).rescreen(map, &r, previous, &mut self.c, end.lambda, &working)
+                }
                 None => {
                     map.correlate_all(&r, &mut self.c);
                     true

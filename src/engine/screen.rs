@@ -8,6 +8,7 @@
 //! move the residual little, so their pass reads a few percent of the map. The skipped
 //! entries keep their bound, which is again a valid start for the next round.
 
+use super::factor::dot;
 use super::map_access::MapAccess;
 
 /// Above this fraction of columns to compute, one dense pass is cheaper than gathering them.
@@ -18,50 +19,63 @@ const DENSE_FRACTION: f64 = 0.5;
 const RELATIVE_MARGIN: f64 = 1e-9;
 const ABSOLUTE_MARGIN: f64 = 1e-12;
 
-/// Turns `c`, correlations (or upper bounds on their magnitude) with the residual `previous`,
-/// into exact correlations with `r` on the columns of `exact` and on every column that could
-/// exceed `lambda` in magnitude, and into upper bounds on `|a_jᵀr|` (all below `lambda`) on the
-/// others. Returns whether the whole map was read.
-pub fn rescreen(
-    map: &dyn MapAccess,
-    r: &[f64],
-    previous: &[f64],
-    c: &mut [f64],
-    lambda: f64,
-    exact: &[usize],
-) -> bool {
-    let m = c.len();
-    let shift = r
-        .iter()
-        .zip(previous)
-        .map(|(a, b)| (a - b) * (a - b))
-        .sum::<f64>()
-        .sqrt();
-    let r_norm = r.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let mut needed = vec![false; m];
-    for &j in exact {
-        needed[j] = true;
-    }
-    let mut count = 0;
-    for (j, (value, need)) in c.iter_mut().zip(needed.iter_mut()).enumerate() {
-        let norm = map.column_norm(j);
-        let bound = (value.abs() + shift * norm) * (1.0 + RELATIVE_MARGIN)
-            + ABSOLUTE_MARGIN * norm * r_norm;
-        // A NaN bound is never below λ: that column is computed.
-        if !*need && bound < lambda {
-            *value = bound;
-        } else {
-            *need = true;
-            count += 1;
+/// The screen's workspace, reused across rounds and solves.
+#[derive(Debug, Clone, Default)]
+pub struct Screen {
+    needed: Vec<bool>,
+    columns: Vec<usize>,
+}
+
+impl Screen {
+    /// Turns `c`, correlations (or upper bounds on their magnitude) with the residual `previous`,
+    /// into exact correlations with `r` on the columns of `exact` and on every column that could
+    /// exceed `lambda` in magnitude, and into upper bounds on `|a_jᵀr|` (all below `lambda`) on the
+    /// others. Returns whether the whole map was read.
+    pub fn rescreen(
+        &mut self,
+        map: &dyn MapAccess,
+        r: &[f64],
+        previous: &[f64],
+        c: &mut [f64],
+        lambda: f64,
+        exact: &[usize],
+    ) -> bool {
+        let m = c.len();
+        let shift = r
+            .iter()
+            .zip(previous)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
+        let r_norm = dot(r, r).sqrt();
+        let needed = &mut self.needed;
+        needed.clear();
+        needed.resize(m, false);
+        for &j in exact {
+            needed[j] = true;
         }
+        let mut count = 0;
+        for (j, (value, need)) in c.iter_mut().zip(needed.iter_mut()).enumerate() {
+            let norm = map.column_norm(j);
+            let bound = (value.abs() + shift * norm) * (1.0 + RELATIVE_MARGIN)
+                + ABSOLUTE_MARGIN * norm * r_norm;
+            // A NaN bound is never below λ: that column is computed.
+            if !*need && bound < lambda {
+                *value = bound;
+            } else {
+                *need = true;
+                count += 1;
+            }
+        }
+        if count as f64 > DENSE_FRACTION * m as f64 {
+            map.correlate_all(r, c);
+            return true;
+        }
+        self.columns.clear();
+        self.columns.extend((0..m).filter(|&j| needed[j]));
+        map.correlate_columns(r, &self.columns, c);
+        false
     }
-    if count as f64 > DENSE_FRACTION * m as f64 {
-        map.correlate_all(r, c);
-        return true;
-    }
-    let columns: Vec<usize> = (0..m).filter(|&j| needed[j]).collect();
-    map.correlate_columns(r, &columns, c);
-    false
 }
 
 #[cfg(test)]
@@ -96,7 +110,7 @@ mod tests {
         let exact_now = correlations(&map, &r);
         let lambda = 0.5 * exact_now.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let mut c = correlations(&map, &previous);
-        let full = rescreen(&map, &r, &previous, &mut c, lambda, &[3, 4]);
+        let full = Screen::default().rescreen(&map, &r, &previous, &mut c, lambda, &[3, 4]);
         assert!(!full, "a small shift must not need the whole map");
         let mut skipped = 0;
         for (j, (&got, &want)) in c.iter().zip(&exact_now).enumerate() {
@@ -124,7 +138,7 @@ mod tests {
         let previous = vec![0.0; n];
         let r: Vec<f64> = (0..n).map(|i| i as f64 - 3.5).collect();
         let mut c = vec![0.0; 20];
-        assert!(rescreen(&map, &r, &previous, &mut c, 0.1, &[]));
+        assert!(Screen::default().rescreen(&map, &r, &previous, &mut c, 0.1, &[]));
         assert_eq!(c, correlations(&map, &r));
     }
 }
