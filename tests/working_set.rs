@@ -86,6 +86,56 @@ fn path_only() -> Homotopy {
 }
 
 #[test]
+fn a_grown_working_set_resumes_the_path_with_the_whole_map_answer() {
+    // Path only and a four-column first working set: every later round resumes the previous
+    // round's path inside the segment where a new column first reaches the bound.
+    let mut gen = Problems::new(4848);
+    let mut resumed_rounds = 0;
+    for case in 0..40 {
+        let shape = if case % 3 == 0 {
+            Shape::Revisit
+        } else {
+            Shape::Random
+        };
+        let (dictionary, b) = gen.problem(shape, 24, 400);
+        let identity = case % 2 == 0;
+        let formulation = if case % 4 == 1 {
+            Formulation::Bpdn {
+                epsilon: gen.uniform(0.05, 0.3),
+            }
+        } else {
+            Formulation::Lasso {
+                lambda: gen.uniform(0.002, 0.05),
+            }
+        };
+        let problem = Problem::new(&dictionary, &b, formulation)
+            .unwrap()
+            .with_identity(identity);
+        let mut solver = Homotopy::new(HomotopySettings {
+            min_working_set: 4,
+            max_working_set: 4,
+            active_set_iterations: 0,
+            ..Default::default()
+        });
+        let grown = solver.solve(&problem).unwrap();
+        let full = whole_map().solve(&problem).unwrap();
+        assert_eq!(grown.status, Status::Solved, "case {case}");
+        assert_eq!(full.status, Status::Solved, "case {case}");
+        assert!(
+            relative(grown.objective, full.objective) < 1e-9,
+            "case {case}: {} vs {}",
+            grown.objective,
+            full.objective
+        );
+        for (a, b) in grown.x.iter().zip(&full.x) {
+            assert!((a - b).abs() < 1e-6, "case {case}: {a} vs {b}");
+        }
+        resumed_rounds += grown.rounds - 1;
+    }
+    assert!(resumed_rounds >= 40, "only {resumed_rounds} later rounds");
+}
+
+#[test]
 fn long_descriptors_with_many_innovation_atoms_agree_with_clarabel() {
     let mut gen = Problems::new(1260);
     let mut clarabel = ClarabelSolver::default();

@@ -262,6 +262,8 @@ impl Homotopy {
         // The previous round's answer, in candidate positions (a grown working set keeps them).
         let mut prior: Option<Prior> = None;
         let mut previous_residual: Option<Vec<f64>> = None;
+        // Whether the last round's answer is the end of a path run (which can then resume).
+        let mut path_answered = false;
         loop {
             rounds += 1;
             self.candidates.gather(map, &working, &self.c0);
@@ -304,15 +306,28 @@ impl Homotopy {
                     solution,
                 ),
                 None => {
-                    if rounds > 1 || warm.is_some() || jump_allowed {
-                        self.path.reset(&self.candidates, b, identity);
-                    }
-                    let end = self.path.run(&self.candidates, target, &limits);
+                    // A grown working set resumes the last round's path where it must change.
+                    let resumed = path_answered
+                        && (self.path).resume(
+                            &self.candidates,
+                            b,
+                            identity,
+                            limits.pivot_tolerance,
+                        );
+                    let end = if resumed {
+                        self.path.run_resumed(&self.candidates, target, &limits)
+                    } else {
+                        if rounds > 1 || warm.is_some() || jump_allowed {
+                            self.path.reset(&self.candidates, b, identity);
+                        }
+                        self.path.run(&self.candidates, target, &limits)
+                    };
                     let exact = self.path.exact_coefficients(&self.candidates, b, 1e-14);
                     (end, exact)
                 }
             };
             total_steps += end.steps;
+            path_answered = from_path && !self.path.degenerate;
             prior = Some(Prior::of(&support, &e, b.len()));
             let support: Vec<(usize, f64)> = support
                 .into_iter()
@@ -457,7 +472,12 @@ impl Homotopy {
             }
             Target::Residual(_) => s.max_working_set,
         };
-        let size = strong.clamp(s.min_working_set, s.max_working_set).min(m);
+        let mut size = strong.clamp(s.min_working_set, s.max_working_set).min(m);
+        if b.len() <= size {
+            // At n ≤ w the path runs on W and each breakpoint costs O(w·k): start small, let
+            // the certificate grow W and each later round resume the path where it must change.
+            size = s.min_working_set.min(m);
+        }
         let mut working: Vec<usize> = top.best[..size].iter().map(|&(j, _)| j).collect();
         let hinted = warm
             .into_iter()

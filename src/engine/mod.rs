@@ -20,6 +20,7 @@ pub mod map_access;
 mod path;
 pub mod scan;
 mod screen;
+mod trail;
 
 pub use self::clarabel::{ClarabelSettings, ClarabelSolver};
 pub use certificate::Certificate;

@@ -22,6 +22,7 @@
 
 use super::factor::{dot, Factor};
 use super::map_access::MapAccess;
+use super::trail::{Change, Trail};
 use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, MatMut, MatRef, Par};
 use std::sync::{Mutex, OnceLock, PoisonError};
 
@@ -77,6 +78,11 @@ impl Candidates {
         self.columns[p]
     }
 
+    /// The unit copies of candidates `from..` as one n-row column-major block.
+    fn block_from(&self, from: usize) -> &[f64] {
+        &self.col_major[from * self.n..]
+    }
+
     /// Candidate `p` as a column.
     pub fn column(&self, p: usize) -> &[f64] {
         &self.col_major[p * self.n..(p + 1) * self.n]
@@ -128,14 +134,26 @@ pub(super) fn transpose_times(cols: &[f64], n: usize, v: &[f64], out: &mut [f64]
 
 /// `out = Lᵀ R` (k × k, column-major) for the n × k column-major blocks `left` and `right`.
 pub(super) fn gram(left: &[f64], right: &[f64], n: usize, k: usize, out: &mut [f64]) {
-    if k == 0 {
+    transpose_gram(left, right, n, k, k, out);
+}
+
+/// `out = Lᵀ R` (k × p, column-major) for the n × k block `left` and the n × p block `right`.
+pub(super) fn transpose_gram(
+    left: &[f64],
+    right: &[f64],
+    n: usize,
+    k: usize,
+    p: usize,
+    out: &mut [f64],
+) {
+    if k == 0 || p == 0 {
         return;
     }
     matmul(
-        MatMut::from_column_major_slice_mut(&mut out[..k * k], k, k),
+        MatMut::from_column_major_slice_mut(&mut out[..k * p], k, p),
         Accum::Replace,
         MatRef::from_column_major_slice(&left[..n * k], n, k).transpose(),
-        MatRef::from_column_major_slice(&right[..n * k], n, k),
+        MatRef::from_column_major_slice(&right[..n * p], n, p),
         1.0,
         Par::Seq,
     );
@@ -299,6 +317,10 @@ pub struct SupportPath {
     d: Vec<f64>,
     scratch: Vec<f64>,
     column: Vec<f64>,
+    /// The breakpoints of the last run, for a grown working set to resume from.
+    trail: Trail,
+    /// Whether P and h are out of date (after a rebuild of the factor alone).
+    stale: bool,
     /// Whether an atom or row was set aside as dependent.
     pub degenerate: bool,
 }
@@ -336,6 +358,7 @@ impl SupportPath {
         self.h.clear();
         self.h.resize(w, 0.0);
         self.factor.clear();
+        self.stale = false;
         self.degenerate = false;
     }
 
@@ -366,16 +389,36 @@ impl SupportPath {
 
     /// Follows the path from `λ₀` down to the target.
     pub fn run(&mut self, candidates: &Candidates, target: Target, limits: &PathLimits) -> PathEnd {
+        self.run_dispatch(candidates, target, limits, true)
+    }
+
+    /// Continues the path from where [`SupportPath::resume`] put it down to the target.
+    pub fn run_resumed(
+        &mut self,
+        candidates: &Candidates,
+        target: Target,
+        limits: &PathLimits,
+    ) -> PathEnd {
+        self.run_dispatch(candidates, target, limits, false)
+    }
+
+    fn run_dispatch(
+        &mut self,
+        candidates: &Candidates,
+        target: Target,
+        limits: &PathLimits,
+        from_top: bool,
+    ) -> PathEnd {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: the CPU was just checked to support the features the function enables.
-                return unsafe { self.run_avx2(candidates, target, limits) };
+                return unsafe { self.run_avx2(candidates, target, limits, from_top) };
             }
         }
-        self.run_body(candidates, target, limits)
+        self.run_body(candidates, target, limits, from_top)
     }
 
     /// [`SupportPath::run`] with the per-breakpoint loops (inlined into it) compiled for AVX2
@@ -387,20 +430,31 @@ impl SupportPath {
         candidates: &Candidates,
         target: Target,
         limits: &PathLimits,
+        from_top: bool,
     ) -> PathEnd {
-        self.run_body(candidates, target, limits)
+        self.run_body(candidates, target, limits, from_top)
     }
 
-    /// The path loop: direction, step length, advance, event, until the target.
+    /// The path loop: direction, step length, advance, event, until the target; from `λ₀`
+    /// (`from_top`) or from the current point.
     #[inline(always)]
     fn run_body(
         &mut self,
         candidates: &Candidates,
         target: Target,
         limits: &PathLimits,
+        from_top: bool,
     ) -> PathEnd {
-        let lambda0 = self.lambda0(candidates);
-        self.lambda = lambda0;
+        let lambda0 = if from_top {
+            self.lambda0(candidates)
+        } else {
+            self.lambda
+        };
+        if from_top {
+            self.lambda = lambda0;
+            let r = residual_values(&self.z, &self.clip, lambda0);
+            self.trail.start(&candidates.columns, lambda0, r);
+        }
         let at_start = match target {
             Target::Lambda(goal) => goal >= lambda0,
             Target::Residual(eps) => dot(&self.z, &self.z) <= eps * eps,
@@ -434,6 +488,36 @@ impl SupportPath {
             }
             steps += 1;
             (left_column, changed_row) = (NONE, NONE);
+            let change = match event {
+                Event::Target | Event::Bottom => Change::Start,
+                Event::Leave(q) => {
+                    left_column = self.active[q];
+                    self.leave(q);
+                    Change::Leave(left_column)
+                }
+                Event::Enter(t) => {
+                    self.enter(candidates, t, limits.pivot_tolerance);
+                    match self.position[t] {
+                        INACTIVE => Change::Start,
+                        q => Change::Enter(t, self.signs[q]),
+                    }
+                }
+                Event::Clip(i) => {
+                    changed_row = i;
+                    self.clip_row(candidates, i, limits.pivot_tolerance);
+                    Change::Clip(i, self.clip[i])
+                }
+                Event::Unclip(i) => {
+                    changed_row = i;
+                    self.unclip_row(candidates, i);
+                    Change::Unclip(i)
+                }
+            };
+            if self.degenerate {
+                self.trail.invalidate();
+            }
+            let r = residual_values(&self.z, &self.clip, self.lambda.max(0.0));
+            self.trail.push(self.lambda.max(0.0), change, r);
             match event {
                 Event::Target => return self.end(steps, PathOutcome::Reached),
                 Event::Bottom => {
@@ -450,19 +534,7 @@ impl SupportPath {
                     };
                     return self.end(steps, outcome);
                 }
-                Event::Leave(q) => {
-                    left_column = self.active[q];
-                    self.leave(q);
-                }
-                Event::Enter(t) => self.enter(candidates, t, limits.pivot_tolerance),
-                Event::Clip(i) => {
-                    changed_row = i;
-                    self.clip_row(candidates, i, limits.pivot_tolerance);
-                }
-                Event::Unclip(i) => {
-                    changed_row = i;
-                    self.unclip_row(candidates, i);
-                }
+                _ => {}
             }
             if self.lambda <= 0.0 {
                 self.lambda = 0.0;
@@ -486,6 +558,9 @@ impl SupportPath {
     /// `d = M⁻¹(s − h_S)`, `v = A_S d`, `u`, `a = P d + h`; rebuilds on drift.
     #[inline(always)]
     fn direction(&mut self, candidates: &Candidates, limits: &PathLimits) {
+        if self.stale {
+            self.rebuild(candidates, limits.pivot_tolerance, true);
+        }
         for attempt in 0..2 {
             let k = self.active.len();
             self.d.clear();
@@ -518,7 +593,7 @@ impl SupportPath {
             if drift <= limits.drift_tolerance || attempt == 1 {
                 return;
             }
-            self.rebuild(candidates, limits.pivot_tolerance);
+            self.rebuild(candidates, limits.pivot_tolerance, true);
         }
     }
 
@@ -613,11 +688,7 @@ impl SupportPath {
 
     /// The residual `r`: z on quadratic rows, λσ on clipped rows.
     pub fn residual(&self) -> Vec<f64> {
-        self.z
-            .iter()
-            .zip(&self.clip)
-            .map(|(&z, &s)| if s != 0.0 { self.lambda * s } else { z })
-            .collect()
+        residual_values(&self.z, &self.clip, self.lambda).collect()
     }
 
     #[inline(always)]
@@ -739,26 +810,77 @@ impl SupportPath {
         }
     }
 
-    /// Recomputes P, h and the factor of M from the data; dependent atoms are set aside.
-    fn rebuild(&mut self, candidates: &Candidates, tolerance: f64) {
-        let sigma = self.clip.clone();
-        candidates.correlate(&sigma, &mut self.h);
+    /// Recomputes P, h and the factor of M from the data; dependent atoms are set aside. The
+    /// correlations of the active columns (clipped rows masked) with the working set are one
+    /// matrix product, and the factor is built from it by insertions in the active order.
+    /// Without `directions` only M and the active entries of h are rebuilt (k × k instead of
+    /// w × k products), and the next direction rebuilds the rest first.
+    fn rebuild(&mut self, candidates: &Candidates, tolerance: f64, directions: bool) {
+        let (n, w) = (self.n, self.w);
         let active = std::mem::take(&mut self.active);
         let signs = std::mem::take(&mut self.signs);
         let coefs = std::mem::take(&mut self.coef);
+        let k = active.len();
+        let mut masked = std::mem::take(&mut self.scratch);
+        masked.clear();
+        for &t in &active {
+            let column = candidates.column(t).iter().zip(&self.clip);
+            masked.extend(column.map(|(&a, &s)| if s != 0.0 { 0.0 } else { a }));
+        }
+        let mut products = std::mem::take(&mut self.column);
+        if directions {
+            candidates.correlate(&self.clip, &mut self.h);
+            products.resize(w * k, 0.0);
+            transpose_gram(&candidates.col_major, &masked, n, w, k, &mut products);
+        } else {
+            for &t in &active {
+                self.h[t] = dot(candidates.column(t), &self.clip);
+            }
+            products.resize(k * k, 0.0);
+            gram(&masked, &masked, n, k, &mut products);
+        }
+        self.scratch = masked;
+        self.stale = !directions;
         self.p.clear();
         self.active_columns.clear();
         self.factor.clear();
         for &t in &active {
             self.position[t] = INACTIVE;
         }
-        for ((t, sign), coef) in active.into_iter().zip(signs).zip(coefs) {
-            self.enter(candidates, t, tolerance);
-            if self.position[t] != INACTIVE {
-                *self.signs.last_mut().expect("just entered") = sign;
-                *self.coef.last_mut().expect("just entered") = coef;
+        // Entry (q, q′) of the Gram matrix: candidate-indexed with the directions, else by
+        // order in the active list.
+        let height = if directions { w } else { k };
+        let mut kept: Vec<usize> = Vec::with_capacity(k);
+        let mut gram = Vec::with_capacity(k);
+        for (q, ((t, sign), coef)) in active.into_iter().zip(signs).zip(coefs).enumerate() {
+            let column = &products[q * height..(q + 1) * height];
+            let index = |position: usize, order: usize| if directions { position } else { order };
+            gram.clear();
+            gram.extend(
+                self.active
+                    .iter()
+                    .zip(&kept)
+                    .map(|(&s, &o)| column[index(s, o)]),
+            );
+            if self
+                .factor
+                .insert(&mut gram, column[index(t, q)], tolerance)
+            {
+                if directions {
+                    self.p.extend_from_slice(column);
+                }
+                self.active_columns.extend_from_slice(candidates.column(t));
+                self.position[t] = self.active.len();
+                self.active.push(t);
+                kept.push(q);
+                self.signs.push(sign);
+                self.coef.push(coef);
+            } else {
+                self.excluded[t] = true;
+                self.degenerate = true;
             }
         }
+        self.column = products;
     }
 
     /// Sets the coefficients to the exact `x_S = M⁻¹(A_{Q,S}ᵀb_Q − λ(s − A_{C,S}ᵀσ_C))` at the
@@ -770,7 +892,7 @@ impl SupportPath {
         b: &[f64],
         tolerance: f64,
     ) -> SupportSolution {
-        self.rebuild(candidates, tolerance);
+        self.rebuild(candidates, tolerance, false);
         let lambda = self.lambda;
         let masked: Vec<f64> = b
             .iter()
@@ -851,6 +973,58 @@ impl SupportPath {
         });
         columns_hold.then_some((support, e))
     }
+
+    /// Puts the last run's path, grown by the candidates appended since (`candidates` holds
+    /// the old ones first, in the same order), at the point where it must change: inside the
+    /// segment where the first new column reaches the bound, with that segment's active set
+    /// (see [`super::trail`]). False, with the state undefined until the next reset, when the
+    /// trail does not apply or its state fails the optimality conditions there.
+    pub fn resume(
+        &mut self,
+        candidates: &Candidates,
+        b: &[f64],
+        identity: bool,
+        tolerance: f64,
+    ) -> bool {
+        let old = self.trail.recorded_columns();
+        if old > candidates.len() || identity != self.identity {
+            return false;
+        }
+        let point = self.trail.resume_point(
+            &candidates.columns,
+            candidates.block_from(old),
+            &candidates.weights[old..],
+        );
+        let Some(point) = point else {
+            return false;
+        };
+        let guess = self.trail.state_at(point.index);
+        let mut trail = std::mem::take(&mut self.trail);
+        self.reset(candidates, b, identity);
+        let held = self
+            .try_guess(candidates, b, point.lambda, &guess, tolerance)
+            .is_some()
+            && !self.degenerate;
+        if held {
+            let r = residual_values(&self.z, &self.clip, point.lambda);
+            trail.resume(point.index, &candidates.columns, point.lambda, r);
+        } else {
+            trail.invalidate();
+        }
+        self.trail = trail;
+        held
+    }
+}
+
+/// The residual's values: z on quadratic rows, λσ on clipped rows.
+fn residual_values<'a>(
+    z: &'a [f64],
+    clip: &'a [f64],
+    lambda: f64,
+) -> impl Iterator<Item = f64> + 'a {
+    z.iter()
+        .zip(clip)
+        .map(move |(&z, &s)| if s != 0.0 { lambda * s } else { z })
 }
 
 /// The innovation `e`: `z − λσ` on clipped rows, 0 elsewhere (empty without the identity).
