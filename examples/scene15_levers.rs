@@ -305,7 +305,12 @@ fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
         .iter()
         .map(|_| l1place::engine::Homotopy::default())
         .collect();
-    let images: Vec<&PathBuf> = test.iter().step_by(50).collect();
+    let step = std::env::var("TIME_STEP")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(50);
+    let images: Vec<&PathBuf> = test.iter().step_by(step).collect();
+    eprintln!("timing {} images", images.len());
     let mut decode = 0.0;
     let mut per_part = vec![0.0; parts.len()];
     let mut combine = 0.0;

@@ -389,14 +389,15 @@ impl Categorizer {
     }
 
     fn nearest(&self, sample: usize, b: &[f64]) -> CategoryRecord {
+        let mut cosines = vec![0.0; self.dictionary.cols()];
+        crate::engine::certificate::correlate(&self.dictionary, b, &mut cosines);
         let scores: Vec<f64> = self
             .blocks
             .iter()
             .map(|block| {
-                block
-                    .clone()
-                    .map(|j| dot(self.dictionary.column(j), b))
-                    .fold(f64::NEG_INFINITY, f64::max)
+                cosines[block.clone()]
+                    .iter()
+                    .fold(f64::NEG_INFINITY, |a, &c| a.max(c))
             })
             .collect();
         let best = argmax(&scores);
@@ -722,11 +723,6 @@ fn centred(d: &[f64], mean: &[f64]) -> Option<Vec<f64>> {
     (n > 1e-12 * norm.max(1.0) && n.is_finite()).then(|| v.iter().map(|x| x / n).collect())
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// Index of the largest value (first on ties; NaN never wins).
 /// Index of the largest value; NaN never wins (0 when every value is NaN).
 fn argmax(values: &[f64]) -> usize {
     let mut best: Option<usize> = None;

@@ -17,7 +17,14 @@
 //!
 //! 2-D FFTs are row FFTs, a transpose, row FFTs, a transpose, with `rustfft` plans made once
 //! in [`GistExtractor::new`]; the filter bank is precomputed there too and shared across
-//! threads by reference.
+//! threads by reference. Each Gabor filtering is one 2-D inverse FFT pruned to what the
+//! result needs: the first 1-D pass runs only over the frequency lines (rows or columns,
+//! whichever are fewer for that filter) where the transfer function exceeds
+//! [`NEGLIGIBLE`] (`exp(−41.4)`: a Gabor band covers 70 % of the 192 lines on average), the
+//! product with the spectrum is formed line by line as it is needed, and the second pass runs
+//! only over the 128 lines of the crop, gathered from the first pass without a transpose.
+//! Leaving out lines below `NEGLIGIBLE` moves the descriptor by less than 1e-12 of its values
+//! (a unit test checks it against the full transform).
 
 use std::f64::consts::PI;
 use std::sync::{Arc, OnceLock};
@@ -36,6 +43,9 @@ const BLOCKS: usize = 4;
 const ORIENTATIONS: usize = 8;
 const SCALES: usize = 4;
 const FC_PREFILT: f64 = 4.0;
+/// Transfer-function values at or below this are left out of the Gabor filtering (relative to
+/// the filters' peak of 1): their share of any output is far below `f64` rounding.
+pub const NEGLIGIBLE: f64 = 1e-18;
 
 type C64 = Complex<f64>;
 
@@ -79,21 +89,6 @@ impl Fft2 {
         self.run(&*self.inverse, buf, scratch);
         let s = 1.0 / (self.n * self.n) as f64;
         buf.iter_mut().for_each(|v| *v *= s);
-    }
-
-    /// Unnormalised inverse FFT, exact only on the rows and columns `crop`, left
-    /// *transposed*: afterwards `buf[x * n + y]` holds the value at row `y`, column `x`.
-    fn inverse_cropped_transposed(
-        &self,
-        buf: &mut [C64],
-        scratch: &mut [C64],
-        crop: std::ops::Range<usize>,
-    ) {
-        let n = self.n;
-        self.inverse.process_with_scratch(buf, scratch);
-        transpose(buf, n);
-        self.inverse
-            .process_with_scratch(&mut buf[crop.start * n..crop.end * n], scratch);
     }
 }
 
@@ -145,14 +140,89 @@ fn pad_symmetric(img: &[f64], n: usize, p: usize) -> Vec<C64> {
     out
 }
 
+/// Which frequency axis the first pass of a pruned inverse FFT runs along.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Lines {
+    /// Rows of the spectrum (fixed vertical frequency), transformed along x first.
+    Rows,
+    /// Columns (fixed horizontal frequency), transformed along y first.
+    Columns,
+}
+
+/// One Gabor transfer function kept only on its non-negligible lines.
+struct Band {
+    lines: Lines,
+    /// Indices (in FFT order) of the lines kept.
+    kept: Vec<usize>,
+    /// For every line index, its position in `kept`, or `usize::MAX` when left out.
+    slot: Vec<usize>,
+    /// `kept.len()` lines of `n` transfer-function values each, along the line.
+    values: Vec<f64>,
+}
+
+impl Band {
+    /// Keeps the rows or the columns (whichever are fewer) of the `n×n` transfer function
+    /// `g` (row-major, FFT order) that hold a value above [`NEGLIGIBLE`].
+    fn new(g: &[f64], n: usize) -> Self {
+        let row_kept: Vec<usize> = (0..n)
+            .filter(|&i| g[i * n..(i + 1) * n].iter().any(|&v| v > NEGLIGIBLE))
+            .collect();
+        let column_kept: Vec<usize> = (0..n)
+            .filter(|&j| (0..n).any(|i| g[i * n + j] > NEGLIGIBLE))
+            .collect();
+        let (lines, kept) = if column_kept.len() < row_kept.len() {
+            (Lines::Columns, column_kept)
+        } else {
+            (Lines::Rows, row_kept)
+        };
+        let mut slot = vec![usize::MAX; n];
+        let mut values = Vec::with_capacity(kept.len() * n);
+        for (k, &line) in kept.iter().enumerate() {
+            slot[line] = k;
+            match lines {
+                Lines::Rows => values.extend_from_slice(&g[line * n..(line + 1) * n]),
+                Lines::Columns => values.extend((0..n).map(|i| g[i * n + line])),
+            }
+        }
+        Band {
+            lines,
+            kept,
+            slot,
+            values,
+        }
+    }
+}
+
+/// The transfer function of Gabor filter (`scale`, orientation `o`) of `createGabor([8 8 8 8],
+/// n)`, `n×n` values row-major in FFT order.
+fn gabor_transfer(scale: usize, o: usize, n: usize) -> Vec<f64> {
+    let a = 0.35;
+    let b = 0.3 / 1.85f64.powi(scale as i32);
+    let c = 16.0 * (ORIENTATIONS * ORIENTATIONS) as f64 / (32.0 * 32.0);
+    let angle = PI / ORIENTATIONS as f64 * o as f64;
+    (0..n * n)
+        .map(|i| {
+            let (fy, fx) = (freq(i / n, n), freq(i % n, n));
+            let fr = (fx * fx + fy * fy).sqrt();
+            let mut tr = fy.atan2(fx) + angle;
+            if tr < -PI {
+                tr += 2.0 * PI;
+            } else if tr > PI {
+                tr -= 2.0 * PI;
+            }
+            (-10.0 * a * (fr / n as f64 / b - 1.0).powi(2) - 2.0 * c * PI * tr * tr).exp()
+        })
+        .collect()
+}
+
 /// Precomputed FFT plans and filters for GIST; build once, share by reference.
 pub struct GistExtractor {
     pre: Fft2,
     /// Gaussian low-pass of the prefilter, `(128 + 10)²` values in FFT order.
     lowpass: Vec<f64>,
     gabor_fft: Fft2,
-    /// 32 Gabor transfer functions, each `192²` values in FFT order.
-    gabor: Vec<Vec<f64>>,
+    /// The 32 Gabor transfer functions (`192²` values in FFT order), on their kept lines.
+    gabor: Vec<Band>,
 }
 
 impl std::fmt::Debug for GistExtractor {
@@ -182,30 +252,10 @@ impl GistExtractor {
             })
             .collect();
         let ng = GIST_SIZE + 2 * BOUNDARY;
-        let mut gabor = Vec::with_capacity(SCALES * ORIENTATIONS);
-        for scale in 0..SCALES {
-            for o in 0..ORIENTATIONS {
-                let a = 0.35;
-                let b = 0.3 / 1.85f64.powi(scale as i32);
-                let c = 16.0 * (ORIENTATIONS * ORIENTATIONS) as f64 / (32.0 * 32.0);
-                let angle = PI / ORIENTATIONS as f64 * o as f64;
-                let g = (0..ng * ng)
-                    .map(|i| {
-                        let (fy, fx) = (freq(i / ng, ng), freq(i % ng, ng));
-                        let fr = (fx * fx + fy * fy).sqrt();
-                        let mut tr = fy.atan2(fx) + angle;
-                        if tr < -PI {
-                            tr += 2.0 * PI;
-                        } else if tr > PI {
-                            tr -= 2.0 * PI;
-                        }
-                        (-10.0 * a * (fr / ng as f64 / b - 1.0).powi(2) - 2.0 * c * PI * tr * tr)
-                            .exp()
-                    })
-                    .collect();
-                gabor.push(g);
-            }
-        }
+        let gabor = (0..SCALES)
+            .flat_map(|scale| (0..ORIENTATIONS).map(move |o| (scale, o)))
+            .map(|(scale, o)| Band::new(&gabor_transfer(scale, o, ng), ng))
+            .collect();
         GistExtractor {
             pre: Fft2::new(&mut planner, np),
             lowpass,
@@ -267,24 +317,58 @@ impl GistExtractor {
         let mut spectrum = pad_symmetric(&filtered, n, BOUNDARY);
         let mut scratch = self.gabor_fft.scratch();
         self.gabor_fft.forward(&mut spectrum, &mut scratch);
+        // The spectrum along both axes: `spectrum[fy * ng + fx]`, `columns[fx * ng + fy]`.
+        let mut columns = spectrum.clone();
+        transpose(&mut columns, ng);
         let block = n / BLOCKS;
         let mut out = Vec::with_capacity(self.gabor.len() * BLOCKS * BLOCKS);
-        let mut buf = vec![C64::default(); ng * ng];
-        for g in &self.gabor {
-            buf.iter_mut()
-                .zip(&spectrum)
-                .zip(g)
-                .for_each(|((b, s), g)| *b = s * *g);
-            self.gabor_fft.inverse_cropped_transposed(
-                &mut buf,
-                &mut scratch,
-                BOUNDARY..BOUNDARY + n,
-            );
+        let mut first = vec![C64::default(); ng * ng];
+        let mut second = vec![C64::default(); n * ng];
+        for band in &self.gabor {
+            let along = match band.lines {
+                Lines::Rows => &spectrum,
+                Lines::Columns => &columns,
+            };
+            // First pass: the kept lines of spectrum × transfer function, inverse FFT along them.
+            let first = &mut first[..band.kept.len() * ng];
+            for ((line, dst), g) in band
+                .kept
+                .iter()
+                .zip(first.chunks_exact_mut(ng))
+                .zip(band.values.chunks_exact(ng))
+            {
+                let src = &along[line * ng..(line + 1) * ng];
+                dst.iter_mut()
+                    .zip(src)
+                    .zip(g)
+                    .for_each(|((d, s), g)| *d = s * *g);
+            }
+            self.gabor_fft
+                .inverse
+                .process_with_scratch(first, &mut scratch);
+            // Second pass: for each line of the crop across them, the first pass's values
+            // (zero on the lines left out), inverse FFT.
+            for (c, dst) in second.chunks_exact_mut(ng).enumerate() {
+                let at = BOUNDARY + c;
+                dst.iter_mut().zip(&band.slot).for_each(|(d, &k)| {
+                    *d = if k == usize::MAX {
+                        C64::default()
+                    } else {
+                        first[k * ng + at]
+                    };
+                });
+            }
+            self.gabor_fft
+                .inverse
+                .process_with_scratch(&mut second, &mut scratch);
             let mut sums = [0.0f64; BLOCKS * BLOCKS];
-            for x in 0..n {
-                let col = &buf[(x + BOUNDARY) * ng + BOUNDARY..(x + BOUNDARY) * ng + BOUNDARY + n];
-                for (y, v) in col.iter().enumerate() {
-                    // Column-major block index, as MATLAB's reshape.
+            for (c, line) in second.chunks_exact(ng).enumerate() {
+                for (t, v) in line[BOUNDARY..BOUNDARY + n].iter().enumerate() {
+                    // Pixel (y, x) of the crop; column-major block index, as MATLAB's reshape.
+                    let (y, x) = match band.lines {
+                        Lines::Rows => (t, c),
+                        Lines::Columns => (c, t),
+                    };
                     sums[(y / block) + BLOCKS * (x / block)] += v.norm_sqr().sqrt();
                 }
             }
@@ -319,7 +403,7 @@ mod tests {
     }
 
     #[test]
-    fn fft2_matches_the_naive_dft_and_the_cropped_inverse_matches_the_full_one() {
+    fn fft2_matches_the_naive_dft_and_inverts() {
         let n = 12;
         let mut planner = FftPlanner::new();
         let fft = Fft2::new(&mut planner, n);
@@ -334,14 +418,77 @@ mod tests {
         let mut back = f.clone();
         fft.inverse(&mut back, &mut scratch);
         assert!(back.iter().zip(&x).all(|(a, b)| (a - b).norm() < 1e-12));
-        let mut cropped = f.clone();
-        fft.inverse_cropped_transposed(&mut cropped, &mut scratch, 3..9);
-        for y in 3..9 {
-            for xx in 3..9 {
-                let v = cropped[xx * n + y] / (n * n) as f64;
-                assert!((v - x[y * n + xx]).norm() < 1e-12);
+    }
+
+    /// GIST by the unpruned route: every filter over the whole spectrum, a full 2-D inverse.
+    fn full_transform_gist(extractor: &GistExtractor, image: &GreyImage) -> Vec<f64> {
+        let n = GIST_SIZE;
+        let mut img = resize_area(image, n, n);
+        let (lo, hi) = img
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+                (l.min(v), h.max(v))
+            });
+        img.iter_mut()
+            .for_each(|v| *v = 255.0 * (*v - lo) / (hi - lo));
+        let ng = n + 2 * BOUNDARY;
+        let fft = Fft2::new(&mut FftPlanner::new(), ng);
+        let mut scratch = fft.scratch();
+        let mut spectrum = pad_symmetric(&extractor.prefilter(&img), n, BOUNDARY);
+        fft.forward(&mut spectrum, &mut scratch);
+        let block = n / BLOCKS;
+        let mut out = Vec::new();
+        for scale in 0..SCALES {
+            for o in 0..ORIENTATIONS {
+                let g = gabor_transfer(scale, o, ng);
+                let mut buf: Vec<C64> = spectrum.iter().zip(&g).map(|(s, g)| s * *g).collect();
+                fft.inverse(&mut buf, &mut scratch);
+                let mut sums = [0.0f64; BLOCKS * BLOCKS];
+                for y in 0..n {
+                    for x in 0..n {
+                        let v = buf[(y + BOUNDARY) * ng + x + BOUNDARY].norm();
+                        sums[(y / block) + BLOCKS * (x / block)] += v;
+                    }
+                }
+                out.extend(sums.iter().map(|s| s / (block * block) as f64));
             }
         }
+        let norm = out.iter().map(|x| x * x).sum::<f64>().sqrt();
+        out.iter().map(|x| x / norm).collect()
+    }
+
+    #[test]
+    fn the_pruned_gabor_filtering_matches_the_full_transform_to_rounding() {
+        let extractor = GistExtractor::new();
+        // A textured square image and a small wide one (upsampled, like Nordland's 64×32).
+        for (width, height) in [(150usize, 140usize), (64, 32)] {
+            let pixels = (0..width * height)
+                .map(|i| {
+                    let (x, y) = ((i % width) as f32, (i / width) as f32);
+                    0.5 + 0.25 * (0.31 * x + 0.07 * y).sin() * (0.13 * y).cos()
+                        + 0.2 * ((x * 12.9898 + y * 78.233).sin() * 43758.547).fract()
+                })
+                .collect();
+            let image = GreyImage {
+                width,
+                height,
+                pixels,
+            };
+            let fast = extractor.describe(&image).unwrap();
+            let full = full_transform_gist(&extractor, &image);
+            let worst = fast
+                .iter()
+                .zip(&full)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-12,
+                "{width}x{height}: largest difference {worst:e}"
+            );
+        }
+        // The pruning does leave lines out (otherwise it would not be faster).
+        let kept: usize = extractor.gabor.iter().map(|b| b.kept.len()).sum();
+        assert!(kept < 32 * 180, "{kept} lines kept of {}", 32 * 192);
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! `u_i`; `w = 1` is full whitening, `w = ½` the square-root compromise), so the leading axes no
 //! longer dominate every cosine. Fit it on the training split only.
 
-use faer::{Mat, Side};
+use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, Mat, MatRef, Par, Side};
 
 use super::{FeatureError, Result};
 
@@ -169,12 +169,19 @@ impl Pca {
             )));
         }
         let centred: Vec<f64> = d.iter().zip(&self.mean).map(|(v, m)| v - m).collect();
-        Ok(self
-            .axes
-            .chunks(self.dim)
-            .zip(&self.scale)
-            .map(|(axis, s)| axis.iter().zip(&centred).map(|(a, v)| a * v).sum::<f64>() / s)
-            .collect())
+        let mut out = vec![0.0; self.components];
+        // One matrix–vector product (SIMD, several accumulators): a dot product summed in
+        // order is bound by the latency of its additions.
+        matmul(
+            ColMut::from_slice_mut(&mut out).as_mat_mut(),
+            Accum::Replace,
+            MatRef::from_row_major_slice(&self.axes, self.components, self.dim),
+            ColRef::from_slice(&centred).as_mat(),
+            1.0,
+            Par::Seq,
+        );
+        out.iter_mut().zip(&self.scale).for_each(|(c, s)| *c /= s);
+        Ok(out)
     }
 
     /// `P(d)`: the coordinates scaled to unit norm; a descriptor at the mean is an error.
