@@ -127,6 +127,9 @@ pub struct KeyframeRecord {
     pub kept: bool,
     /// Keyframes in the dictionary when it was solved.
     pub keyframes_before: usize,
+    /// The keyframe (column of the keyframe dictionary, earlier runs' first) that carries the
+    /// largest coefficient `|x_j|`; `None` for the first frame or a code without any.
+    pub best_keyframe: Option<usize>,
     /// Homotopy steps.
     pub steps: usize,
     /// Solve time in seconds.
@@ -208,8 +211,8 @@ impl KeyframeSelector {
                 },
             )?;
         let keyframes_before = self.dictionary.cols();
-        let (innovation, share, steps) = if self.dictionary.is_empty() {
-            (1.0, 1.0, 0)
+        let (innovation, share, steps, best_keyframe) = if self.dictionary.is_empty() {
+            (1.0, 1.0, 0, None)
         } else {
             let lambda = match self.settings.lambda_rule {
                 LambdaRule::Absolute => self.settings.lambda,
@@ -238,7 +241,14 @@ impl KeyframeSelector {
                     }
                 }
             };
-            (innovation, share, solution.steps)
+            let best = solution
+                .x
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| **v != 0.0)
+                .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+                .map(|(j, _)| j);
+            (innovation, share, solution.steps, best)
         };
         let kept = self.dictionary.is_empty() || share > self.settings.tau;
         if kept {
@@ -252,6 +262,7 @@ impl KeyframeSelector {
             share,
             kept,
             keyframes_before,
+            best_keyframe,
             steps,
             seconds: started.elapsed().as_secs_f64(),
         })

@@ -1,0 +1,164 @@
+//! A sequence-relative threshold for the concentration rule, label-free: a frame is kept when
+//! its share `1 − max_j |x_j| / ‖α‖₁` exceeds both a floor and the q-quantile of the shares of
+//! the W frames before it, so τ follows the sequence's own statistics. Kept fraction and
+//! coverage per (q, W, floor) on the synthetic world, rtabmap-corridor and Nordland summer +
+//! winter (GIST cached as `keyframe_study` does).
+//!
+//! `cargo run --release --example keyframe_relative -- DATASETS SETS LAMBDA QS WS FLOORS`
+
+use l1place::datasets::{
+    load_frames, parse_sources, read_matrix, write_npy, FeatureMatrix, GroundTruth,
+    GroundTruthSpec, Orientation, Source, SyntheticConfig,
+};
+use l1place::engine::{Dictionary, Homotopy, Normalization, Problem, Solver};
+use l1place::features::DescriptorSpec;
+use l1place::tasks::keyframes::{ground_truth_coverage, place_coverage};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+fn cached(file: &Path, load: impl FnOnce() -> Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+    if let Ok(m) = read_matrix(file, Orientation::RowPerFrame) {
+        return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
+    }
+    let d = load();
+    let matrix = FeatureMatrix {
+        rows: d[0].len(),
+        cols: d.len(),
+        data: d.concat(),
+    };
+    write_npy(file, &matrix, Orientation::RowPerFrame).expect("write cache");
+    d
+}
+
+/// Descriptors, the per-frame traversal index (0 for a single traversal) and the truth.
+fn set(name: &str, root: &Path, cache: &Path) -> (Vec<Vec<f64>>, Vec<usize>, Truth) {
+    let file = cache.join(format!("{name}-gist.npy"));
+    let describe = |source: &Source| {
+        load_frames(
+            source,
+            DescriptorSpec::Gist,
+            &SyntheticConfig::default(),
+            false,
+            &|_, _| {},
+        )
+        .expect("frames")
+    };
+    match name {
+        "synthetic" => {
+            let frames = describe(&Source::Synthetic);
+            let place = frames.world.as_ref().expect("world").place.clone();
+            let n = place.len();
+            (frames.descriptors, vec![0; n], Truth::Places(place))
+        }
+        "corridor" => {
+            let dir = root.join("rtabmap-corridor");
+            let gt = dir.join("ground_truth.bmp");
+            let source = parse_sources(&[dir.display().to_string()])
+                .unwrap()
+                .excluding(std::slice::from_ref(&gt));
+            let d = cached(&file, || describe(&source).descriptors);
+            let truth = GroundTruthSpec::File(gt)
+                .load_loop(d.len(), None, 0)
+                .unwrap();
+            let n = d.len();
+            (d, vec![0; n], Truth::Loops(truth))
+        }
+        "nordland" => {
+            let dir = root.join("nordland");
+            let source = parse_sources(&[
+                dir.join("summer").display().to_string(),
+                dir.join("winter").display().to_string(),
+            ])
+            .unwrap();
+            let d = cached(&file, || describe(&source).descriptors);
+            let half = d.len() / 2;
+            let part = (0..d.len()).map(|i| usize::from(i >= half)).collect();
+            (d, part, Truth::Loops(GroundTruth::aligned_loop(half, 2)))
+        }
+        other => panic!("set {other}"),
+    }
+}
+
+enum Truth {
+    Places(Vec<usize>),
+    Loops(GroundTruth),
+}
+
+fn run(d: &[Vec<f64>], lambda: f64, q: f64, w: usize, floor: f64) -> Vec<bool> {
+    let mut dict = Dictionary::new(d[0].len(), Normalization::Normalize);
+    let mut solver = Homotopy::default();
+    let mut shares: Vec<f64> = Vec::new();
+    let mut kept = Vec::with_capacity(d.len());
+    for b in d {
+        let norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let b: Vec<f64> = b.iter().map(|v| v / norm).collect();
+        let share = if dict.is_empty() {
+            1.0
+        } else {
+            let problem = Problem::lasso(&dict, &b, lambda).unwrap();
+            let s = solver.solve(&problem).unwrap();
+            let total = s.l1_norm();
+            let top = s.x.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            if total > 0.0 {
+                1.0 - top / total
+            } else {
+                1.0
+            }
+        };
+        let recent = &shares[shares.len().saturating_sub(w)..];
+        let tau = if recent.is_empty() {
+            floor
+        } else {
+            let mut r = recent.to_vec();
+            r.sort_by(f64::total_cmp);
+            r[((r.len() - 1) as f64 * q).round() as usize].max(floor)
+        };
+        let keep = dict.is_empty() || share > tau;
+        if keep {
+            dict.push(&b).unwrap();
+        }
+        shares.push(share);
+        kept.push(keep);
+    }
+    kept
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let root = PathBuf::from(&args[1]);
+    let cache = PathBuf::from(
+        std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/keyframe-cache".into()),
+    );
+    let list = |k: usize| args[k].split(',').map(str::to_string).collect::<Vec<_>>();
+    let lambda: f64 = args[3].parse().unwrap();
+    let qs: Vec<f64> = list(4).iter().map(|s| s.parse().unwrap()).collect();
+    let ws: Vec<usize> = list(5).iter().map(|s| s.parse().unwrap()).collect();
+    let floors: Vec<f64> = list(6).iter().map(|s| s.parse().unwrap()).collect();
+    println!("set\tq\tW\tfloor\tkept_fraction\tcoverage");
+    for name in list(2) {
+        let (d, _, truth) = set(&name, &root, &cache);
+        let mut grid = Vec::new();
+        for &q in &qs {
+            for &w in &ws {
+                for &f in &floors {
+                    grid.push((q, w, f));
+                }
+            }
+        }
+        let rows: Vec<String> = grid
+            .par_iter()
+            .map(|&(q, w, f)| {
+                let kept = run(&d, lambda, q, w, f);
+                let fraction = kept.iter().filter(|&&k| k).count() as f64 / kept.len() as f64;
+                let coverage = match &truth {
+                    Truth::Places(p) => place_coverage(&kept, p),
+                    Truth::Loops(t) => ground_truth_coverage(&kept, t),
+                };
+                format!("{name}\t{q}\t{w}\t{f}\t{fraction:.3}\t{coverage:.3}")
+            })
+            .collect();
+        for r in rows {
+            println!("{r}");
+        }
+    }
+}
