@@ -282,13 +282,30 @@ fn main() {
     }
 }
 
-/// CPU time of the calling thread in seconds (Linux `/proc/thread-self/schedstat`), so that a
-/// loaded machine does not inflate the per-image costs.
+/// CPU time of the calling thread in seconds (POSIX `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`,
+/// exact to the nanosecond, unlike `/proc/thread-self/schedstat`, which advances by scheduler
+/// ticks), so that a loaded machine does not inflate the per-image costs.
 fn thread_cpu() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
-        .map_or(f64::NAN, |ns| ns * 1e-9)
+    #[repr(C)]
+    struct Timespec {
+        seconds: i64,
+        nanoseconds: i64,
+    }
+    extern "C" {
+        fn clock_gettime(clock: i32, time: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut t = Timespec {
+        seconds: 0,
+        nanoseconds: 0,
+    };
+    // SAFETY: `t` is a valid, writable timespec; the call only writes into it.
+    let status = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    if status == 0 {
+        t.seconds as f64 + t.nanoseconds as f64 * 1e-9
+    } else {
+        f64::NAN
+    }
 }
 
 /// Where the time per test image goes, on one thread, over every 50th test image: decoding,
@@ -316,35 +333,63 @@ fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
     let mut combine = 0.0;
     let mut per_model = vec![0.0; models.len()];
     let mut steps = vec![0usize; models.len()];
+    // `TIME_REPEAT=R`: every stage of every image runs R times and its least CPU time counts,
+    // so a stall caused by the other jobs on the machine (cache and memory traffic) is not
+    // charged to the stage.
+    let repeat: usize = std::env::var("TIME_REPEAT")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let clock = thread_cpu;
+    let least = |repeat: usize, run: &mut dyn FnMut()| -> f64 {
+        let mut best = f64::INFINITY;
+        for _ in 0..repeat.max(1) {
+            let t = clock();
+            run();
+            best = best.min(clock() - t);
+        }
+        best
+    };
     for (k, path) in images.iter().enumerate() {
-        let t = thread_cpu();
-        let image = load_grey(path).unwrap();
-        decode += thread_cpu() - t;
+        let mut image = None;
+        decode += least(repeat, &mut || image = Some(load_grey(path).unwrap()));
+        let image = image.expect("ran once");
         let mut ds = Vec::new();
         for (e, acc) in extractors.iter().zip(per_part.iter_mut()) {
-            let t = thread_cpu();
-            ds.push(e.describe(&image).unwrap());
-            *acc += thread_cpu() - t;
+            let mut d = None;
+            *acc += least(repeat, &mut || d = Some(e.describe(&image).unwrap()));
+            ds.push(d.expect("ran once"));
         }
-        let t = thread_cpu();
-        let d = match config.spec {
-            DescriptorSpec::Concat(c) => {
-                let rows: Vec<&[f64]> = ds.iter().map(Vec::as_slice).collect();
-                c.combine(&rows).unwrap()
-            }
-            _ => ds.pop().unwrap(),
-        };
-        combine += thread_cpu() - t;
+        let mut d = None;
+        combine += least(repeat, &mut || {
+            d = Some(match config.spec {
+                DescriptorSpec::Concat(c) => {
+                    let rows: Vec<&[f64]> = ds.iter().map(Vec::as_slice).collect();
+                    c.combine(&rows).unwrap()
+                }
+                _ => ds.last().unwrap().clone(),
+            })
+        });
+        let d = d.expect("ran once");
         for (((model, acc), st), solver) in models
             .iter()
             .zip(per_model.iter_mut())
             .zip(steps.iter_mut())
             .zip(solvers.iter_mut())
         {
-            let t = thread_cpu();
-            let r = model.classify(solver, k, &d).unwrap();
-            *acc += thread_cpu() - t;
-            *st += r.steps;
+            // Each repetition starts from the solver as the previous image left it.
+            let before = solver.clone();
+            let mut best = f64::INFINITY;
+            let mut record = None;
+            for _ in 0..repeat.max(1) {
+                *solver = before.clone();
+                let t = clock();
+                let r = model.classify(solver, k, &d).unwrap();
+                best = best.min(clock() - t);
+                record = Some(r);
+            }
+            *acc += best;
+            *st += record.expect("ran once").steps;
         }
     }
     let n = images.len() as f64;
@@ -368,6 +413,13 @@ fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
             st.pca,
             ms(*s),
             *count as f64 / n
+        );
+        let before = decode + per_part.iter().sum::<f64>() + combine;
+        println!(
+            "TIME end to end (file → descriptor → decision) {:?} {:?}: {:.2} ms",
+            st.method,
+            st.rule,
+            ms(before + *s)
         );
     }
 }

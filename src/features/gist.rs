@@ -46,6 +46,8 @@ const FC_PREFILT: f64 = 4.0;
 /// Transfer-function values at or below this are left out of the Gabor filtering (relative to
 /// the filters' peak of 1): their share of any output is far below `f64` rounding.
 pub const NEGLIGIBLE: f64 = 1e-18;
+/// Lines of the crop gathered together in the second pass of the pruned inverse FFT.
+const GATHER: usize = 8;
 
 type C64 = Complex<f64>;
 
@@ -85,11 +87,25 @@ impl Fft2 {
     }
 
     /// Inverse FFT including the `1/n²` factor (MATLAB's `ifft2`).
+    #[cfg(test)]
     fn inverse(&self, buf: &mut [C64], scratch: &mut [C64]) {
         self.run(&*self.inverse, buf, scratch);
         let s = 1.0 / (self.n * self.n) as f64;
         buf.iter_mut().for_each(|v| *v *= s);
     }
+}
+
+/// `Σ |v|` over `values`, in four interleaved partial sums (so the additions pipeline).
+fn magnitude_sum(values: &[C64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let mut quads = values.chunks_exact(4);
+    for q in &mut quads {
+        for (a, v) in acc.iter_mut().zip(q) {
+            *a += v.norm_sqr().sqrt();
+        }
+    }
+    let rest: f64 = quads.remainder().iter().map(|v| v.norm_sqr().sqrt()).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + rest
 }
 
 /// In-place transpose of a square `n×n` matrix, in cache-sized tiles.
@@ -116,7 +132,7 @@ fn freq(k: usize, n: usize) -> f64 {
 }
 
 /// MATLAB `padarray(img, [p p], 'symmetric')` of a square `n×n` image.
-fn pad_symmetric(img: &[f64], n: usize, p: usize) -> Vec<C64> {
+fn pad_symmetric<T: Copy>(img: &[T], n: usize, p: usize) -> Vec<T> {
     let m = n + 2 * p;
     let src = |i: usize| -> usize {
         let i = i as isize - p as isize;
@@ -134,10 +150,50 @@ fn pad_symmetric(img: &[f64], n: usize, p: usize) -> Vec<C64> {
     for y in 0..m {
         let sy = src(y);
         for x in 0..m {
-            out.push(C64::new(img[sy * n + src(x)], 0.0));
+            out.push(img[sy * n + src(x)]);
         }
     }
     out
+}
+
+/// The Gaussian low-pass of the prefilter applied to a real `n×n` image in place, as two
+/// 1-D circular convolutions (its transfer function `exp(−(f_x² + f_y²)/s²)` is the product of
+/// one along each axis). The transfer function is real and even, so filtering `a + i·b`
+/// filters `a` and `b` apart: two rows (then two columns) share one complex FFT.
+fn lowpass_separable(
+    img: &mut [f64],
+    n: usize,
+    fft: &Fft2,
+    transfer: &[f64],
+    buf: &mut Vec<C64>,
+    scratch: &mut [C64],
+) {
+    buf.resize(n * n / 2, C64::default());
+    for along_rows in [true, false] {
+        let at = |line: usize, t: usize| {
+            if along_rows {
+                line * n + t
+            } else {
+                t * n + line
+            }
+        };
+        for (pair, dst) in buf.chunks_exact_mut(n).enumerate() {
+            for (t, d) in dst.iter_mut().enumerate() {
+                *d = C64::new(img[at(2 * pair, t)], img[at(2 * pair + 1, t)]);
+            }
+        }
+        fft.forward.process_with_scratch(buf, scratch);
+        for line in buf.chunks_exact_mut(n) {
+            line.iter_mut().zip(transfer).for_each(|(v, h)| *v *= *h);
+        }
+        fft.inverse.process_with_scratch(buf, scratch);
+        for (pair, src) in buf.chunks_exact(n).enumerate() {
+            for (t, v) in src.iter().enumerate() {
+                img[at(2 * pair, t)] = v.re;
+                img[at(2 * pair + 1, t)] = v.im;
+            }
+        }
+    }
 }
 
 /// Which frequency axis the first pass of a pruned inverse FFT runs along.
@@ -149,47 +205,93 @@ enum Lines {
     Columns,
 }
 
-/// One Gabor transfer function kept only on its non-negligible lines.
+/// One Gabor transfer function kept only on its non-negligible lines, and on each line only
+/// on the shortest circular run of entries that holds every non-negligible one.
 struct Band {
     lines: Lines,
     /// Indices (in FFT order) of the lines kept.
     kept: Vec<usize>,
     /// For every line index, its position in `kept`, or `usize::MAX` when left out.
     slot: Vec<usize>,
-    /// `kept.len()` lines of `n` transfer-function values each, along the line.
-    values: Vec<f64>,
+    /// For each kept line, the run `(start, length)`: entries `start, start + 1, …` modulo n.
+    runs: Vec<(usize, usize)>,
+    /// For each kept line, the transfer-function values of its run, in run order.
+    values: Vec<Vec<f64>>,
+}
+
+/// The shortest circular run of `line` holding every value above [`NEGLIGIBLE`], as
+/// `(start, length)`; `None` when there is none.
+fn significant_run(line: &[f64]) -> Option<(usize, usize)> {
+    let n = line.len();
+    let at: Vec<usize> = (0..n).filter(|&j| line[j] > NEGLIGIBLE).collect();
+    let (&first, &last) = (at.first()?, at.last()?);
+    // The run is the complement of the largest circular gap between significant entries.
+    let (mut start, mut gap) = (first, first + n - last);
+    for pair in at.windows(2) {
+        if pair[1] - pair[0] > gap {
+            (start, gap) = (pair[1], pair[1] - pair[0]);
+        }
+    }
+    Some((start, n + 1 - gap))
 }
 
 impl Band {
     /// Keeps the rows or the columns (whichever are fewer) of the `n×n` transfer function
     /// `g` (row-major, FFT order) that hold a value above [`NEGLIGIBLE`].
     fn new(g: &[f64], n: usize) -> Self {
-        let row_kept: Vec<usize> = (0..n)
-            .filter(|&i| g[i * n..(i + 1) * n].iter().any(|&v| v > NEGLIGIBLE))
+        let rows: Vec<Vec<f64>> = (0..n).map(|i| g[i * n..(i + 1) * n].to_vec()).collect();
+        let columns: Vec<Vec<f64>> = (0..n)
+            .map(|j| (0..n).map(|i| g[i * n + j]).collect())
             .collect();
-        let column_kept: Vec<usize> = (0..n)
-            .filter(|&j| (0..n).any(|i| g[i * n + j] > NEGLIGIBLE))
-            .collect();
-        let (lines, kept) = if column_kept.len() < row_kept.len() {
-            (Lines::Columns, column_kept)
+        let significant = |lines: &[Vec<f64>]| -> Vec<(usize, (usize, usize))> {
+            lines
+                .iter()
+                .enumerate()
+                .filter_map(|(k, l)| significant_run(l).map(|r| (k, r)))
+                .collect()
+        };
+        let (by_row, by_column) = (significant(&rows), significant(&columns));
+        let (lines, chosen, source) = if by_column.len() < by_row.len() {
+            (Lines::Columns, by_column, columns)
         } else {
-            (Lines::Rows, row_kept)
+            (Lines::Rows, by_row, rows)
         };
         let mut slot = vec![usize::MAX; n];
-        let mut values = Vec::with_capacity(kept.len() * n);
-        for (k, &line) in kept.iter().enumerate() {
+        let mut kept = Vec::with_capacity(chosen.len());
+        let mut runs = Vec::with_capacity(chosen.len());
+        let mut values = Vec::with_capacity(chosen.len());
+        for (k, &(line, (start, length))) in chosen.iter().enumerate() {
             slot[line] = k;
-            match lines {
-                Lines::Rows => values.extend_from_slice(&g[line * n..(line + 1) * n]),
-                Lines::Columns => values.extend((0..n).map(|i| g[i * n + line])),
-            }
+            kept.push(line);
+            runs.push((start, length));
+            values.push((0..length).map(|t| source[line][(start + t) % n]).collect());
         }
         Band {
             lines,
             kept,
             slot,
+            runs,
             values,
         }
+    }
+
+    /// `dst = src × transfer function` on kept line `k` (zero outside its run).
+    fn multiply(&self, k: usize, src: &[C64], dst: &mut [C64]) {
+        let n = src.len();
+        let (start, length) = self.runs[k];
+        let g = &self.values[k];
+        let head = length.min(n - start);
+        dst.fill(C64::default());
+        dst[start..start + head]
+            .iter_mut()
+            .zip(&src[start..start + head])
+            .zip(&g[..head])
+            .for_each(|((d, s), g)| *d = s * *g);
+        dst[..length - head]
+            .iter_mut()
+            .zip(&src[..length - head])
+            .zip(&g[head..])
+            .for_each(|((d, s), g)| *d = s * *g);
     }
 }
 
@@ -215,10 +317,26 @@ fn gabor_transfer(scale: usize, o: usize, n: usize) -> Vec<f64> {
         .collect()
 }
 
+/// The buffers of one filtering, kept per thread and reused image after image (each is a few
+/// hundred kB, so allocating them anew would cost page faults and zeroing every time).
+#[derive(Default)]
+struct Workspace {
+    spectrum: Vec<C64>,
+    columns: Vec<C64>,
+    first: Vec<C64>,
+    second: Vec<C64>,
+    scratch: Vec<C64>,
+}
+
+thread_local! {
+    static WORKSPACE: std::cell::RefCell<Workspace> = std::cell::RefCell::new(Workspace::default());
+}
+
 /// Precomputed FFT plans and filters for GIST; build once, share by reference.
 pub struct GistExtractor {
     pre: Fft2,
-    /// Gaussian low-pass of the prefilter, `(128 + 10)²` values in FFT order.
+    /// Gaussian low-pass of the prefilter along one axis, `128 + 10` values in FFT order,
+    /// with the inverse FFT's `1/n` folded in.
     lowpass: Vec<f64>,
     gabor_fft: Fft2,
     /// The 32 Gabor transfer functions (`192²` values in FFT order), on their kept lines.
@@ -245,10 +363,10 @@ impl GistExtractor {
         let mut planner = FftPlanner::new();
         let np = GIST_SIZE + 2 * PREFILTER_PAD; // even
         let s1 = FC_PREFILT / 2f64.ln().sqrt();
-        let lowpass = (0..np * np)
-            .map(|i| {
-                let (fy, fx) = (freq(i / np, np), freq(i % np, np));
-                (-(fx * fx + fy * fy) / (s1 * s1)).exp()
+        let lowpass = (0..np)
+            .map(|k| {
+                let f = freq(k, np);
+                (-(f * f) / (s1 * s1)).exp() / np as f64
             })
             .collect();
         let ng = GIST_SIZE + 2 * BOUNDARY;
@@ -277,23 +395,114 @@ impl GistExtractor {
         let logged: Vec<f64> = img.iter().map(|v| (v + 1.0).ln()).collect();
         let padded = pad_symmetric(&logged, n, PREFILTER_PAD);
         let mut scratch = self.pre.scratch();
-        let mut spec = padded.clone();
-        self.pre.forward(&mut spec, &mut scratch);
-        spec.iter_mut()
-            .zip(&self.lowpass)
-            .for_each(|(v, g)| *v *= *g);
-        self.pre.inverse(&mut spec, &mut scratch);
-        let white: Vec<f64> = padded.iter().zip(&spec).map(|(p, l)| p.re - l.re).collect();
-        let mut sq: Vec<C64> = white.iter().map(|v| C64::new(v * v, 0.0)).collect();
-        self.pre.forward(&mut sq, &mut scratch);
-        sq.iter_mut().zip(&self.lowpass).for_each(|(v, g)| *v *= *g);
-        self.pre.inverse(&mut sq, &mut scratch);
+        let mut buf = Vec::new();
+        let mut low = padded.clone();
+        lowpass_separable(
+            &mut low,
+            np,
+            &self.pre,
+            &self.lowpass,
+            &mut buf,
+            &mut scratch,
+        );
+        let white: Vec<f64> = padded.iter().zip(&low).map(|(p, l)| p - l).collect();
+        let mut sq: Vec<f64> = white.iter().map(|v| v * v).collect();
+        lowpass_separable(
+            &mut sq,
+            np,
+            &self.pre,
+            &self.lowpass,
+            &mut buf,
+            &mut scratch,
+        );
         let mut out = Vec::with_capacity(n * n);
         for y in PREFILTER_PAD..PREFILTER_PAD + n {
             for x in PREFILTER_PAD..PREFILTER_PAD + n {
                 let i = y * np + x;
-                out.push(white[i] / (0.2 + sq[i].norm_sqr().sqrt().sqrt()));
+                out.push(white[i] / (0.2 + sq[i].abs().sqrt()));
             }
+        }
+        out
+    }
+
+    /// The 32 Gabor energies of the prefiltered image, averaged over 4×4 blocks (not yet
+    /// normalised), computed in `work`.
+    fn filter_bank(&self, filtered: &[f64], work: &mut Workspace) -> Vec<f64> {
+        let n = GIST_SIZE;
+        let ng = self.gabor_fft.n;
+        let Workspace {
+            spectrum,
+            columns,
+            first,
+            second,
+            scratch,
+        } = work;
+        spectrum.clear();
+        spectrum.extend(
+            pad_symmetric(filtered, n, BOUNDARY)
+                .into_iter()
+                .map(|v| C64::new(v, 0.0)),
+        );
+        let fft = &self.gabor_fft;
+        scratch.resize(
+            fft.forward
+                .get_inplace_scratch_len()
+                .max(fft.inverse.get_inplace_scratch_len()),
+            C64::default(),
+        );
+        fft.forward(spectrum, scratch);
+        // The spectrum along both axes: `spectrum[fy * ng + fx]`, `columns[fx * ng + fy]`.
+        columns.clear();
+        columns.extend_from_slice(spectrum);
+        transpose(columns, ng);
+        let block = n / BLOCKS;
+        let mut out = Vec::with_capacity(self.gabor.len() * BLOCKS * BLOCKS);
+        // Every value read below is written first for this image.
+        first.resize(ng * ng, C64::default());
+        second.resize(n * ng, C64::default());
+        for band in &self.gabor {
+            let along = match band.lines {
+                Lines::Rows => &*spectrum,
+                Lines::Columns => &*columns,
+            };
+            // First pass: the kept lines of spectrum × transfer function, inverse FFT along them.
+            let first = &mut first[..band.kept.len() * ng];
+            for (k, (line, dst)) in band.kept.iter().zip(first.chunks_exact_mut(ng)).enumerate() {
+                band.multiply(k, &along[line * ng..(line + 1) * ng], dst);
+            }
+            self.gabor_fft.inverse.process_with_scratch(first, scratch);
+            // Second pass: for each line of the crop across them, the first pass's values
+            // (zero on the lines left out), inverse FFT. Gathered GATHER lines at a time, so
+            // each read of the first pass's lines is contiguous.
+            for (t0, tile) in second.chunks_mut(GATHER * ng).enumerate() {
+                let at = BOUNDARY + t0 * GATHER;
+                let width = tile.len() / ng;
+                for (i, &k) in band.slot.iter().enumerate() {
+                    if k == usize::MAX {
+                        (0..width).for_each(|t| tile[t * ng + i] = C64::default());
+                    } else {
+                        let src = &first[k * ng + at..k * ng + at + width];
+                        src.iter()
+                            .enumerate()
+                            .for_each(|(t, v)| tile[t * ng + i] = *v);
+                    }
+                }
+            }
+            self.gabor_fft.inverse.process_with_scratch(second, scratch);
+            let mut sums = [0.0f64; BLOCKS * BLOCKS];
+            for (c, line) in second.chunks_exact(ng).enumerate() {
+                for (b, run) in line[BOUNDARY..BOUNDARY + n].chunks_exact(block).enumerate() {
+                    // Pixels (y, x) of the crop; column-major block index, as MATLAB's reshape.
+                    let (by, bx) = match band.lines {
+                        Lines::Rows => (b, c / block),
+                        Lines::Columns => (c / block, b),
+                    };
+                    sums[by + BLOCKS * bx] += magnitude_sum(run);
+                }
+            }
+            // The inverse above leaves out MATLAB's 1/n² factor.
+            let area = (block * block) as f64 * (ng * ng) as f64;
+            out.extend(sums.iter().map(|s| s / area));
         }
         out
     }
@@ -313,69 +522,7 @@ impl GistExtractor {
         img.iter_mut()
             .for_each(|v| *v = 255.0 * (*v - lo) / (hi - lo));
         let filtered = self.prefilter(&img);
-        let ng = self.gabor_fft.n;
-        let mut spectrum = pad_symmetric(&filtered, n, BOUNDARY);
-        let mut scratch = self.gabor_fft.scratch();
-        self.gabor_fft.forward(&mut spectrum, &mut scratch);
-        // The spectrum along both axes: `spectrum[fy * ng + fx]`, `columns[fx * ng + fy]`.
-        let mut columns = spectrum.clone();
-        transpose(&mut columns, ng);
-        let block = n / BLOCKS;
-        let mut out = Vec::with_capacity(self.gabor.len() * BLOCKS * BLOCKS);
-        let mut first = vec![C64::default(); ng * ng];
-        let mut second = vec![C64::default(); n * ng];
-        for band in &self.gabor {
-            let along = match band.lines {
-                Lines::Rows => &spectrum,
-                Lines::Columns => &columns,
-            };
-            // First pass: the kept lines of spectrum × transfer function, inverse FFT along them.
-            let first = &mut first[..band.kept.len() * ng];
-            for ((line, dst), g) in band
-                .kept
-                .iter()
-                .zip(first.chunks_exact_mut(ng))
-                .zip(band.values.chunks_exact(ng))
-            {
-                let src = &along[line * ng..(line + 1) * ng];
-                dst.iter_mut()
-                    .zip(src)
-                    .zip(g)
-                    .for_each(|((d, s), g)| *d = s * *g);
-            }
-            self.gabor_fft
-                .inverse
-                .process_with_scratch(first, &mut scratch);
-            // Second pass: for each line of the crop across them, the first pass's values
-            // (zero on the lines left out), inverse FFT.
-            for (c, dst) in second.chunks_exact_mut(ng).enumerate() {
-                let at = BOUNDARY + c;
-                dst.iter_mut().zip(&band.slot).for_each(|(d, &k)| {
-                    *d = if k == usize::MAX {
-                        C64::default()
-                    } else {
-                        first[k * ng + at]
-                    };
-                });
-            }
-            self.gabor_fft
-                .inverse
-                .process_with_scratch(&mut second, &mut scratch);
-            let mut sums = [0.0f64; BLOCKS * BLOCKS];
-            for (c, line) in second.chunks_exact(ng).enumerate() {
-                for (t, v) in line[BOUNDARY..BOUNDARY + n].iter().enumerate() {
-                    // Pixel (y, x) of the crop; column-major block index, as MATLAB's reshape.
-                    let (y, x) = match band.lines {
-                        Lines::Rows => (t, c),
-                        Lines::Columns => (c, t),
-                    };
-                    sums[(y / block) + BLOCKS * (x / block)] += v.norm_sqr().sqrt();
-                }
-            }
-            // The inverse above leaves out MATLAB's 1/n² factor.
-            let area = (block * block) as f64 * (ng * ng) as f64;
-            out.extend(sums.iter().map(|s| s / area));
-        }
+        let mut out = WORKSPACE.with_borrow_mut(|work| self.filter_bank(&filtered, work));
         let norm = out.iter().map(|x| x * x).sum::<f64>().sqrt();
         if !(norm > 0.0 && norm.is_finite()) {
             return Err(FeatureError::ConstantImage);
@@ -420,8 +567,45 @@ mod tests {
         assert!(back.iter().zip(&x).all(|(a, b)| (a - b).norm() < 1e-12));
     }
 
-    /// GIST by the unpruned route: every filter over the whole spectrum, a full 2-D inverse.
-    fn full_transform_gist(extractor: &GistExtractor, image: &GreyImage) -> Vec<f64> {
+    /// The prefilter by 2-D FFTs of the whole padded image and the 2-D Gaussian.
+    fn full_transform_prefilter(img: &[f64]) -> Vec<f64> {
+        let n = GIST_SIZE;
+        let np = n + 2 * PREFILTER_PAD;
+        let s1 = FC_PREFILT / 2f64.ln().sqrt();
+        let lowpass: Vec<f64> = (0..np * np)
+            .map(|i| {
+                let (fy, fx) = (freq(i / np, np), freq(i % np, np));
+                (-(fx * fx + fy * fy) / (s1 * s1)).exp()
+            })
+            .collect();
+        let fft = Fft2::new(&mut FftPlanner::new(), np);
+        let mut scratch = fft.scratch();
+        let low = |x: &[f64], scratch: &mut [C64]| -> Vec<C64> {
+            let mut spec: Vec<C64> = x.iter().map(|v| C64::new(*v, 0.0)).collect();
+            fft.forward(&mut spec, scratch);
+            spec.iter_mut().zip(&lowpass).for_each(|(v, g)| *v *= *g);
+            fft.inverse(&mut spec, scratch);
+            spec
+        };
+        let logged: Vec<f64> = img.iter().map(|v| (v + 1.0).ln()).collect();
+        let padded = pad_symmetric(&logged, n, PREFILTER_PAD);
+        let l = low(&padded, &mut scratch);
+        let white: Vec<f64> = padded.iter().zip(&l).map(|(p, l)| p - l.re).collect();
+        let sq: Vec<f64> = white.iter().map(|v| v * v).collect();
+        let lsq = low(&sq, &mut scratch);
+        let mut out = Vec::with_capacity(n * n);
+        for y in PREFILTER_PAD..PREFILTER_PAD + n {
+            for x in PREFILTER_PAD..PREFILTER_PAD + n {
+                let i = y * np + x;
+                out.push(white[i] / (0.2 + lsq[i].norm().sqrt()));
+            }
+        }
+        out
+    }
+
+    /// GIST by the unpruned route: the 2-D prefilter, every filter over the whole spectrum, a
+    /// full 2-D inverse.
+    fn full_transform_gist(image: &GreyImage) -> Vec<f64> {
         let n = GIST_SIZE;
         let mut img = resize_area(image, n, n);
         let (lo, hi) = img
@@ -434,7 +618,11 @@ mod tests {
         let ng = n + 2 * BOUNDARY;
         let fft = Fft2::new(&mut FftPlanner::new(), ng);
         let mut scratch = fft.scratch();
-        let mut spectrum = pad_symmetric(&extractor.prefilter(&img), n, BOUNDARY);
+        let filtered = full_transform_prefilter(&img);
+        let mut spectrum: Vec<C64> = pad_symmetric(&filtered, n, BOUNDARY)
+            .into_iter()
+            .map(|v| C64::new(v, 0.0))
+            .collect();
         fft.forward(&mut spectrum, &mut scratch);
         let block = n / BLOCKS;
         let mut out = Vec::new();
@@ -458,7 +646,7 @@ mod tests {
     }
 
     #[test]
-    fn the_pruned_gabor_filtering_matches_the_full_transform_to_rounding() {
+    fn the_fast_gist_matches_the_full_2d_transforms_to_rounding() {
         let extractor = GistExtractor::new();
         // A textured square image and a small wide one (upsampled, like Nordland's 64×32).
         for (width, height) in [(150usize, 140usize), (64, 32)] {
@@ -475,7 +663,7 @@ mod tests {
                 pixels,
             };
             let fast = extractor.describe(&image).unwrap();
-            let full = full_transform_gist(&extractor, &image);
+            let full = full_transform_gist(&image);
             let worst = fast
                 .iter()
                 .zip(&full)
@@ -489,6 +677,33 @@ mod tests {
         // The pruning does leave lines out (otherwise it would not be faster).
         let kept: usize = extractor.gabor.iter().map(|b| b.kept.len()).sum();
         assert!(kept < 32 * 180, "{kept} lines kept of {}", 32 * 192);
+        let entries: usize = extractor
+            .gabor
+            .iter()
+            .flat_map(|b| b.runs.iter().map(|r| r.1))
+            .sum();
+        assert!(
+            entries < kept * 160,
+            "{entries} entries kept on {kept} lines"
+        );
+    }
+
+    #[test]
+    fn a_significant_run_is_the_shortest_circular_cover() {
+        let line = |on: &[usize]| -> Vec<f64> {
+            (0..10)
+                .map(|j| if on.contains(&j) { 1.0 } else { 0.0 })
+                .collect()
+        };
+        assert_eq!(significant_run(&line(&[3, 4, 6])), Some((3, 4)));
+        // Wrapping past the end: 8, 9, 0, 1.
+        assert_eq!(significant_run(&line(&[0, 1, 8])), Some((8, 4)));
+        assert_eq!(significant_run(&line(&[5])), Some((5, 1)));
+        assert_eq!(significant_run(&line(&[])), None);
+        assert_eq!(
+            significant_run(&line(&(0..10).collect::<Vec<_>>())).map(|r| r.1),
+            Some(10)
+        );
     }
 
     #[test]
@@ -496,7 +711,7 @@ mod tests {
         // MATLAB padarray([a b c], 2, 'symmetric') = [b a a b c c b].
         let img: Vec<f64> = (0..9).map(f64::from).collect();
         let p = pad_symmetric(&img, 3, 2);
-        let first_row: Vec<f64> = p[2 * 7..3 * 7].iter().map(|c| c.re).collect();
+        let first_row: Vec<f64> = p[2 * 7..3 * 7].to_vec();
         assert_eq!(first_row, vec![1.0, 0.0, 0.0, 1.0, 2.0, 2.0, 1.0]);
     }
 }
