@@ -16,8 +16,10 @@
 //! configuration is also trained on all 1,500 and evaluated once on the test split with the
 //! CV-chosen λ of each rule, printing the time per test image; with `TEST=time` nothing is
 //! selected (every rule runs at the first λ of the grid) and the test split is not scored:
-//! every 50th test image is decoded, described and classified on one thread, printing the
-//! CPU time of each stage. The ℓ1 rules are `$STUDY_RULES` (default `sum,residual`).
+//! every 50th test image (`$TIME_STEP`) is decoded, described and classified on one thread,
+//! printing the CPU time of each stage and the end-to-end time (file → decision) per model;
+//! with `$TIME_REPEAT=R` each stage counts its least CPU time of R runs. The ℓ1 rules are
+//! `$STUDY_RULES` (default `sum,residual`).
 
 use l1place::datasets::{labelled_folders, read_matrix, write_npy, FeatureMatrix, Orientation};
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
@@ -308,7 +310,7 @@ fn thread_cpu() -> f64 {
     }
 }
 
-/// Where the time per test image goes, on one thread, over every 50th test image: decoding,
+/// Where the time per test image goes, on one thread, over every `$TIME_STEP`-th (default 50th) test image: decoding,
 /// each descriptor part, and classification by each model (the 1-NN's time is the PCA
 /// projection plus 1,500 dot products, so `l1 − nn` is the solve and the rule).
 fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
