@@ -2,7 +2,8 @@
 //! is strictly above τ. Properties: an identical frame is never kept twice (share exactly 0),
 //! a frame unlike every keyframe is kept, τ = 1 keeps only the first frame, τ = 0 keeps exactly
 //! the frames with any innovation (these for the paper's innovation rule); the concentration
-//! rule keeps a frame split between two keyframes that the innovation rule drops; the default
+//! rule keeps a frame split between two keyframes that the innovation rule drops; a dropped
+//! frame names the keyframe that stands for it; the default
 //! settings cover the synthetic world's places and the corridor with few frames; and the CLI's
 //! outputs and errors.
 
@@ -67,6 +68,28 @@ fn a_frame_split_between_two_keyframes_is_kept_by_concentration_only() {
             assert!((r.share - 0.5).abs() < 1e-9, "{r:?}");
         }
     }
+}
+
+#[test]
+fn a_dropped_frame_names_the_keyframe_that_stands_for_it() {
+    // Three unlike keyframes, then a frame close to the second: it is dropped, and its best
+    // keyframe is column 1 (the first frame names none).
+    let frames = random_frames(7, 48, 3);
+    let mut selector = KeyframeSelector::new(KeyframeSettings::default(), 48).unwrap();
+    assert_eq!(selector.process(&frames[0]).unwrap().best_keyframe, None);
+    for f in &frames[1..] {
+        assert!(selector.process(f).unwrap().kept);
+    }
+    let near: Vec<f64> = unit(
+        frames[1]
+            .iter()
+            .zip(&frames[2])
+            .map(|(a, b)| a + 0.05 * b)
+            .collect(),
+    );
+    let r = selector.process(&near).unwrap();
+    assert!(!r.kept, "{r:?}");
+    assert_eq!(r.best_keyframe, Some(1), "{r:?}");
 }
 
 #[test]

@@ -45,7 +45,7 @@ const SCALES: usize = 4;
 const FC_PREFILT: f64 = 4.0;
 /// Transfer-function values at or below this are left out of the Gabor filtering (relative to
 /// the filters' peak of 1): their share of any output is far below `f64` rounding.
-pub const NEGLIGIBLE: f64 = 1e-18;
+const NEGLIGIBLE: f64 = 1e-18;
 /// Lines of the crop gathered together in the second pass of the pruned inverse FFT.
 const GATHER: usize = 8;
 
