@@ -205,8 +205,6 @@ pub fn run(args: SolveArgs) -> Result<()> {
         (SolverKind::Auto | SolverKind::Homotopy, _) => &[Engine::Homotopy],
         (SolverKind::Both, _) => &[Engine::Homotopy, Engine::Clarabel],
     };
-    let mut homotopy = Homotopy::default();
-    let mut clarabel = ClarabelSolver::default();
     let mut reports = Vec::with_capacity(b.cols);
     let bar = common::progress_bar(b.cols * solvers.len() * args.repeat as usize, "solve");
     for column in 0..b.cols {
@@ -216,11 +214,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
             .with_identity(!args.no_identity);
         let mut results = Vec::new();
         for &name in solvers {
-            let solver: &mut dyn Solver = match name {
-                Engine::Homotopy => &mut homotopy,
-                Engine::Clarabel => &mut clarabel,
-            };
-            results.push(timed_solve(solver, name, &problem, args.repeat, &bar)?);
+            results.push(timed_solve(name, &problem, args.repeat, &bar)?);
         }
         let difference = match results.as_slice() {
             [h, c] => Some(difference(&h.solution, &c.solution)),
@@ -254,10 +248,10 @@ pub fn run(args: SolveArgs) -> Result<()> {
     Ok(())
 }
 
-/// Solves `repeat` times (one `bar` step each) and keeps the last solution with the median
-/// time.
+/// Solves `repeat` times (one `bar` step each), each time with a fresh solver so that no
+/// repeat starts from the support of the one before (the times are cold solves, as the peers'
+/// are), and keeps the last solution with the median time.
 fn timed_solve(
-    solver: &mut dyn Solver,
     name: Engine,
     problem: &Problem<'_>,
     repeat: u32,
@@ -266,6 +260,10 @@ fn timed_solve(
     let mut times = Vec::with_capacity(repeat as usize);
     let mut last = None;
     for _ in 0..repeat {
+        let mut solver: Box<dyn Solver> = match name {
+            Engine::Homotopy => Box::new(Homotopy::default()),
+            Engine::Clarabel => Box::new(ClarabelSolver::default()),
+        };
         let solution = solver
             .solve(problem)
             .with_context(|| format!("{name:?} solver"))?;

@@ -131,6 +131,10 @@ impl HomotopySettings {
 const JUMP_ENTRIES: usize = 8;
 /// Breakpoints of the path before the jump takes over (most easy problems end within them).
 const JUMP_LEAD_STEPS: usize = 8;
+/// Map values (m·n) per column of a first working set on the path (n ≤ w): a larger map makes
+/// a further round dearer, so it starts with more columns (chosen on the Nordland thumbnail
+/// run, m ≤ 7,152, where 32 columns beat 128, and the 100k × 48 cell, where 128 beat 32).
+const PATH_VALUES_PER_COLUMN: usize = 1 << 14;
 /// Ratio between the active-set jump's λ stages.
 const JUMP_STAGE_RATIO: f64 = 0.5;
 
@@ -474,9 +478,11 @@ impl Homotopy {
         };
         let mut size = strong.clamp(s.min_working_set, s.max_working_set).min(m);
         if b.len() <= size {
-            // At n ≤ w the path runs on W and each breakpoint costs O(w·k): start small, let
-            // the certificate grow W and each later round resume the path where it must change.
-            size = s.min_working_set.min(m);
+            // At n ≤ w the path runs on W and each breakpoint costs O(w·k), while a further
+            // round costs one (screened) pass over the m·n values of the map and resumes the
+            // path where it must change: a small map starts from a small working set.
+            let worth = (m * b.len()) / PATH_VALUES_PER_COLUMN;
+            size = worth.clamp(s.min_working_set, size).min(m);
         }
         let mut working: Vec<usize> = top.best[..size].iter().map(|&(j, _)| j).collect();
         let hinted = warm
