@@ -8,7 +8,7 @@
 //! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
 //! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`
 //! (coefficient|explained|sequence), `k`, `slope`, `exclusion` (fixed|adaptive),
-//! `connect`, `tau`, `window`, `slack` (max|place), `decision` (explained|score). Datasets are read from `$L1PLACE_DATASETS` or
+//! `connect`, `tau`, `window`, `slack` (max|place), `decision` (explained|score|margin), `radius` (the margin's). Datasets are read from `$L1PLACE_DATASETS` or
 //! `../shared/datasets`.
 
 use anyhow::{bail, Context, Result};
@@ -64,6 +64,7 @@ fn main() -> Result<()> {
                     "window" => s.window = value.parse()?,
                     "slack" => s.slack = parse_enum::<Slack>(value)?,
                     "decision" => s.decision = parse_enum::<Decision>(value)?,
+                    "radius" => s.margin_radius = value.parse()?,
                     _ => bail!("unknown key {key}"),
                 }
             }

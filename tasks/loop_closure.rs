@@ -22,7 +22,9 @@
 //! frames the score reads: the discount ranks hypotheses but is taken out of the test, so τ
 //! bounds the normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) and
 //! keeps its meaning on descriptors whose maps explain less. [`Decision::Score`] tests
-//! score ≥ τ.
+//! score ≥ τ. [`Decision::Margin`] (`match`'s default, [`MATCH_DECISION`]) tests
+//! `1 − S₂/S ≥ τ`, S₂ the best score of any column outside the hypothesis's neighbourhood: a
+//! place that stands out rather than a scale, for a query traversal against a reference one.
 //! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005 absolute) this lifts recall at
 //! 100 % precision from 0.25 (`coefficient`) to 0.73; see the README for the defaults. The dictionary, the solver
 //! workspaces and the evidence history persist across frames.
@@ -45,6 +47,20 @@ pub use super::Method;
 /// with K up to 20, the largest tried) and confirmed on the other two thirds
 /// (`examples/loop_match.rs`). Loop closure within one run keeps [`LoopSettings::sequence`].
 pub const MATCH_SEQUENCE: usize = 20;
+
+/// The decision `match` uses unless told otherwise: [`Decision::Margin`], chosen on the first
+/// third of Nordland's winter queries (`examples/loop_match_decide.rs`), where the `loops`
+/// rule at its τ accepted 79 of 3,576 queries.
+pub const MATCH_DECISION: Decision = Decision::Margin;
+
+/// The τ of [`MATCH_DECISION`]: accept when the best place scores at least twice anything more
+/// than [`MATCH_MARGIN_RADIUS`] columns away (`1 − S₂/S ≥ 0.5`); the target was met for every
+/// τ in 0.05 … 0.80 on the choose third, and 0.5 (the middle, a round ratio) was taken.
+pub const MATCH_TAU: f64 = 0.5;
+
+/// The neighbourhood of [`Decision::Margin`] in columns: half of [`MATCH_SEQUENCE`] (2, 5, 10
+/// and 20 met the target at the same τ on the choose third).
+pub const MATCH_MARGIN_RADIUS: usize = 10;
 
 /// Confidence measure of a hypothesis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -91,6 +107,11 @@ pub enum Decision {
     /// normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) while the
     /// ranking keeps the discount.
     Explained,
+    /// `1 − S₂/S ≥ τ`, S₂ the best score of any column more than
+    /// [`LoopSettings::margin_radius`] columns from the hypothesis (every column, not only those
+    /// the frame gives evidence to): the best place must stand out from everything outside its
+    /// neighbourhood, a ratio that needs no scale (SeqSLAM's uniqueness; `match`'s default).
+    Margin,
 }
 
 /// Which recent frames are kept out of the candidates.
@@ -223,6 +244,8 @@ pub struct LoopSettings {
     pub keep_candidates: usize,
     /// |x̂_j| above which a coefficient is recorded for the sparsity-pattern plot.
     pub pattern_threshold: f64,
+    /// [`Decision::Margin`]: columns within this distance of the hypothesis are its own place.
+    pub margin_radius: usize,
 }
 
 impl Default for LoopSettings {
@@ -244,6 +267,7 @@ impl Default for LoopSettings {
             slack: Slack::Max,
             keep_candidates: 10,
             pattern_threshold: 0.1,
+            margin_radius: MATCH_MARGIN_RADIUS,
         }
     }
 }
@@ -849,19 +873,26 @@ impl LoopDetector {
     fn choose_hypothesis(&self, record: &mut LoopRecord) {
         let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
         let columns = self.dictionary.cols();
+        let all = self.sequence_scores(columns);
         // Only frames that the current frame itself gives evidence to are hypotheses.
-        let mut sequence = self.sequence_scores(columns);
-        for (j, s) in sequence.iter_mut().enumerate() {
-            if current.get(j).is_none_or(|&v| v <= 0.0) {
-                *s = 0.0;
-            }
-        }
+        let sequence: Vec<f64> = (all.iter().enumerate())
+            .map(|(j, &s)| match current.get(j) {
+                Some(&v) if v > 0.0 => s,
+                _ => 0.0,
+            })
+            .collect();
         record.scores.sequence = sequence.iter().copied().fold(0.0, f64::max);
-        let key: Vec<f64> = match self.settings.score {
-            Score::Sequence => sequence,
-            Score::Coefficient | Score::Explained => (0..columns)
-                .map(|j| current.get(j).copied().unwrap_or(0.0))
-                .collect(),
+        let current: Vec<f64> = (0..columns)
+            .map(|j| current.get(j).copied().unwrap_or(0.0))
+            .collect();
+        // Every column's score, for the margin's best outside the hypothesis's place.
+        let field = match self.settings.score {
+            Score::Sequence => &all,
+            Score::Coefficient | Score::Explained => &current,
+        };
+        let key: &[f64] = match self.settings.score {
+            Score::Sequence => &sequence,
+            Score::Coefficient | Score::Explained => &current,
         };
         let similarity = &self.similarity;
         let order = top_by(key.len(), self.settings.keep_candidates, |j| {
@@ -872,7 +903,18 @@ impl LoopDetector {
         record.candidates = order.iter().map(|j| self.first_frame + j).collect();
         record.scores.cosine = similarity[best];
         record.score = record.scores.get(self.settings.score);
-        record.threshold = self.settings.tau * self.decision_scale();
+        record.threshold = match self.settings.decision {
+            Decision::Margin => {
+                let radius = self.settings.margin_radius;
+                let outside = (field.iter().enumerate())
+                    .filter(|(j, _)| j.abs_diff(best) > radius)
+                    .map(|(_, &s)| s)
+                    .fold(0.0, f64::max);
+                // 1 − S₂/S ≥ τ  ⇔  S ≥ S₂/(1 − τ).
+                outside / (1.0 - self.settings.tau).max(f64::EPSILON)
+            }
+            Decision::Score | Decision::Explained => self.settings.tau * self.decision_scale(),
+        };
         record.accepted =
             record.hypothesis.is_some() && record.score > 0.0 && record.score >= record.threshold;
     }
@@ -880,7 +922,7 @@ impl LoopDetector {
     /// The factor ē that [`Decision::Explained`] scales τ by (1 under [`Decision::Score`]).
     fn decision_scale(&self) -> f64 {
         match (self.settings.decision, self.settings.score) {
-            (Decision::Score, _) | (_, Score::Coefficient) => 1.0,
+            (Decision::Score | Decision::Margin, _) | (_, Score::Coefficient) => 1.0,
             (Decision::Explained, Score::Explained) => {
                 self.explained.back().copied().unwrap_or(1.0)
             }

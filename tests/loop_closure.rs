@@ -4,11 +4,12 @@
 
 mod common;
 
-use l1place::datasets::{load_frames, Frames, GroundTruthSpec, Source, SyntheticConfig};
+use l1place::datasets::SyntheticConfig;
+use l1place::datasets::{load_frames, Frames, GroundTruth, GroundTruthSpec, Setting, Source};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, LoopDetector, LoopError, LoopEvaluation, LoopRecord,
-    LoopSettings, Method, Slack,
+    LoopSettings, Method, Slack, MATCH_DECISION, MATCH_SEQUENCE, MATCH_TAU,
 };
 use std::collections::BTreeSet;
 
@@ -432,7 +433,7 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
     // K was chosen per command: 5 for loops (rtabmap-corridor), 20 for match (Nordland); an
     // explicit --sequence wins in both.
     let dir = tempfile::tempdir().unwrap();
-    let sequence_of = |args: &[&str]| -> u64 {
+    let sequence_of = |args: &[&str]| -> serde_json::Value {
         let out = dir.path().join(format!("run{}", args.len()));
         let mut all = args.to_vec();
         all.extend([
@@ -445,15 +446,122 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
         let (ok, stdout, stderr) = common::l1place(&all);
         assert!(ok, "{stderr}");
         let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
-        summary["parameters"]["sequence"].as_u64().unwrap()
+        summary["parameters"].clone()
     };
     let pair = ["--reference", "synthetic", "--query", "synthetic"];
-    assert_eq!(sequence_of(&["loops", "synthetic"]), 5);
-    assert_eq!(sequence_of(&[&["match"][..], &pair].concat()), 20);
+    assert_eq!(sequence_of(&["loops", "synthetic"])["sequence"], 5);
+    let matched = sequence_of(&[&["match"][..], &pair].concat());
+    assert_eq!(matched["sequence"], 20);
+    // The decision too: explained at τ 0.6 for loops, the margin at τ 0.5 for match.
+    let looped = sequence_of(&["loops", "synthetic"]);
     assert_eq!(
-        sequence_of(&[&["match"][..], &pair, &["--sequence", "3"]].concat()),
-        3
+        (&looped["decision"], &looped["tau"]),
+        (&"explained".into(), &0.6.into())
     );
+    assert_eq!(
+        (&matched["decision"], &matched["tau"]),
+        (&"margin".into(), &0.5.into())
+    );
+    let told = [
+        &["match"][..],
+        &pair,
+        &["--sequence", "3", "--decision", "score"],
+    ]
+    .concat();
+    let told = sequence_of(&told);
+    assert_eq!(
+        (&told["sequence"], &told["decision"]),
+        (&3.into(), &"score".into())
+    );
+}
+
+/// The synthetic world as a `match` pair: the first visit of every place (of the first
+/// `mapped` places visited) is the reference, the revisits are the queries; a query matches
+/// the references whose pose is within the world's radius.
+fn synthetic_pair(mapped: usize) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, GroundTruth) {
+    let frames = synthetic(1.0, "thumb:8x6");
+    let world = frames.world.as_ref().unwrap();
+    let mut first_visit = vec![usize::MAX; world.types_of_places.len()];
+    for (&place, &visit) in world.place.iter().zip(&world.visit) {
+        first_visit[place] = first_visit[place].min(visit);
+    }
+    let (mut reference, mut query, mut at) = (Vec::new(), Vec::new(), (Vec::new(), Vec::new()));
+    for (f, d) in frames.descriptors.iter().enumerate() {
+        if world.visit[f] == first_visit[world.place[f]] {
+            if world.visit[f] < mapped {
+                reference.push(d.clone());
+                at.0.push(world.poses[f]);
+            }
+        } else {
+            query.push(d.clone());
+            at.1.push(world.poses[f]);
+        }
+    }
+    let radius = world.radius;
+    let pairs = at.1.iter().enumerate().flat_map(|(q, a)| {
+        let references = &at.0;
+        (0..references.len())
+            .filter(move |&r| (a[0] - references[r][0]).hypot(a[1] - references[r][1]) <= radius)
+            .map(move |r| (q, r))
+    });
+    let truth = GroundTruth::from_pairs(Setting::Match, query.len(), reference.len(), pairs);
+    (reference, query, truth)
+}
+
+fn match_records(reference: &[Vec<f64>], query: &[Vec<f64>]) -> Vec<LoopRecord> {
+    let settings = LoopSettings {
+        sequence: MATCH_SEQUENCE,
+        tau: MATCH_TAU,
+        decision: MATCH_DECISION,
+        backward: false,
+        ..LoopSettings::default()
+    };
+    let mut detector = LoopDetector::new(settings, reference[0].len()).unwrap();
+    for r in reference {
+        detector.insert_reference(r).unwrap();
+    }
+    detector.locate_batch(query, |_| {}).unwrap()
+}
+
+/// `match`'s default decision (chosen on Nordland) gives a usable operating point on the
+/// synthetic world's laps, a set it was not chosen on.
+#[test]
+fn match_defaults_accept_a_usable_operating_point_on_the_synthetic_laps() {
+    let (reference, query, truth) = synthetic_pair(usize::MAX);
+    let records = match_records(&reference, &query);
+    let e = evaluate(&records, &truth, MATCH_TAU);
+    let m = &e.metrics;
+    assert!(m.detections > 0, "nothing accepted");
+    assert!(m.precision >= 0.8, "precision {}", m.precision);
+    assert!(
+        m.recall >= 0.5 * best_recall_at_09(&e),
+        "recall {}",
+        m.recall
+    );
+}
+
+/// The margin asks for a place that stands out, so queries of places the reference never saw
+/// are mostly refused, not matched to their best look-alike.
+#[test]
+fn the_margin_decision_refuses_most_queries_of_unmapped_places() {
+    let (reference, query, truth) = synthetic_pair(15);
+    let records = match_records(&reference, &query);
+    let unmapped: Vec<&LoopRecord> = records
+        .iter()
+        .filter(|r| truth.matches(r.frame).is_empty())
+        .collect();
+    assert!(unmapped.len() >= 20, "{} unmapped queries", unmapped.len());
+    let accepted = unmapped.iter().filter(|r| r.accepted).count();
+    assert!(
+        accepted * 5 <= unmapped.len(),
+        "{accepted} of {} unmapped queries accepted",
+        unmapped.len()
+    );
+    let mapped_found = records
+        .iter()
+        .filter(|r| r.accepted && r.hypothesis.is_some_and(|h| truth.is_match(r.frame, h)))
+        .count();
+    assert!(mapped_found > 0, "no mapped query accepted");
 }
 
 /// `locate_batch` (frames solved in parallel) gives the records of `locate` called frame by

@@ -37,6 +37,7 @@ const KEYWORDS: &[&str] = &[
     "backward",
     "keep_candidates",
     "pattern_threshold",
+    "margin_radius",
 ];
 
 /// Sets one `LoopSettings` field by name (`lam` or, from a map's JSON, `lambda`); `false` for
@@ -58,6 +59,7 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
         "backward" => settings.backward = value.bool(name)?,
         "keep_candidates" => settings.keep_candidates = value.usize(name)?,
         "pattern_threshold" => settings.pattern_threshold = value.f64(name)?,
+        "margin_radius" => settings.margin_radius = value.usize(name)?,
         _ => return Ok(false),
     }
     Ok(true)
@@ -133,9 +135,9 @@ fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
 /// Online loop-closure detection (Latif et al., RSS 2014) over descriptors of length `dim`.
 ///
 /// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
-/// lambda_rule="relative"|"absolute", tau, decision="explained"|"score", window, exclusion="fixed"|"adaptive", connect,
+/// lambda_rule="relative"|"absolute", tau, decision="explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
-/// keep_candidates, pattern_threshold)
+/// keep_candidates, pattern_threshold, margin_radius)
 ///
 /// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
 /// `settings` property shows the values in use. `lam` is relative to λ0 = max|Dᵀb| of each
@@ -340,6 +342,7 @@ impl PyLoopDetector {
         dict.set_item("backward", s.backward)?;
         dict.set_item("keep_candidates", s.keep_candidates)?;
         dict.set_item("pattern_threshold", s.pattern_threshold)?;
+        dict.set_item("margin_radius", s.margin_radius)?;
         Ok(dict)
     }
 

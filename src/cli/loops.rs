@@ -15,7 +15,7 @@ use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord,
-    LoopSettings, Method, Score, Slack, MATCH_SEQUENCE,
+    LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_SEQUENCE, MATCH_TAU,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -31,13 +31,19 @@ pub struct DetectorArgs {
     /// How --lambda is read: relative to λ₀ or absolute.
     #[arg(long, value_enum, default_value_t = LoopSettings::default().lambda_rule)]
     pub lambda_rule: LambdaRule,
-    /// Acceptance threshold τ on the score, in [0, 1].
-    #[arg(long, default_value_t = LoopSettings::default().tau, allow_negative_numbers = true)]
-    pub tau: f64,
+    /// Acceptance threshold τ, in [0, 1] [default: 0.6 for loops (chosen on the synthetic
+    /// world), 0.5 for match (chosen on Nordland)].
+    #[arg(long, allow_negative_numbers = true)]
+    pub tau: Option<f64>,
     /// How τ decides: explained accepts when score ≥ τ·ē (ē: the mean explained share of the
-    /// frames the score reads, so τ bounds the normalised coefficients), score when score ≥ τ.
-    #[arg(long, value_enum, default_value_t = LoopSettings::default().decision)]
-    pub decision: Decision,
+    /// frames the score reads, so τ bounds the normalised coefficients), score when score ≥ τ,
+    /// margin when 1 − S₂/score ≥ τ (S₂: the best score more than --margin-radius columns
+    /// from the hypothesis) [default: explained for loops, margin for match].
+    #[arg(long, value_enum)]
+    pub decision: Option<Decision>,
+    /// --decision margin: columns within this distance of the hypothesis are its own place.
+    #[arg(long, default_value_t = LoopSettings::default().margin_radius)]
+    pub margin_radius: usize,
     /// Confidence measure.
     #[arg(long, value_enum, default_value_t = Score::Sequence)]
     pub score: Score,
@@ -64,13 +70,24 @@ impl DetectorArgs {
         self.sequence.unwrap_or(LoopSettings::default().sequence)
     }
 
+    /// τ: as given, or the loops default.
+    fn tau(&self) -> f64 {
+        self.tau.unwrap_or(LoopSettings::default().tau)
+    }
+
+    /// The decision: as given, or the loops default.
+    fn decision(&self) -> Decision {
+        self.decision.unwrap_or(LoopSettings::default().decision)
+    }
+
     fn settings(&self, method: Method, window: usize, exclusion: Exclusion) -> LoopSettings {
         LoopSettings {
             method,
             lambda: self.lambda,
             lambda_rule: self.lambda_rule,
-            tau: self.tau,
-            decision: self.decision,
+            tau: self.tau(),
+            decision: self.decision(),
+            margin_radius: self.margin_radius,
             window,
             exclusion,
             score: self.score,
@@ -153,6 +170,7 @@ struct Parameters {
     max_slope: f64,
     tau: f64,
     decision: Decision,
+    margin_radius: usize,
     window: usize,
     score: Score,
     sequence: usize,
@@ -290,7 +308,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
             method,
             records,
             truth.as_ref(),
-            args.detector.tau,
+            args.detector.tau(),
             seconds + loaded.describe_seconds,
         ));
     }
@@ -337,6 +355,8 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         descriptor: args.descriptor.for_sources(&args.query),
         detector: DetectorArgs {
             sequence: Some(args.detector.sequence.unwrap_or(MATCH_SEQUENCE)),
+            tau: Some(args.detector.tau.unwrap_or(MATCH_TAU)),
+            decision: Some(args.detector.decision.unwrap_or(MATCH_DECISION)),
             ..args.detector
         },
         ..args
@@ -393,7 +413,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             method,
             records,
             truth.as_ref(),
-            args.detector.tau,
+            args.detector.tau(),
             seconds + query.describe_seconds,
         ));
     }
@@ -547,8 +567,9 @@ fn parameters(
         lambda: detector.lambda,
         lambda_rule: detector.lambda_rule,
         max_slope: detector.max_slope,
-        tau: detector.tau,
-        decision: detector.decision,
+        tau: detector.tau(),
+        decision: detector.decision(),
+        margin_radius: detector.margin_radius,
         window,
         score: detector.score,
         sequence: detector.k(),
