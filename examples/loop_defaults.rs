@@ -8,13 +8,14 @@
 //! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
 //! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`
 //! (coefficient|explained|sequence), `k`, `slope`, `exclusion` (fixed|adaptive),
-//! `connect`, `tau`, `window`, `slack` (max|place), `decision` (explained|score|margin), `radius` (the margin's). Datasets are read from `$L1PLACE_DATASETS` or
+//! `connect`, `tau`, `window`, `slack` (max|place), `decision` (explained|score|margin), `radius` (the margin's), `hypotheses` (supported|all). Datasets are read from `$L1PLACE_DATASETS` or
 //! `../shared/datasets`.
 
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
 use l1place::tasks::loop_closure::{
-    evaluate, Decision, Exclusion, LambdaRule, LoopDetector, LoopSettings, Method, Score, Slack,
+    evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopSettings, Method,
+    Score, Slack,
 };
 use std::time::Instant;
 
@@ -65,6 +66,7 @@ fn main() -> Result<()> {
                     "slack" => s.slack = parse_enum::<Slack>(value)?,
                     "decision" => s.decision = parse_enum::<Decision>(value)?,
                     "radius" => s.margin_radius = value.parse()?,
+                    "hypotheses" => s.hypotheses = parse_enum::<Hypotheses>(value)?,
                     _ => bail!("unknown key {key}"),
                 }
             }

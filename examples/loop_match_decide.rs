@@ -4,12 +4,17 @@
 //! (slope 1, forwards, ±1 frame of slack, only columns the current query gives evidence to).
 //!
 //! `cargo run --release --example loop_match_decide -- SET [k=20] [lambda=0.02] [whiten=0|1]
-//! [w=0] [mask=1|0] [cache=FILE] [study=decide|evidence]`, SET one of
+//! [w=0] [mask=0|D|off] [cache=FILE] [study=decide|evidence]`, SET one of
 //! * `nordland:STEP:DESC`: winter queries against the summer reference (every STEP-th frame),
 //!   `aligned:2` ground truth, reported on three query ranges: `choose` (the first third, where
 //!   the decision's τ is chosen), `report` (the other two thirds) and `all`;
 //! * `nordland-half:STEP:DESC`: the same with only the first half of the summer frames as the
 //!   reference, so the later half of the queries has no match (`mapped`, `unmapped`, `all`);
+//! * `synthetic-half:DENSITY:DESC`: the same with only the places first visited in the first
+//!   15 visits mapped.
+//!
+//! Each cell reads `τ:accepted/precision/recall/u(accepted queries that have no match)`, `*`
+//! where the target is met.
 //! * `synthetic:DENSITY:DESC`: the synthetic world split in two, the first visit of every
 //!   place as the reference and the revisit loops as the queries (a pose within the world's
 //!   radius is a match); reported on `all` only.
@@ -17,8 +22,9 @@
 //! `whiten=1` subtracts the reference set's mean descriptor from every atom and query before
 //! solving (the atoms and queries are then scaled to unit norm again).
 //!
-//! `w` adds w·max(0, cos) to the ℓ1 evidence the decision study reads; `mask=0` lets every
-//! column be a hypothesis (not only those the query itself gives evidence to).
+//! `w` adds w·max(0, cos) to the ℓ1 evidence the decision study reads; `mask=D` lets the
+//! columns within D of one the query itself gives evidence to be hypotheses (0, the default,
+//! is the detector's rule), `mask=off` every column.
 //!
 //! Decision rules (each accepts the hypothesis j* of best sequence score S*; none reads labels):
 //! * `explained`: `S* ≥ τ·ē` (ē the mean explained share of the K frames): the `loops` rule;
@@ -26,6 +32,7 @@
 //!   from j* (every column, not only those the query gives evidence to): SeqSLAM's uniqueness;
 //! * `cmargin:R`: the margin of the scores less their mean μ over every column,
 //!   `1 − (S₂ − μ)/(S* − μ) ≥ τ` (the background a dense cosine score keeps);
+//! * `smargin:R`: `cmargin:R`, and the query itself gives evidence to a column within 10 of j*;
 //! * `z`: `(S* − μ)/σ ≥ 10τ` over the sequence scores of every column.
 //!
 //! Evidence variants (`study=evidence`): `l1` the detector's `|x̂_j|·(1 − share)`, `l1+wcos`
@@ -104,8 +111,14 @@ fn load_pair(set: &str) -> Result<Pair> {
                 ranges,
             })
         }
-        "synthetic" => {
+        "synthetic" | "synthetic-half" => {
             let (density, desc) = rest.split_once(':').context("synthetic:DENSITY:DESC")?;
+            // synthetic-half maps only the places first visited in the first 15 visits.
+            let mapped = if kind == "synthetic-half" {
+                15
+            } else {
+                usize::MAX
+            };
             let config = SyntheticConfig {
                 density: density.parse()?,
                 ..SyntheticConfig::default()
@@ -129,8 +142,10 @@ fn load_pair(set: &str) -> Result<Pair> {
             let (mut reference, mut query, mut rpose, mut qpose) = (vec![], vec![], vec![], vec![]);
             for (f, d) in frames.descriptors.iter().enumerate() {
                 if is_reference[f] {
-                    reference.push(d.clone());
-                    rpose.push(world.poses[f]);
+                    if world.visit[f] < mapped {
+                        reference.push(d.clone());
+                        rpose.push(world.poses[f]);
+                    }
                 } else {
                     query.push(d.clone());
                     qpose.push(world.poses[f]);
@@ -268,19 +283,21 @@ struct Answer {
     /// Mean and standard deviation of every column's score.
     mean: f64,
     std: f64,
+    /// Whether the query itself gives evidence to a column within 10 of the hypothesis.
+    supported: bool,
 }
 
 const RADII: [usize; 4] = [2, 5, 10, 20];
 
 /// The sequence score of every query over `ev` (dilated `dil`), as the detector computes it.
-/// `masked`: only columns the query itself gives evidence to are hypotheses (the detector's
-/// rule); otherwise every column is.
+/// `mask = Some(d)`: only columns within d of a column the query itself gives evidence to are
+/// hypotheses (d = 0 is the detector's rule); `None`: every column is.
 fn answers(
     ev: &[Vec<f32>],
     dil: &[Vec<f32>],
     shares: &[f64],
     k: usize,
-    masked: bool,
+    mask: Option<usize>,
 ) -> Vec<Answer> {
     (0..ev.len())
         .into_par_iter()
@@ -297,9 +314,23 @@ fn answers(
             for t in &mut totals {
                 *t /= k as f64;
             }
+            let eligible: Vec<bool> = match mask {
+                None => vec![true; nr],
+                // Head support: the line has evidence in one of its last d − 1000 frames.
+                Some(d) if d > 1000 => (0..nr)
+                    .map(|j| (0..(d - 1000).min(i + 1).min(j + 1)).any(|b| dil[i - b][j - b] > 0.0))
+                    .collect(),
+                Some(d) => (0..nr)
+                    .map(|j| {
+                        ev[i][j.saturating_sub(d)..(j + d + 1).min(nr)]
+                            .iter()
+                            .any(|&v| v > 0.0)
+                    })
+                    .collect(),
+            };
             let mut best: Option<(usize, f64)> = None;
             for (j, &t) in totals.iter().enumerate() {
-                if (!masked || ev[i][j] > 0.0) && best.is_none_or(|(_, s)| t > s) {
+                if eligible[j] && best.is_none_or(|(_, s)| t > s) {
                     best = Some((j, t));
                 }
             }
@@ -318,6 +349,7 @@ fn answers(
                     .map(|(_, &t)| t)
                     .fold(0.0, f64::max);
             }
+            let near = j.saturating_sub(10)..(j + 11).min(nr);
             Answer {
                 hypothesis: Some(j),
                 score,
@@ -325,6 +357,7 @@ fn answers(
                 outside,
                 mean,
                 std: var.sqrt(),
+                supported: ev[i][near].iter().any(|&v| v > 0.0),
             }
         })
         .collect()
@@ -357,7 +390,9 @@ fn statistic(rule: &str, a: &Answer) -> f64 {
             let (kind, r) = rule.split_once(':').unwrap_or((rule, "10"));
             let r: usize = r.parse().unwrap_or(10);
             let slot = RADII.iter().position(|&x| x == r).unwrap_or(2);
-            if kind == "cmargin" {
+            if kind == "smargin" && !a.supported {
+                f64::NEG_INFINITY
+            } else if kind == "cmargin" || kind == "smargin" {
                 1.0 - (a.outside[slot] - a.mean) / (a.score - a.mean).max(1e-12)
             } else {
                 1.0 - a.outside[slot] / a.score
@@ -373,6 +408,8 @@ fn decide_study(pair: &Pair, answers: &[Answer]) {
         "margin:5",
         "margin:10",
         "margin:20",
+        "cmargin:10",
+        "smargin:10",
         "z",
     ];
     for (name, range) in &pair.ranges {
@@ -409,12 +446,16 @@ fn decide_study(pair: &Pair, answers: &[Answer]) {
                     })
                     .collect();
                 let at = precision_recall_at(&decided, pos, 1.0);
+                // Accepted queries that have no match at all (a place the map never saw).
+                let unmatched = (decided.iter())
+                    .filter(|d| d.score > 0.0 && pair.truth.matches(d.query).is_empty())
+                    .count();
                 let met = at.precision >= 0.85 && at.recall >= 0.7 * best && at.detections > 0;
                 if met {
                     ok.push(format!("{tau:.2}"));
                 }
                 cells.push(format!(
-                    "{tau:.2}:{}/{:.2}/{:.2}{}",
+                    "{tau:.2}:{}/{:.2}/{:.2}/u{unmatched}{}",
                     at.detections,
                     at.precision,
                     at.recall,
@@ -467,10 +508,30 @@ fn evidence_study(pair: &Pair, l1: &[Sparse], cos: &[Vec<f32>], k: usize) {
         variants.push((format!("l1top:{top}"), kept, &shares));
     }
     variants.push(("l1,unmasked".into(), base.clone(), &shares));
+    for d in [1usize, 10, 1002, 1003, 1005] {
+        let dil = dilate(&base);
+        for kk in [1, k] {
+            let ans = answers(&base, &dil, &shares, kk, Some(d));
+            let cells: Vec<String> = pair
+                .ranges
+                .iter()
+                .map(|(r, range)| {
+                    let det = detections(&ans, &pair.truth, range.clone());
+                    let pos = positives(&pair.truth, range.clone());
+                    let m = LoopMetrics::from_detections(det.len(), pos, &det, 1.0);
+                    format!(
+                        "{r}: {:.3} {:.3} {:.3}",
+                        m.recall_at_1, m.average_precision, m.recall_at_100_precision
+                    )
+                })
+                .collect();
+            println!("K={kk:<2} l1,mask±{d:<5} | {}", cells.join(" | "));
+        }
+    }
     for (name, ev, sh) in &variants {
         let dil = dilate(ev);
         for kk in [1, k] {
-            let ans = answers(ev, &dil, sh, kk, name != "l1,unmasked");
+            let ans = answers(ev, &dil, sh, kk, (name != "l1,unmasked").then_some(0));
             let cells: Vec<String> = pair
                 .ranges
                 .iter()
@@ -495,7 +556,7 @@ fn main() -> Result<()> {
         bail!("usage: loop_match_decide SET [key=value ...]");
     };
     let (mut k, mut lambda, mut white, mut weight) = (20usize, 0.02f64, false, 0.0f32);
-    let mut masked = true;
+    let mut mask = Some(0usize);
     let mut cache: Option<PathBuf> = None;
     let mut study = "decide".to_string();
     for pair in &args[1..] {
@@ -503,7 +564,7 @@ fn main() -> Result<()> {
         match key {
             "k" => k = value.parse()?,
             "w" => weight = value.parse()?,
-            "mask" => masked = value == "1",
+            "mask" => mask = (value != "off").then(|| value.parse()).transpose()?,
             "lambda" => lambda = value.parse()?,
             "whiten" => white = value == "1",
             "cache" => cache = Some(PathBuf::from(value)),
@@ -546,11 +607,11 @@ fn main() -> Result<()> {
             let ev = mix(&l1_evidence(&l1, nr), &cos, weight);
             let shares: Vec<f64> = l1.iter().map(|(_, s)| *s).collect();
             let dil = dilate(&ev);
-            println!("l1 + {weight}·cos, K = {k}, masked {masked}:");
-            decide_study(&pair, &answers(&ev, &dil, &shares, k, masked));
+            println!("l1 + {weight}·cos, K = {k}, mask {mask:?}:");
+            decide_study(&pair, &answers(&ev, &dil, &shares, k, mask));
             let ones = vec![0.0; cos.len()];
             println!("nn, K = {k}:");
-            decide_study(&pair, &answers(&cos, &dilate(&cos), &ones, k, masked));
+            decide_study(&pair, &answers(&cos, &dilate(&cos), &ones, k, mask));
         }
         "evidence" => evidence_study(&pair, &l1, &cos, k),
         _ => bail!("unknown study {study}"),

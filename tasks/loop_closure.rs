@@ -23,8 +23,10 @@
 //! bounds the normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) and
 //! keeps its meaning on descriptors whose maps explain less. [`Decision::Score`] tests
 //! score ≥ τ. [`Decision::Margin`] (`match`'s default, [`MATCH_DECISION`]) tests
-//! `1 − S₂/S ≥ τ`, S₂ the best score of any column outside the hypothesis's neighbourhood: a
-//! place that stands out rather than a scale, for a query traversal against a reference one.
+//! `1 − (S₂ − μ)/(S − μ) ≥ τ`, S₂ the best score of any column outside the hypothesis's
+//! neighbourhood and μ the mean over every column: a place that stands out rather than a
+//! scale, for a query traversal against a reference one. [`Hypotheses::All`] (`match`'s
+//! default) lets every column be a hypothesis, not only those the frame gives evidence to.
 //! Measured on rtabmap-corridor (HOG 64×48, W = 10, λ = 0.005 absolute) this lifts recall at
 //! 100 % precision from 0.25 (`coefficient`) to 0.73; see the README for the defaults. The dictionary, the solver
 //! workspaces and the evidence history persist across frames.
@@ -50,13 +52,21 @@ pub const MATCH_SEQUENCE: usize = 20;
 
 /// The decision `match` uses unless told otherwise: [`Decision::Margin`], chosen on the first
 /// third of Nordland's winter queries (`examples/loop_match_decide.rs`), where the `loops`
-/// rule at its τ accepted 79 of 3,576 queries.
+/// rule at its τ accepted 82 of 1,192 queries (recall 0.07).
 pub const MATCH_DECISION: Decision = Decision::Margin;
 
-/// The τ of [`MATCH_DECISION`]: accept when the best place scores at least twice anything more
-/// than [`MATCH_MARGIN_RADIUS`] columns away (`1 − S₂/S ≥ 0.5`); the target was met for every
-/// τ in 0.05 … 0.80 on the choose third, and 0.5 (the middle, a round ratio) was taken.
-pub const MATCH_TAU: f64 = 0.5;
+/// The τ of [`MATCH_DECISION`] for the ℓ1 method: the middle of the τ range (0.05 … 0.80) where
+/// the target was met on the choose third, rounded up to the 0.05 grid (precision first).
+pub const MATCH_TAU: f64 = 0.45;
+
+/// The τ of [`MATCH_DECISION`] for the nearest-neighbour baseline, chosen the same way (met at
+/// 0.05 … 0.45): a dense cosine score stands out less from its background than sparse evidence.
+pub const MATCH_TAU_NN: f64 = 0.25;
+
+/// Which columns `match` lets be hypotheses unless told otherwise: all of them. On the choose
+/// third this lifted ℓ1's Recall@1 at K = 20 from 0.764 to 0.883: a winter frame's own solve
+/// often leaves out the summer frame its sequence line runs through.
+pub const MATCH_HYPOTHESES: Hypotheses = Hypotheses::All;
 
 /// The neighbourhood of [`Decision::Margin`] in columns: half of [`MATCH_SEQUENCE`] (2, 5, 10
 /// and 20 met the target at the same τ on the choose third).
@@ -107,11 +117,22 @@ pub enum Decision {
     /// normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) while the
     /// ranking keeps the discount.
     Explained,
-    /// `1 − S₂/S ≥ τ`, S₂ the best score of any column more than
-    /// [`LoopSettings::margin_radius`] columns from the hypothesis (every column, not only those
-    /// the frame gives evidence to): the best place must stand out from everything outside its
-    /// neighbourhood, a ratio that needs no scale (SeqSLAM's uniqueness; `match`'s default).
+    /// `1 − (S₂ − μ)/(S − μ) ≥ τ`, S₂ the best score of any column more than
+    /// [`LoopSettings::margin_radius`] columns from the hypothesis and μ the mean score of every
+    /// column (both over every column, not only those the frame gives evidence to): the best
+    /// place must stand out from everything outside its neighbourhood, a ratio that needs no
+    /// scale (SeqSLAM's uniqueness; `match`'s default).
     Margin,
+}
+
+/// Which columns may be a frame's hypothesis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Hypotheses {
+    /// Only columns the frame itself gives evidence to (`loops`' default).
+    Supported,
+    /// Every column: the sequence line alone decides (`match`'s default).
+    All,
 }
 
 /// Which recent frames are kept out of the candidates.
@@ -246,6 +267,8 @@ pub struct LoopSettings {
     pub pattern_threshold: f64,
     /// [`Decision::Margin`]: columns within this distance of the hypothesis are its own place.
     pub margin_radius: usize,
+    /// Which columns may be the hypothesis.
+    pub hypotheses: Hypotheses,
 }
 
 impl Default for LoopSettings {
@@ -268,6 +291,7 @@ impl Default for LoopSettings {
             keep_candidates: 10,
             pattern_threshold: 0.1,
             margin_radius: MATCH_MARGIN_RADIUS,
+            hypotheses: Hypotheses::Supported,
         }
     }
 }
@@ -874,11 +898,13 @@ impl LoopDetector {
         let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
         let columns = self.dictionary.cols();
         let all = self.sequence_scores(columns);
-        // Only frames that the current frame itself gives evidence to are hypotheses.
+        // Under `Supported`, only frames that the current frame itself gives evidence to are
+        // hypotheses.
         let sequence: Vec<f64> = (all.iter().enumerate())
-            .map(|(j, &s)| match current.get(j) {
-                Some(&v) if v > 0.0 => s,
-                _ => 0.0,
+            .map(|(j, &s)| match (self.settings.hypotheses, current.get(j)) {
+                (Hypotheses::All, _) => s,
+                (Hypotheses::Supported, Some(&v)) if v > 0.0 => s,
+                (Hypotheses::Supported, _) => 0.0,
             })
             .collect();
         record.scores.sequence = sequence.iter().copied().fold(0.0, f64::max);
@@ -910,8 +936,16 @@ impl LoopDetector {
                     .filter(|(j, _)| j.abs_diff(best) > radius)
                     .map(|(_, &s)| s)
                     .fold(0.0, f64::max);
-                // 1 − S₂/S ≥ τ  ⇔  S ≥ S₂/(1 − τ).
-                outside / (1.0 - self.settings.tau).max(f64::EPSILON)
+                let background = mean(field).unwrap_or(0.0);
+                // 1 − (S₂ − μ)/(S − μ) ≥ τ  ⇔  S ≥ μ + (S₂ − μ)/(1 − τ).
+                let threshold = background
+                    + (outside - background) / (1.0 - self.settings.tau).max(f64::EPSILON);
+                // A tie with the best outside is no margin (flat scores have S = S₂ = μ).
+                if self.settings.tau > 0.0 {
+                    threshold.max(outside + outside.abs() * f64::EPSILON + f64::MIN_POSITIVE)
+                } else {
+                    threshold
+                }
             }
             Decision::Score | Decision::Explained => self.settings.tau * self.decision_scale(),
         };

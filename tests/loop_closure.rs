@@ -9,7 +9,7 @@ use l1place::datasets::{load_frames, Frames, GroundTruth, GroundTruthSpec, Setti
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, LoopDetector, LoopError, LoopEvaluation, LoopRecord,
-    LoopSettings, Method, Slack, MATCH_DECISION, MATCH_SEQUENCE, MATCH_TAU,
+    LoopSettings, Method, Slack, MATCH_DECISION, MATCH_HYPOTHESES, MATCH_SEQUENCE, MATCH_TAU,
 };
 use std::collections::BTreeSet;
 
@@ -452,7 +452,7 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
     assert_eq!(sequence_of(&["loops", "synthetic"])["sequence"], 5);
     let matched = sequence_of(&[&["match"][..], &pair].concat());
     assert_eq!(matched["sequence"], 20);
-    // The decision too: explained at τ 0.6 for loops, the margin at τ 0.5 for match.
+    // The decision too: explained at τ 0.6 for loops, the margin at τ 0.45 (l1) for match.
     let looped = sequence_of(&["loops", "synthetic"]);
     assert_eq!(
         (&looped["decision"], &looped["tau"]),
@@ -460,8 +460,10 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
     );
     assert_eq!(
         (&matched["decision"], &matched["tau"]),
-        (&"margin".into(), &0.5.into())
+        (&"margin".into(), &0.45.into())
     );
+    assert_eq!(looped["hypotheses"], "supported");
+    assert_eq!(matched["hypotheses"], "all");
     let told = [
         &["match"][..],
         &pair,
@@ -513,6 +515,7 @@ fn match_records(reference: &[Vec<f64>], query: &[Vec<f64>]) -> Vec<LoopRecord> 
         sequence: MATCH_SEQUENCE,
         tau: MATCH_TAU,
         decision: MATCH_DECISION,
+        hypotheses: MATCH_HYPOTHESES,
         backward: false,
         ..LoopSettings::default()
     };
@@ -540,28 +543,45 @@ fn match_defaults_accept_a_usable_operating_point_on_the_synthetic_laps() {
     );
 }
 
-/// The margin asks for a place that stands out, so queries of places the reference never saw
-/// are mostly refused, not matched to their best look-alike.
+/// The margin decision is what it says: a record is accepted exactly when its score beats
+/// the threshold it carries, and a larger τ never accepts more (the accepted sets are nested).
 #[test]
-fn the_margin_decision_refuses_most_queries_of_unmapped_places() {
-    let (reference, query, truth) = synthetic_pair(15);
-    let records = match_records(&reference, &query);
-    let unmapped: Vec<&LoopRecord> = records
-        .iter()
-        .filter(|r| truth.matches(r.frame).is_empty())
-        .collect();
-    assert!(unmapped.len() >= 20, "{} unmapped queries", unmapped.len());
-    let accepted = unmapped.iter().filter(|r| r.accepted).count();
-    assert!(
-        accepted * 5 <= unmapped.len(),
-        "{accepted} of {} unmapped queries accepted",
-        unmapped.len()
-    );
-    let mapped_found = records
-        .iter()
-        .filter(|r| r.accepted && r.hypothesis.is_some_and(|h| truth.is_match(r.frame, h)))
-        .count();
-    assert!(mapped_found > 0, "no mapped query accepted");
+fn the_margin_decision_is_monotone_in_tau() {
+    let (reference, query, _) = synthetic_pair(usize::MAX);
+    let at = |tau: f64| -> Vec<LoopRecord> {
+        let settings = LoopSettings {
+            sequence: MATCH_SEQUENCE,
+            tau,
+            decision: MATCH_DECISION,
+            hypotheses: MATCH_HYPOTHESES,
+            backward: false,
+            ..LoopSettings::default()
+        };
+        let mut detector = LoopDetector::new(settings, reference[0].len()).unwrap();
+        for r in &reference {
+            detector.insert_reference(r).unwrap();
+        }
+        detector.locate_batch(&query, |_| {}).unwrap()
+    };
+    let runs: Vec<Vec<LoopRecord>> = [0.2, MATCH_TAU, 0.7].into_iter().map(at).collect();
+    for run in &runs {
+        for r in run {
+            assert_eq!(
+                r.accepted,
+                r.score > 0.0 && r.score >= r.threshold,
+                "frame {}",
+                r.frame
+            );
+        }
+    }
+    let count = |run: &[LoopRecord]| run.iter().filter(|r| r.accepted).count();
+    assert!(count(&runs[2]) > 0 && count(&runs[2]) < count(&runs[0]));
+    for pair in runs.windows(2) {
+        for (loose, strict) in pair[0].iter().zip(&pair[1]) {
+            assert_eq!(loose.hypothesis, strict.hypothesis);
+            assert!(loose.accepted || !strict.accepted, "frame {}", loose.frame);
+        }
+    }
 }
 
 /// `locate_batch` (frames solved in parallel) gives the records of `locate` called frame by

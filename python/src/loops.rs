@@ -38,6 +38,7 @@ const KEYWORDS: &[&str] = &[
     "keep_candidates",
     "pattern_threshold",
     "margin_radius",
+    "hypotheses",
 ];
 
 /// Sets one `LoopSettings` field by name (`lam` or, from a map's JSON, `lambda`); `false` for
@@ -60,6 +61,7 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
         "keep_candidates" => settings.keep_candidates = value.usize(name)?,
         "pattern_threshold" => settings.pattern_threshold = value.f64(name)?,
         "margin_radius" => settings.margin_radius = value.usize(name)?,
+        "hypotheses" => settings.hypotheses = value.choice(name)?,
         _ => return Ok(false),
     }
     Ok(true)
@@ -137,7 +139,7 @@ fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
 /// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
 /// lambda_rule="relative"|"absolute", tau, decision="explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
-/// keep_candidates, pattern_threshold, margin_radius)
+/// keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all")
 ///
 /// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
 /// `settings` property shows the values in use. `lam` is relative to λ0 = max|Dᵀb| of each
@@ -343,6 +345,7 @@ impl PyLoopDetector {
         dict.set_item("keep_candidates", s.keep_candidates)?;
         dict.set_item("pattern_threshold", s.pattern_threshold)?;
         dict.set_item("margin_radius", s.margin_radius)?;
+        dict.set_item("hypotheses", choice_name(&s.hypotheses))?;
         Ok(dict)
     }
 

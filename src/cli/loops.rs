@@ -14,8 +14,9 @@ use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, Decision, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord,
-    LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_SEQUENCE, MATCH_TAU,
+    evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopEvaluation,
+    LoopRecord, LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_HYPOTHESES,
+    MATCH_SEQUENCE, MATCH_TAU, MATCH_TAU_NN,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -32,7 +33,7 @@ pub struct DetectorArgs {
     #[arg(long, value_enum, default_value_t = LoopSettings::default().lambda_rule)]
     pub lambda_rule: LambdaRule,
     /// Acceptance threshold τ, in [0, 1] [default: 0.6 for loops (chosen on the synthetic
-    /// world), 0.5 for match (chosen on Nordland)].
+    /// world); for match 0.45 with l1 and 0.25 with nn (chosen on Nordland)].
     #[arg(long, allow_negative_numbers = true)]
     pub tau: Option<f64>,
     /// How τ decides: explained accepts when score ≥ τ·ē (ē: the mean explained share of the
@@ -44,6 +45,11 @@ pub struct DetectorArgs {
     /// --decision margin: columns within this distance of the hypothesis are its own place.
     #[arg(long, default_value_t = LoopSettings::default().margin_radius)]
     pub margin_radius: usize,
+    /// Which columns may be the hypothesis: supported (those the frame itself gives evidence
+    /// to) or all (the sequence line alone decides) [default: supported for loops, all for
+    /// match].
+    #[arg(long, value_enum)]
+    pub hypotheses: Option<Hypotheses>,
     /// Confidence measure.
     #[arg(long, value_enum, default_value_t = Score::Sequence)]
     pub score: Score,
@@ -88,6 +94,9 @@ impl DetectorArgs {
             tau: self.tau(),
             decision: self.decision(),
             margin_radius: self.margin_radius,
+            hypotheses: self
+                .hypotheses
+                .unwrap_or(LoopSettings::default().hypotheses),
             window,
             exclusion,
             score: self.score,
@@ -171,6 +180,7 @@ struct Parameters {
     tau: f64,
     decision: Decision,
     margin_radius: usize,
+    hypotheses: Hypotheses,
     window: usize,
     score: Score,
     sequence: usize,
@@ -183,6 +193,8 @@ struct Parameters {
 struct MethodSummary {
     method: Method,
     frames: usize,
+    /// The τ this method decided with.
+    tau: f64,
     /// Accepted hypotheses at τ.
     accepted: usize,
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
@@ -355,8 +367,8 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         descriptor: args.descriptor.for_sources(&args.query),
         detector: DetectorArgs {
             sequence: Some(args.detector.sequence.unwrap_or(MATCH_SEQUENCE)),
-            tau: Some(args.detector.tau.unwrap_or(MATCH_TAU)),
             decision: Some(args.detector.decision.unwrap_or(MATCH_DECISION)),
+            hypotheses: Some(args.detector.hypotheses.unwrap_or(MATCH_HYPOTHESES)),
             ..args.detector
         },
         ..args
@@ -396,11 +408,16 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
     };
     let mut summaries = Vec::new();
     for method in args.detector.method.methods() {
-        // A reference traversal is matched forwards only.
+        // A reference traversal is matched forwards only; τ defaults per method.
         let settings = LoopSettings {
             backward: false,
+            tau: args.detector.tau.unwrap_or(match method {
+                Method::L1 => MATCH_TAU,
+                Method::Nn => MATCH_TAU_NN,
+            }),
             ..args.detector.settings(method, 0, Exclusion::Fixed)
         };
+        let tau = settings.tau;
         let mut detector = LoopDetector::new(settings, reference.frames.dimension)?;
         for (k, d) in reference.frames.descriptors.iter().enumerate() {
             detector
@@ -413,7 +430,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             method,
             records,
             truth.as_ref(),
-            args.detector.tau(),
+            tau,
             seconds + query.describe_seconds,
         ));
     }
@@ -421,7 +438,13 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         command: "match",
         sources: [args.reference.clone(), args.query.clone()].concat(),
         frames: query.frames.len(),
-        parameters: parameters(&args.descriptor, &args.detector, 0, &args.gt),
+        // τ is per method in match (each summary has its own); the first is recorded here.
+        parameters: Parameters {
+            tau: summaries
+                .first()
+                .map_or(MATCH_TAU, |m: &MethodSummary| m.tau),
+            ..parameters(&args.descriptor, &args.detector, 0, &args.gt)
+        },
         describe_seconds: reference.describe_seconds + query.describe_seconds,
         skipped: [
             common::skipped_list(&reference.frames, Some("reference")),
@@ -570,6 +593,9 @@ fn parameters(
         tau: detector.tau(),
         decision: detector.decision(),
         margin_radius: detector.margin_radius,
+        hypotheses: detector
+            .hypotheses
+            .unwrap_or(LoopSettings::default().hypotheses),
         window,
         score: detector.score,
         sequence: detector.k(),
@@ -602,6 +628,7 @@ fn summarise(
     let frames = records.len().max(1) as f64;
     MethodSummary {
         method,
+        tau,
         frames: records.len(),
         accepted: records.iter().filter(|r| r.accepted).count(),
         evaluation: truth.map(|t| evaluate(&records, t, tau)),
@@ -775,7 +802,7 @@ fn print_human(summary: &Summary, folder: &Path) {
             "  {:<3} accepted {:>5} at τ={}  {:.2} ms/frame",
             method_name(m.method),
             m.accepted,
-            summary.parameters.tau,
+            m.tau,
             m.ms_per_frame
         );
         if let Some(e) = &m.evaluation {
