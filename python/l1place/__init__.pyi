@@ -98,9 +98,9 @@ class LoopDetector:
 
     Keywords (left out: the library's defaults, shown by `settings`): descriptor="file",
     method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau,
-    decision="explained"|"score", window, exclusion="fixed"|"adaptive", connect, max_window,
-    score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
-    keep_candidates, pattern_threshold. `lam` is relative to lam0 = max|D^T b| of each frame
+    decision="explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
+    max_window, score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
+    keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all". `lam` is relative to lam0 = max|D^T b| of each frame
     unless lambda_rule="absolute".
     """
 
@@ -113,7 +113,7 @@ class LoopDetector:
         lam: float = ...,
         lambda_rule: Literal["relative", "absolute"] = ...,
         tau: float = ...,
-        decision: Literal["explained", "score"] = ...,
+        decision: Literal["explained", "score", "margin"] = ...,
         window: int = ...,
         exclusion: Literal["fixed", "adaptive"] = ...,
         connect: float = ...,
@@ -124,6 +124,8 @@ class LoopDetector:
         backward: bool = ...,
         keep_candidates: int = ...,
         pattern_threshold: float = ...,
+        margin_radius: int = ...,
+        hypotheses: Literal["supported", "all"] = ...,
     ) -> None: ...
     def add(self, descriptor: ArrayLike, id: Optional[Any] = None) -> LoopRecord:
         """Process the next frame's descriptor and return its record."""
@@ -139,7 +141,7 @@ class LoopDetector:
         lam: float = ...,
         lambda_rule: Literal["relative", "absolute"] = ...,
         tau: float = ...,
-        decision: Literal["explained", "score"] = ...,
+        decision: Literal["explained", "score", "margin"] = ...,
         window: int = ...,
         exclusion: Literal["fixed", "adaptive"] = ...,
         connect: float = ...,
@@ -150,6 +152,8 @@ class LoopDetector:
         backward: bool = ...,
         keep_candidates: int = ...,
         pattern_threshold: float = ...,
+        margin_radius: int = ...,
+        hypotheses: Literal["supported", "all"] = ...,
     ) -> "LoopDetector":
         """Continue from a map written by save() or by the CLI's --map."""
     @property
