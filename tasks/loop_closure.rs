@@ -117,8 +117,8 @@ pub enum Decision {
     /// normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) while the
     /// ranking keeps the discount.
     Explained,
-    /// `1 − (S₂ − μ)/(S − μ) ≥ τ`, S₂ the best score of any column more than
-    /// [`LoopSettings::margin_radius`] columns from the hypothesis and μ the mean score of every
+    /// `1 − (S₂ − μ)/(S − μ) ≥ τ`, S₂ the best score of any column more than the margin
+    /// radius (`margin_radius`) columns from the hypothesis and μ the mean score of every
     /// column (both over every column, not only those the frame gives evidence to): the best
     /// place must stand out from everything outside its neighbourhood, a ratio that needs no
     /// scale (SeqSLAM's uniqueness; `match`'s default).

@@ -38,8 +38,9 @@ pub struct DetectorArgs {
     pub tau: Option<f64>,
     /// How τ decides: explained accepts when score ≥ τ·ē (ē: the mean explained share of the
     /// frames the score reads, so τ bounds the normalised coefficients), score when score ≥ τ,
-    /// margin when 1 − S₂/score ≥ τ (S₂: the best score more than --margin-radius columns
-    /// from the hypothesis) [default: explained for loops, margin for match].
+    /// margin when 1 − (S₂ − μ)/(score − μ) ≥ τ (S₂: the best score more than --margin-radius
+    /// columns from the hypothesis, μ: the mean score of all columns) [default: explained for
+    /// loops, margin for match].
     #[arg(long, value_enum)]
     pub decision: Option<Decision>,
     /// --decision margin: columns within this distance of the hypothesis are its own place.
