@@ -14,8 +14,9 @@ use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, Decision, Exclusion, LambdaRule, LoopDetector, LoopEvaluation, LoopRecord,
-    LoopSettings, Method, Score, Slack, MATCH_SEQUENCE,
+    evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopEvaluation,
+    LoopRecord, LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_HYPOTHESES,
+    MATCH_SEQUENCE, MATCH_TAU, MATCH_TAU_NN,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -31,13 +32,25 @@ pub struct DetectorArgs {
     /// How --lambda is read: relative to λ₀ or absolute.
     #[arg(long, value_enum, default_value_t = LoopSettings::default().lambda_rule)]
     pub lambda_rule: LambdaRule,
-    /// Acceptance threshold τ on the score, in [0, 1].
-    #[arg(long, default_value_t = LoopSettings::default().tau, allow_negative_numbers = true)]
-    pub tau: f64,
+    /// Acceptance threshold τ, in [0, 1] [default: 0.6 for loops (chosen on the synthetic
+    /// world); for match 0.45 with l1 and 0.25 with nn (chosen on Nordland)].
+    #[arg(long, allow_negative_numbers = true)]
+    pub tau: Option<f64>,
     /// How τ decides: explained accepts when score ≥ τ·ē (ē: the mean explained share of the
-    /// frames the score reads, so τ bounds the normalised coefficients), score when score ≥ τ.
-    #[arg(long, value_enum, default_value_t = LoopSettings::default().decision)]
-    pub decision: Decision,
+    /// frames the score reads, so τ bounds the normalised coefficients), score when score ≥ τ,
+    /// margin when 1 − (S₂ − μ)/(score − μ) ≥ τ (S₂: the best score more than --margin-radius
+    /// columns from the hypothesis, μ: the mean score of all columns) [default: explained for
+    /// loops, margin for match].
+    #[arg(long, value_enum)]
+    pub decision: Option<Decision>,
+    /// --decision margin: columns within this distance of the hypothesis are its own place.
+    #[arg(long, default_value_t = LoopSettings::default().margin_radius)]
+    pub margin_radius: usize,
+    /// Which columns may be the hypothesis: supported (those the frame itself gives evidence
+    /// to) or all (the sequence line alone decides) [default: supported for loops, all for
+    /// match].
+    #[arg(long, value_enum)]
+    pub hypotheses: Option<Hypotheses>,
     /// Confidence measure.
     #[arg(long, value_enum, default_value_t = Score::Sequence)]
     pub score: Score,
@@ -64,13 +77,27 @@ impl DetectorArgs {
         self.sequence.unwrap_or(LoopSettings::default().sequence)
     }
 
+    /// τ: as given, or the loops default.
+    fn tau(&self) -> f64 {
+        self.tau.unwrap_or(LoopSettings::default().tau)
+    }
+
+    /// The decision: as given, or the loops default.
+    fn decision(&self) -> Decision {
+        self.decision.unwrap_or(LoopSettings::default().decision)
+    }
+
     fn settings(&self, method: Method, window: usize, exclusion: Exclusion) -> LoopSettings {
         LoopSettings {
             method,
             lambda: self.lambda,
             lambda_rule: self.lambda_rule,
-            tau: self.tau,
-            decision: self.decision,
+            tau: self.tau(),
+            decision: self.decision(),
+            margin_radius: self.margin_radius,
+            hypotheses: self
+                .hypotheses
+                .unwrap_or(LoopSettings::default().hypotheses),
             window,
             exclusion,
             score: self.score,
@@ -153,6 +180,8 @@ struct Parameters {
     max_slope: f64,
     tau: f64,
     decision: Decision,
+    margin_radius: usize,
+    hypotheses: Hypotheses,
     window: usize,
     score: Score,
     sequence: usize,
@@ -165,6 +194,8 @@ struct Parameters {
 struct MethodSummary {
     method: Method,
     frames: usize,
+    /// The τ this method decided with.
+    tau: f64,
     /// Accepted hypotheses at τ.
     accepted: usize,
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
@@ -290,7 +321,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
             method,
             records,
             truth.as_ref(),
-            args.detector.tau,
+            args.detector.tau(),
             seconds + loaded.describe_seconds,
         ));
     }
@@ -337,6 +368,8 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         descriptor: args.descriptor.for_sources(&args.query),
         detector: DetectorArgs {
             sequence: Some(args.detector.sequence.unwrap_or(MATCH_SEQUENCE)),
+            decision: Some(args.detector.decision.unwrap_or(MATCH_DECISION)),
+            hypotheses: Some(args.detector.hypotheses.unwrap_or(MATCH_HYPOTHESES)),
             ..args.detector
         },
         ..args
@@ -376,11 +409,16 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
     };
     let mut summaries = Vec::new();
     for method in args.detector.method.methods() {
-        // A reference traversal is matched forwards only.
+        // A reference traversal is matched forwards only; τ defaults per method.
         let settings = LoopSettings {
             backward: false,
+            tau: args.detector.tau.unwrap_or(match method {
+                Method::L1 => MATCH_TAU,
+                Method::Nn => MATCH_TAU_NN,
+            }),
             ..args.detector.settings(method, 0, Exclusion::Fixed)
         };
+        let tau = settings.tau;
         let mut detector = LoopDetector::new(settings, reference.frames.dimension)?;
         for (k, d) in reference.frames.descriptors.iter().enumerate() {
             detector
@@ -393,7 +431,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             method,
             records,
             truth.as_ref(),
-            args.detector.tau,
+            tau,
             seconds + query.describe_seconds,
         ));
     }
@@ -401,7 +439,13 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         command: "match",
         sources: [args.reference.clone(), args.query.clone()].concat(),
         frames: query.frames.len(),
-        parameters: parameters(&args.descriptor, &args.detector, 0, &args.gt),
+        // τ is per method in match (each summary has its own); the first is recorded here.
+        parameters: Parameters {
+            tau: summaries
+                .first()
+                .map_or(MATCH_TAU, |m: &MethodSummary| m.tau),
+            ..parameters(&args.descriptor, &args.detector, 0, &args.gt)
+        },
         describe_seconds: reference.describe_seconds + query.describe_seconds,
         skipped: [
             common::skipped_list(&reference.frames, Some("reference")),
@@ -547,8 +591,12 @@ fn parameters(
         lambda: detector.lambda,
         lambda_rule: detector.lambda_rule,
         max_slope: detector.max_slope,
-        tau: detector.tau,
-        decision: detector.decision,
+        tau: detector.tau(),
+        decision: detector.decision(),
+        margin_radius: detector.margin_radius,
+        hypotheses: detector
+            .hypotheses
+            .unwrap_or(LoopSettings::default().hypotheses),
         window,
         score: detector.score,
         sequence: detector.k(),
@@ -581,6 +629,7 @@ fn summarise(
     let frames = records.len().max(1) as f64;
     MethodSummary {
         method,
+        tau,
         frames: records.len(),
         accepted: records.iter().filter(|r| r.accepted).count(),
         evaluation: truth.map(|t| evaluate(&records, t, tau)),
@@ -754,7 +803,7 @@ fn print_human(summary: &Summary, folder: &Path) {
             "  {:<3} accepted {:>5} at τ={}  {:.2} ms/frame",
             method_name(m.method),
             m.accepted,
-            summary.parameters.tau,
+            m.tau,
             m.ms_per_frame
         );
         if let Some(e) = &m.evaluation {
