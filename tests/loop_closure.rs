@@ -370,16 +370,23 @@ fn the_explained_decision_continues_identically_from_a_state() {
     let mut resumed = LoopDetector::from_state(settings, first.state()).unwrap();
     let mut accepted = 0;
     for d in tail {
-        // Everything but the solve time.
-        let a = LoopRecord {
-            solve_seconds: 0.0,
-            ..straight.process(d).unwrap()
-        };
-        let b = LoopRecord {
-            solve_seconds: 0.0,
-            ..resumed.process(d).unwrap()
-        };
-        assert_eq!(a, b, "frame {}", a.frame);
+        // The same decisions; the numbers up to rounding (the restored solver has no previous
+        // support to seed its working set, so its path may take other breakpoints).
+        let a = straight.process(d).unwrap();
+        let b = resumed.process(d).unwrap();
+        let frame = a.frame;
+        assert_eq!(
+            (a.hypothesis, a.accepted, &a.candidates, a.status),
+            (b.hypothesis, b.accepted, &b.candidates, b.status),
+            "frame {frame}"
+        );
+        for (x, y) in [
+            (a.score, b.score),
+            (a.threshold, b.threshold),
+            (a.innovation_share, b.innovation_share),
+        ] {
+            assert!((x - y).abs() < 1e-12, "frame {frame}: {x} vs {y}");
+        }
         accepted += usize::from(a.accepted);
     }
     assert!(accepted > 0);
