@@ -278,6 +278,49 @@ fn general_column_norms_are_solved_as_given() {
 }
 
 #[test]
+fn columns_beyond_single_precision_are_still_screened_exactly() {
+    // The passes over the map read its f32 copy, where columns of 1e-41 lose most of their
+    // digits (a column beyond f32's range, which f64 cannot certify either, is in the mirror's
+    // unit tests). Every answer must still be certified and the whole map's.
+    let mut gen = Problems::new(23);
+    let mut solved = 0;
+    for case in 0..12 {
+        let (n, m) = (30, 200);
+        let mut data: Vec<f64> = (0..n * m).map(|_| gen.normal()).collect();
+        for (j, column) in data.chunks_exact_mut(n).enumerate() {
+            let scale = [1.0, 1e-41, 1e-3, 30.0][j % 4];
+            column.iter_mut().for_each(|v| *v *= scale);
+        }
+        let dictionary = Dictionary::from_col_major(n, m, &data, Normalization::AsGiven).unwrap();
+        let b: Vec<f64> = (0..n).map(|_| gen.normal()).collect();
+        let lambda = gen.uniform(0.05, 0.5);
+        let problem = Problem::lasso(&dictionary, &b, lambda)
+            .unwrap()
+            .with_identity(case % 2 == 0);
+        let grown = tiny_working_set().solve(&problem).unwrap();
+        let full = whole_map().solve(&problem).unwrap();
+        if grown.status != Status::Solved {
+            continue;
+        }
+        solved += 1;
+        let independent = Certificate::lasso(&problem, lambda, &grown.x, &grown.e);
+        assert!(
+            independent.kkt_violation <= 1e-8 * lambda.max(1.0),
+            "case {case}"
+        );
+        if full.status == Status::Solved {
+            assert!(
+                relative(grown.objective, full.objective) < 1e-9,
+                "case {case}: {} vs {}",
+                grown.objective,
+                full.objective
+            );
+        }
+    }
+    assert!(solved >= 8, "only {solved} of 12 were certified");
+}
+
+#[test]
 fn bpdn_reports_an_unreachable_epsilon_as_infeasible() {
     // Two columns in R³ and b with a component outside their span, no identity block.
     let dictionary = Dictionary::from_col_major(

@@ -5,8 +5,11 @@
 //! window, sliding map) moves a start offset and compacts only when the dead prefix outgrows
 //! the live part, so it is amortised O(n) per dropped column too. Each column keeps the norm it
 //! had before normalisation. Columns are scaled to unit norm by default (what the tasks use),
-//! checked to have it, or kept as given for the general lasso.
+//! checked to have it, or kept as given for the general lasso. Beside the columns lives their
+//! `f32` copy with one error factor per column ([`super::mirror`]), read by the screening
+//! passes over the whole map: half the bytes of the `f64` columns.
 
+use super::mirror::{correlate_single, single_column};
 use super::{check_finite, EngineError, Result};
 use faer::MatRef;
 
@@ -33,6 +36,8 @@ pub struct Dictionary {
     data: Vec<f64>,
     norms: Vec<f64>,
     normalization: Normalization,
+    single: Vec<f32>,
+    single_errors: Vec<f64>,
 }
 
 impl Dictionary {
@@ -44,6 +49,8 @@ impl Dictionary {
             data: Vec::new(),
             norms: Vec::new(),
             normalization,
+            single: Vec::new(),
+            single_errors: Vec::new(),
         }
     }
 
@@ -52,6 +59,8 @@ impl Dictionary {
         let mut dictionary = Self::new(rows, normalization);
         dictionary.data.reserve(rows * capacity);
         dictionary.norms.reserve(capacity);
+        dictionary.single.reserve(rows * capacity);
+        dictionary.single_errors.reserve(capacity);
         dictionary
     }
 
@@ -76,6 +85,7 @@ impl Dictionary {
             }
         } else {
             dictionary.norms.resize(cols, 0.0);
+            dictionary.single_errors.resize(cols, 0.0);
         }
         Ok(dictionary)
     }
@@ -109,6 +119,9 @@ impl Dictionary {
             Normalization::AsGiven => self.data.extend_from_slice(column),
         }
         self.norms.push(norm);
+        let stored = &self.data[self.data.len() - self.rows..];
+        let error = single_column(stored, &mut self.single);
+        self.single_errors.push(error);
         Ok(index)
     }
 
@@ -119,6 +132,8 @@ impl Dictionary {
         if self.start > self.cols() {
             self.data.drain(..self.start * self.rows);
             self.norms.drain(..self.start);
+            self.single.drain(..self.start * self.rows);
+            self.single_errors.drain(..self.start);
             self.start = 0;
         }
     }
@@ -127,6 +142,8 @@ impl Dictionary {
     pub fn clear(&mut self) {
         self.data.clear();
         self.norms.clear();
+        self.single.clear();
+        self.single_errors.clear();
         self.start = 0;
     }
 
@@ -173,6 +190,27 @@ impl Dictionary {
     /// The live columns as an n×m faer view.
     pub fn as_mat(&self) -> MatRef<'_, f64> {
         MatRef::from_column_major_slice(self.as_slice(), self.rows, self.cols())
+    }
+
+    /// `out ≈ Aᵀv` from the `f32` copy, each entry within [`Dictionary::single_error`]`(j)·‖v‖₂`
+    /// of the exact product.
+    pub fn correlate_single(&self, v: &[f64], out: &mut [f64]) {
+        let copy = &self.single[self.start * self.rows..];
+        correlate_single(copy, self.rows, v, &mut out[..self.cols()]);
+    }
+
+    /// The error factor of every live column in [`Dictionary::correlate_single`] (infinite
+    /// for a column that does not fit in `f32`).
+    pub fn single_errors(&self) -> &[f64] {
+        &self.single_errors[self.start..]
+    }
+
+    /// `‖a_j‖₂` of every stored column, or `None` when they were normalised on entry.
+    pub fn column_norms(&self) -> Option<&[f64]> {
+        match self.normalization {
+            Normalization::Normalize => None,
+            Normalization::Require | Normalization::AsGiven => Some(&self.norms[self.start..]),
+        }
     }
 
     /// How columns are admitted.

@@ -12,7 +12,9 @@
 //! certified over all of A by one pass `c = Aᵀr`: every column must satisfy `|c_j| ≤ λ`. The
 //! columns that do not are added to W and the path is run again. Each round costs one pass over
 //! the map; the first correlations `Aᵀb` are one more pass unless the caller hands them in
-//! ([`Problem::with_correlations`]). The pass count is reported in [`Solution::passes`].
+//! ([`Problem::with_correlations`]). The pass count is reported in [`Solution::passes`]. Both
+//! kinds of pass read the map's `f32` copy; the columns they cannot rule out, and the working
+//! set, are then computed exactly, so every value the answer and its certificate use is `f64`.
 //!
 //! Guards: atoms or rows whose pivot is tiny are set aside (as scikit-learn does) and the solve
 //! is [`Status::Degenerate`] unless the certificate holds; a path that stops making progress
@@ -132,9 +134,13 @@ const JUMP_ENTRIES: usize = 8;
 /// Breakpoints of the path before the jump takes over (most easy problems end within them).
 const JUMP_LEAD_STEPS: usize = 8;
 /// Map values (m·n) per column of a first working set on the path (n ≤ w): a larger map makes
-/// a further round dearer, so it starts with more columns (chosen on the Nordland thumbnail
-/// run, m ≤ 7,152, where 32 columns beat 128, and the 100k × 48 cell, where 128 beat 32).
-const PATH_VALUES_PER_COLUMN: usize = 1 << 14;
+/// a further round dearer, so it starts with more columns. A path of ~150 breakpoints on w
+/// columns then costs about what one more pass over the map would (chosen on the 100k × 48
+/// cell, where 2¹² and 2¹³ took 2.9 Aᵀv products against 3.2 for 2¹⁴ and 4.8 for 2¹⁵; maps of
+/// up to 2,700 columns of 48 values keep the smallest working set).
+const PATH_VALUES_PER_COLUMN: usize = 1 << 13;
+/// Largest first working set on the path.
+const PATH_MAX_WORKING_SET: usize = 4096;
 /// Ratio between the active-set jump's λ stages.
 const JUMP_STAGE_RATIO: f64 = 0.5;
 
@@ -253,10 +259,13 @@ impl Homotopy {
                 })
             }
             None => {
-                map.correlate_all(b, &mut self.c0);
+                // Ranks the working set; its own entries are made exact before each round.
+                map.screen_all(b, &mut self.c0);
                 passes += 1;
             }
         }
+        let c0_exact = correlations.is_some();
+        let mut exact_upto = 0;
         let warm = self.warm.take();
         let mut working = self.initial_working_set(target, b, identity, warm.as_ref());
         let limits = self.settings.limits();
@@ -270,6 +279,10 @@ impl Homotopy {
         let mut path_answered = false;
         loop {
             rounds += 1;
+            if !c0_exact {
+                map.correlate_columns(b, &working[exact_upto..], &mut self.c0);
+                exact_upto = working.len();
+            }
             self.candidates.gather(map, &working, &self.c0);
             self.path.reset(&self.candidates, b, identity);
             let warm_solution = match (&warm, target, rounds) {
@@ -346,7 +359,7 @@ impl Homotopy {
                     (self.screen).rescreen(map, &r, previous, &mut self.c, end.lambda, &working)
                 }
                 None => {
-                    map.correlate_all(&r, &mut self.c);
+                    (self.screen).full_pass(map, &r, &mut self.c, end.lambda, &working);
                     true
                 }
             };
@@ -397,6 +410,7 @@ impl Homotopy {
             }
             if rounds >= self.settings.max_rounds {
                 working = (0..m).collect();
+                exact_upto = 0;
                 // The whole map renumbers the candidates: the prior's positions no longer hold.
                 prior = None;
             } else {
@@ -477,12 +491,18 @@ impl Homotopy {
             Target::Residual(_) => s.max_working_set,
         };
         let mut size = strong.clamp(s.min_working_set, s.max_working_set).min(m);
+        let mut top = top;
         if b.len() <= size {
-            // At n ≤ w the path runs on W and each breakpoint costs O(w·k), while a further
+            // At n ≤ w the path runs on W and each breakpoint costs O(w·n), while a further
             // round costs one (screened) pass over the m·n values of the map and resumes the
-            // path where it must change: a small map starts from a small working set.
+            // path where it must change: the working set grows with the map.
             let worth = (m * b.len()) / PATH_VALUES_PER_COLUMN;
-            size = worth.clamp(s.min_working_set, size).min(m);
+            size = worth
+                .clamp(s.min_working_set, PATH_MAX_WORKING_SET.max(size))
+                .min(m);
+            if size > top.best.len() {
+                top = select_top(&self.c0, size, 0);
+            }
         }
         let mut working: Vec<usize> = top.best[..size].iter().map(|&(j, _)| j).collect();
         let hinted = warm

@@ -35,11 +35,22 @@ pub trait MapAccess {
     fn column(&self, j: usize) -> &[f64];
     /// `‖a_j‖₂`.
     fn column_norm(&self, j: usize) -> f64 {
-        let column = self.column(j);
-        super::factor::dot(column, column).sqrt()
+        self.column_norms().map_or(1.0, |norms| norms[j])
     }
+    /// `‖a_j‖₂` of every column, or `None` when every column has unit norm.
+    fn column_norms(&self) -> Option<&[f64]>;
     /// `out = Aᵀv` (length m): one pass over the map.
     fn correlate_all(&self, v: &[f64], out: &mut [f64]);
+    /// `out ≈ Aᵀv` from a cheaper copy of the map, each entry within
+    /// [`MapAccess::screen_error`]`(j)·‖v‖₂` of the exact one (exact by default).
+    fn screen_all(&self, v: &[f64], out: &mut [f64]) {
+        self.correlate_all(v, out);
+    }
+    /// The error factor `ρ_j` of every column in [`MapAccess::screen_all`], whose entries are
+    /// within `ρ_j‖v‖₂` of `aⱼᵀv`; `None` when it is exact.
+    fn screen_errors(&self) -> Option<&[f64]> {
+        None
+    }
     /// `out[j] = aⱼᵀv` for the listed columns only (the other entries are left alone).
     fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
         for &j in columns {
@@ -71,8 +82,20 @@ impl MapAccess for Dictionary {
         Dictionary::column_norm(self, j)
     }
 
+    fn column_norms(&self) -> Option<&[f64]> {
+        Dictionary::column_norms(self)
+    }
+
     fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
         correlate(self, v, out);
+    }
+
+    fn screen_all(&self, v: &[f64], out: &mut [f64]) {
+        self.correlate_single(v, out);
+    }
+
+    fn screen_errors(&self) -> Option<&[f64]> {
+        Some(self.single_errors())
     }
 }
 
@@ -142,6 +165,8 @@ pub struct ShardedMap {
     shards: Vec<Dictionary>,
     starts: Vec<usize>,
     rows: usize,
+    norms: Option<Vec<f64>>,
+    errors: Vec<f64>,
 }
 
 impl ShardedMap {
@@ -160,10 +185,19 @@ impl ShardedMap {
             starts.push(lo);
             shards.push(shard);
         }
+        // What the screen reads per column, gathered once (a remote shard would send it).
+        let norms = dictionary.column_norms().map(<[f64]>::to_vec);
+        let errors = shards
+            .iter()
+            .flat_map(|s| s.single_errors())
+            .copied()
+            .collect();
         ShardedMap {
             shards,
             starts,
             rows: n,
+            norms,
+            errors,
         }
     }
 
@@ -187,15 +221,24 @@ impl MapAccess for ShardedMap {
         self.shards[s].column(local)
     }
 
-    fn column_norm(&self, j: usize) -> f64 {
-        let (s, local) = self.locate(j);
-        self.shards[s].column_norm(local)
+    fn column_norms(&self) -> Option<&[f64]> {
+        self.norms.as_deref()
     }
 
     fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
         for (shard, &start) in self.shards.iter().zip(&self.starts) {
             correlate(shard, v, &mut out[start..start + shard.cols()]);
         }
+    }
+
+    fn screen_all(&self, v: &[f64], out: &mut [f64]) {
+        for (shard, &start) in self.shards.iter().zip(&self.starts) {
+            shard.correlate_single(v, &mut out[start..start + shard.cols()]);
+        }
+    }
+
+    fn screen_errors(&self) -> Option<&[f64]> {
+        Some(&self.errors)
     }
 
     fn top_correlations(&self, v: &[f64], k: usize) -> TopCorrelations {
@@ -280,6 +323,12 @@ mod tests {
                 }
                 assert!((a.rest_max - b.rest_max).abs() < 1e-15);
             }
+            let (mut a, mut b) = (vec![0.0; whole.cols()], vec![0.0; whole.cols()]);
+            whole.screen_all(&v, &mut a);
+            split.screen_all(&v, &mut b);
+            assert_eq!(a, b);
+            assert_eq!(whole.screen_errors(), split.screen_errors());
+            assert_eq!(whole.column_norms(), split.column_norms());
         }
     }
 }

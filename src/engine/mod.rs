@@ -17,6 +17,7 @@ pub mod dictionary;
 mod factor;
 pub mod homotopy;
 pub mod map_access;
+mod mirror;
 mod path;
 pub mod scan;
 mod screen;

@@ -6,7 +6,10 @@
 //! violate the optimality conditions, so only the others, and the working set whose exact
 //! values the certificate reads, need their product. Late rounds add a handful of columns and
 //! move the residual little, so their pass reads a few percent of the map. The skipped
-//! entries keep their bound, which is again a valid start for the next round.
+//! entries keep their bound, which is again a valid start for the next round. The first
+//! round's pass (and a later one that must read most of the map) reads the map's `f32` copy,
+//! whose error per column is bounded the same way, and computes exactly only the columns that
+//! bound can bring to λ.
 
 use super::factor::dot;
 use super::map_access::MapAccess;
@@ -48,17 +51,60 @@ impl Screen {
             .sum::<f64>()
             .sqrt();
         let r_norm = dot(r, r).sqrt();
+        // A residual that moved by λ or more moves every unit column's bound past λ.
+        let norms = map.column_norms();
+        let smallest_norm = norms.map_or(1.0, |n| n.iter().fold(f64::INFINITY, |a, &b| a.min(b)));
+        if shift * smallest_norm < lambda {
+            let bounds = Bounds {
+                norms,
+                shift,
+                errors: None,
+                r_norm,
+            };
+            let count = self.mark(c, lambda, exact, &bounds);
+            if count as f64 <= DENSE_FRACTION * m as f64 {
+                self.compute_marked(map, r, c);
+                return false;
+            }
+        }
+        self.full_pass(map, r, c, lambda, exact);
+        true
+    }
+
+    /// The same result from the whole map: one pass over its cheaper copy
+    /// ([`MapAccess::screen_all`]), then the exact product on the columns whose bound can
+    /// reach `lambda` and on `exact`.
+    pub fn full_pass(
+        &mut self,
+        map: &dyn MapAccess,
+        r: &[f64],
+        c: &mut [f64],
+        lambda: f64,
+        exact: &[usize],
+    ) {
+        map.screen_all(r, c);
+        let bounds = Bounds {
+            norms: map.column_norms(),
+            shift: 0.0,
+            errors: map.screen_errors(),
+            r_norm: dot(r, r).sqrt(),
+        };
+        self.mark(c, lambda, exact, &bounds);
+        self.compute_marked(map, r, c);
+    }
+
+    /// Marks `exact` and every column whose bound can reach `lambda`, and replaces the others'
+    /// entries by their bound; returns how many are marked.
+    fn mark(&mut self, c: &mut [f64], lambda: f64, exact: &[usize], bounds: &Bounds<'_>) -> usize {
         let needed = &mut self.needed;
         needed.clear();
-        needed.resize(m, false);
+        needed.resize(c.len(), false);
         for &j in exact {
             needed[j] = true;
         }
         let mut count = 0;
         for (j, (value, need)) in c.iter_mut().zip(needed.iter_mut()).enumerate() {
-            let norm = map.column_norm(j);
-            let bound = (value.abs() + shift * norm) * (1.0 + RELATIVE_MARGIN)
-                + ABSOLUTE_MARGIN * norm * r_norm;
+            let bound = bounds.of(j, *value);
             // A NaN bound is never below λ: that column is computed.
             if !*need && bound < lambda {
                 *value = bound;
@@ -67,14 +113,35 @@ impl Screen {
                 count += 1;
             }
         }
-        if count as f64 > DENSE_FRACTION * m as f64 {
-            map.correlate_all(r, c);
-            return true;
-        }
+        count
+    }
+
+    /// The exact product on the marked columns.
+    fn compute_marked(&mut self, map: &dyn MapAccess, r: &[f64], c: &mut [f64]) {
+        let needed = &self.needed;
         self.columns.clear();
-        self.columns.extend((0..m).filter(|&j| needed[j]));
+        self.columns.extend((0..c.len()).filter(|&j| needed[j]));
         map.correlate_columns(r, &self.columns, c);
-        false
+    }
+}
+
+/// How far `|a_jᵀr|` can be from an entry of `c`: the residual's move times the column's norm,
+/// plus the cheaper pass's error factor times `‖r‖₂`.
+struct Bounds<'a> {
+    norms: Option<&'a [f64]>,
+    shift: f64,
+    errors: Option<&'a [f64]>,
+    r_norm: f64,
+}
+
+impl Bounds<'_> {
+    /// The bound on `|a_jᵀr|` from the entry `value`, with margins.
+    #[inline(always)]
+    fn of(&self, j: usize, value: f64) -> f64 {
+        let norm = self.norms.map_or(1.0, |n| n[j]);
+        let error = self.errors.map_or(0.0, |e| e[j]);
+        (value.abs() + self.shift * norm + error * self.r_norm) * (1.0 + RELATIVE_MARGIN)
+            + ABSOLUTE_MARGIN * norm * self.r_norm
     }
 }
 
@@ -139,6 +206,50 @@ mod tests {
         let r: Vec<f64> = (0..n).map(|i| i as f64 - 3.5).collect();
         let mut c = vec![0.0; 20];
         assert!(Screen::default().rescreen(&map, &r, &previous, &mut c, 0.1, &[]));
-        assert_eq!(c, correlations(&map, &r));
+        for (got, want) in c.iter().zip(correlations(&map, &r)) {
+            let exact = (got - want).abs() <= 1e-12 * (1.0 + want.abs());
+            assert!(
+                exact || (*got >= want.abs() && *got < 0.1),
+                "{got} vs {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_full_pass_is_exact_where_it_can_matter_and_bounds_the_rest() {
+        let n = 48;
+        let mut map = Dictionary::new(n, Normalization::Normalize);
+        let mut state = 11u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        for _ in 0..500 {
+            let column: Vec<f64> = (0..n).map(|_| next()).collect();
+            map.push(&column).unwrap();
+        }
+        let r: Vec<f64> = (0..n).map(|_| next()).collect();
+        let exact_now = correlations(&map, &r);
+        let mut sorted: Vec<f64> = exact_now.iter().map(|v| v.abs()).collect();
+        sorted.sort_by(f64::total_cmp);
+        // λ at a column's own value: the pass must tell it from its neighbours exactly.
+        let lambda = sorted[480];
+        let mut c = vec![0.0; map.cols()];
+        Screen::default().full_pass(&map, &r, &mut c, lambda, &[7]);
+        let mut bounded = 0;
+        for (j, (&got, &want)) in c.iter().zip(&exact_now).enumerate() {
+            if (got - want).abs() <= 1e-13 * (1.0 + want.abs()) {
+                continue;
+            }
+            bounded += 1;
+            assert!(
+                got >= want.abs() && got < lambda,
+                "column {j}: {got} vs {want}"
+            );
+            assert!(j != 7, "a column asked for exactly was bounded");
+        }
+        assert!(bounded >= 400, "only {bounded} columns were ruled out");
     }
 }

@@ -1,0 +1,168 @@
+//! A single-precision copy of the map for the screening pass, with a proven error bound.
+//!
+//! The passes over the whole map (the certificate `Aᵀr`, the first correlations `Aᵀb` when
+//! the caller has none) read every value of A, and on a large map they are bound by memory.
+//! Read from an `f32` copy and summed in `f64`, the same pass moves half the bytes. Its result
+//! is not the answer: it only decides which columns *could* reach the bound λ. Each column
+//! keeps a factor `ρ_j` with `|ĉ_j − aⱼᵀv| ≤ ρ_j‖v‖₂`, where `ĉ_j` is this pass's value:
+//! by Cauchy–Schwarz the rounding of the copy contributes at most `‖a_j − â_j‖₂‖v‖₂`, and the
+//! `f64` sum of n products at most `γ_{n+4}‖â_j‖₂‖v‖₂`. The columns whose bound can reach λ
+//! are then computed exactly in `f64`, so the certificate and the answer stay in `f64`.
+
+/// Unit roundoff of `f64`.
+const F64_ROUNDOFF: f64 = f64::EPSILON / 2.0;
+
+/// The `f32` copy of one column and its error factor `ρ` (infinite when a value does not fit
+/// in `f32`: such a column is always computed exactly).
+pub fn single_column(column: &[f64], out: &mut Vec<f32>) -> f64 {
+    let start = out.len();
+    out.extend(column.iter().map(|&v| v as f32));
+    let copy = &out[start..];
+    let mut error = 0.0f64;
+    let mut norm = 0.0f64;
+    for (&v, &s) in column.iter().zip(copy) {
+        if !s.is_finite() {
+            return f64::INFINITY;
+        }
+        let s = f64::from(s);
+        error += (v - s) * (v - s);
+        norm += s * s;
+    }
+    // The two norms are themselves rounded: a relative margin far above that rounding.
+    let margin = 1.0 + 1e-6;
+    let terms = column.len() as f64 + 4.0;
+    let gamma = terms * F64_ROUNDOFF / (1.0 - terms * F64_ROUNDOFF);
+    (error.sqrt() + gamma * norm.sqrt()) * margin
+}
+
+/// `out[j] = Σᵢ copy[j·n + i]·v[i]` summed in `f64`, for every column of the column-major `copy`.
+pub fn correlate_single(copy: &[f32], n: usize, v: &[f64], out: &mut [f64]) {
+    if n == 0 {
+        out.fill(0.0);
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU was just checked to support the features the function enables.
+            unsafe { correlate_single_avx2(copy, n, v, out) };
+            return;
+        }
+    }
+    for (column, o) in copy.chunks_exact(n).zip(out.iter_mut()) {
+        *o = column_dot(column, v);
+    }
+}
+
+/// One column's product, in four partial sums.
+#[inline(always)]
+fn column_dot(column: &[f32], v: &[f64]) -> f64 {
+    let mut lanes = [0.0f64; 4];
+    let chunks = column.chunks_exact(4);
+    let tail = chunks.remainder();
+    for (c, w) in chunks.zip(v.chunks_exact(4)) {
+        for ((lane, &a), &b) in lanes.iter_mut().zip(c).zip(w) {
+            *lane = f64::from(a).mul_add(b, *lane);
+        }
+    }
+    let start = column.len() - tail.len();
+    let rest: f64 = tail
+        .iter()
+        .zip(&v[start..])
+        .map(|(&a, &b)| f64::from(a) * b)
+        .sum();
+    (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]) + rest
+}
+
+/// Four columns at a time, so each load of `v` serves four of them.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn correlate_single_avx2(copy: &[f32], n: usize, v: &[f64], out: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let quads = n / 4;
+    let mut groups = copy.chunks_exact(4 * n);
+    let mut outs = out.chunks_exact_mut(4);
+    for (group, o) in (&mut groups).zip(&mut outs) {
+        let columns: [&[f32]; 4] = std::array::from_fn(|q| &group[q * n..(q + 1) * n]);
+        let mut sums = [_mm256_setzero_pd(); 4];
+        for c in 0..quads {
+            let w = _mm256_loadu_pd(v[4 * c..4 * c + 4].as_ptr());
+            for (sum, column) in sums.iter_mut().zip(&columns) {
+                let a = _mm256_cvtps_pd(_mm_loadu_ps(column[4 * c..4 * c + 4].as_ptr()));
+                *sum = _mm256_fmadd_pd(a, w, *sum);
+            }
+        }
+        for ((slot, sum), column) in o.iter_mut().zip(sums).zip(&columns) {
+            let mut lanes = [0.0f64; 4];
+            _mm256_storeu_pd(lanes.as_mut_ptr(), sum);
+            let rest: f64 = column[4 * quads..]
+                .iter()
+                .zip(&v[4 * quads..])
+                .map(|(&a, &b)| f64::from(a) * b)
+                .sum();
+            *slot = (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]) + rest;
+        }
+    }
+    let rest = groups.remainder().chunks_exact(n);
+    for (column, o) in rest.zip(outs.into_remainder()) {
+        *o = column_dot(column, v);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn values(count: usize, seed: u64) -> Vec<f64> {
+        let mut state = seed;
+        (0..count)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_single_pass_stays_within_its_bound_of_the_exact_product() {
+        for (n, m) in [(1, 3), (5, 7), (48, 41), (130, 9)] {
+            let data = values(n * m, 3 + n as u64);
+            let scales = [1e-30, 1e-3, 1.0, 1e3, 1e30];
+            let data: Vec<f64> = data
+                .chunks(n)
+                .enumerate()
+                .flat_map(|(j, c)| c.iter().map(move |v| v * scales[j % scales.len()]))
+                .collect();
+            let mut copy = Vec::new();
+            let errors: Vec<f64> = data
+                .chunks(n)
+                .map(|c| single_column(c, &mut copy))
+                .collect();
+            let v = values(n, 99);
+            let v_norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let mut out = vec![f64::NAN; m];
+            correlate_single(&copy, n, &v, &mut out);
+            for (j, column) in data.chunks(n).enumerate() {
+                let exact: f64 = column.iter().zip(&v).map(|(a, b)| a * b).sum();
+                let bound = errors[j] * v_norm;
+                assert!(
+                    (out[j] - exact).abs() <= bound,
+                    "n {n} column {j}: {} vs {exact}, bound {bound}",
+                    out[j]
+                );
+                let norm = column.iter().map(|x| x * x).sum::<f64>().sqrt();
+                assert!(bound <= 1e-6 * norm * v_norm, "bound {bound} too loose");
+            }
+        }
+    }
+
+    #[test]
+    fn a_value_beyond_single_precision_has_an_infinite_bound() {
+        let mut copy = Vec::new();
+        assert_eq!(single_column(&[1e300, 1.0], &mut copy), f64::INFINITY);
+        assert!(single_column(&[1e-300, 1.0], &mut copy).is_finite());
+    }
+}
