@@ -4,7 +4,7 @@
 //! (slope 1, forwards, ±1 frame of slack, only columns the current query gives evidence to).
 //!
 //! `cargo run --release --example loop_match_decide -- SET [k=20] [lambda=0.02] [whiten=0|1]
-//! [w=0] [mask=0|D|off] [cache=FILE] [study=decide|evidence]`, SET one of
+//! [w=0] [mask=0|D|off] [cache=FILE] [study=decide|evidence|short]`, SET one of
 //! * `nordland:STEP:DESC`: winter queries against the summer reference (every STEP-th frame),
 //!   `aligned:2` ground truth, reported on three query ranges: `choose` (the first third, where
 //!   the decision's τ is chosen), `report` (the other two thirds) and `all`;
@@ -38,11 +38,12 @@
 //! Evidence variants (`study=evidence`): `l1` the detector's `|x̂_j|·(1 − share)`, `l1+wcos`
 //! that plus w·max(0, cos), `l1top:N` the l1 evidence kept only on the N columns of highest
 //! cosine, `l1,unmasked` the l1 evidence with every column a hypothesis (not only those the
-//! query itself gives evidence to), `nn` the cosine baseline.
+//! query itself gives evidence to), `nn` the cosine baseline. `study=short`: K = 1 … 10 with
+//! every column a hypothesis, the l1 evidence against place-level evidence (±1, ±2) and
+//! against `l1 + w·cos`.
 
 use anyhow::{bail, Context, Result};
-use l1place::datasets::{list_images, load_frames, Frames, Source};
-use l1place::datasets::{GroundTruth, Setting, SyntheticConfig};
+use l1place::datasets::{list_images, Frames, GroundTruth, Setting, Source};
 use l1place::eval::{pr_curve, precision_recall_at, Detection, LoopMetrics};
 use l1place::tasks::loop_closure::{LoopDetector, LoopSettings, Method};
 use rayon::prelude::*;
@@ -50,12 +51,10 @@ use std::ops::Range;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// The datasets folder: `$L1PLACE_DATASETS` or `../shared/datasets`.
-fn root() -> PathBuf {
-    std::env::var_os("L1PLACE_DATASETS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("../shared/datasets"))
-}
+#[path = "loop_sets/mod.rs"]
+#[allow(dead_code)] // the named sets' `load`: this study builds reference/query pairs instead
+mod loop_sets;
+use loop_sets::{best_recall, root, synthetic};
 
 /// One query's ℓ1 answer: the non-zero normalised coefficients `x̂_j` and the innovation share.
 type Sparse = (Vec<(u32, f32)>, f64);
@@ -68,16 +67,6 @@ struct Pair {
     ranges: Vec<(&'static str, Range<usize>)>,
 }
 
-fn describe(images: Vec<PathBuf>, desc: &str) -> Result<Frames> {
-    Ok(load_frames(
-        &Source::Images(images),
-        desc.parse()?,
-        &SyntheticConfig::default(),
-        false,
-        &|_, _| {},
-    )?)
-}
-
 fn load_pair(set: &str) -> Result<Pair> {
     let (kind, rest) = set.split_once(':').context("SET is kind:...")?;
     match kind {
@@ -86,7 +75,10 @@ fn load_pair(set: &str) -> Result<Pair> {
             let step: usize = step.parse()?;
             let season = |s: &str| -> Result<Frames> {
                 let all = list_images(&root().join("nordland").join(s))?;
-                describe(all.into_iter().step_by(step).collect(), desc)
+                loop_sets::describe(
+                    &Source::Images(all.into_iter().step_by(step).collect()),
+                    desc,
+                )
             };
             let mut reference = season("summer")?.descriptors;
             let query = season("winter")?.descriptors;
@@ -112,24 +104,13 @@ fn load_pair(set: &str) -> Result<Pair> {
             })
         }
         "synthetic" | "synthetic-half" => {
-            let (density, desc) = rest.split_once(':').context("synthetic:DENSITY:DESC")?;
             // synthetic-half maps only the places first visited in the first 15 visits.
             let mapped = if kind == "synthetic-half" {
                 15
             } else {
                 usize::MAX
             };
-            let config = SyntheticConfig {
-                density: density.parse()?,
-                ..SyntheticConfig::default()
-            };
-            let frames = load_frames(
-                &Source::Synthetic,
-                desc.parse()?,
-                &config,
-                false,
-                &|_, _| {},
-            )?;
+            let (frames, config) = synthetic(rest)?;
             let world = frames.world.clone().context("synthetic world")?;
             // The first visit of every place is the reference lap; the rest are queries.
             let mut first_visit = vec![usize::MAX; config.places];
@@ -254,6 +235,45 @@ fn l1_evidence(l1: &[Sparse], nr: usize) -> Vec<Vec<f32>> {
             row
         })
         .collect()
+}
+
+/// Each row's place-level evidence: the mean of the columns within ±`radius` (the sequence
+/// score then sums it along the line as it sums the `max` slack).
+fn place(ev: &[Vec<f32>], radius: usize) -> Vec<Vec<f32>> {
+    ev.par_iter()
+        .map(|row| {
+            (0..row.len())
+                .map(|c| {
+                    let near = &row[c.saturating_sub(radius)..(c + radius + 1).min(row.len())];
+                    near.iter().sum::<f32>() / (2 * radius + 1) as f32
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Short sequences with every column a hypothesis (`match`'s defaults but K): the detector's
+/// evidence against place-level evidence over ±1 and ±2 columns and against the coefficient
+/// plus w·max(0, cos), each for K = 1, 2, 3, 5, 10; R@1 / AP / R@100P on every range.
+fn short_study(pair: &Pair, l1: &[Sparse], cos: &[Vec<f32>]) {
+    let nr = pair.reference.len();
+    let shares: Vec<f64> = l1.iter().map(|(_, s)| *s).collect();
+    let base = l1_evidence(l1, nr);
+    let mut variants: Vec<(String, Vec<Vec<f32>>)> = vec![
+        ("l1 (max ±1)".into(), dilate(&base)),
+        ("l1 place ±1".into(), place(&base, 1)),
+        ("l1 place ±2".into(), place(&base, 2)),
+        ("nn (max ±1)".into(), dilate(cos)),
+    ];
+    for w in [0.05f32, 0.1, 0.2, 0.5] {
+        variants.push((format!("l1+{w}cos"), dilate(&mix(&base, cos, w))));
+    }
+    for kk in [1usize, 2, 3, 5, 10] {
+        for (name, dil) in &variants {
+            let ans = answers(&base, dil, &shares, kk, None);
+            println!("K={kk:<2} {name:<12} | {}", range_cells(pair, &ans));
+        }
+    }
 }
 
 /// Each row dilated by the ±1 slack (the maximum of the three columns).
@@ -416,11 +436,7 @@ fn decide_study(pair: &Pair, answers: &[Answer]) {
         let det = detections(answers, &pair.truth, range.clone());
         let pos = positives(&pair.truth, range.clone());
         let m = LoopMetrics::from_detections(det.len(), pos, &det, 1.0);
-        let best = pr_curve(&det, pos)
-            .iter()
-            .filter(|p| p.precision >= 0.9)
-            .map(|p| p.recall)
-            .fold(0.0, f64::max);
+        let best = best_recall(&pr_curve(&det, pos), 0.9);
         println!(
             "[{name}] queries {} positives {pos}: R@1 {:.3} AP {:.3} R@100P {:.3} best R at P≥0.9 {best:.3} (need R ≥ {:.3})",
             det.len(),
@@ -468,6 +484,22 @@ fn decide_study(pair: &Pair, answers: &[Answer]) {
     }
 }
 
+/// `range: R@1 AP R@100P` of `answers` on each of the pair's query ranges, joined by ` | `.
+fn range_cells(pair: &Pair, answers: &[Answer]) -> String {
+    let cells: Vec<String> = (pair.ranges.iter())
+        .map(|(r, range)| {
+            let det = detections(answers, &pair.truth, range.clone());
+            let pos = positives(&pair.truth, range.clone());
+            let m = LoopMetrics::from_detections(det.len(), pos, &det, 1.0);
+            format!(
+                "{r}: {:.3} {:.3} {:.3}",
+                m.recall_at_1, m.average_precision, m.recall_at_100_precision
+            )
+        })
+        .collect();
+    cells.join(" | ")
+}
+
 /// `l1 + w·cos`, row by row.
 fn mix(l1: &[Vec<f32>], cos: &[Vec<f32>], w: f32) -> Vec<Vec<f32>> {
     l1.iter()
@@ -512,40 +544,14 @@ fn evidence_study(pair: &Pair, l1: &[Sparse], cos: &[Vec<f32>], k: usize) {
         let dil = dilate(&base);
         for kk in [1, k] {
             let ans = answers(&base, &dil, &shares, kk, Some(d));
-            let cells: Vec<String> = pair
-                .ranges
-                .iter()
-                .map(|(r, range)| {
-                    let det = detections(&ans, &pair.truth, range.clone());
-                    let pos = positives(&pair.truth, range.clone());
-                    let m = LoopMetrics::from_detections(det.len(), pos, &det, 1.0);
-                    format!(
-                        "{r}: {:.3} {:.3} {:.3}",
-                        m.recall_at_1, m.average_precision, m.recall_at_100_precision
-                    )
-                })
-                .collect();
-            println!("K={kk:<2} l1,mask±{d:<5} | {}", cells.join(" | "));
+            println!("K={kk:<2} l1,mask±{d:<5} | {}", range_cells(pair, &ans));
         }
     }
     for (name, ev, sh) in &variants {
         let dil = dilate(ev);
         for kk in [1, k] {
             let ans = answers(ev, &dil, sh, kk, (name != "l1,unmasked").then_some(0));
-            let cells: Vec<String> = pair
-                .ranges
-                .iter()
-                .map(|(r, range)| {
-                    let det = detections(&ans, &pair.truth, range.clone());
-                    let pos = positives(&pair.truth, range.clone());
-                    let m = LoopMetrics::from_detections(det.len(), pos, &det, 1.0);
-                    format!(
-                        "{r}: {:.3} {:.3} {:.3}",
-                        m.recall_at_1, m.average_precision, m.recall_at_100_precision
-                    )
-                })
-                .collect();
-            println!("K={kk:<2} {name:<12} | {}", cells.join(" | "));
+            println!("K={kk:<2} {name:<12} | {}", range_cells(pair, &ans));
         }
     }
 }
@@ -614,6 +620,7 @@ fn main() -> Result<()> {
             decide_study(&pair, &answers(&cos, &dilate(&cos), &ones, k, mask));
         }
         "evidence" => evidence_study(&pair, &l1, &cos, k),
+        "short" => short_study(&pair, &l1, &cos),
         _ => bail!("unknown study {study}"),
     }
     Ok(())

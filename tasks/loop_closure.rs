@@ -103,6 +103,10 @@ pub enum Slack {
     Max,
     /// A third of their sum: place-level evidence, as categorization sums a class.
     Place,
+    /// Ranks hypotheses by place-level evidence (as `place`) and decides as `max` does: the
+    /// hypothesis is accepted when its line's `max` score passes the test (the record's
+    /// `threshold` is scaled by the ratio of the two scores).
+    PlaceRank,
 }
 
 /// When a hypothesis is accepted.
@@ -421,6 +425,25 @@ pub struct LoopDetector {
     history: VecDeque<Vec<f64>>,
     /// Explained share of the frames of `history` (1 for the baseline), newest last.
     explained: VecDeque<f64>,
+    /// The rows of `history` dilated by the slack (computed once per frame), newest last.
+    dilated: VecDeque<Vec<f64>>,
+    /// The slopes the sequence score searches (fixed by the settings).
+    slopes: Vec<f64>,
+    /// Per-frame workspaces of the sequence score, kept across frames.
+    scratch: Scratch,
+}
+
+/// Vectors the sequence score and the hypothesis choice refill every frame.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    /// Sums along the line of one slope.
+    totals: Vec<f64>,
+    /// The best sequence score of every column over the slopes.
+    scores: Vec<f64>,
+    /// Column indices for the ranking.
+    order: Vec<usize>,
+    /// The ranking key `(score, cosine)` of every column.
+    keys: Vec<(f64, f64)>,
 }
 
 impl LoopDetector {
@@ -428,7 +451,6 @@ impl LoopDetector {
     pub fn new(settings: LoopSettings, dimension: usize) -> Result<Self, LoopError> {
         settings.validate()?;
         Ok(LoopDetector {
-            settings,
             // Descriptors enter already unit-norm (`unit_descriptor`) and are stored bit for bit,
             // so a detector restored from its map holds exactly the same columns.
             dictionary: Dictionary::new(dimension, Normalization::Require),
@@ -440,6 +462,10 @@ impl LoopDetector {
             coefficients: Vec::new(),
             history: VecDeque::new(),
             explained: VecDeque::new(),
+            dilated: VecDeque::new(),
+            slopes: slopes(settings.max_slope, settings.backward),
+            scratch: Scratch::default(),
+            settings,
         })
     }
 
@@ -502,6 +528,9 @@ impl LoopDetector {
                     reason: "longer than the dictionary",
                 });
             }
+            let mut dilated = Vec::new();
+            dilate(&evidence, detector.settings.slack, &mut dilated);
+            detector.dilated.push_back(dilated);
             detector.history.push_back(evidence);
         }
         // A map older than format version 3 has no explained shares: its frames count as fully
@@ -742,6 +771,18 @@ impl LoopDetector {
         while self.history.len() > self.settings.sequence {
             self.history.pop_front();
         }
+        // The dilated rows follow the history's newest rows; the oldest retiring one is reused.
+        let mut spare = Vec::new();
+        while self.dilated.len() >= self.history.len() {
+            match self.dilated.pop_front() {
+                Some(row) => spare = row,
+                None => break,
+            }
+        }
+        if let Some(newest) = self.history.back() {
+            dilate(newest, self.settings.slack, &mut spare);
+            self.dilated.push_back(spare);
+        }
         while self.explained.len() > self.settings.sequence {
             self.explained.pop_front();
         }
@@ -830,100 +871,86 @@ impl LoopDetector {
         Ok(())
     }
 
-    /// The slopes searched by the sequence score, forward then (if enabled) backward.
-    fn slopes(&self) -> Vec<f64> {
-        let top = self.settings.max_slope;
-        let mut forward = vec![1.0];
-        if top > 1.0 {
-            // Geometric steps of at most 2^(1/4) between 1/top and top.
-            let steps = (4.0 * top.log2()).ceil() as i32;
-            forward = (-steps..=steps)
-                .map(|s| top.powf(f64::from(s) / f64::from(steps)))
-                .collect();
-        }
-        let backward = forward.iter().map(|v| -v);
-        let mut all = forward.clone();
-        if self.settings.backward {
-            all.extend(backward);
-        }
-        all
-    }
-
-    /// Sequence scores `S(i, j)` of every column j: the mean over the last K frames of the
-    /// evidence (dilated by one frame of slack) along the best line of the searched slopes.
-    fn sequence_scores(&self, columns: usize) -> Vec<f64> {
+    /// Sequence scores `S(i, j)` of every column j into `scores`: the mean over the last K
+    /// frames of the evidence (dilated by one frame of slack) along the best line of the
+    /// searched slopes.
+    fn sequence_scores(&self, columns: usize, totals: &mut Vec<f64>, scores: &mut Vec<f64>) {
         let k_max = self.settings.sequence as f64;
-        let dilated: Vec<Vec<f64>> = self
-            .history
-            .iter()
-            .rev()
-            .map(|evidence| {
-                (0..evidence.len())
-                    .map(|c| {
-                        let lo = c.saturating_sub(1);
-                        let hi = (c + 1).min(evidence.len() - 1);
-                        let near = evidence[lo..=hi].iter().copied();
-                        match self.settings.slack {
-                            Slack::Max => near.fold(0.0, f64::max),
-                            Slack::Place => near.sum::<f64>() / 3.0,
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        let mut best = vec![0.0f64; columns];
-        let mut totals = vec![0.0f64; columns];
-        for slope in self.slopes() {
+        scores.clear();
+        scores.resize(columns, 0.0);
+        totals.clear();
+        totals.resize(columns, 0.0);
+        for &slope in &self.slopes {
             totals.fill(0.0);
-            for (k, evidence) in dilated.iter().enumerate() {
+            for (k, evidence) in self.dilated.iter().rev().enumerate() {
                 // Frame k back on the line through column j is column round(j − slope·k),
                 // that is j + ⌊0.5 − slope·k⌋ (rounding half away from zero for j ≥ slope·k):
                 // one shifted slice per frame instead of a rounding per entry.
                 let offset = (0.5 - slope * k as f64).floor() as isize;
                 let first = (-offset).max(0) as usize;
                 let last = (evidence.len() as isize - offset).clamp(0, columns as isize) as usize;
-                for j in first..last {
-                    totals[j] += evidence[(j as isize + offset) as usize];
+                if first < last {
+                    let from = (first as isize + offset) as usize;
+                    let source = &evidence[from..from + (last - first)];
+                    for (total, v) in totals[first..last].iter_mut().zip(source) {
+                        *total += v;
+                    }
                 }
             }
-            for (out, total) in best.iter_mut().zip(&totals) {
+            for (out, total) in scores.iter_mut().zip(totals.iter()) {
                 *out = out.max(total / k_max);
             }
+        }
+    }
+
+    /// The sequence score of column j with the `max` slack (the best of the ±1 columns at
+    /// each point of the line), over the searched slopes.
+    fn line_max(&self, j: usize) -> f64 {
+        let k_max = self.settings.sequence as f64;
+        let mut best = 0.0f64;
+        for &slope in &self.slopes {
+            let mut total = 0.0;
+            for (k, evidence) in self.history.iter().rev().enumerate() {
+                let c = j as isize + (0.5 - slope * k as f64).floor() as isize;
+                if c < 0 || c as usize >= evidence.len() {
+                    continue;
+                }
+                let c = c as usize;
+                let near = &evidence[c.saturating_sub(1)..=(c + 1).min(evidence.len() - 1)];
+                total += near.iter().copied().fold(0.0, f64::max);
+            }
+            best = best.max(total / k_max);
         }
         best
     }
 
     /// Picks the hypothesis and ranked candidates for the configured score.
-    fn choose_hypothesis(&self, record: &mut LoopRecord) {
-        let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
+    fn choose_hypothesis(&mut self, record: &mut LoopRecord) {
         let columns = self.dictionary.cols();
-        let all = self.sequence_scores(columns);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        self.sequence_scores(columns, &mut scratch.totals, &mut scratch.scores);
+        let all = &scratch.scores;
+        let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
+        let hypotheses = self.settings.hypotheses;
         // Under `Supported`, only frames that the current frame itself gives evidence to are
         // hypotheses.
-        let sequence: Vec<f64> = (all.iter().enumerate())
-            .map(|(j, &s)| match (self.settings.hypotheses, current.get(j)) {
-                (Hypotheses::All, _) => s,
-                (Hypotheses::Supported, Some(&v)) if v > 0.0 => s,
-                (Hypotheses::Supported, _) => 0.0,
-            })
-            .collect();
-        record.scores.sequence = sequence.iter().copied().fold(0.0, f64::max);
-        let current: Vec<f64> = (0..columns)
-            .map(|j| current.get(j).copied().unwrap_or(0.0))
-            .collect();
+        let masked = |j: usize| match (hypotheses, current.get(j)) {
+            (Hypotheses::All, _) => all[j],
+            (Hypotheses::Supported, Some(&v)) if v > 0.0 => all[j],
+            (Hypotheses::Supported, _) => 0.0,
+        };
+        record.scores.sequence = (0..columns).map(masked).fold(0.0, f64::max);
+        let evidence = |j: usize| current.get(j).copied().unwrap_or(0.0);
+        let sequence = self.settings.score == Score::Sequence;
         // Every column's score, for the margin's best outside the hypothesis's place.
-        let field = match self.settings.score {
-            Score::Sequence => &all,
-            Score::Coefficient | Score::Explained => &current,
-        };
-        let key: &[f64] = match self.settings.score {
-            Score::Sequence => &sequence,
-            Score::Coefficient | Score::Explained => &current,
-        };
+        let field = |j: usize| if sequence { all[j] } else { evidence(j) };
+        let key = |j: usize| if sequence { masked(j) } else { evidence(j) };
         let similarity = &self.similarity;
-        let order = top_by(key.len(), self.settings.keep_candidates, |j| {
-            (key[j], similarity[j])
-        });
+        let keys = &mut scratch.keys;
+        keys.clear();
+        keys.extend((0..columns).map(|j| (key(j), similarity[j])));
+        let order = &mut scratch.order;
+        top_into(order, columns, self.settings.keep_candidates, |j| keys[j]);
         let best = order[0];
         record.hypothesis = Some(self.first_frame + best);
         record.candidates = order.iter().map(|j| self.first_frame + j).collect();
@@ -932,11 +959,15 @@ impl LoopDetector {
         record.threshold = match self.settings.decision {
             Decision::Margin => {
                 let radius = self.settings.margin_radius;
-                let outside = (field.iter().enumerate())
-                    .filter(|(j, _)| j.abs_diff(best) > radius)
-                    .map(|(_, &s)| s)
+                let outside = (0..columns)
+                    .filter(|j| j.abs_diff(best) > radius)
+                    .map(field)
                     .fold(0.0, f64::max);
-                let background = mean(field).unwrap_or(0.0);
+                let background = if columns > 0 {
+                    (0..columns).map(field).sum::<f64>() / columns as f64
+                } else {
+                    0.0
+                };
                 // 1 − (S₂ − μ)/(S − μ) ≥ τ  ⇔  S ≥ μ + (S₂ − μ)/(1 − τ).
                 let threshold = background
                     + (outside - background) / (1.0 - self.settings.tau).max(f64::EPSILON);
@@ -947,10 +978,24 @@ impl LoopDetector {
                     threshold
                 }
             }
-            Decision::Score | Decision::Explained => self.settings.tau * self.decision_scale(),
+            Decision::Score | Decision::Explained => {
+                let threshold = self.settings.tau * self.decision_scale();
+                if self.settings.slack == Slack::PlaceRank && sequence && record.score > 0.0 {
+                    // score ≥ τ·ē·P/M  ⇔  M ≥ τ·ē, M the `max` score of the hypothesis's line.
+                    let line = self.line_max(best);
+                    if line > 0.0 {
+                        threshold * record.score / line
+                    } else {
+                        f64::INFINITY
+                    }
+                } else {
+                    threshold
+                }
+            }
         };
         record.accepted =
             record.hypothesis.is_some() && record.score > 0.0 && record.score >= record.threshold;
+        self.scratch = scratch;
     }
 
     /// The factor ē that [`Decision::Explained`] scales τ by (1 under [`Decision::Score`]).
@@ -978,9 +1023,42 @@ fn mean(values: &[f64]) -> Option<f64> {
     (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
 }
 
-/// Indices `0..len` of the `k` largest keys, best first (`len > 0`).
-fn top_by<K: PartialOrd>(len: usize, k: usize, key: impl Fn(usize) -> K) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..len).collect();
+/// The slopes searched by the sequence score, forward then (if `backward`) backward:
+/// geometric steps of at most 2^(1/4) between `1/top` and `top` (1 alone when `top` is 1).
+fn slopes(top: f64, backward: bool) -> Vec<f64> {
+    let mut forward = vec![1.0];
+    if top > 1.0 {
+        let steps = (4.0 * top.log2()).ceil() as i32;
+        forward = (-steps..=steps)
+            .map(|s| top.powf(f64::from(s) / f64::from(steps)))
+            .collect();
+    }
+    let mut all = forward.clone();
+    if backward {
+        all.extend(forward.iter().map(|v| -v));
+    }
+    all
+}
+
+/// `evidence` dilated by one column of slack into `out`: the maximum (or, for
+/// [`Slack::Place`], a third of the sum) of the columns within ±1.
+fn dilate(evidence: &[f64], slack: Slack, out: &mut Vec<f64>) {
+    out.clear();
+    out.extend((0..evidence.len()).map(|c| {
+        let lo = c.saturating_sub(1);
+        let hi = (c + 1).min(evidence.len() - 1);
+        let near = evidence[lo..=hi].iter().copied();
+        match slack {
+            Slack::Max => near.fold(0.0, f64::max),
+            Slack::Place | Slack::PlaceRank => near.sum::<f64>() / 3.0,
+        }
+    }));
+}
+
+/// Fills `order` with the indices `0..len` of the `k` largest keys, best first (`len > 0`).
+fn top_into<K: PartialOrd>(order: &mut Vec<usize>, len: usize, k: usize, key: impl Fn(usize) -> K) {
+    order.clear();
+    order.extend(0..len);
     let keep = k.clamp(1, len);
     let cmp = |p: &usize, q: &usize| {
         key(*q)
@@ -990,7 +1068,6 @@ fn top_by<K: PartialOrd>(len: usize, k: usize, key: impl Fn(usize) -> K) -> Vec<
     order.select_nth_unstable_by(keep - 1, cmp);
     order.truncate(keep);
     order.sort_by(cmp);
-    order
 }
 
 /// Detections of a run scored against ground truth.

@@ -638,3 +638,36 @@ fn batched_location_matches_frame_by_frame_location() {
         assert_eq!(b.accepted, c.accepted);
     }
 }
+
+#[test]
+fn place_rank_ranks_as_place_and_decides_as_max() {
+    let frames = synthetic(1.0, "thumb:8x6");
+    let with = |slack| LoopSettings {
+        slack,
+        ..LoopSettings::default()
+    };
+    let place = run(&frames.descriptors, with(Slack::Place));
+    let max = run(&frames.descriptors, with(Slack::Max));
+    let ranked = run(&frames.descriptors, with(Slack::PlaceRank));
+    let mut same_line = 0;
+    for ((p, m), r) in place.iter().zip(&max).zip(&ranked) {
+        // The ranking (hypothesis and score) is place-level evidence's.
+        assert_eq!(
+            (r.hypothesis, r.score),
+            (p.hypothesis, p.score),
+            "frame {}",
+            r.frame
+        );
+        // Where both slacks pick the same column, the line's `max` score decides.
+        if r.hypothesis == m.hypothesis && m.score > 0.0 {
+            same_line += 1;
+            assert_eq!(r.accepted, m.accepted, "frame {}", r.frame);
+        }
+    }
+    assert!(
+        same_line > 100,
+        "only {same_line} frames share a hypothesis"
+    );
+    let accepted = ranked.iter().filter(|r| r.accepted).count();
+    assert!(accepted > 50, "place-rank accepted {accepted}");
+}

@@ -28,14 +28,7 @@ pub fn load(set: &str) -> Result<(Frames, TruthFor)> {
             let folder = root().join("rtabmap-corridor");
             let gt = folder.join("ground_truth.bmp");
             let source = Source::Images(list_images(&folder)?).excluding(std::slice::from_ref(&gt));
-            let spec: DescriptorSpec = rest.parse()?;
-            let frames = load_frames(
-                &source,
-                spec,
-                &SyntheticConfig::default(),
-                false,
-                &|_, _| {},
-            )?;
+            let frames = describe(&source, rest)?;
             let n = frames.len();
             let truth = move |w: usize| -> Result<GroundTruth> {
                 Ok(gt
@@ -48,18 +41,7 @@ pub fn load(set: &str) -> Result<(Frames, TruthFor)> {
             Ok((frames, Box::new(truth)))
         }
         "synthetic" => {
-            let (density, desc) = rest.split_once(':').context("synthetic:DENSITY:DESC")?;
-            let config = SyntheticConfig {
-                density: density.parse()?,
-                ..SyntheticConfig::default()
-            };
-            let frames = load_frames(
-                &Source::Synthetic,
-                desc.parse()?,
-                &config,
-                false,
-                &|_, _| {},
-            )?;
+            let (frames, _) = synthetic(rest)?;
             let world = frames.world.clone().context("synthetic world")?;
             Ok((
                 frames,
@@ -74,13 +56,7 @@ pub fn load(set: &str) -> Result<(Frames, TruthFor)> {
                 let all = list_images(&root().join("nordland").join(season))?;
                 images.extend(all.into_iter().step_by(step));
             }
-            let frames = load_frames(
-                &Source::Images(images),
-                desc.parse()?,
-                &SyntheticConfig::default(),
-                false,
-                &|_, _| {},
-            )?;
+            let frames = describe(&Source::Images(images), desc)?;
             let n = frames.len();
             Ok((
                 frames,
@@ -94,6 +70,35 @@ pub fn load(set: &str) -> Result<(Frames, TruthFor)> {
         }
         _ => bail!("unknown set kind {kind}"),
     }
+}
+
+/// The descriptors of `source` under the descriptor spec `desc`.
+pub fn describe(source: &Source, desc: &str) -> Result<Frames> {
+    let spec: DescriptorSpec = desc.parse()?;
+    Ok(load_frames(
+        source,
+        spec,
+        &SyntheticConfig::default(),
+        false,
+        &|_, _| {},
+    )?)
+}
+
+/// The synthetic world of `DENSITY:DESC` described, with the configuration that built it.
+pub fn synthetic(spec: &str) -> Result<(Frames, SyntheticConfig)> {
+    let (density, desc) = spec.split_once(':').context("synthetic:DENSITY:DESC")?;
+    let config = SyntheticConfig {
+        density: density.parse()?,
+        ..SyntheticConfig::default()
+    };
+    let frames = load_frames(
+        &Source::Synthetic,
+        desc.parse()?,
+        &config,
+        false,
+        &|_, _| {},
+    )?;
+    Ok((frames, config))
 }
 
 /// Best recall over the thresholds whose precision is at least `floor`.
