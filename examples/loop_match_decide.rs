@@ -38,7 +38,7 @@
 //! Evidence variants (`study=evidence`): `l1` the detector's `|x̂_j|·(1 − share)`, `l1+wcos`
 //! that plus w·max(0, cos), `l1top:N` the l1 evidence kept only on the N columns of highest
 //! cosine, `l1,unmasked` the l1 evidence with every column a hypothesis (not only those the
-//! query itself gives evidence to), `nn` the cosine baseline. `study=short`: K = 1 … 10 with
+//! query itself gives evidence to), `nn` the cosine baseline. `study=short`: K = 1 … 20 with
 //! every column a hypothesis, the l1 evidence against place-level evidence (±1, ±2) and
 //! against `l1 + w·cos`.
 
@@ -254,7 +254,7 @@ fn place(ev: &[Vec<f32>], radius: usize) -> Vec<Vec<f32>> {
 
 /// Short sequences with every column a hypothesis (`match`'s defaults but K): the detector's
 /// evidence against place-level evidence over ±1 and ±2 columns and against the coefficient
-/// plus w·max(0, cos), each for K = 1, 2, 3, 5, 10; R@1 / AP / R@100P on every range.
+/// plus w·max(0, cos), each for K = 1, 2, 3, 5, 10, 20; R@1 / AP / R@100P on every range.
 fn short_study(pair: &Pair, l1: &[Sparse], cos: &[Vec<f32>]) {
     let nr = pair.reference.len();
     let shares: Vec<f64> = l1.iter().map(|(_, s)| *s).collect();
@@ -265,10 +265,10 @@ fn short_study(pair: &Pair, l1: &[Sparse], cos: &[Vec<f32>]) {
         ("l1 place ±2".into(), place(&base, 2)),
         ("nn (max ±1)".into(), dilate(cos)),
     ];
-    for w in [0.05f32, 0.1, 0.2, 0.5] {
+    for w in [0.05f32, 0.1, 0.2, 0.5, 1.0, 2.0] {
         variants.push((format!("l1+{w}cos"), dilate(&mix(&base, cos, w))));
     }
-    for kk in [1usize, 2, 3, 5, 10] {
+    for kk in [1usize, 2, 3, 5, 10, 20] {
         for (name, dil) in &variants {
             let ans = answers(&base, dil, &shares, kk, None);
             println!("K={kk:<2} {name:<12} | {}", range_cells(pair, &ans));
