@@ -8,7 +8,7 @@
 //! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
 //! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`
 //! (coefficient|explained|sequence), `k`, `slope`, `exclusion` (fixed|adaptive),
-//! `connect`, `tau`, `window`, `slack` (max|place), `decision` (explained|score|margin), `radius` (the margin's), `hypotheses` (supported|all). Datasets are read from `$L1PLACE_DATASETS` or
+//! `connect`, `tau`, `window`, `slack` (max|place|place-rank), `decision` (explained|score|margin), `radius` (the margin's), `hypotheses` (supported|all). Datasets are read from `$L1PLACE_DATASETS` or
 //! `../shared/datasets`.
 
 use anyhow::{bail, Context, Result};

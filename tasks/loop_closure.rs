@@ -15,7 +15,8 @@
 //!   is summed along the line through (i, j) of the best searched slope v (1 by default, or
 //!   1/S … S), forwards or backwards, allowing one frame of slack:
 //!   `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ round(v k) + d)` (with [`Slack::Place`]
-//!   the mean over `|d| ≤ 1` instead of the maximum: place-level evidence).
+//!   the mean over `|d| ≤ 1` instead of the maximum: place-level evidence; with
+//!   [`Slack::PlaceRank`] that mean ranks the hypotheses and the maximum decides).
 //!
 //! The hypothesis is the candidate with the best score. It is accepted when the score ≥ τ·ē
 //! ([`Decision::Explained`], the default), ē the mean explained share `1 − ‖e‖₁/‖α‖₁` of the

@@ -251,6 +251,19 @@ fn rtabmap_corridor_l1_beats_nearest_neighbour() {
         place.metrics
     );
     assert!(place.metrics.average_precision >= l1.metrics.average_precision);
+    // Ranked as `place`, decided as `max`: measured 31 accepted, precision 0.871, recall 0.614.
+    let ranked = LoopSettings {
+        slack: Slack::PlaceRank,
+        ..settings.clone()
+    };
+    let ranked = evaluate(&run(&frames.descriptors, ranked), &truth, settings.tau);
+    assert!(ranked.metrics.precision >= 0.8, "{:?}", ranked.metrics);
+    assert!(
+        ranked.metrics.recall >= 0.5 * best_recall_at_09(&ranked),
+        "{:?}",
+        ranked.metrics
+    );
+    assert!(ranked.metrics.recall_at_100_precision >= 0.6);
 }
 
 #[test]

@@ -63,7 +63,8 @@ pub struct DetectorArgs {
     #[arg(long, default_value_t = LoopSettings::default().max_slope)]
     pub max_slope: f64,
     /// Sequence score: max takes the best of the ±1 columns around the line, place their mean
-    /// (place-level evidence; its scores run lower, so pair it with a lower --tau).
+    /// (place-level evidence; its scores run lower, so pair it with a lower --tau), place-rank
+    /// ranks by their mean and decides on their best (the same τ as max).
     #[arg(long, value_enum, default_value_t = LoopSettings::default().slack)]
     pub slack: Slack,
     /// l1, nn (cosine nearest neighbour) or both.
