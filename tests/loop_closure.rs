@@ -251,6 +251,19 @@ fn rtabmap_corridor_l1_beats_nearest_neighbour() {
         place.metrics
     );
     assert!(place.metrics.average_precision >= l1.metrics.average_precision);
+    // Ranked as `place`, decided as `max`: measured 31 accepted, precision 0.871, recall 0.614.
+    let ranked = LoopSettings {
+        slack: Slack::PlaceRank,
+        ..settings.clone()
+    };
+    let ranked = evaluate(&run(&frames.descriptors, ranked), &truth, settings.tau);
+    assert!(ranked.metrics.precision >= 0.8, "{:?}", ranked.metrics);
+    assert!(
+        ranked.metrics.recall >= 0.5 * best_recall_at_09(&ranked),
+        "{:?}",
+        ranked.metrics
+    );
+    assert!(ranked.metrics.recall_at_100_precision >= 0.6);
 }
 
 #[test]
@@ -637,4 +650,37 @@ fn batched_location_matches_frame_by_frame_location() {
         assert_eq!(b.score, c.score, "frame {}", b.frame);
         assert_eq!(b.accepted, c.accepted);
     }
+}
+
+#[test]
+fn place_rank_ranks_as_place_and_decides_as_max() {
+    let frames = synthetic(1.0, "thumb:8x6");
+    let with = |slack| LoopSettings {
+        slack,
+        ..LoopSettings::default()
+    };
+    let place = run(&frames.descriptors, with(Slack::Place));
+    let max = run(&frames.descriptors, with(Slack::Max));
+    let ranked = run(&frames.descriptors, with(Slack::PlaceRank));
+    let mut same_line = 0;
+    for ((p, m), r) in place.iter().zip(&max).zip(&ranked) {
+        // The ranking (hypothesis and score) is place-level evidence's.
+        assert_eq!(
+            (r.hypothesis, r.score),
+            (p.hypothesis, p.score),
+            "frame {}",
+            r.frame
+        );
+        // Where both slacks pick the same column, the line's `max` score decides.
+        if r.hypothesis == m.hypothesis && m.score > 0.0 {
+            same_line += 1;
+            assert_eq!(r.accepted, m.accepted, "frame {}", r.frame);
+        }
+    }
+    assert!(
+        same_line > 100,
+        "only {same_line} frames share a hypothesis"
+    );
+    let accepted = ranked.iter().filter(|r| r.accepted).count();
+    assert!(accepted > 50, "place-rank accepted {accepted}");
 }
