@@ -90,6 +90,10 @@ impl MapAccess for Dictionary {
         correlate(self, v, out);
     }
 
+    fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
+        super::factor::listed_dots(self.as_slice(), self.rows(), columns, v, out);
+    }
+
     fn screen_all(&self, v: &[f64], out: &mut [f64]) {
         self.correlate_single(v, out);
     }

@@ -80,33 +80,36 @@ fn column_dot(column: &[f32], v: &[f64]) -> f64 {
 #[target_feature(enable = "avx2,fma")]
 unsafe fn correlate_single_avx2(copy: &[f32], n: usize, v: &[f64], out: &mut [f64]) {
     use std::arch::x86_64::*;
+    assert!(v.len() >= n && copy.len() >= out.len() * n);
     let quads = n / 4;
-    let mut groups = copy.chunks_exact(4 * n);
-    let mut outs = out.chunks_exact_mut(4);
-    for (group, o) in (&mut groups).zip(&mut outs) {
-        let columns: [&[f32]; 4] = std::array::from_fn(|q| &group[q * n..(q + 1) * n]);
+    let groups = out.len() / 4;
+    let (a, w) = (copy.as_ptr(), v.as_ptr());
+    for g in 0..groups {
         let mut sums = [_mm256_setzero_pd(); 4];
         for c in 0..quads {
-            let w = _mm256_loadu_pd(v[4 * c..4 * c + 4].as_ptr());
-            for (sum, column) in sums.iter_mut().zip(&columns) {
-                let a = _mm256_cvtps_pd(_mm_loadu_ps(column[4 * c..4 * c + 4].as_ptr()));
-                *sum = _mm256_fmadd_pd(a, w, *sum);
+            // SAFETY: 4c + 3 < n ≤ v.len(), and column 4g + q < out.len() has its n values
+            // at (4g + q)·n within `copy` (both asserted above).
+            let x = _mm256_loadu_pd(w.add(4 * c));
+            for (q, sum) in sums.iter_mut().enumerate() {
+                let column = a.add((4 * g + q) * n + 4 * c);
+                *sum = _mm256_fmadd_pd(_mm256_cvtps_pd(_mm_loadu_ps(column)), x, *sum);
             }
         }
-        for ((slot, sum), column) in o.iter_mut().zip(sums).zip(&columns) {
+        for (q, sum) in sums.into_iter().enumerate() {
+            let j = 4 * g + q;
             let mut lanes = [0.0f64; 4];
             _mm256_storeu_pd(lanes.as_mut_ptr(), sum);
+            let column = &copy[j * n..(j + 1) * n];
             let rest: f64 = column[4 * quads..]
                 .iter()
-                .zip(&v[4 * quads..])
+                .zip(&v[4 * quads..n])
                 .map(|(&a, &b)| f64::from(a) * b)
                 .sum();
-            *slot = (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]) + rest;
+            out[j] = (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]) + rest;
         }
     }
-    let rest = groups.remainder().chunks_exact(n);
-    for (column, o) in rest.zip(outs.into_remainder()) {
-        *o = column_dot(column, v);
+    for j in 4 * groups..out.len() {
+        out[j] = column_dot(&copy[j * n..(j + 1) * n], v);
     }
 }
 
