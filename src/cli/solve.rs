@@ -289,10 +289,18 @@ fn timed_solve(
 }
 
 /// Median over `repeat` runs of one product `Aᵀv` with a unit v.
+/// Untimed products before [`time_product`] times its own.
+const WARM_PRODUCTS: usize = 3;
+
 fn time_product(dictionary: &Dictionary, repeat: u32) -> f64 {
     let n = dictionary.rows();
     let v = vec![1.0 / (n.max(1) as f64).sqrt(); n];
     let mut out = vec![0.0; dictionary.cols()];
+    // Untimed first: the solves may have read only the map's f32 copy, leaving the f64 columns
+    // colder in the caches than a solve that streams them would.
+    for _ in 0..WARM_PRODUCTS {
+        correlate(dictionary, &v, &mut out);
+    }
     let mut times: Vec<f64> = (0..repeat)
         .map(|_| {
             let started = Instant::now();

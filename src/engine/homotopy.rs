@@ -137,7 +137,7 @@ const JUMP_LEAD_STEPS: usize = 8;
 /// a further round dearer, so it starts with more columns. A path of ~150 breakpoints on w
 /// columns then costs about what one more pass over the map would (chosen on the 100k × 48
 /// cell, where 2¹² and 2¹³ took 2.9 Aᵀv products against 3.2 for 2¹⁴ and 4.8 for 2¹⁵; maps of
-/// up to 2,700 columns of 48 values keep the smallest working set).
+/// up to 5,460 columns of 48 values keep the smallest working set).
 const PATH_VALUES_PER_COLUMN: usize = 1 << 13;
 /// Largest first working set on the path.
 const PATH_MAX_WORKING_SET: usize = 4096;
