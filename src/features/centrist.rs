@@ -12,7 +12,7 @@
 //! [`FeatureError::ConstantImage`]; one with fewer than `2^L` interior pixels per side is
 //! [`FeatureError::ImageTooSmall`].
 
-use super::pyramid::{self, Pooling, Votes};
+use super::pyramid::{self, Pooling};
 use super::{FeatureError, GreyImage, Result};
 
 /// Census codes per image: 2⁸.
@@ -26,33 +26,53 @@ pub const fn centrist_dim(levels: usize) -> usize {
     pyramid::block_count(levels, true) * CENTRIST_BINS
 }
 
-/// Census codes of the interior pixels, row-major over a `(w − 2) × (h − 2)` map.
+/// Census codes of the interior pixels, row-major over a `(w − 2) × (h − 2)` map (empty when
+/// the image has no interior pixel).
 pub(crate) fn census(image: &GreyImage) -> Vec<u8> {
     let (w, h) = (image.width, image.height);
+    if w < 3 || h < 3 {
+        return Vec::new();
+    }
     let px = &image.pixels;
-    let mut codes = Vec::with_capacity(w.saturating_sub(2) * h.saturating_sub(2));
-    for y in 1..h.saturating_sub(1) {
-        for x in 1..w - 1 {
-            let c = px[y * w + x];
-            let mut code = 0u8;
-            for (dy, dx) in [
-                (0, 0),
-                (0, 1),
-                (0, 2),
-                (1, 0),
-                (1, 2),
-                (2, 0),
-                (2, 1),
-                (2, 2),
-            ] {
-                let n = px[(y + dy - 1) * w + (x + dx - 1)];
-                code = (code << 1) | u8::from(c >= n);
+    let inner = w - 2;
+    let mut codes = vec![0u8; inner * (h - 2)];
+    for (y, out) in codes.chunks_exact_mut(inner).enumerate() {
+        let rows = [
+            &px[y * w..][..w],
+            &px[(y + 1) * w..][..w],
+            &px[(y + 2) * w..][..w],
+        ];
+        let centre = &rows[1][1..w - 1];
+        // The eight neighbours in row-major order, the first one the code's highest bit:
+        // one pass over the row per neighbour, so each comparison runs across the row.
+        let mut bit = 8;
+        for (dy, row) in rows.iter().enumerate() {
+            for dx in 0..3 {
+                if dy == 1 && dx == 1 {
+                    continue;
+                }
+                bit -= 1;
+                let neighbour = &row[dx..dx + inner];
+                out.iter_mut()
+                    .zip(centre)
+                    .zip(neighbour)
+                    .for_each(|((o, c), n)| *o |= u8::from(c >= n) << bit);
             }
-            codes.push(code);
         }
     }
     codes
 }
+
+/// The histogram bin of each census code: `code − 1`, none for the flat codes 0 and 255.
+const BIN_OF_CODE: [u16; CENSUS_BINS] = {
+    let mut table = [pyramid::NO_VOTE; CENSUS_BINS];
+    let mut code = 1;
+    while code < CENSUS_BINS - 1 {
+        table[code] = (code - 1) as u16;
+        code += 1;
+    }
+    table
+};
 
 /// The `centrist:levels` descriptor of `image` (unit ℓ2 norm).
 pub(crate) fn centrist(image: &GreyImage, levels: usize) -> Result<Vec<f64>> {
@@ -63,25 +83,14 @@ pub(crate) fn centrist(image: &GreyImage, levels: usize) -> Result<Vec<f64>> {
         return Err(FeatureError::ConstantImage);
     }
     let codes = census(image);
-    // Code c votes into bin c − 1; the flat codes 0 and 255 do not vote.
-    let bins: Vec<(u16, u16, f32)> = codes
-        .iter()
-        .map(|&c| {
-            let b = u16::from(c).saturating_sub(1).min(CENTRIST_BINS as u16 - 1);
-            (b, b, 0.0)
-        })
-        .collect();
-    let weights: Vec<f32> = codes
-        .iter()
-        .map(|&c| if c == 0 || c == u8::MAX { 0.0 } else { 1.0 })
-        .collect();
-    let votes = Votes {
-        width: w - 2,
-        bins: &bins,
-        weights: &weights,
-    };
-    let blocks = pyramid::blocks(w - 2, h - 2, levels, true);
-    pyramid::describe(&votes, &blocks, CENTRIST_BINS, Pooling::PerBlock)
+    pyramid::describe_codes(
+        &codes,
+        &BIN_OF_CODE,
+        (w - 2, h - 2),
+        (levels, true),
+        CENTRIST_BINS,
+        Pooling::PerBlock,
+    )
 }
 
 #[cfg(test)]
