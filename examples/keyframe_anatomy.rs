@@ -10,83 +10,15 @@
 //! `cargo run --release --example keyframe_anatomy -- DATASETS SETS RULE LAMBDA TAU`, e.g.
 //! `... ../shared/datasets synthetic,corridor,nordland concentration 0.04 0.7`.
 
-use l1place::datasets::{
-    load_frames, parse_sources, read_matrix, write_npy, FeatureMatrix, GroundTruth,
-    GroundTruthSpec, Orientation, Source, SyntheticConfig,
-};
-use l1place::features::{load_grey, DescriptorSpec};
+use l1place::features::load_grey;
 use l1place::tasks::keyframes::{
-    ground_truth_coverage, place_coverage, select, KeyframeRule, KeyframeSettings, LambdaRule,
+    ground_truth_coverage, select, KeyframeRule, KeyframeSettings, LambdaRule,
 };
 use std::path::{Path, PathBuf};
 
-fn cached(file: &Path, load: impl FnOnce() -> Vec<Vec<f64>>) -> Vec<Vec<f64>> {
-    if let Ok(m) = read_matrix(file, Orientation::RowPerFrame) {
-        return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
-    }
-    let d = load();
-    let matrix = FeatureMatrix {
-        rows: d[0].len(),
-        cols: d.len(),
-        data: d.concat(),
-    };
-    write_npy(file, &matrix, Orientation::RowPerFrame).expect("write cache");
-    d
-}
-
-/// Descriptors, the per-frame traversal index (0 for a single traversal) and the truth.
-fn set(name: &str, root: &Path, cache: &Path) -> (Vec<Vec<f64>>, Vec<usize>, Truth) {
-    let file = cache.join(format!("{name}-gist.npy"));
-    let describe = |source: &Source| {
-        load_frames(
-            source,
-            DescriptorSpec::Gist,
-            &SyntheticConfig::default(),
-            false,
-            &|_, _| {},
-        )
-        .expect("frames")
-    };
-    match name {
-        "synthetic" => {
-            let frames = describe(&Source::Synthetic);
-            let place = frames.world.as_ref().expect("world").place.clone();
-            let n = place.len();
-            (frames.descriptors, vec![0; n], Truth::Places(place))
-        }
-        "corridor" => {
-            let dir = root.join("rtabmap-corridor");
-            let gt = dir.join("ground_truth.bmp");
-            let source = parse_sources(&[dir.display().to_string()])
-                .unwrap()
-                .excluding(std::slice::from_ref(&gt));
-            let d = cached(&file, || describe(&source).descriptors);
-            let truth = GroundTruthSpec::File(gt)
-                .load_loop(d.len(), None, 0)
-                .unwrap();
-            let n = d.len();
-            (d, vec![0; n], Truth::Loops(truth))
-        }
-        "nordland" => {
-            let dir = root.join("nordland");
-            let source = parse_sources(&[
-                dir.join("summer").display().to_string(),
-                dir.join("winter").display().to_string(),
-            ])
-            .unwrap();
-            let d = cached(&file, || describe(&source).descriptors);
-            let half = d.len() / 2;
-            let part = (0..d.len()).map(|i| usize::from(i >= half)).collect();
-            (d, part, Truth::Loops(GroundTruth::aligned_loop(half, 2)))
-        }
-        other => panic!("set {other}"),
-    }
-}
-
-enum Truth {
-    Places(Vec<usize>),
-    Loops(GroundTruth),
-}
+#[path = "keyframe_sets/mod.rs"]
+mod keyframe_sets;
+use keyframe_sets::Truth;
 
 fn cosine(a: &[f64], b: &[f64]) -> f64 {
     let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
@@ -114,10 +46,7 @@ fn quantiles(mut v: Vec<f64>) -> String {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let root = PathBuf::from(&args[1]);
-    let cache = PathBuf::from(
-        std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/keyframe-cache".into()),
-    );
-    std::fs::create_dir_all(&cache).unwrap();
+    let cache = keyframe_sets::cache_dir();
     let rule = match args[3].as_str() {
         "innovation" => KeyframeRule::Innovation,
         "concentration" => KeyframeRule::Concentration,
@@ -130,7 +59,11 @@ fn main() {
         lambda_rule: LambdaRule::Absolute,
     };
     for name in args[2].split(',') {
-        let (d, part, truth) = set(name, &root, &cache);
+        let keyframe_sets::Set {
+            descriptors: d,
+            part,
+            truth,
+        } = keyframe_sets::load(name, &root, &cache);
         let n = d.len();
         let parts = part.iter().max().map_or(1, |m| m + 1);
         println!("== {name}: {n} frames, {parts} traversal(s), {settings:?}");
@@ -172,10 +105,7 @@ fn main() {
             let keep: Vec<bool> = (0..n)
                 .map(|i| i == 0 || part[i] != part[i - 1] || cosine(&d[i - 1], &d[i]) < c)
                 .collect();
-            let coverage = match &truth {
-                Truth::Places(p) => place_coverage(&keep, p),
-                Truth::Loops(t) => ground_truth_coverage(&keep, t),
-            };
+            let coverage = truth.coverage(&keep);
             println!(
                 "dropping only the near-repeats (cosine ≥ {c}) keeps {:.3} at coverage {coverage:.3}",
                 keep.iter().filter(|&&k| k).count() as f64 / n as f64
@@ -228,10 +158,7 @@ fn main() {
         println!("frames back to the best keyframe: {}", quantiles(ages));
         let shares: Vec<f64> = records.iter().skip(1).map(|r| r.share).collect();
         println!("rule's share: {}", quantiles(shares));
-        let coverage = match &truth {
-            Truth::Places(p) => place_coverage(&kept, p),
-            Truth::Loops(t) => ground_truth_coverage(&kept, t),
-        };
+        let coverage = truth.coverage(&kept);
         println!(
             "kept fraction {:.3}, coverage {coverage:.3}",
             frames_kept.len() as f64 / n as f64

@@ -6,83 +6,12 @@
 //!
 //! `cargo run --release --example keyframe_relative -- DATASETS SETS LAMBDA QS WS FLOORS`
 
-use l1place::datasets::{
-    load_frames, parse_sources, read_matrix, write_npy, FeatureMatrix, GroundTruth,
-    GroundTruthSpec, Orientation, Source, SyntheticConfig,
-};
 use l1place::engine::{Dictionary, Homotopy, Normalization, Problem, Solver};
-use l1place::features::DescriptorSpec;
-use l1place::tasks::keyframes::{ground_truth_coverage, place_coverage};
 use rayon::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-fn cached(file: &Path, load: impl FnOnce() -> Vec<Vec<f64>>) -> Vec<Vec<f64>> {
-    if let Ok(m) = read_matrix(file, Orientation::RowPerFrame) {
-        return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
-    }
-    let d = load();
-    let matrix = FeatureMatrix {
-        rows: d[0].len(),
-        cols: d.len(),
-        data: d.concat(),
-    };
-    write_npy(file, &matrix, Orientation::RowPerFrame).expect("write cache");
-    d
-}
-
-/// Descriptors, the per-frame traversal index (0 for a single traversal) and the truth.
-fn set(name: &str, root: &Path, cache: &Path) -> (Vec<Vec<f64>>, Vec<usize>, Truth) {
-    let file = cache.join(format!("{name}-gist.npy"));
-    let describe = |source: &Source| {
-        load_frames(
-            source,
-            DescriptorSpec::Gist,
-            &SyntheticConfig::default(),
-            false,
-            &|_, _| {},
-        )
-        .expect("frames")
-    };
-    match name {
-        "synthetic" => {
-            let frames = describe(&Source::Synthetic);
-            let place = frames.world.as_ref().expect("world").place.clone();
-            let n = place.len();
-            (frames.descriptors, vec![0; n], Truth::Places(place))
-        }
-        "corridor" => {
-            let dir = root.join("rtabmap-corridor");
-            let gt = dir.join("ground_truth.bmp");
-            let source = parse_sources(&[dir.display().to_string()])
-                .unwrap()
-                .excluding(std::slice::from_ref(&gt));
-            let d = cached(&file, || describe(&source).descriptors);
-            let truth = GroundTruthSpec::File(gt)
-                .load_loop(d.len(), None, 0)
-                .unwrap();
-            let n = d.len();
-            (d, vec![0; n], Truth::Loops(truth))
-        }
-        "nordland" => {
-            let dir = root.join("nordland");
-            let source = parse_sources(&[
-                dir.join("summer").display().to_string(),
-                dir.join("winter").display().to_string(),
-            ])
-            .unwrap();
-            let d = cached(&file, || describe(&source).descriptors);
-            let half = d.len() / 2;
-            let part = (0..d.len()).map(|i| usize::from(i >= half)).collect();
-            (d, part, Truth::Loops(GroundTruth::aligned_loop(half, 2)))
-        }
-        other => panic!("set {other}"),
-    }
-}
-
-enum Truth {
-    Places(Vec<usize>),
-    Loops(GroundTruth),
-}
+#[path = "keyframe_sets/mod.rs"]
+mod keyframe_sets;
 
 fn run(d: &[Vec<f64>], lambda: f64, q: f64, w: usize, floor: f64) -> Vec<bool> {
     let mut dict = Dictionary::new(d[0].len(), Normalization::Normalize);
@@ -126,9 +55,7 @@ fn run(d: &[Vec<f64>], lambda: f64, q: f64, w: usize, floor: f64) -> Vec<bool> {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let root = PathBuf::from(&args[1]);
-    let cache = PathBuf::from(
-        std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/keyframe-cache".into()),
-    );
+    let cache = keyframe_sets::cache_dir();
     let list = |k: usize| args[k].split(',').map(str::to_string).collect::<Vec<_>>();
     let lambda: f64 = args[3].parse().unwrap();
     let qs: Vec<f64> = list(4).iter().map(|s| s.parse().unwrap()).collect();
@@ -136,7 +63,8 @@ fn main() {
     let floors: Vec<f64> = list(6).iter().map(|s| s.parse().unwrap()).collect();
     println!("set\tq\tW\tfloor\tkept_fraction\tcoverage");
     for name in list(2) {
-        let (d, _, truth) = set(&name, &root, &cache);
+        let set = keyframe_sets::load(&name, &root, &cache);
+        let (d, truth) = (&set.descriptors, &set.truth);
         let mut grid = Vec::new();
         for &q in &qs {
             for &w in &ws {
@@ -148,12 +76,9 @@ fn main() {
         let rows: Vec<String> = grid
             .par_iter()
             .map(|&(q, w, f)| {
-                let kept = run(&d, lambda, q, w, f);
+                let kept = run(d, lambda, q, w, f);
                 let fraction = kept.iter().filter(|&&k| k).count() as f64 / kept.len() as f64;
-                let coverage = match &truth {
-                    Truth::Places(p) => place_coverage(&kept, p),
-                    Truth::Loops(t) => ground_truth_coverage(&kept, t),
-                };
+                let coverage = truth.coverage(&kept);
                 format!("{name}\t{q}\t{w}\t{f}\t{fraction:.3}\t{coverage:.3}")
             })
             .collect();
