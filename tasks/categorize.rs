@@ -130,7 +130,8 @@ pub struct CategorizeSettings {
     /// Subtract the mean training descriptor from every descriptor (then re-normalise).
     pub center: bool,
     /// Project every descriptor onto this many principal axes of the training descriptors
-    /// (fitted in [`Categorizer::new`], so on the training split only); `None`: no projection.
+    /// (fitted in [`Categorizer::new`], so on the training split only; the axes are read in
+    /// `f32`, [`Pca::with_f32_axes`]); `None`: no projection.
     pub pca: Option<usize>,
     /// Whitening strength of the projection in `[0, 1]` (coordinate i divided by `σ_i^w`;
     /// 0: none), see [`Pca::whitened`]; only used with `pca`.
@@ -246,6 +247,7 @@ impl Categorizer {
             Some(k) => {
                 let pca = Pca::fit(train, k)
                     .and_then(|p| p.whitened(settings.whiten))
+                    .map(Pca::with_f32_axes)
                     .map_err(|e| {
                         CategorizeError::Projection(format!("training descriptors: {e}"))
                     })?;

@@ -18,6 +18,9 @@ pub struct Pca {
     mean: Vec<f64>,
     /// `k × n`, one unit axis per row (row-major).
     axes: Vec<f64>,
+    /// The axes rounded to `f32`, read instead of `axes` by [`Pca::coordinates`] when set
+    /// ([`Pca::with_f32_axes`]).
+    axes_f32: Option<Vec<f32>>,
     /// Divisor of each coordinate (1 without whitening).
     scale: Vec<f64>,
     /// Variance along each axis.
@@ -121,6 +124,7 @@ impl Pca {
         Ok(Pca {
             mean,
             axes,
+            axes_f32: None,
             scale: vec![1.0; components],
             variances,
             dim: n,
@@ -142,6 +146,14 @@ impl Pca {
             .map(|v| v.sqrt().powf(strength))
             .collect();
         Ok(self)
+    }
+
+    /// The same projection reading a copy of its axes rounded to `f32` (the products and sums
+    /// stay `f64`): half the memory a projection streams (8,386 × 256 axes are 17 MB in
+    /// `f64`), each coordinate off by at most `2⁻²⁴ Σ_j |u_ij (d − μ)_j|`.
+    pub fn with_f32_axes(mut self) -> Pca {
+        self.axes_f32 = Some(self.axes.iter().map(|&v| v as f32).collect());
+        self
     }
 
     /// Variance of the training descriptors along each axis, largest first.
@@ -170,6 +182,11 @@ impl Pca {
         }
         let centred: Vec<f64> = d.iter().zip(&self.mean).map(|(v, m)| v - m).collect();
         let mut out = vec![0.0; self.components];
+        if let Some(axes) = &self.axes_f32 {
+            dot_rows_f32(axes, &centred, &mut out);
+            out.iter_mut().zip(&self.scale).for_each(|(c, s)| *c /= s);
+            return Ok(out);
+        }
         // One matrix–vector product (SIMD, several accumulators): a dot product summed in
         // order is bound by the latency of its additions.
         matmul(
@@ -198,6 +215,50 @@ impl Pca {
     }
 }
 
+/// `out[r] = Σ_j f64(rows[r][j]) · x[j]` for the rows of `rows` (row-major, `x.len()` wide),
+/// compiled for AVX2 where the processor has it.
+fn dot_rows_f32(rows: &[f32], x: &[f64], out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor supports AVX2, checked just above.
+        unsafe { dot_rows_f32_avx2(rows, x, out) };
+        return;
+    }
+    dot_rows_f32_body(rows, x, out);
+}
+
+/// [`dot_rows_f32_body`] with AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn dot_rows_f32_avx2(rows: &[f32], x: &[f64], out: &mut [f64]) {
+    dot_rows_f32_body(rows, x, out);
+}
+
+/// The row dot products in eight interleaved partial sums each (so the additions pipeline and
+/// vectorise), inlined into each caller.
+#[inline(always)]
+fn dot_rows_f32_body(rows: &[f32], x: &[f64], out: &mut [f64]) {
+    const LANES: usize = 8;
+    for (o, row) in out.iter_mut().zip(rows.chunks_exact(x.len().max(1))) {
+        let mut acc = [0.0f64; LANES];
+        let (a, b) = (row.chunks_exact(LANES), x.chunks_exact(LANES));
+        let rest: f64 = a
+            .remainder()
+            .iter()
+            .zip(b.remainder())
+            .map(|(&u, v)| f64::from(u) * v)
+            .sum();
+        for (u, v) in a.zip(b) {
+            for l in 0..LANES {
+                acc[l] += f64::from(u[l]) * v[l];
+            }
+        }
+        *o = ((acc[0] + acc[1]) + (acc[2] + acc[3]))
+            + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+            + rest;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -212,6 +273,17 @@ mod tests {
                 vec![a + 5.0, a + 5.0, b, 2.0]
             })
             .collect()
+    }
+
+    /// Seeded uniform values in `[-0.5, 0.5)` (a 64-bit LCG).
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
     }
 
     fn assert_first_axis_is_11_direction(pca: &Pca) {
@@ -247,13 +319,7 @@ mod tests {
     #[test]
     fn gram_and_scatter_routes_agree_on_fewer_samples_than_dimensions() {
         // 6 pseudo-random points in 9 dimensions with distinct variances along 5 axes.
-        let mut state = 12345u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = uniform(12345);
         let data: Vec<Vec<f64>> = (0..6)
             .map(|_| (0..9).map(|j| next() * (9 - j) as f64).collect())
             .collect();
@@ -295,5 +361,37 @@ mod tests {
         assert!(Pca::fit(&data[..1], 1).is_err());
         let pca = Pca::fit(&data, 1).unwrap();
         assert!(pca.project(&[1.0, 2.0]).is_err());
+    }
+
+    #[test]
+    fn f32_axes_move_each_coordinate_by_at_most_their_rounding() {
+        let mut next = uniform(99);
+        // 40 points in 203 dimensions (not a multiple of the 8 lanes), 12 axes, whitened.
+        let data: Vec<Vec<f64>> = (0..40)
+            .map(|_| (0..203).map(|j| next() * (1.0 + (j % 7) as f64)).collect())
+            .collect();
+        let exact = Pca::fit(&data, 12).unwrap().whitened(0.5).unwrap();
+        let rounded = exact.clone().with_f32_axes();
+        let d: Vec<f64> = (0..203).map(|_| next()).collect();
+        let (a, b) = (
+            exact.coordinates(&d).unwrap(),
+            rounded.coordinates(&d).unwrap(),
+        );
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            // |Δ| ≤ 2⁻²⁴ Σ_j |u_ij (d − μ)_j| / scale_i, plus the f64 sums' own rounding.
+            let bound: f64 = exact.axes[i * 203..][..203]
+                .iter()
+                .zip(&d)
+                .zip(&exact.mean)
+                .map(|((u, v), m)| (u * (v - m)).abs())
+                .sum::<f64>()
+                * (2f64.powi(-24) + 1e-12)
+                / exact.scale[i];
+            assert!(
+                (x - y).abs() <= bound,
+                "coordinate {i}: {x} vs {y}, bound {bound:e}"
+            );
+        }
+        assert_ne!(a, b, "the f32 axes are read");
     }
 }
