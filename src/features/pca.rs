@@ -216,47 +216,50 @@ impl Pca {
 }
 
 /// `out[r] = Σ_j f64(rows[r][j]) · x[j]` for the rows of `rows` (row-major, `x.len()` wide),
-/// compiled for AVX2 where the processor has it.
+/// by AVX2 + FMA where the processor has them.
 fn dot_rows_f32(rows: &[f32], x: &[f64], out: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor supports AVX2, checked just above.
-        unsafe { dot_rows_f32_avx2(rows, x, out) };
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        for (o, row) in out.iter_mut().zip(rows.chunks_exact(x.len().max(1))) {
+            // SAFETY: the processor supports AVX2 and FMA, checked just above.
+            *o = unsafe { dot_f32_avx2(row, x) };
+        }
         return;
     }
-    dot_rows_f32_body(rows, x, out);
-}
-
-/// [`dot_rows_f32_body`] with AVX2 enabled.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn dot_rows_f32_avx2(rows: &[f32], x: &[f64], out: &mut [f64]) {
-    dot_rows_f32_body(rows, x, out);
-}
-
-/// The row dot products in eight interleaved partial sums each (so the additions pipeline and
-/// vectorise), inlined into each caller.
-#[inline(always)]
-fn dot_rows_f32_body(rows: &[f32], x: &[f64], out: &mut [f64]) {
-    const LANES: usize = 8;
     for (o, row) in out.iter_mut().zip(rows.chunks_exact(x.len().max(1))) {
-        let mut acc = [0.0f64; LANES];
-        let (a, b) = (row.chunks_exact(LANES), x.chunks_exact(LANES));
-        let rest: f64 = a
-            .remainder()
-            .iter()
-            .zip(b.remainder())
-            .map(|(&u, v)| f64::from(u) * v)
-            .sum();
-        for (u, v) in a.zip(b) {
-            for l in 0..LANES {
-                acc[l] += f64::from(u[l]) * v[l];
-            }
-        }
-        *o = ((acc[0] + acc[1]) + (acc[2] + acc[3]))
-            + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
-            + rest;
+        *o = row.iter().zip(x).map(|(&u, v)| f64::from(u) * v).sum();
     }
+}
+
+/// `Σ_j f64(u[j]) · x[j]` (`u` and `x` of one length) in four 4-lane `f64` accumulators:
+/// the `f32` values widened on load, multiplied and added by FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn dot_f32_avx2(u: &[f32], x: &[f64]) -> f64 {
+    use std::arch::x86_64::*;
+    const STEP: usize = 16;
+    let n = u.len().min(x.len());
+    let blocks = n / STEP;
+    let (pu, px) = (u.as_ptr(), x.as_ptr());
+    let mut acc = [_mm256_setzero_pd(); 4];
+    for k in 0..blocks {
+        for (l, a) in acc.iter_mut().enumerate() {
+            let at = k * STEP + 4 * l;
+            // SAFETY: at + 4 ≤ blocks · STEP ≤ n, within both slices.
+            let (uu, xx) = unsafe { (_mm_loadu_ps(pu.add(at)), _mm256_loadu_pd(px.add(at))) };
+            *a = _mm256_fmadd_pd(_mm256_cvtps_pd(uu), xx, *a);
+        }
+    }
+    let sum = _mm256_add_pd(_mm256_add_pd(acc[0], acc[1]), _mm256_add_pd(acc[2], acc[3]));
+    let mut lanes = [0.0f64; 4];
+    // SAFETY: `lanes` holds four f64.
+    unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), sum) };
+    let rest: f64 = u[blocks * STEP..n]
+        .iter()
+        .zip(&x[blocks * STEP..n])
+        .map(|(&a, b)| f64::from(a) * b)
+        .sum();
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + rest
 }
 
 #[cfg(test)]
