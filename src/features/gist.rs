@@ -46,8 +46,8 @@ const FC_PREFILT: f64 = 4.0;
 /// Transfer-function values at or below this are left out of the Gabor filtering (relative to
 /// the filters' peak of 1): their share of any output is far below `f64` rounding.
 const NEGLIGIBLE: f64 = 1e-18;
-/// Side of the tiles in which the second pass of the pruned inverse FFT gathers its lines.
-const TILE: usize = 8;
+/// Lines of the crop gathered together in the second pass of the pruned inverse FFT.
+const GATHER: usize = 8;
 
 type C64 = Complex<f64>;
 
@@ -96,7 +96,6 @@ impl Fft2 {
 }
 
 /// `Σ |v|` over `values`, in four interleaved partial sums (so the additions pipeline).
-#[inline(always)]
 fn magnitude_sum(values: &[C64]) -> f64 {
     let mut acc = [0.0f64; 4];
     let mut quads = values.chunks_exact(4);
@@ -212,9 +211,8 @@ struct Band {
     lines: Lines,
     /// Indices (in FFT order) of the lines kept.
     kept: Vec<usize>,
-    /// For every line index, where its first-pass line starts in the first pass's buffer
-    /// (`position in kept × n`), or the zero line after the kept ones when left out.
-    offsets: Vec<usize>,
+    /// For every line index, its position in `kept`, or `usize::MAX` when left out.
+    slot: Vec<usize>,
     /// For each kept line, the run `(start, length)`: entries `start, start + 1, …` modulo n.
     runs: Vec<(usize, usize)>,
     /// For each kept line, the transfer-function values of its run, in run order.
@@ -258,12 +256,12 @@ impl Band {
         } else {
             (Lines::Rows, by_row, rows)
         };
-        let mut offsets = vec![chosen.len() * n; n];
+        let mut slot = vec![usize::MAX; n];
         let mut kept = Vec::with_capacity(chosen.len());
         let mut runs = Vec::with_capacity(chosen.len());
         let mut values = Vec::with_capacity(chosen.len());
         for (k, &(line, (start, length))) in chosen.iter().enumerate() {
-            offsets[line] = k * n;
+            slot[line] = k;
             kept.push(line);
             runs.push((start, length));
             values.push((0..length).map(|t| source[line][(start + t) % n]).collect());
@@ -271,24 +269,19 @@ impl Band {
         Band {
             lines,
             kept,
-            offsets,
+            slot,
             runs,
             values,
         }
     }
 
     /// `dst = src × transfer function` on kept line `k` (zero outside its run).
-    #[inline(always)]
     fn multiply(&self, k: usize, src: &[C64], dst: &mut [C64]) {
         let n = src.len();
         let (start, length) = self.runs[k];
         let g = &self.values[k];
         let head = length.min(n - start);
-        // Zero outside the run: after its head when it does not wrap, between its tail and
-        // its start when it does.
-        let tail = length - head;
-        dst[tail.max(start + head).min(n)..].fill(C64::default());
-        dst[tail..start].fill(C64::default());
+        dst.fill(C64::default());
         dst[start..start + head]
             .iter_mut()
             .zip(&src[start..start + head])
@@ -433,28 +426,8 @@ impl GistExtractor {
     }
 
     /// The 32 Gabor energies of the prefiltered image, averaged over 4×4 blocks (not yet
-    /// normalised), computed in `work`: [`Self::filter_bank_body`] compiled for AVX2 where the
-    /// processor has it (the same operations in the same order, so the same values; Rust never
-    /// contracts a multiply and an add into one FMA).
+    /// normalised), computed in `work`.
     fn filter_bank(&self, filtered: &[f64], work: &mut Workspace) -> Vec<f64> {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor supports AVX2, checked just above.
-            return unsafe { self.filter_bank_avx2(filtered, work) };
-        }
-        self.filter_bank_body(filtered, work)
-    }
-
-    /// [`Self::filter_bank_body`] with AVX2 enabled.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn filter_bank_avx2(&self, filtered: &[f64], work: &mut Workspace) -> Vec<f64> {
-        self.filter_bank_body(filtered, work)
-    }
-
-    /// The filter bank itself, inlined into each of its callers.
-    #[inline(always)]
-    fn filter_bank_body(&self, filtered: &[f64], work: &mut Workspace) -> Vec<f64> {
         let n = GIST_SIZE;
         let ng = self.gabor_fft.n;
         let Workspace {
@@ -485,38 +458,33 @@ impl GistExtractor {
         let block = n / BLOCKS;
         let mut out = Vec::with_capacity(self.gabor.len() * BLOCKS * BLOCKS);
         // Every value read below is written first for this image.
-        first.resize((ng + 1) * ng, C64::default());
+        first.resize(ng * ng, C64::default());
         second.resize(n * ng, C64::default());
         for band in &self.gabor {
             let along = match band.lines {
                 Lines::Rows => &*spectrum,
                 Lines::Columns => &*columns,
             };
-            // First pass: the kept lines of spectrum × transfer function, inverse FFT along them;
-            // the line after them stays zero.
-            let kept = band.kept.len();
-            let first = &mut first[..(kept + 1) * ng];
+            // First pass: the kept lines of spectrum × transfer function, inverse FFT along them.
+            let first = &mut first[..band.kept.len() * ng];
             for (k, (line, dst)) in band.kept.iter().zip(first.chunks_exact_mut(ng)).enumerate() {
                 band.multiply(k, &along[line * ng..(line + 1) * ng], dst);
             }
-            first[kept * ng..].fill(C64::default());
-            self.gabor_fft
-                .inverse
-                .process_with_scratch(&mut first[..kept * ng], scratch);
-            let first = &*first;
+            self.gabor_fft.inverse.process_with_scratch(first, scratch);
             // Second pass: for each line of the crop across them, the first pass's values
-            // (zero on the lines left out: they read the zero line after the kept ones),
-            // inverse FFT. Copied in TILE × TILE tiles, so that the lines read (a stride of
-            // n apart, which maps them onto few cache sets) stay in the cache.
-            for (t0, rows) in second.chunks_mut(TILE * ng).enumerate() {
-                for i0 in (0..ng).step_by(TILE) {
-                    let offsets = &band.offsets[i0..(i0 + TILE).min(ng)];
-                    for (t, row) in rows.chunks_exact_mut(ng).enumerate() {
-                        let at = BOUNDARY + t0 * TILE + t;
-                        row[i0..i0 + offsets.len()]
-                            .iter_mut()
-                            .zip(offsets)
-                            .for_each(|(d, &o)| *d = first[o + at]);
+            // (zero on the lines left out), inverse FFT. Gathered GATHER lines at a time, so
+            // each read of the first pass's lines is contiguous.
+            for (t0, tile) in second.chunks_mut(GATHER * ng).enumerate() {
+                let at = BOUNDARY + t0 * GATHER;
+                let width = tile.len() / ng;
+                for (i, &k) in band.slot.iter().enumerate() {
+                    if k == usize::MAX {
+                        (0..width).for_each(|t| tile[t * ng + i] = C64::default());
+                    } else {
+                        let src = &first[k * ng + at..k * ng + at + width];
+                        src.iter()
+                            .enumerate()
+                            .for_each(|(t, v)| tile[t * ng + i] = *v);
                     }
                 }
             }
