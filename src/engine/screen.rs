@@ -150,6 +150,17 @@ mod tests {
     use super::*;
     use crate::engine::{Dictionary, Normalization};
 
+    /// Uniform values in [-0.5, 0.5) from a linear congruential sequence.
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        }
+    }
+
     fn correlations(map: &Dictionary, v: &[f64]) -> Vec<f64> {
         let mut c = vec![0.0; map.cols()];
         map.correlate_all(v, &mut c);
@@ -160,13 +171,7 @@ mod tests {
     fn screened_entries_bound_the_exact_ones_and_the_rest_are_exact() {
         let n = 40;
         let mut map = Dictionary::new(n, Normalization::AsGiven);
-        let mut state = 7u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut next = uniform(7);
         for j in 0..300 {
             let scale = [0.01, 1.0, 30.0][j % 3];
             let column: Vec<f64> = (0..n).map(|_| scale * next()).collect();
@@ -219,13 +224,7 @@ mod tests {
     fn the_full_pass_is_exact_where_it_can_matter_and_bounds_the_rest() {
         let n = 48;
         let mut map = Dictionary::new(n, Normalization::Normalize);
-        let mut state = 11u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut next = uniform(11);
         for _ in 0..500 {
             let column: Vec<f64> = (0..n).map(|_| next()).collect();
             map.push(&column).unwrap();
