@@ -96,24 +96,15 @@ impl Screen {
     /// Marks `exact` and every column whose bound can reach `lambda`, and replaces the others'
     /// entries by their bound; returns how many are marked.
     fn mark(&mut self, c: &mut [f64], lambda: f64, exact: &[usize], bounds: &Bounds<'_>) -> usize {
+        bounds.replace(c);
         let needed = &mut self.needed;
         needed.clear();
-        needed.resize(c.len(), false);
+        // A NaN bound is never below λ: that column is computed.
+        needed.extend(c.iter().map(|&bound| bound >= lambda || bound.is_nan()));
         for &j in exact {
             needed[j] = true;
         }
-        let mut count = 0;
-        for (j, (value, need)) in c.iter_mut().zip(needed.iter_mut()).enumerate() {
-            let bound = bounds.of(j, *value);
-            // A NaN bound is never below λ: that column is computed.
-            if !*need && bound < lambda {
-                *value = bound;
-            } else {
-                *need = true;
-                count += 1;
-            }
-        }
-        count
+        needed.iter().filter(|&&need| need).count()
     }
 
     /// The exact product on the marked columns.
@@ -135,13 +126,28 @@ struct Bounds<'a> {
 }
 
 impl Bounds<'_> {
-    /// The bound on `|a_jᵀr|` from the entry `value`, with margins.
-    #[inline(always)]
-    fn of(&self, j: usize, value: f64) -> f64 {
-        let norm = self.norms.map_or(1.0, |n| n[j]);
-        let error = self.errors.map_or(0.0, |e| e[j]);
-        (value.abs() + self.shift * norm + error * self.r_norm) * (1.0 + RELATIVE_MARGIN)
-            + ABSOLUTE_MARGIN * norm * self.r_norm
+    /// Replaces every entry of `c` by its bound on `|a_jᵀr|`, with margins (one branch-free loop
+    /// per kind of map, so it vectorises).
+    fn replace(&self, c: &mut [f64]) {
+        let (shift, r_norm) = (self.shift, self.r_norm);
+        let bound = |value: f64, norm: f64, error: f64| {
+            (value.abs() + shift * norm + error * r_norm) * (1.0 + RELATIVE_MARGIN)
+                + ABSOLUTE_MARGIN * norm * r_norm
+        };
+        match (self.norms, self.errors) {
+            (None, None) => c.iter_mut().for_each(|v| *v = bound(*v, 1.0, 0.0)),
+            (Some(norms), None) => {
+                (c.iter_mut().zip(norms)).for_each(|(v, &norm)| *v = bound(*v, norm, 0.0));
+            }
+            (None, Some(errors)) => {
+                (c.iter_mut().zip(errors)).for_each(|(v, &error)| *v = bound(*v, 1.0, error));
+            }
+            (Some(norms), Some(errors)) => {
+                let pairs = norms.iter().zip(errors);
+                (c.iter_mut().zip(pairs))
+                    .for_each(|(v, (&norm, &error))| *v = bound(*v, norm, error));
+            }
+        }
     }
 }
 
