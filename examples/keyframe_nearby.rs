@@ -64,12 +64,11 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let root = PathBuf::from(&args[1]);
     let cache = keyframe_sets::cache_dir();
-    let list = |k: usize| args[k].split(',').map(str::to_string).collect::<Vec<_>>();
     let lambda: f64 = args[3].parse().unwrap();
-    let windows: Vec<usize> = list(4).iter().map(|s| s.parse().unwrap()).collect();
-    let taus: Vec<f64> = list(5).iter().map(|s| s.parse().unwrap()).collect();
+    let windows: Vec<usize> = keyframe_sets::values(&args[4]);
+    let taus: Vec<f64> = keyframe_sets::values(&args[5]);
     println!("set\tW\ttau\tkept_fraction\tcoverage\tkept_per_traversal");
-    for name in list(2) {
+    for name in keyframe_sets::values::<String>(&args[2]) {
         let set = keyframe_sets::load(&name, &root, &cache);
         let d = &set.descriptors;
         let grid: Vec<(usize, f64)> = windows

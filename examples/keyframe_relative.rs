@@ -56,13 +56,12 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let root = PathBuf::from(&args[1]);
     let cache = keyframe_sets::cache_dir();
-    let list = |k: usize| args[k].split(',').map(str::to_string).collect::<Vec<_>>();
     let lambda: f64 = args[3].parse().unwrap();
-    let qs: Vec<f64> = list(4).iter().map(|s| s.parse().unwrap()).collect();
-    let ws: Vec<usize> = list(5).iter().map(|s| s.parse().unwrap()).collect();
-    let floors: Vec<f64> = list(6).iter().map(|s| s.parse().unwrap()).collect();
+    let qs: Vec<f64> = keyframe_sets::values(&args[4]);
+    let ws: Vec<usize> = keyframe_sets::values(&args[5]);
+    let floors: Vec<f64> = keyframe_sets::values(&args[6]);
     println!("set\tq\tW\tfloor\tkept_fraction\tcoverage");
-    for name in list(2) {
+    for name in keyframe_sets::values::<String>(&args[2]) {
         let set = keyframe_sets::load(&name, &root, &cache);
         let (d, truth) = (&set.descriptors, &set.truth);
         let mut grid = Vec::new();

@@ -20,8 +20,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let root = PathBuf::from(&args[1]);
     let cache = keyframe_sets::cache_dir();
-    let list = |k: usize| args[k].split(',').map(str::to_string).collect::<Vec<_>>();
-    let rules: Vec<(KeyframeRule, LambdaRule)> = list(3)
+    let rules: Vec<(KeyframeRule, LambdaRule)> = keyframe_sets::values::<String>(&args[3])
         .iter()
         .map(|s| {
             let (r, l) = s.split_once(':').unwrap();
@@ -38,15 +37,15 @@ fn main() {
             (r, l)
         })
         .collect();
-    let lambdas: Vec<f64> = list(4).iter().map(|s| s.parse().unwrap()).collect();
-    let taus: Vec<f64> = list(5).iter().map(|s| s.parse().unwrap()).collect();
+    let lambdas: Vec<f64> = keyframe_sets::values(&args[4]);
+    let taus: Vec<f64> = keyframe_sets::values(&args[5]);
     println!("set\trule\tlambda_rule\tlambda\ttau\tframes\tkept_fraction\tcoverage\tms_per_frame");
     // `$STUDY_STRIDES` (e.g. 4,5,6): also report the content-blind baseline that keeps every
     // K-th frame, to show what each coverage measure asks of a selector.
     let strides: Vec<usize> = std::env::var("STUDY_STRIDES")
         .map(|s| s.split(',').map(|k| k.parse().expect("stride")).collect())
         .unwrap_or_default();
-    for name in list(2) {
+    for name in keyframe_sets::values::<String>(&args[2]) {
         let set = keyframe_sets::load(&name, &root, &cache);
         let (d, truth) = (&set.descriptors, &set.truth);
         for &k in &strides {

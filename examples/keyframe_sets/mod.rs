@@ -126,3 +126,12 @@ pub fn load(name: &str, root: &Path, cache: &Path) -> Set {
         other => panic!("set {other}"),
     }
 }
+
+/// The comma-separated values of one command-line argument, parsed (the studies' grids).
+#[allow(dead_code)]
+pub fn values<T: std::str::FromStr>(arg: &str) -> Vec<T>
+where
+    T::Err: std::fmt::Debug,
+{
+    arg.split(',').map(|s| s.parse().unwrap()).collect()
+}
