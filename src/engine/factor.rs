@@ -184,13 +184,18 @@ pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     lanes_dot::<4>(x, y)
 }
 
+/// Whether the CPU has AVX2 and FMA, which the `target_feature` kernels of the engine need.
+#[cfg(target_arch = "x86_64")]
+pub(super) fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
 /// `xᵀy` for long vectors (a column of the map): compiled for AVX2 when the CPU has it, in
 /// sixteen partial sums (four independent vector chains).
 pub fn long_dot(x: &[f64], y: &[f64]) -> f64 {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if has_avx2_fma() {
             // SAFETY: the CPU was just checked to support the features the function enables.
             return unsafe { long_dot_avx2(x, y) };
         }
@@ -214,8 +219,7 @@ pub fn listed_dots(data: &[f64], n: usize, columns: &[usize], v: &[f64], out: &m
     );
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if has_avx2_fma() {
             // SAFETY: the CPU supports the features, and every listed column lies within
             // `data` and `out` (asserted above).
             unsafe { listed_dots_avx2(data, n, columns, v, out) };

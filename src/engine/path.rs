@@ -411,9 +411,7 @@ impl SupportPath {
     ) -> PathEnd {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            if super::factor::has_avx2_fma() {
                 // SAFETY: the CPU was just checked to support the features the function enables.
                 return unsafe { self.run_avx2(candidates, target, limits, from_top) };
             }
