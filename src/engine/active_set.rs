@@ -19,7 +19,8 @@
 //! the jump gives up and the caller runs the path; the certificate over the whole map judges
 //! whatever comes out.
 
-use super::factor::{long_dot, Factor};
+use super::factor::Factor;
+use super::kernels::long_dot;
 use super::path::{innovation, Candidates, PathState, SupportSolution};
 
 /// Budget and tolerances of one jump.

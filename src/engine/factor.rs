@@ -4,6 +4,8 @@
 //! switches between the quadratic and the linear part of the Huber loss. Every operation costs
 //! O(k²) for a k×k factor. `L` is stored row-major with a row stride that grows by doubling.
 
+use super::kernels::dot;
+
 /// Lower-triangular Cholesky factor of a k×k symmetric positive definite matrix.
 #[derive(Debug, Clone, Default)]
 pub struct Factor {
@@ -177,115 +179,6 @@ impl Factor {
     }
 }
 
-/// `xᵀy`.
-#[inline(always)]
-pub fn dot(x: &[f64], y: &[f64]) -> f64 {
-    // Four partial sums, so the compiler can keep them in one vector register.
-    lanes_dot::<4>(x, y)
-}
-
-/// Whether the CPU has AVX2 and FMA, which the `target_feature` kernels of the engine need.
-#[cfg(target_arch = "x86_64")]
-pub(super) fn has_avx2_fma() -> bool {
-    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-}
-
-/// `xᵀy` for long vectors (a column of the map): compiled for AVX2 when the CPU has it, in
-/// sixteen partial sums (four independent vector chains).
-pub fn long_dot(x: &[f64], y: &[f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if has_avx2_fma() {
-            // SAFETY: the CPU was just checked to support the features the function enables.
-            return unsafe { long_dot_avx2(x, y) };
-        }
-    }
-    lanes_dot::<16>(x, y)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn long_dot_avx2(x: &[f64], y: &[f64]) -> f64 {
-    lanes_dot::<16>(x, y)
-}
-
-/// `out[j] = a_jᵀv` for the listed columns `j` of the column-major `data` (columns of `n`
-/// values): four columns at a time on AVX2, so each load of `v` serves four of them.
-pub fn listed_dots(data: &[f64], n: usize, columns: &[usize], v: &[f64], out: &mut [f64]) {
-    let count = data.len().checked_div(n).unwrap_or(0);
-    assert!(
-        v.len() >= n && columns.iter().all(|&j| j < count && j < out.len()),
-        "listed column out of range"
-    );
-    #[cfg(target_arch = "x86_64")]
-    {
-        if has_avx2_fma() {
-            // SAFETY: the CPU supports the features, and every listed column lies within
-            // `data` and `out` (asserted above).
-            unsafe { listed_dots_avx2(data, n, columns, v, out) };
-            return;
-        }
-    }
-    for &j in columns {
-        out[j] = lanes_dot::<4>(&data[j * n..(j + 1) * n], &v[..n]);
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn listed_dots_avx2(data: &[f64], n: usize, columns: &[usize], v: &[f64], out: &mut [f64]) {
-    use std::arch::x86_64::*;
-    let quads = n / 4;
-    let w = v.as_ptr();
-    let mut groups = columns.chunks_exact(4);
-    for group in &mut groups {
-        let starts: [*const f64; 4] = [0, 1, 2, 3].map(|q| data.as_ptr().add(group[q] * n));
-        let mut sums = [_mm256_setzero_pd(); 4];
-        for c in 0..quads {
-            // SAFETY: 4c + 3 < n, and each listed column has its n values within `data`.
-            let x = _mm256_loadu_pd(w.add(4 * c));
-            for (sum, start) in sums.iter_mut().zip(starts) {
-                *sum = _mm256_fmadd_pd(_mm256_loadu_pd(start.add(4 * c)), x, *sum);
-            }
-        }
-        for (sum, &j) in sums.into_iter().zip(group) {
-            let mut lanes = [0.0f64; 4];
-            _mm256_storeu_pd(lanes.as_mut_ptr(), sum);
-            let column = &data[j * n..(j + 1) * n];
-            let rest: f64 = (column[4 * quads..].iter().zip(&v[4 * quads..n]))
-                .map(|(a, b)| a * b)
-                .sum();
-            out[j] = (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]) + rest;
-        }
-    }
-    for &j in groups.remainder() {
-        out[j] = lanes_dot::<4>(&data[j * n..(j + 1) * n], &v[..n]);
-    }
-}
-
-/// `xᵀy` in `L` partial sums, summed pairwise at the end.
-#[inline(always)]
-fn lanes_dot<const L: usize>(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len().min(y.len());
-    let (x, y) = (&x[..n], &y[..n]);
-    let mut lanes = [0.0f64; L];
-    for (a, b) in x.chunks_exact(L).zip(y.chunks_exact(L)) {
-        for ((lane, ai), bi) in lanes.iter_mut().zip(a).zip(b) {
-            *lane += ai * bi;
-        }
-    }
-    let tail = n - n % L;
-    let rest: f64 = x[tail..].iter().zip(&y[tail..]).map(|(a, b)| a * b).sum();
-    let mut width = L;
-    while width > 1 {
-        width /= 2;
-        for i in 0..width {
-            lanes[i] += lanes[i + width];
-        }
-    }
-    lanes[0] + rest
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -309,29 +202,6 @@ mod tests {
         for (ra, rb) in a.iter().zip(b) {
             for (x, y) in ra.iter().zip(rb) {
                 assert!((x - y).abs() < 1e-12, "{x} vs {y}");
-            }
-        }
-    }
-
-    #[test]
-    fn listed_dots_match_the_plain_dot_products() {
-        for n in [1, 3, 4, 7, 48, 1261] {
-            let data: Vec<f64> = (0..9 * n).map(|i| ((i * 37) % 101) as f64 - 50.0).collect();
-            let v: Vec<f64> = (0..n).map(|i| ((i * 13) % 7) as f64 - 3.0).collect();
-            let columns = [8, 0, 3, 3, 5, 1, 7];
-            let mut out = vec![f64::NAN; 9];
-            listed_dots(&data, n, &columns, &v, &mut out);
-            for j in 0..9 {
-                let column = &data[j * n..(j + 1) * n];
-                let want: f64 = column.iter().zip(&v).map(|(a, b)| a * b).sum();
-                if columns.contains(&j) {
-                    assert!(
-                        (out[j] - want).abs() <= 1e-9 * (1.0 + want.abs()),
-                        "n {n} j {j}"
-                    );
-                } else {
-                    assert!(out[j].is_nan(), "column {j} was not listed");
-                }
             }
         }
     }

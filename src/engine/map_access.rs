@@ -54,7 +54,7 @@ pub trait MapAccess {
     /// `out[j] = aⱼᵀv` for the listed columns only (the other entries are left alone).
     fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
         for &j in columns {
-            out[j] = super::factor::long_dot(self.column(j), v);
+            out[j] = super::kernels::long_dot(self.column(j), v);
         }
     }
     /// The `k` columns with the largest `|aⱼᵀv|` and the largest value among the rest.
@@ -91,7 +91,7 @@ impl MapAccess for Dictionary {
     }
 
     fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
-        super::factor::listed_dots(self.as_slice(), self.rows(), columns, v, out);
+        super::kernels::listed_dots(self.as_slice(), self.rows(), columns, v, out);
     }
 
     fn screen_all(&self, v: &[f64], out: &mut [f64]) {

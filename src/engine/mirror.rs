@@ -43,7 +43,7 @@ pub fn correlate_single(copy: &[f32], n: usize, v: &[f64], out: &mut [f64]) {
     }
     #[cfg(target_arch = "x86_64")]
     {
-        if super::factor::has_avx2_fma() {
+        if super::kernels::has_avx2_fma() {
             // SAFETY: the CPU was just checked to support the features the function enables.
             unsafe { correlate_single_avx2(copy, n, v, out) };
             return;

@@ -16,6 +16,7 @@ pub mod clarabel;
 pub mod dictionary;
 mod factor;
 pub mod homotopy;
+mod kernels;
 pub mod map_access;
 mod mirror;
 mod path;

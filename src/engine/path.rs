@@ -20,10 +20,11 @@
 //! The final coefficients are recomputed exactly from the support (see
 //! [`SupportPath::exact_coefficients`]) and certified over the whole map by the caller.
 
-use super::factor::{dot, Factor};
+use super::factor::Factor;
+use super::kernels::dot;
 use super::map_access::MapAccess;
 use super::trail::{Change, Trail};
-use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, MatMut, MatRef, Par};
+use faer::{linalg::matmul::matmul, Accum, MatMut, MatRef, Par};
 use std::sync::{Mutex, OnceLock, PoisonError};
 
 /// The working set: a few dictionary columns copied out, column- and row-major.
@@ -111,25 +112,10 @@ impl Candidates {
     }
 }
 
-/// `out = Cᵀ v` for the n-row column-major block `cols` (faer's vectorised product).
+/// `out = Cᵀ v` for the n-row column-major block `cols`.
 pub(super) fn transpose_times(cols: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
     let k = cols.len().checked_div(n).unwrap_or(out.len());
-    if k == 0 {
-        return;
-    }
-    if n == 0 {
-        out.fill(0.0);
-        return;
-    }
-    let a = MatRef::from_column_major_slice(cols, n, k);
-    matmul(
-        ColMut::from_slice_mut(&mut out[..k]).as_mat_mut(),
-        Accum::Replace,
-        a.transpose(),
-        ColRef::from_slice(v).as_mat(),
-        1.0,
-        Par::Seq,
-    );
+    super::kernels::block_dots(&cols[..n * k], n, v, &mut out[..k]);
 }
 
 /// `out = Lᵀ R` (k × k, column-major) for the n × k column-major blocks `left` and `right`.
@@ -165,15 +151,7 @@ pub(super) fn times(cols: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
         out.fill(0.0);
         return;
     }
-    let a = MatRef::from_column_major_slice(&cols[..n * x.len()], n, x.len());
-    matmul(
-        ColMut::from_slice_mut(out).as_mat_mut(),
-        Accum::Replace,
-        a,
-        ColRef::from_slice(x).as_mat(),
-        1.0,
-        Par::Seq,
-    );
+    super::kernels::block_times(&cols[..n * x.len()], n, x, out);
 }
 
 /// A buffer kept only for its allocation, shareable between threads (a solver may be moved
@@ -411,7 +389,7 @@ impl SupportPath {
     ) -> PathEnd {
         #[cfg(target_arch = "x86_64")]
         {
-            if super::factor::has_avx2_fma() {
+            if super::kernels::has_avx2_fma() {
                 // SAFETY: the CPU was just checked to support the features the function enables.
                 return unsafe { self.run_avx2(candidates, target, limits, from_top) };
             }

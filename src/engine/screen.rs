@@ -11,7 +11,7 @@
 //! whose error per column is bounded the same way, and computes exactly only the columns that
 //! bound can bring to λ.
 
-use super::factor::dot;
+use super::kernels::dot;
 use super::map_access::MapAccess;
 
 /// Above this fraction of columns to compute, one dense pass is cheaper than gathering them.
