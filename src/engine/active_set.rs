@@ -66,8 +66,12 @@ pub struct ActiveSet {
     z: Vec<f64>,
     /// `r`: z on quadratic rows, λσ on clipped rows.
     r: Vec<f64>,
-    /// `c = A_Wᵀ r` for the candidates outside the support (0 on it), once signs and rows hold.
+    /// `c = A_Wᵀ r` for the candidates outside the support that could violate (0 on the
+    /// others and on the support), once signs and rows hold.
     c: Vec<f64>,
+    /// A residual and its correlations with every candidate (empty: none yet for this jump).
+    reference: Vec<f64>,
+    reference_c: Vec<f64>,
     entering: Vec<(f64, usize)>,
     clipping: Vec<(f64, usize)>,
     /// The guess of the last converged stage (active, signs, clip, membership).
@@ -76,6 +80,11 @@ pub struct ActiveSet {
 
 /// Iterations at one λ stage before it is retried with a shorter step.
 const STAGE_ITERATIONS: usize = 12;
+/// Iterations of a stage that starts at the target from the previous working-set round's
+/// answer: the round's new violators enter there, `entries` per settled iteration, so it
+/// needs more than a stage that only follows λ down (with 12, most such stages on Nordland HOG
+/// queries gave up and the jump started again from the top).
+const RESUMED_STAGE_ITERATIONS: usize = 3 * STAGE_ITERATIONS;
 /// Stage ratio above which the jump gives up (the path is better at such short steps).
 const MAX_RATIO: f64 = 0.95;
 
@@ -124,6 +133,7 @@ impl ActiveSet {
         self.gram_columns.clear();
         self.gram_quadratic.clear();
         self.columns_of.clear();
+        self.reference.clear();
         let mut reached = start.lambda;
         let mut ratio = limits.stage_ratio;
         let mut iterations = 0;
@@ -132,9 +142,14 @@ impl ActiveSet {
         // stage there and no retries.
         let mut first = true;
         while reached > lambda || first {
+            let cap = if first && reached <= lambda {
+                RESUMED_STAGE_ITERATIONS
+            } else {
+                STAGE_ITERATIONS
+            };
             first = false;
             let stage = (reached * ratio).max(lambda);
-            let budget = limits.iterations.saturating_sub(iterations);
+            let budget = (limits.iterations.saturating_sub(iterations)).min(cap);
             let (verdict, used) = self.stage(candidates, b, stage, identity, limits, budget);
             iterations += used;
             match verdict {
@@ -157,8 +172,8 @@ impl ActiveSet {
         Some((self.solution(candidates, lambda, identity), iterations))
     }
 
-    /// Active-set iterations at one λ, at most [`STAGE_ITERATIONS`] and `budget`: how the
-    /// last one ended and how many were taken.
+    /// Active-set iterations at one λ, at most `budget`: how the last one ended and how many
+    /// were taken.
     fn stage(
         &mut self,
         candidates: &Candidates,
@@ -169,14 +184,14 @@ impl ActiveSet {
         budget: usize,
     ) -> (Verdict, usize) {
         let mut verdict = Verdict::Stuck;
-        for used in 1..=budget.min(STAGE_ITERATIONS) {
+        for used in 1..=budget {
             self.solve_support(candidates, b, lambda, limits.pivot_tolerance);
             verdict = self.correct(candidates, lambda, identity, limits.entries);
             if !matches!(verdict, Verdict::Corrected) {
                 return (verdict, used);
             }
         }
-        (verdict, budget.min(STAGE_ITERATIONS))
+        (verdict, budget)
     }
 
     /// Keeps the current guess as the last converged stage.
@@ -227,15 +242,56 @@ impl ActiveSet {
         );
     }
 
-    /// `c = A_Wᵀ r` on the candidates outside the support, the only ones `correct` checks
-    /// (near the answer most of the working set is in the support).
-    fn correlate_outside(&mut self, candidates: &Candidates) {
-        self.c.resize(candidates.len(), 0.0);
-        for (t, c) in self.c.iter_mut().enumerate() {
-            *c = match self.state[t] {
-                Membership::Active => 0.0,
-                _ => long_dot(candidates.column(t), &self.r),
-            };
+    /// `c = A_Wᵀ r` on the candidates outside the support that could violate
+    /// `|c_t| ≤ w_t(λ + slack)`, the only ones `correct` checks (near the answer most of the
+    /// working set is in the support), and 0 on those a bound proves cannot. The bound: the
+    /// candidates have unit norm, so `|a_tᵀr| ≤ |a_tᵀr_ref| + ‖r − r_ref‖₂` for the residual
+    /// `r_ref` whose correlations were last computed for every candidate. From one settled
+    /// iteration to the next the residual moves little, and most candidates stay far below
+    /// the bound; the reference is renewed when more than half of them could violate.
+    fn correlate_outside(&mut self, candidates: &Candidates, lambda: f64, slack: f64) {
+        let w = candidates.len();
+        self.c.clear();
+        self.c.resize(w, 0.0);
+        let drift = if self.reference.len() == self.r.len() {
+            let moved = self
+                .r
+                .iter()
+                .zip(&self.reference)
+                .map(|(a, b)| (a - b) * (a - b));
+            let reference = self.reference.iter().map(|v| v * v);
+            // The move, and the rounding of the reference products (γ_n‖r_ref‖ each).
+            let rounding = self.r.len() as f64 * f64::EPSILON * reference.sum::<f64>().sqrt();
+            moved.sum::<f64>().sqrt() * (1.0 + 1e-12) + rounding
+        } else {
+            f64::INFINITY
+        };
+        let unsure = |t: usize| {
+            let limit = candidates.weight(t) * (lambda + slack);
+            self.reference_c[t].abs() + drift > limit
+        };
+        let outside = (0..w).filter(|&t| self.state[t] != Membership::Active);
+        let doubtful = if drift.is_finite() {
+            outside.clone().filter(|&t| unsure(t)).count()
+        } else {
+            w
+        };
+        if doubtful * 2 > outside.count() {
+            self.reference.clone_from(&self.r);
+            self.reference_c.clear();
+            self.reference_c
+                .extend((0..w).map(|t| long_dot(candidates.column(t), &self.r)));
+            for (t, c) in self.c.iter_mut().enumerate() {
+                if self.state[t] != Membership::Active {
+                    *c = self.reference_c[t];
+                }
+            }
+            return;
+        }
+        for t in 0..w {
+            if self.state[t] != Membership::Active && unsure(t) {
+                self.c[t] = long_dot(candidates.column(t), &self.r);
+            }
         }
     }
 
@@ -394,7 +450,7 @@ impl ActiveSet {
         // the columns' correlations are needed only once both hold.
         let settled = signs_hold && rows_hold;
         if settled {
-            self.correlate_outside(candidates);
+            self.correlate_outside(candidates, lambda, slack);
             for (t, &c) in self.c.iter().enumerate() {
                 let weight = candidates.weight(t);
                 let excess = (c.abs() - weight * lambda) / weight;
