@@ -16,13 +16,18 @@
 //!   1/S … S), forwards or backwards, allowing one frame of slack:
 //!   `S(i, j) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(j ∓ round(v k) + d)` (with [`Slack::Place`]
 //!   the mean over `|d| ≤ 1` instead of the maximum: place-level evidence; with
-//!   [`Slack::PlaceRank`] that mean ranks the hypotheses and the maximum decides).
+//!   [`Slack::PlaceRank`], the default, that mean ranks the hypotheses and the maximum
+//!   decides). With a second, longer length L ([`LoopSettings::long_sequence`], default 10)
+//!   each column takes the better of its K- and L-frame means: a revisit that has run longer
+//!   than K frames is ranked on all of its line, one that has just begun is not diluted.
 //!
 //! The hypothesis is the candidate with the best score. It is accepted when the score ≥ τ·ē
 //! ([`Decision::Explained`], the default), ē the mean explained share `1 − ‖e‖₁/‖α‖₁` of the
 //! frames the score reads: the discount ranks hypotheses but is taken out of the test, so τ
 //! bounds the normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) and
-//! keeps its meaning on descriptors whose maps explain less. [`Decision::Score`] tests
+//! keeps its meaning on descriptors whose maps explain less. With two lengths the test passes
+//! when it passes over either (each with its own ē), the line read with the `max` slack under
+//! [`Slack::PlaceRank`]. [`Decision::Score`] tests
 //! score ≥ τ. [`Decision::Margin`] (`match`'s default, [`MATCH_DECISION`]) tests
 //! `1 − (S₂ − μ)/(S − μ) ≥ τ`, S₂ the best score of any column outside the hypothesis's
 //! neighbourhood and μ the mean over every column: a place that stands out rather than a
@@ -63,6 +68,10 @@ pub const MATCH_TAU: f64 = 0.45;
 /// The τ of [`MATCH_DECISION`] for the nearest-neighbour baseline, chosen the same way (met at
 /// 0.05 … 0.45): a dense cosine score stands out less from its background than sparse evidence.
 pub const MATCH_TAU_NN: f64 = 0.25;
+
+/// The slack `match` uses unless told otherwise: [`Slack::Max`], the slack its K and decision
+/// were chosen with (`loops` ranks by place-level evidence, [`Slack::PlaceRank`]).
+pub const MATCH_SLACK: Slack = Slack::Max;
 
 /// Which columns `match` lets be hypotheses unless told otherwise: all of them. On the choose
 /// third this lifted ℓ1's Recall@1 at K = 20 from 0.764 to 0.883: a winter frame's own solve
@@ -259,6 +268,10 @@ pub struct LoopSettings {
     pub score: Score,
     /// Frames K summed by the sequence score (K = 1: single image).
     pub sequence: usize,
+    /// A second, longer sequence length L: each column's score is the better of its K-frame
+    /// and L-frame scores (each a mean per frame), and the hypothesis is accepted when the test
+    /// passes over either length; off when L ≤ K or K = 1 (single image stays single).
+    pub long_sequence: usize,
     /// Largest slope (frames of the map per frame played) searched by the sequence score;
     /// slopes run geometrically from `1/max_slope` to `max_slope` (1 alone when 1).
     pub max_slope: f64,
@@ -290,9 +303,10 @@ impl Default for LoopSettings {
             max_window: 300,
             score: Score::Sequence,
             sequence: 5,
+            long_sequence: 10,
             max_slope: 1.0,
             backward: true,
-            slack: Slack::Max,
+            slack: Slack::PlaceRank,
             keep_candidates: 10,
             pattern_threshold: 0.1,
             margin_radius: MATCH_MARGIN_RADIUS,
@@ -302,6 +316,15 @@ impl Default for LoopSettings {
 }
 
 impl LoopSettings {
+    /// The sequence lengths the score searches, shortest first: K, and L when it is on.
+    pub fn lengths(&self) -> Vec<usize> {
+        if self.sequence > 1 && self.long_sequence > self.sequence {
+            vec![self.sequence, self.long_sequence]
+        } else {
+            vec![self.sequence]
+        }
+    }
+
     /// Checks every field, naming the first bad one.
     pub fn validate(&self) -> Result<(), LoopError> {
         if !(0.0..=1.0).contains(&self.tau) {
@@ -430,6 +453,8 @@ pub struct LoopDetector {
     dilated: VecDeque<Vec<f64>>,
     /// The slopes the sequence score searches (fixed by the settings).
     slopes: Vec<f64>,
+    /// The sequence lengths it searches, shortest first ([`LoopSettings::lengths`]).
+    lengths: Vec<usize>,
     /// Per-frame workspaces of the sequence score, kept across frames.
     scratch: Scratch,
 }
@@ -465,6 +490,7 @@ impl LoopDetector {
             explained: VecDeque::new(),
             dilated: VecDeque::new(),
             slopes: slopes(settings.max_slope, settings.backward),
+            lengths: settings.lengths(),
             scratch: Scratch::default(),
             settings,
         })
@@ -520,7 +546,7 @@ impl LoopDetector {
             detector.pending.push_back(descriptor);
         }
         let columns = detector.dictionary.cols();
-        let keep = state.history.len().min(detector.settings.sequence);
+        let keep = state.history.len().min(detector.depth());
         for (k, evidence) in state.history.into_iter().rev().take(keep).rev().enumerate() {
             if evidence.len() > columns {
                 return Err(LoopError::InvalidSetting {
@@ -554,6 +580,14 @@ impl LoopDetector {
     /// Its settings.
     pub fn settings(&self) -> &LoopSettings {
         &self.settings
+    }
+
+    /// Frames of evidence the sequence score reads: its longest length.
+    fn depth(&self) -> usize {
+        self.lengths
+            .last()
+            .copied()
+            .unwrap_or(self.settings.sequence)
     }
 
     /// Frames processed so far.
@@ -705,7 +739,7 @@ impl LoopDetector {
     /// The evidence vector of the oldest history entry when it is about to retire (else a
     /// new one).
     fn history_slot(&mut self) -> Vec<f64> {
-        if self.history.len() >= self.settings.sequence {
+        if self.history.len() >= self.depth() {
             self.history.pop_front().unwrap_or_default()
         } else {
             Vec::new()
@@ -769,7 +803,7 @@ impl LoopDetector {
             Method::L1 => 1.0 - record.innovation_share,
             Method::Nn => 1.0,
         });
-        while self.history.len() > self.settings.sequence {
+        while self.history.len() > self.depth() {
             self.history.pop_front();
         }
         // The dilated rows follow the history's newest rows; the oldest retiring one is reused.
@@ -784,7 +818,7 @@ impl LoopDetector {
             dilate(newest, self.settings.slack, &mut spare);
             self.dilated.push_back(spare);
         }
-        while self.explained.len() > self.settings.sequence {
+        while self.explained.len() > self.depth() {
             self.explained.pop_front();
         }
         if !self.dictionary.is_empty() {
@@ -874,16 +908,26 @@ impl LoopDetector {
 
     /// Sequence scores `S(i, j)` of every column j into `scores`: the mean over the last K
     /// frames of the evidence (dilated by one frame of slack) along the best line of the
-    /// searched slopes.
+    /// searched slopes, the better of the searched lengths.
     fn sequence_scores(&self, columns: usize, totals: &mut Vec<f64>, scores: &mut Vec<f64>) {
-        let k_max = self.settings.sequence as f64;
         scores.clear();
         scores.resize(columns, 0.0);
         totals.clear();
         totals.resize(columns, 0.0);
+        let rows = self.dilated.len();
         for &slope in &self.slopes {
             totals.fill(0.0);
-            for (k, evidence) in self.dilated.iter().rev().enumerate() {
+            for k in 0..self.depth() {
+                // A run younger than a length sums the frames it has, over the full length.
+                if let Some(length) = self.lengths.iter().find(|&&l| l == k) {
+                    let length = *length as f64;
+                    for (out, total) in scores.iter_mut().zip(totals.iter()) {
+                        *out = out.max(total / length);
+                    }
+                }
+                let Some(evidence) = rows.checked_sub(k + 1).map(|r| &self.dilated[r]) else {
+                    continue;
+                };
                 // Frame k back on the line through column j is column round(j − slope·k),
                 // that is j + ⌊0.5 − slope·k⌋ (rounding half away from zero for j ≥ slope·k):
                 // one shifted slice per frame instead of a rounding per entry.
@@ -898,27 +942,31 @@ impl LoopDetector {
                     }
                 }
             }
+            let length = self.depth() as f64;
             for (out, total) in scores.iter_mut().zip(totals.iter()) {
-                *out = out.max(total / k_max);
+                *out = out.max(total / length);
             }
         }
     }
 
-    /// The sequence score of column j with the `max` slack (the best of the ±1 columns at
-    /// each point of the line), over the searched slopes.
-    fn line_max(&self, j: usize) -> f64 {
-        let k_max = self.settings.sequence as f64;
+    /// The sequence score of column j over the last `length` frames with the `max` slack (the
+    /// best of the ±1 columns at each point of the line), over the searched slopes.
+    fn line_max(&self, j: usize, length: usize) -> f64 {
+        let k_max = length as f64;
         let mut best = 0.0f64;
         for &slope in &self.slopes {
             let mut total = 0.0;
-            for (k, evidence) in self.history.iter().rev().enumerate() {
+            for (k, evidence) in self.history.iter().rev().take(length).enumerate() {
                 let c = j as isize + (0.5 - slope * k as f64).floor() as isize;
                 if c < 0 || c as usize >= evidence.len() {
                     continue;
                 }
                 let c = c as usize;
                 let near = &evidence[c.saturating_sub(1)..=(c + 1).min(evidence.len() - 1)];
-                total += near.iter().copied().fold(0.0, f64::max);
+                total += match self.settings.slack {
+                    Slack::Max | Slack::PlaceRank => near.iter().copied().fold(0.0, f64::max),
+                    Slack::Place => near.iter().sum::<f64>() / 3.0,
+                };
             }
             best = best.max(total / k_max);
         }
@@ -957,6 +1005,8 @@ impl LoopDetector {
         record.candidates = order.iter().map(|j| self.first_frame + j).collect();
         record.scores.cosine = similarity[best];
         record.score = record.scores.get(self.settings.score);
+        // Set where the test is not `score ≥ threshold` itself (several lengths).
+        let mut passes = None;
         record.threshold = match self.settings.decision {
             Decision::Margin => {
                 let radius = self.settings.margin_radius;
@@ -979,11 +1029,33 @@ impl LoopDetector {
                     threshold
                 }
             }
+            Decision::Score | Decision::Explained if sequence && self.lengths.len() > 1 => {
+                // Accepted when the test passes over any searched length: the best over the
+                // lengths L of M_L/ē_L, M_L the decision score of the hypothesis's line over L
+                // frames (the `max` slack for `place-rank`) and ē_L the mean explained share of
+                // those frames; the threshold is the score scaled by τ over that ratio.
+                let ratio = (self.lengths.iter())
+                    .map(|&l| {
+                        let scale = self.decision_scale_over(l);
+                        if scale > 0.0 {
+                            self.line_max(best, l) / scale
+                        } else {
+                            0.0
+                        }
+                    })
+                    .fold(0.0, f64::max);
+                passes = Some(ratio > 0.0 && ratio >= self.settings.tau);
+                if ratio > 0.0 {
+                    record.score * self.settings.tau / ratio
+                } else {
+                    f64::INFINITY
+                }
+            }
             Decision::Score | Decision::Explained => {
                 let threshold = self.settings.tau * self.decision_scale();
                 if self.settings.slack == Slack::PlaceRank && sequence && record.score > 0.0 {
                     // score ≥ τ·ē·P/M  ⇔  M ≥ τ·ē, M the `max` score of the hypothesis's line.
-                    let line = self.line_max(best);
+                    let line = self.line_max(best, self.settings.sequence);
                     if line > 0.0 {
                         threshold * record.score / line
                     } else {
@@ -994,8 +1066,9 @@ impl LoopDetector {
                 }
             }
         };
-        record.accepted =
-            record.hypothesis.is_some() && record.score > 0.0 && record.score >= record.threshold;
+        record.accepted = record.hypothesis.is_some()
+            && record.score > 0.0
+            && passes.unwrap_or(record.score >= record.threshold);
         self.scratch = scratch;
     }
 
@@ -1010,6 +1083,17 @@ impl LoopDetector {
                 self.explained.iter().sum::<f64>() / self.explained.len() as f64
             }
             (Decision::Explained, Score::Sequence) => 1.0,
+        }
+    }
+
+    /// [`LoopDetector::decision_scale`] of the sequence score over the last `length` frames.
+    fn decision_scale_over(&self, length: usize) -> f64 {
+        match self.settings.decision {
+            Decision::Explained if !self.explained.is_empty() => {
+                let n = length.min(self.explained.len());
+                self.explained.iter().rev().take(n).sum::<f64>() / n as f64
+            }
+            _ => 1.0,
         }
     }
 }

@@ -87,8 +87,8 @@ fn synthetic_world_defaults_accept_a_usable_operating_point() {
         "synthetic l1 {:?}, best recall at P >= 0.9 {best:.3}",
         l1.metrics
     );
-    // Measured (explained decision, τ = 0.6): precision 0.976, recall 0.620; best recall at
-    // P ≥ 0.9 0.825.
+    // Measured (explained decision, τ = 0.6, place-level ranking over 5 and 10 frames):
+    // precision 0.973, recall 0.710; best recall at P ≥ 0.9 0.865.
     assert!(l1.metrics.precision >= 0.8, "{:?}", l1.metrics);
     assert!(l1.metrics.recall >= 0.7 * best, "{:?}", l1.metrics);
     let nn = synthetic_evaluation(
@@ -98,7 +98,7 @@ fn synthetic_world_defaults_accept_a_usable_operating_point() {
             ..settings.clone()
         },
     );
-    // Measured: l1 AP 0.879, recall@1 0.915.
+    // Measured: l1 AP 0.891, recall@1 0.930.
     assert!(l1.metrics.average_precision > 0.83, "{:?}", l1.metrics);
     assert!(l1.metrics.average_precision > nn.metrics.average_precision + 0.1);
     assert!(l1.metrics.recall_at_1 > nn.metrics.recall_at_1);
@@ -114,14 +114,14 @@ fn synthetic_world_average_precision_holds_at_two_and_four_times_the_frame_densi
             "density {density}: AP {:.3} (1x: {:.3})",
             e.metrics.average_precision, base.metrics.average_precision
         );
-        // Measured: 0.879 at 1x, 0.934 at 2x, 0.928 at 4x.
+        // Measured: 0.891 at 1x, 0.938 at 2x, 0.947 at 4x.
         assert!(
             e.metrics.average_precision >= base.metrics.average_precision - 0.05,
             "density {density}: {:?}",
             e.metrics
         );
         // The default τ holds its meaning at the higher density too: it accepts loops, and
-        // mostly right ones (measured at τ = 0.6: precision 0.961 at 2x, 0.917 at 4x).
+        // mostly right ones (measured at τ = 0.6: precision 0.963 at 2x, 0.918 at 4x).
         if density == 2.0 {
             assert!(e.metrics.detections > 0, "{:?}", e.metrics);
             assert!(e.metrics.precision >= 0.8, "{:?}", e.metrics);
@@ -222,11 +222,10 @@ fn rtabmap_corridor_l1_beats_nearest_neighbour() {
         "rtabmap-corridor l1 {:?}\nrtabmap-corridor nn {:?}",
         l1.metrics, nn.metrics
     );
-    // Measured at the defaults (λ = 0.02 λ₀, τ = 0.6 on the explained decision, chosen on the
-    // synthetic world): l1 R@100P 0.455, AP 0.858, R@1 0.886; the R@100P ≥ 0.6 is
-    // missed. The operating point: 31 accepted, precision 0.871, recall 0.614 (best recall at
-    // P ≥ 0.9: 0.864); under the plain `score ≥ τ` decision no τ chosen on the synthetic world
-    // accepted more than a few of the corridor's loops.
+    // Measured at the defaults (λ = 0.02 λ₀, τ = 0.6 on the explained decision, place-level
+    // ranking, the better of K = 5 and L = 10 frames; all chosen on the synthetic world): l1
+    // R@100P 0.932, AP 0.952, R@1 0.955. The operating point: 33 accepted, precision 0.879,
+    // recall 0.659 (best recall at P ≥ 0.9: 0.932).
     let best = best_recall_at_09(&l1);
     assert!(l1.metrics.precision >= 0.8, "{:?}", l1.metrics);
     assert!(
@@ -237,20 +236,37 @@ fn rtabmap_corridor_l1_beats_nearest_neighbour() {
     assert!(l1.metrics.average_precision > nn.metrics.average_precision);
     assert!(l1.metrics.recall_at_100_precision > nn.metrics.recall_at_100_precision);
     assert!(l1.metrics.average_precision >= 0.8);
-    // Place-level evidence (the ±1 slack averaged, not maximised) gathers a revisit whose
-    // coefficients spread over neighbouring frames: measured R@100P 0.727, AP 0.898.
+    // The target for the corridor, with every parameter chosen elsewhere.
+    assert!(
+        l1.metrics.recall_at_100_precision >= 0.6,
+        "{:?}",
+        l1.metrics
+    );
+    // K = 5 alone, with the sixth round's slacks: place-level evidence (the ±1 slack averaged,
+    // not maximised) gathers a revisit whose coefficients spread over neighbouring frames:
+    // measured R@100P 0.727, AP 0.898 (`max`: 0.455, 0.858).
+    let settings = LoopSettings {
+        long_sequence: 0,
+        slack: Slack::Max,
+        ..settings
+    };
     let place = LoopSettings {
         slack: Slack::Place,
         ..settings.clone()
     };
     let place = evaluate(&run(&frames.descriptors, place), &truth, settings.tau);
+    let max = evaluate(
+        &run(&frames.descriptors, settings.clone()),
+        &truth,
+        settings.tau,
+    );
     eprintln!("rtabmap-corridor l1, place slack {:?}", place.metrics);
     assert!(
         place.metrics.recall_at_100_precision >= 0.6,
         "{:?}",
         place.metrics
     );
-    assert!(place.metrics.average_precision >= l1.metrics.average_precision);
+    assert!(place.metrics.average_precision >= max.metrics.average_precision);
     // Ranked as `place`, decided as `max`: measured 31 accepted, precision 0.871, recall 0.614.
     let ranked = LoopSettings {
         slack: Slack::PlaceRank,
@@ -264,6 +280,9 @@ fn rtabmap_corridor_l1_beats_nearest_neighbour() {
         ranked.metrics
     );
     assert!(ranked.metrics.recall_at_100_precision >= 0.6);
+    // The longer line lifts the ranking further than place-level evidence alone: measured AP
+    // 0.952 against 0.898.
+    assert!(l1.metrics.average_precision > place.metrics.average_precision);
 }
 
 #[test]
@@ -411,13 +430,19 @@ fn the_explained_decision_scales_tau_by_the_explained_share() {
     // frames summed, so it lies in (0, τ] and is below τ whenever the map leaves something
     // unexplained; the plain decision compares with τ itself. Both accept exactly when the
     // score reaches the threshold.
+    // (The `max` slack and K alone: a threshold of τ·ē itself.)
     let frames = synthetic(1.0, "thumb:8x6");
-    let explained = run(&frames.descriptors, LoopSettings::default());
+    let single = LoopSettings {
+        slack: Slack::Max,
+        long_sequence: 0,
+        ..Default::default()
+    };
+    let explained = run(&frames.descriptors, single.clone());
     let plain = run(
         &frames.descriptors,
         LoopSettings {
             decision: Decision::Score,
-            ..Default::default()
+            ..single
         },
     );
     let tau = LoopSettings::default().tau;
@@ -484,6 +509,16 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
     );
     assert_eq!(looped["hypotheses"], "supported");
     assert_eq!(matched["hypotheses"], "all");
+    // The ranking: place-level, the better of 5 and 10 frames for loops; match keeps the `max`
+    // slack and its K alone.
+    assert_eq!(
+        (&looped["slack"], &looped["long_sequence"]),
+        (&"place_rank".into(), &10.into())
+    );
+    assert_eq!(
+        (&matched["slack"], &matched["long_sequence"]),
+        (&"max".into(), &0.into())
+    );
     let told = [
         &["match"][..],
         &pair,
@@ -683,4 +718,41 @@ fn place_rank_ranks_as_place_and_decides_as_max() {
     );
     let accepted = ranked.iter().filter(|r| r.accepted).count();
     assert!(accepted > 50, "place-rank accepted {accepted}");
+}
+
+#[test]
+fn the_longer_line_only_adds_to_the_shorter() {
+    // Each column scores the better of its K- and L-frame means, so a frame's score is the
+    // better of the two runs' scores; where the hypothesis is the same, what K alone accepts
+    // is accepted with both lengths (the test passes over either).
+    let frames = synthetic(2.0, "thumb:8x6");
+    let with = |sequence, long_sequence| LoopSettings {
+        sequence,
+        long_sequence,
+        slack: Slack::Max,
+        ..LoopSettings::default()
+    };
+    let short = run(&frames.descriptors, with(5, 0));
+    let long = run(&frames.descriptors, with(10, 0));
+    let both = run(&frames.descriptors, with(5, 10));
+    let (mut same, mut gained) = (0, 0);
+    for ((s, l), b) in short.iter().zip(&long).zip(&both) {
+        assert_eq!(b.score, s.score.max(l.score), "frame {}", b.frame);
+        if b.hypothesis == s.hypothesis {
+            same += 1;
+            assert!(!s.accepted || b.accepted, "frame {}", b.frame);
+            gained += usize::from(b.accepted && !s.accepted);
+        }
+    }
+    assert!(same > frames.len() / 2, "{same} of {}", frames.len());
+    assert!(gained > 0);
+    // K = 1 stays single-image recognition whatever L is.
+    let single = run(&frames.descriptors, with(1, 0));
+    let told = run(&frames.descriptors, with(1, 10));
+    for (a, b) in single.iter().zip(&told) {
+        assert_eq!(
+            (a.hypothesis, a.score, a.threshold, a.accepted),
+            (b.hypothesis, b.score, b.threshold, b.accepted)
+        );
+    }
 }

@@ -126,7 +126,11 @@ fn a_skipped_query_frame_keeps_every_ground_truth_aligned() {
         (poses.to_str().unwrap(), Some("1")),
     ] {
         let out = d.join(format!("loops-{}", gt.len()));
+        // `--slack max`: the frame-level ranking, where an identical frame finds itself (the
+        // default place-level ranking names the centre of the best place, which on a replay
+        // can be the frame beside it, wrong under this frame-exact ground truth).
         let mut args = vec!["loops", reference, query, "--gt", gt, "--method", "nn"];
+        args.extend(["--slack", "max"]);
         if let Some(r) = radius {
             args.extend(["--radius", r]);
         }

@@ -99,8 +99,8 @@ class LoopDetector:
     Keywords (left out: the library's defaults, shown by `settings`): descriptor="file",
     method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau,
     decision="explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
-    max_window, score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
-    keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all". `lam` is relative to lam0 = max|D^T b| of each frame
+    max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
+    slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all". `lam` is relative to lam0 = max|D^T b| of each frame
     unless lambda_rule="absolute".
     """
 
@@ -120,6 +120,8 @@ class LoopDetector:
         max_window: int = ...,
         score: Literal["coefficient", "explained", "sequence"] = ...,
         sequence: int = ...,
+        long_sequence: int = ...,
+        slack: Literal["max", "place", "place-rank"] = ...,
         max_slope: float = ...,
         backward: bool = ...,
         keep_candidates: int = ...,
@@ -148,6 +150,8 @@ class LoopDetector:
         max_window: int = ...,
         score: Literal["coefficient", "explained", "sequence"] = ...,
         sequence: int = ...,
+        long_sequence: int = ...,
+        slack: Literal["max", "place", "place-rank"] = ...,
         max_slope: float = ...,
         backward: bool = ...,
         keep_candidates: int = ...,

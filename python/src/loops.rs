@@ -10,10 +10,11 @@ use crate::arrays;
 use crate::errors::{to_py, IntoPy};
 use crate::settings::{apply_kwargs, choice_name, Value};
 use crate::solve::status_name;
+use clap::ValueEnum;
 use l1place::datasets::map::{MapError, MapLock};
 use l1place::datasets::PlaceMap;
 use l1place::features::DescriptorSpec;
-use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings};
+use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, Slack};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -33,6 +34,8 @@ const KEYWORDS: &[&str] = &[
     "max_window",
     "score",
     "sequence",
+    "long_sequence",
+    "slack",
     "max_slope",
     "backward",
     "keep_candidates",
@@ -56,6 +59,13 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
         "max_window" => settings.max_window = value.usize(name)?,
         "score" => settings.score = value.choice(name)?,
         "sequence" => settings.sequence = value.usize(name)?,
+        "long_sequence" => settings.long_sequence = value.usize(name)?,
+        // A map's JSON spells the choice in snake case ("place_rank").
+        "slack" => {
+            settings.slack = value.choice(name).or_else(|error| {
+                Slack::from_str(&value.text(name)?.replace('_', "-"), true).map_err(|_| error)
+            })?
+        }
         "max_slope" => settings.max_slope = value.f64(name)?,
         "backward" => settings.backward = value.bool(name)?,
         "keep_candidates" => settings.keep_candidates = value.usize(name)?,
@@ -138,8 +148,8 @@ fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
 ///
 /// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
 /// lambda_rule="relative"|"absolute", tau, decision="explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
-/// max_window, score="coefficient"|"explained"|"sequence", sequence, max_slope, backward,
-/// keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all")
+/// max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
+/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all")
 ///
 /// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
 /// `settings` property shows the values in use. `lam` is relative to λ0 = max|Dᵀb| of each
@@ -340,6 +350,8 @@ impl PyLoopDetector {
         dict.set_item("max_window", s.max_window)?;
         dict.set_item("score", choice_name(&s.score))?;
         dict.set_item("sequence", s.sequence)?;
+        dict.set_item("long_sequence", s.long_sequence)?;
+        dict.set_item("slack", choice_name(&s.slack))?;
         dict.set_item("max_slope", s.max_slope)?;
         dict.set_item("backward", s.backward)?;
         dict.set_item("keep_candidates", s.keep_candidates)?;

@@ -16,7 +16,7 @@ use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopEvaluation,
     LoopRecord, LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_HYPOTHESES,
-    MATCH_SEQUENCE, MATCH_TAU, MATCH_TAU_NN,
+    MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -58,15 +58,21 @@ pub struct DetectorArgs {
     /// loops (chosen on rtabmap-corridor), 20 for match (chosen on Nordland)].
     #[arg(long)]
     pub sequence: Option<usize>,
+    /// A second, longer sequence length L: each column scores the better of its K- and L-frame
+    /// means, and the test passes over either; off when L ≤ K or K = 1 [default: 10 for loops
+    /// (chosen on the synthetic world), 0 (off) for match].
+    #[arg(long)]
+    pub long_sequence: Option<usize>,
     /// Largest slope (reference frames per query frame) the sequence score searches, from
     /// 1/S to S in geometric steps; 1 searches the unit slope only.
     #[arg(long, default_value_t = LoopSettings::default().max_slope)]
     pub max_slope: f64,
     /// Sequence score: max takes the best of the ±1 columns around the line, place their mean
     /// (place-level evidence; its scores run lower, so pair it with a lower --tau), place-rank
-    /// ranks by their mean and decides on their best (the same τ as max).
-    #[arg(long, value_enum, default_value_t = LoopSettings::default().slack)]
-    pub slack: Slack,
+    /// ranks by their mean and decides on their best (the same τ as max) [default: place-rank
+    /// for loops (chosen on the synthetic world), max for match].
+    #[arg(long, value_enum)]
+    pub slack: Option<Slack>,
     /// l1, nn (cosine nearest neighbour) or both.
     #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
     pub method: MethodChoice,
@@ -88,6 +94,16 @@ impl DetectorArgs {
         self.decision.unwrap_or(LoopSettings::default().decision)
     }
 
+    /// The longer sequence length L: as given, or the loops default.
+    fn long_k(&self) -> usize {
+        (self.long_sequence).unwrap_or(LoopSettings::default().long_sequence)
+    }
+
+    /// The slack: as given, or the loops default.
+    fn slack(&self) -> Slack {
+        self.slack.unwrap_or(LoopSettings::default().slack)
+    }
+
     fn settings(&self, method: Method, window: usize, exclusion: Exclusion) -> LoopSettings {
         LoopSettings {
             method,
@@ -103,8 +119,9 @@ impl DetectorArgs {
             exclusion,
             score: self.score,
             sequence: self.k(),
+            long_sequence: self.long_k(),
             max_slope: self.max_slope,
-            slack: self.slack,
+            slack: self.slack(),
             ..LoopSettings::default()
         }
     }
@@ -186,6 +203,7 @@ struct Parameters {
     window: usize,
     score: Score,
     sequence: usize,
+    long_sequence: usize,
     slack: Slack,
     ground_truth: Option<String>,
 }
@@ -369,6 +387,8 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         descriptor: args.descriptor.for_sources(&args.query),
         detector: DetectorArgs {
             sequence: Some(args.detector.sequence.unwrap_or(MATCH_SEQUENCE)),
+            long_sequence: Some(args.detector.long_sequence.unwrap_or(0)),
+            slack: Some(args.detector.slack.unwrap_or(MATCH_SLACK)),
             decision: Some(args.detector.decision.unwrap_or(MATCH_DECISION)),
             hypotheses: Some(args.detector.hypotheses.unwrap_or(MATCH_HYPOTHESES)),
             ..args.detector
@@ -601,7 +621,8 @@ fn parameters(
         window,
         score: detector.score,
         sequence: detector.k(),
-        slack: detector.slack,
+        long_sequence: detector.long_k(),
+        slack: detector.slack(),
         ground_truth: gt.clone(),
     }
 }
