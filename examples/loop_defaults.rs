@@ -7,7 +7,7 @@
 //! comma-separated list of `corridor:DESCRIPTOR` (rtabmap-corridor), `synthetic:DENSITY:DESCRIPTOR`
 //! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
 //! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`
-//! (coefficient|explained|sequence), `k`, `slope`, `exclusion` (fixed|adaptive),
+//! (coefficient|explained|sequence), `k`, `long` (the longer length L; 0: off), `slope`, `exclusion` (fixed|adaptive),
 //! `connect`, `tau`, `window`, `slack` (max|place|place-rank), `decision` (explained|score|margin), `radius` (the margin's), `hypotheses` (supported|all). Datasets are read from `$L1PLACE_DATASETS` or
 //! `../shared/datasets`.
 
@@ -58,6 +58,7 @@ fn main() -> Result<()> {
                     "rule" => s.lambda_rule = parse_enum::<LambdaRule>(value)?,
                     "score" => s.score = parse_enum::<Score>(value)?,
                     "k" => s.sequence = value.parse()?,
+                    "long" => s.long_sequence = value.parse()?,
                     "slope" => s.max_slope = value.parse()?,
                     "exclusion" => s.exclusion = parse_enum::<Exclusion>(value)?,
                     "connect" => s.connect = value.parse()?,
