@@ -11,15 +11,22 @@
 //!   the columns within ±r of each point of the sequence line is aggregated for the ranking
 //!   (`max`: the detector's `max` slack; `mean`: its `place` slack; `l2`: the ℓ2 norm, which
 //!   lies between the max and the sum and equals `|x̂_j|·ē` when the neighbours are empty);
-//! * `decide` (same|max|margin, default same): the quantity tested against τ·ē (`same`: the
-//!   ranking score; `max`: the `max`-slack score of the hypothesis's line, as `place-rank`;
-//!   `margin`: `1 − (S₂ − μ)/(S − μ) ≥ τ` on the ranking score, S₂ the best score more than `m`
-//!   columns from the hypothesis, default 10);
-//! * `k` (K, or `K1+K2+…`: the best of the normalised scores of several lengths, the decision on
-//!   the winning one);
+//! * `decide` (same|max|max1|maxany|margin, default same): the quantity tested against τ·ē
+//!   (`same`: the ranking score; `max`: the `max`-slack score of the hypothesis's line over the
+//!   winning length, as `place-rank`; `max1`: the same over the first length; `maxany`: the
+//!   test passes over any length, each with its own ē; `margin`: `1 − (S₂ − μ)/(S − μ) ≥ τ` on
+//!   the ranking score, S₂ the best score more than `m` columns from the hypothesis, default 10);
+//! * `k` (K, or `K1+K2+…`: each column takes the best of its normalised scores over several
+//!   lengths);
+//! * `pick` (centre|evidence|line, default centre): which frame within ±1 of the best column
+//!   is reported as the hypothesis (the best column itself; the one the present frame gives
+//!   most evidence to; the one with the best `max` line), the score and decision unchanged;
 //! * `tau` (one τ whose operating point is printed in full, default 0.6).
 //!
-//! `rank=max/decide=same/k=5` is the detector's default and reproduces `l1place loops`.
+//! `rank=mean/decide=maxany/k=5+10` is the detector's default (`--slack place-rank
+//! --long-sequence 10`) and reproduces `l1place loops`; `rank=max/k=5` reproduces the sixth
+//! round's (`--slack max --long-sequence 0`). The quartiles of the frames kept out by the
+//! adaptive exclusion are printed per set.
 
 use anyhow::{bail, Context, Result};
 use l1place::datasets::GroundTruth;

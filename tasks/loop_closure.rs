@@ -115,7 +115,7 @@ pub enum Slack {
     Place,
     /// Ranks hypotheses by place-level evidence (as `place`) and decides as `max` does: the
     /// hypothesis is accepted when its line's `max` score passes the test (the record's
-    /// `threshold` is scaled by the ratio of the two scores).
+    /// `threshold` is scaled by the ratio of the two scores); `loops`' default.
     PlaceRank,
 }
 
