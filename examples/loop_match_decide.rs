@@ -3,7 +3,7 @@
 //! rule and evidence variant rescored offline exactly as the detector's sequence score does it
 //! (slope 1, forwards, ±1 frame of slack, only columns the current query gives evidence to).
 //!
-//! `cargo run --release --example loop_match_decide -- SET [k=20] [lambda=0.02] [whiten=0|1]
+//! `cargo run --release --example loop_match_decide -- SET [k=20] [k2=0] [lambda=0.02] [whiten=0|1]
 //! [w=0] [mask=0|D|off] [cache=FILE] [study=decide|evidence|short]`, SET one of
 //! * `nordland:STEP:DESC`: winter queries against the summer reference (every STEP-th frame),
 //!   `aligned:2` ground truth, reported on three query ranges: `choose` (the first third, where
@@ -18,6 +18,9 @@
 //! * `synthetic:DENSITY:DESC`: the synthetic world split in two, the first visit of every
 //!   place as the reference and the revisit loops as the queries (a pose within the world's
 //!   radius is a match); reported on `all` only.
+//!
+//! `k2=L` scores each column by the better of its K-frame and L-frame means (`loops`'
+//! `--long-sequence`, here also shorter than K; 0: K alone).
 //!
 //! `whiten=1` subtracts the reference set's mean descriptor from every atom and query before
 //! solving (the atoms and queries are then scaled to unit norm again).
@@ -270,7 +273,7 @@ fn short_study(pair: &Pair, l1: &[Sparse], cos: &[Vec<f32>]) {
     }
     for kk in [1usize, 2, 3, 5, 10, 20] {
         for (name, dil) in &variants {
-            let ans = answers(&base, dil, &shares, kk, None);
+            let ans = answers(&base, dil, &shares, kk, None, 0);
             println!("K={kk:<2} {name:<12} | {}", range_cells(pair, &ans));
         }
     }
@@ -318,22 +321,32 @@ fn answers(
     shares: &[f64],
     k: usize,
     mask: Option<usize>,
+    second: usize,
 ) -> Vec<Answer> {
     (0..ev.len())
         .into_par_iter()
         .map(|i| {
             let nr = ev[i].len();
+            // Each column's mean over K frames, or the better of it and its mean over the
+            // second length when one is given (0: none).
             let mut totals = vec![0.0f64; nr];
-            let frames = k.min(i + 1);
-            for back in 0..frames {
-                let row = &dil[i - back];
-                for j in back..nr {
-                    totals[j] += f64::from(row[j - back]);
+            for (n, &length) in [k, second].iter().enumerate() {
+                if length == 0 {
+                    continue;
+                }
+                let mut sums = vec![0.0f64; nr];
+                for back in 0..length.min(i + 1) {
+                    let row = &dil[i - back];
+                    for j in back..nr {
+                        sums[j] += f64::from(row[j - back]);
+                    }
+                }
+                for (t, s) in totals.iter_mut().zip(&sums) {
+                    let mean = s / length as f64;
+                    *t = if n == 0 { mean } else { t.max(mean) };
                 }
             }
-            for t in &mut totals {
-                *t /= k as f64;
-            }
+            let frames = k.max(second).min(i + 1);
             let eligible: Vec<bool> = match mask {
                 None => vec![true; nr],
                 // Head support: the line has evidence in one of its last d − 1000 frames.
@@ -543,14 +556,14 @@ fn evidence_study(pair: &Pair, l1: &[Sparse], cos: &[Vec<f32>], k: usize) {
     for d in [1usize, 10, 1002, 1003, 1005] {
         let dil = dilate(&base);
         for kk in [1, k] {
-            let ans = answers(&base, &dil, &shares, kk, Some(d));
+            let ans = answers(&base, &dil, &shares, kk, Some(d), 0);
             println!("K={kk:<2} l1,mask±{d:<5} | {}", range_cells(pair, &ans));
         }
     }
     for (name, ev, sh) in &variants {
         let dil = dilate(ev);
         for kk in [1, k] {
-            let ans = answers(ev, &dil, sh, kk, (name != "l1,unmasked").then_some(0));
+            let ans = answers(ev, &dil, sh, kk, (name != "l1,unmasked").then_some(0), 0);
             println!("K={kk:<2} {name:<12} | {}", range_cells(pair, &ans));
         }
     }
@@ -563,12 +576,14 @@ fn main() -> Result<()> {
     };
     let (mut k, mut lambda, mut white, mut weight) = (20usize, 0.02f64, false, 0.0f32);
     let mut mask = Some(0usize);
+    let mut second = 0usize;
     let mut cache: Option<PathBuf> = None;
     let mut study = "decide".to_string();
     for pair in &args[1..] {
         let (key, value) = pair.split_once('=').context("key=value")?;
         match key {
             "k" => k = value.parse()?,
+            "k2" => second = value.parse()?,
             "w" => weight = value.parse()?,
             "mask" => mask = (value != "off").then(|| value.parse()).transpose()?,
             "lambda" => lambda = value.parse()?,
@@ -614,10 +629,10 @@ fn main() -> Result<()> {
             let shares: Vec<f64> = l1.iter().map(|(_, s)| *s).collect();
             let dil = dilate(&ev);
             println!("l1 + {weight}·cos, K = {k}, mask {mask:?}:");
-            decide_study(&pair, &answers(&ev, &dil, &shares, k, mask));
+            decide_study(&pair, &answers(&ev, &dil, &shares, k, mask, second));
             let ones = vec![0.0; cos.len()];
             println!("nn, K = {k}:");
-            decide_study(&pair, &answers(&cos, &dilate(&cos), &ones, k, mask));
+            decide_study(&pair, &answers(&cos, &dilate(&cos), &ones, k, mask, second));
         }
         "evidence" => evidence_study(&pair, &l1, &cos, k),
         "short" => short_study(&pair, &l1, &cos),
