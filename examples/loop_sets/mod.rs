@@ -1,5 +1,5 @@
 //! The named evaluation sets of the loop-closure studies (`corridor:DESCRIPTOR`,
-//! `synthetic:DENSITY:DESCRIPTOR`, `nordland:STEP:DESCRIPTOR`), each with its ground truth for a
+//! `synthetic:DENSITY[@SEED]:DESCRIPTOR`, `nordland:STEP:DESCRIPTOR`), each with its ground truth for a
 //! given window, and the best-recall helper the studies report. Datasets are read from
 //! `$L1PLACE_DATASETS` or `../shared/datasets`.
 
@@ -84,12 +84,19 @@ pub fn describe(source: &Source, desc: &str) -> Result<Frames> {
     )?)
 }
 
-/// The synthetic world of `DENSITY:DESC` described, with the configuration that built it.
+/// The synthetic world of `DENSITY:DESC` (or `DENSITY@SEED:DESC`, another world than the
+/// default seed's) described, with the configuration that built it.
 pub fn synthetic(spec: &str) -> Result<(Frames, SyntheticConfig)> {
     let (density, desc) = spec.split_once(':').context("synthetic:DENSITY:DESC")?;
+    let (density, seed) = match density.split_once('@') {
+        Some((density, seed)) => (density, Some(seed.parse()?)),
+        None => (density, None),
+    };
+    let defaults = SyntheticConfig::default();
     let config = SyntheticConfig {
         density: density.parse()?,
-        ..SyntheticConfig::default()
+        seed: seed.unwrap_or(defaults.seed),
+        ..defaults
     };
     let frames = load_frames(
         &Source::Synthetic,
