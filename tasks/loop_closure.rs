@@ -418,9 +418,14 @@ struct Buffers {
     coefficients: Vec<f64>,
 }
 
-/// Frames solved by one solver in a row by [`LoopDetector::locate_batch`] (its warm starts
-/// run within such a chunk).
-pub const BATCH_CHUNK: usize = 256;
+/// Frames solved by one solver in a row by [`LoopDetector::locate_batch`] (its working-set
+/// hints carry over within such a chunk). Small enough that a few hundred query frames still
+/// keep every core busy (with 256, 300 frames ran as one chunk of 256 and one of 44).
+pub const BATCH_CHUNK: usize = 64;
+/// Chunks per thread in one block of [`LoopDetector::locate_batch`]: the threads take chunks
+/// as they finish, so a slow chunk does not hold the others, while a block's answers (a few
+/// map-sized vectors per frame) stay bounded in memory.
+const CHUNKS_PER_THREAD: usize = 4;
 
 /// One frame's answer before the sequence score: its record so far, its cosines with the
 /// dictionary, its evidence and its normalised coefficients.
@@ -694,7 +699,7 @@ impl LoopDetector {
         descriptors: &[Vec<f64>],
         mut done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
-        let block = BATCH_CHUNK * rayon::current_num_threads().max(1);
+        let block = BATCH_CHUNK * CHUNKS_PER_THREAD * rayon::current_num_threads().max(1);
         let mut records = Vec::with_capacity(descriptors.len());
         for frames in descriptors.chunks(block) {
             let first = self.frames;
