@@ -548,3 +548,84 @@ impl ActiveSet {
         (support, innovation(&self.z, &self.clip, lambda, identity))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::{Dictionary, Normalization};
+
+    fn values(count: usize, seed: u64) -> Vec<f64> {
+        let mut state = seed;
+        (0..count)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect()
+    }
+
+    #[test]
+    fn bounded_outside_correlations_are_exact_wherever_they_could_violate() {
+        let (n, w) = (30, 40);
+        let data = values(n * w, 5);
+        let map = Dictionary::from_col_major(n, w, &data, Normalization::Normalize).unwrap();
+        let mut candidates = Candidates::default();
+        candidates.gather(&map, &(0..w).collect::<Vec<_>>(), &vec![0.0; w]);
+        let mut jump = ActiveSet {
+            state: vec![Membership::Out; w],
+            ..Default::default()
+        };
+        jump.state[3] = Membership::Active;
+        let (lambda, slack) = (0.45, 1e-10);
+        let mut r = values(n, 9);
+        let steps = values(n * 30, 11);
+        let mut skipped = 0;
+        for step in steps.chunks(n) {
+            jump.r.clone_from(&r);
+            jump.correlate_outside(&candidates, lambda, slack);
+            let mut nearest = (0.0, 0);
+            for t in 0..w {
+                let exact: f64 = candidates
+                    .column(t)
+                    .iter()
+                    .zip(&r)
+                    .map(|(a, b)| a * b)
+                    .sum();
+                if t == 3 {
+                    assert_eq!(jump.c[t], 0.0, "the support is not checked");
+                    continue;
+                } else if jump.c[t] == 0.0 {
+                    assert!(
+                        exact.abs() <= lambda + slack,
+                        "column {t} skipped at {exact}"
+                    );
+                    skipped += 1;
+                } else {
+                    assert!((jump.c[t] - exact).abs() <= 1e-12, "column {t}");
+                }
+                if exact.abs() < lambda && exact.abs() > nearest.0 {
+                    nearest = (exact.abs(), t);
+                }
+            }
+            // A small move everywhere, and a push along the column nearest the bound that takes
+            // it just past λ: the bound is then tight for that column.
+            let (value, t) = nearest;
+            let push = lambda - value + 0.01;
+            let sign = {
+                let c: f64 = candidates
+                    .column(t)
+                    .iter()
+                    .zip(&r)
+                    .map(|(a, b)| a * b)
+                    .sum();
+                c.signum()
+            };
+            for ((ri, si), ai) in r.iter_mut().zip(step).zip(candidates.column(t)) {
+                *ri += 0.002 * si + sign * push * ai;
+            }
+        }
+        assert!(skipped > 100, "the bound skipped only {skipped} products");
+    }
+}
