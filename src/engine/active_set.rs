@@ -552,19 +552,8 @@ impl ActiveSet {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::test_values::values;
     use crate::engine::{Dictionary, Normalization};
-
-    fn values(count: usize, seed: u64) -> Vec<f64> {
-        let mut state = seed;
-        (0..count)
-            .map(|_| {
-                state = state
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect()
-    }
 
     #[test]
     fn bounded_outside_correlations_are_exact_wherever_they_could_violate() {
@@ -585,14 +574,10 @@ mod tests {
         for step in steps.chunks(n) {
             jump.r.clone_from(&r);
             jump.correlate_outside(&candidates, lambda, slack);
+            // Computed here with the same kernel: the exact products the bound stands in for.
+            let exact: Vec<f64> = (0..w).map(|t| long_dot(candidates.column(t), &r)).collect();
             let mut nearest = (0.0, 0);
-            for t in 0..w {
-                let exact: f64 = candidates
-                    .column(t)
-                    .iter()
-                    .zip(&r)
-                    .map(|(a, b)| a * b)
-                    .sum();
+            for (t, &exact) in exact.iter().enumerate() {
                 if t == 3 {
                     assert_eq!(jump.c[t], 0.0, "the support is not checked");
                     continue;
@@ -612,18 +597,9 @@ mod tests {
             // A small move everywhere, and a push along the column nearest the bound that takes
             // it just past λ: the bound is then tight for that column.
             let (value, t) = nearest;
-            let push = lambda - value + 0.01;
-            let sign = {
-                let c: f64 = candidates
-                    .column(t)
-                    .iter()
-                    .zip(&r)
-                    .map(|(a, b)| a * b)
-                    .sum();
-                c.signum()
-            };
+            let push = (lambda - value + 0.01) * exact[t].signum();
             for ((ri, si), ai) in r.iter_mut().zip(step).zip(candidates.column(t)) {
-                *ri += 0.002 * si + sign * push * ai;
+                *ri += 0.002 * si + push * ai;
             }
         }
         assert!(skipped > 100, "the bound skipped only {skipped} products");

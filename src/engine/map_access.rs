@@ -272,15 +272,7 @@ mod tests {
     fn dictionary() -> Dictionary {
         let (n, m) = (4, 11);
         // Distinct columns (no ties in |aⱼᵀv|): a small linear congruential sequence.
-        let mut state = 12345u64;
-        let data: Vec<f64> = (0..n * m)
-            .map(|_| {
-                state = state
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect();
+        let data = crate::engine::test_values::values(n * m, 12345);
         Dictionary::from_col_major(n, m, &data, Normalization::Normalize).unwrap()
     }
 

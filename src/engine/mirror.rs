@@ -115,18 +115,7 @@ unsafe fn correlate_single_avx2(copy: &[f32], n: usize, v: &[f64], out: &mut [f6
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn values(count: usize, seed: u64) -> Vec<f64> {
-        let mut state = seed;
-        (0..count)
-            .map(|_| {
-                state = state
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect()
-    }
+    use crate::engine::test_values::values;
 
     #[test]
     fn the_single_pass_stays_within_its_bound_of_the_exact_product() {

@@ -22,6 +22,8 @@ mod mirror;
 mod path;
 pub mod scan;
 mod screen;
+#[cfg(test)]
+pub(crate) mod test_values;
 mod trail;
 
 pub use self::clarabel::{ClarabelSettings, ClarabelSolver};

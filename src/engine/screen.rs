@@ -154,18 +154,8 @@ impl Bounds<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::test_values::uniform;
     use crate::engine::{Dictionary, Normalization};
-
-    /// Uniform values in [-0.5, 0.5) from a linear congruential sequence.
-    fn uniform(seed: u64) -> impl FnMut() -> f64 {
-        let mut state = seed;
-        move || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        }
-    }
 
     fn correlations(map: &Dictionary, v: &[f64]) -> Vec<f64> {
         let mut c = vec![0.0; map.cols()];

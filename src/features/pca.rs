@@ -265,6 +265,7 @@ unsafe fn dot_f32_avx2(u: &[f32], x: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::test_values::uniform;
 
     fn points() -> Vec<Vec<f64>> {
         // Spread 10 along (1, 1, 0, 0), 1 along (0, 0, 1, 0), nothing along the rest.
@@ -276,17 +277,6 @@ mod tests {
                 vec![a + 5.0, a + 5.0, b, 2.0]
             })
             .collect()
-    }
-
-    /// Seeded uniform values in `[-0.5, 0.5)` (a 64-bit LCG).
-    fn uniform(seed: u64) -> impl FnMut() -> f64 {
-        let mut state = seed;
-        move || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        }
     }
 
     fn assert_first_axis_is_11_direction(pca: &Pca) {
