@@ -40,8 +40,7 @@
 pub use crate::datasets::map::MapState;
 use crate::datasets::GroundTruth;
 use crate::engine::{
-    certificate::correlate, Dictionary, EngineError, Homotopy, Normalization, Problem, Solver,
-    Status,
+    Dictionary, EngineError, Formulation, Homotopy, MapAccess, Normalization, Prefix, Status,
 };
 use crate::eval::{pr_curve, precision_recall_at, recall_at_n, Detection, LoopMetrics, PrPoint};
 use rayon::prelude::*;
@@ -418,13 +417,16 @@ struct Buffers {
     coefficients: Vec<f64>,
 }
 
-/// Frames solved by one solver in a row by [`LoopDetector::locate_batch`] (its working-set
-/// hints carry over within such a chunk). Small enough that a few hundred query frames still
-/// keep every core busy (with 256, 300 frames ran as one chunk of 256 and one of 44).
+/// Frames solved by one solver in a row: the solver's working-set hints carry over from frame
+/// to frame within a chunk and are forgotten at every frame number that is a multiple of it,
+/// so frames solved chunk by chunk in parallel ([`LoopDetector::process_batch`],
+/// [`LoopDetector::locate_batch`]) answer exactly as frames solved one by one. Small enough
+/// that a few hundred query frames still keep every core busy (with 256, 300 frames ran as one
+/// chunk of 256 and one of 44).
 pub const BATCH_CHUNK: usize = 64;
-/// Chunks per thread in one block of [`LoopDetector::locate_batch`]: the threads take chunks
-/// as they finish, so a slow chunk does not hold the others, while a block's answers (a few
-/// map-sized vectors per frame) stay bounded in memory.
+/// Chunks per thread in one block of the batch calls: the threads take chunks as they finish,
+/// so a slow chunk does not hold the others, while a block's answers (a few map-sized vectors
+/// per frame) stay bounded in memory.
 const CHUNKS_PER_THREAD: usize = 4;
 
 /// One frame's answer before the sequence score: its record so far, its cosines with the
@@ -441,6 +443,8 @@ struct FrameAnswer {
 pub struct LoopDetector {
     settings: LoopSettings,
     dictionary: Dictionary,
+    /// Sum of the dictionary's columns: the mean cosine of a frame with the map in O(n).
+    column_sum: Vec<f64>,
     /// Frame index of dictionary column 0.
     first_frame: usize,
     /// Descriptors of the last W frames, not yet candidates.
@@ -485,6 +489,7 @@ impl LoopDetector {
             // Descriptors enter already unit-norm (`unit_descriptor`) and are stored bit for bit,
             // so a detector restored from its map holds exactly the same columns.
             dictionary: Dictionary::new(dimension, Normalization::Require),
+            column_sum: vec![0.0; dimension],
             first_frame: 0,
             pending: VecDeque::new(),
             solver: Homotopy::default(),
@@ -531,14 +536,13 @@ impl LoopDetector {
         let n = state.dimension.max(1);
         for (k, column) in state.columns.chunks(n).enumerate() {
             let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let pushed = if (norm - 1.0).abs() <= 1e-12 || norm == 0.0 || !norm.is_finite() {
-                detector.dictionary.push(column)
+            if (norm - 1.0).abs() <= 1e-12 || norm == 0.0 || !norm.is_finite() {
+                detector.push_column(k, column)?;
             } else {
                 // A map written elsewhere with columns not quite unit: normalise them once.
                 let unit: Vec<f64> = column.iter().map(|v| v / norm).collect();
-                detector.dictionary.push(&unit)
-            };
-            pushed.map_err(|source| LoopError::BadDescriptor { frame: k, source })?;
+                detector.push_column(k, &unit)?;
+            }
         }
         for (k, descriptor) in state.pending.into_iter().enumerate() {
             if descriptor.len() != state.dimension {
@@ -610,21 +614,135 @@ impl LoopDetector {
         let frame = self.frames;
         let unit = self.unit_descriptor(frame, descriptor)?;
         let record = self.query(frame, &unit)?;
+        self.admit(frame, unit)?;
+        self.frames += 1;
+        Ok(record)
+    }
+
+    /// Processes many frames in order, solving them in parallel: exactly the records (and the
+    /// detector afterwards) that [`LoopDetector::process`] called on each in turn gives. Which
+    /// columns a frame sees depends only on the descriptors (the exclusion reads cosines), so
+    /// the map each frame is solved against is settled first; each frame is then solved on
+    /// that prefix of the map, and the sequence scores follow in order. `done(k)` is told
+    /// after each block of k frames. On a bad descriptor the frames before it are processed.
+    pub fn process_batch(
+        &mut self,
+        descriptors: &[Vec<f64>],
+        mut done: impl FnMut(usize),
+    ) -> Result<Vec<LoopRecord>, LoopError> {
+        let mut records = Vec::with_capacity(descriptors.len());
+        for frames in descriptors.chunks(self.batch_block()) {
+            let first = self.frames;
+            let mut units = Vec::with_capacity(frames.len());
+            let mut fault = None;
+            for (i, descriptor) in frames.iter().enumerate() {
+                match self.unit_descriptor(first + i, descriptor) {
+                    Ok(unit) => units.push(unit),
+                    Err(error) => {
+                        fault = Some(error);
+                        break;
+                    }
+                }
+            }
+            let mut sizes = Vec::with_capacity(units.len());
+            for (i, unit) in units.iter().enumerate() {
+                sizes.push(self.dictionary.cols());
+                self.admit(first + i, unit.clone())?;
+            }
+            for answer in self.answer_frames(first, &units, &sizes) {
+                records.push(self.score(answer?));
+                self.frames += 1;
+            }
+            done(units.len());
+            if let Some(error) = fault {
+                return Err(error);
+            }
+        }
+        Ok(records)
+    }
+
+    /// Frames in one block of the batch calls.
+    fn batch_block(&self) -> usize {
+        BATCH_CHUNK * CHUNKS_PER_THREAD * rayon::current_num_threads().max(1)
+    }
+
+    /// The answers of frames `first…` (unit descriptors `units`, each against the first
+    /// `sizes[i]` columns of the map), solved in parallel chunk by chunk. The chunks break at
+    /// multiples of [`BATCH_CHUNK`]; the first continues with the detector's own solver (the
+    /// hints of the frame before), the last leaves its solver to the detector.
+    fn answer_frames(
+        &mut self,
+        first: usize,
+        units: &[Vec<f64>],
+        sizes: &[usize],
+    ) -> Vec<Result<FrameAnswer, LoopError>> {
+        let mut ranges = Vec::new();
+        let mut start = 0;
+        while start < units.len() {
+            let end = ((first + start) / BATCH_CHUNK + 1) * BATCH_CHUNK - first;
+            ranges.push(start..end.min(units.len()));
+            start = end;
+        }
+        let mut solvers: Vec<Homotopy> = (0..ranges.len())
+            .map(|_| Homotopy::new(self.solver.settings.clone()))
+            .collect();
+        if let Some(lead) = solvers.first_mut() {
+            *lead = std::mem::take(&mut self.solver);
+        }
+        let this = &*self;
+        let solved: Vec<(Vec<Result<FrameAnswer, LoopError>>, Homotopy)> = ranges
+            .into_par_iter()
+            .zip(solvers)
+            .map(|(range, mut solver)| {
+                let answers = range
+                    .map(|i| {
+                        let map = this.dictionary.prefix(sizes[i]);
+                        this.answer(map, &mut solver, first + i, &units[i], Buffers::default())
+                    })
+                    .collect();
+                (answers, solver)
+            })
+            .collect();
+        let mut answers = Vec::with_capacity(units.len());
+        for (chunk, solver) in solved {
+            answers.extend(chunk);
+            self.solver = solver;
+        }
+        answers
+    }
+
+    /// Puts a frame just processed into the pending window and moves the frames that left it
+    /// (and are no longer connected to the present) into the dictionary.
+    fn admit(&mut self, frame: usize, unit: Vec<f64>) -> Result<(), LoopError> {
         let previous = self.pending.back().map(|p| dot(p, &unit));
-        let background = mean(&self.similarity);
+        let background = self.mean_cosine(&unit);
         self.pending.push_back(unit);
         while self.pending.len() > self.settings.window {
             if self.still_connected(previous, background) {
                 break;
             }
             if let Some(oldest) = self.pending.pop_front() {
-                self.dictionary
-                    .push(&oldest)
-                    .map_err(|source| LoopError::BadDescriptor { frame, source })?;
+                self.push_column(frame, &oldest)?;
             }
         }
-        self.frames += 1;
-        Ok(record)
+        Ok(())
+    }
+
+    /// Appends a unit column to the dictionary and to the column sum.
+    fn push_column(&mut self, frame: usize, column: &[f64]) -> Result<(), LoopError> {
+        self.dictionary
+            .push(column)
+            .map_err(|source| LoopError::BadDescriptor { frame, source })?;
+        for (sum, v) in self.column_sum.iter_mut().zip(column) {
+            *sum += v;
+        }
+        Ok(())
+    }
+
+    /// The mean cosine `(1/m) Σⱼ aⱼᵀb` of a unit descriptor with the map (`None` while empty).
+    fn mean_cosine(&self, b: &[f64]) -> Option<f64> {
+        let m = self.dictionary.cols();
+        (m > 0).then(|| dot(&self.column_sum, b) / m as f64)
     }
 
     /// Adaptive exclusion: whether the oldest pending frame is still connected to the newest
@@ -674,10 +792,7 @@ impl LoopDetector {
     pub fn insert_reference(&mut self, descriptor: &[f64]) -> Result<(), LoopError> {
         let frame = self.dictionary.cols();
         let unit = self.unit_descriptor(frame, descriptor)?;
-        self.dictionary
-            .push(&unit)
-            .map_err(|source| LoopError::BadDescriptor { frame, source })?;
-        Ok(())
+        self.push_column(frame, &unit)
     }
 
     /// Scores one frame against the current dictionary without adding it to the map.
@@ -699,26 +814,14 @@ impl LoopDetector {
         descriptors: &[Vec<f64>],
         mut done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
-        let block = BATCH_CHUNK * CHUNKS_PER_THREAD * rayon::current_num_threads().max(1);
         let mut records = Vec::with_capacity(descriptors.len());
-        for frames in descriptors.chunks(block) {
+        for frames in descriptors.chunks(self.batch_block()) {
             let first = self.frames;
-            let answers: Vec<Result<FrameAnswer, LoopError>> = frames
-                .par_chunks(BATCH_CHUNK)
-                .enumerate()
-                .flat_map_iter(|(c, chunk)| {
-                    let mut solver = Homotopy::new(self.solver.settings.clone());
-                    let start = first + c * BATCH_CHUNK;
-                    let answers: Vec<_> = (chunk.iter().enumerate())
-                        .map(|(i, d)| {
-                            let unit = self.unit_descriptor(start + i, d)?;
-                            self.answer(&mut solver, start + i, &unit, Buffers::default())
-                        })
-                        .collect();
-                    answers
-                })
-                .collect();
-            for answer in answers {
+            let units = (frames.iter().enumerate())
+                .map(|(i, d)| self.unit_descriptor(first + i, d))
+                .collect::<Result<Vec<_>, _>>()?;
+            let sizes = vec![self.dictionary.cols(); units.len()];
+            for answer in self.answer_frames(first, &units, &sizes) {
                 records.push(self.score(answer?));
                 self.frames += 1;
             }
@@ -736,7 +839,8 @@ impl LoopDetector {
             coefficients: std::mem::take(&mut self.coefficients),
         };
         let mut solver = std::mem::take(&mut self.solver);
-        let answer = self.answer(&mut solver, frame, b, buffers);
+        let map = self.dictionary.prefix(self.dictionary.cols());
+        let answer = self.answer(map, &mut solver, frame, b, buffers);
         self.solver = solver;
         Ok(self.score(answer?))
     }
@@ -751,35 +855,40 @@ impl LoopDetector {
         }
     }
 
-    /// What one frame's solve (or match) against the dictionary gives, before the sequence
-    /// score: it reads the detector and changes nothing, so frames can be solved in parallel.
+    /// What one frame's solve (or match) against `map` (the dictionary as the frame saw it)
+    /// gives, before the sequence score: it reads the detector and changes nothing, so frames
+    /// can be solved in parallel.
     fn answer(
         &self,
+        map: Prefix<'_>,
         solver: &mut Homotopy,
         frame: usize,
         b: &[f64],
         buffers: Buffers,
     ) -> Result<FrameAnswer, LoopError> {
+        if frame % BATCH_CHUNK == 0 {
+            solver.forget_hints();
+        }
         let Buffers {
             mut similarity,
             mut evidence,
             mut coefficients,
         } = buffers;
         similarity.clear();
-        similarity.resize(self.dictionary.cols(), 0.0);
+        similarity.resize(map.cols(), 0.0);
         evidence.clear();
         coefficients.clear();
         let mut answer = FrameAnswer {
-            record: self.empty_record(frame),
+            record: self.empty_record(frame, map.cols()),
             similarity,
             evidence,
             coefficients,
         };
-        if !self.dictionary.is_empty() {
+        if !map.is_empty() {
             let started = std::time::Instant::now();
-            correlate(&self.dictionary, b, &mut answer.similarity);
+            map.correlate_all(b, &mut answer.similarity);
             match self.settings.method {
-                Method::L1 => self.solve_l1(solver, b, &mut answer)?,
+                Method::L1 => self.solve_l1(map, solver, b, &mut answer)?,
                 Method::Nn => {
                     let evidence = &mut answer.evidence;
                     evidence.extend(answer.similarity.iter().map(|c| c.max(0.0)));
@@ -826,7 +935,7 @@ impl LoopDetector {
         while self.explained.len() > self.depth() {
             self.explained.pop_front();
         }
-        if !self.dictionary.is_empty() {
+        if record.dictionary_size > 0 {
             self.choose_hypothesis(&mut record);
         }
         record
@@ -844,7 +953,7 @@ impl LoopDetector {
         })
     }
 
-    fn empty_record(&self, frame: usize) -> LoopRecord {
+    fn empty_record(&self, frame: usize, columns: usize) -> LoopRecord {
         LoopRecord {
             frame,
             hypothesis: None,
@@ -855,7 +964,7 @@ impl LoopDetector {
             innovation_share: 1.0,
             candidates: Vec::new(),
             pattern: Vec::new(),
-            dictionary_size: self.dictionary.cols(),
+            dictionary_size: columns,
             steps: 0,
             status: Status::Solved,
             solve_seconds: 0.0,
@@ -864,6 +973,7 @@ impl LoopDetector {
 
     fn solve_l1(
         &self,
+        map: Prefix<'_>,
         solver: &mut Homotopy,
         b: &[f64],
         answer: &mut FrameAnswer,
@@ -878,11 +988,9 @@ impl LoopDetector {
             }
         };
         // The cosines are the solver's first correlations: hand them in, saving a pass over A.
-        let problem = Problem::lasso(&self.dictionary, b, lambda)
-            .map_err(|source| LoopError::BadDescriptor { frame, source })?
-            .with_correlations(&answer.similarity);
+        let lasso = Formulation::Lasso { lambda };
         let solution = solver
-            .solve(&problem)
+            .solve_on(&map, b, lasso, true, Some(&answer.similarity))
             .map_err(|source| LoopError::BadDescriptor { frame, source })?;
         let norm = solution.l2_norm();
         let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
@@ -980,7 +1088,7 @@ impl LoopDetector {
 
     /// Picks the hypothesis and ranked candidates for the configured score.
     fn choose_hypothesis(&mut self, record: &mut LoopRecord) {
-        let columns = self.dictionary.cols();
+        let columns = record.dictionary_size;
         let mut scratch = std::mem::take(&mut self.scratch);
         self.sequence_scores(columns, &mut scratch.totals, &mut scratch.scores);
         let all = &scratch.scores;
@@ -1106,11 +1214,6 @@ impl LoopDetector {
 /// `aᵀb`.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// The mean of `values`, `None` when empty.
-fn mean(values: &[f64]) -> Option<f64> {
-    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
 }
 
 /// The slopes searched by the sequence score, forward then (if `backward`) backward:

@@ -1,11 +1,13 @@
 //! `l1place stream`: one JSON line out per JSON line in, in order and flushed at once (a caller
 //! can write a line and wait for its answer); malformed lines get an error line with their line
 //! number and the stream goes on; with `--map` the map exists after end of input and a second
-//! stream continues the frame count and finds the first stream's frames.
+//! stream continues the frame count and finds the first stream's frames. Frames processed in
+//! parallel batches (what `loops` does) answer exactly as frames processed one by one.
 
 mod common;
 
 use l1place::datasets::PlaceMap;
+use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings};
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
@@ -335,4 +337,63 @@ fn a_long_stream_with_malformed_lines_answers_every_line_in_order() {
             frame_index += 1;
         }
     }
+}
+
+/// A record without its timing, for exact comparisons.
+fn untimed(mut record: LoopRecord) -> LoopRecord {
+    record.solve_seconds = 0.0;
+    record
+}
+
+#[test]
+fn frames_processed_in_parallel_batches_answer_exactly_as_one_by_one() {
+    // 1,400 frames (several blocks of parallel chunks), a revisit of 600 of them, and random
+    // frames on the way back so that the adaptive exclusion and the map both move.
+    let frames: Vec<Vec<f64>> = (0..700u64)
+        .chain((100..700).map(|k| if k % 7 == 0 { 5000 + k } else { k }))
+        .chain(900..1000)
+        .map(|k| descriptor(20_000 + k, 16))
+        .collect();
+    let settings = LoopSettings::default();
+    let mut one = LoopDetector::new(settings.clone(), 16).unwrap();
+    let single: Vec<LoopRecord> = frames
+        .iter()
+        .map(|d| untimed(one.process(d).unwrap()))
+        .collect();
+    assert!(
+        single.iter().filter(|r| r.accepted).count() >= 100,
+        "the revisit was hardly accepted: nothing to compare"
+    );
+    for segments in [vec![frames.len()], vec![1, 63, 200, 513, 64, 1]] {
+        let mut batch = LoopDetector::new(settings.clone(), 16).unwrap();
+        let mut records = Vec::new();
+        let mut start = 0;
+        for length in segments.iter().chain([frames.len()].iter()) {
+            let end = (start + length).min(frames.len());
+            let mut told = 0;
+            let out = batch
+                .process_batch(&frames[start..end], |k| told += k)
+                .unwrap();
+            assert_eq!(told, end - start, "progress told of every frame");
+            records.extend(out.into_iter().map(untimed));
+            start = end;
+        }
+        assert_eq!(records.len(), single.len());
+        for (a, b) in records.iter().zip(&single) {
+            assert_eq!(a, b, "segments {segments:?}: frame {}", b.frame);
+        }
+        assert_eq!(batch.state(), one.state(), "segments {segments:?}");
+    }
+    // A bad descriptor inside a batch: the frames before it are processed as one by one.
+    let mut batch = LoopDetector::new(settings.clone(), 16).unwrap();
+    let mut broken = frames[..900].to_vec();
+    broken[700][3] = f64::NAN;
+    let error = batch.process_batch(&broken, |_| {}).unwrap_err();
+    assert_eq!(error.frame(), Some(700), "{error}");
+    let mut before = LoopDetector::new(settings, 16).unwrap();
+    for d in &frames[..700] {
+        before.process(d).unwrap();
+    }
+    assert_eq!(batch.frames(), 700);
+    assert_eq!(batch.state(), before.state());
 }

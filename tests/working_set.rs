@@ -1,7 +1,8 @@
 //! The working-set engine: answers that need a second round equal the full path's, the
 //! Huber/Schur form on long descriptors (n ≫ m) agrees with Clarabel while many identity atoms
 //! enter and leave, general column norms, honest BPDN statuses, a degenerate cycle that ends
-//! within its step bound, and a sharded map that answers like the whole one.
+//! within its step bound, a sharded map that answers like the whole one, and a prefix of the map
+//! (what an online map was earlier) that answers like that earlier map.
 
 mod common;
 
@@ -414,4 +415,46 @@ fn correlations_handed_in_save_a_pass_and_change_nothing() {
         Homotopy::default().solve(&short),
         Err(EngineError::DimensionMismatch { .. })
     ));
+}
+
+#[test]
+fn a_prefix_of_a_map_answers_as_the_map_it_was_and_forgotten_hints_as_a_new_solver() {
+    let mut gen = Problems::new(31);
+    let (n, m) = (48, 3000);
+    let raw = gen.sphere_walk(n, m, 0.3);
+    let dictionary = Dictionary::from_col_major(n, m, &raw, Normalization::Normalize).unwrap();
+    let observations: Vec<Vec<f64>> = [400, 1700, 2999]
+        .iter()
+        .map(|&j| {
+            let mut b: Vec<f64> = dictionary.column(j).iter().map(|v| v + 0.01).collect();
+            normalize(&mut b);
+            b
+        })
+        .collect();
+    let lasso = Formulation::Lasso { lambda: 0.02 };
+    let mut reused = Homotopy::default();
+    for cols in [1, 700, 2000, 3000] {
+        let earlier =
+            Dictionary::from_col_major(n, cols, &raw[..n * cols], Normalization::Normalize)
+                .unwrap();
+        let prefix = dictionary.prefix(cols);
+        for b in &observations {
+            let fresh = Homotopy::default().solve(&Problem::lasso(&earlier, b, 0.02).unwrap());
+            let fresh = fresh.unwrap();
+            reused.forget_hints();
+            let viewed = reused.solve_on(&prefix, b, lasso, true, None).unwrap();
+            assert_eq!(viewed.status, Status::Solved);
+            assert_eq!(
+                (&viewed.x, &viewed.e),
+                (&fresh.x, &fresh.e),
+                "{cols} columns"
+            );
+            assert_eq!(viewed.steps, fresh.steps, "{cols} columns: the same path");
+        }
+    }
+    assert_eq!(
+        dictionary.prefix(5000).cols(),
+        3000,
+        "a prefix holds at most the map"
+    );
 }

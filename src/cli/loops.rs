@@ -14,7 +14,7 @@ use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopEvaluation,
+    evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
     LoopRecord, LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_HYPOTHESES,
     MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
 };
@@ -316,18 +316,25 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         // The map follows the first pass; the second (nn of --method both) starts from the
         // same loaded map and is not saved.
         let mut saving = map.as_mut().filter(|_| pass == 0);
-        let mut done = 0;
-        let (records, seconds) = run_frames(&loaded, method, |d| {
-            let record = detector.process(d)?;
-            if let Some(map) = saving.as_deref_mut() {
-                ids.push(loaded.frames.names[done].clone());
-                done += 1;
-                if args.save_every.is_some_and(|n| done % n == 0) {
-                    map.save_progress(&detector, &mut ids)?;
+        let segment = match (&saving, args.save_every) {
+            (Some(_), Some(every)) => every,
+            _ => usize::MAX,
+        };
+        let (records, seconds) = run_frames(
+            &loaded,
+            method,
+            &mut detector,
+            segment,
+            |detector, names| {
+                if let Some(map) = saving.as_deref_mut() {
+                    ids.extend(names.iter().cloned());
+                    if names.len() == segment {
+                        map.save_progress(detector, &mut ids)?;
+                    }
                 }
-            }
-            Ok(record)
-        })?;
+                Ok(())
+            },
+        )?;
         if let Some(map) = saving {
             map.save(&detector, &mut ids)?;
         }
@@ -554,22 +561,43 @@ fn to_source(
     records
 }
 
-/// Feeds every frame to `step` behind a progress bar; returns the records and the wall time.
+/// Runs the frames through the online detector with [`LoopDetector::process_batch`] (frames
+/// solved in parallel, the same records as one by one), `segment` frames at a time, telling
+/// `saved` after each segment with its frame names (for the map's intermediate saves); with a
+/// progress bar. The records and the wall time.
 fn run_frames(
     loaded: &Loaded,
     method: Method,
-    mut step: impl FnMut(&[f64]) -> Result<LoopRecord>,
+    detector: &mut LoopDetector,
+    segment: usize,
+    mut saved: impl FnMut(&LoopDetector, &[String]) -> Result<()>,
 ) -> Result<(Vec<LoopRecord>, f64)> {
     let frames = &loaded.frames;
     let started = Instant::now();
     let bar = common::progress_bar(frames.len(), method_name(method));
     let mut records = Vec::with_capacity(frames.len());
-    for (descriptor, name) in frames.descriptors.iter().zip(&frames.names) {
-        records.push(step(descriptor).with_context(|| name.clone())?);
-        bar.inc(1);
+    let first = detector.frames();
+    for (descriptors, names) in frames
+        .descriptors
+        .chunks(segment)
+        .zip(frames.names.chunks(segment))
+    {
+        let done = detector
+            .process_batch(descriptors, |k| bar.inc(k as u64))
+            .map_err(|error| named(error, first + records.len(), names))?;
+        records.extend(done);
+        saved(detector, names)?;
     }
     bar.finish_and_clear();
     Ok((records, started.elapsed().as_secs_f64()))
+}
+
+/// A detector's error with the name of the frame it names (frame `first` is `names[0]`).
+fn named(error: LoopError, first: usize, names: &[String]) -> anyhow::Error {
+    match error.frame().and_then(|k| k.checked_sub(first)) {
+        Some(k) if k < names.len() => anyhow::Error::new(error).context(names[k].clone()),
+        _ => anyhow::Error::new(error),
+    }
 }
 
 /// Scores every query frame against a fixed reference with [`LoopDetector::locate_batch`]
@@ -582,14 +610,10 @@ fn locate_frames(
     let frames = &loaded.frames;
     let started = Instant::now();
     let bar = common::progress_bar(frames.len(), method_name(method));
+    let first = detector.frames();
     let records = detector
         .locate_batch(&frames.descriptors, |k| bar.inc(k as u64))
-        .map_err(|error| match error.frame() {
-            Some(k) if k < frames.names.len() => {
-                anyhow::Error::new(error).context(frames.names[k].clone())
-            }
-            _ => anyhow::Error::new(error),
-        })?;
+        .map_err(|error| named(error, first, &frames.names))?;
     bar.finish_and_clear();
     Ok((records, started.elapsed().as_secs_f64()))
 }

@@ -5,7 +5,7 @@
 
 use super::scan::max_abs;
 use super::{Dictionary, Problem};
-use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, Par};
+use faer::{linalg::matmul::matmul, Accum, ColMut, ColRef, MatRef, Par};
 
 /// Worst KKT violation, objective and duality gap of a lasso point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,7 +20,11 @@ pub struct Certificate {
 
 /// `out = Aᵀ v` for the columns of `dictionary` (one dense product).
 pub fn correlate(dictionary: &Dictionary, v: &[f64], out: &mut [f64]) {
-    let a = dictionary.as_mat();
+    correlate_matrix(dictionary.as_mat(), v, out);
+}
+
+/// `out = Aᵀ v` for any column-major view `A` (one dense product).
+pub fn correlate_matrix(a: MatRef<'_, f64>, v: &[f64], out: &mut [f64]) {
     if a.ncols() == 0 {
         return;
     }

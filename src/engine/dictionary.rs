@@ -217,4 +217,80 @@ impl Dictionary {
     pub fn normalization(&self) -> Normalization {
         self.normalization
     }
+
+    /// The first `cols` live columns (all of them if fewer), read in place.
+    pub fn prefix(&self, cols: usize) -> Prefix<'_> {
+        Prefix {
+            dictionary: self,
+            cols: cols.min(self.cols()),
+        }
+    }
+}
+
+/// The oldest columns of a [`Dictionary`], read in place: since columns are only appended
+/// at the end, exactly the map the dictionary was when it held that many columns, so a solve
+/// on it answers as a solve on that earlier dictionary would, bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub struct Prefix<'a> {
+    dictionary: &'a Dictionary,
+    cols: usize,
+}
+
+impl Prefix<'_> {
+    /// Length `n` of each column.
+    pub fn rows(&self) -> usize {
+        self.dictionary.rows
+    }
+
+    /// Number of columns in the view.
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// Whether the view holds no column.
+    pub fn is_empty(&self) -> bool {
+        self.cols == 0
+    }
+
+    /// Column `j` (0 = oldest live column).
+    pub fn column(&self, j: usize) -> &[f64] {
+        assert!(
+            j < self.cols,
+            "column {j} outside a prefix of {}",
+            self.cols
+        );
+        self.dictionary.column(j)
+    }
+
+    /// The view's columns, column-major.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.dictionary.as_slice()[..self.cols * self.rows()]
+    }
+
+    /// The view as an n×m faer view.
+    pub fn as_mat(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(self.as_slice(), self.rows(), self.cols)
+    }
+
+    /// [`Dictionary::correlate_single`] over the view's columns.
+    pub fn correlate_single(&self, v: &[f64], out: &mut [f64]) {
+        let d = self.dictionary;
+        let copy = &d.single[d.start * d.rows..(d.start + self.cols) * d.rows];
+        correlate_single(copy, d.rows, v, &mut out[..self.cols]);
+    }
+
+    /// [`Dictionary::single_errors`] of the view's columns.
+    pub fn single_errors(&self) -> &[f64] {
+        &self.dictionary.single_errors()[..self.cols]
+    }
+
+    /// [`Dictionary::column_norms`] of the view's columns.
+    pub fn column_norms(&self) -> Option<&[f64]> {
+        (self.dictionary.column_norms()).map(|norms| &norms[..self.cols])
+    }
+
+    /// [`Dictionary::column_norm`] of column `j`.
+    pub fn column_norm(&self, j: usize) -> f64 {
+        self.dictionary.column_norm(j)
+    }
 }

@@ -202,6 +202,13 @@ impl Homotopy {
         }
     }
 
+    /// Forgets what earlier solves left as hints (the previous support and any warm-start
+    /// guess): the next solve answers exactly as a new solver's would.
+    pub fn forget_hints(&mut self) {
+        self.warm = None;
+        self.last_support.clear();
+    }
+
     /// Offers a support guess for the next solve only; it is verified before being used.
     pub fn warm_start(&mut self, guess: WarmStart) {
         self.warm = Some(guess);

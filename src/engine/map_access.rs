@@ -9,7 +9,8 @@
 //! database) answers it: each shard returns its own top k and the largest of its rest, and the
 //! merge keeps the global top k and the largest of everything else.
 
-use super::certificate::correlate;
+use super::certificate::{correlate, correlate_matrix};
+use super::dictionary::Prefix;
 use super::scan::visit_above;
 use super::{Dictionary, Normalization};
 use std::cell::Cell;
@@ -65,43 +66,51 @@ pub trait MapAccess {
     }
 }
 
-impl MapAccess for Dictionary {
-    fn rows(&self) -> usize {
-        Dictionary::rows(self)
-    }
+/// The dense in-memory map, and any prefix of it, answer alike: `$map` is the type.
+macro_rules! dense_map_access {
+    ($map:ty) => {
+        impl MapAccess for $map {
+            fn rows(&self) -> usize {
+                <$map>::rows(self)
+            }
 
-    fn cols(&self) -> usize {
-        Dictionary::cols(self)
-    }
+            fn cols(&self) -> usize {
+                <$map>::cols(self)
+            }
 
-    fn column(&self, j: usize) -> &[f64] {
-        Dictionary::column(self, j)
-    }
+            fn column(&self, j: usize) -> &[f64] {
+                <$map>::column(self, j)
+            }
 
-    fn column_norm(&self, j: usize) -> f64 {
-        Dictionary::column_norm(self, j)
-    }
+            fn column_norm(&self, j: usize) -> f64 {
+                <$map>::column_norm(self, j)
+            }
 
-    fn column_norms(&self) -> Option<&[f64]> {
-        Dictionary::column_norms(self)
-    }
+            fn column_norms(&self) -> Option<&[f64]> {
+                <$map>::column_norms(self)
+            }
 
-    fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
-        correlate(self, v, out);
-    }
+            fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
+                correlate_matrix(self.as_mat(), v, out);
+            }
 
-    fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
-        super::kernels::listed_dots(self.as_slice(), self.rows(), columns, v, out);
-    }
+            fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
+                super::kernels::listed_dots(self.as_slice(), self.rows(), columns, v, out);
+            }
 
-    fn screen_all(&self, v: &[f64], out: &mut [f64]) {
-        self.correlate_single(v, out);
-    }
+            fn screen_all(&self, v: &[f64], out: &mut [f64]) {
+                self.correlate_single(v, out);
+            }
 
-    fn screen_errors(&self) -> Option<&[f64]> {
-        Some(self.single_errors())
-    }
+            fn screen_errors(&self) -> Option<&[f64]> {
+                Some(self.single_errors())
+            }
+        }
+    };
 }
+
+dense_map_access!(Dictionary);
+dense_map_access!(Prefix<'_>);
 
 /// The `k` entries of `values` with the largest magnitude (indices offset by `offset`),
 /// sorted by decreasing magnitude (ties by increasing index), and the largest magnitude among

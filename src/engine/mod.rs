@@ -28,7 +28,7 @@ mod trail;
 
 pub use self::clarabel::{ClarabelSettings, ClarabelSolver};
 pub use certificate::Certificate;
-pub use dictionary::{Dictionary, Normalization};
+pub use dictionary::{Dictionary, Normalization, Prefix};
 pub use homotopy::{Atom, Homotopy, HomotopySettings, WarmStart};
 pub use map_access::{MapAccess, ShardedMap, TopCorrelations};
 
