@@ -628,13 +628,31 @@ impl LoopDetector {
     pub fn process_batch(
         &mut self,
         descriptors: &[Vec<f64>],
+        done: impl FnMut(usize),
+    ) -> Result<Vec<LoopRecord>, LoopError> {
+        self.pipeline(descriptors, true, done)
+    }
+
+    /// Frames in one block of the batch calls.
+    fn batch_block(&self) -> usize {
+        BATCH_CHUNK * CHUNKS_PER_THREAD * rayon::current_num_threads().max(1)
+    }
+
+    /// The batch calls, block by block: settle each frame's map (`grow`: the frames enter the
+    /// map as [`LoopDetector::process`] would put them; else the map stays as it is), then
+    /// solve the block in parallel while the block before it is scored.
+    fn pipeline(
+        &mut self,
+        descriptors: &[Vec<f64>],
+        grow: bool,
         mut done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
         let mut records = Vec::with_capacity(descriptors.len());
+        let mut unscored = Vec::new();
+        let mut fault = None;
         for frames in descriptors.chunks(self.batch_block()) {
-            let first = self.frames;
+            let first = self.frames + unscored.len();
             let mut units = Vec::with_capacity(frames.len());
-            let mut fault = None;
             for (i, descriptor) in frames.iter().enumerate() {
                 match self.unit_descriptor(first + i, descriptor) {
                     Ok(unit) => units.push(unit),
@@ -647,68 +665,77 @@ impl LoopDetector {
             let mut sizes = Vec::with_capacity(units.len());
             for (i, unit) in units.iter().enumerate() {
                 sizes.push(self.dictionary.cols());
-                self.admit(first + i, unit.clone())?;
+                if grow {
+                    self.admit(first + i, unit.clone())?;
+                }
             }
-            for answer in self.answer_frames(first, &units, &sizes) {
-                records.push(self.score(answer?));
-                self.frames += 1;
+            // Solving reads only the map, the settings and the solvers; scoring never reads
+            // the map, so the map is lent to the solves for the time of the block.
+            let dictionary = std::mem::take(&mut self.dictionary);
+            let settings = self.settings.clone();
+            let solving = Solving {
+                settings: &settings,
+                first_frame: self.first_frame,
+            };
+            let solvers = self.block_solvers(first, units.len());
+            let previous = std::mem::take(&mut unscored);
+            let told = previous.len();
+            let ((answers, solver), scored) = rayon::join(
+                || solving.solve_block(&dictionary, solvers, first, &units, &sizes),
+                || self.score_all(previous),
+            );
+            self.dictionary = dictionary;
+            if let Some(solver) = solver {
+                self.solver = solver;
             }
-            done(units.len());
-            if let Some(error) = fault {
-                return Err(error);
+            records.extend(scored?);
+            if told > 0 {
+                done(told);
             }
+            unscored = answers;
+            if fault.is_some() {
+                break;
+            }
+        }
+        let told = unscored.len();
+        records.extend(self.score_all(unscored)?);
+        if told > 0 {
+            done(told);
+        }
+        match fault {
+            Some(error) => Err(error),
+            None => Ok(records),
+        }
+    }
+
+    /// One solver per chunk of the `count` frames from `first` (chunks break at multiples of
+    /// [`BATCH_CHUNK`]): the first is the detector's own (the hints of the frame before), the
+    /// others new.
+    fn block_solvers(&mut self, first: usize, count: usize) -> Vec<Homotopy> {
+        if count == 0 {
+            return Vec::new();
+        }
+        let chunks = (first + count).div_ceil(BATCH_CHUNK) - first / BATCH_CHUNK;
+        let settings = self.solver.settings.clone();
+        let mut solvers = Vec::with_capacity(chunks);
+        solvers.push(std::mem::take(&mut self.solver));
+        while solvers.len() < chunks {
+            solvers.push(Homotopy::new(settings.clone()));
+        }
+        solvers
+    }
+
+    /// Scores answers in order ([`LoopDetector::score`]), counting the frames.
+    fn score_all(
+        &mut self,
+        answers: Vec<Result<FrameAnswer, LoopError>>,
+    ) -> Result<Vec<LoopRecord>, LoopError> {
+        let mut records = Vec::with_capacity(answers.len());
+        for answer in answers {
+            records.push(self.score(answer?));
+            self.frames += 1;
         }
         Ok(records)
-    }
-
-    /// Frames in one block of the batch calls.
-    fn batch_block(&self) -> usize {
-        BATCH_CHUNK * CHUNKS_PER_THREAD * rayon::current_num_threads().max(1)
-    }
-
-    /// The answers of frames `first…` (unit descriptors `units`, each against the first
-    /// `sizes[i]` columns of the map), solved in parallel chunk by chunk. The chunks break at
-    /// multiples of [`BATCH_CHUNK`]; the first continues with the detector's own solver (the
-    /// hints of the frame before), the last leaves its solver to the detector.
-    fn answer_frames(
-        &mut self,
-        first: usize,
-        units: &[Vec<f64>],
-        sizes: &[usize],
-    ) -> Vec<Result<FrameAnswer, LoopError>> {
-        let mut ranges = Vec::new();
-        let mut start = 0;
-        while start < units.len() {
-            let end = ((first + start) / BATCH_CHUNK + 1) * BATCH_CHUNK - first;
-            ranges.push(start..end.min(units.len()));
-            start = end;
-        }
-        let mut solvers: Vec<Homotopy> = (0..ranges.len())
-            .map(|_| Homotopy::new(self.solver.settings.clone()))
-            .collect();
-        if let Some(lead) = solvers.first_mut() {
-            *lead = std::mem::take(&mut self.solver);
-        }
-        let this = &*self;
-        let solved: Vec<(Vec<Result<FrameAnswer, LoopError>>, Homotopy)> = ranges
-            .into_par_iter()
-            .zip(solvers)
-            .map(|(range, mut solver)| {
-                let answers = range
-                    .map(|i| {
-                        let map = this.dictionary.prefix(sizes[i]);
-                        this.answer(map, &mut solver, first + i, &units[i], Buffers::default())
-                    })
-                    .collect();
-                (answers, solver)
-            })
-            .collect();
-        let mut answers = Vec::with_capacity(units.len());
-        for (chunk, solver) in solved {
-            answers.extend(chunk);
-            self.solver = solver;
-        }
-        answers
     }
 
     /// Puts a frame just processed into the pending window and moves the frames that left it
@@ -806,28 +833,14 @@ impl LoopDetector {
 
     /// Scores many frames against the current dictionary without adding them to the map,
     /// solving them in parallel: the same records as [`LoopDetector::locate`] called on each
-    /// in turn, up to rounding (every [`BATCH_CHUNK`] frames start from a fresh solver, so the
-    /// answer does not depend on the number of threads). `done(k)` is told after each block
-    /// of k frames.
+    /// in turn (see [`BATCH_CHUNK`]), whatever the number of threads. `done(k)` is told after
+    /// each block of k frames. On a bad descriptor the frames before it are scored.
     pub fn locate_batch(
         &mut self,
         descriptors: &[Vec<f64>],
-        mut done: impl FnMut(usize),
+        done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
-        let mut records = Vec::with_capacity(descriptors.len());
-        for frames in descriptors.chunks(self.batch_block()) {
-            let first = self.frames;
-            let units = (frames.iter().enumerate())
-                .map(|(i, d)| self.unit_descriptor(first + i, d))
-                .collect::<Result<Vec<_>, _>>()?;
-            let sizes = vec![self.dictionary.cols(); units.len()];
-            for answer in self.answer_frames(first, &units, &sizes) {
-                records.push(self.score(answer?));
-                self.frames += 1;
-            }
-            done(frames.len());
-        }
-        Ok(records)
+        self.pipeline(descriptors, false, done)
     }
 
     /// Solves (or matches) one unit descriptor and scores its candidates, reusing the last
@@ -838,10 +851,12 @@ impl LoopDetector {
             evidence: self.history_slot(),
             coefficients: std::mem::take(&mut self.coefficients),
         };
-        let mut solver = std::mem::take(&mut self.solver);
+        let solving = Solving {
+            settings: &self.settings,
+            first_frame: self.first_frame,
+        };
         let map = self.dictionary.prefix(self.dictionary.cols());
-        let answer = self.answer(map, &mut solver, frame, b, buffers);
-        self.solver = solver;
+        let answer = solving.answer(map, &mut self.solver, frame, b, buffers);
         Ok(self.score(answer?))
     }
 
@@ -853,53 +868,6 @@ impl LoopDetector {
         } else {
             Vec::new()
         }
-    }
-
-    /// What one frame's solve (or match) against `map` (the dictionary as the frame saw it)
-    /// gives, before the sequence score: it reads the detector and changes nothing, so frames
-    /// can be solved in parallel.
-    fn answer(
-        &self,
-        map: Prefix<'_>,
-        solver: &mut Homotopy,
-        frame: usize,
-        b: &[f64],
-        buffers: Buffers,
-    ) -> Result<FrameAnswer, LoopError> {
-        if frame % BATCH_CHUNK == 0 {
-            solver.forget_hints();
-        }
-        let Buffers {
-            mut similarity,
-            mut evidence,
-            mut coefficients,
-        } = buffers;
-        similarity.clear();
-        similarity.resize(map.cols(), 0.0);
-        evidence.clear();
-        coefficients.clear();
-        let mut answer = FrameAnswer {
-            record: self.empty_record(frame, map.cols()),
-            similarity,
-            evidence,
-            coefficients,
-        };
-        if !map.is_empty() {
-            let started = std::time::Instant::now();
-            map.correlate_all(b, &mut answer.similarity);
-            match self.settings.method {
-                Method::L1 => self.solve_l1(map, solver, b, &mut answer)?,
-                Method::Nn => {
-                    let evidence = &mut answer.evidence;
-                    evidence.extend(answer.similarity.iter().map(|c| c.max(0.0)));
-                    let best = evidence.iter().copied().fold(0.0, f64::max);
-                    answer.record.scores.coefficient = best;
-                    answer.record.scores.explained = best;
-                    answer.record.solve_seconds = started.elapsed().as_secs_f64();
-                }
-            }
-        }
-        Ok(answer)
     }
 
     /// Adds a frame's answer to the evidence history and picks its hypothesis.
@@ -951,72 +919,6 @@ impl LoopDetector {
             super::DescriptorFault::Invalid(source) => LoopError::BadDescriptor { frame, source },
             super::DescriptorFault::ZeroNorm => LoopError::ZeroNormDescriptor { frame },
         })
-    }
-
-    fn empty_record(&self, frame: usize, columns: usize) -> LoopRecord {
-        LoopRecord {
-            frame,
-            hypothesis: None,
-            score: 0.0,
-            scores: Scores::default(),
-            accepted: false,
-            threshold: self.settings.tau,
-            innovation_share: 1.0,
-            candidates: Vec::new(),
-            pattern: Vec::new(),
-            dictionary_size: columns,
-            steps: 0,
-            status: Status::Solved,
-            solve_seconds: 0.0,
-        }
-    }
-
-    fn solve_l1(
-        &self,
-        map: Prefix<'_>,
-        solver: &mut Homotopy,
-        b: &[f64],
-        answer: &mut FrameAnswer,
-    ) -> Result<(), LoopError> {
-        let record = &mut answer.record;
-        let frame = record.frame;
-        let lambda = match self.settings.lambda_rule {
-            LambdaRule::Absolute => self.settings.lambda,
-            LambdaRule::Relative => {
-                let top = answer.similarity.iter().chain(b).map(|v| v.abs());
-                self.settings.lambda * top.fold(0.0, f64::max)
-            }
-        };
-        // The cosines are the solver's first correlations: hand them in, saving a pass over A.
-        let lasso = Formulation::Lasso { lambda };
-        let solution = solver
-            .solve_on(&map, b, lasso, true, Some(&answer.similarity))
-            .map_err(|source| LoopError::BadDescriptor { frame, source })?;
-        let norm = solution.l2_norm();
-        let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
-        record.innovation_share = solution.innovation_share();
-        record.steps = solution.steps;
-        record.status = solution.status;
-        record.solve_seconds = solution.seconds;
-        let explained = 1.0 - record.innovation_share;
-        answer
-            .coefficients
-            .extend(solution.x.iter().map(|x| x * scale));
-        (answer.evidence).extend(solution.x.iter().map(|x| x.abs() * scale * explained));
-        record.scores.coefficient = solution
-            .x
-            .iter()
-            .map(|x| x.abs() * scale)
-            .fold(0.0, f64::max);
-        record.scores.explained = answer.evidence.iter().copied().fold(0.0, f64::max);
-        record.pattern = solution
-            .x
-            .iter()
-            .enumerate()
-            .filter(|(_, x)| x.abs() * scale > self.settings.pattern_threshold)
-            .map(|(j, x)| (self.first_frame + j, x.abs() * scale))
-            .collect();
-        Ok(())
     }
 
     /// Sequence scores `S(i, j)` of every column j into `scores`: the mean over the last K
@@ -1208,6 +1110,170 @@ impl LoopDetector {
             }
             _ => 1.0,
         }
+    }
+}
+
+/// What a frame's solve reads of its detector besides the map: the settings and the frame
+/// index of column 0. Borrowing only these lets a block of frames be solved while the frames
+/// before it are scored.
+#[derive(Clone, Copy)]
+struct Solving<'a> {
+    settings: &'a LoopSettings,
+    first_frame: usize,
+}
+
+impl Solving<'_> {
+    /// The answers of frames `first…` (unit descriptors `units`, each against the first
+    /// `sizes[i]` columns of `dictionary`), solved in parallel, one chunk per solver of
+    /// [`LoopDetector::block_solvers`]; and the last chunk's solver (None without frames).
+    fn solve_block(
+        &self,
+        dictionary: &Dictionary,
+        solvers: Vec<Homotopy>,
+        first: usize,
+        units: &[Vec<f64>],
+        sizes: &[usize],
+    ) -> (Vec<Result<FrameAnswer, LoopError>>, Option<Homotopy>) {
+        let mut ranges = Vec::with_capacity(solvers.len());
+        let mut start = 0;
+        while start < units.len() {
+            let end = ((first + start) / BATCH_CHUNK + 1) * BATCH_CHUNK - first;
+            ranges.push(start..end.min(units.len()));
+            start = end;
+        }
+        let solved: Vec<(Vec<Result<FrameAnswer, LoopError>>, Homotopy)> = ranges
+            .into_par_iter()
+            .zip(solvers)
+            .map(|(range, mut solver)| {
+                let answers = range
+                    .map(|i| {
+                        let map = dictionary.prefix(sizes[i]);
+                        self.answer(map, &mut solver, first + i, &units[i], Buffers::default())
+                    })
+                    .collect();
+                (answers, solver)
+            })
+            .collect();
+        let mut answers = Vec::with_capacity(units.len());
+        let mut last = None;
+        for (chunk, solver) in solved {
+            answers.extend(chunk);
+            last = Some(solver);
+        }
+        (answers, last)
+    }
+
+    /// What one frame's solve (or match) against `map` (the dictionary as the frame saw it)
+    /// gives, before the sequence score: it reads the detector and changes nothing, so frames
+    /// can be solved in parallel.
+    fn answer(
+        &self,
+        map: Prefix<'_>,
+        solver: &mut Homotopy,
+        frame: usize,
+        b: &[f64],
+        buffers: Buffers,
+    ) -> Result<FrameAnswer, LoopError> {
+        if frame % BATCH_CHUNK == 0 {
+            solver.forget_hints();
+        }
+        let Buffers {
+            mut similarity,
+            mut evidence,
+            mut coefficients,
+        } = buffers;
+        similarity.clear();
+        similarity.resize(map.cols(), 0.0);
+        evidence.clear();
+        coefficients.clear();
+        let mut answer = FrameAnswer {
+            record: self.empty_record(frame, map.cols()),
+            similarity,
+            evidence,
+            coefficients,
+        };
+        if !map.is_empty() {
+            let started = std::time::Instant::now();
+            map.correlate_all(b, &mut answer.similarity);
+            match self.settings.method {
+                Method::L1 => self.solve_l1(map, solver, b, &mut answer)?,
+                Method::Nn => {
+                    let evidence = &mut answer.evidence;
+                    evidence.extend(answer.similarity.iter().map(|c| c.max(0.0)));
+                    let best = evidence.iter().copied().fold(0.0, f64::max);
+                    answer.record.scores.coefficient = best;
+                    answer.record.scores.explained = best;
+                    answer.record.solve_seconds = started.elapsed().as_secs_f64();
+                }
+            }
+        }
+        Ok(answer)
+    }
+
+    fn empty_record(&self, frame: usize, columns: usize) -> LoopRecord {
+        LoopRecord {
+            frame,
+            hypothesis: None,
+            score: 0.0,
+            scores: Scores::default(),
+            accepted: false,
+            threshold: self.settings.tau,
+            innovation_share: 1.0,
+            candidates: Vec::new(),
+            pattern: Vec::new(),
+            dictionary_size: columns,
+            steps: 0,
+            status: Status::Solved,
+            solve_seconds: 0.0,
+        }
+    }
+
+    fn solve_l1(
+        &self,
+        map: Prefix<'_>,
+        solver: &mut Homotopy,
+        b: &[f64],
+        answer: &mut FrameAnswer,
+    ) -> Result<(), LoopError> {
+        let record = &mut answer.record;
+        let frame = record.frame;
+        let lambda = match self.settings.lambda_rule {
+            LambdaRule::Absolute => self.settings.lambda,
+            LambdaRule::Relative => {
+                let top = answer.similarity.iter().chain(b).map(|v| v.abs());
+                self.settings.lambda * top.fold(0.0, f64::max)
+            }
+        };
+        // The cosines are the solver's first correlations: hand them in, saving a pass over A.
+        let lasso = Formulation::Lasso { lambda };
+        let solution = solver
+            .solve_on(&map, b, lasso, true, Some(&answer.similarity))
+            .map_err(|source| LoopError::BadDescriptor { frame, source })?;
+        let norm = solution.l2_norm();
+        let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+        record.innovation_share = solution.innovation_share();
+        record.steps = solution.steps;
+        record.status = solution.status;
+        record.solve_seconds = solution.seconds;
+        let explained = 1.0 - record.innovation_share;
+        answer
+            .coefficients
+            .extend(solution.x.iter().map(|x| x * scale));
+        (answer.evidence).extend(solution.x.iter().map(|x| x.abs() * scale * explained));
+        record.scores.coefficient = solution
+            .x
+            .iter()
+            .map(|x| x.abs() * scale)
+            .fold(0.0, f64::max);
+        record.scores.explained = answer.evidence.iter().copied().fold(0.0, f64::max);
+        record.pattern = solution
+            .x
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| x.abs() * scale > self.settings.pattern_threshold)
+            .map(|(j, x)| (self.first_frame + j, x.abs() * scale))
+            .collect();
+        Ok(())
     }
 }
 

@@ -384,6 +384,24 @@ fn frames_processed_in_parallel_batches_answer_exactly_as_one_by_one() {
         }
         assert_eq!(batch.state(), one.state(), "segments {segments:?}");
     }
+    // Located against a fixed map (what `match` does): the same, in any segments.
+    let mut reference = LoopDetector::new(settings.clone(), 16).unwrap();
+    for d in &frames[..700] {
+        reference.insert_reference(d).unwrap();
+    }
+    let queries = &frames[700..];
+    let mut one_by_one = reference.clone();
+    let located: Vec<LoopRecord> = (queries.iter())
+        .map(|d| untimed(one_by_one.locate(d).unwrap()))
+        .collect();
+    for segment in [queries.len(), 130] {
+        let mut batch = reference.clone();
+        let records: Vec<LoopRecord> = (queries.chunks(segment))
+            .flat_map(|part| batch.locate_batch(part, |_| {}).unwrap())
+            .map(untimed)
+            .collect();
+        assert_eq!(records, located, "located in segments of {segment}");
+    }
     // A bad descriptor inside a batch: the frames before it are processed as one by one.
     let mut batch = LoopDetector::new(settings.clone(), 16).unwrap();
     let mut broken = frames[..900].to_vec();
