@@ -137,7 +137,19 @@ pub enum Decision {
     /// place must stand out from everything outside its neighbourhood, a ratio that needs no
     /// scale (SeqSLAM's uniqueness; `match`'s default).
     Margin,
+    /// `explained`'s test, and the hypothesis's place must hold at least `place_share` of the
+    /// evidence that the frames of its line give the whole map (the line, length and slope
+    /// that pass the test; ±1 column around each point): a revisit concentrates the sparse
+    /// coefficients on one place, a look-alike spreads them. ℓ1 only (the baseline's cosines
+    /// are dense, so it keeps `explained`'s test). `loops`' default, chosen on 15 synthetic
+    /// worlds ([`PLACE_SHARE`]).
+    Concentrated,
 }
+
+/// The place share [`Decision::Concentrated`] requires unless told otherwise: with τ = 0.60 it
+/// met the operating point on 13 of the 15 synthetic worlds it was chosen on (seeds 1–4 and
+/// 2014 at densities 1, 2, 4; `explained` alone: 8), the grid 0.20 … 0.34 in steps of 0.02.
+pub const PLACE_SHARE: f64 = 0.3;
 
 /// Which columns may be a frame's hypothesis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -287,6 +299,9 @@ pub struct LoopSettings {
     pub margin_radius: usize,
     /// Which columns may be the hypothesis.
     pub hypotheses: Hypotheses,
+    /// [`Decision::Concentrated`]: the share in [0, 1] of its line's evidence the hypothesis's
+    /// place must hold.
+    pub place_share: f64,
 }
 
 impl Default for LoopSettings {
@@ -296,7 +311,7 @@ impl Default for LoopSettings {
             lambda: 0.02,
             lambda_rule: LambdaRule::Relative,
             tau: 0.6,
-            decision: Decision::Explained,
+            decision: Decision::Concentrated,
             window: 10,
             exclusion: Exclusion::Adaptive,
             connect: 0.5,
@@ -311,6 +326,7 @@ impl Default for LoopSettings {
             pattern_threshold: 0.1,
             margin_radius: MATCH_MARGIN_RADIUS,
             hypotheses: Hypotheses::Supported,
+            place_share: PLACE_SHARE,
         }
     }
 }
@@ -366,6 +382,13 @@ impl LoopSettings {
                 name: "lambda",
                 value: self.lambda.to_string(),
                 reason: "a relative lambda must be below 1 (at λ₀ every coefficient is 0)",
+            });
+        }
+        if !(0.0..=1.0).contains(&self.place_share) {
+            return Err(LoopError::InvalidSetting {
+                name: "place_share",
+                value: self.place_share.to_string(),
+                reason: "must be in [0, 1]",
             });
         }
         if !(0.0..=1.0).contains(&self.pattern_threshold) {
@@ -1034,7 +1057,9 @@ impl LoopDetector {
                     threshold
                 }
             }
-            Decision::Score | Decision::Explained if sequence && self.lengths.len() > 1 => {
+            Decision::Score | Decision::Explained | Decision::Concentrated
+                if sequence && self.lengths.len() > 1 =>
+            {
                 // Accepted when the test passes over any searched length: the best over the
                 // lengths L of M_L/ē_L, M_L the decision score of the hypothesis's line over L
                 // frames (the `max` slack for `place-rank`) and ē_L the mean explained share of
@@ -1056,7 +1081,7 @@ impl LoopDetector {
                     f64::INFINITY
                 }
             }
-            Decision::Score | Decision::Explained => {
+            Decision::Score | Decision::Explained | Decision::Concentrated => {
                 let threshold = self.settings.tau * self.decision_scale();
                 if self.settings.slack == Slack::PlaceRank && sequence && record.score > 0.0 {
                     // score ≥ τ·ē·P/M  ⇔  M ≥ τ·ē, M the `max` score of the hypothesis's line.
@@ -1074,27 +1099,78 @@ impl LoopDetector {
         record.accepted = record.hypothesis.is_some()
             && record.score > 0.0
             && passes.unwrap_or(record.score >= record.threshold);
+        if record.accepted
+            && self.settings.decision == Decision::Concentrated
+            && self.settings.method == Method::L1
+        {
+            record.accepted = self.place_share(best, sequence) >= self.settings.place_share;
+        }
         self.scratch = scratch;
+    }
+
+    /// [`Decision::Concentrated`]'s share: of the evidence the frames of column j's line give
+    /// the map, the part within ±1 column of the line, for the length and slope whose line
+    /// passes the test best (the frame itself when the score is not the sequence score).
+    fn place_share(&self, j: usize, sequence: bool) -> f64 {
+        let lengths: &[usize] = if sequence { &self.lengths } else { &[1] };
+        let mut top = f64::NEG_INFINITY;
+        let mut share = 0.0;
+        for &length in lengths {
+            let scale = self.decision_scale_over(length);
+            for &slope in &self.slopes {
+                let (line, place) = self.line_place(j, length, slope);
+                let ratio = if scale > 0.0 { line / scale } else { 0.0 };
+                if ratio > top {
+                    top = ratio;
+                    share = place;
+                }
+            }
+        }
+        share
+    }
+
+    /// Column j's line of one slope over the last `length` frames: its score with the
+    /// configured slack, and the share of those frames' evidence within ±1 column of it.
+    fn line_place(&self, j: usize, length: usize, slope: f64) -> (f64, f64) {
+        let (mut total, mut place, mut mass) = (0.0, 0.0, 0.0);
+        for (k, evidence) in self.history.iter().rev().take(length).enumerate() {
+            mass += evidence.iter().sum::<f64>();
+            let c = j as isize + (0.5 - slope * k as f64).floor() as isize;
+            if c < 0 || c as usize >= evidence.len() {
+                continue;
+            }
+            let c = c as usize;
+            let near = &evidence[c.saturating_sub(1)..=(c + 1).min(evidence.len() - 1)];
+            total += match self.settings.slack {
+                Slack::Max | Slack::PlaceRank => near.iter().copied().fold(0.0, f64::max),
+                Slack::Place => near.iter().sum::<f64>() / 3.0,
+            };
+            place += near.iter().sum::<f64>();
+        }
+        let share = if mass > 0.0 { place / mass } else { 0.0 };
+        (total / length as f64, share)
     }
 
     /// The factor ē that [`Decision::Explained`] scales τ by (1 under [`Decision::Score`]).
     fn decision_scale(&self) -> f64 {
         match (self.settings.decision, self.settings.score) {
             (Decision::Score | Decision::Margin, _) | (_, Score::Coefficient) => 1.0,
-            (Decision::Explained, Score::Explained) => {
+            (Decision::Explained | Decision::Concentrated, Score::Explained) => {
                 self.explained.back().copied().unwrap_or(1.0)
             }
-            (Decision::Explained, Score::Sequence) if !self.explained.is_empty() => {
+            (Decision::Explained | Decision::Concentrated, Score::Sequence)
+                if !self.explained.is_empty() =>
+            {
                 self.explained.iter().sum::<f64>() / self.explained.len() as f64
             }
-            (Decision::Explained, Score::Sequence) => 1.0,
+            (Decision::Explained | Decision::Concentrated, Score::Sequence) => 1.0,
         }
     }
 
     /// [`LoopDetector::decision_scale`] of the sequence score over the last `length` frames.
     fn decision_scale_over(&self, length: usize) -> f64 {
         match self.settings.decision {
-            Decision::Explained if !self.explained.is_empty() => {
+            Decision::Explained | Decision::Concentrated if !self.explained.is_empty() => {
                 let n = length.min(self.explained.len());
                 self.explained.iter().rev().take(n).sum::<f64>() / n as f64
             }

@@ -71,15 +71,32 @@ fn synthetic_world_defaults_accept_a_usable_operating_point() {
         .filter(|&i| !truth.matches(i).is_empty())
         .map(|i| world.visit[i])
         .collect();
-    let found: BTreeSet<usize> = records
-        .iter()
-        .filter(|r| r.accepted && r.hypothesis.is_some_and(|h| truth.is_match(r.frame, h)))
-        .map(|r| world.visit[r.frame])
-        .collect();
-    let missed: Vec<_> = revisits.difference(&found).collect();
+    let missed = |records: &[LoopRecord]| -> Vec<usize> {
+        let found: BTreeSet<usize> = records
+            .iter()
+            .filter(|r| r.accepted && r.hypothesis.is_some_and(|h| truth.is_match(r.frame, h)))
+            .map(|r| world.visit[r.frame])
+            .collect();
+        revisits.difference(&found).copied().collect()
+    };
+    // The explained test alone closes a loop on every revisit; the default's place floor
+    // trades a few short revisits for precision (measured: 2 of the revisits missed).
+    let explained = LoopSettings {
+        decision: Decision::Explained,
+        ..settings.clone()
+    };
+    let all = missed(&run(&frames.descriptors, explained));
+    assert!(all.is_empty(), "revisits without a loop closure: {all:?}");
+    let some = missed(&records);
+    eprintln!(
+        "default: {} of {} revisits missed: {some:?}",
+        some.len(),
+        revisits.len()
+    );
     assert!(
-        missed.is_empty(),
-        "revisits without an accepted loop closure: {missed:?}"
+        some.len() * 5 <= revisits.len(),
+        "revisits without an accepted loop closure: {some:?} of {}",
+        revisits.len()
     );
     let l1 = evaluate(&records, &truth, settings.tau);
     let best = best_recall_at_09(&l1);
@@ -305,6 +322,19 @@ fn invalid_settings_and_descriptors_get_typed_errors() {
         LoopDetector::new(settings, 4),
         Err(LoopError::InvalidLambda(_))
     ));
+    for place_share in [-0.1, 1.5, f64::NAN] {
+        let settings = LoopSettings {
+            place_share,
+            ..Default::default()
+        };
+        assert!(matches!(
+            LoopDetector::new(settings, 4),
+            Err(LoopError::InvalidSetting {
+                name: "place_share",
+                ..
+            })
+        ));
+    }
     let mut detector = LoopDetector::new(LoopSettings::default(), 3).unwrap();
     assert!(matches!(
         detector.process(&[1.0, 0.0]),
@@ -435,6 +465,7 @@ fn the_explained_decision_scales_tau_by_the_explained_share() {
     let single = LoopSettings {
         slack: Slack::Max,
         long_sequence: 0,
+        decision: Decision::Explained,
         ..Default::default()
     };
     let explained = run(&frames.descriptors, single.clone());
@@ -497,11 +528,12 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
     assert_eq!(sequence_of(&["loops", "synthetic"])["sequence"], 5);
     let matched = sequence_of(&[&["match"][..], &pair].concat());
     assert_eq!(matched["sequence"], 20);
-    // The decision too: explained at τ 0.6 for loops, the margin at τ 0.45 (l1) for match.
+    // The decision too: concentrated at τ 0.6 and a place share of 0.3 for loops, the margin
+    // at τ 0.45 (l1) for match.
     let looped = sequence_of(&["loops", "synthetic"]);
     assert_eq!(
-        (&looped["decision"], &looped["tau"]),
-        (&"explained".into(), &0.6.into())
+        (&looped["decision"], &looped["tau"], &looped["place_share"]),
+        (&"concentrated".into(), &0.6.into(), &0.3.into())
     );
     assert_eq!(
         (&matched["decision"], &matched["tau"]),
@@ -725,11 +757,14 @@ fn the_longer_line_only_adds_to_the_shorter() {
     // Each column scores the better of its K- and L-frame means, so a frame's score is the
     // better of the two runs' scores; where the hypothesis is the same, what K alone accepts
     // is accepted with both lengths (the test passes over either).
+    // (The explained test, which passes over either length; the concentrated decision adds a
+    // place share read on the line that passes best.)
     let frames = synthetic(2.0, "thumb:8x6");
     let with = |sequence, long_sequence| LoopSettings {
         sequence,
         long_sequence,
         slack: Slack::Max,
+        decision: Decision::Explained,
         ..LoopSettings::default()
     };
     let short = run(&frames.descriptors, with(5, 0));
@@ -755,4 +790,95 @@ fn the_longer_line_only_adds_to_the_shorter() {
             (b.hypothesis, b.score, b.threshold, b.accepted)
         );
     }
+}
+
+#[test]
+fn the_concentrated_decision_is_the_explained_test_with_a_place_floor() {
+    // The same ranking and threshold as `explained`; it accepts a subset of what `explained`
+    // accepts (all of it with a floor of 0), and what it drops is mostly wrong, so precision
+    // does not fall (measured on the default world: 146 accepted at precision 0.973 against
+    // 124 at 0.984). The baseline's dense cosines keep `explained`'s test.
+    let frames = synthetic(1.0, "thumb:8x6");
+    let truth = frames
+        .world
+        .as_ref()
+        .unwrap()
+        .ground_truth(LoopSettings::default().window)
+        .outside_window(LoopSettings::default().window);
+    let with = |decision, place_share, method| LoopSettings {
+        decision,
+        place_share,
+        method,
+        ..LoopSettings::default()
+    };
+    let explained = run(
+        &frames.descriptors,
+        with(Decision::Explained, 0.3, Method::L1),
+    );
+    let concentrated = run(
+        &frames.descriptors,
+        with(Decision::Concentrated, 0.3, Method::L1),
+    );
+    let floorless = run(
+        &frames.descriptors,
+        with(Decision::Concentrated, 0.0, Method::L1),
+    );
+    let mut dropped = 0;
+    for ((e, c), f) in explained.iter().zip(&concentrated).zip(&floorless) {
+        assert_eq!(
+            (e.hypothesis, e.score, e.threshold),
+            (c.hypothesis, c.score, c.threshold),
+            "frame {}",
+            e.frame
+        );
+        assert!(!c.accepted || e.accepted, "frame {}", e.frame);
+        assert_eq!(f.accepted, e.accepted, "frame {}", e.frame);
+        dropped += usize::from(e.accepted && !c.accepted);
+    }
+    assert!(dropped > 0);
+    let tau = LoopSettings::default().tau;
+    let (e, c) = (
+        evaluate(&explained, &truth, tau).metrics,
+        evaluate(&concentrated, &truth, tau).metrics,
+    );
+    assert!(c.precision >= e.precision, "{c:?} against {e:?}");
+    let nn = |decision| run(&frames.descriptors, with(decision, 0.3, Method::Nn));
+    let (a, b) = (nn(Decision::Explained), nn(Decision::Concentrated));
+    assert!(a.iter().zip(&b).all(|(a, b)| a.accepted == b.accepted));
+}
+
+#[test]
+fn the_default_decision_holds_on_a_world_nobody_chose_on() {
+    // Seed 8 at density 2 is one of the 12 held-out worlds of the eighth round (nothing was
+    // chosen on seeds 5-8). Measured: concentrated 384 accepted, precision 0.881, recall 0.888
+    // (best recall at P >= 0.9: 0.895); the explained test alone 421 at precision 0.831.
+    let config = SyntheticConfig {
+        density: 2.0,
+        seed: 8,
+        ..SyntheticConfig::default()
+    };
+    let frames = load_frames(
+        &Source::Synthetic,
+        "thumb:8x6".parse().unwrap(),
+        &config,
+        false,
+        &|_, _| {},
+    )
+    .unwrap();
+    let settings = LoopSettings::default();
+    let e = synthetic_evaluation(&frames, &settings);
+    let best = best_recall_at_09(&e);
+    eprintln!("seed 8, density 2: {:?}, best {best:.3}", e.metrics);
+    assert!(e.metrics.precision >= 0.85, "{:?}", e.metrics);
+    assert!(
+        e.metrics.recall >= 0.7 * best,
+        "{:?} (best {best})",
+        e.metrics
+    );
+    let explained = LoopSettings {
+        decision: Decision::Explained,
+        ..settings
+    };
+    let old = synthetic_evaluation(&frames, &explained);
+    assert!(e.metrics.precision > old.metrics.precision);
 }

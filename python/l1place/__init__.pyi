@@ -98,9 +98,9 @@ class LoopDetector:
 
     Keywords (left out: the library's defaults, shown by `settings`): descriptor="file",
     method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau,
-    decision="explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
+    decision="concentrated"|"explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
     max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
-    slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all". `lam` is relative to lam0 = max|D^T b| of each frame
+    slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share. `lam` is relative to lam0 = max|D^T b| of each frame
     unless lambda_rule="absolute".
     """
 
@@ -113,7 +113,7 @@ class LoopDetector:
         lam: float = ...,
         lambda_rule: Literal["relative", "absolute"] = ...,
         tau: float = ...,
-        decision: Literal["explained", "score", "margin"] = ...,
+        decision: Literal["concentrated", "explained", "score", "margin"] = ...,
         window: int = ...,
         exclusion: Literal["fixed", "adaptive"] = ...,
         connect: float = ...,
@@ -128,6 +128,7 @@ class LoopDetector:
         pattern_threshold: float = ...,
         margin_radius: int = ...,
         hypotheses: Literal["supported", "all"] = ...,
+        place_share: float = ...,
     ) -> None: ...
     def add(self, descriptor: ArrayLike, id: Optional[Any] = None) -> LoopRecord:
         """Process the next frame's descriptor and return its record."""
@@ -143,7 +144,7 @@ class LoopDetector:
         lam: float = ...,
         lambda_rule: Literal["relative", "absolute"] = ...,
         tau: float = ...,
-        decision: Literal["explained", "score", "margin"] = ...,
+        decision: Literal["concentrated", "explained", "score", "margin"] = ...,
         window: int = ...,
         exclusion: Literal["fixed", "adaptive"] = ...,
         connect: float = ...,
@@ -158,6 +159,7 @@ class LoopDetector:
         pattern_threshold: float = ...,
         margin_radius: int = ...,
         hypotheses: Literal["supported", "all"] = ...,
+        place_share: float = ...,
     ) -> "LoopDetector":
         """Continue from a map written by save() or by the CLI's --map."""
     @property

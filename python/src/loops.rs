@@ -42,6 +42,7 @@ const KEYWORDS: &[&str] = &[
     "pattern_threshold",
     "margin_radius",
     "hypotheses",
+    "place_share",
 ];
 
 /// Sets one `LoopSettings` field by name (`lam` or, from a map's JSON, `lambda`); `false` for
@@ -72,6 +73,7 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
         "pattern_threshold" => settings.pattern_threshold = value.f64(name)?,
         "margin_radius" => settings.margin_radius = value.usize(name)?,
         "hypotheses" => settings.hypotheses = value.choice(name)?,
+        "place_share" => settings.place_share = value.f64(name)?,
         _ => return Ok(false),
     }
     Ok(true)
@@ -147,9 +149,9 @@ fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
 /// Online loop-closure detection (Latif et al., RSS 2014) over descriptors of length `dim`.
 ///
 /// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
-/// lambda_rule="relative"|"absolute", tau, decision="explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
+/// lambda_rule="relative"|"absolute", tau, decision="concentrated"|"explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
-/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all")
+/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share)
 ///
 /// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
 /// `settings` property shows the values in use. `lam` is relative to λ0 = max|Dᵀb| of each
@@ -233,7 +235,7 @@ impl PyLoopDetector {
 
     /// Process the next frame's descriptor (1-D, length dim; normalised here) and return a
     /// dict: frame, id, hypothesis (earlier frame index or None), hypothesis_id, score,
-    /// accepted (score >= tau, or >= tau times the explained share under decision="explained"), status, innovation_share, candidates (best first), scores
+    /// accepted (score >= tau, or >= tau times the explained share under decision="explained", and the place share >= place_share under "concentrated"), status, innovation_share, candidates (best first), scores
     /// (every confidence measure), dictionary_size, steps, solve_seconds. `id` (default: the
     /// frame index) is stored in saved maps. Raises ValueError for a descriptor of the wrong
     /// length, with NaN/inf or zero norm; the detector is then unchanged.
@@ -358,6 +360,7 @@ impl PyLoopDetector {
         dict.set_item("pattern_threshold", s.pattern_threshold)?;
         dict.set_item("margin_radius", s.margin_radius)?;
         dict.set_item("hypotheses", choice_name(&s.hypotheses))?;
+        dict.set_item("place_share", s.place_share)?;
         Ok(dict)
     }
 

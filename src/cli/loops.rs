@@ -37,15 +37,21 @@ pub struct DetectorArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub tau: Option<f64>,
     /// How τ decides: explained accepts when score ≥ τ·ē (ē: the mean explained share of the
-    /// frames the score reads, so τ bounds the normalised coefficients), score when score ≥ τ,
-    /// margin when 1 − (S₂ − μ)/(score − μ) ≥ τ (S₂: the best score more than --margin-radius
-    /// columns from the hypothesis, μ: the mean score of all columns) [default: explained for
-    /// loops, margin for match].
+    /// frames the score reads, so τ bounds the normalised coefficients), concentrated when
+    /// explained's test passes and the hypothesis's place holds at least --place-share of its
+    /// line's evidence (l1 only), score when score ≥ τ, margin when 1 − (S₂ − μ)/(score − μ)
+    /// ≥ τ (S₂: the best score more than --margin-radius columns from the hypothesis, μ: the
+    /// mean score of all columns) [default: concentrated for loops (chosen on 15 synthetic
+    /// worlds), margin for match].
     #[arg(long, value_enum)]
     pub decision: Option<Decision>,
     /// --decision margin: columns within this distance of the hypothesis are its own place.
     #[arg(long, default_value_t = LoopSettings::default().margin_radius)]
     pub margin_radius: usize,
+    /// --decision concentrated: the share in [0, 1] of the evidence of the hypothesis's line
+    /// that its place (±1 column) must hold.
+    #[arg(long, default_value_t = LoopSettings::default().place_share, allow_negative_numbers = true)]
+    pub place_share: f64,
     /// Which columns may be the hypothesis: supported (those the frame itself gives evidence
     /// to) or all (the sequence line alone decides) [default: supported for loops, all for
     /// match].
@@ -112,6 +118,7 @@ impl DetectorArgs {
             tau: self.tau(),
             decision: self.decision(),
             margin_radius: self.margin_radius,
+            place_share: self.place_share,
             hypotheses: self
                 .hypotheses
                 .unwrap_or(LoopSettings::default().hypotheses),
@@ -199,6 +206,7 @@ struct Parameters {
     tau: f64,
     decision: Decision,
     margin_radius: usize,
+    place_share: f64,
     hypotheses: Hypotheses,
     window: usize,
     score: Score,
@@ -615,6 +623,7 @@ fn parameters(
         tau: detector.tau(),
         decision: detector.decision(),
         margin_radius: detector.margin_radius,
+        place_share: detector.place_share,
         hypotheses: detector
             .hypotheses
             .unwrap_or(LoopSettings::default().hypotheses),
