@@ -143,8 +143,8 @@ pub enum Decision {
     /// evidence that the frames of its line give the whole map (the line, length and slope
     /// that pass the test; ±1 column around each point): a revisit concentrates the sparse
     /// coefficients on one place, a look-alike spreads them. ℓ1 only (the baseline's cosines
-    /// are dense, so it keeps `explained`'s test). `loops`' default, chosen on 15 synthetic
-    /// worlds ([`PLACE_SHARE`]).
+    /// are dense, so it keeps `explained`'s test). `loops`' default, chosen with its share
+    /// of 0.3 on 15 synthetic worlds.
     Concentrated,
 }
 
