@@ -104,8 +104,8 @@ fn synthetic_world_defaults_accept_a_usable_operating_point() {
         "synthetic l1 {:?}, best recall at P >= 0.9 {best:.3}",
         l1.metrics
     );
-    // Measured (explained decision, τ = 0.6, place-level ranking over 5 and 10 frames):
-    // precision 0.973, recall 0.710; best recall at P ≥ 0.9 0.865.
+    // Measured (concentrated decision, τ = 0.6, place share 0.3, place-level ranking over 5
+    // and 10 frames): precision 0.984, recall 0.610; best recall at P ≥ 0.9 0.865.
     assert!(l1.metrics.precision >= 0.8, "{:?}", l1.metrics);
     assert!(l1.metrics.recall >= 0.7 * best, "{:?}", l1.metrics);
     let nn = synthetic_evaluation(
@@ -138,7 +138,7 @@ fn synthetic_world_average_precision_holds_at_two_and_four_times_the_frame_densi
             e.metrics
         );
         // The default τ holds its meaning at the higher density too: it accepts loops, and
-        // mostly right ones (measured at τ = 0.6: precision 0.963 at 2x, 0.918 at 4x).
+        // mostly right ones (measured at the defaults: precision 0.987 at 2x, 0.964 at 4x).
         if density == 2.0 {
             assert!(e.metrics.detections > 0, "{:?}", e.metrics);
             assert!(e.metrics.precision >= 0.8, "{:?}", e.metrics);
@@ -850,7 +850,7 @@ fn the_concentrated_decision_is_the_explained_test_with_a_place_floor() {
 #[test]
 fn the_default_decision_holds_on_a_world_nobody_chose_on() {
     // Seed 8 at density 2 is one of the 12 held-out worlds of the eighth round (nothing was
-    // chosen on seeds 5-8). Measured: concentrated 384 accepted, precision 0.881, recall 0.888
+    // chosen on seeds 5-8). Measured: concentrated 384 accepted, precision 0.880, recall 0.889
     // (best recall at P >= 0.9: 0.895); the explained test alone 421 at precision 0.831.
     let config = SyntheticConfig {
         density: 2.0,
