@@ -239,7 +239,7 @@ fn rtabmap_corridor_l1_beats_nearest_neighbour() {
         "rtabmap-corridor l1 {:?}\nrtabmap-corridor nn {:?}",
         l1.metrics, nn.metrics
     );
-    // Measured at the defaults (λ = 0.02 λ₀, τ = 0.6 on the explained decision, place-level
+    // Measured at the defaults (λ = 0.02 λ₀, τ = 0.6 on the concentrated decision, place-level
     // ranking, the better of K = 5 and L = 10 frames; all chosen on the synthetic world): l1
     // R@100P 0.932, AP 0.952, R@1 0.955. The operating point: 33 accepted, precision 0.879,
     // recall 0.659 (best recall at P ≥ 0.9: 0.932).
