@@ -453,6 +453,9 @@ pub const BATCH_CHUNK: usize = 64;
 /// so a slow chunk does not hold the others, while a block's answers (a few map-sized vectors
 /// per frame) stay bounded in memory.
 const CHUNKS_PER_THREAD: usize = 4;
+/// Memory the answers waiting in the batch calls may hold before blocks get shorter (a block
+/// never changes an answer, only how many frames are solved at once).
+const BATCH_BYTES: usize = 256 << 20;
 
 /// One frame's answer before the sequence score: its record so far, its cosines with the
 /// dictionary, its evidence and its normalised coefficients.
@@ -658,9 +661,16 @@ impl LoopDetector {
         self.pipeline(descriptors, true, done)
     }
 
-    /// Frames in one block of the batch calls.
+    /// Frames in one block of the batch calls: [`CHUNKS_PER_THREAD`] chunks per thread, fewer
+    /// (down to one per thread) when the answers of two blocks, three map-sized vectors per
+    /// frame, would pass [`BATCH_BYTES`].
     fn batch_block(&self) -> usize {
-        BATCH_CHUNK * CHUNKS_PER_THREAD * rayon::current_num_threads().max(1)
+        let threads = rayon::current_num_threads().max(1);
+        let per_frame = 2 * 3 * std::mem::size_of::<f64>() * self.dictionary.cols().max(1);
+        (BATCH_BYTES / per_frame).clamp(
+            BATCH_CHUNK * threads,
+            BATCH_CHUNK * CHUNKS_PER_THREAD * threads,
+        )
     }
 
     /// The batch calls, block by block: settle each frame's map (`grow`: the frames enter the
@@ -675,7 +685,10 @@ impl LoopDetector {
         let mut records = Vec::with_capacity(descriptors.len());
         let mut unscored = Vec::new();
         let mut fault = None;
-        for frames in descriptors.chunks(self.batch_block()) {
+        let mut rest = descriptors;
+        while !rest.is_empty() {
+            let (frames, after) = rest.split_at(self.batch_block().min(rest.len()));
+            rest = after;
             let first = self.frames + unscored.len();
             let mut units = Vec::with_capacity(frames.len());
             for (i, descriptor) in frames.iter().enumerate() {
