@@ -303,6 +303,14 @@ pub struct LoopSettings {
     /// [`Decision::Concentrated`]: the share in [0, 1] of its line's evidence the hypothesis's
     /// place must hold.
     pub place_share: f64,
+    /// Whitening against the map's running mean: the mean of the map's columns is subtracted
+    /// from every column and from the query, each renormalised, before the solve and the
+    /// cosines (the exclusion still reads the raw cosines); a map of one column gives no
+    /// candidate. Read by [`LoopDetector::process`]
+    /// and [`LoopDetector::locate`], which build the centred map per frame; the batch calls
+    /// ([`LoopDetector::process_batch`], [`LoopDetector::locate_batch`]) do not whiten;
+    /// [`LoopDetector::process_all`] and [`LoopDetector::locate_all`] choose for the settings.
+    pub whiten: bool,
 }
 
 impl Default for LoopSettings {
@@ -328,6 +336,7 @@ impl Default for LoopSettings {
             margin_radius: MATCH_MARGIN_RADIUS,
             hypotheses: Hypotheses::Supported,
             place_share: PLACE_SHARE,
+            whiten: false,
         }
     }
 }
@@ -453,6 +462,9 @@ pub const BATCH_CHUNK: usize = 64;
 /// so a slow chunk does not hold the others, while a block's answers (a few map-sized vectors
 /// per frame) stay bounded in memory.
 const CHUNKS_PER_THREAD: usize = 4;
+
+/// Norm below which a whitened vector counts as vanished (the frame is answered unwhitened).
+const CENTRED_FLOOR: f64 = 1e-9;
 
 /// One frame's answer before the sequence score: its record so far, its cosines with the
 /// dictionary, its evidence and its normalised coefficients.
@@ -656,6 +668,42 @@ impl LoopDetector {
         done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
         self.pipeline(descriptors, true, done)
+    }
+
+    /// [`LoopDetector::process_batch`], or [`LoopDetector::process`] frame by frame when the
+    /// settings whiten (the batch pipeline solves on the raw map): the records either way.
+    pub fn process_all(
+        &mut self,
+        descriptors: &[Vec<f64>],
+        mut done: impl FnMut(usize),
+    ) -> Result<Vec<LoopRecord>, LoopError> {
+        if !self.settings.whiten {
+            return self.process_batch(descriptors, done);
+        }
+        let mut records = Vec::with_capacity(descriptors.len());
+        for descriptor in descriptors {
+            records.push(self.process(descriptor)?);
+            done(1);
+        }
+        Ok(records)
+    }
+
+    /// [`LoopDetector::locate_batch`], or [`LoopDetector::locate`] frame by frame when the
+    /// settings whiten.
+    pub fn locate_all(
+        &mut self,
+        descriptors: &[Vec<f64>],
+        mut done: impl FnMut(usize),
+    ) -> Result<Vec<LoopRecord>, LoopError> {
+        if !self.settings.whiten {
+            return self.locate_batch(descriptors, done);
+        }
+        let mut records = Vec::with_capacity(descriptors.len());
+        for descriptor in descriptors {
+            records.push(self.locate(descriptor)?);
+            done(1);
+        }
+        Ok(records)
     }
 
     /// Frames in one block of the batch calls.
@@ -871,6 +919,16 @@ impl LoopDetector {
     /// Solves (or matches) one unit descriptor and scores its candidates, reusing the last
     /// frame's cosine and coefficient vectors and the evidence slot about to retire.
     fn query(&mut self, frame: usize, b: &[f64]) -> Result<LoopRecord, LoopError> {
+        if self.settings.whiten {
+            if self.dictionary.cols() < 2 {
+                // One column minus the mean of one column is nothing: no candidate yet.
+                let empty = Dictionary::new(self.dictionary.rows(), Normalization::Normalize);
+                return self.query_on(frame, &empty, b);
+            }
+            if let Some((centred, query)) = self.centred(b) {
+                return self.query_on(frame, &centred, &query);
+            }
+        }
         let buffers = Buffers {
             similarity: std::mem::take(&mut self.similarity),
             evidence: self.history_slot(),
@@ -882,6 +940,60 @@ impl LoopDetector {
         };
         let map = self.dictionary.prefix(self.dictionary.cols());
         let answer = solving.answer(map, &mut self.solver, frame, b, buffers);
+        Ok(self.score(answer?))
+    }
+
+    /// The map and the unit query `b` whitened against the map's mean column `μ`: each column
+    /// `aⱼ − μ` and the query `b − μ`, renormalised. `None` when the map has fewer than two
+    /// columns or a centred vector vanishes (a column or the query equal to the mean), where
+    /// the frame is answered on the raw map (a map of one column gives no candidate).
+    fn centred(&self, b: &[f64]) -> Option<(Dictionary, Vec<f64>)> {
+        let m = self.dictionary.cols();
+        if m < 2 {
+            return None;
+        }
+        let n = self.dictionary.rows();
+        let mean: Vec<f64> = self.column_sum.iter().map(|v| v / m as f64).collect();
+        let mut centred = Dictionary::with_capacity(n, m, Normalization::Normalize);
+        let mut column = vec![0.0; n];
+        for j in 0..m {
+            for ((c, a), mu) in column.iter_mut().zip(self.dictionary.column(j)).zip(&mean) {
+                *c = a - mu;
+            }
+            if dot(&column, &column).sqrt() <= CENTRED_FLOOR {
+                return None;
+            }
+            centred.push(&column).ok()?;
+        }
+        let mut query: Vec<f64> = b.iter().zip(&mean).map(|(v, mu)| v - mu).collect();
+        let norm = dot(&query, &query).sqrt();
+        if norm <= CENTRED_FLOOR {
+            return None;
+        }
+        query.iter_mut().for_each(|v| *v /= norm);
+        Some((centred, query))
+    }
+
+    /// [`LoopDetector::query`] on a map built for this frame alone (the whitened one): the
+    /// solver starts without the last frame's hints, as the columns are not the same.
+    fn query_on(
+        &mut self,
+        frame: usize,
+        map: &Dictionary,
+        b: &[f64],
+    ) -> Result<LoopRecord, LoopError> {
+        let buffers = Buffers {
+            similarity: std::mem::take(&mut self.similarity),
+            evidence: self.history_slot(),
+            coefficients: std::mem::take(&mut self.coefficients),
+        };
+        let solving = Solving {
+            settings: &self.settings,
+            first_frame: self.first_frame,
+        };
+        self.solver.forget_hints();
+        let answer = solving.answer(map.prefix(map.cols()), &mut self.solver, frame, b, buffers);
+        self.solver.forget_hints();
         Ok(self.score(answer?))
     }
 

@@ -882,3 +882,80 @@ fn the_default_decision_holds_on_a_world_nobody_chose_on() {
     let old = synthetic_evaluation(&frames, &explained);
     assert!(e.metrics.precision > old.metrics.precision);
 }
+
+/// Whitening removes exactly what every descriptor shares: with descriptors of one norm in a
+/// subspace, a constant offset outside it (added to every descriptor, and so to the map's
+/// mean) changes no decision and no score, where the unwhitened detector's change; and the
+/// whitened run still ranks the synthetic world (AP 0.891 measured, floor 0.8).
+#[test]
+fn whitening_ignores_a_constant_offset_on_every_descriptor() {
+    let frames = synthetic(1.0, "thumb:8x6");
+    // Unit descriptors with one more coordinate, set to `offset` on every frame.
+    let embedded = |offset: f64| -> Vec<Vec<f64>> {
+        frames
+            .descriptors
+            .iter()
+            .map(|d| {
+                let norm = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let mut v: Vec<f64> = d.iter().map(|x| x / norm).collect();
+                v.push(offset);
+                v
+            })
+            .collect()
+    };
+    let whitened = LoopSettings {
+        whiten: true,
+        ..LoopSettings::default()
+    };
+    let plain = run(&embedded(0.0), whitened.clone());
+    let shifted = run(&embedded(2.0), whitened.clone());
+    for (a, b) in plain.iter().zip(&shifted) {
+        assert_eq!(a.hypothesis, b.hypothesis, "frame {}", a.frame);
+        assert_eq!(a.accepted, b.accepted, "frame {}", a.frame);
+        assert!((a.score - b.score).abs() <= 1e-9, "frame {}", a.frame);
+    }
+    let raw_plain = run(&embedded(0.0), LoopSettings::default());
+    let raw_shifted = run(&embedded(2.0), LoopSettings::default());
+    let moved = raw_plain
+        .iter()
+        .zip(&raw_shifted)
+        .filter(|(a, b)| a.accepted != b.accepted || (a.score - b.score).abs() > 1e-3)
+        .count();
+    assert!(moved > 0, "the offset must matter without whitening");
+    let truth = frames
+        .world
+        .as_ref()
+        .unwrap()
+        .ground_truth(whitened.window)
+        .outside_window(whitened.window);
+    let ap = evaluate(&plain, &truth, whitened.tau)
+        .metrics
+        .average_precision;
+    assert!(ap >= 0.8, "whitened AP {ap:.3}");
+}
+
+/// The whitened detector answers the same through the batch entry point as frame by frame.
+#[test]
+fn whitened_process_all_matches_process() {
+    let frames = synthetic(1.0, "thumb:8x6");
+    let settings = LoopSettings {
+        whiten: true,
+        ..LoopSettings::default()
+    };
+    // Solve times differ from run to run; everything else must not.
+    let timeless = |records: Vec<LoopRecord>| -> Vec<LoopRecord> {
+        records
+            .into_iter()
+            .map(|mut r| {
+                r.solve_seconds = 0.0;
+                r
+            })
+            .collect()
+    };
+    let one_by_one = timeless(run(&frames.descriptors[..200], settings.clone()));
+    let mut detector = LoopDetector::new(settings, frames.dimension).unwrap();
+    let all = detector
+        .process_all(&frames.descriptors[..200], |_| {})
+        .unwrap();
+    assert_eq!(one_by_one, timeless(all));
+}

@@ -100,7 +100,7 @@ class LoopDetector:
     method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau,
     decision="concentrated"|"explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
     max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
-    slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share. `lam` is relative to lam0 = max|D^T b| of each frame
+    slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, whiten (against the map's running mean; off). `lam` is relative to lam0 = max|D^T b| of each frame
     unless lambda_rule="absolute".
     """
 
@@ -129,6 +129,7 @@ class LoopDetector:
         margin_radius: int = ...,
         hypotheses: Literal["supported", "all"] = ...,
         place_share: float = ...,
+        whiten: bool = ...,
     ) -> None: ...
     def add(self, descriptor: ArrayLike, id: Optional[Any] = None) -> LoopRecord:
         """Process the next frame's descriptor and return its record."""
@@ -160,6 +161,7 @@ class LoopDetector:
         margin_radius: int = ...,
         hypotheses: Literal["supported", "all"] = ...,
         place_share: float = ...,
+        whiten: bool = ...,
     ) -> "LoopDetector":
         """Continue from a map written by save() or by the CLI's --map."""
     @property

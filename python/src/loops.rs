@@ -43,6 +43,7 @@ const KEYWORDS: &[&str] = &[
     "margin_radius",
     "hypotheses",
     "place_share",
+    "whiten",
 ];
 
 /// Sets one `LoopSettings` field by name (`lam` or, from a map's JSON, `lambda`); `false` for
@@ -74,6 +75,7 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
         "margin_radius" => settings.margin_radius = value.usize(name)?,
         "hypotheses" => settings.hypotheses = value.choice(name)?,
         "place_share" => settings.place_share = value.f64(name)?,
+        "whiten" => settings.whiten = value.bool(name)?,
         _ => return Ok(false),
     }
     Ok(true)
@@ -151,7 +153,7 @@ fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
 /// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
 /// lambda_rule="relative"|"absolute", tau, decision="concentrated"|"explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
-/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share)
+/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, whiten)
 ///
 /// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
 /// `settings` property shows the values in use. `lam` is relative to λ0 = max|Dᵀb| of each
@@ -361,6 +363,7 @@ impl PyLoopDetector {
         dict.set_item("margin_radius", s.margin_radius)?;
         dict.set_item("hypotheses", choice_name(&s.hypotheses))?;
         dict.set_item("place_share", s.place_share)?;
+        dict.set_item("whiten", s.whiten)?;
         Ok(dict)
     }
 

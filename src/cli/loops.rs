@@ -82,6 +82,12 @@ pub struct DetectorArgs {
     /// l1, nn (cosine nearest neighbour) or both.
     #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
     pub method: MethodChoice,
+    /// Whiten against the map's running mean: subtract the mean of the map's columns from
+    /// every column and from the query (each renormalised) before the solve and the cosines.
+    /// Off by default: measured in the README, it misses the operating point on the
+    /// corridor's hog:64x48 and thumb:8x6 (frames are solved one by one when on).
+    #[arg(long)]
+    pub whiten: bool,
 }
 
 impl DetectorArgs {
@@ -129,6 +135,7 @@ impl DetectorArgs {
             long_sequence: self.long_k(),
             max_slope: self.max_slope,
             slack: self.slack(),
+            whiten: self.whiten,
             ..LoopSettings::default()
         }
     }
@@ -569,8 +576,8 @@ fn to_source(
     records
 }
 
-/// Runs the frames through the online detector with [`LoopDetector::process_batch`] (frames
-/// solved in parallel, the same records as one by one), `segment` frames at a time, telling
+/// Runs the frames through the online detector with [`LoopDetector::process_all`] (frames
+/// solved in parallel, the same records as one by one; one by one when whitening), `segment` frames at a time, telling
 /// `saved` after each segment with its frame names (for the map's intermediate saves); with a
 /// progress bar. The records and the wall time.
 fn run_frames(
@@ -591,7 +598,7 @@ fn run_frames(
         .zip(frames.names.chunks(segment))
     {
         let done = detector
-            .process_batch(descriptors, |k| bar.inc(k as u64))
+            .process_all(descriptors, |k| bar.inc(k as u64))
             .map_err(|error| named(error, first + records.len(), names))?;
         records.extend(done);
         saved(detector, names)?;
@@ -608,8 +615,8 @@ fn named(error: LoopError, first: usize, names: &[String]) -> anyhow::Error {
     }
 }
 
-/// Scores every query frame against a fixed reference with [`LoopDetector::locate_batch`]
-/// (frames solved in parallel), with a progress bar; the records and the wall time.
+/// Scores every query frame against a fixed reference with [`LoopDetector::locate_all`]
+/// (frames solved in parallel unless whitening), with a progress bar; the records and the wall time.
 fn locate_frames(
     loaded: &Loaded,
     method: Method,
@@ -620,7 +627,7 @@ fn locate_frames(
     let bar = common::progress_bar(frames.len(), method_name(method));
     let first = detector.frames();
     let records = detector
-        .locate_batch(&frames.descriptors, |k| bar.inc(k as u64))
+        .locate_all(&frames.descriptors, |k| bar.inc(k as u64))
         .map_err(|error| named(error, first, &frames.names))?;
     bar.finish_and_clear();
     Ok((records, started.elapsed().as_secs_f64()))
