@@ -220,6 +220,7 @@ struct Parameters {
     sequence: usize,
     long_sequence: usize,
     slack: Slack,
+    whiten: bool,
     ground_truth: Option<String>,
 }
 
@@ -663,6 +664,7 @@ fn parameters(
         sequence: detector.k(),
         long_sequence: detector.long_k(),
         slack: detector.slack(),
+        whiten: detector.whiten,
         ground_truth: gt.clone(),
     }
 }
