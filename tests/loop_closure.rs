@@ -541,6 +541,11 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
     );
     assert_eq!(looped["hypotheses"], "supported");
     assert_eq!(matched["hypotheses"], "all");
+    // Whitening is opt-in for both.
+    assert_eq!(
+        (&looped["whiten"], &matched["whiten"]),
+        (&false.into(), &false.into())
+    );
     // The ranking: place-level, the better of 5 and 10 frames for loops; match keeps the `max`
     // slack and its K alone.
     assert_eq!(
@@ -958,4 +963,27 @@ fn whitened_process_all_matches_process() {
         .process_all(&frames.descriptors[..200], |_| {})
         .unwrap();
     assert_eq!(one_by_one, timeless(all));
+}
+
+/// `--whiten` reaches the detector through the CLI: the summary names it and the whitened run
+/// ranks the synthetic world as the library's does (AP 0.891 measured, floor 0.8).
+#[test]
+fn the_cli_whitens_when_told() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (ok, stdout, stderr) = common::l1place(&[
+        "loops",
+        "synthetic",
+        "--descriptor",
+        "thumb:8x6",
+        "--whiten",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(summary["parameters"]["whiten"], true);
+    let ap = summary["average_precision"].as_f64().unwrap();
+    assert!(ap >= 0.8, "whitened AP {ap:.3}");
 }
