@@ -303,6 +303,11 @@ pub struct LoopSettings {
     /// [`Decision::Concentrated`]: the share in [0, 1] of its line's evidence the hypothesis's
     /// place must hold.
     pub place_share: f64,
+    /// Whitening against the map's running mean: the mean of the map's columns is subtracted
+    /// from every column and from the query, each renormalised, before the solve and the
+    /// cosines (the exclusion still reads the raw cosines); a map of one column gives no
+    /// candidate. Each frame builds its centred map, so the batch calls then go frame by frame.
+    pub whiten: bool,
 }
 
 impl Default for LoopSettings {
@@ -328,6 +333,7 @@ impl Default for LoopSettings {
             margin_radius: MATCH_MARGIN_RADIUS,
             hypotheses: Hypotheses::Supported,
             place_share: PLACE_SHARE,
+            whiten: false,
         }
     }
 }
@@ -456,6 +462,9 @@ const CHUNKS_PER_THREAD: usize = 4;
 /// Memory the answers waiting in the batch calls may hold before blocks get shorter (a block
 /// never changes an answer, only how many frames are solved at once).
 const BATCH_BYTES: usize = 256 << 20;
+
+/// Norm below which a whitened vector counts as vanished (the frame is answered unwhitened).
+const CENTRED_FLOOR: f64 = 1e-9;
 
 /// One frame's answer before the sequence score: its record so far, its cosines with the
 /// dictionary, its evidence and its normalised coefficients.
@@ -682,6 +691,18 @@ impl LoopDetector {
         grow: bool,
         mut done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
+        if self.settings.whiten {
+            // Each frame's centred map is built by `query`: whitened frames go one by one.
+            let mut records = Vec::with_capacity(descriptors.len());
+            for descriptor in descriptors {
+                records.push(match grow {
+                    true => self.process(descriptor)?,
+                    false => self.locate(descriptor)?,
+                });
+                done(1);
+            }
+            return Ok(records);
+        }
         let mut records = Vec::with_capacity(descriptors.len());
         let mut unscored = Vec::new();
         let mut fault = None;
@@ -884,6 +905,16 @@ impl LoopDetector {
     /// Solves (or matches) one unit descriptor and scores its candidates, reusing the last
     /// frame's cosine and coefficient vectors and the evidence slot about to retire.
     fn query(&mut self, frame: usize, b: &[f64]) -> Result<LoopRecord, LoopError> {
+        if self.settings.whiten {
+            if self.dictionary.cols() < 2 {
+                // One column minus the mean of one column is nothing: no candidate yet.
+                let empty = Dictionary::new(self.dictionary.rows(), Normalization::Normalize);
+                return self.query_on(frame, &empty, b);
+            }
+            if let Some((centred, query)) = self.centred(b) {
+                return self.query_on(frame, &centred, &query);
+            }
+        }
         let buffers = Buffers {
             similarity: std::mem::take(&mut self.similarity),
             evidence: self.history_slot(),
@@ -895,6 +926,60 @@ impl LoopDetector {
         };
         let map = self.dictionary.prefix(self.dictionary.cols());
         let answer = solving.answer(map, &mut self.solver, frame, b, buffers);
+        Ok(self.score(answer?))
+    }
+
+    /// The map and the unit query `b` whitened against the map's mean column `μ`: each column
+    /// `aⱼ − μ` and the query `b − μ`, renormalised. `None` when the map has fewer than two
+    /// columns or a centred vector vanishes (a column or the query equal to the mean), where
+    /// the frame is answered on the raw map (a map of one column gives no candidate).
+    fn centred(&self, b: &[f64]) -> Option<(Dictionary, Vec<f64>)> {
+        let m = self.dictionary.cols();
+        if m < 2 {
+            return None;
+        }
+        let n = self.dictionary.rows();
+        let mean: Vec<f64> = self.column_sum.iter().map(|v| v / m as f64).collect();
+        let mut centred = Dictionary::with_capacity(n, m, Normalization::Normalize);
+        let mut column = vec![0.0; n];
+        for j in 0..m {
+            for ((c, a), mu) in column.iter_mut().zip(self.dictionary.column(j)).zip(&mean) {
+                *c = a - mu;
+            }
+            if dot(&column, &column).sqrt() <= CENTRED_FLOOR {
+                return None;
+            }
+            centred.push(&column).ok()?;
+        }
+        let mut query: Vec<f64> = b.iter().zip(&mean).map(|(v, mu)| v - mu).collect();
+        let norm = dot(&query, &query).sqrt();
+        if norm <= CENTRED_FLOOR {
+            return None;
+        }
+        query.iter_mut().for_each(|v| *v /= norm);
+        Some((centred, query))
+    }
+
+    /// [`LoopDetector::query`] on a map built for this frame alone (the whitened one): the
+    /// solver starts without the last frame's hints, as the columns are not the same.
+    fn query_on(
+        &mut self,
+        frame: usize,
+        map: &Dictionary,
+        b: &[f64],
+    ) -> Result<LoopRecord, LoopError> {
+        let buffers = Buffers {
+            similarity: std::mem::take(&mut self.similarity),
+            evidence: self.history_slot(),
+            coefficients: std::mem::take(&mut self.coefficients),
+        };
+        let solving = Solving {
+            settings: &self.settings,
+            first_frame: self.first_frame,
+        };
+        self.solver.forget_hints();
+        let answer = solving.answer(map.prefix(map.cols()), &mut self.solver, frame, b, buffers);
+        self.solver.forget_hints();
         Ok(self.score(answer?))
     }
 

@@ -82,6 +82,12 @@ pub struct DetectorArgs {
     /// l1, nn (cosine nearest neighbour) or both.
     #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
     pub method: MethodChoice,
+    /// Whiten against the map's running mean: subtract the mean of the map's columns from
+    /// every column and from the query (each renormalised) before the solve and the cosines.
+    /// Off by default: measured in the README, it misses the operating point on the
+    /// corridor's hog:64x48 and thumb:8x6 (frames are solved one by one when on).
+    #[arg(long)]
+    pub whiten: bool,
 }
 
 impl DetectorArgs {
@@ -129,6 +135,7 @@ impl DetectorArgs {
             long_sequence: self.long_k(),
             max_slope: self.max_slope,
             slack: self.slack(),
+            whiten: self.whiten,
             ..LoopSettings::default()
         }
     }
@@ -213,6 +220,7 @@ struct Parameters {
     sequence: usize,
     long_sequence: usize,
     slack: Slack,
+    whiten: bool,
     ground_truth: Option<String>,
 }
 
@@ -609,7 +617,7 @@ fn named(error: LoopError, first: usize, names: &[String]) -> anyhow::Error {
 }
 
 /// Scores every query frame against a fixed reference with [`LoopDetector::locate_batch`]
-/// (frames solved in parallel), with a progress bar; the records and the wall time.
+/// (frames solved in parallel unless whitening), with a progress bar; the records and the wall time.
 fn locate_frames(
     loaded: &Loaded,
     method: Method,
@@ -656,6 +664,7 @@ fn parameters(
         sequence: detector.k(),
         long_sequence: detector.long_k(),
         slack: detector.slack(),
+        whiten: detector.whiten,
         ground_truth: gt.clone(),
     }
 }
