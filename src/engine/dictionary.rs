@@ -6,7 +6,7 @@
 //! the live part, so it is amortised O(n) per dropped column too. Each column keeps the norm it
 //! had before normalisation. Columns are scaled to unit norm by default (what the tasks use),
 //! checked to have it, or kept as given for the general lasso. Beside the columns lives their
-//! `f32` copy with one error factor per column ([`super::mirror`]), read by the screening
+//! `f32` copy with one error factor per column (`engine::mirror`), read by the screening
 //! passes over the whole map: half the bytes of the `f64` columns.
 
 use super::mirror::{correlate_single, single_column};
@@ -192,7 +192,7 @@ impl Dictionary {
         MatRef::from_column_major_slice(self.as_slice(), self.rows, self.cols())
     }
 
-    /// `out ≈ Aᵀv` from the `f32` copy, each entry within [`Dictionary::single_error`]`(j)·‖v‖₂`
+    /// `out ≈ Aᵀv` from the `f32` copy, each entry within [`Dictionary::single_errors`]`[j]·‖v‖₂`
     /// of the exact product.
     pub fn correlate_single(&self, v: &[f64], out: &mut [f64]) {
         let copy = &self.single[self.start * self.rows..];

@@ -4,9 +4,9 @@
 //! The solution path α(λ) is piecewise linear from `λ₀ = ‖Dᵀb‖∞` (α = 0) down to the target.
 //! Only a few columns of A ever enter it, so the path is followed on a *working set* W: the
 //! columns with the largest `|aⱼᵀb|` (sized by the strong rule `|aⱼᵀb| ≥ 2λ − λ₀`, within
-//! bounds), the support of the previous solve and any warm-start guess ([`SupportPath`] does
+//! bounds), the support of the previous solve and any warm-start guess (`SupportPath` does
 //! the path, with the identity block out of the factorization). For the lasso the path runs
-//! only a few breakpoints; from there an active-set jump ([`super::active_set`]) reaches the
+//! only a few breakpoints; from there an active-set jump (`engine::active_set`) reaches the
 //! target λ in a few Newton iterations instead of one breakpoint per clipped row, and the path
 //! finishes the job only when the jump gives up. Its exact solution is then
 //! certified over all of A by one pass `c = Aᵀr`: every column must satisfy `|c_j| ≤ λ`. The

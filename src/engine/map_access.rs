@@ -43,7 +43,7 @@ pub trait MapAccess {
     /// `out = Aᵀv` (length m): one pass over the map.
     fn correlate_all(&self, v: &[f64], out: &mut [f64]);
     /// `out ≈ Aᵀv` from a cheaper copy of the map, each entry within
-    /// [`MapAccess::screen_error`]`(j)·‖v‖₂` of the exact one (exact by default).
+    /// [`MapAccess::screen_errors`]`[j]·‖v‖₂` of the exact one (exact by default).
     fn screen_all(&self, v: &[f64], out: &mut [f64]) {
         self.correlate_all(v, out);
     }
