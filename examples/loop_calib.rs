@@ -24,7 +24,7 @@ use std::path::Path;
 
 #[path = "loop_sets/mod.rs"]
 mod loop_sets;
-use loop_sets::{best_recall, load};
+use loop_sets::{best_recall, line_scores, load};
 
 /// One frame's decision inputs.
 #[derive(Clone, Copy, Default)]
@@ -76,18 +76,8 @@ fn line(rows: &[Vec<f64>], i: usize, h: usize, length: usize, slope: isize) -> (
 fn field(means: &[Vec<f64>], i: usize, lengths: &[usize], columns: usize) -> Vec<f64> {
     let mut best = vec![0.0f64; columns];
     for &length in lengths {
-        for slope in [1isize, -1] {
-            for (j, out) in best.iter_mut().enumerate() {
-                let mut total = 0.0;
-                for k in 0..length.min(i + 1) {
-                    let row = &means[i - k];
-                    let c = j as isize - slope * k as isize;
-                    if c >= 0 && (c as usize) < row.len() {
-                        total += row[c as usize];
-                    }
-                }
-                *out = out.max(total / length as f64);
-            }
+        for (out, s) in best.iter_mut().zip(line_scores(means, i, length, columns)) {
+            *out = out.max(s);
         }
     }
     best

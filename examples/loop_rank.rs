@@ -34,7 +34,7 @@ use l1place::tasks::loop_closure::{evaluate_with, LoopDetector, LoopRecord, Loop
 
 #[path = "loop_sets/mod.rs"]
 mod loop_sets;
-use loop_sets::{best_recall, load};
+use loop_sets::{best_recall, line_scores, load};
 
 /// What the default detector left behind for one set.
 struct Run {
@@ -176,26 +176,6 @@ fn dilate(row: &[f64], agg: Agg, radius: usize) -> Vec<f64> {
             }
         })
         .collect()
-}
-
-/// Sequence scores of frame i over its columns: the mean over K frames of the dilated rows
-/// along the lines of slope ±1 (the better of the two).
-fn line_scores(rows: &[Vec<f64>], i: usize, k: usize, columns: usize) -> Vec<f64> {
-    let mut best = vec![0.0f64; columns];
-    for slope in [1isize, -1] {
-        for (j, out) in best.iter_mut().enumerate() {
-            let mut total = 0.0;
-            for back in 0..k.min(i + 1) {
-                let row = &rows[i - back];
-                let c = j as isize - slope * back as isize;
-                if c >= 0 && (c as usize) < row.len() {
-                    total += row[c as usize];
-                }
-            }
-            *out = out.max(total / k as f64);
-        }
-    }
-    best
 }
 
 /// The rescored run: per frame its record (hypothesis, score) and the ratio the decision

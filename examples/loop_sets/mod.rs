@@ -1,6 +1,6 @@
 //! The named evaluation sets of the loop-closure studies (`corridor:DESCRIPTOR`,
 //! `synthetic:DENSITY[@SEED]:DESCRIPTOR`, `nordland:STEP:DESCRIPTOR`), each with its ground truth for a
-//! given window, and the best-recall helper the studies report. Datasets are read from
+//! given window, the best-recall helper the studies report and the line scores they rescore. Datasets are read from
 //! `$L1PLACE_DATASETS` or `../shared/datasets`.
 
 use anyhow::{bail, Context, Result};
@@ -114,4 +114,25 @@ pub fn best_recall(pr: &[PrPoint], floor: f64) -> f64 {
         .filter(|p| p.precision >= floor)
         .map(|p| p.recall)
         .fold(0.0, f64::max)
+}
+
+/// Sequence scores of frame i over its columns: the mean over K frames of the dilated rows
+/// along the lines of slope ±1 (the better of the two).
+#[allow(dead_code)] // used by the studies that rescore lines, not by every one
+pub fn line_scores(rows: &[Vec<f64>], i: usize, k: usize, columns: usize) -> Vec<f64> {
+    let mut best = vec![0.0f64; columns];
+    for slope in [1isize, -1] {
+        for (j, out) in best.iter_mut().enumerate() {
+            let mut total = 0.0;
+            for back in 0..k.min(i + 1) {
+                let row = &rows[i - back];
+                let c = j as isize - slope * back as isize;
+                if c >= 0 && (c as usize) < row.len() {
+                    total += row[c as usize];
+                }
+            }
+            *out = out.max(total / k as f64);
+        }
+    }
+    best
 }
