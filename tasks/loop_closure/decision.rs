@@ -1,0 +1,183 @@
+//! The hypothesis of each frame and whether it is accepted.
+
+use super::scoring::top_into;
+use super::{Decision, Hypotheses, LoopDetector, LoopRecord, Method, Score, Slack};
+
+impl LoopDetector {
+    /// Picks the hypothesis and ranked candidates for the configured score.
+    pub(super) fn choose_hypothesis(&mut self, record: &mut LoopRecord) {
+        let columns = record.dictionary_size;
+        let mut scratch = std::mem::take(&mut self.scratch);
+        self.sequence_scores(columns, &mut scratch.totals, &mut scratch.scores);
+        let all = &scratch.scores;
+        let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
+        let hypotheses = self.settings.hypotheses;
+        // Under `Supported`, only frames that the current frame itself gives evidence to are
+        // hypotheses.
+        let masked = |j: usize| match (hypotheses, current.get(j)) {
+            (Hypotheses::All, _) => all[j],
+            (Hypotheses::Supported, Some(&v)) if v > 0.0 => all[j],
+            (Hypotheses::Supported, _) => 0.0,
+        };
+        record.scores.sequence = (0..columns).map(masked).fold(0.0, f64::max);
+        let evidence = |j: usize| current.get(j).copied().unwrap_or(0.0);
+        let sequence = self.settings.score == Score::Sequence;
+        // Every column's score, for the margin's best outside the hypothesis's place.
+        let field = |j: usize| if sequence { all[j] } else { evidence(j) };
+        let key = |j: usize| if sequence { masked(j) } else { evidence(j) };
+        let similarity = &self.similarity;
+        let keys = &mut scratch.keys;
+        keys.clear();
+        keys.extend((0..columns).map(|j| (key(j), similarity[j])));
+        let order = &mut scratch.order;
+        top_into(order, columns, self.settings.keep_candidates, |j| keys[j]);
+        let best = order[0];
+        record.hypothesis = Some(self.first_frame + best);
+        record.candidates = order.iter().map(|j| self.first_frame + j).collect();
+        record.scores.cosine = similarity[best];
+        record.score = record.scores.get(self.settings.score);
+        // Set where the test is not `score ≥ threshold` itself (several lengths).
+        let mut passes = None;
+        record.threshold = match self.settings.decision {
+            Decision::Margin => {
+                let radius = self.settings.margin_radius;
+                let outside = (0..columns)
+                    .filter(|j| j.abs_diff(best) > radius)
+                    .map(field)
+                    .fold(0.0, f64::max);
+                let background = if columns > 0 {
+                    (0..columns).map(field).sum::<f64>() / columns as f64
+                } else {
+                    0.0
+                };
+                // 1 − (S₂ − μ)/(S − μ) ≥ τ  ⇔  S ≥ μ + (S₂ − μ)/(1 − τ).
+                let threshold = background
+                    + (outside - background) / (1.0 - self.settings.tau).max(f64::EPSILON);
+                // A tie with the best outside is no margin (flat scores have S = S₂ = μ).
+                if self.settings.tau > 0.0 {
+                    threshold.max(outside + outside.abs() * f64::EPSILON + f64::MIN_POSITIVE)
+                } else {
+                    threshold
+                }
+            }
+            Decision::Score | Decision::Explained | Decision::Concentrated
+                if sequence && self.lengths.len() > 1 =>
+            {
+                // Accepted when the test passes over any searched length: the best over the
+                // lengths L of M_L/ē_L, M_L the decision score of the hypothesis's line over L
+                // frames (the `max` slack for `place-rank`) and ē_L the mean explained share of
+                // those frames; the threshold is the score scaled by τ over that ratio.
+                let ratio = (self.lengths.iter())
+                    .map(|&l| {
+                        let scale = self.decision_scale_over(l);
+                        if scale > 0.0 {
+                            self.line_max(best, l) / scale
+                        } else {
+                            0.0
+                        }
+                    })
+                    .fold(0.0, f64::max);
+                passes = Some(ratio > 0.0 && ratio >= self.settings.tau);
+                if ratio > 0.0 {
+                    record.score * self.settings.tau / ratio
+                } else {
+                    f64::INFINITY
+                }
+            }
+            Decision::Score | Decision::Explained | Decision::Concentrated => {
+                let threshold = self.settings.tau * self.decision_scale();
+                if self.settings.slack == Slack::PlaceRank && sequence && record.score > 0.0 {
+                    // score ≥ τ·ē·P/M  ⇔  M ≥ τ·ē, M the `max` score of the hypothesis's line.
+                    let line = self.line_max(best, self.settings.sequence);
+                    if line > 0.0 {
+                        threshold * record.score / line
+                    } else {
+                        f64::INFINITY
+                    }
+                } else {
+                    threshold
+                }
+            }
+        };
+        record.accepted = record.hypothesis.is_some()
+            && record.score > 0.0
+            && passes.unwrap_or(record.score >= record.threshold);
+        if record.accepted
+            && self.settings.decision == Decision::Concentrated
+            && self.settings.method == Method::L1
+        {
+            record.accepted = self.place_share(best, sequence) >= self.settings.place_share;
+        }
+        self.scratch = scratch;
+    }
+
+    /// [`Decision::Concentrated`]'s share: of the evidence the frames of column j's line give
+    /// the map, the part within ±1 column of the line, for the length and slope whose line
+    /// passes the test best (the frame itself when the score is not the sequence score).
+    pub(super) fn place_share(&self, j: usize, sequence: bool) -> f64 {
+        let lengths: &[usize] = if sequence { &self.lengths } else { &[1] };
+        let mut top = f64::NEG_INFINITY;
+        let mut share = 0.0;
+        for &length in lengths {
+            let scale = self.decision_scale_over(length);
+            for &slope in &self.slopes {
+                let (line, place) = self.line_place(j, length, slope);
+                let ratio = if scale > 0.0 { line / scale } else { 0.0 };
+                if ratio > top {
+                    top = ratio;
+                    share = place;
+                }
+            }
+        }
+        share
+    }
+
+    /// Column j's line of one slope over the last `length` frames: its score with the
+    /// configured slack, and the share of those frames' evidence within ±1 column of it.
+    pub(super) fn line_place(&self, j: usize, length: usize, slope: f64) -> (f64, f64) {
+        let (mut total, mut place, mut mass) = (0.0, 0.0, 0.0);
+        for (k, evidence) in self.history.iter().rev().take(length).enumerate() {
+            mass += evidence.iter().sum::<f64>();
+            let c = j as isize + (0.5 - slope * k as f64).floor() as isize;
+            if c < 0 || c as usize >= evidence.len() {
+                continue;
+            }
+            let c = c as usize;
+            let near = &evidence[c.saturating_sub(1)..=(c + 1).min(evidence.len() - 1)];
+            total += match self.settings.slack {
+                Slack::Max | Slack::PlaceRank => near.iter().copied().fold(0.0, f64::max),
+                Slack::Place => near.iter().sum::<f64>() / 3.0,
+            };
+            place += near.iter().sum::<f64>();
+        }
+        let share = if mass > 0.0 { place / mass } else { 0.0 };
+        (total / length as f64, share)
+    }
+
+    /// The factor ē that [`Decision::Explained`] scales τ by (1 under [`Decision::Score`]).
+    pub(super) fn decision_scale(&self) -> f64 {
+        match (self.settings.decision, self.settings.score) {
+            (Decision::Score | Decision::Margin, _) | (_, Score::Coefficient) => 1.0,
+            (Decision::Explained | Decision::Concentrated, Score::Explained) => {
+                self.explained.back().copied().unwrap_or(1.0)
+            }
+            (Decision::Explained | Decision::Concentrated, Score::Sequence)
+                if !self.explained.is_empty() =>
+            {
+                self.explained.iter().sum::<f64>() / self.explained.len() as f64
+            }
+            (Decision::Explained | Decision::Concentrated, Score::Sequence) => 1.0,
+        }
+    }
+
+    /// [`LoopDetector::decision_scale`] of the sequence score over the last `length` frames.
+    pub(super) fn decision_scale_over(&self, length: usize) -> f64 {
+        match self.settings.decision {
+            Decision::Explained | Decision::Concentrated if !self.explained.is_empty() => {
+                let n = length.min(self.explained.len());
+                self.explained.iter().rev().take(n).sum::<f64>() / n as f64
+            }
+            _ => 1.0,
+        }
+    }
+}

@@ -1,0 +1,352 @@
+//! The online detector's life: creation, saving and restoring its state, the temporal
+//! exclusion of the recent past, and one frame at a time.
+
+use super::scoring::{dilate, slopes};
+use super::solve::Solving;
+use super::{dot, Buffers, LoopDetector, LoopError, LoopRecord, LoopSettings, MapState};
+use super::{Exclusion, Scratch};
+use crate::engine::{Dictionary, Homotopy, Normalization};
+use crate::tasks::{unit_descriptor, DescriptorFault};
+use std::collections::VecDeque;
+
+/// Norm below which a whitened vector counts as vanished (the frame is answered unwhitened).
+const CENTRED_FLOOR: f64 = 1e-9;
+
+impl LoopDetector {
+    /// A detector for descriptors of length `dimension`.
+    pub fn new(settings: LoopSettings, dimension: usize) -> Result<Self, LoopError> {
+        settings.validate()?;
+        Ok(LoopDetector {
+            // Descriptors enter already unit-norm (`unit_descriptor`) and are stored bit for bit,
+            // so a detector restored from its map holds exactly the same columns.
+            dictionary: Dictionary::new(dimension, Normalization::Require),
+            column_sum: vec![0.0; dimension],
+            first_frame: 0,
+            pending: VecDeque::new(),
+            solver: Homotopy::default(),
+            frames: 0,
+            similarity: Vec::new(),
+            coefficients: Vec::new(),
+            history: VecDeque::new(),
+            explained: VecDeque::new(),
+            dilated: VecDeque::new(),
+            slopes: slopes(settings.max_slope, settings.backward),
+            lengths: settings.lengths(),
+            scratch: Scratch::default(),
+            settings,
+        })
+    }
+
+    /// The map as plain data: every candidate column, the frames still inside the window, the
+    /// sequence score's evidence history and the frame count, enough to continue after a
+    /// restart exactly as if there had been none ([`LoopDetector::from_state`]).
+    pub fn state(&self) -> MapState {
+        self.state_from(0)
+    }
+
+    /// [`LoopDetector::state`] with only the dictionary columns from `column` on: what changed
+    /// since a save that held `column` columns (for append-only saves).
+    pub fn state_from(&self, column: usize) -> MapState {
+        let n = self.dictionary.rows();
+        let start = (column * n).min(self.dictionary.as_slice().len());
+        MapState {
+            dimension: n,
+            frames: self.frames,
+            first_frame: self.first_frame,
+            columns: self.dictionary.as_slice()[start..].to_vec(),
+            pending: self.pending.iter().cloned().collect(),
+            history: self.history.iter().cloned().collect(),
+            explained: self.explained.iter().copied().collect(),
+        }
+    }
+
+    /// A detector that continues from `state`, with its evidence history (the last K entries
+    /// of it when K changed), so a split run answers as an uninterrupted one.
+    pub fn from_state(settings: LoopSettings, state: MapState) -> Result<Self, LoopError> {
+        let mut detector = LoopDetector::new(settings, state.dimension)?;
+        let n = state.dimension.max(1);
+        for (k, column) in state.columns.chunks(n).enumerate() {
+            let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if (norm - 1.0).abs() <= 1e-12 || norm == 0.0 || !norm.is_finite() {
+                detector.push_column(k, column)?;
+            } else {
+                // A map written elsewhere with columns not quite unit: normalise them once.
+                let unit: Vec<f64> = column.iter().map(|v| v / norm).collect();
+                detector.push_column(k, &unit)?;
+            }
+        }
+        for (k, descriptor) in state.pending.into_iter().enumerate() {
+            if descriptor.len() != state.dimension {
+                return Err(LoopError::DescriptorLength {
+                    frame: k,
+                    expected: state.dimension,
+                    found: descriptor.len(),
+                });
+            }
+            detector.pending.push_back(descriptor);
+        }
+        let columns = detector.dictionary.cols();
+        let keep = state.history.len().min(detector.depth());
+        for (k, evidence) in state.history.into_iter().rev().take(keep).rev().enumerate() {
+            if evidence.len() > columns {
+                return Err(LoopError::InvalidSetting {
+                    name: "history",
+                    value: format!("entry {k} of {} values", evidence.len()),
+                    reason: "longer than the dictionary",
+                });
+            }
+            let mut dilated = Vec::new();
+            dilate(&evidence, detector.settings.slack, &mut dilated);
+            detector.dilated.push_back(dilated);
+            detector.history.push_back(evidence);
+        }
+        // A map older than format version 3 has no explained shares: its frames count as fully
+        // explained (the stricter threshold) until they leave the history.
+        let shares = state.explained.len();
+        for k in 0..keep {
+            let from_end = keep - k;
+            let share = if from_end <= shares {
+                state.explained[shares - from_end]
+            } else {
+                1.0
+            };
+            detector.explained.push_back(share);
+        }
+        detector.first_frame = state.first_frame;
+        detector.frames = state.frames;
+        Ok(detector)
+    }
+
+    /// Its settings.
+    pub fn settings(&self) -> &LoopSettings {
+        &self.settings
+    }
+
+    /// Frames of evidence the sequence score reads: its longest length.
+    pub(super) fn depth(&self) -> usize {
+        self.lengths
+            .last()
+            .copied()
+            .unwrap_or(self.settings.sequence)
+    }
+
+    /// Frames processed so far.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// The dictionary of candidate frames.
+    pub fn dictionary(&self) -> &Dictionary {
+        &self.dictionary
+    }
+
+    /// Processes the next frame's descriptor and returns its record.
+    pub fn process(&mut self, descriptor: &[f64]) -> Result<LoopRecord, LoopError> {
+        let frame = self.frames;
+        let unit = self.unit_descriptor(frame, descriptor)?;
+        let record = self.query(frame, &unit)?;
+        self.admit(frame, unit)?;
+        self.frames += 1;
+        Ok(record)
+    }
+
+    /// Puts a frame just processed into the pending window and moves the frames that left it
+    /// (and are no longer connected to the present) into the dictionary.
+    pub(super) fn admit(&mut self, frame: usize, unit: Vec<f64>) -> Result<(), LoopError> {
+        let previous = self.pending.back().map(|p| dot(p, &unit));
+        let background = self.mean_cosine(&unit);
+        self.pending.push_back(unit);
+        while self.pending.len() > self.settings.window {
+            if self.still_connected(previous, background) {
+                break;
+            }
+            if let Some(oldest) = self.pending.pop_front() {
+                self.push_column(frame, &oldest)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Appends a unit column to the dictionary and to the column sum.
+    pub(super) fn push_column(&mut self, frame: usize, column: &[f64]) -> Result<(), LoopError> {
+        self.dictionary
+            .push(column)
+            .map_err(|source| LoopError::BadDescriptor { frame, source })?;
+        for (sum, v) in self.column_sum.iter_mut().zip(column) {
+            *sum += v;
+        }
+        Ok(())
+    }
+
+    /// The mean cosine `(1/m) Σⱼ aⱼᵀb` of a unit descriptor with the map (`None` while empty).
+    pub(super) fn mean_cosine(&self, b: &[f64]) -> Option<f64> {
+        let m = self.dictionary.cols();
+        (m > 0).then(|| dot(&self.column_sum, b) / m as f64)
+    }
+
+    /// Adaptive exclusion: whether the oldest pending frame is still connected to the newest
+    /// (normalised similarity ≥ `connect`), given the newest frame's cosine with the one before
+    /// it and its mean cosine over the map.
+    pub(super) fn still_connected(&self, previous: Option<f64>, background: Option<f64>) -> bool {
+        if self.settings.exclusion == Exclusion::Fixed
+            || self.pending.len() > self.settings.max_window
+        {
+            return false;
+        }
+        let (Some(previous), Some(background), Some(oldest), Some(newest)) = (
+            previous,
+            background,
+            self.pending.front(),
+            self.pending.back(),
+        ) else {
+            return false;
+        };
+        let scale = previous - background;
+        scale > 0.0 && (dot(oldest, newest) - background) >= self.settings.connect * scale
+    }
+
+    /// Evidence `v_i(j)` the last processed frame left for each dictionary column (empty before
+    /// the dictionary holds a column).
+    pub fn evidence(&self) -> &[f64] {
+        self.history.back().map_or(&[], Vec::as_slice)
+    }
+
+    /// Cosines `aⱼᵀb` of the last processed frame with each dictionary column.
+    pub fn cosines(&self) -> &[f64] {
+        &self.similarity
+    }
+
+    /// Signed normalised coefficients `x̂_j` of the last ℓ1 solve, one per dictionary column
+    /// (empty for the nearest-neighbour method).
+    pub fn coefficients(&self) -> &[f64] {
+        &self.coefficients
+    }
+
+    /// Frames currently kept out of the candidates (W, or more under adaptive exclusion).
+    pub fn excluded(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// Adds a frame straight to the dictionary (a reference map), bypassing the window.
+    pub fn insert_reference(&mut self, descriptor: &[f64]) -> Result<(), LoopError> {
+        let frame = self.dictionary.cols();
+        let unit = self.unit_descriptor(frame, descriptor)?;
+        self.push_column(frame, &unit)
+    }
+
+    /// Scores one frame against the current dictionary without adding it to the map.
+    pub fn locate(&mut self, descriptor: &[f64]) -> Result<LoopRecord, LoopError> {
+        let frame = self.frames;
+        let unit = self.unit_descriptor(frame, descriptor)?;
+        let record = self.query(frame, &unit)?;
+        self.frames += 1;
+        Ok(record)
+    }
+
+    /// Solves (or matches) one unit descriptor and scores its candidates, reusing the last
+    /// frame's cosine and coefficient vectors and the evidence slot about to retire.
+    pub(super) fn query(&mut self, frame: usize, b: &[f64]) -> Result<LoopRecord, LoopError> {
+        if self.settings.whiten {
+            if self.dictionary.cols() < 2 {
+                // One column minus the mean of one column is nothing: no candidate yet.
+                let empty = Dictionary::new(self.dictionary.rows(), Normalization::Normalize);
+                return self.query_on(frame, &empty, b);
+            }
+            if let Some((centred, query)) = self.centred(b) {
+                return self.query_on(frame, &centred, &query);
+            }
+        }
+        let buffers = Buffers {
+            similarity: std::mem::take(&mut self.similarity),
+            evidence: self.history_slot(),
+            coefficients: std::mem::take(&mut self.coefficients),
+        };
+        let solving = Solving {
+            settings: &self.settings,
+            first_frame: self.first_frame,
+        };
+        let map = self.dictionary.prefix(self.dictionary.cols());
+        let answer = solving.answer(map, &mut self.solver, frame, b, buffers);
+        Ok(self.score(answer?))
+    }
+
+    /// The map and the unit query `b` whitened against the map's mean column `μ`: each column
+    /// `aⱼ − μ` and the query `b − μ`, renormalised. `None` when the map has fewer than two
+    /// columns or a centred vector vanishes (a column or the query equal to the mean), where
+    /// the frame is answered on the raw map (a map of one column gives no candidate).
+    pub(super) fn centred(&self, b: &[f64]) -> Option<(Dictionary, Vec<f64>)> {
+        let m = self.dictionary.cols();
+        if m < 2 {
+            return None;
+        }
+        let n = self.dictionary.rows();
+        let mean: Vec<f64> = self.column_sum.iter().map(|v| v / m as f64).collect();
+        let mut centred = Dictionary::with_capacity(n, m, Normalization::Normalize);
+        let mut column = vec![0.0; n];
+        for j in 0..m {
+            for ((c, a), mu) in column.iter_mut().zip(self.dictionary.column(j)).zip(&mean) {
+                *c = a - mu;
+            }
+            if dot(&column, &column).sqrt() <= CENTRED_FLOOR {
+                return None;
+            }
+            centred.push(&column).ok()?;
+        }
+        let mut query: Vec<f64> = b.iter().zip(&mean).map(|(v, mu)| v - mu).collect();
+        let norm = dot(&query, &query).sqrt();
+        if norm <= CENTRED_FLOOR {
+            return None;
+        }
+        query.iter_mut().for_each(|v| *v /= norm);
+        Some((centred, query))
+    }
+
+    /// [`LoopDetector::query`] on a map built for this frame alone (the whitened one): the
+    /// solver starts without the last frame's hints, as the columns are not the same.
+    pub(super) fn query_on(
+        &mut self,
+        frame: usize,
+        map: &Dictionary,
+        b: &[f64],
+    ) -> Result<LoopRecord, LoopError> {
+        let buffers = Buffers {
+            similarity: std::mem::take(&mut self.similarity),
+            evidence: self.history_slot(),
+            coefficients: std::mem::take(&mut self.coefficients),
+        };
+        let solving = Solving {
+            settings: &self.settings,
+            first_frame: self.first_frame,
+        };
+        self.solver.forget_hints();
+        let answer = solving.answer(map.prefix(map.cols()), &mut self.solver, frame, b, buffers);
+        self.solver.forget_hints();
+        Ok(self.score(answer?))
+    }
+
+    /// The evidence vector of the oldest history entry when it is about to retire (else a
+    /// new one).
+    pub(super) fn history_slot(&mut self) -> Vec<f64> {
+        if self.history.len() >= self.depth() {
+            self.history.pop_front().unwrap_or_default()
+        } else {
+            Vec::new()
+        }
+    }
+
+    pub(super) fn unit_descriptor(
+        &self,
+        frame: usize,
+        descriptor: &[f64],
+    ) -> Result<Vec<f64>, LoopError> {
+        unit_descriptor(descriptor, self.dictionary.rows()).map_err(|fault| match fault {
+            DescriptorFault::Length { expected, found } => LoopError::DescriptorLength {
+                frame,
+                expected,
+                found,
+            },
+            DescriptorFault::Invalid(source) => LoopError::BadDescriptor { frame, source },
+            DescriptorFault::ZeroNorm => LoopError::ZeroNormDescriptor { frame },
+        })
+    }
+}

@@ -1,0 +1,283 @@
+//! The loop detector's settings: every choice it makes, its defaults and their validation, and
+//! the defaults `match` uses instead.
+
+use super::{LoopError, Method};
+use serde::Serialize;
+
+/// The sequence length K that `match` (a query traversal against a reference traversal) uses
+/// unless told otherwise: chosen on the first third of Nordland's winter queries (Recall@1 rose
+/// with K up to 20, the largest tried) and confirmed on the other two thirds
+/// (`examples/loop_match.rs`). Loop closure within one run keeps [`LoopSettings::sequence`].
+pub const MATCH_SEQUENCE: usize = 20;
+
+/// The decision `match` uses unless told otherwise: [`Decision::Margin`], chosen on the first
+/// third of Nordland's winter queries (`examples/loop_match_decide.rs`), where the `loops`
+/// rule at its τ accepted 82 of 1,192 queries (recall 0.07).
+pub const MATCH_DECISION: Decision = Decision::Margin;
+
+/// The τ of [`MATCH_DECISION`] for the ℓ1 method: the middle of the τ range (0.05 … 0.80) where
+/// the target was met on the choose third, rounded up to the 0.05 grid (precision first).
+pub const MATCH_TAU: f64 = 0.45;
+
+/// The τ of [`MATCH_DECISION`] for the nearest-neighbour baseline, chosen the same way (met at
+/// 0.05 … 0.45): a dense cosine score stands out less from its background than sparse evidence.
+pub const MATCH_TAU_NN: f64 = 0.25;
+
+/// The slack `match` uses unless told otherwise: [`Slack::Max`], the slack its K and decision
+/// were chosen with (`loops` ranks by place-level evidence, [`Slack::PlaceRank`]).
+pub const MATCH_SLACK: Slack = Slack::Max;
+
+/// Which columns `match` lets be hypotheses unless told otherwise: all of them. On the choose
+/// third this lifted ℓ1's Recall@1 at K = 20 from 0.764 to 0.883: a winter frame's own solve
+/// often leaves out the summer frame its sequence line runs through.
+pub const MATCH_HYPOTHESES: Hypotheses = Hypotheses::All;
+
+/// The neighbourhood of [`Decision::Margin`] in columns: half of [`MATCH_SEQUENCE`] (2, 5, 10
+/// and 20 met the target at the same τ on the choose third).
+pub const MATCH_MARGIN_RADIUS: usize = 10;
+
+/// Confidence measure of a hypothesis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Score {
+    /// `max_j |x̂_j|`, the paper's score (cosine similarity for the baseline).
+    Coefficient,
+    /// `max_j |x̂_j|·(1 − innovation share)`.
+    Explained,
+    /// Evidence summed along the diagonal over the last K frames.
+    Sequence,
+}
+
+/// How the lasso weight is set for each frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum LambdaRule {
+    /// `λ = lambda · λ₀` with `λ₀ = ‖Dᵀb‖∞`, the smallest λ with α = 0: the same sparsity
+    /// whatever the descriptor's length.
+    Relative,
+    /// `λ = lambda` as given.
+    Absolute,
+}
+
+/// How the sequence score reads the ±1 column of slack around each point of its line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Slack {
+    /// The largest evidence of the three columns: the frame's best match near the line.
+    Max,
+    /// A third of their sum: place-level evidence, as categorization sums a class.
+    Place,
+    /// Ranks hypotheses by place-level evidence (as `place`) and decides as `max` does: the
+    /// hypothesis is accepted when its line's `max` score passes the test (the record's
+    /// `threshold` is scaled by the ratio of the two scores); `loops`' default.
+    PlaceRank,
+}
+
+/// When a hypothesis is accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Decision {
+    /// `score ≥ τ`.
+    Score,
+    /// `score ≥ τ·ē`, ē the mean explained share `1 − ‖e‖₁/‖α‖₁` of the frames the score
+    /// reads (the last K for `sequence`, the frame itself for `explained`, 1 for `coefficient`
+    /// and for the baseline): the score's discount taken out of the test, so τ bounds the
+    /// normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) while the
+    /// ranking keeps the discount.
+    Explained,
+    /// `1 − (S₂ − μ)/(S − μ) ≥ τ`, S₂ the best score of any column more than the margin
+    /// radius (`margin_radius`) columns from the hypothesis and μ the mean score of every
+    /// column (both over every column, not only those the frame gives evidence to): the best
+    /// place must stand out from everything outside its neighbourhood, a ratio that needs no
+    /// scale (SeqSLAM's uniqueness; `match`'s default).
+    Margin,
+    /// `explained`'s test, and the hypothesis's place must hold at least `place_share` of the
+    /// evidence that the frames of its line give the whole map (the line, length and slope
+    /// that pass the test; ±1 column around each point): a revisit concentrates the sparse
+    /// coefficients on one place, a look-alike spreads them. ℓ1 only (the baseline's cosines
+    /// are dense, so it keeps `explained`'s test). `loops`' default, chosen with its share
+    /// of 0.3 on 15 synthetic worlds.
+    Concentrated,
+}
+
+/// The place share [`Decision::Concentrated`] requires unless told otherwise: with τ = 0.60 it
+/// met the operating point on 13 of the 15 synthetic worlds it was chosen on (seeds 1–4 and
+/// 2014 at densities 1, 2, 4; `explained` alone: 8), the grid 0.20 … 0.34 in steps of 0.02.
+pub const PLACE_SHARE: f64 = 0.3;
+
+/// Which columns may be a frame's hypothesis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Hypotheses {
+    /// Only columns the frame itself gives evidence to (`loops`' default).
+    Supported,
+    /// Every column: the sequence line alone decides (`match`'s default).
+    All,
+}
+
+/// Which recent frames are kept out of the candidates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Exclusion {
+    /// Exactly the last W frames.
+    Fixed,
+    /// The last W frames and every older frame still connected to the present (see
+    /// [`LoopSettings::connect`]), up to [`LoopSettings::max_window`] frames.
+    Adaptive,
+}
+
+/// Settings of the detector; [`LoopSettings::validate`] checks them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoopSettings {
+    /// Method producing hypotheses.
+    pub method: Method,
+    /// Lasso weight: relative to `λ₀ = ‖Dᵀb‖∞` or absolute, as `lambda_rule` says.
+    pub lambda: f64,
+    /// How `lambda` is read.
+    pub lambda_rule: LambdaRule,
+    /// Acceptance threshold τ ∈ [0, 1] on the chosen score (scaled as `decision` says).
+    pub tau: f64,
+    /// How τ decides.
+    pub decision: Decision,
+    /// Temporal window W: frame j is a candidate for frame i only when `i − j > W` (a lower
+    /// bound when `exclusion` is adaptive).
+    pub window: usize,
+    /// Fixed or adaptive exclusion of the recent past.
+    pub exclusion: Exclusion,
+    /// Adaptive exclusion: an old frame p stays out while its normalised similarity to the
+    /// present, `(cos(b, p) − μ)/(cos(b, b₋₁) − μ)` with μ the mean cosine of b over the map
+    /// and b₋₁ the previous frame, is at least this.
+    pub connect: f64,
+    /// Adaptive exclusion: at most this many recent frames are kept out.
+    pub max_window: usize,
+    /// Confidence measure.
+    pub score: Score,
+    /// Frames K summed by the sequence score (K = 1: single image).
+    pub sequence: usize,
+    /// A second, longer sequence length L: each column's score is the better of its K-frame
+    /// and L-frame scores (each a mean per frame), and the hypothesis is accepted when the test
+    /// passes over either length; off when L ≤ K or K = 1 (single image stays single).
+    pub long_sequence: usize,
+    /// Largest slope (frames of the map per frame played) searched by the sequence score;
+    /// slopes run geometrically from `1/max_slope` to `max_slope` (1 alone when 1).
+    pub max_slope: f64,
+    /// Sequence score: also search diagonals run backwards (a route driven in reverse).
+    pub backward: bool,
+    /// Sequence score: the best of the ±1 columns around the line, or their mean.
+    pub slack: Slack,
+    /// Number of ranked candidates kept per frame (for Recall@N).
+    pub keep_candidates: usize,
+    /// |x̂_j| above which a coefficient is recorded for the sparsity-pattern plot.
+    pub pattern_threshold: f64,
+    /// [`Decision::Margin`]: columns within this distance of the hypothesis are its own place.
+    pub margin_radius: usize,
+    /// Which columns may be the hypothesis.
+    pub hypotheses: Hypotheses,
+    /// [`Decision::Concentrated`]: the share in [0, 1] of its line's evidence the hypothesis's
+    /// place must hold.
+    pub place_share: f64,
+    /// Whitening against the map's running mean: the mean of the map's columns is subtracted
+    /// from every column and from the query, each renormalised, before the solve and the
+    /// cosines (the exclusion still reads the raw cosines); a map of one column gives no
+    /// candidate. Each frame builds its centred map, so the batch calls then go frame by frame.
+    pub whiten: bool,
+}
+
+impl Default for LoopSettings {
+    fn default() -> Self {
+        LoopSettings {
+            method: Method::L1,
+            lambda: 0.02,
+            lambda_rule: LambdaRule::Relative,
+            tau: 0.6,
+            decision: Decision::Concentrated,
+            window: 10,
+            exclusion: Exclusion::Adaptive,
+            connect: 0.5,
+            max_window: 300,
+            score: Score::Sequence,
+            sequence: 5,
+            long_sequence: 10,
+            max_slope: 1.0,
+            backward: true,
+            slack: Slack::PlaceRank,
+            keep_candidates: 10,
+            pattern_threshold: 0.1,
+            margin_radius: MATCH_MARGIN_RADIUS,
+            hypotheses: Hypotheses::Supported,
+            place_share: PLACE_SHARE,
+            whiten: false,
+        }
+    }
+}
+
+impl LoopSettings {
+    /// The sequence lengths the score searches, shortest first: K, and L when it is on.
+    pub fn lengths(&self) -> Vec<usize> {
+        if self.sequence > 1 && self.long_sequence > self.sequence {
+            vec![self.sequence, self.long_sequence]
+        } else {
+            vec![self.sequence]
+        }
+    }
+
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<(), LoopError> {
+        if !(0.0..=1.0).contains(&self.tau) {
+            return Err(LoopError::InvalidTau(self.tau));
+        }
+        if !(self.lambda.is_finite() && self.lambda > 0.0) {
+            return Err(LoopError::InvalidLambda(self.lambda));
+        }
+        if self.sequence == 0 {
+            return Err(LoopError::InvalidSetting {
+                name: "sequence",
+                value: "0".into(),
+                reason: "the sequence score needs at least one frame",
+            });
+        }
+        if !(self.max_slope.is_finite() && (1.0..=8.0).contains(&self.max_slope)) {
+            return Err(LoopError::InvalidSetting {
+                name: "max_slope",
+                value: self.max_slope.to_string(),
+                reason: "must be in [1, 8]",
+            });
+        }
+        if !(self.connect.is_finite() && self.connect > 0.0) {
+            return Err(LoopError::InvalidSetting {
+                name: "connect",
+                value: self.connect.to_string(),
+                reason: "must be finite and > 0",
+            });
+        }
+        if self.max_window < self.window {
+            return Err(LoopError::InvalidSetting {
+                name: "max_window",
+                value: self.max_window.to_string(),
+                reason: "must be at least the window W",
+            });
+        }
+        if self.lambda_rule == LambdaRule::Relative && self.lambda >= 1.0 {
+            return Err(LoopError::InvalidSetting {
+                name: "lambda",
+                value: self.lambda.to_string(),
+                reason: "a relative lambda must be below 1 (at λ₀ every coefficient is 0)",
+            });
+        }
+        if !(0.0..=1.0).contains(&self.place_share) {
+            return Err(LoopError::InvalidSetting {
+                name: "place_share",
+                value: self.place_share.to_string(),
+                reason: "must be in [0, 1]",
+            });
+        }
+        if !(0.0..=1.0).contains(&self.pattern_threshold) {
+            return Err(LoopError::InvalidSetting {
+                name: "pattern_threshold",
+                value: self.pattern_threshold.to_string(),
+                reason: "must be in [0, 1]",
+            });
+        }
+        Ok(())
+    }
+}
