@@ -94,6 +94,10 @@ pub struct DescriptorArgs {
     /// Seed of the built-in synthetic world (SOURCE = synthetic).
     #[arg(long, default_value_t = SyntheticConfig::default().seed)]
     pub seed: u64,
+    /// Frame density of the built-in synthetic world (the inverse of the camera's speed, in
+    /// (0, 16]): 2 records twice as many frames over the same route.
+    #[arg(long, default_value_t = SyntheticConfig::default().density)]
+    pub density: f64,
 }
 
 impl DescriptorArgs {
@@ -163,6 +167,7 @@ pub fn load(sources: &[String], exclude: &[PathBuf], args: &DescriptorArgs) -> R
     let source: Source = parse_sources(sources)?.excluding(exclude);
     let synthetic = SyntheticConfig {
         seed: args.seed,
+        density: args.density,
         ..SyntheticConfig::default()
     };
     let started = Instant::now();

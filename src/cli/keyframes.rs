@@ -112,6 +112,7 @@ impl KeyframesArgs {
             descriptor: spec,
             skip_unreadable: self.skip_unreadable,
             seed: self.seed,
+            density: l1place::datasets::SyntheticConfig::default().density,
         }
     }
 }

@@ -156,9 +156,15 @@ pub struct LoopsArgs {
     #[arg(long, default_value_t = 10)]
     window: usize,
     /// fixed: exactly the last W frames are kept out; adaptive: also every older frame still
-    /// as similar to the present as half the way from the map's mean to the previous frame.
+    /// as similar to the present as half the way from the map's mean to the previous frame;
+    /// measured: the camera's recent past, --recent-span times the median number of frames over
+    /// which a frame stays closer to its predecessors than halfway to the background (at least
+    /// W), and no hypothesis may lie inside it.
     #[arg(long, value_enum, default_value_t = LoopSettings::default().exclusion)]
     exclusion: Exclusion,
+    /// --exclusion measured: the recent past in the camera's half-drops (see --exclusion).
+    #[arg(long, default_value_t = LoopSettings::default().recent_span)]
+    recent_span: f64,
     /// Ground truth: matrix image (.bmp/.png), CSV of pairs i,j, CSV of poses (with --radius),
     /// or aligned:TOL for two traversals played one after the other.
     #[arg(long)]
@@ -323,7 +329,10 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     let mut ids = map.as_ref().map(MapFile::ids).unwrap_or_default();
     let methods = args.detector.method.methods();
     for (pass, &method) in methods.iter().enumerate() {
-        let settings = args.detector.settings(method, args.window, args.exclusion);
+        let settings = LoopSettings {
+            recent_span: args.recent_span,
+            ..args.detector.settings(method, args.window, args.exclusion)
+        };
         let keep = pass + 1 < methods.len();
         let mut detector = match &mut map {
             Some(map) => map.detector(settings, loaded.frames.dimension, keep)?,
@@ -826,12 +835,14 @@ fn write_detections(
                     .unwrap_or_default(),
                 r.hypothesis.map_or(String::new(), |h| h.to_string()),
                 r.score.to_string(),
+                r.threshold.to_string(),
                 r.accepted.to_string(),
                 correct,
                 r.innovation_share.to_string(),
                 r.steps.to_string(),
                 common::status_name(r.status),
                 r.dictionary_size.to_string(),
+                r.recent_past.map_or(String::new(), |w| w.to_string()),
                 (r.solve_seconds * 1e3).to_string(),
             ]
         })
@@ -844,12 +855,14 @@ fn write_detections(
             "name",
             "hypothesis",
             "score",
+            "threshold",
             "accepted",
             "correct",
             "innovation_share",
             "steps",
             "status",
             "dictionary_size",
+            "recent_past",
             "solve_ms",
         ],
         rows,

@@ -87,8 +87,10 @@ impl LoopDetector {
                 }
             }
             let mut sizes = Vec::with_capacity(units.len());
+            let mut recents = Vec::with_capacity(units.len());
             for (i, unit) in units.iter().enumerate() {
                 sizes.push(self.dictionary.cols());
+                recents.push(grow.then(|| self.recent_window()));
                 if grow {
                     self.admit(first + i, unit.clone())?;
                 }
@@ -108,6 +110,12 @@ impl LoopDetector {
                 || solving.solve_block(&dictionary, solvers, first, &units, &sizes),
                 || self.score_all(previous),
             );
+            let mut answers = answers;
+            for (answer, recent) in answers.iter_mut().zip(&recents) {
+                if let Ok(answer) = answer {
+                    answer.record.recent_past = *recent;
+                }
+            }
             self.dictionary = dictionary;
             if let Some(solver) = solver {
                 self.solver = solver;

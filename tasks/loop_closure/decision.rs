@@ -1,7 +1,7 @@
 //! The hypothesis of each frame and whether it is accepted.
 
 use super::scoring::top_into;
-use super::{Decision, Hypotheses, LoopDetector, LoopRecord, Method, Score, Slack};
+use super::{Decision, Hypotheses, LoopDetector, LoopRecord, Method, Score, Slack, SCORE_FLOOR};
 
 impl LoopDetector {
     /// Picks the hypothesis and ranked candidates for the configured score.
@@ -12,9 +12,15 @@ impl LoopDetector {
         let all = &scratch.scores;
         let current = self.history.back().map(Vec::as_slice).unwrap_or(&[]);
         let hypotheses = self.settings.hypotheses;
+        // No hypothesis inside the recent past: column j (frame first + j) must be more than
+        // `recent` frames before this one.
+        let (first, frame) = (self.first_frame, record.frame);
+        let recent = record.recent_past;
+        let past = |j: usize| recent.is_none_or(|w| first + j + w < frame);
         // Under `Supported`, only frames that the current frame itself gives evidence to are
         // hypotheses.
         let masked = |j: usize| match (hypotheses, current.get(j)) {
+            _ if !past(j) => 0.0,
             (Hypotheses::All, _) => all[j],
             (Hypotheses::Supported, Some(&v)) if v > 0.0 => all[j],
             (Hypotheses::Supported, _) => 0.0,
@@ -24,7 +30,11 @@ impl LoopDetector {
         let sequence = self.settings.score == Score::Sequence;
         // Every column's score, for the margin's best outside the hypothesis's place.
         let field = |j: usize| if sequence { all[j] } else { evidence(j) };
-        let key = |j: usize| if sequence { masked(j) } else { evidence(j) };
+        let key = |j: usize| match sequence {
+            true => masked(j),
+            false if past(j) => evidence(j),
+            false => 0.0,
+        };
         let similarity = &self.similarity;
         let keys = &mut scratch.keys;
         keys.clear();
@@ -102,6 +112,9 @@ impl LoopDetector {
         record.accepted = record.hypothesis.is_some()
             && record.score > 0.0
             && passes.unwrap_or(record.score >= record.threshold);
+        if self.settings.decision != Decision::Margin {
+            record.accepted &= record.score >= SCORE_FLOOR && self.map_supports(columns);
+        }
         if record.accepted
             && self.settings.decision == Decision::Concentrated
             && self.settings.method == Method::L1
@@ -109,6 +122,16 @@ impl LoopDetector {
             record.accepted = self.place_share(best, sequence) >= self.settings.place_share;
         }
         self.scratch = scratch;
+    }
+
+    /// Whether the map can support a decision: it holds at least as many columns as the longest
+    /// line the score reads (L frames), and every one of those L frames was solved against a
+    /// map (a line over frames that saw nothing is no line).
+    pub(super) fn map_supports(&self, columns: usize) -> bool {
+        let depth = self.depth();
+        columns >= depth
+            && self.history.len() >= depth
+            && self.history.iter().rev().take(depth).all(|e| !e.is_empty())
     }
 
     /// [`Decision::Concentrated`]'s share: of the evidence the frames of column j's line give

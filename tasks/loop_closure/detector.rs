@@ -1,6 +1,7 @@
 //! The online detector's life: creation, saving and restoring its state, the temporal
 //! exclusion of the recent past, and one frame at a time.
 
+use super::recent::{RecentPast, HALF_DROP_MEMORY};
 use super::scoring::{dilate, slopes};
 use super::solve::Solving;
 use super::{dot, Buffers, LoopDetector, LoopError, LoopRecord, LoopSettings, MapState};
@@ -33,6 +34,7 @@ impl LoopDetector {
             slopes: slopes(settings.max_slope, settings.backward),
             lengths: settings.lengths(),
             scratch: Scratch::default(),
+            recent: RecentPast::new(settings.window),
             settings,
         })
     }
@@ -114,6 +116,15 @@ impl LoopDetector {
         }
         detector.first_frame = state.first_frame;
         detector.frames = state.frames;
+        // The measured recent past reads only stored frames: replaying the last frames'
+        // measurements restores it exactly.
+        let replay = state
+            .frames
+            .saturating_sub(HALF_DROP_MEMORY)
+            .max(state.first_frame);
+        for frame in replay..state.frames {
+            detector.measure_recent_past(frame);
+        }
         Ok(detector)
     }
 
@@ -144,7 +155,7 @@ impl LoopDetector {
     pub fn process(&mut self, descriptor: &[f64]) -> Result<LoopRecord, LoopError> {
         let frame = self.frames;
         let unit = self.unit_descriptor(frame, descriptor)?;
-        let record = self.query(frame, &unit)?;
+        let record = self.query(frame, &unit, Some(self.recent_window()))?;
         self.admit(frame, unit)?;
         self.frames += 1;
         Ok(record)
@@ -156,7 +167,8 @@ impl LoopDetector {
         let previous = self.pending.back().map(|p| dot(p, &unit));
         let background = self.mean_cosine(&unit);
         self.pending.push_back(unit);
-        while self.pending.len() > self.settings.window {
+        self.measure_recent_past(frame);
+        while self.pending.len() > self.recent_window() {
             if self.still_connected(previous, background) {
                 break;
             }
@@ -165,6 +177,47 @@ impl LoopDetector {
             }
         }
         Ok(())
+    }
+
+    /// The frames kept out of the candidates now: W, or the measured recent past under
+    /// [`Exclusion::Measured`].
+    pub(super) fn recent_window(&self) -> usize {
+        match self.settings.exclusion {
+            Exclusion::Measured => self.recent.window(),
+            Exclusion::Fixed | Exclusion::Adaptive => self.settings.window,
+        }
+    }
+
+    /// The stored descriptor of frame `frame` (a dictionary column or a pending frame).
+    fn stored(&self, frame: usize) -> Option<&[f64]> {
+        let index = frame.checked_sub(self.first_frame)?;
+        let columns = self.dictionary.cols();
+        if index < columns {
+            Some(self.dictionary.column(index))
+        } else {
+            self.pending.get(index - columns).map(Vec::as_slice)
+        }
+    }
+
+    /// Updates the measured recent past with frame `frame` (already stored): its cosines with
+    /// the up to `max_window` frames before it, newest first.
+    pub(super) fn measure_recent_past(&mut self, frame: usize) {
+        if self.settings.exclusion != Exclusion::Measured {
+            return;
+        }
+        let Some(b) = self.stored(frame) else {
+            return;
+        };
+        let oldest = frame
+            .saturating_sub(self.settings.max_window)
+            .max(self.first_frame);
+        let cosines: Vec<f64> = (oldest..frame)
+            .rev()
+            .filter_map(|f| self.stored(f).map(|a| dot(a, b)))
+            .collect();
+        let s = &self.settings;
+        let (span, floor, cap) = (s.recent_span, s.window, s.max_window);
+        self.recent.observe(&cosines, span, floor, cap);
     }
 
     /// Appends a unit column to the dictionary and to the column sum.
@@ -238,22 +291,28 @@ impl LoopDetector {
     pub fn locate(&mut self, descriptor: &[f64]) -> Result<LoopRecord, LoopError> {
         let frame = self.frames;
         let unit = self.unit_descriptor(frame, descriptor)?;
-        let record = self.query(frame, &unit)?;
+        let record = self.query(frame, &unit, None)?;
         self.frames += 1;
         Ok(record)
     }
 
     /// Solves (or matches) one unit descriptor and scores its candidates, reusing the last
-    /// frame's cosine and coefficient vectors and the evidence slot about to retire.
-    pub(super) fn query(&mut self, frame: usize, b: &[f64]) -> Result<LoopRecord, LoopError> {
+    /// frame's cosine and coefficient vectors and the evidence slot about to retire; `recent`
+    /// is the recent past no hypothesis may lie in (`None`: the frame is not in the map's run).
+    pub(super) fn query(
+        &mut self,
+        frame: usize,
+        b: &[f64],
+        recent: Option<usize>,
+    ) -> Result<LoopRecord, LoopError> {
         if self.settings.whiten {
             if self.dictionary.cols() < 2 {
                 // One column minus the mean of one column is nothing: no candidate yet.
                 let empty = Dictionary::new(self.dictionary.rows(), Normalization::Normalize);
-                return self.query_on(frame, &empty, b);
+                return self.query_on(frame, &empty, b, recent);
             }
             if let Some((centred, query)) = self.centred(b) {
-                return self.query_on(frame, &centred, &query);
+                return self.query_on(frame, &centred, &query, recent);
             }
         }
         let buffers = Buffers {
@@ -266,8 +325,9 @@ impl LoopDetector {
             first_frame: self.first_frame,
         };
         let map = self.dictionary.prefix(self.dictionary.cols());
-        let answer = solving.answer(map, &mut self.solver, frame, b, buffers);
-        Ok(self.score(answer?))
+        let mut answer = solving.answer(map, &mut self.solver, frame, b, buffers)?;
+        answer.record.recent_past = recent;
+        Ok(self.score(answer))
     }
 
     /// The map and the unit query `b` whitened against the map's mean column `μ`: each column
@@ -308,6 +368,7 @@ impl LoopDetector {
         frame: usize,
         map: &Dictionary,
         b: &[f64],
+        recent: Option<usize>,
     ) -> Result<LoopRecord, LoopError> {
         let buffers = Buffers {
             similarity: std::mem::take(&mut self.similarity),
@@ -321,7 +382,9 @@ impl LoopDetector {
         self.solver.forget_hints();
         let answer = solving.answer(map.prefix(map.cols()), &mut self.solver, frame, b, buffers);
         self.solver.forget_hints();
-        Ok(self.score(answer?))
+        let mut answer = answer?;
+        answer.record.recent_past = recent;
+        Ok(self.score(answer))
     }
 
     /// The evidence vector of the oldest history entry when it is about to retire (else a

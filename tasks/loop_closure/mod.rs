@@ -44,6 +44,7 @@ mod decision;
 mod detector;
 mod error;
 mod evaluate;
+mod recent;
 mod record;
 mod scoring;
 mod settings;
@@ -53,6 +54,7 @@ pub use crate::datasets::map::MapState;
 pub use batch::BATCH_CHUNK;
 pub use error::LoopError;
 pub use evaluate::{evaluate, evaluate_with, LoopEvaluation};
+pub use recent::HALF_DROP_MEMORY;
 pub use record::{LoopRecord, Scores};
 pub use settings::*;
 
@@ -106,6 +108,8 @@ pub struct LoopDetector {
     lengths: Vec<usize>,
     /// Per-frame workspaces of the sequence score, kept across frames.
     scratch: Scratch,
+    /// The camera's recent past, measured from its own frames ([`Exclusion::Measured`]).
+    recent: recent::RecentPast,
 }
 
 /// Vectors the sequence score and the hypothesis choice refill every frame.

@@ -53,6 +53,9 @@ pub struct LoopRecord {
     pub dictionary_size: usize,
     /// Homotopy steps.
     pub steps: usize,
+    /// Frames of the recent past kept out of the hypotheses when this frame was decided
+    /// (`None` for a frame located against a fixed map).
+    pub recent_past: Option<usize>,
     /// Solver status (`Solved` for the nearest-neighbour method).
     pub status: Status,
     /// Solve time in seconds (descriptor given; excludes description).

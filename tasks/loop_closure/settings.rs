@@ -105,6 +105,13 @@ pub enum Decision {
 /// 2014 at densities 1, 2, 4; `explained` alone: 8), the grid 0.20 … 0.34 in steps of 0.02.
 pub const PLACE_SHARE: f64 = 0.3;
 
+/// The measured recent past in half-drops ([`Exclusion::Measured`]).
+pub const RECENT_SPAN: f64 = 10.0;
+
+/// The smallest score a hypothesis may be accepted with, whatever its ratio to the explained
+/// share: a line whose evidence is tiny in absolute terms is no loop (ℓ1 and the baseline alike).
+pub const SCORE_FLOOR: f64 = 0.05;
+
 /// Which columns may be a frame's hypothesis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -124,6 +131,10 @@ pub enum Exclusion {
     /// The last W frames and every older frame still connected to the present (see
     /// [`LoopSettings::connect`]), up to [`LoopSettings::max_window`] frames.
     Adaptive,
+    /// The camera's measured recent past: `recent_span` times the median number of frames over
+    /// which a frame stays closer to its predecessors than halfway to the background (at least
+    /// W, at most `max_window`); no hypothesis may lie inside it (`loops`' default).
+    Measured,
 }
 
 /// Settings of the detector; [`LoopSettings::validate`] checks them.
@@ -148,8 +159,10 @@ pub struct LoopSettings {
     /// present, `(cos(b, p) − μ)/(cos(b, b₋₁) − μ)` with μ the mean cosine of b over the map
     /// and b₋₁ the previous frame, is at least this.
     pub connect: f64,
-    /// Adaptive exclusion: at most this many recent frames are kept out.
+    /// Adaptive and measured exclusion: at most this many recent frames are kept out.
     pub max_window: usize,
+    /// Measured exclusion: the recent past lasts this many of the camera's half-drops.
+    pub recent_span: f64,
     /// Confidence measure.
     pub score: Score,
     /// Frames K summed by the sequence score (K = 1: single image).
@@ -192,9 +205,10 @@ impl Default for LoopSettings {
             tau: 0.6,
             decision: Decision::Concentrated,
             window: 10,
-            exclusion: Exclusion::Adaptive,
+            exclusion: Exclusion::Measured,
             connect: 0.5,
             max_window: 300,
+            recent_span: RECENT_SPAN,
             score: Score::Sequence,
             sequence: 5,
             long_sequence: 10,
@@ -247,6 +261,13 @@ impl LoopSettings {
             return Err(LoopError::InvalidSetting {
                 name: "connect",
                 value: self.connect.to_string(),
+                reason: "must be finite and > 0",
+            });
+        }
+        if !(self.recent_span.is_finite() && self.recent_span > 0.0) {
+            return Err(LoopError::InvalidSetting {
+                name: "recent_span",
+                value: self.recent_span.to_string(),
                 reason: "must be finite and > 0",
             });
         }

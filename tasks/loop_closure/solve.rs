@@ -118,6 +118,7 @@ impl Solving<'_> {
             pattern: Vec::new(),
             dictionary_size: columns,
             steps: 0,
+            recent_past: None,
             status: Status::Solved,
             solve_seconds: 0.0,
         }
