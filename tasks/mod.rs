@@ -4,6 +4,7 @@
 pub mod categorize;
 pub mod keyframes;
 pub mod loop_closure;
+pub mod route;
 
 use serde::Serialize;
 

@@ -1,0 +1,297 @@
+//! Is a query set a route along the reference? `match` sums the evidence of K consecutive
+//! queries only when their order carries motion; this module decides that from each query's
+//! top-1 reference alone.
+//!
+//! With `t_q` the top-1 reference of query q (cosine nearest neighbour), a *forward step* is a
+//! consecutive pair with `1 ≤ t_{q+1} − t_q ≤ d` (d: [`step_reach`], the farthest a step of the
+//! slopes the sequence score searches can carry, with room for one frame of matching noise).
+//! Under the null hypothesis the query order is a uniformly random permutation, so each
+//! consecutive pair is a random ordered pair of distinct queries and the chance of a forward
+//! step is exactly `p₀ = F / (Q(Q − 1))`, with F the ordered pairs (i, j) of all Q queries with
+//! `1 ≤ t_j − t_i ≤ d`. This null reads the top-1 indices themselves, so references that
+//! attract many queries (hubs) and a camera that never moves (every step 0) raise no false
+//! route; for uniform top-1 indices `p₀ ≈ d/M`. The set is a route when the one-sided binomial
+//! tail `P(Bin(Q − 1, p₀) ≥ S)` of the S forward steps seen is below α ([`ROUTE_ALPHA`]).
+//! Steps count forwards only because `match` searches forward slopes only: a route walked
+//! backwards gains nothing from the sequence score and is judged single image.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// The significance level of the route test: the query order is a route when chance would
+/// give as many forward steps with probability below this.
+pub const ROUTE_ALPHA: f64 = 1e-3;
+
+/// Why a route test could not run.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RouteError {
+    /// A top-1 index names no reference.
+    #[error("top-1 reference {index} of query {query} is outside the {references} references")]
+    IndexOutOfRange {
+        /// The query.
+        query: usize,
+        /// Its top-1 index.
+        index: usize,
+        /// The number of references M.
+        references: usize,
+    },
+}
+
+/// The outcome of [`route_test`] with the statistics it rests on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RouteTest {
+    /// Whether the query order progresses along the reference (p_value < alpha).
+    pub route: bool,
+    /// Consecutive query pairs whose top-1 references step 1..=reach forward (S).
+    pub steps_within: usize,
+    /// Consecutive query pairs (Q − 1).
+    pub pairs: usize,
+    /// The largest forward step counted (d).
+    pub reach: usize,
+    /// The chance p₀ of a forward step under a random query order.
+    pub chance: f64,
+    /// One-sided binomial tail P(Bin(pairs, chance) ≥ steps_within).
+    pub p_value: f64,
+    /// The significance level the decision used.
+    pub alpha: f64,
+}
+
+/// The step reach d for a largest slope S: ⌈2·S⌉, at least 2 (one frame of slope plus one of
+/// matching noise at the unit slope).
+pub fn step_reach(max_slope: f64) -> usize {
+    let reach = (2.0 * max_slope).ceil();
+    if reach.is_finite() && reach > 2.0 {
+        reach as usize
+    } else {
+        2
+    }
+}
+
+/// Tests whether the queries, in their order, progress along `references` reference frames,
+/// given each query's top-1 reference index (see the module docs for the statistic).
+pub fn route_test(
+    top1: &[usize],
+    references: usize,
+    reach: usize,
+    alpha: f64,
+) -> Result<RouteTest, RouteError> {
+    if let Some((query, &index)) = top1.iter().enumerate().find(|(_, &t)| t >= references) {
+        return Err(RouteError::IndexOutOfRange {
+            query,
+            index,
+            references,
+        });
+    }
+    let queries = top1.len();
+    let pairs = queries.saturating_sub(1);
+    let forward = |a: usize, b: usize| b > a && b - a <= reach;
+    let steps_within = top1.windows(2).filter(|w| forward(w[0], w[1])).count();
+    // counts[a]: queries whose top-1 is a; prefix sums give each a's forward partners.
+    let mut counts = vec![0usize; references];
+    for &t in top1 {
+        counts[t] += 1;
+    }
+    let mut prefix = vec![0usize; references + 1];
+    for (a, &c) in counts.iter().enumerate() {
+        prefix[a + 1] = prefix[a] + c;
+    }
+    let ordered: f64 = (0..references)
+        .filter(|&a| counts[a] > 0)
+        .map(|a| {
+            let partners = prefix[(a + reach + 1).min(references)] - prefix[a + 1];
+            counts[a] as f64 * partners as f64
+        })
+        .sum();
+    let chance = if queries >= 2 {
+        ordered / (queries as f64 * (queries - 1) as f64)
+    } else {
+        0.0
+    };
+    let p_value = binomial_tail(pairs, steps_within, chance);
+    Ok(RouteTest {
+        route: p_value < alpha,
+        steps_within,
+        pairs,
+        reach,
+        chance,
+        p_value,
+        alpha,
+    })
+}
+
+/// P(X ≥ k) for X ~ Bin(n, p), summed in log space (exact to rounding for any n).
+pub fn binomial_tail(n: usize, k: usize, p: f64) -> f64 {
+    if k == 0 {
+        return 1.0;
+    }
+    if k > n || p <= 0.0 {
+        return 0.0;
+    }
+    if p >= 1.0 {
+        return 1.0;
+    }
+    let (ln_p, ln_q) = (p.ln(), (-p).ln_1p());
+    // ln C(n, k) by its product, then each next term by the ratio of consecutive terms.
+    let mut term = (1..=k)
+        .map(|i| ((n - k + i) as f64 / i as f64).ln())
+        .sum::<f64>()
+        + k as f64 * ln_p
+        + (n - k) as f64 * ln_q;
+    let mut logs = Vec::with_capacity(n - k + 1);
+    for j in k..=n {
+        logs.push(term);
+        term += ((n - j) as f64 / (j + 1) as f64).ln() + ln_p - ln_q;
+    }
+    let top = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let tail = top.exp() * logs.iter().map(|l| (l - top).exp()).sum::<f64>();
+    tail.min(1.0)
+}
+
+/// Each query's reference of largest cosine (the first on ties); `None` for an all-zero or
+/// non-finite query. Zero reference columns are never chosen.
+pub fn nearest_references(references: &[Vec<f64>], queries: &[Vec<f64>]) -> Vec<Option<usize>> {
+    let unit = |v: &Vec<f64>| -> Option<Vec<f64>> {
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        (norm > 0.0 && norm.is_finite()).then(|| v.iter().map(|x| x / norm).collect())
+    };
+    let columns: Vec<Option<Vec<f64>>> = references.par_iter().map(unit).collect();
+    queries
+        .par_iter()
+        .map(|q| {
+            let q = unit(q)?;
+            let mut best: Option<(usize, f64)> = None;
+            for (j, column) in columns.iter().enumerate() {
+                let Some(column) = column else { continue };
+                let cosine: f64 = column.iter().zip(&q).map(|(a, b)| a * b).sum();
+                if best.is_none_or(|(_, c)| cosine > c) {
+                    best = Some((j, cosine));
+                }
+            }
+            best.map(|(j, _)| j)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A seeded Fisher–Yates shuffle of 0..n (xorshift; no dependency).
+    fn shuffled(n: usize, seed: u64) -> Vec<usize> {
+        let mut state = seed.max(1);
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut v: Vec<usize> = (0..n).collect();
+        for i in (1..n).rev() {
+            v.swap(i, (next() % (i as u64 + 1)) as usize);
+        }
+        v
+    }
+
+    #[test]
+    fn a_route_is_a_route() {
+        let top1: Vec<usize> = (0..200).collect();
+        let test = route_test(&top1, 200, 2, ROUTE_ALPHA).unwrap();
+        assert!(test.route, "{test:?}");
+        assert_eq!((test.steps_within, test.pairs), (199, 199));
+        assert!(test.p_value < 1e-100, "{test:?}");
+    }
+
+    #[test]
+    fn a_shuffled_route_is_not_for_any_seed() {
+        for seed in 1..50 {
+            let top1 = shuffled(200, seed);
+            let test = route_test(&top1, 200, 2, ROUTE_ALPHA).unwrap();
+            assert!(!test.route, "seed {seed}: {test:?}");
+            // Uniform top-1 indices: the chance is about d/M.
+            assert!((test.chance - 2.0 / 200.0).abs() < 1e-3, "{test:?}");
+        }
+    }
+
+    #[test]
+    fn a_noisy_route_with_half_its_answers_wrong_is_still_a_route() {
+        let noise = shuffled(300, 7);
+        let top1: Vec<usize> = (0..300)
+            .map(|q| if noise[q] % 2 == 0 { q } else { noise[q] })
+            .collect();
+        let test = route_test(&top1, 300, 2, ROUTE_ALPHA).unwrap();
+        assert!(test.route, "{test:?}");
+    }
+
+    #[test]
+    fn hubs_raise_the_chance_so_a_shuffled_set_on_few_references_is_not_a_route() {
+        // Shuffled queries that all land on references 10..=12: under a d/M chance (0.01) the
+        // many forward steps would look like a route; the null read from the indices is ~1/3.
+        let top1: Vec<usize> = shuffled(200, 3).iter().map(|v| 10 + v % 3).collect();
+        let test = route_test(&top1, 200, 2, ROUTE_ALPHA).unwrap();
+        assert!(!test.route, "{test:?}");
+        assert!(test.chance > 0.2, "{test:?}");
+    }
+
+    #[test]
+    fn a_camera_that_never_moves_or_walks_backwards_is_no_route() {
+        let still = vec![42; 100];
+        let test = route_test(&still, 200, 2, ROUTE_ALPHA).unwrap();
+        assert!(!test.route && test.steps_within == 0, "{test:?}");
+        let backwards: Vec<usize> = (0..200).rev().collect();
+        assert!(!route_test(&backwards, 200, 2, ROUTE_ALPHA).unwrap().route);
+    }
+
+    #[test]
+    fn too_few_queries_decide_nothing_and_bad_indices_are_named() {
+        for top1 in [&[][..], &[3][..]] {
+            let test = route_test(top1, 10, 2, ROUTE_ALPHA).unwrap();
+            assert!(!test.route && test.pairs == 0 && test.p_value == 1.0);
+        }
+        assert_eq!(
+            route_test(&[1, 10], 10, 2, ROUTE_ALPHA),
+            Err(RouteError::IndexOutOfRange {
+                query: 1,
+                index: 10,
+                references: 10
+            })
+        );
+    }
+
+    #[test]
+    fn the_binomial_tail_matches_direct_sums() {
+        let choose = |n: usize, k: usize| -> f64 {
+            (0..k).map(|i| (n - i) as f64 / (i + 1) as f64).product()
+        };
+        for (n, p) in [(10, 0.3), (25, 0.01), (40, 0.7)] {
+            for k in 0..=n {
+                let direct: f64 = (k..=n)
+                    .map(|j| choose(n, j) * p.powi(j as i32) * (1.0 - p).powi((n - j) as i32))
+                    .sum();
+                let tail = binomial_tail(n, k, p);
+                assert!(
+                    (tail - direct).abs() <= 1e-12 + 1e-9 * direct,
+                    "n {n} k {k} p {p}: {tail} vs {direct}"
+                );
+            }
+        }
+        assert_eq!(binomial_tail(5, 6, 0.5), 0.0);
+        assert_eq!(binomial_tail(5, 1, 0.0), 0.0);
+    }
+
+    #[test]
+    fn step_reach_follows_the_largest_slope() {
+        assert_eq!(step_reach(1.0), 2);
+        assert_eq!(step_reach(0.5), 2);
+        assert_eq!(step_reach(1.6), 4);
+    }
+
+    #[test]
+    fn nearest_references_are_the_largest_cosines() {
+        let references = vec![vec![1.0, 0.0], vec![0.0, 0.0], vec![0.6, 0.8], vec![0.0, 1.0]];
+        let queries = vec![vec![2.0, 0.1], vec![0.1, 3.0], vec![0.0, 0.0], vec![-1.0, -1.0]];
+        assert_eq!(
+            nearest_references(&references, &queries),
+            vec![Some(0), Some(3), None, Some(0)]
+        );
+    }
+}
