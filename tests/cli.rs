@@ -354,3 +354,154 @@ fn match_saves_its_reference_map_and_answers_the_same_from_it() {
         "a refused map is left untouched"
     );
 }
+
+/// `l1place match … --json` run into `out`; the summary.
+fn match_summary(reference: &str, query: &str, gt: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "match",
+        "--reference",
+        reference,
+        "--query",
+        query,
+        "--gt",
+        gt.to_str().unwrap(),
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let run = l1place(&args);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    serde_json::from_slice(&run.stdout).unwrap()
+}
+
+/// A seeded permutation of 0..n (xorshift Fisher–Yates): new position p holds old item perm[p].
+fn permutation(n: usize, seed: u64) -> Vec<usize> {
+    let mut state = seed.max(1);
+    let mut perm: Vec<usize> = (0..n).collect();
+    for i in (1..n).rev() {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        perm.swap(i, (state % (i as u64 + 1)) as usize);
+    }
+    perm
+}
+
+/// Writes `query,reference` pairs: the query at new position p matches the references within
+/// `tolerance` of its old index perm[p].
+fn write_shifted_pairs(path: &Path, perm: &[usize], references: usize, tolerance: usize) {
+    let mut text = String::new();
+    for (p, &old) in perm.iter().enumerate() {
+        for r in old.saturating_sub(tolerance)..=(old + tolerance).min(references - 1) {
+            text.push_str(&format!("{p},{r}\n"));
+        }
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// Asserts auto judged the shuffled set single image (no worse than --sequence 1 by 0.02) and
+/// the ordered one a route (K = 20).
+fn assert_auto_tells_shuffled_from_ordered(
+    ordered: &serde_json::Value,
+    shuffled: &serde_json::Value,
+    single: &serde_json::Value,
+) {
+    let params = &ordered["parameters"];
+    assert_eq!(params["sequence_rule"], "auto", "{params}");
+    assert_eq!(params["route"]["route"], true, "{params}");
+    assert_eq!(params["sequence"], 20, "{params}");
+    let params = &shuffled["parameters"];
+    assert_eq!(params["sequence_rule"], "auto", "{params}");
+    assert_eq!(params["route"]["route"], false, "{params}");
+    assert_eq!(params["sequence"], 1, "{params}");
+    let auto = shuffled["recall_at_1"].as_f64().unwrap();
+    let one = single["recall_at_1"].as_f64().unwrap();
+    assert!(auto >= one - 0.02, "auto R@1 {auto} against single image {one}");
+    assert_eq!(single["parameters"]["sequence_rule"], "fixed");
+    assert!(single["parameters"].get("route").is_none());
+}
+
+#[test]
+fn match_auto_sums_a_route_and_judges_shuffled_queries_single_image() {
+    // A walk on the sphere as the reference, a noisy copy as the queries, in order and shuffled.
+    let dir = tempfile::tempdir().unwrap();
+    let (n, m) = (32, 150);
+    let mut gen = common::problems::Problems::new(23);
+    let walk = gen.sphere_walk(n, m, 0.3);
+    let noisy: Vec<f64> = walk.iter().map(|v| v + 0.05 * gen.normal()).collect();
+    let perm = permutation(m, 5);
+    let shuffled: Vec<f64> = perm
+        .iter()
+        .flat_map(|&k| noisy[k * n..(k + 1) * n].to_vec())
+        .collect();
+    let path = |name: &str| dir.path().join(name);
+    write_npy_f64(&path("ref.npy"), n, m, &walk);
+    write_npy_f64(&path("ordered.npy"), n, m, &noisy);
+    write_npy_f64(&path("shuffled.npy"), n, m, &shuffled);
+    let identity: Vec<usize> = (0..m).collect();
+    write_shifted_pairs(&path("ordered.csv"), &identity, m, 2);
+    write_shifted_pairs(&path("shuffled.csv"), &perm, m, 2);
+    let r = path("ref.npy");
+    let run = |query: &str, gt: &str, extra: &[&str]| {
+        let q = path(query);
+        let out = path(&format!("{query}{}", extra.len()));
+        match_summary(r.to_str().unwrap(), q.to_str().unwrap(), &path(gt), &out, extra)
+    };
+    let ordered = run("ordered.npy", "ordered.csv", &[]);
+    let auto = run("shuffled.npy", "shuffled.csv", &["--sequence", "auto"]);
+    let single = run("shuffled.npy", "shuffled.csv", &["--sequence", "1"]);
+    assert_auto_tells_shuffled_from_ordered(&ordered, &auto, &single);
+}
+
+#[test]
+fn match_auto_on_gardens_point_in_order_and_shuffled() {
+    let Some(root) = common::dataset("gardens-point") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let queries = dir.path().join("query");
+    std::fs::create_dir(&queries).unwrap();
+    let mut names: Vec<_> = std::fs::read_dir(root.join("query"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    names.sort();
+    let perm = permutation(names.len(), 23);
+    for (p, &old) in perm.iter().enumerate() {
+        std::fs::copy(
+            root.join("query").join(&names[old]),
+            queries.join(format!("{p:04}.png")),
+        )
+        .unwrap();
+    }
+    // The set's own ground truth, remapped: query i matches references i−2 … i+2.
+    let gt = dir.path().join("shuffled.csv");
+    write_shifted_pairs(&gt, &perm, names.len(), 2);
+    let reference = root.join("reference");
+    let reference = reference.to_str().unwrap();
+    let out = |name: &str| dir.path().join(name);
+    let ordered = match_summary(
+        reference,
+        root.join("query").to_str().unwrap(),
+        &root.join("gt_pairs.csv"),
+        &out("ordered"),
+        &[],
+    );
+    let q = queries.to_str().unwrap();
+    let auto = match_summary(reference, q, &gt, &out("auto"), &[]);
+    let single = match_summary(reference, q, &gt, &out("single"), &["--sequence", "1"]);
+    assert_auto_tells_shuffled_from_ordered(&ordered, &auto, &single);
+}
+
+#[test]
+fn loops_refuses_sequence_auto_and_match_names_a_bad_sequence() {
+    fails_with(
+        &["loops", "synthetic", "--sequence", "auto"],
+        "--sequence auto applies to match only",
+    );
+    fails_with(
+        &["match", "--reference", "synthetic", "--query", "synthetic", "--sequence", "twenty"],
+        "neither a frame count K",
+    );
+}

@@ -13,6 +13,7 @@ use clap::Args;
 use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
+use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
     LoopRecord, LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_HYPOTHESES,
@@ -60,10 +61,15 @@ pub struct DetectorArgs {
     /// Confidence measure.
     #[arg(long, value_enum, default_value_t = Score::Sequence)]
     pub score: Score,
-    /// Frames K summed by the sequence score; K = 1 is single-image recognition [default: 5 for
-    /// loops (chosen on rtabmap-corridor), 20 for match (chosen on Nordland)].
-    #[arg(long)]
-    pub sequence: Option<usize>,
+    /// Frames K summed by the sequence score; K = 1 is single-image recognition. `auto` (match
+    /// only) tests whether consecutive queries progress along the reference: it counts the
+    /// consecutive pairs whose nearest references (cosine) step 1 to max(2, ⌈2·max-slope⌉)
+    /// forward and takes K = 20 when a one-sided binomial test rejects a random query order at
+    /// p < 0.001, K = 1 otherwise (shuffled queries, fixed cameras); summary.json records the
+    /// test [default: 5 for loops (chosen on rtabmap-corridor), auto for match (K = 20 chosen
+    /// on Nordland)].
+    #[arg(long, value_name = "K|auto")]
+    pub sequence: Option<SequenceArg>,
     /// A second, longer sequence length L: each column scores the better of its K- and L-frame
     /// means, and the test passes over either; off when L ≤ K or K = 1 [default: 10 for loops
     /// (chosen on the synthetic world), 0 (off) for match].
@@ -90,10 +96,46 @@ pub struct DetectorArgs {
     pub whiten: bool,
 }
 
+/// `--sequence`: a length K, or `auto` (K = 20 when the queries are a route, else 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SequenceArg {
+    /// Decide K from the query order ([`route::route_test`]).
+    Auto,
+    /// This many frames.
+    Frames(usize),
+}
+
+impl std::str::FromStr for SequenceArg {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        if text.eq_ignore_ascii_case("auto") {
+            return Ok(SequenceArg::Auto);
+        }
+        text.parse().map(SequenceArg::Frames).map_err(|_| {
+            format!("{text:?} is neither a frame count K (0, 1, 2, …) nor auto")
+        })
+    }
+}
+
+/// How the run's K was chosen, as recorded in the summary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+enum SequenceRule {
+    /// Given (or the command's fixed default).
+    Fixed,
+    /// Chosen by the route test.
+    Auto,
+}
+
 impl DetectorArgs {
-    /// The sequence length K: as given, or the loops default.
+    /// The sequence length K: as given, or the loops default (`auto` is resolved before this
+    /// is read).
     fn k(&self) -> usize {
-        self.sequence.unwrap_or(LoopSettings::default().sequence)
+        match self.sequence {
+            Some(SequenceArg::Frames(k)) => k,
+            Some(SequenceArg::Auto) | None => LoopSettings::default().sequence,
+        }
     }
 
     /// τ: as given, or the loops default.
@@ -218,6 +260,11 @@ struct Parameters {
     window: usize,
     score: Score,
     sequence: usize,
+    /// fixed (K as given or the command's default) or auto (K from the route test).
+    sequence_rule: SequenceRule,
+    /// The route test behind an auto K.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    route: Option<RouteTest>,
     long_sequence: usize,
     slack: Slack,
     whiten: bool,
@@ -279,6 +326,12 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     };
     if args.save_every == Some(0) {
         bail!("--save-every must be at least 1");
+    }
+    if args.detector.sequence == Some(SequenceArg::Auto) {
+        bail!(
+            "--sequence auto applies to match only (loops plays one run in order): give a frame \
+             count K"
+        );
     }
     let mut map = match &args.map {
         Some(path) => Some(MapFile::open(
@@ -409,7 +462,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
     let args = MatchArgs {
         descriptor: args.descriptor.for_sources(&args.query),
         detector: DetectorArgs {
-            sequence: Some(args.detector.sequence.unwrap_or(MATCH_SEQUENCE)),
+            sequence: Some(args.detector.sequence.unwrap_or(SequenceArg::Auto)),
             long_sequence: Some(args.detector.long_sequence.unwrap_or(0)),
             slack: Some(args.detector.slack.unwrap_or(MATCH_SLACK)),
             decision: Some(args.detector.decision.unwrap_or(MATCH_DECISION)),
@@ -443,6 +496,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         }
     }
     let query = common::load(&args.query, gt_file.as_slice(), &args.descriptor)?;
+    let (args, route) = resolve_sequence(args, &reference.frames, &query.frames)?;
     let truth = match &args.gt {
         Some(spec) => Some(
             spec.parse::<GroundTruthSpec>()?
@@ -488,6 +542,11 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             tau: summaries
                 .first()
                 .map_or(MATCH_TAU, |m: &MethodSummary| m.tau),
+            sequence_rule: match route {
+                Some(_) => SequenceRule::Auto,
+                None => SequenceRule::Fixed,
+            },
+            route,
             ..parameters(&args.descriptor, &args.detector, 0, &args.gt)
         },
         describe_seconds: reference.describe_seconds + query.describe_seconds,
@@ -507,6 +566,31 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         truth.as_ref(),
         None,
     )
+}
+
+/// Replaces `--sequence auto` by the K the route test chooses (K = [`MATCH_SEQUENCE`] when the
+/// queries' nearest references progress along the reference, 1 otherwise), with the test; an
+/// explicit K is left as given, with no test.
+fn resolve_sequence(
+    args: MatchArgs,
+    reference: &Frames,
+    query: &Frames,
+) -> Result<(MatchArgs, Option<RouteTest>)> {
+    if args.detector.sequence != Some(SequenceArg::Auto) {
+        return Ok((args, None));
+    }
+    let top1: Vec<usize> = route::nearest_references(&reference.descriptors, &query.descriptors)
+        .into_iter()
+        .flatten()
+        .collect();
+    let reach = route::step_reach(args.detector.max_slope);
+    let test = route::route_test(&top1, reference.len(), reach, ROUTE_ALPHA)?;
+    let k = if test.route { MATCH_SEQUENCE } else { 1 };
+    let detector = DetectorArgs {
+        sequence: Some(SequenceArg::Frames(k)),
+        ..args.detector
+    };
+    Ok((MatchArgs { detector, ..args }, Some(test)))
 }
 
 /// The reference set stored in a map file, as if it had just been described.
@@ -662,6 +746,8 @@ fn parameters(
         window,
         score: detector.score,
         sequence: detector.k(),
+        sequence_rule: SequenceRule::Fixed,
+        route: None,
         long_sequence: detector.long_k(),
         slack: detector.slack(),
         whiten: detector.whiten,
@@ -900,6 +986,20 @@ fn print_human(summary: &Summary, folder: &Path) {
             "  skipped {} unreadable frames (no decision): {}",
             summary.skipped.len(),
             indices.join(" ")
+        ));
+    }
+    if let Some(test) = &summary.parameters.route {
+        emit(&format!(
+            "  sequence auto: K = {} ({}: {} of {} consecutive query pairs step 1..{} references \
+             forward, chance {:.3}, p = {:.1e} against α = {:.0e})",
+            summary.parameters.sequence,
+            if test.route { "a route" } else { "no route" },
+            test.steps_within,
+            test.pairs,
+            test.reach,
+            test.chance,
+            test.p_value,
+            test.alpha
         ));
     }
     if let Some(map) = &summary.map {
