@@ -262,7 +262,7 @@ mod tests {
         let choose = |n: usize, k: usize| -> f64 {
             (0..k).map(|i| (n - i) as f64 / (i + 1) as f64).product()
         };
-        for (n, p) in [(10, 0.3), (25, 0.01), (40, 0.7)] {
+        for (n, p) in [(10, 0.3_f64), (25, 0.01), (40, 0.7)] {
             for k in 0..=n {
                 let direct: f64 = (k..=n)
                     .map(|j| choose(n, j) * p.powi(j as i32) * (1.0 - p).powi((n - j) as i32))
@@ -287,8 +287,18 @@ mod tests {
 
     #[test]
     fn nearest_references_are_the_largest_cosines() {
-        let references = vec![vec![1.0, 0.0], vec![0.0, 0.0], vec![0.6, 0.8], vec![0.0, 1.0]];
-        let queries = vec![vec![2.0, 0.1], vec![0.1, 3.0], vec![0.0, 0.0], vec![-1.0, -1.0]];
+        let references = vec![
+            vec![1.0, 0.0],
+            vec![0.0, 0.0],
+            vec![0.6, 0.8],
+            vec![0.0, 1.0],
+        ];
+        let queries = vec![
+            vec![2.0, 0.1],
+            vec![0.1, 3.0],
+            vec![0.0, 0.0],
+            vec![-1.0, -1.0],
+        ];
         assert_eq!(
             nearest_references(&references, &queries),
             vec![Some(0), Some(3), None, Some(0)]

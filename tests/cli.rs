@@ -356,7 +356,13 @@ fn match_saves_its_reference_map_and_answers_the_same_from_it() {
 }
 
 /// `l1place match … --json` run into `out`; the summary.
-fn match_summary(reference: &str, query: &str, gt: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+fn match_summary(
+    reference: &str,
+    query: &str,
+    gt: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> serde_json::Value {
     let mut args = vec![
         "match",
         "--reference",
@@ -371,7 +377,11 @@ fn match_summary(reference: &str, query: &str, gt: &Path, out: &Path, extra: &[&
     ];
     args.extend(extra);
     let run = l1place(&args);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     serde_json::from_slice(&run.stdout).unwrap()
 }
 
@@ -417,7 +427,10 @@ fn assert_auto_tells_shuffled_from_ordered(
     assert_eq!(params["sequence"], 1, "{params}");
     let auto = shuffled["recall_at_1"].as_f64().unwrap();
     let one = single["recall_at_1"].as_f64().unwrap();
-    assert!(auto >= one - 0.02, "auto R@1 {auto} against single image {one}");
+    assert!(
+        auto >= one - 0.02,
+        "auto R@1 {auto} against single image {one}"
+    );
     assert_eq!(single["parameters"]["sequence_rule"], "fixed");
     assert!(single["parameters"].get("route").is_none());
 }
@@ -436,9 +449,18 @@ fn match_auto_sums_a_route_and_judges_shuffled_queries_single_image() {
         .flat_map(|&k| noisy[k * n..(k + 1) * n].to_vec())
         .collect();
     let path = |name: &str| dir.path().join(name);
-    write_npy_f64(&path("ref.npy"), n, m, &walk);
-    write_npy_f64(&path("ordered.npy"), n, m, &noisy);
-    write_npy_f64(&path("shuffled.npy"), n, m, &shuffled);
+    let write = |name: &str, data: &[f64]| {
+        let matrix = l1place::datasets::FeatureMatrix {
+            rows: n,
+            cols: m,
+            data: data.to_vec(),
+        };
+        let orientation = l1place::datasets::Orientation::RowPerFrame;
+        l1place::datasets::write_npy(&path(name), &matrix, orientation).unwrap();
+    };
+    write("ref.npy", &walk);
+    write("ordered.npy", &noisy);
+    write("shuffled.npy", &shuffled);
     let identity: Vec<usize> = (0..m).collect();
     write_shifted_pairs(&path("ordered.csv"), &identity, m, 2);
     write_shifted_pairs(&path("shuffled.csv"), &perm, m, 2);
@@ -446,7 +468,13 @@ fn match_auto_sums_a_route_and_judges_shuffled_queries_single_image() {
     let run = |query: &str, gt: &str, extra: &[&str]| {
         let q = path(query);
         let out = path(&format!("{query}{}", extra.len()));
-        match_summary(r.to_str().unwrap(), q.to_str().unwrap(), &path(gt), &out, extra)
+        match_summary(
+            r.to_str().unwrap(),
+            q.to_str().unwrap(),
+            &path(gt),
+            &out,
+            extra,
+        )
     };
     let ordered = run("ordered.npy", "ordered.csv", &[]);
     let auto = run("shuffled.npy", "shuffled.csv", &["--sequence", "auto"]);
@@ -501,7 +529,15 @@ fn loops_refuses_sequence_auto_and_match_names_a_bad_sequence() {
         "--sequence auto applies to match only",
     );
     fails_with(
-        &["match", "--reference", "synthetic", "--query", "synthetic", "--sequence", "twenty"],
+        &[
+            "match",
+            "--reference",
+            "synthetic",
+            "--query",
+            "synthetic",
+            "--sequence",
+            "twenty",
+        ],
         "neither a frame count K",
     );
 }

@@ -13,12 +13,12 @@ use clap::Args;
 use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
-use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
     LoopRecord, LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_HYPOTHESES,
     MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
 };
+use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -112,9 +112,9 @@ impl std::str::FromStr for SequenceArg {
         if text.eq_ignore_ascii_case("auto") {
             return Ok(SequenceArg::Auto);
         }
-        text.parse().map(SequenceArg::Frames).map_err(|_| {
-            format!("{text:?} is neither a frame count K (0, 1, 2, …) nor auto")
-        })
+        text.parse()
+            .map(SequenceArg::Frames)
+            .map_err(|_| format!("{text:?} is neither a frame count K (0, 1, 2, …) nor auto"))
     }
 }
 
