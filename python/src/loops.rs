@@ -32,6 +32,7 @@ const KEYWORDS: &[&str] = &[
     "exclusion",
     "connect",
     "max_window",
+    "recent_span",
     "score",
     "sequence",
     "long_sequence",
@@ -59,6 +60,7 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
         "exclusion" => settings.exclusion = value.choice(name)?,
         "connect" => settings.connect = value.f64(name)?,
         "max_window" => settings.max_window = value.usize(name)?,
+        "recent_span" => settings.recent_span = value.f64(name)?,
         "score" => settings.score = value.choice(name)?,
         "sequence" => settings.sequence = value.usize(name)?,
         "long_sequence" => settings.long_sequence = value.usize(name)?,
@@ -151,7 +153,7 @@ fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
 /// Online loop-closure detection (Latif et al., RSS 2014) over descriptors of length `dim`.
 ///
 /// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
-/// lambda_rule="relative"|"absolute", tau, decision="concentrated"|"explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
+/// lambda_rule="relative"|"absolute", tau, decision="concentrated"|"explained"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
 /// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, whiten)
 ///
