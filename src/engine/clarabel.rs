@@ -15,6 +15,7 @@
 //! n×n block. Shortcuts that need no solver: `b = 0` (any formulation) and BPDN with
 //! `‖b‖₂ ≤ ε` return `α = 0` in zero steps; BPDN with `ε = 0` is solved as basis pursuit.
 
+use super::map_access::MapAccess;
 use super::{
     certificate::residual, Certificate, EngineError, Formulation, Problem, Result, Solution,
     Solver, Status,
@@ -163,35 +164,68 @@ struct Conic {
     cones: Vec<SupportedConeT<f64>>,
 }
 
+/// The atoms of `D`: the dictionary columns taken (all of them for a [`Problem`], a listed
+/// few for the polish's fallback) and whether the identity block follows them.
+struct Atoms<'a> {
+    n: usize,
+    columns: Vec<&'a [f64]>,
+    identity: bool,
+}
+
+impl<'a> Atoms<'a> {
+    fn of(problem: &Problem<'a>) -> Atoms<'a> {
+        let dictionary = problem.dictionary();
+        Atoms {
+            n: dictionary.rows(),
+            columns: (0..dictionary.cols()).map(|j| dictionary.column(j)).collect(),
+            identity: problem.has_identity(),
+        }
+    }
+
+    fn listed(map: &'a dyn MapAccess, listed: &[usize], identity: bool) -> Atoms<'a> {
+        Atoms {
+            n: map.rows(),
+            columns: listed.iter().map(|&j| map.column(j)).collect(),
+            identity,
+        }
+    }
+
+    /// Number of atoms: the columns plus n with the identity block.
+    fn len(&self) -> usize {
+        self.columns.len() + if self.identity { self.n } else { 0 }
+    }
+}
+
 /// Builds the constraint matrix `G` for `z = [u; v; (r)]`.
 ///
 /// Rows `d_row .. d_row + n` hold `±D` (and `+I` on `r` for the lasso); rows
 /// `nn_row .. nn_row + 2N` hold `−I` on `[u; v]` (the nonnegative cone). `total_rows` is the
 /// height of `G`.
 fn constraint_matrix(
-    problem: &Problem<'_>,
+    atoms: &Atoms<'_>,
     d_row: usize,
     nn_row: usize,
     total_rows: usize,
     residual_block: bool,
 ) -> CscMatrix<f64> {
-    let dictionary = problem.dictionary();
-    let n = dictionary.rows();
-    let m = dictionary.cols();
-    let atoms = problem.atoms();
-    let nnz_a = dictionary.as_slice().iter().filter(|v| **v != 0.0).count();
-    let identity_nnz = if problem.has_identity() { n } else { 0 };
-    let nnz = 2 * (nnz_a + identity_nnz + atoms) + if residual_block { n } else { 0 };
-    let ncols = 2 * atoms + if residual_block { n } else { 0 };
+    let n = atoms.n;
+    let m = atoms.columns.len();
+    let count = atoms.len();
+    let nnz_a: usize = (atoms.columns.iter())
+        .map(|c| c.iter().filter(|v| **v != 0.0).count())
+        .sum();
+    let identity_nnz = if atoms.identity { n } else { 0 };
+    let nnz = 2 * (nnz_a + identity_nnz + count) + if residual_block { n } else { 0 };
+    let ncols = 2 * count + if residual_block { n } else { 0 };
 
     let mut colptr = Vec::with_capacity(ncols + 1);
     let mut rowval = Vec::with_capacity(nnz);
     let mut nzval = Vec::with_capacity(nnz);
     colptr.push(0);
     for (half, sign) in [(0usize, 1.0f64), (1, -1.0)] {
-        for j in 0..atoms {
+        for j in 0..count {
             if j < m {
-                for (i, &a) in dictionary.column(j).iter().enumerate() {
+                for (i, &a) in atoms.columns[j].iter().enumerate() {
                     if a != 0.0 {
                         rowval.push(d_row + i);
                         nzval.push(sign * a);
@@ -201,7 +235,7 @@ fn constraint_matrix(
                 rowval.push(d_row + (j - m));
                 nzval.push(sign);
             }
-            rowval.push(nn_row + half * atoms + j);
+            rowval.push(nn_row + half * count + j);
             nzval.push(-1.0);
             colptr.push(rowval.len());
         }
@@ -216,22 +250,21 @@ fn constraint_matrix(
     CscMatrix::new(total_rows, ncols, colptr, rowval, nzval)
 }
 
-fn assemble(problem: &Problem<'_>, form: Form) -> Conic {
-    let n = problem.dictionary().rows();
-    let atoms = problem.atoms();
-    let b = problem.observation();
+fn assemble(atoms: &Atoms<'_>, b: &[f64], form: Form) -> Conic {
+    let n = atoms.n;
+    let atoms_len = atoms.len();
     match form {
         Form::Lasso(lambda) => {
-            let dim = 2 * atoms + n;
+            let dim = 2 * atoms_len + n;
             // P = diag(0, …, 0, 1, …, 1): entries only on the r block, trivially upper triangular.
-            let mut colptr = vec![0; 2 * atoms + 1];
+            let mut colptr = vec![0; 2 * atoms_len + 1];
             colptr.extend(1..=n);
-            let p = CscMatrix::new(dim, dim, colptr, (2 * atoms..dim).collect(), vec![1.0; n]);
-            let mut q = vec![lambda; 2 * atoms];
+            let p = CscMatrix::new(dim, dim, colptr, (2 * atoms_len..dim).collect(), vec![1.0; n]);
+            let mut q = vec![lambda; 2 * atoms_len];
             q.resize(dim, 0.0);
-            let g = constraint_matrix(problem, 0, n, n + 2 * atoms, true);
+            let g = constraint_matrix(atoms, 0, n, n + 2 * atoms_len, true);
             let mut h = b.to_vec();
-            h.resize(n + 2 * atoms, 0.0);
+            h.resize(n + 2 * atoms_len, 0.0);
             Conic {
                 p,
                 q,
@@ -239,13 +272,13 @@ fn assemble(problem: &Problem<'_>, form: Form) -> Conic {
                 h,
                 cones: vec![
                     SupportedConeT::ZeroConeT(n),
-                    SupportedConeT::NonnegativeConeT(2 * atoms),
+                    SupportedConeT::NonnegativeConeT(2 * atoms_len),
                 ],
             }
         }
         Form::BasisPursuit => {
-            let dim = 2 * atoms;
-            let g = constraint_matrix(problem, 0, n, n + dim, false);
+            let dim = 2 * atoms_len;
+            let g = constraint_matrix(atoms, 0, n, n + dim, false);
             let mut h = b.to_vec();
             h.resize(n + dim, 0.0);
             Conic {
@@ -260,9 +293,9 @@ fn assemble(problem: &Problem<'_>, form: Form) -> Conic {
             }
         }
         Form::Bpdn(epsilon) => {
-            let dim = 2 * atoms;
+            let dim = 2 * atoms_len;
             // Row 0: s₀ = ε; rows 1..=n: s = b − D(u − v); then the nonnegative rows.
-            let g = constraint_matrix(problem, 1, n + 1, n + 1 + dim, false);
+            let g = constraint_matrix(atoms, 1, n + 1, n + 1 + dim, false);
             let mut h = Vec::with_capacity(n + 1 + dim);
             h.push(epsilon);
             h.extend_from_slice(b);
@@ -279,6 +312,83 @@ fn assemble(problem: &Problem<'_>, form: Form) -> Conic {
             }
         }
     }
+}
+
+/// Runs Clarabel on `conic`, and once more at tolerances relaxed by [`ALMOST_FACTOR`] when the
+/// first run stalls: the solver and the iterations of both runs.
+fn run_conic(
+    settings: &ClarabelSettings,
+    conic: &Conic,
+    start: Instant,
+) -> Result<(DefaultSolver<f64>, usize)> {
+    let run = |relax: f64, time_limit: f64| -> Result<DefaultSolver<f64>> {
+        let mut solver = DefaultSolver::new(
+            &conic.p,
+            &conic.q,
+            &conic.g,
+            &conic.h,
+            &conic.cones,
+            settings.to_clarabel(relax, time_limit),
+        )
+        .map_err(|err| EngineError::Backend(err.to_string()))?;
+        solver.solve();
+        Ok(solver)
+    };
+    let mut solver = run(1.0, settings.time_limit)?;
+    let mut steps = solver.solution.iterations as usize;
+    if map_status(solver.solution.status) == Status::NumericalError {
+        // Stalled short of the tight tolerances: Clarabel hands back the iterate before the
+        // failing step, which can be worse than earlier ones. One retry at looser tolerances.
+        let remaining = settings.time_limit - start.elapsed().as_secs_f64();
+        if remaining > 0.0 {
+            solver = run(ALMOST_FACTOR, remaining)?;
+            steps += solver.solution.iterations as usize;
+        }
+    }
+    Ok((solver, steps))
+}
+
+/// The lasso (6) over the `listed` columns of `map` (and the identity block with `identity`)
+/// as [`ClarabelSolver`]'s QP: the fallback of the homotopy's polish. Returns the listed
+/// columns' active coefficients `(j, x_j)` (active: above their dual slack, as
+/// [`ClarabelSolver`] counts them), the innovation on its active rows (length n with the
+/// identity, else empty) and the interior-point iterations; `None` when Clarabel does not end
+/// `Solved` (or rejects the data).
+pub fn lasso_on_columns(
+    settings: &ClarabelSettings,
+    map: &dyn MapAccess,
+    listed: &[usize],
+    b: &[f64],
+    lambda: f64,
+    identity: bool,
+) -> Option<(Vec<(usize, f64)>, Vec<f64>, usize)> {
+    settings.validate().ok()?;
+    let atoms = Atoms::listed(map, listed, identity);
+    let count = atoms.len();
+    if count == 0 {
+        return None;
+    }
+    let conic = assemble(&atoms, b, Form::Lasso(lambda));
+    let (solver, steps) = run_conic(settings, &conic, Instant::now()).ok()?;
+    if map_status(solver.solution.status) != Status::Solved {
+        return None;
+    }
+    let z = &solver.solution.x;
+    let alpha: Vec<f64> = (0..count).map(|j| z[j] - z[count + j]).collect();
+    let n = atoms.n;
+    let z_nn = &solver.solution.z[n..n + 2 * count];
+    let active = active_set(&alpha, &z_nn[..count], &z_nn[count..]);
+    let on = |p: usize| if active[p] { alpha[p] } else { 0.0 };
+    let support = (listed.iter().enumerate())
+        .filter(|&(p, _)| active[p] && alpha[p] != 0.0)
+        .map(|(p, &j)| (j, alpha[p]))
+        .collect();
+    let e = if identity {
+        (0..n).map(|i| on(listed.len() + i)).collect()
+    } else {
+        Vec::new()
+    };
+    Some((support, e, steps))
 }
 
 fn map_status(status: SolverStatus) -> Status {
@@ -364,31 +474,8 @@ impl Solver for ClarabelSolver {
             });
         }
 
-        let conic = assemble(problem, form);
-        let run = |relax: f64, time_limit: f64| -> Result<DefaultSolver<f64>> {
-            let mut solver = DefaultSolver::new(
-                &conic.p,
-                &conic.q,
-                &conic.g,
-                &conic.h,
-                &conic.cones,
-                self.settings.to_clarabel(relax, time_limit),
-            )
-            .map_err(|err| EngineError::Backend(err.to_string()))?;
-            solver.solve();
-            Ok(solver)
-        };
-        let mut solver = run(1.0, self.settings.time_limit)?;
-        let mut steps = solver.solution.iterations as usize;
-        if map_status(solver.solution.status) == Status::NumericalError {
-            // Stalled short of the tight tolerances: Clarabel hands back the iterate before the
-            // failing step, which can be worse than earlier ones. One retry at looser tolerances.
-            let remaining = self.settings.time_limit - start.elapsed().as_secs_f64();
-            if remaining > 0.0 {
-                solver = run(ALMOST_FACTOR, remaining)?;
-                steps += solver.solution.iterations as usize;
-            }
-        }
+        let conic = assemble(&Atoms::of(problem), b, form);
+        let (solver, steps) = run_conic(&self.settings, &conic, start)?;
         let status = map_status(solver.solution.status);
         if status == Status::Infeasible {
             return Ok(Solution {

@@ -24,6 +24,8 @@
 
 use super::active_set::{ActiveSet, JumpLimits};
 use super::certificate::Certificate;
+use super::clarabel::{lasso_on_columns, ClarabelSettings};
+use super::polish::{feature_sign, PolishLimits};
 use super::map_access::{select_top, MapAccess};
 use super::path::{
     Candidates, Guess, PathEnd, PathLimits, PathOutcome, PathState, SupportPath, SupportSolution,
@@ -56,6 +58,10 @@ pub struct HomotopySettings {
     pub max_rounds: usize,
     /// Active-set iterations tried before the path on a lasso (0: the path only).
     pub active_set_iterations: usize,
+    /// Feature-sign iterations of the polish that finishes a lasso answer the certificate
+    /// rejected, before Clarabel's QP is tried (0: no polish and no fallback; the path's
+    /// uncertified answer is returned as it ended). Certified answers never reach it.
+    pub polish_iterations: usize,
 }
 
 impl Default for HomotopySettings {
@@ -70,6 +76,7 @@ impl Default for HomotopySettings {
             max_working_set: 128,
             max_rounds: 8,
             active_set_iterations: 128,
+            polish_iterations: 256,
         }
     }
 }
@@ -143,6 +150,7 @@ const PATH_VALUES_PER_COLUMN: usize = 1 << 13;
 const PATH_MAX_WORKING_SET: usize = 4096;
 /// Ratio between the active-set jump's λ stages.
 const JUMP_STAGE_RATIO: f64 = 0.5;
+
 
 /// One atom of `D = [A I]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -377,12 +385,7 @@ impl Homotopy {
             let done = violators.is_empty() || working.len() == m;
             previous_residual = Some(r);
             if done {
-                self.last_support = support.iter().map(|&(j, _)| j).collect();
-                let mut x = vec![0.0; m];
-                for &(j, value) in &support {
-                    x[j] = value;
-                }
-                let status = status_of(
+                let mut status = status_of(
                     end.outcome,
                     certificate.kkt_violation,
                     tolerance,
@@ -392,6 +395,32 @@ impl Homotopy {
                     // The jump's answer failed the certificate: the path decides.
                     jump_allowed = false;
                     continue;
+                }
+                // The hint for the next solve is the path's own support even when the polish
+                // below changes the answer, so that the solves after it run as they did before
+                // the polish existed.
+                self.last_support = support.iter().map(|&(j, _)| j).collect();
+                let (mut support, mut e, mut certificate) = (support, e, certificate);
+                let rejected = matches!(status, Status::Degenerate | Status::MaxIterations);
+                if let (Formulation::Lasso { lambda }, true) =
+                    (formulation, rejected && self.settings.polish_iterations > 0)
+                {
+                    // Only answers the certificate rejected reach here: the certified ones
+                    // are returned exactly as before.
+                    let polished = self.polish(map, b, lambda, identity, &working, &support, &e);
+                    passes += polished.passes;
+                    total_steps += polished.steps;
+                    if polished.certificate.kkt_violation < certificate.kkt_violation {
+                        (support, e, certificate) =
+                            (polished.support, polished.e, polished.certificate);
+                    }
+                    if certificate.kkt_violation <= tolerance {
+                        status = Status::Solved;
+                    }
+                }
+                let mut x = vec![0.0; m];
+                for &(j, value) in &support {
+                    x[j] = value;
                 }
                 let objective = match formulation {
                     Formulation::Lasso { .. } => certificate.objective,
@@ -464,6 +493,80 @@ impl Homotopy {
             }
             _ => None,
         }
+    }
+
+    /// Finishes a lasso answer `(support, e)` that the certificate rejected: feature-sign
+    /// polish from it ([`super::polish`]), and when that is not certified, Clarabel's QP on the
+    /// working set and the columns that violate at the polished point, itself polished (the
+    /// interior point is never exactly sparse). Returns the candidate with the smallest KKT
+    /// violation over the whole map, the caller's own answer included only through its
+    /// comparison; deterministic, as every step is.
+    #[allow(clippy::too_many_arguments)]
+    fn polish(
+        &self,
+        map: &dyn MapAccess,
+        b: &[f64],
+        lambda: f64,
+        identity: bool,
+        working: &[usize],
+        support: &[(usize, f64)],
+        e: &[f64],
+    ) -> Polish {
+        let tolerance = self.settings.kkt_tolerance * lambda.max(1.0);
+        let limits = PolishLimits {
+            iterations: self.settings.polish_iterations,
+            pivot_tolerance: self.settings.pivot_tolerance,
+            tolerance,
+        };
+        let mut steps = 0;
+        let mut passes = 0;
+        let mut sorted = support.to_vec();
+        sorted.sort_unstable_by_key(|&(j, _)| j);
+        let first = feature_sign(map, b, lambda, identity, &sorted, e, &limits);
+        steps += first.iterations;
+        passes += first.passes + 1;
+        let (certificate, c) = certify(map, b, lambda, &first.support, &first.e);
+        let mut best = Polish {
+            support: first.support,
+            e: first.e,
+            certificate,
+            steps: 0,
+            passes: 0,
+        };
+        if best.certificate.kkt_violation > tolerance {
+            let mut listed: Vec<usize> = working.to_vec();
+            listed.extend(best.support.iter().map(|&(j, _)| j));
+            listed.extend((0..c.len()).filter(|&j| c[j].abs() > lambda));
+            listed.sort_unstable();
+            listed.dedup();
+            let reference = lasso_on_columns(
+                &ClarabelSettings::default(),
+                map,
+                &listed,
+                b,
+                lambda,
+                identity,
+            );
+            if let Some((support, e, iterations)) = reference {
+                steps += iterations;
+                let again = feature_sign(map, b, lambda, identity, &support, &e, &limits);
+                steps += again.iterations;
+                passes += again.passes + 2;
+                let (certificate, _) = certify(map, b, lambda, &again.support, &again.e);
+                let (raw, _) = certify(map, b, lambda, &support, &e);
+                if certificate.kkt_violation <= raw.kkt_violation {
+                    if certificate.kkt_violation < best.certificate.kkt_violation {
+                        (best.support, best.e, best.certificate) =
+                            (again.support, again.e, certificate);
+                    }
+                } else if raw.kkt_violation < best.certificate.kkt_violation {
+                    (best.support, best.e, best.certificate) = (support, e, raw);
+                }
+            }
+        }
+        best.steps = steps;
+        best.passes = passes;
+        best
     }
 
     /// The columns with the largest `|aⱼᵀb|`, sized by the strong rule, with the previous
@@ -543,6 +646,29 @@ impl Solver for Homotopy {
             problem.correlations(),
         )
     }
+}
+
+/// The polish's answer with its certificate over the whole map and its cost.
+struct Polish {
+    support: Vec<(usize, f64)>,
+    e: Vec<f64>,
+    certificate: Certificate,
+    steps: usize,
+    passes: usize,
+}
+
+/// The certificate of `(support, e)` over the whole map (one exact pass), with `c = Aᵀr`.
+fn certify(
+    map: &dyn MapAccess,
+    b: &[f64],
+    lambda: f64,
+    support: &[(usize, f64)],
+    e: &[f64],
+) -> (Certificate, Vec<f64>) {
+    let r = residual(map, b, support, e);
+    let mut c = vec![0.0; map.cols()];
+    map.correlate_all(&r, &mut c);
+    (Certificate::from_support(lambda, b, &r, &c, support, e), c)
 }
 
 /// A working-set round's answer as a support guess: candidate positions with signs, and the

@@ -20,6 +20,7 @@ mod kernels;
 pub mod map_access;
 mod mirror;
 mod path;
+mod polish;
 pub mod scan;
 mod screen;
 #[cfg(test)]
