@@ -2,12 +2,21 @@
 //! problems, warm starts, BPDN along the path, and typed errors for malformed input.
 
 mod common;
+mod exact_path;
 
 use common::problems::{Problems, Shape};
 use l1place::engine::{
-    Atom, Certificate, Dictionary, EngineError, Formulation, Homotopy, HomotopySettings,
-    Normalization, Problem, Solver, Status, WarmStart,
+    Atom, Certificate, ClarabelSolver, Dictionary, EngineError, Formulation, Homotopy,
+    HomotopySettings, Normalization, Problem, Solver, Status, WarmStart,
 };
+
+/// The path as it ends, without the polish (for the counts before it).
+fn unpolished() -> Homotopy {
+    Homotopy::new(HomotopySettings {
+        polish_iterations: 0,
+        ..Default::default()
+    })
+}
 
 fn lasso_kkt_ok(dictionary: &Dictionary, b: &[f64], lambda: f64, identity: bool) -> (f64, Status) {
     let problem = Problem::lasso(dictionary, b, lambda)
@@ -81,6 +90,7 @@ fn seeded_random_problems_satisfy_kkt() {
         Shape::RankDeficient,
     ];
     let mut worst = 0.0f64;
+    let mut degenerate = 0;
     for case in 0..600 {
         let shape = shapes[case % shapes.len()];
         let n = gen.int(4, 256);
@@ -90,12 +100,85 @@ fn seeded_random_problems_satisfy_kkt() {
         let identity = case % 3 != 0 || m == 0;
         let (kkt, status) = lasso_kkt_ok(&dictionary, &b, lambda, identity);
         worst = worst.max(kkt / lambda.max(1.0));
+        degenerate += usize::from(status == Status::Degenerate);
         assert!(
             kkt <= 1e-8 * lambda.max(1.0),
             "case {case} {shape:?} n={n} m={m} lambda={lambda} identity={identity}: kkt {kkt} ({status:?})"
         );
     }
     eprintln!("worst relative KKT violation over 600 problems: {worst:e}");
+    assert_eq!(degenerate, 0, "{degenerate} of 600 ended degenerate");
+}
+
+#[test]
+fn lambda_just_below_a_breakpoint_with_general_norms_is_certified() {
+    // 5 × 5, columns of norms 1e-3…1e3 as given, no identity block, λ a hair below each
+    // breakpoint of the exact path (and above, and at it): every solve must end Solved with
+    // an independent certificate, at the exact path's coefficients and Clarabel's objective.
+    let (n, m) = (5, 5);
+    let mut clarabel = ClarabelSolver::default();
+    let (mut cases, mut before, mut worst, mut worst_before) = (0, 0, 0.0f64, 0.0f64);
+    for seed in 0..40 {
+        let (columns, dictionary, b) = exact_path::general_norms(seed, n, m, -3.0, 3.0);
+        let atoms = exact_path::atoms(&columns, n, false);
+        let knots = exact_path::breakpoints(&atoms, &b, 1e-9);
+        for &knot in knots.iter().skip(1).filter(|k| **k > 1e-6) {
+            for offset in [-1e-12, -1e-9, -1e-6, 0.0, 1e-9] {
+                let lambda = knot * (1.0 + offset);
+                let problem = Problem::lasso(&dictionary, &b, lambda)
+                    .unwrap()
+                    .without_identity();
+                cases += 1;
+                let path = unpolished().solve(&problem).unwrap();
+                let ours = Homotopy::default().solve(&problem).unwrap();
+                let exact = exact_path::solution(&atoms, &b, lambda);
+                if path.status == Status::Solved {
+                    assert_eq!(ours.x, path.x, "a certified path answer is kept as it is");
+                } else {
+                    before += 1;
+                    let off = (0..m).map(|j| (path.x[j] - exact[j]).abs()).fold(0.0, f64::max);
+                    worst_before = worst_before.max(off);
+                }
+                let tolerance = 1e-8 * lambda.max(1.0);
+                let independent = Certificate::lasso(&problem, lambda, &ours.x, &[]);
+                let label = format!("seed {seed} λ = {knot} (1 + {offset})");
+                assert_eq!(ours.status, Status::Solved, "{label}");
+                assert!(ours.kkt_violation <= tolerance, "{label}");
+                assert!(independent.kkt_violation <= tolerance, "{label}");
+                // The answers agree in what they explain, ‖A(x − x*)‖₂ (at small λ a 5 × 5 of
+                // norms 1e-3…1e3 is so ill-conditioned that coefficients within the KKT
+                // tolerance may differ more).
+                let mut fit = vec![0.0; n];
+                for (j, column) in columns.iter().enumerate() {
+                    for (f, a) in fit.iter_mut().zip(column) {
+                        *f += (ours.x[j] - exact[j]) * a;
+                    }
+                }
+                let error = fit.iter().map(|v| v * v).sum::<f64>().sqrt();
+                worst = worst.max(error);
+                let helper = Certificate::lasso(&problem, lambda, &exact, &[]).kkt_violation;
+                assert!(
+                    error <= 1e-5,
+                    "{label}: {error:e} from the exact path (its KKT {helper:e}): {:?} vs {exact:?}",
+                    ours.x
+                );
+                let reference = clarabel.solve(&problem).unwrap();
+                let gap = (ours.objective - reference.objective).abs();
+                assert!(
+                    gap <= 1e-7 * reference.objective.abs().max(1.0),
+                    "{label}: objective {} vs clarabel {}",
+                    ours.objective,
+                    reference.objective
+                );
+                assert!(ours.objective <= reference.objective + 1e-10 * reference.objective.abs());
+            }
+        }
+    }
+    eprintln!(
+        "5×5 near breakpoints: {before} of {cases} uncertified by the path alone (its worst \
+         coefficient {worst_before:e} from the exact path), 0 after the polish; worst \
+         ‖A(x − x*)‖ to the exact path {worst:e}"
+    );
 }
 
 #[test]
@@ -232,3 +315,4 @@ fn malformed_input_gets_typed_errors() {
         })
     ));
 }
+
