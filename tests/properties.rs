@@ -1,13 +1,20 @@
 //! Property-based tests (proptest): the readers (.npy, .csv, ground-truth pairs, maps) answer
 //! any bytes with a value or a typed error and round-trip what they write; the engine, through
 //! its public API only, answers any random lasso problem with a certified solution or a typed
-//! error. Failing cases are kept in `tests/regressions/properties.txt` and replayed first.
+//! error, and with general column norms (1e-3…1e3) near any breakpoint of its path, a
+//! certified solution at Clarabel's objective. Failing cases are kept in
+//! `tests/regressions/properties.txt` and replayed first.
 
 use l1place::datasets::map::{MapState, PlaceMap};
 use l1place::datasets::{
     read_matrix, write_csv, write_npy, FeatureMatrix, GroundTruth, Orientation, Setting,
 };
-use l1place::engine::{Dictionary, Homotopy, Normalization, Problem, Solver, Status};
+mod exact_path;
+
+use l1place::engine::{
+    Certificate, ClarabelSolver, Dictionary, Homotopy, HomotopySettings, Normalization, Problem,
+    Solver, Status,
+};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, FileFailurePersistence};
 
@@ -161,4 +168,87 @@ proptest! {
             "{:?} with KKT violation {} (λ = {lambda})", solution.status, solution.kkt_violation
         );
     }
+}
+
+proptest! {
+    #![proptest_config(config(256))]
+
+    #[test]
+    fn general_norm_problems_near_breakpoints_are_certified(
+        seed in any::<u64>(),
+        n in 2usize..9,
+        m in 1usize..10,
+        identity in any::<bool>(),
+        knot in any::<prop::sample::Index>(),
+        offset in prop::sample::select(vec![-1e-6, -1e-9, -1e-12, 0.0, 1e-12, 1e-9]),
+    ) {
+        let (columns, dictionary, b) = exact_path::general_norms(seed, n, m, -3.0, 3.0);
+        let atoms = exact_path::atoms(&columns, n, identity);
+        let knots = exact_path::breakpoints(&atoms, &b, 1e-6);
+        // A breakpoint below λ₀ (λ₀ itself when the path has no other).
+        let lambda = knots[if knots.len() > 1 { 1 + knot.index(knots.len() - 1) } else { 0 }]
+            * (1.0 + offset);
+        prop_assume!(lambda > 0.0);
+        let problem = Problem::lasso(&dictionary, &b, lambda).unwrap().with_identity(identity);
+        let ours = Homotopy::default().solve(&problem).unwrap();
+        let tolerance = 1e-8 * lambda.max(1.0);
+        prop_assert_eq!(ours.status, Status::Solved, "λ = {} (1 + {})", lambda, offset);
+        prop_assert!(ours.kkt_violation <= tolerance);
+        let independent = Certificate::lasso(&problem, lambda, &ours.x, &ours.e);
+        prop_assert!(independent.kkt_violation <= tolerance, "KKT {}", independent.kkt_violation);
+        let reference = ClarabelSolver::default().solve(&problem).unwrap();
+        let scale = reference.objective.abs().max(1.0);
+        prop_assert!(
+            (ours.objective - reference.objective).abs() <= 1e-7 * scale,
+            "objective {} vs clarabel {}", ours.objective, reference.objective
+        );
+        prop_assert!(ours.objective <= reference.objective + 1e-10 * scale);
+    }
+}
+
+/// The same family on fixed seeds, with the count the path alone left uncertified.
+#[test]
+fn seeded_general_norm_family_near_breakpoints_is_certified() {
+    let unpolished = Homotopy::new(HomotopySettings {
+        polish_iterations: 0,
+        ..Default::default()
+    });
+    let offsets = [-1e-6, -1e-9, -1e-12, 0.0, 1e-12, 1e-9];
+    let (mut cases, mut before) = (0, 0);
+    for seed in 0..300u64 {
+        let n = 2 + (seed as usize * 7) % 7;
+        let m = 1 + (seed as usize * 5) % 9;
+        let identity = seed % 2 == 0;
+        let (columns, dictionary, b) = exact_path::general_norms(1000 + seed, n, m, -3.0, 3.0);
+        let atoms = exact_path::atoms(&columns, n, identity);
+        let knots = exact_path::breakpoints(&atoms, &b, 1e-6);
+        for (k, &knot) in knots.iter().enumerate().skip(1) {
+            let lambda = knot * (1.0 + offsets[(seed as usize + k) % offsets.len()]);
+            let problem = Problem::lasso(&dictionary, &b, lambda)
+                .unwrap()
+                .with_identity(identity);
+            cases += 1;
+            let path = unpolished.clone().solve(&problem).unwrap();
+            before += usize::from(path.status != Status::Solved);
+            let ours = Homotopy::default().solve(&problem).unwrap();
+            let label = format!("seed {seed} n {n} m {m} identity {identity} λ {lambda}");
+            let tolerance = 1e-8 * lambda.max(1.0);
+            assert_eq!(ours.status, Status::Solved, "{label}");
+            let independent = Certificate::lasso(&problem, lambda, &ours.x, &ours.e);
+            assert!(independent.kkt_violation <= tolerance, "{label}");
+            if path.status == Status::Solved {
+                assert_eq!(ours.x, path.x, "{label}");
+                assert_eq!(ours.e, path.e, "{label}");
+            }
+            let reference = ClarabelSolver::default().solve(&problem).unwrap();
+            let scale = reference.objective.abs().max(1.0);
+            assert!(
+                (ours.objective - reference.objective).abs() <= 1e-7 * scale,
+                "{label}: objective {} vs clarabel {}",
+                ours.objective,
+                reference.objective
+            );
+        }
+    }
+    eprintln!("general norms near breakpoints: {before} of {cases} uncertified by the path alone, 0 after the polish");
 }
