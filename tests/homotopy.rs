@@ -136,7 +136,9 @@ fn lambda_just_below_a_breakpoint_with_general_norms_is_certified() {
                     assert_eq!(ours.x, path.x, "a certified path answer is kept as it is");
                 } else {
                     before += 1;
-                    let off = (0..m).map(|j| (path.x[j] - exact[j]).abs()).fold(0.0, f64::max);
+                    let off = (0..m)
+                        .map(|j| (path.x[j] - exact[j]).abs())
+                        .fold(0.0, f64::max);
                     worst_before = worst_before.max(off);
                 }
                 let tolerance = 1e-8 * lambda.max(1.0);
@@ -315,4 +317,3 @@ fn malformed_input_gets_typed_errors() {
         })
     ));
 }
-

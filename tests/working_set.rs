@@ -237,62 +237,81 @@ fn general_column_norms_are_solved_as_given() {
     // Norms 1e-3…1e3. Every solve must end Solved, certified independently and at Clarabel's
     // answer. The path alone left 8 of these 24 uncertified (Degenerate); the polish finishes
     // them (the count without it is printed).
-    let mut gen = Problems::new(17);
     let mut clarabel = ClarabelSolver::default();
     let unpolished = Homotopy::new(HomotopySettings {
         polish_iterations: 0,
         ..Default::default()
     });
-    let (mut solved, mut before, cases) = (0, 0, 24);
-    for case in 0..cases {
-        let (n, m) = if case % 3 == 0 { (30, 60) } else { (60, 30) };
-        let mut data: Vec<f64> = (0..n * m).map(|_| gen.normal()).collect();
-        for (j, column) in data.chunks_exact_mut(n).enumerate() {
-            let scale = 10f64.powf(-3.0 + 6.0 * (j as f64) / (m as f64 - 1.0));
-            column.iter_mut().for_each(|v| *v *= scale);
+    // Seed 17 is the README's suite; 1717 a second one of the same kind.
+    for seed in [17, 1717] {
+        let mut gen = Problems::new(seed);
+        let (mut solved, mut before, cases) = (0, 0, 24);
+        for case in 0..cases {
+            let (n, m) = if case % 3 == 0 { (30, 60) } else { (60, 30) };
+            let mut data: Vec<f64> = (0..n * m).map(|_| gen.normal()).collect();
+            for (j, column) in data.chunks_exact_mut(n).enumerate() {
+                let scale = 10f64.powf(-3.0 + 6.0 * (j as f64) / (m as f64 - 1.0));
+                column.iter_mut().for_each(|v| *v *= scale);
+            }
+            let dictionary =
+                Dictionary::from_col_major(n, m, &data, Normalization::AsGiven).unwrap();
+            assert_eq!(dictionary.column(0), &data[..n]);
+            let b: Vec<f64> = (0..n).map(|_| gen.normal()).collect();
+            let lambda = gen.uniform(0.01, 1.0);
+            let identity = case % 2 == 0;
+            let problem = Problem::lasso(&dictionary, &b, lambda)
+                .unwrap()
+                .with_identity(identity);
+            let path = unpolished.clone().solve(&problem).unwrap();
+            before += usize::from(path.status == Status::Solved);
+            let ours = Homotopy::default().solve(&problem).unwrap();
+            if path.status == Status::Solved {
+                assert_eq!(
+                    ours,
+                    Solution {
+                        seconds: ours.seconds,
+                        ..path.clone()
+                    },
+                    "case {case}"
+                );
+            }
+            assert!(ours.x.iter().chain(&ours.e).all(|v| v.is_finite()));
+            assert_eq!(
+                ours.status,
+                Status::Solved,
+                "case {case} ({:?} before)",
+                path.status
+            );
+            let tolerance = 1e-8 * lambda.max(1.0);
+            let independent = Certificate::lasso(&problem, lambda, &ours.x, &ours.e);
+            assert!(ours.kkt_violation <= tolerance, "case {case}");
+            assert!(independent.kkt_violation <= tolerance, "case {case}");
+            solved += 1;
+            let reference = clarabel.solve(&problem).unwrap();
+            assert!(
+                relative(ours.objective, reference.objective) < 1e-7,
+                "case {case}: {} vs clarabel {}",
+                ours.objective,
+                reference.objective
+            );
+            // The coefficients agree with Clarabel's in what they explain (‖a_j‖·|Δx_j|).
+            let mut worst = 0.0f64;
+            for j in 0..m {
+                let delta = (ours.x[j] - reference.x[j]).abs() * dictionary.column_norm(j);
+                worst = worst.max(delta);
+            }
+            for (p, q) in ours.e.iter().zip(&reference.e) {
+                worst = worst.max((p - q).abs());
+            }
+            assert!(
+                worst < 1e-4,
+                "case {case}: {worst:e} from clarabel's coefficients"
+            );
         }
-        let dictionary = Dictionary::from_col_major(n, m, &data, Normalization::AsGiven).unwrap();
-        assert_eq!(dictionary.column(0), &data[..n]);
-        let b: Vec<f64> = (0..n).map(|_| gen.normal()).collect();
-        let lambda = gen.uniform(0.01, 1.0);
-        let identity = case % 2 == 0;
-        let problem = Problem::lasso(&dictionary, &b, lambda)
-            .unwrap()
-            .with_identity(identity);
-        let path = unpolished.clone().solve(&problem).unwrap();
-        before += usize::from(path.status == Status::Solved);
-        let ours = Homotopy::default().solve(&problem).unwrap();
-        if path.status == Status::Solved {
-            assert_eq!(ours, Solution { seconds: ours.seconds, ..path.clone() }, "case {case}");
-        }
-        assert!(ours.x.iter().chain(&ours.e).all(|v| v.is_finite()));
-        assert_eq!(ours.status, Status::Solved, "case {case} ({:?} before)", path.status);
-        let tolerance = 1e-8 * lambda.max(1.0);
-        let independent = Certificate::lasso(&problem, lambda, &ours.x, &ours.e);
-        assert!(ours.kkt_violation <= tolerance, "case {case}");
-        assert!(independent.kkt_violation <= tolerance, "case {case}");
-        solved += 1;
-        let reference = clarabel.solve(&problem).unwrap();
-        assert!(
-            relative(ours.objective, reference.objective) < 1e-7,
-            "case {case}: {} vs clarabel {}",
-            ours.objective,
-            reference.objective
-        );
-        // The coefficients agree with Clarabel's in what they explain (‖a_j‖·|Δx_j|).
-        let mut worst = 0.0f64;
-        for j in 0..m {
-            let delta = (ours.x[j] - reference.x[j]).abs() * dictionary.column_norm(j);
-            worst = worst.max(delta);
-        }
-        for (p, q) in ours.e.iter().zip(&reference.e) {
-            worst = worst.max((p - q).abs());
-        }
-        assert!(worst < 1e-4, "case {case}: {worst:e} from clarabel's coefficients");
+        eprintln!("general norms, seed {seed}: {before} of {cases} solved by the path alone");
+        eprintln!("general norms, seed {seed}: {solved} of {cases} solved and certified");
+        assert_eq!(solved, cases);
     }
-    eprintln!("general norms: {before} of {cases} solved by the path alone");
-    eprintln!("general norms: {solved} of {cases} solved and certified");
-    assert_eq!(solved, cases);
     assert_eq!(
         Dictionary::from_col_major(2, 2, &[1.0, 2.0, 0.0, 0.0], Normalization::AsGiven)
             .unwrap_err(),

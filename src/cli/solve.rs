@@ -10,7 +10,7 @@ use clap::{Args, ValueEnum};
 use l1place::datasets::matrix::{read_matrix, Orientation};
 use l1place::engine::{
     certificate::correlate, ClarabelSolver, Dictionary, Formulation, Homotopy, Normalization,
-    Problem, Solution, Solver,
+    Problem, Solution, Solver, Status,
 };
 use serde::Serialize;
 use std::path::PathBuf;
@@ -129,6 +129,9 @@ struct SolverReport {
     argmax_x: Option<usize>,
     /// Median solve time over the repeats, seconds.
     median_seconds: f64,
+    /// Whether the solver certified its answer (status `solved`); when false, x and e are
+    /// the last iterate of a solve that failed, not an answer.
+    certified: bool,
 }
 
 /// Differences between the two solvers.
@@ -284,6 +287,7 @@ fn timed_solve(
         solver: name,
         median_seconds: times[times.len() / 2],
         argmax_x,
+        certified: solution.status == Status::Solved,
         solution,
     })
 }
@@ -361,6 +365,12 @@ fn print_human(report: &SolveReport) {
                 s.innovation_share(),
                 r.median_seconds * 1e3
             ));
+            if !r.certified {
+                emit(&format!(
+                    "         NOT CERTIFIED ({:?}): this solver's x and e are its last iterate, not an answer",
+                    s.status
+                ));
+            }
         }
         if let Some(d) = &observation.difference {
             emit(&format!(

@@ -177,7 +177,9 @@ impl<'a> Atoms<'a> {
         let dictionary = problem.dictionary();
         Atoms {
             n: dictionary.rows(),
-            columns: (0..dictionary.cols()).map(|j| dictionary.column(j)).collect(),
+            columns: (0..dictionary.cols())
+                .map(|j| dictionary.column(j))
+                .collect(),
             identity: problem.has_identity(),
         }
     }
@@ -259,7 +261,13 @@ fn assemble(atoms: &Atoms<'_>, b: &[f64], form: Form) -> Conic {
             // P = diag(0, …, 0, 1, …, 1): entries only on the r block, trivially upper triangular.
             let mut colptr = vec![0; 2 * atoms_len + 1];
             colptr.extend(1..=n);
-            let p = CscMatrix::new(dim, dim, colptr, (2 * atoms_len..dim).collect(), vec![1.0; n]);
+            let p = CscMatrix::new(
+                dim,
+                dim,
+                colptr,
+                (2 * atoms_len..dim).collect(),
+                vec![1.0; n],
+            );
             let mut q = vec![lambda; 2 * atoms_len];
             q.resize(dim, 0.0);
             let g = constraint_matrix(atoms, 0, n, n + 2 * atoms_len, true);
@@ -350,18 +358,17 @@ fn run_conic(
 
 /// The lasso (6) over the `listed` columns of `map` (and the identity block with `identity`)
 /// as [`ClarabelSolver`]'s QP: the fallback of the homotopy's polish. Returns the listed
-/// columns' active coefficients `(j, x_j)` (active: above their dual slack, as
-/// [`ClarabelSolver`] counts them), the innovation on its active rows (length n with the
-/// identity, else empty) and the interior-point iterations; `None` when Clarabel does not end
-/// `Solved` (or rejects the data).
-pub fn lasso_on_columns(
+/// columns' active coefficients (active: above their dual slack, as [`ClarabelSolver`]
+/// counts them), the innovation on its active rows and the interior-point iterations; `None`
+/// when Clarabel does not end `Solved` (or rejects the data).
+pub(crate) fn lasso_on_columns(
     settings: &ClarabelSettings,
     map: &dyn MapAccess,
     listed: &[usize],
     b: &[f64],
     lambda: f64,
     identity: bool,
-) -> Option<(Vec<(usize, f64)>, Vec<f64>, usize)> {
+) -> Option<QpAnswer> {
     settings.validate().ok()?;
     let atoms = Atoms::listed(map, listed, identity);
     let count = atoms.len();
@@ -388,7 +395,21 @@ pub fn lasso_on_columns(
     } else {
         Vec::new()
     };
-    Some((support, e, steps))
+    Some(QpAnswer {
+        support,
+        e,
+        iterations: steps,
+    })
+}
+
+/// [`lasso_on_columns`]'s answer.
+pub(crate) struct QpAnswer {
+    /// The listed columns' active coefficients `(j, x_j)`.
+    pub support: Vec<(usize, f64)>,
+    /// The innovation on its active rows (length n with the identity, else empty).
+    pub e: Vec<f64>,
+    /// Interior-point iterations.
+    pub iterations: usize,
 }
 
 fn map_status(status: SolverStatus) -> Status {

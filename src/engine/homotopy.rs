@@ -16,21 +16,26 @@
 //! kinds of pass read the map's `f32` copy; the columns they cannot rule out, and the working
 //! set, are then computed exactly, so every value the answer and its certificate use is `f64`.
 //!
-//! Guards: atoms or rows whose pivot is tiny are set aside (as scikit-learn does) and the solve
-//! is [`Status::Degenerate`] unless the certificate holds; a path that stops making progress
-//! (zero-length steps) ends [`Status::Degenerate`] after a bounded number of them; BPDN whose ε
-//! cannot be reached ends [`Status::Infeasible`]. All workspaces live in [`Homotopy`] and are
-//! reused across solves.
+//! Guards: atoms or rows whose pivot is tiny are set aside (as scikit-learn does) and the path
+//! is degenerate unless the certificate holds; a path that stops making progress (zero-length
+//! steps) is degenerate after a bounded number of them; BPDN whose ε cannot be reached ends
+//! [`Status::Infeasible`]. A lasso answer the certificate rejects (a degenerate path, or one
+//! that ran out of steps) is finished by the polish (`engine::polish`: feature-sign steps on
+//! the support, then Clarabel's QP on the working set): it ends [`Status::Solved`] when that
+//! answer is certified over the whole map, and otherwise keeps [`Status::Degenerate`] or
+//! [`Status::MaxIterations`], which then mean the coefficients are not an answer. Certified
+//! answers never reach the polish, so they are exactly what the path gives. All workspaces
+//! live in [`Homotopy`] and are reused across solves.
 
 use super::active_set::{ActiveSet, JumpLimits};
 use super::certificate::Certificate;
-use super::clarabel::{lasso_on_columns, ClarabelSettings};
-use super::polish::{feature_sign, PolishLimits};
+use super::clarabel::{lasso_on_columns, ClarabelSettings, QpAnswer};
 use super::map_access::{select_top, MapAccess};
 use super::path::{
     Candidates, Guess, PathEnd, PathLimits, PathOutcome, PathState, SupportPath, SupportSolution,
     Target,
 };
+use super::polish::{feature_sign, PolishLimits};
 use super::scan::visit_above;
 use super::screen::Screen;
 use super::{check_finite, EngineError, Formulation, Problem, Result, Solution, Solver, Status};
@@ -150,7 +155,6 @@ const PATH_VALUES_PER_COLUMN: usize = 1 << 13;
 const PATH_MAX_WORKING_SET: usize = 4096;
 /// Ratio between the active-set jump's λ stages.
 const JUMP_STAGE_RATIO: f64 = 0.5;
-
 
 /// One atom of `D = [A I]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -547,7 +551,12 @@ impl Homotopy {
                 lambda,
                 identity,
             );
-            if let Some((support, e, iterations)) = reference {
+            if let Some(QpAnswer {
+                support,
+                e,
+                iterations,
+            }) = reference
+            {
                 steps += iterations;
                 let again = feature_sign(map, b, lambda, identity, &support, &e, &limits);
                 steps += again.iterations;

@@ -262,9 +262,12 @@ pub fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
 pub enum Status {
     /// Converged; the certificate holds to tolerance.
     Solved,
-    /// Stopped at the step or iteration limit; the result is the last iterate.
+    /// Stopped at the step or iteration limit; the result is the last iterate, not certified
+    /// (for the homotopy's lasso: not even after its polish and Clarabel's QP).
     MaxIterations,
-    /// Degenerate geometry (e.g. dependent atoms) forced atoms out; the result is still certified.
+    /// Degenerate geometry (e.g. dependent atoms) stopped the solve short of a certificate:
+    /// the result is not an answer. The homotopy's lasso ends so only when its polish and
+    /// Clarabel's QP could not certify one either (the problem is ill-posed to the tolerance).
     Degenerate,
     /// The backend reports the problem infeasible (BPDN with ε too small and no identity).
     Infeasible,

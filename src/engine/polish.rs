@@ -228,10 +228,7 @@ enum Entering {
 }
 
 /// The larger violation (the first on ties: the lowest index).
-fn keep_worst(
-    acc: Option<(Entering, f64)>,
-    next: (Entering, f64),
-) -> Option<(Entering, f64)> {
+fn keep_worst(acc: Option<(Entering, f64)>, next: (Entering, f64)) -> Option<(Entering, f64)> {
     match acc {
         Some(best) if best.1 >= next.1 => Some(best),
         _ => Some(next),

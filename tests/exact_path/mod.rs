@@ -30,8 +30,9 @@ fn solve(g: Vec<Vec<f64>>, s: Vec<f64>) -> Option<Vec<f64>> {
         s.swap(col, pivot);
         for row in col + 1..k {
             let f = g[row][col] / g[col][col];
-            for c in col..k {
-                g[row][c] -= f * g[col][c];
+            let (upper, lower) = g.split_at_mut(row);
+            for (target, p) in lower[0][col..].iter_mut().zip(&upper[col][col..]) {
+                *target -= f * p;
             }
             s[row] -= f * s[col];
         }
