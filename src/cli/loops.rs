@@ -199,9 +199,9 @@ pub struct LoopsArgs {
     window: usize,
     /// fixed: exactly the last W frames are kept out; adaptive: also every older frame still
     /// as similar to the present as half the way from the map's mean to the previous frame;
-    /// measured: the camera's recent past, --recent-span times the median number of frames over
-    /// which a frame stays closer to its predecessors than halfway to the background (at least
-    /// W), and no hypothesis may lie inside it.
+    /// measured (opt-in): the camera's recent past, --recent-span times the lag at which a
+    /// frame's similarity to the frames before it, averaged over the last 200 frames, falls
+    /// halfway to the background (at least W), and no hypothesis may lie inside it.
     #[arg(long, value_enum, default_value_t = LoopSettings::default().exclusion)]
     exclusion: Exclusion,
     /// --exclusion measured: the recent past in the camera's half-drops (see --exclusion).

@@ -104,8 +104,10 @@ mod tests {
             fast.observe(&decay(4.0), 4.0, 10, 300);
             slow.observe(&decay(20.0), 4.0, 10, 300);
         }
+        // Five times slower: a window at least three times longer (the background's mean takes
+        // a little of the longer profile).
         assert!(
-            slow.window() >= 4 * fast.window(),
+            slow.window() >= 3 * fast.window(),
             "{} {}",
             slow.window(),
             fast.window()

@@ -133,7 +133,8 @@ pub enum Exclusion {
     Adaptive,
     /// The camera's measured recent past: `recent_span` times the median number of frames over
     /// which a frame stays closer to its predecessors than halfway to the background (at least
-    /// W, at most `max_window`); no hypothesis may lie inside it (`loops`' default).
+    /// W, at most `max_window`); no hypothesis may lie inside it (opt-in: see
+    /// docs/decisions/23-loop-recent-past.md).
     Measured,
 }
 
@@ -205,7 +206,7 @@ impl Default for LoopSettings {
             tau: 0.6,
             decision: Decision::Concentrated,
             window: 10,
-            exclusion: Exclusion::Measured,
+            exclusion: Exclusion::Adaptive,
             connect: 0.5,
             max_window: 300,
             recent_span: RECENT_SPAN,
