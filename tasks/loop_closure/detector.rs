@@ -205,19 +205,21 @@ impl LoopDetector {
         if self.settings.exclusion != Exclusion::Measured {
             return;
         }
+        let mut cosines = self.recent.take_cosines();
         let Some(b) = self.stored(frame) else {
             return;
         };
         let oldest = frame
             .saturating_sub(self.settings.max_window)
             .max(self.first_frame);
-        let cosines: Vec<f64> = (oldest..frame)
-            .rev()
-            .filter_map(|f| self.stored(f).map(|a| dot(a, b)))
-            .collect();
+        cosines.extend(
+            (oldest..frame)
+                .rev()
+                .filter_map(|f| self.stored(f).map(|a| dot(a, b))),
+        );
         let s = &self.settings;
         let (span, floor, cap) = (s.recent_span, s.window, s.max_window);
-        self.recent.observe(&cosines, span, floor, cap);
+        self.recent.observe(cosines, span, floor, cap);
     }
 
     /// Appends a unit column to the dictionary and to the column sum.
@@ -315,11 +317,7 @@ impl LoopDetector {
                 return self.query_on(frame, &centred, &query, recent);
             }
         }
-        let buffers = Buffers {
-            similarity: std::mem::take(&mut self.similarity),
-            evidence: self.history_slot(),
-            coefficients: std::mem::take(&mut self.coefficients),
-        };
+        let buffers = self.buffers();
         let solving = Solving {
             settings: &self.settings,
             first_frame: self.first_frame,
@@ -370,11 +368,7 @@ impl LoopDetector {
         b: &[f64],
         recent: Option<usize>,
     ) -> Result<LoopRecord, LoopError> {
-        let buffers = Buffers {
-            similarity: std::mem::take(&mut self.similarity),
-            evidence: self.history_slot(),
-            coefficients: std::mem::take(&mut self.coefficients),
-        };
+        let buffers = self.buffers();
         let solving = Solving {
             settings: &self.settings,
             first_frame: self.first_frame,
@@ -385,6 +379,16 @@ impl LoopDetector {
         let mut answer = answer?;
         answer.record.recent_past = recent;
         Ok(self.score(answer))
+    }
+
+    /// The last frame's cosine and coefficient vectors and the evidence slot about to retire,
+    /// for the next frame's answer to refill.
+    fn buffers(&mut self) -> Buffers {
+        Buffers {
+            similarity: std::mem::take(&mut self.similarity),
+            evidence: self.history_slot(),
+            coefficients: std::mem::take(&mut self.coefficients),
+        }
     }
 
     /// The evidence vector of the oldest history entry when it is about to retire (else a

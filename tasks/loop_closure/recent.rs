@@ -22,15 +22,28 @@ pub(super) struct RecentPast {
     /// `c_k − μ` for k = 1, 2, … of each of the last frames, oldest first.
     profiles: VecDeque<Vec<f64>>,
     window: usize,
+    /// Workspaces refilled every frame: the new frame's cosines, and the sums and counts of
+    /// the profiles at each lag (the sums become the mean profile).
+    cosines: Vec<f64>,
+    sums: Vec<f64>,
+    counts: Vec<usize>,
 }
 
 impl RecentPast {
     /// The recent past in frames (at least `floor`) before any frame was measured.
     pub(super) fn new(floor: usize) -> Self {
         RecentPast {
-            profiles: VecDeque::new(),
             window: floor,
+            ..RecentPast::default()
         }
+    }
+
+    /// The cosine workspace, emptied, for the caller to fill and hand back to
+    /// [`RecentPast::observe`].
+    pub(super) fn take_cosines(&mut self) -> Vec<f64> {
+        let mut cosines = std::mem::take(&mut self.cosines);
+        cosines.clear();
+        cosines
     }
 
     /// The current recent past W_t in frames.
@@ -40,29 +53,35 @@ impl RecentPast {
 
     /// Adds a new frame's cosines `c_1, c_2, …` with the frames before it (newest first) and
     /// updates the window: `⌈span · half-drop⌉` of the mean profile, clamped to `[floor, cap]`.
-    pub(super) fn observe(&mut self, cosines: &[f64], span: f64, floor: usize, cap: usize) {
+    pub(super) fn observe(&mut self, cosines: Vec<f64>, span: f64, floor: usize, cap: usize) {
         if cosines.len() >= 2 {
             let mean = cosines.iter().sum::<f64>() / cosines.len() as f64;
-            if self.profiles.len() == HALF_DROP_MEMORY {
-                self.profiles.pop_front();
-            }
-            self.profiles
-                .push_back(cosines.iter().map(|c| c - mean).collect());
+            // The oldest profile's vector, when it retires, holds the new one.
+            let mut profile = match self.profiles.len() == HALF_DROP_MEMORY {
+                true => self.profiles.pop_front().unwrap_or_default(),
+                false => Vec::new(),
+            };
+            profile.clear();
+            profile.extend(cosines.iter().map(|c| c - mean));
+            self.profiles.push_back(profile);
         }
+        self.cosines = cosines;
         let longest = self.profiles.iter().map(Vec::len).max().unwrap_or(0);
-        let (mut sums, mut counts) = (vec![0.0; longest], vec![0usize; longest]);
+        let (sums, counts) = (&mut self.sums, &mut self.counts);
+        sums.clear();
+        sums.resize(longest, 0.0);
+        counts.clear();
+        counts.resize(longest, 0);
         for profile in &self.profiles {
             for (k, v) in profile.iter().enumerate() {
                 sums[k] += v;
                 counts[k] += 1;
             }
         }
-        let mean: Vec<f64> = sums
-            .iter()
-            .zip(&counts)
-            .map(|(s, &n)| s / n as f64)
-            .collect();
-        self.window = match half_drop(&mean) {
+        for (sum, &n) in sums.iter_mut().zip(counts.iter()) {
+            *sum /= n as f64;
+        }
+        self.window = match half_drop(sums) {
             Some(drop) => ((span * drop as f64).ceil() as usize).clamp(floor, cap.max(floor)),
             None => floor,
         };
@@ -101,8 +120,8 @@ mod tests {
             |rate: f64| -> Vec<f64> { (1..=300).map(|k| (-(k as f64) / rate).exp()).collect() };
         let (mut slow, mut fast) = (RecentPast::new(10), RecentPast::new(10));
         for _ in 0..50 {
-            fast.observe(&decay(4.0), 4.0, 10, 300);
-            slow.observe(&decay(20.0), 4.0, 10, 300);
+            fast.observe(decay(4.0), 4.0, 10, 300);
+            slow.observe(decay(20.0), 4.0, 10, 300);
         }
         // Five times slower: a window at least three times longer (the background's mean takes
         // a little of the longer profile).
@@ -118,7 +137,7 @@ mod tests {
     #[test]
     fn no_estimate_keeps_the_floor() {
         let mut recent = RecentPast::new(10);
-        recent.observe(&[0.5], 4.0, 10, 300);
+        recent.observe(vec![0.5], 4.0, 10, 300);
         assert_eq!(recent.window(), 10);
     }
 }
