@@ -1075,8 +1075,9 @@ fn detection_rows(path: &Path) -> Vec<(usize, String, f64, String, String)> {
 fn split_loops_runs_answer_exactly_as_one_run() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let route = walk(31, 70, 24);
-    let frames: Vec<Vec<f64>> = route.iter().chain(&route[10..50]).cloned().collect();
+    // The revisit comes 140 frames later: outside the walk's measured recent past.
+    let route = walk(31, 150, 24);
+    let frames: Vec<Vec<f64>> = route.iter().chain(&route[10..60]).cloned().collect();
     let loops = |frames: &[Vec<f64>], map: &Path, out: &str, save_every: Option<&str>| {
         let source = d.join(format!("{out}.npy"));
         write_frames(&source, frames);
@@ -1098,7 +1099,7 @@ fn split_loops_runs_answer_exactly_as_one_run() {
         whole.iter().filter(|r| r.3 == "true").count() > 5,
         "too few accepted loops to compare"
     );
-    for splits in [vec![6], vec![33, 71], vec![6, 7, 80, 109]] {
+    for splits in [vec![6], vec![33, 171], vec![6, 7, 160, 189]] {
         let map = d.join(format!("split{}.map", splits.len()));
         let mut rows = Vec::new();
         let mut start = 0;

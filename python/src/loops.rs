@@ -44,6 +44,7 @@ const KEYWORDS: &[&str] = &[
     "margin_radius",
     "hypotheses",
     "place_share",
+    "consistent",
     "whiten",
 ];
 
@@ -77,6 +78,7 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
         "margin_radius" => settings.margin_radius = value.usize(name)?,
         "hypotheses" => settings.hypotheses = value.choice(name)?,
         "place_share" => settings.place_share = value.f64(name)?,
+        "consistent" => settings.consistent = value.bool(name)?,
         "whiten" => settings.whiten = value.bool(name)?,
         _ => return Ok(false),
     }
@@ -192,6 +194,9 @@ impl PyLoopDetector {
         dict.set_item("hypothesis_id", hypothesis_id)?;
         dict.set_item("score", record.score)?;
         dict.set_item("accepted", record.accepted)?;
+        dict.set_item("threshold", record.threshold)?;
+        dict.set_item("tau_limit", record.tau_limit)?;
+        dict.set_item("recent_past", record.recent_past)?;
         dict.set_item("status", status_name(record.status))?;
         dict.set_item("innovation_share", record.innovation_share)?;
         dict.set_item("candidates", &record.candidates)?;
@@ -365,6 +370,7 @@ impl PyLoopDetector {
         dict.set_item("margin_radius", s.margin_radius)?;
         dict.set_item("hypotheses", choice_name(&s.hypotheses))?;
         dict.set_item("place_share", s.place_share)?;
+        dict.set_item("consistent", s.consistent)?;
         dict.set_item("whiten", s.whiten)?;
         Ok(dict)
     }

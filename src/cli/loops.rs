@@ -15,8 +15,8 @@ use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
-    LoopRecord, LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_HYPOTHESES,
-    MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
+    LoopRecord, LoopSettings, Method, Score, Slack, MATCH_CONSISTENT, MATCH_DECISION,
+    MATCH_HYPOTHESES, MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
 };
 use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
 use serde::Serialize;
@@ -85,6 +85,12 @@ pub struct DetectorArgs {
     /// for loops (chosen on the synthetic world), max for match].
     #[arg(long, value_enum)]
     pub slack: Option<Slack>,
+    /// Temporal consistency (sequence score): accept a hypothesis only when the K frames
+    /// before this one point to the same place one step back along the route (within 2
+    /// columns, either direction) [default: true for loops (chosen on rtabmap-corridor),
+    /// false for match].
+    #[arg(long, value_name = "BOOL")]
+    pub consistent: Option<bool>,
     /// l1, nn (cosine nearest neighbour) or both.
     #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
     pub method: MethodChoice,
@@ -177,6 +183,9 @@ impl DetectorArgs {
             long_sequence: self.long_k(),
             max_slope: self.max_slope,
             slack: self.slack(),
+            consistent: self
+                .consistent
+                .unwrap_or(LoopSettings::default().consistent),
             whiten: self.whiten,
             ..LoopSettings::default()
         }
@@ -199,7 +208,7 @@ pub struct LoopsArgs {
     window: usize,
     /// fixed: exactly the last W frames are kept out; adaptive: also every older frame still
     /// as similar to the present as half the way from the map's mean to the previous frame;
-    /// measured (opt-in): the camera's recent past, --recent-span times the lag at which a
+    /// measured (the default): the camera's recent past, --recent-span times the lag at which a
     /// frame's similarity to the frames before it, averaged over the last 200 frames, falls
     /// halfway to the background (at least W), and no hypothesis may lie inside it.
     #[arg(long, value_enum, default_value_t = LoopSettings::default().exclusion)]
@@ -476,6 +485,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             slack: Some(args.detector.slack.unwrap_or(MATCH_SLACK)),
             decision: Some(args.detector.decision.unwrap_or(MATCH_DECISION)),
             hypotheses: Some(args.detector.hypotheses.unwrap_or(MATCH_HYPOTHESES)),
+            consistent: Some(args.detector.consistent.unwrap_or(MATCH_CONSISTENT)),
             ..args.detector
         },
         ..args
@@ -817,7 +827,7 @@ fn finish(
         .filter_map(|m| {
             m.evaluation
                 .as_ref()
-                .map(|e| (method_name(m.method), e.pr.as_slice()))
+                .map(|e| (method_name(m.method), e.tau_pr.as_slice()))
         })
         .collect();
     if !curves.is_empty() {
@@ -833,7 +843,7 @@ fn finish(
         });
         write_csv(
             &folder.join("pr.csv"),
-            &["method", "threshold", "precision", "recall"],
+            &["method", "tau", "precision", "recall"],
             rows,
         )?;
         plots::plot_pr_curves(&folder.join("pr.png"), "precision–recall", &curves)?;
@@ -922,6 +932,7 @@ fn write_detections(
                 r.hypothesis.map_or(String::new(), |h| h.to_string()),
                 r.score.to_string(),
                 r.threshold.to_string(),
+                r.tau_limit.map_or(String::new(), |t| t.to_string()),
                 r.accepted.to_string(),
                 correct,
                 r.innovation_share.to_string(),
@@ -942,6 +953,7 @@ fn write_detections(
             "hypothesis",
             "score",
             "threshold",
+            "tau_limit",
             "accepted",
             "correct",
             "innovation_share",

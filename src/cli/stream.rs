@@ -1,8 +1,9 @@
 //! `l1place stream`: online loop closure fed by another process. Each line on stdin is one JSON
 //! frame, `{"id": "...", "descriptor": [...]}` or `{"id": "...", "image": "path"}`; each frame
 //! gets one JSON line on stdout, flushed at once:
-//! `{"id", "frame", "hypothesis_id", "hypothesis_frame", "score", "accepted",
-//! "innovation_share", "keyframe", "keyframe_share", "status", "solve_ms"}`. `keyframe` follows
+//! `{"id", "frame", "hypothesis_id", "hypothesis_frame", "score", "threshold", "tau_limit",
+//! "accepted", "recent_past", "innovation_share", "keyframe", "keyframe_share", "status",
+//! "solve_ms"}`. `keyframe` follows
 //! the rule of `l1place keyframes` through its selector: the share its rule compares over the
 //! keyframes so far (`keyframe_share`, from the lasso at `--keyframe-lambda` over `[K I]`) is
 //! strictly above `--keyframe-tau`, with that command's defaults; with `--map` the keyframes of
@@ -229,7 +230,13 @@ struct Reply<'a> {
     hypothesis_id: Option<&'a str>,
     hypothesis_frame: Option<usize>,
     score: f64,
+    /// What the score was compared with.
+    threshold: f64,
+    /// The largest τ that accepts this hypothesis (null: a test that does not read τ refuses it).
+    tau_limit: Option<f64>,
     accepted: bool,
+    /// Frames of the recent past kept out of the hypotheses.
+    recent_past: Option<usize>,
     innovation_share: f64,
     keyframe: bool,
     /// The share the keyframe rule compared with `--keyframe-tau` (the innovation share for the
@@ -418,7 +425,10 @@ impl Stream {
             hypothesis_id,
             hypothesis_frame: record.hypothesis,
             score: record.score,
+            threshold: record.threshold,
+            tau_limit: record.tau_limit,
             accepted: record.accepted,
+            recent_past: record.recent_past,
             innovation_share: record.innovation_share,
             keyframe: processed.keyframe,
             keyframe_share: processed.keyframe_share,

@@ -1,7 +1,8 @@
 //! The hypothesis of each frame and whether it is accepted.
 
 use super::scoring::top_into;
-use super::{Decision, Hypotheses, LoopDetector, LoopRecord, Method, Score, Slack, SCORE_FLOOR};
+use super::{Decision, Hypotheses, LoopDetector, LoopRecord, Method, Score, Slack};
+use super::{CONSISTENCY_SLACK, SCORE_FLOOR};
 
 impl LoopDetector {
     /// Picks the hypothesis and ranked candidates for the configured score.
@@ -29,7 +30,12 @@ impl LoopDetector {
         let evidence = |j: usize| current.get(j).copied().unwrap_or(0.0);
         let sequence = self.settings.score == Score::Sequence;
         // Every column's score, for the margin's best outside the hypothesis's place.
-        let field = |j: usize| if sequence { all[j] } else { evidence(j) };
+        // Columns inside the recent past are no rivals (they can never be the hypothesis).
+        let field = |j: usize| match (past(j), sequence) {
+            (false, _) => 0.0,
+            (true, true) => all[j],
+            (true, false) => evidence(j),
+        };
         let key = |j: usize| match sequence {
             true => masked(j),
             false if past(j) => evidence(j),
@@ -46,82 +52,157 @@ impl LoopDetector {
         record.candidates = order.iter().map(|j| self.first_frame + j).collect();
         record.scores.cosine = similarity[best];
         record.score = record.scores.get(self.settings.score);
-        // Set where the test is not `score ≥ threshold` itself (several lengths).
-        let mut passes = None;
-        record.threshold = match self.settings.decision {
+        // The largest τ the hypothesis passes τ's test at; the threshold on the score's scale.
+        let tau = self.settings.tau;
+        let (limit, threshold) = match self.settings.decision {
             Decision::Margin => {
                 let radius = self.settings.margin_radius;
                 let outside = (0..columns)
                     .filter(|j| j.abs_diff(best) > radius)
                     .map(field)
                     .fold(0.0, f64::max);
-                let background = if columns > 0 {
-                    (0..columns).map(field).sum::<f64>() / columns as f64
+                let eligible = (0..columns).filter(|&j| past(j)).count();
+                let background = if eligible > 0 {
+                    (0..columns).map(field).sum::<f64>() / eligible as f64
                 } else {
                     0.0
                 };
-                // 1 − (S₂ − μ)/(S − μ) ≥ τ  ⇔  S ≥ μ + (S₂ − μ)/(1 − τ).
-                let threshold = background
-                    + (outside - background) / (1.0 - self.settings.tau).max(f64::EPSILON);
-                // A tie with the best outside is no margin (flat scores have S = S₂ = μ).
-                if self.settings.tau > 0.0 {
-                    threshold.max(outside + outside.abs() * f64::EPSILON + f64::MIN_POSITIVE)
-                } else {
-                    threshold
-                }
+                // 1 − (S₂ − μ)/(S − μ) ≥ τ  ⇔  S ≥ μ + (S₂ − μ)/(1 − τ); a tie with the best
+                // outside is no margin (flat scores have S = S₂ = μ).
+                let threshold = background + (outside - background) / (1.0 - tau).max(f64::EPSILON);
+                let threshold = match tau > 0.0 {
+                    true => {
+                        threshold.max(outside + outside.abs() * f64::EPSILON + f64::MIN_POSITIVE)
+                    }
+                    false => threshold,
+                };
+                let s = record.score;
+                // Below the best outside it passes at no τ; level with it, only at τ = 0.
+                let limit = match (s > outside, s > background) {
+                    (true, true) => (1.0 - (outside - background) / (s - background)).min(1.0),
+                    (true, false) => 1.0,
+                    (false, _) if s == outside => 0.0,
+                    (false, _) => f64::NEG_INFINITY,
+                };
+                (limit, threshold)
             }
-            Decision::Score | Decision::Explained | Decision::Concentrated
-                if sequence && self.lengths.len() > 1 =>
-            {
+            Decision::Score | Decision::Explained | Decision::Concentrated => {
                 // Accepted when the test passes over any searched length: the best over the
                 // lengths L of M_L/ē_L, M_L the decision score of the hypothesis's line over L
-                // frames (the `max` slack for `place-rank`) and ē_L the mean explained share of
-                // those frames; the threshold is the score scaled by τ over that ratio.
-                let ratio = (self.lengths.iter())
+                // frames (the `max` slack for `place-rank`, else the score itself) and ē_L the
+                // mean explained share of those frames (1 under `score`); the threshold is the
+                // score scaled by τ over that ratio.
+                let lengths: &[usize] = match sequence {
+                    true => &self.lengths,
+                    false => &[1],
+                };
+                let place_rank = self.settings.slack == Slack::PlaceRank && sequence;
+                let ratio = lengths
+                    .iter()
                     .map(|&l| {
-                        let scale = self.decision_scale_over(l);
+                        let scale = match (sequence, lengths.len()) {
+                            (true, n) if n > 1 => self.decision_scale_over(l),
+                            _ => self.decision_scale(),
+                        };
+                        let line = match (place_rank, lengths.len() > 1) {
+                            (true, _) | (false, true) => self.line_max(best, l),
+                            (false, false) => record.score,
+                        };
                         if scale > 0.0 {
-                            self.line_max(best, l) / scale
+                            line / scale
                         } else {
                             0.0
                         }
                     })
                     .fold(0.0, f64::max);
-                passes = Some(ratio > 0.0 && ratio >= self.settings.tau);
-                if ratio > 0.0 {
-                    record.score * self.settings.tau / ratio
-                } else {
-                    f64::INFINITY
-                }
-            }
-            Decision::Score | Decision::Explained | Decision::Concentrated => {
-                let threshold = self.settings.tau * self.decision_scale();
-                if self.settings.slack == Slack::PlaceRank && sequence && record.score > 0.0 {
-                    // score ≥ τ·ē·P/M  ⇔  M ≥ τ·ē, M the `max` score of the hypothesis's line.
-                    let line = self.line_max(best, self.settings.sequence);
-                    if line > 0.0 {
-                        threshold * record.score / line
-                    } else {
-                        f64::INFINITY
-                    }
-                } else {
-                    threshold
+                match (ratio > 0.0, place_rank || lengths.len() > 1) {
+                    (true, _) => (ratio, record.score * tau / ratio),
+                    // A score of 0 against τ·ē itself.
+                    (false, false) => (f64::NEG_INFINITY, tau * self.decision_scale()),
+                    (false, true) => (f64::NEG_INFINITY, f64::INFINITY),
                 }
             }
         };
-        record.accepted = record.hypothesis.is_some()
-            && record.score > 0.0
-            && passes.unwrap_or(record.score >= record.threshold);
+        record.threshold = threshold;
+        // The tests that do not read τ.
+        let mut gates = record.hypothesis.is_some() && record.score > 0.0 && limit >= 0.0;
         if self.settings.decision != Decision::Margin {
-            record.accepted &= record.score >= SCORE_FLOOR && self.map_supports(columns);
+            gates &= record.score >= SCORE_FLOOR && self.map_supports(columns);
         }
-        if record.accepted
+        if gates && self.settings.consistent && sequence {
+            let (totals, scores) = (&mut scratch.totals, &mut scratch.scores);
+            let previous = self.previous_hypothesis(columns, frame, recent, totals, scores);
+            // One frame on, forwards or backwards, within the slack.
+            gates = previous.is_some_and(|p| {
+                (best + 1).abs_diff(p) <= CONSISTENCY_SLACK
+                    || best.abs_diff(p + 1) <= CONSISTENCY_SLACK
+            });
+        }
+        if gates
             && self.settings.decision == Decision::Concentrated
             && self.settings.method == Method::L1
         {
-            record.accepted = self.place_share(best, sequence) >= self.settings.place_share;
+            gates = self.place_share(best, sequence) >= self.settings.place_share;
         }
+        record.tau_limit = gates.then_some(limit);
+        record.accepted = record.tau_limit.is_some_and(|t| t >= tau);
         self.scratch = scratch;
+    }
+
+    /// The column the K frames before this one point to: the best sequence score over the K
+    /// frames ending one frame ago (under [`Hypotheses::Supported`], among the columns that
+    /// frame gave evidence to; outside the recent past), `None` without one. Read from the
+    /// stored evidence alone, so a restored detector answers the same.
+    pub(super) fn previous_hypothesis(
+        &self,
+        columns: usize,
+        frame: usize,
+        recent: Option<usize>,
+        totals: &mut Vec<f64>,
+        scores: &mut Vec<f64>,
+    ) -> Option<usize> {
+        let rows = self.dilated.len();
+        let length = self.settings.sequence;
+        if rows < 2 {
+            return None;
+        }
+        let previous = &self.history[self.history.len() - 2];
+        scores.clear();
+        scores.resize(columns, 0.0);
+        for &slope in &self.slopes {
+            totals.clear();
+            totals.resize(columns, 0.0);
+            for k in 0..length {
+                let Some(evidence) = rows.checked_sub(k + 2).map(|r| &self.dilated[r]) else {
+                    break;
+                };
+                let offset = (0.5 - slope * k as f64).floor() as isize;
+                let first = (-offset).max(0) as usize;
+                let last = (evidence.len() as isize - offset).clamp(0, columns as isize) as usize;
+                if first < last {
+                    let from = (first as isize + offset) as usize;
+                    let source = &evidence[from..from + (last - first)];
+                    for (total, v) in totals[first..last].iter_mut().zip(source) {
+                        *total += v;
+                    }
+                }
+            }
+            for (out, total) in scores.iter_mut().zip(totals.iter()) {
+                *out = out.max(*total);
+            }
+        }
+        let first = self.first_frame;
+        let eligible = |j: usize| {
+            let past = recent.is_none_or(|w| first + j + w + 1 < frame);
+            let supported = match self.settings.hypotheses {
+                Hypotheses::All => true,
+                Hypotheses::Supported => previous.get(j).is_some_and(|v| *v > 0.0),
+            };
+            past && supported
+        };
+        (0..columns)
+            .filter(|&j| eligible(j) && scores[j] > 0.0)
+            .max_by(|&p, &q| scores[p].total_cmp(&scores[q]))
     }
 
     /// Whether the map can support a decision: it holds at least as many columns as the longest

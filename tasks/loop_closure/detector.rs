@@ -88,7 +88,7 @@ impl LoopDetector {
             detector.pending.push_back(descriptor);
         }
         let columns = detector.dictionary.cols();
-        let keep = state.history.len().min(detector.depth());
+        let keep = state.history.len().min(detector.kept());
         for (k, evidence) in state.history.into_iter().rev().take(keep).rev().enumerate() {
             if evidence.len() > columns {
                 return Err(LoopError::InvalidSetting {
@@ -105,8 +105,9 @@ impl LoopDetector {
         // A map older than format version 3 has no explained shares: its frames count as fully
         // explained (the stricter threshold) until they leave the history.
         let shares = state.explained.len();
-        for k in 0..keep {
-            let from_end = keep - k;
+        let scored = keep.min(detector.depth());
+        for k in 0..scored {
+            let from_end = scored - k;
             let share = if from_end <= shares {
                 state.explained[shares - from_end]
             } else {
@@ -139,6 +140,12 @@ impl LoopDetector {
             .last()
             .copied()
             .unwrap_or(self.settings.sequence)
+    }
+
+    /// Frames of evidence kept: the depth, and one more when the consistency test reads the
+    /// K frames before the current one.
+    pub(super) fn kept(&self) -> usize {
+        self.depth() + usize::from(self.settings.consistent)
     }
 
     /// Frames processed so far.
@@ -394,7 +401,7 @@ impl LoopDetector {
     /// The evidence vector of the oldest history entry when it is about to retire (else a
     /// new one).
     pub(super) fn history_slot(&mut self) -> Vec<f64> {
-        if self.history.len() >= self.depth() {
+        if self.history.len() >= self.kept() {
             self.history.pop_front().unwrap_or_default()
         } else {
             Vec::new()

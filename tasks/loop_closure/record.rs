@@ -39,10 +39,14 @@ pub struct LoopRecord {
     pub score: f64,
     /// Every confidence measure.
     pub scores: Scores,
-    /// Whether score ≥ threshold (and score > 0).
+    /// Whether the decision accepted the hypothesis.
     pub accepted: bool,
     /// What the score was compared with: τ, or τ·ē under [`Decision::Explained`].
     pub threshold: f64,
+    /// The largest τ at which this record is accepted (`None`: a test that does not read τ
+    /// refuses it): `accepted` is `tau_limit ≥ τ`, so a precision–recall sweep over it is what
+    /// `--tau` would give.
+    pub tau_limit: Option<f64>,
     /// `‖e‖₁ / ‖α‖₁` (1 for the nearest-neighbour method).
     pub innovation_share: f64,
     /// Candidates best first (up to `keep_candidates`).

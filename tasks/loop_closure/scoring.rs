@@ -19,7 +19,7 @@ impl LoopDetector {
             Method::L1 => 1.0 - record.innovation_share,
             Method::Nn => 1.0,
         });
-        while self.history.len() > self.depth() {
+        while self.history.len() > self.kept() {
             self.history.pop_front();
         }
         // The dilated rows follow the history's newest rows; the oldest retiring one is reused.

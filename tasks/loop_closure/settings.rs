@@ -32,6 +32,10 @@ pub const MATCH_SLACK: Slack = Slack::Max;
 /// often leaves out the summer frame its sequence line runs through.
 pub const MATCH_HYPOTHESES: Hypotheses = Hypotheses::All;
 
+/// Whether `match` asks for temporal consistency unless told otherwise: no, its decision and τ
+/// were chosen without it (on Nordland), and a reference map has no recent past to confuse.
+pub const MATCH_CONSISTENT: bool = false;
+
 /// The neighbourhood of [`Decision::Margin`] in columns: half of [`MATCH_SEQUENCE`] (2, 5, 10
 /// and 20 met the target at the same τ on the choose third).
 pub const MATCH_MARGIN_RADIUS: usize = 10;
@@ -112,6 +116,11 @@ pub const RECENT_SPAN: f64 = 10.0;
 /// share: a line whose evidence is tiny in absolute terms is no loop (ℓ1 and the baseline alike).
 pub const SCORE_FLOOR: f64 = 0.05;
 
+/// How far, in columns, the hypothesis may lie from one step along the line of the previous
+/// K frames' own hypothesis under [`LoopSettings::consistent`]: the sequence score's ±1 column
+/// of slack and one frame of speed change.
+pub const CONSISTENCY_SLACK: usize = 2;
+
 /// Which columns may be a frame's hypothesis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -131,9 +140,9 @@ pub enum Exclusion {
     /// The last W frames and every older frame still connected to the present (see
     /// [`LoopSettings::connect`]), up to [`LoopSettings::max_window`] frames.
     Adaptive,
-    /// The camera's measured recent past: `recent_span` times the median number of frames over
-    /// which a frame stays closer to its predecessors than halfway to the background (at least
-    /// W, at most `max_window`); no hypothesis may lie inside it (opt-in: see
+    /// The camera's measured recent past: `recent_span` times the number of frames over
+    /// which a frame, on average over the last 200, stays closer to its predecessors than halfway to the background (at least
+    /// W, at most `max_window`); no hypothesis may lie inside it (`loops`' default: see
     /// docs/decisions/23-loop-recent-past.md).
     Measured,
 }
@@ -190,6 +199,11 @@ pub struct LoopSettings {
     /// [`Decision::Concentrated`]: the share in [0, 1] of its line's evidence the hypothesis's
     /// place must hold.
     pub place_share: f64,
+    /// Temporal consistency: a hypothesis is accepted only when the K frames before this one
+    /// point to the same place, one step back along the route (within
+    /// [`CONSISTENCY_SLACK`] columns, either direction); a look-alike that one line happens to
+    /// cross is refused. Sequence score only.
+    pub consistent: bool,
     /// Whitening against the map's running mean: the mean of the map's columns is subtracted
     /// from every column and from the query, each renormalised, before the solve and the
     /// cosines (the exclusion still reads the raw cosines); a map of one column gives no
@@ -206,7 +220,7 @@ impl Default for LoopSettings {
             tau: 0.6,
             decision: Decision::Concentrated,
             window: 10,
-            exclusion: Exclusion::Adaptive,
+            exclusion: Exclusion::Measured,
             connect: 0.5,
             max_window: 300,
             recent_span: RECENT_SPAN,
@@ -221,6 +235,7 @@ impl Default for LoopSettings {
             margin_radius: MATCH_MARGIN_RADIUS,
             hypotheses: Hypotheses::Supported,
             place_share: PLACE_SHARE,
+            consistent: true,
             whiten: false,
         }
     }

@@ -119,6 +119,7 @@ impl Solving<'_> {
             dictionary_size: columns,
             steps: 0,
             recent_past: None,
+            tau_limit: None,
             status: Status::Solved,
             solve_seconds: 0.0,
         }
