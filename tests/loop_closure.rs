@@ -544,12 +544,11 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
     assert_eq!(sequence_of(&["loops", "synthetic"])["sequence"], 5);
     let matched = sequence_of(&[&["match"][..], &pair].concat());
     assert_eq!(matched["sequence"], 20);
-    // The decision too: concentrated at τ 0.6 and a place share of 0.3 for loops, the margin
-    // at τ 0.45 (l1) for match.
+    // The decision too: explained at τ 0.6 for loops, the margin at τ 0.45 (l1) for match.
     let looped = sequence_of(&["loops", "synthetic"]);
     assert_eq!(
-        (&looped["decision"], &looped["tau"], &looped["place_share"]),
-        (&"concentrated".into(), &0.6.into(), &0.3.into())
+        (&looped["decision"], &looped["tau"]),
+        (&"explained".into(), &0.6.into())
     );
     assert_eq!(
         (&matched["decision"], &matched["tau"]),
@@ -875,8 +874,10 @@ fn the_concentrated_decision_is_the_explained_test_with_a_place_floor() {
 #[test]
 fn the_default_decision_holds_on_a_world_nobody_chose_on() {
     // Seed 8 at density 2 is one of the 12 held-out worlds of the eighth round (nothing was
-    // chosen on seeds 5-8). Measured: concentrated 384 accepted, precision 0.880, recall 0.889
-    // (best recall at P >= 0.9: 0.895); the explained test alone 421 at precision 0.831.
+    // chosen on seeds 5-8). Measured with the default (explained, measured recent past,
+    // consistency): 411 accepted, precision 0.847, recall 0.916 (best recall at P >= 0.9
+    // 0.918); the concentrated decision adds precision here (it refuses every loop on
+    // Nordland, which is why it is no longer the default).
     let config = SyntheticConfig {
         density: 2.0,
         seed: 8,
@@ -894,18 +895,19 @@ fn the_default_decision_holds_on_a_world_nobody_chose_on() {
     let e = synthetic_evaluation(&frames, &settings);
     let best = best_recall_at_09(&e);
     eprintln!("seed 8, density 2: {:?}, best {best:.3}", e.metrics);
-    assert!(e.metrics.precision >= 0.85, "{:?}", e.metrics);
+    assert!(e.metrics.precision >= 0.8, "{:?}", e.metrics);
     assert!(
         e.metrics.recall >= 0.7 * best,
         "{:?} (best {best})",
         e.metrics
     );
-    let explained = LoopSettings {
-        decision: Decision::Explained,
+    let concentrated = LoopSettings {
+        decision: Decision::Concentrated,
         ..settings
     };
-    let old = synthetic_evaluation(&frames, &explained);
-    assert!(e.metrics.precision > old.metrics.precision);
+    let c = synthetic_evaluation(&frames, &concentrated);
+    eprintln!("seed 8, density 2, concentrated: {:?}", c.metrics);
+    assert!(c.metrics.precision > e.metrics.precision);
 }
 
 /// Whitening removes exactly what every descriptor shares: with descriptors of one norm in a

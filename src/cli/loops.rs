@@ -42,8 +42,9 @@ pub struct DetectorArgs {
     /// explained's test passes and the hypothesis's place holds at least --place-share of its
     /// line's evidence (l1 only), score when score ≥ τ, margin when 1 − (S₂ − μ)/(score − μ)
     /// ≥ τ (S₂: the best score more than --margin-radius columns from the hypothesis, μ: the
-    /// mean score of all columns) [default: concentrated for loops (chosen on 15 synthetic
-    /// worlds), margin for match].
+    /// mean score of all columns) [default: explained for loops (with --consistent; chosen on
+    /// the synthetic world, rtabmap-corridor, gardens-point-loop and Nordland), margin for
+    /// match].
     #[arg(long, value_enum)]
     pub decision: Option<Decision>,
     /// --decision margin: columns within this distance of the hypothesis are its own place.

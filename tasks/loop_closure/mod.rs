@@ -22,9 +22,10 @@
 //!   than K frames is ranked on all of its line, one that has just begun is not diluted.
 //!
 //! The hypothesis is the candidate with the best score. It is accepted when the score ≥ τ·ē
-//! ([`Decision::Explained`]; the default, [`Decision::Concentrated`], also asks that the
+//! ([`Decision::Explained`], the default; [`Decision::Concentrated`] also asks that the
 //! hypothesis's place hold at least [`LoopSettings::place_share`] of the evidence of its line's
-//! frames), ē the mean explained share `1 − ‖e‖₁/‖α‖₁` of the
+//! frames, which refuses every loop on Nordland), the K frames before point one step back to
+//! the same place ([`LoopSettings::consistent`]), ē the mean explained share `1 − ‖e‖₁/‖α‖₁` of the
 //! frames the score reads: the discount ranks hypotheses but is taken out of the test, so τ
 //! bounds the normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) and
 //! keeps its meaning on descriptors whose maps explain less. With two lengths the test passes

@@ -87,7 +87,8 @@ pub enum Decision {
     /// reads (the last K for `sequence`, the frame itself for `explained`, 1 for `coefficient`
     /// and for the baseline): the score's discount taken out of the test, so τ bounds the
     /// normalised coefficients along the line (for K = 1 the paper's `|x̂_j| ≥ τ`) while the
-    /// ranking keeps the discount.
+    /// ranking keeps the discount. `loops`' default, with the measured recent past and the
+    /// consistency test (docs/decisions/23-loop-consistency.md).
     Explained,
     /// `1 − (S₂ − μ)/(S − μ) ≥ τ`, S₂ the best score of any column more than the margin
     /// radius (`margin_radius`) columns from the hypothesis and μ the mean score of every
@@ -99,8 +100,9 @@ pub enum Decision {
     /// evidence that the frames of its line give the whole map (the line, length and slope
     /// that pass the test; ±1 column around each point): a revisit concentrates the sparse
     /// coefficients on one place, a look-alike spreads them. ℓ1 only (the baseline's cosines
-    /// are dense, so it keeps `explained`'s test). `loops`' default, chosen with its share
-    /// of 0.3 on 15 synthetic worlds.
+    /// are dense, so it keeps `explained`'s test). Chosen with its share of 0.3 on 15
+    /// synthetic worlds; no longer the default: on Nordland (summer then winter) it refuses
+    /// every true loop.
     Concentrated,
 }
 
@@ -218,7 +220,7 @@ impl Default for LoopSettings {
             lambda: 0.02,
             lambda_rule: LambdaRule::Relative,
             tau: 0.6,
-            decision: Decision::Concentrated,
+            decision: Decision::Explained,
             window: 10,
             exclusion: Exclusion::Measured,
             connect: 0.5,
