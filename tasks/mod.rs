@@ -6,11 +6,11 @@ pub mod keyframes;
 pub mod loop_closure;
 pub mod route;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// How a task reads an observation: through its sparse ℓ1 code, or the cosine
 /// nearest-neighbour baseline through the same pipeline and evaluation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Sparse ℓ1 representation over the dictionary plus identity.

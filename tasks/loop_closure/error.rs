@@ -20,6 +20,9 @@ pub enum LoopError {
         /// Why.
         reason: &'static str,
     },
+    /// Stored settings that are not a settings object.
+    #[error("settings: {0}")]
+    InvalidSettingsJson(String),
     /// A descriptor had the wrong length.
     #[error("frame {frame}: descriptor has {found} values, the map holds {expected}")]
     DescriptorLength {

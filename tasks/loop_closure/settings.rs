@@ -2,7 +2,7 @@
 //! the defaults `match` uses instead.
 
 use super::{LoopError, Method};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The sequence length K that `match` (a query traversal against a reference traversal) uses
 /// unless told otherwise: chosen on the first third of Nordland's winter queries (Recall@1 rose
@@ -41,7 +41,7 @@ pub const MATCH_CONSISTENT: bool = false;
 pub const MATCH_MARGIN_RADIUS: usize = 10;
 
 /// Confidence measure of a hypothesis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Score {
     /// `max_j |x̂_j|`, the paper's score (cosine similarity for the baseline).
@@ -53,7 +53,7 @@ pub enum Score {
 }
 
 /// How the lasso weight is set for each frame.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum LambdaRule {
     /// `λ = lambda · λ₀` with `λ₀ = ‖Dᵀb‖∞`, the smallest λ with α = 0: the same sparsity
@@ -64,7 +64,7 @@ pub enum LambdaRule {
 }
 
 /// How the sequence score reads the ±1 column of slack around each point of its line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Slack {
     /// The largest evidence of the three columns: the frame's best match near the line.
@@ -74,11 +74,12 @@ pub enum Slack {
     /// Ranks hypotheses by place-level evidence (as `place`) and decides as `max` does: the
     /// hypothesis is accepted when its line's `max` score passes the test (the record's
     /// `threshold` is scaled by the ratio of the two scores); `loops`' default.
+    #[serde(alias = "place-rank")]
     PlaceRank,
 }
 
 /// When a hypothesis is accepted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Decision {
     /// `score ≥ τ`.
@@ -124,7 +125,7 @@ pub const SCORE_FLOOR: f64 = 0.05;
 pub const CONSISTENCY_SLACK: usize = 2;
 
 /// Which columns may be a frame's hypothesis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Hypotheses {
     /// Only columns the frame itself gives evidence to (`loops`' default).
@@ -134,7 +135,7 @@ pub enum Hypotheses {
 }
 
 /// Which recent frames are kept out of the candidates.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Exclusion {
     /// Exactly the last W frames.
@@ -149,8 +150,11 @@ pub enum Exclusion {
     Measured,
 }
 
-/// Settings of the detector; [`LoopSettings::validate`] checks them.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// Settings of the detector; [`LoopSettings::validate`] checks them. They are serialised into
+/// every map and summary, and read back with [`LoopSettings::from_json`] (a field left out
+/// takes its default, so an older map's settings still read).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct LoopSettings {
     /// Method producing hypotheses.
     pub method: Method,
@@ -251,6 +255,15 @@ impl LoopSettings {
         } else {
             vec![self.sequence]
         }
+    }
+
+    /// Settings from their JSON (a map's or a summary's), checked; fields left out take their
+    /// defaults and unknown fields are ignored.
+    pub fn from_json(text: &str) -> Result<Self, LoopError> {
+        let settings: LoopSettings = serde_json::from_str(text)
+            .map_err(|e| LoopError::InvalidSettingsJson(e.to_string()))?;
+        settings.validate()?;
+        Ok(settings)
     }
 
     /// Checks every field, naming the first bad one.
