@@ -14,7 +14,7 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use l1place::datasets::{load_frames, parse_sources, Frames, Source, SyntheticConfig};
+use l1place::datasets::{load_frames, parse_sources, FrameSource, Frames, Source, SyntheticConfig};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::Method;
 use serde::Serialize;
@@ -332,4 +332,115 @@ impl<T> MethodResults<T> {
             MethodResults::Both { l1, nn } => vec![l1, nn],
         }
     }
+}
+
+/// What a run does with a frame its map already holds (same source: path and content hash,
+/// or the caller's id).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Duplicates {
+    /// Refuse the run (one line naming the frame); the map is left untouched.
+    Refuse,
+    /// Skip it: the way to continue an interrupted run.
+    Resume,
+    /// Add it again.
+    Allow,
+}
+
+/// `--resume` and `--allow-duplicates`, shared by the commands that add frames to a map.
+#[derive(Debug, Clone, Args)]
+pub struct DuplicateArgs {
+    /// With --map: skip the frames the map already holds (same file and content, or the same
+    /// id) and go on from the first new one: the way to continue an interrupted run. Without
+    /// it, a frame the map holds is refused and the map left untouched.
+    #[arg(long, requires = "map")]
+    pub resume: bool,
+    /// With --map: add frames the map already holds once more (as separate frames).
+    #[arg(long, requires = "map", conflicts_with = "resume")]
+    pub allow_duplicates: bool,
+}
+
+impl DuplicateArgs {
+    /// The policy the flags give.
+    pub fn policy(&self) -> Duplicates {
+        match (self.resume, self.allow_duplicates) {
+            (true, _) => Duplicates::Resume,
+            (false, true) => Duplicates::Allow,
+            (false, false) => Duplicates::Refuse,
+        }
+    }
+}
+
+/// The source of every frame of `loaded` ([`FrameSource`]): image files by their absolute
+/// path and the hash of their bytes (read in parallel), matrix rows as `FILE#ROW` and
+/// synthetic frames as `synthetic(seed=S,density=D)#K`, each with the hash of its values.
+pub fn frame_sources(loaded: &Loaded, args: &DescriptorArgs) -> Result<Vec<FrameSource>> {
+    use rayon::prelude::*;
+    let frames = &loaded.frames;
+    match parse_sources(&loaded.sources)? {
+        Source::Images(_) => frames
+            .names
+            .par_iter()
+            .map(|name| {
+                FrameSource::of_file(Path::new(name))
+                    .with_context(|| format!("{name}: cannot read it to record its source"))
+            })
+            .collect(),
+        Source::Matrix(path) => {
+            let path = std::fs::canonicalize(&path).unwrap_or(path);
+            Ok((0..frames.len())
+                .map(|k| {
+                    let row = frames.position(k);
+                    FrameSource::of_values(
+                        format!("{}#{row}", path.display()),
+                        &frames.descriptors[k],
+                    )
+                })
+                .collect())
+        }
+        Source::Synthetic => Ok((0..frames.len())
+            .map(|k| {
+                FrameSource::of_values(
+                    format!(
+                        "synthetic(seed={},density={})#{}",
+                        args.seed,
+                        args.density,
+                        frames.position(k)
+                    ),
+                    &frames.descriptors[k],
+                )
+            })
+            .collect()),
+    }
+}
+
+/// Which frames of a run go into the map under `policy`: `true` for each frame to process.
+/// `holds` says which frame of the map a source came from; a source repeated inside the run
+/// counts as held from its first frame on. Refusing names the first frame held.
+pub fn plan_frames(
+    sources: &[FrameSource],
+    names: &[String],
+    policy: Duplicates,
+    map: &Path,
+    holds: impl Fn(&FrameSource) -> Option<usize>,
+) -> Result<Vec<bool>> {
+    let mut seen = l1place::datasets::SourceIndex::default();
+    let mut keep = Vec::with_capacity(sources.len());
+    for (k, source) in sources.iter().enumerate() {
+        let held = holds(source).map(|j| format!("as frame {j}")).or_else(|| {
+            seen.find(source)
+                .map(|i| format!("from {} of this run", names[i]))
+        });
+        match (held, policy) {
+            (None, _) | (Some(_), Duplicates::Allow) => keep.push(true),
+            (Some(_), Duplicates::Resume) => keep.push(false),
+            (Some(held), Duplicates::Refuse) => anyhow::bail!(
+                "{}: the map {} already holds this frame ({held}); give --resume to skip the \
+                 frames it holds and continue from the first new one, or --allow-duplicates",
+                names[k],
+                map.display()
+            ),
+        }
+        seen.insert(source.clone(), k);
+    }
+    Ok(keep)
 }

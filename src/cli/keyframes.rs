@@ -4,11 +4,12 @@
 //! the kept images; `--sweep` instead draws the kept fraction against τ for thumbnail sizes
 //! 8×6 … 64×48 (the paper's Fig. 3) into sweep.png and sweep.csv.
 
-use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
+use super::common::{self, emit, DescriptorArgs, DuplicateArgs, Duplicates, Loaded, OutputArgs};
+use super::interrupt;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::map::{MapLock, MapState, PlaceMap};
-use l1place::datasets::{GroundTruth, GroundTruthSpec};
+use l1place::datasets::{FrameSource, GroundTruth, GroundTruthSpec, SourceIndex};
 use l1place::eval::{csv::write_csv, plots};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::keyframes::{
@@ -21,7 +22,8 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Saves every keyframe (the map's earlier ones, then this run's) atomically.
+/// Saves every keyframe (the map's earlier ones, then this run's) atomically, with the sources
+/// of every frame processed (`sources`: the map's, then this run's, one per record).
 fn save_keyframe_map(
     path: &Path,
     args: &KeyframesArgs,
@@ -29,6 +31,7 @@ fn save_keyframe_map(
     records: &[KeyframeRecord],
     selector: &KeyframeSelector,
     previous: Option<PlaceMap>,
+    sources: Vec<FrameSource>,
 ) -> Result<()> {
     let (mut ids, frames_before) = previous.map_or((Vec::new(), 0), |m| (m.ids, m.state.frames));
     ids.extend(
@@ -50,6 +53,7 @@ fn save_keyframe_map(
             history: Vec::new(),
             explained: Vec::new(),
         },
+        sources,
     };
     map.save(path)
         .with_context(|| format!("cannot save map {}", path.display()))
@@ -102,6 +106,8 @@ pub struct KeyframesArgs {
     #[arg(long, value_name = "FILE", conflicts_with = "sweep")]
     map: Option<PathBuf>,
     #[command(flatten)]
+    duplicates: DuplicateArgs,
+    #[command(flatten)]
     output: OutputArgs,
 }
 
@@ -139,6 +145,12 @@ struct Summary {
     ms_per_frame: f64,
     steps_per_frame: f64,
     skipped: Vec<common::SkippedFrame>,
+    /// Whether a signal (SIGINT, SIGTERM) stopped the run before its last frame: `frames` and
+    /// the outputs cover the frames processed until then (no coverage).
+    interrupted: bool,
+    /// Frames the map already held and `--resume` skipped.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    resumed_skipped: Option<usize>,
 }
 
 /// One point of the sweep.
@@ -183,7 +195,14 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     // The write lock is taken first (a second writer is refused before any work) and held
     // until the map is saved.
     let _lock = args.map.as_deref().map(MapLock::acquire).transpose()?;
-    let loaded = common::load(
+    interrupt::before_processing(match &args.map {
+        Some(path) => format!(
+            "stopped before any frame was processed; {} is unchanged",
+            path.display()
+        ),
+        None => "stopped before any frame was processed".to_string(),
+    });
+    let mut loaded = common::load(
         &args.sources,
         &gt_file,
         &args.descriptor_args(args.descriptor),
@@ -207,6 +226,29 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
             );
         }
     }
+    let mut sources = Vec::new();
+    let mut resumed_skipped = None;
+    if let Some(path) = &args.map {
+        let mut held = previous.as_ref().map_or_else(Vec::new, |m| m.sources.clone());
+        held.resize(
+            previous.as_ref().map_or(0, |m| m.state.frames).max(held.len()),
+            FrameSource::Unknown,
+        );
+        let index = SourceIndex::new(&held);
+        sources = common::frame_sources(&loaded, &args.descriptor_args(args.descriptor))?;
+        let policy = args.duplicates.policy();
+        let keep = common::plan_frames(&sources, &loaded.frames.names, policy, path, |s| {
+            index.find(s)
+        })?;
+        if policy == Duplicates::Resume {
+            resumed_skipped = Some(keep.iter().filter(|k| !**k).count());
+            loaded.frames.retain(&keep);
+            let mut flags = keep.iter();
+            sources.retain(|_| flags.next().copied().unwrap_or(true));
+        }
+        held.extend(sources);
+        sources = held;
+    }
     let mut selector = match &previous {
         Some(map) => KeyframeSelector::with_keyframes(
             settings.clone(),
@@ -216,7 +258,11 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         None => KeyframeSelector::new(settings.clone(), loaded.frames.dimension)?,
     };
     let mut records = Vec::with_capacity(loaded.frames.len());
+    interrupt::graceful();
     for (k, d) in loaded.frames.descriptors.iter().enumerate() {
+        if interrupt::requested().is_some() {
+            break;
+        }
         records.push(
             selector
                 .process(d)
@@ -226,10 +272,16 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
+    let interrupted = records.len() < loaded.frames.len();
     if let Some(path) = &args.map {
-        save_keyframe_map(path, &args, &loaded, &records, &selector, previous)?;
+        let frames_before = previous.as_ref().map_or(0, |m| m.state.frames);
+        sources.truncate(frames_before + records.len());
+        save_keyframe_map(path, &args, &loaded, &records, &selector, previous, sources)?;
     }
-    let (coverage, basis) = coverage(&records, &loaded, truth.as_ref());
+    let (coverage, basis) = match interrupted {
+        false => coverage(&records, &loaded, truth.as_ref()),
+        true => (None, None),
+    };
     let frames = records.len();
     let kept = records.iter().filter(|r| r.kept).count();
     let summary = Summary {
@@ -249,6 +301,8 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64
             / frames.max(1) as f64,
         skipped: common::skipped_list(&loaded.frames, None),
+        interrupted,
+        resumed_skipped,
     };
     let folder = args.output.folder("keyframes")?;
     write_csv(

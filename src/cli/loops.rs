@@ -6,15 +6,16 @@
 //! decision, and is listed in the summary, so index-based ground truth stays aligned.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
-use super::common::{MethodChoice, MethodResults, SkippedFrame};
+use super::common::{DuplicateArgs, Duplicates, MethodChoice, MethodResults, SkippedFrame};
+use super::interrupt;
 use super::stream::MapFile;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::map::{MapLock, MapState, PlaceMap};
-use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
+use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec, Setting};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
+    evaluate, Decision, BATCH_CHUNK, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
     LoopRecord, LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_HYPOTHESES,
     MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
 };
@@ -224,6 +225,8 @@ pub struct LoopsArgs {
     #[arg(long, value_name = "N", requires = "map")]
     save_every: Option<usize>,
     #[command(flatten)]
+    duplicates: DuplicateArgs,
+    #[command(flatten)]
     output: OutputArgs,
 }
 
@@ -306,6 +309,12 @@ struct Summary {
     parameters: Parameters,
     describe_seconds: f64,
     skipped: Vec<SkippedFrame>,
+    /// Whether a signal (SIGINT, SIGTERM) stopped the run before its last frame: `frames` and
+    /// the outputs cover the frames processed until then.
+    interrupted: bool,
+    /// Frames the map already held and `--resume` skipped.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    resumed_skipped: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     map: Option<MapSummary>,
     #[serde(flatten)]
@@ -361,11 +370,36 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         .as_deref()
         .filter(|g| !g.starts_with("aligned:"))
         .map(PathBuf::from);
+    interrupt::before_processing(match &args.map {
+        Some(path) => format!("stopped before any frame was processed; {} is unchanged", path.display()),
+        None => "stopped before any frame was processed".to_string(),
+    });
     let mut loaded = common::load(&args.sources, gt_file.as_slice(), &args.descriptor)?;
-    let frames = loaded.frames.len();
+    let mut sources = Vec::new();
+    let mut resumed_skipped = None;
     if let Some(map) = &map {
         map.check_dimension(loaded.frames.dimension)?;
+        sources = common::frame_sources(&loaded, &args.descriptor)?;
+        let policy = args.duplicates.policy();
+        let keep = common::plan_frames(&sources, &loaded.frames.names, policy, &map.path, |s| {
+            map.holds(s)
+        })?;
+        if policy == Duplicates::Resume {
+            let skipped = keep.iter().filter(|k| !**k).count();
+            loaded.frames.retain(&keep);
+            let mut flags = keep.iter();
+            sources.retain(|_| flags.next().copied().unwrap_or(true));
+            resumed_skipped = Some(skipped);
+            if loaded.frames.is_empty() {
+                emit(&format!(
+                    "loops: the map {} already holds all {skipped} frames: nothing to do",
+                    map.path.display()
+                ));
+                return Ok(());
+            }
+        }
     }
+    let frames = loaded.frames.len();
     if args.window >= before + frames {
         bail!(
             "--window {} leaves no candidates: the sequence has only {} frames",
@@ -381,7 +415,12 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     let mut summaries = Vec::new();
     let mut ids = map.as_ref().map(MapFile::ids).unwrap_or_default();
     let methods = args.detector.method.methods();
+    let mut processed = frames;
+    interrupt::graceful();
     for (pass, &method) in methods.iter().enumerate() {
+        if interrupt::requested().is_some() {
+            break;
+        }
         let settings = LoopSettings {
             recent_span: args.recent_span,
             ..args.detector.settings(method, args.window, args.exclusion)
@@ -403,10 +442,13 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
             method,
             &mut detector,
             segment,
-            |detector, names| {
+            |detector, range, boundary| {
                 if let Some(map) = saving.as_deref_mut() {
-                    ids.extend(names.iter().cloned());
-                    if names.len() == segment {
+                    ids.extend(loaded.frames.names[range.clone()].iter().cloned());
+                    for source in &sources[range] {
+                        map.push_source(source.clone());
+                    }
+                    if boundary {
                         map.save_progress(detector, &mut ids)?;
                     }
                 }
@@ -416,11 +458,15 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         if let Some(map) = saving {
             map.save(&detector, &mut ids)?;
         }
+        processed = processed.min(records.len());
         let records = if continued {
             records // global map indices; no ground truth to align with
         } else {
             to_source(records, &loaded.frames, &loaded.frames)
         };
+        let truth = truth
+            .as_ref()
+            .map(|t| prefix_truth(t, source_prefix(&loaded.frames, records.len())));
         summaries.push(summarise(
             method,
             records,
@@ -429,17 +475,23 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
             seconds + loaded.describe_seconds,
         ));
     }
+    let interrupted = processed < frames || summaries.len() < methods.len();
+    let truth = truth
+        .as_ref()
+        .map(|t| prefix_truth(t, source_prefix(&loaded.frames, processed)));
     let summary = Summary {
         command: "loops",
         sources: loaded.sources.clone(),
-        frames,
+        frames: processed,
         parameters: parameters(&args.descriptor, &args.detector, args.window, &args.gt),
         describe_seconds: loaded.describe_seconds,
         skipped: common::skipped_list(&loaded.frames, None),
+        interrupted,
+        resumed_skipped,
         map: map.as_ref().map(|m| MapSummary {
             file: m.path.clone(),
             frames_before: before,
-            frames_after: before + frames,
+            frames_after: before + processed,
             save_seconds: m.save_seconds,
         }),
         results: MethodResults::from_vec(summaries)?,
@@ -466,6 +518,32 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     )
 }
 
+/// Source frames up to and including the `processed`-th described frame (all of them when
+/// every frame was processed): the frames ground truth may judge.
+fn source_prefix(frames: &Frames, processed: usize) -> usize {
+    if processed >= frames.len() {
+        frames.source_frames
+    } else {
+        processed.checked_sub(1).map_or(0, |k| frames.position(k) + 1)
+    }
+}
+
+/// The ground truth of the first `frames` frames (an interrupted run is judged on what it
+/// processed).
+fn prefix_truth(truth: &GroundTruth, frames: usize) -> GroundTruth {
+    if frames >= truth.frames {
+        return truth.clone();
+    }
+    let pairs = (0..frames).flat_map(|i| {
+        truth
+            .matches(i)
+            .iter()
+            .filter(|&&j| j < frames)
+            .map(move |&j| (i, j))
+    });
+    GroundTruth::from_pairs(Setting::Loop, frames, frames, pairs)
+}
+
 /// Runs `l1place match`.
 pub fn run_match(args: MatchArgs) -> Result<()> {
     let args = MatchArgs {
@@ -485,12 +563,23 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         .as_deref()
         .filter(|g| !g.starts_with("aligned:"))
         .map(PathBuf::from);
+    // match stops at once on a signal: its map is written whole, once, atomically.
     let reference = match (&args.map, args.reference.is_empty()) {
         (Some(path), true) => reference_from_map(path, &args.descriptor)?,
         _ => {
+            if let Some(path) = &args.map {
+                interrupt::before_processing(format!(
+                    "stopped before the reference map was written; {} is unchanged",
+                    path.display()
+                ));
+            }
             let loaded = common::load(&args.reference, gt_file.as_slice(), &args.descriptor)?;
             if let Some(path) = &args.map {
-                save_reference_map(path, &loaded)?;
+                save_reference_map(path, &loaded, &args.descriptor)?;
+                interrupt::before_processing(format!(
+                    "stopped; the reference map {} was written whole",
+                    path.display()
+                ));
             }
             loaded
         }
@@ -564,6 +653,8 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             common::skipped_list(&query.frames, Some("query")),
         ]
         .concat(),
+        interrupted: false,
+        resumed_skipped: None,
         map: None,
         results: MethodResults::from_vec(summaries)?,
     };
@@ -628,8 +719,9 @@ fn reference_from_map(path: &Path, descriptor: &DescriptorArgs) -> Result<Loaded
 }
 
 /// Saves a described reference set as a map (every frame stored, none pending).
-fn save_reference_map(path: &Path, reference: &Loaded) -> Result<()> {
+fn save_reference_map(path: &Path, reference: &Loaded, descriptor: &DescriptorArgs) -> Result<()> {
     let frames = &reference.frames;
+    let sources = common::frame_sources(reference, descriptor)?;
     let map = PlaceMap {
         spec: frames.spec.to_string(),
         ids: frames.names.clone(),
@@ -643,6 +735,7 @@ fn save_reference_map(path: &Path, reference: &Loaded) -> Result<()> {
             history: Vec::new(),
             explained: Vec::new(),
         },
+        sources,
     };
     let _lock = MapLock::acquire(path)?;
     map.save(path)
@@ -671,31 +764,35 @@ fn to_source(
 }
 
 /// Runs the frames through the online detector with [`LoopDetector::process_batch`] (frames
-/// solved in parallel, the same records as one by one), `segment` frames at a time, telling
-/// `saved` after each segment with its frame names (for the map's intermediate saves); with a
-/// progress bar. The records and the wall time.
+/// solved in parallel, the same records as one by one), a few blocks at a time so that a
+/// signal ([`interrupt::requested`]) stops it between blocks, telling `saved` after each block
+/// with its range of frames and whether it ends a `segment` (for the map's intermediate
+/// saves); with a progress bar. The records (of the frames processed before a stop) and the
+/// wall time.
 fn run_frames(
     loaded: &Loaded,
     method: Method,
     detector: &mut LoopDetector,
     segment: usize,
-    mut saved: impl FnMut(&LoopDetector, &[String]) -> Result<()>,
+    mut saved: impl FnMut(&LoopDetector, std::ops::Range<usize>, bool) -> Result<()>,
 ) -> Result<(Vec<LoopRecord>, f64)> {
     let frames = &loaded.frames;
     let started = Instant::now();
     let bar = common::progress_bar(frames.len(), method_name(method));
     let mut records = Vec::with_capacity(frames.len());
     let first = detector.frames();
-    for (descriptors, names) in frames
-        .descriptors
-        .chunks(segment)
-        .zip(frames.names.chunks(segment))
-    {
+    // One chunk per thread: every core is busy, and a stop waits for one chunk at most.
+    let block = BATCH_CHUNK * rayon::current_num_threads().max(1);
+    let mut start = 0;
+    while start < frames.len() && interrupt::requested().is_none() {
+        let next_segment = (start / segment + 1).saturating_mul(segment);
+        let end = (start + block).min(next_segment).min(frames.len());
         let done = detector
-            .process_batch(descriptors, |k| bar.inc(k as u64))
-            .map_err(|error| named(error, first + records.len(), names))?;
+            .process_batch(&frames.descriptors[start..end], |k| bar.inc(k as u64))
+            .map_err(|error| named(error, first + records.len(), &frames.names[start..end]))?;
         records.extend(done);
-        saved(detector, names)?;
+        saved(detector, start..end, end == next_segment)?;
+        start = end;
     }
     bar.finish_and_clear();
     Ok((records, started.elapsed().as_secs_f64()))

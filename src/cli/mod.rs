@@ -4,6 +4,7 @@
 mod categorize;
 mod common;
 mod demo;
+mod interrupt;
 mod describe;
 mod keyframes;
 mod loops;
@@ -86,11 +87,17 @@ pub fn run() -> ExitCode {
         Ok(cli) => cli,
         Err(error) => error.exit(),
     };
-    match dispatch(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(error) => {
-            eprintln!("error: {}", common::error_line(&error));
-            ExitCode::FAILURE
-        }
+    if let Err(error) = interrupt::install() {
+        eprintln!("warning: cannot handle SIGINT/SIGTERM: {error}");
+    }
+    let result = dispatch(cli);
+    if let Err(error) = &result {
+        eprintln!("error: {}", common::error_line(error));
+    }
+    // A run stopped by a signal says so in its exit code, whatever it could still write.
+    match (interrupt::requested(), result) {
+        (Some(signal), _) => ExitCode::from(interrupt::exit_code(signal)),
+        (None, Ok(())) => ExitCode::SUCCESS,
+        (None, Err(_)) => ExitCode::FAILURE,
     }
 }

@@ -18,7 +18,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::map::{MapAppender, MapDelta};
-use l1place::datasets::PlaceMap;
+use l1place::datasets::{FrameSource, PlaceMap, SourceIndex};
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
 use l1place::tasks::keyframes::{KeyframeSelector, KeyframeSettings};
 use l1place::tasks::loop_closure::{
@@ -41,6 +41,11 @@ pub struct MapFile {
     writer: MapAppender,
     /// Wall time spent saving so far, seconds.
     pub save_seconds: f64,
+    /// Where each processed frame came from (entry k is frame k's; unknown for frames of maps
+    /// before format version 4).
+    sources: Vec<FrameSource>,
+    /// The known sources, to refuse a frame the map already holds.
+    index: SourceIndex,
 }
 
 impl MapFile {
@@ -64,13 +69,30 @@ impl MapFile {
             })?,
             (None, spec) => spec.unwrap_or(default),
         };
+        let mut sources = loaded.as_ref().map_or_else(Vec::new, |m| m.sources.clone());
+        let frames = loaded.as_ref().map_or(0, |m| m.state.frames);
+        sources.resize(frames.max(sources.len()), FrameSource::Unknown);
+        let index = SourceIndex::new(&sources);
         Ok(MapFile {
             path: path.to_path_buf(),
             spec,
             loaded,
             writer,
             save_seconds: 0.0,
+            sources,
+            index,
         })
+    }
+
+    /// The frame of the map (or of this run so far) that came from `source`, if any.
+    pub fn holds(&self, source: &FrameSource) -> Option<usize> {
+        self.index.find(source)
+    }
+
+    /// Records the source of the next processed frame (call once per frame, in order).
+    pub fn push_source(&mut self, source: FrameSource) {
+        self.index.insert(source.clone(), self.sources.len());
+        self.sources.push(source);
     }
 
     /// Frames the map held when the run started (0 for a new map).
@@ -134,9 +156,11 @@ impl MapFile {
             ids: std::mem::take(ids),
             settings_json: serde_json::to_string(detector.settings())?,
             state: detector.state(),
+            sources: std::mem::take(&mut self.sources),
         };
         let saved = self.writer.save(&map);
         *ids = map.ids;
+        self.sources = map.sources;
         self.save_seconds += started.elapsed().as_secs_f64();
         saved.with_context(|| format!("cannot save map {}", self.path.display()))
     }
@@ -158,6 +182,10 @@ impl MapFile {
             pending: &tail.pending,
             history: &tail.history,
             explained: &tail.explained,
+            new_sources: self
+                .sources
+                .get(self.writer.saved_sources()..)
+                .unwrap_or_default(),
         };
         let appended = self.writer.append(&delta);
         self.save_seconds += started.elapsed().as_secs_f64();

@@ -81,6 +81,15 @@ impl Frames {
         self.positions.binary_search(&position).ok()
     }
 
+    /// Keeps the frames whose entry of `keep` is true (frames past `keep` stay); each keeps its
+    /// source position, so the frames left out count like skipped ones for index-based ground
+    /// truth.
+    pub fn retain(&mut self, keep: &[bool]) {
+        retain_by(&mut self.descriptors, keep);
+        retain_by(&mut self.names, keep);
+        retain_by(&mut self.positions, keep);
+    }
+
     /// Source positions of the skipped frames, in order (one per entry of `skipped`).
     pub fn skipped_positions(&self) -> Vec<usize> {
         let mut kept = self.positions.iter().peekable();
@@ -95,6 +104,15 @@ impl Frames {
             })
             .collect()
     }
+}
+
+/// Keeps the entries of `values` whose flag in `keep` is true (entries past `keep` stay).
+fn retain_by<T>(values: &mut Vec<T>, keep: &[bool]) {
+    let mut k = 0;
+    values.retain(|_| {
+        k += 1;
+        keep.get(k - 1).copied().unwrap_or(true)
+    });
 }
 
 /// Loads and describes the frames of `source`. `progress(done, total)` is called from worker

@@ -16,17 +16,20 @@
 //! | … | 8·n·(m + p) | payload: the m columns (column-major), then the p pending descriptors, `f64` |
 //! | … | 8 + Σ | (version ≥ 2) evidence history: count h (`u64`), then h sparse vectors |
 //! | … | 8 + 8·e | (version ≥ 3) explained shares of the history's frames: count e (`u64`), then e `f64` |
+//! | … | 8 + Σ | (version ≥ 4) frame sources: count s ≤ frames (`u64`), then s sources (frame k's is entry k) |
 //! | end − 4 | 4 | CRC-32 (IEEE) of every byte before it |
 //!
 //! A sparse vector is its length, its count of non-zeros k (`u64` each) and k pairs of index
-//! (`u64`) and value (`f64`).
+//! (`u64`) and value (`f64`). A source ([`FrameSource`]) is a tag byte: 0 unknown, 1 content
+//! (`str` path, `u64` hash), 2 caller id (`str`); frames past the stored list are unknown.
 //!
 //! **Append segments.** Behind that base, [`MapAppender`] adds what changed since the last save
 //! without rewriting the file: each segment is the magic `L1PLSEG\0`, a body length (`u64`),
 //! the body — frames, first frame, new columns c, new ids k, pending p, history h (`u64` each),
 //! the k new ids, the c new columns, then the p pending descriptors and h history vectors that
-//! replace the previous ones, and (version ≥ 3) the explained shares as in the base — and a
-//! CRC-32 of the segment. A segment cut short by a crash
+//! replace the previous ones, (version ≥ 3) the explained shares as in the base and (version ≥
+//! 4) the sources of the frames since the last save, as in the base — and a CRC-32 of the
+//! segment. A file of an older version is never appended to: its first save rewrites it whole. A segment cut short by a crash
 //! (its stated length runs past the end of the file) was never committed and is ignored; the
 //! next writer truncates it. Anything else after the base is an error. A full save
 //! ([`PlaceMap::save`]) writes the base alone again.
@@ -44,6 +47,7 @@
 //! ([`MapError::Locked`]) and a crashed holder's lock is released by the operating system.
 //! Every successful save removes the temporaries `.NAME.tmpPID` that a killed writer left.
 
+use super::frame_source::FrameSource;
 use crate::features::DescriptorSpec;
 use std::borrow::Cow;
 use std::fs::{File, OpenOptions};
@@ -76,7 +80,7 @@ pub const MAGIC: [u8; 8] = *b"L1PLMAP\0";
 /// The first eight bytes of every append segment.
 pub const SEGMENT_MAGIC: [u8; 8] = *b"L1PLSEG\0";
 /// The format version this build writes, and the newest it reads.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 /// Bytes before the spec: magic, version, total length.
 const PREFIX: u64 = 8 + 4 + 8;
 /// Smallest possible file: prefix, empty spec, five counts, empty settings, checksum.
@@ -202,6 +206,9 @@ pub struct PlaceMap {
     pub settings_json: String,
     /// The detector's state.
     pub state: MapState,
+    /// Where each processed frame came from (entry k is frame k's; frames past the list, and
+    /// every frame of a map before format version 4, are unknown).
+    pub sources: Vec<FrameSource>,
 }
 
 impl PlaceMap {
@@ -277,6 +284,13 @@ impl PlaceMap {
         {
             return Some("a string longer than 4 GiB".into());
         }
+        if self.sources.len() > self.state.frames {
+            return Some(format!(
+                "{} frame sources for {} frames",
+                self.sources.len(),
+                self.state.frames
+            ));
+        }
         let columns = self.state.columns.len() / n;
         if let Some(k) = self.state.history.iter().position(|h| h.len() > columns) {
             return Some(format!(
@@ -332,6 +346,7 @@ impl PlaceMap {
             put_sparse(&mut history, entry);
         }
         put_floats(&mut history, &state.explained);
+        put_sources(&mut history, &self.sources);
         let total = (header.len() + payload_bytes + history.len() + 4) as u64;
         header[12..20].copy_from_slice(&total.to_le_bytes());
 
@@ -374,13 +389,13 @@ impl PlaceMap {
     /// Reads and verifies a map with its append segments. Never panics and never allocates
     /// more than the file's size, whatever the file holds.
     pub fn load(path: &Path) -> Result<PlaceMap, MapError> {
-        load_with_end(path).map(|(map, _)| map)
+        load_with_end(path).map(|(map, _, _)| map)
     }
 }
 
 /// Loads a map and returns it with the length of its committed part (base and complete
-/// segments; a torn last segment lies beyond it).
-fn load_with_end(path: &Path) -> Result<(PlaceMap, u64), MapError> {
+/// segments; a torn last segment lies beyond it) and its format version.
+fn load_with_end(path: &Path) -> Result<(PlaceMap, u64, u32), MapError> {
     let io_err = |source| MapError::Io {
         path: path.to_path_buf(),
         source,
@@ -469,7 +484,7 @@ fn load_with_end(path: &Path) -> Result<(PlaceMap, u64), MapError> {
             reason,
         });
     }
-    Ok((map, end))
+    Ok((map, end, version))
 }
 
 /// Applies the complete segments between `start` and `found` to `map`; returns where the
@@ -552,6 +567,8 @@ pub struct MapDelta<'a> {
     pub history: &'a [Vec<f64>],
     /// The explained shares of the history's frames now (they replace the stored ones).
     pub explained: &'a [f64],
+    /// Sources of the frames since the last save (they follow the stored ones).
+    pub new_sources: &'a [FrameSource],
 }
 
 /// A map file held by one writer: the lock, and what the file holds, so that saves can append
@@ -569,6 +586,10 @@ pub struct MapAppender {
     ids: usize,
     /// Descriptor length of the map in the file.
     dimension: usize,
+    /// Frame sources in the file.
+    sources: usize,
+    /// Format version of the file (segments are appended only to files of this build's).
+    version: u32,
 }
 
 impl MapAppender {
@@ -592,9 +613,12 @@ impl MapAppender {
             columns: 0,
             ids: 0,
             dimension: 0,
+            sources: 0,
+            version: FORMAT_VERSION,
         };
-        let map = loaded.map(|(map, end)| {
+        let map = loaded.map(|(map, end, version)| {
             appender.end = Some(end);
+            appender.version = version;
             appender.note(&map);
             map
         });
@@ -610,6 +634,7 @@ impl MapAppender {
         self.dimension = map.state.dimension;
         self.columns = map.state.columns.len() / map.state.dimension.max(1);
         self.ids = map.ids.len();
+        self.sources = map.sources.len();
     }
 
     /// Dictionary columns and frame ids the file holds (what a delta starts after).
@@ -617,15 +642,22 @@ impl MapAppender {
         (self.columns, self.ids)
     }
 
-    /// Whether the file exists, so that [`MapAppender::append`] can add to it.
+    /// Frame sources the file holds (what a delta's sources follow).
+    pub fn saved_sources(&self) -> usize {
+        self.sources
+    }
+
+    /// Whether the file exists in this build's format, so that [`MapAppender::append`] can
+    /// add to it (an older file is rewritten whole by its first save).
     pub fn can_append(&self) -> bool {
-        self.end.is_some()
+        self.end.is_some() && self.version == FORMAT_VERSION
     }
 
     /// Writes the whole map atomically (compacting any segments).
     pub fn save(&mut self, map: &PlaceMap) -> Result<(), MapError> {
         let end = map.save_base(&self.path)?;
         self.end = Some(end);
+        self.version = FORMAT_VERSION;
         self.note(map);
         Ok(())
     }
@@ -633,7 +665,7 @@ impl MapAppender {
     /// Appends one segment with what changed and syncs it; a crash while appending leaves the
     /// previous contents, which the next load reads.
     pub fn append(&mut self, delta: &MapDelta<'_>) -> Result<(), MapError> {
-        let Some(end) = self.end else {
+        let Some(end) = self.end.filter(|_| self.version == FORMAT_VERSION) else {
             return Err(MapError::Inconsistent {
                 path: self.path.clone(),
                 reason: "nothing to append to: the map was never saved".into(),
@@ -676,6 +708,7 @@ impl MapAppender {
             put_sparse(&mut body, h);
         }
         put_floats(&mut body, delta.explained);
+        put_sources(&mut body, delta.new_sources);
         let mut segment = Vec::with_capacity(body.len() + 20);
         segment.extend_from_slice(&SEGMENT_MAGIC);
         put_u64(&mut segment, body.len());
@@ -697,6 +730,7 @@ impl MapAppender {
         self.end = Some(end + segment.len() as u64);
         self.columns += new_columns;
         self.ids += delta.new_ids.len();
+        self.sources += delta.new_sources.len();
         remove_stale_temporaries(&self.path);
         Ok(())
     }
@@ -824,6 +858,25 @@ fn put_u64(out: &mut Vec<u8>, value: usize) {
 fn put_floats(out: &mut Vec<u8>, values: &[f64]) {
     put_u64(out, values.len());
     out.extend_from_slice(&le_bytes(values));
+}
+
+/// A count (`u64`) and that many sources (tag byte, then its fields).
+fn put_sources(out: &mut Vec<u8>, sources: &[FrameSource]) {
+    put_u64(out, sources.len());
+    for source in sources {
+        match source {
+            FrameSource::Unknown => out.push(0),
+            FrameSource::Content { path, hash } => {
+                out.push(1);
+                put_str(out, path);
+                out.extend_from_slice(&hash.to_le_bytes());
+            }
+            FrameSource::Caller(id) => {
+                out.push(2);
+                put_str(out, id);
+            }
+        }
+    }
 }
 
 fn put_sparse(out: &mut Vec<u8>, values: &[f64]) {
@@ -1040,6 +1093,7 @@ impl<R: Read> Fields<'_, R> {
             Vec::new()
         };
         let explained = self.explained(version)?;
+        let sources = self.sources(version)?;
         if self.left != 0 {
             return Err(self.malformed(format!(
                 "{} unexplained bytes before the checksum",
@@ -1059,6 +1113,7 @@ impl<R: Read> Fields<'_, R> {
                 history,
                 explained,
             },
+            sources,
         })
     }
 
@@ -1070,6 +1125,33 @@ impl<R: Read> Fields<'_, R> {
         }
         let count = self.count("explained shares")?;
         self.floats(count, "explained shares")
+    }
+
+    /// The frame sources (version ≥ 4; none before).
+    fn sources(&mut self, version: u32) -> Result<Vec<FrameSource>, MapError> {
+        if version < 4 {
+            return Ok(Vec::new());
+        }
+        let count = self.count("frame sources")?;
+        if count as u64 > self.left {
+            return Err(self.too_large(format!("{count} frame sources")));
+        }
+        let mut sources = Vec::with_capacity(count);
+        for _ in 0..count {
+            let mut tag = [0u8; 1];
+            self.bytes(&mut tag, "source tag")?;
+            sources.push(match tag[0] {
+                0 => FrameSource::Unknown,
+                1 => {
+                    let path = self.string("source path")?;
+                    let hash = self.u64("source hash")?;
+                    FrameSource::Content { path, hash }
+                }
+                2 => FrameSource::Caller(self.string("source id")?),
+                other => return Err(self.malformed(format!("unknown source tag {other}"))),
+            });
+        }
+        Ok(sources)
     }
 
     fn apply_segment(&mut self, map: &mut PlaceMap, version: u32) -> Result<(), MapError> {
@@ -1095,9 +1177,11 @@ impl<R: Read> Fields<'_, R> {
         let max_len = (map.state.columns.len() + new_columns.len()) / n;
         let history = self.history(history, max_len)?;
         let explained = self.explained(version)?;
+        let sources = self.sources(version)?;
         if self.left != 0 {
             return Err(self.malformed(format!("{} unexplained bytes in a segment", self.left)));
         }
+        map.sources.extend(sources);
         map.ids.extend(new_ids);
         map.state.columns.extend_from_slice(&new_columns);
         map.state.frames = frames;

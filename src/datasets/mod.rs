@@ -4,6 +4,7 @@
 //! categorization ([`labels`]) and the built-in synthetic world with exact ground truth
 //! ([`synthetic`]). Every failure is a [`DatasetError`] that names the file and the problem.
 
+pub mod frame_source;
 pub mod frames;
 pub mod ground_truth;
 pub mod labels;
@@ -14,6 +15,7 @@ pub mod synthetic;
 
 use std::path::{Path, PathBuf};
 
+pub use frame_source::{FrameSource, SourceIndex};
 pub use frames::{load_frames, Frames, FramesError};
 pub use ground_truth::{GroundTruth, GroundTruthSpec, Setting};
 pub use labels::{labelled_folders, LabelledSet};
