@@ -33,6 +33,7 @@ fn main() {
             history: Vec::new(),
             explained: Vec::new(),
         },
+        sources: Vec::new(),
     };
     let dir = tempfile::tempdir().expect("a temporary folder");
     let path = dir.path().join("big.map");
@@ -55,6 +56,7 @@ fn main() {
                 pending: &map.state.pending,
                 history: &[],
                 explained: &[],
+                new_sources: &[],
             })
             .expect("append");
     }

@@ -341,6 +341,7 @@ fn match_on_an_empty_map_names_the_map() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("empty.map");
     PlaceMap {
+        sources: Vec::new(),
         spec: "thumb:8x6".into(),
         ids: Vec::new(),
         settings_json: "{}".into(),

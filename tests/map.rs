@@ -6,8 +6,8 @@
 
 mod common;
 
-use l1place::datasets::map::{FORMAT_VERSION, MAGIC};
-use l1place::datasets::{write_npy, FeatureMatrix, MapError, Orientation, PlaceMap};
+use l1place::datasets::map::{MapAppender, MapDelta, FORMAT_VERSION, MAGIC};
+use l1place::datasets::{write_npy, FeatureMatrix, FrameSource, MapError, Orientation, PlaceMap};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{LoopDetector, LoopSettings, MapState};
 use rand::rngs::StdRng;
@@ -92,6 +92,7 @@ fn sample_map(seed: u64, n: usize, columns: usize, pending: usize) -> PlaceMap {
     let data: Vec<f64> = (0..columns).flat_map(|_| unit(&mut r, n)).collect();
     let pending_list: Vec<Vec<f64>> = (0..pending).map(|_| unit(&mut r, n)).collect();
     PlaceMap {
+        sources: Vec::new(),
         spec: "thumb:8x6".into(),
         ids: (0..columns + pending)
             .map(|k| format!("images/frame-ü-{k}.jpg"))
@@ -208,6 +209,7 @@ fn a_detector_restored_from_a_loaded_map_behaves_as_one_restored_from_memory() {
         detector.process(d).unwrap();
     }
     let map = PlaceMap {
+        sources: Vec::new(),
         spec: "file".into(),
         ids: (0..40).map(|k| k.to_string()).collect(),
         settings_json: "{}".into(),
@@ -406,6 +408,7 @@ fn absurd_header_sizes_are_refused_without_allocating() {
     extra[last..].copy_from_slice(&1.0f64.to_le_bytes());
     extra.extend_from_slice(&0u64.to_le_bytes()); // no history entries
     extra.extend_from_slice(&0u64.to_le_bytes()); // no explained shares
+    extra.extend_from_slice(&0u64.to_le_bytes()); // no frame sources
     extra.extend_from_slice(&[0; 3]);
     for (name, mut bytes) in [
         ("zero", zero),
@@ -701,7 +704,8 @@ fn a_killed_run_never_leaves_a_corrupt_map() {
             .arg("loops")
             .arg(&source)
             .args(["--descriptor", "file", "--method", "nn", "--window", "5"])
-            .args(["--save-every", "1", "--map"])
+            // Each run adds the same frames again (this test is about kills, not identity).
+            .args(["--allow-duplicates", "--save-every", "1", "--map"])
             .arg(&map)
             .arg("--out")
             .arg(d.join("out"))
@@ -749,7 +753,7 @@ fn a_killed_run_never_leaves_a_corrupt_map() {
             .arg("loops")
             .arg(&source)
             .args(["--descriptor", "file", "--method", "nn", "--window", "5"])
-            .arg("--map")
+            .args(["--allow-duplicates", "--map"])
             .arg(&map)
             .arg("--out")
             .arg(d.join("out")),
@@ -894,6 +898,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                         let tail = detector.state_from(columns);
                         writer
                             .append(&MapDelta {
+                                new_sources: &[],
                                 frames: tail.frames,
                                 first_frame: tail.first_frame,
                                 new_columns: &tail.columns,
@@ -920,6 +925,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                     }
                 }
                 let map = PlaceMap {
+                    sources: Vec::new(),
                     spec: "file".into(),
                     ids: ids.clone(),
                     settings_json: "{}".into(),
@@ -933,6 +939,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                     let tail = detector.state_from(columns);
                     writer
                         .append(&MapDelta {
+                            new_sources: &[],
                             frames: tail.frames,
                             first_frame: tail.first_frame,
                             new_columns: &tail.columns,
@@ -982,6 +989,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
     let history = vec![vec![0.0, 0.5, 0.0], vec![0.25; 7]];
     writer
         .append(&MapDelta {
+            new_sources: &[],
             frames: 9,
             first_frame: 0,
             new_columns: &new_columns,
@@ -1032,6 +1040,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
     assert_eq!(loaded.unwrap(), base);
     writer
         .append(&MapDelta {
+            new_sources: &[],
             frames: 9,
             first_frame: 0,
             new_columns: &new_columns,
@@ -1130,4 +1139,80 @@ fn split_loops_runs_answer_exactly_as_one_run() {
         );
         assert_eq!(split_map.state, whole_map.state, "split at {splits:?}");
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Format 4: each frame's source; older maps load with their sources unknown.
+
+#[test]
+fn a_format_3_map_loads_with_unknown_sources_and_its_next_save_writes_format_4() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("old.map");
+    let map = sample_map(5, 12, 7, 3);
+    map.save(&path).unwrap();
+    // Format 3 is format 4 without the sources' count before the checksum.
+    let mut bytes = std::fs::read(&path).unwrap();
+    let body = bytes.len() - 4;
+    bytes.drain(body - 8..body);
+    bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
+    std::fs::write(&path, reseal(bytes)).unwrap();
+    let old = PlaceMap::load(&path).unwrap();
+    assert_eq!(old.state, map.state);
+    assert!(old.sources.is_empty());
+    // A writer of an old file rewrites it whole: no format-4 segment behind a format-3 base.
+    let (mut writer, loaded) = MapAppender::open(&path).unwrap();
+    assert!(loaded.is_some() && !writer.can_append());
+    let mut next = old.clone();
+    next.sources = vec![FrameSource::Unknown; next.state.frames - 1];
+    next.sources.push(FrameSource::Caller("last".into()));
+    writer.save(&next).unwrap();
+    assert!(writer.can_append());
+    let reread = PlaceMap::load(&path).unwrap();
+    assert_eq!(reread, next);
+    assert_eq!(
+        u32::from_le_bytes(std::fs::read(&path).unwrap()[8..12].try_into().unwrap()),
+        FORMAT_VERSION
+    );
+}
+
+#[test]
+fn sources_survive_saves_and_appends() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.map");
+    let mut map = sample_map(9, 6, 4, 0);
+    map.sources = (0..4)
+        .map(|k| match k % 3 {
+            0 => FrameSource::Unknown,
+            1 => FrameSource::Caller(format!("id-{k}")),
+            _ => FrameSource::of_values(format!("m.npy#{k}"), &[k as f64]),
+        })
+        .collect();
+    let (mut writer, _) = MapAppender::open(&path).unwrap();
+    writer.save(&map).unwrap();
+    assert_eq!(PlaceMap::load(&path).unwrap(), map);
+    let new_sources = vec![FrameSource::Caller("five".into())];
+    let column: Vec<f64> = map.state.columns[..6].to_vec();
+    writer
+        .append(&MapDelta {
+            frames: 5,
+            first_frame: 0,
+            new_columns: &column,
+            new_ids: &["five".to_string()],
+            pending: &[],
+            history: &[],
+            explained: &[],
+            new_sources: &new_sources,
+        })
+        .unwrap();
+    let reread = PlaceMap::load(&path).unwrap();
+    assert_eq!(reread.sources.len(), 5);
+    assert_eq!(reread.sources[4], new_sources[0]);
+    assert_eq!(reread.sources[..4], map.sources[..]);
+    // More sources than frames is refused before writing.
+    let mut bad = reread.clone();
+    bad.sources.push(FrameSource::Unknown);
+    assert!(matches!(
+        bad.save(&dir.path().join("bad.map")),
+        Err(MapError::Inconsistent { .. })
+    ));
 }

@@ -93,6 +93,7 @@ proptest! {
         let value = |k: usize| ((seed.wrapping_add(k as u64 * 2654435761) % 1000) as f64) / 1000.0 - 0.5;
         let history: Vec<Vec<f64>> = history.into_iter().map(|mut h| { h.truncate(columns); h }).collect();
         let map = PlaceMap {
+            sources: Vec::new(),
             spec: "file".into(),
             ids: (0..columns + pending).map(|k| format!("frame-{k}")).collect(),
             settings_json: "{}".into(),

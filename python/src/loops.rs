@@ -12,7 +12,7 @@ use crate::settings::{apply_kwargs, choice_name, Value};
 use crate::solve::status_name;
 use clap::ValueEnum;
 use l1place::datasets::map::{MapError, MapLock};
-use l1place::datasets::PlaceMap;
+use l1place::datasets::{FrameSource, PlaceMap, SourceIndex};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, Slack};
 use pyo3::exceptions::PyValueError;
@@ -171,6 +171,10 @@ pub struct PyLoopDetector {
     /// One id per stored frame (columns, then pending), from `first_frame` on.
     ids: Vec<String>,
     first_frame: usize,
+    /// Where each processed frame came from (the id given to `add`; unknown without one).
+    sources: Vec<FrameSource>,
+    /// The ids given so far, to refuse one the map already holds.
+    known: SourceIndex,
 }
 
 impl PyLoopDetector {
@@ -234,6 +238,8 @@ impl PyLoopDetector {
             spec,
             ids: Vec::new(),
             first_frame: 0,
+            sources: Vec::new(),
+            known: SourceIndex::default(),
         })
     }
 
@@ -241,24 +247,40 @@ impl PyLoopDetector {
     /// dict: frame, id, hypothesis (earlier frame index or None), hypothesis_id, score,
     /// accepted (score >= tau, or >= tau times the explained share under decision="explained", and the place share >= place_share under "concentrated"), status, innovation_share, candidates (best first), scores
     /// (every confidence measure), dictionary_size, steps, solve_seconds. `id` (default: the
-    /// frame index) is stored in saved maps. Raises ValueError for a descriptor of the wrong
-    /// length, with NaN/inf or zero norm; the detector is then unchanged.
-    #[pyo3(signature = (descriptor, id=None))]
+    /// frame index) is stored in saved maps, as the frame's source: an id the detector (or the
+    /// map it was loaded from) already holds raises ValueError unless `allow_duplicates`.
+    /// Raises ValueError for a descriptor of the wrong length, with NaN/inf or zero norm; the
+    /// detector is then unchanged. A frame is added whole or not at all, so a
+    /// KeyboardInterrupt between calls leaves the detector consistent.
+    #[pyo3(signature = (descriptor, id=None, allow_duplicates=false))]
     fn add<'py>(
         &mut self,
         py: Python<'py>,
         descriptor: &Bound<'py, PyAny>,
         id: Option<&Bound<'py, PyAny>>,
+        allow_duplicates: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let id = match id {
-            None => self.inner.frames().to_string(),
-            Some(id) => id.str()?.to_string(),
+        let (id, source) = match id {
+            None => (self.inner.frames().to_string(), FrameSource::Unknown),
+            Some(id) => {
+                let id = id.str()?.to_string();
+                (id.clone(), FrameSource::Caller(id))
+            }
         };
+        if let Some(frame) = self.known.find(&source).filter(|_| !allow_duplicates) {
+            return Err(PyValueError::new_err(format!(
+                "id {id:?} is already in the map (frame {frame}); the frame is not added \
+                 (pass allow_duplicates=True to add it again)"
+            )));
+        }
         let array = arrays::float64(descriptor, "descriptor", 1)?;
         let values = arrays::slice(arrays::vector(&array, "descriptor")?);
         let inner = &mut self.inner;
         let record = py.detach(|| inner.process(&values)).py()?;
         self.ids.push(id);
+        let frame = self.sources.len();
+        self.known.insert(source.clone(), frame);
+        self.sources.push(source);
         let id = self.ids.last().map_or("", String::as_str);
         self.record_dict(py, id, &record)
     }
@@ -272,6 +294,7 @@ impl PyLoopDetector {
             settings_json: serde_json::to_string(self.inner.settings())
                 .map_err(|e| PyValueError::new_err(e.to_string()))?,
             state: self.inner.state(),
+            sources: self.sources.clone(),
         };
         let _lock = map_lock(&path, || format!("cannot save map {}", path.display()))?;
         py.detach(|| map.save(&path))
@@ -313,12 +336,17 @@ impl PyLoopDetector {
                 .py_context(|| format!("map {}: descriptor spec {:?}", path.display(), map.spec))?,
         };
         let first_frame = map.state.first_frame;
+        let mut sources = map.sources;
+        sources.resize(map.state.frames.max(sources.len()), FrameSource::Unknown);
+        let known = SourceIndex::new(&sources);
         let inner = LoopDetector::from_state(settings, map.state).py_context(context)?;
         Ok(PyLoopDetector {
             inner,
             spec,
             ids: map.ids,
             first_frame,
+            sources,
+            known,
         })
     }
 

@@ -229,9 +229,14 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     let mut sources = Vec::new();
     let mut resumed_skipped = None;
     if let Some(path) = &args.map {
-        let mut held = previous.as_ref().map_or_else(Vec::new, |m| m.sources.clone());
+        let mut held = previous
+            .as_ref()
+            .map_or_else(Vec::new, |m| m.sources.clone());
         held.resize(
-            previous.as_ref().map_or(0, |m| m.state.frames).max(held.len()),
+            previous
+                .as_ref()
+                .map_or(0, |m| m.state.frames)
+                .max(held.len()),
             FrameSource::Unknown,
         );
         let index = SourceIndex::new(&held);

@@ -15,8 +15,8 @@ use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec, Setting};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, Decision, BATCH_CHUNK, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
-    LoopRecord, LoopSettings, Method, Score, Slack, MATCH_DECISION, MATCH_HYPOTHESES,
+    evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
+    LoopRecord, LoopSettings, Method, Score, Slack, BATCH_CHUNK, MATCH_DECISION, MATCH_HYPOTHESES,
     MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
 };
 use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
@@ -371,7 +371,10 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         .filter(|g| !g.starts_with("aligned:"))
         .map(PathBuf::from);
     interrupt::before_processing(match &args.map {
-        Some(path) => format!("stopped before any frame was processed; {} is unchanged", path.display()),
+        Some(path) => format!(
+            "stopped before any frame was processed; {} is unchanged",
+            path.display()
+        ),
         None => "stopped before any frame was processed".to_string(),
     });
     let mut loaded = common::load(&args.sources, gt_file.as_slice(), &args.descriptor)?;
@@ -524,7 +527,9 @@ fn source_prefix(frames: &Frames, processed: usize) -> usize {
     if processed >= frames.len() {
         frames.source_frames
     } else {
-        processed.checked_sub(1).map_or(0, |k| frames.position(k) + 1)
+        processed
+            .checked_sub(1)
+            .map_or(0, |k| frames.position(k) + 1)
     }
 }
 
@@ -781,12 +786,19 @@ fn run_frames(
     let bar = common::progress_bar(frames.len(), method_name(method));
     let mut records = Vec::with_capacity(frames.len());
     let first = detector.frames();
-    // One chunk per thread: every core is busy, and a stop waits for one chunk at most.
+    // One chunk per thread: every core is busy, and a stop waits for one block at most. Blocks
+    // end at frame numbers that are multiples of BATCH_CHUNK, where the solver forgets its
+    // hints anyway, and a stop is taken only there: a run resumed from the stop answers bit
+    // for bit as one uninterrupted run.
     let block = BATCH_CHUNK * rayon::current_num_threads().max(1);
     let mut start = 0;
-    while start < frames.len() && interrupt::requested().is_none() {
+    while start < frames.len() {
+        if (first + start) % BATCH_CHUNK == 0 && interrupt::requested().is_some() {
+            break;
+        }
         let next_segment = (start / segment + 1).saturating_mul(segment);
-        let end = (start + block).min(next_segment).min(frames.len());
+        let next_block = ((first + start) / block + 1) * block - first;
+        let end = next_block.min(next_segment).min(frames.len());
         let done = detector
             .process_batch(&frames.descriptors[start..end], |k| bar.inc(k as u64))
             .map_err(|error| named(error, first + records.len(), &frames.names[start..end]))?;

@@ -4,8 +4,8 @@
 mod categorize;
 mod common;
 mod demo;
-mod interrupt;
 mod describe;
+mod interrupt;
 mod keyframes;
 mod loops;
 mod solve;

@@ -15,6 +15,8 @@
 //! This module also holds [`MapFile`], the glue between a detector and its map file that
 //! `loops --map` shares.
 
+use super::common::Duplicates;
+use super::interrupt;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::map::{MapAppender, MapDelta};
@@ -236,6 +238,8 @@ pub struct StreamArgs {
     /// its default).
     #[arg(long, default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
     keyframe_lambda: f64,
+    #[command(flatten)]
+    duplicates: super::common::DuplicateArgs,
 }
 
 /// One input line; other fields (a timestamp, a pose) are ignored.
@@ -288,6 +292,26 @@ struct Stream {
     keyframe_settings: KeyframeSettings,
     ids: Vec<String>,
     first_frame: usize,
+    /// The map file, which knows the ids of the frames it holds.
+    map: Option<MapFile>,
+    /// What to do with an id the map already holds.
+    duplicates: Duplicates,
+}
+
+/// What one frame line became: a processed frame, or one the map already held (`--resume`).
+enum Outcome {
+    /// Processed.
+    Frame(Processed),
+    /// Skipped: the map holds the frame with this id, as this frame.
+    Held { id: String, frame: usize },
+}
+
+/// The answer for a frame the map already holds (`--resume`).
+#[derive(Debug, Serialize)]
+struct HeldReply<'a> {
+    id: &'a str,
+    frame: usize,
+    skipped: &'static str,
 }
 
 /// One processed frame: the loop record and the keyframe test's share and decision.
@@ -324,15 +348,17 @@ fn keyframe_selector(
 
 impl Stream {
     /// Describes and processes one parsed line; the id and the error message on failure.
-    fn frame(&mut self, input: Input) -> std::result::Result<Processed, (Option<String>, String)> {
+    fn frame(&mut self, input: Input) -> std::result::Result<Outcome, (Option<String>, String)> {
         let frames = self
             .detector
             .as_ref()
             .map_or(self.first_frame, LoopDetector::frames);
-        let id = match input.id {
-            None | Some(serde_json::Value::Null) => frames.to_string(),
-            Some(serde_json::Value::String(s)) => s,
-            Some(serde_json::Value::Number(n)) => n.to_string(),
+        let (id, source) = match input.id {
+            None | Some(serde_json::Value::Null) => (frames.to_string(), FrameSource::Unknown),
+            Some(serde_json::Value::String(s)) => (s.clone(), FrameSource::Caller(s)),
+            Some(serde_json::Value::Number(n)) => {
+                (n.to_string(), FrameSource::Caller(n.to_string()))
+            }
             Some(other) => {
                 return Err((
                     None,
@@ -341,6 +367,27 @@ impl Stream {
             }
         };
         let fail = |id: &str, message: String| (Some(id.to_string()), message);
+        if let Some((map, held)) = self
+            .map
+            .as_ref()
+            .and_then(|m| m.holds(&source).map(|held| (m, held)))
+        {
+            match self.duplicates {
+                Duplicates::Allow => {}
+                Duplicates::Resume => return Ok(Outcome::Held { id, frame: held }),
+                Duplicates::Refuse => {
+                    return Err(fail(
+                        &id,
+                        format!(
+                            "the map {} already holds id {id:?} (frame {held}); the frame is \
+                             not added (start the stream with --resume to skip the frames it \
+                             holds, or --allow-duplicates)",
+                            map.path.display()
+                        ),
+                    ))
+                }
+            }
+        }
         let descriptor = match (input.descriptor, input.image) {
             (Some(d), None) => d,
             (None, Some(path)) => match &self.extractor {
@@ -399,12 +446,15 @@ impl Stream {
             .process(&unit(&descriptor))
             .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?;
         self.ids.push(id.clone());
-        Ok(Processed {
+        if let Some(map) = &mut self.map {
+            map.push_source(source);
+        }
+        Ok(Outcome::Frame(Processed {
             id,
             record,
             keyframe_share: keyframe.share,
             keyframe: keyframe.kept,
-        })
+        }))
     }
 
     /// The output line for input line `number` (1-based) and whether it was a frame; `None`
@@ -426,7 +476,16 @@ impl Stream {
                 false,
             ),
             Ok(parsed) => match self.frame(parsed) {
-                Ok(processed) => (self.reply(&processed), true),
+                Ok(Outcome::Frame(processed)) => (self.reply(&processed), true),
+                Ok(Outcome::Held { id, frame }) => (
+                    serde_json::to_string(&HeldReply {
+                        id: &id,
+                        frame,
+                        skipped: "already in the map",
+                    })
+                    .unwrap_or_else(|_| error_line("unprintable".into(), number, None)),
+                    false,
+                ),
                 Err((id, message)) => (error_line(message, number, id.as_deref()), false),
             },
         })
@@ -495,6 +554,13 @@ pub fn run(args: StreamArgs) -> Result<()> {
         ..LoopSettings::default()
     };
     settings.validate()?;
+    interrupt::before_processing(match &args.map {
+        Some(path) => format!(
+            "stopped before any frame was processed; {} is unchanged",
+            path.display()
+        ),
+        None => "stopped before any frame was processed".to_string(),
+    });
     let mut map = match &args.map {
         Some(path) => Some(MapFile::open(path, args.descriptor, DescriptorSpec::File)?),
         None => None,
@@ -540,48 +606,11 @@ pub fn run(args: StreamArgs) -> Result<()> {
             .unwrap_or(0),
         keyframes,
         keyframe_settings,
+        map,
+        duplicates: args.duplicates.policy(),
     };
-
-    let mut input = std::io::stdin().lock();
-    let mut output = std::io::stdout().lock();
-    let mut buffer = Vec::new();
-    let mut number = 0usize;
-    let mut processed = 0usize;
-    let mut saved = 0usize;
-    let mut failure = None;
-    loop {
-        buffer.clear();
-        match input.read_until(b'\n', &mut buffer) {
-            Ok(0) => break,
-            Ok(_) => {}
-            Err(e) => {
-                failure = Some(anyhow::Error::from(e).context("reading stdin"));
-                break;
-            }
-        }
-        number += 1;
-        let Some((line, frame)) = stream.answer(&buffer, number) else {
-            continue;
-        };
-        processed += usize::from(frame);
-        if writeln!(output, "{line}")
-            .and_then(|_| output.flush())
-            .is_err()
-        {
-            break; // the reader is gone: stop, but still save what was learnt
-        }
-        if let (Some(map), Some(every), Some(detector)) =
-            (&mut map, args.save_every, &stream.detector)
-        {
-            if processed >= saved + every {
-                saved = processed;
-                if let Err(e) = map.save_progress(detector, &mut stream.ids) {
-                    eprintln!("warning: {e:#}");
-                }
-            }
-        }
-    }
-    if let Some(map) = &mut map {
+    let failure = serve(&mut stream, args.save_every);
+    if let Some(map) = &mut stream.map {
         match &stream.detector {
             Some(detector) => map.save(detector, &mut stream.ids)?,
             None => eprintln!(
@@ -593,5 +622,98 @@ pub fn run(args: StreamArgs) -> Result<()> {
     match failure {
         Some(e) => Err(e),
         None => Ok(()),
+    }
+}
+
+/// What the input thread and the signal watcher tell the stream.
+enum Event {
+    /// One complete line (with its newline, if it had one).
+    Line(Vec<u8>),
+    /// End of input.
+    End,
+    /// Reading stdin failed.
+    Failed(std::io::Error),
+    /// A signal asked the stream to stop.
+    Stop,
+}
+
+/// Reads stdin on its own thread, one line per event, each handed over only when the stream
+/// takes it (a rendezvous channel), so a stop leaves at most one complete line unanswered,
+/// which is then answered, and drops a line half read.
+fn spawn_reader(events: std::sync::mpsc::SyncSender<Event>) {
+    std::thread::spawn(move || {
+        let mut input = std::io::stdin().lock();
+        loop {
+            let mut buffer = Vec::new();
+            let event = match input.read_until(b'\n', &mut buffer) {
+                Ok(0) => Event::End,
+                Ok(_) => Event::Line(buffer),
+                Err(e) => Event::Failed(e),
+            };
+            let last = !matches!(event, Event::Line(_));
+            if events.send(event).is_err() || last {
+                break;
+            }
+        }
+    });
+}
+
+/// Answers lines until end of input, a broken output or a signal (which stops after the lines
+/// already read whole); intermediate saves every `save_every` frames. The read error, if any.
+fn serve(stream: &mut Stream, save_every: Option<usize>) -> Option<anyhow::Error> {
+    let (sender, events) = std::sync::mpsc::sync_channel(0);
+    spawn_reader(sender.clone());
+    interrupt::on_signal(move || {
+        let _ = sender.send(Event::Stop);
+    });
+    interrupt::graceful();
+    let mut output = std::io::stdout().lock();
+    let mut number = 0usize;
+    let mut processed = 0usize;
+    let mut saved = 0usize;
+    let mut stopping = false;
+    loop {
+        let event = if stopping || interrupt::requested().is_some() {
+            stopping = true;
+            match events.try_recv() {
+                Ok(event) => event,
+                Err(_) => return None,
+            }
+        } else {
+            match events.recv() {
+                Ok(event) => event,
+                Err(_) => return None,
+            }
+        };
+        let buffer = match event {
+            Event::Line(buffer) => buffer,
+            Event::Stop => {
+                stopping = true;
+                continue;
+            }
+            Event::End => return None,
+            Event::Failed(e) => return Some(anyhow::Error::from(e).context("reading stdin")),
+        };
+        number += 1;
+        let Some((line, frame)) = stream.answer(&buffer, number) else {
+            continue;
+        };
+        processed += usize::from(frame);
+        if writeln!(output, "{line}")
+            .and_then(|_| output.flush())
+            .is_err()
+        {
+            return None; // the reader is gone: stop, but still save what was learnt
+        }
+        if let (Some(map), Some(every), Some(detector)) =
+            (&mut stream.map, save_every, &stream.detector)
+        {
+            if processed >= saved + every {
+                saved = processed;
+                if let Err(e) = map.save_progress(detector, &mut stream.ids) {
+                    eprintln!("warning: {e:#}");
+                }
+            }
+        }
     }
 }
