@@ -285,3 +285,53 @@ def test_loading_a_missing_map_leaves_no_lock_file(tmp_path):
     with pytest.raises(FileNotFoundError):
         l1place.LoopDetector.load(tmp_path / "absent.map")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_keyboard_interrupt_between_frames_leaves_the_detector_consistent(tmp_path, world):
+    """SIGINT while frames are added (wherever it lands: inside add, with the GIL released,
+    or between calls) raises KeyboardInterrupt between frames: the detector holds whole frames
+    only, saves, and answers the next frame as a detector fed the same frames."""
+    import random
+    import signal
+    import threading
+
+    rng = random.Random(28)
+    for trial in range(3):
+        detector = l1place.LoopDetector(48, window=10, descriptor="thumb:8x6")
+        timer = threading.Timer(0.02 + 0.2 * rng.random(), os.kill, (os.getpid(), signal.SIGINT))
+        timer.start()
+        added = 0
+        try:
+            while True:
+                detector.add(world[added % len(world)])
+                added += 1
+        except KeyboardInterrupt:
+            pass
+        timer.join()
+        # add returned for `added` frames; an interrupt inside the last call still added it
+        # whole, or not at all.
+        assert detector.frames in (added, added + 1), trial
+        fed = l1place.LoopDetector(48, window=10, descriptor="thumb:8x6")
+        for k in range(detector.frames):
+            fed.add(world[k % len(world)])
+        detector.save(tmp_path / f"interrupted{trial}.map")
+        fed.save(tmp_path / f"fed{trial}.map")
+        assert (tmp_path / f"interrupted{trial}.map").read_bytes() == (
+            tmp_path / f"fed{trial}.map"
+        ).read_bytes()
+        nxt = world[detector.frames % len(world)]
+        assert same(detector.add(nxt), fed.add(nxt))
+
+
+def test_an_id_the_detector_holds_is_refused_unless_duplicates_are_allowed(tmp_path, world):
+    detector = l1place.LoopDetector(48, window=10, descriptor="thumb:8x6")
+    run(detector, world[:20])
+    with pytest.raises(ValueError, match='id "f3" is already in the map'):
+        detector.add(world[3], id="f3")
+    assert detector.frames == 20
+    path = tmp_path / "ids.map"
+    detector.save(path)
+    loaded = l1place.LoopDetector.load(path)
+    with pytest.raises(ValueError, match="frame 7"):
+        loaded.add(world[7], id="f7")
+    assert loaded.add(world[7], id="f7", allow_duplicates=True)["frame"] == 20

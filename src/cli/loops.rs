@@ -3,7 +3,10 @@
 //! nearest-neighbour baseline, or both through the same pipeline, then write summary.json,
 //! detections.csv, pr.csv and the plots into the output folder. Frames are numbered by their
 //! position in the source as given: a frame skipped as unreadable keeps its number, has no
-//! decision, and is listed in the summary, so index-based ground truth stays aligned.
+//! decision, and is listed in the summary, so index-based ground truth stays aligned. With
+//! `--map`, frames the map already holds (same source) are refused, skipped (`--resume`) or
+//! added again (`--allow-duplicates`), and SIGINT/SIGTERM stop `loops` at the next multiple of
+//! 64 frames with the map saved and the outputs written for the frames processed.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
 use super::common::{DuplicateArgs, Duplicates, MethodChoice, MethodResults, SkippedFrame};

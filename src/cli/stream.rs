@@ -10,7 +10,11 @@
 //! an uninterrupted one would. `innovation_share` is the loop solve's. A line that cannot be used
 //! gets `{"error": "...", "line": N}` (1-based, with `"id"` when it was readable) and the stream
 //! goes on; blank lines and unknown fields are ignored. With `--map FILE` the detector continues
-//! from FILE when it exists and saves it at end of input (and every `--save-every` frames).
+//! from FILE when it exists and saves it at end of input (and every `--save-every` frames),
+//! or when SIGINT/SIGTERM stops it: stdin is read on its own thread, so a signal wakes the
+//! stream even while it waits; the lines read whole are answered, a line half read is dropped.
+//! A frame whose id the map already holds is refused (an error line), skipped (`--resume`) or
+//! added again (`--allow-duplicates`).
 //!
 //! This module also holds [`MapFile`], the glue between a detector and its map file that
 //! `loops --map` shares.
