@@ -170,7 +170,7 @@ impl KeyframeSelector {
         for (k, column) in keyframes.chunks(dimension.max(1)).enumerate() {
             selector
                 .dictionary
-                .push(column)
+                .push_restored(column)
                 .map_err(|source| KeyframeError::BadDescriptor { frame: k, source })?;
         }
         Ok(selector)

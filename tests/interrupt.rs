@@ -535,7 +535,19 @@ fn keyframes_interrupted_then_resumed_keep_the_keyframes_of_one_run() {
         );
         assert_eq!(got.ids, want.ids, "keyframe ids");
         assert_eq!(got.sources, want.sources, "keyframe map sources");
-        assert!(got.state == want.state, "keyframe map state");
+        assert_eq!(got.state.frames, want.state.frames, "keyframe map frames");
+        assert_eq!(got.state.columns.len(), want.state.columns.len());
+        let worst = got
+            .state
+            .columns
+            .iter()
+            .zip(&want.state.columns)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            got.state == want.state,
+            "keyframe map state (columns differ by {worst:e})"
+        );
         assert!(
             std::fs::read(&map).unwrap() == std::fs::read(&reference).unwrap(),
             "keyframe map bytes"
@@ -549,5 +561,79 @@ fn keyframes_interrupted_then_resumed_keep_the_keyframes_of_one_run() {
         let mut both = strip(kept(&cut_out));
         both.extend(strip(kept(&rest_out)));
         assert_eq!(both, strip(expected.clone()));
+    }
+}
+
+/// Image frames are known by their file and its content: a run over the first 64 images of a
+/// real folder, then the whole folder with `--resume`, ends with the map of one run over the
+/// folder; the same folder again without `--resume` is refused naming its first image.
+#[test]
+fn image_frames_resume_by_file_and_content() {
+    let Some(corridor) = common::dataset("rtabmap-corridor") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut images: Vec<PathBuf> = std::fs::read_dir(&corridor)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "jpg"))
+        .collect();
+    let number = |p: &PathBuf| -> u64 {
+        p.file_stem()
+            .and_then(|s| s.to_str())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(u64::MAX)
+    };
+    images.sort_by_key(number);
+    assert!(
+        images.len() > 64,
+        "the corridor has {} images",
+        images.len()
+    );
+    let loops = |sources: &[&str], map: &Path, out: &str, extra: &[&str]| {
+        let mut args: Vec<String> = vec!["loops".into()];
+        args.extend(sources.iter().map(|s| s.to_string()));
+        args.extend(["--descriptor", "thumb:8x6", "--map", s(map), "--out"].map(String::from));
+        args.push(s(&dir.path().join(out)).to_string());
+        args.extend(extra.iter().map(|e| e.to_string()));
+        run(&args)
+    };
+    let folder = s(&corridor);
+    let whole = dir.path().join("whole.map");
+    let (status, stderr) = loops(&[folder], &whole, "whole", &[]);
+    assert!(status.success(), "{stderr}");
+    let split = dir.path().join("split.map");
+    let first: Vec<&str> = images[..64].iter().map(|p| s(p)).collect();
+    let (status, stderr) = loops(&first, &split, "first", &[]);
+    assert!(status.success(), "{stderr}");
+    let before = std::fs::read(&split).unwrap();
+    let (status, stderr) = loops(&[folder], &split, "refused", &[]);
+    assert!(!status.success());
+    assert!(stderr.contains(s(&images[0])), "{stderr}");
+    assert!(
+        std::fs::read(&split).unwrap() == before,
+        "a refused run changed the map"
+    );
+    let (status, stderr) = loops(&[folder], &split, "rest", &["--resume"]);
+    assert!(status.success(), "{stderr}");
+    let summary = summary(&dir.path().join("rest")).unwrap();
+    assert_eq!(summary["resumed_skipped"], 64);
+    assert!(
+        std::fs::read(&split).unwrap() == std::fs::read(&whole).unwrap(),
+        "the resumed map differs from one run over the folder"
+    );
+    let mut rows = detections(&dir.path().join("first"));
+    rows.extend(detections(&dir.path().join("rest")));
+    let expected = detections(&dir.path().join("whole"));
+    assert_eq!(rows.len(), expected.len());
+    for (frame, row) in &expected {
+        // The first run names its frames as given; compare all but the name.
+        let strip = |r: &str| {
+            let mut cells: Vec<&str> = r.split(',').collect();
+            cells.remove(2);
+            cells.join(",")
+        };
+        assert_eq!(strip(&rows[frame]), strip(row), "frame {frame}");
     }
 }

@@ -92,6 +92,20 @@ impl Dictionary {
 
     /// Appends one column, normalising or checking it; returns its index.
     pub fn push(&mut self, column: &[f64]) -> Result<usize> {
+        self.store(column, false)
+    }
+
+    /// Appends a column that a dictionary like this one normalised before (read back from a
+    /// saved map): with [`Normalization::Normalize`] a column of unit norm (to
+    /// [`UNIT_NORM_TOLERANCE`]) is stored bit for bit instead of being divided by its norm
+    /// again, so a restored dictionary holds exactly the columns it held; otherwise as
+    /// [`Dictionary::push`].
+    pub fn push_restored(&mut self, column: &[f64]) -> Result<usize> {
+        self.store(column, true)
+    }
+
+    /// [`Dictionary::push`]; `restored`: a unit column is kept as it is under `Normalize`.
+    fn store(&mut self, column: &[f64], restored: bool) -> Result<usize> {
         if column.len() != self.rows {
             return Err(EngineError::DimensionMismatch {
                 what: "dictionary column length",
@@ -106,6 +120,9 @@ impl Dictionary {
             return Err(EngineError::ZeroNormColumn(index));
         }
         match self.normalization {
+            Normalization::Normalize if restored && (norm - 1.0).abs() <= UNIT_NORM_TOLERANCE => {
+                self.data.extend_from_slice(column)
+            }
             Normalization::Normalize => self.data.extend(column.iter().map(|v| v / norm)),
             Normalization::Require => {
                 if (norm - 1.0).abs() > UNIT_NORM_TOLERANCE {
