@@ -1216,3 +1216,31 @@ fn sources_survive_saves_and_appends() {
         Err(MapError::Inconsistent { .. })
     ));
 }
+
+#[test]
+fn a_frame_source_is_its_file_and_its_content() {
+    use l1place::datasets::SourceIndex;
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.png"), dir.path().join("b.png"));
+    std::fs::write(&a, b"same bytes").unwrap();
+    std::fs::write(&b, b"same bytes").unwrap();
+    let (sa, sb) = (
+        FrameSource::of_file(&a).unwrap(),
+        FrameSource::of_file(&b).unwrap(),
+    );
+    // A still camera's identical frames are different frames; the same file is the same frame.
+    assert_ne!(sa, sb);
+    assert_eq!(sa, FrameSource::of_file(&a).unwrap());
+    // A reused file name with new content is a new frame.
+    std::fs::write(&a, b"other bytes").unwrap();
+    assert_ne!(sa, FrameSource::of_file(&a).unwrap());
+    let index = SourceIndex::new(&[FrameSource::Unknown, sa.clone(), FrameSource::Unknown]);
+    assert_eq!(index.find(&sa), Some(1));
+    assert_eq!(index.find(&sb), None);
+    assert_eq!(
+        index.find(&FrameSource::Unknown),
+        None,
+        "unknown never matches"
+    );
+    assert_eq!(index.len(), 1);
+}

@@ -221,7 +221,10 @@ pub struct LoopsArgs {
     /// Persistent map: continue from FILE when it exists (it must have been built with the same
     /// --descriptor; frame indices continue from its frame count) and save it at the end. A
     /// continued run cannot be evaluated (--gt indexes one run's frames). With --method both,
-    /// the map follows the l1 pass.
+    /// the map follows the l1 pass. Frames the map already holds (same file and content) are
+    /// refused unless --resume or --allow-duplicates. Ctrl-C or SIGTERM stops the run at the
+    /// next multiple of 64 frames with the map saved and the outputs written (exit 130 / 143);
+    /// the same command with --resume goes on from there.
     #[arg(long, value_name = "FILE")]
     map: Option<PathBuf>,
     /// With --map: also save the map every N frames.
