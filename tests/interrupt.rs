@@ -560,7 +560,16 @@ fn keyframes_interrupted_then_resumed_keep_the_keyframes_of_one_run() {
         };
         let mut both = strip(kept(&cut_out));
         both.extend(strip(kept(&rest_out)));
-        assert_eq!(both, strip(expected.clone()));
+        let want = strip(expected.clone());
+        assert_eq!(both.len(), want.len(), "keyframe rows");
+        // The same file and decision; the share to rounding (the selector's solver starts
+        // without the warm start of the frames before the stop).
+        for (a, b) in both.iter().zip(&want) {
+            let (a, b): (Vec<&str>, Vec<&str>) = (a.split(',').collect(), b.split(',').collect());
+            assert_eq!((a[0], a[2]), (b[0], b[2]), "keyframe row {a:?} vs {b:?}");
+            let (x, y): (f64, f64) = (a[1].parse().unwrap(), b[1].parse().unwrap());
+            assert!((x - y).abs() <= 1e-9, "innovation share {x} vs {y}");
+        }
     }
 }
 
