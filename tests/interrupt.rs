@@ -101,16 +101,19 @@ fn detections(out: &Path) -> BTreeMap<usize, String> {
     let Ok(text) = std::fs::read_to_string(out.join("detections.csv")) else {
         return BTreeMap::new();
     };
-    text.lines()
-        .skip(1)
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let at = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let (frame_at, correct, solve_ms) = (at("frame"), at("correct"), at("solve_ms"));
+    lines
         .map(|line| {
             let cells: Vec<&str> = line.split(',').collect();
-            assert_eq!(cells.len(), 14, "detections row {line}");
-            let frame = cells[1].parse().expect("frame index");
+            assert_eq!(cells.len(), header.len(), "detections row {line}");
+            let frame = cells[frame_at].parse().expect("frame index");
             let kept: Vec<&str> = cells
                 .iter()
                 .enumerate()
-                .filter(|(k, _)| *k != 7 && *k != 13)
+                .filter(|(k, _)| *k != correct && *k != solve_ms)
                 .map(|(_, c)| *c)
                 .collect();
             (frame, kept.join(","))

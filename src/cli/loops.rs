@@ -19,8 +19,8 @@ use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec, Setting};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
-    LoopRecord, LoopSettings, Method, Score, Slack, BATCH_CHUNK, MATCH_CONSISTENT,
-    MATCH_DECISION, MATCH_HYPOTHESES, MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
+    LoopRecord, LoopSettings, Method, Score, Slack, BATCH_CHUNK, MATCH_CONSISTENT, MATCH_DECISION,
+    MATCH_HYPOTHESES, MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
 };
 use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
 use serde::Serialize;
