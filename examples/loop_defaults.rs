@@ -8,7 +8,7 @@
 //! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
 //! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`
 //! (coefficient|explained|sequence), `k`, `long` (the longer length L; 0: off), `slope`, `exclusion` (fixed|adaptive),
-//! `connect`, `tau`, `window`, `slack` (max|place|place-rank), `decision` (explained|score|margin), `radius` (the margin's), `hypotheses` (supported|all), `whiten` (false|true: against the map's running mean). Datasets are read from `$L1PLACE_DATASETS` or
+//! `connect`, `tau`, `window`, `slack` (max|place|place-rank), `decision` (explained|score|margin), `radius` (the margin's), `hypotheses` (supported|all), `center` (false|true: against the map's running mean). Datasets are read from `$L1PLACE_DATASETS` or
 //! `../shared/datasets`.
 
 use anyhow::{bail, Context, Result};
@@ -68,7 +68,7 @@ fn main() -> Result<()> {
                     "decision" => s.decision = parse_enum::<Decision>(value)?,
                     "radius" => s.margin_radius = value.parse()?,
                     "hypotheses" => s.hypotheses = parse_enum::<Hypotheses>(value)?,
-                    "whiten" => s.whiten = value.parse()?,
+                    "center" => s.center = value.parse()?,
                     _ => bail!("unknown key {key}"),
                 }
             }

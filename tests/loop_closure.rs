@@ -558,7 +558,7 @@ fn match_sums_twenty_frames_and_loops_five_unless_told() {
     assert_eq!(matched["hypotheses"], "all");
     // Whitening is opt-in for both.
     assert_eq!(
-        (&looped["whiten"], &matched["whiten"]),
+        (&looped["center"], &matched["center"]),
         (&false.into(), &false.into())
     );
     // The ranking: place-level, the better of 5 and 10 frames for loops; match keeps the `max`
@@ -931,7 +931,7 @@ fn whitening_ignores_a_constant_offset_on_every_descriptor() {
             .collect()
     };
     let whitened = LoopSettings {
-        whiten: true,
+        center: true,
         ..LoopSettings::default()
     };
     let plain = run(&embedded(0.0), whitened.clone());
@@ -966,7 +966,7 @@ fn whitening_ignores_a_constant_offset_on_every_descriptor() {
 fn whitened_batches_match_process() {
     let frames = synthetic(1.0, "thumb:8x6");
     let settings = LoopSettings {
-        whiten: true,
+        center: true,
         ..LoopSettings::default()
     };
     // Solve times differ from run to run; everything else must not.
@@ -987,7 +987,7 @@ fn whitened_batches_match_process() {
     assert_eq!(one_by_one, timeless(all));
 }
 
-/// `--whiten` reaches the detector through the CLI: the summary names it and the whitened run
+/// `--center` reaches the detector through the CLI: the summary names it and the whitened run
 /// ranks the synthetic world as the library's does (AP 0.891 measured, floor 0.8).
 #[test]
 fn the_cli_whitens_when_told() {
@@ -998,14 +998,14 @@ fn the_cli_whitens_when_told() {
         "synthetic",
         "--descriptor",
         "thumb:8x6",
-        "--whiten",
+        "--center",
         "--json",
         "--out",
         out.to_str().unwrap(),
     ]);
     assert!(ok, "{stderr}");
     let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
-    assert_eq!(summary["parameters"]["whiten"], true);
+    assert_eq!(summary["parameters"]["center"], true);
     let ap = summary["average_precision"].as_f64().unwrap();
     assert!(ap >= 0.8, "whitened AP {ap:.3}");
 }

@@ -415,3 +415,42 @@ fn frames_processed_in_parallel_batches_answer_exactly_as_one_by_one() {
     assert_eq!(batch.frames(), 700);
     assert_eq!(batch.state(), before.state());
 }
+
+/// A map's settings stand: a stream continuing a map built with other settings decides with
+/// the map's and saves them back, unless a flag overrides one (issue 23's new-user trial: a map
+/// built with `--decision score --slack place --tau 0.084` came back as the defaults).
+#[test]
+fn a_stream_keeps_the_settings_of_the_map_it_continues() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("m.map");
+    let n = 16;
+    let lines = |from: u64, to: u64| -> Vec<String> {
+        (from..to)
+            .map(|k| frame(&format!("f{k}"), &descriptor(k, n)))
+            .collect()
+    };
+    let built = ["--decision", "score", "--slack", "place", "--tau", "0.084"];
+    run(&built, Some(&map), &lines(0, 20));
+    let stored = |path: &Path| -> LoopSettings {
+        LoopSettings::from_json(&PlaceMap::load(path).unwrap().settings_json).unwrap()
+    };
+    let first = stored(&map);
+    assert_eq!(first.tau, 0.084);
+    run(&[], Some(&map), &lines(20, 25));
+    assert_eq!(
+        stored(&map),
+        first,
+        "a stream without flags keeps the map's settings"
+    );
+    run(&["--tau", "0.3"], Some(&map), &lines(25, 30));
+    let overridden = stored(&map);
+    assert_eq!(overridden.tau, 0.3);
+    assert_eq!(
+        LoopSettings {
+            tau: first.tau,
+            ..overridden
+        },
+        first,
+        "only the flag given changes"
+    );
+}

@@ -45,6 +45,7 @@ const KEYWORDS: &[&str] = &[
     "hypotheses",
     "place_share",
     "consistent",
+    "center",
     "whiten",
 ];
 
@@ -79,7 +80,8 @@ fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> P
         "hypotheses" => settings.hypotheses = value.choice(name)?,
         "place_share" => settings.place_share = value.f64(name)?,
         "consistent" => settings.consistent = value.bool(name)?,
-        "whiten" => settings.whiten = value.bool(name)?,
+        // The earlier spelling (a map's JSON or a caller's keyword) of `center`.
+        "center" | "whiten" => settings.center = value.bool(name)?,
         _ => return Ok(false),
     }
     Ok(true)
@@ -157,7 +159,7 @@ fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
 /// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
 /// lambda_rule="relative"|"absolute", tau, decision="concentrated"|"explained"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
-/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, whiten)
+/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent, center)
 ///
 /// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
 /// `settings` property shows the values in use. `lam` is relative to λ0 = max|Dᵀb| of each
@@ -399,7 +401,7 @@ impl PyLoopDetector {
         dict.set_item("hypotheses", choice_name(&s.hypotheses))?;
         dict.set_item("place_share", s.place_share)?;
         dict.set_item("consistent", s.consistent)?;
-        dict.set_item("whiten", s.whiten)?;
+        dict.set_item("center", s.center)?;
         Ok(dict)
     }
 

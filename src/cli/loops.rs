@@ -99,12 +99,13 @@ pub struct DetectorArgs {
     /// l1, nn (cosine nearest neighbour) or both.
     #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
     pub method: MethodChoice,
-    /// Whiten against the map's running mean: subtract the mean of the map's columns from
-    /// every column and from the query (each renormalised) before the solve and the cosines.
-    /// Off by default: measured in the README, it misses the operating point on the
-    /// corridor's hog:64x48 and thumb:8x6 (frames are solved one by one when on).
-    #[arg(long)]
-    pub whiten: bool,
+    /// Centre against the map's running mean (formerly --whiten): subtract the mean of the
+    /// map's columns from every column and from the query (each renormalised) before the solve
+    /// and the cosines. Off by default: measured in docs/loop-closure.md, it misses the
+    /// operating point on the corridor's hog:64x48 and thumb:8x6 (frames are solved one by one
+    /// when on).
+    #[arg(long, alias = "whiten")]
+    pub center: bool,
 }
 
 /// `--sequence`: a length K, or `auto` (K = 20 when the queries are a route, else 1).
@@ -191,7 +192,7 @@ impl DetectorArgs {
             consistent: self
                 .consistent
                 .unwrap_or(LoopSettings::default().consistent),
-            whiten: self.whiten,
+            center: self.center,
             ..LoopSettings::default()
         }
     }
@@ -292,7 +293,7 @@ struct Parameters {
     route: Option<RouteTest>,
     long_sequence: usize,
     slack: Slack,
-    whiten: bool,
+    center: bool,
     ground_truth: Option<String>,
 }
 
@@ -885,7 +886,7 @@ fn parameters(
         route: None,
         long_sequence: detector.long_k(),
         slack: detector.slack(),
-        whiten: detector.whiten,
+        center: detector.center,
         ground_truth: gt.clone(),
     }
 }

@@ -29,7 +29,8 @@ use l1place::datasets::{FrameSource, PlaceMap, SourceIndex};
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
 use l1place::tasks::keyframes::{KeyframeSelector, KeyframeSettings};
 use l1place::tasks::loop_closure::{
-    LambdaRule, LoopDetector, LoopRecord, LoopSettings, MapState, Method, Score,
+    Decision, Exclusion, LambdaRule, LoopDetector, LoopRecord, LoopSettings, MapState, Method,
+    Score, Slack,
 };
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
@@ -213,28 +214,8 @@ pub struct StreamArgs {
     /// new map) accepts `descriptor` lines only. Defaults to the map's own when --map exists.
     #[arg(long)]
     descriptor: Option<DescriptorSpec>,
-    /// Lasso weight: a fraction of λ₀ = ‖Dᵀb‖∞ in (0, 1) (--lambda-rule relative, the default,
-    /// as in `loops`) or λ itself (absolute, > 0).
-    #[arg(long, default_value_t = LoopSettings::default().lambda, allow_negative_numbers = true)]
-    lambda: f64,
-    /// How --lambda is read: relative to λ₀ or absolute.
-    #[arg(long, value_enum, default_value_t = LoopSettings::default().lambda_rule)]
-    lambda_rule: LambdaRule,
-    /// Acceptance threshold τ on the score, in [0, 1].
-    #[arg(long, default_value_t = LoopSettings::default().tau, allow_negative_numbers = true)]
-    tau: f64,
-    /// Temporal window W: frame j is a candidate for frame i only when i − j > W.
-    #[arg(long, default_value_t = 10)]
-    window: usize,
-    /// Confidence measure.
-    #[arg(long, value_enum, default_value_t = Score::Sequence)]
-    score: Score,
-    /// Frames K summed by the sequence score.
-    #[arg(long, default_value_t = LoopSettings::default().sequence)]
-    sequence: usize,
-    /// l1 or nn (cosine nearest neighbour).
-    #[arg(long, value_enum, default_value_t = Method::L1)]
-    method: Method,
+    #[command(flatten)]
+    loop_settings: LoopOverrides,
     /// A frame is a keyframe when the share its rule compares (as `l1place keyframes`, whose
     /// default rule and threshold these are) is strictly above this, in [0, 1].
     #[arg(long, default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true)]
@@ -245,6 +226,71 @@ pub struct StreamArgs {
     keyframe_lambda: f64,
     #[command(flatten)]
     duplicates: super::common::DuplicateArgs,
+}
+
+/// The loop settings `stream` takes from its flags. Each flag left out keeps the map's stored
+/// setting when `--map` exists (a map's settings stand unless a flag overrides them), else the
+/// default of `loops`.
+#[derive(Debug, Args)]
+struct LoopOverrides {
+    /// Lasso weight: a fraction of λ₀ = ‖Dᵀb‖∞ in (0, 1) (--lambda-rule relative) or λ itself
+    /// (absolute, > 0) [default: the map's, else 0.02].
+    #[arg(long, allow_negative_numbers = true)]
+    lambda: Option<f64>,
+    /// How --lambda is read: relative to λ₀ or absolute [default: the map's, else relative].
+    #[arg(long, value_enum)]
+    lambda_rule: Option<LambdaRule>,
+    /// Acceptance threshold τ in [0, 1], read as --decision says (as in `loops`) [default: the
+    /// map's, else 0.6].
+    #[arg(long, allow_negative_numbers = true)]
+    tau: Option<f64>,
+    /// How τ decides (see `loops --help`) [default: the map's, else explained].
+    #[arg(long, value_enum)]
+    decision: Option<Decision>,
+    /// Sequence score slack: max, place or place-rank [default: the map's, else place-rank].
+    #[arg(long, value_enum)]
+    slack: Option<Slack>,
+    /// Temporal window W: frame j is a candidate for frame i only when i − j > W (at least W
+    /// under the measured exclusion) [default: the map's, else 10].
+    #[arg(long)]
+    window: Option<usize>,
+    /// fixed, adaptive or measured exclusion of the recent past (see `loops --help`)
+    /// [default: the map's, else measured].
+    #[arg(long, value_enum)]
+    exclusion: Option<Exclusion>,
+    /// Temporal consistency: the K frames before must point to the same place one step back
+    /// [default: the map's, else true].
+    #[arg(long, value_name = "BOOL")]
+    consistent: Option<bool>,
+    /// Confidence measure [default: the map's, else sequence].
+    #[arg(long, value_enum)]
+    score: Option<Score>,
+    /// Frames K summed by the sequence score [default: the map's, else 5].
+    #[arg(long)]
+    sequence: Option<usize>,
+    /// l1 or nn (cosine nearest neighbour) [default: the map's, else l1].
+    #[arg(long, value_enum)]
+    method: Option<Method>,
+}
+
+impl LoopOverrides {
+    /// `base` with every flag given set over it.
+    fn over(&self, base: LoopSettings) -> LoopSettings {
+        LoopSettings {
+            method: self.method.unwrap_or(base.method),
+            lambda: self.lambda.unwrap_or(base.lambda),
+            lambda_rule: self.lambda_rule.unwrap_or(base.lambda_rule),
+            tau: self.tau.unwrap_or(base.tau),
+            decision: self.decision.unwrap_or(base.decision),
+            slack: self.slack.unwrap_or(base.slack),
+            window: self.window.unwrap_or(base.window),
+            exclusion: self.exclusion.unwrap_or(base.exclusion),
+            consistent: self.consistent.unwrap_or(base.consistent),
+            score: self.score.unwrap_or(base.score),
+            sequence: self.sequence.unwrap_or(base.sequence),
+            ..base
+        }
+    }
 }
 
 /// One input line; other fields (a timestamp, a pose) are ignored.
@@ -557,17 +603,6 @@ pub fn run(args: StreamArgs) -> Result<()> {
         tau: args.keyframe_tau,
         ..KeyframeSettings::default()
     };
-    let settings = LoopSettings {
-        method: args.method,
-        lambda: args.lambda,
-        lambda_rule: args.lambda_rule,
-        tau: args.tau,
-        window: args.window,
-        score: args.score,
-        sequence: args.sequence,
-        ..LoopSettings::default()
-    };
-    settings.validate()?;
     interrupt::before_processing(match &args.map {
         Some(path) => format!(
             "stopped before any frame was processed; {} is unchanged",
@@ -579,6 +614,13 @@ pub fn run(args: StreamArgs) -> Result<()> {
         Some(path) => Some(MapFile::open(path, args.descriptor, DescriptorSpec::File)?),
         None => None,
     };
+    let stored = match map.as_ref().and_then(|m| m.loaded.as_ref().map(|l| (m, l))) {
+        Some((m, loaded)) => LoopSettings::from_json(&loaded.settings_json)
+            .with_context(|| format!("map {}: its stored settings", m.path.display()))?,
+        None => LoopSettings::default(),
+    };
+    let settings = args.loop_settings.over(stored);
+    settings.validate()?;
     let spec = map
         .as_ref()
         .map(|m| m.spec)

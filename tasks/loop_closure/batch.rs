@@ -56,7 +56,7 @@ impl LoopDetector {
         grow: bool,
         mut done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
-        if self.settings.whiten {
+        if self.settings.center {
             // Each frame's centred map is built by `query`: whitened frames go one by one.
             let mut records = Vec::with_capacity(descriptors.len());
             for descriptor in descriptors {

@@ -314,7 +314,7 @@ impl LoopDetector {
         b: &[f64],
         recent: Option<usize>,
     ) -> Result<LoopRecord, LoopError> {
-        if self.settings.whiten {
+        if self.settings.center {
             if self.dictionary.cols() < 2 {
                 // One column minus the mean of one column is nothing: no candidate yet.
                 let empty = Dictionary::new(self.dictionary.rows(), Normalization::Normalize);

@@ -214,7 +214,8 @@ pub struct LoopSettings {
     /// from every column and from the query, each renormalised, before the solve and the
     /// cosines (the exclusion still reads the raw cosines); a map of one column gives no
     /// candidate. Each frame builds its centred map, so the batch calls then go frame by frame.
-    pub whiten: bool,
+    #[serde(alias = "whiten")]
+    pub center: bool,
 }
 
 impl Default for LoopSettings {
@@ -242,7 +243,7 @@ impl Default for LoopSettings {
             hypotheses: Hypotheses::Supported,
             place_share: PLACE_SHARE,
             consistent: true,
-            whiten: false,
+            center: false,
         }
     }
 }
