@@ -275,25 +275,14 @@ pub struct MatchArgs {
 #[derive(Debug, Serialize)]
 struct Parameters {
     descriptor: String,
-    lambda: f64,
-    lambda_rule: LambdaRule,
-    max_slope: f64,
-    tau: f64,
-    decision: Decision,
-    margin_radius: usize,
-    place_share: f64,
-    hypotheses: Hypotheses,
-    window: usize,
-    score: Score,
-    sequence: usize,
+    /// Every detector setting of the run (of its first method's pass with `--method both`).
+    #[serde(flatten)]
+    settings: LoopSettings,
     /// fixed (K as given or the command's default) or auto (K from the route test).
     sequence_rule: SequenceRule,
     /// The route test behind an auto K.
     #[serde(skip_serializing_if = "Option::is_none")]
     route: Option<RouteTest>,
-    long_sequence: usize,
-    slack: Slack,
-    center: bool,
     ground_truth: Option<String>,
 }
 
@@ -441,10 +430,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         if interrupt::requested().is_some() {
             break;
         }
-        let settings = LoopSettings {
-            recent_span: args.recent_span,
-            ..args.detector.settings(method, args.window, args.exclusion)
-        };
+        let settings = loop_settings(&args, method);
         let keep = pass + 1 < methods.len();
         let mut detector = match &mut map {
             Some(map) => map.detector(settings, loaded.frames.dimension, keep)?,
@@ -503,7 +489,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         command: "loops",
         sources: loaded.sources.clone(),
         frames: processed,
-        parameters: parameters(&args.descriptor, &args.detector, args.window, &args.gt),
+        parameters: parameters(&args.descriptor, loop_settings(&args, methods[0]), &args.gt),
         describe_seconds: loaded.describe_seconds,
         skipped: common::skipped_list(&loaded.frames, None),
         interrupted,
@@ -629,14 +615,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
     let mut summaries = Vec::new();
     for method in args.detector.method.methods() {
         // A reference traversal is matched forwards only; τ defaults per method.
-        let settings = LoopSettings {
-            backward: false,
-            tau: args.detector.tau.unwrap_or(match method {
-                Method::L1 => MATCH_TAU,
-                Method::Nn => MATCH_TAU_NN,
-            }),
-            ..args.detector.settings(method, 0, Exclusion::Fixed)
-        };
+        let settings = match_settings(&args, method);
         let tau = settings.tau;
         let mut detector = LoopDetector::new(settings, reference.frames.dimension)?;
         for (k, d) in reference.frames.descriptors.iter().enumerate() {
@@ -660,15 +639,16 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         frames: query.frames.len(),
         // τ is per method in match (each summary has its own); the first is recorded here.
         parameters: Parameters {
-            tau: summaries
-                .first()
-                .map_or(MATCH_TAU, |m: &MethodSummary| m.tau),
             sequence_rule: match route {
                 Some(_) => SequenceRule::Auto,
                 None => SequenceRule::Fixed,
             },
             route,
-            ..parameters(&args.descriptor, &args.detector, 0, &args.gt)
+            ..parameters(
+                &args.descriptor,
+                match_settings(&args, args.detector.method.methods()[0]),
+                &args.gt,
+            )
         },
         describe_seconds: reference.describe_seconds + query.describe_seconds,
         skipped: [
@@ -863,31 +843,35 @@ fn method_name(method: Method) -> &'static str {
 
 fn parameters(
     descriptor: &DescriptorArgs,
-    detector: &DetectorArgs,
-    window: usize,
+    settings: LoopSettings,
     gt: &Option<String>,
 ) -> Parameters {
     Parameters {
         descriptor: descriptor.descriptor.to_string(),
-        lambda: detector.lambda,
-        lambda_rule: detector.lambda_rule,
-        max_slope: detector.max_slope,
-        tau: detector.tau(),
-        decision: detector.decision(),
-        margin_radius: detector.margin_radius,
-        place_share: detector.place_share,
-        hypotheses: detector
-            .hypotheses
-            .unwrap_or(LoopSettings::default().hypotheses),
-        window,
-        score: detector.score,
-        sequence: detector.k(),
+        settings,
         sequence_rule: SequenceRule::Fixed,
         route: None,
-        long_sequence: detector.long_k(),
-        slack: detector.slack(),
-        center: detector.center,
         ground_truth: gt.clone(),
+    }
+}
+
+/// The settings of one method's pass of `loops`.
+fn loop_settings(args: &LoopsArgs, method: Method) -> LoopSettings {
+    LoopSettings {
+        recent_span: args.recent_span,
+        ..args.detector.settings(method, args.window, args.exclusion)
+    }
+}
+
+/// The settings of one method's pass of `match`: forwards only, τ by method.
+fn match_settings(args: &MatchArgs, method: Method) -> LoopSettings {
+    LoopSettings {
+        backward: false,
+        tau: args.detector.tau.unwrap_or(match method {
+            Method::L1 => MATCH_TAU,
+            Method::Nn => MATCH_TAU_NN,
+        }),
+        ..args.detector.settings(method, 0, Exclusion::Fixed)
     }
 }
 
@@ -1134,7 +1118,7 @@ fn print_human(summary: &Summary, folder: &Path) {
         emit(&format!(
             "  sequence auto: K = {} ({}: {} of {} consecutive query pairs step 1..{} references \
              forward, chance {:.3}, p = {:.1e} against α = {:.0e})",
-            summary.parameters.sequence,
+            summary.parameters.settings.sequence,
             if test.route { "a route" } else { "no route" },
             test.steps_within,
             test.pairs,
