@@ -393,15 +393,7 @@ impl Categorizer {
     fn nearest(&self, sample: usize, b: &[f64]) -> CategoryRecord {
         let mut cosines = vec![0.0; self.dictionary.cols()];
         crate::engine::certificate::correlate(&self.dictionary, b, &mut cosines);
-        let scores: Vec<f64> = self
-            .blocks
-            .iter()
-            .map(|block| {
-                cosines[block.clone()]
-                    .iter()
-                    .fold(f64::NEG_INFINITY, |a, &c| a.max(c))
-            })
-            .collect();
+        let scores = super::blocks::block_max(&self.blocks, &cosines);
         let best = argmax(&scores);
         CategoryRecord {
             sample,
@@ -443,11 +435,7 @@ impl Categorizer {
             })
             .collect();
         let scores: Vec<f64> = match self.settings.rule {
-            Rule::Sum => self
-                .blocks
-                .iter()
-                .map(|block| x_hat[block.clone()].iter().sum())
-                .collect(),
+            Rule::Sum => super::blocks::block_sums(&self.blocks, &x_hat),
             Rule::Residual => {
                 // r = b − e, then subtract each class's part.
                 let base: Vec<f64> = b.iter().zip(&solution.e).map(|(b, e)| b - e).collect();

@@ -7,6 +7,7 @@ mod demo;
 mod describe;
 mod keyframes;
 mod loops;
+mod matching;
 mod solve;
 mod stream;
 
@@ -43,7 +44,7 @@ enum Command {
     Loops(loops::LoopsArgs),
     /// Place recognition of a query traversal against a fixed reference map.
     #[command(after_help = common::LAMBDA_RULE_HELP)]
-    Match(loops::MatchArgs),
+    Match(Box<matching::MatchCommand>),
     /// Write the descriptors of SOURCE... as a .npy matrix, one row per frame.
     #[command(after_help = common::LAMBDA_RULE_HELP)]
     Describe(describe::DescribeArgs),
@@ -65,7 +66,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(args),
         Command::Solve(args) => solve::run(args),
         Command::Loops(args) => loops::run_loops(args),
-        Command::Match(args) => loops::run_match(args),
+        Command::Match(args) => matching::run(*args),
         Command::Describe(args) => describe::run(args),
         Command::Stream(args) => stream::run(args),
         Command::Categorize(args) => categorize::run(args),

@@ -9,8 +9,10 @@
 //! (and `file` for descriptors read from a matrix); `centrist+gist*0.6` concatenates
 //! descriptors, each block normalised and weighted ([`ConcatSpec`]). [`Pca`] projects descriptors onto the
 //! principal axes of a training set. [`load_grey`] decodes png/jpeg/bmp/pnm files, [`describe`] computes one
-//! descriptor and [`Extractor::describe_paths`] decodes and describes many files in parallel.
+//! descriptor and [`Extractor::describe_paths`] decodes and describes many files in parallel; [`AtomSpec`]
+//! turns one image into several views (crops), each its own atom.
 
+mod atoms;
 mod centrist;
 mod concat;
 mod decode;
@@ -25,6 +27,7 @@ mod resize;
 mod spec;
 mod thumb;
 
+pub use atoms::{describe_atoms, AtomSpec, MAX_CROP_GRID};
 pub use centrist::{centrist_dim, CENSUS_BINS, CENTRIST_BINS};
 pub use concat::{ConcatSpec, Part, PartKind, MAX_PARTS, MAX_WEIGHT};
 pub use decode::{image_dimensions, load_grey, load_grey_u8_raw};

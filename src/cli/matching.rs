@@ -1,0 +1,392 @@
+//! `l1place match` with places as blocks of atoms: `--atoms one` (the default) runs the
+//! one-column-per-place pipeline of [`super::loops`]; `--atoms crops:CxR@S[:mirror][:whole]`
+//! describes every reference image as several views and solves each query once against all
+//! of them ([`PlaceMatcher`]), summing the evidence per place, with the same sequence length
+//! rule (`--sequence auto`), margin decision, ground truth and evaluation, and writes
+//! summary.json (with the map's bytes per place) and detections.csv.
+
+use super::common::{self, emit, DescriptorArgs, Loaded, MethodResults, OutputArgs};
+use super::loops::{self, DetectorArgs, SequenceArg};
+use anyhow::{bail, Context, Result};
+use clap::{ArgMatches, Args, FromArgMatches};
+use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
+use l1place::eval::csv::write_csv;
+use l1place::features::{describe_atoms, AtomSpec, Extractor};
+use l1place::tasks::loop_closure::{
+    evaluate, Decision, LoopEvaluation, LoopRecord, Slack, MATCH_SEQUENCE, MATCH_TAU, MATCH_TAU_NN,
+};
+use l1place::tasks::places::{Evidence, PlaceMatcher, PlaceSettings};
+use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
+use l1place::tasks::Method;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The block options of `match`.
+#[derive(Debug, Clone, Args)]
+pub struct AtomArgs {
+    /// Atoms of each reference place: `one` (the whole frame, one column per place) or
+    /// `crops:CxR@S[:mirror][:whole]` — a C×R grid of crops of S times the frame's width and
+    /// height, spread from edge to edge (e.g. crops:5x3@0.7 = 15 atoms per place), `:mirror`
+    /// adds each crop mirrored, `:whole` the whole frame; the query, described whole, is
+    /// solved once against every atom and its evidence summed per place (nn: the best atom of
+    /// each place). Crops need an image --reference and no --map; sequence scoring as in
+    /// `one` (slack max, decision margin).
+    #[arg(long, default_value = "one")]
+    pub atoms: AtomSpec,
+    /// With crops: a place's evidence from its atoms' coefficients, abs (Σ|x̂|) or positive
+    /// (Σ max(x̂, 0)).
+    #[arg(long, value_enum, default_value_t = Evidence::Abs)]
+    pub evidence: Evidence,
+}
+
+/// The fields of [`loops::MatchArgs`] the block pipeline reads, from the same command line.
+#[derive(Debug, Args)]
+struct MatchFields {
+    #[arg(long)]
+    reference: Vec<String>,
+    #[arg(long)]
+    map: Option<PathBuf>,
+    #[arg(long)]
+    query: Vec<String>,
+    #[command(flatten)]
+    descriptor: DescriptorArgs,
+    #[command(flatten)]
+    detector: DetectorArgs,
+    #[arg(long)]
+    gt: Option<String>,
+    #[command(flatten)]
+    output: OutputArgs,
+}
+
+/// Arguments of `l1place match`: those of [`loops::MatchArgs`] and [`AtomArgs`].
+#[derive(Debug)]
+pub struct MatchCommand {
+    inner: loops::MatchArgs,
+    fields: MatchFields,
+    atoms: AtomArgs,
+}
+
+impl FromArgMatches for MatchCommand {
+    fn from_arg_matches(matches: &ArgMatches) -> Result<Self, clap::Error> {
+        Ok(MatchCommand {
+            inner: loops::MatchArgs::from_arg_matches(matches)?,
+            fields: MatchFields::from_arg_matches(matches)?,
+            atoms: AtomArgs::from_arg_matches(matches)?,
+        })
+    }
+
+    fn update_from_arg_matches(&mut self, matches: &ArgMatches) -> Result<(), clap::Error> {
+        *self = MatchCommand::from_arg_matches(matches)?;
+        Ok(())
+    }
+}
+
+impl Args for MatchCommand {
+    fn augment_args(command: clap::Command) -> clap::Command {
+        AtomArgs::augment_args(loops::MatchArgs::augment_args(command))
+    }
+
+    fn augment_args_for_update(command: clap::Command) -> clap::Command {
+        MatchCommand::augment_args(command)
+    }
+}
+
+/// The parameters of a block run, as recorded in the summary.
+#[derive(Debug, Serialize)]
+struct Parameters {
+    descriptor: String,
+    atoms: String,
+    atoms_per_place: usize,
+    evidence: Evidence,
+    sequence: usize,
+    /// fixed or auto (K from the route test).
+    sequence_rule: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    route: Option<RouteTest>,
+    settings: PlaceSettings,
+    ground_truth: Option<String>,
+}
+
+/// One method's results.
+#[derive(Debug, Serialize)]
+struct MethodSummary {
+    method: Method,
+    frames: usize,
+    tau: f64,
+    accepted: usize,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    evaluation: Option<LoopEvaluation>,
+    ms_per_frame: f64,
+    solve_ms_per_frame: f64,
+    steps_per_frame: f64,
+    places: usize,
+    atoms: usize,
+    /// Atom storage of the map (f64 columns) per place.
+    bytes_per_place: f64,
+    statuses: std::collections::BTreeMap<String, usize>,
+    #[serde(skip)]
+    records: Vec<LoopRecord>,
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, Serialize)]
+struct Summary {
+    command: &'static str,
+    sources: Vec<String>,
+    frames: usize,
+    parameters: Parameters,
+    describe_seconds: f64,
+    #[serde(flatten)]
+    results: MethodResults<MethodSummary>,
+}
+
+/// Runs `l1place match`.
+pub fn run(args: MatchCommand) -> Result<()> {
+    if args.atoms.atoms == AtomSpec::One {
+        return loops::run_match(args.inner);
+    }
+    run_blocks(args.fields, &args.atoms)
+}
+
+/// Refuses the options the block pipeline does not have.
+fn check_options(fields: &MatchFields) -> Result<()> {
+    let d = &fields.detector;
+    if fields.map.is_some() {
+        bail!("--atoms crops: --map is not supported (a map file holds one atom per place)");
+    }
+    if d.whiten {
+        bail!("--atoms crops: --whiten is not supported");
+    }
+    if d.decision.is_some_and(|x| x != Decision::Margin) || d.slack.is_some_and(|s| s != Slack::Max)
+    {
+        bail!("--atoms crops: only --decision margin and --slack max are supported");
+    }
+    if d.long_sequence.is_some_and(|l| l > 0) {
+        bail!("--atoms crops: --long-sequence is not supported");
+    }
+    Ok(())
+}
+
+fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
+    check_options(&fields)?;
+    let descriptor = fields.descriptor.clone().for_sources(&fields.query);
+    let gt_file: Vec<PathBuf> = (fields.gt.iter())
+        .filter(|g| !g.starts_with("aligned:"))
+        .map(PathBuf::from)
+        .collect();
+    let reference = common::load(&fields.reference, &gt_file, &descriptor)?;
+    let Ok(Source::Images(paths)) = parse_sources(&fields.reference).map(|s| s.excluding(&gt_file))
+    else {
+        bail!("--atoms crops needs image files as --reference (crops are cut from the images)");
+    };
+    if !reference.frames.skipped.is_empty() || paths.len() != reference.frames.len() {
+        bail!("--atoms crops: every reference image must be readable");
+    }
+    if paths.is_empty() {
+        bail!("the reference set {} is empty", fields.reference.join(" "));
+    }
+    let started = Instant::now();
+    let extractor = Extractor::new(descriptor.descriptor)?;
+    let bar = common::progress_bar(paths.len(), "atoms");
+    let blocks = describe_atoms(&extractor, &atoms.atoms, &paths, &|k| {
+        bar.set_position(k as u64)
+    })?;
+    bar.finish_and_clear();
+    let atoms_seconds = started.elapsed().as_secs_f64();
+    let query = common::load(&fields.query, &gt_file, &descriptor)?;
+    let (k, route) = sequence_length(&fields.detector, &reference, &query)?;
+    let truth = match &fields.gt {
+        Some(spec) => Some(
+            spec.parse::<GroundTruthSpec>()?
+                .load_match(query.frames.source_frames, paths.len())
+                .with_context(|| format!("ground truth {spec}"))?,
+        ),
+        None => None,
+    };
+    let settings = |method| PlaceSettings {
+        method,
+        lambda: fields.detector.lambda,
+        lambda_rule: fields.detector.lambda_rule,
+        evidence: atoms.evidence,
+        sequence: k,
+        max_slope: fields.detector.max_slope,
+        tau: fields.detector.tau.unwrap_or(match method {
+            Method::L1 => MATCH_TAU,
+            Method::Nn => MATCH_TAU_NN,
+        }),
+        margin_radius: fields.detector.margin_radius,
+        ..PlaceSettings::default()
+    };
+    let mut summaries = Vec::new();
+    for method in fields.detector.method.methods() {
+        let matcher = PlaceMatcher::new(settings(method), &blocks)?;
+        let started = Instant::now();
+        let bar = common::progress_bar(query.frames.len(), loops_name(method));
+        let mut records = matcher.locate_all(&query.frames.descriptors, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        let seconds = started.elapsed().as_secs_f64();
+        for r in &mut records {
+            r.frame = query.frames.position(r.frame);
+        }
+        summaries.push(summarise(&matcher, records, truth.as_ref(), seconds));
+    }
+    let summary = Summary {
+        command: "match",
+        sources: [fields.reference.clone(), fields.query.clone()].concat(),
+        frames: query.frames.len(),
+        parameters: Parameters {
+            descriptor: descriptor.descriptor.to_string(),
+            atoms: atoms.atoms.to_string(),
+            atoms_per_place: atoms.atoms.per_place(),
+            evidence: atoms.evidence,
+            sequence: k,
+            sequence_rule: if route.is_some() { "auto" } else { "fixed" },
+            route,
+            settings: settings(Method::L1),
+            ground_truth: fields.gt.clone(),
+        },
+        describe_seconds: reference.describe_seconds + atoms_seconds + query.describe_seconds,
+        results: MethodResults::from_vec(summaries)?,
+    };
+    finish(&summary, &fields.output, &query, truth.as_ref())
+}
+
+/// K as given, or by the route test over the whole-frame descriptors (`--sequence auto`).
+fn sequence_length(
+    detector: &DetectorArgs,
+    reference: &Loaded,
+    query: &Loaded,
+) -> Result<(usize, Option<RouteTest>)> {
+    match detector.sequence.unwrap_or(SequenceArg::Auto) {
+        SequenceArg::Frames(k) => Ok((k.max(1), None)),
+        SequenceArg::Auto => {
+            let top1: Vec<usize> =
+                route::nearest_references(&reference.frames.descriptors, &query.frames.descriptors)
+                    .into_iter()
+                    .flatten()
+                    .collect();
+            let reach = route::step_reach(detector.max_slope);
+            let test = route::route_test(&top1, reference.frames.len(), reach, ROUTE_ALPHA)?;
+            Ok((if test.route { MATCH_SEQUENCE } else { 1 }, Some(test)))
+        }
+    }
+}
+
+fn loops_name(method: Method) -> &'static str {
+    match method {
+        Method::L1 => "l1",
+        Method::Nn => "nn",
+    }
+}
+
+fn summarise(
+    matcher: &PlaceMatcher,
+    records: Vec<LoopRecord>,
+    truth: Option<&GroundTruth>,
+    seconds: f64,
+) -> MethodSummary {
+    let frames = records.len().max(1) as f64;
+    let tau = matcher.settings().tau;
+    MethodSummary {
+        method: matcher.settings().method,
+        frames: records.len(),
+        tau,
+        accepted: records.iter().filter(|r| r.accepted).count(),
+        evaluation: truth.map(|t| evaluate(&records, t, tau)),
+        ms_per_frame: seconds * 1e3 / frames,
+        solve_ms_per_frame: records.iter().map(|r| r.solve_seconds).sum::<f64>() * 1e3 / frames,
+        steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64 / frames,
+        places: matcher.places(),
+        atoms: matcher.atoms(),
+        bytes_per_place: matcher.bytes_per_place(),
+        statuses: common::count_statuses(records.iter().map(|r| r.status)),
+        records,
+    }
+}
+
+/// Writes summary.json and detections.csv and prints the summary.
+fn finish(
+    summary: &Summary,
+    output: &OutputArgs,
+    query: &Loaded,
+    truth: Option<&GroundTruth>,
+) -> Result<()> {
+    let folder = output.folder("match")?;
+    let rows = summary.results.all().into_iter().flat_map(|m| {
+        m.records.iter().map(move |r| {
+            let correct = match (truth, r.hypothesis) {
+                (Some(t), Some(h)) => (r.frame < t.frames && t.is_match(r.frame, h)).to_string(),
+                _ => String::new(),
+            };
+            let name = (query.frames.at_position(r.frame))
+                .and_then(|k| query.frames.names.get(k))
+                .cloned()
+                .unwrap_or_default();
+            vec![
+                loops_name(m.method).to_string(),
+                r.frame.to_string(),
+                name,
+                r.hypothesis.map_or(String::new(), |h| h.to_string()),
+                r.score.to_string(),
+                r.threshold.to_string(),
+                r.accepted.to_string(),
+                correct,
+                r.innovation_share.to_string(),
+                r.steps.to_string(),
+                (r.solve_seconds * 1e3).to_string(),
+            ]
+        })
+    });
+    let header = [
+        "method",
+        "frame",
+        "name",
+        "hypothesis",
+        "score",
+        "threshold",
+        "accepted",
+        "correct",
+        "innovation_share",
+        "steps",
+        "solve_ms",
+    ];
+    write_csv(&folder.join("detections.csv"), &header, rows)?;
+    common::write_json(&folder.join("summary.json"), summary)?;
+    if output.json {
+        emit(&serde_json::to_string_pretty(summary)?);
+        return Ok(());
+    }
+    let p = &summary.parameters;
+    emit(&format!(
+        "match {} frames ({}, atoms {} = {} per place, K = {} {}), described in {:.2} s",
+        summary.frames,
+        p.descriptor,
+        p.atoms,
+        p.atoms_per_place,
+        p.sequence,
+        p.sequence_rule,
+        summary.describe_seconds
+    ));
+    for m in summary.results.all() {
+        let mut line = format!(
+            "  {:<3} accepted {:>5} at τ={}  {:.2} ms/frame  {:.0} bytes/place",
+            loops_name(m.method),
+            m.accepted,
+            m.tau,
+            m.ms_per_frame,
+            m.bytes_per_place
+        );
+        if let Some(e) = &m.evaluation {
+            let x = &e.metrics;
+            line.push_str(&format!(
+                "  | precision {:.3}  recall {:.3}  AP {:.3}  recall@1 {:.3}  R@5 {:.3}  R@10 {:.3}",
+                x.precision, x.recall, x.average_precision, x.recall_at_1, e.recall_at_5,
+                e.recall_at_10
+            ));
+        }
+        emit(&line);
+    }
+    emit(&format!("  outputs in {}", folder.display()));
+    Ok(())
+}

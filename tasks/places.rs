@@ -1,0 +1,496 @@
+//! Place recognition against a fixed reference whose places are *blocks of atoms*: place p owns
+//! the columns `A_p` (e.g. shifted crops of its frame, [`crate::features::AtomSpec`]), the query
+//! b is solved once against `D = [A₁ … A_P I]` (λ relative to `λ₀ = ‖Dᵀb‖∞` by default) and
+//! its evidence for place p is summed over the block as `categorize` sums over a class
+//! ([`super::blocks`]): `v(p) = (1 − ‖e‖₁/‖α‖₁)·Σ_{j∈A_p} |x̂_j|` ([`Evidence::Abs`]) or the
+//! sum of the positive `x̂_j` ([`Evidence::Positive`]); the nearest-neighbour baseline reads
+//! the same atoms, `v(p) = max(0, max_{j∈A_p} bᵀa_j)`. With one atom per place this is the
+//! loop detector's evidence. The sequence score over K queries is
+//! `S(i, p) = (1/K) Σ_{k<K} max_{|d|≤1} v_{i−k}(p + ⌊½ − s·k⌋ + d)`, best over the slopes s
+//! from 1/S to S (forward), as `match` scores columns; the hypothesis is `argmax_p S(i, p)`
+//! (ties by cosine) and is accepted by the margin test `1 − (S₂ − μ)/(S − μ) ≥ τ` (S₂ the best
+//! score farther than the margin radius, μ the mean score).
+
+use super::blocks::{block_max, block_sums, blocks_of};
+use super::loop_closure::{LambdaRule, LoopRecord, Scores};
+use super::Method;
+use crate::engine::Status;
+use crate::engine::{Dictionary, EngineError, Formulation, Homotopy, MapAccess, Normalization};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::ops::Range;
+
+/// How a place's block turns the ℓ1 code into evidence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Evidence {
+    /// `Σ_{j∈A_p} |x̂_j|`.
+    Abs,
+    /// `Σ_{j∈A_p} max(x̂_j, 0)`: atoms that explain the query with the wrong sign count nothing.
+    Positive,
+}
+
+/// Settings of [`PlaceMatcher`]; [`PlaceSettings::validate`] checks them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlaceSettings {
+    /// ℓ1 code or cosine nearest neighbour.
+    pub method: Method,
+    /// Lasso weight, relative to λ₀ or absolute as `lambda_rule` says.
+    pub lambda: f64,
+    /// How `lambda` is read.
+    pub lambda_rule: LambdaRule,
+    /// How a block's coefficients become evidence.
+    pub evidence: Evidence,
+    /// Queries K summed by the sequence score (1: single image).
+    pub sequence: usize,
+    /// Largest slope searched (places per query).
+    pub max_slope: f64,
+    /// Margin test threshold τ in [0, 1).
+    pub tau: f64,
+    /// Places within this distance of the hypothesis are its own place in the margin test.
+    pub margin_radius: usize,
+    /// Ranked candidates kept per query (for Recall@N).
+    pub keep_candidates: usize,
+}
+
+impl Default for PlaceSettings {
+    fn default() -> Self {
+        let loops = super::loop_closure::LoopSettings::default();
+        PlaceSettings {
+            method: Method::L1,
+            lambda: loops.lambda,
+            lambda_rule: LambdaRule::Relative,
+            evidence: Evidence::Abs,
+            sequence: 1,
+            max_slope: loops.max_slope,
+            tau: super::loop_closure::MATCH_TAU,
+            margin_radius: super::loop_closure::MATCH_MARGIN_RADIUS,
+            keep_candidates: 10,
+        }
+    }
+}
+
+/// Why a place matcher could not be built or could not answer.
+#[derive(Debug, thiserror::Error)]
+pub enum PlaceError {
+    /// A setting out of its range.
+    #[error("invalid place setting {field} = {value}: {reason}")]
+    InvalidSetting {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is allowed.
+        reason: &'static str,
+    },
+    /// No places, or a place without atoms.
+    #[error("place {place} has no atoms (of {places} places)")]
+    EmptyPlace {
+        /// The place.
+        place: usize,
+        /// Places given.
+        places: usize,
+    },
+    /// A descriptor of the wrong length.
+    #[error("{what} {index} has {found} values, the map holds {expected}")]
+    DimensionMismatch {
+        /// Atom or query.
+        what: &'static str,
+        /// Its index.
+        index: usize,
+        /// Map dimension.
+        expected: usize,
+        /// Its length.
+        found: usize,
+    },
+    /// A query of zero norm.
+    #[error("query {0} has zero norm")]
+    ZeroNormQuery(usize),
+    /// A descriptor the engine refuses (NaN, infinite, zero).
+    #[error("{what} {index}")]
+    BadDescriptor {
+        /// Atom or query.
+        what: &'static str,
+        /// Its index.
+        index: usize,
+        /// The engine's reason.
+        #[source]
+        source: EngineError,
+    },
+}
+
+impl PlaceSettings {
+    /// Checks λ (relative in (0, 1), absolute > 0), K ≥ 1, S ≥ 1 and τ in [0, 1).
+    pub fn validate(&self) -> Result<(), PlaceError> {
+        let bad = |field, value, reason| {
+            Err(PlaceError::InvalidSetting {
+                field,
+                value,
+                reason,
+            })
+        };
+        let lambda_ok = match self.lambda_rule {
+            LambdaRule::Relative => self.lambda > 0.0 && self.lambda < 1.0,
+            LambdaRule::Absolute => self.lambda > 0.0 && self.lambda.is_finite(),
+        };
+        if !lambda_ok {
+            return bad("lambda", self.lambda, "relative in (0, 1), absolute > 0");
+        }
+        if self.sequence == 0 {
+            return bad("sequence", 0.0, "at least 1 query");
+        }
+        if !(self.max_slope >= 1.0 && self.max_slope.is_finite()) {
+            return bad("max_slope", self.max_slope, "at least 1");
+        }
+        if !(0.0..1.0).contains(&self.tau) {
+            return bad("tau", self.tau, "in [0, 1)");
+        }
+        Ok(())
+    }
+}
+
+/// One query's evidence for every place, before the sequence score.
+#[derive(Debug, Clone)]
+struct QueryEvidence {
+    /// `v(p)` per place.
+    evidence: Vec<f64>,
+    /// Best cosine per place (ties of the ranking).
+    cosine: Vec<f64>,
+    innovation_share: f64,
+    steps: usize,
+    status: Status,
+    seconds: f64,
+}
+
+/// A fixed reference map of places, each a block of atoms.
+#[derive(Debug, Clone)]
+pub struct PlaceMatcher {
+    settings: PlaceSettings,
+    dictionary: Dictionary,
+    blocks: Vec<Range<usize>>,
+}
+
+impl PlaceMatcher {
+    /// The map of `places` (place p: its atoms, each a descriptor of one length, normalised on
+    /// entry).
+    pub fn new(settings: PlaceSettings, places: &[Vec<Vec<f64>>]) -> Result<Self, PlaceError> {
+        settings.validate()?;
+        if let Some(place) = places
+            .iter()
+            .position(Vec::is_empty)
+            .or(places.is_empty().then_some(0))
+        {
+            return Err(PlaceError::EmptyPlace {
+                place,
+                places: places.len(),
+            });
+        }
+        let dimension = places[0][0].len();
+        let atoms = places.iter().map(Vec::len).sum();
+        let mut dictionary = Dictionary::with_capacity(dimension, atoms, Normalization::Normalize);
+        for (index, atom) in places.iter().flatten().enumerate() {
+            if atom.len() != dimension {
+                return Err(PlaceError::DimensionMismatch {
+                    what: "atom",
+                    index,
+                    expected: dimension,
+                    found: atom.len(),
+                });
+            }
+            dictionary
+                .push(atom)
+                .map_err(|source| PlaceError::BadDescriptor {
+                    what: "atom",
+                    index,
+                    source,
+                })?;
+        }
+        let blocks = blocks_of(places.iter().map(Vec::len));
+        Ok(PlaceMatcher {
+            settings,
+            dictionary,
+            blocks,
+        })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &PlaceSettings {
+        &self.settings
+    }
+
+    /// Number of places.
+    pub fn places(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Number of atoms (dictionary columns).
+    pub fn atoms(&self) -> usize {
+        self.dictionary.cols()
+    }
+
+    /// Bytes of atom storage per place (`f64` columns).
+    pub fn bytes_per_place(&self) -> f64 {
+        (self.atoms() * self.dictionary.rows() * 8) as f64 / self.places().max(1) as f64
+    }
+
+    /// Locates every query (in parallel, one solver per worker) and scores the sequence; one
+    /// record per query, its frame the query index and its hypothesis a place index.
+    /// `progress()` is called after each query's solve.
+    pub fn locate_all(
+        &self,
+        queries: &[Vec<f64>],
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<Vec<LoopRecord>, PlaceError> {
+        let answers: Vec<QueryEvidence> = queries
+            .par_iter()
+            .enumerate()
+            .map_init(Homotopy::default, |solver, (index, b)| {
+                let answer = self.evidence(solver, index, b);
+                progress();
+                answer
+            })
+            .collect::<Result<_, _>>()?;
+        let slopes = slopes(self.settings.max_slope);
+        let dilated: Vec<Vec<f64>> = answers.iter().map(|a| dilate(&a.evidence)).collect();
+        Ok((0..answers.len())
+            .map(|i| {
+                self.record(
+                    i,
+                    &answers[i],
+                    &sequence_scores(&dilated, i, self.settings.sequence, &slopes),
+                )
+            })
+            .collect())
+    }
+
+    /// One query's evidence per place: the ℓ1 code's block sums or the cosines' block maxima.
+    fn evidence(
+        &self,
+        solver: &mut Homotopy,
+        index: usize,
+        b: &[f64],
+    ) -> Result<QueryEvidence, PlaceError> {
+        let expected = self.dictionary.rows();
+        if b.len() != expected {
+            return Err(PlaceError::DimensionMismatch {
+                what: "query",
+                index,
+                expected,
+                found: b.len(),
+            });
+        }
+        let bad = |source| PlaceError::BadDescriptor {
+            what: "query",
+            index,
+            source,
+        };
+        crate::engine::check_finite("descriptor", b).map_err(bad)?;
+        let norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            return Err(PlaceError::ZeroNormQuery(index));
+        }
+        let b: Vec<f64> = b.iter().map(|v| v / norm).collect();
+        let started = std::time::Instant::now();
+        let map = self.dictionary.prefix(self.dictionary.cols());
+        let mut cosines = vec![0.0; map.cols()];
+        map.correlate_all(&b, &mut cosines);
+        let cosine = block_max(&self.blocks, &cosines);
+        if self.settings.method == Method::Nn {
+            return Ok(QueryEvidence {
+                evidence: cosine.iter().map(|c| c.max(0.0)).collect(),
+                cosine,
+                innovation_share: 1.0,
+                steps: 0,
+                status: Status::Solved,
+                seconds: started.elapsed().as_secs_f64(),
+            });
+        }
+        let lambda = match self.settings.lambda_rule {
+            LambdaRule::Absolute => self.settings.lambda,
+            LambdaRule::Relative => {
+                let top = cosines.iter().chain(&b).map(|v| v.abs());
+                self.settings.lambda * top.fold(0.0, f64::max)
+            }
+        };
+        solver.forget_hints();
+        let solution = solver
+            .solve_on(
+                &map,
+                &b,
+                Formulation::Lasso { lambda },
+                true,
+                Some(&cosines),
+            )
+            .map_err(bad)?;
+        let norm = solution.l2_norm();
+        let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+        let share = solution.innovation_share();
+        let weights: Vec<f64> = solution
+            .x
+            .iter()
+            .map(|x| match self.settings.evidence {
+                Evidence::Abs => x.abs() * scale,
+                Evidence::Positive => x.max(0.0) * scale,
+            })
+            .collect();
+        let evidence = block_sums(&self.blocks, &weights)
+            .into_iter()
+            .map(|v| v * (1.0 - share))
+            .collect();
+        Ok(QueryEvidence {
+            evidence,
+            cosine,
+            innovation_share: share,
+            steps: solution.steps,
+            status: solution.status,
+            seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The record of query `i` from its sequence scores: hypothesis, candidates, margin test.
+    fn record(&self, i: usize, answer: &QueryEvidence, scores: &[f64]) -> LoopRecord {
+        let key = |p: usize| (scores[p], answer.cosine[p]);
+        let mut order: Vec<usize> = (0..scores.len()).collect();
+        order.sort_by(|&p, &q| {
+            key(q)
+                .partial_cmp(&key(p))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        order.truncate(self.settings.keep_candidates.max(1));
+        let best = order[0];
+        let score = scores[best];
+        let radius = self.settings.margin_radius;
+        let outside = (0..scores.len())
+            .filter(|p| p.abs_diff(best) > radius)
+            .map(|p| scores[p])
+            .fold(0.0, f64::max);
+        let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+        let threshold = mean + (outside - mean) / (1.0 - self.settings.tau);
+        let top = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+        LoopRecord {
+            frame: i,
+            hypothesis: Some(best),
+            score,
+            scores: Scores {
+                coefficient: top(&answer.evidence)
+                    / (1.0 - answer.innovation_share).max(f64::MIN_POSITIVE),
+                explained: top(&answer.evidence),
+                sequence: score,
+                cosine: answer.cosine[best],
+            },
+            accepted: score > 0.0 && score >= threshold,
+            threshold,
+            innovation_share: answer.innovation_share,
+            candidates: order,
+            pattern: Vec::new(),
+            dictionary_size: self.atoms(),
+            steps: answer.steps,
+            recent_past: None,
+            status: answer.status,
+            solve_seconds: answer.seconds,
+        }
+    }
+}
+
+/// The forward slopes searched: geometric steps of at most 2^(1/4) from `1/top` to `top`.
+fn slopes(top: f64) -> Vec<f64> {
+    if top <= 1.0 {
+        return vec![1.0];
+    }
+    let steps = (4.0 * top.log2()).ceil() as i32;
+    (-steps..=steps)
+        .map(|s| top.powf(f64::from(s) / f64::from(steps)))
+        .collect()
+}
+
+/// Each place's evidence replaced by the best of its ±1 neighbours (one place of slack).
+fn dilate(evidence: &[f64]) -> Vec<f64> {
+    (0..evidence.len())
+        .map(|p| {
+            let hi = (p + 1).min(evidence.len() - 1);
+            evidence[p.saturating_sub(1)..=hi]
+                .iter()
+                .copied()
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+/// `S(i, p)` for every place: the mean over the K queries ending at i of the dilated evidence
+/// along the line through p, the best of the slopes (a run shorter than K sums what it has).
+fn sequence_scores(dilated: &[Vec<f64>], i: usize, k: usize, slopes: &[f64]) -> Vec<f64> {
+    let places = dilated[i].len();
+    let mut best = vec![0.0f64; places];
+    let mut totals = vec![0.0; places];
+    for &slope in slopes {
+        totals.fill(0.0);
+        for back in 0..k.min(i + 1) {
+            let row = &dilated[i - back];
+            let offset = (0.5 - slope * back as f64).floor() as isize;
+            for (p, total) in totals.iter_mut().enumerate() {
+                let q = p as isize + offset;
+                if q >= 0 && (q as usize) < places {
+                    *total += row[q as usize];
+                }
+            }
+        }
+        for (b, t) in best.iter_mut().zip(&totals) {
+            *b = b.max(t / k as f64);
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit(v: &[f64]) -> Vec<f64> {
+        let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        v.iter().map(|x| x / n).collect()
+    }
+
+    #[test]
+    fn a_query_goes_to_the_place_whose_block_explains_it() {
+        let places = vec![
+            vec![unit(&[1.0, 0.0, 0.0, 0.1]), unit(&[0.9, 0.1, 0.0, 0.0])],
+            vec![unit(&[0.0, 1.0, 0.0, 0.0]), unit(&[0.0, 0.0, 1.0, 0.0])],
+        ];
+        for method in [Method::L1, Method::Nn] {
+            let settings = PlaceSettings {
+                method,
+                ..PlaceSettings::default()
+            };
+            let matcher = PlaceMatcher::new(settings, &places).unwrap();
+            let records = matcher
+                .locate_all(
+                    &[unit(&[0.0, 0.7, 0.7, 0.0]), unit(&[1.0, 0.05, 0.0, 0.0])],
+                    &|| {},
+                )
+                .unwrap();
+            assert_eq!(records[0].hypothesis, Some(1), "{method:?}");
+            assert_eq!(records[1].hypothesis, Some(0), "{method:?}");
+        }
+    }
+
+    #[test]
+    fn bad_input_is_a_typed_error() {
+        let good = vec![vec![unit(&[1.0, 0.0])], vec![unit(&[0.0, 1.0])]];
+        assert!(PlaceMatcher::new(PlaceSettings::default(), &[]).is_err());
+        assert!(PlaceMatcher::new(PlaceSettings::default(), &[vec![]]).is_err());
+        assert!(PlaceMatcher::new(
+            PlaceSettings::default(),
+            &[vec![vec![1.0, 0.0]], vec![vec![1.0]]]
+        )
+        .is_err());
+        let matcher = PlaceMatcher::new(PlaceSettings::default(), &good).unwrap();
+        assert!(matcher.locate_all(&[vec![f64::NAN, 0.0]], &|| {}).is_err());
+        assert!(matcher.locate_all(&[vec![0.0, 0.0]], &|| {}).is_err());
+        assert!(matcher.locate_all(&[vec![1.0]], &|| {}).is_err());
+        let bad = PlaceSettings {
+            lambda: 1.5,
+            ..PlaceSettings::default()
+        };
+        assert!(PlaceMatcher::new(bad, &good).is_err());
+    }
+}
