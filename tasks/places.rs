@@ -12,7 +12,8 @@
 //! score farther than the margin radius, μ the mean score).
 
 use super::blocks::{block_max, block_sums, blocks_of};
-use super::loop_closure::{LambdaRule, LoopRecord, Scores};
+use super::loop_closure::{LambdaRule, LoopRecord, Scores, MATCH_SEQUENCE};
+use super::route::{self, RouteError, RouteTest};
 use super::Method;
 use crate::engine::Status;
 use crate::engine::{Dictionary, EngineError, Formulation, Homotopy, MapAccess, Normalization};
@@ -390,6 +391,28 @@ impl PlaceMatcher {
             solve_seconds: answer.seconds,
         }
     }
+}
+
+/// `--sequence auto` over places: each query's nearest place (its best atom by cosine) goes
+/// through [`route::route_test`]; K = [`MATCH_SEQUENCE`] when the queries are a route, else 1.
+/// With one atom per place this is `match`'s own test.
+pub fn auto_sequence(
+    places: &[Vec<Vec<f64>>],
+    queries: &[Vec<f64>],
+    max_slope: f64,
+) -> Result<(usize, RouteTest), RouteError> {
+    let atoms: Vec<Vec<f64>> = places.iter().flatten().cloned().collect();
+    let owner: Vec<usize> = (places.iter().enumerate())
+        .flat_map(|(p, block)| std::iter::repeat_n(p, block.len()))
+        .collect();
+    let top1: Vec<usize> = route::nearest_references(&atoms, queries)
+        .into_iter()
+        .flatten()
+        .map(|atom| owner[atom])
+        .collect();
+    let reach = route::step_reach(max_slope);
+    let test = route::route_test(&top1, places.len(), reach, route::ROUTE_ALPHA)?;
+    Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
 }
 
 /// The forward slopes searched: geometric steps of at most 2^(1/4) from `1/top` to `top`.

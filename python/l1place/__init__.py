@@ -5,6 +5,7 @@ questions a mapping system asks of every new observation:
 
 * loop closure: ``LoopDetector(dim).add(descriptor)``, with maps shared with the CLI;
 * place categorization: ``Categorizer(train, labels).predict(descriptors)``;
+* place recognition: ``match(reference, query)``, as ``l1place match``;
 * keyframe discovery: ``keyframes(descriptors)``.
 
 ``solve`` runs the engine on its own and ``describe`` computes the CLI's image descriptors.
@@ -20,6 +21,7 @@ from ._l1place import (
     __version__,
     describe,
     keyframes,
+    match,
     solve,
 )
 
@@ -30,5 +32,6 @@ __all__ = [
     "__version__",
     "describe",
     "keyframes",
+    "match",
     "solve",
 ]

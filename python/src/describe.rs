@@ -4,9 +4,8 @@
 
 use crate::arrays;
 use crate::errors::IntoPy;
-use l1place::datasets::{load_frames, parse_sources, SyntheticConfig};
-use l1place::features::DescriptorSpec;
-use numpy::PyArray2;
+use l1place::datasets::{load_frames, parse_sources, Source, SyntheticConfig};
+use l1place::features::{describe_atoms, AtomSpec, DescriptorSpec, Extractor};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::path::PathBuf;
@@ -29,20 +28,27 @@ fn sources(paths: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
 /// "synthetic", or a sequence of these played in order; folders in natural order) with
 /// `descriptor` ("thumb:WxH[:patchK]", "hog:WxH" or "gist"). Files listed in `exclude` are left
 /// out. Returns a float64 array of shape (frames, dim), one unit-norm row per frame, equal to
-/// what `l1place describe` writes. Missing files raise OSError (FileNotFoundError),
+/// what `l1place describe` writes. `atoms="crops:CxR@S[:mirror][:whole]"` (images only)
+/// describes each image's views instead, as `match --atoms` does: shape (frames, atoms, dim),
+/// a reference for `match`. Missing files raise OSError (FileNotFoundError),
 /// undecodable images and bad specs ValueError. The GIL is released while describing.
 #[pyfunction]
-#[pyo3(signature = (paths, descriptor="hog:64x48", exclude=Vec::new()))]
+#[pyo3(signature = (paths, descriptor="hog:64x48", exclude=Vec::new(), atoms="one"))]
 pub fn describe<'py>(
     py: Python<'py>,
     paths: &Bound<'py, PyAny>,
     descriptor: &str,
     exclude: Vec<PathBuf>,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    atoms: &str,
+) -> PyResult<Bound<'py, PyAny>> {
     let spec: DescriptorSpec = descriptor.parse().py_context(|| "descriptor".into())?;
+    let atoms: AtomSpec = atoms.parse().py_context(|| "atoms".into())?;
     let sources = sources(paths)?;
     // As in the CLI: the sources are parsed first (their errors without context), then read.
     let source = parse_sources(&sources).py()?.excluding(&exclude);
+    if atoms != AtomSpec::One {
+        return describe_blocks(py, &source, spec, &atoms);
+    }
     let frames = py.detach(|| {
         load_frames(
             &source,
@@ -55,5 +61,27 @@ pub fn describe<'py>(
     let frames = frames.py_context(|| format!("reading {}", sources.join(" ")))?;
     let rows = frames.len();
     let dimension = frames.dimension;
-    arrays::to_numpy2(py, rows, dimension, frames.descriptors.concat())
+    Ok(arrays::to_numpy2(py, rows, dimension, frames.descriptors.concat())?.into_any())
+}
+
+/// The atoms of every image of `source` as a (frames, atoms, dim) array, as `match --atoms`.
+fn describe_blocks<'py>(
+    py: Python<'py>,
+    source: &Source,
+    spec: DescriptorSpec,
+    atoms: &AtomSpec,
+) -> PyResult<Bound<'py, PyAny>> {
+    let Source::Images(paths) = source else {
+        return Err(PyValueError::new_err(
+            "atoms: crops need image files (a folder, image files or a .txt list)",
+        ));
+    };
+    let extractor = Extractor::new(spec).py_context(|| "descriptor".into())?;
+    let blocks = py.detach(|| describe_atoms(&extractor, atoms, paths, &|_| {}));
+    let blocks = blocks.py()?;
+    let shape = (blocks.len(), atoms.per_place(), extractor.dim());
+    let flat: Vec<f64> = blocks.into_iter().flatten().flatten().collect();
+    let array = numpy::ndarray::Array3::from_shape_vec(shape, flat)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(numpy::IntoPyArray::into_pyarray(array, py).into_any())
 }

@@ -10,12 +10,14 @@ mod describe;
 mod errors;
 mod keyframes;
 mod loops;
+mod places;
 mod settings;
 mod solve;
 
 use pyo3::prelude::*;
 
-/// Sparse l1 data association: lasso solves, descriptors, loop closure, place categorization
+/// Sparse l1 data association: lasso solves, descriptors, loop closure, place recognition,
+/// place categorization
 /// and keyframe discovery.
 #[pymodule]
 fn _l1place(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -23,6 +25,7 @@ fn _l1place(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
     m.add_function(wrap_pyfunction!(describe::describe, m)?)?;
     m.add_function(wrap_pyfunction!(keyframes::keyframes, m)?)?;
+    m.add_function(wrap_pyfunction!(places::match_places, m)?)?;
     m.add_function(wrap_pyfunction!(loops::rust_process_seconds, m)?)?;
     m.add_class::<solve::Solution>()?;
     m.add_class::<loops::PyLoopDetector>()?;

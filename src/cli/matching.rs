@@ -13,10 +13,10 @@ use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
 use l1place::eval::csv::write_csv;
 use l1place::features::{describe_atoms, AtomSpec, Extractor};
 use l1place::tasks::loop_closure::{
-    evaluate, Decision, LoopEvaluation, LoopRecord, Slack, MATCH_SEQUENCE, MATCH_TAU, MATCH_TAU_NN,
+    evaluate, Decision, LoopEvaluation, LoopRecord, Slack, MATCH_TAU, MATCH_TAU_NN,
 };
-use l1place::tasks::places::{Evidence, PlaceMatcher, PlaceSettings};
-use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
+use l1place::tasks::places::{auto_sequence, Evidence, PlaceMatcher, PlaceSettings};
+use l1place::tasks::route::RouteTest;
 use l1place::tasks::Method;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -195,7 +195,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
     bar.finish_and_clear();
     let atoms_seconds = started.elapsed().as_secs_f64();
     let query = common::load(&fields.query, &gt_file, &descriptor)?;
-    let (k, route) = sequence_length(&fields.detector, &reference, &query)?;
+    let (k, route) = sequence_length(&fields.detector, &blocks, &query)?;
     let truth = match &fields.gt {
         Some(spec) => Some(
             spec.parse::<GroundTruthSpec>()?
@@ -252,23 +252,17 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
     finish(&summary, &fields.output, &query, truth.as_ref())
 }
 
-/// K as given, or by the route test over the whole-frame descriptors (`--sequence auto`).
+/// K as given, or by the route test over each query's nearest place (`--sequence auto`).
 fn sequence_length(
     detector: &DetectorArgs,
-    reference: &Loaded,
+    blocks: &[Vec<Vec<f64>>],
     query: &Loaded,
 ) -> Result<(usize, Option<RouteTest>)> {
     match detector.sequence.unwrap_or(SequenceArg::Auto) {
         SequenceArg::Frames(k) => Ok((k.max(1), None)),
         SequenceArg::Auto => {
-            let top1: Vec<usize> =
-                route::nearest_references(&reference.frames.descriptors, &query.frames.descriptors)
-                    .into_iter()
-                    .flatten()
-                    .collect();
-            let reach = route::step_reach(detector.max_slope);
-            let test = route::route_test(&top1, reference.frames.len(), reach, ROUTE_ALPHA)?;
-            Ok((if test.route { MATCH_SEQUENCE } else { 1 }, Some(test)))
+            let (k, test) = auto_sequence(blocks, &query.frames.descriptors, detector.max_slope)?;
+            Ok((k, Some(test)))
         }
     }
 }

@@ -1,0 +1,137 @@
+//! `match(reference, query)`: place recognition of query descriptors against a fixed
+//! reference, with the CLI's `match` defaults (λ relative to λ₀, `sequence="auto"`, margin
+//! decision, τ 0.45 for l1 and 0.25 for nn) through [`PlaceMatcher`]; a 3-D reference gives
+//! each place a block of atoms (`describe(..., atoms="crops:5x3@0.7")`).
+
+use crate::arrays;
+use crate::settings::apply_kwargs;
+use l1place::tasks::loop_closure::{MATCH_TAU, MATCH_TAU_NN};
+use l1place::tasks::places::{auto_sequence, PlaceMatcher, PlaceSettings};
+use l1place::tasks::Method;
+use numpy::ndarray::Ix3;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+const KEYWORDS: &[&str] = &[
+    "method",
+    "lam",
+    "lambda_rule",
+    "sequence",
+    "max_slope",
+    "tau",
+    "margin_radius",
+    "evidence",
+];
+
+/// The reference as places of atoms: (places, dim) is one atom per place, (places, atoms,
+/// dim) a block of atoms per place.
+fn places(reference: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<Vec<f64>>>> {
+    let ndim: usize = reference
+        .getattr("ndim")
+        .and_then(|n| n.extract())
+        .unwrap_or(2);
+    if ndim == 3 {
+        let array = arrays::float64(reference, "reference", 3)?;
+        let view = (array.as_array().into_dimensionality::<Ix3>())
+            .map_err(|e| PyValueError::new_err(format!("reference: {e}")))?;
+        return Ok(view.outer_iter().map(arrays::owned_rows).collect());
+    }
+    let array = arrays::float64(reference, "reference", 2)?;
+    let view = arrays::matrix(&array, "reference")?;
+    Ok(arrays::owned_rows(view)
+        .into_iter()
+        .map(|r| vec![r])
+        .collect())
+}
+
+/// Place recognition (`l1place match`) of `query` against `reference`.
+///
+/// match(reference, query, *, method="l1"|"nn", lam, lambda_rule, sequence="auto"|K,
+/// max_slope, tau, margin_radius, evidence="abs"|"positive") -> dict
+///
+/// `reference` is (places, dim), one descriptor per reference frame, or (places, atoms, dim),
+/// a block of atoms per place (e.g. crops from `describe(..., atoms=...)`); `query` is
+/// (queries, dim), in playing order. Keywords left out take the CLI's `match` defaults:
+/// `sequence="auto"` sums K = 20 queries when their nearest places step forward along the
+/// reference (a route), else K = 1; `tau` is 0.45 for l1 and 0.25 for nn. Returns a dict:
+/// `hypothesis` (best place per query), `candidates` (up to 10 places, best first), `score`,
+/// `accepted`, `innovation_share` (lists, one per query) and `sequence` (the K used). The
+/// GIL is released while solving.
+#[pyfunction(name = "match")]
+#[pyo3(signature = (reference, query, **settings))]
+pub fn match_places<'py>(
+    py: Python<'py>,
+    reference: &Bound<'py, PyAny>,
+    query: &Bound<'py, PyAny>,
+    settings: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut chosen = PlaceSettings::default();
+    let (mut sequence, mut tau) = (None, None);
+    apply_kwargs(settings, "match", KEYWORDS, |name, value| {
+        match name {
+            "method" => chosen.method = value.choice(name)?,
+            "lam" => chosen.lambda = value.f64(name)?,
+            "lambda_rule" => chosen.lambda_rule = value.choice(name)?,
+            "sequence" => {
+                sequence = match value.text(name) {
+                    Ok(text) if text.eq_ignore_ascii_case("auto") => None,
+                    Ok(text) => {
+                        return Err(PyValueError::new_err(format!(
+                            "sequence: {text:?} is neither a count K nor \"auto\""
+                        )))
+                    }
+                    Err(_) => Some(value.usize(name)?),
+                }
+            }
+            "max_slope" => chosen.max_slope = value.f64(name)?,
+            "tau" => tau = Some(value.f64(name)?),
+            "margin_radius" => chosen.margin_radius = value.usize(name)?,
+            "evidence" => chosen.evidence = value.choice(name)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    })?;
+    chosen.tau = tau.unwrap_or(match chosen.method {
+        Method::L1 => MATCH_TAU,
+        Method::Nn => MATCH_TAU_NN,
+    });
+    let places = places(reference)?;
+    let array = arrays::float64(query, "query", 2)?;
+    let queries = arrays::owned_rows(arrays::matrix(&array, "query")?);
+    let records = py.detach(|| -> Result<_, Box<dyn std::error::Error + Send + Sync>> {
+        chosen.sequence = match sequence {
+            Some(k) => k,
+            None => auto_sequence(&places, &queries, chosen.max_slope)?.0,
+        };
+        let matcher = PlaceMatcher::new(chosen.clone(), &places)?;
+        Ok((matcher.locate_all(&queries, &|| {})?, chosen.sequence))
+    });
+    let (records, k) = records.map_err(|e| crate::errors::to_py(e.as_ref(), None))?;
+    let out = PyDict::new(py);
+    out.set_item(
+        "hypothesis",
+        records.iter().map(|r| r.hypothesis).collect::<Vec<_>>(),
+    )?;
+    out.set_item(
+        "candidates",
+        records
+            .iter()
+            .map(|r| r.candidates.clone())
+            .collect::<Vec<_>>(),
+    )?;
+    out.set_item("score", records.iter().map(|r| r.score).collect::<Vec<_>>())?;
+    out.set_item(
+        "accepted",
+        records.iter().map(|r| r.accepted).collect::<Vec<_>>(),
+    )?;
+    out.set_item(
+        "innovation_share",
+        records
+            .iter()
+            .map(|r| r.innovation_share)
+            .collect::<Vec<_>>(),
+    )?;
+    out.set_item("sequence", k)?;
+    Ok(out)
+}
