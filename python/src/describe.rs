@@ -29,8 +29,9 @@ fn sources(paths: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
 /// `descriptor` ("thumb:WxH[:patchK]", "hog:WxH" or "gist"). Files listed in `exclude` are left
 /// out. Returns a float64 array of shape (frames, dim), one unit-norm row per frame, equal to
 /// what `l1place describe` writes. `atoms="crops:CxR@S[:mirror][:whole]"` (images only)
-/// describes each image's views instead, as `match --atoms` does: shape (frames, atoms, dim),
-/// a reference for `match`. Missing files raise OSError (FileNotFoundError),
+/// describes each image's views instead, as `match --atoms` does: a list with one (atoms, dim)
+/// array per frame (a constant view, e.g. a crop of sky, is left out), a reference for
+/// `match`. Missing files raise OSError (FileNotFoundError),
 /// undecodable images and bad specs ValueError. The GIL is released while describing.
 #[pyfunction]
 #[pyo3(signature = (paths, descriptor="hog:64x48", exclude=Vec::new(), atoms="one"))]
@@ -64,7 +65,7 @@ pub fn describe<'py>(
     Ok(arrays::to_numpy2(py, rows, dimension, frames.descriptors.concat())?.into_any())
 }
 
-/// The atoms of every image of `source` as a (frames, atoms, dim) array, as `match --atoms`.
+/// The atoms of every image of `source`, one (atoms, dim) array per image, as `match --atoms`.
 fn describe_blocks<'py>(
     py: Python<'py>,
     source: &Source,
@@ -79,9 +80,10 @@ fn describe_blocks<'py>(
     let extractor = Extractor::new(spec).py_context(|| "descriptor".into())?;
     let blocks = py.detach(|| describe_atoms(&extractor, atoms, paths, &|_| {}));
     let blocks = blocks.py()?;
-    let shape = (blocks.len(), atoms.per_place(), extractor.dim());
-    let flat: Vec<f64> = blocks.into_iter().flatten().flatten().collect();
-    let array = numpy::ndarray::Array3::from_shape_vec(shape, flat)
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    Ok(numpy::IntoPyArray::into_pyarray(array, py).into_any())
+    let dimension = extractor.dim();
+    let arrays = blocks
+        .into_iter()
+        .map(|block| arrays::to_numpy2(py, block.len(), dimension, block.concat()))
+        .collect::<PyResult<Vec<_>>>()?;
+    Ok(pyo3::types::PyList::new(py, arrays)?.into_any())
 }

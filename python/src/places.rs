@@ -24,25 +24,39 @@ const KEYWORDS: &[&str] = &[
     "evidence",
 ];
 
-/// The reference as places of atoms: (places, dim) is one atom per place, (places, atoms,
-/// dim) a block of atoms per place.
+/// The reference as places of atoms: a (places, dim) array is one atom per place; a
+/// (places, atoms, dim) array or a sequence of (atoms, dim) arrays a block per place.
 fn places(reference: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<Vec<f64>>>> {
-    let ndim: usize = reference
-        .getattr("ndim")
-        .and_then(|n| n.extract())
-        .unwrap_or(2);
-    if ndim == 3 {
-        let array = arrays::float64(reference, "reference", 3)?;
-        let view = (array.as_array().into_dimensionality::<Ix3>())
-            .map_err(|e| PyValueError::new_err(format!("reference: {e}")))?;
-        return Ok(view.outer_iter().map(arrays::owned_rows).collect());
+    let ndim: Option<usize> = reference.getattr("ndim").and_then(|n| n.extract()).ok();
+    match ndim {
+        Some(3) => {
+            let array = arrays::float64(reference, "reference", 3)?;
+            let view = (array.as_array().into_dimensionality::<Ix3>())
+                .map_err(|e| PyValueError::new_err(format!("reference: {e}")))?;
+            Ok(view.outer_iter().map(arrays::owned_rows).collect())
+        }
+        None if !reference.is_instance_of::<pyo3::types::PyString>() => {
+            let items: Vec<Bound<'_, PyAny>> = reference.try_iter()?.collect::<PyResult<_>>()?;
+            items
+                .iter()
+                .map(|block| {
+                    let array = arrays::float64(block, "reference block", 2)?;
+                    Ok(arrays::owned_rows(arrays::matrix(
+                        &array,
+                        "reference block",
+                    )?))
+                })
+                .collect()
+        }
+        _ => {
+            let array = arrays::float64(reference, "reference", 2)?;
+            let view = arrays::matrix(&array, "reference")?;
+            Ok(arrays::owned_rows(view)
+                .into_iter()
+                .map(|r| vec![r])
+                .collect())
+        }
     }
-    let array = arrays::float64(reference, "reference", 2)?;
-    let view = arrays::matrix(&array, "reference")?;
-    Ok(arrays::owned_rows(view)
-        .into_iter()
-        .map(|r| vec![r])
-        .collect())
 }
 
 /// Place recognition (`l1place match`) of `query` against `reference`.
@@ -50,8 +64,8 @@ fn places(reference: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<Vec<f64>>>> {
 /// match(reference, query, *, method="l1"|"nn", lam, lambda_rule, sequence="auto"|K,
 /// max_slope, tau, margin_radius, evidence="abs"|"positive") -> dict
 ///
-/// `reference` is (places, dim), one descriptor per reference frame, or (places, atoms, dim),
-/// a block of atoms per place (e.g. crops from `describe(..., atoms=...)`); `query` is
+/// `reference` is (places, dim), one descriptor per reference frame, or blocks of atoms: a
+/// (places, atoms, dim) array or a list of (atoms, dim) arrays (`describe(..., atoms=...)`); `query` is
 /// (queries, dim), in playing order. Keywords left out take the CLI's `match` defaults:
 /// `sequence="auto"` sums K = 20 queries when their nearest places step forward along the
 /// reference (a route), else K = 1; `tau` is 0.45 for l1 and 0.25 for nn. Returns a dict:

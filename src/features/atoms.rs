@@ -186,7 +186,8 @@ impl FromStr for AtomSpec {
 }
 
 /// Decodes `paths` and describes every view of each ([`AtomSpec::views`]) with `extractor`,
-/// in parallel, in input order: one block of [`AtomSpec::per_place`] descriptors per file. The
+/// in parallel, in input order: one block of up to [`AtomSpec::per_place`] descriptors per
+/// file (a constant view is left out; a file whose views are all constant is an error). The
 /// first failing file in input order is the error. `progress` gets the files done so far.
 pub fn describe_atoms(
     extractor: &Extractor,
@@ -202,7 +203,7 @@ pub fn describe_atoms(
             let image = load_grey(path)?;
             let block = atoms
                 .views(&image)
-                .and_then(|views| views.iter().map(|v| extractor.describe(v)).collect());
+                .and_then(|views| describe_views(extractor, &views));
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);
             block.map_err(|e| FeatureError::Frame {
                 path: path.clone(),
@@ -210,6 +211,23 @@ pub fn describe_atoms(
             })
         })
         .collect()
+}
+
+/// The descriptors of `views`, leaving out a constant view (a crop of sky or of a black
+/// border has no unit-norm descriptor); an error when every view is constant.
+fn describe_views(extractor: &Extractor, views: &[GreyImage]) -> Result<Vec<Vec<f64>>> {
+    let mut block = Vec::with_capacity(views.len());
+    for view in views {
+        match extractor.describe(view) {
+            Ok(d) => block.push(d),
+            Err(FeatureError::ConstantImage) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    if block.is_empty() {
+        return Err(FeatureError::ConstantImage);
+    }
+    Ok(block)
 }
 
 #[cfg(test)]

@@ -1,0 +1,77 @@
+"""match() is `l1place match`: the same hypotheses as the CLI on feature matrices, the CLI's
+Recall@1 on gardens-point at its defaults, blocks of crops as a 3-D reference, typed errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+import l1place
+from conftest import dataset, random_walk, run_cli
+
+
+def cli_hypotheses(cli, tmp_path, reference, query, *args):
+    np.save(tmp_path / "ref.npy", reference)
+    np.save(tmp_path / "query.npy", query)
+    out = tmp_path / "run"
+    run_cli(cli, "match", "--reference", tmp_path / "ref.npy", "--query",
+            tmp_path / "query.npy", "--out", out, *args)
+    rows = (out / "detections.csv").read_text().splitlines()[1:]
+    return [int(row.split(",")[3]) for row in rows]
+
+
+@pytest.mark.parametrize("sequence", ["1", "auto"])
+def test_feature_matrices_give_the_cli_hypotheses(cli, tmp_path, sequence):
+    rng = np.random.default_rng(24)
+    route = random_walk(rng, 40, 60).T
+    query = route + 0.05 * rng.standard_normal(route.shape)
+    theirs = cli_hypotheses(cli, tmp_path, route, query, "--sequence", sequence)
+    ours = l1place.match(route, query, sequence=sequence if sequence == "auto" else 1)
+    assert ours["hypothesis"] == theirs
+    assert ours["sequence"] in (1, 20)
+    assert len(ours["candidates"][0]) == 10 and ours["candidates"][0][0] == ours["hypothesis"][0]
+
+
+def recall_at_1(hypotheses, pairs):
+    truth = {}
+    for q, r in pairs:
+        truth.setdefault(q, set()).add(r)
+    return sum(hypotheses[q] in refs for q, refs in truth.items()) / len(truth)
+
+
+def test_gardens_point_reaches_the_cli_recall(cli, tmp_path):
+    root = dataset("gardens-point")
+    pairs = np.loadtxt(root / "gt_pairs.csv", delimiter=",", dtype=int)
+    reference = l1place.describe(root / "reference")
+    query = l1place.describe(root / "query")
+    out = tmp_path / "cli"
+    run_cli(cli, "match", "--reference", root / "reference", "--query", root / "query",
+            "--gt", root / "gt_pairs.csv", "--out", out)
+    cli_r1 = json.loads((out / "summary.json").read_text())["recall_at_1"]
+    default = l1place.match(reference, query)
+    assert default["sequence"] == 20
+    assert recall_at_1(default["hypothesis"], pairs) == pytest.approx(cli_r1, abs=1e-12)
+    assert cli_r1 >= 0.88
+    single = l1place.match(reference, query, sequence=1)
+    assert recall_at_1(single["hypothesis"], pairs) >= 0.47
+    # Blocks: 15 crops of 80 % per reference place lift single-image recall (0.665 measured).
+    crops = l1place.describe(root / "reference", atoms="crops:5x3@0.8")
+    assert len(crops) == 200 and crops[0].shape == (15, 1260)
+    blocks = l1place.match(crops, query, sequence=1, evidence="positive")
+    assert recall_at_1(blocks["hypothesis"], pairs) >= 0.62
+
+
+def test_bad_input_raises_typed_errors():
+    a = np.eye(4)
+    with pytest.raises(ValueError):
+        l1place.match(a[0], a)
+    with pytest.raises(ValueError):
+        l1place.match(a, np.ones((2, 3)))
+    with pytest.raises(ValueError):
+        l1place.match(a, a, sequence="often")
+    with pytest.raises(ValueError):
+        l1place.match(a, a, lam=2.0)
+    with pytest.raises(TypeError):
+        l1place.match(a, a, lambda_=0.1)
+    with pytest.raises(ValueError):
+        l1place.describe("synthetic", atoms="crops:5x3@0.8")
