@@ -541,3 +541,68 @@ fn loops_refuses_sequence_auto_and_match_names_a_bad_sequence() {
         "neither a frame count K",
     );
 }
+
+#[test]
+fn match_atoms_one_crop_is_one_atom_and_crops_lift_single_image_recall() {
+    let Some(root) = common::dataset("gardens-point") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (reference, query) = (root.join("reference"), root.join("query"));
+    let run = |name: &str, extra: &[&str]| {
+        let mut args = vec!["--sequence", "1", "--method", "both"];
+        args.extend(extra);
+        match_summary(
+            reference.to_str().unwrap(),
+            query.to_str().unwrap(),
+            &root.join("gt_pairs.csv"),
+            &dir.path().join(name),
+            &args,
+        )
+    };
+    let r1 = |s: &serde_json::Value, m: &str| s[m]["recall_at_1"].as_f64().unwrap();
+    let one = run("one", &[]);
+    let crop = run("crop", &["--atoms", "crops:1x1@1"]);
+    for m in ["l1", "nn"] {
+        assert_eq!(
+            r1(&one, m),
+            r1(&crop, m),
+            "{m}: one crop of the whole frame is one atom"
+        );
+    }
+    let crops = run(
+        "crops",
+        &["--atoms", "crops:5x3@0.8", "--evidence", "positive"],
+    );
+    assert_eq!(crops["parameters"]["atoms_per_place"], 15);
+    assert_eq!(crops["l1"]["bytes_per_place"], 15.0 * 1260.0 * 8.0);
+    assert!(r1(&crops, "l1") >= 0.62, "{}", crops["l1"]);
+    assert!(r1(&crops, "l1") > r1(&one, "l1") + 0.1);
+    assert!(r1(&crops, "l1") > r1(&crops, "nn"));
+}
+
+#[test]
+fn match_atoms_refuses_a_bad_spec_and_a_matrix_reference() {
+    let run = l1place(&[
+        "match",
+        "--reference",
+        "synthetic",
+        "--query",
+        "synthetic",
+        "--atoms",
+        "crops:5x3@1.5",
+    ]);
+    assert!(!run.status.success());
+    common::assert_one_line_error(&String::from_utf8_lossy(&run.stderr), "crop scale");
+    let run = l1place(&[
+        "match",
+        "--reference",
+        "synthetic",
+        "--query",
+        "synthetic",
+        "--atoms",
+        "crops:2x2@0.8",
+    ]);
+    assert!(!run.status.success());
+    common::assert_one_line_error(&String::from_utf8_lossy(&run.stderr), "needs image files");
+}

@@ -91,9 +91,10 @@ impl PartKind {
             DescriptorSpec::Gist => PartKind::Gist,
             DescriptorSpec::Centrist { levels } => PartKind::Centrist { levels },
             DescriptorSpec::Phog { levels } => PartKind::Phog { levels },
-            DescriptorSpec::File | DescriptorSpec::Concat(_) => {
+            DescriptorSpec::File | DescriptorSpec::Concat(_) | DescriptorSpec::HogShift { .. } => {
                 return Err(FeatureError::InvalidSpec(format!(
-                    "{spec}: only a single computed descriptor can be part of a concatenation"
+                    "{spec}: only a single computed descriptor without pooling can be part of a \
+                     concatenation"
                 )))
             }
         })

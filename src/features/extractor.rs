@@ -37,6 +37,11 @@ fn describe_with<'a>(
             patch_norm,
         } => thumb::thumbnail(image, width, height, patch_norm),
         DescriptorSpec::Hog { width, height } => hog::hog(image, width, height),
+        DescriptorSpec::HogShift {
+            width,
+            height,
+            shift,
+        } => hog::hog_shift(image, width, height, shift),
         DescriptorSpec::Gist => gist().describe(image),
         DescriptorSpec::Centrist { levels } => centrist::centrist(image, levels),
         DescriptorSpec::Phog { levels } => phog::phog(image, levels),

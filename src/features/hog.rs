@@ -7,7 +7,8 @@
 //! (`v ← v / √(‖v‖² + ε²)`, clip at 0.2, normalise again) and concatenated in row-major block
 //! order, each block listing its cells top-left, top-right, bottom-left, bottom-right and each
 //! cell its 9 bins; the result is scaled to unit ℓ2 norm. For `hog:64x48`: 8×6 cells,
-//! 7×5 blocks, 7·5·36 = 1260 values. An image without gradient is
+//! 7×5 blocks, 7·5·36 = 1260 values. `hog:WxH:shiftS` max-pools each cell's bins over the
+//! cells within S of it before the blocks ([`hog_shift`]). An image without gradient is
 //! [`FeatureError::ConstantImage`].
 
 use super::resize::resize_area;
@@ -67,6 +68,40 @@ pub(crate) fn cell_histograms(image: &GreyImage, width: usize, height: usize) ->
 /// The `hog:WxH` descriptor of `image` (unit ℓ2 norm).
 pub(crate) fn hog(image: &GreyImage, width: usize, height: usize) -> Result<Vec<f64>> {
     let hist = cell_histograms(image, width, height)?;
+    blocks(&hist, width, height)
+}
+
+/// The `hog:WxH:shiftS` descriptor: every cell's histogram replaced, bin by bin, by the
+/// maximum over the cells within `shift` cells of it (a `(2S+1)²` window clipped at the
+/// borders), then blocks as in [`hog`]: a gradient that moves by up to S cells between two
+/// views still meets itself, the price a blur of the layout. Same length as `hog:WxH`.
+pub(crate) fn hog_shift(
+    image: &GreyImage,
+    width: usize,
+    height: usize,
+    shift: usize,
+) -> Result<Vec<f64>> {
+    let hist = cell_histograms(image, width, height)?;
+    let (ncx, ncy) = (width / CELL, height / CELL);
+    let mut pooled = vec![0.0f64; hist.len()];
+    for cy in 0..ncy {
+        for cx in 0..ncx {
+            let out = (cy * ncx + cx) * BINS;
+            for y in cy.saturating_sub(shift)..=(cy + shift).min(ncy - 1) {
+                for x in cx.saturating_sub(shift)..=(cx + shift).min(ncx - 1) {
+                    let from = (y * ncx + x) * BINS;
+                    for b in 0..BINS {
+                        pooled[out + b] = pooled[out + b].max(hist[from + b]);
+                    }
+                }
+            }
+        }
+    }
+    blocks(&pooled, width, height)
+}
+
+/// L2-Hys blocks of 2×2 cells over the cell histograms `hist`, concatenated, unit norm.
+fn blocks(hist: &[f64], width: usize, height: usize) -> Result<Vec<f64>> {
     let (ncx, ncy) = (width / CELL, height / CELL);
     let mut out = Vec::with_capacity((ncx - 1) * (ncy - 1) * 4 * BINS);
     let cell = |cx: usize, cy: usize| &hist[(cy * ncx + cx) * BINS..(cy * ncx + cx + 1) * BINS];
@@ -86,4 +121,32 @@ pub(crate) fn hog(image: &GreyImage, width: usize, height: usize) -> Result<Vec<
     }
     out.iter_mut().for_each(|x| *x /= norm);
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cosine(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| x * y).sum()
+    }
+
+    #[test]
+    fn pooling_over_cells_tolerates_a_shift_of_one_cell() {
+        // A pattern of bars, and the same pattern moved right by one cell (8 pixels).
+        let bars = |dx: usize| {
+            GreyImage::from_fn(64, 48, move |x, y| {
+                let x = (x + 64 - dx) % 64;
+                (((x / 5) % 2) as f32) * 0.6 + (((x * 3 + y * 7) / 11 % 3) as f32) * 0.2
+            })
+        };
+        let (a, b) = (bars(0), bars(8));
+        let plain = cosine(&hog(&a, 64, 48).unwrap(), &hog(&b, 64, 48).unwrap());
+        let pooled = (
+            hog_shift(&a, 64, 48, 1).unwrap(),
+            hog_shift(&b, 64, 48, 1).unwrap(),
+        );
+        assert_eq!(pooled.0.len(), 1260);
+        assert!(cosine(&pooled.0, &pooled.1) > plain, "{plain}");
+    }
 }

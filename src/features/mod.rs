@@ -38,7 +38,7 @@ pub use pca::Pca;
 pub use phog::{phog_dim, PHOG_BINS};
 pub use spec::{
     DescriptorSpec, DEFAULT_CENTRIST_LEVEL, DEFAULT_PHOG_LEVEL, GIST_DIM, MAX_CENTRIST_LEVEL,
-    MAX_PHOG_LEVEL, MAX_SIDE,
+    MAX_HOG_SHIFT, MAX_PHOG_LEVEL, MAX_SIDE,
 };
 
 /// A grey image with `f32` intensities in `[0, 1]`, row-major.

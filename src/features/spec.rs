@@ -6,6 +6,7 @@
 //! | `thumb:WxH` | area-averaged `W×H` thumbnail, zero mean, unit ℓ2 norm | `W·H` |
 //! | `thumb:WxH:patchK` | the same thumbnail, each pixel normalised over its `K×K` neighbourhood | `W·H` |
 //! | `hog:WxH` | HOG of the image resized to `W×H`: 8×8 cells, 9 bins, 2×2-cell blocks | `(W/8−1)(H/8−1)·36` |
+//! | `hog:WxH:shiftS` | the same HOG, each cell's bins first max-pooled over the cells within `S` (1–3) of it: tolerant to shifts of up to `S` cells between views | `(W/8−1)(H/8−1)·36` |
 //! | `gist` | Oliva–Torralba GIST: 4 scales × 8 orientations × 4×4 blocks | `512` |
 //! | `centrist[:L]` | census-transform histograms over an `L+1`-level pyramid with overlapping blocks (default `L = 2`) | `31·254 = 7874` for `L = 2` |
 //! | `phog[:L]` | gradient-orientation histograms (12 bins) over an `L+1`-level pyramid (default `L = 3`) | `85·12 = 1020` for `L = 3` |
@@ -33,6 +34,8 @@ pub const DEFAULT_CENTRIST_LEVEL: usize = 2;
 pub const MAX_PHOG_LEVEL: usize = 4;
 /// PHOG level of the bare spec `phog` (Bosch et al.).
 pub const DEFAULT_PHOG_LEVEL: usize = 3;
+/// Largest pooling radius of `hog:WxH:shiftS`, in cells.
+pub const MAX_HOG_SHIFT: usize = 3;
 /// GIST descriptor length: 4 scales × 8 orientations × 4×4 blocks.
 pub const GIST_DIM: usize = 512;
 
@@ -54,6 +57,15 @@ pub enum DescriptorSpec {
         width: usize,
         /// Resized height (multiple of 8).
         height: usize,
+    },
+    /// HOG whose cell histograms are max-pooled over the cells within `shift` of each.
+    HogShift {
+        /// Resized width (multiple of 8).
+        width: usize,
+        /// Resized height (multiple of 8).
+        height: usize,
+        /// Pooling radius in cells, `1..=MAX_HOG_SHIFT`.
+        shift: usize,
     },
     /// Oliva–Torralba GIST (512 values).
     Gist,
@@ -87,7 +99,10 @@ impl DescriptorSpec {
     pub fn dim(&self) -> Option<usize> {
         match *self {
             DescriptorSpec::Thumb { width, height, .. } => Some(width * height),
-            DescriptorSpec::Hog { width, height } => Some((width / 8 - 1) * (height / 8 - 1) * 36),
+            DescriptorSpec::Hog { width, height }
+            | DescriptorSpec::HogShift { width, height, .. } => {
+                Some((width / 8 - 1) * (height / 8 - 1) * 36)
+            }
             DescriptorSpec::Gist => Some(GIST_DIM),
             DescriptorSpec::Centrist { levels } => Some(centrist_dim(levels)),
             DescriptorSpec::Phog { levels } => Some(phog_dim(levels)),
@@ -130,6 +145,17 @@ impl DescriptorSpec {
                 }
                 Ok(())
             }
+            DescriptorSpec::HogShift {
+                width,
+                height,
+                shift,
+            } => {
+                DescriptorSpec::Hog { width, height }.validate()?;
+                if !(1..=MAX_HOG_SHIFT).contains(&shift) {
+                    return bad(format!("the shift must be in 1..={MAX_HOG_SHIFT} cells"));
+                }
+                Ok(())
+            }
             DescriptorSpec::Centrist { levels } if levels > MAX_CENTRIST_LEVEL => bad(format!(
                 "CENTRIST levels must be in 0..={MAX_CENTRIST_LEVEL}"
             )),
@@ -160,6 +186,11 @@ impl fmt::Display for DescriptorSpec {
                 Ok(())
             }
             DescriptorSpec::Hog { width, height } => write!(f, "hog:{width}x{height}"),
+            DescriptorSpec::HogShift {
+                width,
+                height,
+                shift,
+            } => write!(f, "hog:{width}x{height}:shift{shift}"),
             DescriptorSpec::Gist => f.write_str("gist"),
             DescriptorSpec::Centrist { levels } => write!(f, "centrist:{levels}"),
             DescriptorSpec::Phog { levels } => write!(f, "phog:{levels}"),
@@ -226,6 +257,22 @@ impl FromStr for DescriptorSpec {
                 let (width, height) = parse_size(size, input)?;
                 DescriptorSpec::Hog { width, height }
             }
+            ("hog", [size, pool]) => {
+                let (width, height) = parse_size(size, input)?;
+                let shift = (pool.strip_prefix("shift"))
+                    .filter(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
+                    .and_then(|k| k.parse::<usize>().ok())
+                    .ok_or_else(|| {
+                        FeatureError::InvalidSpec(format!(
+                            "{input:?}: expected shiftS such as shift1, found {pool:?}"
+                        ))
+                    })?;
+                DescriptorSpec::HogShift {
+                    width,
+                    height,
+                    shift,
+                }
+            }
             ("thumb", [size]) | ("thumb", [size, _]) => {
                 let (width, height) = parse_size(size, input)?;
                 let patch_norm = match rest.get(1) {
@@ -251,7 +298,7 @@ impl FromStr for DescriptorSpec {
             }
             _ => {
                 return Err(FeatureError::InvalidSpec(format!(
-                    "{input:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, gist, centrist[:L], phog[:L], file or PART+PART (PART = BASE[^P][*W])"
+                    "{input:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, hog:WxH:shiftS, gist, centrist[:L], phog[:L], file or PART+PART (PART = BASE[^P][*W])"
                 )))
             }
         };
