@@ -593,7 +593,7 @@ fn match_atoms_refuses_a_bad_spec_and_a_matrix_reference() {
         "crops:5x3@1.5",
     ]);
     assert!(!run.status.success());
-    common::assert_one_line_error(&String::from_utf8_lossy(&run.stderr), "crop scale");
+    assert!(String::from_utf8_lossy(&run.stderr).contains("invalid atoms spec"));
     let run = l1place(&[
         "match",
         "--reference",

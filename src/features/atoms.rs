@@ -61,7 +61,7 @@ impl AtomSpec {
             ..
         } = *self
         {
-            let bad = |why: &str| Err(FeatureError::InvalidSpec(format!("atoms {self}: {why}")));
+            let bad = |why: &str| Err(FeatureError::InvalidAtoms(format!("{self}: {why}")));
             if !(1..=MAX_CROP_GRID).contains(&columns) || !(1..=MAX_CROP_GRID).contains(&rows) {
                 return bad(&format!(
                     "the crop grid must be 1..={MAX_CROP_GRID} on each side"
@@ -150,7 +150,7 @@ impl FromStr for AtomSpec {
     type Err = FeatureError;
 
     fn from_str(text: &str) -> Result<Self> {
-        let bad = |why: &str| FeatureError::InvalidSpec(format!("atoms {text:?}: {why}"));
+        let bad = |why: &str| FeatureError::InvalidAtoms(format!("{text:?}: {why}"));
         if text.eq_ignore_ascii_case("one") {
             return Ok(AtomSpec::One);
         }

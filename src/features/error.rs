@@ -21,6 +21,9 @@ pub enum FeatureError {
     /// A descriptor spec string or value that is not valid.
     #[error("invalid descriptor spec: {0}")]
     InvalidSpec(String),
+    /// An atoms spec (`one`, `crops:CxR@S…`) that is not valid.
+    #[error("invalid atoms spec: {0}")]
+    InvalidAtoms(String),
     /// The image is smaller than the descriptor needs.
     #[error("image {width}x{height} is too small: at least {min_width}x{min_height} needed")]
     ImageTooSmall {
