@@ -1,7 +1,7 @@
 """Type stubs of the l1place bindings (the Rust extension l1place._l1place)."""
 
 import os
-from typing import Any, Hashable, Literal, Optional, Sequence, TypedDict, Union
+from typing import Any, Hashable, Literal, Optional, Sequence, TypedDict, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -61,16 +61,53 @@ def solve(
     Raises ValueError for bad input. The GIL is released during the solve.
     """
 
+@overload
 def describe(
     paths: Union[PathLike, Sequence[PathLike]],
     descriptor: str = "hog:64x48",
     exclude: Sequence[PathLike] = (),
+    atoms: Literal["one"] = "one",
 ) -> npt.NDArray[np.float64]:
     """Descriptors of image folders / files / .txt lists / "synthetic", shape (frames, dim).
 
-    The same numbers as `l1place describe`. descriptor: "thumb:WxH[:patchK]", "hog:WxH" or
-    "gist". Raises OSError for missing files and ValueError for undecodable images or specs.
+    The same numbers as `l1place describe`. descriptor: "thumb:WxH[:patchK]", "hog:WxH",
+    "hog:WxH:shiftS" or "gist". Raises OSError for missing files and ValueError for
+    undecodable images or specs.
     """
+
+@overload
+def describe(
+    paths: Union[PathLike, Sequence[PathLike]],
+    descriptor: str = "hog:64x48",
+    exclude: Sequence[PathLike] = (),
+    atoms: str = ...,
+) -> list[npt.NDArray[np.float64]]:
+    """atoms="crops:CxR@S[:mirror][:whole]": one (atoms, dim) array per image, as
+    `match --atoms` (a constant crop is left out)."""
+
+class Matches(TypedDict):
+    hypothesis: list[int]
+    candidates: list[list[int]]
+    score: list[float]
+    accepted: list[bool]
+    innovation_share: list[float]
+    sequence: int
+
+def match(
+    reference: Union[ArrayLike, Sequence[ArrayLike]],
+    query: ArrayLike,
+    *,
+    method: Literal["l1", "nn"] = ...,
+    lam: float = ...,
+    lambda_rule: Literal["absolute", "relative"] = ...,
+    sequence: Union[int, Literal["auto"]] = ...,
+    max_slope: float = ...,
+    tau: float = ...,
+    margin_radius: int = ...,
+    evidence: Literal["abs", "positive"] = ...,
+) -> Matches:
+    """Place recognition as `l1place match`: reference (places, dim), (places, atoms, dim) or a
+    list of (atoms, dim) blocks; query (queries, dim) in playing order."""
 
 class Scores(TypedDict):
     coefficient: float
