@@ -155,8 +155,8 @@ fn check_options(fields: &MatchFields) -> Result<()> {
     if fields.map.is_some() {
         bail!("--atoms crops: --map is not supported (a map file holds one atom per place)");
     }
-    if d.whiten {
-        bail!("--atoms crops: --whiten is not supported");
+    if d.whiten || fields.descriptor.skip_unreadable {
+        bail!("--atoms crops: --whiten and --skip-unreadable are not supported");
     }
     if d.decision.is_some_and(|x| x != Decision::Margin) || d.slack.is_some_and(|s| s != Slack::Max)
     {
@@ -175,31 +175,13 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
         .filter(|g| !g.starts_with("aligned:"))
         .map(PathBuf::from)
         .collect();
-    let reference = common::load(&fields.reference, &gt_file, &descriptor)?;
-    let Ok(Source::Images(paths)) = parse_sources(&fields.reference).map(|s| s.excluding(&gt_file))
-    else {
-        bail!("--atoms crops needs image files as --reference (crops are cut from the images)");
-    };
-    if !reference.frames.skipped.is_empty() || paths.len() != reference.frames.len() {
-        bail!("--atoms crops: every reference image must be readable");
-    }
-    if paths.is_empty() {
-        bail!("the reference set {} is empty", fields.reference.join(" "));
-    }
-    let started = Instant::now();
-    let extractor = Extractor::new(descriptor.descriptor)?;
-    let bar = common::progress_bar(paths.len(), "atoms");
-    let blocks = describe_atoms(&extractor, &atoms.atoms, &paths, &|k| {
-        bar.set_position(k as u64)
-    })?;
-    bar.finish_and_clear();
-    let atoms_seconds = started.elapsed().as_secs_f64();
+    let (blocks, atoms_seconds) = reference_blocks(&fields, &gt_file, &descriptor, atoms)?;
     let query = common::load(&fields.query, &gt_file, &descriptor)?;
     let (k, route) = sequence_length(&fields.detector, &blocks, &query)?;
     let truth = match &fields.gt {
         Some(spec) => Some(
             spec.parse::<GroundTruthSpec>()?
-                .load_match(query.frames.source_frames, paths.len())
+                .load_match(query.frames.source_frames, blocks.len())
                 .with_context(|| format!("ground truth {spec}"))?,
         ),
         None => None,
@@ -246,10 +228,36 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
             settings: settings(Method::L1),
             ground_truth: fields.gt.clone(),
         },
-        describe_seconds: reference.describe_seconds + atoms_seconds + query.describe_seconds,
+        describe_seconds: atoms_seconds + query.describe_seconds,
         results: MethodResults::from_vec(summaries)?,
     };
     finish(&summary, &fields.output, &query, truth.as_ref())
+}
+
+/// The reference images' blocks of atoms (every image readable, in source order) and the
+/// seconds reading and describing took.
+fn reference_blocks(
+    fields: &MatchFields,
+    gt_file: &[PathBuf],
+    descriptor: &DescriptorArgs,
+    atoms: &AtomArgs,
+) -> Result<(Vec<Vec<Vec<f64>>>, f64)> {
+    let started = Instant::now();
+    let Ok(Source::Images(paths)) = parse_sources(&fields.reference).map(|s| s.excluding(gt_file))
+    else {
+        bail!("--atoms crops needs image files as --reference (crops are cut from the images)");
+    };
+    if paths.is_empty() {
+        bail!("the reference set {} is empty", fields.reference.join(" "));
+    }
+    let extractor = Extractor::new(descriptor.descriptor)?;
+    let bar = common::progress_bar(paths.len(), "atoms");
+    let blocks = describe_atoms(&extractor, &atoms.atoms, &paths, &|k| {
+        bar.set_position(k as u64)
+    })
+    .with_context(|| format!("reading {}", fields.reference.join(" ")))?;
+    bar.finish_and_clear();
+    Ok((blocks, started.elapsed().as_secs_f64()))
 }
 
 /// K as given, or by the route test over each query's nearest place (`--sequence auto`).
