@@ -17,10 +17,13 @@ import l1place
 from conftest import cli_error, run_cli
 
 KEYS = {
-    "frame", "id", "hypothesis", "hypothesis_id", "score", "accepted", "status",
-    "innovation_share", "candidates", "scores", "dictionary_size", "steps", "solve_seconds",
+    "frame", "id", "hypothesis", "hypothesis_id", "score", "accepted", "threshold", "tau_limit",
+    "recent_past", "status", "innovation_share", "candidates", "scores", "dictionary_size", "steps", "solve_seconds",
 }
-COMPARED = ("frame", "hypothesis", "score", "accepted", "innovation_share", "candidates", "scores")
+COMPARED = (
+    "frame", "hypothesis", "score", "accepted", "tau_limit", "innovation_share", "candidates",
+    "scores",
+)
 
 
 @pytest.fixture(scope="module")
