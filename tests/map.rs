@@ -9,7 +9,7 @@ mod common;
 use l1place::datasets::map::{MapAppender, MapDelta, FORMAT_VERSION, MAGIC};
 use l1place::datasets::{write_npy, FeatureMatrix, FrameSource, MapError, Orientation, PlaceMap};
 use l1place::features::DescriptorSpec;
-use l1place::tasks::loop_closure::{LoopDetector, LoopSettings, MapState};
+use l1place::tasks::loop_closure::{Decision, LoopDetector, LoopSettings, MapState};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -1244,4 +1244,58 @@ fn a_frame_source_is_its_file_and_its_content() {
         "unknown never matches"
     );
     assert_eq!(index.len(), 1);
+}
+
+/// A continued map decides with the settings it was built with: `loops --map` on an existing
+/// map takes every setting not spelled out on its command line from the map, and a flag
+/// overrides only itself (the summary says what was used).
+#[test]
+fn a_continued_loops_run_keeps_the_settings_of_its_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let route = walk(7, 60, 24);
+    let map = d.join("m.map");
+    let run = |part: &[Vec<f64>], name: &str, flags: &[&str]| -> serde_json::Value {
+        let source = d.join(format!("{name}.npy"));
+        write_frames(&source, part);
+        let mut cmd = l1place();
+        cmd.arg("loops")
+            .arg(&source)
+            .args(["--descriptor", "file", "--json", "--map"])
+            .arg(&map)
+            .arg("--out")
+            .arg(d.join(name))
+            .args(flags);
+        serde_json::from_str(&run_ok(&mut cmd)).unwrap()
+    };
+    let stored = || LoopSettings::from_json(&PlaceMap::load(&map).unwrap().settings_json).unwrap();
+    run(
+        &route[..20],
+        "a",
+        &["--decision", "score", "--tau", "0.3", "--window", "4"],
+    );
+    let first = stored();
+    assert_eq!(
+        (first.decision, first.tau, first.window),
+        (Decision::Score, 0.3, 4)
+    );
+    let continued = run(&route[20..40], "b", &[]);
+    assert_eq!(
+        stored(),
+        first,
+        "a run without flags keeps the map's settings"
+    );
+    assert_eq!(continued["parameters"]["tau"], 0.3);
+    assert_eq!(continued["parameters"]["decision"], "score");
+    run(&route[40..], "c", &["--tau", "0.5"]);
+    let overridden = stored();
+    assert_eq!(overridden.tau, 0.5);
+    assert_eq!(
+        LoopSettings {
+            tau: 0.3,
+            ..overridden
+        },
+        first,
+        "only the flag given changes"
+    );
 }

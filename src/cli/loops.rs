@@ -424,13 +424,28 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     let mut summaries = Vec::new();
     let mut ids = map.as_ref().map(MapFile::ids).unwrap_or_default();
     let methods = args.detector.method.methods();
+    // A continued map decides with the settings it was built with, unless a flag says otherwise.
+    let stored = match map.as_ref().and_then(|m| m.loaded.as_ref().map(|l| (m, l))) {
+        Some((m, loaded)) => Some(
+            LoopSettings::from_json(&loaded.settings_json)
+                .with_context(|| format!("map {}: its stored settings", m.path.display()))?,
+        ),
+        None => None,
+    };
+    let settings_for = |method: Method| -> Result<LoopSettings> {
+        match &stored {
+            Some(stored) => common::stand(stored, loop_settings(&args, method)),
+            None => Ok(loop_settings(&args, method)),
+        }
+    };
     let mut processed = frames;
     interrupt::graceful();
     for (pass, &method) in methods.iter().enumerate() {
         if interrupt::requested().is_some() {
             break;
         }
-        let settings = loop_settings(&args, method);
+        let settings = settings_for(method)?;
+        let tau = settings.tau;
         let keep = pass + 1 < methods.len();
         let mut detector = match &mut map {
             Some(map) => map.detector(settings, loaded.frames.dimension, keep)?,
@@ -477,7 +492,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
             method,
             records,
             truth.as_ref(),
-            args.detector.tau(),
+            tau,
             seconds + loaded.describe_seconds,
         ));
     }
@@ -489,7 +504,7 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         command: "loops",
         sources: loaded.sources.clone(),
         frames: processed,
-        parameters: parameters(&args.descriptor, loop_settings(&args, methods[0]), &args.gt),
+        parameters: parameters(&args.descriptor, settings_for(methods[0])?, &args.gt),
         describe_seconds: loaded.describe_seconds,
         skipped: common::skipped_list(&loaded.frames, None),
         interrupted,
