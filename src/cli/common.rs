@@ -60,7 +60,7 @@ pub fn stand(stored: &LoopSettings, flags: LoopSettings) -> Result<LoopSettings>
         anyhow::bail!("settings are not a JSON object");
     };
     for (name, value) in kept {
-        if name != "method" && !given.iter().any(|g| *g == name) {
+        if name != "method" && !given.contains(&name) {
             merged.insert(name, value);
         }
     }
