@@ -1,6 +1,6 @@
 //! The hypothesis of each frame and whether it is accepted.
 
-use super::scoring::top_into;
+use super::scoring::{add_along_line, top_into};
 use super::{Decision, Hypotheses, LoopDetector, LoopRecord, Method, Score, Slack};
 use super::{CONSISTENCY_SLACK, SCORE_FLOOR};
 
@@ -176,16 +176,7 @@ impl LoopDetector {
                 let Some(evidence) = rows.checked_sub(k + 2).map(|r| &self.dilated[r]) else {
                     break;
                 };
-                let offset = (0.5 - slope * k as f64).floor() as isize;
-                let first = (-offset).max(0) as usize;
-                let last = (evidence.len() as isize - offset).clamp(0, columns as isize) as usize;
-                if first < last {
-                    let from = (first as isize + offset) as usize;
-                    let source = &evidence[from..from + (last - first)];
-                    for (total, v) in totals[first..last].iter_mut().zip(source) {
-                        *total += v;
-                    }
-                }
+                add_along_line(totals, evidence, slope, k);
             }
             for (out, total) in scores.iter_mut().zip(totals.iter()) {
                 *out = out.max(*total);

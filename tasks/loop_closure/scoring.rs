@@ -70,19 +70,7 @@ impl LoopDetector {
                 let Some(evidence) = rows.checked_sub(k + 1).map(|r| &self.dilated[r]) else {
                     continue;
                 };
-                // Frame k back on the line through column j is column round(j − slope·k),
-                // that is j + ⌊0.5 − slope·k⌋ (rounding half away from zero for j ≥ slope·k):
-                // one shifted slice per frame instead of a rounding per entry.
-                let offset = (0.5 - slope * k as f64).floor() as isize;
-                let first = (-offset).max(0) as usize;
-                let last = (evidence.len() as isize - offset).clamp(0, columns as isize) as usize;
-                if first < last {
-                    let from = (first as isize + offset) as usize;
-                    let source = &evidence[from..from + (last - first)];
-                    for (total, v) in totals[first..last].iter_mut().zip(source) {
-                        *total += v;
-                    }
-                }
+                add_along_line(totals, evidence, slope, k);
             }
             let length = self.depth() as f64;
             for (out, total) in scores.iter_mut().zip(totals.iter()) {
@@ -131,6 +119,23 @@ pub(super) fn slopes(top: f64, backward: bool) -> Vec<f64> {
         all.extend(forward.iter().map(|v| -v));
     }
     all
+}
+
+/// Adds to each column j's total the evidence of frame k back on the line of `slope` through
+/// j: column round(j − slope·k), that is j + ⌊0.5 − slope·k⌋ (rounding half away from zero for
+/// j ≥ slope·k), one shifted slice per frame instead of a rounding per entry.
+pub(super) fn add_along_line(totals: &mut [f64], evidence: &[f64], slope: f64, k: usize) {
+    let columns = totals.len();
+    let offset = (0.5 - slope * k as f64).floor() as isize;
+    let first = (-offset).max(0) as usize;
+    let last = (evidence.len() as isize - offset).clamp(0, columns as isize) as usize;
+    if first < last {
+        let from = (first as isize + offset) as usize;
+        let source = &evidence[from..from + (last - first)];
+        for (total, v) in totals[first..last].iter_mut().zip(source) {
+            *total += v;
+        }
+    }
 }
 
 /// `evidence` dilated by one column of slack into `out`: the maximum (or, for
