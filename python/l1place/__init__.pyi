@@ -135,7 +135,7 @@ class LoopDetector:
 
     Keywords (left out: the library's defaults, shown by `settings`): descriptor="file",
     method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau,
-    decision="concentrated"|"explained"|"score"|"margin", window, exclusion="fixed"|"adaptive", connect,
+    decision="explained"|"concentrated"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
     max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
     slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent (the K frames before point to the same place; on), center (against the map's running mean; off; "whiten" also read). `lam` is relative to lam0 = max|D^T b| of each frame
     unless lambda_rule="absolute".

@@ -157,7 +157,7 @@ fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
 /// Online loop-closure detection (Latif et al., RSS 2014) over descriptors of length `dim`.
 ///
 /// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
-/// lambda_rule="relative"|"absolute", tau, decision="concentrated"|"explained"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
+/// lambda_rule="relative"|"absolute", tau, decision="explained"|"concentrated"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
 /// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent, center)
 ///
@@ -252,7 +252,7 @@ impl PyLoopDetector {
 
     /// Process the next frame's descriptor (1-D, length dim; normalised here) and return a
     /// dict: frame, id, hypothesis (earlier frame index or None), hypothesis_id, score,
-    /// accepted (score >= tau, or >= tau times the explained share under decision="explained", and the place share >= place_share under "concentrated"), status, innovation_share, candidates (best first), scores
+    /// accepted (exactly when tau_limit >= tau), threshold (what the score was compared with), tau_limit (the largest tau that accepts it; None when a test that does not read tau refuses it), recent_past, status, innovation_share, candidates (best first), scores
     /// (every confidence measure), dictionary_size, steps, solve_seconds. `id` (default: the
     /// frame index) is stored in saved maps, as the frame's source: an id the detector (or the
     /// map it was loaded from) already holds raises ValueError unless `allow_duplicates`.
