@@ -3,6 +3,7 @@
 
 mod common;
 
+use l1place::datasets::matrix::{read_matrix, Orientation};
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -605,4 +606,66 @@ fn match_atoms_refuses_a_bad_spec_and_a_matrix_reference() {
     ]);
     assert!(!run.status.success());
     common::assert_one_line_error(&String::from_utf8_lossy(&run.stderr), "needs image files");
+}
+
+/// `--exclude` takes a bare file name within the sources (`loops` and `describe`), and an entry
+/// that leaves out nothing is an error naming it.
+#[test]
+fn exclude_takes_a_bare_name_and_refuses_one_that_matches_nothing() {
+    let Some(rtabmap) = common::dataset("rtabmap-corridor") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let folder = rtabmap.to_str().unwrap();
+    let out = dir.path().join("d.npy");
+    let frames = |extra: &[&str]| -> usize {
+        let mut args = vec!["describe", folder, "--descriptor", "thumb:8x6", "--out"];
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(extra);
+        let run = l1place(&args);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        read_matrix(&out, Orientation::RowPerFrame).unwrap().cols
+    };
+    let all = frames(&[]);
+    assert_eq!(frames(&["--exclude", "ground_truth.bmp"]), all - 1);
+    fails_with(
+        &[
+            "describe",
+            folder,
+            "--out",
+            out.to_str().unwrap(),
+            "--exclude",
+            "ground_truth.bmp",
+            "--exclude",
+            "nothing.bmp",
+        ],
+        "nothing.bmp",
+    );
+    let loops_out = dir.path().join("loops");
+    let run = l1place(&[
+        "loops",
+        folder,
+        "--descriptor",
+        "thumb:8x6",
+        "--exclude",
+        "ground_truth.bmp",
+        "--json",
+        "--out",
+        loops_out.to_str().unwrap(),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(summary["frames"], all - 1);
+    fails_with(
+        &["loops", folder, "--exclude", "nothing.bmp"],
+        "nothing.bmp",
+    );
 }

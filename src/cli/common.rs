@@ -14,7 +14,9 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use l1place::datasets::{load_frames, parse_sources, FrameSource, Frames, Source, SyntheticConfig};
+use l1place::datasets::{
+    load_frames, parse_sources, unmatched_excludes, FrameSource, Frames, Source, SyntheticConfig,
+};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::LoopSettings;
 use l1place::tasks::Method;
@@ -190,6 +192,32 @@ pub struct Loaded {
     pub sources: Vec<String>,
     /// Wall time of reading and describing, seconds.
     pub describe_seconds: f64,
+}
+
+/// [`load`] leaving out a ground-truth file and the user's `--exclude` entries, each of which
+/// must leave out at least one image of `sources` (a bare file name matches within them).
+pub fn load_excluding(
+    sources: &[String],
+    truth: &[PathBuf],
+    user: &[PathBuf],
+    args: &DescriptorArgs,
+) -> Result<Loaded> {
+    if !user.is_empty() {
+        let Source::Images(images) = parse_sources(sources)? else {
+            anyhow::bail!(
+                "--exclude applies to image sources only ({})",
+                sources.join(" ")
+            );
+        };
+        if let Some(entry) = unmatched_excludes(&images, user).first() {
+            anyhow::bail!(
+                "--exclude {}: matches no image of {}",
+                entry.display(),
+                sources.join(" ")
+            );
+        }
+    }
+    load(sources, &[truth, user].concat(), args)
 }
 
 /// Parses `sources` (minus `exclude`), decodes and describes them with a progress bar.

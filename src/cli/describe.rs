@@ -19,7 +19,8 @@ pub struct DescribeArgs {
     sources: Vec<String>,
     #[command(flatten)]
     descriptor: DescriptorArgs,
-    /// Files to leave out (e.g. a ground-truth image kept in the image folder).
+    /// Images to leave out: a path, or a bare file name matched within the sources (e.g.
+    /// `--exclude ground_truth.bmp`); one that leaves out nothing is an error.
     #[arg(long)]
     exclude: Vec<PathBuf>,
     /// Output: a matrix file ending in .npy (f64) or .csv, one row per frame; or a folder (an
@@ -54,7 +55,7 @@ pub fn run(args: DescribeArgs) -> Result<()> {
     for source in &args.sources {
         warn_mixed_sizes(source, &args.exclude);
     }
-    let loaded = common::load(&args.sources, &args.exclude, &args.descriptor)?;
+    let loaded = common::load_excluding(&args.sources, &[], &args.exclude, &args.descriptor)?;
     let frames = &loaded.frames;
     let matrix = FeatureMatrix {
         rows: frames.dimension,

@@ -223,9 +223,14 @@ pub struct LoopsArgs {
     #[arg(long, default_value_t = LoopSettings::default().recent_span)]
     recent_span: f64,
     /// Ground truth: matrix image (.bmp/.png), CSV of pairs i,j, CSV of poses (with --radius),
-    /// or aligned:TOL for two traversals played one after the other.
+    /// or aligned:TOL for two traversals played one after the other (a ground-truth image
+    /// among the frames is left out).
     #[arg(long)]
     gt: Option<String>,
+    /// Images to leave out of the sources: a path, or a bare file name matched within them
+    /// (e.g. `--exclude ground_truth.bmp`); one that leaves out nothing is an error.
+    #[arg(long, value_name = "FILE")]
+    exclude: Vec<PathBuf>,
     /// Radius in metres when --gt is a CSV of poses.
     #[arg(long)]
     radius: Option<f64>,
@@ -383,7 +388,12 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         ),
         None => "stopped before any frame was processed".to_string(),
     });
-    let mut loaded = common::load(&args.sources, gt_file.as_slice(), &args.descriptor)?;
+    let mut loaded = common::load_excluding(
+        &args.sources,
+        gt_file.as_slice(),
+        &args.exclude,
+        &args.descriptor,
+    )?;
     let mut sources = Vec::new();
     let mut resumed_skipped = None;
     if let Some(map) = &map {

@@ -21,7 +21,7 @@ pub use ground_truth::{GroundTruth, GroundTruthSpec, Setting};
 pub use labels::{labelled_folders, LabelledSet};
 pub use map::{MapError, PlaceMap};
 pub use matrix::{read_matrix, write_csv, write_npy, FeatureMatrix, Orientation};
-pub use sequence::{exclude_files, list_images, resolve_sources};
+pub use sequence::{exclude_files, list_images, resolve_sources, unmatched_excludes};
 pub use synthetic::{generate, SyntheticConfig, SyntheticWorld};
 
 /// Result type of this module.

@@ -121,15 +121,34 @@ fn push_source(source: &Path, images: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-/// `images` without the files in `exclude` (compared after canonicalisation), e.g. a
-/// ground-truth matrix image stored beside the frames it describes.
+/// `images` without the files in `exclude` (compared after canonicalisation; a bare file name
+/// leaves out every image of that name), e.g. a ground-truth matrix image stored beside the
+/// frames it describes.
 pub fn exclude_files(images: Vec<PathBuf>, exclude: &[PathBuf]) -> Vec<PathBuf> {
-    let canonical = |p: &Path| fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
-    let excluded: Vec<PathBuf> = exclude.iter().map(|p| canonical(p)).collect();
     images
         .into_iter()
-        .filter(|p| !excluded.contains(&canonical(p)))
+        .filter(|p| !exclude.iter().any(|e| excludes(e, p)))
         .collect()
+}
+
+/// The entries of `exclude` that leave out none of `images`.
+pub fn unmatched_excludes(images: &[PathBuf], exclude: &[PathBuf]) -> Vec<PathBuf> {
+    exclude
+        .iter()
+        .filter(|e| !images.iter().any(|p| excludes(e, p)))
+        .cloned()
+        .collect()
+}
+
+/// Whether `entry` leaves out `image`: the same file (paths compared canonically), or, for a
+/// bare file name (no folder in it), any image of that name.
+fn excludes(entry: &Path, image: &Path) -> bool {
+    let canonical = |p: &Path| fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let bare = entry.components().count() == 1 && !entry.exists();
+    match bare {
+        true => image.file_name() == Some(entry.as_os_str()),
+        false => canonical(entry) == canonical(image),
+    }
 }
 
 /// The paths in a list file, resolved relative to the list file's folder.
