@@ -18,7 +18,6 @@ use l1place::datasets::{
     load_frames, parse_sources, unmatched_excludes, FrameSource, Frames, Source, SyntheticConfig,
 };
 use l1place::features::DescriptorSpec;
-use l1place::tasks::loop_closure::LoopSettings;
 use l1place::tasks::Method;
 use serde::Serialize;
 use std::io::Write;
@@ -40,35 +39,6 @@ static DESCRIPTOR_GIVEN: OnceLock<bool> = OnceLock::new();
 /// Records whether the command line spelled out `--descriptor` (clap's value source).
 pub fn note_descriptor_given(given: bool) {
     let _ = DESCRIPTOR_GIVEN.set(given);
-}
-
-/// The argument ids the command line spelled out ([`note_given`]); unset (a run built by
-/// `demo`) counts as none.
-static GIVEN: OnceLock<Vec<String>> = OnceLock::new();
-
-/// Records the argument ids the command line spelled out (clap's value source).
-pub fn note_given(ids: Vec<String>) {
-    let _ = GIVEN.set(ids);
-}
-
-/// `flags` with every setting the command line did not spell out taken from `stored` (a
-/// continued map's): a map's settings stand unless a flag overrides them. A flag's id is its
-/// setting's name (`--lambda-rule` sets `lambda_rule`); the method is always the pass's.
-pub fn stand(stored: &LoopSettings, flags: LoopSettings) -> Result<LoopSettings> {
-    let given = GIVEN.get().map(Vec::as_slice).unwrap_or(&[]);
-    let (serde_json::Value::Object(mut merged), serde_json::Value::Object(kept)) =
-        (serde_json::to_value(&flags)?, serde_json::to_value(stored)?)
-    else {
-        anyhow::bail!("settings are not a JSON object");
-    };
-    for (name, value) in kept {
-        if name != "method" && !given.contains(&name) {
-            merged.insert(name, value);
-        }
-    }
-    let settings: LoopSettings = serde_json::from_value(serde_json::Value::Object(merged))?;
-    settings.validate()?;
-    Ok(settings)
 }
 
 /// The descriptor `sources` are read with: `file` when they are one `.npy`/`.csv` feature

@@ -9,8 +9,10 @@
 //! 64 frames with the map saved and the outputs written for the frames processed.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
-use super::common::{DuplicateArgs, Duplicates, MethodChoice, MethodResults, SkippedFrame};
+use super::common::{DuplicateArgs, Duplicates, MethodResults, SkippedFrame};
 use super::interrupt;
+use super::loop_flags::RecentArgs;
+pub use super::loop_flags::{DetectorArgs, SequenceArg};
 use super::stream::MapFile;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -18,117 +20,13 @@ use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec, Setting};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
-    evaluate, Decision, Exclusion, Hypotheses, LambdaRule, LoopDetector, LoopError, LoopEvaluation,
-    LoopRecord, LoopSettings, Method, Score, Slack, BATCH_CHUNK, MATCH_CONSISTENT, MATCH_DECISION,
-    MATCH_HYPOTHESES, MATCH_SEQUENCE, MATCH_SLACK, MATCH_TAU, MATCH_TAU_NN,
+    evaluate, LoopDetector, LoopError, LoopEvaluation, LoopRecord, LoopSettings, Method,
+    BATCH_CHUNK, MATCH_SEQUENCE,
 };
 use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Detector parameters shared by `loops` and `match`.
-#[derive(Debug, Clone, Args)]
-pub struct DetectorArgs {
-    /// Lasso weight: a fraction of λ₀ = ‖Dᵀb‖∞ in (0, 1) (--lambda-rule relative, the default,
-    /// the same sparsity for any descriptor length) or λ itself (absolute, > 0).
-    #[arg(long, default_value_t = LoopSettings::default().lambda, allow_negative_numbers = true)]
-    pub lambda: f64,
-    /// How --lambda is read: relative to λ₀ or absolute.
-    #[arg(long, value_enum, default_value_t = LoopSettings::default().lambda_rule)]
-    pub lambda_rule: LambdaRule,
-    /// Acceptance threshold τ, in [0, 1] [default: 0.6 for loops (chosen on the synthetic
-    /// world); for match 0.45 with l1 and 0.25 with nn (chosen on Nordland)].
-    #[arg(long, allow_negative_numbers = true)]
-    pub tau: Option<f64>,
-    /// How τ decides: explained accepts when score ≥ τ·ē (ē: the mean explained share of the
-    /// frames the score reads, so τ bounds the normalised coefficients), concentrated when
-    /// explained's test passes and the hypothesis's place holds at least --place-share of its
-    /// line's evidence (l1 only), score when score ≥ τ, margin when 1 − (S₂ − μ)/(score − μ)
-    /// ≥ τ (S₂: the best score more than --margin-radius columns from the hypothesis, μ: the
-    /// mean score of all columns) [default: explained for loops (with --consistent; chosen on
-    /// the synthetic world, rtabmap-corridor, gardens-point-loop and Nordland), margin for
-    /// match].
-    #[arg(long, value_enum)]
-    pub decision: Option<Decision>,
-    /// --decision margin: columns within this distance of the hypothesis are its own place.
-    #[arg(long, default_value_t = LoopSettings::default().margin_radius)]
-    pub margin_radius: usize,
-    /// --decision concentrated: the share in [0, 1] of the evidence of the hypothesis's line
-    /// that its place (±1 column) must hold.
-    #[arg(long, default_value_t = LoopSettings::default().place_share, allow_negative_numbers = true)]
-    pub place_share: f64,
-    /// Which columns may be the hypothesis: supported (those the frame itself gives evidence
-    /// to) or all (the sequence line alone decides) [default: supported for loops, all for
-    /// match].
-    #[arg(long, value_enum)]
-    pub hypotheses: Option<Hypotheses>,
-    /// Confidence measure.
-    #[arg(long, value_enum, default_value_t = Score::Sequence)]
-    pub score: Score,
-    /// Frames K summed by the sequence score; K = 1 is single-image recognition. `auto` (match
-    /// only) tests whether consecutive queries progress along the reference: it counts the
-    /// consecutive pairs whose nearest references (cosine) step 1 to max(2, ⌈2·max-slope⌉)
-    /// forward and takes K = 20 when a one-sided binomial test rejects a random query order at
-    /// p < 0.001, K = 1 otherwise (shuffled queries, fixed cameras); summary.json records the
-    /// test [default: 5 for loops (chosen on rtabmap-corridor), auto for match (K = 20 chosen
-    /// on Nordland)].
-    #[arg(long, value_name = "K|auto")]
-    pub sequence: Option<SequenceArg>,
-    /// A second, longer sequence length L: each column scores the better of its K- and L-frame
-    /// means, and the test passes over either; off when L ≤ K or K = 1 [default: 10 for loops
-    /// (chosen on the synthetic world), 0 (off) for match].
-    #[arg(long)]
-    pub long_sequence: Option<usize>,
-    /// Largest slope (reference frames per query frame) the sequence score searches, from
-    /// 1/S to S in geometric steps; 1 searches the unit slope only.
-    #[arg(long, default_value_t = LoopSettings::default().max_slope)]
-    pub max_slope: f64,
-    /// Sequence score: max takes the best of the ±1 columns around the line, place their mean
-    /// (place-level evidence; its scores run lower, so pair it with a lower --tau), place-rank
-    /// ranks by their mean and decides on their best (the same τ as max) [default: place-rank
-    /// for loops (chosen on the synthetic world), max for match].
-    #[arg(long, value_enum)]
-    pub slack: Option<Slack>,
-    /// Temporal consistency (sequence score): accept a hypothesis only when the K frames
-    /// before this one point to the same place one step back along the route (within 2
-    /// columns, either direction) [default: true for loops (chosen on rtabmap-corridor),
-    /// false for match].
-    #[arg(long, value_name = "BOOL")]
-    pub consistent: Option<bool>,
-    /// l1, nn (cosine nearest neighbour) or both.
-    #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
-    pub method: MethodChoice,
-    /// Centre against the map's running mean (formerly --whiten): subtract the mean of the
-    /// map's columns from every column and from the query (each renormalised) before the solve
-    /// and the cosines. Off by default: measured in docs/loop-closure.md, it misses the
-    /// operating point on the corridor's hog:64x48 and thumb:8x6 (frames are solved one by one
-    /// when on).
-    #[arg(long, alias = "whiten")]
-    pub center: bool,
-}
-
-/// `--sequence`: a length K, or `auto` (K = 20 when the queries are a route, else 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SequenceArg {
-    /// Decide K from the query order ([`route::route_test`]).
-    Auto,
-    /// This many frames.
-    Frames(usize),
-}
-
-impl std::str::FromStr for SequenceArg {
-    type Err = String;
-
-    fn from_str(text: &str) -> Result<Self, Self::Err> {
-        if text.eq_ignore_ascii_case("auto") {
-            return Ok(SequenceArg::Auto);
-        }
-        text.parse()
-            .map(SequenceArg::Frames)
-            .map_err(|_| format!("{text:?} is neither a frame count K (0, 1, 2, …) nor auto"))
-    }
-}
 
 /// How the run's K was chosen, as recorded in the summary.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -138,64 +36,6 @@ enum SequenceRule {
     Fixed,
     /// Chosen by the route test.
     Auto,
-}
-
-impl DetectorArgs {
-    /// The sequence length K: as given, or the loops default (`auto` is resolved before this
-    /// is read).
-    fn k(&self) -> usize {
-        match self.sequence {
-            Some(SequenceArg::Frames(k)) => k,
-            Some(SequenceArg::Auto) | None => LoopSettings::default().sequence,
-        }
-    }
-
-    /// τ: as given, or the loops default.
-    fn tau(&self) -> f64 {
-        self.tau.unwrap_or(LoopSettings::default().tau)
-    }
-
-    /// The decision: as given, or the loops default.
-    fn decision(&self) -> Decision {
-        self.decision.unwrap_or(LoopSettings::default().decision)
-    }
-
-    /// The longer sequence length L: as given, or the loops default.
-    fn long_k(&self) -> usize {
-        (self.long_sequence).unwrap_or(LoopSettings::default().long_sequence)
-    }
-
-    /// The slack: as given, or the loops default.
-    fn slack(&self) -> Slack {
-        self.slack.unwrap_or(LoopSettings::default().slack)
-    }
-
-    fn settings(&self, method: Method, window: usize, exclusion: Exclusion) -> LoopSettings {
-        LoopSettings {
-            method,
-            lambda: self.lambda,
-            lambda_rule: self.lambda_rule,
-            tau: self.tau(),
-            decision: self.decision(),
-            margin_radius: self.margin_radius,
-            place_share: self.place_share,
-            hypotheses: self
-                .hypotheses
-                .unwrap_or(LoopSettings::default().hypotheses),
-            window,
-            exclusion,
-            score: self.score,
-            sequence: self.k(),
-            long_sequence: self.long_k(),
-            max_slope: self.max_slope,
-            slack: self.slack(),
-            consistent: self
-                .consistent
-                .unwrap_or(LoopSettings::default().consistent),
-            center: self.center,
-            ..LoopSettings::default()
-        }
-    }
 }
 
 /// Arguments of `l1place loops`.
@@ -208,20 +48,8 @@ pub struct LoopsArgs {
     descriptor: DescriptorArgs,
     #[command(flatten)]
     detector: DetectorArgs,
-    /// Temporal window W: frame j is a candidate for frame i only when i − j > W (a lower
-    /// bound under adaptive exclusion).
-    #[arg(long, default_value_t = 10)]
-    window: usize,
-    /// fixed: exactly the last W frames are kept out; adaptive: also every older frame still
-    /// as similar to the present as half the way from the map's mean to the previous frame;
-    /// measured (the default): the camera's recent past, --recent-span times the lag at which a
-    /// frame's similarity to the frames before it, averaged over the last 200 frames, falls
-    /// halfway to the background (at least W), and no hypothesis may lie inside it.
-    #[arg(long, value_enum, default_value_t = LoopSettings::default().exclusion)]
-    exclusion: Exclusion,
-    /// --exclusion measured: the recent past in the camera's half-drops (see --exclusion).
-    #[arg(long, default_value_t = LoopSettings::default().recent_span)]
-    recent_span: f64,
+    #[command(flatten)]
+    recent: RecentArgs,
     /// Ground truth: matrix image (.bmp/.png), CSV of pairs i,j, CSV of poses (with --radius),
     /// or aligned:TOL for two traversals played one after the other (a ground-truth image
     /// among the frames is left out).
@@ -419,35 +247,25 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         }
     }
     let frames = loaded.frames.len();
-    if args.window >= before + frames {
+    // Checked before the settings are (a window past the sequence is the clearer message).
+    let window = (args.recent.window).unwrap_or(stored_settings(map.as_ref())?.window);
+    if window >= before + frames {
         bail!(
-            "--window {} leaves no candidates: the sequence has only {} frames",
-            args.window,
+            "--window {window} leaves no candidates: the sequence has only {} frames",
             before + frames
         );
     }
     let truth = if continued {
         None
     } else {
-        loop_truth(&args, &loaded)?
+        loop_truth(&args, &loaded, window)?
     };
     let mut summaries = Vec::new();
     let mut ids = map.as_ref().map(MapFile::ids).unwrap_or_default();
-    let methods = args.detector.method.methods();
+    let methods = args.detector.methods();
     // A continued map decides with the settings it was built with, unless a flag says otherwise.
-    let stored = match map.as_ref().and_then(|m| m.loaded.as_ref().map(|l| (m, l))) {
-        Some((m, loaded)) => Some(
-            LoopSettings::from_json(&loaded.settings_json)
-                .with_context(|| format!("map {}: its stored settings", m.path.display()))?,
-        ),
-        None => None,
-    };
-    let settings_for = |method: Method| -> Result<LoopSettings> {
-        match &stored {
-            Some(stored) => common::stand(stored, loop_settings(&args, method)),
-            None => Ok(loop_settings(&args, method)),
-        }
-    };
+    let base = stored_settings(map.as_ref())?;
+    let settings_for = |method: Method| loop_settings(&args, &base, method);
     let mut processed = frames;
     interrupt::graceful();
     for (pass, &method) in methods.iter().enumerate() {
@@ -581,15 +399,6 @@ fn prefix_truth(truth: &GroundTruth, frames: usize) -> GroundTruth {
 pub fn run_match(args: MatchArgs) -> Result<()> {
     let args = MatchArgs {
         descriptor: args.descriptor.for_sources(&args.query),
-        detector: DetectorArgs {
-            sequence: Some(args.detector.sequence.unwrap_or(SequenceArg::Auto)),
-            long_sequence: Some(args.detector.long_sequence.unwrap_or(0)),
-            slack: Some(args.detector.slack.unwrap_or(MATCH_SLACK)),
-            decision: Some(args.detector.decision.unwrap_or(MATCH_DECISION)),
-            hypotheses: Some(args.detector.hypotheses.unwrap_or(MATCH_HYPOTHESES)),
-            consistent: Some(args.detector.consistent.unwrap_or(MATCH_CONSISTENT)),
-            ..args.detector
-        },
         ..args
     };
     let gt_file = args
@@ -638,9 +447,9 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         None => None,
     };
     let mut summaries = Vec::new();
-    for method in args.detector.method.methods() {
+    for method in args.detector.methods() {
         // A reference traversal is matched forwards only; τ defaults per method.
-        let settings = match_settings(&args, method);
+        let settings = match_settings(&args, method)?;
         let tau = settings.tau;
         let mut detector = LoopDetector::new(settings, reference.frames.dimension)?;
         for (k, d) in reference.frames.descriptors.iter().enumerate() {
@@ -671,7 +480,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             route,
             ..parameters(
                 &args.descriptor,
-                match_settings(&args, args.detector.method.methods()[0]),
+                match_settings(&args, args.detector.methods()[0])?,
                 &args.gt,
             )
         },
@@ -704,19 +513,19 @@ fn resolve_sequence(
     reference: &Frames,
     query: &Frames,
 ) -> Result<(MatchArgs, Option<RouteTest>)> {
-    if args.detector.sequence != Some(SequenceArg::Auto) {
+    if let Some(SequenceArg::Frames(_)) = args.detector.sequence {
         return Ok((args, None));
     }
     let top1: Vec<usize> = route::nearest_references(&reference.descriptors, &query.descriptors)
         .into_iter()
         .flatten()
         .collect();
-    let reach = route::step_reach(args.detector.max_slope);
+    let reach = route::step_reach(match_settings(&args, Method::L1)?.max_slope);
     let test = route::route_test(&top1, reference.len(), reach, ROUTE_ALPHA)?;
     let k = if test.route { MATCH_SEQUENCE } else { 1 };
     let detector = DetectorArgs {
         sequence: Some(SequenceArg::Frames(k)),
-        ..args.detector
+        ..args.detector.clone()
     };
     Ok((MatchArgs { detector, ..args }, Some(test)))
 }
@@ -880,38 +689,41 @@ fn parameters(
     }
 }
 
-/// The settings of one method's pass of `loops`.
-fn loop_settings(args: &LoopsArgs, method: Method) -> LoopSettings {
-    LoopSettings {
-        recent_span: args.recent_span,
-        ..args.detector.settings(method, args.window, args.exclusion)
+/// The settings a continued map was built with; the defaults for a new map or none.
+pub fn stored_settings(map: Option<&MapFile>) -> Result<LoopSettings> {
+    match map.and_then(|m| m.loaded.as_ref().map(|l| (m, l))) {
+        Some((m, loaded)) => LoopSettings::from_json(&loaded.settings_json)
+            .with_context(|| format!("map {}: its stored settings", m.path.display())),
+        None => Ok(LoopSettings::default()),
     }
 }
 
-/// The settings of one method's pass of `match`: forwards only, τ by method.
-fn match_settings(args: &MatchArgs, method: Method) -> LoopSettings {
-    LoopSettings {
-        backward: false,
-        tau: args.detector.tau.unwrap_or(match method {
-            Method::L1 => MATCH_TAU,
-            Method::Nn => MATCH_TAU_NN,
-        }),
-        ..args.detector.settings(method, 0, Exclusion::Fixed)
-    }
+/// The settings of one method's pass of `loops`: the flags given set over `base` (a continued
+/// map's stored settings, else the defaults).
+fn loop_settings(args: &LoopsArgs, base: &LoopSettings, method: Method) -> Result<LoopSettings> {
+    let settings = args.detector.settings_over(base.clone(), method)?;
+    Ok(settings.with_changes(&args.recent.changes())?)
+}
+
+/// The settings of one method's pass of `match`: the flags given set over
+/// [`LoopSettings::match_defaults`].
+fn match_settings(args: &MatchArgs, method: Method) -> Result<LoopSettings> {
+    args.detector
+        .settings_over(LoopSettings::match_defaults(method), method)
 }
 
 /// Ground truth of a `loops` run: from --gt, or the synthetic world's own.
-fn loop_truth(args: &LoopsArgs, loaded: &Loaded) -> Result<Option<GroundTruth>> {
+fn loop_truth(args: &LoopsArgs, loaded: &Loaded, window: usize) -> Result<Option<GroundTruth>> {
     let frames = loaded.frames.source_frames;
     let truth = match (&args.gt, &loaded.frames.world) {
         (Some(spec), _) => spec
             .parse::<GroundTruthSpec>()?
-            .load_loop(frames, args.radius, args.window)
+            .load_loop(frames, args.radius, window)
             .with_context(|| format!("ground truth {spec}"))?,
-        (None, Some(world)) => world.ground_truth(args.window),
+        (None, Some(world)) => world.ground_truth(window),
         (None, None) => return Ok(None),
     };
-    Ok(Some(truth.outside_window(args.window)))
+    Ok(Some(truth.outside_window(window)))
 }
 
 fn summarise(

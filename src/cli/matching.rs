@@ -13,7 +13,7 @@ use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
 use l1place::eval::csv::write_csv;
 use l1place::features::{describe_atoms, AtomSpec, Extractor};
 use l1place::tasks::loop_closure::{
-    evaluate, Decision, LoopEvaluation, LoopRecord, Slack, MATCH_TAU, MATCH_TAU_NN,
+    evaluate, Decision, LoopEvaluation, LoopRecord, LoopSettings, Slack,
 };
 use l1place::tasks::places::{auto_sequence, Evidence, PlaceMatcher, PlaceSettings};
 use l1place::tasks::route::RouteTest;
@@ -155,7 +155,7 @@ fn check_options(fields: &MatchFields) -> Result<()> {
     if fields.map.is_some() {
         bail!("--atoms crops: --map is not supported (a map file holds one atom per place)");
     }
-    if d.center || fields.descriptor.skip_unreadable {
+    if d.center == Some(true) || fields.descriptor.skip_unreadable {
         bail!("--atoms crops: --center and --skip-unreadable are not supported");
     }
     if d.decision.is_some_and(|x| x != Decision::Margin) || d.slack.is_some_and(|s| s != Slack::Max)
@@ -186,23 +186,24 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
         ),
         None => None,
     };
-    let settings = |method| PlaceSettings {
-        method,
-        lambda: fields.detector.lambda,
-        lambda_rule: fields.detector.lambda_rule,
-        evidence: atoms.evidence,
-        sequence: k,
-        max_slope: fields.detector.max_slope,
-        tau: fields.detector.tau.unwrap_or(match method {
-            Method::L1 => MATCH_TAU,
-            Method::Nn => MATCH_TAU_NN,
-        }),
-        margin_radius: fields.detector.margin_radius,
-        ..PlaceSettings::default()
+    let settings = |method| -> Result<PlaceSettings> {
+        let flags =
+            (fields.detector).settings_over(LoopSettings::match_defaults(method), method)?;
+        Ok(PlaceSettings {
+            method,
+            lambda: flags.lambda,
+            lambda_rule: flags.lambda_rule,
+            evidence: atoms.evidence,
+            sequence: k,
+            max_slope: flags.max_slope,
+            tau: flags.tau,
+            margin_radius: flags.margin_radius,
+            ..PlaceSettings::default()
+        })
     };
     let mut summaries = Vec::new();
-    for method in fields.detector.method.methods() {
-        let matcher = PlaceMatcher::new(settings(method), &blocks)?;
+    for method in fields.detector.methods() {
+        let matcher = PlaceMatcher::new(settings(method)?, &blocks)?;
         let started = Instant::now();
         let bar = common::progress_bar(query.frames.len(), loops_name(method));
         let mut records = matcher.locate_all(&query.frames.descriptors, &|| bar.inc(1))?;
@@ -225,7 +226,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
             sequence: k,
             sequence_rule: if route.is_some() { "auto" } else { "fixed" },
             route,
-            settings: settings(Method::L1),
+            settings: settings(Method::L1)?,
             ground_truth: fields.gt.clone(),
         },
         describe_seconds: atoms_seconds + query.describe_seconds,
@@ -269,7 +270,10 @@ fn sequence_length(
     match detector.sequence.unwrap_or(SequenceArg::Auto) {
         SequenceArg::Frames(k) => Ok((k.max(1), None)),
         SequenceArg::Auto => {
-            let (k, test) = auto_sequence(blocks, &query.frames.descriptors, detector.max_slope)?;
+            let slope = detector
+                .max_slope
+                .unwrap_or(LoopSettings::default().max_slope);
+            let (k, test) = auto_sequence(blocks, &query.frames.descriptors, slope)?;
             Ok((k, Some(test)))
         }
     }

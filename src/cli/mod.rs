@@ -7,6 +7,7 @@ mod demo;
 mod describe;
 mod interrupt;
 mod keyframes;
+mod loop_flags;
 mod loops;
 mod matching;
 mod solve;
@@ -84,14 +85,6 @@ pub fn run() -> ExitCode {
             && sub.value_source("descriptor") == Some(ValueSource::CommandLine)
     });
     common::note_descriptor_given(given);
-    if let Some((_, sub)) = matches.subcommand() {
-        let spelled = sub
-            .ids()
-            .filter(|id| sub.value_source(id.as_str()) == Some(ValueSource::CommandLine))
-            .map(|id| id.as_str().to_string())
-            .collect();
-        common::note_given(spelled);
-    }
     let cli = match Cli::from_arg_matches(&matches) {
         Ok(cli) => cli,
         Err(error) => error.exit(),

@@ -22,16 +22,14 @@
 
 use super::common::Duplicates;
 use super::interrupt;
+use super::loop_flags::{DetectorArgs, RecentArgs};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::map::{MapAppender, MapDelta};
 use l1place::datasets::{FrameSource, PlaceMap, SourceIndex};
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
 use l1place::tasks::keyframes::{KeyframeSelector, KeyframeSettings};
-use l1place::tasks::loop_closure::{
-    Decision, Exclusion, LambdaRule, LoopDetector, LoopRecord, LoopSettings, MapState, Method,
-    Score, Slack,
-};
+use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, MapState};
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -214,8 +212,12 @@ pub struct StreamArgs {
     /// new map) accepts `descriptor` lines only. Defaults to the map's own when --map exists.
     #[arg(long)]
     descriptor: Option<DescriptorSpec>,
+    /// Loop settings: each flag left out keeps the map's stored setting when --map exists (a
+    /// map's settings stand unless a flag overrides them), else the default of `loops`.
     #[command(flatten)]
-    loop_settings: LoopOverrides,
+    detector: DetectorArgs,
+    #[command(flatten)]
+    recent: RecentArgs,
     /// A frame is a keyframe when the share its rule compares (as `l1place keyframes`, whose
     /// default rule and threshold these are) is strictly above this, in [0, 1].
     #[arg(long, default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true)]
@@ -226,71 +228,6 @@ pub struct StreamArgs {
     keyframe_lambda: f64,
     #[command(flatten)]
     duplicates: super::common::DuplicateArgs,
-}
-
-/// The loop settings `stream` takes from its flags. Each flag left out keeps the map's stored
-/// setting when `--map` exists (a map's settings stand unless a flag overrides them), else the
-/// default of `loops`.
-#[derive(Debug, Args)]
-struct LoopOverrides {
-    /// Lasso weight: a fraction of λ₀ = ‖Dᵀb‖∞ in (0, 1) (--lambda-rule relative) or λ itself
-    /// (absolute, > 0) [default: the map's, else 0.02].
-    #[arg(long, allow_negative_numbers = true)]
-    lambda: Option<f64>,
-    /// How --lambda is read: relative to λ₀ or absolute [default: the map's, else relative].
-    #[arg(long, value_enum)]
-    lambda_rule: Option<LambdaRule>,
-    /// Acceptance threshold τ in [0, 1], read as --decision says (as in `loops`) [default: the
-    /// map's, else 0.6].
-    #[arg(long, allow_negative_numbers = true)]
-    tau: Option<f64>,
-    /// How τ decides (see `loops --help`) [default: the map's, else explained].
-    #[arg(long, value_enum)]
-    decision: Option<Decision>,
-    /// Sequence score slack: max, place or place-rank [default: the map's, else place-rank].
-    #[arg(long, value_enum)]
-    slack: Option<Slack>,
-    /// Temporal window W: frame j is a candidate for frame i only when i − j > W (at least W
-    /// under the measured exclusion) [default: the map's, else 10].
-    #[arg(long)]
-    window: Option<usize>,
-    /// fixed, adaptive or measured exclusion of the recent past (see `loops --help`)
-    /// [default: the map's, else measured].
-    #[arg(long, value_enum)]
-    exclusion: Option<Exclusion>,
-    /// Temporal consistency: the K frames before must point to the same place one step back
-    /// [default: the map's, else true].
-    #[arg(long, value_name = "BOOL")]
-    consistent: Option<bool>,
-    /// Confidence measure [default: the map's, else sequence].
-    #[arg(long, value_enum)]
-    score: Option<Score>,
-    /// Frames K summed by the sequence score [default: the map's, else 5].
-    #[arg(long)]
-    sequence: Option<usize>,
-    /// l1 or nn (cosine nearest neighbour) [default: the map's, else l1].
-    #[arg(long, value_enum)]
-    method: Option<Method>,
-}
-
-impl LoopOverrides {
-    /// `base` with every flag given set over it.
-    fn over(&self, base: LoopSettings) -> LoopSettings {
-        LoopSettings {
-            method: self.method.unwrap_or(base.method),
-            lambda: self.lambda.unwrap_or(base.lambda),
-            lambda_rule: self.lambda_rule.unwrap_or(base.lambda_rule),
-            tau: self.tau.unwrap_or(base.tau),
-            decision: self.decision.unwrap_or(base.decision),
-            slack: self.slack.unwrap_or(base.slack),
-            window: self.window.unwrap_or(base.window),
-            exclusion: self.exclusion.unwrap_or(base.exclusion),
-            consistent: self.consistent.unwrap_or(base.consistent),
-            score: self.score.unwrap_or(base.score),
-            sequence: self.sequence.unwrap_or(base.sequence),
-            ..base
-        }
-    }
 }
 
 /// One input line; other fields (a timestamp, a pose) are ignored.
@@ -614,13 +551,12 @@ pub fn run(args: StreamArgs) -> Result<()> {
         Some(path) => Some(MapFile::open(path, args.descriptor, DescriptorSpec::File)?),
         None => None,
     };
-    let stored = match map.as_ref().and_then(|m| m.loaded.as_ref().map(|l| (m, l))) {
-        Some((m, loaded)) => LoopSettings::from_json(&loaded.settings_json)
-            .with_context(|| format!("map {}: its stored settings", m.path.display()))?,
-        None => LoopSettings::default(),
-    };
-    let settings = args.loop_settings.over(stored);
-    settings.validate()?;
+    let stored = super::loops::stored_settings(map.as_ref())?;
+    let method = args.detector.single_method(stored.method)?;
+    let settings = args
+        .detector
+        .settings_over(stored, method)?
+        .with_changes(&args.recent.changes())?;
     let spec = map
         .as_ref()
         .map(|m| m.spec)

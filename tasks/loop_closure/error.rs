@@ -20,6 +20,22 @@ pub enum LoopError {
         /// Why.
         reason: &'static str,
     },
+    /// A change names no setting.
+    #[error("{name} is not a loop setting (settings: {known})")]
+    UnknownSetting {
+        /// The name given.
+        name: String,
+        /// Every setting's name, comma-separated.
+        known: String,
+    },
+    /// A change's value does not read as its setting's type.
+    #[error("setting {name}: {reason}")]
+    BadSettingValue {
+        /// The setting's name.
+        name: String,
+        /// Why it does not read (serde's message).
+        reason: String,
+    },
     /// Stored settings that are not a settings object.
     #[error("settings: {0}")]
     InvalidSettingsJson(String),

@@ -3,6 +3,10 @@
 
 use super::{LoopError, Method};
 use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+/// Earlier names of settings, still read from maps, summaries and callers: (old, new).
+pub const SETTING_ALIASES: &[(&str, &str)] = &[("whiten", "center")];
 
 /// The sequence length K that `match` (a query traversal against a reference traversal) uses
 /// unless told otherwise: chosen on the first third of Nordland's winter queries (Recall@1 rose
@@ -249,6 +253,78 @@ impl Default for LoopSettings {
 }
 
 impl LoopSettings {
+    /// The defaults of `match` (a query traversal located against a reference traversal) for
+    /// one method: [`MATCH_SEQUENCE`], [`MATCH_DECISION`], [`MATCH_SLACK`],
+    /// [`MATCH_HYPOTHESES`], [`MATCH_CONSISTENT`], τ by method, forwards only, no longer
+    /// length, and no recent past (a reference map has none).
+    pub fn match_defaults(method: Method) -> Self {
+        LoopSettings {
+            method,
+            tau: match method {
+                Method::L1 => MATCH_TAU,
+                Method::Nn => MATCH_TAU_NN,
+            },
+            decision: MATCH_DECISION,
+            sequence: MATCH_SEQUENCE,
+            long_sequence: 0,
+            slack: MATCH_SLACK,
+            hypotheses: MATCH_HYPOTHESES,
+            consistent: MATCH_CONSISTENT,
+            backward: false,
+            window: 0,
+            exclusion: Exclusion::Fixed,
+            ..LoopSettings::default()
+        }
+    }
+
+    /// The name of every setting, as in the settings' JSON, in declaration order.
+    pub fn names() -> Vec<String> {
+        match serde_json::to_value(LoopSettings::default()) {
+            Ok(Value::Object(fields)) => fields.keys().cloned().collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// These settings with `changes` (setting name → value, as in the settings' JSON; an
+    /// enum's value by its name, `-` read as `_`) set over them, then checked: the one path by
+    /// which the command line, `stream`, Python's keywords and a map's stored settings change
+    /// a setting. A name that is no setting, or a value of the wrong type, is an error naming
+    /// it.
+    pub fn with_changes(&self, changes: &Map<String, Value>) -> Result<Self, LoopError> {
+        let Ok(Value::Object(mut fields)) = serde_json::to_value(self) else {
+            return Err(LoopError::InvalidSettingsJson(
+                "settings are not an object".into(),
+            ));
+        };
+        for (given, value) in changes {
+            let name = SETTING_ALIASES
+                .iter()
+                .find(|(old, _)| old == given)
+                .map_or(given.as_str(), |(_, new)| new);
+            if !fields.contains_key(name) {
+                return Err(LoopError::UnknownSetting {
+                    name: given.clone(),
+                    known: LoopSettings::names().join(", "),
+                });
+            }
+            let value = match value {
+                Value::String(text) => Value::String(text.replace('-', "_")),
+                other => other.clone(),
+            };
+            fields.insert(name.to_string(), value);
+            serde_json::from_value::<LoopSettings>(Value::Object(fields.clone())).map_err(|e| {
+                LoopError::BadSettingValue {
+                    name: given.clone(),
+                    reason: e.to_string(),
+                }
+            })?;
+        }
+        let settings: LoopSettings = serde_json::from_value(Value::Object(fields))
+            .map_err(|e| LoopError::InvalidSettingsJson(e.to_string()))?;
+        settings.validate()?;
+        Ok(settings)
+    }
+
     /// The sequence lengths the score searches, shortest first: K, and L when it is on.
     pub fn lengths(&self) -> Vec<usize> {
         if self.sequence > 1 && self.long_sequence > self.sequence {
