@@ -42,7 +42,8 @@ use std::ops::Range;
 use std::time::Instant;
 
 /// How a class is scored from the ℓ1 code.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Rule {
     /// Signed sum of the normalised coefficients of the class block (the paper).

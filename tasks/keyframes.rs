@@ -25,7 +25,8 @@ use std::time::Instant;
 pub use super::loop_closure::LambdaRule;
 
 /// What a frame's code is read as to decide whether it is new.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum KeyframeRule {
     /// `‖e‖₁ / ‖α‖₁`: the share of the code on the innovation (the paper).

@@ -12,7 +12,8 @@ use serde::{Deserialize, Serialize};
 
 /// How a task reads an observation: through its sparse ℓ1 code, or the cosine
 /// nearest-neighbour baseline through the same pipeline and evaluation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Sparse ℓ1 representation over the dictionary plus identity.

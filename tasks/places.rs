@@ -22,7 +22,8 @@ use serde::Serialize;
 use std::ops::Range;
 
 /// How a place's block turns the ℓ1 code into evidence.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Evidence {
     /// `Σ_{j∈A_p} |x̂_j|`.

@@ -41,7 +41,8 @@ pub const MATCH_CONSISTENT: bool = false;
 pub const MATCH_MARGIN_RADIUS: usize = 10;
 
 /// Confidence measure of a hypothesis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Score {
     /// `max_j |x̂_j|`, the paper's score (cosine similarity for the baseline).
@@ -53,7 +54,8 @@ pub enum Score {
 }
 
 /// How the lasso weight is set for each frame.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum LambdaRule {
     /// `λ = lambda · λ₀` with `λ₀ = ‖Dᵀb‖∞`, the smallest λ with α = 0: the same sparsity
@@ -64,7 +66,8 @@ pub enum LambdaRule {
 }
 
 /// How the sequence score reads the ±1 column of slack around each point of its line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Slack {
     /// The largest evidence of the three columns: the frame's best match near the line.
@@ -79,7 +82,8 @@ pub enum Slack {
 }
 
 /// When a hypothesis is accepted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Decision {
     /// `score ≥ τ`.
@@ -125,7 +129,8 @@ pub const SCORE_FLOOR: f64 = 0.05;
 pub const CONSISTENCY_SLACK: usize = 2;
 
 /// Which columns may be a frame's hypothesis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Hypotheses {
     /// Only columns the frame itself gives evidence to (`loops`' default).
@@ -135,7 +140,8 @@ pub enum Hypotheses {
 }
 
 /// Which recent frames are kept out of the candidates.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum Exclusion {
     /// Exactly the last W frames.
