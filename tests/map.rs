@@ -466,7 +466,7 @@ fn random_garbage_never_panics_nor_allocates_much() {
 }
 
 /// 100,000 frames of 48 values: the loaded map's memory is bounded; the save and load times are
-/// printed (their limits live in `examples/map_io.rs`, not in a test a loaded machine can miss).
+/// printed (their limits live in `studies/src/bin/map_io.rs`, not in a test a loaded machine can miss).
 #[test]
 fn a_100k_frame_map_loads_back_in_little_more_than_its_raw_bytes() {
     let dir = tempfile::tempdir().unwrap();

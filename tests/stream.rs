@@ -310,7 +310,7 @@ fn split_streams_answer_exactly_as_one_stream() {
     }
 }
 
-/// A shorter version of the soak (`examples/stream_soak.rs` runs 100,000 lines): 3,000 lines,
+/// A shorter version of the soak (`studies/src/bin/stream_soak.rs` runs 100,000 lines): 3,000 lines,
 /// 1 % malformed, one answer per line in order, errors exactly on the malformed lines.
 #[test]
 fn a_long_stream_with_malformed_lines_answers_every_line_in_order() {

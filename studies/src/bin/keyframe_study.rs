@@ -3,7 +3,7 @@
 //! Nordland summer + winter (`aligned:2`), GIST descriptors cached under $STUDY_CACHE
 //! (default /tmp/keyframe-cache). Settings are chosen on one set and reported on the others.
 //!
-//! `cargo run --release --example keyframe_study -- DATASETS SETS RULES LAMBDAS TAUS`, e.g.
+//! `cargo run --release -p l1place-studies --bin keyframe_study -- DATASETS SETS RULES LAMBDAS TAUS`, e.g.
 //! `... ../shared/datasets synthetic,corridor innovation:absolute,concentration:relative
 //! 0.028,0.05 0.1,0.2,0.3` (SETS from synthetic, corridor, nordland); `STUDY_STRIDES=4,5`
 //! adds the content-blind rows "keep every K-th frame".

@@ -3,7 +3,7 @@
 //! rule and evidence variant rescored offline exactly as the detector's sequence score does it
 //! (slope 1, forwards, ±1 frame of slack, only columns the current query gives evidence to).
 //!
-//! `cargo run --release --example loop_match_decide -- SET [k=20] [k2=0] [lambda=0.02] [whiten=0|1]
+//! `cargo run --release -p l1place-studies --bin loop_match_decide -- SET [k=20] [k2=0] [lambda=0.02] [whiten=0|1]
 //! [w=0] [mask=0|D|off] [cache=FILE] [study=decide|evidence|short]`, SET one of
 //! * `nordland:STEP:DESC`: winter queries against the summer reference (every STEP-th frame),
 //!   `aligned:2` ground truth, reported on three query ranges: `choose` (the first third, where

@@ -10,7 +10,7 @@
 //! image's mirror is not in its fold's dictionary). Descriptors are read from / written to
 //! $STUDY_CACHE (default /tmp/scene15-cache), as `scene15_study` does.
 //!
-//! `cargo run --release --example scene15_levers -- ROOT CONFIGS LAMBDAS FOLDS HELD [TEST]`,
+//! `cargo run --release -p l1place-studies --bin scene15_levers -- ROOT CONFIGS LAMBDAS FOLDS HELD [TEST]`,
 //! e.g. `... ../shared/datasets/scene15 'centrist@256;centrist+gist*0.6@256~0.5'
 //! 0.02,0.05,0.1 5 3` (configurations separated by `;`). With `TEST=1` the last
 //! configuration is also trained on all 1,500 and evaluated once on the test split with the

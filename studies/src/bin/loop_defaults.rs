@@ -3,7 +3,7 @@
 //! beside the best recall reachable at precision ≥ 0.9 (the target is precision ≥ 0.85
 //! and recall ≥ 0.7 × that best recall).
 //!
-//! `cargo run --release --example loop_defaults -- SETS [key=v1,v2 ...]`, where SETS is a
+//! `cargo run --release -p l1place-studies --bin loop_defaults -- SETS [key=v1,v2 ...]`, where SETS is a
 //! comma-separated list of `corridor:DESCRIPTOR` (rtabmap-corridor), `synthetic:DENSITY:DESCRIPTOR`
 //! or `nordland:STEP:DESCRIPTOR` (summer then winter, every STEP-th frame, `aligned:2` ground
 //! truth), and the keys are `method` (l1|nn), `lambda`, `rule` (relative|absolute), `score`

@@ -3,7 +3,7 @@
 //! difference, the full passes and rounds, and the time of one shard's share of a pass `Aᵀv`
 //! (what each machine would do per pass if the shards ran on their own machines).
 //!
-//! `cargo run --release --example sharded_map`
+//! `cargo run --release -p l1place-studies --bin sharded_map`
 
 use l1place::engine::{
     certificate::correlate, Dictionary, Formulation, Homotopy, MapAccess, Normalization,

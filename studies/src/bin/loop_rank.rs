@@ -5,7 +5,7 @@
 //! ≥ 0.9 and, over a τ grid, where the operating point meets the target (precision
 //! ≥ 0.85 and recall ≥ 0.7 × that best recall): `+` met, `p` precision short, `r` recall short.
 //!
-//! `cargo run --release --example loop_rank -- SETS RULE...`, SETS as in `loop_defaults`, each
+//! `cargo run --release -p l1place-studies --bin loop_rank -- SETS RULE...`, SETS as in `loop_defaults`, each
 //! RULE a `/`-separated list of `key=value`:
 //! * `rank` (max|mean|l2|sum, default max) with `r` (radius, default 1): how the evidence of
 //!   the columns within ±r of each point of the sequence line is aggregated for the ranking

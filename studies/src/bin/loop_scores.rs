@@ -1,6 +1,6 @@
 //! Compares the loop-closure confidence measures on a real sequence, for both methods and a
 //! range of λ (the measurement behind the defaults):
-//! `cargo run --release --example loop_scores -- DIR GT [descriptor] [λ...]`.
+//! `cargo run --release -p l1place-studies --bin loop_scores -- DIR GT [descriptor] [λ...]`.
 
 use l1place::datasets::{load_frames, parse_sources, GroundTruthSpec, SyntheticConfig};
 use l1place::features::DescriptorSpec;

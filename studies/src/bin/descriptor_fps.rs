@@ -1,5 +1,5 @@
 //! Frames per second of each descriptor, decoding included, on folders of images:
-//! `cargo run --release --example descriptor_fps -- DIR...` (all rayon threads; set
+//! `cargo run --release -p l1place-studies --bin descriptor_fps -- DIR...` (all rayon threads; set
 //! `RAYON_NUM_THREADS=1` for one core).
 
 use std::path::PathBuf;

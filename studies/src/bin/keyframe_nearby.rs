@@ -7,7 +7,7 @@
 //! while one spread over distant keyframes (aliasing) still keeps the frame. Kept fraction and
 //! coverage per (W, τ) at λ (absolute) on the sets of `keyframe_sets`.
 //!
-//! `cargo run --release --example keyframe_nearby -- DATASETS SETS LAMBDA WS TAUS`, e.g.
+//! `cargo run --release -p l1place-studies --bin keyframe_nearby -- DATASETS SETS LAMBDA WS TAUS`, e.g.
 //! `... ../shared/datasets synthetic 0.04 0,2,5,10 0.6,0.7,0.8`.
 
 use l1place::engine::{Dictionary, Homotopy, Normalization, Problem, Solver};

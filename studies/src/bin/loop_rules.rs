@@ -5,7 +5,7 @@
 //! the best recall reachable at precision ≥ 0.9), so that one τ can be read off that works on
 //! every set.
 //!
-//! `cargo run --release --example loop_rules -- SETS [k=K] [method=l1|nn] [lambda=L]`, SETS as
+//! `cargo run --release -p l1place-studies --bin loop_rules -- SETS [k=K] [method=l1|nn] [lambda=L]`, SETS as
 //! in `loop_defaults` (`corridor:gist,synthetic:2:thumb:8x6,...`).
 //!
 //! Rules, with `S(j)` the sequence score of column j (evidence of the last K frames summed along

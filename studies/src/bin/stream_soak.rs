@@ -2,8 +2,8 @@
 //! `l1place stream` and checks one answer per line, in order, none lost; samples the stream's
 //! resident memory as it goes and compares its growth with the raw size of the map it holds.
 //!
-//! `cargo build --release && cargo run --release --example stream_soak -- [LINES] [l1|nn] [N]`
-//! (the binary is taken from beside this example's folder, `target/release/l1place`).
+//! `cargo build --release && cargo run --release -p l1place-studies --bin stream_soak -- [LINES] [l1|nn] [N]`
+//! (the binary is taken from beside this study's, `target/release/l1place`).
 
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Command, Stdio};
@@ -38,7 +38,6 @@ fn main() {
     let exe = std::env::current_exe().expect("own path");
     let binary = exe
         .parent()
-        .and_then(|examples| examples.parent())
         .map(|release| release.join("l1place"))
         .expect("target/release");
     let mut child = Command::new(&binary)

@@ -3,7 +3,7 @@
 //! set is run once at the defaults and every frame's decision inputs are cached; decisions are
 //! then rescored offline from the cache.
 //!
-//! * `cargo run --release --example loop_calib -- cache DIR SETS`: runs the default detector on
+//! * `cargo run --release -p l1place-studies --bin loop_calib -- cache DIR SETS`: runs the default detector on
 //!   each set (SETS as in `loop_defaults`) and writes `DIR/SET.csv`: per frame whether it is
 //!   scored (inside the ground truth), whether its hypothesis is correct, whether it has a loop,
 //!   the default decision's ratio ρ (the best over the lengths of the `max` line over ē, the
@@ -11,7 +11,7 @@
 //!   the share of the line's evidence that falls on the hypothesis's place, and the margin's
 //!   S₂ and μ over the place-level field; the header holds the ground truth's positives and the
 //!   best recall at precision ≥ 0.9 of the ranking.
-//! * `cargo run --release --example loop_calib -- score DIR SETS RULE...`: for each rule, the
+//! * `cargo run --release -p l1place-studies --bin loop_calib -- score DIR SETS RULE...`: for each rule, the
 //!   precision / recall of each set's operating point and whether it meets the target
 //!   (precision ≥ 0.85 and recall ≥ 0.7 × best recall), with the count of sets met. A RULE is
 //!   `/`-separated `key=value`: `d` (fixed|recent|share|both|margin), `tau`, and the decision's

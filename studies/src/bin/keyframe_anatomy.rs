@@ -7,7 +7,7 @@
 //! where the uncovered frames are: in runs of frames that look like a kept frame of their own
 //! traversal (the train standing, a tunnel) or not.
 //!
-//! `cargo run --release --example keyframe_anatomy -- DATASETS SETS RULE LAMBDA TAU`, e.g.
+//! `cargo run --release -p l1place-studies --bin keyframe_anatomy -- DATASETS SETS RULE LAMBDA TAU`, e.g.
 //! `... ../shared/datasets synthetic,corridor,nordland concentration 0.04 0.7`.
 
 use l1place::features::load_grey;

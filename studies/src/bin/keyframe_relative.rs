@@ -4,7 +4,7 @@
 //! coverage per (q, W, floor) on the synthetic world, rtabmap-corridor and Nordland summer +
 //! winter (GIST cached as `keyframe_study` does).
 //!
-//! `cargo run --release --example keyframe_relative -- DATASETS SETS LAMBDA QS WS FLOORS`
+//! `cargo run --release -p l1place-studies --bin keyframe_relative -- DATASETS SETS LAMBDA QS WS FLOORS`
 
 use l1place::engine::{Dictionary, Homotopy, Normalization, Problem, Solver};
 use rayon::prelude::*;

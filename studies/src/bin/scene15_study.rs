@@ -5,7 +5,7 @@
 //! rules and the cosine 1-NN baseline. Descriptors are cached as .npy under $STUDY_CACHE
 //! (default /tmp/scene15-cache).
 //!
-//! `cargo run --release --example scene15_study -- ROOT DESCRIPTORS LAMBDAS [RULES] [FOLDS]
+//! `cargo run --release -p l1place-studies --bin scene15_study -- ROOT DESCRIPTORS LAMBDAS [RULES] [FOLDS]
 //! [HELD_OUT_PER_CLASS] [TEST_PER_CLASS]`, e.g.
 //! `... ../shared/datasets/scene15 centrist:2@256,phog:3,gist 0.01,0.02,0.05,0.1 sum,residual 5 4 0`
 //! (HELD_OUT_PER_CLASS caps the held-out images scored per class and fold, 0 = all;

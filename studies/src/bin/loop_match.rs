@@ -6,7 +6,7 @@
 //! recall at 100 % precision on three query ranges: `choose` (the first third, where K is
 //! chosen), `report` (the other two thirds) and `all`.
 //!
-//! `cargo run --release --example loop_match -- [descriptor=hog:64x48] [step=1]
+//! `cargo run --release -p l1place-studies --bin loop_match -- [descriptor=hog:64x48] [step=1]
 //! [cache=FILE]`: with `cache` the ℓ1 coefficients are read from FILE when it exists and
 //! written there otherwise (the ℓ1 pass is the slow part).
 //!

@@ -2,7 +2,7 @@
 //! 100,000 frames of 48 values is saved whole, appended to in 100-frame segments, and loaded;
 //! prints each time and exits non-zero when a whole save or a load takes a second or more.
 //!
-//! `cargo run --release --example map_io`
+//! `cargo run --release -p l1place-studies --bin map_io`
 
 use l1place::datasets::map::{MapAppender, MapDelta, MapState, PlaceMap};
 use std::time::Instant;
