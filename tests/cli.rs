@@ -215,6 +215,20 @@ fn loops_bad_input_is_one_line_and_non_zero() {
         "--window 100000",
     );
     fails_with(&["loops", empty], "empty");
+    // A map in a folder that does not exist: the folder is named, not the lock file.
+    let nowhere = dir.path().join("nodir").join("x.map");
+    let folder = format!(
+        "the folder {} does not exist",
+        dir.path().join("nodir").display()
+    );
+    fails_with(
+        &["loops", "synthetic", "--map", nowhere.to_str().unwrap()],
+        &folder,
+    );
+    fails_with(
+        &["keyframes", "synthetic", "--map", nowhere.to_str().unwrap()],
+        &folder,
+    );
     fails_with(
         &["match", "--reference", empty, "--query", "synthetic"],
         "empty",

@@ -8,118 +8,103 @@
 
 use crate::arrays;
 use crate::errors::{to_py, IntoPy};
-use crate::settings::{apply_kwargs, choice_name, Value};
 use crate::solve::status_name;
-use clap::ValueEnum;
 use l1place::datasets::map::{MapError, MapLock};
 use l1place::datasets::{FrameSource, PlaceMap, SourceIndex};
 use l1place::features::DescriptorSpec;
-use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, Slack};
-use pyo3::exceptions::PyValueError;
+use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, SETTING_ALIASES};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict};
+use serde_json::{Map, Value};
 use std::path::{Path, PathBuf};
 
-/// Keywords accepted by `LoopDetector(...)` and `LoopDetector.load(...)`.
-const KEYWORDS: &[&str] = &[
-    "descriptor",
-    "method",
-    "lam",
-    "lambda_rule",
-    "tau",
-    "decision",
-    "window",
-    "exclusion",
-    "connect",
-    "max_window",
-    "recent_span",
-    "score",
-    "sequence",
-    "long_sequence",
-    "slack",
-    "max_slope",
-    "backward",
-    "keep_candidates",
-    "pattern_threshold",
-    "margin_radius",
-    "hypotheses",
-    "place_share",
-    "consistent",
-    "center",
-    "whiten",
-];
-
-/// Sets one `LoopSettings` field by name (`lam` or, from a map's JSON, `lambda`); `false` for
-/// a name that is not a field.
-fn set_field(settings: &mut LoopSettings, name: &str, value: Value<'_, '_>) -> PyResult<bool> {
-    match name {
-        "method" => settings.method = value.choice(name)?,
-        "lam" | "lambda" => settings.lambda = value.f64(name)?,
-        "lambda_rule" => settings.lambda_rule = value.choice(name)?,
-        "tau" => settings.tau = value.f64(name)?,
-        "decision" => settings.decision = value.choice(name)?,
-        "window" => settings.window = value.usize(name)?,
-        "exclusion" => settings.exclusion = value.choice(name)?,
-        "connect" => settings.connect = value.f64(name)?,
-        "max_window" => settings.max_window = value.usize(name)?,
-        "recent_span" => settings.recent_span = value.f64(name)?,
-        "score" => settings.score = value.choice(name)?,
-        "sequence" => settings.sequence = value.usize(name)?,
-        "long_sequence" => settings.long_sequence = value.usize(name)?,
-        // A map's JSON spells the choice in snake case ("place_rank").
-        "slack" => {
-            settings.slack = value.choice(name).or_else(|error| {
-                Slack::from_str(&value.text(name)?.replace('_', "-"), true).map_err(|_| error)
-            })?
-        }
-        "max_slope" => settings.max_slope = value.f64(name)?,
-        "backward" => settings.backward = value.bool(name)?,
-        "keep_candidates" => settings.keep_candidates = value.usize(name)?,
-        "pattern_threshold" => settings.pattern_threshold = value.f64(name)?,
-        "margin_radius" => settings.margin_radius = value.usize(name)?,
-        "hypotheses" => settings.hypotheses = value.choice(name)?,
-        "place_share" => settings.place_share = value.f64(name)?,
-        "consistent" => settings.consistent = value.bool(name)?,
-        // The earlier spelling (a map's JSON or a caller's keyword) of `center`.
-        "center" | "whiten" => settings.center = value.bool(name)?,
-        _ => return Ok(false),
-    }
-    Ok(true)
+/// The keywords `LoopDetector(...)` and `LoopDetector.load(...)` take: `descriptor`, and every
+/// setting's own name ([`LoopSettings::names`]; `lam` for `lambda`, a Python keyword, and the
+/// settings' earlier names), so a setting the library adds is a keyword at once.
+fn keywords() -> Vec<String> {
+    let mut names = vec!["descriptor".to_string()];
+    names.extend(LoopSettings::names().into_iter().map(|n| match n.as_str() {
+        "lambda" => "lam".to_string(),
+        _ => n,
+    }));
+    names.extend(SETTING_ALIASES.iter().map(|(old, _)| old.to_string()));
+    names
 }
 
-/// `base` with the keywords of `kwargs` set; `descriptor` is returned apart.
+/// A keyword's value as JSON, the form [`LoopSettings::with_changes`] reads.
+fn json_value(name: &str, value: &Bound<'_, PyAny>) -> PyResult<Value> {
+    if value.is_none() {
+        return Ok(Value::Null);
+    }
+    if let Ok(flag) = value.cast::<PyBool>() {
+        return Ok(Value::Bool(flag.is_true()));
+    }
+    if let Ok(integer) = value.extract::<i64>() {
+        return Ok(Value::from(integer));
+    }
+    if let Ok(number) = value.extract::<f64>() {
+        return serde_json::Number::from_f64(number)
+            .map(Value::Number)
+            .ok_or_else(|| {
+                PyValueError::new_err(format!("{name}: {number} is not a finite number"))
+            });
+    }
+    if let Ok(text) = value.extract::<String>() {
+        return Ok(Value::String(text));
+    }
+    let found = value
+        .get_type()
+        .name()
+        .map_or_else(|_| "?".into(), |n| n.to_string());
+    Err(PyValueError::new_err(format!(
+        "{name}: expected a number, a bool or a string, got {found}"
+    )))
+}
+
+/// `base` with the keywords of `kwargs` set (through [`LoopSettings::with_changes`]);
+/// `descriptor` is returned apart. An unknown keyword is a `TypeError` naming `owner` and the
+/// accepted keywords; a bad value a `ValueError` naming the setting.
 fn settings_from(
-    mut base: LoopSettings,
+    base: LoopSettings,
     kwargs: Option<&Bound<'_, PyDict>>,
     owner: &str,
 ) -> PyResult<(LoopSettings, Option<DescriptorSpec>)> {
     let mut spec = None;
-    apply_kwargs(kwargs, owner, KEYWORDS, |name, value| {
+    let mut changes = Map::new();
+    let accepted = keywords();
+    for (key, value) in kwargs.into_iter().flat_map(|k| k.iter()) {
+        let name: String = key.extract()?;
         if name == "descriptor" {
-            let text = value.text(name)?;
+            let text: String = value
+                .extract()
+                .map_err(|_| PyValueError::new_err("descriptor: expected a string"))?;
             spec = Some(
                 text.parse::<DescriptorSpec>()
                     .py_context(|| "descriptor".into())?,
             );
-            return Ok(true);
+            continue;
         }
-        set_field(&mut base, name, value)
-    })?;
-    Ok((base, spec))
+        if !accepted.contains(&name) && name != "lambda" {
+            return Err(PyTypeError::new_err(format!(
+                "{owner}() got an unexpected keyword argument '{name}' (accepted: {})",
+                accepted.join(", ")
+            )));
+        }
+        let field = if name == "lam" {
+            "lambda"
+        } else {
+            name.as_str()
+        };
+        changes.insert(field.to_string(), json_value(&name, &value)?);
+    }
+    Ok((base.with_changes(&changes).py()?, spec))
 }
 
 /// The settings a map was saved with (its JSON), over the defaults; fields this build does
-/// not know are ignored (the stored settings are informational).
+/// not know are ignored.
 fn stored_settings(map: &PlaceMap) -> PyResult<LoopSettings> {
-    let mut settings = LoopSettings::default();
-    if let Ok(serde_json::Value::Object(fields)) =
-        serde_json::from_str::<serde_json::Value>(&map.settings_json)
-    {
-        for (name, value) in &fields {
-            set_field(&mut settings, name, Value::Json(value))?;
-        }
-    }
-    Ok(settings)
+    LoopSettings::from_json(&map.settings_json).py()
 }
 
 /// Takes the write lock of the map at `path` (held until dropped); a map another writer holds
@@ -378,30 +363,25 @@ impl PyLoopDetector {
     /// The settings in use, as a dict of the keywords.
     #[getter]
     fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let s = self.inner.settings();
         let dict = PyDict::new(py);
-        dict.set_item("method", choice_name(&s.method))?;
-        dict.set_item("lam", s.lambda)?;
-        dict.set_item("lambda_rule", choice_name(&s.lambda_rule))?;
-        dict.set_item("tau", s.tau)?;
-        dict.set_item("decision", choice_name(&s.decision))?;
-        dict.set_item("window", s.window)?;
-        dict.set_item("exclusion", choice_name(&s.exclusion))?;
-        dict.set_item("connect", s.connect)?;
-        dict.set_item("max_window", s.max_window)?;
-        dict.set_item("score", choice_name(&s.score))?;
-        dict.set_item("sequence", s.sequence)?;
-        dict.set_item("long_sequence", s.long_sequence)?;
-        dict.set_item("slack", choice_name(&s.slack))?;
-        dict.set_item("max_slope", s.max_slope)?;
-        dict.set_item("backward", s.backward)?;
-        dict.set_item("keep_candidates", s.keep_candidates)?;
-        dict.set_item("pattern_threshold", s.pattern_threshold)?;
-        dict.set_item("margin_radius", s.margin_radius)?;
-        dict.set_item("hypotheses", choice_name(&s.hypotheses))?;
-        dict.set_item("place_share", s.place_share)?;
-        dict.set_item("consistent", s.consistent)?;
-        dict.set_item("center", s.center)?;
+        let Ok(Value::Object(fields)) = serde_json::to_value(self.inner.settings()) else {
+            return Ok(dict);
+        };
+        for (name, value) in fields {
+            let name = if name == "lambda" {
+                "lam".to_string()
+            } else {
+                name
+            };
+            match value {
+                Value::Bool(flag) => dict.set_item(name, flag)?,
+                Value::Number(n) if n.is_u64() => dict.set_item(name, n.as_u64())?,
+                Value::Number(n) => dict.set_item(name, n.as_f64())?,
+                // An enum's value as the command line spells it (`place-rank`).
+                Value::String(text) => dict.set_item(name, text.replace('_', "-"))?,
+                _ => {}
+            }
+        }
         Ok(dict)
     }
 

@@ -1,7 +1,7 @@
 //! Keyword settings. Every settings struct is built from the library's `Default` and then the
 //! keywords a caller gave are set by name, so fields the library adds later keep their
-//! defaults. A value comes from Python (a keyword argument) or from JSON (the settings stored
-//! in a map file); unknown keywords are a `TypeError` listing the accepted ones, values of the
+//! defaults (`LoopDetector`'s keywords go through the library's own `LoopSettings::with_changes`
+//! instead, in `loops.rs`); unknown keywords are a `TypeError` listing the accepted ones, values of the
 //! wrong type or outside an enum's choices a `ValueError` naming the keyword.
 
 use clap::ValueEnum;
@@ -9,71 +9,44 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// One setting's value, from Python or from a map file's JSON.
-pub enum Value<'a, 'py> {
-    /// A keyword argument.
-    Py(&'a Bound<'py, PyAny>),
-    /// A field of stored JSON settings.
-    Json(&'a serde_json::Value),
-}
+/// One setting's value: a keyword argument.
+pub struct Value<'a, 'py>(&'a Bound<'py, PyAny>);
 
 impl Value<'_, '_> {
     /// A float.
     pub fn f64(&self, name: &str) -> PyResult<f64> {
-        match self {
-            Value::Py(v) => v
-                .extract::<f64>()
-                .map_err(|_| bad_type(name, "a number", v)),
-            Value::Json(v) => v.as_f64().ok_or_else(|| {
-                PyValueError::new_err(format!("{name}: expected a number, got {v}"))
-            }),
-        }
+        let v = self.0;
+        v.extract::<f64>()
+            .map_err(|_| bad_type(name, "a number", v))
     }
 
     /// A non-negative integer.
     pub fn usize(&self, name: &str) -> PyResult<usize> {
-        match self {
-            Value::Py(v) => v
-                .extract::<usize>()
-                .map_err(|_| bad_type(name, "a non-negative integer", v)),
-            Value::Json(v) => v
-                .as_u64()
-                .and_then(|u| usize::try_from(u).ok())
-                .ok_or_else(|| {
-                    PyValueError::new_err(format!("{name}: expected an integer, got {v}"))
-                }),
-        }
+        let v = self.0;
+        v.extract::<usize>()
+            .map_err(|_| bad_type(name, "a non-negative integer", v))
     }
 
-    /// A non-negative integer or `None` (`null` in JSON).
+    /// A non-negative integer or `None`.
     pub fn optional_usize(&self, name: &str) -> PyResult<Option<usize>> {
-        match self {
-            Value::Py(v) if v.is_none() => Ok(None),
-            Value::Json(serde_json::Value::Null) => Ok(None),
-            _ => self.usize(name).map(Some),
+        if self.0.is_none() {
+            Ok(None)
+        } else {
+            self.usize(name).map(Some)
         }
     }
 
     /// A boolean.
     pub fn bool(&self, name: &str) -> PyResult<bool> {
-        match self {
-            Value::Py(v) => v.extract::<bool>().map_err(|_| bad_type(name, "a bool", v)),
-            Value::Json(v) => v
-                .as_bool()
-                .ok_or_else(|| PyValueError::new_err(format!("{name}: expected a bool, got {v}"))),
-        }
+        let v = self.0;
+        v.extract::<bool>().map_err(|_| bad_type(name, "a bool", v))
     }
 
     /// A string.
     pub fn text(&self, name: &str) -> PyResult<String> {
-        match self {
-            Value::Py(v) => v
-                .extract::<String>()
-                .map_err(|_| bad_type(name, "a string", v)),
-            Value::Json(v) => v.as_str().map(str::to_string).ok_or_else(|| {
-                PyValueError::new_err(format!("{name}: expected a string, got {v}"))
-            }),
-        }
+        let v = self.0;
+        v.extract::<String>()
+            .map_err(|_| bad_type(name, "a string", v))
     }
 
     /// One of an enum's choices, by its command-line name (case ignored).
@@ -125,7 +98,7 @@ pub fn apply_kwargs(
     };
     for (key, value) in kwargs.iter() {
         let name: String = key.extract()?;
-        if !set(&name, Value::Py(&value))? {
+        if !set(&name, Value(&value))? {
             return Err(PyTypeError::new_err(format!(
                 "{owner}() got an unexpected keyword argument '{name}' (accepted: {})",
                 accepted.join(", ")

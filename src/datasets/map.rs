@@ -97,6 +97,16 @@ pub enum MapError {
         /// The underlying error.
         source: io::Error,
     },
+    /// The map's folder does not exist (nothing is created there).
+    #[error("{}: the folder {} does not exist", path.display(), folder.display())]
+    MissingFolder {
+        /// The map file.
+        path: PathBuf,
+        /// Its folder.
+        folder: PathBuf,
+        /// The operating system's "not found".
+        source: io::Error,
+    },
     /// The file does not start with [`MAGIC`].
     #[error("{}: not an l1place map (bad magic bytes)", .0.display())]
     BadMagic(PathBuf),
@@ -756,6 +766,14 @@ impl Drop for MapLock {
 impl MapLock {
     /// Takes the lock of the map at `path`, or fails at once with [`MapError::Locked`].
     pub fn acquire(path: &Path) -> Result<MapLock, MapError> {
+        let folder = path.parent().filter(|p| !p.as_os_str().is_empty());
+        if let Some(folder) = folder.filter(|f| !f.is_dir()) {
+            return Err(MapError::MissingFolder {
+                path: path.to_path_buf(),
+                folder: folder.to_path_buf(),
+                source: io::ErrorKind::NotFound.into(),
+            });
+        }
         let lock_path = sidecar(path, "lock");
         let io_err = |source| MapError::Io {
             path: lock_path.clone(),
