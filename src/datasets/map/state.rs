@@ -1,0 +1,22 @@
+//! [`MapState`]: everything a loop detector needs to continue where it stopped.
+
+/// Everything a detector needs to continue where it stopped.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MapState {
+    /// Descriptor length n.
+    pub dimension: usize,
+    /// Frames processed so far.
+    pub frames: usize,
+    /// Frame index of the first dictionary column.
+    pub first_frame: usize,
+    /// Dictionary columns (unit norm), column-major, n values each.
+    pub columns: Vec<f64>,
+    /// Descriptors of the frames still inside the temporal window, oldest first.
+    pub pending: Vec<Vec<f64>>,
+    /// Evidence of the last frames for the sequence score, oldest first, each as long as the
+    /// dictionary was at that frame (empty for maps of format version 1).
+    pub history: Vec<Vec<f64>>,
+    /// Explained share `1 − ‖e‖₁/‖α‖₁` of the frames of `history`, oldest first (what the
+    /// explained decision averages; empty for maps before format version 3).
+    pub explained: Vec<f64>,
+}
