@@ -47,6 +47,45 @@ impl LoopDetector {
         )
     }
 
+    /// [`LoopDetector::pipeline`] for centred maps: each frame's centred map is built by
+    /// `query`, so the frames go one by one.
+    fn one_by_one(
+        &mut self,
+        descriptors: &[Vec<f64>],
+        grow: bool,
+        mut done: impl FnMut(usize),
+    ) -> Result<Vec<LoopRecord>, LoopError> {
+        let mut records = Vec::with_capacity(descriptors.len());
+        for descriptor in descriptors {
+            records.push(match grow {
+                true => self.process(descriptor)?,
+                false => self.locate(descriptor)?,
+            });
+            done(1);
+        }
+        Ok(records)
+    }
+
+    /// Admits a block's frames to the map in order (when `grow`), noting the map's size and
+    /// the recent past each frame is solved with.
+    fn admit_block(
+        &mut self,
+        first: usize,
+        units: &[Vec<f64>],
+        grow: bool,
+    ) -> Result<(Vec<Option<usize>>, Vec<usize>), LoopError> {
+        let mut sizes = Vec::with_capacity(units.len());
+        let mut recents = Vec::with_capacity(units.len());
+        for (i, unit) in units.iter().enumerate() {
+            sizes.push(self.dictionary.cols());
+            recents.push(grow.then(|| self.recent_window()));
+            if grow {
+                self.admit(first + i, unit.clone())?;
+            }
+        }
+        Ok((recents, sizes))
+    }
+
     /// The batch calls, block by block: settle each frame's map (`grow`: the frames enter the
     /// map as [`LoopDetector::process`] would put them; else the map stays as it is), then
     /// solve the block in parallel while the block before it is scored.
@@ -57,16 +96,7 @@ impl LoopDetector {
         mut done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
         if self.settings.center {
-            // Each frame's centred map is built by `query`: whitened frames go one by one.
-            let mut records = Vec::with_capacity(descriptors.len());
-            for descriptor in descriptors {
-                records.push(match grow {
-                    true => self.process(descriptor)?,
-                    false => self.locate(descriptor)?,
-                });
-                done(1);
-            }
-            return Ok(records);
+            return self.one_by_one(descriptors, grow, done);
         }
         let mut records = Vec::with_capacity(descriptors.len());
         let mut unscored = Vec::new();
@@ -86,15 +116,7 @@ impl LoopDetector {
                     }
                 }
             }
-            let mut sizes = Vec::with_capacity(units.len());
-            let mut recents = Vec::with_capacity(units.len());
-            for (i, unit) in units.iter().enumerate() {
-                sizes.push(self.dictionary.cols());
-                recents.push(grow.then(|| self.recent_window()));
-                if grow {
-                    self.admit(first + i, unit.clone())?;
-                }
-            }
+            let (recents, sizes) = self.admit_block(first, &units, grow)?;
             // Solving reads only the map, the settings and the solvers; scoring never reads
             // the map, so the map is lent to the solves for the time of the block.
             let dictionary = std::mem::take(&mut self.dictionary);

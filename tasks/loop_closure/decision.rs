@@ -1,7 +1,7 @@
 //! The hypothesis of each frame and whether it is accepted.
 
 use super::scoring::{add_along_line, top_into};
-use super::{Decision, Hypotheses, LoopDetector, LoopRecord, Method, Score, Slack};
+use super::{Decision, Hypotheses, LoopDetector, LoopRecord, Method, Score, Scratch, Slack};
 use super::{CONSISTENCY_SLACK, SCORE_FLOOR};
 
 impl LoopDetector {
@@ -55,83 +55,46 @@ impl LoopDetector {
         // The largest τ the hypothesis passes τ's test at; the threshold on the score's scale.
         let tau = self.settings.tau;
         let (limit, threshold) = match self.settings.decision {
-            Decision::Margin => {
-                let radius = self.settings.margin_radius;
-                let outside = (0..columns)
-                    .filter(|j| j.abs_diff(best) > radius)
-                    .map(field)
-                    .fold(0.0, f64::max);
-                let eligible = (0..columns).filter(|&j| past(j)).count();
-                let background = if eligible > 0 {
-                    (0..columns).map(field).sum::<f64>() / eligible as f64
-                } else {
-                    0.0
-                };
-                // 1 − (S₂ − μ)/(S − μ) ≥ τ  ⇔  S ≥ μ + (S₂ − μ)/(1 − τ); a tie with the best
-                // outside is no margin (flat scores have S = S₂ = μ).
-                let threshold = background + (outside - background) / (1.0 - tau).max(f64::EPSILON);
-                let threshold = match tau > 0.0 {
-                    true => {
-                        threshold.max(outside + outside.abs() * f64::EPSILON + f64::MIN_POSITIVE)
-                    }
-                    false => threshold,
-                };
-                let s = record.score;
-                // Below the best outside it passes at no τ; level with it, only at τ = 0.
-                let limit = match (s > outside, s > background) {
-                    (true, true) => (1.0 - (outside - background) / (s - background)).min(1.0),
-                    (true, false) => 1.0,
-                    (false, _) if s == outside => 0.0,
-                    (false, _) => f64::NEG_INFINITY,
-                };
-                (limit, threshold)
-            }
+            Decision::Margin => margin_limit(
+                best,
+                columns,
+                record.score,
+                tau,
+                self.settings.margin_radius,
+                &field,
+                &past,
+            ),
             Decision::Score | Decision::Explained | Decision::Concentrated => {
-                // Accepted when the test passes over any searched length: the best over the
-                // lengths L of M_L/ē_L, M_L the decision score of the hypothesis's line over L
-                // frames (the `max` slack for `place-rank`, else the score itself) and ē_L the
-                // mean explained share of those frames (1 under `score`); the threshold is the
-                // score scaled by τ over that ratio.
-                let lengths: &[usize] = match sequence {
-                    true => &self.lengths,
-                    false => &[1],
-                };
-                let place_rank = self.settings.slack == Slack::PlaceRank && sequence;
-                let ratio = lengths
-                    .iter()
-                    .map(|&l| {
-                        let scale = match (sequence, lengths.len()) {
-                            (true, n) if n > 1 => self.decision_scale_over(l),
-                            _ => self.decision_scale(),
-                        };
-                        let line = match (place_rank, lengths.len() > 1) {
-                            (true, _) | (false, true) => self.line_max(best, l),
-                            (false, false) => record.score,
-                        };
-                        if scale > 0.0 {
-                            line / scale
-                        } else {
-                            0.0
-                        }
-                    })
-                    .fold(0.0, f64::max);
-                match (ratio > 0.0, place_rank || lengths.len() > 1) {
-                    (true, _) => (ratio, record.score * tau / ratio),
-                    // A score of 0 against τ·ē itself.
-                    (false, false) => (f64::NEG_INFINITY, tau * self.decision_scale()),
-                    (false, true) => (f64::NEG_INFINITY, f64::INFINITY),
-                }
+                self.explained_limit(best, record.score, sequence, tau)
             }
         };
         record.threshold = threshold;
-        // The tests that do not read τ.
-        let mut gates = record.hypothesis.is_some() && record.score > 0.0 && limit >= 0.0;
+        let gates = limit >= 0.0 && self.gates(record, best, sequence, &mut scratch);
+        record.tau_limit = gates.then_some(limit);
+        record.accepted = record.tau_limit.is_some_and(|t| t >= tau);
+        self.scratch = scratch;
+    }
+
+    /// The tests that do not read τ: a hypothesis with a positive score; (but for the margin)
+    /// a score of at least [`SCORE_FLOOR`] on a map that can support the decision; under
+    /// `consistent`, the K frames before pointing one step back; under `concentrated`, the
+    /// place share.
+    fn gates(
+        &self,
+        record: &LoopRecord,
+        best: usize,
+        sequence: bool,
+        scratch: &mut Scratch,
+    ) -> bool {
+        let columns = record.dictionary_size;
+        let mut gates = record.hypothesis.is_some() && record.score > 0.0;
         if self.settings.decision != Decision::Margin {
             gates &= record.score >= SCORE_FLOOR && self.map_supports(columns);
         }
         if gates && self.settings.consistent && sequence {
             let (totals, scores) = (&mut scratch.totals, &mut scratch.scores);
-            let previous = self.previous_hypothesis(columns, frame, recent, totals, scores);
+            let previous =
+                self.previous_hypothesis(columns, record.frame, record.recent_past, totals, scores);
             // One frame on, forwards or backwards, within the slack.
             gates = previous.is_some_and(|p| {
                 (best + 1).abs_diff(p) <= CONSISTENCY_SLACK
@@ -144,9 +107,44 @@ impl LoopDetector {
         {
             gates = self.place_share(best, sequence) >= self.settings.place_share;
         }
-        record.tau_limit = gates.then_some(limit);
-        record.accepted = record.tau_limit.is_some_and(|t| t >= tau);
-        self.scratch = scratch;
+        gates
+    }
+
+    /// The explained (and score, concentrated) decision's τ limit and threshold at `tau`:
+    /// accepted when the test passes over any searched length, the best over the lengths L of
+    /// M_L/ē_L, M_L the decision score of the hypothesis's line over L frames (the `max` slack
+    /// for `place-rank`, else the score itself) and ē_L the mean explained share of those
+    /// frames (1 under `score`); the threshold is the score scaled by τ over that ratio.
+    fn explained_limit(&self, best: usize, score: f64, sequence: bool, tau: f64) -> (f64, f64) {
+        let lengths: &[usize] = match sequence {
+            true => &self.lengths,
+            false => &[1],
+        };
+        let place_rank = self.settings.slack == Slack::PlaceRank && sequence;
+        let ratio = lengths
+            .iter()
+            .map(|&l| {
+                let scale = match (sequence, lengths.len()) {
+                    (true, n) if n > 1 => self.decision_scale_over(l),
+                    _ => self.decision_scale(),
+                };
+                let line = match (place_rank, lengths.len() > 1) {
+                    (true, _) | (false, true) => self.line_max(best, l),
+                    (false, false) => score,
+                };
+                if scale > 0.0 {
+                    line / scale
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0, f64::max);
+        match (ratio > 0.0, place_rank || lengths.len() > 1) {
+            (true, _) => (ratio, score * tau / ratio),
+            // A score of 0 against τ·ē itself.
+            (false, false) => (f64::NEG_INFINITY, tau * self.decision_scale()),
+            (false, true) => (f64::NEG_INFINITY, f64::INFINITY),
+        }
     }
 
     /// The column the K frames before this one point to: the best sequence score over the K
@@ -275,4 +273,42 @@ impl LoopDetector {
             _ => 1.0,
         }
     }
+}
+
+/// The margin decision's τ limit and threshold: `1 − (S₂ − μ)/(S − μ) ≥ τ` ⇔
+/// `S ≥ μ + (S₂ − μ)/(1 − τ)`, S₂ the best `field` more than `radius` columns from `best` and μ
+/// the mean `field` over the columns outside the recent past (`past`); a tie with the best
+/// outside is no margin (flat scores have S = S₂ = μ).
+fn margin_limit(
+    best: usize,
+    columns: usize,
+    score: f64,
+    tau: f64,
+    radius: usize,
+    field: &impl Fn(usize) -> f64,
+    past: &impl Fn(usize) -> bool,
+) -> (f64, f64) {
+    let outside = (0..columns)
+        .filter(|j| j.abs_diff(best) > radius)
+        .map(field)
+        .fold(0.0, f64::max);
+    let eligible = (0..columns).filter(|&j| past(j)).count();
+    let background = if eligible > 0 {
+        (0..columns).map(field).sum::<f64>() / eligible as f64
+    } else {
+        0.0
+    };
+    let threshold = background + (outside - background) / (1.0 - tau).max(f64::EPSILON);
+    let threshold = match tau > 0.0 {
+        true => threshold.max(outside + outside.abs() * f64::EPSILON + f64::MIN_POSITIVE),
+        false => threshold,
+    };
+    // Below the best outside it passes at no τ; level with it, only at τ = 0.
+    let limit = match (score > outside, score > background) {
+        (true, true) => (1.0 - (outside - background) / (score - background)).min(1.0),
+        (true, false) => 1.0,
+        (false, _) if score == outside => 0.0,
+        (false, _) => f64::NEG_INFINITY,
+    };
+    (limit, threshold)
 }
