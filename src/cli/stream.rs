@@ -199,6 +199,15 @@ impl MapFile {
     }
 }
 
+/// The settings a continued map was built with; the defaults for a new map or none.
+pub fn stored_settings(map: Option<&MapFile>) -> Result<LoopSettings> {
+    match map.and_then(|m| m.loaded.as_ref().map(|l| (m, l))) {
+        Some((m, loaded)) => LoopSettings::from_json(&loaded.settings_json)
+            .with_context(|| format!("map {}: its stored settings", m.path.display())),
+        None => Ok(LoopSettings::default()),
+    }
+}
+
 /// Arguments of `l1place stream`.
 #[derive(Debug, Args)]
 pub struct StreamArgs {
@@ -551,7 +560,7 @@ pub fn run(args: StreamArgs) -> Result<()> {
         Some(path) => Some(MapFile::open(path, args.descriptor, DescriptorSpec::File)?),
         None => None,
     };
-    let stored = super::loops::stored_settings(map.as_ref())?;
+    let stored = stored_settings(map.as_ref())?;
     let method = args.detector.single_method(stored.method)?;
     let settings = args
         .detector

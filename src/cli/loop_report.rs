@@ -1,0 +1,393 @@
+//! What `loops` and `match` write: summary.json's shape (the run's parameters, one summary per
+//! method), detections.csv, pr.csv, the plots and the human summary on stdout.
+
+use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
+use super::common::{MethodResults, SkippedFrame};
+use anyhow::Result;
+use l1place::datasets::{Frames, GroundTruth};
+use l1place::eval::{csv::write_csv, plots, PrPoint};
+use l1place::tasks::loop_closure::{
+    evaluate, LoopError, LoopEvaluation, LoopRecord, LoopSettings, Method,
+};
+use l1place::tasks::route::RouteTest;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// How the run's K was chosen, as recorded in the summary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum SequenceRule {
+    /// Given (or the command's fixed default).
+    Fixed,
+    /// Chosen by the route test.
+    Auto,
+}
+
+/// The run's parameters as recorded in the summary.
+#[derive(Debug, Serialize)]
+pub(super) struct Parameters {
+    pub(super) descriptor: String,
+    /// Every detector setting of the run (of its first method's pass with `--method both`).
+    #[serde(flatten)]
+    pub(super) settings: LoopSettings,
+    /// fixed (K as given or the command's default) or auto (K from the route test).
+    pub(super) sequence_rule: SequenceRule,
+    /// The route test behind an auto K.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) route: Option<RouteTest>,
+    pub(super) ground_truth: Option<String>,
+}
+
+/// One method's results.
+#[derive(Debug, Serialize)]
+pub(super) struct MethodSummary {
+    pub(super) method: Method,
+    pub(super) frames: usize,
+    /// The τ this method decided with.
+    pub(super) tau: f64,
+    /// Accepted hypotheses at τ.
+    pub(super) accepted: usize,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub(super) evaluation: Option<LoopEvaluation>,
+    pub(super) ms_per_frame: f64,
+    pub(super) solve_ms_per_frame: f64,
+    pub(super) steps_per_frame: f64,
+    /// How many solves ended in each status (`solved`, `max_iterations`, `degenerate`, …).
+    pub(super) statuses: std::collections::BTreeMap<String, usize>,
+    #[serde(skip)]
+    pub(super) records: Vec<LoopRecord>,
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, Serialize)]
+pub(super) struct Summary {
+    pub(super) command: &'static str,
+    pub(super) sources: Vec<String>,
+    pub(super) frames: usize,
+    pub(super) parameters: Parameters,
+    pub(super) describe_seconds: f64,
+    pub(super) skipped: Vec<SkippedFrame>,
+    /// Whether a signal (SIGINT, SIGTERM) stopped the run before its last frame: `frames` and
+    /// the outputs cover the frames processed until then.
+    pub(super) interrupted: bool,
+    /// Frames the map already held and `--resume` skipped.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) resumed_skipped: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) map: Option<MapSummary>,
+    #[serde(flatten)]
+    pub(super) results: MethodResults<MethodSummary>,
+}
+
+/// The persistent map of a `loops --map` run.
+#[derive(Debug, Serialize)]
+pub(super) struct MapSummary {
+    pub(super) file: PathBuf,
+    /// Frames the map held before this run (this run's frame indices start here).
+    pub(super) frames_before: usize,
+    /// Frames it holds after.
+    pub(super) frames_after: usize,
+    /// Wall time spent saving the map (every --save-every save and the final one), seconds.
+    pub(super) save_seconds: f64,
+}
+
+/// Renumbers records from described-frame order to source positions: the record's own frame
+/// through `queries`, its hypothesis, candidates and pattern through `candidates` (the same
+/// frames for `loops`, the reference set for `match`).
+pub(super) fn to_source(
+    mut records: Vec<LoopRecord>,
+    queries: &Frames,
+    candidates: &Frames,
+) -> Vec<LoopRecord> {
+    for r in &mut records {
+        r.frame = queries.position(r.frame);
+        r.hypothesis = r.hypothesis.map(|h| candidates.position(h));
+        for c in &mut r.candidates {
+            *c = candidates.position(*c);
+        }
+        for (j, _) in &mut r.pattern {
+            *j = candidates.position(*j);
+        }
+    }
+    records
+}
+
+/// A detector's error with the name of the frame it names (frame `first` is `names[0]`).
+pub(super) fn named(error: LoopError, first: usize, names: &[String]) -> anyhow::Error {
+    match error.frame().and_then(|k| k.checked_sub(first)) {
+        Some(k) if k < names.len() => anyhow::Error::new(error).context(names[k].clone()),
+        _ => anyhow::Error::new(error),
+    }
+}
+
+pub(super) fn method_name(method: Method) -> &'static str {
+    match method {
+        Method::L1 => "l1",
+        Method::Nn => "nn",
+    }
+}
+
+pub(super) fn parameters(
+    descriptor: &DescriptorArgs,
+    settings: LoopSettings,
+    gt: &Option<String>,
+) -> Parameters {
+    Parameters {
+        descriptor: descriptor.descriptor.to_string(),
+        settings,
+        sequence_rule: SequenceRule::Fixed,
+        route: None,
+        ground_truth: gt.clone(),
+    }
+}
+
+pub(super) fn summarise(
+    method: Method,
+    records: Vec<LoopRecord>,
+    truth: Option<&GroundTruth>,
+    tau: f64,
+    seconds: f64,
+) -> MethodSummary {
+    let frames = records.len().max(1) as f64;
+    MethodSummary {
+        method,
+        tau,
+        frames: records.len(),
+        accepted: records.iter().filter(|r| r.accepted).count(),
+        evaluation: truth.map(|t| evaluate(&records, t, tau)),
+        ms_per_frame: seconds * 1e3 / frames,
+        solve_ms_per_frame: records.iter().map(|r| r.solve_seconds).sum::<f64>() * 1e3 / frames,
+        steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64 / frames,
+        statuses: common::count_statuses(records.iter().map(|r| r.status)),
+        records,
+    }
+}
+
+/// Writes every output file and prints the summary.
+pub(super) fn finish(
+    summary: &Summary,
+    output: &OutputArgs,
+    command: &str,
+    queries: &Loaded,
+    truth: Option<&GroundTruth>,
+    poses: Option<Vec<[f64; 2]>>,
+) -> Result<()> {
+    let folder = output.folder(command)?;
+    let methods = summary.results.all();
+    write_detections(&folder.join("detections.csv"), &methods, queries, truth)?;
+    let curves: Vec<(&str, &[PrPoint])> = methods
+        .iter()
+        .filter_map(|m| {
+            m.evaluation
+                .as_ref()
+                .map(|e| (method_name(m.method), e.tau_pr.as_slice()))
+        })
+        .collect();
+    if !curves.is_empty() {
+        let rows = curves.iter().flat_map(|(name, points)| {
+            points.iter().map(move |p| {
+                vec![
+                    name.to_string(),
+                    p.threshold.to_string(),
+                    p.precision.to_string(),
+                    p.recall.to_string(),
+                ]
+            })
+        });
+        write_csv(
+            &folder.join("pr.csv"),
+            &["method", "tau", "precision", "recall"],
+            rows,
+        )?;
+        plots::plot_pr_curves(&folder.join("pr.png"), "precision–recall", &curves)?;
+    }
+    if let Some(l1) = methods.iter().find(|m| m.method == Method::L1) {
+        let dots: Vec<(usize, usize)> = l1
+            .records
+            .iter()
+            .flat_map(|r| r.pattern.iter().map(move |&(j, _)| (r.frame, j)))
+            .collect();
+        let gt_cells: Vec<(usize, usize)> = truth
+            .map(|t| {
+                (0..t.frames)
+                    .flat_map(|i| t.matches(i).iter().map(move |&j| (i, j)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let size = l1.records.iter().map(|r| r.frame + 1).max().unwrap_or(0);
+        plots::plot_sparsity_pattern(
+            &folder.join("sparsity.png"),
+            "sparsity pattern: frames whose coefficient exceeds 0.1 of the norm of alpha",
+            size,
+            &dots,
+            &gt_cells,
+        )?;
+        let timing: Vec<(f64, f64)> = l1
+            .records
+            .iter()
+            .map(|r| (r.dictionary_size as f64, r.solve_seconds * 1e3))
+            .collect();
+        plots::plot_lines(
+            &folder.join("timing.png"),
+            "per-frame solve time",
+            "dictionary size (columns)",
+            "solve time (ms)",
+            &[("l1", timing)],
+        )?;
+        if let Some(poses) = &poses {
+            let edges: Vec<(usize, usize, bool)> = l1
+                .records
+                .iter()
+                .filter(|r| r.accepted)
+                .filter_map(|r| {
+                    r.hypothesis
+                        .map(|h| (r.frame, h, truth.is_some_and(|t| t.is_match(r.frame, h))))
+                })
+                .collect();
+            plots::plot_trajectory(
+                &folder.join("trajectory.png"),
+                "trajectory with accepted loop closures",
+                poses,
+                &edges,
+            )?;
+        }
+    }
+    common::write_json(&folder.join("summary.json"), summary)?;
+    if output.json {
+        emit(&serde_json::to_string_pretty(summary)?);
+    } else {
+        print_human(summary, &folder);
+    }
+    Ok(())
+}
+
+pub(super) fn write_detections(
+    path: &Path,
+    methods: &[&MethodSummary],
+    queries: &Loaded,
+    truth: Option<&GroundTruth>,
+) -> Result<()> {
+    let rows = methods.iter().flat_map(|m| {
+        m.records.iter().map(move |r| {
+            let correct = match (truth, r.hypothesis) {
+                (Some(t), Some(h)) => (r.frame < t.frames && t.is_match(r.frame, h)).to_string(),
+                _ => String::new(),
+            };
+            vec![
+                method_name(m.method).to_string(),
+                r.frame.to_string(),
+                queries
+                    .frames
+                    .at_position(r.frame)
+                    .and_then(|k| queries.frames.names.get(k))
+                    .cloned()
+                    .unwrap_or_default(),
+                r.hypothesis.map_or(String::new(), |h| h.to_string()),
+                r.score.to_string(),
+                r.threshold.to_string(),
+                r.tau_limit.map_or(String::new(), |t| t.to_string()),
+                r.accepted.to_string(),
+                correct,
+                r.innovation_share.to_string(),
+                r.steps.to_string(),
+                common::status_name(r.status),
+                r.dictionary_size.to_string(),
+                r.recent_past.map_or(String::new(), |w| w.to_string()),
+                (r.solve_seconds * 1e3).to_string(),
+            ]
+        })
+    });
+    write_csv(
+        path,
+        &[
+            "method",
+            "frame",
+            "name",
+            "hypothesis",
+            "score",
+            "threshold",
+            "tau_limit",
+            "accepted",
+            "correct",
+            "innovation_share",
+            "steps",
+            "status",
+            "dictionary_size",
+            "recent_past",
+            "solve_ms",
+        ],
+        rows,
+    )?;
+    Ok(())
+}
+
+pub(super) fn print_human(summary: &Summary, folder: &Path) {
+    emit(&format!(
+        "{} {} frames ({}), described in {:.2} s",
+        summary.command, summary.frames, summary.parameters.descriptor, summary.describe_seconds
+    ));
+    for m in summary.results.all() {
+        let mut line = format!(
+            "  {:<3} accepted {:>5} at τ={}  {:.2} ms/frame",
+            method_name(m.method),
+            m.accepted,
+            m.tau,
+            m.ms_per_frame
+        );
+        if let Some(e) = &m.evaluation {
+            let x = &e.metrics;
+            line.push_str(&format!(
+                "  | loops {}  precision {:.3}  recall {:.3}  recall@100%P {:.3}  AP {:.3}  recall@1 {:.3}",
+                x.frames_with_loop,
+                x.precision,
+                x.recall,
+                x.recall_at_100_precision,
+                x.average_precision,
+                x.recall_at_1
+            ));
+            if summary.command == "match" {
+                line.push_str(&format!(
+                    "  R@5 {:.3}  R@10 {:.3}",
+                    e.recall_at_5, e.recall_at_10
+                ));
+            }
+        }
+        emit(&line);
+    }
+    if !summary.skipped.is_empty() {
+        let indices: Vec<String> = summary
+            .skipped
+            .iter()
+            .map(|s| s.index.to_string())
+            .collect();
+        emit(&format!(
+            "  skipped {} unreadable frames (no decision): {}",
+            summary.skipped.len(),
+            indices.join(" ")
+        ));
+    }
+    if let Some(test) = &summary.parameters.route {
+        emit(&format!(
+            "  sequence auto: K = {} ({}: {} of {} consecutive query pairs step 1..{} references \
+             forward, chance {:.3}, p = {:.1e} against α = {:.0e})",
+            summary.parameters.settings.sequence,
+            if test.route { "a route" } else { "no route" },
+            test.steps_within,
+            test.pairs,
+            test.reach,
+            test.chance,
+            test.p_value,
+            test.alpha
+        ));
+    }
+    if let Some(map) = &summary.map {
+        emit(&format!(
+            "  map {}: {} frames before, {} after, {:.2} s saving",
+            map.file.display(),
+            map.frames_before,
+            map.frames_after,
+            map.save_seconds
+        ));
+    }
+    emit(&format!("  outputs in {}", folder.display()));
+}
