@@ -23,6 +23,7 @@ from ._l1place import (
     keyframes,
     match,
     solve,
+    synthetic_route,
 )
 
 __all__ = [
@@ -34,4 +35,5 @@ __all__ = [
     "keyframes",
     "match",
     "solve",
+    "synthetic_route",
 ]

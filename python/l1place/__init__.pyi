@@ -258,3 +258,15 @@ def keyframes(
     lambda_rule: Literal["absolute", "relative"] = ...,
 ) -> list[int]:
     """Sorted indices of the frames kept as keyframes (the rule's share above tau)."""
+
+class Route(TypedDict):
+    poses: npt.NDArray[np.float64]
+    odometry: npt.NDArray[np.float64]
+    dead_reckoning: npt.NDArray[np.float64]
+
+def synthetic_route(
+    translation: float = 0.05, rotation: float = 0.02, seed: int = 7
+) -> Route:
+    """The route of describe("synthetic")'s frames: true poses (frames, 3) as (x, y, theta),
+    noisy odometry (frames - 1, 3) from frame i to i + 1 in frame i's coordinates, and the
+    dead-reckoning trajectory (frames, 3) the odometry composes to."""

@@ -11,6 +11,7 @@ mod errors;
 mod keyframes;
 mod loops;
 mod places;
+mod route;
 mod settings;
 mod solve;
 
@@ -26,6 +27,7 @@ fn _l1place(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(describe::describe, m)?)?;
     m.add_function(wrap_pyfunction!(keyframes::keyframes, m)?)?;
     m.add_function(wrap_pyfunction!(places::match_places, m)?)?;
+    m.add_function(wrap_pyfunction!(route::synthetic_route, m)?)?;
     m.add_function(wrap_pyfunction!(loops::rust_process_seconds, m)?)?;
     m.add_class::<solve::Solution>()?;
     m.add_class::<loops::PyLoopDetector>()?;

@@ -24,6 +24,7 @@
 
 mod camera;
 mod rng;
+pub mod route;
 mod texture;
 
 use crate::features::GreyImage;
