@@ -114,6 +114,40 @@ fn list_images_keeps_images_only_in_natural_order() {
 }
 
 #[test]
+fn a_folder_of_sub_folders_names_them_instead_of_calling_itself_empty() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["winter", "summer"] {
+        std::fs::create_dir(dir.path().join(name)).unwrap();
+        touch(&dir.path().join(name).join("1.png"));
+    }
+    let err = list_images(dir.path()).unwrap_err();
+    assert!(
+        matches!(err, DatasetError::OnlySubfolders { ref names, .. } if names == "summer, winter"),
+        "{err}"
+    );
+    assert!(!err.to_string().contains("empty"), "{err}");
+}
+
+#[test]
+fn a_pairs_file_or_a_zero_row_given_as_descriptors_is_named_not_a_feature_matrix() {
+    let dir = tempfile::tempdir().unwrap();
+    let describe = |name: &str, text: &str| {
+        let path = dir.path().join(name);
+        fs::write(&path, text).unwrap();
+        let source = Source::Matrix(path);
+        let config = l1place::datasets::SyntheticConfig::default();
+        let spec = l1place::features::DescriptorSpec::File;
+        l1place::datasets::load_frames(&source, spec, &config, false, &|_, _| {}).unwrap_err()
+    };
+    let err = describe("gt_pairs.csv", "0,0\n0,1\n3,1\n").to_string();
+    assert!(err.contains("gt_pairs.csv: not a feature matrix"), "{err}");
+    assert!(err.contains("--gt"), "{err}");
+    let err = describe("zeros.csv", "0.5,0.1,0.2\n0,0,0\n").to_string();
+    assert!(err.contains("zeros.csv: not a feature matrix"), "{err}");
+    assert!(err.contains("row 1 is all zeros"), "{err}");
+}
+
+#[test]
 fn empty_folder_folder_without_images_and_missing_folder_are_typed_errors() {
     let dir = tempfile::tempdir().unwrap();
     let err = list_images(dir.path()).unwrap_err();

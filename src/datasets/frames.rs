@@ -5,10 +5,12 @@
 //! position in the source as given ([`Frames::positions`]): frames skipped as unreadable leave
 //! gaps, so ground truth indexed by source position stays aligned.
 
-use super::{read_matrix, DatasetError, Orientation, Source, SyntheticConfig, SyntheticWorld};
+use super::{
+    read_matrix, DatasetError, FeatureMatrix, Orientation, Source, SyntheticConfig, SyntheticWorld,
+};
 use crate::features::{DescriptorSpec, Extractor, FeatureError};
 use rayon::prelude::*;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Errors while turning a source into descriptors.
 #[derive(Debug, thiserror::Error)]
@@ -106,6 +108,24 @@ impl Frames {
     }
 }
 
+/// The error for row `k` of a matrix source being all zeros; two columns of non-negative
+/// integers are named as what they most likely are, a ground-truth pairs file.
+fn not_descriptors(path: &Path, matrix: &FeatureMatrix, k: usize) -> DatasetError {
+    let pairs = matrix.rows == 2
+        && (0..matrix.cols).all(|c| {
+            (matrix.column(c).iter()).all(|&v| v >= 0.0 && v.fract() == 0.0 && v.is_finite())
+        });
+    let reason = match pairs {
+        true => "two columns of frame numbers look like ground-truth pairs; give them with --gt"
+            .to_string(),
+        false => format!("row {k} is all zeros"),
+    };
+    DatasetError::NotDescriptors {
+        path: path.to_path_buf(),
+        reason,
+    }
+}
+
 /// Keeps the entries of `values` whose flag in `keep` is true (entries past `keep` stay).
 fn retain_by<T>(values: &mut Vec<T>, keep: &[bool]) {
     let mut k = 0;
@@ -136,12 +156,8 @@ pub fn load_frames(
             let matrix = read_matrix(path, Orientation::RowPerFrame)?;
             let mut descriptors = Vec::with_capacity(matrix.cols);
             for k in 0..matrix.cols {
-                descriptors.push(unit(matrix.column(k)).ok_or_else(|| {
-                    DatasetError::InvalidSpec {
-                        spec: path.display().to_string(),
-                        reason: format!("frame {k} has a zero-norm descriptor"),
-                    }
-                })?);
+                let zero_row = || not_descriptors(path, &matrix, k);
+                descriptors.push(unit(matrix.column(k)).ok_or_else(zero_row)?);
             }
             let (positions, source_frames) = Frames::contiguous(matrix.cols);
             Frames {

@@ -49,9 +49,11 @@ pub fn labelled_folders(root: &Path) -> Result<LabelledSet> {
     for (label, (name, path)) in folders.into_iter().enumerate() {
         let images = match list_images(&path) {
             Ok(images) => images,
-            Err(DatasetError::EmptyFolder(_) | DatasetError::NoImages(_)) => {
-                return Err(DatasetError::EmptyClass { path, class: name })
-            }
+            Err(
+                DatasetError::EmptyFolder(_)
+                | DatasetError::NoImages(_)
+                | DatasetError::OnlySubfolders { .. },
+            ) => return Err(DatasetError::EmptyClass { path, class: name }),
             Err(e) => return Err(e),
         };
         set.items.extend(images.into_iter().map(|p| (p, label)));

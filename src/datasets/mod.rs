@@ -41,6 +41,22 @@ pub enum DatasetError {
     /// A folder holds no files at all.
     #[error("{}: the folder is empty", .0.display())]
     EmptyFolder(PathBuf),
+    /// A `.npy`/`.csv` source whose rows cannot be descriptors (an all-zero row).
+    #[error("{}: not a feature matrix (one descriptor per row): {reason}", path.display())]
+    NotDescriptors {
+        /// The matrix file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A folder holds no files, only sub-folders (named, at most a few): a dataset root.
+    #[error("{}: no images, only sub-folders ({names}); give the sub-folders as sources", folder.display())]
+    OnlySubfolders {
+        /// The folder.
+        folder: PathBuf,
+        /// Its sub-folders' names, comma-separated (the first few).
+        names: String,
+    },
     /// A folder holds files but none with an image extension.
     #[error("{}: no images (png, jpg, jpeg, bmp, pgm, ppm, pnm) in the folder", .0.display())]
     NoImages(PathBuf),

@@ -62,9 +62,13 @@ pub fn list_images(folder: &Path) -> Result<Vec<PathBuf>> {
     let entries = fs::read_dir(folder).map_err(|e| DatasetError::io(folder, e))?;
     let mut any_file = false;
     let mut images = Vec::new();
+    let mut subfolders = Vec::new();
     for entry in entries {
         let entry = entry.map_err(|e| DatasetError::io(folder, e))?;
         let path = entry.path();
+        if path.is_dir() {
+            subfolders.push(file_name(&path));
+        }
         if !path.is_file() {
             continue;
         }
@@ -74,14 +78,29 @@ pub fn list_images(folder: &Path) -> Result<Vec<PathBuf>> {
         }
     }
     if images.is_empty() {
-        return Err(if any_file {
-            DatasetError::NoImages(folder.to_path_buf())
-        } else {
-            DatasetError::EmptyFolder(folder.to_path_buf())
-        });
+        return Err(no_images(folder, any_file, subfolders));
     }
     images.sort_by(|a, b| natural_cmp(&file_name(a), &file_name(b)));
     Ok(images)
+}
+
+/// Why a folder gave no images: it holds other files, only sub-folders (named), or nothing.
+fn no_images(folder: &Path, any_file: bool, mut subfolders: Vec<String>) -> DatasetError {
+    let folder = folder.to_path_buf();
+    if any_file {
+        return DatasetError::NoImages(folder);
+    }
+    if subfolders.is_empty() {
+        return DatasetError::EmptyFolder(folder);
+    }
+    subfolders.sort_by(|a, b| natural_cmp(a, b));
+    let more = subfolders.len().saturating_sub(5);
+    subfolders.truncate(5);
+    let mut names = subfolders.join(", ");
+    if more > 0 {
+        names.push_str(&format!(" and {more} more"));
+    }
+    DatasetError::OnlySubfolders { folder, names }
 }
 
 fn file_name(path: &Path) -> String {
