@@ -2,7 +2,7 @@
 //! abstains (no decision) on an input unlike every class, rejects malformed input with typed
 //! errors, and on scene15 beats the cosine 1-NN baseline on the same descriptor.
 
-mod common;
+use crate::common;
 
 use common::problems::Problems;
 use common::{assert_one_line_error, l1place};

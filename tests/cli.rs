@@ -1,7 +1,7 @@
 //! The binary: the demo runs and writes its summary, `solve`/`describe` work end to end, and
 //! every bad input ends with one line on stderr naming the problem and a non-zero exit code.
 
-mod common;
+use crate::common;
 
 use l1place::datasets::matrix::{read_matrix, Orientation};
 use std::path::Path;

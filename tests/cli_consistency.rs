@@ -4,7 +4,7 @@
 //! empty `match --map` are refused before any work with a message naming the input; one stated
 //! defaults rule in every `--help`; the stream's `keyframe` is `l1place keyframes`' decision.
 
-mod common;
+use crate::common;
 
 use common::{assert_one_line_error, l1place};
 use l1place::datasets::map::{MapState, PlaceMap};

@@ -2,7 +2,7 @@
 //! objectives agree to 1e-7 relative and the homotopy's KKT violation is ≤ 1e-8·max(1, λ).
 //! Also: basis pursuit and BPDN (Clarabel) are consistent with the lasso path.
 
-mod common;
+use crate::common;
 
 use common::problems::{Problems, Shape};
 use l1place::engine::{ClarabelSolver, Formulation, Homotopy, Problem, Solution, Solver, Status};

@@ -1,7 +1,7 @@
 //! Readers of image sequences, feature matrices, ground truth and labelled folders: bit-exact
 //! round trips, a typed error naming the file for every bad input, and the real datasets.
 
-mod common;
+use crate::common;
 
 use std::fs;
 use std::path::{Path, PathBuf};

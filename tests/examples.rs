@@ -1,7 +1,7 @@
 //! The user examples in examples/ run here, each through the function its `main` calls, with
 //! floors on what they find (the examples themselves are compiled by `cargo test` too).
 
-mod common;
+use crate::common;
 
 #[allow(dead_code)]
 #[path = "../examples/engine.rs"]

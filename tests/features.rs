@@ -5,7 +5,7 @@
 //! parts normalised, weighted and joined, mirroring reverses rows, and bad input is a typed
 //! error.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};

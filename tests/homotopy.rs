@@ -1,8 +1,8 @@
 //! The homotopy solver: closed forms, KKT certificates on seeded random and degenerate
 //! problems, warm starts, BPDN along the path, and typed errors for malformed input.
 
-mod common;
-mod exact_path;
+use crate::common;
+use crate::exact_path;
 
 use common::problems::{Problems, Shape};
 use l1place::engine::{

@@ -4,7 +4,7 @@
 //! solution with its certificate, or says `Degenerate` — for at most a bounded share of the
 //! problems, and still with a finite result.
 
-mod common;
+use crate::common;
 
 use common::problems::{normalize, Problems};
 use l1place::datasets::{read_matrix, write_npy, FeatureMatrix, GroundTruth, Orientation, Setting};

@@ -6,7 +6,7 @@
 //! resumes to the same keyframes. Signals are sent with the system's `kill`; random points come
 //! from a seeded generator and scale with a measured uninterrupted run (nothing is timed).
 
-mod common;
+use crate::common;
 
 use l1place::datasets::PlaceMap;
 use std::collections::BTreeMap;

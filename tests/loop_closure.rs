@@ -2,7 +2,7 @@
 //! false positives), rtabmap-corridor (the ℓ1 method beats its own nearest-neighbour baseline
 //! on average precision and recall at 100 % precision), and bad input.
 
-mod common;
+use crate::common;
 
 use l1place::datasets::SyntheticConfig;
 use l1place::datasets::{load_frames, Frames, GroundTruth, GroundTruthSpec, Setting, Source};

@@ -4,7 +4,7 @@
 //! loads back in little more than its raw bytes; `loops --map` continues a map across runs; and a
 //! `loops --save-every 1` run killed with SIGKILL at random moments never leaves a corrupt map.
 
-mod common;
+use crate::common;
 
 use l1place::datasets::map::{MapAppender, MapDelta, FORMAT_VERSION, MAGIC};
 use l1place::datasets::{write_npy, FeatureMatrix, FrameSource, MapError, Orientation, PlaceMap};

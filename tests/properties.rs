@@ -5,11 +5,11 @@
 //! certified solution at Clarabel's objective. Failing cases are kept in
 //! `tests/regressions/properties.txt` and replayed first.
 
+use crate::exact_path;
 use l1place::datasets::map::{MapState, PlaceMap};
 use l1place::datasets::{
     read_matrix, write_csv, write_npy, FeatureMatrix, GroundTruth, Orientation, Setting,
 };
-mod exact_path;
 
 use l1place::engine::{
     Certificate, ClarabelSolver, Dictionary, Homotopy, HomotopySettings, Normalization, Problem,

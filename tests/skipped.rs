@@ -4,7 +4,7 @@
 //! Recall@1 stays near 1 in `match` and `loops`; the skipped frame is listed in the summary
 //! with its index, and `keyframes` numbers its frames by source position too.
 
-mod common;
+use crate::common;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};

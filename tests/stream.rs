@@ -4,7 +4,7 @@
 //! stream continues the frame count and finds the first stream's frames. Frames processed in
 //! parallel batches (what `loops` does) answer exactly as frames processed one by one.
 
-mod common;
+use crate::common;
 
 use l1place::datasets::PlaceMap;
 use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings};

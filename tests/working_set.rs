@@ -4,7 +4,7 @@
 //! within its step bound, a sharded map that answers like the whole one, and a prefix of the map
 //! (what an online map was earlier) that answers like that earlier map.
 
-mod common;
+use crate::common;
 
 use common::problems::{normalize, Problems, Shape};
 use l1place::engine::{

@@ -1,0 +1,27 @@
+//! The integration tests, one binary (as ripgrep's tests/tests.rs): one module per area, the
+//! shared helpers in `common` (datasets, the CLI binary, generated problems) and `exact_path`
+//! (the lasso path written out). `cargo test --release NAME::` runs one area, e.g. `cli::`.
+
+mod common;
+mod exact_path;
+
+mod categorize;
+mod clarabel;
+mod cli;
+mod cli_consistency;
+mod crosscheck;
+mod datasets;
+mod eval;
+mod examples;
+mod features;
+mod homotopy;
+mod hostile;
+mod interrupt;
+mod keyframes;
+mod loop_closure;
+mod map;
+mod properties;
+mod skipped;
+mod stream;
+mod synthetic;
+mod working_set;
