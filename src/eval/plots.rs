@@ -353,7 +353,30 @@ pub fn plot_confusion(
     classes: &[String],
     counts: &[Vec<usize>],
 ) -> Result<()> {
-    let c = classes.len();
+    let columns = confusion_columns(classes.len(), counts)?;
+    let mut column_names: Vec<String> = classes.iter().map(|n| shorten(n, 20)).collect();
+    if columns > classes.len() {
+        column_names.push("none".to_string());
+    }
+    let row_names: Vec<String> = classes.iter().map(|n| shorten(n, 20)).collect();
+    render(path, |root| {
+        let (w, h) = (PLOT_SIZE.0 as i32, PLOT_SIZE.1 as i32);
+        let centered = |size| TextStyle::from((FONT, size).into_font());
+        let title_style = centered(24).pos(Pos::new(HPos::Center, VPos::Top));
+        root.draw(&Text::new(title.to_string(), (w / 2, 12), title_style))?;
+        if classes.is_empty() {
+            let style = centered(18).pos(Pos::new(HPos::Center, VPos::Center));
+            root.draw(&Text::new("no classes", (w / 2, h / 2), style))?;
+            return Ok(());
+        }
+        let grid = Grid::fit(root, &row_names, &column_names);
+        grid.draw_cells(root, counts)?;
+        grid.draw_labels(root, &row_names, &column_names)
+    })
+}
+
+/// The number of columns of a confusion matrix of `c` classes (`c`, or `c + 1` with "none").
+fn confusion_columns(c: usize, counts: &[Vec<usize>]) -> Result<usize> {
     if counts.len() != c {
         return Err(EvalError::DimensionMismatch {
             what: "confusion rows",
@@ -362,67 +385,69 @@ pub fn plot_confusion(
         });
     }
     let columns = counts.first().map_or(c, Vec::len);
-    if let Some(row) = counts
-        .iter()
-        .find(|r| r.len() != columns || (columns != c && columns != c + 1))
-    {
-        return Err(EvalError::DimensionMismatch {
+    let bad = |r: &&Vec<usize>| r.len() != columns || (columns != c && columns != c + 1);
+    match counts.iter().find(bad) {
+        Some(row) => Err(EvalError::DimensionMismatch {
             what: "confusion columns",
             expected: c + 1,
             found: row.len(),
-        });
+        }),
+        None => Ok(columns),
     }
-    let mut column_names: Vec<String> = classes.iter().map(|n| shorten(n, 20)).collect();
-    if columns > c {
-        column_names.push("none".to_string());
-    }
-    let row_names: Vec<String> = classes.iter().map(|n| shorten(n, 20)).collect();
-    render(path, |root| {
-        let (w, h) = PLOT_SIZE;
-        let (w, h) = (w as i32, h as i32);
-        root.draw(&Text::new(
-            title.to_string(),
-            (w / 2, 12),
-            TextStyle::from((FONT, 24).into_font()).pos(Pos::new(HPos::Center, VPos::Top)),
-        ))?;
-        if c == 0 {
-            root.draw(&Text::new(
-                "no classes",
-                (w / 2, h / 2),
-                TextStyle::from((FONT, 18).into_font()).pos(Pos::new(HPos::Center, VPos::Center)),
-            ))?;
-            return Ok(());
-        }
-        let (top, right, desc) = (50, 20, 30);
-        let base = ((h - top - 60) / c as i32).clamp(6, 40);
+}
+
+/// Where a confusion matrix's cells and labels go on the canvas.
+struct Grid {
+    left: i32,
+    top: i32,
+    cell_w: i32,
+    cell_h: i32,
+    label_size: f64,
+    rotate: bool,
+}
+
+/// Space left of the row labels and below the column labels for the axis descriptions.
+const DESC: i32 = 30;
+
+impl Grid {
+    /// Sizes the cells so that the labels fit (column labels turn when wider than a cell).
+    fn fit(root: &Root<'_>, rows: &[String], columns: &[String]) -> Grid {
+        let (w, h) = (PLOT_SIZE.0 as i32, PLOT_SIZE.1 as i32);
+        let (top, right) = (50, 20);
+        let base = ((h - top - 60) / rows.len() as i32).clamp(6, 40);
         let label_size = (base as f64 * 0.55).clamp(8.0, 14.0);
-        let label_style = TextStyle::from((FONT, label_size).into_font());
-        let text_width = |s: &str| {
-            root.estimate_text_size(s, &label_style)
-                .map(|(tw, _)| tw as i32)
-                .unwrap_or(s.chars().count() as i32 * label_size as i32 / 2)
+        let style = TextStyle::from((FONT, label_size).into_font());
+        let widest = |names: &[String]| {
+            let width = |s: &String| {
+                (root.estimate_text_size(s, &style).map(|(tw, _)| tw as i32))
+                    .unwrap_or(s.chars().count() as i32 * label_size as i32 / 2)
+            };
+            names.iter().map(width).max().unwrap_or(0) + 8
         };
-        let row_label_w = row_names.iter().map(|s| text_width(s)).max().unwrap_or(0) + 8;
-        let col_label_w = column_names
-            .iter()
-            .map(|s| text_width(s))
-            .max()
-            .unwrap_or(0)
-            + 8;
-        let left = desc + row_label_w;
-        let grid_w = (w - left - right).max(columns as i32);
-        let cell_w = grid_w / columns.max(1) as i32;
+        let left = DESC + widest(rows);
+        let cell_w = (w - left - right).max(columns.len() as i32) / columns.len().max(1) as i32;
+        let col_label_w = widest(columns);
         let rotate = col_label_w > cell_w;
-        let bottom = desc
+        let bottom = DESC
             + if rotate {
                 col_label_w
             } else {
                 label_size as i32 + 10
             };
-        let grid_h = (h - top - bottom).max(c as i32);
-        let cell_h = grid_h / c as i32;
-        let (grid_w, grid_h) = (cell_w * columns as i32, cell_h * c as i32);
-        let number_size = (cell_h.min(cell_w) as f64 * 0.55).clamp(1.0, 18.0);
+        let cell_h = (h - top - bottom).max(rows.len() as i32) / rows.len() as i32;
+        Grid {
+            left,
+            top,
+            cell_w,
+            cell_h,
+            label_size,
+            rotate,
+        }
+    }
+
+    /// The row-normalised cells with their counts.
+    fn draw_cells(&self, root: &Root<'_>, counts: &[Vec<usize>]) -> DrawResult {
+        let number_size = (self.cell_h.min(self.cell_w) as f64 * 0.55).clamp(1.0, 18.0);
         let dark = RGBColor(8, 48, 107);
         for (i, row) in counts.iter().enumerate() {
             let total: usize = row.iter().sum();
@@ -434,65 +459,77 @@ pub fn plot_confusion(
                 };
                 let mix = |a: u8, b: u8| (a as f64 + (b as f64 - a as f64) * share).round() as u8;
                 let color = RGBColor(mix(255, dark.0), mix(255, dark.1), mix(255, dark.2));
-                let (x, y) = (left + j as i32 * cell_w, top + i as i32 * cell_h);
-                root.draw(&Rectangle::new(
-                    [(x, y), (x + cell_w, y + cell_h)],
-                    color.filled(),
-                ))?;
-                if cell_w.min(cell_h) >= 4 {
-                    root.draw(&Rectangle::new(
-                        [(x, y), (x + cell_w, y + cell_h)],
-                        RGBColor(200, 200, 200).stroke_width(1),
-                    ))?;
+                let (x, y) = (
+                    self.left + j as i32 * self.cell_w,
+                    self.top + i as i32 * self.cell_h,
+                );
+                let cell = [(x, y), (x + self.cell_w, y + self.cell_h)];
+                root.draw(&Rectangle::new(cell, color.filled()))?;
+                if self.cell_w.min(self.cell_h) >= 4 {
+                    let grey = RGBColor(200, 200, 200).stroke_width(1);
+                    root.draw(&Rectangle::new(cell, grey))?;
                 }
                 if number_size >= 7.0 {
                     let ink = if share > 0.55 { WHITE } else { BLACK };
-                    root.draw(&Text::new(
-                        count.to_string(),
-                        (x + cell_w / 2, y + cell_h / 2),
-                        TextStyle::from((FONT, number_size).into_font())
-                            .color(&ink)
-                            .pos(Pos::new(HPos::Center, VPos::Center)),
-                    ))?;
+                    let style = TextStyle::from((FONT, number_size).into_font())
+                        .color(&ink)
+                        .pos(Pos::new(HPos::Center, VPos::Center));
+                    let centre = (x + self.cell_w / 2, y + self.cell_h / 2);
+                    root.draw(&Text::new(count.to_string(), centre, style))?;
                 }
             }
         }
-        for (i, name) in row_names.iter().enumerate() {
+        Ok(())
+    }
+
+    /// The class names beside and below the grid, and the two axis descriptions.
+    fn draw_labels(&self, root: &Root<'_>, rows: &[String], columns: &[String]) -> DrawResult {
+        let style = TextStyle::from((FONT, self.label_size).into_font());
+        let (grid_w, grid_h) = (
+            self.cell_w * columns.len() as i32,
+            self.cell_h * rows.len() as i32,
+        );
+        for (i, name) in rows.iter().enumerate() {
+            let at = (
+                self.left - 6,
+                self.top + i as i32 * self.cell_h + self.cell_h / 2,
+            );
+            let right = style.pos(Pos::new(HPos::Right, VPos::Center));
+            root.draw(&Text::new(name.clone(), at, right))?;
+        }
+        let below = match self.rotate {
+            true => {
+                (style.transform(FontTransform::Rotate90)).pos(Pos::new(HPos::Left, VPos::Center))
+            }
+            false => style.pos(Pos::new(HPos::Center, VPos::Top)),
+        };
+        for (j, name) in columns.iter().enumerate() {
+            let x = self.left + j as i32 * self.cell_w + self.cell_w / 2;
             root.draw(&Text::new(
                 name.clone(),
-                (left - 6, top + i as i32 * cell_h + cell_h / 2),
-                label_style.pos(Pos::new(HPos::Right, VPos::Center)),
+                (x, self.top + grid_h + 6),
+                below.clone(),
             ))?;
         }
-        for (j, name) in column_names.iter().enumerate() {
-            let x = left + j as i32 * cell_w + cell_w / 2;
-            let style = if rotate {
-                label_style
-                    .transform(FontTransform::Rotate90)
-                    .pos(Pos::new(HPos::Left, VPos::Center))
-            } else {
-                label_style.pos(Pos::new(HPos::Center, VPos::Top))
-            };
-            root.draw(&Text::new(name.clone(), (x, top + grid_h + 6), style))?;
-        }
-        let desc_font = (FONT, 16).into_font();
-        root.draw(&Text::new(
-            "decision",
-            (left + grid_w / 2, h - desc + 4),
-            TextStyle::from(desc_font.clone()).pos(Pos::new(HPos::Center, VPos::Top)),
-        ))?;
+        let desc = TextStyle::from((FONT, 16).into_font());
+        let h = PLOT_SIZE.1 as i32;
+        let at = (self.left + grid_w / 2, h - DESC + 4);
+        let under = desc.pos(Pos::new(HPos::Center, VPos::Top));
+        root.draw(&Text::new("decision", at, under))?;
+        let turned = desc.transform(FontTransform::Rotate270);
+        let at = (6, self.top + grid_h / 2);
         root.draw(&Text::new(
             "true class",
-            (6, top + grid_h / 2),
-            TextStyle::from(desc_font)
-                .transform(FontTransform::Rotate270)
-                .pos(Pos::new(HPos::Center, VPos::Top)),
+            at,
+            turned.pos(Pos::new(HPos::Center, VPos::Top)),
         ))?;
         Ok(())
-    })
+    }
 }
 
-/// Line plot of several `(label, points)` series against shared axes, with a legend.
+/// Line plot of several `(label, points)` series against shared axes, with a legend; each
+/// series is joined in order of x (points given in another order, e.g. time per frame against
+/// the dictionary size, do not zigzag).
 pub fn plot_lines(
     path: &Path,
     title: &str,
@@ -503,10 +540,11 @@ pub fn plot_lines(
     let clean: Vec<Vec<(f64, f64)>> = series
         .iter()
         .map(|(_, pts)| {
-            pts.iter()
-                .copied()
+            let mut xy: Vec<(f64, f64)> = (pts.iter().copied())
                 .filter(|&(x, y)| usable(x) && usable(y))
-                .collect()
+                .collect();
+            xy.sort_by(|a, b| a.0.total_cmp(&b.0));
+            xy
         })
         .collect();
     let (x0, x1) = axis_range(clean.iter().flatten().map(|p| p.0));
