@@ -145,86 +145,104 @@ pub fn load_frames(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Frames, FramesError> {
     let frames = match source {
-        Source::Matrix(path) => {
-            if spec != DescriptorSpec::File {
-                return Err(FramesError::SpecMismatch {
-                    spec: spec.to_string(),
-                    source_kind: "a feature matrix",
-                    reason: "use --descriptor file with a .npy/.csv source",
-                });
-            }
-            let matrix = read_matrix(path, Orientation::RowPerFrame)?;
-            let mut descriptors = Vec::with_capacity(matrix.cols);
-            for k in 0..matrix.cols {
-                let zero_row = || not_descriptors(path, &matrix, k);
-                descriptors.push(unit(matrix.column(k)).ok_or_else(zero_row)?);
-            }
-            let (positions, source_frames) = Frames::contiguous(matrix.cols);
-            Frames {
-                spec,
-                dimension: matrix.rows,
-                names: (0..matrix.cols).map(|k| format!("matrix:{k}")).collect(),
-                descriptors,
-                positions,
-                source_frames,
-                skipped: Vec::new(),
-                world: None,
-            }
-        }
-        Source::Images(paths) => {
-            let extractor = Extractor::new(reject_file(spec, "images")?)?;
-            let total = paths.len();
-            let described =
-                extractor.describe_paths(paths, skip_unreadable, &|done| progress(done, total))?;
-            Frames {
-                spec,
-                dimension: extractor.dim(),
-                names: described
-                    .paths
-                    .iter()
-                    .map(|p| p.display().to_string())
-                    .collect(),
-                descriptors: described.descriptors,
-                positions: described.indices,
-                source_frames: total,
-                skipped: described.skipped,
-                world: None,
-            }
-        }
-        Source::Synthetic => {
-            let extractor = Extractor::new(reject_file(spec, "the synthetic world")?)?;
-            let world = super::generate(synthetic);
-            let total = world.frames.len();
-            let done = std::sync::atomic::AtomicUsize::new(0);
-            let descriptors = world
-                .frames
-                .par_iter()
-                .map(|image| {
-                    let d = extractor.describe(image);
-                    progress(
-                        done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
-                        total,
-                    );
-                    d
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            let (positions, source_frames) = Frames::contiguous(total);
-            Frames {
-                spec,
-                dimension: extractor.dim(),
-                names: (0..total).map(|k| format!("synthetic:{k}")).collect(),
-                descriptors,
-                positions,
-                source_frames,
-                skipped: Vec::new(),
-                world: Some(world),
-            }
-        }
+        Source::Matrix(path) => matrix_frames(path, spec)?,
+        Source::Images(paths) => image_frames(paths, spec, skip_unreadable, progress)?,
+        Source::Synthetic => synthetic_frames(spec, synthetic, progress)?,
     };
     if frames.is_empty() {
         return Err(FramesError::Empty);
     }
     Ok(frames)
+}
+
+/// The rows of a `.npy`/`.csv` feature matrix as frames (`--descriptor file` only).
+fn matrix_frames(path: &Path, spec: DescriptorSpec) -> Result<Frames, FramesError> {
+    if spec != DescriptorSpec::File {
+        return Err(FramesError::SpecMismatch {
+            spec: spec.to_string(),
+            source_kind: "a feature matrix",
+            reason: "use --descriptor file with a .npy/.csv source",
+        });
+    }
+    let matrix = read_matrix(path, Orientation::RowPerFrame)?;
+    let mut descriptors = Vec::with_capacity(matrix.cols);
+    for k in 0..matrix.cols {
+        let zero_row = || not_descriptors(path, &matrix, k);
+        descriptors.push(unit(matrix.column(k)).ok_or_else(zero_row)?);
+    }
+    let (positions, source_frames) = Frames::contiguous(matrix.cols);
+    Ok(Frames {
+        spec,
+        dimension: matrix.rows,
+        names: (0..matrix.cols).map(|k| format!("matrix:{k}")).collect(),
+        descriptors,
+        positions,
+        source_frames,
+        skipped: Vec::new(),
+        world: None,
+    })
+}
+
+/// The images of `paths`, described.
+fn image_frames(
+    paths: &[PathBuf],
+    spec: DescriptorSpec,
+    skip_unreadable: bool,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Frames, FramesError> {
+    let extractor = Extractor::new(reject_file(spec, "images")?)?;
+    let total = paths.len();
+    let described =
+        extractor.describe_paths(paths, skip_unreadable, &|done| progress(done, total))?;
+    Ok(Frames {
+        spec,
+        dimension: extractor.dim(),
+        names: described
+            .paths
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect(),
+        descriptors: described.descriptors,
+        positions: described.indices,
+        source_frames: total,
+        skipped: described.skipped,
+        world: None,
+    })
+}
+
+/// The synthetic world of `synthetic`, rendered and described.
+fn synthetic_frames(
+    spec: DescriptorSpec,
+    synthetic: &SyntheticConfig,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Frames, FramesError> {
+    let extractor = Extractor::new(reject_file(spec, "the synthetic world")?)?;
+    let world = super::generate(synthetic);
+    let total = world.frames.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let descriptors = world
+        .frames
+        .par_iter()
+        .map(|image| {
+            let d = extractor.describe(image);
+            progress(
+                done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
+                total,
+            );
+            d
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let (positions, source_frames) = Frames::contiguous(total);
+    Ok(Frames {
+        spec,
+        dimension: extractor.dim(),
+        names: (0..total).map(|k| format!("synthetic:{k}")).collect(),
+        descriptors,
+        positions,
+        source_frames,
+        skipped: Vec::new(),
+        world: Some(world),
+    })
 }
 
 fn reject_file(
