@@ -7,7 +7,7 @@
 use super::common::{self, emit};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use l1place::datasets::matrix::{read_matrix, Orientation};
+use l1place::datasets::matrix::{read_matrix, FeatureMatrix, Orientation};
 use l1place::engine::{
     certificate::correlate, ClarabelSolver, Dictionary, Formulation, Homotopy, Normalization,
     Problem, Solution, Solver, Status,
@@ -179,30 +179,7 @@ pub fn run(args: SolveArgs) -> Result<()> {
             epsilon: args.epsilon,
         },
     };
-    let a = read_matrix(&args.dict, args.layout.orientation())?;
-    let b = read_matrix(&args.obs, args.layout.orientation())?;
-    if b.rows != a.rows {
-        bail!(
-            "{}: observations have {} values but the atoms of {} have {} (read one vector per \
-             {}; --layout {} reads the other way)",
-            args.obs.display(),
-            b.rows,
-            args.dict.display(),
-            a.rows,
-            args.layout.noun(),
-            match args.layout {
-                Layout::Columns => "rows",
-                Layout::Rows => "columns",
-            }
-        );
-    }
-    let normalization = match (args.require_unit_norm, args.no_normalize) {
-        (true, _) => Normalization::Require,
-        (_, true) => Normalization::AsGiven,
-        _ => Normalization::Normalize,
-    };
-    let dictionary = Dictionary::from_col_major(a.rows, a.cols, &a.data, normalization)
-        .with_context(|| args.dict.display().to_string())?;
+    let (dictionary, b) = read_problem(&args)?;
     let solvers: &[Engine] = match (args.solver, args.problem) {
         (SolverKind::Auto, ProblemKind::Bp) | (SolverKind::Clarabel, _) => &[Engine::Clarabel],
         (SolverKind::Auto | SolverKind::Homotopy, _) => &[Engine::Homotopy],
@@ -249,6 +226,36 @@ pub fn run(args: SolveArgs) -> Result<()> {
         print_human(&report);
     }
     Ok(())
+}
+
+/// The dictionary (normalised as asked) and the observations, one per column, of `args`;
+/// observations whose length is not the atoms' are an error naming both files.
+fn read_problem(args: &SolveArgs) -> Result<(Dictionary, FeatureMatrix)> {
+    let a = read_matrix(&args.dict, args.layout.orientation())?;
+    let b = read_matrix(&args.obs, args.layout.orientation())?;
+    if b.rows != a.rows {
+        bail!(
+            "{}: observations have {} values but the atoms of {} have {} (read one vector per \
+             {}; --layout {} reads the other way)",
+            args.obs.display(),
+            b.rows,
+            args.dict.display(),
+            a.rows,
+            args.layout.noun(),
+            match args.layout {
+                Layout::Columns => "rows",
+                Layout::Rows => "columns",
+            }
+        );
+    }
+    let normalization = match (args.require_unit_norm, args.no_normalize) {
+        (true, _) => Normalization::Require,
+        (_, true) => Normalization::AsGiven,
+        _ => Normalization::Normalize,
+    };
+    let dictionary = Dictionary::from_col_major(a.rows, a.cols, &a.data, normalization)
+        .with_context(|| args.dict.display().to_string())?;
+    Ok((dictionary, b))
 }
 
 /// Solves `repeat` times (one `bar` step each), each time with a fresh solver so that no

@@ -144,37 +144,44 @@ pub fn read_npy(path: &Path, orientation: Orientation) -> Result<FeatureMatrix> 
             npy.shape()
         )));
     }
-    let values: Vec<f64> = match npy.try_data::<f64>() {
-        Ok(data) => data
-            .collect::<std::io::Result<Vec<f64>>>()
-            .map_err(|e| malformed(e.to_string()))?,
+    let values = npy_values(npy).map_err(malformed)?;
+    let (r, c) = npy_dims(&shape, orientation).map_err(malformed)?;
+    from_file_layout(path, r, c, values, c_order, orientation)
+}
+
+/// The values of an `.npy` array of f64 or f32 elements, as f64.
+fn npy_values<R: std::io::Read>(npy: npyz::NpyFile<R>) -> std::result::Result<Vec<f64>, String> {
+    let text = |e: std::io::Error| e.to_string();
+    match npy.try_data::<f64>() {
+        Ok(data) => data.collect::<std::io::Result<Vec<f64>>>().map_err(text),
         Err(npy) => match npy.try_data::<f32>() {
-            Ok(data) => data
-                .map(|v| v.map(f64::from))
+            Ok(data) => (data.map(|v| v.map(f64::from)))
                 .collect::<std::io::Result<Vec<f64>>>()
-                .map_err(|e| malformed(e.to_string()))?,
-            Err(npy) => {
-                return Err(malformed(format!(
-                    "element type {} is not f32 or f64",
-                    npy.dtype().descr()
-                )))
-            }
+                .map_err(text),
+            Err(npy) => Err(format!(
+                "element type {} is not f32 or f64",
+                npy.dtype().descr()
+            )),
         },
-    };
-    let (r, c) = match shape.as_slice() {
-        [n] => match orientation {
+    }
+}
+
+/// Rows and columns of a 1-D (one frame, or one value per frame) or 2-D `.npy` shape.
+fn npy_dims(
+    shape: &[u64],
+    orientation: Orientation,
+) -> std::result::Result<(usize, usize), String> {
+    match shape {
+        [n] => Ok(match orientation {
             Orientation::RowPerFrame => (1, *n as usize),
             Orientation::ColumnPerFrame => (*n as usize, 1),
-        },
-        [r, c] => (*r as usize, *c as usize),
-        other => {
-            return Err(malformed(format!(
-                "{} dimensions; a feature matrix has 1 or 2",
-                other.len()
-            )))
-        }
-    };
-    from_file_layout(path, r, c, values, c_order, orientation)
+        }),
+        [r, c] => Ok((*r as usize, *c as usize)),
+        other => Err(format!(
+            "{} dimensions; a feature matrix has 1 or 2",
+            other.len()
+        )),
+    }
 }
 
 /// Reads the magic, version and header length, then the header text, checking each length
