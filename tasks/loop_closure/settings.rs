@@ -11,11 +11,11 @@ pub const SETTING_ALIASES: &[(&str, &str)] = &[("whiten", "center")];
 /// The sequence length K that `match` (a query traversal against a reference traversal) uses
 /// unless told otherwise: chosen on the first third of Nordland's winter queries (Recall@1 rose
 /// with K up to 20, the largest tried) and confirmed on the other two thirds
-/// (`examples/loop_match.rs`). Loop closure within one run keeps [`LoopSettings::sequence`].
+/// (`studies/src/bin/loop_match.rs`). Loop closure within one run keeps [`LoopSettings::sequence`].
 pub const MATCH_SEQUENCE: usize = 20;
 
 /// The decision `match` uses unless told otherwise: [`Decision::Margin`], chosen on the first
-/// third of Nordland's winter queries (`examples/loop_match_decide.rs`), where the `loops`
+/// third of Nordland's winter queries (`studies/src/bin/loop_match_decide.rs`), where the `loops`
 /// rule at its τ accepted 82 of 1,192 queries (recall 0.07).
 pub const MATCH_DECISION: Decision = Decision::Margin;
 
