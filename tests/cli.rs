@@ -269,6 +269,13 @@ fn loops_bad_input_is_one_line_and_non_zero() {
         &["loops", corrupt.to_str().unwrap(), "--window", "0"],
         "2.jpg",
     );
+    // One reference frame: every query would match it.
+    let one = first.to_str().unwrap();
+    let query = rtabmap.to_str().unwrap();
+    fails_with(
+        &["match", "--reference", one, "--query", query],
+        "holds one frame",
+    );
 }
 
 #[test]

@@ -83,6 +83,13 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             _ => bail!("the reference set {} is empty", args.reference.join(" ")),
         }
     }
+    if reference.frames.len() == 1 {
+        bail!(
+            "the reference set {} holds one frame: every query would match it; give the \
+             reference traversal (a folder, a list or several images)",
+            args.reference.join(" ")
+        );
+    }
     let query = common::load(&args.query, gt_file.as_slice(), &args.descriptor)?;
     let (args, route) = resolve_sequence(args, &reference.frames, &query.frames)?;
     let truth = match &args.gt {
