@@ -271,26 +271,7 @@ impl PlaceMatcher {
         index: usize,
         b: &[f64],
     ) -> Result<QueryEvidence, PlaceError> {
-        let expected = self.dictionary.rows();
-        if b.len() != expected {
-            return Err(PlaceError::DimensionMismatch {
-                what: "query",
-                index,
-                expected,
-                found: b.len(),
-            });
-        }
-        let bad = |source| PlaceError::BadDescriptor {
-            what: "query",
-            index,
-            source,
-        };
-        crate::engine::check_finite("descriptor", b).map_err(bad)?;
-        let norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm == 0.0 {
-            return Err(PlaceError::ZeroNormQuery(index));
-        }
-        let b: Vec<f64> = b.iter().map(|v| v / norm).collect();
+        let b = self.checked_query(index, b)?;
         let started = std::time::Instant::now();
         let map = self.dictionary.prefix(self.dictionary.cols());
         let mut cosines = vec![0.0; map.cols()];
@@ -322,30 +303,61 @@ impl PlaceMatcher {
                 true,
                 Some(&cosines),
             )
-            .map_err(bad)?;
+            .map_err(|source| PlaceError::BadDescriptor {
+                what: "query",
+                index,
+                source,
+            })?;
+        Ok(QueryEvidence {
+            evidence: self.block_evidence(&solution),
+            cosine,
+            innovation_share: solution.innovation_share(),
+            steps: solution.steps,
+            status: solution.status,
+            seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Query `index` checked (length, finite, non-zero) and scaled to unit norm.
+    fn checked_query(&self, index: usize, b: &[f64]) -> Result<Vec<f64>, PlaceError> {
+        let expected = self.dictionary.rows();
+        if b.len() != expected {
+            return Err(PlaceError::DimensionMismatch {
+                what: "query",
+                index,
+                expected,
+                found: b.len(),
+            });
+        }
+        crate::engine::check_finite("descriptor", b).map_err(|source| {
+            PlaceError::BadDescriptor {
+                what: "query",
+                index,
+                source,
+            }
+        })?;
+        let norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            return Err(PlaceError::ZeroNormQuery(index));
+        }
+        Ok(b.iter().map(|v| v / norm).collect())
+    }
+
+    /// `v(p) = (1 − ‖e‖₁/‖α‖₁)·Σ_{j∈A_p} w(x̂_j)`, w the absolute or positive part.
+    fn block_evidence(&self, solution: &crate::engine::Solution) -> Vec<f64> {
         let norm = solution.l2_norm();
         let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
         let share = solution.innovation_share();
-        let weights: Vec<f64> = solution
-            .x
-            .iter()
+        let weights: Vec<f64> = (solution.x.iter())
             .map(|x| match self.settings.evidence {
                 Evidence::Abs => x.abs() * scale,
                 Evidence::Positive => x.max(0.0) * scale,
             })
             .collect();
-        let evidence = block_sums(&self.blocks, &weights)
+        block_sums(&self.blocks, &weights)
             .into_iter()
             .map(|v| v * (1.0 - share))
-            .collect();
-        Ok(QueryEvidence {
-            evidence,
-            cosine,
-            innovation_share: share,
-            steps: solution.steps,
-            status: solution.status,
-            seconds: started.elapsed().as_secs_f64(),
-        })
+            .collect()
     }
 
     /// The record of query `i` from its sequence scores: hypothesis, candidates, margin test.

@@ -580,6 +580,22 @@ fn match_atoms_one_crop_is_one_atom_and_crops_lift_single_image_recall() {
     assert!(r1(&crops, "l1") >= 0.62, "{}", crops["l1"]);
     assert!(r1(&crops, "l1") > r1(&one, "l1") + 0.1);
     assert!(r1(&crops, "l1") > r1(&crops, "nn"));
+    // The query cut to the crops' scale meets them at one size of scene (0.695 measured).
+    let centre = run(
+        "centre",
+        &[
+            "--atoms",
+            "crops:5x3@0.8",
+            "--evidence",
+            "positive",
+            "--query-view",
+            "centre",
+        ],
+    );
+    assert_eq!(centre["parameters"]["query_view"], "centre");
+    assert!(r1(&centre, "l1") >= 0.66, "{}", centre["l1"]);
+    assert!(r1(&centre, "l1") > r1(&crops, "l1"));
+    assert!(r1(&centre, "l1") > r1(&centre, "nn"));
 }
 
 #[test]
@@ -603,6 +619,23 @@ fn match_atoms_refuses_a_bad_spec_and_a_matrix_reference() {
         "synthetic",
         "--atoms",
         "crops:2x2@0.8",
+    ]);
+    assert!(!run.status.success());
+    common::assert_one_line_error(&String::from_utf8_lossy(&run.stderr), "needs image files");
+    let Some(root) = common::dataset("gardens-point") else {
+        return;
+    };
+    let reference = root.join("reference");
+    let run = l1place(&[
+        "match",
+        "--reference",
+        reference.to_str().unwrap(),
+        "--query",
+        "synthetic",
+        "--atoms",
+        "crops:2x2@0.8",
+        "--query-view",
+        "centre",
     ]);
     assert!(!run.status.success());
     common::assert_one_line_error(&String::from_utf8_lossy(&run.stderr), "needs image files");

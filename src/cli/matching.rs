@@ -3,7 +3,8 @@
 //! describes every reference image as several views and solves each query once against all
 //! of them ([`PlaceMatcher`]), summing the evidence per place, with the same sequence length
 //! rule (`--sequence auto`), margin decision, ground truth and evaluation, and writes
-//! summary.json (with the map's bytes per place) and detections.csv.
+//! summary.json (with the map's bytes per place) and detections.csv. `--query-view centre`
+//! describes each query by its centred crop at the atoms' scale instead of whole.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, MethodResults, OutputArgs};
 use super::loops::{self, DetectorArgs, SequenceArg};
@@ -38,6 +39,20 @@ pub struct AtomArgs {
     /// (Σ max(x̂, 0)).
     #[arg(long, value_enum, default_value_t = Evidence::Abs)]
     pub evidence: Evidence,
+    /// With crops: the query described whole, or by its centred crop of the atoms' scale S
+    /// (`crops:1x1@S`, the same size of scene as each reference crop).
+    #[arg(long, value_enum, default_value_t = QueryView::Whole)]
+    pub query_view: QueryView,
+}
+
+/// Which view of a query image is described when the reference holds crops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum QueryView {
+    /// The whole frame.
+    Whole,
+    /// The centred crop at the atoms' scale ([`AtomSpec::query_view`]).
+    Centre,
 }
 
 /// The fields of [`loops::MatchArgs`] the block pipeline reads, from the same command line.
@@ -99,6 +114,7 @@ struct Parameters {
     atoms: String,
     atoms_per_place: usize,
     evidence: Evidence,
+    query_view: QueryView,
     sequence: usize,
     /// fixed or auto (K from the route test).
     sequence_rule: &'static str,
@@ -176,7 +192,16 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
         .map(PathBuf::from)
         .collect();
     let (blocks, atoms_seconds) = reference_blocks(&fields, &gt_file, &descriptor, atoms)?;
-    let query = common::load(&fields.query, &gt_file, &descriptor)?;
+    let mut query = common::load(&fields.query, &gt_file, &descriptor)?;
+    if atoms.query_view == QueryView::Centre {
+        centre_views(
+            &mut query,
+            &fields.query,
+            &gt_file,
+            &descriptor,
+            &atoms.atoms,
+        )?;
+    }
     let (k, route) = sequence_length(&fields.detector, &blocks, &query)?;
     let truth = match &fields.gt {
         Some(spec) => Some(
@@ -222,6 +247,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
             atoms: atoms.atoms.to_string(),
             atoms_per_place: atoms.atoms.per_place(),
             evidence: atoms.evidence,
+            query_view: atoms.query_view,
             sequence: k,
             sequence_rule: if route.is_some() { "auto" } else { "fixed" },
             route,
@@ -258,6 +284,26 @@ fn reference_blocks(
     .with_context(|| format!("reading {}", fields.reference.join(" ")))?;
     bar.finish_and_clear();
     Ok((blocks, started.elapsed().as_secs_f64()))
+}
+
+/// Replaces each query's descriptor by its centred crop's ([`AtomSpec::query_view`]).
+fn centre_views(
+    query: &mut Loaded,
+    sources: &[String],
+    gt_file: &[PathBuf],
+    descriptor: &DescriptorArgs,
+    atoms: &AtomSpec,
+) -> Result<()> {
+    let started = Instant::now();
+    let Ok(Source::Images(paths)) = parse_sources(sources).map(|s| s.excluding(gt_file)) else {
+        bail!("--query-view centre needs image files as --query (the view is cut from them)");
+    };
+    let extractor = Extractor::new(descriptor.descriptor)?;
+    let views = describe_atoms(&extractor, &atoms.query_view(), &paths, &|_| {})
+        .with_context(|| format!("reading {}", sources.join(" ")))?;
+    query.frames.descriptors = views.into_iter().map(|mut v| v.swap_remove(0)).collect();
+    query.describe_seconds += started.elapsed().as_secs_f64();
+    Ok(())
 }
 
 /// K as given, or by the route test over each query's nearest place (`--sequence auto`).
@@ -315,31 +361,6 @@ fn finish(
     truth: Option<&GroundTruth>,
 ) -> Result<()> {
     let folder = output.folder("match")?;
-    let rows = summary.results.all().into_iter().flat_map(|m| {
-        m.records.iter().map(move |r| {
-            let correct = match (truth, r.hypothesis) {
-                (Some(t), Some(h)) => (r.frame < t.frames && t.is_match(r.frame, h)).to_string(),
-                _ => String::new(),
-            };
-            let name = (query.frames.at_position(r.frame))
-                .and_then(|k| query.frames.names.get(k))
-                .cloned()
-                .unwrap_or_default();
-            vec![
-                loops_name(m.method).to_string(),
-                r.frame.to_string(),
-                name,
-                r.hypothesis.map_or(String::new(), |h| h.to_string()),
-                r.score.to_string(),
-                r.threshold.to_string(),
-                r.accepted.to_string(),
-                correct,
-                r.innovation_share.to_string(),
-                r.steps.to_string(),
-                (r.solve_seconds * 1e3).to_string(),
-            ]
-        })
-    });
     let header = [
         "method",
         "frame",
@@ -353,19 +374,64 @@ fn finish(
         "steps",
         "solve_ms",
     ];
+    let rows =
+        summary.results.all().into_iter().flat_map(|m| {
+            (m.records.iter()).map(move |r| detection_row(m.method, r, query, truth))
+        });
     write_csv(&folder.join("detections.csv"), &header, rows)?;
     common::write_json(&folder.join("summary.json"), summary)?;
     if output.json {
         emit(&serde_json::to_string_pretty(summary)?);
-        return Ok(());
+    } else {
+        print_summary(summary);
+        emit(&format!("  outputs in {}", folder.display()));
     }
+    Ok(())
+}
+
+/// One line of detections.csv.
+fn detection_row(
+    method: Method,
+    r: &LoopRecord,
+    query: &Loaded,
+    truth: Option<&GroundTruth>,
+) -> Vec<String> {
+    let correct = match (truth, r.hypothesis) {
+        (Some(t), Some(h)) => (r.frame < t.frames && t.is_match(r.frame, h)).to_string(),
+        _ => String::new(),
+    };
+    let name = (query.frames.at_position(r.frame))
+        .and_then(|k| query.frames.names.get(k))
+        .cloned()
+        .unwrap_or_default();
+    vec![
+        loops_name(method).to_string(),
+        r.frame.to_string(),
+        name,
+        r.hypothesis.map_or(String::new(), |h| h.to_string()),
+        r.score.to_string(),
+        r.threshold.to_string(),
+        r.accepted.to_string(),
+        correct,
+        r.innovation_share.to_string(),
+        r.steps.to_string(),
+        (r.solve_seconds * 1e3).to_string(),
+    ]
+}
+
+/// The human summary: the run's parameters, then one line per method.
+fn print_summary(summary: &Summary) {
     let p = &summary.parameters;
     emit(&format!(
-        "match {} frames ({}, atoms {} = {} per place, K = {} {}), described in {:.2} s",
+        "match {} frames ({}, atoms {} = {} per place, query {}, K = {} {}), described in {:.2} s",
         summary.frames,
         p.descriptor,
         p.atoms,
         p.atoms_per_place,
+        match p.query_view {
+            QueryView::Whole => "whole",
+            QueryView::Centre => "centre",
+        },
         p.sequence,
         p.sequence_rule,
         summary.describe_seconds
@@ -389,6 +455,4 @@ fn finish(
         }
         emit(&line);
     }
-    emit(&format!("  outputs in {}", folder.display()));
-    Ok(())
 }

@@ -4,6 +4,9 @@
 //! `k = 0 … C−1` (centred when C = 1) and likewise their top edges over R rows; `:mirror` adds
 //! each crop mirrored left to right and `:whole` adds the whole image as one more view. A place
 //! then owns a block of `C·R·(1 + mirror) + whole` columns. `one` is the whole image alone.
+//! [`AtomSpec::query_view`] is the query side's region at the same scale: the centred crop
+//! `crops:1x1@S`, so that a query and the reference crop cut at the same offset show their
+//! scene at one size and a sideways shift of the camera meets one of the reference's offsets.
 
 use std::fmt;
 use std::path::PathBuf;
@@ -49,6 +52,21 @@ impl AtomSpec {
                 whole,
                 ..
             } => columns * rows * if mirror { 2 } else { 1 } + usize::from(whole),
+        }
+    }
+
+    /// The query's view for this reference side: the centred crop of the same scale,
+    /// `crops:1x1@S` (the whole image for `one`).
+    pub fn query_view(&self) -> AtomSpec {
+        match *self {
+            AtomSpec::One => AtomSpec::One,
+            AtomSpec::Crops { scale, .. } => AtomSpec::Crops {
+                columns: 1,
+                rows: 1,
+                scale,
+                mirror: false,
+                whole: false,
+            },
         }
     }
 
@@ -262,5 +280,9 @@ mod tests {
         assert_eq!(views[2].get(4, 0), 9.0);
         assert_eq!(views[5].get(4, 2), 59.0);
         assert_eq!(views[6], image);
+        let centre = spec.query_view().views(&image).unwrap();
+        assert_eq!(centre.len(), 1);
+        assert_eq!((centre[0].width, centre[0].height), (5, 3));
+        assert_eq!(centre[0].get(0, 0), image.get(2, 1));
     }
 }

@@ -48,7 +48,8 @@ impl Pca {
         Self::fit_by(data, components, route)
     }
 
-    fn fit_by(data: &[Vec<f64>], components: usize, route: Route) -> Result<Pca> {
+    /// Checks the fitting input and returns (descriptors, length).
+    fn check_fit(data: &[Vec<f64>], components: usize) -> Result<(usize, usize)> {
         let m = data.len();
         let n = data.first().map_or(0, Vec::len);
         let bad = |msg: String| Err(FeatureError::InvalidProjection(msg));
@@ -75,6 +76,12 @@ impl Pca {
                 "{components} components asked, {m} descriptors of length {n} give at most {most}"
             ));
         }
+        Ok((m, n))
+    }
+
+    fn fit_by(data: &[Vec<f64>], components: usize, route: Route) -> Result<Pca> {
+        let (m, n) = Self::check_fit(data, components)?;
+        let bad = |msg: String| Err(FeatureError::InvalidProjection(msg));
         let mut mean = vec![0.0; n];
         for d in data {
             mean.iter_mut().zip(d).for_each(|(a, v)| *a += v);
