@@ -114,7 +114,7 @@ impl Sets {
         };
         let parts: Vec<Vec<Vec<f64>>> = concat
             .parts()
-            .map(|p| self.single(p.kind.spec(), side))
+            .map(|p| self.single(DescriptorSpec::from(p.kind), side))
             .collect();
         (0..parts[0].len())
             .map(|i| {
@@ -315,7 +315,7 @@ fn thread_cpu() -> f64 {
 /// projection plus 1,500 dot products, so `l1 − nn` is the solve and the rule).
 fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
     let parts: Vec<DescriptorSpec> = match config.spec {
-        DescriptorSpec::Concat(c) => c.parts().map(|p| p.kind.spec()).collect(),
+        DescriptorSpec::Concat(c) => c.parts().map(|p| DescriptorSpec::from(p.kind)).collect(),
         single => vec![single],
     };
     let extractors: Vec<Extractor> = parts.iter().map(|&p| Extractor::new(p).unwrap()).collect();

@@ -7,7 +7,7 @@ mod common;
 use common::problems::Problems;
 use common::{assert_one_line_error, l1place};
 use l1place::datasets::labelled_folders;
-use l1place::features::{DescriptorSpec, Extractor};
+use l1place::features::{BaseSpec, DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
     evaluate, select_lambda, CategorizeError, CategorizeSettings, Categorizer, Method, Rule,
     SelectionSettings,
@@ -419,7 +419,7 @@ fn scene15_l1_beats_nearest_neighbour_on_gist() {
         seen[*c] += 1;
         seen[*c] <= 20
     });
-    let extractor = Extractor::new(DescriptorSpec::Gist).unwrap();
+    let extractor = Extractor::new(DescriptorSpec::Base(BaseSpec::Gist)).unwrap();
     let describe = |items: &[(PathBuf, usize)]| {
         let paths: Vec<PathBuf> = items.iter().map(|(p, _)| p.clone()).collect();
         extractor

@@ -11,8 +11,8 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use l1place::features::{
-    describe, load_grey, load_grey_u8_raw, DescriptorSpec, Extractor, FeatureError, GreyImage,
-    GIST_DIM,
+    describe, load_grey, load_grey_u8_raw, BaseSpec, DescriptorSpec, Extractor, FeatureError,
+    GreyImage, GIST_DIM,
 };
 
 /// SplitMix64: a tiny seeded generator, enough for test images.
@@ -271,11 +271,11 @@ fn spec_strings_round_trip_and_garbage_is_rejected() {
     }
     assert_eq!(
         spec("thumb:8x6:patch3"),
-        DescriptorSpec::Thumb {
+        DescriptorSpec::Base(BaseSpec::Thumb {
             width: 8,
             height: 6,
             patch_norm: Some(3)
-        }
+        })
     );
     assert_eq!(DescriptorSpec::default().to_string(), "hog:64x48");
     for bad in [
@@ -536,8 +536,14 @@ fn pyramid_descriptors_are_finite_unit_vectors_of_their_stated_dimension() {
 
 #[test]
 fn pyramid_specs_round_trip_and_bad_levels_are_rejected() {
-    assert_eq!(spec("centrist"), DescriptorSpec::Centrist { levels: 2 });
-    assert_eq!(spec("phog"), DescriptorSpec::Phog { levels: 3 });
+    assert_eq!(
+        spec("centrist"),
+        DescriptorSpec::Base(BaseSpec::Centrist { levels: 2 })
+    );
+    assert_eq!(
+        spec("phog"),
+        DescriptorSpec::Base(BaseSpec::Phog { levels: 3 })
+    );
     for s in ["centrist:0", "centrist:2", "phog:1", "phog:4"] {
         assert_eq!(spec(s).to_string(), s);
         let back: DescriptorSpec = serde_json::from_str(&format!("\"{s}\"")).unwrap();

@@ -12,7 +12,7 @@ mod common;
 use common::problems::Problems;
 use common::{assert_one_line_error, l1place};
 use l1place::datasets::{load_frames, GroundTruthSpec, Source, SyntheticConfig};
-use l1place::features::DescriptorSpec;
+use l1place::features::{BaseSpec, DescriptorSpec};
 use l1place::tasks::keyframes::{
     ground_truth_coverage, place_coverage, select, KeyframeError, KeyframeRule, KeyframeSelector,
     KeyframeSettings, LambdaRule,
@@ -217,7 +217,7 @@ fn coverage_counts_places_and_ground_truth_both_ways() {
 fn default_tau_covers_the_synthetic_world_with_few_keyframes() {
     let frames = load_frames(
         &Source::Synthetic,
-        DescriptorSpec::Gist,
+        DescriptorSpec::Base(BaseSpec::Gist),
         &SyntheticConfig::default(),
         false,
         &|_, _| {},
@@ -355,7 +355,7 @@ fn rtabmap_corridor_keyframes_cover_the_route() {
         .excluding(std::slice::from_ref(&gt));
     let frames = load_frames(
         &source,
-        DescriptorSpec::Gist,
+        DescriptorSpec::Base(BaseSpec::Gist),
         &SyntheticConfig::default(),
         false,
         &|_, _| {},

@@ -7,7 +7,7 @@ use l1place::datasets::{
     load_frames, parse_sources, read_matrix, write_npy, FeatureMatrix, GroundTruth,
     GroundTruthSpec, Orientation, Source, SyntheticConfig,
 };
-use l1place::features::DescriptorSpec;
+use l1place::features::{BaseSpec, DescriptorSpec};
 use l1place::tasks::keyframes::{ground_truth_coverage, place_coverage};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -73,7 +73,7 @@ pub fn load(name: &str, root: &Path, cache: &Path) -> Set {
         let started = Instant::now();
         let frames = load_frames(
             source,
-            DescriptorSpec::Gist,
+            DescriptorSpec::Base(BaseSpec::Gist),
             &SyntheticConfig::default(),
             false,
             &|_, _| {},

@@ -11,7 +11,7 @@ use clap::Args;
 use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{FrameSource, GroundTruth, GroundTruthSpec, SourceIndex};
 use l1place::eval::{csv::write_csv, plots};
-use l1place::features::DescriptorSpec;
+use l1place::features::{BaseSpec, DescriptorSpec};
 use l1place::tasks::keyframes::{
     ground_truth_coverage, place_coverage, select, KeyframeRecord, KeyframeSettings,
 };
@@ -411,11 +411,11 @@ fn run_sweep(args: &KeyframesArgs, gt_file: &[PathBuf]) -> Result<()> {
     let mut series = Vec::new();
     let mut sources = Vec::new();
     for (w, h) in SWEEP_SIZES {
-        let spec = DescriptorSpec::Thumb {
+        let spec = DescriptorSpec::Base(BaseSpec::Thumb {
             width: w,
             height: h,
             patch_norm: None,
-        };
+        });
         let descriptor = args.descriptor_args(spec);
         let loaded = common::load(&args.sources, gt_file, &descriptor)?;
         let truth = truth(args, &loaded)?;

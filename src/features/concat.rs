@@ -14,98 +14,19 @@
 
 use std::fmt;
 
-use super::spec::DescriptorSpec;
-use super::FeatureError;
+use super::base::BaseSpec;
+use super::error::FeatureError;
 
 /// Most parts a concatenated descriptor may have.
 pub const MAX_PARTS: usize = 4;
 /// Largest accepted part weight.
 pub const MAX_WEIGHT: f64 = 1000.0;
 
-/// A single (non-concatenated, image-computed) descriptor that can be a part.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum PartKind {
-    /// `thumb:WxH[:patchK]`.
-    Thumb {
-        /// Thumbnail width.
-        width: usize,
-        /// Thumbnail height.
-        height: usize,
-        /// Side of the local normalisation window, if any.
-        patch_norm: Option<usize>,
-    },
-    /// `hog:WxH`.
-    Hog {
-        /// Resized width.
-        width: usize,
-        /// Resized height.
-        height: usize,
-    },
-    /// `gist`.
-    Gist,
-    /// `centrist:L`.
-    Centrist {
-        /// Finest pyramid level.
-        levels: usize,
-    },
-    /// `phog:L`.
-    Phog {
-        /// Finest pyramid level.
-        levels: usize,
-    },
-}
-
-impl PartKind {
-    /// The single descriptor spec this part computes.
-    pub fn spec(&self) -> DescriptorSpec {
-        match *self {
-            PartKind::Thumb {
-                width,
-                height,
-                patch_norm,
-            } => DescriptorSpec::Thumb {
-                width,
-                height,
-                patch_norm,
-            },
-            PartKind::Hog { width, height } => DescriptorSpec::Hog { width, height },
-            PartKind::Gist => DescriptorSpec::Gist,
-            PartKind::Centrist { levels } => DescriptorSpec::Centrist { levels },
-            PartKind::Phog { levels } => DescriptorSpec::Phog { levels },
-        }
-    }
-
-    /// The part computing `spec`; `file` and concatenations cannot be parts.
-    pub fn from_spec(spec: DescriptorSpec) -> Result<Self, FeatureError> {
-        Ok(match spec {
-            DescriptorSpec::Thumb {
-                width,
-                height,
-                patch_norm,
-            } => PartKind::Thumb {
-                width,
-                height,
-                patch_norm,
-            },
-            DescriptorSpec::Hog { width, height } => PartKind::Hog { width, height },
-            DescriptorSpec::Gist => PartKind::Gist,
-            DescriptorSpec::Centrist { levels } => PartKind::Centrist { levels },
-            DescriptorSpec::Phog { levels } => PartKind::Phog { levels },
-            DescriptorSpec::File | DescriptorSpec::Concat(_) | DescriptorSpec::HogShift { .. } => {
-                return Err(FeatureError::InvalidSpec(format!(
-                    "{spec}: only a single computed descriptor without pooling can be part of a \
-                     concatenation"
-                )))
-            }
-        })
-    }
-}
-
 /// One part of a concatenation: its descriptor, power and weight (both in thousandths).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Part {
     /// The part's descriptor.
-    pub kind: PartKind,
+    pub kind: BaseSpec,
     /// Exponent `P` of the power normalisation, in thousandths (1000: none).
     pub power_milli: u32,
     /// Weight `W` of the part's block, in thousandths.
@@ -114,7 +35,7 @@ pub struct Part {
 
 impl Part {
     /// A part with power 1 and weight 1.
-    pub fn new(kind: PartKind) -> Self {
+    pub fn new(kind: BaseSpec) -> Self {
         Part {
             kind,
             power_milli: 1000,
@@ -134,7 +55,7 @@ impl Part {
 
     /// Descriptor length of the part.
     pub fn dim(&self) -> usize {
-        self.kind.spec().dim().unwrap_or(0)
+        self.kind.dim()
     }
 }
 
@@ -187,7 +108,7 @@ impl ConcatSpec {
             return bad("parts must be contiguous".into());
         }
         for part in self.parts() {
-            part.kind.spec().validate()?;
+            part.kind.validate()?;
             if !(1..=1000).contains(&part.power_milli) {
                 return bad(format!("power {} must be in (0, 1]", part.power()));
             }
@@ -226,7 +147,7 @@ impl ConcatSpec {
             if d.len() != part.dim() {
                 return Err(FeatureError::InvalidSpec(format!(
                     "{self}: part {} has length {}, {} expected",
-                    part.kind.spec(),
+                    part.kind,
                     d.len(),
                     part.dim()
                 )));
@@ -258,7 +179,7 @@ impl fmt::Display for ConcatSpec {
             if i > 0 {
                 f.write_str("+")?;
             }
-            write!(f, "{}", part.kind.spec())?;
+            write!(f, "{}", part.kind)?;
             if part.power_milli != 1000 {
                 write!(f, "^{}", part.power())?;
             }
@@ -285,7 +206,7 @@ fn parse_part(s: &str, whole: &str) -> Result<Part, FeatureError> {
             "{whole:?}: a part is BASE[^P][*W], found {s:?}"
         )));
     }
-    let kind = PartKind::from_spec(base.trim().parse()?)?;
+    let kind = BaseSpec::parse(base.trim(), whole)?;
     Ok(Part {
         kind,
         power_milli: power,
@@ -326,6 +247,8 @@ fn milli(s: &str, what: &str, whole: &str) -> Result<u32, FeatureError> {
 mod tests {
     use super::*;
 
+    use crate::features::DescriptorSpec;
+
     fn spec(s: &str) -> ConcatSpec {
         match s.parse::<DescriptorSpec>().unwrap() {
             DescriptorSpec::Concat(c) => c,
@@ -338,9 +261,9 @@ mod tests {
         let c = spec(" Centrist^0.5 + GIST*0.6 ");
         let parts: Vec<&Part> = c.parts().collect();
         assert_eq!(parts.len(), 2);
-        assert_eq!(parts[0].kind, PartKind::Centrist { levels: 2 });
+        assert_eq!(parts[0].kind, BaseSpec::Centrist { levels: 2 });
         assert_eq!((parts[0].power_milli, parts[0].weight_milli), (500, 1000));
-        assert_eq!(parts[1].kind, PartKind::Gist);
+        assert_eq!(parts[1].kind, BaseSpec::Gist);
         assert_eq!((parts[1].power_milli, parts[1].weight_milli), (1000, 600));
         assert_eq!(c.to_string(), "centrist:2^0.5+gist*0.6");
         assert_eq!(spec(&c.to_string()), c);
@@ -376,13 +299,13 @@ mod tests {
     #[test]
     fn combine_normalises_each_block_then_weights_it() {
         let c = ConcatSpec::new(&[
-            Part::new(PartKind::Thumb {
+            Part::new(BaseSpec::Thumb {
                 width: 2,
                 height: 1,
                 patch_norm: None,
             }),
             Part {
-                kind: PartKind::Thumb {
+                kind: BaseSpec::Thumb {
                     width: 1,
                     height: 2,
                     patch_norm: None,

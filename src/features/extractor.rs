@@ -10,9 +10,33 @@ use rayon::prelude::*;
 
 use super::gist::GistExtractor;
 use super::{
-    centrist, hog, load_grey, phog, thumb, DescriptorSpec, FeatureError, GreyImage, PartKind,
+    centrist, hog, load_grey, phog, thumb, BaseSpec, DescriptorSpec, FeatureError, GreyImage,
     Result,
 };
+
+/// The descriptor of `image` under one computed spec (already validated).
+fn describe_base<'a>(
+    spec: BaseSpec,
+    gist: &dyn Fn() -> &'a GistExtractor,
+    image: &GreyImage,
+) -> Result<Vec<f64>> {
+    match spec {
+        BaseSpec::Thumb {
+            width,
+            height,
+            patch_norm,
+        } => thumb::thumbnail(image, width, height, patch_norm),
+        BaseSpec::Hog { width, height } => hog::hog(image, width, height),
+        BaseSpec::HogShift {
+            width,
+            height,
+            shift,
+        } => hog::hog_shift(image, width, height, shift),
+        BaseSpec::Gist => gist().describe(image),
+        BaseSpec::Centrist { levels } => centrist::centrist(image, levels),
+        BaseSpec::Phog { levels } => phog::phog(image, levels),
+    }
+}
 
 /// The descriptor of `image` under `spec`: finite, unit ℓ2 norm, deterministic.
 ///
@@ -31,24 +55,11 @@ fn describe_with<'a>(
     spec.validate()?;
     image.validate()?;
     match *spec {
-        DescriptorSpec::Thumb {
-            width,
-            height,
-            patch_norm,
-        } => thumb::thumbnail(image, width, height, patch_norm),
-        DescriptorSpec::Hog { width, height } => hog::hog(image, width, height),
-        DescriptorSpec::HogShift {
-            width,
-            height,
-            shift,
-        } => hog::hog_shift(image, width, height, shift),
-        DescriptorSpec::Gist => gist().describe(image),
-        DescriptorSpec::Centrist { levels } => centrist::centrist(image, levels),
-        DescriptorSpec::Phog { levels } => phog::phog(image, levels),
+        DescriptorSpec::Base(base) => describe_base(base, gist, image),
         DescriptorSpec::Concat(concat) => {
             let parts = concat
                 .parts()
-                .map(|part| describe_with(&part.kind.spec(), gist, image))
+                .map(|part| describe_base(part.kind, gist, image))
                 .collect::<Result<Vec<_>>>()?;
             let parts: Vec<&[f64]> = parts.iter().map(Vec::as_slice).collect();
             concat.combine(&parts)
@@ -85,8 +96,8 @@ impl Extractor {
         spec.validate()?;
         let gist =
             match spec {
-                DescriptorSpec::Gist => Some(GistExtractor::new()),
-                DescriptorSpec::Concat(c) if c.parts().any(|p| p.kind == PartKind::Gist) => {
+                DescriptorSpec::Base(BaseSpec::Gist) => Some(GistExtractor::new()),
+                DescriptorSpec::Concat(c) if c.parts().any(|p| p.kind == BaseSpec::Gist) => {
                     Some(GistExtractor::new())
                 }
                 DescriptorSpec::File => return Err(FeatureError::InvalidSpec(

@@ -13,6 +13,7 @@
 //! turns one image into several views (crops), each its own atom.
 
 mod atoms;
+mod base;
 mod centrist;
 mod concat;
 mod decode;
@@ -28,18 +29,19 @@ mod spec;
 mod thumb;
 
 pub use atoms::{describe_atoms, AtomSpec, MAX_CROP_GRID};
+pub use base::{
+    BaseSpec, DEFAULT_CENTRIST_LEVEL, DEFAULT_PHOG_LEVEL, GIST_DIM, MAX_CENTRIST_LEVEL,
+    MAX_HOG_SHIFT, MAX_PHOG_LEVEL, MAX_SIDE,
+};
 pub use centrist::{centrist_dim, CENSUS_BINS, CENTRIST_BINS};
-pub use concat::{ConcatSpec, Part, PartKind, MAX_PARTS, MAX_WEIGHT};
+pub use concat::{ConcatSpec, Part, MAX_PARTS, MAX_WEIGHT};
 pub use decode::{image_dimensions, load_grey, load_grey_u8_raw};
 pub use error::{FeatureError, Result};
 pub use extractor::{describe, DescribedFrames, Extractor};
 pub use gist::{GistExtractor, GIST_SIZE};
 pub use pca::Pca;
 pub use phog::{phog_dim, PHOG_BINS};
-pub use spec::{
-    DescriptorSpec, DEFAULT_CENTRIST_LEVEL, DEFAULT_PHOG_LEVEL, GIST_DIM, MAX_CENTRIST_LEVEL,
-    MAX_HOG_SHIFT, MAX_PHOG_LEVEL, MAX_SIDE,
-};
+pub use spec::DescriptorSpec;
 
 /// A grey image with `f32` intensities in `[0, 1]`, row-major.
 #[derive(Debug, Clone, PartialEq)]
