@@ -12,17 +12,30 @@
 //! `1 − max_j |x_j| / ‖α‖₁`, the share of the code that its single best keyframe does not
 //! carry, so a frame spread over several keyframes (a mixture of places, or a place none of
 //! them shows) is kept, and a frame is dropped only when one keyframe, the one that will stand
-//! for it, explains it. λ is absolute or relative to `λ₀ = ‖[K I]ᵀb‖∞` ([`LambdaRule`]).
+//! for it, explains it. λ is per coordinate (`λ = c/√n`, the default), relative to
+//! `λ₀ = ‖[K I]ᵀb‖∞` or absolute ([`LambdaRule`]).
 //!
 //! Coverage ([`place_coverage`], [`ground_truth_coverage`]) measures how much of the route the
 //! kept frames still represent.
 
 use crate::datasets::GroundTruth;
 use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
-pub use super::loop_closure::LambdaRule;
+/// How the selector's λ is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum LambdaRule {
+    /// `λ = lambda/√n`, n the descriptor length: the scale of one coordinate of a unit
+    /// residual, where the innovation enters, so one value holds for any length.
+    PerCoordinate,
+    /// `λ = lambda · λ₀` with `λ₀ = ‖[K I]ᵀb‖∞` (the best keyframe's cosine, mostly).
+    Relative,
+    /// `λ = lambda` as given.
+    Absolute,
+}
 
 /// What a frame's code is read as to decide whether it is new.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -40,9 +53,12 @@ pub enum KeyframeError {
     /// τ must lie in [0, 1].
     #[error("innovation-share threshold tau must be in [0, 1], got {0}")]
     InvalidTau(f64),
-    /// λ must be finite and > 0.
-    #[error("lambda must be finite and > 0, got {0}")]
+    /// λ must be finite and > 0 (and below 1 when relative).
+    #[error("lambda must be finite and > 0 (below 1 when relative), got {0}")]
     InvalidLambda(f64),
+    /// A budget must be a kept fraction in (0, 1].
+    #[error("the budget must be a kept fraction in (0, 1], got {0}")]
+    InvalidBudget(f64),
     /// A descriptor had the wrong length.
     #[error("frame {frame}: descriptor has {found} values, the keyframes hold {expected}")]
     DescriptorLength {
@@ -72,29 +88,30 @@ pub enum KeyframeError {
 /// Settings of the selector; [`KeyframeSettings::validate`] checks them.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct KeyframeSettings {
-    /// Lasso weight λ (> 0).
+    /// Lasso weight (> 0), read as [`LambdaRule`] says.
     pub lambda: f64,
     /// Threshold τ ∈ [0, 1] on the rule's share; a share strictly above τ keeps the frame.
     pub tau: f64,
     /// Which share is compared with τ.
     pub rule: KeyframeRule,
-    /// Whether `lambda` is absolute or a fraction of `λ₀`.
+    /// Whether `lambda` is per coordinate, a fraction of `λ₀`, or absolute.
     pub lambda_rule: LambdaRule,
 }
 
 impl Default for KeyframeSettings {
-    /// The concentration rule with λ = 0.04 (absolute) and τ = 0.7, chosen on the default
-    /// synthetic world with GIST descriptors as the setting with the fewest kept frames at
-    /// place coverage ≥ 0.95 (17.4 % kept, coverage 0.967; `examples/keyframe_study.rs`), and
-    /// reported on rtabmap-corridor (34.5 %, 0.976) and Nordland summer + winter (76.6 %, 0.894).
-    /// The innovation only appears once λ is below the per-coordinate residual (≈ ‖r‖₂/√n), so
-    /// an absolute λ must shrink with the descriptor length.
+    /// The concentration rule with λ = 0.905/√n and τ = 0.7. The constants were chosen on the
+    /// default synthetic world with GIST (n = 512) as the setting with the fewest kept frames at
+    /// place coverage ≥ 0.95 (λ = 0.04 absolute, 17.4 % kept, coverage 0.967;
+    /// `examples/keyframe_study.rs`); 0.905 = 0.04·√512 carries that λ to other descriptor
+    /// lengths, since the innovation enters where a unit residual's coordinates (≈ ‖r‖₂/√n)
+    /// exceed λ (docs/decisions/25-keyframes-scale-free.md). Same frames for GIST; with
+    /// thumb:8x6 rtabmap-corridor keeps 0.393 instead of 0.845.
     fn default() -> Self {
         KeyframeSettings {
-            lambda: 0.04,
+            lambda: 0.905,
             tau: 0.7,
             rule: KeyframeRule::Concentration,
-            lambda_rule: LambdaRule::Absolute,
+            lambda_rule: LambdaRule::PerCoordinate,
         }
     }
 }
@@ -216,6 +233,7 @@ impl KeyframeSelector {
         } else {
             let lambda = match self.settings.lambda_rule {
                 LambdaRule::Absolute => self.settings.lambda,
+                LambdaRule::PerCoordinate => self.settings.lambda / (b.len() as f64).sqrt(),
                 LambdaRule::Relative => {
                     let a = self.dictionary.as_slice();
                     let top = a
@@ -277,6 +295,69 @@ pub fn select(
     let dimension = descriptors.first().map_or(0, Vec::len);
     let mut selector = KeyframeSelector::new(settings.clone(), dimension)?;
     descriptors.iter().map(|d| selector.process(d)).collect()
+}
+
+/// What [`select_within_budget`] kept, and at which threshold.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BudgetSelection {
+    /// One record per descriptor, at `tau`.
+    pub records: Vec<KeyframeRecord>,
+    /// The threshold used: the settings' own when it keeps within the budget, else the
+    /// smallest one found (by bisection on `[tau, 1]`) that does.
+    pub tau: f64,
+}
+
+/// Tries of the bisection on τ in [`select_within_budget`].
+const BUDGET_ROUNDS: usize = 3;
+/// Thresholds tried in parallel in each round.
+const BUDGET_PROBES: usize = 8;
+
+/// [`select`] keeping at most `⌊budget·frames⌋` frames (at least the first): when the settings'
+/// τ keeps more, τ is raised, so only the frames whose share is highest, the most
+/// informative, stay; the smallest τ found that fits, in [`BUDGET_ROUNDS`] rounds of
+/// [`BUDGET_PROBES`] thresholds each (kept counts fall as τ rises; the first probe that fits
+/// bounds the next round).
+pub fn select_within_budget(
+    settings: &KeyframeSettings,
+    descriptors: &[Vec<f64>],
+    budget: f64,
+) -> Result<BudgetSelection, KeyframeError> {
+    if !(budget.is_finite() && budget > 0.0 && budget <= 1.0) {
+        return Err(KeyframeError::InvalidBudget(budget));
+    }
+    let allowed = ((budget * descriptors.len() as f64).floor() as usize).max(1);
+    let run = |tau: f64| {
+        let s = KeyframeSettings {
+            tau,
+            ..settings.clone()
+        };
+        select(&s, descriptors).map(|records| BudgetSelection { records, tau })
+    };
+    let fits = |b: &BudgetSelection| b.records.iter().filter(|r| r.kept).count() <= allowed;
+    let first = run(settings.tau)?;
+    if fits(&first) {
+        return Ok(first);
+    }
+    let (mut low, mut high) = (settings.tau, 1.0);
+    let mut best = run(high)?;
+    for _ in 0..BUDGET_ROUNDS {
+        let probes: Vec<f64> = (1..=BUDGET_PROBES)
+            .map(|k| low + (high - low) * k as f64 / (BUDGET_PROBES + 1) as f64)
+            .collect();
+        let tried = probes
+            .par_iter()
+            .map(|&tau| run(tau))
+            .collect::<Result<Vec<_>, _>>()?;
+        match tried.into_iter().enumerate().find(|(_, b)| fits(b)) {
+            Some((k, found)) => {
+                high = probes[k];
+                low = if k == 0 { low } else { probes[k - 1] };
+                best = found;
+            }
+            None => low = *probes.last().unwrap_or(&low),
+        }
+    }
+    Ok(best)
 }
 
 /// Share of the distinct places (labels in `place`, one per frame) with at least one kept

@@ -9,8 +9,8 @@ use common::{assert_one_line_error, l1place};
 use l1place::datasets::labelled_folders;
 use l1place::features::{DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
-    evaluate, select_lambda, CategorizeError, CategorizeSettings, Categorizer, Method, Rule,
-    SelectionSettings,
+    choose_settings, evaluate, select_lambda, CategorizeError, CategorizeSettings, Categorizer,
+    Fixed, LambdaRule, Method, Rule, SelectionSettings, TrainingSet,
 };
 use std::path::{Path, PathBuf};
 
@@ -206,14 +206,11 @@ fn cross_validation_prefers_a_lambda_that_keeps_the_class_structure() {
         grid: vec![0.05, 2.0],
         held_out_per_class: None,
     };
-    let chosen = select_lambda(
-        &CategorizeSettings::default(),
-        &selection,
-        &train,
-        &labels,
-        c,
-    )
-    .unwrap();
+    let absolute = CategorizeSettings {
+        lambda_rule: LambdaRule::Absolute,
+        ..CategorizeSettings::default()
+    };
+    let chosen = select_lambda(&absolute, &selection, &train, &labels, c).unwrap();
     assert_eq!(chosen.lambda, 0.05, "{chosen:?}");
     assert_eq!(chosen.held_out, 40);
     assert_eq!(chosen.mean_class_accuracy.len(), 2);
@@ -226,7 +223,7 @@ fn cross_validation_prefers_a_lambda_that_keeps_the_class_structure() {
         held_out_per_class: Some(1),
         ..selection.clone()
     };
-    let few = select_lambda(&CategorizeSettings::default(), &capped, &train, &labels, c).unwrap();
+    let few = select_lambda(&absolute, &capped, &train, &labels, c).unwrap();
     assert_eq!(few.held_out, 5 * c);
 }
 
@@ -281,6 +278,52 @@ fn a_projection_fitted_on_training_keeps_clusters_separable() {
         Categorizer::new(too_many, &train, &train_labels, c, None),
         Err(CategorizeError::Projection(msg)) if msg.contains("100")
     ));
+}
+
+#[test]
+fn the_default_choice_picks_a_projection_and_a_relative_lambda_by_cross_validation() {
+    let mut rng = Problems::new(24);
+    let (n, c) = (300, 3);
+    let centres = centres(&mut rng, n, c);
+    let (train, labels) = clusters(&mut rng, n, c, 110, 0.02, &centres);
+    let set = TrainingSet {
+        descriptors: &train,
+        labels: &labels,
+        companions: None,
+        classes: c,
+    };
+    let selection = SelectionSettings {
+        held_out_per_class: Some(2),
+        ..SelectionSettings::default()
+    };
+    let base = CategorizeSettings::default();
+    let choice = choose_settings(&base, &selection, &set, Fixed::default()).unwrap();
+    let recipe = choice
+        .recipe
+        .as_ref()
+        .expect("projection sizes below 400 are tried");
+    assert_eq!(recipe.pca, [Some(128), Some(256), None]);
+    assert_eq!(choice.settings.pca, recipe.chosen_pca);
+    assert!(selection.grid.contains(&choice.settings.lambda));
+    let best = choice.selection.as_ref().unwrap().best();
+    assert!(recipe.by_pca.iter().all(|s| s.best() <= best));
+    assert!(best >= 0.9, "{recipe:?}");
+    // Given values are kept; a descriptor shorter than every size is not projected.
+    let fixed = Fixed {
+        lambda: true,
+        pca: true,
+    };
+    let kept = choose_settings(&base, &selection, &set, fixed).unwrap();
+    assert_eq!(kept.settings, base);
+    assert!(kept.selection.is_none() && kept.recipe.is_none());
+    let short: Vec<Vec<f64>> = train.iter().map(|d| unit(d[..64].to_vec())).collect();
+    let set = TrainingSet {
+        descriptors: &short,
+        ..set
+    };
+    let short = choose_settings(&base, &selection, &set, Fixed::default()).unwrap();
+    assert!(short.recipe.is_none() && short.settings.pca.is_none());
+    assert!(short.selection.is_some());
 }
 
 // ---- command line -------------------------------------------------------------------------
@@ -502,6 +545,8 @@ fn cli_file_descriptors_with_labels_select_lambda_on_training_only() {
         "lambda",
         "--lambdas",
         "0.05,2",
+        "--lambda-rule",
+        "absolute",
         "--folds",
         "5",
         "--method",

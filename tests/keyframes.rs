@@ -13,9 +13,10 @@ use common::problems::Problems;
 use common::{assert_one_line_error, l1place};
 use l1place::datasets::{load_frames, GroundTruthSpec, Source, SyntheticConfig};
 use l1place::features::DescriptorSpec;
+use l1place::tasks::coverage::{stride, Route};
 use l1place::tasks::keyframes::{
-    ground_truth_coverage, place_coverage, select, KeyframeError, KeyframeRule, KeyframeSelector,
-    KeyframeSettings, LambdaRule,
+    ground_truth_coverage, place_coverage, select, select_within_budget, KeyframeError,
+    KeyframeRule, KeyframeSelector, KeyframeSettings, LambdaRule,
 };
 
 fn unit(v: Vec<f64>) -> Vec<f64> {
@@ -372,6 +373,42 @@ fn rtabmap_corridor_keyframes_cover_the_route() {
     assert!(coverage >= CORRIDOR_COVERAGE_FLOOR, "{coverage}");
 }
 
+/// rtabmap-corridor through the CLI with the paper's thumbnails: the per-coordinate λ keeps
+/// the default's few frames at full route coverage (the absolute λ kept 0.845), and the
+/// summary sets the stride keeping as many frames beside it.
+#[test]
+fn rtabmap_corridor_thumbnails_keep_few_frames_at_the_default() {
+    let Some(root) = common::dataset("rtabmap-corridor") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let gt = root.join("ground_truth.bmp");
+    let (ok, stdout, stderr) = l1place(&[
+        "keyframes",
+        root.to_str().unwrap(),
+        "--descriptor",
+        "thumb:8x6",
+        "--gt",
+        gt.to_str().unwrap(),
+        "--json",
+        "--out",
+        tmp.path().join("run").to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(s["coverage_basis"], "route");
+    let kept = s["kept_fraction"].as_f64().unwrap();
+    assert!(kept <= CORRIDOR_THUMB_KEPT_CEILING, "{s}");
+    assert!(
+        s["coverage"].as_f64().unwrap() >= CORRIDOR_COVERAGE_FLOOR,
+        "{s}"
+    );
+    assert!((0.0..=1.0).contains(&s["stride_coverage"].as_f64().unwrap()));
+}
+
+/// Kept fraction 0.393 measured (thumb:8x6, defaults), plus a margin; the target 0.5.
+const CORRIDOR_THUMB_KEPT_CEILING: f64 = 0.5;
+
 /// Kept fraction 0.345 measured on rtabmap-corridor with the defaults, plus a margin (the
 /// issue's target is 0.60).
 const CORRIDOR_KEPT_CEILING: f64 = 0.42;
@@ -458,4 +495,95 @@ fn keyframes_continued_through_a_map_match_one_run() {
     let stored = l1place::datasets::map::PlaceMap::load(&map).unwrap();
     assert_eq!(stored.stored(), one_run);
     assert_eq!(stored.state.frames, 80);
+}
+
+// ---- coverage along a route and the budget ----------------------------------------------
+
+#[test]
+fn route_coverage_counts_neighbours_truth_and_still_runs_and_never_falls_as_frames_are_kept() {
+    let truth = l1place::datasets::GroundTruth::aligned_loop(50, 2);
+    let mut route = Route {
+        truth: Some(&truth),
+        ..Route::new(100, true)
+    };
+    route.still = (0..100).map(|i| (11..=30).contains(&i)).collect();
+    let mut kept = vec![false; 100];
+    kept[30] = true;
+    // The still run 10..=30 (in frames), ±2 around 30, and the other traversal's 78..=82.
+    let covered = route.covered(&kept);
+    assert!((10..=32).all(|i| covered[i]) && (78..=82).all(|i| covered[i]));
+    assert_eq!(covered.iter().filter(|&&c| c).count(), 23 + 5);
+    let mut rng = Problems::new(5);
+    let mut previous = 0.0;
+    for _ in 0..30 {
+        let k = rng.uniform(0.0, 100.0) as usize % 100;
+        kept[k] = true;
+        let c = route.coverage(&kept);
+        assert!(c >= previous, "coverage fell from {previous} to {c}");
+        previous = c;
+    }
+    assert_eq!(route.coverage(&stride(100, 20)), 1.0);
+}
+
+#[test]
+fn a_budget_keeps_at_most_its_share_and_only_raises_tau() {
+    let frames = random_frames(11, 24, 60);
+    let settings = KeyframeSettings {
+        tau: 0.1,
+        ..KeyframeSettings::default()
+    };
+    let free = select(&settings, &frames).unwrap();
+    let free_kept = free.iter().filter(|r| r.kept).count();
+    assert!(free_kept > 15, "random frames are mostly new: {free_kept}");
+    let within = select_within_budget(&settings, &frames, 0.25).unwrap();
+    let kept = within.records.iter().filter(|r| r.kept).count();
+    assert!((1..=15).contains(&kept), "{kept}");
+    assert!(within.tau > settings.tau);
+    // A budget the settings already meet changes nothing.
+    let loose = select_within_budget(&settings, &frames, 1.0).unwrap();
+    assert_eq!(loose.records, free);
+    for bad in [0.0, -0.5, 1.5, f64::NAN] {
+        assert!(matches!(
+            select_within_budget(&settings, &frames, bad),
+            Err(KeyframeError::InvalidBudget(_))
+        ));
+    }
+}
+
+#[test]
+fn cli_budget_and_decision_spellings() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = tmp.path().join("run");
+    let o = o.to_str().unwrap();
+    let (ok, stdout, stderr) = l1place(&[
+        "keyframes",
+        "synthetic",
+        "--budget",
+        "0.1",
+        "--json",
+        "--out",
+        o,
+    ]);
+    assert!(ok, "{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(s["kept_fraction"].as_f64().unwrap() <= 0.1, "{s}");
+    assert!(s["tau"].as_f64().unwrap() >= KeyframeSettings::default().tau);
+    assert!(s["stride_coverage"].as_f64().is_some());
+    let (ok, _, stderr) = l1place(&["keyframes", "synthetic", "--budget", "0", "--out", o]);
+    assert!(!ok);
+    assert_one_line_error(&stderr, "--budget must be a kept fraction in (0, 1], got 0");
+    for flag in ["--decision", "--rule"] {
+        let (ok, stdout, stderr) = l1place(&[
+            "keyframes",
+            "synthetic",
+            flag,
+            "innovation",
+            "--json",
+            "--out",
+            o,
+        ]);
+        assert!(ok, "{flag}: {stderr}");
+        let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        assert_eq!(s["decision"], "innovation");
+    }
 }

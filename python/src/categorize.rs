@@ -5,12 +5,23 @@
 use crate::arrays;
 use crate::errors::IntoPy;
 use crate::settings::{apply_kwargs, choice_name, Value};
-use l1place::tasks::categorize::{CategorizeSettings, Categorizer};
+use l1place::tasks::categorize::{
+    choose_settings, CategorizeSettings, Categorizer, Fixed, SelectionSettings, TrainingSet,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-const KEYWORDS: &[&str] = &["method", "rule", "lam", "abstain", "center", "pca"];
+const KEYWORDS: &[&str] = &[
+    "method",
+    "rule",
+    "lam",
+    "lambda_rule",
+    "abstain",
+    "center",
+    "pca",
+    "pca_whiten",
+];
 
 fn set_field(
     settings: &mut CategorizeSettings,
@@ -21,6 +32,8 @@ fn set_field(
         "method" => settings.method = value.choice(name)?,
         "rule" => settings.rule = value.choice(name)?,
         "lam" => settings.lambda = value.f64(name)?,
+        "lambda_rule" => settings.lambda_rule = value.choice(name)?,
+        "pca_whiten" => settings.whiten = value.f64(name)?,
         "abstain" => settings.abstain = value.bool(name)?,
         "center" => settings.center = value.bool(name)?,
         "pca" => settings.pca = value.optional_usize(name)?,
@@ -31,11 +44,14 @@ fn set_field(
 
 /// Place categorization (Carrillo et al., IROS 2014) from labelled training descriptors.
 ///
-/// Categorizer(train, labels, *, method="l1"|"nn", rule="sum"|"residual", lam, abstain, center,
-/// pca=None|k)
+/// Categorizer(train, labels, *, method="l1"|"nn", rule="sum"|"residual", lam,
+/// lambda_rule="relative"|"absolute", abstain, center, pca=None|k, pca_whiten)
 ///
-/// Keywords left out take the library's defaults (those of the CLI's `categorize`); the
-/// `settings` property shows the values in use.
+/// Keywords left out take the CLI's `categorize` defaults: `lam` (relative to
+/// ||[A I]^T b||_inf) and `pca` (128, 256 or 384 axes, those below the descriptor length; else
+/// none) are chosen by 5-fold cross-validation on `train` (6 held-out rows per class and fold;
+/// fewer folds when a class has fewer rows, none below 2); the `settings` property shows the
+/// values in use and `selection` what the cross-validation scored.
 /// `train` is (samples, dim), one descriptor per row; `labels` one hashable label per row
 /// (at least two distinct ones). `predict(descriptors)` codes each row over
 /// `[A_1 ... A_c I]` and returns its label, or None when the innovation explains it better
@@ -44,6 +60,8 @@ fn set_field(
 pub struct PyCategorizer {
     inner: Categorizer,
     classes: Vec<Py<PyAny>>,
+    /// The cross-validation's record as JSON (None: `lam` given, or too few rows per class).
+    selection: Option<String>,
 }
 
 #[pymethods]
@@ -57,7 +75,10 @@ impl PyCategorizer {
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let mut chosen = CategorizeSettings::default();
+        let mut fixed = Fixed::default();
         apply_kwargs(settings, "Categorizer", KEYWORDS, |name, value| {
+            fixed.lambda |= name == "lam";
+            fixed.pca |= name == "pca";
             set_field(&mut chosen, name, value)
         })?;
         let array = arrays::float64(train, "train", 2)?;
@@ -89,10 +110,37 @@ impl PyCategorizer {
             .map(|c| c.bind(py).str().map(|s| s.to_string()))
             .collect::<PyResult<_>>()?;
         let count = classes.len();
-        let inner = py
-            .detach(|| Categorizer::new(chosen, &train, &numbered, count, Some(&names)))
+        let (inner, selection) = py
+            .detach(|| {
+                let set = TrainingSet {
+                    descriptors: &train,
+                    labels: &numbered,
+                    companions: None,
+                    classes: count,
+                };
+                // Bad training data is reported against the caller's rows, before any fold.
+                Categorizer::new(chosen.clone(), &train, &numbered, count, Some(&names))?;
+                let choice = match count >= 2 && numbered.len() == train.len() {
+                    true => choose_settings(&chosen, &SelectionSettings::default(), &set, fixed)?,
+                    false => l1place::tasks::categorize::Choice {
+                        settings: chosen,
+                        selection: None,
+                        recipe: None,
+                        seconds: 0.0,
+                    },
+                };
+                let model =
+                    Categorizer::new(choice.settings, &train, &numbered, count, Some(&names))?;
+                Ok::<_, l1place::tasks::categorize::CategorizeError>((model, choice.selection))
+            })
             .py()?;
-        Ok(PyCategorizer { inner, classes })
+        let selection = selection.map(|s| serde_json::to_string(&s)).transpose();
+        let selection = selection.map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(PyCategorizer {
+            inner,
+            classes,
+            selection,
+        })
     }
 
     /// Labels of `descriptors` ((samples, dim), or one 1-D descriptor), one per row: a label
@@ -128,6 +176,13 @@ impl PyCategorizer {
         PyList::new(py, self.classes.iter().map(|c| c.bind(py).clone()))
     }
 
+    /// What the cross-validation scored when `lam` was left out, as a JSON string (grid, mean
+    /// per-class accuracy per λ, the chosen λ); None when nothing was chosen.
+    #[getter]
+    fn selection(&self) -> Option<String> {
+        self.selection.clone()
+    }
+
     /// Descriptor length.
     #[getter]
     fn dim(&self) -> usize {
@@ -142,6 +197,8 @@ impl PyCategorizer {
         dict.set_item("method", choice_name(&s.method))?;
         dict.set_item("rule", choice_name(&s.rule))?;
         dict.set_item("lam", s.lambda)?;
+        dict.set_item("lambda_rule", choice_name(&s.lambda_rule))?;
+        dict.set_item("pca_whiten", s.whiten)?;
         dict.set_item("abstain", s.abstain)?;
         dict.set_item("center", s.center)?;
         dict.set_item("pca", s.pca)?;

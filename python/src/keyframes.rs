@@ -19,7 +19,8 @@ const KEYWORDS: &[&str] = &["lam", "tau", "rule", "lambda_rule"];
 /// is kept; a later frame is kept when the share its `rule` compares against the keyframes
 /// kept so far exceeds `tau`: "concentration" (the default; 1 − max_j |x_j|/||alpha||_1, the
 /// share the best keyframe does not carry) or "innovation" (the paper's ||e||_1/||alpha||_1).
-/// `lambda_rule` is "absolute" (the default) or "relative" (lam times ||[K I]^T b||_inf).
+/// `lambda_rule` is "per-coordinate" (the default: lam/sqrt(dim), so one `lam` holds for any
+/// descriptor length), "relative" (lam times ||[K I]^T b||_inf) or "absolute".
 /// Returns the sorted indices of the kept frames. The GIL is released while solving.
 #[pyfunction]
 #[pyo3(signature = (descriptors, **settings))]

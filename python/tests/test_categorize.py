@@ -66,3 +66,17 @@ def test_errors(data):
     bad[4, 0] = np.nan
     with pytest.raises(ValueError, match="training descriptor 4"):
         l1place.Categorizer(bad, labels)
+
+
+def test_left_out_lambda_is_chosen_by_cross_validation_like_the_cli(data):
+    import json
+
+    _, train, labels, _, _ = data
+    chosen = l1place.Categorizer(train, labels)
+    assert chosen.settings["lambda_rule"] == "relative"
+    record = json.loads(chosen.selection)
+    assert "training split" in record["protocol"]
+    assert chosen.settings["lam"] == record["lambda"] and record["lambda"] in record["grid"]
+    assert chosen.settings["pca"] is None  # 40 values: shorter than every projection size
+    given = l1place.Categorizer(train, labels, lam=0.05)
+    assert given.selection is None and given.settings["lam"] == 0.05

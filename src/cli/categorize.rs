@@ -4,9 +4,10 @@
 //! confusion.png (confusion-nn.png for the baseline when both run). Descriptors come from
 //! images (`--descriptor centrist|phog|gist|hog|thumb`) or from feature matrices with labels
 //! files (`--descriptor file`); a concatenation such as `centrist+gist*0.6` is one spec.
-//! `--mirror` adds each training image's left–right mirror as one more example of its class.
-//! `--select lambda` chooses λ by k-fold cross-validation on the training side only and records
-//! the choice in the summary.
+//! The defaults are Scene-15's best recipe: `centrist+gist*0.6`, each training image's
+//! left–right mirror as one more example of its class, and λ (relative to ‖[A I]ᵀb‖∞) and the
+//! PCA size chosen by k-fold cross-validation on the training side only, recorded in the
+//! summary; `--lambda`, `--pca` and `--no-mirror` fix them instead.
 
 use super::common::{self, emit, OutputArgs};
 use super::common::{MethodChoice, MethodResults};
@@ -20,13 +21,17 @@ use l1place::datasets::{
 use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
 use l1place::features::{DescriptorSpec, Extractor, GreyImage};
 use l1place::tasks::categorize::{
-    evaluate, select_lambdas, CategorizeSettings, Categorizer, CategoryRecord, LambdaSelection,
-    Method, Rule, SelectionSettings,
+    choose_settings, evaluate, CategorizeSettings, Categorizer, CategoryRecord, Choice, Fixed,
+    LambdaRule, LambdaSelection, Method, RecipeSelection, Rule, SelectionSettings, TrainingSet,
 };
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// The default descriptor: CENTRIST and GIST, GIST weighted 0.6 (Scene-15's best by
+/// cross-validation on its training split, docs/results.md).
+const DEFAULT_DESCRIPTOR: &str = "centrist+gist*0.6";
 
 /// Arguments of `l1place categorize`.
 #[derive(Debug, Args)]
@@ -42,9 +47,9 @@ pub struct CategorizeArgs {
     test: Option<String>,
     /// Descriptor: centrist[:L], phog[:L], gist, hog:WxH, thumb:WxH[:patchK], a concatenation
     /// such as centrist+gist*0.6 (PART[^P][*W] joined by +, each part unit-norm before its
-    /// weight), or file (--train/--test are feature matrices, labelled by
-    /// --train-labels/--test-labels).
-    #[arg(long, default_value = "gist")]
+    /// weight; the default, Scene-15's best), or file (--train/--test are feature matrices,
+    /// labelled by --train-labels/--test-labels).
+    #[arg(long, default_value = DEFAULT_DESCRIPTOR)]
     descriptor: DescriptorSpec,
     /// With --descriptor file: one class name per line, line k labelling row k of --train.
     #[arg(long)]
@@ -52,35 +57,41 @@ pub struct CategorizeArgs {
     /// With --descriptor file: one class name per line, line k labelling row k of --test.
     #[arg(long)]
     test_labels: Option<PathBuf>,
-    /// Lasso weight λ (> 0, absolute); ignored with --select lambda.
-    #[arg(long, default_value_t = CategorizeSettings::default().lambda, allow_negative_numbers = true)]
-    lambda: f64,
-    /// Choose a parameter by k-fold cross-validation on the training side only
-    /// (`lambda`: the λ of --lambdas with the best mean per-class accuracy).
-    #[arg(long, value_enum)]
+    /// Lasso weight λ (relative by default: a fraction of ‖[A I]ᵀb‖∞ in (0, 1)). Not given:
+    /// chosen among --lambdas by k-fold cross-validation on the training side.
+    #[arg(long, allow_negative_numbers = true)]
+    lambda: Option<f64>,
+    /// relative: λ = LAMBDA·‖[A I]ᵀb‖∞ per test image (one grid fits any descriptor);
+    /// absolute: λ = LAMBDA.
+    #[arg(long, value_enum, default_value_t = CategorizeSettings::default().lambda_rule)]
+    lambda_rule: LambdaRule,
+    /// Accepted for older command lines: λ is chosen by cross-validation whenever --lambda is
+    /// not given (and with `--select lambda` even when it is).
+    #[arg(long, value_enum, hide = true)]
     select: Option<Select>,
-    /// Candidate λ values for --select lambda, comma-separated.
+    /// Candidate λ values for the cross-validation, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = SelectionSettings::default().grid, allow_negative_numbers = true)]
     lambdas: Vec<f64>,
-    /// Number of cross-validation folds for --select.
+    /// Number of cross-validation folds.
     #[arg(long, default_value_t = SelectionSettings::default().folds)]
     folds: usize,
-    /// Score at most this many held-out images per class in each fold of --select (default:
-    /// all); every fold's dictionary still holds all its other training images.
-    #[arg(long)]
-    held_out_per_class: Option<usize>,
-    /// Project descriptors onto this many principal axes fitted on the training side
-    /// (speeds up long descriptors such as centrist).
+    /// Score this many held-out images per class in each fold (the time budget of the
+    /// cross-validation); every fold's dictionary still holds all its other training images.
+    #[arg(long, default_value_t = SelectionSettings::default().held_out_per_class.unwrap_or(usize::MAX))]
+    held_out_per_class: usize,
+    /// Project descriptors onto this many principal axes fitted on the training side (0: no
+    /// projection). Not given: cross-validation chooses among 128, 256 and 384 (those below
+    /// the descriptor's length).
     #[arg(long)]
     pca: Option<usize>,
-    /// Whitening strength of the --pca projection in [0, 1]: coordinate i is divided by
-    /// σ_i^W (0: plain projection, 1: full whitening).
-    #[arg(long, default_value_t = CategorizeSettings::default().whiten)]
-    whiten: f64,
-    /// Decision rule of the ℓ1 method: sum (signed coefficient sum, the paper) or residual
+    /// Whitening strength of the projection in [0, 1]: coordinate i is divided by σ_i^W
+    /// (0: plain projection, 1: full whitening).
+    #[arg(long, alias = "whiten", value_name = "W", default_value_t = CategorizeSettings::default().whiten)]
+    pca_whiten: f64,
+    /// Decision of the ℓ1 method: sum (signed coefficient sum, the paper) or residual
     /// (smallest class-wise reconstruction residual, Wright et al. 2009).
-    #[arg(long, value_enum, default_value_t = Rule::Sum)]
-    rule: Rule,
+    #[arg(long, alias = "rule", value_enum, default_value_t = CategorizeSettings::default().rule)]
+    decision: Rule,
     /// l1, nn (cosine 1-nearest neighbour) or both.
     #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
     method: MethodChoice,
@@ -91,10 +102,13 @@ pub struct CategorizeArgs {
     #[arg(long)]
     center: bool,
     /// Add the left–right mirror of every training image as one more training example of its
-    /// class (image folders only; cross-validation never holds a mirror out, and a held-out
-    /// image's own mirror stays out of its fold's dictionary).
-    #[arg(long)]
+    /// class (the default for image folders; cross-validation never holds a mirror out, and a
+    /// held-out image's own mirror stays out of its fold's dictionary).
+    #[arg(long, conflicts_with = "no_mirror")]
     mirror: bool,
+    /// Train on the images alone, without their mirrors.
+    #[arg(long)]
+    no_mirror: bool,
     /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
     #[arg(long)]
     skip_unreadable: bool,
@@ -145,9 +159,13 @@ struct Summary {
     test: String,
     descriptor: String,
     lambda: f64,
+    lambda_rule: LambdaRule,
     /// How λ was chosen (absent: given by --lambda).
     #[serde(skip_serializing_if = "Option::is_none")]
     selection: Option<LambdaSelection>,
+    /// How the projection size was chosen with λ (absent: given by --pca).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pca_selection: Option<RecipeSelection>,
     rule: Rule,
     abstain: bool,
     center: bool,
@@ -158,6 +176,8 @@ struct Summary {
     train_images: usize,
     test_images: usize,
     describe_seconds: f64,
+    /// Wall time of the cross-validation, seconds (0 without).
+    selection_seconds: f64,
     skipped: Vec<(String, String)>,
     #[serde(flatten)]
     results: MethodResults<MethodSummary>,
@@ -169,24 +189,69 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         descriptor: common::infer_descriptor(std::slice::from_ref(&args.train), args.descriptor),
         ..args
     };
-    let settings = CategorizeSettings {
+    let base = CategorizeSettings {
         method: Method::L1,
-        rule: args.rule,
-        lambda: args.lambda,
+        rule: args.decision,
+        lambda: args.lambda.unwrap_or(CategorizeSettings::default().lambda),
+        lambda_rule: args.lambda_rule,
         abstain: !args.no_abstain,
         center: args.center,
-        pca: args.pca,
-        whiten: args.whiten,
+        pca: args.pca.filter(|&k| k > 0),
+        whiten: args.pca_whiten,
     };
-    settings.validate()?;
+    base.validate()?;
     let started = Instant::now();
-    let (classes, train, test, test_name) = if args.descriptor == DescriptorSpec::File {
+    let (classes, train, test, test_name) = read_sides(&args)?;
+    let describe_seconds = started.elapsed().as_secs_f64();
+    let choice = choose(&args, base, &train, classes.len())?;
+    let summaries = classify(&args, &choice.settings, &classes, &train, &test)?;
+    let summary = Summary {
+        command: "categorize",
+        train: args.train.clone(),
+        test: test_name,
+        descriptor: args.descriptor.to_string(),
+        lambda: choice.settings.lambda,
+        lambda_rule: choice.settings.lambda_rule,
+        selection: choice.selection,
+        pca_selection: choice.recipe,
+        rule: choice.settings.rule,
+        abstain: choice.settings.abstain,
+        center: choice.settings.center,
+        pca: choice.settings.pca,
+        whiten: choice.settings.whiten,
+        mirror: train.mirrors.is_some(),
+        train_images: train.descriptors.len(),
+        test_images: test.descriptors.len(),
+        describe_seconds,
+        selection_seconds: choice.seconds,
+        skipped: [train.skipped, test.skipped.clone()].concat(),
+        results: MethodResults::from_vec(summaries)?,
+    };
+    finish(&summary, &args.output, &classes, &test)
+}
+
+/// Whether the training images' mirrors are extra atoms: by default for image folders,
+/// `--mirror` insists (and is refused for matrices and the synthetic split).
+fn mirror_wanted(args: &CategorizeArgs) -> Result<bool> {
+    let folders = args.descriptor != DescriptorSpec::File && args.train != "synthetic";
+    if args.mirror && !folders {
+        match args.descriptor {
+            DescriptorSpec::File => {
+                bail!("--mirror needs training images in folders, not --descriptor file")
+            }
+            _ => bail!("--mirror needs training images in folders, not --train synthetic"),
+        }
+    }
+    Ok(folders && !args.no_mirror)
+}
+
+/// Both sides' labelled descriptors, the class names and the test set's name.
+fn read_sides(args: &CategorizeArgs) -> Result<(Vec<String>, Side, Side, String)> {
+    let mirror = mirror_wanted(args)?;
+    if args.descriptor == DescriptorSpec::File {
         let Some(test_path) = args.test.clone() else {
             bail!("--test FILE is required with --descriptor file");
         };
-        if args.mirror {
-            bail!("--mirror needs training images in folders, not --descriptor file");
-        }
         let (Some(train_labels), Some(test_labels)) = (&args.train_labels, &args.test_labels)
         else {
             bail!("--descriptor file needs --train-labels FILE and --test-labels FILE");
@@ -197,60 +262,68 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
             Path::new(&test_path),
             test_labels,
         )?;
-        (classes, train, test, test_path)
-    } else if args.train_labels.is_some() || args.test_labels.is_some() {
+        return Ok((classes, train, test, test_path));
+    }
+    if args.train_labels.is_some() || args.test_labels.is_some() {
         bail!("--train-labels/--test-labels go with --descriptor file only");
-    } else if args.train == "synthetic" {
-        if args.mirror {
-            bail!("--mirror needs training images in folders, not --train synthetic");
-        }
-        let extractor = Extractor::new(args.descriptor)?;
+    }
+    let extractor = Extractor::new(args.descriptor)?;
+    if args.train == "synthetic" {
         if let Some(test) = args.test.as_deref().filter(|t| *t != "synthetic") {
             bail!("--train synthetic makes its own test set; drop --test {test}");
         }
         let (classes, train, test) = synthetic_sides(&extractor, args.seed)?;
-        (classes, train, test, "synthetic".to_string())
-    } else {
-        let extractor = Extractor::new(args.descriptor)?;
-        let Some(test_root) = args.test.clone() else {
-            bail!("--test DIR is required unless --train is synthetic");
-        };
-        let (classes, train, test) = folder_sides(
-            &extractor,
-            Path::new(&args.train),
-            Path::new(&test_root),
-            args.skip_unreadable,
-            args.mirror,
-        )?;
-        (classes, train, test, test_root)
+        return Ok((classes, train, test, "synthetic".to_string()));
+    }
+    let Some(test_root) = args.test.clone() else {
+        bail!("--test DIR is required unless --train is synthetic");
     };
-    let describe_seconds = started.elapsed().as_secs_f64();
-    let selection = match args.select {
-        Some(Select::Lambda) => {
-            let selection = SelectionSettings {
-                folds: args.folds,
-                grid: args.lambdas.clone(),
-                held_out_per_class: args.held_out_per_class,
-            };
-            let variant = [(settings.method, settings.rule)];
-            let mut chosen = select_lambdas(
-                &settings,
-                &selection,
-                &train.descriptors,
-                &train.labels,
-                train.mirrors.as_deref(),
-                classes.len(),
-                &variant,
-            )?;
-            Some(chosen.remove(0))
-        }
-        None => None,
+    let (classes, train, test) = folder_sides(
+        &extractor,
+        Path::new(&args.train),
+        Path::new(&test_root),
+        args.skip_unreadable,
+        mirror,
+    )?;
+    Ok((classes, train, test, test_root))
+}
+
+/// λ (and, without --pca, the projection size) by cross-validation on the training side,
+/// unless given.
+fn choose(
+    args: &CategorizeArgs,
+    base: CategorizeSettings,
+    train: &Side,
+    classes: usize,
+) -> Result<Choice> {
+    let selection = SelectionSettings {
+        folds: args.folds,
+        grid: args.lambdas.clone(),
+        held_out_per_class: Some(args.held_out_per_class).filter(|&n| n != usize::MAX),
     };
-    let settings = CategorizeSettings {
-        lambda: selection.as_ref().map_or(settings.lambda, |s| s.lambda),
-        ..settings
+    let set = TrainingSet {
+        descriptors: &train.descriptors,
+        labels: &train.labels,
+        companions: train.mirrors.as_deref(),
+        classes,
     };
-    // The training examples: the images, then their mirrors with the same labels.
+    let fixed = Fixed {
+        // `--select lambda` (the older spelling) chooses λ even when --lambda is given.
+        lambda: args.lambda.is_some() && args.select.is_none(),
+        pca: args.pca.is_some(),
+    };
+    Ok(choose_settings(&base, &selection, &set, fixed)?)
+}
+
+/// Classifies the test side with every method asked for, trained on the images and their
+/// mirrors (same labels).
+fn classify(
+    args: &CategorizeArgs,
+    settings: &CategorizeSettings,
+    classes: &[String],
+    train: &Side,
+    test: &Side,
+) -> Result<Vec<MethodSummary>> {
     let (atoms, atom_labels) = match &train.mirrors {
         Some(m) => (
             [train.descriptors.clone(), m.clone()].concat(),
@@ -264,19 +337,13 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
             method,
             ..settings.clone()
         };
-        let model = Categorizer::new(
-            settings,
-            &atoms,
-            &atom_labels,
-            classes.len(),
-            Some(&classes),
-        )?;
+        let model = Categorizer::new(settings, &atoms, &atom_labels, classes.len(), Some(classes))?;
         let bar = common::progress_bar(test.descriptors.len(), method_name(method));
         let started = Instant::now();
         let records = model.classify_all(&test.descriptors, &|| bar.inc(1))?;
         let classify_seconds = started.elapsed().as_secs_f64();
         bar.finish_and_clear();
-        let metrics = evaluate(&records, &test.labels, &classes)?;
+        let metrics = evaluate(&records, &test.labels, classes)?;
         let n = records.len().max(1) as f64;
         summaries.push(MethodSummary {
             method,
@@ -287,27 +354,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
             records,
         });
     }
-    let results = MethodResults::from_vec(summaries)?;
-    let summary = Summary {
-        command: "categorize",
-        train: args.train.clone(),
-        test: test_name,
-        descriptor: args.descriptor.to_string(),
-        lambda: settings.lambda,
-        selection,
-        rule: args.rule,
-        abstain: !args.no_abstain,
-        center: args.center,
-        pca: args.pca,
-        whiten: args.whiten,
-        mirror: args.mirror,
-        train_images: train.descriptors.len(),
-        test_images: test.descriptors.len(),
-        describe_seconds,
-        skipped: [train.skipped, test.skipped.clone()].concat(),
-        results,
-    };
-    finish(&summary, &args.output, &classes, &test)
+    Ok(summaries)
 }
 
 fn method_name(method: Method) -> &'static str {
@@ -562,6 +609,9 @@ fn finish(summary: &Summary, output: &OutputArgs, classes: &[String], test: &Sid
             summary.descriptor,
             summary.describe_seconds
         ));
+        if let Some(line) = selection_line(summary) {
+            emit(&line);
+        }
         for m in &methods {
             emit(&format!(
                 "  {:<3} mean class accuracy {:.3}  accuracy {:.3}  no decision {:.3}  {:.2} ms/image",
@@ -575,4 +625,22 @@ fn finish(summary: &Summary, output: &OutputArgs, classes: &[String], test: &Sid
         emit(&format!("  outputs in {}", folder.display()));
     }
     Ok(())
+}
+
+/// What cross-validation chose, in one line (none when nothing was chosen).
+fn selection_line(summary: &Summary) -> Option<String> {
+    let sel = summary.selection.as_ref()?;
+    Some(format!(
+        "  chosen by {} ({} held-out images, {:.0} s): {}λ = {} ({}), CV mean class accuracy {:.3}",
+        sel.protocol,
+        sel.held_out,
+        summary.selection_seconds,
+        summary.pca.map_or(String::new(), |k| format!("PCA {k}, ")),
+        summary.lambda,
+        match summary.lambda_rule {
+            LambdaRule::Relative => "relative",
+            LambdaRule::Absolute => "absolute",
+        },
+        sel.best()
+    ))
 }

@@ -1,8 +1,10 @@
 //! `l1place keyframes`: online keyframe discovery over the frames of SOURCE... played in order
 //! (a frame is kept when its innovation share against the keyframes so far exceeds τ). Writes
-//! keyframes.csv and summary.json (with coverage where ground truth allows), optionally copies
-//! the kept images; `--sweep` instead draws the kept fraction against τ for thumbnail sizes
-//! 8×6 … 64×48 (the paper's Fig. 3) into sweep.png and sweep.csv.
+//! keyframes.csv and summary.json (with coverage where ground truth allows, beside that of the
+//! content-blind stride keeping as many frames), optionally copies the kept images;
+//! `--budget F` keeps at most a fraction F; `--sweep` instead draws the kept fraction against τ
+//! for thumbnail sizes 8×6 … 64×48 (the paper's Fig. 3) into sweep.png and sweep.csv, and
+//! coverage against kept fraction with the stride's line into sweep-coverage.png.
 
 use super::common::{self, emit, DescriptorArgs, DuplicateArgs, Duplicates, Loaded, OutputArgs};
 use super::interrupt;
@@ -11,9 +13,11 @@ use clap::Args;
 use l1place::datasets::map::{MapLock, MapState, PlaceMap};
 use l1place::datasets::{FrameSource, GroundTruth, GroundTruthSpec, SourceIndex};
 use l1place::eval::{csv::write_csv, plots};
+use l1place::features::load_grey;
 use l1place::features::DescriptorSpec;
+use l1place::tasks::coverage::{still_steps, stride, Route};
 use l1place::tasks::keyframes::{
-    ground_truth_coverage, place_coverage, select, KeyframeRecord, KeyframeSettings,
+    place_coverage, select, select_within_budget, KeyframeRecord, KeyframeSettings,
 };
 use l1place::tasks::keyframes::{KeyframeRule, KeyframeSelector, LambdaRule};
 use rayon::prelude::*;
@@ -85,16 +89,24 @@ pub struct KeyframesArgs {
     /// Sweep τ = 0.05 … 0.95 for thumbnails 8x6, 16x12, 32x24, 64x48 (ignores --descriptor).
     #[arg(long)]
     sweep: bool,
-    /// Lasso weight λ (> 0; absolute by default, below 1 with --lambda-rule relative).
+    /// Lasso weight (> 0): λ = LAMBDA/√n for descriptors of length n (--lambda-rule
+    /// per-coordinate, the default, so one value holds for any descriptor length).
     #[arg(long, default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
     lambda: f64,
-    /// relative: λ = LAMBDA·‖[K I]ᵀb‖∞ per frame; absolute: λ = LAMBDA.
+    /// per-coordinate: λ = LAMBDA/√n; relative: λ = LAMBDA·‖[K I]ᵀb‖∞ per frame (below 1);
+    /// absolute: λ = LAMBDA.
     #[arg(long, value_enum, default_value_t = KeyframeSettings::default().lambda_rule)]
     lambda_rule: LambdaRule,
     /// What is compared with the threshold: innovation (‖e‖₁/‖α‖₁) or concentration
-    /// (1 − max_j |x_j|/‖α‖₁, the share the best keyframe does not carry).
-    #[arg(long, value_enum, default_value_t = KeyframeSettings::default().rule)]
-    rule: KeyframeRule,
+    /// (1 − max_j |x_j|/‖α‖₁, the share the best keyframe does not carry); `--rule` is an
+    /// alias.
+    #[arg(long, alias = "rule", value_enum, default_value_t = KeyframeSettings::default().rule)]
+    decision: KeyframeRule,
+    /// Keep at most this fraction of the frames (0, 1]: when the threshold keeps more, it is
+    /// raised until the most informative frames (highest shares) fit; each try replays the
+    /// whole sequence.
+    #[arg(long, value_name = "FRACTION", conflicts_with_all = ["sweep", "map"], allow_negative_numbers = true)]
+    budget: Option<f64>,
     /// Copy the kept image files into this folder.
     #[arg(long)]
     copy_to: Option<PathBuf>,
@@ -112,6 +124,16 @@ pub struct KeyframesArgs {
 }
 
 impl KeyframesArgs {
+    /// The selector's settings at threshold `tau`.
+    fn settings(&self, tau: f64) -> KeyframeSettings {
+        KeyframeSettings {
+            lambda: self.lambda,
+            tau,
+            rule: self.decision,
+            lambda_rule: self.lambda_rule,
+        }
+    }
+
     /// The shared descriptor arguments for `spec`.
     fn descriptor_args(&self, spec: DescriptorSpec) -> DescriptorArgs {
         DescriptorArgs {
@@ -131,15 +153,25 @@ struct Summary {
     frames: usize,
     kept: usize,
     kept_fraction: f64,
-    /// Share of places (synthetic) or frames (loop ground truth) represented by a kept frame.
+    /// Share of places (synthetic) or frames (along the route, with --gt) a kept frame shows.
     #[serde(skip_serializing_if = "Option::is_none")]
     coverage: Option<f64>,
-    /// `places` (synthetic place labels) or `ground_truth` (frames covered through --gt).
+    /// `places` (synthetic place labels) or `route` (tasks::coverage: --gt pairs, ±2 frames
+    /// within a traversal, runs of near-identical images).
     #[serde(skip_serializing_if = "Option::is_none")]
     coverage_basis: Option<&'static str>,
+    /// Coverage of the content-blind stride keeping as many frames, evenly spaced.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stride_coverage: Option<f64>,
     descriptor: String,
+    /// The threshold used (raised from --innovation by --budget when it had to be).
     tau: f64,
     lambda: f64,
+    lambda_rule: LambdaRule,
+    decision: KeyframeRule,
+    /// --budget, the largest kept fraction allowed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    budget: Option<f64>,
     ground_truth: Option<String>,
     describe_seconds: f64,
     ms_per_frame: f64,
@@ -161,6 +193,8 @@ struct SweepPoint {
     kept: usize,
     kept_fraction: f64,
     coverage: Option<f64>,
+    /// Coverage of the stride keeping as many frames.
+    stride_coverage: Option<f64>,
 }
 
 /// Runs `l1place keyframes`.
@@ -169,13 +203,14 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         descriptor: common::infer_descriptor(&args.sources, args.descriptor),
         ..args
     };
-    let settings = KeyframeSettings {
-        lambda: args.lambda,
-        tau: args.tau,
-        rule: args.rule,
-        lambda_rule: args.lambda_rule,
-    };
+    let settings = args.settings(args.tau);
     settings.validate()?;
+    if let Some(budget) = args
+        .budget
+        .filter(|b| !(b.is_finite() && *b > 0.0 && *b <= 1.0))
+    {
+        bail!("--budget must be a kept fraction in (0, 1], got {budget}");
+    }
     if args.sweep && args.copy_to.is_some() {
         bail!("--copy-to needs one τ; it cannot be combined with --sweep");
     }
@@ -209,16 +244,95 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     )?;
     let truth = truth(&args, &loaded)?;
     let started = Instant::now();
-    let bar = common::progress_bar(loaded.frames.len(), "keyframes");
-    let previous = match &args.map {
-        Some(path) => PlaceMap::open(path)?,
-        None => None,
+    let session = open_map(&args, &mut loaded, truth.is_some())?;
+    let resumed_skipped = session.as_ref().and_then(|s| s.resumed_skipped);
+    let (records, tau, selector) = match args.budget {
+        Some(budget) => {
+            let (records, tau) = within_budget(&settings, &loaded, budget)?;
+            (records, tau, None)
+        }
+        None => {
+            let (records, selector) = process_frames(&settings, &loaded, &session)?;
+            (records, settings.tau, Some(selector))
+        }
     };
-    if let (Some(map), Some(path)) = (&previous, &args.map) {
+    let seconds = started.elapsed().as_secs_f64();
+    let interrupted = records.len() < loaded.frames.len();
+    if let (Some(path), Some(selector), Some(session)) = (&args.map, &selector, session) {
+        save_session(path, &args, &loaded, &records, selector, session)?;
+    }
+    let coverage = match interrupted {
+        false => coverage(&records, &loaded, truth.as_ref(), &args)?,
+        true => None,
+    };
+    let summary = Summary {
+        tau,
+        interrupted,
+        resumed_skipped,
+        ms_per_frame: seconds * 1e3 / records.len().max(1) as f64,
+        ..summarize(&args, &records, &loaded, coverage)
+    };
+    write_outputs(&args, &summary, &records, &loaded)
+}
+
+/// The summary of `records` (τ, timing and interruption filled in by the caller).
+fn summarize(
+    args: &KeyframesArgs,
+    records: &[KeyframeRecord],
+    loaded: &Loaded,
+    coverage: Option<CoverageReport>,
+) -> Summary {
+    let frames = records.len();
+    let kept = records.iter().filter(|r| r.kept).count();
+    Summary {
+        command: "keyframes",
+        sources: loaded.sources.clone(),
+        frames,
+        kept,
+        kept_fraction: kept as f64 / frames.max(1) as f64,
+        coverage: coverage.as_ref().map(|c| c.coverage),
+        coverage_basis: coverage.as_ref().map(|c| c.basis),
+        stride_coverage: coverage.as_ref().map(|c| c.stride),
+        descriptor: args.descriptor.to_string(),
+        tau: args.tau,
+        lambda: args.lambda,
+        lambda_rule: args.lambda_rule,
+        decision: args.decision,
+        budget: args.budget,
+        ground_truth: args.gt.clone(),
+        describe_seconds: loaded.describe_seconds,
+        ms_per_frame: 0.0,
+        steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64
+            / frames.max(1) as f64,
+        skipped: common::skipped_list(&loaded.frames, None),
+        interrupted: false,
+        resumed_skipped: None,
+    }
+}
+
+/// The keyframe map of `--map`: what it held before this run, and the sources of every frame.
+struct MapSession {
+    previous: Option<PlaceMap>,
+    sources: Vec<FrameSource>,
+    resumed_skipped: Option<usize>,
+}
+
+/// Opens `--map` (if given), checks it against the frames, and with `--resume` leaves out of
+/// `loaded` the frames it already holds.
+fn open_map(
+    args: &KeyframesArgs,
+    loaded: &mut Loaded,
+    with_truth: bool,
+) -> Result<Option<MapSession>> {
+    let Some(path) = &args.map else {
+        return Ok(None);
+    };
+    let previous = PlaceMap::open(path)?;
+    if let Some(map) = &previous {
         map.check_spec(&args.descriptor)
             .and_then(|_| map.check_dimension(loaded.frames.dimension))
             .with_context(|| format!("map {}", path.display()))?;
-        if truth.is_some() {
+        if with_truth {
             bail!(
                 "coverage needs every keyframe among this run's frames; --map {} already holds {} keyframes from earlier runs",
                 path.display(),
@@ -226,35 +340,45 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
             );
         }
     }
-    let mut sources = Vec::new();
     let mut resumed_skipped = None;
-    if let Some(path) = &args.map {
-        let mut held = previous
+    let mut held = previous
+        .as_ref()
+        .map_or_else(Vec::new, |m| m.sources.clone());
+    held.resize(
+        previous
             .as_ref()
-            .map_or_else(Vec::new, |m| m.sources.clone());
-        held.resize(
-            previous
-                .as_ref()
-                .map_or(0, |m| m.state.frames)
-                .max(held.len()),
-            FrameSource::Unknown,
-        );
-        let index = SourceIndex::new(&held);
-        sources = common::frame_sources(&loaded, &args.descriptor_args(args.descriptor))?;
-        let policy = args.duplicates.policy();
-        let keep = common::plan_frames(&sources, &loaded.frames.names, policy, path, |s| {
-            index.find(s)
-        })?;
-        if policy == Duplicates::Resume {
-            resumed_skipped = Some(keep.iter().filter(|k| !**k).count());
-            loaded.frames.retain(&keep);
-            let mut flags = keep.iter();
-            sources.retain(|_| flags.next().copied().unwrap_or(true));
-        }
-        held.extend(sources);
-        sources = held;
+            .map_or(0, |m| m.state.frames)
+            .max(held.len()),
+        FrameSource::Unknown,
+    );
+    let index = SourceIndex::new(&held);
+    let mut sources = common::frame_sources(loaded, &args.descriptor_args(args.descriptor))?;
+    let policy = args.duplicates.policy();
+    let keep = common::plan_frames(&sources, &loaded.frames.names, policy, path, |s| {
+        index.find(s)
+    })?;
+    if policy == Duplicates::Resume {
+        resumed_skipped = Some(keep.iter().filter(|k| !**k).count());
+        loaded.frames.retain(&keep);
+        let mut flags = keep.iter();
+        sources.retain(|_| flags.next().copied().unwrap_or(true));
     }
-    let mut selector = match &previous {
+    held.extend(sources);
+    Ok(Some(MapSession {
+        previous,
+        sources: held,
+        resumed_skipped,
+    }))
+}
+
+/// Plays every frame through one selector (continuing the map's keyframes), stopping early
+/// on a signal.
+fn process_frames(
+    settings: &KeyframeSettings,
+    loaded: &Loaded,
+    session: &Option<MapSession>,
+) -> Result<(Vec<KeyframeRecord>, KeyframeSelector)> {
+    let mut selector = match session.as_ref().and_then(|s| s.previous.as_ref()) {
         Some(map) => KeyframeSelector::with_keyframes(
             settings.clone(),
             loaded.frames.dimension,
@@ -262,6 +386,7 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         )?,
         None => KeyframeSelector::new(settings.clone(), loaded.frames.dimension)?,
     };
+    let bar = common::progress_bar(loaded.frames.len(), "keyframes");
     let mut records = Vec::with_capacity(loaded.frames.len());
     interrupt::graceful();
     for (k, d) in loaded.frames.descriptors.iter().enumerate() {
@@ -276,73 +401,106 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let seconds = started.elapsed().as_secs_f64();
-    let interrupted = records.len() < loaded.frames.len();
-    if let Some(path) = &args.map {
-        let frames_before = previous.as_ref().map_or(0, |m| m.state.frames);
-        sources.truncate(frames_before + records.len());
-        save_keyframe_map(path, &args, &loaded, &records, &selector, previous, sources)?;
-    }
-    let (coverage, basis) = match interrupted {
-        false => coverage(&records, &loaded, truth.as_ref()),
-        true => (None, None),
-    };
-    let frames = records.len();
-    let kept = records.iter().filter(|r| r.kept).count();
-    let summary = Summary {
-        command: "keyframes",
-        sources: loaded.sources.clone(),
-        frames,
-        kept,
-        kept_fraction: kept as f64 / frames.max(1) as f64,
-        coverage,
-        coverage_basis: basis,
-        descriptor: args.descriptor.to_string(),
-        tau: args.tau,
-        lambda: args.lambda,
-        ground_truth: args.gt.clone(),
-        describe_seconds: loaded.describe_seconds,
-        ms_per_frame: seconds * 1e3 / frames.max(1) as f64,
-        steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64
-            / frames.max(1) as f64,
-        skipped: common::skipped_list(&loaded.frames, None),
-        interrupted,
-        resumed_skipped,
-    };
+    Ok((records, selector))
+}
+
+/// The records of [`select_within_budget`] and the τ it settled on.
+fn within_budget(
+    settings: &KeyframeSettings,
+    loaded: &Loaded,
+    budget: f64,
+) -> Result<(Vec<KeyframeRecord>, f64)> {
+    let bar = common::progress_bar(0, "budget");
+    let chosen = select_within_budget(settings, &loaded.frames.descriptors, budget)?;
+    bar.finish_and_clear();
+    Ok((chosen.records, chosen.tau))
+}
+
+/// Saves the map of `--map` with every frame's source (the map's, then this run's).
+fn save_session(
+    path: &Path,
+    args: &KeyframesArgs,
+    loaded: &Loaded,
+    records: &[KeyframeRecord],
+    selector: &KeyframeSelector,
+    session: MapSession,
+) -> Result<()> {
+    let frames_before = session.previous.as_ref().map_or(0, |m| m.state.frames);
+    let mut sources = session.sources;
+    sources.truncate(frames_before + records.len());
+    save_keyframe_map(
+        path,
+        args,
+        loaded,
+        records,
+        selector,
+        session.previous,
+        sources,
+    )
+}
+
+/// Writes keyframes.csv, summary.json and the kept images, and prints the summary.
+fn write_outputs(
+    args: &KeyframesArgs,
+    summary: &Summary,
+    records: &[KeyframeRecord],
+    loaded: &Loaded,
+) -> Result<()> {
     let folder = args.output.folder("keyframes")?;
     write_csv(
         &folder.join("keyframes.csv"),
-        &["frame", "file", "innovation_share", "kept"],
+        &["frame", "file", "innovation_share", "share", "kept"],
         records.iter().map(|r| {
             vec![
                 loaded.frames.position(r.frame).to_string(),
                 loaded.frames.names[r.frame].clone(),
                 r.innovation_share.to_string(),
+                r.share.to_string(),
                 r.kept.to_string(),
             ]
         }),
     )?;
     if let Some(target) = &args.copy_to {
-        copy_kept(&records, &loaded, target)?;
+        copy_kept(records, loaded, target)?;
     }
-    common::write_json(&folder.join("summary.json"), &summary)?;
+    common::write_json(&folder.join("summary.json"), summary)?;
     if args.output.json {
-        emit(&serde_json::to_string_pretty(&summary)?);
-    } else {
-        let mut line = format!(
-            "keyframes {} frames ({}), kept {} ({:.3}) at τ={} λ={}",
-            frames, summary.descriptor, kept, summary.kept_fraction, args.tau, args.lambda
-        );
-        if let (Some(c), Some(b)) = (coverage, basis) {
-            line.push_str(&format!("  coverage {c:.3} ({b})"));
-        }
-        emit(&line);
-        if let Some(target) = &args.copy_to {
-            emit(&format!("  kept images copied to {}", target.display()));
-        }
-        emit(&format!("  outputs in {}", folder.display()));
+        emit(&serde_json::to_string_pretty(summary)?);
+        return Ok(());
     }
+    let mut line = format!(
+        "keyframes {} frames ({}), kept {} ({:.3}) at τ={:.3} λ={} ({})",
+        summary.frames,
+        summary.descriptor,
+        summary.kept,
+        summary.kept_fraction,
+        summary.tau,
+        summary.lambda,
+        lambda_rule_name(summary.lambda_rule)
+    );
+    if let (Some(c), Some(b), Some(s)) = (
+        summary.coverage,
+        summary.coverage_basis,
+        summary.stride_coverage,
+    ) {
+        line.push_str(&format!(
+            "  coverage {c:.3} ({b}); a stride keeping as many: {s:.3}"
+        ));
+    }
+    emit(&line);
+    if let Some(target) = &args.copy_to {
+        emit(&format!("  kept images copied to {}", target.display()));
+    }
+    emit(&format!("  outputs in {}", folder.display()));
     Ok(())
+}
+
+fn lambda_rule_name(rule: LambdaRule) -> &'static str {
+    match rule {
+        LambdaRule::PerCoordinate => "per coordinate",
+        LambdaRule::Relative => "relative",
+        LambdaRule::Absolute => "absolute",
+    }
 }
 
 /// Ground truth from --gt (loop setting), if given.
@@ -357,22 +515,75 @@ fn truth(args: &KeyframesArgs, loaded: &Loaded) -> Result<Option<GroundTruth>> {
     }
 }
 
-/// Coverage by --gt, else by the synthetic world's place labels, else none.
+/// A run's coverage, and that of the stride keeping as many frames.
+struct CoverageReport {
+    coverage: f64,
+    stride: f64,
+    /// `places` (the synthetic world's labels) or `route` (tasks::coverage with --gt).
+    basis: &'static str,
+}
+
+/// Coverage by the synthetic world's place labels, else along the route with --gt (its
+/// pairs, ±2 frames within a traversal, runs of near-identical images), else none; with the
+/// stride at the same kept fraction under the same measure.
 fn coverage(
     records: &[KeyframeRecord],
     loaded: &Loaded,
     truth: Option<&GroundTruth>,
-) -> (Option<f64>, Option<&'static str>) {
+    args: &KeyframesArgs,
+) -> Result<Option<CoverageReport>> {
     // Indexed by source position: a skipped frame is a frame not kept.
-    let mut kept = vec![false; loaded.frames.source_frames.max(records.len())];
+    let n = loaded.frames.source_frames.max(records.len());
+    let mut kept = vec![false; n];
     for r in records {
         kept[loaded.frames.position(r.frame)] = r.kept;
     }
-    match (truth, &loaded.frames.world) {
-        (Some(t), _) => (Some(ground_truth_coverage(&kept, t)), Some("ground_truth")),
-        (None, Some(world)) => (Some(place_coverage(&kept, &world.place)), Some("places")),
-        (None, None) => (None, None),
+    let base = stride(n, kept.iter().filter(|&&k| k).count());
+    if let Some(world) = &loaded.frames.world {
+        return Ok(Some(CoverageReport {
+            coverage: place_coverage(&kept, &world.place),
+            stride: place_coverage(&base, &world.place),
+            basis: "places",
+        }));
     }
+    let Some(truth) = truth else {
+        return Ok(None);
+    };
+    let two = args
+        .gt
+        .as_deref()
+        .is_some_and(|g| g.starts_with("aligned:"));
+    let route = Route {
+        still: still_flags(loaded)?,
+        truth: Some(truth),
+        ..Route::new(n, two)
+    };
+    Ok(Some(CoverageReport {
+        coverage: route.coverage(&kept),
+        stride: route.coverage(&base),
+        basis: "route",
+    }))
+}
+
+/// `still[p]`: the image at source position p repeats the one before it (mean absolute grey
+/// difference ≤ 2/255); empty when the frames are not image files.
+fn still_flags(loaded: &Loaded) -> Result<Vec<bool>> {
+    if loaded.frames.world.is_some() || loaded.frames.spec == DescriptorSpec::File {
+        return Ok(Vec::new());
+    }
+    let images = loaded
+        .frames
+        .names
+        .par_iter()
+        .map(|name| load_grey(Path::new(name)).with_context(|| name.clone()))
+        .collect::<Result<Vec<_>>>()?;
+    let steps = still_steps(&images);
+    let mut still = vec![false; loaded.frames.source_frames.max(images.len())];
+    for (k, &s) in steps.iter().enumerate().skip(1) {
+        let (p, q) = (loaded.frames.position(k - 1), loaded.frames.position(k));
+        still[q] = s && q == p + 1;
+    }
+    Ok(still)
 }
 
 /// Copies the kept frames' files into `target` (temporary file + rename per copy).
@@ -408,7 +619,6 @@ fn copy_kept(records: &[KeyframeRecord], loaded: &Loaded, target: &Path) -> Resu
 fn run_sweep(args: &KeyframesArgs, gt_file: &[PathBuf]) -> Result<()> {
     let taus: Vec<f64> = (1..=19).map(|k| k as f64 * 0.05).collect();
     let mut points = Vec::new();
-    let mut series = Vec::new();
     let mut sources = Vec::new();
     for (w, h) in SWEEP_SIZES {
         let spec = DescriptorSpec::Thumb {
@@ -416,74 +626,40 @@ fn run_sweep(args: &KeyframesArgs, gt_file: &[PathBuf]) -> Result<()> {
             height: h,
             patch_norm: None,
         };
-        let descriptor = args.descriptor_args(spec);
-        let loaded = common::load(&args.sources, gt_file, &descriptor)?;
-        let truth = truth(args, &loaded)?;
-        let bar = common::progress_bar(taus.len(), &format!("{w}x{h}"));
-        let results: Vec<Result<SweepPoint>> = taus
-            .par_iter()
-            .map(|&tau| {
-                let settings = KeyframeSettings {
-                    lambda: args.lambda,
-                    tau,
-                    rule: args.rule,
-                    lambda_rule: args.lambda_rule,
-                };
-                let records = select(&settings, &loaded.frames.descriptors)?;
-                let kept = records.iter().filter(|r| r.kept).count();
-                let (coverage, _) = coverage(&records, &loaded, truth.as_ref());
-                bar.inc(1);
-                Ok(SweepPoint {
-                    descriptor: spec.to_string(),
-                    tau,
-                    kept,
-                    kept_fraction: kept as f64 / records.len().max(1) as f64,
-                    coverage,
-                })
-            })
-            .collect();
-        bar.finish_and_clear();
-        let results = results.into_iter().collect::<Result<Vec<_>>>()?;
-        series.push((
-            format!("thumb {w}×{h}"),
-            results
-                .iter()
-                .map(|p| (p.tau, p.kept_fraction))
-                .collect::<Vec<_>>(),
-        ));
+        let loaded = common::load(&args.sources, gt_file, &args.descriptor_args(spec))?;
+        points.extend(sweep_size(args, &loaded, &spec, &taus)?);
         sources = loaded.sources.clone();
-        points.extend(results);
     }
     let folder = args.output.folder("keyframes-sweep")?;
     write_csv(
         &folder.join("sweep.csv"),
-        &["descriptor", "tau", "kept", "kept_fraction", "coverage"],
+        &[
+            "descriptor",
+            "tau",
+            "kept",
+            "kept_fraction",
+            "coverage",
+            "stride_coverage",
+        ],
         points.iter().map(|p| {
+            let optional = |v: Option<f64>| v.map_or(String::new(), |c| c.to_string());
             vec![
                 p.descriptor.clone(),
                 p.tau.to_string(),
                 p.kept.to_string(),
                 p.kept_fraction.to_string(),
-                p.coverage.map_or(String::new(), |c| c.to_string()),
+                optional(p.coverage),
+                optional(p.stride_coverage),
             ]
         }),
     )?;
-    let refs: Vec<(&str, Vec<(f64, f64)>)> = series
-        .iter()
-        .map(|(name, pts)| (name.as_str(), pts.clone()))
-        .collect();
-    plots::plot_lines(
-        &folder.join("sweep.png"),
-        "keyframes: kept fraction against τ",
-        "τ (innovation-share threshold)",
-        "kept fraction",
-        &refs,
-    )?;
+    plot_sweep(&folder, &points)?;
     #[derive(Serialize)]
     struct SweepSummary<'a> {
         command: &'static str,
         sources: Vec<String>,
         lambda: f64,
+        lambda_rule: LambdaRule,
         ground_truth: Option<String>,
         sweep: &'a [SweepPoint],
     }
@@ -491,6 +667,7 @@ fn run_sweep(args: &KeyframesArgs, gt_file: &[PathBuf]) -> Result<()> {
         command: "keyframes --sweep",
         sources,
         lambda: args.lambda,
+        lambda_rule: args.lambda_rule,
         ground_truth: args.gt.clone(),
         sweep: &points,
     };
@@ -498,21 +675,114 @@ fn run_sweep(args: &KeyframesArgs, gt_file: &[PathBuf]) -> Result<()> {
     if args.output.json {
         emit(&serde_json::to_string_pretty(&summary)?);
     } else {
-        emit(&format!("keyframes sweep, λ={}", args.lambda));
-        for (name, pts) in &series {
-            let at = |t: f64| {
-                pts.iter()
-                    .find(|p| (p.0 - t).abs() < 1e-9)
-                    .map_or(f64::NAN, |p| p.1)
-            };
-            emit(&format!(
-                "  {name:<14} kept fraction at τ=0.25 {:.3}  0.5 {:.3}  0.75 {:.3}",
-                at(0.25),
-                at(0.5),
-                at(0.75)
-            ));
-        }
-        emit(&format!("  outputs in {}", folder.display()));
+        print_sweep(args, &points, &folder);
     }
     Ok(())
+}
+
+/// The sweep's points for one thumbnail size, one per τ (run in parallel).
+fn sweep_size(
+    args: &KeyframesArgs,
+    loaded: &Loaded,
+    spec: &DescriptorSpec,
+    taus: &[f64],
+) -> Result<Vec<SweepPoint>> {
+    let truth = truth(args, loaded)?;
+    let bar = common::progress_bar(taus.len(), &spec.to_string());
+    let results: Vec<Result<SweepPoint>> = taus
+        .par_iter()
+        .map(|&tau| {
+            let records = select(&args.settings(tau), &loaded.frames.descriptors)?;
+            let kept = records.iter().filter(|r| r.kept).count();
+            let report = coverage(&records, loaded, truth.as_ref(), args)?;
+            bar.inc(1);
+            Ok(SweepPoint {
+                descriptor: spec.to_string(),
+                tau,
+                kept,
+                kept_fraction: kept as f64 / records.len().max(1) as f64,
+                coverage: report.as_ref().map(|c| c.coverage),
+                stride_coverage: report.as_ref().map(|c| c.stride),
+            })
+        })
+        .collect();
+    bar.finish_and_clear();
+    results.into_iter().collect()
+}
+
+/// sweep.png (kept fraction against τ per size) and, with coverage, sweep-coverage.png
+/// (coverage against kept fraction per size, and the stride's at the same fractions).
+fn plot_sweep(folder: &Path, points: &[SweepPoint]) -> Result<()> {
+    let mut names: Vec<&str> = points.iter().map(|p| p.descriptor.as_str()).collect();
+    names.dedup();
+    fn of<'a>(points: &'a [SweepPoint], name: &'a str) -> impl Iterator<Item = &'a SweepPoint> {
+        points.iter().filter(move |p| p.descriptor == name)
+    }
+    let kept: Vec<(&str, Vec<(f64, f64)>)> = names
+        .iter()
+        .map(|&n| (n, of(points, n).map(|p| (p.tau, p.kept_fraction)).collect()))
+        .collect();
+    plots::plot_lines(
+        &folder.join("sweep.png"),
+        "keyframes: kept fraction against τ",
+        "τ (share threshold)",
+        "kept fraction",
+        &kept,
+    )?;
+    if points.iter().any(|p| p.coverage.is_none()) {
+        return Ok(());
+    }
+    let by_fraction = |pts: Vec<(f64, f64)>| {
+        let mut pts = pts;
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        pts
+    };
+    let mut series: Vec<(&str, Vec<(f64, f64)>)> = names
+        .iter()
+        .map(|&n| {
+            let pts = of(points, n).filter_map(|p| Some((p.kept_fraction, p.coverage?)));
+            (n, by_fraction(pts.collect()))
+        })
+        .collect();
+    let stride_points = points
+        .iter()
+        .filter_map(|p| Some((p.kept_fraction, p.stride_coverage?)));
+    series.push((
+        "stride (same kept fraction)",
+        by_fraction(stride_points.collect()),
+    ));
+    plots::plot_lines(
+        &folder.join("sweep-coverage.png"),
+        "keyframes: coverage against kept fraction",
+        "kept fraction",
+        "coverage",
+        &series,
+    )?;
+    Ok(())
+}
+
+/// The sweep's short summary: kept fraction at three thresholds per size.
+fn print_sweep(args: &KeyframesArgs, points: &[SweepPoint], folder: &Path) {
+    emit(&format!(
+        "keyframes sweep, λ={} ({})",
+        args.lambda,
+        lambda_rule_name(args.lambda_rule)
+    ));
+    let mut names: Vec<&str> = points.iter().map(|p| p.descriptor.as_str()).collect();
+    names.dedup();
+    for name in names {
+        let at = |t: f64| {
+            points
+                .iter()
+                .find(|p| p.descriptor == name && (p.tau - t).abs() < 1e-9)
+                .map_or(f64::NAN, |p| p.kept_fraction)
+        };
+        emit(&format!(
+            "  {name:<14} kept fraction at τ=0.25 {:.3}  0.5 {:.3}  0.75 {:.3}",
+            at(0.25),
+            at(0.5),
+            at(0.75)
+        ));
+    }
+    emit(&format!("  outputs in {}", folder.display()));
 }
