@@ -291,15 +291,19 @@ fn cli_synthetic_summary_has_coverage_and_the_sweep_draws_four_sizes() {
         "keyframes",
         "synthetic",
         "--sweep",
-        "--lambda",
-        "0.05",
         "--out",
         sweep.to_str().unwrap(),
     ]);
     assert!(ok, "{stderr}");
     assert!(sweep.join("sweep.png").is_file());
+    assert!(sweep.join("sweep-coverage.png").is_file());
     let csv = std::fs::read_to_string(sweep.join("sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 4 * 19);
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .ends_with("coverage,stride_coverage"));
 }
 
 #[test]
@@ -541,7 +545,11 @@ fn a_budget_keeps_at_most_its_share_and_only_raises_tau() {
     assert!(within.tau > settings.tau);
     // A budget the settings already meet changes nothing.
     let loose = select_within_budget(&settings, &frames, 1.0).unwrap();
-    assert_eq!(loose.records, free);
+    let flags = |r: &[l1place::tasks::keyframes::KeyframeRecord]| -> Vec<bool> {
+        r.iter().map(|r| r.kept).collect()
+    };
+    assert_eq!(flags(&loose.records), flags(&free));
+    assert_eq!(loose.tau, settings.tau);
     for bad in [0.0, -0.5, 1.5, f64::NAN] {
         assert!(matches!(
             select_within_budget(&settings, &frames, bad),
