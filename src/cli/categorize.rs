@@ -57,8 +57,9 @@ pub struct CategorizeArgs {
     /// With --descriptor file: one class name per line, line k labelling row k of --test.
     #[arg(long)]
     test_labels: Option<PathBuf>,
-    /// Lasso weight λ (relative by default: a fraction of ‖[A I]ᵀb‖∞ in (0, 1)). Not given:
-    /// chosen among --lambdas by k-fold cross-validation on the training side.
+    /// Lasso weight: a fraction of ‖[A I]ᵀb‖∞ in (0, 1) (relative, the default), or λ itself
+    /// with --lambda-rule absolute. Not given: chosen among --lambdas by k-fold
+    /// cross-validation on the training side.
     #[arg(long, allow_negative_numbers = true)]
     lambda: Option<f64>,
     /// relative: λ = LAMBDA·‖[A I]ᵀb‖∞ per test image (one grid fits any descriptor);

@@ -89,8 +89,8 @@ pub struct KeyframesArgs {
     /// Sweep τ = 0.05 … 0.95 for thumbnails 8x6, 16x12, 32x24, 64x48 (ignores --descriptor).
     #[arg(long)]
     sweep: bool,
-    /// Lasso weight (> 0): λ = LAMBDA/√n for descriptors of length n (--lambda-rule
-    /// per-coordinate, the default, so one value holds for any descriptor length).
+    /// Lasso weight: λ = LAMBDA/√n, n the descriptor length (per-coordinate, the default), or
+    /// absolute with --lambda-rule absolute.
     #[arg(long, default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
     lambda: f64,
     /// per-coordinate: λ = LAMBDA/√n; relative: λ = LAMBDA·‖[K I]ᵀb‖∞ per frame (below 1);
