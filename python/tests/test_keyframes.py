@@ -10,15 +10,15 @@ from conftest import run_cli
 
 
 @pytest.mark.parametrize("options", [
-    {"lam": 0.028, "tau": 0.12, "rule": "innovation"},
-    {"lam": 0.01, "tau": 0.3, "rule": "innovation"},
+    {"lam": 0.028, "tau": 0.12, "rule": "innovation", "lambda_rule": "absolute"},
+    {"lam": 0.01, "tau": 0.3, "rule": "innovation", "lambda_rule": "absolute"},
     {},
 ])
 def test_the_kept_frames_match_the_cli(cli, tmp_path, options):
     descriptors = l1place.describe("synthetic", descriptor="thumb:8x6")
     ours = l1place.keyframes(descriptors, **options)
     out = tmp_path / "run"
-    flags = {"lam": "--lambda", "tau": "--tau", "rule": "--rule"}
+    flags = {"lam": "--lambda", "tau": "--tau", "rule": "--rule", "lambda_rule": "--lambda-rule"}
     args = [arg for key, value in options.items() for arg in (flags[key], value)]
     run_cli(cli, "keyframes", "synthetic", "--descriptor", "thumb:8x6", *args, "--out", out)
     with open(out / "keyframes.csv", newline="") as f:
