@@ -22,6 +22,7 @@ use super::{
 };
 use ::clarabel::algebra::CscMatrix;
 use ::clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use std::borrow::Cow;
 use std::time::Instant;
 
 /// Clarabel's reduced ("almost solved") tolerances are this multiple of the full ones, and a
@@ -168,7 +169,7 @@ struct Conic {
 /// few for the polish's fallback) and whether the identity block follows them.
 struct Atoms<'a> {
     n: usize,
-    columns: Vec<&'a [f64]>,
+    columns: Vec<Cow<'a, [f64]>>,
     identity: bool,
 }
 
@@ -178,13 +179,14 @@ impl<'a> Atoms<'a> {
         Atoms {
             n: dictionary.rows(),
             columns: (0..dictionary.cols())
-                .map(|j| dictionary.column(j))
+                .map(|j| Cow::Borrowed(dictionary.column(j)))
                 .collect(),
             identity: problem.has_identity(),
         }
     }
 
     fn listed(map: &'a dyn MapAccess, listed: &[usize], identity: bool) -> Atoms<'a> {
+        map.prefetch(listed);
         Atoms {
             n: map.rows(),
             columns: listed.iter().map(|&j| map.column(j)).collect(),

@@ -741,7 +741,7 @@ fn guess_atoms(guess: &WarmStart, working: &[usize], n: usize, identity: bool) -
 fn residual(map: &dyn MapAccess, b: &[f64], support: &[(usize, f64)], e: &[f64]) -> Vec<f64> {
     let mut r = b.to_vec();
     for &(j, x) in support {
-        for (ri, ai) in r.iter_mut().zip(map.column(j)) {
+        for (ri, ai) in r.iter_mut().zip(map.column(j).iter()) {
             *ri -= x * ai;
         }
     }

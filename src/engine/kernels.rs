@@ -128,10 +128,30 @@ unsafe fn dots_avx2(
             out[j] = (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]) + rest;
         }
     }
+    // The last columns with the same arithmetic as a group's, so that a column's value does
+    // not depend on the columns listed with it (a map split across shards computes each
+    // shard's columns alone and must agree with one process bit for bit).
     for p in 4 * groups..count {
         let j = column(p);
-        out[j] = lanes_dot::<4>(&data[j * n..(j + 1) * n], &v[..n]);
+        out[j] = fused_dot(&data[j * n..(j + 1) * n], &v[..n]);
     }
+}
+
+/// `xᵀy` in four fused multiply-add lanes, reduced as the four-column kernel reduces them.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn fused_dot(x: &[f64], y: &[f64]) -> f64 {
+    let quads = x.len() / 4;
+    let mut lanes = [0.0f64; 4];
+    for (a, b) in x.chunks_exact(4).zip(y.chunks_exact(4)) {
+        for ((lane, ai), bi) in lanes.iter_mut().zip(a).zip(b) {
+            *lane = ai.mul_add(*bi, *lane);
+        }
+    }
+    let rest: f64 = (x[4 * quads..].iter().zip(&y[4 * quads..]))
+        .map(|(a, b)| a * b)
+        .sum();
+    (lanes[0] + lanes[2]) + (lanes[1] + lanes[3]) + rest
 }
 
 /// `out = C x` for the column-major block `data` of `n`-value columns, `x.len()` of them
@@ -247,6 +267,25 @@ mod tests {
                 } else {
                     assert!(out[j].is_nan(), "column {j} was not listed");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn a_listed_column_has_the_same_value_in_any_company() {
+        for n in [1, 5, 48, 130] {
+            let data = crate::engine::test_values::values(9 * n, 41 + n as u64);
+            let v = crate::engine::test_values::values(n, 3);
+            let mut together = vec![0.0; 9];
+            listed_dots(&data, n, &(0..9).collect::<Vec<_>>(), &v, &mut together);
+            for j in 0..9 {
+                let mut alone = vec![0.0; 9];
+                listed_dots(&data, n, &[j], &v, &mut alone);
+                assert_eq!(
+                    alone[j].to_bits(),
+                    together[j].to_bits(),
+                    "n {n} column {j}"
+                );
             }
         }
     }

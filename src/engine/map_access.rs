@@ -13,6 +13,7 @@ use super::certificate::{correlate, correlate_matrix};
 use super::dictionary::Prefix;
 use super::scan::visit_above;
 use super::{Dictionary, Normalization};
+use std::borrow::Cow;
 use std::cell::Cell;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -32,8 +33,11 @@ pub trait MapAccess {
     fn rows(&self) -> usize;
     /// Number of columns `m`.
     fn cols(&self) -> usize;
-    /// Column `j`.
-    fn column(&self, j: usize) -> &[f64];
+    /// Column `j`: borrowed from an `f64` store, made for the caller from any other.
+    fn column(&self, j: usize) -> Cow<'_, [f64]>;
+    /// A hint that [`MapAccess::column`] is about to be asked for each of `columns` (a map
+    /// whose columns live elsewhere fetches them together); nothing by default.
+    fn prefetch(&self, _columns: &[usize]) {}
     /// `‖a_j‖₂`.
     fn column_norm(&self, j: usize) -> f64 {
         self.column_norms().map_or(1.0, |norms| norms[j])
@@ -55,7 +59,7 @@ pub trait MapAccess {
     /// `out[j] = aⱼᵀv` for the listed columns only (the other entries are left alone).
     fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
         for &j in columns {
-            out[j] = super::kernels::long_dot(self.column(j), v);
+            out[j] = super::kernels::long_dot(&self.column(j), v);
         }
     }
     /// The `k` columns with the largest `|aⱼᵀv|` and the largest value among the rest.
@@ -78,8 +82,8 @@ macro_rules! dense_map_access {
                 <$map>::cols(self)
             }
 
-            fn column(&self, j: usize) -> &[f64] {
-                <$map>::column(self, j)
+            fn column(&self, j: usize) -> Cow<'_, [f64]> {
+                Cow::Borrowed(<$map>::column(self, j))
             }
 
             fn column_norm(&self, j: usize) -> f64 {
@@ -229,9 +233,9 @@ impl MapAccess for ShardedMap {
         self.shards.iter().map(|s| s.cols()).sum()
     }
 
-    fn column(&self, j: usize) -> &[f64] {
+    fn column(&self, j: usize) -> Cow<'_, [f64]> {
         let (s, local) = self.locate(j);
-        self.shards[s].column(local)
+        Cow::Borrowed(self.shards[s].column(local))
     }
 
     fn column_norms(&self) -> Option<&[f64]> {
@@ -316,7 +320,7 @@ mod tests {
             let split = ShardedMap::split(&whole, shards);
             assert_eq!(split.cols(), whole.cols());
             for j in 0..whole.cols() {
-                assert_eq!(MapAccess::column(&split, j), whole.column(j));
+                assert_eq!(&*MapAccess::column(&split, j), whole.column(j));
             }
             for k in [0, 1, 4, 20] {
                 let a = whole.top_correlations(&v, k);

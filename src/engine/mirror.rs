@@ -54,9 +54,10 @@ pub fn correlate_single(copy: &[f32], n: usize, v: &[f64], out: &mut [f64]) {
     }
 }
 
-/// One column's product, in four partial sums.
+/// One column's product, in four partial sums (the arithmetic of the four-column kernel below,
+/// so a column's value does not depend on the columns computed with it).
 #[inline(always)]
-fn column_dot(column: &[f32], v: &[f64]) -> f64 {
+pub(super) fn column_dot(column: &[f32], v: &[f64]) -> f64 {
     let mut lanes = [0.0f64; 4];
     let chunks = column.chunks_exact(4);
     let tail = chunks.remainder();

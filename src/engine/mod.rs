@@ -23,6 +23,7 @@ mod path;
 mod polish;
 pub mod scan;
 mod screen;
+pub mod single_map;
 #[cfg(test)]
 pub(crate) mod test_values;
 mod trail;
@@ -32,6 +33,7 @@ pub use certificate::Certificate;
 pub use dictionary::{Dictionary, Normalization, Prefix};
 pub use homotopy::{Atom, Homotopy, HomotopySettings, WarmStart};
 pub use map_access::{MapAccess, ShardedMap, TopCorrelations};
+pub use single_map::SingleMap;
 
 use serde::Serialize;
 
@@ -85,6 +87,9 @@ pub enum EngineError {
         /// Why it is invalid.
         reason: &'static str,
     },
+    /// A column whose values do not fit in `f32` (overflow, or every value underflows).
+    #[error("map column {0} does not fit in f32 storage")]
+    NotSingle(usize),
     /// The problem has no atoms at all (no dictionary columns and no identity block).
     #[error("the problem has no atoms: empty dictionary and no identity block")]
     NoAtoms,

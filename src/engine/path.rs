@@ -56,6 +56,7 @@ impl Candidates {
         self.col_major.clear();
         self.c0.clear();
         self.weights.clear();
+        map.prefetch(columns);
         for &j in columns {
             let column = map.column(j);
             let norm = map.column_norm(j);

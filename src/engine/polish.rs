@@ -240,7 +240,7 @@ fn residual(map: &dyn MapAccess, b: &[f64], x: &[f64], cols: &[usize], e: &[f64]
     r.copy_from_slice(b);
     for &j in cols {
         let xj = x[j];
-        for (ri, ai) in r.iter_mut().zip(map.column(j)) {
+        for (ri, ai) in r.iter_mut().zip(map.column(j).iter()) {
             *ri -= xj * ai;
         }
     }
@@ -280,7 +280,7 @@ impl Reduced {
         }
         self.masked.clear();
         for &j in cols {
-            self.masked.extend_from_slice(map.column(j));
+            self.masked.extend_from_slice(&map.column(j));
             let start = self.masked.len() - n;
             for &i in rows {
                 self.masked[start + i] = 0.0;
@@ -313,7 +313,7 @@ impl Reduced {
         let rhs: Vec<f64> = cols
             .iter()
             .zip(theta_cols)
-            .map(|(&j, &s)| dot(map.column(j), &g) - lambda * s)
+            .map(|(&j, &s)| dot(&map.column(j), &g) - lambda * s)
             .collect();
         let scaled_solve = |factor: &Factor, rhs: &[f64]| -> Vec<f64> {
             let mut y: Vec<f64> = rhs.iter().zip(&scale).map(|(v, s)| v / s).collect();
@@ -333,7 +333,7 @@ impl Reduced {
         }
         let mut ax = vec![0.0; n];
         for (&j, &xj) in cols.iter().zip(&x) {
-            for (out, a) in ax.iter_mut().zip(map.column(j)) {
+            for (out, a) in ax.iter_mut().zip(map.column(j).iter()) {
                 *out += xj * a;
             }
         }
