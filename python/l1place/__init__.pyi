@@ -44,6 +44,12 @@ class Solution:
     @property
     def seconds(self) -> float:
         """Wall time of the solve in seconds."""
+    @property
+    def rounds(self) -> int:
+        """Working-set rounds (each one certificate pass over the map)."""
+    @property
+    def passes(self) -> int:
+        """Passes that read the whole map."""
 
 def solve(
     a: ArrayLike,

@@ -12,6 +12,7 @@ mod keyframes;
 mod loops;
 mod places;
 mod settings;
+mod shards;
 mod solve;
 
 use pyo3::prelude::*;
@@ -27,7 +28,9 @@ fn _l1place(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(keyframes::keyframes, m)?)?;
     m.add_function(wrap_pyfunction!(places::match_places, m)?)?;
     m.add_function(wrap_pyfunction!(loops::rust_process_seconds, m)?)?;
+    m.add_function(wrap_pyfunction!(shards::solve_sharded, m)?)?;
     m.add_class::<solve::Solution>()?;
+    m.add_class::<shards::MapShard>()?;
     m.add_class::<loops::PyLoopDetector>()?;
     m.add_class::<categorize::PyCategorizer>()?;
     Ok(())

@@ -47,6 +47,32 @@ pub struct Solution {
     /// Wall time of the solve in seconds.
     #[pyo3(get)]
     seconds: f64,
+    /// Working-set rounds (each one certificate pass over the map).
+    #[pyo3(get)]
+    rounds: usize,
+    /// Passes that read the whole map.
+    #[pyo3(get)]
+    passes: usize,
+}
+
+impl Solution {
+    /// The Python view of an engine solution.
+    pub fn from_engine(py: Python<'_>, solution: l1place::engine::Solution) -> PyResult<Solution> {
+        Ok(Solution {
+            innovation_share: solution.innovation_share(),
+            status: status_name(solution.status),
+            objective: solution.objective,
+            kkt_violation: solution.kkt_violation,
+            steps: solution.steps,
+            active: solution.active,
+            duality_gap: solution.duality_gap,
+            seconds: solution.seconds,
+            rounds: solution.rounds,
+            passes: solution.passes,
+            x: arrays::to_numpy1(py, solution.x).unbind(),
+            e: arrays::to_numpy1(py, solution.e).unbind(),
+        })
+    }
 }
 
 #[pymethods]
@@ -144,17 +170,5 @@ pub fn solve(
             Homotopy::default().solve(&problem)
         }
     });
-    let solution = solution.py()?;
-    Ok(Solution {
-        innovation_share: solution.innovation_share(),
-        status: status_name(solution.status),
-        objective: solution.objective,
-        kkt_violation: solution.kkt_violation,
-        steps: solution.steps,
-        active: solution.active,
-        duality_gap: solution.duality_gap,
-        seconds: solution.seconds,
-        x: arrays::to_numpy1(py, solution.x).unbind(),
-        e: arrays::to_numpy1(py, solution.e).unbind(),
-    })
+    Solution::from_engine(py, solution.py()?)
 }

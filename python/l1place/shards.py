@@ -1,0 +1,279 @@
+"""A map split across the workers of a Dask cluster, solved over as one map.
+
+Each worker holds some of the map's columns in a Dask actor (``distributed``'s actors), inside
+the engine's own column store (``l1place.MapShard``). A solve runs in this process: every
+working-set round broadcasts its residual to the shards and gathers each shard's screened
+correlations, computes the few columns that can reach lambda exactly on the shards that hold
+them, and fetches the working set's columns once. Every value is computed per column by the
+same kernels as in one process, so the answers (coefficients, status, certificate) are those of
+``l1place.solve`` on the whole map, bit for bit, and the certificate covers every column of the
+map. ``top_correlations`` gathers each shard's top k and the largest of its rest.
+
+    from dask.distributed import LocalCluster
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1)
+    shards = ShardedMap.on_dask(cluster.scheduler_address, shards=4)
+    shards.extend(A)                      # A: n x m, one place per column
+    solution = solve(shards, b, lam=0.05)  # as l1place.solve(A, b, lam=0.05)
+    hits = match(shards, queries)         # best column and score of each query
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+
+from . import _l1place
+
+__all__ = ["ShardedMap", "solve", "match"]
+
+
+class _Shard:
+    """The Dask actor: one ``MapShard`` (the engine's column store) on a worker."""
+
+    def __init__(self, rows: int, normalize: bool) -> None:
+        self.store = _l1place.MapShard(rows, normalize)
+
+    def extend(self, columns: np.ndarray) -> int:
+        self.store.extend(columns)
+        return self.store.cols
+
+    def screen(self, v: np.ndarray) -> np.ndarray:
+        return self.store.screen(v)
+
+    def errors(self) -> np.ndarray:
+        return self.store.errors()
+
+    def norms(self) -> Optional[np.ndarray]:
+        return self.store.norms()
+
+    def correlate(self, v: np.ndarray, columns: np.ndarray) -> np.ndarray:
+        return self.store.correlate(v, columns)
+
+    def columns(self, columns: np.ndarray) -> np.ndarray:
+        return self.store.columns(columns)
+
+    def top(self, v: np.ndarray, k: int) -> tuple:
+        return self.store.top(v, k)
+
+    def nbytes(self) -> int:
+        return self.store.nbytes
+
+
+class ShardedMap:
+    """A map whose columns live on the workers of a Dask cluster, ``shards`` actors in all.
+
+    Columns are numbered in the order they were added, as in one process; each ``extend``
+    splits its columns into contiguous runs, one per shard, the smallest shards first.
+    """
+
+    def __init__(self, client: Any, shards: int, normalize: bool = True) -> None:
+        if shards < 1:
+            raise ValueError(f"shards must be >= 1, got {shards}")
+        self.client = client
+        self.shard_count = int(shards)
+        self.normalize = bool(normalize)
+        self.rows: Optional[int] = None
+        self._actors: list = []
+        self._ids: list = []  # per shard: the global index of each of its columns
+        self._owner = np.zeros(0, dtype=np.int64)  # per column: its shard
+        self._local = np.zeros(0, dtype=np.int64)  # per column: its index in the shard
+        self._errors: Optional[np.ndarray] = None
+        self._norms: Optional[np.ndarray] = None
+        self._owns_client = False
+
+    @classmethod
+    def on_dask(
+        cls,
+        address: Any = None,
+        shards: int = 4,
+        normalize: bool = True,
+    ) -> "ShardedMap":
+        """A map on the Dask cluster at ``address`` (a scheduler address such as
+        ``"tcp://10.0.0.5:8786"``, or a ``distributed.Client``); ``normalize`` as in
+        ``l1place.solve`` (False: columns must already have unit norm)."""
+        from distributed import Client
+
+        if isinstance(address, Client):
+            return cls(address, shards, normalize)
+        shards_map = cls(Client(address), shards, normalize)
+        shards_map._owns_client = True
+        return shards_map
+
+    @property
+    def cols(self) -> int:
+        """Number of columns in the map."""
+        return int(self._owner.size)
+
+    def _start(self, rows: int) -> None:
+        self.rows = rows
+        futures = [
+            self.client.submit(_Shard, rows, self.normalize, actor=True, pure=False)
+            for _ in range(self.shard_count)
+        ]
+        self._actors = [f.result() for f in futures]
+        self._ids = [np.zeros(0, dtype=np.int64) for _ in self._actors]
+
+    def extend(self, columns: Any) -> "ShardedMap":
+        """Appends the columns of ``columns`` (n x k, one place per column)."""
+        a = np.asarray(columns, dtype=np.float64)
+        if a.ndim != 2:
+            raise ValueError(f"columns must be a 2-D array, got shape {a.shape}")
+        if self.rows is None:
+            self._start(a.shape[0])
+        if a.shape[0] != self.rows:
+            raise ValueError(f"columns have {a.shape[0]} rows, the map {self.rows}")
+        # Checked here, so that a bad column leaves no shard extended.
+        norms = np.sqrt(np.sum(a * a, axis=0))
+        bad = np.flatnonzero(~np.isfinite(norms) | (norms == 0.0))
+        if bad.size:
+            j = self.cols + int(bad[0])
+            raise ValueError(f"map column {j} has zero or non-finite norm {norms[bad[0]]}")
+        off = np.flatnonzero(np.abs(norms - 1.0) > 1e-6) if not self.normalize else bad
+        if off.size:
+            j = self.cols + int(off[0])
+            raise ValueError(f"map column {j} has norm {norms[off[0]]}, not 1 (normalize=False)")
+        k = a.shape[1]
+        order = np.argsort([ids.size for ids in self._ids], kind="stable")
+        bounds = [i * k // len(order) for i in range(len(order) + 1)]
+        pending = []
+        for slot, s in enumerate(order):
+            lo, hi = bounds[slot], bounds[slot + 1]
+            if hi > lo:
+                block = np.asfortranarray(a[:, lo:hi])
+                pending.append((s, lo, hi, self._actors[s].extend(block)))
+        owner = np.empty(k, dtype=np.int64)
+        local = np.empty(k, dtype=np.int64)
+        start = self.cols
+        for s, lo, hi, future in pending:
+            total = future.result()
+            before = self._ids[s].size
+            if total != before + hi - lo:
+                raise RuntimeError(f"shard {s} holds {total} columns, expected {before + hi - lo}")
+            owner[lo:hi] = s
+            local[lo:hi] = np.arange(before, total)
+            self._ids[s] = np.concatenate([self._ids[s], np.arange(start + lo, start + hi)])
+        self._owner = np.concatenate([self._owner, owner])
+        self._local = np.concatenate([self._local, local])
+        self._errors = None
+        self._norms = None
+        return self
+
+    def _gather(self, calls: list) -> list:
+        return [call.result() for call in calls]
+
+    def _screen_all(self, v: np.ndarray) -> np.ndarray:
+        out = np.empty(self.cols)
+        parts = self._gather([actor.screen(v) for actor in self._actors])
+        for ids, part in zip(self._ids, parts):
+            out[ids] = part
+        return out
+
+    def _screen_errors(self) -> np.ndarray:
+        if self._errors is None:
+            out = np.empty(self.cols)
+            parts = self._gather([actor.errors() for actor in self._actors])
+            for ids, part in zip(self._ids, parts):
+                out[ids] = part
+            self._errors = out
+        return self._errors
+
+    def _column_norms(self) -> Optional[np.ndarray]:
+        if self.normalize:
+            return None
+        if self._norms is None:
+            out = np.empty(self.cols)
+            parts = self._gather([actor.norms() for actor in self._actors])
+            for ids, part in zip(self._ids, parts):
+                out[ids] = part
+            self._norms = out
+        return self._norms
+
+    def _by_shard(self, columns: np.ndarray) -> list:
+        """(shard, positions in ``columns``, local indices) for each shard holding some."""
+        owners = self._owner[columns]
+        groups = []
+        for s in np.unique(owners):
+            where = np.flatnonzero(owners == s)
+            groups.append((int(s), where, self._local[columns[where]]))
+        return groups
+
+    def _correlate(self, v: np.ndarray, columns: np.ndarray) -> np.ndarray:
+        out = np.empty(columns.size)
+        groups = self._by_shard(columns)
+        parts = self._gather([self._actors[s].correlate(v, local) for s, _, local in groups])
+        for (_, where, _), part in zip(groups, parts):
+            out[where] = part
+        return out
+
+    def _columns(self, columns: np.ndarray) -> np.ndarray:
+        out = np.empty((self.rows, columns.size), order="F")
+        groups = self._by_shard(columns)
+        parts = self._gather([self._actors[s].columns(local) for s, _, local in groups])
+        for (_, where, _), part in zip(groups, parts):
+            out[:, where] = part
+        return out
+
+    def top_correlations(self, v: Any, k: int) -> tuple:
+        """The ``k`` columns with the largest ``|a_j^T v|`` (indices and values, by decreasing
+        magnitude) and the largest magnitude among all the others: each shard's top k and
+        the largest of its rest, merged."""
+        v = np.ascontiguousarray(v, dtype=np.float64)
+        parts = self._gather([actor.top(v, k) for actor in self._actors])
+        indices, values, rest = [], [], 0.0
+        for ids, (local, vals, rest_max) in zip(self._ids, parts):
+            indices.append(ids[local])
+            values.append(vals)
+            rest = max(rest, rest_max)
+        indices, values = np.concatenate(indices), np.concatenate(values)
+        order = np.lexsort((indices, -np.abs(values)))
+        rest = max([rest] + [float(abs(values[i])) for i in order[k:]])
+        return indices[order[:k]], values[order[:k]], rest
+
+    def nbytes(self) -> list:
+        """Bytes each shard's store holds."""
+        return self._gather([actor.nbytes() for actor in self._actors])
+
+    def close(self) -> None:
+        """Drops the shards (their actors end with the last reference) and closes the client
+        ``on_dask`` opened."""
+        self._actors = []
+        if self._owns_client:
+            self.client.close()
+            self._owns_client = False
+
+    def __enter__(self) -> "ShardedMap":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def solve(shards: ShardedMap, b: Any, lam: float = 0.05, identity: bool = True) -> Any:
+    """The lasso ``min lam*||alpha||_1 + 1/2 ||[A I] alpha - b||^2`` over the sharded map A:
+    a ``Solution`` equal to ``l1place.solve(A, b, lam, identity)`` on the whole map (with
+    ``normalize`` as the map was built)."""
+    if shards.rows is None:
+        raise ValueError("the sharded map is empty: extend it first")
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    return _l1place.solve_sharded(shards, b, lam, identity)
+
+
+def match(shards: ShardedMap, queries: Any, lam: float = 0.05, identity: bool = True) -> list:
+    """For each query (rows of ``queries``, q x n): ``(column, score, solution)``, the column
+    with the largest ``|x_j|`` and its share ``|x_j| / ||alpha||_2`` (the loop-closure score),
+    or ``(None, 0.0, solution)`` when no column is used."""
+    queries = np.asarray(queries, dtype=np.float64)
+    if queries.ndim != 2:
+        raise ValueError(f"queries must be a 2-D array (q x n), got shape {queries.shape}")
+    hits = []
+    for query in queries:
+        solution = solve(shards, query, lam, identity)
+        x, e = solution.x, solution.e
+        norm = float(np.sqrt(x @ x + e @ e))
+        if x.size == 0 or norm == 0.0 or not np.any(x):
+            hits.append((None, 0.0, solution))
+            continue
+        j = int(np.argmax(np.abs(x)))
+        hits.append((j, float(abs(x[j]) / norm), solution))
+    return hits

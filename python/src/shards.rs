@@ -1,0 +1,342 @@
+//! The map split across the workers of a cluster (`l1place.shards`, on Dask): the store one
+//! worker holds ([`MapShard`]) and the solve over all of them ([`solve_sharded`]).
+//!
+//! A shard is the engine's own [`Dictionary`] of some of the map's columns; it answers the
+//! three questions a solve asks of a map: the screened correlations `Âᵀv` of all its columns
+//! (with their error factors), the exact `aⱼᵀv` of listed columns, and the columns themselves.
+//! The solve runs in the calling process over [`ShardedAccess`], a [`MapAccess`] that sends
+//! each question to the Python `ShardedMap` (which broadcasts it to the shards and gathers the
+//! answers) and keeps the working set's columns it fetched. Every value is computed per column
+//! with the kernels a one-process solve uses, so the answer is the one-process answer.
+
+use crate::arrays;
+use crate::errors::IntoPy;
+use crate::solve::Solution;
+use l1place::engine::map_access::select_top;
+use l1place::engine::{Dictionary, Formulation, Homotopy, MapAccess, Normalization};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use std::borrow::Cow;
+use std::cell::RefCell;
+use std::collections::HashMap;
+
+/// The columns one worker holds: `MapShard(rows, normalize)`, filled by `extend(A)`.
+#[pyclass(module = "l1place", name = "MapShard")]
+pub struct MapShard {
+    dictionary: Dictionary,
+}
+
+/// `v` as a vector of length `rows`.
+fn vector(v: &Bound<'_, PyAny>, rows: usize) -> PyResult<Vec<f64>> {
+    let array = arrays::float64(v, "v", 1)?;
+    let v = arrays::slice(arrays::vector(&array, "v")?).into_owned();
+    if v.len() != rows {
+        return Err(PyValueError::new_err(format!(
+            "v has length {}, the shard's columns {rows}",
+            v.len()
+        )));
+    }
+    Ok(v)
+}
+
+impl MapShard {
+    /// The listed local columns, checked against the shard's size.
+    fn listed(&self, columns: PyReadonlyArray1<'_, i64>) -> PyResult<Vec<usize>> {
+        let m = self.dictionary.cols();
+        (columns.as_array().iter())
+            .map(|&j| match usize::try_from(j) {
+                Ok(j) if j < m => Ok(j),
+                _ => Err(PyValueError::new_err(format!(
+                    "column {j} is not in a shard of {m} columns"
+                ))),
+            })
+            .collect()
+    }
+}
+
+#[pymethods]
+impl MapShard {
+    /// An empty shard for columns of length `rows` (`normalize=False`: columns must already
+    /// have unit norm, as `solve(..., normalize=False)`).
+    #[new]
+    #[pyo3(signature = (rows, normalize=true))]
+    fn new(rows: usize, normalize: bool) -> Self {
+        let normalization = if normalize {
+            Normalization::Normalize
+        } else {
+            Normalization::Require
+        };
+        MapShard {
+            dictionary: Dictionary::new(rows, normalization),
+        }
+    }
+
+    /// Appends the columns of `a` (rows x k).
+    fn extend(&mut self, py: Python<'_>, a: &Bound<'_, PyAny>) -> PyResult<()> {
+        let a = arrays::float64(a, "A", 2)?;
+        let a = arrays::matrix(&a, "A")?;
+        let dictionary = &mut self.dictionary;
+        py.detach(|| {
+            for column in a.columns() {
+                dictionary.push(&arrays::slice(column))?;
+            }
+            Ok::<_, l1place::engine::EngineError>(())
+        })
+        .py()
+    }
+
+    /// Number of columns held.
+    #[getter]
+    fn cols(&self) -> usize {
+        self.dictionary.cols()
+    }
+
+    /// Bytes of the columns held (`f64` values and their `f32` screening copy).
+    #[getter]
+    fn nbytes(&self) -> usize {
+        self.dictionary.cols() * (self.dictionary.rows() * 12 + 16)
+    }
+
+    /// The screened correlations `Âᵀv` of every column (within `errors()[j]·‖v‖₂`).
+    fn screen<'py>(&self, py: Python<'py>, v: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = vector(v, self.dictionary.rows())?;
+        let mut out = vec![0.0; self.dictionary.cols()];
+        py.detach(|| self.dictionary.screen_all(&v, &mut out));
+        Ok(arrays::to_numpy1(py, out))
+    }
+
+    /// The error factor of every column's screened correlation.
+    fn errors<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.dictionary.single_errors())
+    }
+
+    /// `‖a_j‖₂` of every column, or None when columns were normalised on entry.
+    fn norms<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        (self.dictionary.column_norms()).map(|norms| PyArray1::from_slice(py, norms))
+    }
+
+    /// The exact `a_jᵀv` of the listed columns, in their order.
+    fn correlate<'py>(
+        &self,
+        py: Python<'py>,
+        v: &Bound<'py, PyAny>,
+        columns: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = vector(v, self.dictionary.rows())?;
+        let listed = self.listed(columns)?;
+        let mut all = vec![0.0; self.dictionary.cols()];
+        py.detach(|| self.dictionary.correlate_columns(&v, &listed, &mut all));
+        Ok(arrays::to_numpy1(py, listed.iter().map(|&j| all[j]).collect()))
+    }
+
+    /// The listed columns as a rows x k array.
+    fn columns<'py>(
+        &self,
+        py: Python<'py>,
+        columns: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let listed = self.listed(columns)?;
+        let n = self.dictionary.rows();
+        let data: Vec<f64> = (listed.iter())
+            .flat_map(|&j| self.dictionary.column(j).iter().copied())
+            .collect();
+        let array = PyArray1::from_vec(py, data).reshape([listed.len(), n])?;
+        Ok(array.transpose()?.cast_into::<PyArray2<f64>>()?)
+    }
+
+    /// `(indices, values, rest_max)`: the `k` columns with the largest exact `|a_jᵀv|` (by
+    /// decreasing magnitude) and the largest magnitude among the others.
+    fn top<'py>(
+        &self,
+        py: Python<'py>,
+        v: &Bound<'py, PyAny>,
+        k: usize,
+    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, f64)> {
+        let v = vector(v, self.dictionary.rows())?;
+        let mut all = vec![0.0; self.dictionary.cols()];
+        let all_columns: Vec<usize> = (0..all.len()).collect();
+        let top = py.detach(|| {
+            self.dictionary.correlate_columns(&v, &all_columns, &mut all);
+            select_top(&all, k, 0)
+        });
+        let indices = top.best.iter().map(|&(j, _)| j as i64).collect::<Vec<_>>();
+        let values = top.best.iter().map(|&(_, c)| c).collect::<Vec<_>>();
+        Ok((
+            PyArray1::from_vec(py, indices),
+            PyArray1::from_vec(py, values),
+            top.rest_max,
+        ))
+    }
+}
+
+/// The Python `ShardedMap` as a [`MapAccess`]: each question is one broadcast and gather.
+/// A failed call is kept and the solve's answer discarded (the trait has no error path).
+struct ShardedAccess<'py> {
+    map: Bound<'py, PyAny>,
+    rows: usize,
+    cols: usize,
+    norms: Option<Vec<f64>>,
+    errors: Vec<f64>,
+    columns: RefCell<HashMap<usize, Vec<f64>>>,
+    failure: RefCell<Option<PyErr>>,
+}
+
+impl<'py> ShardedAccess<'py> {
+    fn new(map: Bound<'py, PyAny>) -> PyResult<Self> {
+        let rows: usize = map.getattr("rows")?.extract()?;
+        let cols: usize = map.getattr("cols")?.extract()?;
+        let errors = floats(&map.call_method0("_screen_errors")?)?;
+        let norms = match map.call_method0("_column_norms")? {
+            none if none.is_none() => None,
+            norms => Some(floats(&norms)?),
+        };
+        Ok(ShardedAccess {
+            map,
+            rows,
+            cols,
+            norms,
+            errors,
+            columns: RefCell::new(HashMap::new()),
+            failure: RefCell::new(None),
+        })
+    }
+
+    /// Runs `call`, keeping its first failure.
+    fn attempt<T>(&self, call: impl FnOnce() -> PyResult<T>) -> Option<T> {
+        match call() {
+            Ok(value) => Some(value),
+            Err(error) => {
+                self.failure.borrow_mut().get_or_insert(error);
+                None
+            }
+        }
+    }
+
+    fn indices(&self, columns: &[usize]) -> Bound<'py, PyArray1<i64>> {
+        let listed: Vec<i64> = columns.iter().map(|&j| j as i64).collect();
+        PyArray1::from_vec(self.map.py(), listed)
+    }
+
+    /// Fetches the listed columns not held yet, in one gather.
+    fn fetch(&self, columns: &[usize]) {
+        let missing: Vec<usize> = {
+            let held = self.columns.borrow();
+            columns.iter().copied().filter(|j| !held.contains_key(j)).collect()
+        };
+        if missing.is_empty() {
+            return;
+        }
+        let fetched = self.attempt(|| {
+            let block = self.map.call_method1("_columns", (self.indices(&missing),))?;
+            let block = block.cast_into::<PyArray2<f64>>()?;
+            let block = block.try_readonly()?;
+            let block = block.as_array();
+            Ok(missing
+                .iter()
+                .zip(block.columns())
+                .map(|(&j, column)| (j, column.to_vec()))
+                .collect::<Vec<_>>())
+        });
+        let mut held = self.columns.borrow_mut();
+        for &j in &missing {
+            held.insert(j, vec![f64::NAN; self.rows]);
+        }
+        held.extend(fetched.into_iter().flatten());
+    }
+}
+
+/// A 1-D float array (any real dtype) as a vector.
+fn floats(values: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    let array = arrays::float64(values, "shard answer", 1)?;
+    Ok(arrays::slice(arrays::vector(&array, "shard answer")?).into_owned())
+}
+
+impl MapAccess for ShardedAccess<'_> {
+    fn rows(&self) -> usize {
+        self.rows
+    }
+
+    fn cols(&self) -> usize {
+        self.cols
+    }
+
+    fn column(&self, j: usize) -> Cow<'_, [f64]> {
+        self.fetch(&[j]);
+        Cow::Owned(self.columns.borrow()[&j].clone())
+    }
+
+    fn prefetch(&self, columns: &[usize]) {
+        self.fetch(columns);
+    }
+
+    fn column_norms(&self) -> Option<&[f64]> {
+        self.norms.as_deref()
+    }
+
+    fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
+        let all: Vec<usize> = (0..self.cols).collect();
+        self.correlate_columns(v, &all, out);
+    }
+
+    fn screen_all(&self, v: &[f64], out: &mut [f64]) {
+        let py = self.map.py();
+        let values = self.attempt(|| {
+            let v = PyArray1::from_slice(py, v);
+            floats(&self.map.call_method1("_screen_all", (v,))?)
+        });
+        match values {
+            Some(values) if values.len() == out.len() => out.copy_from_slice(&values),
+            _ => out.fill(f64::NAN),
+        }
+    }
+
+    fn screen_errors(&self) -> Option<&[f64]> {
+        Some(&self.errors)
+    }
+
+    fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
+        if columns.is_empty() {
+            return;
+        }
+        let py = self.map.py();
+        let values = self.attempt(|| {
+            let v = PyArray1::from_slice(py, v);
+            floats(&self.map.call_method1("_correlate", (v, self.indices(columns)))?)
+        });
+        match values {
+            Some(values) if values.len() == columns.len() => {
+                for (&j, value) in columns.iter().zip(values) {
+                    out[j] = value;
+                }
+            }
+            _ => columns.iter().for_each(|&j| out[j] = f64::NAN),
+        }
+    }
+}
+
+/// The lasso over a sharded map (`l1place.shards.solve`): the homotopy with its certificate
+/// over every column of every shard. Raises the first error a shard call raised.
+#[pyfunction]
+#[pyo3(signature = (map, b, lam=0.05, identity=true))]
+pub fn solve_sharded(
+    py: Python<'_>,
+    map: &Bound<'_, PyAny>,
+    b: &Bound<'_, PyAny>,
+    lam: f64,
+    identity: bool,
+) -> PyResult<Solution> {
+    let access = ShardedAccess::new(map.clone())?;
+    let b = vector(b, access.rows)?;
+    let solved = Homotopy::default().solve_on(
+        &access,
+        &b,
+        Formulation::Lasso { lambda: lam },
+        identity,
+        None,
+    );
+    if let Some(error) = access.failure.borrow_mut().take() {
+        return Err(error);
+    }
+    Solution::from_engine(py, solved.py()?)
+}
