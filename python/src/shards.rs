@@ -99,7 +99,11 @@ impl MapShard {
     }
 
     /// The screened correlations `Âᵀv` of every column (within `errors()[j]·‖v‖₂`).
-    fn screen<'py>(&self, py: Python<'py>, v: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn screen<'py>(
+        &self,
+        py: Python<'py>,
+        v: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let v = vector(v, self.dictionary.rows())?;
         let mut out = vec![0.0; self.dictionary.cols()];
         py.detach(|| self.dictionary.screen_all(&v, &mut out));
@@ -127,7 +131,10 @@ impl MapShard {
         let listed = self.listed(columns)?;
         let mut all = vec![0.0; self.dictionary.cols()];
         py.detach(|| self.dictionary.correlate_columns(&v, &listed, &mut all));
-        Ok(arrays::to_numpy1(py, listed.iter().map(|&j| all[j]).collect()))
+        Ok(arrays::to_numpy1(
+            py,
+            listed.iter().map(|&j| all[j]).collect(),
+        ))
     }
 
     /// The listed columns as a rows x k array.
@@ -157,7 +164,8 @@ impl MapShard {
         let mut all = vec![0.0; self.dictionary.cols()];
         let all_columns: Vec<usize> = (0..all.len()).collect();
         let top = py.detach(|| {
-            self.dictionary.correlate_columns(&v, &all_columns, &mut all);
+            self.dictionary
+                .correlate_columns(&v, &all_columns, &mut all);
             select_top(&all, k, 0)
         });
         let indices = top.best.iter().map(|&(j, _)| j as i64).collect::<Vec<_>>();
@@ -222,13 +230,19 @@ impl<'py> ShardedAccess<'py> {
     fn fetch(&self, columns: &[usize]) {
         let missing: Vec<usize> = {
             let held = self.columns.borrow();
-            columns.iter().copied().filter(|j| !held.contains_key(j)).collect()
+            columns
+                .iter()
+                .copied()
+                .filter(|j| !held.contains_key(j))
+                .collect()
         };
         if missing.is_empty() {
             return;
         }
         let fetched = self.attempt(|| {
-            let block = self.map.call_method1("_columns", (self.indices(&missing),))?;
+            let block = self
+                .map
+                .call_method1("_columns", (self.indices(&missing),))?;
             let block = block.cast_into::<PyArray2<f64>>()?;
             let block = block.try_readonly()?;
             let block = block.as_array();
@@ -302,7 +316,11 @@ impl MapAccess for ShardedAccess<'_> {
         let py = self.map.py();
         let values = self.attempt(|| {
             let v = PyArray1::from_slice(py, v);
-            floats(&self.map.call_method1("_correlate", (v, self.indices(columns)))?)
+            floats(
+                &self
+                    .map
+                    .call_method1("_correlate", (v, self.indices(columns)))?,
+            )
         });
         match values {
             Some(values) if values.len() == columns.len() => {
