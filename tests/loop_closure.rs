@@ -497,7 +497,8 @@ fn the_explained_decision_scales_tau_by_the_explained_share() {
     for (e, p) in explained.iter().zip(&plain) {
         assert_eq!(e.hypothesis, p.hypothesis);
         assert!(e.threshold <= tau + 1e-12 && e.threshold >= 0.0, "{e:?}");
-        assert_eq!(p.threshold, tau);
+        // score·τ/score: τ to rounding (the score's last bits decide which side).
+        assert!((p.threshold - tau).abs() <= 1e-12 * tau, "{p:?}");
         assert_eq!(
             p.accepted,
             p.hypothesis.is_some() && p.score >= tau && p.score > 0.0
