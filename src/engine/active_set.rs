@@ -222,14 +222,14 @@ impl ActiveSet {
         );
         self.y.clear();
         self.y.resize(self.active.len(), 0.0);
-        super::path::transpose_times(&self.columns, n, &self.g, &mut self.y);
+        super::dense::transpose_times(&self.columns, n, &self.g, &mut self.y);
         for ((y, &t), &s) in self.y.iter_mut().zip(&self.active).zip(&self.signs) {
             *y -= lambda * candidates.weight(t) * s;
         }
         self.factor.solve(&mut self.y);
         self.z.clear();
         self.z.resize(n, 0.0);
-        super::path::times(&self.columns, n, &self.y, &mut self.z);
+        super::dense::times(&self.columns, n, &self.y, &mut self.z);
         for (zi, bi) in self.z.iter_mut().zip(b) {
             *zi = bi - *zi;
         }
@@ -353,7 +353,7 @@ impl ActiveSet {
             }
             self.gram.clear();
             self.gram.resize(k * k, 0.0);
-            super::path::gram(&self.masked, &self.columns, n, k, &mut self.gram);
+            super::dense::gram(&self.masked, &self.columns, n, k, &mut self.gram);
         } else {
             self.compact_gram(kept);
             for i in 0..n {
@@ -416,7 +416,7 @@ impl ActiveSet {
             self.masked.clear();
             self.masked
                 .extend(column.map(|(&a, &s)| if s != 0.0 { 0.0 } else { a }));
-            super::path::transpose_times(&self.columns, n, &self.masked, &mut products);
+            super::dense::transpose_times(&self.columns, n, &self.masked, &mut products);
             for (p, &value) in products.iter().enumerate() {
                 self.work[q * k + p] = value;
                 self.work[p * k + q] = value;

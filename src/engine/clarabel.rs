@@ -441,6 +441,60 @@ fn active_set(alpha: &[f64], z_u: &[f64], z_v: &[f64]) -> Vec<bool> {
         .collect()
 }
 
+/// The answer α = 0: a zero observation, or BPDN whose ε already covers b (`b_norm` is ‖b‖₂).
+fn zero_answer(problem: &Problem<'_>, form: Form, b_norm: f64, start: Instant) -> Solution {
+    let m = problem.dictionary().cols();
+    let e_len = if problem.has_identity() {
+        problem.dictionary().rows()
+    } else {
+        0
+    };
+    let (objective, kkt_violation) = match form {
+        Form::Lasso(lambda) => {
+            let zero = Certificate::lasso(problem, lambda, &vec![0.0; m], &vec![0.0; e_len]);
+            (0.5 * b_norm * b_norm, zero.kkt_violation)
+        }
+        _ => (0.0, 0.0),
+    };
+    Solution {
+        x: vec![0.0; m],
+        e: vec![0.0; e_len],
+        objective,
+        status: Status::Solved,
+        steps: 0,
+        active: 0,
+        kkt_violation,
+        duality_gap: Some(0.0),
+        seconds: start.elapsed().as_secs_f64(),
+        warm_started: false,
+        passes: 0,
+        rounds: 0,
+    }
+}
+
+/// The lasso objective of the interior point `(x, e)` and the KKT violation of its support
+/// (`support` marks the atoms the interior point counts as active).
+fn lasso_measures(
+    problem: &Problem<'_>,
+    lambda: f64,
+    (x, e): (&[f64], &[f64]),
+    support: &[bool],
+    l1: f64,
+) -> (f64, f64) {
+    let dictionary = problem.dictionary();
+    let (n, m) = (dictionary.rows(), dictionary.cols());
+    let mut r = vec![0.0; n];
+    residual(dictionary, problem.observation(), x, e, &mut r);
+    let objective = lambda * l1 + 0.5 * r.iter().map(|v| v * v).sum::<f64>();
+    let on = |(v, s): (&f64, &bool)| if *s { *v } else { 0.0 };
+    let xs: Vec<f64> = x.iter().zip(&support[..m]).map(on).collect();
+    let es: Vec<f64> = e.iter().zip(&support[m..]).map(on).collect();
+    (
+        objective,
+        Certificate::lasso(problem, lambda, &xs, &es).kkt_violation,
+    )
+}
+
 impl Solver for ClarabelSolver {
     /// Solves (4), (5) or (6); see the module docs for the exact conic forms.
     ///
@@ -457,10 +511,9 @@ impl Solver for ClarabelSolver {
         if problem.atoms() == 0 {
             return Err(EngineError::NoAtoms);
         }
-        let dictionary = problem.dictionary();
-        let (n, m) = (dictionary.rows(), dictionary.cols());
+        let n = problem.dictionary().rows();
+        let m = problem.dictionary().cols();
         let b = problem.observation();
-        let e_len = if problem.has_identity() { n } else { 0 };
         let b_norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
 
         let form = match problem.formulation() {
@@ -471,30 +524,7 @@ impl Solver for ClarabelSolver {
         };
         let trivial = b_norm == 0.0 || matches!(form, Form::Bpdn(eps) if b_norm <= eps);
         if trivial {
-            let objective = match form {
-                Form::Lasso(_) => 0.5 * b_norm * b_norm,
-                _ => 0.0,
-            };
-            return Ok(Solution {
-                x: vec![0.0; m],
-                e: vec![0.0; e_len],
-                objective,
-                status: Status::Solved,
-                steps: 0,
-                active: 0,
-                kkt_violation: match form {
-                    Form::Lasso(lambda) => {
-                        Certificate::lasso(problem, lambda, &vec![0.0; m], &vec![0.0; e_len])
-                            .kkt_violation
-                    }
-                    _ => 0.0,
-                },
-                duality_gap: Some(0.0),
-                seconds: start.elapsed().as_secs_f64(),
-                warm_started: false,
-                passes: 0,
-                rounds: 0,
-            });
+            return Ok(zero_answer(problem, form, b_norm, start));
         }
 
         let conic = assemble(&Atoms::of(problem), b, form);
@@ -502,18 +532,12 @@ impl Solver for ClarabelSolver {
         let status = map_status(solver.solution.status);
         if status == Status::Infeasible {
             return Ok(Solution {
-                x: vec![0.0; m],
-                e: vec![0.0; e_len],
                 objective: f64::INFINITY,
                 status,
                 steps,
-                active: 0,
                 kkt_violation: 0.0,
                 duality_gap: None,
-                seconds: start.elapsed().as_secs_f64(),
-                warm_started: false,
-                passes: 0,
-                rounds: 0,
+                ..zero_answer(problem, form, 0.0, start)
             });
         }
 
@@ -534,16 +558,7 @@ impl Solver for ClarabelSolver {
         let duality_gap = gap.is_finite().then_some(gap);
 
         let (objective, kkt_violation) = match form {
-            Form::Lasso(lambda) => {
-                let mut r = vec![0.0; n];
-                residual(dictionary, b, &x, &e, &mut r);
-                let objective = lambda * l1 + 0.5 * r.iter().map(|v| v * v).sum::<f64>();
-                let on = |(v, s): (&f64, &bool)| if *s { *v } else { 0.0 };
-                let xs: Vec<f64> = x.iter().zip(&support[..m]).map(on).collect();
-                let es: Vec<f64> = e.iter().zip(&support[m..]).map(on).collect();
-                let certificate = Certificate::lasso(problem, lambda, &xs, &es);
-                (objective, certificate.kkt_violation)
-            }
+            Form::Lasso(lambda) => lasso_measures(problem, lambda, (&x, &e), &support, l1),
             _ => (l1, 0.0),
         };
 

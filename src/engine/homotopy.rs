@@ -32,13 +32,15 @@ use super::certificate::Certificate;
 use super::clarabel::{lasso_on_columns, ClarabelSettings, QpAnswer};
 use super::map_access::{select_top, MapAccess};
 use super::path::{
-    Candidates, Guess, PathEnd, PathLimits, PathOutcome, PathState, SupportPath, SupportSolution,
-    Target,
+    Candidates, PathEnd, PathLimits, PathOutcome, SupportPath, SupportSolution, Target,
 };
 use super::polish::{feature_sign, PolishLimits};
-use super::scan::visit_above;
+use super::rounds::{
+    certify, checked_target, guess_atoms, outside_violators, reached, residual, status_of, Polish,
+    Prior, RoundAnswer,
+};
 use super::screen::Screen;
-use super::{check_finite, EngineError, Formulation, Problem, Result, Solution, Solver, Status};
+use super::{EngineError, Formulation, Problem, Result, Solution, Solver, Status};
 use std::collections::HashSet;
 use std::time::Instant;
 
@@ -238,51 +240,9 @@ impl Homotopy {
     ) -> Result<Solution> {
         self.settings.validate()?;
         let started = Instant::now();
-        if b.len() != map.rows() {
-            return Err(EngineError::DimensionMismatch {
-                what: "observation length",
-                expected: map.rows(),
-                found: b.len(),
-            });
-        }
-        check_finite("observation", b)?;
-        let target = match formulation {
-            Formulation::Lasso { lambda } if lambda.is_finite() && lambda > 0.0 => {
-                Target::Lambda(lambda)
-            }
-            Formulation::Lasso { lambda } => return Err(EngineError::InvalidLambda(lambda)),
-            Formulation::Bpdn { epsilon } if epsilon.is_finite() && epsilon >= 0.0 => {
-                Target::Residual(epsilon)
-            }
-            Formulation::Bpdn { epsilon } => return Err(EngineError::InvalidEpsilon(epsilon)),
-            Formulation::BasisPursuit => {
-                return Err(EngineError::Unsupported {
-                    solver: "homotopy",
-                    formulation: "basis pursuit (use clarabel)",
-                })
-            }
-        };
+        let target = checked_target(map, b, formulation, identity)?;
         let m = map.cols();
-        if m == 0 && !identity {
-            return Err(EngineError::NoAtoms);
-        }
-        let mut passes = 0;
-        self.c0.resize(m, 0.0);
-        match correlations {
-            Some(c0) if c0.len() == m => self.c0.copy_from_slice(c0),
-            Some(c0) => {
-                return Err(EngineError::DimensionMismatch {
-                    what: "correlations length",
-                    expected: m,
-                    found: c0.len(),
-                })
-            }
-            None => {
-                // Ranks the working set; its own entries are made exact before each round.
-                map.screen_all(b, &mut self.c0);
-                passes += 1;
-            }
-        }
+        let mut passes = usize::from(self.first_correlations(map, b, correlations)?);
         let c0_exact = correlations.is_some();
         let mut exact_upto = 0;
         let warm = self.warm.take();
@@ -305,61 +265,33 @@ impl Homotopy {
             self.candidates.gather(map, &working, &self.c0);
             self.path.reset(&self.candidates, b, identity);
             let warm_solution = match (&warm, target, rounds) {
-                (Some(guess), Target::Lambda(lambda), 1) => self.path.try_guess(
-                    &self.candidates,
-                    b,
-                    lambda,
-                    &guess_atoms(guess, &working, b.len(), identity),
-                    limits.pivot_tolerance,
-                ),
+                (Some(guess), Target::Lambda(lambda), 1) => {
+                    let atoms = guess_atoms(guess, &working, b.len(), identity);
+                    (self.path).try_guess(
+                        &self.candidates,
+                        b,
+                        lambda,
+                        &atoms,
+                        limits.pivot_tolerance,
+                    )
+                }
                 _ => None,
             };
             let warm_started = warm_solution.is_some();
-            let jumped = match (warm_solution, target) {
+            let jump = jump_allowed && b.len() > working.len();
+            let shortcut = match (warm_solution, target) {
                 (Some(solution), _) => Some((solution, 0)),
-                (None, Target::Lambda(lambda)) if jump_allowed && b.len() > working.len() => {
-                    let resumed = prior.as_ref().and_then(|prior| {
-                        let start = prior.state(lambda);
-                        let limits = self.settings.jump_limits();
-                        self.jump
-                            .jump(&self.candidates, b, lambda, &start, identity, &limits)
-                    });
-                    resumed.or_else(|| self.try_jump(b, lambda, identity, warm.is_some(), &limits))
+                (None, Target::Lambda(lambda)) if jump => {
+                    self.jump_answer(b, lambda, identity, prior.as_ref(), warm.is_some(), &limits)
                 }
                 (None, _) => None,
             };
-            let from_path = jumped.is_none();
-            let (end, (support, e)) = match jumped {
-                Some((solution, iterations)) => (
-                    PathEnd {
-                        lambda: match target {
-                            Target::Lambda(lambda) => lambda,
-                            Target::Residual(_) => unreachable!("guesses are tried for lasso"),
-                        },
-                        steps: iterations,
-                        outcome: PathOutcome::Reached,
-                    },
-                    solution,
-                ),
+            let from_path = shortcut.is_none();
+            let (end, (support, e)) = match shortcut {
+                Some((solution, iterations)) => (reached(target, iterations), solution),
                 None => {
-                    // A grown working set resumes the last round's path where it must change.
-                    let resumed = path_answered
-                        && (self.path).resume(
-                            &self.candidates,
-                            b,
-                            identity,
-                            limits.pivot_tolerance,
-                        );
-                    let end = if resumed {
-                        self.path.run_resumed(&self.candidates, target, &limits)
-                    } else {
-                        if rounds > 1 || warm.is_some() || jump_allowed {
-                            self.path.reset(&self.candidates, b, identity);
-                        }
-                        self.path.run(&self.candidates, target, &limits)
-                    };
-                    let exact = self.path.exact_coefficients(&self.candidates, b, 1e-14);
-                    (end, exact)
+                    let reset = rounds > 1 || warm.is_some() || jump_allowed;
+                    self.run_path(b, identity, target, &limits, path_answered, reset)
                 }
             };
             total_steps += end.steps;
@@ -370,18 +302,8 @@ impl Homotopy {
                 .map(|(p, x)| (self.candidates.index(p), x))
                 .collect();
             let r = residual(map, b, &support, &e);
-            self.c.resize(m, 0.0);
-            // Round 1 reads the whole map; a later round only the columns its residual's
-            // move could have brought to the bound (a pass counts when it read all of it).
-            let full = match &previous_residual {
-                Some(previous) => {
-                    (self.screen).rescreen(map, &r, previous, &mut self.c, end.lambda, &working)
-                }
-                None => {
-                    (self.screen).full_pass(map, &r, &mut self.c, end.lambda, &working);
-                    true
-                }
-            };
+            let full =
+                self.screen_round(map, &r, previous_residual.as_deref(), end.lambda, &working);
             passes += usize::from(full);
             let certificate = Certificate::from_support(end.lambda, b, &r, &self.c, &support, &e);
             let tolerance = self.settings.kkt_tolerance * end.lambda.max(1.0);
@@ -389,7 +311,7 @@ impl Homotopy {
             let done = violators.is_empty() || working.len() == m;
             previous_residual = Some(r);
             if done {
-                let mut status = status_of(
+                let status = status_of(
                     end.outcome,
                     certificate.kkt_violation,
                     tolerance,
@@ -404,60 +326,187 @@ impl Homotopy {
                 // below changes the answer, so that the solves after it run as they did before
                 // the polish existed.
                 self.last_support = support.iter().map(|&(j, _)| j).collect();
-                let (mut support, mut e, mut certificate) = (support, e, certificate);
-                let rejected = matches!(status, Status::Degenerate | Status::MaxIterations);
-                if let (Formulation::Lasso { lambda }, true) =
-                    (formulation, rejected && self.settings.polish_iterations > 0)
-                {
-                    // Only answers the certificate rejected reach here: the certified ones
-                    // are returned exactly as before.
-                    let polished = self.polish(map, b, lambda, identity, &working, &support, &e);
-                    passes += polished.passes;
-                    total_steps += polished.steps;
-                    if polished.certificate.kkt_violation < certificate.kkt_violation {
-                        (support, e, certificate) =
-                            (polished.support, polished.e, polished.certificate);
-                    }
-                    if certificate.kkt_violation <= tolerance {
-                        status = Status::Solved;
-                    }
-                }
-                let mut x = vec![0.0; m];
-                for &(j, value) in &support {
-                    x[j] = value;
-                }
-                let objective = match formulation {
-                    Formulation::Lasso { .. } => certificate.objective,
-                    _ => x.iter().chain(&e).map(|v| v.abs()).sum(),
-                };
-                let gap = matches!(formulation, Formulation::Lasso { .. })
-                    .then_some(certificate.duality_gap);
-                return Ok(Solution {
-                    active: support.iter().filter(|(_, v)| *v != 0.0).count()
-                        + e.iter().filter(|v| **v != 0.0).count(),
-                    x,
+                let round = RoundAnswer {
+                    support,
                     e,
-                    objective,
+                    certificate,
                     status,
-                    steps: total_steps,
-                    kkt_violation: certificate.kkt_violation,
-                    duality_gap: gap,
-                    seconds: started.elapsed().as_secs_f64(),
-                    warm_started,
-                    passes,
-                    rounds,
-                });
+                    tolerance,
+                };
+                let mut solution = self.answer(map, b, formulation, identity, &working, round);
+                (solution.steps, solution.passes) =
+                    (solution.steps + total_steps, solution.passes + passes);
+                (solution.rounds, solution.warm_started) = (rounds, warm_started);
+                solution.seconds = started.elapsed().as_secs_f64();
+                return Ok(solution);
             }
             if rounds >= self.settings.max_rounds {
-                working = (0..m).collect();
-                exact_upto = 0;
                 // The whole map renumbers the candidates: the prior's positions no longer hold.
-                prior = None;
+                (working, exact_upto, prior) = ((0..m).collect(), 0, None);
             } else {
                 let grow = working.len().max(16);
                 working.extend(violators.into_iter().take(grow));
             }
         }
+    }
+
+    /// The jump to `lambda` from the last round's answer when there is one, else a few
+    /// breakpoints of the path and the jump from there: the solution and the steps taken.
+    fn jump_answer(
+        &mut self,
+        b: &[f64],
+        lambda: f64,
+        identity: bool,
+        prior: Option<&Prior>,
+        warm: bool,
+        limits: &PathLimits,
+    ) -> Option<(SupportSolution, usize)> {
+        let resumed = prior.and_then(|prior| {
+            let start = prior.state(lambda);
+            let limits = self.settings.jump_limits();
+            (self.jump).jump(&self.candidates, b, lambda, &start, identity, &limits)
+        });
+        resumed.or_else(|| self.try_jump(b, lambda, identity, warm, limits))
+    }
+
+    /// `c = Aᵀr` where it matters: round 1 reads the whole map; a later round only the columns
+    /// its residual's move from `previous` could have brought to the bound. Returns whether
+    /// the whole map was read (a pass counts when it read all of it).
+    fn screen_round(
+        &mut self,
+        map: &dyn MapAccess,
+        r: &[f64],
+        previous: Option<&[f64]>,
+        lambda: f64,
+        working: &[usize],
+    ) -> bool {
+        self.c.resize(map.cols(), 0.0);
+        match previous {
+            Some(previous) => {
+                (self.screen).rescreen(map, r, previous, &mut self.c, lambda, working)
+            }
+            None => {
+                (self.screen).full_pass(map, r, &mut self.c, lambda, working);
+                true
+            }
+        }
+    }
+
+    /// Runs the path on the working set (resumed from the last round's when `resume` and its
+    /// trail applies, from the top otherwise, after a reset when `reset`): its end and exact
+    /// coefficients.
+    fn run_path(
+        &mut self,
+        b: &[f64],
+        identity: bool,
+        target: Target,
+        limits: &PathLimits,
+        resume: bool,
+        reset: bool,
+    ) -> (PathEnd, SupportSolution) {
+        // A grown working set resumes the last round's path where it must change.
+        let candidates = &self.candidates;
+        let resumed = resume && (self.path).resume(candidates, b, identity, limits.pivot_tolerance);
+        let end = if resumed {
+            self.path.run_resumed(candidates, target, limits)
+        } else {
+            if reset {
+                self.path.reset(candidates, b, identity);
+            }
+            self.path.run(candidates, target, limits)
+        };
+        let exact = self.path.exact_coefficients(candidates, b, 1e-14);
+        (end, exact)
+    }
+
+    /// The solution from a certified round's answer: a lasso answer the certificate rejected
+    /// is polished first ([`Homotopy::polish`]); the caller adds its own steps, passes, rounds
+    /// and time.
+    fn answer(
+        &self,
+        map: &dyn MapAccess,
+        b: &[f64],
+        formulation: Formulation,
+        identity: bool,
+        working: &[usize],
+        round: RoundAnswer,
+    ) -> Solution {
+        let RoundAnswer {
+            mut support,
+            mut e,
+            mut certificate,
+            mut status,
+            tolerance,
+        } = round;
+        let (mut steps, mut passes) = (0, 0);
+        let rejected = matches!(status, Status::Degenerate | Status::MaxIterations);
+        if let (Formulation::Lasso { lambda }, true) =
+            (formulation, rejected && self.settings.polish_iterations > 0)
+        {
+            // Only answers the certificate rejected reach here: the certified ones are
+            // returned exactly as before.
+            let polished = self.polish(map, b, lambda, identity, working, &support, &e);
+            passes += polished.passes;
+            steps += polished.steps;
+            if polished.certificate.kkt_violation < certificate.kkt_violation {
+                (support, e, certificate) = (polished.support, polished.e, polished.certificate);
+            }
+            if certificate.kkt_violation <= tolerance {
+                status = Status::Solved;
+            }
+        }
+        let mut x = vec![0.0; map.cols()];
+        for &(j, value) in &support {
+            x[j] = value;
+        }
+        let objective = match formulation {
+            Formulation::Lasso { .. } => certificate.objective,
+            _ => x.iter().chain(&e).map(|v| v.abs()).sum(),
+        };
+        let gap =
+            matches!(formulation, Formulation::Lasso { .. }).then_some(certificate.duality_gap);
+        Solution {
+            active: support.iter().filter(|(_, v)| *v != 0.0).count()
+                + e.iter().filter(|v| **v != 0.0).count(),
+            x,
+            e,
+            objective,
+            status,
+            steps,
+            kkt_violation: certificate.kkt_violation,
+            duality_gap: gap,
+            seconds: 0.0,
+            warm_started: false,
+            passes,
+            rounds: 0,
+        }
+    }
+
+    /// Sets `c0` to the caller's `Aᵀb`, or to the screened product (which ranks the working set;
+    /// its own entries are made exact before each round); returns whether it read the map.
+    fn first_correlations(
+        &mut self,
+        map: &dyn MapAccess,
+        b: &[f64],
+        correlations: Option<&[f64]>,
+    ) -> Result<bool> {
+        let m = map.cols();
+        self.c0.resize(m, 0.0);
+        match correlations {
+            Some(c0) if c0.len() == m => self.c0.copy_from_slice(c0),
+            Some(c0) => {
+                return Err(EngineError::DimensionMismatch {
+                    what: "correlations length",
+                    expected: m,
+                    found: c0.len(),
+                })
+            }
+            None => {
+                map.screen_all(b, &mut self.c0);
+                return Ok(true);
+            }
+        }
+        Ok(false)
     }
 
     /// A few breakpoints of the path, then, unless they reached `lambda`, the active-set jump
@@ -654,126 +703,5 @@ impl Solver for Homotopy {
             problem.has_identity(),
             problem.correlations(),
         )
-    }
-}
-
-/// The polish's answer with its certificate over the whole map and its cost.
-struct Polish {
-    support: Vec<(usize, f64)>,
-    e: Vec<f64>,
-    certificate: Certificate,
-    steps: usize,
-    passes: usize,
-}
-
-/// The certificate of `(support, e)` over the whole map (one exact pass), with `c = Aᵀr`.
-fn certify(
-    map: &dyn MapAccess,
-    b: &[f64],
-    lambda: f64,
-    support: &[(usize, f64)],
-    e: &[f64],
-) -> (Certificate, Vec<f64>) {
-    let r = residual(map, b, support, e);
-    let mut c = vec![0.0; map.cols()];
-    map.correlate_all(&r, &mut c);
-    (Certificate::from_support(lambda, b, &r, &c, support, e), c)
-}
-
-/// A working-set round's answer as a support guess: candidate positions with signs, and the
-/// clip sign of every row (that of its innovation).
-struct Prior {
-    active: Vec<usize>,
-    signs: Vec<f64>,
-    clip: Vec<f64>,
-}
-
-impl Prior {
-    fn of(support: &[(usize, f64)], e: &[f64], n: usize) -> Prior {
-        let nonzero = support.iter().filter(|(_, x)| *x != 0.0);
-        let (active, signs) = nonzero.map(|&(p, x)| (p, x.signum())).unzip();
-        let mut clip: Vec<f64> = e
-            .iter()
-            .map(|v| if *v != 0.0 { v.signum() } else { 0.0 })
-            .collect();
-        clip.resize(n, 0.0);
-        Prior {
-            active,
-            signs,
-            clip,
-        }
-    }
-
-    fn state(&self, lambda: f64) -> PathState<'_> {
-        PathState {
-            active: &self.active,
-            signs: &self.signs,
-            clip: &self.clip,
-            lambda,
-        }
-    }
-}
-
-/// The guess as candidate positions with signs (columns) and rows with signs.
-fn guess_atoms(guess: &WarmStart, working: &[usize], n: usize, identity: bool) -> Guess {
-    let position: std::collections::HashMap<usize, usize> =
-        working.iter().enumerate().map(|(p, &j)| (j, p)).collect();
-    let mut columns = Vec::new();
-    let mut rows = Vec::new();
-    for &(atom, sign) in &guess.atoms {
-        if sign == 0.0 {
-            continue;
-        }
-        match atom {
-            Atom::Column(j) => {
-                if let Some(&p) = position.get(&j) {
-                    columns.push((p, sign.signum()));
-                }
-            }
-            Atom::Identity(i) if identity && i < n => rows.push((i, sign.signum())),
-            Atom::Identity(_) => {}
-        }
-    }
-    (columns, rows)
-}
-
-/// `r = b − Σ x_j a_j − e`.
-fn residual(map: &dyn MapAccess, b: &[f64], support: &[(usize, f64)], e: &[f64]) -> Vec<f64> {
-    let mut r = b.to_vec();
-    for &(j, x) in support {
-        for (ri, ai) in r.iter_mut().zip(map.column(j).iter()) {
-            *ri -= x * ai;
-        }
-    }
-    for (ri, ei) in r.iter_mut().zip(e) {
-        *ri -= ei;
-    }
-    r
-}
-
-/// Columns outside the working set with `|c_j| > λ + slack`, by decreasing `|c_j|`: one scan of
-/// `c`, with membership looked up only for the (few) columns above the bound.
-fn outside_violators(c: &[f64], working: &[usize], lambda: f64, slack: f64) -> Vec<usize> {
-    let bound = lambda + slack;
-    let mut violators = Vec::new();
-    visit_above(c, || bound, |j, _| violators.push(j));
-    if !violators.is_empty() {
-        let member: HashSet<usize> = working.iter().copied().collect();
-        violators.retain(|j| !member.contains(j));
-        violators.sort_unstable_by(|&i, &j| c[j].abs().total_cmp(&c[i].abs()));
-    }
-    violators
-}
-
-/// The status of a certified end of path.
-fn status_of(outcome: PathOutcome, kkt: f64, tolerance: f64, degenerate: bool) -> Status {
-    match outcome {
-        PathOutcome::MaxSteps => Status::MaxIterations,
-        PathOutcome::Stalled => Status::Degenerate,
-        PathOutcome::Exhausted => Status::Infeasible,
-        PathOutcome::Reached if kkt > tolerance || (degenerate && kkt > tolerance * 1e-2) => {
-            Status::Degenerate
-        }
-        PathOutcome::Reached => Status::Solved,
     }
 }

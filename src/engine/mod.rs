@@ -13,6 +13,7 @@
 mod active_set;
 pub mod certificate;
 pub mod clarabel;
+mod dense;
 pub mod dictionary;
 mod factor;
 pub mod homotopy;
@@ -21,6 +22,7 @@ pub mod map_access;
 mod mirror;
 mod path;
 mod polish;
+mod rounds;
 pub mod scan;
 mod screen;
 pub mod single_map;

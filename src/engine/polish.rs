@@ -60,17 +60,7 @@ pub fn feature_sign(
     limits: &PolishLimits,
 ) -> Polished {
     let (n, m) = (map.rows(), map.cols());
-    let mut x = vec![0.0; m];
-    for &(j, v) in support {
-        x[j] = v;
-    }
-    let mut e: Vec<f64> = if identity {
-        let mut e = e.to_vec();
-        e.resize(n, 0.0);
-        e
-    } else {
-        Vec::new()
-    };
+    let (mut x, mut e) = dense_start(m, n, identity, support, e);
     // Active atoms, in increasing index (a fixed order whatever happened before).
     let mut cols: Vec<usize> = (0..m).filter(|&j| x[j] != 0.0).collect();
     let mut rows: Vec<usize> = (0..e.len()).filter(|&i| e[i] != 0.0).collect();
@@ -83,55 +73,18 @@ pub fn feature_sign(
     let mut iterations = 0;
     let mut reduced = Reduced::default();
     while iterations < limits.iterations {
-        // The sign check on the support: D_kᵀr = λ sign α_k.
-        let on_support = cols
-            .iter()
-            .map(|&j| (c[j] - lambda * x[j].signum()).abs())
-            .chain(rows.iter().map(|&i| (r[i] - lambda * e[i].signum()).abs()))
-            .fold(0.0, f64::max);
         // New atoms start at 0 with the sign of their correlation.
         let mut theta_new: Option<(Entering, f64)> = None;
-        if on_support <= inner {
-            let worst_column = (0..m)
-                .filter(|&j| x[j] == 0.0)
-                .map(|j| (Entering::Column(j), c[j].abs() - lambda))
-                .fold(None, keep_worst);
-            let worst_row = (0..e.len())
-                .filter(|&i| e[i] == 0.0)
-                .map(|i| (Entering::Row(i), r[i].abs() - lambda))
-                .fold(None, keep_worst);
-            let worst = match (worst_column, worst_row) {
-                (Some(p), Some(q)) => Some(if q.1 > p.1 { q } else { p }),
-                (p, q) => p.or(q),
-            };
-            match worst {
+        if support_error(&x, &e, &c, &r, (&cols, &rows), lambda) <= inner {
+            match worst_outside(&x, &e, &c, &r, lambda) {
                 Some((atom, violation)) if violation > inner => {
-                    let sign = match atom {
-                        Entering::Column(j) => c[j].signum(),
-                        Entering::Row(i) => r[i].signum(),
-                    };
-                    match atom {
-                        Entering::Column(j) => cols.push(j),
-                        Entering::Row(i) => rows.push(i),
-                    }
-                    theta_new = Some((atom, sign));
+                    theta_new = Some(admit(atom, &c, &r, &mut cols, &mut rows));
                 }
                 _ => break,
             }
         }
         iterations += 1;
-        let sign_of = |atom: Entering, value: f64| match theta_new {
-            Some((new, sign)) if new == atom => sign,
-            _ => value.signum(),
-        };
-        let theta_cols: Vec<f64> = cols
-            .iter()
-            .map(|&j| sign_of(Entering::Column(j), x[j]))
-            .collect();
-        let theta_rows: Vec<f64> = rows
-            .iter()
-            .map(|&i| sign_of(Entering::Row(i), e[i]))
-            .collect();
+        let (theta_cols, theta_rows) = signs(&x, &e, (&cols, &rows), theta_new);
         let Some((x_new, e_new)) = reduced.solve(
             map,
             b,
@@ -143,66 +96,21 @@ pub fn feature_sign(
             limits.pivot_tolerance,
         ) else {
             // A dependent support: the caller falls back.
-            if let Some((atom, _)) = theta_new {
-                match atom {
-                    Entering::Column(_) => cols.pop(),
-                    Entering::Row(_) => rows.pop(),
-                };
-            }
+            withdraw(theta_new, &mut cols, &mut rows);
             break;
         };
         // The discrete line search from the current point to the reduced solution.
         let x_cur: Vec<f64> = cols.iter().map(|&j| x[j]).collect();
         let e_cur: Vec<f64> = rows.iter().map(|&i| e[i]).collect();
-        let mut r_new = vec![0.0; n];
-        let mut x_full = x.clone();
-        let mut e_full = e.clone();
-        for (p, &j) in cols.iter().enumerate() {
-            x_full[j] = x_new[p];
-        }
-        for (p, &i) in rows.iter().enumerate() {
-            e_full[i] = e_new[p];
-        }
-        residual(map, b, &x_full, &cols, &e_full, &mut r_new);
-        let dr: Vec<f64> = r_new.iter().zip(&r).map(|(p, q)| p - q).collect();
+        let dr = residual_move(map, b, (&x, &e), (&cols, &rows), (&x_new, &e_new), &r);
         let current: Vec<f64> = x_cur.iter().chain(&e_cur).copied().collect();
         let target: Vec<f64> = x_new.iter().chain(&e_new).copied().collect();
-        let objective = |t: f64| {
-            let l1: f64 = current
-                .iter()
-                .zip(&target)
-                .map(|(a, z)| (a + t * (z - a)).abs())
-                .sum();
-            let rr: f64 = r.iter().zip(&dr).map(|(ri, d)| (ri + t * d).powi(2)).sum();
-            lambda * l1 + 0.5 * rr
-        };
-        let mut best = (1.0, objective(1.0));
-        for (a, z) in current.iter().zip(&target) {
-            if *a != 0.0 && a.signum() * z.signum() < 0.0 {
-                let t = a / (a - z);
-                if t > 0.0 && t < 1.0 {
-                    let value = objective(t);
-                    if value < best.1 || (value == best.1 && t < best.0) {
-                        best = (t, value);
-                    }
-                }
-            }
-        }
-        let t = best.0;
-        let step = |a: f64, z: f64| {
-            if t == 1.0 {
-                z
-            } else if a != 0.0 && a.signum() * z.signum() < 0.0 && a / (a - z) == t {
-                0.0
-            } else {
-                a + t * (z - a)
-            }
-        };
+        let t = line_search(&current, &target, &r, &dr, lambda);
         for (p, &j) in cols.iter().enumerate() {
-            x[j] = step(x_cur[p], x_new[p]);
+            x[j] = stepped(x_cur[p], x_new[p], t);
         }
         for (p, &i) in rows.iter().enumerate() {
-            e[i] = step(e_cur[p], e_new[p]);
+            e[i] = stepped(e_cur[p], e_new[p], t);
         }
         cols.retain(|&j| x[j] != 0.0);
         rows.retain(|&i| e[i] != 0.0);
@@ -217,6 +125,183 @@ pub fn feature_sign(
         e,
         iterations,
         passes,
+    }
+}
+
+/// Adds the entering atom to the support; returns it with the sign of its correlation.
+fn admit(
+    atom: Entering,
+    c: &[f64],
+    r: &[f64],
+    cols: &mut Vec<usize>,
+    rows: &mut Vec<usize>,
+) -> (Entering, f64) {
+    let sign = match atom {
+        Entering::Column(j) => {
+            cols.push(j);
+            c[j].signum()
+        }
+        Entering::Row(i) => {
+            rows.push(i);
+            r[i].signum()
+        }
+    };
+    (atom, sign)
+}
+
+/// Takes the atom [`admit`] added back out of the support.
+fn withdraw(entering: Option<(Entering, f64)>, cols: &mut Vec<usize>, rows: &mut Vec<usize>) {
+    match entering {
+        Some((Entering::Column(_), _)) => {
+            cols.pop();
+        }
+        Some((Entering::Row(_), _)) => {
+            rows.pop();
+        }
+        None => {}
+    }
+}
+
+/// The path's answer as dense `x` (length m) and `e` (length n with the identity, else empty).
+fn dense_start(
+    m: usize,
+    n: usize,
+    identity: bool,
+    support: &[(usize, f64)],
+    e: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
+    let mut x = vec![0.0; m];
+    for &(j, v) in support {
+        x[j] = v;
+    }
+    let e = if identity {
+        let mut e = e.to_vec();
+        e.resize(n, 0.0);
+        e
+    } else {
+        Vec::new()
+    };
+    (x, e)
+}
+
+/// The sign check on the support: `max |D_kᵀr − λ sign α_k|` over its columns and rows.
+fn support_error(
+    x: &[f64],
+    e: &[f64],
+    c: &[f64],
+    r: &[f64],
+    (cols, rows): (&[usize], &[usize]),
+    lambda: f64,
+) -> f64 {
+    cols.iter()
+        .map(|&j| (c[j] - lambda * x[j].signum()).abs())
+        .chain(rows.iter().map(|&i| (r[i] - lambda * e[i].signum()).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// The signs θ of the support's columns and rows: each coefficient's own, the entering atom's
+/// that of its correlation.
+fn signs(
+    x: &[f64],
+    e: &[f64],
+    (cols, rows): (&[usize], &[usize]),
+    entering: Option<(Entering, f64)>,
+) -> (Vec<f64>, Vec<f64>) {
+    let sign_of = |atom: Entering, value: f64| match entering {
+        Some((new, sign)) if new == atom => sign,
+        _ => value.signum(),
+    };
+    let theta_cols = (cols.iter())
+        .map(|&j| sign_of(Entering::Column(j), x[j]))
+        .collect();
+    let theta_rows = (rows.iter())
+        .map(|&i| sign_of(Entering::Row(i), e[i]))
+        .collect();
+    (theta_cols, theta_rows)
+}
+
+/// The atom outside the support with the largest `|correlation| − λ` (columns first on ties)
+/// and that value.
+fn worst_outside(
+    x: &[f64],
+    e: &[f64],
+    c: &[f64],
+    r: &[f64],
+    lambda: f64,
+) -> Option<(Entering, f64)> {
+    let worst_column = (0..x.len())
+        .filter(|&j| x[j] == 0.0)
+        .map(|j| (Entering::Column(j), c[j].abs() - lambda))
+        .fold(None, keep_worst);
+    let worst_row = (0..e.len())
+        .filter(|&i| e[i] == 0.0)
+        .map(|i| (Entering::Row(i), r[i].abs() - lambda))
+        .fold(None, keep_worst);
+    match (worst_column, worst_row) {
+        (Some(p), Some(q)) => Some(if q.1 > p.1 { q } else { p }),
+        (p, q) => p.or(q),
+    }
+}
+
+/// `r' − r`, where `r'` is the residual with the support's coefficients set to the reduced
+/// solution `(x_new, e_new)` (listed in the order of `cols` and `rows`).
+fn residual_move(
+    map: &dyn MapAccess,
+    b: &[f64],
+    (x, e): (&[f64], &[f64]),
+    (cols, rows): (&[usize], &[usize]),
+    (x_new, e_new): (&[f64], &[f64]),
+    r: &[f64],
+) -> Vec<f64> {
+    let mut r_new = vec![0.0; r.len()];
+    let mut x_full = x.to_vec();
+    let mut e_full = e.to_vec();
+    for (p, &j) in cols.iter().enumerate() {
+        x_full[j] = x_new[p];
+    }
+    for (p, &i) in rows.iter().enumerate() {
+        e_full[i] = e_new[p];
+    }
+    residual(map, b, &x_full, cols, &e_full, &mut r_new);
+    r_new.iter().zip(r).map(|(p, q)| p - q).collect()
+}
+
+/// The discrete line search from `current` to `target`: the step `t ∈ (0, 1]` among 1 and
+/// the points where a coefficient changes sign with the lowest objective (the smaller on ties).
+fn line_search(current: &[f64], target: &[f64], r: &[f64], dr: &[f64], lambda: f64) -> f64 {
+    let objective = |t: f64| {
+        let l1: f64 = current
+            .iter()
+            .zip(target)
+            .map(|(a, z)| (a + t * (z - a)).abs())
+            .sum();
+        let rr: f64 = r.iter().zip(dr).map(|(ri, d)| (ri + t * d).powi(2)).sum();
+        lambda * l1 + 0.5 * rr
+    };
+    let mut best = (1.0, objective(1.0));
+    for (a, z) in current.iter().zip(target) {
+        if *a != 0.0 && a.signum() * z.signum() < 0.0 {
+            let t = a / (a - z);
+            if t > 0.0 && t < 1.0 {
+                let value = objective(t);
+                if value < best.1 || (value == best.1 && t < best.0) {
+                    best = (t, value);
+                }
+            }
+        }
+    }
+    best.0
+}
+
+/// A coefficient moved by the step `t` from `a` towards `z`: exactly `z` at 1, exactly 0 where
+/// it changes sign at `t`.
+fn stepped(a: f64, z: f64, t: f64) -> f64 {
+    if t == 1.0 {
+        z
+    } else if a != 0.0 && a.signum() * z.signum() < 0.0 && a / (a - z) == t {
+        0.0
+    } else {
+        a + t * (z - a)
     }
 }
 
@@ -257,27 +342,17 @@ struct Reduced {
 }
 
 impl Reduced {
-    /// The coefficients of the active columns and rows with signs θ: with the clipped rows R
-    /// eliminated (`r_R = λθ_R`), `M x = A_Sᵀg − λθ_S` where `M = A_{R̄,S}ᵀA_{R̄,S}` and
-    /// `g = b` on R̄, `λθ` on R; then `e_R = b_R − (A_S x)_R − λθ_R`. `None` when M is singular.
-    #[allow(clippy::too_many_arguments)]
-    fn solve(
+    /// Factors `M = A_{R̄,S}ᵀA_{R̄,S}` scaled to a unit diagonal (the rows R masked out);
+    /// returns M and the scale `√M_pp`, or `None` when M is singular.
+    fn factor_masked(
         &mut self,
         map: &dyn MapAccess,
-        b: &[f64],
-        lambda: f64,
+        n: usize,
         cols: &[usize],
-        theta_cols: &[f64],
         rows: &[usize],
-        theta_rows: &[f64],
         pivot_tolerance: f64,
     ) -> Option<(Vec<f64>, Vec<f64>)> {
-        let n = b.len();
         let k = cols.len();
-        let mut g = b.to_vec();
-        for (&i, &s) in rows.iter().zip(theta_rows) {
-            g[i] = lambda * s;
-        }
         self.masked.clear();
         for &j in cols {
             self.masked.extend_from_slice(&map.column(j));
@@ -309,6 +384,31 @@ impl Reduced {
                 return None;
             }
         }
+        Some((gram, scale))
+    }
+
+    /// The coefficients of the active columns and rows with signs θ: with the clipped rows R
+    /// eliminated (`r_R = λθ_R`), `M x = A_Sᵀg − λθ_S` where `M = A_{R̄,S}ᵀA_{R̄,S}` and
+    /// `g = b` on R̄, `λθ` on R; then `e_R = b_R − (A_S x)_R − λθ_R`. `None` when M is singular.
+    #[allow(clippy::too_many_arguments)]
+    fn solve(
+        &mut self,
+        map: &dyn MapAccess,
+        b: &[f64],
+        lambda: f64,
+        cols: &[usize],
+        theta_cols: &[f64],
+        rows: &[usize],
+        theta_rows: &[f64],
+        pivot_tolerance: f64,
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        let n = b.len();
+        let k = cols.len();
+        let mut g = b.to_vec();
+        for (&i, &s) in rows.iter().zip(theta_rows) {
+            g[i] = lambda * s;
+        }
+        let (gram, scale) = self.factor_masked(map, n, cols, rows, pivot_tolerance)?;
         // M x = rhs, solved scaled, with one step of iterative refinement.
         let rhs: Vec<f64> = cols
             .iter()

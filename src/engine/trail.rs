@@ -9,7 +9,10 @@
 //! events). Each breakpoint costs n values; a path longer than [`MAX_VALUES`] stops recording
 //! and the next round starts from `λ₀` as before.
 
-use super::path::{transpose_gram, Guess};
+use super::dense::transpose_gram;
+
+/// A guessed support: candidate positions with signs, and clipped rows with their signs.
+pub type Guess = (Vec<(usize, f64)>, Vec<(usize, f64)>);
 
 /// Recorded residual values (breakpoints × n) above which the trail is given up.
 const MAX_VALUES: usize = 1 << 20;

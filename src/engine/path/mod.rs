@@ -20,164 +20,20 @@
 //! The final coefficients are recomputed exactly from the support (see
 //! [`SupportPath::exact_coefficients`]) and certified over the whole map by the caller.
 
+mod candidates;
+mod rows;
+#[cfg(test)]
+mod tests;
+mod warm;
+
+pub use self::candidates::Candidates;
+pub(super) use self::rows::innovation;
+use self::rows::{first_crossing, residual_values, row_step, scan_rows_body};
+use super::dense::{gram, times, transpose_gram, transpose_times};
 use super::factor::Factor;
 use super::kernels::dot;
-use super::map_access::MapAccess;
+pub use super::trail::Guess;
 use super::trail::{Change, Trail};
-use faer::{linalg::matmul::matmul, Accum, MatMut, MatRef, Par};
-use std::sync::{Mutex, OnceLock, PoisonError};
-
-/// The working set: a few dictionary columns copied out, column- and row-major.
-#[derive(Debug, Clone, Default)]
-pub struct Candidates {
-    n: usize,
-    columns: Vec<usize>,
-    col_major: Vec<f64>,
-    /// The rows, built on the first row event only (a path without one never pays for it).
-    row_major: OnceLock<Vec<f64>>,
-    /// The previous row buffer, kept for its allocation.
-    spare_rows: SpareBuffer,
-    /// `Â_Wᵀ b` for the unit-norm copies `â = a/‖a‖`.
-    c0: Vec<f64>,
-    /// `1/‖a_p‖`: the weight of candidate p in the weighted lasso on unit columns.
-    weights: Vec<f64>,
-}
-
-impl Candidates {
-    /// Copies columns `columns` of `map` scaled to unit norm, with their first correlations
-    /// taken from `c0_full`. A column of norm ν enters the path as `â = a/ν` with weight
-    /// `1/ν` (`λ‖x‖₁` on A is `λ Σ |y_j|/ν_j` on Â with `y = ν x`), which keeps the factor as
-    /// well conditioned as the directions of the columns allow, whatever their norms.
-    pub fn gather(&mut self, map: &dyn MapAccess, columns: &[usize], c0_full: &[f64]) {
-        let n = map.rows();
-        self.n = n;
-        self.columns.clear();
-        self.columns.extend_from_slice(columns);
-        self.col_major.clear();
-        self.c0.clear();
-        self.weights.clear();
-        map.prefetch(columns);
-        for &j in columns {
-            let column = map.column(j);
-            let norm = map.column_norm(j);
-            let scale = if norm > 0.0 { 1.0 / norm } else { 1.0 };
-            self.col_major.extend(column.iter().map(|v| v * scale));
-            self.c0.push(c0_full[j] * scale);
-            self.weights.push(scale);
-        }
-        if let Some(rows) = self.row_major.take() {
-            self.spare_rows.put(rows);
-        }
-    }
-
-    /// Number of candidate columns w.
-    pub fn len(&self) -> usize {
-        self.columns.len()
-    }
-
-    /// Dictionary index of candidate `p`.
-    pub fn index(&self, p: usize) -> usize {
-        self.columns[p]
-    }
-
-    /// The unit copies of candidates `from..` as one n-row column-major block.
-    fn block_from(&self, from: usize) -> &[f64] {
-        &self.col_major[from * self.n..]
-    }
-
-    /// Candidate `p` as a column.
-    pub fn column(&self, p: usize) -> &[f64] {
-        &self.col_major[p * self.n..(p + 1) * self.n]
-    }
-
-    fn row(&self, i: usize) -> &[f64] {
-        let (n, w) = (self.n, self.len());
-        let rows = self.row_major.get_or_init(|| {
-            let mut rows = self.spare_rows.take();
-            rows.clear();
-            rows.resize(n * w, 0.0);
-            transpose(&self.col_major, n, w, &mut rows);
-            rows
-        });
-        &rows[i * w..(i + 1) * w]
-    }
-
-    /// The weight `1/‖a_p‖` of candidate `p`.
-    pub fn weight(&self, p: usize) -> f64 {
-        self.weights[p]
-    }
-
-    /// `out = A_Wᵀ v`.
-    pub(super) fn correlate(&self, v: &[f64], out: &mut [f64]) {
-        transpose_times(&self.col_major, self.n, v, out);
-    }
-}
-
-/// `out = Cᵀ v` for the n-row column-major block `cols`.
-pub(super) fn transpose_times(cols: &[f64], n: usize, v: &[f64], out: &mut [f64]) {
-    let k = cols.len().checked_div(n).unwrap_or(out.len());
-    super::kernels::block_dots(&cols[..n * k], n, v, &mut out[..k]);
-}
-
-/// `out = Lᵀ R` (k × k, column-major) for the n × k column-major blocks `left` and `right`.
-pub(super) fn gram(left: &[f64], right: &[f64], n: usize, k: usize, out: &mut [f64]) {
-    transpose_gram(left, right, n, k, k, out);
-}
-
-/// `out = Lᵀ R` (k × p, column-major) for the n × k block `left` and the n × p block `right`.
-pub(super) fn transpose_gram(
-    left: &[f64],
-    right: &[f64],
-    n: usize,
-    k: usize,
-    p: usize,
-    out: &mut [f64],
-) {
-    if k == 0 || p == 0 {
-        return;
-    }
-    matmul(
-        MatMut::from_column_major_slice_mut(&mut out[..k * p], k, p),
-        Accum::Replace,
-        MatRef::from_column_major_slice(&left[..n * k], n, k).transpose(),
-        MatRef::from_column_major_slice(&right[..n * p], n, p),
-        1.0,
-        Par::Seq,
-    );
-}
-
-/// `out = C x` for the n-row column-major block `cols` with `x.len()` columns.
-pub(super) fn times(cols: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
-    if x.is_empty() || n == 0 {
-        out.fill(0.0);
-        return;
-    }
-    super::kernels::block_times(&cols[..n * x.len()], n, x, out);
-}
-
-/// A buffer kept only for its allocation, shareable between threads (a solver may be moved
-/// or shared across threads, e.g. from Python); a clone starts empty.
-#[derive(Debug, Default)]
-struct SpareBuffer(Mutex<Vec<f64>>);
-
-impl SpareBuffer {
-    fn put(&mut self, buffer: Vec<f64>) {
-        *self.0.get_mut().unwrap_or_else(PoisonError::into_inner) = buffer;
-    }
-
-    fn take(&self) -> Vec<f64> {
-        std::mem::take(&mut *self.0.lock().unwrap_or_else(PoisonError::into_inner))
-    }
-}
-
-impl Clone for SpareBuffer {
-    fn clone(&self) -> Self {
-        SpareBuffer::default()
-    }
-}
-
-/// A guessed support: candidate positions with signs, and clipped rows with their signs.
-pub type Guess = (Vec<(usize, f64)>, Vec<(usize, f64)>);
 
 /// An exact solution on the working set: `(candidate, coefficient)` pairs and the innovation.
 pub type SupportSolution = (Vec<(usize, f64)>, Vec<f64>);
@@ -464,64 +320,78 @@ impl SupportPath {
                 return self.end(steps, PathOutcome::Stalled);
             }
             steps += 1;
-            (left_column, changed_row) = (NONE, NONE);
-            let change = match event {
-                Event::Target | Event::Bottom => Change::Start,
-                Event::Leave(q) => {
-                    left_column = self.active[q];
-                    self.leave(q);
-                    Change::Leave(left_column)
-                }
-                Event::Enter(t) => {
-                    self.enter(candidates, t, limits.pivot_tolerance);
-                    match self.position[t] {
-                        INACTIVE => Change::Start,
-                        q => Change::Enter(t, self.signs[q]),
-                    }
-                }
-                Event::Clip(i) => {
-                    changed_row = i;
-                    self.clip_row(candidates, i, limits.pivot_tolerance);
-                    Change::Clip(i, self.clip[i])
-                }
-                Event::Unclip(i) => {
-                    changed_row = i;
-                    self.unclip_row(candidates, i);
-                    Change::Unclip(i)
-                }
+            let change = self.apply(candidates, event, limits);
+            (left_column, changed_row) = match (event, change) {
+                (_, Change::Leave(j)) => (j, NONE),
+                (Event::Clip(i) | Event::Unclip(i), _) => (NONE, i),
+                _ => (NONE, NONE),
             };
             if self.degenerate {
                 self.trail.invalidate();
             }
             let r = residual_values(&self.z, &self.clip, self.lambda.max(0.0));
             self.trail.push(self.lambda.max(0.0), change, r);
-            match event {
-                Event::Target => return self.end(steps, PathOutcome::Reached),
-                Event::Bottom => {
-                    self.lambda = 0.0;
-                    let r = self.residual();
-                    let reached = match target {
-                        Target::Residual(eps) => dot(&r, &r).sqrt() <= eps * (1.0 + 1e-9) + 1e-14,
-                        Target::Lambda(_) => true,
-                    };
-                    let outcome = if reached {
-                        PathOutcome::Reached
-                    } else {
-                        PathOutcome::Exhausted
-                    };
-                    return self.end(steps, outcome);
-                }
-                _ => {}
-            }
-            if self.lambda <= 0.0 {
-                self.lambda = 0.0;
-                let outcome = match target {
-                    Target::Lambda(_) => PathOutcome::Reached,
-                    Target::Residual(_) => PathOutcome::Exhausted,
-                };
+            if let Some(outcome) = self.stop(event, target) {
                 return self.end(steps, outcome);
             }
         }
+    }
+
+    /// Carries out a breakpoint's event on the active set and the rows; returns the change
+    /// for the trail.
+    fn apply(&mut self, candidates: &Candidates, event: Event, limits: &PathLimits) -> Change {
+        match event {
+            Event::Target | Event::Bottom => Change::Start,
+            Event::Leave(q) => {
+                let left_column = self.active[q];
+                self.leave(q);
+                Change::Leave(left_column)
+            }
+            Event::Enter(t) => {
+                self.enter(candidates, t, limits.pivot_tolerance);
+                match self.position[t] {
+                    INACTIVE => Change::Start,
+                    q => Change::Enter(t, self.signs[q]),
+                }
+            }
+            Event::Clip(i) => {
+                self.clip_row(candidates, i, limits.pivot_tolerance);
+                Change::Clip(i, self.clip[i])
+            }
+            Event::Unclip(i) => {
+                self.unclip_row(candidates, i);
+                Change::Unclip(i)
+            }
+        }
+    }
+
+    /// How the path ends after a breakpoint's event, or `None` when it goes on.
+    fn stop(&mut self, event: Event, target: Target) -> Option<PathOutcome> {
+        match event {
+            Event::Target => return Some(PathOutcome::Reached),
+            Event::Bottom => {
+                self.lambda = 0.0;
+                let r = self.residual();
+                let reached = match target {
+                    Target::Residual(eps) => dot(&r, &r).sqrt() <= eps * (1.0 + 1e-9) + 1e-14,
+                    Target::Lambda(_) => true,
+                };
+                return Some(if reached {
+                    PathOutcome::Reached
+                } else {
+                    PathOutcome::Exhausted
+                });
+            }
+            _ => {}
+        }
+        if self.lambda <= 0.0 {
+            self.lambda = 0.0;
+            return Some(match target {
+                Target::Lambda(_) => PathOutcome::Reached,
+                Target::Residual(_) => PathOutcome::Exhausted,
+            });
+        }
+        None
     }
 
     fn end(&self, steps: usize, outcome: PathOutcome) -> PathEnd {
@@ -637,7 +507,7 @@ impl SupportPath {
     /// The smallest step at which a row changes side (a quadratic row's `|z_i − γv_i|` reaches
     /// `λ − γ`, or a clipped row's innovation reaches 0) and that row, skipping `changed_row`
     /// and rows set aside; `(∞, NONE)` when none does. Each row's step is computed without
-    /// branches, [`ROW_LANES`] rows at a time with a running minimum per lane, so the scan
+    /// branches, [`rows::ROW_LANES`] rows at a time with a running minimum per lane, so the scan
     /// vectorises.
     #[inline(always)]
     fn first_row_event(&self, changed_row: usize) -> (f64, usize) {
@@ -858,293 +728,5 @@ impl SupportPath {
             }
         }
         self.column = products;
-    }
-
-    /// Sets the coefficients to the exact `x_S = M⁻¹(A_{Q,S}ᵀb_Q − λ(s − A_{C,S}ᵀσ_C))` at the
-    /// path's λ after a fresh factorization, and returns `(candidate, coefficient)` pairs and
-    /// the innovation `e` (`z − λσ` on clipped rows, 0 elsewhere).
-    pub fn exact_coefficients(
-        &mut self,
-        candidates: &Candidates,
-        b: &[f64],
-        tolerance: f64,
-    ) -> SupportSolution {
-        self.rebuild(candidates, tolerance, false);
-        let lambda = self.lambda;
-        let masked: Vec<f64> = b
-            .iter()
-            .zip(&self.clip)
-            .map(|(&bi, &s)| if s != 0.0 { 0.0 } else { bi })
-            .collect();
-        let mut coef: Vec<f64> = self
-            .active
-            .iter()
-            .zip(&self.signs)
-            .map(|(&t, &s)| {
-                dot(candidates.column(t), &masked)
-                    - lambda * (candidates.weights[t] * s - self.h[t])
-            })
-            .collect();
-        self.factor.solve(&mut coef);
-        self.z.copy_from_slice(b);
-        for (&t, &x) in self.active.iter().zip(&coef) {
-            for (zi, ai) in self.z.iter_mut().zip(candidates.column(t)) {
-                *zi -= x * ai;
-            }
-        }
-        self.coef = coef;
-        let e = innovation(&self.z, &self.clip, lambda, self.identity);
-        let support = self
-            .active
-            .iter()
-            .zip(&self.coef)
-            .map(|(&t, &y)| (t, y * candidates.weights[t]))
-            .collect();
-        (support, e)
-    }
-
-    /// Sets the active set to a guess (candidate positions and rows with signs) at λ and
-    /// returns its exact solution when it satisfies the optimality conditions on the working
-    /// set; `None` (state undefined until the next reset) otherwise.
-    pub fn try_guess(
-        &mut self,
-        candidates: &Candidates,
-        b: &[f64],
-        lambda: f64,
-        guess: &Guess,
-        tolerance: f64,
-    ) -> Option<SupportSolution> {
-        let (columns, rows) = guess;
-        self.lambda = lambda;
-        for &(i, sigma) in rows {
-            self.clip[i] = sigma;
-        }
-        for &(t, sign) in columns {
-            if self.position[t] == INACTIVE {
-                self.position[t] = self.active.len();
-                self.active.push(t);
-                self.signs.push(sign);
-                self.coef.push(0.0);
-            }
-        }
-        let wanted = self.active.len();
-        let (support, e) = self.exact_coefficients(candidates, b, tolerance);
-        let slack = lambda * 1e-10;
-        let signs_hold = self.active.len() == wanted
-            && self.coef.iter().zip(&self.signs).all(|(c, s)| c * s > 0.0);
-        let rows_hold = self.z.iter().zip(&self.clip).all(|(&z, &s)| {
-            if s != 0.0 {
-                s * z >= lambda - slack
-            } else {
-                z.abs() <= lambda + slack
-            }
-        });
-        if !(signs_hold && rows_hold) {
-            return None;
-        }
-        let r = self.residual();
-        candidates.correlate(&r, &mut self.c);
-        let columns_hold = (0..self.w).all(|t| {
-            let bound = candidates.weights[t] * (lambda + slack);
-            self.position[t] != INACTIVE || self.c[t].abs() <= bound
-        });
-        columns_hold.then_some((support, e))
-    }
-
-    /// Puts the last run's path, grown by the candidates appended since (`candidates` holds
-    /// the old ones first, in the same order), at the point where it must change: inside the
-    /// segment where the first new column reaches the bound, with that segment's active set
-    /// (see [`super::trail`]). False, with the state undefined until the next reset, when the
-    /// trail does not apply or its state fails the optimality conditions there.
-    pub fn resume(
-        &mut self,
-        candidates: &Candidates,
-        b: &[f64],
-        identity: bool,
-        tolerance: f64,
-    ) -> bool {
-        let old = self.trail.recorded_columns();
-        if old > candidates.len() || identity != self.identity {
-            return false;
-        }
-        let point = self.trail.resume_point(
-            &candidates.columns,
-            candidates.block_from(old),
-            &candidates.weights[old..],
-        );
-        let Some(point) = point else {
-            return false;
-        };
-        let guess = self.trail.state_at(point.index);
-        let mut trail = std::mem::take(&mut self.trail);
-        self.reset(candidates, b, identity);
-        let held = self
-            .try_guess(candidates, b, point.lambda, &guess, tolerance)
-            .is_some()
-            && !self.degenerate;
-        if held {
-            let r = residual_values(&self.z, &self.clip, point.lambda);
-            trail.resume(point.index, &candidates.columns, point.lambda, r);
-        } else {
-            trail.invalidate();
-        }
-        self.trail = trail;
-        held
-    }
-}
-
-/// The residual's values: z on quadratic rows, λσ on clipped rows.
-fn residual_values<'a>(
-    z: &'a [f64],
-    clip: &'a [f64],
-    lambda: f64,
-) -> impl Iterator<Item = f64> + 'a {
-    z.iter()
-        .zip(clip)
-        .map(move |(&z, &s)| if s != 0.0 { lambda * s } else { z })
-}
-
-/// The innovation `e`: `z − λσ` on clipped rows, 0 elsewhere (empty without the identity).
-pub(super) fn innovation(z: &[f64], clip: &[f64], lambda: f64, identity: bool) -> Vec<f64> {
-    if !identity {
-        return Vec::new();
-    }
-    z.iter()
-        .zip(clip)
-        .map(|(&z, &s)| if s != 0.0 { z - lambda * s } else { 0.0 })
-        .collect()
-}
-
-/// Smallest γ ≥ 0 with `‖r − γu‖₂ = ε`, if the segment crosses that sphere.
-fn first_crossing(r: &[f64], u: &[f64], eps: f64) -> Option<f64> {
-    let (rr, ru, uu) = (dot(r, r), dot(r, u), dot(u, u));
-    if rr <= eps * eps {
-        return Some(0.0);
-    }
-    let discriminant = ru * ru - uu * (rr - eps * eps);
-    if uu == 0.0 || discriminant < 0.0 {
-        return None;
-    }
-    let gamma = (ru - discriminant.sqrt()) / uu;
-    (gamma >= 0.0).then_some(gamma)
-}
-
-/// Rows per block of the row scan.
-const ROW_LANES: usize = 4;
-
-/// The step γ ≥ 0 at which row i changes side at λ (∞ when it does not): a quadratic row
-/// (`σ = 0`) clips when `|z − γv| = λ − γ`, a clipped row returns when its innovation
-/// `σ(z − γv) − (λ − γ)` reaches 0. Branch-free, so a block of rows vectorises.
-#[inline(always)]
-fn row_step(lambda: f64, z: f64, v: f64, sigma: f64) -> f64 {
-    #[inline(always)]
-    fn ratio(num: f64, den: f64) -> f64 {
-        let num = if num > 0.0 { num } else { 0.0 };
-        if den > 1e-12 {
-            num / den
-        } else {
-            f64::INFINITY
-        }
-    }
-    let down = ratio(lambda - z, 1.0 - v);
-    let up = ratio(lambda + z, 1.0 + v);
-    let quadratic = if down < up { down } else { up };
-    let clipped = ratio(sigma * z - lambda, sigma * v - 1.0);
-    if sigma == 0.0 {
-        quadratic
-    } else {
-        clipped
-    }
-}
-
-/// The first row event `(γ, i)` over all rows (see [`row_step`]; `penalty` is 0 or ∞ per
-/// row), lowest index on ties: [`ROW_LANES`] rows per block with a running minimum per lane.
-#[inline(always)]
-fn scan_rows_body(
-    lambda: f64,
-    z: &[f64],
-    v: &[f64],
-    clip: &[f64],
-    penalty: &[f64],
-) -> (f64, usize) {
-    let n = z.len().min(v.len()).min(clip.len()).min(penalty.len());
-    let blocks = n / ROW_LANES;
-    let mut best = [f64::INFINITY; ROW_LANES];
-    let mut at = [0.0f64; ROW_LANES];
-    for block in 0..blocks {
-        let range = block * ROW_LANES..(block + 1) * ROW_LANES;
-        let z: &[f64; ROW_LANES] = z[range.clone()].try_into().expect("a full block");
-        let v: &[f64; ROW_LANES] = v[range.clone()].try_into().expect("a full block");
-        let clip: &[f64; ROW_LANES] = clip[range.clone()].try_into().expect("a full block");
-        let penalty: &[f64; ROW_LANES] = penalty[range].try_into().expect("a full block");
-        for lane in 0..ROW_LANES {
-            let g = row_step(lambda, z[lane], v[lane], clip[lane]) + penalty[lane];
-            let better = g < best[lane];
-            best[lane] = if better { g } else { best[lane] };
-            // The block index as a float keeps the lane arithmetic in one register type.
-            at[lane] = if better { block as f64 } else { at[lane] };
-        }
-    }
-    let mut choice = (f64::INFINITY, NONE);
-    for lane in 0..ROW_LANES {
-        let i = at[lane] as usize * ROW_LANES + lane;
-        if best[lane] < choice.0
-            || (best[lane] == choice.0 && best[lane].is_finite() && i < choice.1)
-        {
-            choice = (best[lane], i);
-        }
-    }
-    for i in blocks * ROW_LANES..n {
-        let g = row_step(lambda, z[i], v[i], clip[i]) + penalty[i];
-        if g < choice.0 {
-            choice = (g, i);
-        }
-    }
-    choice
-}
-
-/// `rows = colsᵀ` for an n × w column-major `cols`, in tiles of 8 columns so that both the
-/// reads (8 column streams) and the writes (one cache line per row) stay sequential.
-fn transpose(cols: &[f64], n: usize, w: usize, rows: &mut [f64]) {
-    const TILE: usize = 8;
-    if n == 0 {
-        return;
-    }
-    for start in (0..w).step_by(TILE) {
-        let width = TILE.min(w - start);
-        let tile = &cols[start * n..(start + width) * n];
-        for (i, row) in rows.chunks_exact_mut(w).enumerate() {
-            let out = &mut row[start..start + width];
-            for (q, value) in out.iter_mut().enumerate() {
-                *value = tile[q * n + i];
-            }
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::transpose;
-
-    #[test]
-    fn the_solver_state_can_be_shared_between_threads() {
-        fn shared<T: Send + Sync>() {}
-        shared::<super::Candidates>();
-        shared::<super::SupportPath>();
-        shared::<crate::engine::homotopy::Homotopy>();
-    }
-
-    #[test]
-    fn tiled_transpose_matches_the_definition() {
-        for (n, w) in [(1, 1), (3, 8), (5, 9), (17, 23), (4, 0)] {
-            let cols: Vec<f64> = (0..n * w).map(|v| v as f64).collect();
-            let mut rows = vec![f64::NAN; n * w];
-            transpose(&cols, n, w, &mut rows);
-            for i in 0..n {
-                for p in 0..w {
-                    assert_eq!(rows[i * w + p], cols[p * n + i], "n {n} w {w} ({i}, {p})");
-                }
-            }
-        }
     }
 }
