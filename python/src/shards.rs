@@ -21,6 +21,9 @@ use std::borrow::Cow;
 use std::cell::RefCell;
 use std::collections::HashMap;
 
+/// A shard's top k: indices, values and the largest magnitude among the rest.
+type Top<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, f64);
+
 /// The columns one worker holds: `MapShard(rows, normalize)`, filled by `extend(A)`.
 #[pyclass(module = "l1place", name = "MapShard")]
 pub struct MapShard {
@@ -154,12 +157,7 @@ impl MapShard {
 
     /// `(indices, values, rest_max)`: the `k` columns with the largest exact `|a_jᵀv|` (by
     /// decreasing magnitude) and the largest magnitude among the others.
-    fn top<'py>(
-        &self,
-        py: Python<'py>,
-        v: &Bound<'py, PyAny>,
-        k: usize,
-    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, f64)> {
+    fn top<'py>(&self, py: Python<'py>, v: &Bound<'py, PyAny>, k: usize) -> PyResult<Top<'py>> {
         let v = vector(v, self.dictionary.rows())?;
         let mut all = vec![0.0; self.dictionary.cols()];
         let all_columns: Vec<usize> = (0..all.len()).collect();
