@@ -7,7 +7,7 @@
 //! settings cover the synthetic world's places and the corridor with few frames; and the CLI's
 //! outputs and errors.
 
-mod common;
+use crate::common;
 
 use common::problems::Problems;
 use common::{assert_one_line_error, l1place};

@@ -27,10 +27,11 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 /// The defaults rule, shown after the options of every command that takes a descriptor or λ.
 pub const LAMBDA_RULE_HELP: &str = "Defaults: the descriptor is the one the command's λ and τ \
-were chosen with (hog:64x48 for loops, match, describe; gist for categorize, keyframes); a \
-.npy/.csv SOURCE is a feature matrix and is read as --descriptor file. λ is relative to \
-λ₀ = ‖Dᵀb‖∞ of each frame in loops, match and stream (--lambda-rule absolute to give λ \
-itself), absolute in categorize, keyframes and solve.";
+were chosen with (hog:64x48 for loops, match, describe; centrist+gist*0.6 for categorize, gist \
+for keyframes); a .npy/.csv SOURCE is a feature matrix and is read as --descriptor file. λ is \
+relative to λ₀ = ‖Dᵀb‖∞ of each frame in loops, match and stream (--lambda-rule absolute to \
+give λ itself) and of each test image in categorize, per coordinate (λ/√n) in keyframes, and \
+absolute in solve.";
 
 /// Whether `--descriptor` was spelled out on the command line, recorded once by the parser
 /// ([`note_descriptor_given`]); unset (a run built by `demo`) counts as not given.
