@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 
 use l1place::eval::csv::{write_confusion_csv, write_csv, write_pr_csv};
 use l1place::eval::plots::{
-    plot_confusion, plot_lines, plot_pr_curves, plot_sparsity_pattern, plot_trajectory, PLOT_SIZE,
+    plot_confusion, plot_lines, plot_pr_curves, plot_pr_operating, plot_sparsity_pattern,
+    plot_trajectory, PLOT_SIZE,
 };
 use l1place::eval::{
     average_precision, pr_curve, precision_recall_at, recall_at_1, recall_at_full_precision,
@@ -375,6 +376,14 @@ fn every_plot_writes_a_png_on_real_and_empty_input() {
     .unwrap();
     plot_pr_curves(&p("pr_empty.png"), "", &[]).unwrap();
     plot_pr_curves(&p("pr_empty_curve.png"), "one empty", &[("none", &[])]).unwrap();
+    // Operating points: one per curve, a non-finite one and a missing one are left unmarked.
+    plot_pr_operating(
+        &p("pr_operating.png"),
+        "marked",
+        &[("ℓ1", &l1), ("nn", &nn), ("third", &l1)],
+        &[(0.5, 0.9), (f64::NAN, 1.0)],
+    )
+    .unwrap();
 
     let frames = 60;
     let dots: Vec<(usize, usize)> = (30..frames).map(|f| (f, f - 30)).collect();

@@ -199,7 +199,27 @@ pub(super) fn finish(
             &["method", "tau", "precision", "recall"],
             rows,
         )?;
-        plots::plot_pr_curves(&folder.join("pr.png"), "precision–recall", &curves)?;
+        // The legend names each method's AP; a cross marks what its τ gave.
+        let evaluated: Vec<_> = methods
+            .iter()
+            .filter_map(|m| m.evaluation.as_ref())
+            .collect();
+        let labels: Vec<String> = curves
+            .iter()
+            .zip(&evaluated)
+            .map(|((name, _), e)| format!("{name} (AP {:.3}), × at τ", e.metrics.average_precision))
+            .collect();
+        let labelled: Vec<(&str, &[PrPoint])> = labels
+            .iter()
+            .zip(&curves)
+            .map(|(l, (_, p))| (l.as_str(), *p))
+            .collect();
+        let operating: Vec<(f64, f64)> = evaluated
+            .iter()
+            .map(|e| (e.metrics.recall, e.metrics.precision))
+            .collect();
+        let pr = folder.join("pr.png");
+        plots::plot_pr_operating(&pr, "precision–recall over τ", &labelled, &operating)?;
     }
     if let Some(l1) = methods.iter().find(|m| m.method == Method::L1) {
         let dots: Vec<(usize, usize)> = l1

@@ -144,6 +144,18 @@ fn legend_line(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)
 
 /// Precision–recall curves, one per `(label, points)`, recall on x and precision on y.
 pub fn plot_pr_curves(path: &Path, title: &str, curves: &[(&str, &[PrPoint])]) -> Result<()> {
+    plot_pr_operating(path, title, curves, &[])
+}
+
+/// [`plot_pr_curves`] with each curve's operating point (recall, precision) — what the run's
+/// own threshold gave — marked by a cross of the curve's colour (`operating[k]` belongs to
+/// `curves[k]`; fewer points than curves leave the rest unmarked).
+pub fn plot_pr_operating(
+    path: &Path,
+    title: &str,
+    curves: &[(&str, &[PrPoint])],
+    operating: &[(f64, f64)],
+) -> Result<()> {
     render(path, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(title, (FONT, 24))
@@ -172,6 +184,13 @@ pub fn plot_pr_curves(path: &Path, title: &str, curves: &[(&str, &[PrPoint])]) -
                 .draw_series(LineSeries::new(xy, color.stroke_width(2)))?
                 .label(*label)
                 .legend(legend_line(color));
+            if let Some(&(r, p)) = operating
+                .get(k)
+                .filter(|(r, p)| r.is_finite() && p.is_finite())
+            {
+                let at = (r.clamp(0.0, 1.0), p.clamp(0.0, 1.0));
+                chart.draw_series(std::iter::once(Cross::new(at, 9, color.stroke_width(3))))?;
+            }
         }
         if !curves.is_empty() {
             chart
