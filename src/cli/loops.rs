@@ -141,8 +141,10 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         }
     }
     let frames = loaded.frames.len();
+    // A continued map decides with the settings it was built with, unless a flag says otherwise.
+    let base = stored_settings(map.as_ref())?;
     // Checked before the settings are (a window past the sequence is the clearer message).
-    let window = (args.recent.window).unwrap_or(stored_settings(map.as_ref())?.window);
+    let window = (args.recent.window).unwrap_or(base.window);
     if window >= before + frames {
         bail!(
             "--window {window} leaves no candidates: the sequence has only {} frames",
@@ -157,8 +159,6 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
     let mut summaries = Vec::new();
     let mut ids = map.as_ref().map(MapFile::ids).unwrap_or_default();
     let methods = args.detector.methods();
-    // A continued map decides with the settings it was built with, unless a flag says otherwise.
-    let base = stored_settings(map.as_ref())?;
     let settings_for = |method: Method| loop_settings(&args, &base, method);
     let mut processed = frames;
     interrupt::graceful();

@@ -7,6 +7,7 @@
 //! describes each query by its centred crop at the atoms' scale instead of whole.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, MethodResults, OutputArgs};
+use super::loop_report::method_name;
 use super::loops::{self, DetectorArgs, SequenceArg};
 use anyhow::{bail, Context, Result};
 use clap::{ArgMatches, Args, FromArgMatches};
@@ -230,7 +231,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
     for method in fields.detector.methods() {
         let matcher = PlaceMatcher::new(settings(method)?, &blocks)?;
         let started = Instant::now();
-        let bar = common::progress_bar(query.frames.len(), loops_name(method));
+        let bar = common::progress_bar(query.frames.len(), method_name(method));
         let mut records = matcher.locate_all(&query.frames.descriptors, &|| bar.inc(1))?;
         bar.finish_and_clear();
         let seconds = started.elapsed().as_secs_f64();
@@ -325,13 +326,6 @@ fn sequence_length(
     }
 }
 
-fn loops_name(method: Method) -> &'static str {
-    match method {
-        Method::L1 => "l1",
-        Method::Nn => "nn",
-    }
-}
-
 fn summarise(
     matcher: &PlaceMatcher,
     records: Vec<LoopRecord>,
@@ -409,7 +403,7 @@ fn detection_row(
         .cloned()
         .unwrap_or_default();
     vec![
-        loops_name(method).to_string(),
+        method_name(method).to_string(),
         r.frame.to_string(),
         name,
         r.hypothesis.map_or(String::new(), |h| h.to_string()),
@@ -443,7 +437,7 @@ fn print_summary(summary: &Summary) {
     for m in summary.results.all() {
         let mut line = format!(
             "  {:<3} accepted {:>5} at τ={}  {:.2} ms/frame  {:.0} bytes/place",
-            loops_name(m.method),
+            method_name(m.method),
             m.accepted,
             m.tau,
             m.ms_per_frame,

@@ -106,34 +106,15 @@ impl Dictionary {
 
     /// [`Dictionary::push`]; `restored`: a unit column is kept as it is under `Normalize`.
     fn store(&mut self, column: &[f64], restored: bool) -> Result<usize> {
-        if column.len() != self.rows {
-            return Err(EngineError::DimensionMismatch {
-                what: "dictionary column length",
-                expected: self.rows,
-                found: column.len(),
-            });
-        }
-        check_finite("dictionary column", column)?;
+        let names = ("dictionary column length", "dictionary column");
         let index = self.cols();
-        let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm == 0.0 || !norm.is_finite() {
-            return Err(EngineError::ZeroNormColumn(index));
-        }
+        let norm = checked_norm(self.rows, index, column, self.normalization, names)?;
         match self.normalization {
             Normalization::Normalize if restored && (norm - 1.0).abs() <= UNIT_NORM_TOLERANCE => {
                 self.data.extend_from_slice(column)
             }
             Normalization::Normalize => self.data.extend(column.iter().map(|v| v / norm)),
-            Normalization::Require => {
-                if (norm - 1.0).abs() > UNIT_NORM_TOLERANCE {
-                    return Err(EngineError::NotUnitNorm {
-                        column: index,
-                        norm,
-                    });
-                }
-                self.data.extend_from_slice(column);
-            }
-            Normalization::AsGiven => self.data.extend_from_slice(column),
+            Normalization::Require | Normalization::AsGiven => self.data.extend_from_slice(column),
         }
         self.norms.push(norm);
         let stored = &self.data[self.data.len() - self.rows..];
@@ -310,4 +291,36 @@ impl Prefix<'_> {
     pub fn column_norm(&self, j: usize) -> f64 {
         self.dictionary.column_norm(j)
     }
+}
+
+/// The checks every map store makes of a column it admits as its column `index`: `rows`
+/// values, all finite, a non-zero norm and, under [`Normalization::Require`], unit norm (to
+/// [`UNIT_NORM_TOLERANCE`]); returns the norm. `names` are what the errors call the column's
+/// length and the column (`("map column length", "map column")`).
+pub(super) fn checked_norm(
+    rows: usize,
+    index: usize,
+    column: &[f64],
+    normalization: Normalization,
+    names: (&'static str, &'static str),
+) -> Result<f64> {
+    if column.len() != rows {
+        return Err(EngineError::DimensionMismatch {
+            what: names.0,
+            expected: rows,
+            found: column.len(),
+        });
+    }
+    check_finite(names.1, column)?;
+    let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if norm == 0.0 || !norm.is_finite() {
+        return Err(EngineError::ZeroNormColumn(index));
+    }
+    if normalization == Normalization::Require && (norm - 1.0).abs() > UNIT_NORM_TOLERANCE {
+        return Err(EngineError::NotUnitNorm {
+            column: index,
+            norm,
+        });
+    }
+    Ok(norm)
 }

@@ -9,10 +9,10 @@
 //! the `f64` map only by the rounding of A (relative 2⁻²⁴ per value), which is why this storage
 //! is opt-in. The store is the values plus one `f64` norm per column: `4n + 8` bytes a column.
 
-use super::dictionary::UNIT_NORM_TOLERANCE;
+use super::dictionary::checked_norm;
 use super::map_access::MapAccess;
 use super::mirror::{column_dot, correlate_single};
-use super::{check_finite, Dictionary, EngineError, Normalization, Result};
+use super::{Dictionary, EngineError, Normalization, Result};
 use std::borrow::Cow;
 
 /// A growable column store in `f32`, read by the solver through [`MapAccess`].
@@ -80,27 +80,11 @@ impl SingleMap {
 
     /// Appends one column (normalised in `f64` or checked, then rounded); returns its index.
     pub fn push(&mut self, column: &[f64]) -> Result<usize> {
-        if column.len() != self.rows {
-            return Err(EngineError::DimensionMismatch {
-                what: "map column length",
-                expected: self.rows,
-                found: column.len(),
-            });
-        }
-        check_finite("map column", column)?;
         let index = self.cols();
-        let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm == 0.0 || !norm.is_finite() {
-            return Err(EngineError::ZeroNormColumn(index));
-        }
+        let names = ("map column length", "map column");
+        let norm = checked_norm(self.rows, index, column, self.normalization, names)?;
         let scale = match self.normalization {
             Normalization::Normalize => 1.0 / norm,
-            Normalization::Require if (norm - 1.0).abs() > UNIT_NORM_TOLERANCE => {
-                return Err(EngineError::NotUnitNorm {
-                    column: index,
-                    norm,
-                })
-            }
             Normalization::Require | Normalization::AsGiven => 1.0,
         };
         let start = self.data.len();
