@@ -25,7 +25,8 @@ use serde::Serialize;
 use std::time::Instant;
 
 /// How the selector's λ is read.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum LambdaRule {
     /// `λ = lambda/√n`, n the descriptor length: the scale of one coordinate of a unit
