@@ -209,6 +209,60 @@ fn adaptive_exclusion_keeps_a_standstill_out_of_the_candidates() {
     );
 }
 
+/// gardens-point-loop (one walk along a path, then the other side of it): at the defaults the
+/// chain of consistent hypotheses (`chain_bonus`) lifts recall well above the same run without
+/// it, keeps precision at 0.9 or more, and accepts no hypothesis inside the recent past.
+#[test]
+fn gardens_point_loop_chains_lift_recall_at_the_defaults() {
+    let Some(root) = common::dataset("gardens-point-loop") else {
+        return;
+    };
+    let source = Source::Images(l1place::datasets::list_images(&root.join("frames")).unwrap());
+    let frames = load_frames(
+        &source,
+        DescriptorSpec::default(),
+        &SyntheticConfig::default(),
+        false,
+        &|_, _| {},
+    )
+    .unwrap();
+    let settings = LoopSettings::default();
+    let truth = root
+        .join("gt_pairs.csv")
+        .display()
+        .to_string()
+        .parse::<GroundTruthSpec>()
+        .unwrap()
+        .load_loop(frames.len(), None, settings.window)
+        .unwrap()
+        .outside_window(settings.window);
+    let chained = run(&frames.descriptors, settings.clone());
+    let plain = LoopSettings {
+        chain_bonus: 0.0,
+        ..settings.clone()
+    };
+    let with = evaluate(&chained, &truth, settings.tau).metrics;
+    let without = evaluate(&run(&frames.descriptors, plain), &truth, settings.tau).metrics;
+    eprintln!("gardens-point-loop chained {with:?}\nwithout {without:?}");
+    // Measured: 14 accepted, precision 1.000, recall 0.070; without the chain 9, 1.000, 0.045.
+    assert!(with.precision >= 0.9, "{with:?}");
+    assert!(
+        with.recall >= 1.3 * without.recall,
+        "{with:?} against {without:?}"
+    );
+    for r in chained.iter().filter(|r| r.accepted) {
+        let (h, w) = (
+            r.hypothesis.unwrap(),
+            r.recent_past.unwrap_or(settings.window),
+        );
+        assert!(
+            h + w < r.frame,
+            "frame {} accepted {h} inside its recent past {w}",
+            r.frame
+        );
+    }
+}
+
 #[test]
 fn rtabmap_corridor_l1_beats_nearest_neighbour() {
     let Some(folder) = common::dataset("rtabmap-corridor") else {
@@ -476,12 +530,14 @@ fn the_explained_decision_scales_tau_by_the_explained_share() {
     // score reaches the threshold.
     // (The `max` slack and K alone: a threshold of τ·ē itself.)
     let frames = synthetic(1.0, "thumb:8x6");
-    // (Without the consistency test, which refuses some of what the threshold passes.)
+    // (Without the consistency test, which refuses some of what the threshold passes, and
+    // without the chain, which lowers the threshold of a chained hypothesis.)
     let single = LoopSettings {
         slack: Slack::Max,
         long_sequence: 0,
         decision: Decision::Explained,
         consistent: false,
+        chain_bonus: 0.0,
         ..Default::default()
     };
     let explained = run(&frames.descriptors, single.clone());
@@ -745,10 +801,11 @@ fn batched_location_matches_frame_by_frame_location() {
 #[test]
 fn place_rank_ranks_as_place_and_decides_as_max() {
     let frames = synthetic(1.0, "thumb:8x6");
-    // (Without the consistency test: the slacks' previous hypotheses differ.)
+    // (Without the consistency test and the chain: the slacks' previous hypotheses differ.)
     let with = |slack| LoopSettings {
         slack,
         consistent: false,
+        chain_bonus: 0.0,
         ..LoopSettings::default()
     };
     let place = run(&frames.descriptors, with(Slack::Place));
@@ -830,10 +887,12 @@ fn the_concentrated_decision_is_the_explained_test_with_a_place_floor() {
         .unwrap()
         .ground_truth(LoopSettings::default().window)
         .outside_window(LoopSettings::default().window);
+    // (Without the chain: a hypothesis the place share refuses breaks its chain.)
     let with = |decision, place_share, method| LoopSettings {
         decision,
         place_share,
         method,
+        chain_bonus: 0.0,
         ..LoopSettings::default()
     };
     let explained = run(

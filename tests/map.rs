@@ -6,7 +6,7 @@
 
 use crate::common;
 
-use l1place::datasets::map::{MapAppender, MapDelta, FORMAT_VERSION, MAGIC};
+use l1place::datasets::map::{ChainState, MapAppender, MapDelta, FORMAT_VERSION, MAGIC};
 use l1place::datasets::{write_npy, FeatureMatrix, FrameSource, MapError, Orientation, PlaceMap};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{Decision, LoopDetector, LoopSettings, MapState};
@@ -106,6 +106,7 @@ fn sample_map(seed: u64, n: usize, columns: usize, pending: usize) -> PlaceMap {
             pending: pending_list,
             history: Vec::new(),
             explained: Vec::new(),
+            chain: Default::default(),
         },
     }
 }
@@ -409,6 +410,9 @@ fn absurd_header_sizes_are_refused_without_allocating() {
     extra.extend_from_slice(&0u64.to_le_bytes()); // no history entries
     extra.extend_from_slice(&0u64.to_le_bytes()); // no explained shares
     extra.extend_from_slice(&0u64.to_le_bytes()); // no frame sources
+    extra.extend_from_slice(&0u64.to_le_bytes()); // no chain hypothesis
+    extra.extend_from_slice(&1u64.to_le_bytes()); // no chain direction
+    extra.extend_from_slice(&0u64.to_le_bytes()); // no chain limits
     extra.extend_from_slice(&[0; 3]);
     for (name, mut bytes) in [
         ("zero", zero),
@@ -906,6 +910,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                                 pending: &tail.pending,
                                 history: &tail.history,
                                 explained: &tail.explained,
+                                chain: &tail.chain,
                             })
                             .unwrap();
                         let reread = PlaceMap::load(&path).unwrap();
@@ -947,6 +952,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                             pending: &tail.pending,
                             history: &tail.history,
                             explained: &tail.explained,
+                            chain: &tail.chain,
                         })
                         .unwrap();
                 }
@@ -997,6 +1003,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
             pending: &pending,
             history: &history,
             explained: &[],
+            chain: &Default::default(),
         })
         .unwrap();
     drop(writer);
@@ -1048,6 +1055,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
             pending: &pending,
             history: &history,
             explained: &[],
+            chain: &Default::default(),
         })
         .unwrap();
     assert_eq!(std::fs::read(&path).unwrap(), full);
@@ -1151,10 +1159,11 @@ fn a_format_3_map_loads_with_unknown_sources_and_its_next_save_writes_format_4()
     let path = dir.path().join("old.map");
     let map = sample_map(5, 12, 7, 3);
     map.save(&path).unwrap();
-    // Format 3 is format 4 without the sources' count before the checksum.
+    // Format 3 is format 5 without the sources' count and the (empty) chain's 24 bytes before
+    // the checksum.
     let mut bytes = std::fs::read(&path).unwrap();
     let body = bytes.len() - 4;
-    bytes.drain(body - 8..body);
+    bytes.drain(body - 32..body);
     bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
     std::fs::write(&path, reseal(bytes)).unwrap();
     let old = PlaceMap::load(&path).unwrap();
@@ -1174,6 +1183,40 @@ fn a_format_3_map_loads_with_unknown_sources_and_its_next_save_writes_format_4()
         u32::from_le_bytes(std::fs::read(&path).unwrap()[8..12].try_into().unwrap()),
         FORMAT_VERSION
     );
+}
+
+// Format 5: the chain of hypotheses; older maps load with an empty chain.
+
+#[test]
+fn a_format_4_map_loads_with_an_empty_chain_and_a_bad_direction_is_malformed() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("four.map");
+    let mut map = sample_map(5, 12, 7, 3);
+    map.save(&path).unwrap();
+    let mut bytes = std::fs::read(&path).unwrap();
+    let body = bytes.len() - 4;
+    // Format 4 is format 5 without the chain (24 bytes when it is empty).
+    let mut four = bytes.clone();
+    four.drain(body - 24..body);
+    four[8..12].copy_from_slice(&4u32.to_le_bytes());
+    std::fs::write(&path, reseal(four)).unwrap();
+    let old = PlaceMap::load(&path).unwrap();
+    assert_eq!(old.state, map.state);
+    assert_eq!(old.state.chain, ChainState::default());
+    // A direction outside {-1, 0, 1} (stored as 0..=2) is refused, naming the field.
+    bytes[body - 16..body - 8].copy_from_slice(&7u64.to_le_bytes());
+    std::fs::write(&path, reseal(bytes)).unwrap();
+    let err = PlaceMap::load(&path).unwrap_err();
+    assert!(matches!(err, MapError::Malformed { .. }), "{err:?}");
+    assert!(err.to_string().contains("chain direction"), "{err}");
+    // A chain with limits round-trips.
+    map.state.chain = ChainState {
+        last: Some(4),
+        direction: 1,
+        limits: vec![0.5, 0.45],
+    };
+    map.save(&path).unwrap();
+    assert_eq!(PlaceMap::load(&path).unwrap(), map);
 }
 
 #[test]
@@ -1202,6 +1245,7 @@ fn sources_survive_saves_and_appends() {
             pending: &[],
             history: &[],
             explained: &[],
+            chain: &Default::default(),
             new_sources: &new_sources,
         })
         .unwrap();

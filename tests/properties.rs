@@ -6,7 +6,7 @@
 //! `tests/regressions/properties.txt` and replayed first.
 
 use crate::exact_path;
-use l1place::datasets::map::{MapState, PlaceMap};
+use l1place::datasets::map::{ChainState, MapState, PlaceMap};
 use l1place::datasets::{
     read_matrix, write_csv, write_npy, FeatureMatrix, GroundTruth, Orientation, Setting,
 };
@@ -105,6 +105,11 @@ proptest! {
                 pending: (0..pending).map(|p| (0..n).map(|k| value(1000 + p * n + k)).collect()).collect(),
                 history,
                 explained: Vec::new(),
+                chain: ChainState {
+                    last: Some(columns + pending),
+                    direction: -1,
+                    limits: vec![0.5, 0.25, value(7)],
+                },
             },
         };
         let dir = tempfile::tempdir().unwrap();

@@ -56,6 +56,7 @@ fn save_keyframe_map(
             pending: Vec::new(),
             history: Vec::new(),
             explained: Vec::new(),
+            chain: Default::default(),
         },
         sources,
     };

@@ -97,6 +97,20 @@ pub struct DetectorArgs {
     #[arg(long, value_name = "BOOL")]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub consistent: Option<bool>,
+    /// Temporal consistency over the camera's own time scale: a hypothesis that every frame of
+    /// the last --chain-span half-drops has pointed to (one direction, steps of at most 3
+    /// columns, each frame passing the other tests) is accepted at τ minus this; its tau_limit
+    /// is the chain's weakest limit plus this; 0 turns it off [default: 0.15 for loops and
+    /// stream (chosen with Nordland held out, docs/decisions/23-loop-chain.md), 0 for match].
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chain_bonus: Option<f64>,
+    /// The chain's length for --chain-bonus, in half-drops of the recent past (the recent
+    /// past's frames over --recent-span; W over it under fixed exclusion), rounded up
+    /// [default: 1.25].
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chain_span: Option<f64>,
     /// l1, nn (cosine nearest neighbour), or both (loops and match) [default: l1; stream: the
     /// map's].
     #[arg(long, value_enum)]

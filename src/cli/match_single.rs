@@ -229,6 +229,7 @@ pub(super) fn save_reference_map(
             pending: Vec::new(),
             history: Vec::new(),
             explained: Vec::new(),
+            chain: Default::default(),
         },
         sources,
     };

@@ -148,6 +148,7 @@ impl MapFile {
                 pending: std::mem::take(&mut state.pending),
                 history: std::mem::take(&mut state.history),
                 explained: std::mem::take(&mut state.explained),
+                chain: std::mem::take(&mut state.chain),
             },
         };
         LoopDetector::from_state(settings, state).with_context(context)
@@ -188,6 +189,7 @@ impl MapFile {
             pending: &tail.pending,
             history: &tail.history,
             explained: &tail.explained,
+            chain: &tail.chain,
             new_sources: self
                 .sources
                 .get(self.writer.saved_sources()..)

@@ -70,9 +70,43 @@ impl LoopDetector {
         };
         record.threshold = threshold;
         let gates = limit >= 0.0 && self.gates(record, best, sequence, &mut scratch);
-        record.tau_limit = gates.then_some(limit);
+        let own = gates.then_some(limit);
+        // The chain lifts the explained family's limits, whose threshold is score·τ/limit.
+        let chained = match self.settings.decision {
+            Decision::Margin => None,
+            _ => self.extend_chain(record.hypothesis, own, record.recent_past),
+        };
+        record.tau_limit = match (own, chained) {
+            (Some(own), Some(chained)) if chained > own => {
+                // The score's threshold at the lifted limit.
+                if own > 0.0 {
+                    record.threshold *= own / chained;
+                }
+                Some(chained)
+            }
+            (own, _) => own,
+        };
         record.accepted = record.tau_limit.is_some_and(|t| t >= tau);
         self.scratch = scratch;
+    }
+
+    /// Extends the chain of hypotheses with this frame's (see [`super::chain`]) and returns
+    /// the chained τ limit: the chain must span `chain_span` half-drops of the recent past
+    /// (`recent / recent_span` frames, W under fixed exclusion), rounded up.
+    pub(super) fn extend_chain(
+        &mut self,
+        hypothesis: Option<usize>,
+        limit: Option<f64>,
+        recent: Option<usize>,
+    ) -> Option<f64> {
+        let settings = &self.settings;
+        let half_drops = |frames: usize| frames as f64 / settings.recent_span;
+        let steps = (settings.chain_span * half_drops(recent.unwrap_or(settings.window))).ceil();
+        let longest = settings.max_window.max(settings.window);
+        let memory = (settings.chain_span * half_drops(longest)).ceil() as usize + 1;
+        let bonus = settings.chain_bonus;
+        self.chain
+            .extend(hypothesis, limit, steps as usize, bonus, memory)
     }
 
     /// The tests that do not read τ: a hypothesis with a positive score; (but for the margin)

@@ -1,6 +1,7 @@
 //! The online detector's life: creation, saving and restoring its state, the temporal
 //! exclusion of the recent past, and one frame at a time.
 
+use super::chain::Chain;
 use super::recent::{RecentPast, HALF_DROP_MEMORY};
 use super::scoring::{dilate, slopes};
 use super::solve::Solving;
@@ -35,6 +36,7 @@ impl LoopDetector {
             lengths: settings.lengths(),
             scratch: Scratch::default(),
             recent: RecentPast::new(settings.window),
+            chain: Chain::default(),
             settings,
         })
     }
@@ -59,6 +61,7 @@ impl LoopDetector {
             pending: self.pending.iter().cloned().collect(),
             history: self.history.iter().cloned().collect(),
             explained: self.explained.iter().copied().collect(),
+            chain: self.chain.state(),
         }
     }
 
@@ -117,6 +120,7 @@ impl LoopDetector {
         }
         detector.first_frame = state.first_frame;
         detector.frames = state.frames;
+        detector.chain = Chain::from_state(&state.chain);
         // The measured recent past reads only stored frames: replaying the last frames'
         // measurements restores it exactly.
         let replay = state

@@ -41,6 +41,7 @@
 //! workspaces and the evidence history persist across frames.
 
 mod batch;
+mod chain;
 mod decision;
 mod detector;
 mod error;
@@ -53,6 +54,7 @@ mod solve;
 
 pub use crate::datasets::map::MapState;
 pub use batch::BATCH_CHUNK;
+pub use chain::CHAIN_STEP;
 pub use error::LoopError;
 pub use evaluate::{evaluate, evaluate_with, LoopEvaluation};
 pub use recent::HALF_DROP_MEMORY;
@@ -111,6 +113,8 @@ pub struct LoopDetector {
     scratch: Scratch,
     /// The camera's recent past, measured from its own frames ([`Exclusion::Measured`]).
     recent: recent::RecentPast,
+    /// The chain of hypotheses the last frames pointed to ([`LoopSettings::chain_bonus`]).
+    chain: chain::Chain,
 }
 
 /// Vectors the sequence score and the hypothesis choice refill every frame.

@@ -39,6 +39,8 @@ impl LoopDetector {
         }
         if record.dictionary_size > 0 {
             self.choose_hypothesis(&mut record);
+        } else {
+            self.extend_chain(None, None, record.recent_past);
         }
         record
     }

@@ -127,6 +127,15 @@ pub const RECENT_SPAN: f64 = 10.0;
 /// share: a line whose evidence is tiny in absolute terms is no loop (ℓ1 and the baseline alike).
 pub const SCORE_FLOOR: f64 = 0.05;
 
+/// τ's bonus for a hypothesis held in a chain ([`LoopSettings::chain_bonus`]): chosen on the
+/// corridor (three descriptors), gardens-point-loop (two) and the synthetic world (densities 1,
+/// 2, 4) with Nordland held out (docs/decisions/23-loop-chain.md).
+pub const CHAIN_BONUS: f64 = 0.15;
+
+/// The chain's length in the camera's half-drops ([`LoopSettings::chain_span`]), chosen with
+/// [`CHAIN_BONUS`].
+pub const CHAIN_SPAN: f64 = 1.25;
+
 /// How far, in columns, the hypothesis may lie from one step along the line of the previous
 /// K frames' own hypothesis under [`LoopSettings::consistent`]: the sequence score's ±1 column
 /// of slack and one frame of speed change.
@@ -226,6 +235,15 @@ pub struct LoopSettings {
     /// candidate. Each frame builds its centred map, so the batch calls then go frame by frame.
     #[serde(alias = "whiten")]
     pub center: bool,
+    /// Temporal consistency over the camera's own time scale: a hypothesis that each of the
+    /// last `chain_span` half-drops of frames has pointed to (one direction along the map,
+    /// steps of at most [`super::CHAIN_STEP`] columns, every frame passing the other tests) is accepted
+    /// at τ − `chain_bonus`, its `tau_limit` the chain's smallest limit plus the bonus; 0 turns
+    /// it off. Not under [`Decision::Margin`].
+    pub chain_bonus: f64,
+    /// The chain's length in half-drops of the recent past (`recent_past / recent_span`
+    /// frames; under fixed exclusion W / `recent_span`), rounded up, plus the frame itself.
+    pub chain_span: f64,
 }
 
 impl Default for LoopSettings {
@@ -254,6 +272,8 @@ impl Default for LoopSettings {
             place_share: PLACE_SHARE,
             consistent: true,
             center: false,
+            chain_bonus: CHAIN_BONUS,
+            chain_span: CHAIN_SPAN,
         }
     }
 }
@@ -276,6 +296,7 @@ impl LoopSettings {
             slack: MATCH_SLACK,
             hypotheses: MATCH_HYPOTHESES,
             consistent: MATCH_CONSISTENT,
+            chain_bonus: 0.0,
             backward: false,
             window: 0,
             exclusion: Exclusion::Fixed,
@@ -404,6 +425,20 @@ impl LoopSettings {
                 name: "place_share",
                 value: self.place_share.to_string(),
                 reason: "must be in [0, 1]",
+            });
+        }
+        if !(0.0..=1.0).contains(&self.chain_bonus) {
+            return Err(LoopError::InvalidSetting {
+                name: "chain_bonus",
+                value: self.chain_bonus.to_string(),
+                reason: "must be in [0, 1]",
+            });
+        }
+        if !(self.chain_span.is_finite() && self.chain_span > 0.0) {
+            return Err(LoopError::InvalidSetting {
+                name: "chain_span",
+                value: self.chain_span.to_string(),
+                reason: "must be finite and > 0",
             });
         }
         if !(0.0..=1.0).contains(&self.pattern_threshold) {

@@ -5,6 +5,7 @@ use super::encoding::*;
 use super::error::MapError;
 use super::file::*;
 use super::lock::*;
+use super::state::ChainState;
 use crate::datasets::frame_source::FrameSource;
 use std::fs::OpenOptions;
 use std::io::{self, Seek, SeekFrom, Write};
@@ -30,6 +31,8 @@ pub struct MapDelta<'a> {
     pub explained: &'a [f64],
     /// Sources of the frames since the last save (they follow the stored ones).
     pub new_sources: &'a [FrameSource],
+    /// The chain of hypotheses now (it replaces the stored one).
+    pub chain: &'a ChainState,
 }
 
 /// A map file held by one writer: the lock, and what the file holds, so that saves can append
@@ -170,6 +173,7 @@ impl MapAppender {
         }
         put_floats(&mut body, delta.explained);
         put_sources(&mut body, delta.new_sources);
+        put_chain(&mut body, delta.chain);
         let mut segment = Vec::with_capacity(body.len() + 20);
         segment.extend_from_slice(&SEGMENT_MAGIC);
         put_u64(&mut segment, body.len());

@@ -2,6 +2,7 @@
 //! any claimed size beyond the bytes that remain.
 
 use super::error::MapError;
+use super::state::ChainState;
 use crate::datasets::frame_source::FrameSource;
 use std::borrow::Cow;
 use std::fs::File;
@@ -13,7 +14,7 @@ pub const MAGIC: [u8; 8] = *b"L1PLMAP\0";
 /// The first eight bytes of every append segment.
 pub const SEGMENT_MAGIC: [u8; 8] = *b"L1PLSEG\0";
 /// The format version this build writes, and the newest it reads.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 /// Bytes before the spec: magic, version, total length.
 pub(super) const PREFIX: u64 = 8 + 4 + 8;
 /// Smallest possible file: prefix, empty spec, five counts, empty settings, checksum.
@@ -53,6 +54,13 @@ pub(super) fn put_sources(out: &mut Vec<u8>, sources: &[FrameSource]) {
             }
         }
     }
+}
+
+/// The chain: its last hypothesis plus one (0: none), its direction plus one, its limits.
+pub(super) fn put_chain(out: &mut Vec<u8>, chain: &ChainState) {
+    put_u64(out, chain.last.map_or(0, |h| h + 1));
+    put_u64(out, (chain.direction.signum() + 1) as usize);
+    put_floats(out, &chain.limits);
 }
 
 pub(super) fn put_sparse(out: &mut Vec<u8>, values: &[f64]) {
@@ -241,6 +249,25 @@ impl<R: Read> Fields<'_, R> {
         }
         let count = self.count("explained shares")?;
         self.floats(count, "explained shares")
+    }
+
+    /// The chain of hypotheses (version ≥ 5; an empty chain before).
+    pub(super) fn chain(&mut self, version: u32) -> Result<ChainState, MapError> {
+        if version < 5 {
+            return Ok(ChainState::default());
+        }
+        let last = self.count("chain hypothesis")?.checked_sub(1);
+        let direction = match self.count("chain direction")? {
+            d @ 0..=2 => d as i8 - 1,
+            other => return Err(self.malformed(format!("chain direction {other}"))),
+        };
+        let count = self.count("chain limits")?;
+        let limits = self.floats(count, "chain limits")?;
+        Ok(ChainState {
+            last,
+            direction,
+            limits,
+        })
     }
 
     /// The frame sources (version ≥ 4; none before).

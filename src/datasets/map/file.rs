@@ -163,6 +163,7 @@ impl PlaceMap {
         }
         put_floats(&mut history, &state.explained);
         put_sources(&mut history, &self.sources);
+        put_chain(&mut history, &state.chain);
         let total = (header.len() + payload_bytes + history.len() + 4) as u64;
         header[12..20].copy_from_slice(&total.to_le_bytes());
 
@@ -408,6 +409,7 @@ impl<R: Read> Fields<'_, R> {
         };
         let explained = self.explained(version)?;
         let sources = self.sources(version)?;
+        let chain = self.chain(version)?;
         if self.left != 0 {
             return Err(self.malformed(format!(
                 "{} unexplained bytes before the checksum",
@@ -426,6 +428,7 @@ impl<R: Read> Fields<'_, R> {
                 pending: pending_list,
                 history,
                 explained,
+                chain,
             },
             sources,
         })
@@ -455,6 +458,7 @@ impl<R: Read> Fields<'_, R> {
         let history = self.history(history, max_len)?;
         let explained = self.explained(version)?;
         let sources = self.sources(version)?;
+        let chain = self.chain(version)?;
         if self.left != 0 {
             return Err(self.malformed(format!("{} unexplained bytes in a segment", self.left)));
         }
@@ -466,6 +470,7 @@ impl<R: Read> Fields<'_, R> {
         map.state.pending = pending;
         map.state.history = history;
         map.state.explained = explained;
+        map.state.chain = chain;
         Ok(())
     }
 }

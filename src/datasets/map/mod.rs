@@ -59,4 +59,4 @@ pub use encoding::{FORMAT_VERSION, MAGIC, SEGMENT_MAGIC};
 pub use error::MapError;
 pub use file::PlaceMap;
 pub use lock::MapLock;
-pub use state::MapState;
+pub use state::{ChainState, MapState};

@@ -19,4 +19,19 @@ pub struct MapState {
     /// Explained share `1 − ‖e‖₁/‖α‖₁` of the frames of `history`, oldest first (what the
     /// explained decision averages; empty for maps before format version 3).
     pub explained: Vec<f64>,
+    /// The chain of hypotheses the last frames pointed to (empty for maps before format
+    /// version 5).
+    pub chain: ChainState,
+}
+
+/// The chain of hypotheses the last frames pointed to, one step after another in one
+/// direction (the loop detector's `chain_bonus`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ChainState {
+    /// Frame index of the last frame's hypothesis, if it had one.
+    pub last: Option<usize>,
+    /// The chain's direction along the map: 1 forwards, −1 backwards, 0 not yet known.
+    pub direction: i8,
+    /// The τ limits of the chain's frames, oldest first.
+    pub limits: Vec<f64>,
 }

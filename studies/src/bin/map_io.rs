@@ -32,6 +32,7 @@ fn main() {
             pending,
             history: Vec::new(),
             explained: Vec::new(),
+            chain: Default::default(),
         },
         sources: Vec::new(),
     };
@@ -56,6 +57,7 @@ fn main() {
                 pending: &map.state.pending,
                 history: &[],
                 explained: &[],
+                chain: &Default::default(),
                 new_sources: &[],
             })
             .expect("append");
