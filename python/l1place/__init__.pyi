@@ -143,7 +143,7 @@ class LoopDetector:
     method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau,
     decision="explained"|"concentrated"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
     max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
-    slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent (the K frames before point to the same place; on), center (against the map's running mean; off; "whiten" also read). `lam` is relative to lam0 = max|D^T b| of each frame
+    slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent (the K frames before point to the same place; on), center (against the map's running mean; off; "whiten" also read), chain_bonus (τ's bonus for a chain of consistent hypotheses; 0.15), chain_span (its length in half-drops; 1.25). `lam` is relative to lam0 = max|D^T b| of each frame
     unless lambda_rule="absolute".
     """
 
@@ -174,6 +174,8 @@ class LoopDetector:
         place_share: float = ...,
         consistent: bool = ...,
         center: bool = ...,
+        chain_bonus: float = ...,
+        chain_span: float = ...,
     ) -> None: ...
     def add(self, descriptor: ArrayLike, id: Optional[Any] = None) -> LoopRecord:
         """Process the next frame's descriptor and return its record."""
@@ -207,6 +209,8 @@ class LoopDetector:
         place_share: float = ...,
         consistent: bool = ...,
         center: bool = ...,
+        chain_bonus: float = ...,
+        chain_span: float = ...,
     ) -> "LoopDetector":
         """Continue from a map written by save() or by the CLI's --map."""
     @property

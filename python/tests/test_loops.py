@@ -103,13 +103,15 @@ def test_python_answers_as_the_cli(cli, tmp_path, world, score):
 def test_every_setting_the_cli_takes_is_a_keyword_with_the_same_answers(cli, tmp_path, world):
     read = np.array([unit(row) for row in world[:300]])
     keywords = dict(lam=0.002, lambda_rule="absolute", exclusion="fixed", window=12,
-                    sequence=3, long_sequence=6, slack="max", max_slope=2.0, place_share=0.4)
+                    sequence=3, long_sequence=6, slack="max", max_slope=2.0, place_share=0.4,
+                    chain_bonus=0.3, chain_span=2.0)
     detector = l1place.LoopDetector(48, **keywords)
     assert {k: detector.settings[k] for k in keywords} == keywords
     theirs = cli_loops(
         cli, tmp_path, world[:300], "--lambda", "0.002", "--lambda-rule", "absolute",
         "--exclusion", "fixed", "--window", "12", "--sequence", "3", "--long-sequence", "6",
-        "--slack", "max", "--max-slope", "2", "--place-share", "0.4",
+        "--slack", "max", "--max-slope", "2", "--place-share", "0.4", "--chain-bonus", "0.3",
+        "--chain-span", "2",
     )
     same_as_cli(run(detector, read), theirs)
     # The rule matters: the same lam read relative to each frame's lam0 answers otherwise.
