@@ -1,11 +1,12 @@
-//! The single computed descriptors — thumbnail, HOG (optionally shift-pooled), GIST, CENTRIST,
-//! PHOG — as one [`BaseSpec`] with its length, its constraints and its string form. A
+//! The single computed descriptors — thumbnail, HOG (optionally shift-pooled), GIST, CENTRIST
+//! (optionally at several image scales), PHOG — as one [`BaseSpec`] with its length, its constraints and its string form. A
 //! [`super::DescriptorSpec`] is one of these, a concatenation of them or `file`; a
 //! concatenation's parts are these (see the table in [`super::DescriptorSpec`]'s module).
 
 use std::fmt;
 
 use super::centrist::centrist_dim;
+use super::centrist_scales::{centrist_scales_dim, MAX_CENTRIST_SCALES, MIN_CENTRIST_SCALES};
 use super::error::FeatureError;
 use super::phog::phog_dim;
 
@@ -59,6 +60,13 @@ pub enum BaseSpec {
         /// Finest pyramid level `L` (levels `0..=L`).
         levels: usize,
     },
+    /// CENTRIST of the image and of its successive halvings, concatenated.
+    CentristScales {
+        /// Finest pyramid level `L` (levels `0..=L`).
+        levels: usize,
+        /// Image scales, `MIN_CENTRIST_SCALES..=MAX_CENTRIST_SCALES`.
+        scales: usize,
+    },
     /// PHOG: gradient-orientation histograms over a spatial pyramid.
     Phog {
         /// Finest pyramid level `L` (levels `0..=L`).
@@ -76,6 +84,7 @@ impl BaseSpec {
             }
             BaseSpec::Gist => GIST_DIM,
             BaseSpec::Centrist { levels } => centrist_dim(levels),
+            BaseSpec::CentristScales { levels, scales } => centrist_scales_dim(levels, scales),
             BaseSpec::Phog { levels } => phog_dim(levels),
         }
     }
@@ -126,6 +135,19 @@ impl BaseSpec {
             BaseSpec::Centrist { levels } if levels > MAX_CENTRIST_LEVEL => bad(format!(
                 "CENTRIST levels must be in 0..={MAX_CENTRIST_LEVEL}"
             )),
+            BaseSpec::CentristScales { levels, scales } => {
+                if levels > MAX_CENTRIST_LEVEL {
+                    return bad(format!(
+                        "CENTRIST levels must be in 0..={MAX_CENTRIST_LEVEL}"
+                    ));
+                }
+                if !(MIN_CENTRIST_SCALES..=MAX_CENTRIST_SCALES).contains(&scales) {
+                    return bad(format!(
+                        "CENTRIST scales must be in {MIN_CENTRIST_SCALES}..={MAX_CENTRIST_SCALES}"
+                    ));
+                }
+                Ok(())
+            }
             BaseSpec::Phog { levels } if levels > MAX_PHOG_LEVEL => {
                 bad(format!("PHOG levels must be in 0..={MAX_PHOG_LEVEL}"))
             }
@@ -146,6 +168,10 @@ impl BaseSpec {
             },
             ("centrist", [l]) => BaseSpec::Centrist {
                 levels: parse_level(l, whole)?,
+            },
+            ("centrist", [l, k]) => BaseSpec::CentristScales {
+                levels: parse_level(l, whole)?,
+                scales: parse_suffixed(k, "scales", whole)?,
             },
             ("phog", []) => BaseSpec::Phog {
                 levels: DEFAULT_PHOG_LEVEL,
@@ -180,7 +206,7 @@ impl BaseSpec {
             }
             _ => {
                 return Err(FeatureError::InvalidSpec(format!(
-                    "{whole:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, hog:WxH:shiftS, gist, centrist[:L], phog[:L], file or PART+PART (PART = BASE[^P][*W])"
+                    "{whole:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, hog:WxH:shiftS, gist, centrist[:L], centrist:L:scalesK, phog[:L], file or PART+PART (PART = BASE[^P][*W])"
                 )))
             }
         };
@@ -211,6 +237,9 @@ impl fmt::Display for BaseSpec {
             } => write!(f, "hog:{width}x{height}:shift{shift}"),
             BaseSpec::Gist => f.write_str("gist"),
             BaseSpec::Centrist { levels } => write!(f, "centrist:{levels}"),
+            BaseSpec::CentristScales { levels, scales } => {
+                write!(f, "centrist:{levels}:scales{scales}")
+            }
             BaseSpec::Phog { levels } => write!(f, "phog:{levels}"),
         }
     }

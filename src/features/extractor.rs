@@ -34,6 +34,9 @@ fn describe_base<'a>(
         } => hog::hog_shift(image, width, height, shift),
         BaseSpec::Gist => gist().describe(image),
         BaseSpec::Centrist { levels } => centrist::centrist(image, levels),
+        BaseSpec::CentristScales { levels, scales } => {
+            super::centrist_scales::centrist_scales(image, levels, scales)
+        }
         BaseSpec::Phog { levels } => phog::phog(image, levels),
     }
 }

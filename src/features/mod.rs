@@ -15,6 +15,7 @@
 mod atoms;
 mod base;
 mod centrist;
+mod centrist_scales;
 mod concat;
 mod decode;
 mod error;
@@ -34,6 +35,7 @@ pub use base::{
     MAX_HOG_SHIFT, MAX_PHOG_LEVEL, MAX_SIDE,
 };
 pub use centrist::{centrist_dim, CENSUS_BINS, CENTRIST_BINS};
+pub use centrist_scales::{centrist_scales_dim, MAX_CENTRIST_SCALES, MIN_CENTRIST_SCALES};
 pub use concat::{ConcatSpec, Part, MAX_PARTS, MAX_WEIGHT};
 pub use decode::{image_dimensions, load_grey, load_grey_u8_raw};
 pub use error::{FeatureError, Result};

@@ -10,6 +10,7 @@
 //! | `hog:WxH:shiftS` | the same HOG, each cell's bins first max-pooled over the cells within `S` (1–3) of it: tolerant to shifts of up to `S` cells between views | `(W/8−1)(H/8−1)·36` |
 //! | `gist` | Oliva–Torralba GIST: 4 scales × 8 orientations × 4×4 blocks | `512` |
 //! | `centrist[:L]` | census-transform histograms over an `L+1`-level pyramid with overlapping blocks (default `L = 2`) | `31·254 = 7874` for `L = 2` |
+//! | `centrist:L:scalesK` | `centrist:L` of the image and of its `K − 1` successive halvings (`K` = 2 or 3), each scale weighted `1/√K` | `K·31·254` for `L = 2` |
 //! | `phog[:L]` | gradient-orientation histograms (12 bins) over an `L+1`-level pyramid (default `L = 3`) | `85·12 = 1020` for `L = 3` |
 //! | `file` | descriptors read from a feature matrix, not computed here | — |
 //! | `PART+PART…`, `PART = BASE[^P][*W]` | concatenation, each part power-normalised, unit-norm, weighted (see [`ConcatSpec`]), e.g. `centrist+gist*0.6` | sum of the parts |
