@@ -496,6 +496,58 @@ fn scene15_l1_beats_nearest_neighbour_on_gist() {
 /// Measured on the 300-image subset: l1 0.697, 1-NN 0.537; asserted with a margin.
 const SCENE15_SUBSET_FLOOR: f64 = 0.65;
 
+/// scene15 with the default's CENTRIST part at two image scales (`centrist:2:scales2`, PCA 128,
+/// λ = 0.1·λ₀: the default's choice), the same 300-image test subset as above: the ℓ1 sum
+/// rule must beat 1-NN and a floor.
+#[test]
+fn scene15_two_scale_centrist_l1_beats_nearest_neighbour() {
+    let Some(root) = common::dataset("scene15") else {
+        return;
+    };
+    let train = labelled_folders(&root.join("train")).unwrap();
+    let mut test = labelled_folders(&root.join("test")).unwrap();
+    let mut seen = [0usize; 15];
+    test.items.retain(|(_, c)| {
+        seen[*c] += 1;
+        seen[*c] <= 20
+    });
+    let train_labels: Vec<usize> = train.items.iter().map(|(_, c)| *c).collect();
+    let test_labels: Vec<usize> = test.items.iter().map(|(_, c)| *c).collect();
+    let score = |spec: &str, method| {
+        let extractor = Extractor::new(spec.parse().unwrap()).unwrap();
+        let describe = |items: &[(PathBuf, usize)]| {
+            let paths: Vec<PathBuf> = items.iter().map(|(p, _)| p.clone()).collect();
+            extractor
+                .describe_paths(&paths, false, &|_| {})
+                .unwrap()
+                .descriptors
+        };
+        let (a, b) = (describe(&train.items), describe(&test.items));
+        let settings = CategorizeSettings {
+            method,
+            lambda: 0.1,
+            pca: Some(128),
+            ..CategorizeSettings::default()
+        };
+        let model =
+            Categorizer::new(settings, &a, &train_labels, 15, Some(&train.classes)).unwrap();
+        let records = model.classify_all(&b, &|| {}).unwrap();
+        evaluate(&records, &test_labels, &train.classes)
+            .unwrap()
+            .mean_class_accuracy
+    };
+    let l1 = score("centrist:2:scales2", Method::L1);
+    let nn = score("centrist:2:scales2", Method::Nn);
+    eprintln!(
+        "scene15 (centrist:2:scales2, PCA 128, 20 test images per class): l1 {l1:.3}, 1-NN {nn:.3}"
+    );
+    assert!(l1 > nn + 0.05, "l1 {l1} vs nn {nn}");
+    assert!(l1 >= SCENE15_SCALES_FLOOR, "l1 {l1}");
+}
+
+/// Measured on the 300-image subset: l1 0.790, 1-NN 0.660; asserted with a margin.
+const SCENE15_SCALES_FLOOR: f64 = 0.74;
+
 // ---- descriptors from files ---------------------------------------------------------------
 
 fn write_rows(path: &Path, rows: &[Vec<f64>]) {

@@ -4,7 +4,8 @@
 //! confusion.png (confusion-nn.png for the baseline when both run). Descriptors come from
 //! images (`--descriptor centrist|phog|gist|hog|thumb`) or from feature matrices with labels
 //! files (`--descriptor file`); a concatenation such as `centrist+gist*0.6` is one spec.
-//! The defaults are Scene-15's best recipe: `centrist+gist*0.6`, each training image's
+//! The defaults are Scene-15's best recipe: `centrist:2:scales2+gist*0.6` (CENTRIST of the
+//! image and of its half-size copy, with GIST), each training image's
 //! left–right mirror as one more example of its class, and λ (relative to ‖[A I]ᵀb‖∞) and the
 //! PCA size chosen by k-fold cross-validation on the training side only, recorded in the
 //! summary; `--lambda`, `--pca` and `--no-mirror` fix them instead.
@@ -29,9 +30,9 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The default descriptor: CENTRIST and GIST, GIST weighted 0.6 (Scene-15's best by
-/// cross-validation on its training split, docs/results.md).
-const DEFAULT_DESCRIPTOR: &str = "centrist+gist*0.6";
+/// The default descriptor: CENTRIST at two image scales and GIST, GIST weighted 0.6 (Scene-15's
+/// best by cross-validation on its training split, docs/decisions/25-categorize-defaults.md).
+const DEFAULT_DESCRIPTOR: &str = "centrist:2:scales2+gist*0.6";
 
 /// Arguments of `l1place categorize`.
 #[derive(Debug, Args)]
@@ -45,9 +46,9 @@ pub struct CategorizeArgs {
     /// with --descriptor file a feature matrix (.npy/.csv, one row per image).
     #[arg(long)]
     test: Option<String>,
-    /// Descriptor: centrist[:L], phog[:L], gist, hog:WxH, thumb:WxH[:patchK], a concatenation
-    /// such as centrist+gist*0.6 (PART[^P][*W] joined by +, each part unit-norm before its
-    /// weight; the default, Scene-15's best), or file (--train/--test are feature matrices,
+    /// Descriptor: centrist[:L], centrist:L:scalesK, phog[:L], gist, hog:WxH, thumb:WxH[:patchK],
+    /// a concatenation such as centrist:2:scales2+gist*0.6 (PART[^P][*W] joined by +, each part
+    /// unit-norm before its weight; the default, Scene-15's best), or file (--train/--test are feature matrices,
     /// labelled by --train-labels/--test-labels).
     #[arg(long, default_value = DEFAULT_DESCRIPTOR)]
     descriptor: DescriptorSpec,

@@ -27,7 +27,8 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 /// The defaults rule, shown after the options of every command that takes a descriptor or λ.
 pub const LAMBDA_RULE_HELP: &str = "Defaults: the descriptor is the one the command's λ and τ \
-were chosen with (hog:64x48 for loops, match, describe; centrist+gist*0.6 for categorize, gist \
+were chosen with (hog:64x48 for loops, match, describe; centrist:2:scales2+gist*0.6 for \
+categorize, gist \
 for keyframes); a .npy/.csv SOURCE is a feature matrix and is read as --descriptor file. λ is \
 relative to λ₀ = ‖Dᵀb‖∞ of each frame in loops, match and stream (--lambda-rule absolute to \
 give λ itself) and of each test image in categorize, per coordinate (λ/√n) in keyframes, and \
