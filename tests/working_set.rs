@@ -426,17 +426,38 @@ fn a_degenerate_cycle_ends_within_the_step_bound() {
 }
 
 #[test]
-fn a_sharded_map_gives_the_whole_map_answer() {
+fn a_sharded_map_gives_the_whole_map_answer_bit_for_bit() {
+    // The shards send only their top first correlations and, each round, the columns that can
+    // reach λ with the largest bound of the rest: the answer must be the whole map's exactly.
     let mut gen = Problems::new(23);
-    let (dictionary, b) = gen.problem(Shape::Revisit, 48, 3000);
-    let problem = Problem::lasso(&dictionary, &b, 0.05).unwrap();
-    let whole = Homotopy::default().solve(&problem).unwrap();
-    let shards = ShardedMap::split(&dictionary, 7);
-    let split = Homotopy::default()
-        .solve_on(&shards, &b, Formulation::Lasso { lambda: 0.05 }, true, None)
-        .unwrap();
-    assert_eq!(split.status, Status::Solved);
-    assert!(relative(whole.objective, split.objective) < 1e-12);
+    let mut rounds_seen = 0;
+    for (shape, identity, lambda) in [
+        (Shape::Revisit, true, 0.05),
+        (Shape::Random, true, 0.02),
+        (Shape::Revisit, false, 0.01),
+        (Shape::Random, false, 0.05),
+    ] {
+        let (dictionary, b) = gen.problem(shape, 48, 3000);
+        let lasso = Formulation::Lasso { lambda };
+        let whole = Homotopy::default()
+            .solve_on(&dictionary, &b, lasso, identity, None)
+            .unwrap();
+        for count in [1, 2, 7] {
+            let shards = ShardedMap::split(&dictionary, count);
+            let split = Homotopy::default()
+                .solve_on(&shards, &b, lasso, identity, None)
+                .unwrap();
+            assert_eq!(split.status, Status::Solved, "{shape:?}, {count} shards");
+            assert_eq!(split.x, whole.x, "{shape:?}, {count} shards");
+            assert_eq!(split.e, whole.e);
+            assert_eq!(split.kkt_violation, whole.kkt_violation);
+            assert_eq!(split.objective, whole.objective);
+            assert_eq!(split.duality_gap, whole.duality_gap);
+            assert_eq!((split.steps, split.rounds), (whole.steps, whole.rounds));
+            rounds_seen = rounds_seen.max(split.rounds);
+        }
+    }
+    assert!(rounds_seen >= 2, "no solve needed a second round");
 }
 
 #[test]

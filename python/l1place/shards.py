@@ -1,13 +1,15 @@
 """A map split across the workers of a Dask cluster, solved over as one map.
 
 Each worker holds some of the map's columns in a Dask actor (``distributed``'s actors), inside
-the engine's own column store (``l1place.MapShard``). A solve runs in this process: every
-working-set round broadcasts its residual to the shards and gathers each shard's screened
-correlations, computes the few columns that can reach lambda exactly on the shards that hold
-them, and fetches the working set's columns once. Every value is computed per column by the
-same kernels as in one process, so the answers (coefficients, status, certificate) are those of
-``l1place.solve`` on the whole map, bit for bit, and the certificate covers every column of the
-map. ``top_correlations`` gathers each shard's top k and the largest of its rest.
+the engine's own column store (``l1place.MapShard``). A solve runs in this process: it gathers
+each shard's top first correlations ``A^T b`` to pick its working set, and every working-set
+round broadcasts its residual ``r`` and gathers from each shard only the columns whose
+``|a_j^T r|`` can reach lambda (exact) and the largest bound of the rest (below lambda), each
+shard keeping its columns' bounds from one round to the next; the working set's columns are
+fetched once. Every value is computed per column by the same kernels as in one process, and the
+columns left out cannot reach lambda, so the answers (coefficients, status, certificate) are
+those of ``l1place.solve`` on the whole map, bit for bit, and the certificate covers every
+column of the map. ``top_correlations`` gathers each shard's top k and the largest of its rest.
 
     from dask.distributed import LocalCluster
     cluster = LocalCluster(n_workers=2, threads_per_worker=1)
@@ -56,6 +58,12 @@ class _Shard:
     def top(self, v: np.ndarray, k: int) -> tuple:
         return self.store.top(v, k)
 
+    def screen_top(self, v: np.ndarray, k: int) -> tuple:
+        return self.store.screen_top(v, k)
+
+    def round(self, solve: int, r: np.ndarray, lam: float, exact: np.ndarray, first: bool) -> tuple:
+        return self.store.round(solve, r, lam, exact, first)
+
     def nbytes(self) -> int:
         return self.store.nbytes
 
@@ -65,11 +73,18 @@ class ShardedMap:
 
     Columns are numbered in the order they were added, as in one process; each ``extend``
     splits its columns into contiguous runs, one per shard, the smallest shards first.
+    ``gather="top"`` (the default) has each shard send only what can matter to a solve (its
+    top first correlations, then each round the columns that can reach lambda and the largest
+    bound of the rest); ``gather="all"`` sends every column's screened correlation each round
+    (the earlier protocol, kept to measure against: same answers, more bytes).
     """
 
-    def __init__(self, client: Any, shards: int, normalize: bool = True) -> None:
+    def __init__(self, client: Any, shards: int, normalize: bool = True, gather: str = "top") -> None:
         if shards < 1:
             raise ValueError(f"shards must be >= 1, got {shards}")
+        if gather not in ("top", "all"):
+            raise ValueError(f"gather must be 'top' or 'all', got {gather!r}")
+        self.gather = gather
         self.client = client
         self.shard_count = int(shards)
         self.normalize = bool(normalize)
@@ -88,15 +103,17 @@ class ShardedMap:
         address: Any = None,
         shards: int = 4,
         normalize: bool = True,
+        gather: str = "top",
     ) -> "ShardedMap":
         """A map on the Dask cluster at ``address`` (a scheduler address such as
         ``"tcp://10.0.0.5:8786"``, or a ``distributed.Client``); ``normalize`` as in
-        ``l1place.solve`` (False: columns must already have unit norm)."""
+        ``l1place.solve`` (False: columns must already have unit norm); ``gather`` as in
+        ``ShardedMap``."""
         from distributed import Client
 
         if isinstance(address, Client):
-            return cls(address, shards, normalize)
-        shards_map = cls(Client(address), shards, normalize)
+            return cls(address, shards, normalize, gather)
+        shards_map = cls(Client(address), shards, normalize, gather)
         shards_map._owns_client = True
         return shards_map
 
@@ -213,6 +230,31 @@ class ShardedMap:
         for (_, where, _), part in zip(groups, parts):
             out[:, where] = part
         return out
+
+    def _screen_top(self, v: np.ndarray, k: int) -> tuple:
+        """Each shard's top ``k`` screened correlations (indices in the map) and the largest
+        of all the shards' rests, unmerged."""
+        parts = self._gather([actor.screen_top(v, k) for actor in self._actors])
+        indices = [ids[local] for ids, (local, _, _) in zip(self._ids, parts)]
+        values = [vals for _, vals, _ in parts]
+        rest = max([0.0] + [rest_max for _, _, rest_max in parts])
+        return np.concatenate(indices), np.concatenate(values), rest
+
+    def _round(self, solve: int, r: np.ndarray, lam: float, exact: np.ndarray, first: bool) -> tuple:
+        """One round of solve ``solve`` on every shard: the exact correlations each sends
+        (indices in the map, unsorted), the largest bound of the rest, and whether some shard
+        read all its columns."""
+        owners = self._owner[exact]
+        calls = []
+        for s, actor in enumerate(self._actors):
+            local = np.ascontiguousarray(self._local[exact[owners == s]])
+            calls.append(actor.round(solve, r, lam, local, first))
+        parts = self._gather(calls)
+        indices = [ids[local] for ids, (local, _, _, _) in zip(self._ids, parts)]
+        values = [vals for _, vals, _, _ in parts]
+        rest = max([0.0] + [rest_max for _, _, rest_max, _ in parts])
+        full = any(part[3] for part in parts)
+        return np.concatenate(indices), np.concatenate(values), rest, full
 
     def top_correlations(self, v: Any, k: int) -> tuple:
         """The ``k`` columns with the largest ``|a_j^T v|`` (indices and values, by decreasing

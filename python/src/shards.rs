@@ -2,32 +2,67 @@
 //! worker holds ([`MapShard`]) and the solve over all of them ([`solve_sharded`]).
 //!
 //! A shard is the engine's own [`Dictionary`] of some of the map's columns; it answers the
-//! three questions a solve asks of a map: the screened correlations `Âᵀv` of all its columns
-//! (with their error factors), the exact `aⱼᵀv` of listed columns, and the columns themselves.
-//! The solve runs in the calling process over [`ShardedAccess`], a [`MapAccess`] that sends
-//! each question to the Python `ShardedMap` (which broadcasts it to the shards and gathers the
+//! questions a solve asks of a map: the top k of its screened first correlations `Âᵀb`, each
+//! round's pass over its columns ([`ShardRounds`]: the exact `aⱼᵀr` of the columns that can
+//! reach λ and of the working set, and the largest bound of the rest, its bounds kept from one
+//! round to the next), the exact `aⱼᵀv` of listed columns, and the columns themselves. The
+//! solve runs in the calling process over [`ShardedAccess`], a [`MapAccess`] that sends each
+//! question to the Python `ShardedMap` (which broadcasts it to the shards and gathers the
 //! answers) and keeps the working set's columns it fetched. Every value is computed per column
-//! with the kernels a one-process solve uses, so the answer is the one-process answer.
+//! with the kernels a one-process solve uses, and the columns a shard leaves out are below λ,
+//! so the answer and its certificate over the whole map are the one-process ones.
 
 use crate::arrays;
 use crate::errors::IntoPy;
 use crate::solve::Solution;
-use l1place::engine::map_access::select_top;
-use l1place::engine::{Dictionary, Formulation, Homotopy, MapAccess, Normalization};
+use l1place::engine::map_access::{merge_top, select_top};
+use l1place::engine::{
+    Dictionary, Formulation, Homotopy, MapAccess, Normalization, RoundCorrelations, ShardRounds,
+    TopCorrelations,
+};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::borrow::Cow;
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Solves a shard keeps round state for at once (the oldest is dropped first).
+const SOLVES_KEPT: usize = 4;
+
+/// The next solve's id, unique in this process.
+static NEXT_SOLVE: AtomicU64 = AtomicU64::new(1);
 
 /// A shard's top k: indices, values and the largest magnitude among the rest.
 type Top<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, f64);
+
+/// A shard's round: exact columns (local indices) and values, the rest's largest bound, and
+/// whether it read all its columns.
+type Round<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<f64>>,
+    f64,
+    bool,
+);
 
 /// The columns one worker holds: `MapShard(rows, normalize)`, filled by `extend(A)`.
 #[pyclass(module = "l1place", name = "MapShard")]
 pub struct MapShard {
     dictionary: Dictionary,
+    /// Each running solve's bounds on this shard's correlations, by solve id.
+    rounds: HashMap<u64, ShardRounds>,
+}
+
+/// A [`TopCorrelations`] as the arrays Python receives.
+fn top_arrays<'py>(py: Python<'py>, top: TopCorrelations) -> Top<'py> {
+    let indices = top.best.iter().map(|&(j, _)| j as i64).collect::<Vec<_>>();
+    let values = top.best.iter().map(|&(_, c)| c).collect::<Vec<_>>();
+    (
+        PyArray1::from_vec(py, indices),
+        PyArray1::from_vec(py, values),
+        top.rest_max,
+    )
 }
 
 /// `v` as a vector of length `rows`.
@@ -72,6 +107,7 @@ impl MapShard {
         };
         MapShard {
             dictionary: Dictionary::new(rows, normalization),
+            rounds: HashMap::new(),
         }
     }
 
@@ -166,12 +202,60 @@ impl MapShard {
                 .correlate_columns(&v, &all_columns, &mut all);
             select_top(&all, k, 0)
         });
-        let indices = top.best.iter().map(|&(j, _)| j as i64).collect::<Vec<_>>();
-        let values = top.best.iter().map(|&(_, c)| c).collect::<Vec<_>>();
+        Ok(top_arrays(py, top))
+    }
+
+    /// `(indices, values, rest_max)`: the `k` columns with the largest screened `|Âᵀv|` (as
+    /// `screen`) and the largest magnitude among the others.
+    fn screen_top<'py>(
+        &self,
+        py: Python<'py>,
+        v: &Bound<'py, PyAny>,
+        k: usize,
+    ) -> PyResult<Top<'py>> {
+        let v = vector(v, self.dictionary.rows())?;
+        let mut all = vec![0.0; self.dictionary.cols()];
+        let top = py.detach(|| {
+            self.dictionary.screen_all(&v, &mut all);
+            select_top(&all, k, 0)
+        });
+        Ok(top_arrays(py, top))
+    }
+
+    /// One round of solve `solve` for the residual `r` (`first`: its first round):
+    /// `(indices, values, rest_max, full)`, the exact `a_jᵀr` of the listed local columns
+    /// `exact` and of every column whose bound can reach `lam`, the largest bound (below
+    /// `lam`) of the others, and whether every column was read. A later round reads only the
+    /// columns the residual's move since the solve's last round can bring to `lam`.
+    fn round<'py>(
+        &mut self,
+        py: Python<'py>,
+        solve: u64,
+        r: &Bound<'py, PyAny>,
+        lam: f64,
+        exact: PyReadonlyArray1<'py, i64>,
+        first: bool,
+    ) -> PyResult<Round<'py>> {
+        let r = vector(r, self.dictionary.rows())?;
+        let listed = self.listed(exact)?;
+        if !self.rounds.contains_key(&solve) && self.rounds.len() >= SOLVES_KEPT {
+            let oldest = self.rounds.keys().copied().min();
+            oldest.map(|id| self.rounds.remove(&id));
+        }
+        let state = self.rounds.entry(solve).or_default();
+        let dictionary = &self.dictionary;
+        let round = py.detach(|| state.round(dictionary, &r, lam, &listed, first));
+        let indices = round
+            .exact
+            .iter()
+            .map(|&(j, _)| j as i64)
+            .collect::<Vec<_>>();
+        let values = round.exact.iter().map(|&(_, c)| c).collect::<Vec<_>>();
         Ok((
             PyArray1::from_vec(py, indices),
             PyArray1::from_vec(py, values),
-            top.rest_max,
+            round.rest_max,
+            round.full,
         ))
     }
 }
@@ -183,7 +267,11 @@ struct ShardedAccess<'py> {
     rows: usize,
     cols: usize,
     norms: Option<Vec<f64>>,
-    errors: Vec<f64>,
+    /// The screen's error factors when every column's screened value is gathered (the map's
+    /// `gather="all"`); `None` when the shards select (`gather="top"`).
+    errors: Option<Vec<f64>>,
+    /// This solve's id on the shards, which keep its round state.
+    solve: u64,
     columns: RefCell<HashMap<usize, Vec<f64>>>,
     failure: RefCell<Option<PyErr>>,
 }
@@ -192,7 +280,11 @@ impl<'py> ShardedAccess<'py> {
     fn new(map: Bound<'py, PyAny>) -> PyResult<Self> {
         let rows: usize = map.getattr("rows")?.extract()?;
         let cols: usize = map.getattr("cols")?.extract()?;
-        let errors = floats(&map.call_method0("_screen_errors")?)?;
+        let gather: String = map.getattr("gather")?.extract()?;
+        let errors = match gather.as_str() {
+            "all" => Some(floats(&map.call_method0("_screen_errors")?)?),
+            _ => None,
+        };
         let norms = match map.call_method0("_column_norms")? {
             none if none.is_none() => None,
             norms => Some(floats(&norms)?),
@@ -203,6 +295,7 @@ impl<'py> ShardedAccess<'py> {
             cols,
             norms,
             errors,
+            solve: NEXT_SOLVE.fetch_add(1, Ordering::Relaxed),
             columns: RefCell::new(HashMap::new()),
             failure: RefCell::new(None),
         })
@@ -258,6 +351,23 @@ impl<'py> ShardedAccess<'py> {
     }
 }
 
+/// Column indices and their values, gathered from the shards, as pairs.
+fn pairs(indices: &Bound<'_, PyAny>, values: &Bound<'_, PyAny>) -> PyResult<Vec<(usize, f64)>> {
+    let indices = indices.cast::<PyArray1<i64>>()?.try_readonly()?;
+    let indices = (indices.as_array().iter())
+        .map(|&j| usize::try_from(j).map_err(|_| PyValueError::new_err(format!("column {j}"))))
+        .collect::<PyResult<Vec<usize>>>()?;
+    let values = floats(values)?;
+    if indices.len() != values.len() {
+        return Err(PyValueError::new_err(format!(
+            "the shards sent {} indices for {} values",
+            indices.len(),
+            values.len()
+        )));
+    }
+    Ok(indices.into_iter().zip(values).collect())
+}
+
 /// A 1-D float array (any real dtype) as a vector.
 fn floats(values: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     let array = arrays::float64(values, "shard answer", 1)?;
@@ -292,6 +402,10 @@ impl MapAccess for ShardedAccess<'_> {
     }
 
     fn screen_all(&self, v: &[f64], out: &mut [f64]) {
+        if self.errors.is_none() {
+            // Without the error factors a screened value could not be bounded: exact values.
+            return self.correlate_all(v, out);
+        }
         let py = self.map.py();
         let values = self.attempt(|| {
             let v = PyArray1::from_slice(py, v);
@@ -304,7 +418,62 @@ impl MapAccess for ShardedAccess<'_> {
     }
 
     fn screen_errors(&self) -> Option<&[f64]> {
-        Some(&self.errors)
+        self.errors.as_deref()
+    }
+
+    fn screened_top(&self, v: &[f64], k: usize) -> Option<TopCorrelations> {
+        if self.errors.is_some() {
+            return None;
+        }
+        let py = self.map.py();
+        // A failed call is kept and raised after the solve; the solve goes on over the screen.
+        self.attempt(|| {
+            let answer = self
+                .map
+                .call_method1("_screen_top", (PyArray1::from_slice(py, v), k))?;
+            let (indices, values, rest_max): (Bound<'_, PyAny>, Bound<'_, PyAny>, f64) =
+                answer.extract()?;
+            let best = pairs(&indices, &values)?;
+            Ok(merge_top([TopCorrelations { best, rest_max }], k))
+        })
+    }
+
+    fn round_correlations(
+        &self,
+        r: &[f64],
+        lambda: f64,
+        exact: &[usize],
+        first: bool,
+    ) -> Option<RoundCorrelations> {
+        if self.errors.is_some() {
+            return None;
+        }
+        let py = self.map.py();
+        let round = self.attempt(|| {
+            let args = (
+                self.solve,
+                PyArray1::from_slice(py, r),
+                lambda,
+                self.indices(exact),
+                first,
+            );
+            let answer = self.map.call_method1("_round", args)?;
+            let (indices, values, rest_max, full): (Bound<'_, PyAny>, Bound<'_, PyAny>, f64, bool) =
+                answer.extract()?;
+            let mut exact = pairs(&indices, &values)?;
+            exact.sort_unstable_by_key(|&(j, _)| j);
+            Ok(RoundCorrelations {
+                exact,
+                rest_max,
+                full,
+            })
+        });
+        // A failed call is raised after the solve, whose answer is then discarded.
+        Some(round.unwrap_or(RoundCorrelations {
+            exact: Vec::new(),
+            rest_max: f64::NAN,
+            full: true,
+        }))
     }
 
     fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {

@@ -118,3 +118,40 @@ def test_bad_input_is_a_value_error(client):
         ShardedMap.on_dask(client, shards=2).extend(np.zeros((3, 1)))
     with pytest.raises(ValueError, match="shards"):
         ShardedMap(client, 0)
+
+
+def test_top_gather_sends_only_the_columns_that_can_reach_lambda(client):
+    rng = np.random.default_rng(41)
+    a = walk(rng, 24, 3000)
+    with ShardedMap.on_dask(client, shards=3) as top, ShardedMap.on_dask(
+        client, shards=3, gather="all"
+    ) as every:
+        top.extend(a)
+        every.extend(a)
+        sent = []
+        rounds = top._round
+
+        def spy(*args):
+            answer = rounds(*args)
+            sent.append(answer[0].size)
+            return answer
+
+        def refused(*args):
+            raise AssertionError("the top gather asked for every column's correlation")
+
+        top._round, top._screen_all = spy, refused
+        for b in observations(rng, a):
+            ours = solve(top, b, lam=0.05)
+            theirs = solve(every, b, lam=0.05)
+            whole = l1place.solve(a, b, lam=0.05)
+            for answer in (ours, theirs):
+                assert answer.status == whole.status == "solved"
+                assert np.array_equal(answer.x, whole.x)
+                assert np.array_equal(answer.e, whole.e)
+                assert answer.kkt_violation == whole.kkt_violation
+                assert answer.duality_gap == whole.duality_gap
+    # Each round sends the working set and the columns that can reach lambda, never the whole
+    # map, and over all rounds less than half of what gathering every column sends.
+    m = a.shape[1]
+    assert sent and max(sent) < m, sent
+    assert sum(sent) <= 0.5 * m * len(sent), sent

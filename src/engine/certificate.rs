@@ -106,6 +106,41 @@ impl Certificate {
         support: &[(usize, f64)],
         e: &[f64],
     ) -> Certificate {
+        Certificate::from_parts(lambda, b, r, max_abs(c), |j| c[j], support, e)
+    }
+
+    /// As [`Certificate::from_support`] from the correlations a sharded map gathers: `exact`
+    /// holds `(j, c_j)` by increasing `j` for every column that can reach λ and every column
+    /// of the support, and `rest_max` (below λ) bounds `|c_j|` over all the others. Those
+    /// others cannot change the certificate, so it is the one the whole of `c` gives.
+    pub fn from_gathered(
+        lambda: f64,
+        b: &[f64],
+        r: &[f64],
+        exact: &[(usize, f64)],
+        rest_max: f64,
+        support: &[(usize, f64)],
+        e: &[f64],
+    ) -> Certificate {
+        let values: Vec<f64> = exact.iter().map(|&(_, c)| c).collect();
+        let column_max = max_abs(&values).max(rest_max);
+        let lookup = |j: usize| match exact.binary_search_by_key(&j, |&(i, _)| i) {
+            Ok(at) => exact[at].1,
+            Err(_) => f64::NAN,
+        };
+        Certificate::from_parts(lambda, b, r, column_max, lookup, support, e)
+    }
+
+    /// The certificate from `max_j |c_j|` over the columns and each support column's `c_j`.
+    fn from_parts(
+        lambda: f64,
+        b: &[f64],
+        r: &[f64],
+        column_max: f64,
+        c: impl Fn(usize) -> f64,
+        support: &[(usize, f64)],
+        e: &[f64],
+    ) -> Certificate {
         // Off the support the violation is (|c_j| − λ)₊; on it |c_j − λ·sign x_j|, which is
         // never smaller, so the maximum over all columns of the first and over the support of
         // the second is the exact worst violation.
@@ -117,11 +152,10 @@ impl Certificate {
             }
         };
         let identity_corr: &[f64] = if e.is_empty() { &[] } else { r };
-        let column_max = max_abs(c);
         let c_max = column_max.max(max_abs(identity_corr));
         let mut kkt = (column_max - lambda).max(0.0);
         for &(j, coef) in support {
-            kkt = kkt.max(violation(coef, c[j]));
+            kkt = kkt.max(violation(coef, c(j)));
         }
         for (&coef, &corr) in e.iter().zip(identity_corr) {
             kkt = kkt.max(violation(coef, corr));

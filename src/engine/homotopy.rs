@@ -30,14 +30,14 @@
 use super::active_set::{ActiveSet, JumpLimits};
 use super::certificate::Certificate;
 use super::clarabel::{lasso_on_columns, ClarabelSettings, QpAnswer};
-use super::map_access::{select_top, MapAccess};
+use super::map_access::{select_top, MapAccess, TopCorrelations};
 use super::path::{
     Candidates, PathEnd, PathLimits, PathOutcome, SupportPath, SupportSolution, Target,
 };
 use super::polish::{feature_sign, PolishLimits};
 use super::rounds::{
-    certify, checked_target, guess_atoms, outside_violators, reached, residual, status_of, Polish,
-    Prior, RoundAnswer,
+    certify, checked_target, gathered_violators, guess_atoms, outside_violators, reached, residual,
+    status_of, Polish, Prior, RoundAnswer, RoundCheck, RoundResult, RoundsState,
 };
 use super::screen::Screen;
 use super::{EngineError, Formulation, Problem, Result, Solution, Solver, Status};
@@ -204,6 +204,8 @@ pub struct Homotopy {
     /// Columns of the previous solve's support (hints for the next working set).
     last_support: Vec<usize>,
     c0: Vec<f64>,
+    /// The largest entries of `c0` when the map selected them itself (the rest is not sent).
+    first_top: Option<TopCorrelations>,
     c: Vec<f64>,
 }
 
@@ -242,111 +244,167 @@ impl Homotopy {
         let started = Instant::now();
         let target = checked_target(map, b, formulation, identity)?;
         let m = map.cols();
-        let mut passes = usize::from(self.first_correlations(map, b, correlations)?);
+        let passes = usize::from(self.first_correlations(map, b, correlations)?);
         let c0_exact = correlations.is_some();
-        let mut exact_upto = 0;
         let warm = self.warm.take();
-        let mut working = self.initial_working_set(target, b, identity, warm.as_ref());
         let limits = self.settings.limits();
-        let mut total_steps = 0;
-        let mut rounds = 0;
-        let mut jump_allowed = self.settings.active_set_iterations > 0;
-        // The previous round's answer, in candidate positions (a grown working set keeps them).
-        let mut prior: Option<Prior> = None;
-        let mut previous_residual: Option<Vec<f64>> = None;
-        // Whether the last round's answer is the end of a path run (which can then resume).
-        let mut path_answered = false;
+        let working = self.initial_working_set(target, b, identity, warm.as_ref());
+        let jump_allowed = self.settings.active_set_iterations > 0;
+        let mut state = RoundsState::new(working, passes, jump_allowed);
         loop {
-            rounds += 1;
+            state.rounds += 1;
             if !c0_exact {
-                map.correlate_columns(b, &working[exact_upto..], &mut self.c0);
-                exact_upto = working.len();
+                let new = &state.working[state.exact_upto..];
+                map.correlate_columns(b, new, &mut self.c0);
+                state.exact_upto = state.working.len();
             }
-            self.candidates.gather(map, &working, &self.c0);
+            self.candidates.gather(map, &state.working, &self.c0);
             self.path.reset(&self.candidates, b, identity);
-            let warm_solution = match (&warm, target, rounds) {
-                (Some(guess), Target::Lambda(lambda), 1) => {
-                    let atoms = guess_atoms(guess, &working, b.len(), identity);
-                    (self.path).try_guess(
-                        &self.candidates,
-                        b,
-                        lambda,
-                        &atoms,
-                        limits.pivot_tolerance,
-                    )
-                }
-                _ => None,
-            };
-            let warm_started = warm_solution.is_some();
-            let jump = jump_allowed && b.len() > working.len();
-            let shortcut = match (warm_solution, target) {
-                (Some(solution), _) => Some((solution, 0)),
-                (None, Target::Lambda(lambda)) if jump => {
-                    self.jump_answer(b, lambda, identity, prior.as_ref(), warm.is_some(), &limits)
-                }
-                (None, _) => None,
-            };
-            let from_path = shortcut.is_none();
-            let (end, (support, e)) = match shortcut {
-                Some((solution, iterations)) => (reached(target, iterations), solution),
-                None => {
-                    let reset = rounds > 1 || warm.is_some() || jump_allowed;
-                    self.run_path(b, identity, target, &limits, path_answered, reset)
-                }
-            };
-            total_steps += end.steps;
-            path_answered = from_path && !self.path.degenerate;
-            prior = Some(Prior::of(&support, &e, b.len()));
-            let support: Vec<(usize, f64)> = support
-                .into_iter()
-                .map(|(p, x)| (self.candidates.index(p), x))
-                .collect();
-            let r = residual(map, b, &support, &e);
-            let full =
-                self.screen_round(map, &r, previous_residual.as_deref(), end.lambda, &working);
-            passes += usize::from(full);
-            let certificate = Certificate::from_support(end.lambda, b, &r, &self.c, &support, &e);
-            let tolerance = self.settings.kkt_tolerance * end.lambda.max(1.0);
-            let violators = outside_violators(&self.c, &working, end.lambda, 0.1 * tolerance);
-            let done = violators.is_empty() || working.len() == m;
-            previous_residual = Some(r);
+            let round = self.round_answer(b, target, identity, warm.as_ref(), &mut state, &limits);
+            let checked = self.check_round(map, b, &mut state, round.end.lambda, &round.answer);
+            let done = checked.violators.is_empty() || state.working.len() == m;
             if done {
-                let status = status_of(
-                    end.outcome,
-                    certificate.kkt_violation,
-                    tolerance,
-                    from_path && self.path.degenerate,
-                );
-                if status != Status::Solved && !from_path && !warm_started {
+                let degenerate = round.from_path && self.path.degenerate;
+                let kkt = checked.certificate.kkt_violation;
+                let status = status_of(round.end.outcome, kkt, checked.tolerance, degenerate);
+                if status != Status::Solved && !round.from_path && !round.warm_started {
                     // The jump's answer failed the certificate: the path decides.
-                    jump_allowed = false;
+                    state.jump_allowed = false;
                     continue;
                 }
+                let (support, e) = round.answer;
                 // The hint for the next solve is the path's own support even when the polish
                 // below changes the answer, so that the solves after it run as they did before
                 // the polish existed.
                 self.last_support = support.iter().map(|&(j, _)| j).collect();
-                let round = RoundAnswer {
+                let answer = RoundAnswer {
                     support,
                     e,
-                    certificate,
+                    certificate: checked.certificate,
                     status,
-                    tolerance,
+                    tolerance: checked.tolerance,
                 };
-                let mut solution = self.answer(map, b, formulation, identity, &working, round);
-                (solution.steps, solution.passes) =
-                    (solution.steps + total_steps, solution.passes + passes);
-                (solution.rounds, solution.warm_started) = (rounds, warm_started);
+                let mut solution =
+                    self.answer(map, b, formulation, identity, &state.working, answer);
+                (solution.steps, solution.passes) = (
+                    solution.steps + state.total_steps,
+                    solution.passes + state.passes,
+                );
+                (solution.rounds, solution.warm_started) = (state.rounds, round.warm_started);
                 solution.seconds = started.elapsed().as_secs_f64();
                 return Ok(solution);
             }
-            if rounds >= self.settings.max_rounds {
+            if state.rounds >= self.settings.max_rounds {
                 // The whole map renumbers the candidates: the prior's positions no longer hold.
-                (working, exact_upto, prior) = ((0..m).collect(), 0, None);
+                (state.working, state.exact_upto, state.prior) = ((0..m).collect(), 0, None);
             } else {
-                let grow = working.len().max(16);
-                working.extend(violators.into_iter().take(grow));
+                let grow = state.working.len().max(16);
+                state
+                    .working
+                    .extend(checked.violators.into_iter().take(grow));
             }
+        }
+    }
+
+    /// One round's answer on the working set: a verified warm start (first round), the jump
+    /// to λ, or the path; its support in map columns.
+    fn round_answer(
+        &mut self,
+        b: &[f64],
+        target: Target,
+        identity: bool,
+        warm: Option<&WarmStart>,
+        state: &mut RoundsState,
+        limits: &PathLimits,
+    ) -> RoundResult {
+        let warm_solution = match (warm, target, state.rounds) {
+            (Some(guess), Target::Lambda(lambda), 1) => {
+                let atoms = guess_atoms(guess, &state.working, b.len(), identity);
+                (self.path).try_guess(&self.candidates, b, lambda, &atoms, limits.pivot_tolerance)
+            }
+            _ => None,
+        };
+        let warm_started = warm_solution.is_some();
+        let jump = state.jump_allowed && b.len() > state.working.len();
+        let shortcut = match (warm_solution, target) {
+            (Some(solution), _) => Some((solution, 0)),
+            (None, Target::Lambda(lambda)) if jump => {
+                let prior = state.prior.as_ref();
+                self.jump_answer(b, lambda, identity, prior, warm.is_some(), limits)
+            }
+            (None, _) => None,
+        };
+        let from_path = shortcut.is_none();
+        let (end, (support, e)) = match shortcut {
+            Some((solution, iterations)) => (reached(target, iterations), solution),
+            None => {
+                let reset = state.rounds > 1 || warm.is_some() || state.jump_allowed;
+                self.run_path(b, identity, target, limits, state.path_answered, reset)
+            }
+        };
+        state.total_steps += end.steps;
+        state.path_answered = from_path && !self.path.degenerate;
+        state.prior = Some(Prior::of(&support, &e, b.len()));
+        let support: Vec<(usize, f64)> = support
+            .into_iter()
+            .map(|(p, x)| (self.candidates.index(p), x))
+            .collect();
+        RoundResult {
+            end,
+            answer: (support, e),
+            from_path,
+            warm_started,
+        }
+    }
+
+    /// The round's certificate over the whole map and the violators outside the working set,
+    /// from the map's own round pass when it does one (a map on shards gathers each shard's
+    /// columns that can reach λ and the largest bound of the rest), else from the screen of
+    /// `c = Aᵀr` here; counts a pass that read the whole map.
+    fn check_round(
+        &mut self,
+        map: &dyn MapAccess,
+        b: &[f64],
+        state: &mut RoundsState,
+        lambda: f64,
+        (support, e): &SupportSolution,
+    ) -> RoundCheck {
+        let r = residual(map, b, support, e);
+        let tolerance = self.settings.kkt_tolerance * lambda.max(1.0);
+        let slack = 0.1 * tolerance;
+        let previous = state.previous_residual.as_deref();
+        let working = &state.working;
+        let (full, certificate, violators) =
+            match map.round_correlations(&r, lambda, working, previous.is_none()) {
+                Some(round) => (
+                    round.full,
+                    Certificate::from_gathered(
+                        lambda,
+                        b,
+                        &r,
+                        &round.exact,
+                        round.rest_max,
+                        support,
+                        e,
+                    ),
+                    gathered_violators(&round.exact, working, lambda, slack),
+                ),
+                None => {
+                    let full = self.screen_round(map, &r, previous, lambda, working);
+                    let certificate = Certificate::from_support(lambda, b, &r, &self.c, support, e);
+                    (
+                        full,
+                        certificate,
+                        outside_violators(&self.c, working, lambda, slack),
+                    )
+                }
+            };
+        state.passes += usize::from(full);
+        state.previous_residual = Some(r);
+        RoundCheck {
+            certificate,
+            tolerance,
+            violators,
         }
     }
 
@@ -492,6 +550,7 @@ impl Homotopy {
     ) -> Result<bool> {
         let m = map.cols();
         self.c0.resize(m, 0.0);
+        self.first_top = None;
         match correlations {
             Some(c0) if c0.len() == m => self.c0.copy_from_slice(c0),
             Some(c0) => {
@@ -502,7 +561,14 @@ impl Homotopy {
                 })
             }
             None => {
-                map.screen_all(b, &mut self.c0);
+                self.first_top = map.screened_top(b, self.first_top_size(m, b.len()));
+                match &self.first_top {
+                    Some(top) => {
+                        self.c0.fill(0.0);
+                        top.best.iter().for_each(|&(j, c)| self.c0[j] = c);
+                    }
+                    None => map.screen_all(b, &mut self.c0),
+                }
                 return Ok(true);
             }
         }
@@ -627,6 +693,32 @@ impl Homotopy {
         best
     }
 
+    /// How many of the largest first correlations [`Homotopy::initial_working_set`] can read
+    /// (a map that selects them itself sends no more).
+    fn first_top_size(&self, m: usize, n: usize) -> usize {
+        let s = &self.settings;
+        let path_size = if n <= s.max_working_set {
+            let worth = (m * n) / PATH_VALUES_PER_COLUMN;
+            worth
+                .max(s.min_working_set)
+                .min(PATH_MAX_WORKING_SET.max(s.max_working_set))
+        } else {
+            0
+        };
+        s.max_working_set.max(path_size).min(m)
+    }
+
+    /// The `k` largest first correlations: from the map's own selection when it made one.
+    fn first_top(&self, k: usize) -> TopCorrelations {
+        match &self.first_top {
+            Some(top) => TopCorrelations {
+                best: top.best[..k.min(top.best.len())].to_vec(),
+                rest_max: 0.0,
+            },
+            None => select_top(&self.c0, k, 0),
+        }
+    }
+
     /// The columns with the largest `|aⱼᵀb|`, sized by the strong rule, with the previous
     /// support and the warm-start columns.
     fn initial_working_set(
@@ -643,7 +735,7 @@ impl Homotopy {
         }
         // The strong rule's count is needed only up to the largest working set, so the top
         // `max_working_set` correlations (one heap pass) answer both it and λ₀.
-        let top = select_top(&self.c0, s.max_working_set.min(m), 0);
+        let top = self.first_top(s.max_working_set.min(m));
         let column_max = top.best.first().map_or(0.0, |(_, c)| c.abs());
         let row_max = if identity {
             super::scan::max_abs(b)
@@ -669,7 +761,7 @@ impl Homotopy {
                 .clamp(s.min_working_set, PATH_MAX_WORKING_SET.max(size))
                 .min(m);
             if size > top.best.len() {
-                top = select_top(&self.c0, size, 0);
+                top = self.first_top(size);
             }
         }
         let mut working: Vec<usize> = top.best[..size].iter().map(|&(j, _)| j).collect();

@@ -12,9 +12,10 @@
 use super::certificate::{correlate, correlate_matrix};
 use super::dictionary::Prefix;
 use super::scan::visit_above;
+use super::screen::ShardRounds;
 use super::{Dictionary, Normalization};
 use std::borrow::Cow;
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -25,6 +26,19 @@ pub struct TopCorrelations {
     pub best: Vec<(usize, f64)>,
     /// `max |aⱼᵀv|` over the columns not in `best` (0 when there are none).
     pub rest_max: f64,
+}
+
+/// A solve round's certificate pass as a map split across shards answers it: the exact
+/// `aⱼᵀr` where it can matter and one bound for all the other columns.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RoundCorrelations {
+    /// `(j, aⱼᵀr)` by increasing `j`: every column whose `|aⱼᵀr|` can reach λ and every
+    /// column asked for.
+    pub exact: Vec<(usize, f64)>,
+    /// An upper bound, below λ, on `|aⱼᵀr|` over every other column (0 when there is none).
+    pub rest_max: f64,
+    /// Whether some shard read all its columns.
+    pub full: bool,
 }
 
 /// Read access to a dictionary for the working-set solver.
@@ -61,6 +75,25 @@ pub trait MapAccess {
         for &j in columns {
             out[j] = super::kernels::long_dot(&self.column(j), v);
         }
+    }
+    /// The `k` columns with the largest screened `|aⱼᵀv|` ([`MapAccess::screen_all`]), when
+    /// the map selects them itself (each shard sends its own top k); `None`, the default: the
+    /// solver screens the whole product and selects.
+    fn screened_top(&self, _v: &[f64], _k: usize) -> Option<TopCorrelations> {
+        None
+    }
+    /// A solve round's certificate pass done where the columns live (`first`: the solve's
+    /// first round; each shard keeps its columns' bounds between rounds, as
+    /// [`crate::engine::ShardRounds`] does); `None`, the default: the solver screens
+    /// `Aᵀr` itself.
+    fn round_correlations(
+        &self,
+        _r: &[f64],
+        _lambda: f64,
+        _exact: &[usize],
+        _first: bool,
+    ) -> Option<RoundCorrelations> {
+        None
     }
     /// The `k` columns with the largest `|aⱼᵀv|` and the largest value among the rest.
     fn top_correlations(&self, v: &[f64], k: usize) -> TopCorrelations {
@@ -158,6 +191,24 @@ pub fn select_top(values: &[f64], k: usize, offset: usize) -> TopCorrelations {
     TopCorrelations { best, rest_max }
 }
 
+/// The top `k` of several shards' answers (indices already the map's): the union sorted by
+/// decreasing magnitude (ties by increasing index, as [`select_top`] orders), and the largest
+/// magnitude among the shards' rests and the entries left out.
+pub fn merge_top(parts: impl IntoIterator<Item = TopCorrelations>, k: usize) -> TopCorrelations {
+    let mut best = Vec::new();
+    let mut rest_max = 0.0f64;
+    for part in parts {
+        rest_max = rest_max.max(part.rest_max);
+        best.extend(part.best);
+    }
+    best.sort_unstable_by_key(|&(j, v)| Reverse(rank_key(v, j)));
+    for &(_, v) in best.iter().skip(k) {
+        rest_max = rest_max.max(v.abs());
+    }
+    best.truncate(k);
+    TopCorrelations { best, rest_max }
+}
+
 /// One integer that orders entries by `|v|` (NaN as 0), then by lower index: the bits of a
 /// non-negative float order as the float does, so comparisons are single integer compares.
 fn rank_key(v: f64, j: usize) -> u128 {
@@ -184,6 +235,8 @@ pub struct ShardedMap {
     rows: usize,
     norms: Option<Vec<f64>>,
     errors: Vec<f64>,
+    /// Each shard's state between the rounds of a solve (a remote shard keeps its own).
+    rounds: RefCell<Vec<ShardRounds>>,
 }
 
 impl ShardedMap {
@@ -215,6 +268,7 @@ impl ShardedMap {
             rows: n,
             norms,
             errors,
+            rounds: RefCell::new(vec![ShardRounds::default(); count]),
         }
     }
 
@@ -258,23 +312,48 @@ impl MapAccess for ShardedMap {
         Some(&self.errors)
     }
 
+    fn screened_top(&self, v: &[f64], k: usize) -> Option<TopCorrelations> {
+        let parts = self.shards.iter().zip(&self.starts).map(|(shard, &start)| {
+            let mut local = vec![0.0; shard.cols()];
+            shard.correlate_single(v, &mut local);
+            select_top(&local, k, start)
+        });
+        Some(merge_top(parts.collect::<Vec<_>>(), k))
+    }
+
+    fn round_correlations(
+        &self,
+        r: &[f64],
+        lambda: f64,
+        exact: &[usize],
+        first: bool,
+    ) -> Option<RoundCorrelations> {
+        let mut rounds = self.rounds.borrow_mut();
+        let mut answer = RoundCorrelations::default();
+        for (s, (shard, state)) in self.shards.iter().zip(rounds.iter_mut()).enumerate() {
+            let start = self.starts[s];
+            let local: Vec<usize> = (exact.iter())
+                .filter(|&&j| self.locate(j).0 == s)
+                .map(|&j| j - start)
+                .collect();
+            let part = state.round(shard, r, lambda, &local, first);
+            answer
+                .exact
+                .extend(part.exact.iter().map(|&(j, c)| (j + start, c)));
+            answer.rest_max = answer.rest_max.max(part.rest_max);
+            answer.full |= part.full;
+        }
+        Some(answer)
+    }
+
     fn top_correlations(&self, v: &[f64], k: usize) -> TopCorrelations {
         // Each shard answers alone (in a real deployment: in parallel, remotely).
-        let mut merged = Vec::new();
-        let mut rest_max = 0.0f64;
-        for (shard, &start) in self.shards.iter().zip(&self.starts) {
+        let parts = self.shards.iter().zip(&self.starts).map(|(shard, &start)| {
             let mut local = vec![0.0; shard.cols()];
             correlate(shard, v, &mut local);
-            let top = select_top(&local, k, start);
-            rest_max = rest_max.max(top.rest_max);
-            merged.extend(top.best);
-        }
-        let values: Vec<f64> = merged.iter().map(|&(_, c)| c).collect();
-        let top = select_top(&values, k, 0);
-        TopCorrelations {
-            best: top.best.iter().map(|&(i, c)| (merged[i].0, c)).collect(),
-            rest_max: rest_max.max(top.rest_max),
-        }
+            select_top(&local, k, start)
+        });
+        merge_top(parts.collect::<Vec<_>>(), k)
     }
 }
 

@@ -34,7 +34,8 @@ pub use self::clarabel::{ClarabelSettings, ClarabelSolver};
 pub use certificate::Certificate;
 pub use dictionary::{Dictionary, Normalization, Prefix};
 pub use homotopy::{Atom, Homotopy, HomotopySettings, WarmStart};
-pub use map_access::{MapAccess, ShardedMap, TopCorrelations};
+pub use map_access::{MapAccess, RoundCorrelations, ShardedMap, TopCorrelations};
+pub use screen::ShardRounds;
 pub use single_map::SingleMap;
 
 use serde::Serialize;

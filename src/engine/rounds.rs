@@ -6,7 +6,7 @@
 use super::certificate::Certificate;
 use super::homotopy::{Atom, WarmStart};
 use super::map_access::MapAccess;
-use super::path::{Guess, PathEnd, PathOutcome, PathState, Target};
+use super::path::{Guess, PathEnd, PathOutcome, PathState, SupportSolution, Target};
 use super::scan::visit_above;
 use super::{check_finite, EngineError, Formulation, Result, Status};
 use std::collections::HashSet;
@@ -186,6 +186,77 @@ pub(super) fn outside_violators(
         violators.sort_unstable_by(|&i, &j| c[j].abs().total_cmp(&c[i].abs()));
     }
     violators
+}
+
+/// Columns outside the working set with `|c_j| > λ + slack` among the gathered exact
+/// correlations (`(j, c_j)` by increasing `j`), in the order [`outside_violators`] gives: the
+/// columns it is not given are below λ.
+pub(super) fn gathered_violators(
+    exact: &[(usize, f64)],
+    working: &[usize],
+    lambda: f64,
+    slack: f64,
+) -> Vec<usize> {
+    let bound = lambda + slack;
+    let mut violators: Vec<(usize, f64)> = (exact.iter())
+        .filter(|(_, c)| c.abs() > bound)
+        .copied()
+        .collect();
+    if !violators.is_empty() {
+        let member: HashSet<usize> = working.iter().copied().collect();
+        violators.retain(|(j, _)| !member.contains(j));
+        violators.sort_unstable_by(|(_, a), (_, b)| b.abs().total_cmp(&a.abs()));
+    }
+    violators.into_iter().map(|(j, _)| j).collect()
+}
+
+/// What the working-set rounds of one solve carry from one round to the next.
+pub(super) struct RoundsState {
+    pub(super) working: Vec<usize>,
+    /// The working set's first columns whose `c0` entry is exact.
+    pub(super) exact_upto: usize,
+    pub(super) rounds: usize,
+    pub(super) total_steps: usize,
+    pub(super) passes: usize,
+    pub(super) jump_allowed: bool,
+    /// The previous round's answer, in candidate positions (a grown working set keeps them).
+    pub(super) prior: Option<Prior>,
+    pub(super) previous_residual: Option<Vec<f64>>,
+    /// Whether the last round's answer is the end of a path run (which can then resume).
+    pub(super) path_answered: bool,
+}
+
+impl RoundsState {
+    /// The state before the first round on `working`, after `passes` passes.
+    pub(super) fn new(working: Vec<usize>, passes: usize, jump_allowed: bool) -> RoundsState {
+        RoundsState {
+            working,
+            exact_upto: 0,
+            rounds: 0,
+            total_steps: 0,
+            passes,
+            jump_allowed,
+            prior: None,
+            previous_residual: None,
+            path_answered: false,
+        }
+    }
+}
+
+/// One round's answer on the working set, its support in map columns, and where it came from.
+pub(super) struct RoundResult {
+    pub(super) end: PathEnd,
+    pub(super) answer: SupportSolution,
+    pub(super) from_path: bool,
+    pub(super) warm_started: bool,
+}
+
+/// A round's answer checked over the whole map.
+pub(super) struct RoundCheck {
+    pub(super) certificate: Certificate,
+    pub(super) tolerance: f64,
+    /// Columns outside the working set that violate the certificate, worst first.
+    pub(super) violators: Vec<usize>,
 }
 
 /// The status of a certified end of path.

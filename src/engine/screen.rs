@@ -12,7 +12,7 @@
 //! bound can bring to λ.
 
 use super::kernels::dot;
-use super::map_access::MapAccess;
+use super::map_access::{MapAccess, RoundCorrelations};
 
 /// Above this fraction of columns to compute, one dense pass is cheaper than gathering them.
 const DENSE_FRACTION: f64 = 0.5;
@@ -113,6 +113,56 @@ impl Screen {
         self.columns.clear();
         self.columns.extend((0..c.len()).filter(|&j| needed[j]));
         map.correlate_columns(r, &self.columns, c);
+    }
+}
+
+/// One shard's side of [`MapAccess::round_correlations`]: the pass of each round of a solve
+/// over the shard's own columns, with their correlations (or bounds) kept from one round to
+/// the next, as [`Screen`] keeps them for a whole map.
+#[derive(Debug, Clone, Default)]
+pub struct ShardRounds {
+    screen: Screen,
+    c: Vec<f64>,
+    previous: Vec<f64>,
+}
+
+impl ShardRounds {
+    /// The round's pass over `map` (the shard's columns) for the residual `r`: the exact
+    /// `aⱼᵀr` of `exact` (local indices) and of every column whose bound can reach `lambda`,
+    /// and the largest bound of the others. `first` starts a solve (a full pass); a later
+    /// round reads only the columns the residual's move can bring to `lambda`.
+    pub fn round(
+        &mut self,
+        map: &dyn MapAccess,
+        r: &[f64],
+        lambda: f64,
+        exact: &[usize],
+        first: bool,
+    ) -> RoundCorrelations {
+        let fresh = first || self.c.len() != map.cols() || self.previous.len() != r.len();
+        self.c.resize(map.cols(), 0.0);
+        let full = if fresh {
+            (self.screen).full_pass(map, r, &mut self.c, lambda, exact);
+            true
+        } else {
+            (self.screen).rescreen(map, r, &self.previous, &mut self.c, lambda, exact)
+        };
+        self.previous.clear();
+        self.previous.extend_from_slice(r);
+        let mut rest_max = 0.0f64;
+        let mut listed = Vec::new();
+        for (j, (&value, &needed)) in self.c.iter().zip(&self.screen.needed).enumerate() {
+            if needed {
+                listed.push((j, value));
+            } else {
+                rest_max = rest_max.max(value);
+            }
+        }
+        RoundCorrelations {
+            exact: listed,
+            rest_max,
+            full,
+        }
     }
 }
 
