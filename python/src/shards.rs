@@ -28,6 +28,11 @@ use std::cell::RefCell;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+/// Most listed columns whose products a solve computes here from their fetched values (the
+/// working set's: at most the engine's largest first working set of 4,096, and those added
+/// each round); a longer list is computed on the shards.
+const LOCAL_PRODUCTS: usize = 8192;
+
 /// Solves a shard keeps round state for at once (the oldest is dropped first).
 const SOLVES_KEPT: usize = 4;
 
@@ -351,6 +356,33 @@ impl<'py> ShardedAccess<'py> {
     }
 }
 
+impl ShardedAccess<'_> {
+    /// `aⱼᵀv` of a few listed columns computed here, from the columns fetched in one gather
+    /// (the working set's, which the solve fetches anyway): the engine's per-column kernel on
+    /// the same values gives the shards' products bit for bit, without a round trip.
+    fn correlate_here(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
+        self.fetch(columns);
+        let data: Vec<f64> = {
+            let held = self.columns.borrow();
+            (columns.iter())
+                .flat_map(|j| held[j].iter().copied())
+                .collect()
+        };
+        let block =
+            Dictionary::from_col_major(self.rows, columns.len(), &data, Normalization::AsGiven);
+        let Ok(block) = block else {
+            // A column that could not be fetched (its failure is raised after the solve).
+            return columns.iter().for_each(|&j| out[j] = f64::NAN);
+        };
+        let local: Vec<usize> = (0..columns.len()).collect();
+        let mut products = vec![0.0; columns.len()];
+        block.correlate_columns(v, &local, &mut products);
+        for (&j, value) in columns.iter().zip(products) {
+            out[j] = value;
+        }
+    }
+}
+
 /// Column indices and their values, gathered from the shards, as pairs.
 fn pairs(indices: &Bound<'_, PyAny>, values: &Bound<'_, PyAny>) -> PyResult<Vec<(usize, f64)>> {
     let indices = indices.cast::<PyArray1<i64>>()?.try_readonly()?;
@@ -479,6 +511,9 @@ impl MapAccess for ShardedAccess<'_> {
     fn correlate_columns(&self, v: &[f64], columns: &[usize], out: &mut [f64]) {
         if columns.is_empty() {
             return;
+        }
+        if self.errors.is_none() && columns.len() <= LOCAL_PRODUCTS {
+            return self.correlate_here(v, columns, out);
         }
         let py = self.map.py();
         let values = self.attempt(|| {
