@@ -7,7 +7,10 @@
 //! last question; the dense in-memory [`Dictionary`] implements it with one pass and a
 //! selection, and [`ShardedMap`] shows how a map split across shards (or machines, or a vector
 //! database) answers it: each shard returns its own top k and the largest of its rest, and the
-//! merge keeps the global top k and the largest of everything else.
+//! merge keeps the global top k and the largest of everything else. A map on shards answers a
+//! solve's two gathers the same way ([`MapAccess::screened_top`] for the first correlations,
+//! [`MapAccess::round_correlations`] for each round's certificate pass), so that only the
+//! columns that can matter travel and the certificate still covers every column.
 
 use super::certificate::{correlate, correlate_matrix};
 use super::dictionary::Prefix;
