@@ -118,7 +118,7 @@ impl Screen {
 
 /// One shard's side of [`MapAccess::round_correlations`]: the pass of each round of a solve
 /// over the shard's own columns, with their correlations (or bounds) kept from one round to
-/// the next, as [`Screen`] keeps them for a whole map.
+/// the next, as the solver's own screen keeps them for a whole map.
 #[derive(Debug, Clone, Default)]
 pub struct ShardRounds {
     screen: Screen,
