@@ -25,18 +25,22 @@ mod polish;
 mod rounds;
 pub mod scan;
 mod screen;
+mod sharded_map;
 pub mod single_map;
 #[cfg(test)]
 pub(crate) mod test_values;
 mod trail;
+mod warm_start;
 
 pub use self::clarabel::{ClarabelSettings, ClarabelSolver};
 pub use certificate::Certificate;
 pub use dictionary::{Dictionary, Normalization, Prefix};
-pub use homotopy::{Atom, Homotopy, HomotopySettings, WarmStart};
-pub use map_access::{MapAccess, RoundCorrelations, ShardedMap, TopCorrelations};
+pub use homotopy::{Homotopy, HomotopySettings};
+pub use map_access::{MapAccess, RoundCorrelations, TopCorrelations};
 pub use screen::ShardRounds;
+pub use sharded_map::ShardedMap;
 pub use single_map::SingleMap;
+pub use warm_start::{Atom, WarmStart};
 
 use serde::Serialize;
 

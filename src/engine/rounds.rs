@@ -4,10 +4,10 @@
 //! guess, and the certificate of a polished answer.
 
 use super::certificate::Certificate;
-use super::homotopy::{Atom, WarmStart};
 use super::map_access::MapAccess;
 use super::path::{Guess, PathEnd, PathOutcome, PathState, SupportSolution, Target};
 use super::scan::visit_above;
+use super::warm_start::{Atom, WarmStart};
 use super::{check_finite, EngineError, Formulation, Result, Status};
 use std::collections::HashSet;
 

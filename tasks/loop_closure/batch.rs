@@ -1,17 +1,10 @@
 //! Many frames at once: each block settles every frame's map, solves the frames in parallel and
 //! scores the block before, exactly as frames processed one by one.
 
-use super::solve::Solving;
+use super::solve::{Solving, BATCH_CHUNK};
 use super::{FrameAnswer, LoopDetector, LoopError, LoopRecord};
 use crate::engine::Homotopy;
 
-/// Frames solved by one solver in a row: the solver's working-set hints carry over from frame
-/// to frame within a chunk and are forgotten at every frame number that is a multiple of it,
-/// so frames solved chunk by chunk in parallel ([`LoopDetector::process_batch`],
-/// [`LoopDetector::locate_batch`]) answer exactly as frames solved one by one. Small enough
-/// that a few hundred query frames still keep every core busy (with 256, 300 frames ran as one
-/// chunk of 256 and one of 44).
-pub const BATCH_CHUNK: usize = 64;
 /// Chunks per thread in one block of the batch calls: the threads take chunks as they finish,
 /// so a slow chunk does not hold the others, while a block's answers (a few map-sized vectors
 /// per frame) stay bounded in memory.

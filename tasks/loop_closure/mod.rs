@@ -53,13 +53,13 @@ mod settings;
 mod solve;
 
 pub use crate::datasets::map::MapState;
-pub use batch::BATCH_CHUNK;
 pub use chain::CHAIN_STEP;
 pub use error::LoopError;
 pub use evaluate::{evaluate, evaluate_with, LoopEvaluation};
 pub use recent::HALF_DROP_MEMORY;
 pub use record::{LoopRecord, Scores};
 pub use settings::*;
+pub use solve::BATCH_CHUNK;
 
 pub use super::Method;
 

@@ -1,12 +1,19 @@
 //! One frame's solve (or cosine match) against the map as it saw it: its evidence, before the
 //! sequence score. It reads the detector and changes nothing, so frames solve in parallel.
 
-use super::batch::BATCH_CHUNK;
 use super::{
     Buffers, FrameAnswer, LambdaRule, LoopError, LoopRecord, LoopSettings, Method, Scores,
 };
 use crate::engine::{Dictionary, Formulation, Homotopy, MapAccess, Prefix, Status};
 use rayon::prelude::*;
+
+/// Frames solved by one solver in a row: the solver's working-set hints carry over from frame
+/// to frame within a chunk and are forgotten at every frame number that is a multiple of it,
+/// so frames solved chunk by chunk in parallel ([`super::LoopDetector::process_batch`],
+/// [`super::LoopDetector::locate_batch`]) answer exactly as frames solved one by one. Small enough
+/// that a few hundred query frames still keep every core busy (with 256, 300 frames ran as one
+/// chunk of 256 and one of 44).
+pub const BATCH_CHUNK: usize = 64;
 
 /// What a frame's solve reads of its detector besides the map: the settings and the frame
 /// index of column 0. Borrowing only these lets a block of frames be solved while the frames
