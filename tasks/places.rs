@@ -12,7 +12,8 @@
 //! score farther than the margin radius, μ the mean score).
 
 use super::blocks::{block_max, block_sums, blocks_of};
-use super::loop_closure::{LambdaRule, LoopRecord, Scores, MATCH_SEQUENCE};
+use super::loop_closure::scoring::{add_along_line, dilate, slopes};
+use super::loop_closure::{LambdaRule, LoopRecord, Scores, Slack, MATCH_SEQUENCE};
 use super::route::{self, RouteError, RouteTest};
 use super::Method;
 use crate::engine::Status;
@@ -252,8 +253,14 @@ impl PlaceMatcher {
                 answer
             })
             .collect::<Result<_, _>>()?;
-        let slopes = slopes(self.settings.max_slope);
-        let dilated: Vec<Vec<f64>> = answers.iter().map(|a| dilate(&a.evidence)).collect();
+        let slopes = slopes(self.settings.max_slope, false);
+        let dilated: Vec<Vec<f64>> = (answers.iter())
+            .map(|a| {
+                let mut row = Vec::new();
+                dilate(&a.evidence, Slack::Max, &mut row);
+                row
+            })
+            .collect();
         Ok((0..answers.len())
             .map(|i| {
                 self.record(
@@ -433,30 +440,6 @@ pub fn auto_sequence(
     Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
 }
 
-/// The forward slopes searched: geometric steps of at most 2^(1/4) from `1/top` to `top`.
-fn slopes(top: f64) -> Vec<f64> {
-    if top <= 1.0 {
-        return vec![1.0];
-    }
-    let steps = (4.0 * top.log2()).ceil() as i32;
-    (-steps..=steps)
-        .map(|s| top.powf(f64::from(s) / f64::from(steps)))
-        .collect()
-}
-
-/// Each place's evidence replaced by the best of its ±1 neighbours (one place of slack).
-fn dilate(evidence: &[f64]) -> Vec<f64> {
-    (0..evidence.len())
-        .map(|p| {
-            let hi = (p + 1).min(evidence.len() - 1);
-            evidence[p.saturating_sub(1)..=hi]
-                .iter()
-                .copied()
-                .fold(0.0, f64::max)
-        })
-        .collect()
-}
-
 /// `S(i, p)` for every place: the mean over the K queries ending at i of the dilated evidence
 /// along the line through p, the best of the slopes (a run shorter than K sums what it has).
 fn sequence_scores(dilated: &[Vec<f64>], i: usize, k: usize, slopes: &[f64]) -> Vec<f64> {
@@ -466,14 +449,7 @@ fn sequence_scores(dilated: &[Vec<f64>], i: usize, k: usize, slopes: &[f64]) -> 
     for &slope in slopes {
         totals.fill(0.0);
         for back in 0..k.min(i + 1) {
-            let row = &dilated[i - back];
-            let offset = (0.5 - slope * back as f64).floor() as isize;
-            for (p, total) in totals.iter_mut().enumerate() {
-                let q = p as isize + offset;
-                if q >= 0 && (q as usize) < places {
-                    *total += row[q as usize];
-                }
-            }
+            add_along_line(&mut totals, &dilated[i - back], slope, back);
         }
         for (b, t) in best.iter_mut().zip(&totals) {
             *b = b.max(t / k as f64);

@@ -47,7 +47,7 @@ mod error;
 mod evaluate;
 mod recent;
 mod record;
-mod scoring;
+pub(crate) mod scoring;
 mod settings;
 mod solve;
 

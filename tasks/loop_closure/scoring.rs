@@ -106,7 +106,7 @@ impl LoopDetector {
 
 /// The slopes searched by the sequence score, forward then (if `backward`) backward:
 /// geometric steps of at most 2^(1/4) between `1/top` and `top` (1 alone when `top` is 1).
-pub(super) fn slopes(top: f64, backward: bool) -> Vec<f64> {
+pub(crate) fn slopes(top: f64, backward: bool) -> Vec<f64> {
     let mut forward = vec![1.0];
     if top > 1.0 {
         let steps = (4.0 * top.log2()).ceil() as i32;
@@ -124,7 +124,7 @@ pub(super) fn slopes(top: f64, backward: bool) -> Vec<f64> {
 /// Adds to each column j's total the evidence of frame k back on the line of `slope` through
 /// j: column round(j − slope·k), that is j + ⌊0.5 − slope·k⌋ (rounding half away from zero for
 /// j ≥ slope·k), one shifted slice per frame instead of a rounding per entry.
-pub(super) fn add_along_line(totals: &mut [f64], evidence: &[f64], slope: f64, k: usize) {
+pub(crate) fn add_along_line(totals: &mut [f64], evidence: &[f64], slope: f64, k: usize) {
     let columns = totals.len();
     let offset = (0.5 - slope * k as f64).floor() as isize;
     let first = (-offset).max(0) as usize;
@@ -140,7 +140,7 @@ pub(super) fn add_along_line(totals: &mut [f64], evidence: &[f64], slope: f64, k
 
 /// `evidence` dilated by one column of slack into `out`: the maximum (or, for
 /// [`Slack::Place`], a third of the sum) of the columns within ±1.
-pub(super) fn dilate(evidence: &[f64], slack: Slack, out: &mut Vec<f64>) {
+pub(crate) fn dilate(evidence: &[f64], slack: Slack, out: &mut Vec<f64>) {
     out.clear();
     out.extend((0..evidence.len()).map(|c| {
         let lo = c.saturating_sub(1);
