@@ -20,6 +20,7 @@ mod interrupt;
 mod keyframes;
 mod loop_closure;
 mod map;
+mod map_session;
 mod properties;
 mod skipped;
 mod stream;

@@ -2,14 +2,15 @@
 //! with the map file of the CLI (`--map`): `save` writes a `PlaceMap` that `l1place loops
 //! --map` and `l1place stream --map` continue, and `load` continues a map either wrote.
 //!
-//! Every save and load takes the map's write lock ([`MapLock`], the one `loops`, `stream` and
-//! `keyframes --map` take), so a map in use by a CLI run (or another detector) is refused at
-//! once with the CLI's message instead of being read half-written or overwritten.
+//! Every save and load goes through the library's [`MapSession`] (the one `loops`, `stream` and
+//! `keyframes --map` use) and so takes the map's write lock: a map in use by a CLI run (or
+//! another detector) is refused at once with the CLI's message instead of being read
+//! half-written or overwritten.
 
 use crate::arrays;
 use crate::errors::{to_py, IntoPy};
 use crate::solve::status_name;
-use l1place::datasets::map::{MapError, MapLock};
+use l1place::datasets::map::{MapError, MapSession};
 use l1place::datasets::{FrameSource, PlaceMap, SourceIndex};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, SETTING_ALIASES};
@@ -17,7 +18,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 use serde_json::{Map, Value};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// The keywords `LoopDetector(...)` and `LoopDetector.load(...)` take: `descriptor`, and every
 /// setting's own name ([`LoopSettings::names`]; `lam` for `lambda`, a Python keyword, and the
@@ -107,35 +108,13 @@ fn stored_settings(map: &PlaceMap) -> PyResult<LoopSettings> {
     LoopSettings::from_json(&map.settings_json).py()
 }
 
-/// Takes the write lock of the map at `path` (held until dropped); a map another writer holds
-/// is a `ValueError` with the CLI's message (`PATH: the map is in use by another writer (PID
-/// n); wait for it to finish`), a lock file that cannot be created an `OSError` prefixed by
-/// `context`.
-fn map_lock(path: &Path, context: impl FnOnce() -> String) -> PyResult<MapLock> {
-    match MapLock::acquire(path) {
-        Err(error @ MapError::Locked { .. }) => Err(to_py(&error, None)),
-        other => other.py_context(context),
-    }
-}
-
-/// The lock for reading the map at `path`: `None` when its folder is read-only (the lock file
-/// cannot be created there, by this reader or by any writer).
-fn read_lock(path: &Path) -> PyResult<Option<MapLock>> {
-    match MapLock::acquire(path) {
-        Ok(lock) => Ok(Some(lock)),
-        Err(MapError::Io { source, .. })
-            if matches!(
-                source.kind(),
-                std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem
-            ) =>
-        {
-            Ok(None)
-        }
-        Err(error @ MapError::Locked { .. }) => Err(to_py(&error, None)),
-        Err(error) => Err(to_py(
-            &error,
-            Some(&format!("cannot load map {}", path.display())),
-        )),
+/// A map error as Python sees it: a map another writer holds is a `ValueError` with the CLI's
+/// message (`PATH: the map is in use by another writer (PID n); wait for it to finish`), any
+/// other error prefixed by `context` (an `OSError` when the operating system refused).
+fn map_error(error: MapError, context: impl FnOnce() -> String) -> PyErr {
+    match error {
+        MapError::Locked { .. } => to_py(&error, None),
+        other => to_py(&other, Some(&context())),
     }
 }
 
@@ -288,9 +267,8 @@ impl PyLoopDetector {
             state: self.inner.state(),
             sources: self.sources.clone(),
         };
-        let _lock = map_lock(&path, || format!("cannot save map {}", path.display()))?;
-        py.detach(|| map.save(&path))
-            .py_context(|| format!("cannot save map {}", path.display()))
+        py.detach(|| MapSession::write(&path, &map))
+            .map_err(|e| map_error(e, || format!("cannot save map {}", path.display())))
     }
 
     /// Continue from a map file written by `save` or by the CLI's `--map`. Settings are those
@@ -307,13 +285,7 @@ impl PyLoopDetector {
     ) -> PyResult<Self> {
         // A missing map is reported by the load itself (no lock file is left behind for it);
         // a read-only folder, where no writer can take the lock either, is read unlocked.
-        let map = {
-            let _lock = match path.try_exists() {
-                Ok(true) => read_lock(&path)?,
-                _ => None,
-            };
-            py.detach(|| PlaceMap::load(&path)).py()?
-        };
+        let map = py.detach(|| MapSession::read(&path)).py()?;
         let context = || format!("map {}", path.display());
         let (settings, spec) =
             settings_from(stored_settings(&map)?, settings, "LoopDetector.load")?;

@@ -120,6 +120,25 @@ pub enum MapError {
         /// The dimension in use.
         given: usize,
     },
+    /// A map that does not fit the run ([`MapError::SpecMismatch`],
+    /// [`MapError::DimensionMismatch`]), with the file named.
+    #[error("map {}", path.display())]
+    Incompatible {
+        /// The map file.
+        path: PathBuf,
+        /// What does not fit.
+        source: Box<MapError>,
+    },
+}
+
+impl MapError {
+    /// `error` (a mismatch found in the map at `path`) with the file named.
+    pub fn incompatible(path: &std::path::Path, error: MapError) -> MapError {
+        MapError::Incompatible {
+            path: path.to_path_buf(),
+            source: Box::new(error),
+        }
+    }
 }
 
 fn holder_text(holder: Option<u32>) -> String {

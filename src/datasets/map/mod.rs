@@ -46,12 +46,17 @@
 //! beside the map, holding the holder's PID; a second writer is refused at once
 //! ([`MapError::Locked`]) and a crashed holder's lock is released by the operating system.
 //! Every successful save removes the temporaries `.NAME.tmpPID` that a killed writer left.
+//!
+//! **One run's map.** [`MapSession`] is what `loops`, `stream`, `keyframes` and Python use: it
+//! takes the lock, loads and checks the map against the run's descriptor, recognises frames the
+//! map already holds by their source, appends and saves.
 
 mod appender;
 mod encoding;
 mod error;
 mod file;
 mod lock;
+mod session;
 mod state;
 
 pub use appender::{MapAppender, MapDelta};
@@ -59,4 +64,5 @@ pub use encoding::{FORMAT_VERSION, MAGIC, SEGMENT_MAGIC};
 pub use error::MapError;
 pub use file::PlaceMap;
 pub use lock::MapLock;
+pub use session::MapSession;
 pub use state::{ChainState, MapState};
