@@ -72,14 +72,14 @@ fn demo_runs_and_writes_a_summary() {
             "ms_per_frame",
         ] {
             assert!(
-                json[key][field].is_number(),
-                "{key}.{field} missing in {summary}"
+                json["methods"][key][field].is_number(),
+                "methods.{key}.{field} missing in {summary}"
             );
         }
     }
     assert!(
-        json["l1"]["average_precision"].as_f64().unwrap()
-            > json["nn"]["average_precision"].as_f64().unwrap()
+        json["methods"]["l1"]["average_precision"].as_f64().unwrap()
+            > json["methods"]["nn"]["average_precision"].as_f64().unwrap()
     );
     for file in [
         "pr.png",
@@ -447,8 +447,8 @@ fn assert_auto_tells_shuffled_from_ordered(
     assert_eq!(params["sequence_rule"], "auto", "{params}");
     assert_eq!(params["route"]["route"], false, "{params}");
     assert_eq!(params["sequence"], 1, "{params}");
-    let auto = shuffled["recall_at_1"].as_f64().unwrap();
-    let one = single["recall_at_1"].as_f64().unwrap();
+    let auto = shuffled["methods"]["l1"]["recall_at_1"].as_f64().unwrap();
+    let one = single["methods"]["l1"]["recall_at_1"].as_f64().unwrap();
     assert!(
         auto >= one - 0.02,
         "auto R@1 {auto} against single image {one}"
@@ -582,7 +582,7 @@ fn match_atoms_one_crop_is_one_atom_and_crops_lift_single_image_recall() {
             &args,
         )
     };
-    let r1 = |s: &serde_json::Value, m: &str| s[m]["recall_at_1"].as_f64().unwrap();
+    let r1 = |s: &serde_json::Value, m: &str| s["methods"][m]["recall_at_1"].as_f64().unwrap();
     let one = run("one", &[]);
     let crop = run("crop", &["--atoms", "crops:1x1@1"]);
     for m in ["l1", "nn"] {
@@ -597,8 +597,11 @@ fn match_atoms_one_crop_is_one_atom_and_crops_lift_single_image_recall() {
         &["--atoms", "crops:5x3@0.8", "--evidence", "positive"],
     );
     assert_eq!(crops["parameters"]["atoms_per_place"], 15);
-    assert_eq!(crops["l1"]["bytes_per_place"], 15.0 * 1260.0 * 8.0);
-    assert!(r1(&crops, "l1") >= 0.62, "{}", crops["l1"]);
+    assert_eq!(
+        crops["methods"]["l1"]["bytes_per_place"],
+        15.0 * 1260.0 * 8.0
+    );
+    assert!(r1(&crops, "l1") >= 0.62, "{}", crops["methods"]["l1"]);
     assert!(r1(&crops, "l1") > r1(&one, "l1") + 0.1);
     assert!(r1(&crops, "l1") > r1(&crops, "nn"));
     // The query cut to the crops' scale meets them at one size of scene (0.695 measured).
@@ -614,7 +617,7 @@ fn match_atoms_one_crop_is_one_atom_and_crops_lift_single_image_recall() {
         ],
     );
     assert_eq!(centre["parameters"]["query_view"], "centre");
-    assert!(r1(&centre, "l1") >= 0.66, "{}", centre["l1"]);
+    assert!(r1(&centre, "l1") >= 0.66, "{}", centre["methods"]["l1"]);
     assert!(r1(&centre, "l1") > r1(&crops, "l1"));
     assert!(r1(&centre, "l1") > r1(&centre, "nn"));
 }

@@ -468,3 +468,60 @@ fn the_stream_flags_the_keyframes_l1place_keyframes_keeps() {
     assert!(!ok);
     assert_one_line_error(&stderr, "--keyframe-lambda must be finite and > 0, got 0");
 }
+
+/// summary.json has one shape whatever `--method` ran (issue 26): the run's fields once at the
+/// top (`frames` among them, nowhere else), each method's section under `methods`, keyed by its
+/// name, with the same fields for `l1`, `nn` and `both`.
+#[test]
+fn summary_json_has_one_schema_for_every_method() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sections = Vec::new();
+    for method in ["l1", "nn", "both"] {
+        let out = dir.path().join(method);
+        let args = ["loops", "synthetic", "--method", method, "--out", s(&out)];
+        let (ok, _, stderr) = l1place(&args);
+        assert!(ok, "{stderr}");
+        let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        assert_eq!(text.matches("\"frames\":").count(), 1, "{method}: {text}");
+        let summary: Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(summary["frames"], 500, "{method}");
+        for flat in [
+            "precision",
+            "average_precision",
+            "accepted",
+            "tau",
+            "l1",
+            "nn",
+        ] {
+            assert!(summary.get(flat).is_none(), "{method}: {flat} at the top");
+        }
+        let methods = summary["methods"].as_object().expect("a methods section");
+        let names: Vec<&str> = methods.keys().map(String::as_str).collect();
+        let expected = match method {
+            "both" => vec!["l1", "nn"],
+            one => vec![one],
+        };
+        assert_eq!(names, expected, "{method}");
+        for (name, section) in methods {
+            let fields: Vec<String> = section.as_object().unwrap().keys().cloned().collect();
+            sections.push((format!("{method}/{name}"), fields));
+        }
+    }
+    let (first, fields) = &sections[0];
+    for (name, other) in &sections[1..] {
+        assert_eq!(other, fields, "{name} against {first}");
+    }
+    for field in [
+        "tau",
+        "accepted",
+        "precision",
+        "recall_at_1",
+        "ms_per_frame",
+        "statuses",
+    ] {
+        assert!(
+            fields.iter().any(|f| f == field),
+            "{field} missing: {fields:?}"
+        );
+    }
+}

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use l1place::eval::csv::{write_confusion_csv, write_csv, write_pr_csv};
 use l1place::eval::plots::{
-    plot_confusion, plot_lines, plot_pr_curves, plot_pr_operating, plot_sparsity_pattern,
-    plot_trajectory, PLOT_SIZE,
+    plot_confusion, plot_lines, plot_pr_curves, plot_pr_operating, plot_scatter,
+    plot_sparsity_pattern, plot_trajectory, PLOT_SIZE,
 };
 use l1place::eval::{
     average_precision, pr_curve, precision_recall_at, recall_at_1, recall_at_full_precision,
@@ -390,8 +390,30 @@ fn every_plot_writes_a_png_on_real_and_empty_input() {
     let gt: Vec<(usize, usize)> = (31..frames)
         .flat_map(|f| [(f, f - 31), (f, f - 30), (f, f - 29)])
         .collect();
-    plot_sparsity_pattern(&p("sparsity.png"), "Sparsity pattern", frames, &dots, &gt).unwrap();
-    plot_sparsity_pattern(&p("sparsity_empty.png"), "empty", 0, &[], &[]).unwrap();
+    let accepted = [(40, 10, Some(true)), (45, 2, Some(false)), (50, 20, None)];
+    let long = "a title far longer than the plot is wide, which must shrink to fit and not be cut";
+    plot_sparsity_pattern(&p("sparsity.png"), long, frames, &dots, &gt, &accepted).unwrap();
+    plot_sparsity_pattern(&p("sparsity_empty.png"), "empty", 0, &[], &[], &[]).unwrap();
+    // The long title shrinks to fit: drawn, and clear of both edges of the caption band; the
+    // correct detection is ringed in green, the wrong one in red.
+    let image = image::open(p("sparsity.png")).unwrap().to_rgb8();
+    let dark = |x: u32, y: u32| image.get_pixel(x, y).0.iter().all(|&c| c < 100);
+    let band = 0..40;
+    assert!(
+        band.clone().any(|y| (0..800).any(|x| dark(x, y))),
+        "no title"
+    );
+    for x in (0..6).chain(794..800) {
+        assert!(
+            band.clone().all(|y| !dark(x, y)),
+            "the title is cut at x = {x}"
+        );
+    }
+    let has = |rgb: [u8; 3]| image.pixels().any(|px| px.0 == rgb);
+    assert!(
+        has([0, 150, 0]) && has([220, 0, 0]),
+        "accepted detections not marked"
+    );
 
     let poses: Vec<[f64; 2]> = (0..200)
         .map(|i| {
@@ -440,6 +462,9 @@ fn every_plot_writes_a_png_on_real_and_empty_input() {
     )
     .unwrap();
     plot_lines(&p("lines_empty.png"), "", "x", "y", &[]).unwrap();
+    let comb: Vec<(f64, f64)> = (0..500).map(|k| ((k / 7) as f64, (k % 7) as f64)).collect();
+    plot_scatter(&p("scatter.png"), "scatter", "x", "y", &[("a", comb)]).unwrap();
+    plot_scatter(&p("scatter_empty.png"), "", "x", "y", &[]).unwrap();
 
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
@@ -487,6 +512,7 @@ fn plots_survive_degenerate_data() {
         2,
         &[(0, 5000)],
         &[(1, 0)],
+        &[(7000, 3, None)],
     )
     .unwrap();
     let names: Vec<String> = (0..500)

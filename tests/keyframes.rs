@@ -248,8 +248,9 @@ fn cli_rejects_bad_tau_and_lambda_with_one_line() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
     let o = out.to_str().unwrap();
-    // `--innovation` names the threshold; `--tau` stays as its alias.
-    for flag in ["--innovation", "--tau"] {
+    // `--keyframe-tau` names the threshold, as in `stream`; `--tau` and `--innovation` stay
+    // as hidden aliases.
+    for flag in ["--keyframe-tau", "--innovation", "--tau"] {
         let (ok, _, stderr) = l1place(&["keyframes", "synthetic", flag, "1.5", "--out", o]);
         assert!(!ok);
         assert_one_line_error(&stderr, "threshold tau must be in [0, 1], got 1.5");

@@ -1066,7 +1066,9 @@ fn the_cli_whitens_when_told() {
     assert!(ok, "{stderr}");
     let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(summary["parameters"]["center"], true);
-    let ap = summary["average_precision"].as_f64().unwrap();
+    let ap = summary["methods"]["l1"]["average_precision"]
+        .as_f64()
+        .unwrap();
     assert!(ap >= 0.8, "whitened AP {ap:.3}");
 }
 

@@ -74,7 +74,7 @@ fn a_skipped_query_frame_keeps_every_ground_truth_aligned() {
         args.extend(common_args);
         args.extend(["--out", out.to_str().unwrap()]);
         let summary = json(&args);
-        let r1 = summary["recall_at_1"].as_f64().unwrap();
+        let r1 = summary["methods"]["l1"]["recall_at_1"].as_f64().unwrap();
         eprintln!("match --gt {gt}: R@1 {r1:.3}");
         // 83 of 84 queries decided; identical images find themselves.
         assert!(r1 >= 0.95, "match --gt {gt}: R@1 {r1}");
@@ -137,7 +137,7 @@ fn a_skipped_query_frame_keeps_every_ground_truth_aligned() {
         args.extend(common_args);
         args.extend(["--out", out.to_str().unwrap()]);
         let summary = json(&args);
-        let r1 = summary["recall_at_1"].as_f64().unwrap();
+        let r1 = summary["methods"]["nn"]["recall_at_1"].as_f64().unwrap();
         eprintln!("loops --gt {gt}: R@1 {r1:.3}");
         assert!(r1 >= 0.95, "loops --gt {gt}: R@1 {r1}");
         assert_skipped_listed(&summary, FRAMES + UNREADABLE);

@@ -47,7 +47,7 @@ def test_gardens_point_reaches_the_cli_recall(cli, tmp_path):
     out = tmp_path / "cli"
     run_cli(cli, "match", "--reference", root / "reference", "--query", root / "query",
             "--gt", root / "gt_pairs.csv", "--out", out)
-    cli_r1 = json.loads((out / "summary.json").read_text())["recall_at_1"]
+    cli_r1 = json.loads((out / "summary.json").read_text())["methods"]["l1"]["recall_at_1"]
     default = l1place.match(reference, query)
     assert default["sequence"] == 20
     assert recall_at_1(default["hypothesis"], pairs) == pytest.approx(cli_r1, abs=1e-12)

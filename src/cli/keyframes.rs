@@ -10,8 +10,8 @@ use super::common::{self, emit, DescriptorArgs, DuplicateArgs, Duplicates, Loade
 use super::interrupt;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use l1place::datasets::map::{MapLock, MapState, PlaceMap};
-use l1place::datasets::{FrameSource, GroundTruth, GroundTruthSpec, SourceIndex};
+use l1place::datasets::map::{MapSession, MapState};
+use l1place::datasets::{GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots};
 use l1place::features::load_grey;
 use l1place::features::{BaseSpec, DescriptorSpec};
@@ -25,44 +25,6 @@ use serde::Serialize;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Saves every keyframe (the map's earlier ones, then this run's) atomically, with the sources
-/// of every frame processed (`sources`: the map's, then this run's, one per record).
-fn save_keyframe_map(
-    path: &Path,
-    args: &KeyframesArgs,
-    loaded: &Loaded,
-    records: &[KeyframeRecord],
-    selector: &KeyframeSelector,
-    previous: Option<PlaceMap>,
-    sources: Vec<FrameSource>,
-) -> Result<()> {
-    let (mut ids, frames_before) = previous.map_or((Vec::new(), 0), |m| (m.ids, m.state.frames));
-    ids.extend(
-        records
-            .iter()
-            .filter(|r| r.kept)
-            .map(|r| loaded.frames.names[r.frame].clone()),
-    );
-    let map = PlaceMap {
-        spec: args.descriptor.to_string(),
-        ids,
-        settings_json: serde_json::to_string(selector.settings())?,
-        state: MapState {
-            dimension: loaded.frames.dimension,
-            frames: frames_before + records.len(),
-            first_frame: 0,
-            columns: selector.keyframe_columns().to_vec(),
-            pending: Vec::new(),
-            history: Vec::new(),
-            explained: Vec::new(),
-            chain: Default::default(),
-        },
-        sources,
-    };
-    map.save(path)
-        .with_context(|| format!("cannot save map {}", path.display()))
-}
 
 /// Thumbnail sizes of the sweep.
 const SWEEP_SIZES: [(usize, usize); 4] = [(8, 6), (16, 12), (32, 24), (64, 48)];
@@ -83,9 +45,10 @@ pub struct KeyframesArgs {
     /// Seed of the built-in synthetic world (SOURCE = synthetic).
     #[arg(long, default_value_t = l1place::datasets::SyntheticConfig::default().seed)]
     seed: u64,
-    /// Innovation-share threshold in [0, 1]: a frame whose share ‖e‖₁/‖α‖₁ is strictly above
-    /// it becomes a keyframe (`--tau` is an alias; elsewhere τ is a score threshold).
-    #[arg(long = "innovation", visible_alias = "tau", value_name = "SHARE", default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true, conflicts_with = "sweep")]
+    /// Keyframe threshold in [0, 1]: a frame whose share (of --decision) is strictly above it
+    /// becomes a keyframe; spelled as in `stream` (`--tau` and `--innovation` are hidden
+    /// aliases; elsewhere `--tau` is a loop score threshold).
+    #[arg(long = "keyframe-tau", aliases = ["tau", "innovation"], value_name = "SHARE", default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true, conflicts_with = "sweep")]
     tau: f64,
     /// Sweep τ = 0.05 … 0.95 for thumbnails 8x6, 16x12, 32x24, 64x48 (ignores --descriptor).
     #[arg(long)]
@@ -165,7 +128,7 @@ struct Summary {
     #[serde(skip_serializing_if = "Option::is_none")]
     stride_coverage: Option<f64>,
     descriptor: String,
-    /// The threshold used (raised from --innovation by --budget when it had to be).
+    /// The threshold used (raised from --keyframe-tau by --budget when it had to be).
     tau: f64,
     lambda: f64,
     lambda_rule: LambdaRule,
@@ -228,9 +191,11 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     if args.sweep {
         return run_sweep(&args, &gt_file);
     }
-    // The write lock is taken first (a second writer is refused before any work) and held
-    // until the map is saved.
-    let _lock = args.map.as_deref().map(MapLock::acquire).transpose()?;
+    // The map's session (its write lock) is taken first, so a second writer is refused before
+    // any work, and held until the map is saved.
+    let map = (args.map.as_deref())
+        .map(|path| MapSession::open(path, Some(args.descriptor), args.descriptor))
+        .transpose()?;
     interrupt::before_processing(match &args.map {
         Some(path) => format!(
             "stopped before any frame was processed; {} is unchanged",
@@ -245,7 +210,9 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     )?;
     let truth = truth(&args, &loaded)?;
     let started = Instant::now();
-    let session = open_map(&args, &mut loaded, truth.is_some())?;
+    let mut session = map
+        .map(|map| open_map(&args, map, &mut loaded, truth.is_some()))
+        .transpose()?;
     let resumed_skipped = session.as_ref().and_then(|s| s.resumed_skipped);
     let (records, tau, selector) = match args.budget {
         Some(budget) => {
@@ -259,8 +226,8 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
     };
     let seconds = started.elapsed().as_secs_f64();
     let interrupted = records.len() < loaded.frames.len();
-    if let (Some(path), Some(selector), Some(session)) = (&args.map, &selector, session) {
-        save_session(path, &args, &loaded, &records, selector, session)?;
+    if let (Some(selector), Some(session)) = (&selector, &mut session) {
+        save_session(&mut session.map, &loaded, &records, selector)?;
     }
     let coverage = match interrupted {
         false => coverage(&records, &loaded, truth.as_ref(), &args)?,
@@ -311,52 +278,33 @@ fn summarize(
     }
 }
 
-/// The keyframe map of `--map`: what it held before this run, and the sources of every frame.
-struct MapSession {
-    previous: Option<PlaceMap>,
-    sources: Vec<FrameSource>,
+/// The keyframe map of `--map` and the frames the map already held that `--resume` skipped.
+struct KeyframeMap {
+    map: MapSession,
     resumed_skipped: Option<usize>,
 }
 
-/// Opens `--map` (if given), checks it against the frames, and with `--resume` leaves out of
-/// `loaded` the frames it already holds.
+/// Checks the map of `--map` against the frames, records the sources of the frames to play
+/// and with `--resume` leaves out of `loaded` the frames it already holds.
 fn open_map(
     args: &KeyframesArgs,
+    mut map: MapSession,
     loaded: &mut Loaded,
     with_truth: bool,
-) -> Result<Option<MapSession>> {
-    let Some(path) = &args.map else {
-        return Ok(None);
-    };
-    let previous = PlaceMap::open(path)?;
-    if let Some(map) = &previous {
-        map.check_spec(&args.descriptor)
-            .and_then(|_| map.check_dimension(loaded.frames.dimension))
-            .with_context(|| format!("map {}", path.display()))?;
-        if with_truth {
-            bail!(
-                "coverage needs every keyframe among this run's frames; --map {} already holds {} keyframes from earlier runs",
-                path.display(),
-                map.stored()
-            );
-        }
+) -> Result<KeyframeMap> {
+    map.check_dimension(loaded.frames.dimension)?;
+    if let Some(previous) = map.loaded().filter(|_| with_truth) {
+        bail!(
+            "coverage needs every keyframe among this run's frames; --map {} already holds {} keyframes from earlier runs",
+            map.path().display(),
+            previous.stored()
+        );
     }
     let mut resumed_skipped = None;
-    let mut held = previous
-        .as_ref()
-        .map_or_else(Vec::new, |m| m.sources.clone());
-    held.resize(
-        previous
-            .as_ref()
-            .map_or(0, |m| m.state.frames)
-            .max(held.len()),
-        FrameSource::Unknown,
-    );
-    let index = SourceIndex::new(&held);
     let mut sources = common::frame_sources(loaded, &args.descriptor_args(args.descriptor))?;
     let policy = args.duplicates.policy();
-    let keep = common::plan_frames(&sources, &loaded.frames.names, policy, path, |s| {
-        index.find(s)
+    let keep = common::plan_frames(&sources, &loaded.frames.names, policy, map.path(), |s| {
+        map.holds(s)
     })?;
     if policy == Duplicates::Resume {
         resumed_skipped = Some(keep.iter().filter(|k| !**k).count());
@@ -364,12 +312,13 @@ fn open_map(
         let mut flags = keep.iter();
         sources.retain(|_| flags.next().copied().unwrap_or(true));
     }
-    held.extend(sources);
-    Ok(Some(MapSession {
-        previous,
-        sources: held,
+    for source in sources {
+        map.push_source(source);
+    }
+    Ok(KeyframeMap {
+        map,
         resumed_skipped,
-    }))
+    })
 }
 
 /// Plays every frame through one selector (continuing the map's keyframes), stopping early
@@ -377,13 +326,13 @@ fn open_map(
 fn process_frames(
     settings: &KeyframeSettings,
     loaded: &Loaded,
-    session: &Option<MapSession>,
+    session: &Option<KeyframeMap>,
 ) -> Result<(Vec<KeyframeRecord>, KeyframeSelector)> {
-    let mut selector = match session.as_ref().and_then(|s| s.previous.as_ref()) {
-        Some(map) => KeyframeSelector::with_keyframes(
+    let mut selector = match session.as_ref().and_then(|s| s.map.state()) {
+        Some(state) => KeyframeSelector::with_keyframes(
             settings.clone(),
             loaded.frames.dimension,
-            &map.state.columns,
+            &state.columns,
         )?,
         None => KeyframeSelector::new(settings.clone(), loaded.frames.dimension)?,
     };
@@ -417,27 +366,33 @@ fn within_budget(
     Ok((chosen.records, chosen.tau))
 }
 
-/// Saves the map of `--map` with every frame's source (the map's, then this run's).
+/// Saves every keyframe of the map of `--map` (its earlier ones, then this run's) atomically,
+/// with the source of every frame processed (the map's, then this run's).
 fn save_session(
-    path: &Path,
-    args: &KeyframesArgs,
+    map: &mut MapSession,
     loaded: &Loaded,
     records: &[KeyframeRecord],
     selector: &KeyframeSelector,
-    session: MapSession,
 ) -> Result<()> {
-    let frames_before = session.previous.as_ref().map_or(0, |m| m.state.frames);
-    let mut sources = session.sources;
-    sources.truncate(frames_before + records.len());
-    save_keyframe_map(
-        path,
-        args,
-        loaded,
-        records,
-        selector,
-        session.previous,
-        sources,
-    )
+    let mut ids = map.ids();
+    ids.extend(
+        records
+            .iter()
+            .filter(|r| r.kept)
+            .map(|r| loaded.frames.names[r.frame].clone()),
+    );
+    let state = MapState {
+        dimension: loaded.frames.dimension,
+        frames: map.frames_before() + records.len(),
+        first_frame: 0,
+        columns: selector.keyframe_columns().to_vec(),
+        pending: Vec::new(),
+        history: Vec::new(),
+        explained: Vec::new(),
+        chain: Default::default(),
+    };
+    map.save(&mut ids, serde_json::to_string(selector.settings())?, state)
+        .with_context(|| format!("cannot save map {}", map.path().display()))
 }
 
 /// Writes keyframes.csv, summary.json and the kept images, and prints the summary.

@@ -1,15 +1,17 @@
-//! What `loops` and `match` write: summary.json's shape (the run's parameters, one summary per
-//! method), detections.csv, pr.csv, the plots and the human summary on stdout.
+//! What `loops` and `match` write: summary.json's shape (the run's parameters, then one
+//! section per method under `methods`, keyed `l1` and `nn`, whatever `--method` ran: the
+//! schema of docs/loop-closure.md), detections.csv, pr.csv, the plots and the human summary on
+//! stdout.
 
-use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
-use super::common::{MethodResults, SkippedFrame};
-use anyhow::Result;
+use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs, SkippedFrame};
+use anyhow::{bail, Result};
 use l1place::datasets::{Frames, GroundTruth};
 use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
     evaluate, LoopError, LoopEvaluation, LoopRecord, LoopSettings, Method,
 };
 use l1place::tasks::route::RouteTest;
+use serde::ser::SerializeMap;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -38,16 +40,92 @@ pub(super) struct Parameters {
     pub(super) ground_truth: Option<String>,
 }
 
+/// The methods' sections of a summary (`"methods": {"l1": {…}, "nn": {…}}`), ℓ1 first, each
+/// keyed by its method's name: one shape for `--method l1`, `nn` and `both`.
+#[derive(Debug)]
+pub(super) struct Methods<T>(Vec<T>);
+
+/// A method's section of a summary: which method it holds.
+pub(super) trait MethodSection {
+    /// The method.
+    fn method(&self) -> Method;
+}
+
+impl<T: MethodSection> Methods<T> {
+    /// From the sections in [`super::common::MethodChoice::methods`] order (one or two).
+    pub(super) fn from_vec(sections: Vec<T>) -> Result<Self> {
+        if sections.is_empty() || sections.len() > 2 {
+            bail!("internal: {} methods", sections.len());
+        }
+        Ok(Methods(sections))
+    }
+
+    /// Every section, ℓ1 first.
+    pub(super) fn all(&self) -> Vec<&T> {
+        self.0.iter().collect()
+    }
+}
+
+impl<T: MethodSection + Serialize> Serialize for Methods<T> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(Some(self.0.len()))?;
+        for section in &self.0 {
+            map.serialize_entry(method_name(section.method()), section)?;
+        }
+        map.end()
+    }
+}
+
+/// A method's scores against ground truth, flat in its section (`frames` is the summary's
+/// own, once, at the top).
+#[derive(Debug, Serialize)]
+pub(super) struct Scores {
+    frames_with_loop: usize,
+    detections: usize,
+    precision: f64,
+    recall: f64,
+    recall_at_100_precision: f64,
+    average_precision: f64,
+    recall_at_1: f64,
+    recall_at_5: f64,
+    recall_at_10: f64,
+    best_recall_at_precision_90: f64,
+    tau_at_precision_90: Option<f64>,
+}
+
+impl Scores {
+    /// The numbers of `e` the summary reports.
+    pub(super) fn of(e: &LoopEvaluation) -> Scores {
+        let m = &e.metrics;
+        Scores {
+            frames_with_loop: m.frames_with_loop,
+            detections: m.detections,
+            precision: m.precision,
+            recall: m.recall,
+            recall_at_100_precision: m.recall_at_100_precision,
+            average_precision: m.average_precision,
+            recall_at_1: m.recall_at_1,
+            recall_at_5: e.recall_at_5,
+            recall_at_10: e.recall_at_10,
+            best_recall_at_precision_90: e.best_recall_at_precision_90,
+            tau_at_precision_90: e.tau_at_precision_90,
+        }
+    }
+}
+
 /// One method's results.
 #[derive(Debug, Serialize)]
 pub(super) struct MethodSummary {
+    #[serde(skip)]
     pub(super) method: Method,
-    pub(super) frames: usize,
     /// The τ this method decided with.
     pub(super) tau: f64,
     /// Accepted hypotheses at τ.
     pub(super) accepted: usize,
+    /// Against ground truth (absent without it).
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub(super) scores: Option<Scores>,
+    #[serde(skip)]
     pub(super) evaluation: Option<LoopEvaluation>,
     pub(super) ms_per_frame: f64,
     pub(super) solve_ms_per_frame: f64,
@@ -56,6 +134,12 @@ pub(super) struct MethodSummary {
     pub(super) statuses: std::collections::BTreeMap<String, usize>,
     #[serde(skip)]
     pub(super) records: Vec<LoopRecord>,
+}
+
+impl MethodSection for MethodSummary {
+    fn method(&self) -> Method {
+        self.method
+    }
 }
 
 /// What `summary.json` holds.
@@ -75,8 +159,7 @@ pub(super) struct Summary {
     pub(super) resumed_skipped: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub(super) map: Option<MapSummary>,
-    #[serde(flatten)]
-    pub(super) results: MethodResults<MethodSummary>,
+    pub(super) methods: Methods<MethodSummary>,
 }
 
 /// The persistent map of a `loops --map` run.
@@ -149,12 +232,13 @@ pub(super) fn summarise(
     seconds: f64,
 ) -> MethodSummary {
     let frames = records.len().max(1) as f64;
+    let evaluation = truth.map(|t| evaluate(&records, t, tau));
     MethodSummary {
         method,
         tau,
-        frames: records.len(),
         accepted: records.iter().filter(|r| r.accepted).count(),
-        evaluation: truth.map(|t| evaluate(&records, t, tau)),
+        scores: evaluation.as_ref().map(Scores::of),
+        evaluation,
         ms_per_frame: seconds * 1e3 / frames,
         solve_ms_per_frame: records.iter().map(|r| r.solve_seconds).sum::<f64>() * 1e3 / frames,
         steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64 / frames,
@@ -173,110 +257,125 @@ pub(super) fn finish(
     poses: Option<Vec<[f64; 2]>>,
 ) -> Result<()> {
     let folder = output.folder(command)?;
-    let methods = summary.results.all();
+    let methods = summary.methods.all();
     write_detections(&folder.join("detections.csv"), &methods, queries, truth)?;
-    let curves: Vec<(&str, &[PrPoint])> = methods
-        .iter()
-        .filter_map(|m| {
-            m.evaluation
-                .as_ref()
-                .map(|e| (method_name(m.method), e.tau_pr.as_slice()))
-        })
-        .collect();
-    if !curves.is_empty() {
-        let rows = curves.iter().flat_map(|(name, points)| {
-            points.iter().map(move |p| {
-                vec![
-                    name.to_string(),
-                    p.threshold.to_string(),
-                    p.precision.to_string(),
-                    p.recall.to_string(),
-                ]
-            })
-        });
-        write_csv(
-            &folder.join("pr.csv"),
-            &["method", "tau", "precision", "recall"],
-            rows,
-        )?;
-        // The legend names each method's AP; a cross marks what its τ gave.
-        let evaluated: Vec<_> = methods
-            .iter()
-            .filter_map(|m| m.evaluation.as_ref())
-            .collect();
-        let labels: Vec<String> = curves
-            .iter()
-            .zip(&evaluated)
-            .map(|((name, _), e)| format!("{name} (AP {:.3}), × at τ", e.metrics.average_precision))
-            .collect();
-        let labelled: Vec<(&str, &[PrPoint])> = labels
-            .iter()
-            .zip(&curves)
-            .map(|(l, (_, p))| (l.as_str(), *p))
-            .collect();
-        let operating: Vec<(f64, f64)> = evaluated
-            .iter()
-            .map(|e| (e.metrics.recall, e.metrics.precision))
-            .collect();
-        let pr = folder.join("pr.png");
-        plots::plot_pr_operating(&pr, "precision–recall over τ", &labelled, &operating)?;
-    }
-    if let Some(l1) = methods.iter().find(|m| m.method == Method::L1) {
-        let dots: Vec<(usize, usize)> = l1
-            .records
-            .iter()
-            .flat_map(|r| r.pattern.iter().map(move |&(j, _)| (r.frame, j)))
-            .collect();
-        let gt_cells: Vec<(usize, usize)> = truth
-            .map(|t| {
-                (0..t.frames)
-                    .flat_map(|i| t.matches(i).iter().map(move |&j| (i, j)))
-                    .collect()
-            })
-            .unwrap_or_default();
-        let size = l1.records.iter().map(|r| r.frame + 1).max().unwrap_or(0);
-        plots::plot_sparsity_pattern(
-            &folder.join("sparsity.png"),
-            "sparsity pattern: frames whose coefficient exceeds 0.1 of the norm of alpha",
-            size,
-            &dots,
-            &gt_cells,
-        )?;
-        let timing: Vec<(f64, f64)> = l1
-            .records
-            .iter()
-            .map(|r| (r.dictionary_size as f64, r.solve_seconds * 1e3))
-            .collect();
-        plots::plot_lines(
-            &folder.join("timing.png"),
-            "per-frame solve time",
-            "dictionary size (columns)",
-            "solve time (ms)",
-            &[("l1", timing)],
-        )?;
-        if let Some(poses) = &poses {
-            let edges: Vec<(usize, usize, bool)> = l1
-                .records
-                .iter()
-                .filter(|r| r.accepted)
-                .filter_map(|r| {
-                    r.hypothesis
-                        .map(|h| (r.frame, h, truth.is_some_and(|t| t.is_match(r.frame, h))))
-                })
-                .collect();
-            plots::plot_trajectory(
-                &folder.join("trajectory.png"),
-                "trajectory with accepted loop closures",
-                poses,
-                &edges,
-            )?;
-        }
-    }
+    write_pr(&folder, &methods)?;
+    write_plots(&folder, &methods, truth, poses.as_deref())?;
     common::write_json(&folder.join("summary.json"), summary)?;
     if output.json {
         emit(&serde_json::to_string_pretty(summary)?);
     } else {
         print_human(summary, &folder);
+    }
+    Ok(())
+}
+
+/// pr.csv and pr.png: precision and recall at every τ, per evaluated method; the legend names
+/// each method's AP and a cross marks what its τ gave.
+fn write_pr(folder: &Path, methods: &[&MethodSummary]) -> Result<()> {
+    let evaluated: Vec<(&str, &LoopEvaluation)> = methods
+        .iter()
+        .filter_map(|m| m.evaluation.as_ref().map(|e| (method_name(m.method), e)))
+        .collect();
+    if evaluated.is_empty() {
+        return Ok(());
+    }
+    let rows = evaluated.iter().flat_map(|(name, e)| {
+        e.tau_pr.iter().map(move |p| {
+            vec![
+                name.to_string(),
+                p.threshold.to_string(),
+                p.precision.to_string(),
+                p.recall.to_string(),
+            ]
+        })
+    });
+    write_csv(
+        &folder.join("pr.csv"),
+        &["method", "tau", "precision", "recall"],
+        rows,
+    )?;
+    let labels: Vec<String> = (evaluated.iter())
+        .map(|(name, e)| format!("{name} (AP {:.3}), × at τ", e.metrics.average_precision))
+        .collect();
+    let curves: Vec<(&str, &[PrPoint])> = (labels.iter().zip(&evaluated))
+        .map(|(label, (_, e))| (label.as_str(), e.tau_pr.as_slice()))
+        .collect();
+    let operating: Vec<(f64, f64)> = (evaluated.iter())
+        .map(|(_, e)| (e.metrics.recall, e.metrics.precision))
+        .collect();
+    let pr = folder.join("pr.png");
+    plots::plot_pr_operating(&pr, "precision–recall over τ", &curves, &operating)?;
+    Ok(())
+}
+
+/// sparsity.png (ℓ1 only: the baseline has no sparse code), timing.png (every method, a dot
+/// per frame) and,
+/// with poses, trajectory.png (ℓ1's accepted loops); each title says which methods it shows.
+fn write_plots(
+    folder: &Path,
+    methods: &[&MethodSummary],
+    truth: Option<&GroundTruth>,
+    poses: Option<&[[f64; 2]]>,
+) -> Result<()> {
+    let timing: Vec<(&str, Vec<(f64, f64)>)> = (methods.iter())
+        .map(|m| {
+            let points = m.records.iter();
+            let points = points.map(|r| (r.dictionary_size as f64, r.solve_seconds * 1e3));
+            (method_name(m.method), points.collect())
+        })
+        .collect();
+    let names: Vec<&str> = timing.iter().map(|(name, _)| *name).collect();
+    plots::plot_scatter(
+        &folder.join("timing.png"),
+        &format!("per-frame solve time ({})", names.join(", ")),
+        "dictionary size (columns)",
+        "solve time (ms)",
+        &timing,
+    )?;
+    let Some(l1) = methods.iter().find(|m| m.method == Method::L1) else {
+        return Ok(());
+    };
+    let accepted: Vec<(usize, usize, Option<bool>)> = (l1.records.iter())
+        .filter(|r| r.accepted)
+        .filter_map(|r| {
+            let h = r.hypothesis?;
+            Some((
+                r.frame,
+                h,
+                truth.map(|t| r.frame < t.frames && t.is_match(r.frame, h)),
+            ))
+        })
+        .collect();
+    let dots: Vec<(usize, usize)> = (l1.records.iter())
+        .flat_map(|r| r.pattern.iter().map(move |&(j, _)| (r.frame, j)))
+        .collect();
+    let gt_cells: Vec<(usize, usize)> = truth
+        .map(|t| {
+            (0..t.frames)
+                .flat_map(|i| t.matches(i).iter().map(move |&j| (i, j)))
+                .collect()
+        })
+        .unwrap_or_default();
+    let size = l1.records.iter().map(|r| r.frame + 1).max().unwrap_or(0);
+    plots::plot_sparsity_pattern(
+        &folder.join("sparsity.png"),
+        "ℓ1 sparsity pattern: coefficients above 0.1 of ‖α‖",
+        size,
+        &dots,
+        &gt_cells,
+        &accepted,
+    )?;
+    if let Some(poses) = poses {
+        let edges: Vec<(usize, usize, bool)> = (accepted.iter())
+            .map(|&(i, j, correct)| (i, j, correct == Some(true)))
+            .collect();
+        plots::plot_trajectory(
+            &folder.join("trajectory.png"),
+            "trajectory with the ℓ1 method's accepted loop closures",
+            poses,
+            &edges,
+        )?;
     }
     Ok(())
 }
@@ -346,7 +445,7 @@ pub(super) fn print_human(summary: &Summary, folder: &Path) {
         "{} {} frames ({}), described in {:.2} s",
         summary.command, summary.frames, summary.parameters.descriptor, summary.describe_seconds
     ));
-    for m in summary.results.all() {
+    for m in summary.methods.all() {
         let mut line = format!(
             "  {:<3} accepted {:>5} at τ={}  {:.2} ms/frame",
             method_name(m.method),

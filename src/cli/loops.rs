@@ -10,18 +10,19 @@
 //! 64 frames with the map saved and the outputs written for the frames processed.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
-use super::common::{DuplicateArgs, Duplicates, MethodResults};
+use super::common::{DuplicateArgs, Duplicates};
 use super::interrupt;
 use super::loop_flags::RecentArgs;
 pub use super::loop_flags::{DetectorArgs, SequenceArg};
+use super::loop_map::{self, stored_settings};
 use super::loop_report::*;
 pub use super::match_single::{run_match, MatchArgs};
-use super::stream::{stored_settings, MapFile};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec, Setting};
+use l1place::datasets::map::MapSession;
+use l1place::datasets::{FrameSource, Frames, GroundTruth, GroundTruthSpec, Setting};
 use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, Method, BATCH_CHUNK};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// Arguments of `l1place loops`.
@@ -81,23 +82,9 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
              count K"
         );
     }
-    let mut map = match &args.map {
-        Some(path) => Some(MapFile::open(
-            path,
-            Some(args.descriptor.descriptor),
-            args.descriptor.descriptor,
-        )?),
-        None => None,
-    };
-    let before = map.as_ref().map_or(0, MapFile::frames_before);
-    let continued = map.as_ref().is_some_and(|m| m.loaded.is_some());
-    if continued && args.gt.is_some() {
-        bail!(
-            "--gt cannot be combined with --map {} (the map already holds {before} frames and \
-             ground truth indexes the frames of one run): evaluate the whole sequence in one run",
-            args.map.as_deref().unwrap_or(Path::new("")).display()
-        );
-    }
+    let map = open_map(&args)?;
+    let before = map.as_ref().map_or(0, MapSession::frames_before);
+    let continued = map.as_ref().is_some_and(MapSession::is_continued);
     let gt_file = args
         .gt
         .as_deref()
@@ -116,149 +103,222 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         &args.exclude,
         &args.descriptor,
     )?;
-    let mut sources = Vec::new();
-    let mut resumed_skipped = None;
-    if let Some(map) = &map {
-        map.check_dimension(loaded.frames.dimension)?;
-        sources = common::frame_sources(&loaded, &args.descriptor)?;
-        let policy = args.duplicates.policy();
-        let keep = common::plan_frames(&sources, &loaded.frames.names, policy, &map.path, |s| {
-            map.holds(s)
-        })?;
-        if policy == Duplicates::Resume {
-            let skipped = keep.iter().filter(|k| !**k).count();
-            loaded.frames.retain(&keep);
-            let mut flags = keep.iter();
-            sources.retain(|_| flags.next().copied().unwrap_or(true));
-            resumed_skipped = Some(skipped);
-            if loaded.frames.is_empty() {
-                emit(&format!(
-                    "loops: the map {} already holds all {skipped} frames: nothing to do",
-                    map.path.display()
-                ));
-                return Ok(());
-            }
+    let (sources, resumed_skipped) = match &map {
+        Some(map) => plan_map_frames(&args, map, &mut loaded)?,
+        None => (Vec::new(), None),
+    };
+    if let (Some(map), Some(skipped)) = (&map, resumed_skipped) {
+        if loaded.frames.is_empty() {
+            emit(&format!(
+                "loops: the map {} already holds all {skipped} frames: nothing to do",
+                map.path().display()
+            ));
+            return Ok(());
         }
     }
-    let frames = loaded.frames.len();
     // A continued map decides with the settings it was built with, unless a flag says otherwise.
     let base = stored_settings(map.as_ref())?;
     // Checked before the settings are (a window past the sequence is the clearer message).
     let window = (args.recent.window).unwrap_or(base.window);
-    if window >= before + frames {
+    if window >= before + loaded.frames.len() {
         bail!(
             "--window {window} leaves no candidates: the sequence has only {} frames",
-            before + frames
+            before + loaded.frames.len()
         );
     }
-    let truth = if continued {
-        None
-    } else {
-        loop_truth(&args, &loaded, window)?
+    let truth = match continued {
+        true => None,
+        false => loop_truth(&args, &loaded, window)?,
     };
-    let mut summaries = Vec::new();
-    let mut ids = map.as_ref().map(MapFile::ids).unwrap_or_default();
-    let methods = args.detector.methods();
-    let settings_for = |method: Method| loop_settings(&args, &base, method);
-    let mut processed = frames;
-    interrupt::graceful();
-    for (pass, &method) in methods.iter().enumerate() {
-        if interrupt::requested().is_some() {
-            break;
+    let run = LoopsRun {
+        ids: map.as_ref().map(MapSession::ids).unwrap_or_default(),
+        args: &args,
+        loaded,
+        map,
+        sources,
+        base,
+        truth,
+        continued,
+    };
+    run.play(resumed_skipped)
+}
+
+/// The map session of `--map` (none without it); a continued map refuses `--gt`.
+fn open_map(args: &LoopsArgs) -> Result<Option<MapSession>> {
+    let Some(path) = args.map.as_deref() else {
+        return Ok(None);
+    };
+    let spec = args.descriptor.descriptor;
+    let map = MapSession::open(path, Some(spec), spec)?;
+    if map.is_continued() && args.gt.is_some() {
+        bail!(
+            "--gt cannot be combined with --map {} (the map already holds {} frames and ground \
+             truth indexes the frames of one run): evaluate the whole sequence in one run",
+            path.display(),
+            map.frames_before()
+        );
+    }
+    Ok(Some(map))
+}
+
+/// Checks the map of `--map` against the frames and returns the source of every frame; with
+/// `--resume` leaves out of `loaded` the frames the map holds and says how many.
+fn plan_map_frames(
+    args: &LoopsArgs,
+    map: &MapSession,
+    loaded: &mut Loaded,
+) -> Result<(Vec<FrameSource>, Option<usize>)> {
+    map.check_dimension(loaded.frames.dimension)?;
+    let mut sources = common::frame_sources(loaded, &args.descriptor)?;
+    let policy = args.duplicates.policy();
+    let keep = common::plan_frames(&sources, &loaded.frames.names, policy, map.path(), |s| {
+        map.holds(s)
+    })?;
+    if policy != Duplicates::Resume {
+        return Ok((sources, None));
+    }
+    loaded.frames.retain(&keep);
+    let mut flags = keep.iter();
+    sources.retain(|_| flags.next().copied().unwrap_or(true));
+    Ok((sources, Some(keep.iter().filter(|k| !**k).count())))
+}
+
+/// A `loops` run with its frames loaded: the map (`--map`) and the source of each frame, the
+/// settings the flags are set over (a continued map's, else the defaults), the ground truth
+/// and the ids of every stored frame (the map's, then this run's).
+struct LoopsRun<'a> {
+    args: &'a LoopsArgs,
+    loaded: Loaded,
+    map: Option<MapSession>,
+    sources: Vec<FrameSource>,
+    base: LoopSettings,
+    truth: Option<GroundTruth>,
+    ids: Vec<String>,
+    continued: bool,
+}
+
+impl LoopsRun<'_> {
+    /// Plays the frames once per method (until a signal stops it), saves the map after the
+    /// first pass and writes the outputs.
+    fn play(mut self, resumed_skipped: Option<usize>) -> Result<()> {
+        let methods = self.args.detector.methods();
+        let frames = self.loaded.frames.len();
+        let mut summaries = Vec::new();
+        let mut processed = frames;
+        interrupt::graceful();
+        for (pass, &method) in methods.iter().enumerate() {
+            if interrupt::requested().is_some() {
+                break;
+            }
+            let summary = self.pass(method, pass, pass + 1 < methods.len())?;
+            processed = processed.min(summary.records.len());
+            summaries.push(summary);
         }
-        let settings = settings_for(method)?;
+        let interrupted = processed < frames || summaries.len() < methods.len();
+        self.write(summaries, processed, interrupted, resumed_skipped)
+    }
+
+    /// One method's pass over the frames; the first pass (`pass` 0) carries the map, saved
+    /// every `--save-every` frames and at the end. With `keep` the map's state stays for the
+    /// next pass (which starts from the same loaded map and is not saved).
+    fn pass(&mut self, method: Method, pass: usize, keep: bool) -> Result<MethodSummary> {
+        let settings = loop_settings(self.args, &self.base, method)?;
         let tau = settings.tau;
-        let keep = pass + 1 < methods.len();
-        let mut detector = match &mut map {
-            Some(map) => map.detector(settings, loaded.frames.dimension, keep)?,
-            None => LoopDetector::new(settings, loaded.frames.dimension)?,
+        let dimension = self.loaded.frames.dimension;
+        let mut detector = match &mut self.map {
+            Some(map) => loop_map::detector(map, settings, dimension, keep)?,
+            None => LoopDetector::new(settings, dimension)?,
         };
-        // The map follows the first pass; the second (nn of --method both) starts from the
-        // same loaded map and is not saved.
+        let LoopsRun {
+            loaded,
+            map,
+            sources,
+            ids,
+            ..
+        } = self;
         let mut saving = map.as_mut().filter(|_| pass == 0);
-        let segment = match (&saving, args.save_every) {
+        let segment = match (&saving, self.args.save_every) {
             (Some(_), Some(every)) => every,
             _ => usize::MAX,
         };
-        let (records, seconds) = run_frames(
-            &loaded,
-            method,
-            &mut detector,
-            segment,
-            |detector, range, boundary| {
-                if let Some(map) = saving.as_deref_mut() {
-                    ids.extend(loaded.frames.names[range.clone()].iter().cloned());
-                    for source in &sources[range] {
-                        map.push_source(source.clone());
-                    }
-                    if boundary {
-                        map.save_progress(detector, &mut ids)?;
-                    }
+        let saved = |detector: &LoopDetector, range: std::ops::Range<usize>, boundary| {
+            if let Some(map) = saving.as_deref_mut() {
+                ids.extend(loaded.frames.names[range.clone()].iter().cloned());
+                for source in &sources[range] {
+                    map.push_source(source.clone());
                 }
-                Ok(())
-            },
-        )?;
-        if let Some(map) = saving {
-            map.save(&detector, &mut ids)?;
-        }
-        processed = processed.min(records.len());
-        let records = if continued {
-            records // global map indices; no ground truth to align with
-        } else {
-            to_source(records, &loaded.frames, &loaded.frames)
+                if boundary {
+                    loop_map::save_progress(map, detector, ids)?;
+                }
+            }
+            Ok(())
         };
-        let truth = truth
-            .as_ref()
+        let (records, seconds) = run_frames(loaded, method, &mut detector, segment, saved)?;
+        if let Some(map) = saving {
+            loop_map::save(map, &detector, ids)?;
+        }
+        let records = match self.continued {
+            true => records, // global map indices; no ground truth to align with
+            false => to_source(records, &loaded.frames, &loaded.frames),
+        };
+        let truth = (self.truth.as_ref())
             .map(|t| prefix_truth(t, source_prefix(&loaded.frames, records.len())));
-        summaries.push(summarise(
-            method,
-            records,
+        let seconds = seconds + loaded.describe_seconds;
+        Ok(summarise(method, records, truth.as_ref(), tau, seconds))
+    }
+
+    /// Writes summary.json, the CSVs and the plots for the `processed` frames.
+    fn write(
+        mut self,
+        summaries: Vec<MethodSummary>,
+        processed: usize,
+        interrupted: bool,
+        resumed_skipped: Option<usize>,
+    ) -> Result<()> {
+        let args = self.args;
+        let before = self.map.as_ref().map_or(0, MapSession::frames_before);
+        let truth = (self.truth.as_ref())
+            .map(|t| prefix_truth(t, source_prefix(&self.loaded.frames, processed)));
+        let first = loop_settings(args, &self.base, args.detector.methods()[0])?;
+        let summary = Summary {
+            command: "loops",
+            sources: self.loaded.sources.clone(),
+            frames: processed,
+            parameters: parameters(&args.descriptor, first, &args.gt),
+            describe_seconds: self.loaded.describe_seconds,
+            skipped: common::skipped_list(&self.loaded.frames, None),
+            interrupted,
+            resumed_skipped,
+            map: self.map.as_ref().map(|m| MapSummary {
+                file: m.path().to_path_buf(),
+                frames_before: before,
+                frames_after: before + processed,
+                save_seconds: m.save_seconds(),
+            }),
+            methods: Methods::from_vec(summaries)?,
+        };
+        let mut loaded = self.loaded;
+        let poses = match self.continued {
+            true => None,
+            false => loaded.frames.world.as_ref().map(|w| w.poses.clone()),
+        };
+        if self.continued {
+            // Records carry global frame indices: name them with the map's ids before this run's.
+            let ids = std::mem::take(&mut self.ids);
+            let (positions, source_frames) = Frames::contiguous(ids.len());
+            loaded.frames.names = ids;
+            loaded.frames.positions = positions;
+            loaded.frames.source_frames = source_frames;
+        }
+        finish(
+            &summary,
+            &args.output,
+            "loops",
+            &loaded,
             truth.as_ref(),
-            tau,
-            seconds + loaded.describe_seconds,
-        ));
+            poses,
+        )
     }
-    let interrupted = processed < frames || summaries.len() < methods.len();
-    let truth = truth
-        .as_ref()
-        .map(|t| prefix_truth(t, source_prefix(&loaded.frames, processed)));
-    let summary = Summary {
-        command: "loops",
-        sources: loaded.sources.clone(),
-        frames: processed,
-        parameters: parameters(&args.descriptor, settings_for(methods[0])?, &args.gt),
-        describe_seconds: loaded.describe_seconds,
-        skipped: common::skipped_list(&loaded.frames, None),
-        interrupted,
-        resumed_skipped,
-        map: map.as_ref().map(|m| MapSummary {
-            file: m.path.clone(),
-            frames_before: before,
-            frames_after: before + processed,
-            save_seconds: m.save_seconds,
-        }),
-        results: MethodResults::from_vec(summaries)?,
-    };
-    let poses = if continued {
-        None
-    } else {
-        loaded.frames.world.as_ref().map(|w| w.poses.clone())
-    };
-    if continued {
-        // Records carry global frame indices: name them with the map's ids before this run's.
-        let (positions, source_frames) = Frames::contiguous(ids.len());
-        loaded.frames.names = ids;
-        loaded.frames.positions = positions;
-        loaded.frames.source_frames = source_frames;
-    }
-    finish(
-        &summary,
-        &args.output,
-        "loops",
-        &loaded,
-        truth.as_ref(),
-        poses,
-    )
 }
 
 /// Source frames up to and including the `processed`-th described frame (all of them when

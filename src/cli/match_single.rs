@@ -2,7 +2,6 @@
 //! (built from `--reference`, or read from `--map`), forwards only, with `--sequence auto`
 //! deciding whether the queries are a route.
 
-use super::common::MethodResults;
 use super::common::{self, DescriptorArgs, Loaded, OutputArgs};
 use super::interrupt;
 use super::loop_flags::{DetectorArgs, SequenceArg};
@@ -147,7 +146,7 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         interrupted: false,
         resumed_skipped: None,
         map: None,
-        results: MethodResults::from_vec(summaries)?,
+        methods: Methods::from_vec(summaries)?,
     };
     finish(
         &summary,

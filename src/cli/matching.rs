@@ -6,8 +6,8 @@
 //! summary.json (with the map's bytes per place) and detections.csv. `--query-view centre`
 //! describes each query by its centred crop at the atoms' scale instead of whole.
 
-use super::common::{self, emit, DescriptorArgs, Loaded, MethodResults, OutputArgs};
-use super::loop_report::method_name;
+use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
+use super::loop_report::{method_name, MethodSection, Methods, Scores};
 use super::loops::{self, DetectorArgs, SequenceArg};
 use anyhow::{bail, Context, Result};
 use clap::{ArgMatches, Args, FromArgMatches};
@@ -128,11 +128,14 @@ struct Parameters {
 /// One method's results.
 #[derive(Debug, Serialize)]
 struct MethodSummary {
+    #[serde(skip)]
     method: Method,
-    frames: usize,
     tau: f64,
     accepted: usize,
+    /// Against ground truth (absent without it).
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    scores: Option<Scores>,
+    #[serde(skip)]
     evaluation: Option<LoopEvaluation>,
     ms_per_frame: f64,
     solve_ms_per_frame: f64,
@@ -146,7 +149,14 @@ struct MethodSummary {
     records: Vec<LoopRecord>,
 }
 
-/// What `summary.json` holds.
+impl MethodSection for MethodSummary {
+    fn method(&self) -> Method {
+        self.method
+    }
+}
+
+/// What `summary.json` holds: the schema of `loops` and `match` (docs/loop-closure.md) with
+/// the block parameters and each method's atom storage.
 #[derive(Debug, Serialize)]
 struct Summary {
     command: &'static str,
@@ -154,8 +164,7 @@ struct Summary {
     frames: usize,
     parameters: Parameters,
     describe_seconds: f64,
-    #[serde(flatten)]
-    results: MethodResults<MethodSummary>,
+    methods: Methods<MethodSummary>,
 }
 
 /// Runs `l1place match`.
@@ -257,7 +266,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
             ground_truth: fields.gt.clone(),
         },
         describe_seconds: atoms_seconds + query.describe_seconds,
-        results: MethodResults::from_vec(summaries)?,
+        methods: Methods::from_vec(summaries)?,
     };
     finish(&summary, &fields.output, &query, truth.as_ref())
 }
@@ -334,12 +343,13 @@ fn summarise(
 ) -> MethodSummary {
     let frames = records.len().max(1) as f64;
     let tau = matcher.settings().tau;
+    let evaluation = truth.map(|t| evaluate(&records, t, tau));
     MethodSummary {
         method: matcher.settings().method,
-        frames: records.len(),
         tau,
         accepted: records.iter().filter(|r| r.accepted).count(),
-        evaluation: truth.map(|t| evaluate(&records, t, tau)),
+        scores: evaluation.as_ref().map(Scores::of),
+        evaluation,
         ms_per_frame: seconds * 1e3 / frames,
         solve_ms_per_frame: records.iter().map(|r| r.solve_seconds).sum::<f64>() * 1e3 / frames,
         steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64 / frames,
@@ -373,7 +383,7 @@ fn finish(
         "solve_ms",
     ];
     let rows =
-        summary.results.all().into_iter().flat_map(|m| {
+        summary.methods.all().into_iter().flat_map(|m| {
             (m.records.iter()).map(move |r| detection_row(m.method, r, query, truth))
         });
     write_csv(&folder.join("detections.csv"), &header, rows)?;
@@ -434,7 +444,7 @@ fn print_summary(summary: &Summary) {
         p.sequence_rule,
         summary.describe_seconds
     ));
-    for m in summary.results.all() {
+    for m in summary.methods.all() {
         let mut line = format!(
             "  {:<3} accepted {:>5} at τ={}  {:.2} ms/frame  {:.0} bytes/place",
             method_name(m.method),

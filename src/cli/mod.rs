@@ -8,6 +8,7 @@ mod describe;
 mod interrupt;
 mod keyframes;
 mod loop_flags;
+mod loop_map;
 mod loop_report;
 mod loops;
 mod match_single;

@@ -16,199 +16,22 @@
 //! stream even while it waits; the lines read whole are answered, a line half read is dropped.
 //! A frame whose id the map already holds is refused (an error line), skipped (`--resume`) or
 //! added again (`--allow-duplicates`).
-//!
-//! This module also holds [`MapFile`], the glue between a detector and its map file that
-//! `loops --map` shares.
+//! The map is a [`MapSession`] (the detector's side of it in `loop_map.rs`).
 
 use super::common::Duplicates;
 use super::interrupt;
 use super::loop_flags::{DetectorArgs, RecentArgs};
+use super::loop_map::{self, stored_settings};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use l1place::datasets::map::{MapAppender, MapDelta};
-use l1place::datasets::{FrameSource, PlaceMap, SourceIndex};
+use l1place::datasets::map::MapSession;
+use l1place::datasets::FrameSource;
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
 use l1place::tasks::keyframes::{KeyframeSelector, KeyframeSettings};
 use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, MapState};
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
-use std::path::{Path, PathBuf};
-
-/// A map file in use by a run: where it lives, the spec it is built with, the state it held
-/// when the run started (if it existed), and its write lock, held until the run ends.
-pub struct MapFile {
-    /// The file.
-    pub path: PathBuf,
-    /// The descriptor spec of the run (and of the map).
-    pub spec: DescriptorSpec,
-    /// The map as loaded, `None` when the file did not exist yet.
-    pub loaded: Option<PlaceMap>,
-    /// The lock and what the file holds, for append-only saves.
-    writer: MapAppender,
-    /// Wall time spent saving so far, seconds.
-    pub save_seconds: f64,
-    /// Where each processed frame came from (entry k is frame k's; unknown for frames of maps
-    /// before format version 4).
-    sources: Vec<FrameSource>,
-    /// The known sources, to refuse a frame the map already holds.
-    index: SourceIndex,
-}
-
-impl MapFile {
-    /// Locks `path` (a second writer is refused at once), loads and verifies it when it exists
-    /// and checks it was built with `spec` (`None`: take the map's own spec, or `default` for a
-    /// new map). Never writes the map.
-    pub fn open(
-        path: &Path,
-        spec: Option<DescriptorSpec>,
-        default: DescriptorSpec,
-    ) -> Result<Self> {
-        let (writer, loaded) = MapAppender::open(path)?;
-        let spec = match (&loaded, spec) {
-            (Some(map), Some(spec)) => {
-                map.check_spec(&spec)
-                    .with_context(|| format!("map {}", path.display()))?;
-                spec
-            }
-            (Some(map), None) => map.spec.parse().with_context(|| {
-                format!("map {}: descriptor spec {:?}", path.display(), map.spec)
-            })?,
-            (None, spec) => spec.unwrap_or(default),
-        };
-        let mut sources = loaded.as_ref().map_or_else(Vec::new, |m| m.sources.clone());
-        let frames = loaded.as_ref().map_or(0, |m| m.state.frames);
-        sources.resize(frames.max(sources.len()), FrameSource::Unknown);
-        let index = SourceIndex::new(&sources);
-        Ok(MapFile {
-            path: path.to_path_buf(),
-            spec,
-            loaded,
-            writer,
-            save_seconds: 0.0,
-            sources,
-            index,
-        })
-    }
-
-    /// The frame of the map (or of this run so far) that came from `source`, if any.
-    pub fn holds(&self, source: &FrameSource) -> Option<usize> {
-        self.index.find(source)
-    }
-
-    /// Records the source of the next processed frame (call once per frame, in order).
-    pub fn push_source(&mut self, source: FrameSource) {
-        self.index.insert(source.clone(), self.sources.len());
-        self.sources.push(source);
-    }
-
-    /// Frames the map held when the run started (0 for a new map).
-    pub fn frames_before(&self) -> usize {
-        self.loaded.as_ref().map_or(0, |m| m.state.frames)
-    }
-
-    /// The loaded map's state, to continue from.
-    pub fn state(&self) -> Option<&MapState> {
-        self.loaded.as_ref().map(|m| &m.state)
-    }
-
-    /// The loaded map's frame ids (empty for a new map).
-    pub fn ids(&self) -> Vec<String> {
-        self.loaded
-            .as_ref()
-            .map_or_else(Vec::new, |m| m.ids.clone())
-    }
-
-    /// Checks that the map's descriptors have `dimension` values.
-    pub fn check_dimension(&self, dimension: usize) -> Result<()> {
-        if let Some(map) = &self.loaded {
-            map.check_dimension(dimension)
-                .with_context(|| format!("map {}", self.path.display()))?;
-        }
-        Ok(())
-    }
-
-    /// A detector continuing from the map, or a new one for descriptors of `dimension` values.
-    /// With `keep` the loaded state stays for another detector (`--method both`); otherwise its
-    /// descriptors move into the detector instead of being copied.
-    pub fn detector(
-        &mut self,
-        settings: LoopSettings,
-        dimension: usize,
-        keep: bool,
-    ) -> Result<LoopDetector> {
-        let context = || format!("map {}", self.path.display());
-        let state = match self.loaded.as_mut().map(|m| &mut m.state) {
-            None => return Ok(LoopDetector::new(settings, dimension)?),
-            Some(state) if keep => state.clone(),
-            Some(state) => MapState {
-                dimension: state.dimension,
-                frames: state.frames,
-                first_frame: state.first_frame,
-                columns: std::mem::take(&mut state.columns),
-                pending: std::mem::take(&mut state.pending),
-                history: std::mem::take(&mut state.history),
-                explained: std::mem::take(&mut state.explained),
-                chain: std::mem::take(&mut state.chain),
-            },
-        };
-        LoopDetector::from_state(settings, state).with_context(context)
-    }
-
-    /// Saves `detector`'s state with `ids` (one per stored frame) as a whole, atomically
-    /// (the end of a run: compacts the segments of intermediate saves).
-    pub fn save(&mut self, detector: &LoopDetector, ids: &mut Vec<String>) -> Result<()> {
-        let started = std::time::Instant::now();
-        let map = PlaceMap {
-            spec: self.spec.to_string(),
-            ids: std::mem::take(ids),
-            settings_json: serde_json::to_string(detector.settings())?,
-            state: detector.state(),
-            sources: std::mem::take(&mut self.sources),
-        };
-        let saved = self.writer.save(&map);
-        *ids = map.ids;
-        self.sources = map.sources;
-        self.save_seconds += started.elapsed().as_secs_f64();
-        saved.with_context(|| format!("cannot save map {}", self.path.display()))
-    }
-
-    /// An intermediate save (`--save-every`): appends only what changed since the last save
-    /// (the first save of a new map writes it whole).
-    pub fn save_progress(&mut self, detector: &LoopDetector, ids: &mut Vec<String>) -> Result<()> {
-        if !self.writer.can_append() {
-            return self.save(detector, ids);
-        }
-        let started = std::time::Instant::now();
-        let (columns, saved_ids) = self.writer.saved();
-        let tail = detector.state_from(columns);
-        let delta = MapDelta {
-            frames: tail.frames,
-            first_frame: tail.first_frame,
-            new_columns: &tail.columns,
-            new_ids: ids.get(saved_ids..).unwrap_or_default(),
-            pending: &tail.pending,
-            history: &tail.history,
-            explained: &tail.explained,
-            chain: &tail.chain,
-            new_sources: self
-                .sources
-                .get(self.writer.saved_sources()..)
-                .unwrap_or_default(),
-        };
-        let appended = self.writer.append(&delta);
-        self.save_seconds += started.elapsed().as_secs_f64();
-        appended.with_context(|| format!("cannot save map {}", self.path.display()))
-    }
-}
-
-/// The settings a continued map was built with; the defaults for a new map or none.
-pub fn stored_settings(map: Option<&MapFile>) -> Result<LoopSettings> {
-    match map.and_then(|m| m.loaded.as_ref().map(|l| (m, l))) {
-        Some((m, loaded)) => LoopSettings::from_json(&loaded.settings_json)
-            .with_context(|| format!("map {}: its stored settings", m.path.display())),
-        None => Ok(LoopSettings::default()),
-    }
-}
+use std::path::PathBuf;
 
 /// Arguments of `l1place stream`.
 #[derive(Debug, Args)]
@@ -298,7 +121,7 @@ struct Stream {
     ids: Vec<String>,
     first_frame: usize,
     /// The map file, which knows the ids of the frames it holds.
-    map: Option<MapFile>,
+    map: Option<MapSession>,
     /// What to do with an id the map already holds.
     duplicates: Duplicates,
 }
@@ -351,6 +174,30 @@ fn keyframe_selector(
     Ok(selector)
 }
 
+/// A line's id and source: the caller's id (a string or a number), or the frame number
+/// (`frames`, the frames processed so far) with an unknown source.
+fn frame_id(
+    id: Option<serde_json::Value>,
+    frames: usize,
+) -> std::result::Result<(String, FrameSource), String> {
+    match id {
+        None | Some(serde_json::Value::Null) => Ok((frames.to_string(), FrameSource::Unknown)),
+        Some(serde_json::Value::String(s)) => Ok((s.clone(), FrameSource::Caller(s))),
+        Some(serde_json::Value::Number(n)) => {
+            Ok((n.to_string(), FrameSource::Caller(n.to_string())))
+        }
+        Some(other) => Err(format!("\"id\" must be a string or a number, got {other}")),
+    }
+}
+
+/// The caller's id of a source (empty for others).
+fn source_id(source: &FrameSource) -> &str {
+    match source {
+        FrameSource::Caller(id) => id,
+        _ => "",
+    }
+}
+
 impl Stream {
     /// Describes and processes one parsed line; the id and the error message on failure.
     fn frame(&mut self, input: Input) -> std::result::Result<Outcome, (Option<String>, String)> {
@@ -358,71 +205,14 @@ impl Stream {
             .detector
             .as_ref()
             .map_or(self.first_frame, LoopDetector::frames);
-        let (id, source) = match input.id {
-            None | Some(serde_json::Value::Null) => (frames.to_string(), FrameSource::Unknown),
-            Some(serde_json::Value::String(s)) => (s.clone(), FrameSource::Caller(s)),
-            Some(serde_json::Value::Number(n)) => {
-                (n.to_string(), FrameSource::Caller(n.to_string()))
-            }
-            Some(other) => {
-                return Err((
-                    None,
-                    format!("\"id\" must be a string or a number, got {other}"),
-                ))
-            }
-        };
+        let (id, source) = frame_id(input.id, frames).map_err(|message| (None, message))?;
         let fail = |id: &str, message: String| (Some(id.to_string()), message);
-        if let Some((map, held)) = self
-            .map
-            .as_ref()
-            .and_then(|m| m.holds(&source).map(|held| (m, held)))
-        {
-            match self.duplicates {
-                Duplicates::Allow => {}
-                Duplicates::Resume => return Ok(Outcome::Held { id, frame: held }),
-                Duplicates::Refuse => {
-                    return Err(fail(
-                        &id,
-                        format!(
-                            "the map {} already holds id {id:?} (frame {held}); the frame is \
-                             not added (start the stream with --resume to skip the frames it \
-                             holds, or --allow-duplicates)",
-                            map.path.display()
-                        ),
-                    ))
-                }
-            }
+        if let Some(held) = self.held(&source).map_err(|message| fail(&id, message))? {
+            return Ok(Outcome::Held { id, frame: held });
         }
-        let descriptor = match (input.descriptor, input.image) {
-            (Some(d), None) => d,
-            (None, Some(path)) => match &self.extractor {
-                Some(extractor) => load_grey(&path)
-                    .and_then(|image| extractor.describe(&image))
-                    .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?,
-                None => {
-                    return Err(fail(
-                        &id,
-                        format!(
-                            "this stream uses --descriptor {}: send \"descriptor\" lines, or \
-                             start it with an image descriptor such as --descriptor thumb:8x6",
-                            self.spec
-                        ),
-                    ))
-                }
-            },
-            (Some(_), Some(_)) => {
-                return Err(fail(
-                    &id,
-                    "give \"descriptor\" or \"image\", not both".into(),
-                ))
-            }
-            (None, None) => {
-                return Err(fail(
-                    &id,
-                    "a frame needs \"descriptor\" or \"image\"".into(),
-                ))
-            }
-        };
+        let descriptor = self
+            .descriptor(input.descriptor, input.image)
+            .map_err(|message| fail(&id, message))?;
         if self.detector.is_none() {
             if descriptor.is_empty() {
                 return Err(fail(&id, "empty descriptor".into()));
@@ -460,6 +250,48 @@ impl Stream {
             keyframe_share: keyframe.share,
             keyframe: keyframe.kept,
         }))
+    }
+
+    /// The frame the map holds from `source` when `--resume` skips it; an error when the
+    /// map holds it and duplicates are refused.
+    fn held(&self, source: &FrameSource) -> std::result::Result<Option<usize>, String> {
+        let Some((map, held)) = (self.map.as_ref()).and_then(|m| m.holds(source).map(|h| (m, h)))
+        else {
+            return Ok(None);
+        };
+        match self.duplicates {
+            Duplicates::Allow => Ok(None),
+            Duplicates::Resume => Ok(Some(held)),
+            Duplicates::Refuse => Err(format!(
+                "the map {} already holds id {:?} (frame {held}); the frame is not added (start \
+                 the stream with --resume to skip the frames it holds, or --allow-duplicates)",
+                map.path().display(),
+                source_id(source),
+            )),
+        }
+    }
+
+    /// The descriptor of a line: given, or described from its image.
+    fn descriptor(
+        &self,
+        descriptor: Option<Vec<f64>>,
+        image: Option<PathBuf>,
+    ) -> std::result::Result<Vec<f64>, String> {
+        match (descriptor, image) {
+            (Some(d), None) => Ok(d),
+            (None, Some(path)) => match &self.extractor {
+                Some(extractor) => load_grey(&path)
+                    .and_then(|image| extractor.describe(&image))
+                    .map_err(|e| super::common::error_line(&anyhow::Error::from(e))),
+                None => Err(format!(
+                    "this stream uses --descriptor {}: send \"descriptor\" lines, or start it \
+                     with an image descriptor such as --descriptor thumb:8x6",
+                    self.spec
+                )),
+            },
+            (Some(_), Some(_)) => Err("give \"descriptor\" or \"image\", not both".into()),
+            (None, None) => Err("a frame needs \"descriptor\" or \"image\"".into()),
+        }
     }
 
     /// The output line for input line `number` (1-based) and whether it was a frame; `None`
@@ -531,26 +363,10 @@ fn error_line(error: String, line: usize, id: Option<&str>) -> String {
 
 /// Runs `l1place stream`.
 pub fn run(args: StreamArgs) -> Result<()> {
-    if !(0.0..=1.0).contains(&args.keyframe_tau) {
-        bail!(
-            "--keyframe-tau must be in [0, 1], got {}",
-            args.keyframe_tau
-        );
-    }
     if args.save_every == Some(0) {
         bail!("--save-every must be at least 1");
     }
-    if !(args.keyframe_lambda.is_finite() && args.keyframe_lambda > 0.0) {
-        bail!(
-            "--keyframe-lambda must be finite and > 0, got {}",
-            args.keyframe_lambda
-        );
-    }
-    let keyframe_settings = KeyframeSettings {
-        lambda: args.keyframe_lambda,
-        tau: args.keyframe_tau,
-        ..KeyframeSettings::default()
-    };
+    let keyframe_settings = keyframe_settings(&args)?;
     interrupt::before_processing(match &args.map {
         Some(path) => format!(
             "stopped before any frame was processed; {} is unchanged",
@@ -558,73 +374,113 @@ pub fn run(args: StreamArgs) -> Result<()> {
         ),
         None => "stopped before any frame was processed".to_string(),
     });
-    let mut map = match &args.map {
-        Some(path) => Some(MapFile::open(path, args.descriptor, DescriptorSpec::File)?),
+    let map = match &args.map {
+        Some(path) => Some(MapSession::open(
+            path,
+            args.descriptor,
+            DescriptorSpec::File,
+        )?),
         None => None,
     };
-    let stored = stored_settings(map.as_ref())?;
-    let method = args.detector.single_method(stored.method)?;
-    let settings = args
-        .detector
-        .settings_over(stored, method)?
-        .with_changes(&args.recent.changes())?;
-    let spec = map
-        .as_ref()
-        .map(|m| m.spec)
-        .or(args.descriptor)
-        .unwrap_or(DescriptorSpec::File);
-    let extractor = match spec {
-        DescriptorSpec::File => None,
-        spec => Some(Extractor::new(spec)?),
-    };
-    if let (Some(map), Some(dim)) = (&map, spec.dim()) {
-        map.check_dimension(dim)?;
-    }
-    let keyframes = match (&map, spec.dim()) {
-        (Some(m), _) if m.loaded.is_some() => Some(
-            keyframe_selector(
-                &keyframe_settings,
-                m.state().map_or(0, |s| s.dimension),
-                m.state(),
-            )
-            .with_context(|| format!("map {}: replaying its keyframes", m.path.display()))?,
-        ),
-        (_, Some(dim)) => Some(keyframe_selector(&keyframe_settings, dim, None)?),
-        _ => None,
-    };
-    let detector = match (&mut map, spec.dim()) {
-        (Some(m), _) if m.loaded.is_some() => Some(m.detector(settings.clone(), 0, false)?),
-        (_, Some(dim)) => Some(LoopDetector::new(settings.clone(), dim)?),
-        _ => None,
-    };
-    let mut stream = Stream {
-        settings,
-        spec,
-        extractor,
-        detector,
-        ids: map.as_ref().map(MapFile::ids).unwrap_or_default(),
-        first_frame: map
-            .as_ref()
-            .and_then(|m| m.state().map(|s| s.first_frame))
-            .unwrap_or(0),
-        keyframes,
-        keyframe_settings,
-        map,
-        duplicates: args.duplicates.policy(),
-    };
+    let mut stream = Stream::open(&args, map, keyframe_settings)?;
     let failure = serve(&mut stream, args.save_every);
     if let Some(map) = &mut stream.map {
         match &stream.detector {
-            Some(detector) => map.save(detector, &mut stream.ids)?,
+            Some(detector) => loop_map::save(map, detector, &mut stream.ids)?,
             None => eprintln!(
                 "note: no frame was processed, map {} not written",
-                map.path.display()
+                map.path().display()
             ),
         }
     }
     match failure {
         Some(e) => Err(e),
         None => Ok(()),
+    }
+}
+
+/// The keyframe test's settings: `keyframes`' defaults with `--keyframe-tau` and
+/// `--keyframe-lambda`.
+fn keyframe_settings(args: &StreamArgs) -> Result<KeyframeSettings> {
+    if !(0.0..=1.0).contains(&args.keyframe_tau) {
+        bail!(
+            "--keyframe-tau must be in [0, 1], got {}",
+            args.keyframe_tau
+        );
+    }
+    if !(args.keyframe_lambda.is_finite() && args.keyframe_lambda > 0.0) {
+        bail!(
+            "--keyframe-lambda must be finite and > 0, got {}",
+            args.keyframe_lambda
+        );
+    }
+    Ok(KeyframeSettings {
+        lambda: args.keyframe_lambda,
+        tau: args.keyframe_tau,
+        ..KeyframeSettings::default()
+    })
+}
+
+impl Stream {
+    /// The stream of `args`, continuing `map` when it exists: the detector and the keyframe
+    /// selector are made at once when the dimension is known (a continued map, an image
+    /// descriptor), else at the first frame.
+    fn open(
+        args: &StreamArgs,
+        mut map: Option<MapSession>,
+        keyframe_settings: KeyframeSettings,
+    ) -> Result<Stream> {
+        let stored = stored_settings(map.as_ref())?;
+        let method = args.detector.single_method(stored.method)?;
+        let settings = args
+            .detector
+            .settings_over(stored, method)?
+            .with_changes(&args.recent.changes())?;
+        let spec = map
+            .as_ref()
+            .map(MapSession::spec)
+            .or(args.descriptor)
+            .unwrap_or(DescriptorSpec::File);
+        let extractor = match spec {
+            DescriptorSpec::File => None,
+            spec => Some(Extractor::new(spec)?),
+        };
+        if let (Some(map), Some(dim)) = (&map, spec.dim()) {
+            map.check_dimension(dim)?;
+        }
+        let keyframes = match (&map, spec.dim()) {
+            (Some(m), _) if m.is_continued() => Some(
+                keyframe_selector(
+                    &keyframe_settings,
+                    m.state().map_or(0, |s| s.dimension),
+                    m.state(),
+                )
+                .with_context(|| format!("map {}: replaying its keyframes", m.path().display()))?,
+            ),
+            (_, Some(dim)) => Some(keyframe_selector(&keyframe_settings, dim, None)?),
+            _ => None,
+        };
+        let detector = match (&mut map, spec.dim()) {
+            (Some(m), _) if m.is_continued() => {
+                Some(loop_map::detector(m, settings.clone(), 0, false)?)
+            }
+            (_, Some(dim)) => Some(LoopDetector::new(settings.clone(), dim)?),
+            _ => None,
+        };
+        Ok(Stream {
+            settings,
+            spec,
+            extractor,
+            detector,
+            ids: map.as_ref().map(MapSession::ids).unwrap_or_default(),
+            first_frame: (map.as_ref())
+                .and_then(|m| m.state().map(|s| s.first_frame))
+                .unwrap_or(0),
+            keyframes,
+            keyframe_settings,
+            map,
+            duplicates: args.duplicates.policy(),
+        })
     }
 }
 
@@ -713,7 +569,7 @@ fn serve(stream: &mut Stream, save_every: Option<usize>) -> Option<anyhow::Error
         {
             if processed >= saved + every {
                 saved = processed;
-                if let Err(e) = map.save_progress(detector, &mut stream.ids) {
+                if let Err(e) = loop_map::save_progress(map, detector, &mut stream.ids) {
                     eprintln!("warning: {e:#}");
                 }
             }

@@ -1,11 +1,12 @@
 //! PNG plots (800 × 600) of the evaluation results: precision–recall curves, the sparsity
 //! pattern of the normalised coefficients (query frame × dictionary atom, a dot where
-//! `|x̂_j| > τ`, the paper's Fig. 2), the trajectory with accepted loop closures, the confusion
+//! `|x̂_j| > τ`, the paper's Fig. 2, with the accepted detections ringed), the trajectory with accepted loop closures, the confusion
 //! matrix as a row-normalised heat map (`colour(i, j) = counts[i][j] / Σ_k counts[i][k]`) and
 //! generic line plots. Every plot is drawn into an RGB buffer, encoded as PNG and written
-//! atomically. Text uses the embedded DejaVu Sans font. User data never makes a plot panic:
+//! atomically. Text uses the embedded DejaVu Sans font; a title too long for the width is set
+//! smaller rather than cut. User data never makes a plot panic:
 //! non-finite values (and |v| > 1e150) are skipped, empty inputs give empty axes, and
-//! degenerate ranges are widened.
+//! degenerate ranges are widened. Scatter plots draw measurements with many values per x.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -39,6 +40,7 @@ const PALETTE: [RGBColor; 8] = [
 const CORRECT: RGBColor = RGBColor(0, 150, 0);
 const WRONG: RGBColor = RGBColor(220, 0, 0);
 const LIGHT: RGBColor = RGBColor(255, 200, 140);
+const ACCEPTED: RGBColor = RGBColor(31, 119, 180);
 
 type Root<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
@@ -83,6 +85,25 @@ where
         .write_image(&buffer, w, h, ExtendedColorType::Rgb8)
         .map_err(|e| plot_error(e.to_string()))?;
     crate::atomic::write(path, &png).map_err(io_error(path))
+}
+
+/// The largest caption size, at most 24 px, at which `title` fits the plot's width with a
+/// margin (a long title shrinks instead of being cut; never below 12 px).
+fn caption_size(root: &Root<'_>, title: &str) -> f64 {
+    let room = PLOT_SIZE.0 as f64 - 40.0;
+    let mut size = 24.0;
+    while size > 12.0 {
+        let style = TextStyle::from((FONT, size).into_font());
+        let width = (root
+            .estimate_text_size(title, &style)
+            .map(|(w, _)| w as f64))
+        .unwrap_or(title.chars().count() as f64 * size * 0.6);
+        if width <= room {
+            break;
+        }
+        size -= 1.0;
+    }
+    size
 }
 
 /// Whether a value can be placed on a chart.
@@ -158,7 +179,7 @@ pub fn plot_pr_operating(
 ) -> Result<()> {
     render(path, |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 24))
+            .caption(title, (FONT, caption_size(root, title)))
             .margin(15)
             .x_label_area_size(50)
             .y_label_area_size(60)
@@ -205,30 +226,31 @@ pub fn plot_pr_operating(
     })
 }
 
+/// Frames (x) and atoms (y) a sparsity pattern spans: at least `frames` each, and every cell.
+fn extent(frames: usize, cells: impl Iterator<Item = (usize, usize)>) -> (usize, usize) {
+    let (w, h) = cells.fold((frames, frames), |(w, h), (f, a)| {
+        (w.max(f.saturating_add(1)), h.max(a.saturating_add(1)))
+    });
+    (w.max(1), h.max(1))
+}
+
 /// Sparsity pattern: a dot at (query frame, atom) for each entry of `dots`, ground-truth
-/// matches `gt` (may be empty) as light cells underneath.
+/// matches `gt` (may be empty) as light cells underneath, and a ring around each accepted
+/// detection `(query, hypothesis, correct)` of `accepted`: green when correct, red when wrong,
+/// blue without ground truth (`None`).
 pub fn plot_sparsity_pattern(
     path: &Path,
     title: &str,
     frames: usize,
     dots: &[(usize, usize)],
     gt: &[(usize, usize)],
+    accepted: &[(usize, usize, Option<bool>)],
 ) -> Result<()> {
-    let width = dots
-        .iter()
-        .chain(gt)
-        .map(|&(f, _)| f.saturating_add(1))
-        .fold(frames, usize::max)
-        .max(1);
-    let height = dots
-        .iter()
-        .chain(gt)
-        .map(|&(_, a)| a.saturating_add(1))
-        .fold(frames, usize::max)
-        .max(1);
+    let rings = accepted.iter().map(|&(f, a, _)| (f, a));
+    let (width, height) = extent(frames, dots.iter().chain(gt).copied().chain(rings));
     render(path, |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 24))
+            .caption(title, (FONT, caption_size(root, title)))
             .margin(15)
             .x_label_area_size(50)
             .y_label_area_size(70)
@@ -261,6 +283,26 @@ pub fn plot_sparsity_pattern(
             }))?
             .label("coefficient above threshold")
             .legend(|(x, y)| Circle::new((x + 6, y), 4, BLACK.filled()));
+        let ring = radius + 4;
+        for (correct, color, label) in [
+            (Some(true), CORRECT, "accepted detection, correct"),
+            (Some(false), WRONG, "accepted detection, wrong"),
+            (None, ACCEPTED, "accepted detection"),
+        ] {
+            let mut these = accepted.iter().filter(|d| d.2 == correct).peekable();
+            if these.peek().is_none() {
+                continue;
+            }
+            let style = color.stroke_width(2);
+            chart
+                .draw_series(
+                    these.map(|&(f, a, _)| {
+                        Circle::new((f as f64 + 0.5, a as f64 + 0.5), ring, style)
+                    }),
+                )?
+                .label(label)
+                .legend(move |(x, y)| Circle::new((x + 6, y), 6, style));
+        }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperLeft)
@@ -295,7 +337,7 @@ pub fn plot_trajectory(
     let wrong: Vec<_> = edges.iter().filter(|e| !e.2).filter_map(segment).collect();
     render(path, |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 24))
+            .caption(title, (FONT, caption_size(root, title)))
             .margin(15)
             .x_label_area_size(50)
             .y_label_area_size(60)
@@ -547,14 +589,36 @@ impl Grid {
 }
 
 /// Line plot of several `(label, points)` series against shared axes, with a legend; each
-/// series is joined in order of x (points given in another order, e.g. time per frame against
-/// the dictionary size, do not zigzag).
+/// series is joined in order of x (points given in another order do not zigzag).
 pub fn plot_lines(
     path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
     series: &[(&str, Vec<(f64, f64)>)],
+) -> Result<()> {
+    plot_series(path, [title, x_label, y_label], series, true)
+}
+
+/// Scatter plot of several `(label, points)` series against shared axes, with a legend: for
+/// measurements with many y per x (time per frame against the dictionary size), which a line
+/// would join into a comb.
+pub fn plot_scatter(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> Result<()> {
+    plot_series(path, [title, x_label, y_label], series, false)
+}
+
+/// [`plot_lines`] (`joined`) or [`plot_scatter`]; `labels` are the title and the axes'.
+fn plot_series(
+    path: &Path,
+    [title, x_label, y_label]: [&str; 3],
+    series: &[(&str, Vec<(f64, f64)>)],
+    joined: bool,
 ) -> Result<()> {
     let clean: Vec<Vec<(f64, f64)>> = series
         .iter()
@@ -572,7 +636,7 @@ pub fn plot_lines(
     let corner = emptiest_corner(&all, (x0, x1), (y0, y1));
     render(path, |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 24))
+            .caption(title, (FONT, caption_size(root, title)))
             .margin(15)
             .x_label_area_size(50)
             .y_label_area_size(70)
@@ -586,6 +650,14 @@ pub fn plot_lines(
             .draw()?;
         for (k, ((label, _), xy)) in series.iter().zip(clean).enumerate() {
             let color = PALETTE[k % PALETTE.len()];
+            if !joined {
+                let dots = xy.iter().map(|&p| Circle::new(p, 2, color.filled()));
+                chart
+                    .draw_series(dots)?
+                    .label(*label)
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+                continue;
+            }
             if xy.len() <= 200 {
                 chart.draw_series(xy.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
             }
