@@ -12,8 +12,8 @@ for k in 1 auto; do
         --sequence $k --atoms $a --evidence $e --json --out /tmp/atoms-run > /tmp/atoms-run.json
       python3 -c "
 import json,sys; s=json.load(open('/tmp/atoms-run.json'))
-r=lambda m: s[m]['recall_at_1']
-print('$k', '$a', '$e', s['parameters'].get('sequence'), '%.3f %.3f' % (r('l1'), r('nn')), '%.2f %.2f' % (s['l1']['ms_per_frame'], s['nn']['ms_per_frame']), s['l1'].get('bytes_per_place', ''))"
+r=lambda m: s['methods'][m]['recall_at_1']
+print('$k', '$a', '$e', s['parameters'].get('sequence'), '%.3f %.3f' % (r('l1'), r('nn')), '%.2f %.2f' % (s['methods']['l1']['ms_per_frame'], s['methods']['nn']['ms_per_frame']), s['methods']['l1'].get('bytes_per_place', ''))"
     done
   done
 done

@@ -7,12 +7,12 @@ tot=[]
 for name in sets:
     d=f'/tmp/h_{name}'
     if not os.path.exists(d+'/detections.csv'): continue
-    s=json.load(open(d+'/summary.json')); l=s['l1']
+    s=json.load(open(d+'/summary.json')); l=s['methods']['l1']
     rows=[r for r in csv.DictReader(open(d+'/detections.csv')) if r['method']=='l1']
     tp=sum(1 for r in rows if r['accepted']=='true' and r['correct']=='true')
     pos=round(tp/l['recall']) if l['recall']>0 else None
     if pos is None:
-        pos=s['l1'].get('frames_with_loop')
+        pos=s['methods']['l1'].get('frames_with_loop')
     hyp={int(r['frame']):(int(r['hypothesis']) if r['hypothesis'] else None) for r in rows}
     best=0
     for row in csv.DictReader(open(f'{d}/pr.csv')):

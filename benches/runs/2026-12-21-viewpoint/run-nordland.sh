@@ -11,7 +11,7 @@ for k in 1 auto; do
       --method both --sequence $k --atoms $1 --query-view $2 --evidence positive --json --out /tmp/vp-nord > /tmp/vp-nord.json
     python3 -c "
 import json; s=json.load(open('/tmp/vp-nord.json'))
-r=lambda m: s[m]['recall_at_1']
-print('nordland-first-600', '$1', '$2', '$k', s['parameters'].get('sequence'), '%.3f %.3f' % (r('l1'), r('nn')), '%.2f %.2f' % (s['l1']['ms_per_frame'], s['nn']['ms_per_frame']))"
+r=lambda m: s['methods'][m]['recall_at_1']
+print('nordland-first-600', '$1', '$2', '$k', s['parameters'].get('sequence'), '%.3f %.3f' % (r('l1'), r('nn')), '%.2f %.2f' % (s['methods']['l1']['ms_per_frame'], s['methods']['nn']['ms_per_frame']))"
   done
 done

@@ -10,8 +10,8 @@ for k in 1 auto; do
         --sequence $k --atoms $a --query-view $v --evidence positive --json --out /tmp/vp-run3 > /tmp/vp-run3.json
       python3 -c "
 import json; s=json.load(open('/tmp/vp-run3.json'))
-r=lambda m: s[m]['recall_at_1']
-print('$k', '$v', '$a', s['parameters'].get('sequence'), '%.3f %.3f' % (r('l1'), r('nn')), '%.2f %.2f' % (s['l1']['ms_per_frame'], s['nn']['ms_per_frame']))"
+r=lambda m: s['methods'][m]['recall_at_1']
+print('$k', '$v', '$a', s['parameters'].get('sequence'), '%.3f %.3f' % (r('l1'), r('nn')), '%.2f %.2f' % (s['methods']['l1']['ms_per_frame'], s['methods']['nn']['ms_per_frame']))"
     done
   done
 done

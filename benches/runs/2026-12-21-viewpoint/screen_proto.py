@@ -70,4 +70,4 @@ def cli(Ar,Aq,seq='1',extra=()):
     out=subprocess.run([BIN,'match','--reference',d+'/r.npy','--query',d+'/q.npy','--gt',D+'/gt_pairs.csv','--method','both','--sequence',seq,'--json','--out',d+'/o',*extra],capture_output=True,text=True)
     if out.returncode: print(out.stderr); return None
     s=json.loads(out.stdout)
-    return s['l1']['recall_at_1'],s['nn']['recall_at_1']
+    return s['methods']['l1']['recall_at_1'],s['methods']['nn']['recall_at_1']

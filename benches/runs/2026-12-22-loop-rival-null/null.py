@@ -4,7 +4,7 @@ def q(v,p):
     v=sorted(v); return v[min(len(v)-1,int(p*(len(v))))] if v else float('nan')
 def load(s):
     rows=[r for r in csv.DictReader(open(f'/tmp/h_{s}/detections.csv')) if r['method']=='l1']
-    sm=json.load(open(f'/tmp/h_{s}/summary.json')); l=sm.get('l1',sm)
+    sm=json.load(open(f'/tmp/h_{s}/summary.json')); l=sm['methods']['l1']
     tp=sum(1 for r in rows if r['accepted']=='true' and r['correct']=='true')
     P=tp/l['recall'] if l['recall']>0 else None
     return rows,P
