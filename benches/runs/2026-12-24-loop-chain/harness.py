@@ -17,7 +17,7 @@ for name,args in sets.items():
     out=f'/tmp/h_{name}'
     r=subprocess.run([B,'loops',*args,'--method','both','--out',out,'--json',*extra],capture_output=True,text=True)
     if r.returncode: print(name, r.stderr.strip()[:300]); continue
-    s=json.loads(r.stdout); l=s['l1']; n=s['nn']
+    s=json.loads(r.stdout); l=s['methods']['l1']; n=s['methods']['nn']
     best=l['best_recall_at_precision_90']; tau90=l.get('tau_at_precision_90')
     gaps=[int(row['frame'])-int(row['hypothesis']) for row in csv.DictReader(open(f'{out}/detections.csv')) if row['method']=='l1' and row['accepted']=='true' and row['correct']!='true']
     ratio=l['recall']/best if best>0 else 0
