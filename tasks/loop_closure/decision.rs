@@ -70,7 +70,13 @@ impl LoopDetector {
         };
         record.threshold = threshold;
         let gates = limit >= 0.0 && self.gates(record, best, sequence, &mut scratch);
-        let own = gates.then_some(limit);
+        self.settle(record, gates.then_some(limit));
+        self.scratch = scratch;
+    }
+
+    /// Sets the record's `tau_limit` from its own limit (`None` when a test that does not read
+    /// τ refused it) and the chain's, and whether it is accepted: exactly `tau_limit ≥ τ`.
+    fn settle(&mut self, record: &mut LoopRecord, own: Option<f64>) {
         // The chain lifts the explained family's limits, whose threshold is score·τ/limit.
         let chained = match self.settings.decision {
             Decision::Margin => None,
@@ -86,8 +92,7 @@ impl LoopDetector {
             }
             (own, _) => own,
         };
-        record.accepted = record.tau_limit.is_some_and(|t| t >= tau);
-        self.scratch = scratch;
+        record.accepted = record.tau_limit.is_some_and(|t| t >= self.settings.tau);
     }
 
     /// Extends the chain of hypotheses with this frame's (see [`super::chain`]) and returns
