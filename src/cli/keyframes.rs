@@ -54,8 +54,8 @@ pub struct KeyframesArgs {
     #[arg(long)]
     sweep: bool,
     /// Lasso weight: λ = LAMBDA/√n, n the descriptor length (per-coordinate, the default), or
-    /// absolute with --lambda-rule absolute.
-    #[arg(long, default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
+    /// absolute with --lambda-rule absolute; spelled as in `stream` (`--lambda` is an alias).
+    #[arg(long = "keyframe-lambda", alias = "lambda", value_name = "LAMBDA", default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
     lambda: f64,
     /// per-coordinate: λ = LAMBDA/√n; relative: λ = LAMBDA·‖[K I]ᵀb‖∞ per frame (below 1);
     /// absolute: λ = LAMBDA.

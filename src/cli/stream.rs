@@ -56,8 +56,8 @@ pub struct StreamArgs {
     /// default rule and threshold these are) is strictly above this, in [0, 1].
     #[arg(long, default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true)]
     keyframe_tau: f64,
-    /// Lasso weight λ (> 0, absolute) of the keyframe test (`l1place keyframes --lambda`, with
-    /// its default).
+    /// Lasso weight of the keyframe test, per coordinate: λ = KEYFRAME_LAMBDA/√n, n the
+    /// descriptor length (> 0; as `l1place keyframes --keyframe-lambda`, with its default).
     #[arg(long, default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
     keyframe_lambda: f64,
     #[command(flatten)]
