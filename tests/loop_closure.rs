@@ -209,6 +209,30 @@ fn adaptive_exclusion_keeps_a_standstill_out_of_the_candidates() {
     );
 }
 
+/// The frames of `source` with the default descriptor.
+fn default_frames(source: &Source) -> Frames {
+    load_frames(
+        source,
+        DescriptorSpec::default(),
+        &SyntheticConfig::default(),
+        false,
+        &|_, _| {},
+    )
+    .unwrap()
+}
+
+/// Loop ground truth read from `path` (an image or a CSV of pairs) for `frames` frames, the
+/// pairs inside the temporal window `window` left out.
+fn loop_truth(path: &std::path::Path, frames: usize, window: usize) -> GroundTruth {
+    path.display()
+        .to_string()
+        .parse::<GroundTruthSpec>()
+        .unwrap()
+        .load_loop(frames, None, window)
+        .unwrap()
+        .outside_window(window)
+}
+
 /// gardens-point-loop (one walk along a path, then the other side of it): at the defaults the
 /// chain of consistent hypotheses (`chain_bonus`) lifts recall well above the same run without
 /// it, keeps precision at 0.9 or more, and accepts no hypothesis inside the recent past.
@@ -218,24 +242,9 @@ fn gardens_point_loop_chains_lift_recall_at_the_defaults() {
         return;
     };
     let source = Source::Images(l1place::datasets::list_images(&root.join("frames")).unwrap());
-    let frames = load_frames(
-        &source,
-        DescriptorSpec::default(),
-        &SyntheticConfig::default(),
-        false,
-        &|_, _| {},
-    )
-    .unwrap();
+    let frames = default_frames(&source);
     let settings = LoopSettings::default();
-    let truth = root
-        .join("gt_pairs.csv")
-        .display()
-        .to_string()
-        .parse::<GroundTruthSpec>()
-        .unwrap()
-        .load_loop(frames.len(), None, settings.window)
-        .unwrap()
-        .outside_window(settings.window);
+    let truth = loop_truth(&root.join("gt_pairs.csv"), frames.len(), settings.window);
     let chained = run(&frames.descriptors, settings.clone());
     let plain = LoopSettings {
         chain_bonus: 0.0,
@@ -271,24 +280,10 @@ fn rtabmap_corridor_l1_beats_nearest_neighbour() {
     let gt = folder.join("ground_truth.bmp");
     let source = Source::Images(l1place::datasets::list_images(&folder).unwrap())
         .excluding(std::slice::from_ref(&gt));
-    let frames = load_frames(
-        &source,
-        DescriptorSpec::default(),
-        &SyntheticConfig::default(),
-        false,
-        &|_, _| {},
-    )
-    .unwrap();
+    let frames = default_frames(&source);
     assert_eq!(frames.len(), 84);
     let settings = LoopSettings::default();
-    let truth = gt
-        .display()
-        .to_string()
-        .parse::<GroundTruthSpec>()
-        .unwrap()
-        .load_loop(frames.len(), None, settings.window)
-        .unwrap()
-        .outside_window(settings.window);
+    let truth = loop_truth(&gt, frames.len(), settings.window);
     assert_eq!(truth.frames_with_match(), 44);
     let l1 = evaluate(
         &run(&frames.descriptors, settings.clone()),
