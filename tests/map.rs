@@ -413,6 +413,7 @@ fn absurd_header_sizes_are_refused_without_allocating() {
     extra.extend_from_slice(&0u64.to_le_bytes()); // no chain hypothesis
     extra.extend_from_slice(&1u64.to_le_bytes()); // no chain direction
     extra.extend_from_slice(&0u64.to_le_bytes()); // no chain limits
+    extra.extend_from_slice(&0u64.to_le_bytes()); // no chain hypotheses
     extra.extend_from_slice(&[0; 3]);
     for (name, mut bytes) in [
         ("zero", zero),
@@ -1159,11 +1160,11 @@ fn a_format_3_map_loads_with_unknown_sources_and_its_next_save_writes_format_4()
     let path = dir.path().join("old.map");
     let map = sample_map(5, 12, 7, 3);
     map.save(&path).unwrap();
-    // Format 3 is format 5 without the sources' count and the (empty) chain's 24 bytes before
+    // Format 3 is format 5 without the sources' count and the (empty) chain's 32 bytes before
     // the checksum.
     let mut bytes = std::fs::read(&path).unwrap();
     let body = bytes.len() - 4;
-    bytes.drain(body - 32..body);
+    bytes.drain(body - 40..body);
     bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
     std::fs::write(&path, reseal(bytes)).unwrap();
     let old = PlaceMap::load(&path).unwrap();
@@ -1195,16 +1196,16 @@ fn a_format_4_map_loads_with_an_empty_chain_and_a_bad_direction_is_malformed() {
     map.save(&path).unwrap();
     let mut bytes = std::fs::read(&path).unwrap();
     let body = bytes.len() - 4;
-    // Format 4 is format 5 without the chain (24 bytes when it is empty).
+    // Format 4 is format 5 without the chain (32 bytes when it is empty).
     let mut four = bytes.clone();
-    four.drain(body - 24..body);
+    four.drain(body - 32..body);
     four[8..12].copy_from_slice(&4u32.to_le_bytes());
     std::fs::write(&path, reseal(four)).unwrap();
     let old = PlaceMap::load(&path).unwrap();
     assert_eq!(old.state, map.state);
     assert_eq!(old.state.chain, ChainState::default());
     // A direction outside {-1, 0, 1} (stored as 0..=2) is refused, naming the field.
-    bytes[body - 16..body - 8].copy_from_slice(&7u64.to_le_bytes());
+    bytes[body - 24..body - 16].copy_from_slice(&7u64.to_le_bytes());
     std::fs::write(&path, reseal(bytes)).unwrap();
     let err = PlaceMap::load(&path).unwrap_err();
     assert!(matches!(err, MapError::Malformed { .. }), "{err:?}");
@@ -1214,6 +1215,7 @@ fn a_format_4_map_loads_with_an_empty_chain_and_a_bad_direction_is_malformed() {
         last: Some(4),
         direction: 1,
         limits: vec![0.5, 0.45],
+        hypotheses: vec![1, 2],
     };
     map.save(&path).unwrap();
     assert_eq!(PlaceMap::load(&path).unwrap(), map);

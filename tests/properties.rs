@@ -109,6 +109,7 @@ proptest! {
                     last: Some(columns + pending),
                     direction: -1,
                     limits: vec![0.5, 0.25, value(7)],
+                    hypotheses: vec![0, 1, columns],
                 },
             },
         };

@@ -99,7 +99,8 @@ pub struct DetectorArgs {
     pub consistent: Option<bool>,
     /// Temporal consistency over the camera's own time scale: a hypothesis that every frame of
     /// the last --chain-span half-drops has pointed to (one direction, steps of at most 3
-    /// columns, each frame passing the other tests) is accepted at τ minus this; its tau_limit
+    /// columns, each frame passing the other tests, moving along the map over them) is
+    /// accepted at τ minus this; its tau_limit
     /// is the chain's weakest limit plus this; 0 turns it off [default: 0.15 for loops and
     /// stream (chosen with Nordland held out, docs/decisions/23-loop-chain.md), 0 for match].
     #[arg(long)]

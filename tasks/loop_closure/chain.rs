@@ -5,9 +5,10 @@
 //! the previous frame's, on the same side as the chain's earlier steps (a step of 0 is a
 //! camera slower than the map's), and the frame passed every test but τ (it has a τ limit).
 //! Otherwise the chain restarts at this frame. A chain of at least `m + 1` frames, m the
-//! required steps, lifts the frame's τ limit to the chain's smallest limit plus the bonus: a
-//! place seen consistently for a stretch of the route as long as the camera's own similarity
-//! scale is accepted at a lower τ, a look-alike that one line crosses is not.
+//! required steps, whose hypothesis has moved along the map over them, lifts the frame's τ
+//! limit to the smallest limit of those frames plus the bonus: a place seen consistently for a
+//! stretch of the route as long as the camera's own similarity scale is accepted at a lower τ;
+//! a look-alike that one line crosses is not, nor one a camera standing still keeps seeing.
 
 use crate::datasets::map::ChainState;
 use std::collections::VecDeque;
@@ -21,7 +22,8 @@ pub const CHAIN_STEP: usize = 3;
 pub(super) struct Chain {
     last: Option<usize>,
     direction: i8,
-    limits: VecDeque<f64>,
+    /// The chain's frames, oldest first: hypothesis and τ limit.
+    links: VecDeque<(usize, f64)>,
 }
 
 impl Chain {
@@ -30,7 +32,12 @@ impl Chain {
         Chain {
             last: state.last,
             direction: state.direction.signum(),
-            limits: state.limits.iter().copied().collect(),
+            links: state
+                .hypotheses
+                .iter()
+                .copied()
+                .zip(state.limits.iter().copied())
+                .collect(),
         }
     }
 
@@ -39,13 +46,14 @@ impl Chain {
         ChainState {
             last: self.last,
             direction: self.direction,
-            limits: self.limits.iter().copied().collect(),
+            limits: self.links.iter().map(|l| l.1).collect(),
+            hypotheses: self.links.iter().map(|l| l.0).collect(),
         }
     }
 
     /// Adds this frame's hypothesis (a frame index) and own τ limit, keeping at most `memory`
-    /// limits, and returns the chained limit: the smallest of the last `steps + 1` limits
-    /// plus `bonus` when the chain holds that many frames.
+    /// frames, and returns the chained limit: the smallest of the last `steps + 1` limits plus
+    /// `bonus` when the chain holds that many frames and its hypothesis moved over them.
     pub(super) fn extend(
         &mut self,
         hypothesis: Option<usize>,
@@ -61,38 +69,33 @@ impl Chain {
             _ => None,
         };
         self.last = hypothesis;
-        let continues = step.is_some_and(|d| d == 0 || self.direction == 0 || d == self.direction);
-        let Some(limit) = limit else {
+        let (Some(hypothesis), Some(limit)) = (hypothesis, limit) else {
             self.restart();
             return None;
         };
-        if continues {
-            if self.direction == 0 {
-                self.direction = step.unwrap_or(0);
+        match step {
+            Some(d) if d == 0 || self.direction == 0 || d == self.direction => {
+                if self.direction == 0 {
+                    self.direction = d;
+                }
             }
-        } else {
-            self.restart();
+            _ => self.restart(),
         }
-        self.limits.push_back(limit);
-        while self.limits.len() > memory.max(1) {
-            self.limits.pop_front();
+        self.links.push_back((hypothesis, limit));
+        while self.links.len() > memory.max(1) {
+            self.links.pop_front();
         }
         let frames = steps + 1;
-        (self.limits.len() >= frames).then(|| {
-            let lowest = self
-                .limits
-                .iter()
-                .rev()
-                .take(frames)
-                .copied()
-                .fold(f64::INFINITY, f64::min);
-            lowest + bonus
-        })
+        let span = self.links.len().checked_sub(frames)?;
+        let window = self.links.range(span..);
+        let moved = self.links[span].0 != hypothesis;
+        let lowest = window.map(|l| l.1).fold(f64::INFINITY, f64::min);
+        moved.then_some(lowest + bonus)
     }
 
     fn restart(&mut self) {
         self.direction = 0;
-        self.limits.clear();
+        self.links.clear();
     }
 }
 
@@ -130,6 +133,17 @@ mod tests {
         // A frame without a limit (a test other than τ failed).
         assert_eq!(chain.extend(Some(22), None, 1, 0.1, 64), None);
         assert_eq!(chain.extend(Some(23), Some(0.5), 1, 0.1, 64), None);
+    }
+
+    #[test]
+    fn a_chain_that_does_not_move_along_the_map_earns_nothing() {
+        let mut chain = Chain::default();
+        let out: Vec<_> = (0..6)
+            .map(|_| chain.extend(Some(40), Some(0.5), 2, 0.15, 64))
+            .collect();
+        assert!(out.iter().all(Option::is_none), "{out:?}");
+        // One step on, and the window of three frames has moved.
+        assert!(chain.extend(Some(41), Some(0.5), 2, 0.15, 64).is_some());
     }
 
     #[test]

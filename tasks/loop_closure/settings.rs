@@ -237,8 +237,8 @@ pub struct LoopSettings {
     pub center: bool,
     /// Temporal consistency over the camera's own time scale: a hypothesis that each of the
     /// last `chain_span` half-drops of frames has pointed to (one direction along the map,
-    /// steps of at most [`super::CHAIN_STEP`] columns, every frame passing the other tests) is accepted
-    /// at τ − `chain_bonus`, its `tau_limit` the chain's smallest limit plus the bonus; 0 turns
+    /// steps of at most [`super::CHAIN_STEP`] columns, every frame passing the other tests, the
+    /// hypothesis moving along the map over them) is accepted at τ − `chain_bonus`, its `tau_limit` the chain's smallest limit plus the bonus; 0 turns
     /// it off. Not under [`Decision::Margin`].
     pub chain_bonus: f64,
     /// The chain's length in half-drops of the recent past (`recent_past / recent_span`

@@ -3,7 +3,7 @@ sets=sys.argv[1].split(',')
 DELTA=float(sys.argv[2]); C=float(sys.argv[3]); TAU=0.6
 def load(s):
     rows=[r for r in csv.DictReader(open(f'/tmp/h_{s}/detections.csv')) if r['method']=='l1']
-    sm=json.load(open(f'/tmp/h_{s}/summary.json'))['methods']['l1']
+    sm=json.load(open(f'/tmp/h_{s}/summary.json'))['methods']['methods']['l1']
     pos=round(sm['accepted']*sm['precision']/sm['recall']) if sm['recall']>0 else None
     return rows,pos,sm
 def simulate(rows):

@@ -56,11 +56,16 @@ pub(super) fn put_sources(out: &mut Vec<u8>, sources: &[FrameSource]) {
     }
 }
 
-/// The chain: its last hypothesis plus one (0: none), its direction plus one, its limits.
+/// The chain: its last hypothesis plus one (0: none), its direction plus one, its limits and
+/// its frames' hypotheses (each a count and the values).
 pub(super) fn put_chain(out: &mut Vec<u8>, chain: &ChainState) {
     put_u64(out, chain.last.map_or(0, |h| h + 1));
     put_u64(out, (chain.direction.signum() + 1) as usize);
     put_floats(out, &chain.limits);
+    put_u64(out, chain.hypotheses.len());
+    for &h in &chain.hypotheses {
+        put_u64(out, h);
+    }
 }
 
 pub(super) fn put_sparse(out: &mut Vec<u8>, values: &[f64]) {
@@ -263,10 +268,17 @@ impl<R: Read> Fields<'_, R> {
         };
         let count = self.count("chain limits")?;
         let limits = self.floats(count, "chain limits")?;
+        if self.count("chain hypotheses")? != count {
+            return Err(self.malformed("chain hypotheses and limits differ in number"));
+        }
+        let hypotheses = (0..count)
+            .map(|_| self.count("chain hypothesis"))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(ChainState {
             last,
             direction,
             limits,
+            hypotheses,
         })
     }
 

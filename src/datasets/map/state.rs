@@ -34,4 +34,6 @@ pub struct ChainState {
     pub direction: i8,
     /// The τ limits of the chain's frames, oldest first.
     pub limits: Vec<f64>,
+    /// The hypotheses (frame indices) of the chain's frames, oldest first, one per limit.
+    pub hypotheses: Vec<usize>,
 }
