@@ -8,7 +8,7 @@ use super::loop_flags::{DetectorArgs, SequenceArg};
 use super::loop_report::*;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use l1place::datasets::map::{MapLock, MapState, PlaceMap};
+use l1place::datasets::map::{MapSession, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruthSpec};
 use l1place::tasks::loop_closure::{
     LoopDetector, LoopRecord, LoopSettings, Method, MATCH_SEQUENCE,
@@ -232,9 +232,7 @@ pub(super) fn save_reference_map(
         },
         sources,
     };
-    let _lock = MapLock::acquire(path)?;
-    map.save(path)
-        .with_context(|| format!("cannot save map {}", path.display()))
+    MapSession::write(path, &map).with_context(|| format!("cannot save map {}", path.display()))
 }
 
 /// Scores every query frame against a fixed reference with [`LoopDetector::locate_batch`]
