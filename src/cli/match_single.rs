@@ -185,7 +185,7 @@ pub(super) fn resolve_sequence(
 
 /// The reference set stored in a map file, as if it had just been described.
 pub(super) fn reference_from_map(path: &Path, descriptor: &DescriptorArgs) -> Result<Loaded> {
-    let map = PlaceMap::load(path)?;
+    let map = MapSession::read(path)?;
     map.check_spec(&descriptor.descriptor)
         .with_context(|| format!("map {}", path.display()))?;
     let n = map.state.dimension;
