@@ -8,6 +8,7 @@
 //! `cargo run --release -p l1place-studies --bin scene15_choose -- ROOT SPEC`, e.g.
 //! `... ../shared/datasets/scene15 'centrist:2:scales2+gist*0.6'`.
 
+use anyhow::{anyhow, Context, Result};
 use l1place::datasets::{labelled_folders, read_matrix, Orientation};
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
@@ -17,20 +18,28 @@ use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// One part's descriptors of every training image (mirrored or not), cached or computed.
-fn part(spec: DescriptorSpec, paths: &[PathBuf], cache: &Path, mirror: bool) -> Vec<Vec<f64>> {
+fn part(
+    spec: DescriptorSpec,
+    paths: &[PathBuf],
+    cache: &Path,
+    mirror: bool,
+) -> Result<Vec<Vec<f64>>> {
     let side = if mirror { "mirror" } else { "train" };
     let tag = spec.to_string().replace(':', "_");
-    let file = cache.join(format!("{tag}-{}-{side}.npy", spec.dim().unwrap()));
+    let dim = spec
+        .dim()
+        .ok_or_else(|| anyhow!("{spec}: no fixed length to name its cache"))?;
+    let file = cache.join(format!("{tag}-{dim}-{side}.npy"));
     if let Ok(m) = read_matrix(&file, Orientation::RowPerFrame) {
-        return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
+        return Ok((0..m.cols).map(|k| m.column(k).to_vec()).collect());
     }
-    let extractor = Extractor::new(spec).expect("descriptor");
+    let extractor = Extractor::new(spec)?;
     paths
         .par_iter()
         .map(|p| {
-            let image = load_grey(p).expect("image");
+            let image = load_grey(p).with_context(|| p.display().to_string())?;
             let image = if mirror { image.mirrored() } else { image };
-            extractor.describe(&image).expect("describe")
+            Ok(extractor.describe(&image)?)
         })
         .collect()
 }
@@ -41,33 +50,36 @@ fn descriptors(
     paths: &[PathBuf],
     cache: &Path,
     mirror: bool,
-) -> Vec<Vec<f64>> {
+) -> Result<Vec<Vec<f64>>> {
     let DescriptorSpec::Concat(concat) = spec else {
         return part(spec, paths, cache, mirror);
     };
-    let parts: Vec<Vec<Vec<f64>>> = concat
+    let parts = concat
         .parts()
         .map(|p| part(DescriptorSpec::from(p.kind), paths, cache, mirror))
-        .collect();
+        .collect::<Result<Vec<_>>>()?;
     (0..paths.len())
         .map(|i| {
             let row: Vec<&[f64]> = parts.iter().map(|p| p[i].as_slice()).collect();
-            concat.combine(&row).expect("combine")
+            Ok(concat.combine(&row)?)
         })
         .collect()
 }
 
-fn main() {
+fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let root = PathBuf::from(&args[1]);
-    let spec: DescriptorSpec = args[2].parse().expect("descriptor spec");
+    let [_, root, spec] = args.as_slice() else {
+        return Err(anyhow!("usage: scene15_choose ROOT SPEC"));
+    };
+    let root = PathBuf::from(root);
+    let spec: DescriptorSpec = spec.parse()?;
     let cache =
         PathBuf::from(std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/scene15-cache".into()));
-    let train = labelled_folders(&root.join("train")).unwrap();
+    let train = labelled_folders(&root.join("train"))?;
     let paths: Vec<PathBuf> = train.items.iter().map(|(p, _)| p.clone()).collect();
     let labels: Vec<usize> = train.items.iter().map(|(_, c)| *c).collect();
-    let a = descriptors(spec, &paths, &cache, false);
-    let mirrors = descriptors(spec, &paths, &cache, true);
+    let a = descriptors(spec, &paths, &cache, false)?;
+    let mirrors = descriptors(spec, &paths, &cache, true)?;
     let set = TrainingSet {
         descriptors: &a,
         labels: &labels,
@@ -79,9 +91,10 @@ fn main() {
         &SelectionSettings::default(),
         &set,
         Fixed::default(),
-    )
-    .unwrap();
-    let recipe = choice.recipe.expect("a projection size was chosen");
+    )?;
+    let recipe = choice
+        .recipe
+        .ok_or_else(|| anyhow!("the selection chose no projection size"))?;
     for (k, s) in recipe.pca.iter().zip(&recipe.by_pca) {
         let cells: Vec<String> = s
             .mean_class_accuracy
@@ -97,4 +110,5 @@ fn main() {
         choice.selection.map_or(f64::NAN, |s| s.best()),
         recipe.seconds
     );
+    Ok(())
 }
