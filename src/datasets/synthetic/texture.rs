@@ -152,28 +152,47 @@ impl StripGeometry {
     pub(super) fn strip_height(&self) -> usize {
         self.height + 2 * self.margin + 1
     }
+
+    /// Strip width, strip height, view height and margin, as floats for the recipes.
+    fn extent(&self) -> (f64, f64, f64, f64) {
+        (
+            self.strip_width() as f64,
+            self.strip_height() as f64,
+            self.height as f64,
+            self.margin as f64,
+        )
+    }
 }
 
 /// The components of a fresh place of type `kind`.
 pub(super) fn place_components(kind: usize, g: &StripGeometry, rng: &mut Rng) -> Vec<Component> {
-    let sw = g.strip_width() as f64;
-    let sh = g.strip_height() as f64;
-    let h = g.height as f64;
-    let m = g.margin as f64;
-    let mut c = Vec::new();
-    let wave = |rng: &mut Rng, period_lo: f64, period_hi: f64, angle: f64, amp: (f64, f64)| {
-        let amp = rng.range(amp.0, amp.1);
-        let k = std::f64::consts::TAU / rng.range(period_lo, period_hi);
-        Component {
-            shape: Shape::Wave {
-                kx: k * angle.cos(),
-                ky: k * angle.sin(),
-                phase: rng.range(0.0, std::f64::consts::TAU),
-            },
-            amp,
-        }
+    let mut c = match kind {
+        0 => corridor(g, rng),
+        1 => office(g, rng),
+        2 => kitchen(g, rng),
+        _ => hall(g, rng),
     };
-    let rect = |x0: f64, w: f64, y0: f64, hh: f64, soft: f64, amp: f64| Component {
+    add_clutter(&mut c, g, rng);
+    c
+}
+
+/// An oriented wave of period in `[period_lo, period_hi)` and amplitude in `amp`.
+fn wave(rng: &mut Rng, period_lo: f64, period_hi: f64, angle: f64, amp: (f64, f64)) -> Component {
+    let amp = rng.range(amp.0, amp.1);
+    let k = std::f64::consts::TAU / rng.range(period_lo, period_hi);
+    Component {
+        shape: Shape::Wave {
+            kx: k * angle.cos(),
+            ky: k * angle.sin(),
+            phase: rng.range(0.0, std::f64::consts::TAU),
+        },
+        amp,
+    }
+}
+
+/// A soft rectangle with its top-left corner at `(x0, y0)`.
+fn rect(x0: f64, w: f64, y0: f64, hh: f64, soft: f64, amp: f64) -> Component {
+    Component {
         shape: Shape::Rect {
             x0,
             x1: x0 + w,
@@ -182,131 +201,149 @@ pub(super) fn place_components(kind: usize, g: &StripGeometry, rng: &mut Rng) ->
             soft,
         },
         amp,
-    };
-    match kind {
-        0 => {
-            // Corridor: a row of doors, a floor edge, ceiling lights.
-            let spacing = rng.range(22.0, 36.0);
-            let sign = rng.sign();
-            let mut x = rng.range(0.0, spacing);
-            while x < sw {
-                let w = rng.range(7.0, 13.0);
-                let top = m + h * rng.range(0.12, 0.3);
-                let bottom = m + h * rng.range(0.82, 0.95);
-                c.push(rect(
-                    x,
-                    w,
-                    top,
-                    bottom - top,
-                    1.5,
-                    sign * rng.range(0.5, 1.0),
-                ));
-                x += spacing * rng.range(0.8, 1.25);
-            }
-            let floor = m + h * rng.range(0.72, 0.86);
-            c.push(rect(
-                -10.0,
-                sw + 20.0,
-                floor,
-                sh,
-                3.0,
-                rng.sign() * rng.range(0.3, 0.6),
-            ));
-            for _ in 0..rng.below(3) + 1 {
-                c.push(Component {
-                    shape: Shape::Blob {
-                        cx: rng.range(0.0, sw),
-                        cy: m + h * rng.range(0.0, 0.12),
-                        sx: rng.range(3.0, 6.0),
-                        sy: rng.range(1.5, 3.0),
-                    },
-                    amp: rng.range(0.6, 1.0),
-                });
-            }
-        }
-        1 => {
-            // Office: desks, monitors and shelves at mid height, a mid-frequency pattern.
-            for _ in 0..5 + rng.below(5) {
-                let w = rng.range(8.0, 30.0);
-                let hh = rng.range(5.0, 18.0);
-                let y = m + h * rng.range(0.25, 0.85) - hh / 2.0;
-                c.push(rect(
-                    rng.range(-5.0, sw),
-                    w,
-                    y,
-                    hh,
-                    1.0,
-                    rng.sign() * rng.range(0.4, 1.0),
-                ));
-            }
-            for _ in 0..2 {
-                let angle = rng.range(0.0, std::f64::consts::PI);
-                c.push(wave(rng, 10.0, 28.0, angle, (0.15, 0.35)));
-            }
-        }
-        2 => {
-            // Kitchen: tiled wall band, cabinets above, a counter edge.
-            let top = m + h * rng.range(0.3, 0.45);
-            let bottom = m + h * rng.range(0.6, 0.75);
-            c.push(Component {
-                shape: Shape::Tiles {
-                    period: rng.range(5.0, 10.0),
-                    y0: top,
-                    y1: bottom,
-                },
-                amp: rng.range(0.5, 0.9),
-            });
-            let mut x = rng.range(-10.0, 0.0);
-            while x < sw {
-                let w = rng.range(14.0, 26.0);
-                c.push(rect(
-                    x,
-                    w - 2.0,
-                    m,
-                    top - m - 2.0,
-                    1.0,
-                    rng.sign() * rng.range(0.3, 0.7),
-                ));
-                x += w;
-            }
-            c.push(rect(
-                -10.0,
-                sw + 20.0,
-                bottom,
-                4.0,
-                1.0,
-                rng.range(0.5, 0.9),
-            ));
-        }
-        _ => {
-            // Hall: large soft blobs, slow gradients, a few pillars.
-            for _ in 0..3 + rng.below(3) {
-                c.push(Component {
-                    shape: Shape::Blob {
-                        cx: rng.range(0.0, sw),
-                        cy: m + h * rng.range(0.2, 0.8),
-                        sx: rng.range(12.0, 35.0),
-                        sy: rng.range(8.0, 20.0),
-                    },
-                    amp: rng.sign() * rng.range(0.5, 1.0),
-                });
-            }
-            let angle = rng.range(-0.3, 0.3);
-            c.push(wave(rng, 60.0, 150.0, angle, (0.3, 0.6)));
-            for _ in 0..rng.below(3) {
-                let w = rng.range(5.0, 9.0);
-                c.push(rect(
-                    rng.range(0.0, sw),
-                    w,
-                    m,
-                    h,
-                    2.0,
-                    rng.sign() * rng.range(0.3, 0.7),
-                ));
-            }
-        }
     }
-    // Generic clutter shared by every type.
+}
+
+/// Corridor: a row of doors, a floor edge, ceiling lights.
+fn corridor(g: &StripGeometry, rng: &mut Rng) -> Vec<Component> {
+    let (sw, sh, h, m) = g.extent();
+    let mut c = Vec::new();
+    let spacing = rng.range(22.0, 36.0);
+    let sign = rng.sign();
+    let mut x = rng.range(0.0, spacing);
+    while x < sw {
+        let w = rng.range(7.0, 13.0);
+        let top = m + h * rng.range(0.12, 0.3);
+        let bottom = m + h * rng.range(0.82, 0.95);
+        c.push(rect(
+            x,
+            w,
+            top,
+            bottom - top,
+            1.5,
+            sign * rng.range(0.5, 1.0),
+        ));
+        x += spacing * rng.range(0.8, 1.25);
+    }
+    let floor = m + h * rng.range(0.72, 0.86);
+    c.push(rect(
+        -10.0,
+        sw + 20.0,
+        floor,
+        sh,
+        3.0,
+        rng.sign() * rng.range(0.3, 0.6),
+    ));
+    for _ in 0..rng.below(3) + 1 {
+        c.push(Component {
+            shape: Shape::Blob {
+                cx: rng.range(0.0, sw),
+                cy: m + h * rng.range(0.0, 0.12),
+                sx: rng.range(3.0, 6.0),
+                sy: rng.range(1.5, 3.0),
+            },
+            amp: rng.range(0.6, 1.0),
+        });
+    }
+    c
+}
+
+/// Office: desks, monitors and shelves at mid height, a mid-frequency pattern.
+fn office(g: &StripGeometry, rng: &mut Rng) -> Vec<Component> {
+    let (sw, _, h, m) = g.extent();
+    let mut c = Vec::new();
+    for _ in 0..5 + rng.below(5) {
+        let w = rng.range(8.0, 30.0);
+        let hh = rng.range(5.0, 18.0);
+        let y = m + h * rng.range(0.25, 0.85) - hh / 2.0;
+        c.push(rect(
+            rng.range(-5.0, sw),
+            w,
+            y,
+            hh,
+            1.0,
+            rng.sign() * rng.range(0.4, 1.0),
+        ));
+    }
+    for _ in 0..2 {
+        let angle = rng.range(0.0, std::f64::consts::PI);
+        c.push(wave(rng, 10.0, 28.0, angle, (0.15, 0.35)));
+    }
+    c
+}
+
+/// Kitchen: tiled wall band, cabinets above, a counter edge.
+fn kitchen(g: &StripGeometry, rng: &mut Rng) -> Vec<Component> {
+    let (sw, _, h, m) = g.extent();
+    let mut c = Vec::new();
+    let top = m + h * rng.range(0.3, 0.45);
+    let bottom = m + h * rng.range(0.6, 0.75);
+    c.push(Component {
+        shape: Shape::Tiles {
+            period: rng.range(5.0, 10.0),
+            y0: top,
+            y1: bottom,
+        },
+        amp: rng.range(0.5, 0.9),
+    });
+    let mut x = rng.range(-10.0, 0.0);
+    while x < sw {
+        let w = rng.range(14.0, 26.0);
+        c.push(rect(
+            x,
+            w - 2.0,
+            m,
+            top - m - 2.0,
+            1.0,
+            rng.sign() * rng.range(0.3, 0.7),
+        ));
+        x += w;
+    }
+    c.push(rect(
+        -10.0,
+        sw + 20.0,
+        bottom,
+        4.0,
+        1.0,
+        rng.range(0.5, 0.9),
+    ));
+    c
+}
+
+/// Hall: large soft blobs, slow gradients, a few pillars.
+fn hall(g: &StripGeometry, rng: &mut Rng) -> Vec<Component> {
+    let (sw, _, h, m) = g.extent();
+    let mut c = Vec::new();
+    for _ in 0..3 + rng.below(3) {
+        c.push(Component {
+            shape: Shape::Blob {
+                cx: rng.range(0.0, sw),
+                cy: m + h * rng.range(0.2, 0.8),
+                sx: rng.range(12.0, 35.0),
+                sy: rng.range(8.0, 20.0),
+            },
+            amp: rng.sign() * rng.range(0.5, 1.0),
+        });
+    }
+    let angle = rng.range(-0.3, 0.3);
+    c.push(wave(rng, 60.0, 150.0, angle, (0.3, 0.6)));
+    for _ in 0..rng.below(3) {
+        let w = rng.range(5.0, 9.0);
+        c.push(rect(
+            rng.range(0.0, sw),
+            w,
+            m,
+            h,
+            2.0,
+            rng.sign() * rng.range(0.3, 0.7),
+        ));
+    }
+    c
+}
+
+/// Generic clutter shared by every type: two to four small waves, blobs or rectangles.
+fn add_clutter(c: &mut Vec<Component>, g: &StripGeometry, rng: &mut Rng) {
+    let (sw, sh, _, _) = g.extent();
     for _ in 0..2 + rng.below(3) {
         let comp = match rng.below(3) {
             0 => {
@@ -337,7 +374,6 @@ pub(super) fn place_components(kind: usize, g: &StripGeometry, rng: &mut Rng) ->
         };
         c.push(comp);
     }
-    c
 }
 
 /// A near-copy of `source`: most components moved slightly, a few replaced.
