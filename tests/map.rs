@@ -291,6 +291,7 @@ fn one_flipped_byte_anywhere_is_detected() {
                     result,
                     Err(MapError::Truncated { .. }
                         | MapError::TrailingData { .. }
+                        | MapError::Malformed { .. }
                         | MapError::ChecksumMismatch { .. })
                 ),
                 _ => matches!(result, Err(MapError::ChecksumMismatch { .. })),
@@ -313,6 +314,18 @@ fn wrong_magic_is_not_a_map() {
     let err = load_bytes(dir.path(), &text).0.unwrap_err();
     assert!(matches!(err, MapError::BadMagic(_)));
     assert!(err.to_string().contains("not an l1place map"), "{err}");
+}
+
+#[test]
+fn a_stated_length_below_the_smallest_map_is_malformed() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, mut bytes) = saved_small(dir.path());
+    for stated in [0u64, 3, 4, 20] {
+        bytes[12..20].copy_from_slice(&stated.to_le_bytes());
+        let err = load_bytes(dir.path(), &bytes).0.unwrap_err();
+        assert!(matches!(err, MapError::Malformed { .. }), "{stated}: {err}");
+        assert!(err.to_string().contains("smallest map"), "{err}");
+    }
 }
 
 #[test]

@@ -219,9 +219,36 @@ pub(super) fn load_with_end(path: &Path) -> Result<(PlaceMap, u64, u32), MapErro
     };
     let mut file = File::open(path).map_err(io_err)?;
     let found = file.metadata().map_err(io_err)?.len();
+    let (version, expected) = read_header(&mut file, path, found)?;
+    verify_checksum(&mut file, path, expected)?;
 
+    file.seek(SeekFrom::Start(PREFIX)).map_err(io_err)?;
+    let mut reader = Fields {
+        inner: BufReader::with_capacity(1 << 16, file),
+        left: expected - 4 - PREFIX,
+        path,
+    };
+    let mut map = reader.parse(version)?;
+    let mut file = reader.inner;
+    file.seek(SeekFrom::Start(expected)).map_err(io_err)?;
+    let end = read_segments(&mut file, path, expected, found, &mut map, version)?;
+    if let Some(reason) = map.inconsistency() {
+        return Err(MapError::Malformed {
+            path: path.to_path_buf(),
+            reason,
+        });
+    }
+    Ok((map, end, version))
+}
+
+/// Checks the magic, version and length of a file of `found` bytes; returns the format version
+/// and the length of its base (the part written by the last full save).
+fn read_header(file: &mut File, path: &Path, found: u64) -> Result<(u32, u64), MapError> {
     let mut prefix = [0u8; PREFIX as usize];
-    let got = read_up_to(&mut file, &mut prefix).map_err(io_err)?;
+    let got = read_up_to(file, &mut prefix).map_err(|source| MapError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let magic_len = got.min(MAGIC.len());
     if prefix[..magic_len] != MAGIC[..magic_len] {
         return Err(MapError::BadMagic(path.to_path_buf()));
@@ -245,6 +272,14 @@ pub(super) fn load_with_end(path: &Path) -> Result<(PlaceMap, u64, u32), MapErro
         });
     }
     let expected = u64::from_le_bytes(prefix[12..20].try_into().unwrap_or_default());
+    if expected < MIN_LENGTH {
+        return Err(MapError::Malformed {
+            path: path.to_path_buf(),
+            reason: format!(
+                "the header gives a base of {expected} bytes, less than the smallest map ({MIN_LENGTH})"
+            ),
+        });
+    }
     if found < expected.max(MIN_LENGTH) {
         return Err(MapError::Truncated {
             path: path.to_path_buf(),
@@ -259,8 +294,16 @@ pub(super) fn load_with_end(path: &Path) -> Result<(PlaceMap, u64, u32), MapErro
             found,
         });
     }
+    Ok((version, expected))
+}
 
-    // Checksum over everything before the base's last four bytes, in fixed-size chunks.
+/// Compares the CRC-32 stored in the base's last four bytes with the one of everything before
+/// them, read in fixed-size chunks.
+fn verify_checksum(file: &mut File, path: &Path, expected: u64) -> Result<(), MapError> {
+    let io_err = |source| MapError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     file.seek(SeekFrom::Start(0)).map_err(io_err)?;
     let body = expected - 4;
     let mut crc = crc32fast::Hasher::new();
@@ -283,25 +326,7 @@ pub(super) fn load_with_end(path: &Path) -> Result<(PlaceMap, u64, u32), MapErro
             computed,
         });
     }
-    drop(chunk);
-
-    file.seek(SeekFrom::Start(PREFIX)).map_err(io_err)?;
-    let mut reader = Fields {
-        inner: BufReader::with_capacity(1 << 16, file),
-        left: body - PREFIX,
-        path,
-    };
-    let mut map = reader.parse(version)?;
-    let mut file = reader.inner;
-    file.seek(SeekFrom::Start(expected)).map_err(io_err)?;
-    let end = read_segments(&mut file, path, expected, found, &mut map, version)?;
-    if let Some(reason) = map.inconsistency() {
-        return Err(MapError::Malformed {
-            path: path.to_path_buf(),
-            reason,
-        });
-    }
-    Ok((map, end, version))
+    Ok(())
 }
 
 /// Applies the complete segments between `start` and `found` to `map`; returns where the
