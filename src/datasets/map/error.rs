@@ -24,7 +24,7 @@ pub enum MapError {
         /// The operating system's "not found".
         source: io::Error,
     },
-    /// The file does not start with [`MAGIC`].
+    /// The file does not start with [`MAGIC`](super::MAGIC).
     #[error("{}: not an l1place map (bad magic bytes)", .0.display())]
     BadMagic(PathBuf),
     /// Written by a newer build.
@@ -34,7 +34,7 @@ pub enum MapError {
         path: PathBuf,
         /// Version in the file.
         found: u32,
-        /// [`FORMAT_VERSION`].
+        /// [`FORMAT_VERSION`](super::FORMAT_VERSION).
         supported: u32,
     },
     /// Version 0 was never written.

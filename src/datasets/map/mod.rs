@@ -20,7 +20,7 @@
 //! | end − 4 | 4 | CRC-32 (IEEE) of every byte before it |
 //!
 //! A sparse vector is its length, its count of non-zeros k (`u64` each) and k pairs of index
-//! (`u64`) and value (`f64`). A source ([`FrameSource`]) is a tag byte: 0 unknown, 1 content
+//! (`u64`) and value (`f64`). A source ([`FrameSource`](crate::datasets::FrameSource)) is a tag byte: 0 unknown, 1 content
 //! (`str` path, `u64` hash), 2 caller id (`str`); frames past the stored list are unknown.
 //!
 //! **Append segments.** Behind that base, [`MapAppender`] adds what changed since the last save
