@@ -21,6 +21,7 @@ mod keyframes;
 mod loop_closure;
 mod map;
 mod map_session;
+mod outside_map;
 mod properties;
 mod skipped;
 mod stream;

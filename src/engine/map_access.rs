@@ -10,7 +10,8 @@
 //! merge keeps the global top k and the largest of everything else. A map on shards answers a
 //! solve's two gathers the same way ([`MapAccess::screened_top`] for the first correlations,
 //! [`MapAccess::round_correlations`] for each round's certificate pass), so that only the
-//! columns that can matter travel and the certificate still covers every column.
+//! columns that can matter travel and the certificate still covers every column. A map an
+//! online task grows ([`GrowingMap`]) also takes new columns.
 
 use super::certificate::correlate_matrix;
 use super::dictionary::Prefix;
@@ -150,6 +151,24 @@ macro_rules! dense_map_access {
 
 dense_map_access!(Dictionary);
 dense_map_access!(Prefix<'_>);
+
+/// A map that grows one column at a time, as an online task's map does (the loop detector's:
+/// the in-memory [`Dictionary`], or a map whose columns live on a cluster's workers).
+pub trait GrowingMap: MapAccess {
+    /// Appends `column`, admitted as the map admits columns; returns its index.
+    fn push(&mut self, column: &[f64]) -> super::Result<usize>;
+    /// Whether a read of the map failed since it was opened (a remote map's call, whose
+    /// answers are then not the map's); never for a map in memory.
+    fn failed(&self) -> bool {
+        false
+    }
+}
+
+impl GrowingMap for Dictionary {
+    fn push(&mut self, column: &[f64]) -> super::Result<usize> {
+        Dictionary::push(self, column)
+    }
+}
 
 /// The `k` entries of `values` with the largest magnitude (indices offset by `offset`),
 /// sorted by decreasing magnitude (ties by increasing index), and the largest magnitude among

@@ -36,7 +36,7 @@ pub use self::clarabel::{ClarabelSettings, ClarabelSolver};
 pub use certificate::Certificate;
 pub use dictionary::{Dictionary, Normalization, Prefix};
 pub use homotopy::{Homotopy, HomotopySettings};
-pub use map_access::{MapAccess, RoundCorrelations, TopCorrelations};
+pub use map_access::{GrowingMap, MapAccess, RoundCorrelations, TopCorrelations};
 pub use screen::ShardRounds;
 pub use sharded_map::ShardedMap;
 pub use single_map::SingleMap;

@@ -69,14 +69,16 @@ impl LoopDetector {
     ) -> Result<(Vec<Option<usize>>, Vec<usize>), LoopError> {
         let mut sizes = Vec::with_capacity(units.len());
         let mut recents = Vec::with_capacity(units.len());
-        for (i, unit) in units.iter().enumerate() {
-            sizes.push(self.dictionary.cols());
-            recents.push(grow.then(|| self.recent_window()));
-            if grow {
-                self.admit(first + i, unit.clone())?;
+        self.with_own_map(|detector, map| {
+            for (i, unit) in units.iter().enumerate() {
+                sizes.push(map.cols());
+                recents.push(grow.then(|| detector.recent_window()));
+                if grow {
+                    detector.admit(map, first + i, unit.clone())?;
+                }
             }
-        }
-        Ok((recents, sizes))
+            Ok((recents, sizes))
+        })
     }
 
     /// The batch calls, block by block: settle each frame's map (`grow`: the frames enter the
@@ -88,6 +90,7 @@ impl LoopDetector {
         grow: bool,
         mut done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
+        self.own_map()?;
         if self.settings.center {
             return self.one_by_one(descriptors, grow, done);
         }

@@ -1,5 +1,10 @@
 //! The online detector's life: creation, saving and restoring its state, the temporal
-//! exclusion of the recent past, and one frame at a time.
+//! exclusion of the recent past, and one frame at a time, over its own map or over a map held
+//! outside it ([`LoopDetector::process_on`]: its columns on a cluster's workers, say).
+//!
+//! Every read of the map and every new column goes through [`GrowingMap`] (and so
+//! [`crate::engine::MapAccess`]); the detector's own [`Dictionary`] is lent to each frame as
+//! that map, so a frame over either map is the same code.
 
 use super::chain::Chain;
 use super::recent::{RecentPast, HALF_DROP_MEMORY};
@@ -7,12 +12,51 @@ use super::scoring::{dilate, slopes};
 use super::solve::Solving;
 use super::{dot, Buffers, LoopDetector, LoopError, LoopRecord, LoopSettings, MapState};
 use super::{Exclusion, Scratch};
-use crate::engine::{Dictionary, Homotopy, Normalization};
+use crate::engine::{Dictionary, GrowingMap, Homotopy, MapAccess, Normalization};
 use crate::tasks::{unit_descriptor, DescriptorFault};
+use std::borrow::Cow;
 use std::collections::VecDeque;
 
 /// Norm below which a whitened vector counts as vanished (the frame is answered unwhitened).
 const CENTRED_FLOOR: f64 = 1e-9;
+
+/// Where a detector's map lives.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(super) enum MapPlace {
+    /// In the detector's own dictionary.
+    #[default]
+    Own,
+    /// Outside the detector ([`LoopDetector::process_on`]), holding this many columns, all the
+    /// detector's.
+    Outside(usize),
+    /// Outside, and a frame failed part-way through its admission there: the map and the
+    /// detector may disagree, so no frame is processed any more.
+    Lost,
+}
+
+/// Appends a unit column to `map` and to the column sum `sum`.
+fn push_column(
+    map: &mut impl GrowingMap,
+    sum: &mut [f64],
+    frame: usize,
+    column: &[f64],
+) -> Result<(), LoopError> {
+    map.push(column)
+        .map_err(|source| LoopError::BadDescriptor { frame, source })?;
+    for (total, v) in sum.iter_mut().zip(column) {
+        *total += v;
+    }
+    Ok(())
+}
+
+/// A refusal of what the detector cannot do with its map, naming the setting (or `map`).
+fn refused(name: &'static str, value: String, reason: &'static str) -> LoopError {
+    LoopError::InvalidSetting {
+        name,
+        value,
+        reason,
+    }
+}
 
 impl LoopDetector {
     /// A detector for descriptors of length `dimension`.
@@ -37,13 +81,16 @@ impl LoopDetector {
             scratch: Scratch::default(),
             recent: RecentPast::new(settings.window),
             chain: Chain::default(),
+            place: MapPlace::Own,
             settings,
         })
     }
 
     /// The map as plain data: every candidate column, the frames still inside the window, the
     /// sequence score's evidence history and the frame count, enough to continue after a
-    /// restart exactly as if there had been none ([`LoopDetector::from_state`]).
+    /// restart exactly as if there had been none ([`LoopDetector::from_state`]). A detector
+    /// whose map is held outside it ([`LoopDetector::map_is_outside`]) holds none of the
+    /// map's columns: its state is not a map to save.
     pub fn state(&self) -> MapState {
         self.state_from(0)
     }
@@ -70,14 +117,15 @@ impl LoopDetector {
     pub fn from_state(settings: LoopSettings, state: MapState) -> Result<Self, LoopError> {
         let mut detector = LoopDetector::new(settings, state.dimension)?;
         let n = state.dimension.max(1);
+        let (map, sum) = (&mut detector.dictionary, &mut detector.column_sum);
         for (k, column) in state.columns.chunks(n).enumerate() {
             let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
             if (norm - 1.0).abs() <= 1e-12 || norm == 0.0 || !norm.is_finite() {
-                detector.push_column(k, column)?;
+                push_column(map, sum, k, column)?;
             } else {
                 // A map written elsewhere with columns not quite unit: normalise them once.
                 let unit: Vec<f64> = column.iter().map(|v| v / norm).collect();
-                detector.push_column(k, &unit)?;
+                push_column(map, sum, k, &unit)?;
             }
         }
         for (k, descriptor) in state.pending.into_iter().enumerate() {
@@ -127,9 +175,11 @@ impl LoopDetector {
             .frames
             .saturating_sub(HALF_DROP_MEMORY)
             .max(state.first_frame);
-        for frame in replay..state.frames {
-            detector.measure_recent_past(frame);
-        }
+        detector.with_own_map(|detector, map| {
+            for frame in replay..state.frames {
+                detector.measure_recent_past(map, frame);
+            }
+        });
         Ok(detector)
     }
 
@@ -157,35 +207,147 @@ impl LoopDetector {
         self.frames
     }
 
-    /// The dictionary of candidate frames.
+    /// The dictionary of candidate frames (empty when the map is held outside the detector).
     pub fn dictionary(&self) -> &Dictionary {
         &self.dictionary
     }
 
+    /// Whether the detector's map is held outside it ([`LoopDetector::process_on`]).
+    pub fn map_is_outside(&self) -> bool {
+        self.place != MapPlace::Own
+    }
+
     /// Processes the next frame's descriptor and returns its record.
     pub fn process(&mut self, descriptor: &[f64]) -> Result<LoopRecord, LoopError> {
+        self.own_map()?;
         let frame = self.frames;
         let unit = self.unit_descriptor(frame, descriptor)?;
-        let record = self.query(frame, &unit, Some(self.recent_window()))?;
-        self.admit(frame, unit)?;
+        self.with_own_map(|detector, map| detector.process_over(map, frame, unit))
+    }
+
+    /// [`LoopDetector::process`] over `map`, a map held outside the detector (its columns on a
+    /// cluster's workers, say), which the detector solves over and grows with the frames that
+    /// leave its window: the records [`LoopDetector::process`] gives, when `map` answers as
+    /// the detector's own map would. `map` must start empty (or hold exactly the columns this
+    /// detector put there) and take columns as they are given (unit norm required, not
+    /// rescaled). Refused: a detector whose own map holds columns, a map of another
+    /// length or size, and `center` (whitening rebuilds a copy of the whole map each frame).
+    /// A map that fails to answer ([`GrowingMap::failed`]) or to take a frame's columns leaves
+    /// the detector refusing frames: its state and the map's may no longer agree.
+    pub fn process_on<M: GrowingMap>(
+        &mut self,
+        map: &mut M,
+        descriptor: &[f64],
+    ) -> Result<LoopRecord, LoopError> {
+        self.check_outside(map)?;
+        let frame = self.frames;
+        let unit = self.unit_descriptor(frame, descriptor)?;
+        self.place = MapPlace::Lost;
+        let record = self.query_with(map, frame, &unit, Some(self.recent_window()))?;
+        self.admit(map, frame, unit)?;
+        if map.failed() {
+            let reason = "the map failed to answer while the frame was processed; the detector \
+                          refuses further frames";
+            return Err(refused("map", "failed".into(), reason));
+        }
+        self.place = MapPlace::Outside(map.cols());
         self.frames += 1;
         Ok(record)
     }
 
+    /// One frame over the detector's own map: its record, then its admission to the window
+    /// (and the map).
+    fn process_over(
+        &mut self,
+        map: &mut Dictionary,
+        frame: usize,
+        unit: Vec<f64>,
+    ) -> Result<LoopRecord, LoopError> {
+        let record = self.query_with(map, frame, &unit, Some(self.recent_window()))?;
+        self.admit(map, frame, unit)?;
+        self.frames += 1;
+        Ok(record)
+    }
+
+    /// Refuses a frame over an outside map the detector cannot answer on as over its own.
+    fn check_outside(&self, map: &dyn MapAccess) -> Result<(), LoopError> {
+        let expected = match self.place {
+            MapPlace::Own if !self.dictionary.is_empty() => {
+                let value = format!("{} columns of its own", self.dictionary.cols());
+                let reason = "the detector already holds its own map; an outside map must hold \
+                              every column";
+                return Err(refused("map", value, reason));
+            }
+            MapPlace::Own => 0,
+            MapPlace::Outside(columns) => columns,
+            MapPlace::Lost => {
+                let reason = "an earlier frame failed part-way on the outside map, so the \
+                              detector and its map may disagree";
+                return Err(refused("map", "lost".into(), reason));
+            }
+        };
+        if self.settings.center {
+            let reason = "whitening needs the whole map's mean column and a whitened copy of \
+                          every column each frame, which a map held outside the detector \
+                          (on shards) does not offer";
+            return Err(refused("center", "true".into(), reason));
+        }
+        if map.rows() != self.dictionary.rows() {
+            let value = format!("columns of {} values", map.rows());
+            let reason = "the map's columns are not the detector's descriptor length";
+            return Err(refused("map", value, reason));
+        }
+        if map.cols() != expected {
+            let value = format!("{} columns, the detector put {expected} there", map.cols());
+            let reason = "an outside map must start empty and grow with this detector's \
+                          frames alone";
+            return Err(refused("map", value, reason));
+        }
+        Ok(())
+    }
+
+    /// Refuses an own-map call on a detector whose map is held outside it.
+    pub(super) fn own_map(&self) -> Result<(), LoopError> {
+        match self.place {
+            MapPlace::Own => Ok(()),
+            MapPlace::Outside(_) | MapPlace::Lost => {
+                let reason = "the detector's map is held outside it: its frames go through \
+                              process_on";
+                Err(refused("map", "outside".into(), reason))
+            }
+        }
+    }
+
+    /// Runs `f` with the detector's own dictionary lent to it as the map (taken out of the
+    /// detector for the call, so `f` may change both).
+    pub(super) fn with_own_map<T>(&mut self, f: impl FnOnce(&mut Self, &mut Dictionary) -> T) -> T {
+        let mut dictionary = std::mem::take(&mut self.dictionary);
+        let answer = f(self, &mut dictionary);
+        self.dictionary = dictionary;
+        answer
+    }
+
     /// Puts a frame just processed into the pending window and moves the frames that left it
-    /// (and are no longer connected to the present) into the dictionary.
-    pub(super) fn admit(&mut self, frame: usize, unit: Vec<f64>) -> Result<(), LoopError> {
+    /// (and are no longer connected to the present) into `map`.
+    pub(super) fn admit<M: GrowingMap>(
+        &mut self,
+        map: &mut M,
+        frame: usize,
+        unit: Vec<f64>,
+    ) -> Result<(), LoopError> {
         let previous = self.pending.back().map(|p| dot(p, &unit));
-        let background = self.mean_cosine(&unit);
+        let background = self.mean_cosine(map.cols(), &unit);
         self.pending.push_back(unit);
-        self.measure_recent_past(frame);
+        self.measure_recent_past(map, frame);
         while self.pending.len() > self.recent_window() {
             if self.still_connected(previous, background) {
                 break;
             }
-            if let Some(oldest) = self.pending.pop_front() {
-                self.push_column(frame, &oldest)?;
-            }
+            let Some(oldest) = self.pending.front() else {
+                break;
+            };
+            push_column(map, &mut self.column_sum, frame, oldest)?;
+            self.pending.pop_front();
         }
         Ok(())
     }
@@ -199,54 +361,48 @@ impl LoopDetector {
         }
     }
 
-    /// The stored descriptor of frame `frame` (a dictionary column or a pending frame).
-    fn stored(&self, frame: usize) -> Option<&[f64]> {
+    /// The stored descriptor of frame `frame` (a column of `map` or a pending frame).
+    fn stored<'a>(&'a self, map: &'a impl MapAccess, frame: usize) -> Option<Cow<'a, [f64]>> {
         let index = frame.checked_sub(self.first_frame)?;
-        let columns = self.dictionary.cols();
+        let columns = map.cols();
         if index < columns {
-            Some(self.dictionary.column(index))
+            Some(map.column(index))
         } else {
-            self.pending.get(index - columns).map(Vec::as_slice)
+            (self.pending.get(index - columns)).map(|p| Cow::Borrowed(p.as_slice()))
         }
     }
 
     /// Updates the measured recent past with frame `frame` (already stored): its cosines with
-    /// the up to `max_window` frames before it, newest first.
-    pub(super) fn measure_recent_past(&mut self, frame: usize) {
+    /// the up to `max_window` frames before it, newest first (the columns of `map` among them
+    /// asked for at once).
+    pub(super) fn measure_recent_past(&mut self, map: &impl MapAccess, frame: usize) {
         if self.settings.exclusion != Exclusion::Measured {
             return;
         }
         let mut cosines = self.recent.take_cosines();
-        let Some(b) = self.stored(frame) else {
-            return;
-        };
         let oldest = frame
             .saturating_sub(self.settings.max_window)
             .max(self.first_frame);
+        let listed = (oldest - self.first_frame)..(frame + 1 - self.first_frame).min(map.cols());
+        if !listed.is_empty() {
+            map.prefetch(&listed.collect::<Vec<_>>());
+        }
+        let Some(b) = self.stored(map, frame) else {
+            return;
+        };
         cosines.extend(
             (oldest..frame)
                 .rev()
-                .filter_map(|f| self.stored(f).map(|a| dot(a, b))),
+                .filter_map(|f| self.stored(map, f).map(|a| dot(&a, &b))),
         );
         let s = &self.settings;
         let (span, floor, cap) = (s.recent_span, s.window, s.max_window);
         self.recent.observe(cosines, span, floor, cap);
     }
 
-    /// Appends a unit column to the dictionary and to the column sum.
-    pub(super) fn push_column(&mut self, frame: usize, column: &[f64]) -> Result<(), LoopError> {
-        self.dictionary
-            .push(column)
-            .map_err(|source| LoopError::BadDescriptor { frame, source })?;
-        for (sum, v) in self.column_sum.iter_mut().zip(column) {
-            *sum += v;
-        }
-        Ok(())
-    }
-
-    /// The mean cosine `(1/m) Σⱼ aⱼᵀb` of a unit descriptor with the map (`None` while empty).
-    pub(super) fn mean_cosine(&self, b: &[f64]) -> Option<f64> {
-        let m = self.dictionary.cols();
+    /// The mean cosine `(1/m) Σⱼ aⱼᵀb` of a unit descriptor with the map of `m` columns
+    /// (`None` while empty).
+    pub(super) fn mean_cosine(&self, m: usize, b: &[f64]) -> Option<f64> {
         (m > 0).then(|| dot(&self.column_sum, b) / m as f64)
     }
 
@@ -295,36 +451,41 @@ impl LoopDetector {
 
     /// Adds a frame straight to the dictionary (a reference map), bypassing the window.
     pub fn insert_reference(&mut self, descriptor: &[f64]) -> Result<(), LoopError> {
+        self.own_map()?;
         let frame = self.dictionary.cols();
         let unit = self.unit_descriptor(frame, descriptor)?;
-        self.push_column(frame, &unit)
+        push_column(&mut self.dictionary, &mut self.column_sum, frame, &unit)
     }
 
     /// Scores one frame against the current dictionary without adding it to the map.
     pub fn locate(&mut self, descriptor: &[f64]) -> Result<LoopRecord, LoopError> {
+        self.own_map()?;
         let frame = self.frames;
         let unit = self.unit_descriptor(frame, descriptor)?;
-        let record = self.query(frame, &unit, None)?;
+        let record =
+            self.with_own_map(|detector, map| detector.query_with(map, frame, &unit, None))?;
         self.frames += 1;
         Ok(record)
     }
 
-    /// Solves (or matches) one unit descriptor and scores its candidates, reusing the last
-    /// frame's cosine and coefficient vectors and the evidence slot about to retire; `recent`
-    /// is the recent past no hypothesis may lie in (`None`: the frame is not in the map's run).
-    pub(super) fn query(
+    /// Solves (or matches) one unit descriptor against `map` and scores its candidates, reusing
+    /// the last frame's cosine and coefficient vectors and the evidence slot about to retire;
+    /// `recent` is the recent past no hypothesis may lie in (`None`: the frame is not in the
+    /// map's run).
+    pub(super) fn query_with<M: MapAccess>(
         &mut self,
+        map: &M,
         frame: usize,
         b: &[f64],
         recent: Option<usize>,
     ) -> Result<LoopRecord, LoopError> {
         if self.settings.center {
-            if self.dictionary.cols() < 2 {
+            if map.cols() < 2 {
                 // One column minus the mean of one column is nothing: no candidate yet.
-                let empty = Dictionary::new(self.dictionary.rows(), Normalization::Normalize);
+                let empty = Dictionary::new(map.rows(), Normalization::Normalize);
                 return self.query_on(frame, &empty, b, recent);
             }
-            if let Some((centred, query)) = self.centred(b) {
+            if let Some((centred, query)) = self.centred(map, b) {
                 return self.query_on(frame, &centred, &query, recent);
             }
         }
@@ -333,7 +494,6 @@ impl LoopDetector {
             settings: &self.settings,
             first_frame: self.first_frame,
         };
-        let map = self.dictionary.prefix(self.dictionary.cols());
         let mut answer = solving.answer(map, &mut self.solver, frame, b, buffers)?;
         answer.record.recent_past = recent;
         Ok(self.score(answer))
@@ -343,17 +503,21 @@ impl LoopDetector {
     /// `aⱼ − μ` and the query `b − μ`, renormalised. `None` when the map has fewer than two
     /// columns or a centred vector vanishes (a column or the query equal to the mean), where
     /// the frame is answered on the raw map (a map of one column gives no candidate).
-    pub(super) fn centred(&self, b: &[f64]) -> Option<(Dictionary, Vec<f64>)> {
-        let m = self.dictionary.cols();
+    pub(super) fn centred(
+        &self,
+        map: &impl MapAccess,
+        b: &[f64],
+    ) -> Option<(Dictionary, Vec<f64>)> {
+        let m = map.cols();
         if m < 2 {
             return None;
         }
-        let n = self.dictionary.rows();
+        let n = map.rows();
         let mean: Vec<f64> = self.column_sum.iter().map(|v| v / m as f64).collect();
         let mut centred = Dictionary::with_capacity(n, m, Normalization::Normalize);
         let mut column = vec![0.0; n];
         for j in 0..m {
-            for ((c, a), mu) in column.iter_mut().zip(self.dictionary.column(j)).zip(&mean) {
+            for ((c, a), mu) in column.iter_mut().zip(map.column(j).iter()).zip(&mean) {
                 *c = a - mu;
             }
             if dot(&column, &column).sqrt() <= CENTRED_FLOOR {
@@ -385,7 +549,7 @@ impl LoopDetector {
             first_frame: self.first_frame,
         };
         self.solver.forget_hints();
-        let answer = solving.answer(map.prefix(map.cols()), &mut self.solver, frame, b, buffers);
+        let answer = solving.answer(map, &mut self.solver, frame, b, buffers);
         self.solver.forget_hints();
         let mut answer = answer?;
         answer.record.recent_past = recent;

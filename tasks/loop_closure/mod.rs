@@ -115,6 +115,8 @@ pub struct LoopDetector {
     recent: recent::RecentPast,
     /// The chain of hypotheses the last frames pointed to ([`LoopSettings::chain_bonus`]).
     chain: chain::Chain,
+    /// Where the map lives: in `dictionary`, or outside ([`LoopDetector::process_on`]).
+    place: detector::MapPlace,
 }
 
 /// Vectors the sequence score and the hypothesis choice refill every frame.

@@ -4,7 +4,7 @@
 use super::{
     Buffers, FrameAnswer, LambdaRule, LoopError, LoopRecord, LoopSettings, Method, Scores,
 };
-use crate::engine::{Dictionary, Formulation, Homotopy, MapAccess, Prefix, Status};
+use crate::engine::{Dictionary, Formulation, Homotopy, MapAccess, Status};
 use rayon::prelude::*;
 
 /// Frames solved by one solver in a row: the solver's working-set hints carry over from frame
@@ -50,7 +50,7 @@ impl Solving<'_> {
                 let answers = range
                     .map(|i| {
                         let map = dictionary.prefix(sizes[i]);
-                        self.answer(map, &mut solver, first + i, &units[i], Buffers::default())
+                        self.answer(&map, &mut solver, first + i, &units[i], Buffers::default())
                     })
                     .collect();
                 (answers, solver)
@@ -65,12 +65,13 @@ impl Solving<'_> {
         (answers, last)
     }
 
-    /// What one frame's solve (or match) against `map` (the dictionary as the frame saw it)
-    /// gives, before the sequence score: it reads the detector and changes nothing, so frames
-    /// can be solved in parallel.
+    /// What one frame's solve (or match) against `map` (the dictionary as the frame saw it, in
+    /// this process or on a cluster's workers) gives, before the sequence score: it reads the
+    /// detector and changes nothing, so frames can be solved in parallel. Every cosine is read
+    /// through [`MapAccess::correlate_all`] (a map on shards gathers them from its shards).
     pub(super) fn answer(
         &self,
-        map: Prefix<'_>,
+        map: &dyn MapAccess,
         solver: &mut Homotopy,
         frame: usize,
         b: &[f64],
@@ -94,7 +95,7 @@ impl Solving<'_> {
             evidence,
             coefficients,
         };
-        if !map.is_empty() {
+        if map.cols() > 0 {
             let started = std::time::Instant::now();
             map.correlate_all(b, &mut answer.similarity);
             match self.settings.method {
@@ -134,7 +135,7 @@ impl Solving<'_> {
 
     fn solve_l1(
         &self,
-        map: Prefix<'_>,
+        map: &dyn MapAccess,
         solver: &mut Homotopy,
         b: &[f64],
         answer: &mut FrameAnswer,
@@ -151,7 +152,7 @@ impl Solving<'_> {
         // The cosines are the solver's first correlations: hand them in, saving a pass over A.
         let lasso = Formulation::Lasso { lambda };
         let solution = solver
-            .solve_on(&map, b, lasso, true, Some(&answer.similarity))
+            .solve_on(map, b, lasso, true, Some(&answer.similarity))
             .map_err(|source| LoopError::BadDescriptor { frame, source })?;
         let norm = solution.l2_norm();
         let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
