@@ -6,6 +6,8 @@ from typing import Any, Hashable, Literal, Optional, Sequence, TypedDict, Union,
 import numpy as np
 import numpy.typing as npt
 
+from .shards import ShardedMap
+
 __version__: str
 
 ArrayLike = npt.ArrayLike
@@ -145,11 +147,16 @@ class LoopDetector:
     max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
     slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent (the K frames before point to the same place; on), center (against the map's running mean; off; "whiten" also read), chain_bonus (τ's bonus for a chain of consistent hypotheses; 0.15), chain_span (its length in half-drops; 1.25). `lam` is relative to lam0 = max|D^T b| of each frame
     unless lambda_rule="absolute".
+
+    `map`: an empty `l1place.shards.ShardedMap` built with normalize=False; the detector's
+    columns then live on its Dask workers (each new one on the smallest shard), with the
+    records of the one-process detector. `center` and `save` are refused there (ValueError).
     """
 
     def __init__(
         self,
         dim: int,
+        map: Optional[ShardedMap] = None,
         *,
         descriptor: str = ...,
         method: Literal["l1", "nn"] = ...,

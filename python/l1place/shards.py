@@ -17,6 +17,10 @@ column of the map. ``top_correlations`` gathers each shard's top k and the large
     shards.extend(A)                      # A: n x m, one place per column
     solution = solve(shards, b, lam=0.05)  # as l1place.solve(A, b, lam=0.05)
     hits = match(shards, queries)         # best column and score of each query
+
+A ``LoopDetector`` keeps its map here with ``map=``: ``LoopDetector(dim, map=ShardedMap.on_dask(
+address, shards=4, normalize=False))`` runs loop closure with every stored frame on the workers
+(each new column on the smallest shard) and the records of the one-process detector.
 """
 
 from __future__ import annotations
@@ -51,6 +55,9 @@ class _Shard:
 
     def correlate(self, v: np.ndarray, columns: np.ndarray) -> np.ndarray:
         return self.store.correlate(v, columns)
+
+    def correlate_all(self, v: np.ndarray) -> np.ndarray:
+        return self.store.correlate_all(v)
 
     def columns(self, columns: np.ndarray) -> np.ndarray:
         return self.store.columns(columns)
@@ -152,7 +159,9 @@ class ShardedMap:
             raise ValueError(f"map column {j} has norm {norms[off[0]]}, not 1 (normalize=False)")
         k = a.shape[1]
         order = np.argsort([ids.size for ids in self._ids], kind="stable")
-        bounds = [i * k // len(order) for i in range(len(order) + 1)]
+        # The smallest shards take the extra columns: one column at a time, the shards take turns.
+        sizes = [k // len(order) + (1 if slot < k % len(order) else 0) for slot in range(len(order))]
+        bounds = np.concatenate([[0], np.cumsum(sizes)]).tolist()
         pending = []
         for slot, s in enumerate(order):
             lo, hi = bounds[slot], bounds[slot + 1]
@@ -221,6 +230,15 @@ class ShardedMap:
         parts = self._gather([self._actors[s].correlate(v, local) for s, _, local in groups])
         for (_, where, _), part in zip(groups, parts):
             out[where] = part
+        return out
+
+    def _correlate_all(self, v: np.ndarray) -> np.ndarray:
+        """Every column's exact ``a_j^T v``, each shard's computed as one process computes
+        the whole map's."""
+        out = np.empty(self.cols)
+        parts = self._gather([actor.correlate_all(v) for actor in self._actors])
+        for ids, part in zip(self._ids, parts):
+            out[ids] = part
         return out
 
     def _columns(self, columns: np.ndarray) -> np.ndarray:

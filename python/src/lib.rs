@@ -7,6 +7,7 @@
 mod arrays;
 mod categorize;
 mod describe;
+mod detector_map;
 mod errors;
 mod keyframes;
 mod loops;

@@ -8,6 +8,7 @@
 //! half-written or overwritten.
 
 use crate::arrays;
+use crate::detector_map::ClusterMap;
 use crate::errors::{to_py, IntoPy};
 use crate::solve::status_name;
 use l1place::datasets::map::{MapError, MapSession};
@@ -120,7 +121,7 @@ fn map_error(error: MapError, context: impl FnOnce() -> String) -> PyErr {
 
 /// Online loop-closure detection (Latif et al., RSS 2014) over descriptors of length `dim`.
 ///
-/// LoopDetector(dim, *, descriptor="file", method="l1"|"nn", lam,
+/// LoopDetector(dim, map=None, *, descriptor="file", method="l1"|"nn", lam,
 /// lambda_rule="relative"|"absolute", tau, decision="explained"|"concentrated"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
 /// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent, center, chain_bonus, chain_span)
@@ -131,7 +132,10 @@ fn map_error(error: MapError, context: impl FnOnce() -> String) -> PyErr {
 /// Each `add(descriptor)` solves the lasso over the frames older than `window` plus the
 /// identity, and returns a dict for the frame. `descriptor` names how the descriptors were
 /// made (e.g. "thumb:8x6" when they come from `describe`; "file" for any other source) and is
-/// stored in saved maps, which the CLI's `--map` reads.
+/// stored in saved maps, which the CLI's `--map` reads. `map`, an empty
+/// `l1place.shards.ShardedMap` built with `normalize=False`, keeps the detector's columns on
+/// a Dask cluster's workers (each new one on the smallest shard): the same records as in one
+/// process; `center` and `save` are refused there.
 #[pyclass(module = "l1place", name = "LoopDetector")]
 pub struct PyLoopDetector {
     inner: LoopDetector,
@@ -143,6 +147,8 @@ pub struct PyLoopDetector {
     sources: Vec<FrameSource>,
     /// The ids given so far, to refuse one the map already holds.
     known: SourceIndex,
+    /// The sharded map the columns live on (`map=`); `None`: in this process.
+    cluster: Option<ClusterMap>,
 }
 
 impl PyLoopDetector {
@@ -196,14 +202,22 @@ fn check_spec_dim(spec: &DescriptorSpec, dim: usize) -> PyResult<()> {
 #[pymethods]
 impl PyLoopDetector {
     #[new]
-    #[pyo3(signature = (dim, **settings))]
-    fn new(dim: usize, settings: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    #[pyo3(signature = (dim, map=None, **settings))]
+    fn new(
+        dim: usize,
+        map: Option<&Bound<'_, PyAny>>,
+        settings: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
         if dim == 0 {
             return Err(PyValueError::new_err("dim must be at least 1"));
         }
         let (settings, spec) = settings_from(LoopSettings::default(), settings, "LoopDetector")?;
         let spec = spec.unwrap_or(DescriptorSpec::File);
         check_spec_dim(&spec, dim)?;
+        let cluster = match map {
+            Some(map) if !map.is_none() => Some(ClusterMap::new(map, dim, &settings)?),
+            _ => None,
+        };
         Ok(PyLoopDetector {
             inner: LoopDetector::new(settings, dim).py()?,
             spec,
@@ -211,6 +225,7 @@ impl PyLoopDetector {
             first_frame: 0,
             sources: Vec::new(),
             known: SourceIndex::default(),
+            cluster,
         })
     }
 
@@ -247,7 +262,11 @@ impl PyLoopDetector {
         let array = arrays::float64(descriptor, "descriptor", 1)?;
         let values = arrays::slice(arrays::vector(&array, "descriptor")?);
         let inner = &mut self.inner;
-        let record = py.detach(|| inner.process(&values)).py()?;
+        let record = match &mut self.cluster {
+            // The shards are called from this thread, under the GIL.
+            Some(cluster) => cluster.process(py, inner, &values)?,
+            None => py.detach(|| inner.process(&values)).py()?,
+        };
         self.ids.push(id);
         let frame = self.sources.len();
         self.known.insert(source.clone(), frame);
@@ -259,6 +278,13 @@ impl PyLoopDetector {
     /// Save the map (every stored descriptor, the frames inside the window, their ids, the
     /// descriptor name and the settings) to `path`, in the CLI's `--map` format, atomically.
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        if self.cluster.is_some() {
+            return Err(PyValueError::new_err(format!(
+                "cannot save map {}: the detector's columns live on the shards of its \
+                 ShardedMap (map=), not in this process",
+                path.display()
+            )));
+        }
         let map = PlaceMap {
             spec: self.spec.to_string(),
             ids: self.ids.clone(),
@@ -311,6 +337,7 @@ impl PyLoopDetector {
             first_frame,
             sources,
             known,
+            cluster: None,
         })
     }
 

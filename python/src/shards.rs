@@ -15,6 +15,7 @@
 use crate::arrays;
 use crate::errors::IntoPy;
 use crate::solve::Solution;
+use l1place::engine::certificate::correlate;
 use l1place::engine::map_access::{merge_top, select_top};
 use l1place::engine::{
     Dictionary, Formulation, Homotopy, MapAccess, Normalization, RoundCorrelations, ShardRounds,
@@ -164,6 +165,19 @@ impl MapShard {
         (self.dictionary.column_norms()).map(|norms| PyArray1::from_slice(py, norms))
     }
 
+    /// The exact `a_jᵀv` of every column, by the one dense product a map in one process
+    /// computes (whose entries do not depend on which columns are in the product).
+    fn correlate_all<'py>(
+        &self,
+        py: Python<'py>,
+        v: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = vector(v, self.dictionary.rows())?;
+        let mut out = vec![0.0; self.dictionary.cols()];
+        py.detach(|| correlate(&self.dictionary, &v, &mut out));
+        Ok(arrays::to_numpy1(py, out))
+    }
+
     /// The exact `a_jᵀv` of the listed columns, in their order.
     fn correlate<'py>(
         &self,
@@ -267,10 +281,10 @@ impl MapShard {
 
 /// The Python `ShardedMap` as a [`MapAccess`]: each question is one broadcast and gather.
 /// A failed call is kept and the solve's answer discarded (the trait has no error path).
-struct ShardedAccess<'py> {
-    map: Bound<'py, PyAny>,
+pub(crate) struct ShardedAccess<'py> {
+    pub(crate) map: Bound<'py, PyAny>,
     rows: usize,
-    cols: usize,
+    pub(crate) cols: usize,
     norms: Option<Vec<f64>>,
     /// The screen's error factors when every column's screened value is gathered (the map's
     /// `gather="all"`); `None` when the shards select (`gather="top"`).
@@ -278,21 +292,32 @@ struct ShardedAccess<'py> {
     /// This solve's id on the shards, which keep its round state.
     solve: u64,
     columns: RefCell<HashMap<usize, Vec<f64>>>,
-    failure: RefCell<Option<PyErr>>,
+    pub(crate) failure: RefCell<Option<PyErr>>,
 }
 
 impl<'py> ShardedAccess<'py> {
     fn new(map: Bound<'py, PyAny>) -> PyResult<Self> {
         let rows: usize = map.getattr("rows")?.extract()?;
-        let cols: usize = map.getattr("cols")?.extract()?;
-        let gather: String = map.getattr("gather")?.extract()?;
-        let errors = match gather.as_str() {
-            "all" => Some(floats(&map.call_method0("_screen_errors")?)?),
-            _ => None,
-        };
         let norms = match map.call_method0("_column_norms")? {
             none if none.is_none() => None,
             norms => Some(floats(&norms)?),
+        };
+        Self::open(map, rows, norms)
+    }
+
+    /// The map with columns of `rows` values (the caller's when the map is still empty) and
+    /// the column norms the caller knows (`None`: unit norm), so none is gathered.
+    pub(crate) fn open(
+        map: Bound<'py, PyAny>,
+        rows: usize,
+        norms: Option<Vec<f64>>,
+    ) -> PyResult<Self> {
+        let cols: usize = map.getattr("cols")?.extract()?;
+        let gather: String = map.getattr("gather")?.extract()?;
+        let errors = match gather.as_str() {
+            "all" if cols > 0 => Some(floats(&map.call_method0("_screen_errors")?)?),
+            "all" => Some(Vec::new()),
+            _ => None,
         };
         Ok(ShardedAccess {
             map,
@@ -307,7 +332,7 @@ impl<'py> ShardedAccess<'py> {
     }
 
     /// Runs `call`, keeping its first failure.
-    fn attempt<T>(&self, call: impl FnOnce() -> PyResult<T>) -> Option<T> {
+    pub(crate) fn attempt<T>(&self, call: impl FnOnce() -> PyResult<T>) -> Option<T> {
         match call() {
             Ok(value) => Some(value),
             Err(error) => {
@@ -429,8 +454,18 @@ impl MapAccess for ShardedAccess<'_> {
     }
 
     fn correlate_all(&self, v: &[f64], out: &mut [f64]) {
-        let all: Vec<usize> = (0..self.cols).collect();
-        self.correlate_columns(v, &all, out);
+        if self.cols == 0 {
+            return;
+        }
+        let py = self.map.py();
+        let values = self.attempt(|| {
+            let v = PyArray1::from_slice(py, v);
+            floats(&self.map.call_method1("_correlate_all", (v,))?)
+        });
+        match values {
+            Some(values) if values.len() == out.len() => out.copy_from_slice(&values),
+            _ => out.fill(f64::NAN),
+        }
     }
 
     fn screen_all(&self, v: &[f64], out: &mut [f64]) {

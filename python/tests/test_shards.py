@@ -155,3 +155,54 @@ def test_top_gather_sends_only_the_columns_that_can_reach_lambda(client):
     m = a.shape[1]
     assert sent and max(sent) < m, sent
     assert sum(sent) <= 0.5 * m * len(sent), sent
+
+
+LOOP_FIELDS = (
+    "frame", "hypothesis", "score", "accepted", "threshold", "tau_limit", "recent_past",
+    "status", "innovation_share", "candidates", "scores", "dictionary_size", "steps",
+)
+
+
+@pytest.fixture(scope="module")
+def world():
+    """The synthetic world's 500 thumb:8x6 descriptors (a route driven with revisits)."""
+    return l1place.describe("synthetic", descriptor="thumb:8x6")
+
+
+@pytest.mark.parametrize("method,frames", [("l1", 480), ("nn", 200)])
+def test_loop_detector_on_shards_gives_the_one_process_records(client, world, method, frames):
+    alone = l1place.LoopDetector(48, descriptor="thumb:8x6", method=method)
+    theirs = [alone.add(d) for d in world[:frames]]
+    with ShardedMap.on_dask(client, shards=2, normalize=False) as shards:
+        detector = l1place.LoopDetector(48, map=shards, descriptor="thumb:8x6", method=method)
+        ours = [detector.add(d) for d in world[:frames]]
+        held = shards.cols
+        per_shard = [ids.size for ids in shards._ids]
+    for a, b in zip(ours, theirs):
+        assert {k: a[k] for k in LOOP_FIELDS} == {k: b[k] for k in LOOP_FIELDS}, a["frame"]
+    assert sum(r["accepted"] for r in theirs) > 0  # the sequence's revisits are found
+    # Every stored frame lives on the workers, the new ones taking turns between the shards.
+    assert held == alone.add(world[frames])["dictionary_size"] > 0
+    assert max(per_shard) - min(per_shard) <= 1
+
+
+def test_what_a_sharded_detector_cannot_do_is_refused(client, tmp_path):
+    with pytest.raises(TypeError, match="ShardedMap"):
+        l1place.LoopDetector(3, map="tcp://nowhere")
+    with ShardedMap.on_dask(client, shards=2) as normalizing:
+        with pytest.raises(ValueError, match="normalize=False"):
+            l1place.LoopDetector(3, map=normalizing)
+    with ShardedMap.on_dask(client, shards=2, normalize=False) as shards:
+        with pytest.raises(ValueError, match="center"):
+            l1place.LoopDetector(3, map=shards, center=True)
+        detector = l1place.LoopDetector(3, map=shards, exclusion="fixed", window=0)
+        for d in np.eye(3):
+            detector.add(d)
+        assert shards.cols > 0
+        with pytest.raises(ValueError, match="cannot save map.*ShardedMap"):
+            detector.save(tmp_path / "map.l1map")
+        assert not (tmp_path / "map.l1map").exists()
+        with pytest.raises(ValueError, match="start empty"):
+            l1place.LoopDetector(3, map=shards)
+        with pytest.raises(ValueError, match="4 values"):
+            detector.add(np.ones(4))
