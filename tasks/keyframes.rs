@@ -58,6 +58,12 @@ pub enum KeyframeError {
     /// λ must be finite and > 0 (and below 1 when relative).
     #[error("lambda must be finite and > 0 (below 1 when relative), got {0}")]
     InvalidLambda(f64),
+    /// A content stride's lag must lie in `1..=MAX_LAG` (see [`super::content_stride`]).
+    #[error("the content stride's lag must be 1 to 100 frames, got {0}")]
+    InvalidLag(usize),
+    /// A content stride's still share must lie in `[0, 1)`.
+    #[error("the content stride's still share must be in [0, 1), got {0}")]
+    InvalidStillShare(f64),
     /// A budget must be a kept fraction in (0, 1].
     #[error("the budget must be a kept fraction in (0, 1], got {0}")]
     InvalidBudget(f64),
@@ -215,20 +221,7 @@ impl KeyframeSelector {
         let frame = self.frames;
         let started = Instant::now();
         let bad = |source| KeyframeError::BadDescriptor { frame, source };
-        let b =
-            super::unit_descriptor(descriptor, self.dictionary.rows()).map_err(
-                |fault| match fault {
-                    super::DescriptorFault::Length { expected, found } => {
-                        KeyframeError::DescriptorLength {
-                            frame,
-                            expected,
-                            found,
-                        }
-                    }
-                    super::DescriptorFault::Invalid(source) => bad(source),
-                    super::DescriptorFault::ZeroNorm => KeyframeError::ZeroNormDescriptor { frame },
-                },
-            )?;
+        let b = unit(descriptor, self.dictionary.rows(), frame)?;
         let keyframes_before = self.dictionary.cols();
         let (innovation, share, steps, best_keyframe) = if self.dictionary.is_empty() {
             (1.0, 1.0, 0, None)
@@ -287,6 +280,23 @@ impl KeyframeSelector {
             seconds: started.elapsed().as_secs_f64(),
         })
     }
+}
+
+/// Frame `frame`'s descriptor scaled to unit norm, or the keyframe error that refuses it.
+pub(crate) fn unit(
+    descriptor: &[f64],
+    expected: usize,
+    frame: usize,
+) -> Result<Vec<f64>, KeyframeError> {
+    super::unit_descriptor(descriptor, expected).map_err(|fault| match fault {
+        super::DescriptorFault::Length { expected, found } => KeyframeError::DescriptorLength {
+            frame,
+            expected,
+            found,
+        },
+        super::DescriptorFault::Invalid(source) => KeyframeError::BadDescriptor { frame, source },
+        super::DescriptorFault::ZeroNorm => KeyframeError::ZeroNormDescriptor { frame },
+    })
 }
 
 /// Runs the selector over every descriptor in order.

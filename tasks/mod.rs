@@ -3,6 +3,7 @@
 
 pub mod blocks;
 pub mod categorize;
+pub mod content_stride;
 pub mod coverage;
 pub mod keyframes;
 pub mod loop_closure;

@@ -9,6 +9,7 @@ mod categorize;
 mod clarabel;
 mod cli;
 mod cli_consistency;
+mod content_stride;
 mod crosscheck;
 mod datasets;
 mod eval;

@@ -2,12 +2,17 @@
 //! (`tasks::coverage`) of every (rule, λ rule, λ, τ) setting, with the content-blind stride at
 //! the same kept fraction beside it, for SET:DESCRIPTOR pairs, after a first line per set with
 //! the mean ‖b‖₁/√n of the unit descriptors (1 for a flat vector, lower for a peaky one), the
-//! mean cosine of consecutive frames and their mean step √(1 − ρ²). Descriptors are cached
+//! mean cosine of consecutive frames, their mean step √(1 − ρ²) and the share of still steps
+//! (`coverage::still_steps`; 0 for the synthetic world). Descriptors are cached
 //! under $STUDY_CACHE (default /tmp/keyframe-cache).
 //!
 //! λ rules: the library's (`per-coordinate`, `relative`, `absolute`), or, given to the selector
 //! as absolute, `sqrt` (λ = LAMBDA/√n), `l1` (λ = LAMBDA/m, m the set's mean ‖b‖₁ of the unit
 //! descriptors) and `step` (λ = LAMBDA·s/√n, s the mean step of consecutive frames).
+//!
+//! Rules `stride:last`, `stride:nearest` and `stride:moving` are the content strides
+//! (`tasks::content_stride`, no λ): LAMBDAS are read as their lags L; TAUS are `moving`'s still
+//! shares q and not read by the other two (one row per lag, τ printed as 0).
 //!
 //! `cargo run --release -p l1place-studies --bin keyframe_scale -- DATASETS SETS RULES LAMBDAS
 //! TAUS`, e.g. `... ../shared/datasets synthetic:gist,corridor:thumb:8x6
@@ -20,6 +25,7 @@ use l1place::datasets::{
     GroundTruthSpec, Orientation, Source, SyntheticConfig,
 };
 use l1place::features::{load_grey, DescriptorSpec};
+use l1place::tasks::content_stride::{select_by_content, StrideRule, StrideSettings};
 use l1place::tasks::coverage::{still_steps, stride, Route};
 use l1place::tasks::keyframes::LambdaRule;
 use l1place::tasks::keyframes::{place_coverage, select, KeyframeRule, KeyframeSettings};
@@ -139,11 +145,24 @@ enum Lambda {
     Step,
 }
 
-/// `RULE:LAMBDA_RULE`, e.g. `concentration:relative` or `innovation:sqrt`.
-fn rule(arg: &str) -> Result<(KeyframeRule, Lambda)> {
+/// A selector of the grid: an ℓ1 rule with its λ rule, or the content stride.
+#[derive(Debug, Clone, Copy)]
+enum Selector {
+    /// `RULE:LAMBDA_RULE`.
+    L1(KeyframeRule, Lambda),
+    /// `stride:RULE`.
+    Stride(StrideRule),
+}
+
+/// `RULE:LAMBDA_RULE`, e.g. `concentration:relative` or `innovation:sqrt`, or `stride:last`.
+fn rule(arg: &str) -> Result<Selector> {
     let (r, l) = arg
         .split_once(':')
         .ok_or_else(|| anyhow!("{arg}: expected RULE:LAMBDA_RULE"))?;
+    if r == "stride" {
+        let reference = clap::ValueEnum::from_str(l, true).map_err(|e| anyhow!("{l}: {e}"))?;
+        return Ok(Selector::Stride(reference));
+    }
     let r = clap::ValueEnum::from_str(r, true).map_err(|e| anyhow!("{r}: {e}"))?;
     let l = match l {
         "sqrt" => Lambda::Sqrt,
@@ -151,7 +170,7 @@ fn rule(arg: &str) -> Result<(KeyframeRule, Lambda)> {
         "step" => Lambda::Step,
         l => Lambda::Rule(clap::ValueEnum::from_str(l, true).map_err(|e| anyhow!("{l}: {e}"))?),
     };
-    Ok((r, l))
+    Ok(Selector::L1(r, l))
 }
 
 fn main() -> Result<()> {
@@ -201,11 +220,32 @@ fn main() -> Result<()> {
             / steps;
         let n = units[0].len() as f64;
         println!(
-            "# {name}\t{spec}\tn {n}\tmean l1/sqrt(n) {:.3}\tmean consecutive cosine {consecutive:.3}\tstep {step:.3}",
-            mean_l1 / n.sqrt()
+            "# {name}\t{spec}\tn {n}\tmean l1/sqrt(n) {:.3}\tmean consecutive cosine {consecutive:.3}\tstep {step:.3}\tstill steps {:.3}",
+            mean_l1 / n.sqrt(),
+            set.still.iter().filter(|&&s| s).count() as f64 / count
         );
         let mut grid = Vec::new();
-        for &(rule, lambda_rule) in &rules {
+        let mut strides = Vec::new();
+        for &selector in &rules {
+            let (rule, lambda_rule) = match selector {
+                Selector::L1(r, l) => (r, l),
+                Selector::Stride(rule) => {
+                    let stills = match rule {
+                        StrideRule::Moving => taus.clone(),
+                        _ => vec![0.0],
+                    };
+                    for &lag in &lambdas {
+                        for &still in &stills {
+                            strides.push(StrideSettings {
+                                lag: lag as usize,
+                                rule,
+                                still,
+                            });
+                        }
+                    }
+                    continue;
+                }
+            };
             for &lambda in &lambdas {
                 for &tau in &taus {
                     let (value, label, l) = match lambda_rule {
@@ -228,25 +268,30 @@ fn main() -> Result<()> {
                 }
             }
         }
-        let rows = grid
+        let row = |kept: Vec<bool>, what: String| {
+            let k = kept.iter().filter(|&&x| x).count();
+            let base = stride(kept.len(), k);
+            format!(
+                "{name}\t{spec}\t{what}\t{:.3}\t{:.3}\t{:.3}",
+                k as f64 / kept.len() as f64,
+                set.coverage(&kept),
+                set.coverage(&base)
+            )
+        };
+        let mut rows = grid
             .par_iter()
             .map(|(s, label, c)| {
                 let records = select(s, &set.descriptors)?;
                 let kept: Vec<bool> = records.iter().map(|r| r.kept).collect();
-                let k = kept.iter().filter(|&&x| x).count();
-                let base = stride(kept.len(), k);
-                Ok(format!(
-                    "{name}\t{spec}\t{:?}\t{:?}\t{}\t{}\t{:.3}\t{:.3}\t{:.3}",
-                    s.rule,
-                    label,
-                    c,
-                    s.tau,
-                    k as f64 / kept.len() as f64,
-                    set.coverage(&kept),
-                    set.coverage(&base)
-                ))
+                Ok(row(kept, format!("{:?}\t{label}\t{c}\t{}", s.rule, s.tau)))
             })
             .collect::<Result<Vec<String>>>()?;
+        for s in &strides {
+            let records = select_by_content(*s, &set.descriptors)?;
+            let kept: Vec<bool> = records.iter().map(|r| r.kept).collect();
+            let what = format!("Stride\t{:?}\t{}\t{}", s.rule, s.lag, s.still);
+            rows.push(row(kept, what));
+        }
         for r in rows {
             println!("{r}");
         }

@@ -104,8 +104,14 @@ fn folds(d: &[Vec<f64>], m: &[Vec<f64>], labels: &[usize], k: usize) -> Result<V
             Ok(Fold {
                 atoms: atoms.iter().map(project).collect::<Result<_, _>>()?,
                 atom_labels: fit.iter().chain(&fit).map(|&i| labels[i]).collect(),
-                held: held.iter().map(|&i| project(&d[i])).collect::<Result<_, _>>()?,
-                held_mirrors: held.iter().map(|&i| project(&m[i])).collect::<Result<_, _>>()?,
+                held: held
+                    .iter()
+                    .map(|&i| project(&d[i]))
+                    .collect::<Result<_, _>>()?,
+                held_mirrors: held
+                    .iter()
+                    .map(|&i| project(&m[i]))
+                    .collect::<Result<_, _>>()?,
                 held_labels: held.iter().map(|&i| labels[i]).collect(),
             })
         })
