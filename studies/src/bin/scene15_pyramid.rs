@@ -8,6 +8,11 @@
 //! one PCA size and a λ grid. Each held-out image is scored alone and with its mirror (class
 //! scores summed; no decision only when both records abstain).
 //!
+//! With `$STUDY_RFF=D:S` every projected vector x is then mapped to `cos(Wx + c)` (D random
+//! Fourier features of the Gaussian kernel `exp(−‖x − y‖²/2σ²)`, σ² = S times the mean
+//! squared distance of the fold's atoms; W, c drawn from a fixed seed), so the ℓ1 code works
+//! in an approximation of the kernel's feature space (kernel SRC).
+//!
 //! `cargo run --release -p l1place-studies --bin scene15_pyramid -- ROOT GAMMAS PCA LAMBDAS`,
 //! e.g. `... ../shared/datasets/scene15 0,0.5,1 128 0.07,0.1,0.15`.
 
@@ -118,6 +123,55 @@ fn folds(d: &[Vec<f64>], m: &[Vec<f64>], labels: &[usize], k: usize) -> Result<V
         .collect()
 }
 
+/// A 64-bit xorshift generator (fixed seed: the same features for every variant).
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn normal(&mut self) -> f64 {
+        let u = self.uniform().max(1e-300);
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * self.uniform()).cos()
+    }
+}
+
+/// Maps every vector of the fold through D random Fourier features with σ² = S · the mean
+/// squared distance between its atoms (every 7th pair of consecutive atoms sampled).
+fn fourier(fold: &mut Fold, features: usize, share: f64) {
+    let atoms = &fold.atoms;
+    let pairs: Vec<f64> = (0..atoms.len().saturating_sub(7))
+        .step_by(7)
+        .map(|i| {
+            let (a, b) = (&atoms[i], &atoms[(i * 31 + 7) % atoms.len()]);
+            a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+        })
+        .collect();
+    let sigma = (share * pairs.iter().sum::<f64>() / pairs.len().max(1) as f64).sqrt();
+    let k = atoms.first().map_or(0, Vec::len);
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let w: Vec<Vec<f64>> = (0..features)
+        .map(|_| (0..k).map(|_| rng.normal() / sigma).collect())
+        .collect();
+    let c: Vec<f64> = (0..features)
+        .map(|_| std::f64::consts::TAU * rng.uniform())
+        .collect();
+    let map = |x: &Vec<f64>| -> Vec<f64> {
+        w.iter()
+            .zip(&c)
+            .map(|(row, ci)| (row.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + ci).cos())
+            .collect()
+    };
+    let all = |v: &mut Vec<Vec<f64>>| *v = v.par_iter().map(map).collect();
+    all(&mut fold.atoms);
+    all(&mut fold.held);
+    all(&mut fold.held_mirrors);
+}
+
 /// Mean class accuracy alone and with the mirror, at relative λ.
 fn score(folds: &[Fold], classes: usize, lambda: f64) -> Result<[f64; 2]> {
     let names: Vec<String> = (0..classes).map(|c| c.to_string()).collect();
@@ -155,6 +209,13 @@ fn main() -> Result<()> {
     };
     let (gammas, lambdas) = (list(gammas)?, list(lambdas)?);
     let pca: usize = pca.parse().context("PCA: not a count")?;
+    let rff = match std::env::var("STUDY_RFF") {
+        Ok(v) => {
+            let (d, s) = v.split_once(':').context("STUDY_RFF: expected D:S")?;
+            Some((d.parse::<usize>()?, s.parse::<f64>()?))
+        }
+        Err(_) => None,
+    };
     let cache =
         PathBuf::from(std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/scene15-cache".into()));
     let train = labelled_folders(&PathBuf::from(root).join("train"))?;
@@ -169,7 +230,10 @@ fn main() -> Result<()> {
         let started = Instant::now();
         let d = combined(&c, &g, gamma)?;
         let m = combined(&cm, &gm, gamma)?;
-        let folds = folds(&d, &m, &labels, pca)?;
+        let mut folds = folds(&d, &m, &labels, pca)?;
+        if let Some((features, share)) = rff {
+            folds.iter_mut().for_each(|f| fourier(f, features, share));
+        }
         for &lambda in &lambdas {
             let [alone, both] = score(&folds, classes, lambda)?;
             println!("{gamma}\t{pca}\t{lambda}\t{alone:.3}\t{both:.3}");
