@@ -30,6 +30,12 @@ use std::collections::VecDeque;
 /// Lag-L cosines the threshold averages (it follows a change of speed within them).
 pub const PROFILE_MEMORY: usize = 200;
 
+/// The still share q of `moving` the fifth round chose (docs/decisions/25-keyframes-scale-free.md).
+pub const MOVING_STILL_SHARE: f64 = 0.05;
+
+/// The lag L of `moving` the fifth round chose.
+pub const MOVING_LAG: usize = 6;
+
 /// Longest lag accepted.
 pub const MAX_LAG: usize = 100;
 
@@ -59,6 +65,15 @@ pub struct StrideSettings {
 }
 
 impl StrideSettings {
+    /// The `moving` rule with lag `lag` and the chosen still share [`MOVING_STILL_SHARE`].
+    pub fn moving(lag: usize) -> Self {
+        StrideSettings {
+            lag,
+            rule: StrideRule::Moving,
+            still: MOVING_STILL_SHARE,
+        }
+    }
+
     /// Checks the lag and the still share.
     pub fn validate(&self) -> Result<(), KeyframeError> {
         if !(1..=MAX_LAG).contains(&self.lag) {
@@ -76,7 +91,8 @@ impl StrideSettings {
 pub struct StrideRecord {
     /// Frame index (0-based).
     pub frame: usize,
-    /// Cosine with the reference keyframe (`None` for the first frame).
+    /// Cosine with the reference keyframe; for `moving`, with the previous frame (`None` for
+    /// the first frame).
     pub similarity: Option<f64>,
     /// The threshold `θ_t` (`None` while no lag-L cosine exists; for `moving`, the still
     /// step's bound `still ×` mean step, `None` for the first frame).

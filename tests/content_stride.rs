@@ -1,11 +1,12 @@
 //! The content strides of `tasks::content_stride` on real routes: the `moving` rule at the
 //! fifth round's choice (L = 6, q = 0.05; docs/decisions/25-keyframes-scale-free.md) keeps few
 //! frames at full coverage whatever the descriptor, where the ℓ1 default keeps 0.614 of the
-//! synthetic world and 0.857 of the corridor under hog:64x48. Asserted one-sided: kept at
-//! most, coverage at least.
+//! synthetic world and 0.857 of the corridor under hog:64x48; the same through
+//! `keyframes --content-stride`. Asserted one-sided: kept at most, coverage at least.
 
 use crate::common;
 
+use common::{assert_one_line_error, l1place};
 use l1place::datasets::{load_frames, GroundTruthSpec, Source, SyntheticConfig};
 use l1place::features::{load_grey, DescriptorSpec};
 use l1place::tasks::content_stride::{select_by_content, StrideRule, StrideSettings};
@@ -88,4 +89,34 @@ fn moving_stride_covers_the_corridor_under_hog() {
     eprintln!("rtabmap-corridor hog:64x48: moving stride kept {kept:.3}, coverage {coverage:.3}");
     assert!(kept <= CORRIDOR_KEPT_CEILING, "kept {kept}");
     assert!(coverage >= COVERAGE_FLOOR, "coverage {coverage}");
+}
+
+#[test]
+fn cli_content_stride_keeps_few_synthetic_frames_and_refuses_a_bad_lag() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let o = out.to_str().unwrap();
+    let args = ["keyframes", "synthetic", "--descriptor", "hog:64x48"];
+    let (ok, stdout, stderr) =
+        l1place(&[&args[..], &["--content-stride", "6", "--json", "--out", o]].concat());
+    assert!(ok, "{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(s["content_stride"]["lag"].as_u64(), Some(6), "{s}");
+    assert!(
+        s["kept_fraction"].as_f64().unwrap() <= SYNTHETIC_KEPT_CEILING,
+        "{s}"
+    );
+    assert!(s["coverage"].as_f64().unwrap() >= COVERAGE_FLOOR, "{s}");
+    assert!(out.join("keyframes.csv").is_file());
+    let (ok, _, stderr) = l1place(&[&args[..], &["--content-stride", "0", "--out", o]].concat());
+    assert!(!ok);
+    assert_one_line_error(&stderr, "lag must be 1 to 100 frames, got 0");
+    let (ok, _, stderr) = l1place(
+        &[
+            &args[..],
+            &["--content-stride", "6", "--budget", "0.2", "--out", o],
+        ]
+        .concat(),
+    );
+    assert!(!ok, "{stderr}");
 }

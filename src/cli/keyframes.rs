@@ -15,6 +15,7 @@ use l1place::datasets::{GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots};
 use l1place::features::load_grey;
 use l1place::features::{BaseSpec, DescriptorSpec};
+use l1place::tasks::content_stride::{select_by_content, StrideSettings};
 use l1place::tasks::coverage::{still_steps, stride, Route};
 use l1place::tasks::keyframes::{
     place_coverage, select, select_within_budget, KeyframeRecord, KeyframeSettings,
@@ -71,6 +72,12 @@ pub struct KeyframesArgs {
     /// whole sequence.
     #[arg(long, value_name = "FRACTION", conflicts_with_all = ["sweep", "map"], allow_negative_numbers = true)]
     budget: Option<f64>,
+    /// Instead of the ℓ1 selector, the content stride `moving` (no λ, no τ): keep a frame when
+    /// this many frames that moved have passed since the last keyframe, one frame per run of
+    /// still frames (a step below 0.05 of the mean step); 6 (1 to 100) was chosen on
+    /// rtabmap-corridor and the synthetic world (docs/decisions/25-keyframes-scale-free.md).
+    #[arg(long, value_name = "FRAMES", conflicts_with_all = ["sweep", "map", "budget"])]
+    content_stride: Option<usize>,
     /// Copy the kept image files into this folder.
     #[arg(long)]
     copy_to: Option<PathBuf>,
@@ -136,6 +143,9 @@ struct Summary {
     /// --budget, the largest kept fraction allowed.
     #[serde(skip_serializing_if = "Option::is_none")]
     budget: Option<f64>,
+    /// --content-stride: the stride's settings (λ, τ and decision are then not read).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    content_stride: Option<StrideSettings>,
     ground_truth: Option<String>,
     describe_seconds: f64,
     ms_per_frame: f64,
@@ -214,12 +224,13 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         .map(|map| open_map(&args, map, &mut loaded, truth.is_some()))
         .transpose()?;
     let resumed_skipped = session.as_ref().and_then(|s| s.resumed_skipped);
-    let (records, tau, selector) = match args.budget {
-        Some(budget) => {
+    let (records, tau, selector) = match (args.content_stride, args.budget) {
+        (Some(lag), _) => (by_content(lag, &loaded)?, settings.tau, None),
+        (None, Some(budget)) => {
             let (records, tau) = within_budget(&settings, &loaded, budget)?;
             (records, tau, None)
         }
-        None => {
+        (None, None) => {
             let (records, selector) = process_frames(&settings, &loaded, &session)?;
             (records, settings.tau, Some(selector))
         }
@@ -267,6 +278,7 @@ fn summarize(
         lambda_rule: args.lambda_rule,
         decision: args.decision,
         budget: args.budget,
+        content_stride: args.content_stride.map(StrideSettings::moving),
         ground_truth: args.gt.clone(),
         describe_seconds: loaded.describe_seconds,
         ms_per_frame: 0.0,
@@ -352,6 +364,33 @@ fn process_frames(
     }
     bar.finish_and_clear();
     Ok((records, selector))
+}
+
+/// The content stride's verdicts as keyframe records: the share is `1 − cos` with the previous
+/// frame (1 for the first), no steps, no best keyframe.
+fn by_content(lag: usize, loaded: &Loaded) -> Result<Vec<KeyframeRecord>> {
+    let settings = StrideSettings::moving(lag);
+    settings.validate()?;
+    let started = Instant::now();
+    let verdicts = select_by_content(settings, &loaded.frames.descriptors)?;
+    let seconds = started.elapsed().as_secs_f64() / verdicts.len().max(1) as f64;
+    let mut before = 0;
+    let records = verdicts.into_iter().map(|v| {
+        let share = 1.0 - v.similarity.unwrap_or(0.0);
+        let record = KeyframeRecord {
+            frame: v.frame,
+            innovation_share: share,
+            share,
+            kept: v.kept,
+            keyframes_before: before,
+            best_keyframe: None,
+            steps: 0,
+            seconds,
+        };
+        before += usize::from(v.kept);
+        record
+    });
+    Ok(records.collect())
 }
 
 /// The records of [`select_within_budget`] and the τ it settled on.
