@@ -122,6 +122,7 @@ fn an_input_unlike_every_class_gets_no_decision() {
     for rule in [Rule::Sum, Rule::Residual] {
         let settings = CategorizeSettings {
             rule,
+            abstain: true,
             ..CategorizeSettings::default()
         };
         let model = Categorizer::new(settings, &train, &labels, 3, None).unwrap();

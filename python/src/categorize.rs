@@ -54,8 +54,8 @@ fn set_field(
 /// values in use and `selection` what the cross-validation scored.
 /// `train` is (samples, dim), one descriptor per row; `labels` one hashable label per row
 /// (at least two distinct ones). `predict(descriptors)` codes each row over
-/// `[A_1 ... A_c I]` and returns its label, or None when the innovation explains it better
-/// than any class (no decision; `abstain=False` always decides).
+/// `[A_1 ... A_c I]` and returns its label; with `abstain=True`, None when the innovation
+/// explains it better than any class (no decision; the default always decides).
 #[pyclass(module = "l1place", name = "Categorizer")]
 pub struct PyCategorizer {
     inner: Categorizer,

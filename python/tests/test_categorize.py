@@ -39,10 +39,10 @@ def test_predicts_the_training_labels(data, settings):
 
 def test_no_decision_for_a_descriptor_no_class_explains(data):
     rng, train, labels, _, _ = data
-    categorizer = l1place.Categorizer(train, labels)
+    categorizer = l1place.Categorizer(train, labels, abstain=True)
     stranger = rng.standard_normal(40)
     assert categorizer.predict(stranger) == [None]
-    always = l1place.Categorizer(train, labels, abstain=False)
+    always = l1place.Categorizer(train, labels)
     assert always.predict(stranger)[0] in ("kitchen", "corridor", "office")
     # A 1-D descriptor, a list of rows and a float32 matrix all work.
     assert always.predict(train[0].tolist()) == ["kitchen"]

@@ -97,8 +97,12 @@ pub struct CategorizeArgs {
     /// l1, nn (cosine 1-nearest neighbour) or both.
     #[arg(long, value_enum, default_value_t = MethodChoice::L1)]
     method: MethodChoice,
-    /// Never abstain: take the best class even when the innovation outweighs every class.
-    #[arg(long)]
+    /// Abstain ("no decision") when the innovation outweighs every class, instead of taking the
+    /// best class; off by default, as abstaining can only lower mean class accuracy.
+    #[arg(long, overrides_with = "no_abstain")]
+    abstain: bool,
+    /// Never abstain (the default; kept for older scripts).
+    #[arg(long, hide = true)]
     no_abstain: bool,
     /// Subtract the mean training descriptor before coding (measured not to help GIST).
     #[arg(long)]
@@ -196,7 +200,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         rule: args.decision,
         lambda: args.lambda.unwrap_or(CategorizeSettings::default().lambda),
         lambda_rule: args.lambda_rule,
-        abstain: !args.no_abstain,
+        abstain: args.abstain && !args.no_abstain,
         center: args.center,
         pca: args.pca.filter(|&k| k > 0),
         whiten: args.pca_whiten,

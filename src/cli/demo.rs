@@ -30,7 +30,7 @@ fn parts() -> Vec<(&'static str, Vec<&'static str>)> {
             ],
         ),
         (
-            "place categorization of unseen synthetic places (GIST, class-sum rule vs 1-NN)",
+            "place categorization of unseen synthetic places (class-sum rule vs 1-NN)",
             vec!["categorize", "--train", "synthetic", "--method", "both"],
         ),
         (

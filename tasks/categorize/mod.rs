@@ -16,7 +16,10 @@
 //! The ℓ2 energy is used rather than the ℓ1 mass `‖e‖₁` vs `Σ_{j∈A_i}|x_j|`: the innovation is
 //! spread over n coordinates, so its ℓ1 mass grows like √n and, measured on scene15 with GIST
 //! (n = 512), the ℓ1 comparison abstained on 36–98 % of the test images. The rule is the same
-//! for both decision rules and can be switched off ([`CategorizeSettings::abstain`]).
+//! for both decision rules and is off by default ([`CategorizeSettings::abstain`]): abstaining
+//! can only lower mean class accuracy at a given λ, and the training split's cross-validation
+//! prefers deciding on Scene-15 (0.818 against 0.816) and on the synthetic split (1.000 against
+//! 0.950); a user who wants "none of these" for an unknown kind of place turns it on.
 //! The baseline [`Method::Nn`] decides by the cosine nearest training descriptor (score of a
 //! class: its best cosine) and never abstains.
 //!

@@ -97,7 +97,7 @@ pub struct CategorizeSettings {
     pub lambda: f64,
     /// Whether `lambda` is absolute or a fraction of `λ₀ = ‖[A I]ᵀb‖∞` of each test descriptor.
     pub lambda_rule: LambdaRule,
-    /// Whether the identity block may win ("no decision"); see the module docs.
+    /// Whether the identity block may win ("no decision"; off by default); see the module docs.
     pub abstain: bool,
     /// Subtract the mean training descriptor from every descriptor (then re-normalise).
     pub center: bool,
@@ -120,7 +120,7 @@ impl Default for CategorizeSettings {
             rule: Rule::Sum,
             lambda: 0.07,
             lambda_rule: LambdaRule::Relative,
-            abstain: true,
+            abstain: false,
             center: false,
             pca: None,
             whiten: 0.0,
