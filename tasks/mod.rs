@@ -7,6 +7,7 @@ pub mod coverage;
 pub mod keyframes;
 pub mod loop_closure;
 pub mod places;
+pub mod regions;
 pub mod route;
 
 use serde::{Deserialize, Serialize};

@@ -12,6 +12,7 @@
 //! score farther than the margin radius, μ the mean score).
 
 use super::blocks::{block_max, block_sums, blocks_of};
+use super::regions::{RegionEvidence, RegionReference, RegionSettings};
 use super::loop_closure::scoring::{add_along_line, dilate, slopes};
 use super::loop_closure::{LambdaRule, LoopRecord, Scores, Slack, MATCH_SEQUENCE};
 use super::route::{self, RouteError, RouteTest};
@@ -109,6 +110,10 @@ pub enum PlaceError {
     /// A query of zero norm.
     #[error("query {0} has zero norm")]
     ZeroNormQuery(usize),
+    /// Region matching that does not fit the places (several atoms, a descriptor without
+    /// the grid's regions).
+    #[error("region matching: {0}")]
+    Regions(String),
     /// A descriptor the engine refuses (NaN, infinite, zero).
     #[error("{what} {index}")]
     BadDescriptor {
@@ -171,6 +176,7 @@ pub struct PlaceMatcher {
     settings: PlaceSettings,
     dictionary: Dictionary,
     blocks: Vec<Range<usize>>,
+    regions: Option<RegionReference>,
 }
 
 impl PlaceMatcher {
@@ -213,7 +219,34 @@ impl PlaceMatcher {
             settings,
             dictionary,
             blocks,
+            regions: None,
         })
+    }
+
+    /// The map of `places` (one atom per place, a descriptor of `regions.grid`) read by region
+    /// window matching ([`super::regions`]) instead of whole-descriptor cosines.
+    pub fn with_regions(
+        settings: PlaceSettings,
+        places: &[Vec<Vec<f64>>],
+        regions: RegionSettings,
+    ) -> Result<Self, PlaceError> {
+        if settings.lambda_rule == LambdaRule::Absolute {
+            return Err(PlaceError::Regions(
+                "λ is relative to each query's own λ₀ (its candidates differ per query)".into(),
+            ));
+        }
+        let mut matcher = PlaceMatcher::new(settings, places)?;
+        if let Some(place) = places.iter().position(|p| p.len() != 1) {
+            return Err(PlaceError::Regions(format!(
+                "place {place} has {} atoms; region matching reads one frame per place",
+                places[place].len()
+            )));
+        }
+        let frames: Vec<Vec<f64>> = places.iter().map(|p| p[0].clone()).collect();
+        let reference = RegionReference::new(regions, &frames)
+            .map_err(|e| PlaceError::Regions(e.to_string()))?;
+        matcher.regions = Some(reference);
+        Ok(matcher)
     }
 
     /// The settings.
@@ -281,6 +314,17 @@ impl PlaceMatcher {
     ) -> Result<QueryEvidence, PlaceError> {
         let b = self.checked_query(index, b)?;
         let started = std::time::Instant::now();
+        if let Some(regions) = &self.regions {
+            let answer = self.region_evidence(regions, solver, index, &b)?;
+            return Ok(QueryEvidence {
+                evidence: answer.evidence,
+                cosine: answer.similarity,
+                innovation_share: answer.innovation_share,
+                steps: answer.steps,
+                status: answer.status,
+                seconds: started.elapsed().as_secs_f64(),
+            });
+        }
         let map = self.dictionary.prefix(self.dictionary.cols());
         let mut cosines = vec![0.0; map.cols()];
         map.correlate_all(&b, &mut cosines);
@@ -324,6 +368,34 @@ impl PlaceMatcher {
             status: solution.status,
             seconds: started.elapsed().as_secs_f64(),
         })
+    }
+
+    /// One query's region evidence: window similarities (nn) or the ℓ1 code over the
+    /// candidates' atoms (relative λ only).
+    fn region_evidence(
+        &self,
+        regions: &RegionReference,
+        solver: &mut Homotopy,
+        index: usize,
+        b: &[f64],
+    ) -> Result<RegionEvidence, PlaceError> {
+        let q = regions
+            .unit(b)
+            .map_err(|e| PlaceError::Regions(e.to_string()))?;
+        if self.settings.method == Method::Nn {
+            return Ok(regions.nn(&q));
+        }
+        let weight = match self.settings.evidence {
+            Evidence::Abs => f64::abs,
+            Evidence::Positive => |x: f64| x.max(0.0),
+        };
+        regions
+            .l1(solver, &q, self.settings.lambda, weight)
+            .map_err(|source| PlaceError::BadDescriptor {
+                what: "query",
+                index,
+                source,
+            })
     }
 
     /// Query `index` checked (length, finite, non-zero) and scaled to unit norm.
@@ -437,6 +509,24 @@ pub fn auto_sequence(
         .collect();
     let reach = route::step_reach(max_slope);
     let test = route::route_test(&top1, places.len(), reach, route::ROUTE_ALPHA)?;
+    Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
+}
+
+/// `--sequence auto` under region matching: as [`auto_sequence`], each query's nearest place
+/// by window similarity.
+pub fn auto_sequence_regions(
+    places: &[Vec<Vec<f64>>],
+    queries: &[Vec<f64>],
+    max_slope: f64,
+    regions: RegionSettings,
+) -> Result<(usize, RouteTest), PlaceError> {
+    let frames: Vec<Vec<f64>> = places.iter().filter_map(|p| p.first().cloned()).collect();
+    let reference = RegionReference::new(regions, &frames)
+        .map_err(|e| PlaceError::Regions(e.to_string()))?;
+    let top1 = (reference.nearest(queries)).map_err(|e| PlaceError::Regions(e.to_string()))?;
+    let reach = route::step_reach(max_slope);
+    let test = route::route_test(&top1, places.len(), reach, route::ROUTE_ALPHA)
+        .map_err(|e| PlaceError::Regions(e.to_string()))?;
     Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
 }
 

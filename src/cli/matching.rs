@@ -13,11 +13,14 @@ use anyhow::{bail, Context, Result};
 use clap::{ArgMatches, Args, FromArgMatches};
 use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
 use l1place::eval::csv::write_csv;
-use l1place::features::{describe_atoms, AtomSpec, Extractor};
+use l1place::features::{describe_atoms, AtomSpec, Extractor, RegionGrid, RegionWindow};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, LoopEvaluation, LoopRecord, LoopSettings, Slack,
 };
-use l1place::tasks::places::{auto_sequence, Evidence, PlaceMatcher, PlaceSettings};
+use l1place::tasks::places::{
+    auto_sequence, auto_sequence_regions, Evidence, PlaceMatcher, PlaceSettings,
+};
+use l1place::tasks::regions::{RegionAtoms, RegionSettings, REGION_CANDIDATES};
 use l1place::tasks::route::RouteTest;
 use l1place::tasks::Method;
 use serde::Serialize;
@@ -44,6 +47,24 @@ pub struct AtomArgs {
     /// (`crops:1x1@S`, the same size of scene as each reference crop).
     #[arg(long, value_enum, default_value_t = QueryView::Whole)]
     pub query_view: QueryView,
+    /// Region window matching (opt-in, for a camera that moves sideways between the
+    /// traversals): DXxDY, e.g. 7x1. The descriptor must be hog:WxH; its 2x2-cell blocks are
+    /// the regions ((W/8-1) x (H/8-1) of them). Each query region meets its best reference
+    /// region displaced by at most DX regions across and DY down; a place's nn score is the
+    /// mean over the query's regions. l1 solves the query over the atoms of nn's top
+    /// --region-candidates places (see --region-atoms) and sums each place's coefficients
+    /// (--evidence). One atom per place; hurts a fixed camera (Nordland). E.g.
+    /// `--descriptor hog:160x88 --regions 7x1 --evidence positive`.
+    #[arg(long, value_name = "DXxDY")]
+    pub regions: Option<RegionWindow>,
+    /// With --regions: the atoms of each l1 candidate — its reference aligned to the query
+    /// region by region (one atom), or shifted as a whole by every offset of the window
+    /// ((2DX+1)(2DY+1) atoms).
+    #[arg(long, value_enum, default_value_t = RegionAtoms::Aligned)]
+    pub region_atoms: RegionAtoms,
+    /// With --regions: how many places of highest window similarity the l1 code chooses among.
+    #[arg(long, default_value_t = REGION_CANDIDATES, value_name = "N")]
+    pub region_candidates: usize,
 }
 
 /// Which view of a query image is described when the reference holds crops.
@@ -116,6 +137,9 @@ struct Parameters {
     atoms_per_place: usize,
     evidence: Evidence,
     query_view: QueryView,
+    /// Region window matching, when asked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    regions: Option<RegionSettings>,
     sequence: usize,
     /// fixed or auto (K from the route test).
     sequence_rule: &'static str,
@@ -169,34 +193,63 @@ struct Summary {
 
 /// Runs `l1place match`.
 pub fn run(args: MatchCommand) -> Result<()> {
-    if args.atoms.atoms == AtomSpec::One {
+    if args.atoms.atoms == AtomSpec::One && args.atoms.regions.is_none() {
         return loops::run_match(args.inner);
     }
     run_blocks(args.fields, &args.atoms)
 }
 
 /// Refuses the options the block pipeline does not have.
-fn check_options(fields: &MatchFields) -> Result<()> {
+fn check_options(fields: &MatchFields, atoms: &AtomArgs) -> Result<()> {
     let d = &fields.detector;
+    let what = if atoms.regions.is_some() {
+        "--regions"
+    } else {
+        "--atoms crops"
+    };
+    if atoms.regions.is_some() && atoms.atoms != AtomSpec::One {
+        bail!("--regions reads one frame per place: leave --atoms at one");
+    }
+    if atoms.regions.is_some() && atoms.query_view != QueryView::Whole {
+        bail!("--regions: the query is matched whole (leave --query-view at whole)");
+    }
+    if atoms.region_candidates == 0 {
+        bail!("--region-candidates must be at least 1");
+    }
     if fields.map.is_some() {
-        bail!("--atoms crops: --map is not supported (a map file holds one atom per place)");
+        bail!("{what}: --map is not supported (a map file holds one whole-frame atom per place)");
     }
     if d.center == Some(true) || fields.descriptor.skip_unreadable {
-        bail!("--atoms crops: --center and --skip-unreadable are not supported");
+        bail!("{what}: --center and --skip-unreadable are not supported");
     }
     if d.decision.is_some_and(|x| x != Decision::Margin) || d.slack.is_some_and(|s| s != Slack::Max)
     {
-        bail!("--atoms crops: only --decision margin and --slack max are supported");
+        bail!("{what}: only --decision margin and --slack max are supported");
     }
     if d.long_sequence.is_some_and(|l| l > 0) {
-        bail!("--atoms crops: --long-sequence is not supported");
+        bail!("{what}: --long-sequence is not supported");
     }
     Ok(())
 }
 
+/// The region settings of a run, when `--regions` is given.
+fn region_settings(atoms: &AtomArgs, descriptor: &DescriptorArgs) -> Result<Option<RegionSettings>> {
+    let Some(window) = atoms.regions else {
+        return Ok(None);
+    };
+    let grid = RegionGrid::of(&descriptor.descriptor).context("--regions")?;
+    Ok(Some(RegionSettings {
+        grid,
+        window,
+        candidates: atoms.region_candidates,
+        atoms: atoms.region_atoms,
+    }))
+}
+
 fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
-    check_options(&fields)?;
+    check_options(&fields, atoms)?;
     let descriptor = fields.descriptor.clone().for_sources(&fields.query);
+    let regions = region_settings(atoms, &descriptor)?;
     let gt_file: Vec<PathBuf> = (fields.gt.iter())
         .filter(|g| !g.starts_with("aligned:"))
         .map(PathBuf::from)
@@ -212,7 +265,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
             &atoms.atoms,
         )?;
     }
-    let (k, route) = sequence_length(&fields.detector, &blocks, &query)?;
+    let (k, route) = sequence_length(&fields.detector, &blocks, &query, regions)?;
     let truth = match &fields.gt {
         Some(spec) => Some(
             spec.parse::<GroundTruthSpec>()?
@@ -238,7 +291,10 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
     };
     let mut summaries = Vec::new();
     for method in fields.detector.methods() {
-        let matcher = PlaceMatcher::new(settings(method)?, &blocks)?;
+        let matcher = match regions {
+            Some(r) => PlaceMatcher::with_regions(settings(method)?, &blocks, r)?,
+            None => PlaceMatcher::new(settings(method)?, &blocks)?,
+        };
         let started = Instant::now();
         let bar = common::progress_bar(query.frames.len(), method_name(method));
         let mut records = matcher.locate_all(&query.frames.descriptors, &|| bar.inc(1))?;
@@ -259,6 +315,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
             atoms_per_place: atoms.atoms.per_place(),
             evidence: atoms.evidence,
             query_view: atoms.query_view,
+            regions,
             sequence: k,
             sequence_rule: if route.is_some() { "auto" } else { "fixed" },
             route,
@@ -322,6 +379,7 @@ fn sequence_length(
     detector: &DetectorArgs,
     blocks: &[Vec<Vec<f64>>],
     query: &Loaded,
+    regions: Option<RegionSettings>,
 ) -> Result<(usize, Option<RouteTest>)> {
     match detector.sequence.unwrap_or(SequenceArg::Auto) {
         SequenceArg::Frames(k) => Ok((k.max(1), None)),
@@ -329,7 +387,11 @@ fn sequence_length(
             let slope = detector
                 .max_slope
                 .unwrap_or(LoopSettings::default().max_slope);
-            let (k, test) = auto_sequence(blocks, &query.frames.descriptors, slope)?;
+            let queries = &query.frames.descriptors;
+            let (k, test) = match regions {
+                Some(r) => auto_sequence_regions(blocks, queries, slope, r)?,
+                None => auto_sequence(blocks, queries, slope)?,
+            };
             Ok((k, Some(test)))
         }
     }
@@ -431,11 +493,18 @@ fn detection_row(
 fn print_summary(summary: &Summary) {
     let p = &summary.parameters;
     emit(&format!(
-        "match {} frames ({}, atoms {} = {} per place, query {}, K = {} {}), described in {:.2} s",
+        "match {} frames ({}, {}, query {}, K = {} {}), described in {:.2} s",
         summary.frames,
         p.descriptor,
-        p.atoms,
-        p.atoms_per_place,
+        match &p.regions {
+            Some(r) => format!(
+                "regions {} ({} l1 atoms of the top {})",
+                r.window,
+                serde_json::to_value(r.atoms).unwrap_or_default().as_str().unwrap_or(""),
+                r.candidates
+            ),
+            None => format!("atoms {} = {} per place", p.atoms, p.atoms_per_place),
+        },
         match p.query_view {
             QueryView::Whole => "whole",
             QueryView::Centre => "centre",

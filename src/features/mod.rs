@@ -25,6 +25,7 @@ mod hog;
 mod pca;
 mod phog;
 mod pyramid;
+mod regions;
 mod resize;
 mod spec;
 mod thumb;
@@ -43,6 +44,9 @@ pub use extractor::{describe, DescribedFrames, Extractor};
 pub use gist::{GistExtractor, GIST_SIZE};
 pub use pca::Pca;
 pub use phog::{phog_dim, PHOG_BINS};
+pub use regions::{
+    aligned, shifted, window_similarity, RegionGrid, RegionWindow, MAX_REGION_SHIFT, REGION_SIZE,
+};
 pub use spec::DescriptorSpec;
 
 /// A grey image with `f32` intensities in `[0, 1]`, row-major.

@@ -1,0 +1,223 @@
+//! Region window matching over a HOG descriptor's blocks: the query side of place recognition
+//! under viewpoint change. A `hog:WxH` descriptor is a grid of `(W/8 − 1) × (H/8 − 1)`
+//! regions (its 2×2-cell blocks, 36 values each, row-major; [`RegionGrid`]). The window
+//! similarity of a query q and a reference r under the window [`RegionWindow`] `DX×DY` is
+//! `s(q, r) = (1/n) Σ_{(x,y)} max_{|u|≤DX, |v|≤DY} ⟨q̂_{x,y}, r̂_{x+u,y+v}⟩` — each query region
+//! meets its best reference region displaced by at most DX regions across and DY down (inside
+//! the grid), every region scaled to unit norm (a zero region stays zero), mean over the n
+//! query regions. The *aligned* reference `r̃` holds, at each query region, the reference
+//! region it met ([`aligned`]); with unit regions `⟨q, r̃⟩/n = s(q, r)`. `0x0` is the
+//! holistic cosine of the block-normalised descriptors.
+
+use std::fmt;
+use std::str::FromStr;
+
+use super::base::BaseSpec;
+use super::error::FeatureError;
+use super::hog::BINS;
+use super::spec::DescriptorSpec;
+
+/// Values of one region (a 2×2-cell HOG block).
+pub const REGION_SIZE: usize = 4 * BINS;
+/// Largest window half-width on either side, in regions.
+pub const MAX_REGION_SHIFT: usize = 32;
+
+/// How far a query region may look for its reference region: `across × down` regions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct RegionWindow {
+    /// Largest displacement across (DX), in regions.
+    pub across: usize,
+    /// Largest displacement down (DY), in regions.
+    pub down: usize,
+}
+
+impl fmt::Display for RegionWindow {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}x{}", self.across, self.down)
+    }
+}
+
+impl FromStr for RegionWindow {
+    type Err = FeatureError;
+
+    fn from_str(text: &str) -> Result<Self, FeatureError> {
+        let bad = || {
+            FeatureError::InvalidSpec(format!(
+                "regions {text:?}: expected DXxDY, two counts 0..={MAX_REGION_SHIFT} such as 7x1"
+            ))
+        };
+        let (a, d) = text.trim().split_once(['x', 'X']).ok_or_else(bad)?;
+        let count = |s: &str| s.trim().parse::<usize>().map_err(|_| bad());
+        let window = RegionWindow {
+            across: count(a)?,
+            down: count(d)?,
+        };
+        if window.across > MAX_REGION_SHIFT || window.down > MAX_REGION_SHIFT {
+            return Err(bad());
+        }
+        Ok(window)
+    }
+}
+
+/// The region layout of a HOG descriptor: `columns × rows` regions of [`REGION_SIZE`] values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct RegionGrid {
+    /// Regions across.
+    pub columns: usize,
+    /// Regions down.
+    pub rows: usize,
+}
+
+impl RegionGrid {
+    /// The grid of `hog:WxH` (or `hog:WxH:shiftS`); any other descriptor has no regions.
+    pub fn of(spec: &DescriptorSpec) -> Result<RegionGrid, FeatureError> {
+        match spec {
+            DescriptorSpec::Base(
+                BaseSpec::Hog { width, height } | BaseSpec::HogShift { width, height, .. },
+            ) => Ok(RegionGrid {
+                columns: width / 8 - 1,
+                rows: height / 8 - 1,
+            }),
+            other => Err(FeatureError::InvalidSpec(format!(
+                "{other}: region matching needs a hog:WxH descriptor (its 2x2-cell blocks are the regions)"
+            ))),
+        }
+    }
+
+    /// Number of regions.
+    pub fn regions(&self) -> usize {
+        self.columns * self.rows
+    }
+
+    /// Descriptor length this grid reads.
+    pub fn dim(&self) -> usize {
+        self.regions() * REGION_SIZE
+    }
+
+    /// `descriptor` with every region scaled to unit norm (a zero region left zero); errors if
+    /// its length is not [`RegionGrid::dim`].
+    pub fn unit_regions(&self, descriptor: &[f64]) -> Result<Vec<f64>, FeatureError> {
+        if descriptor.len() != self.dim() {
+            return Err(FeatureError::InvalidSpec(format!(
+                "a descriptor of {} values does not hold {}x{} regions ({} values)",
+                descriptor.len(),
+                self.columns,
+                self.rows,
+                self.dim()
+            )));
+        }
+        let mut out = descriptor.to_vec();
+        for region in out.chunks_mut(REGION_SIZE) {
+            let norm = region.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if norm > 0.0 && norm.is_finite() {
+                region.iter_mut().for_each(|v| *v /= norm);
+            }
+        }
+        Ok(out)
+    }
+
+    /// For every query region, its best reference region in the window: `(dot, index)`.
+    /// Both descriptors are unit-region ([`RegionGrid::unit_regions`]).
+    fn best_regions(&self, window: RegionWindow, q: &[f64], r: &[f64], out: &mut Vec<(f64, usize)>) {
+        out.clear();
+        for y in 0..self.rows {
+            let ys = y.saturating_sub(window.down)..=(y + window.down).min(self.rows - 1);
+            for x in 0..self.columns {
+                let k = y * self.columns + x;
+                let qk = &q[k * REGION_SIZE..(k + 1) * REGION_SIZE];
+                let xs = x.saturating_sub(window.across)..=(x + window.across).min(self.columns - 1);
+                let mut best = (f64::NEG_INFINITY, k);
+                for v in ys.clone() {
+                    for u in xs.clone() {
+                        let j = v * self.columns + u;
+                        let rj = &r[j * REGION_SIZE..(j + 1) * REGION_SIZE];
+                        let dot: f64 = qk.iter().zip(rj).map(|(a, b)| a * b).sum();
+                        if dot > best.0 {
+                            best = (dot, j);
+                        }
+                    }
+                }
+                out.push(best);
+            }
+        }
+    }
+}
+
+/// `s(q, r)`: the mean over q's regions of the best dot product with r's regions in the window
+/// (both unit-region, of the grid's length).
+pub fn window_similarity(grid: &RegionGrid, window: RegionWindow, q: &[f64], r: &[f64]) -> f64 {
+    let mut best = Vec::with_capacity(grid.regions());
+    grid.best_regions(window, q, r, &mut best);
+    best.iter().map(|b| b.0).sum::<f64>() / grid.regions().max(1) as f64
+}
+
+/// `r̃`: at each of q's regions, the region of r it met in the window (both unit-region).
+pub fn aligned(grid: &RegionGrid, window: RegionWindow, q: &[f64], r: &[f64]) -> Vec<f64> {
+    let mut best = Vec::with_capacity(grid.regions());
+    grid.best_regions(window, q, r, &mut best);
+    best.iter()
+        .flat_map(|&(_, j)| r[j * REGION_SIZE..(j + 1) * REGION_SIZE].iter().copied())
+        .collect()
+}
+
+/// r's regions moved by `(u, v)` regions as a whole: region (x, y) of the result is r's
+/// region (x + u, y + v), zero where that falls outside the grid.
+pub fn shifted(grid: &RegionGrid, r: &[f64], u: isize, v: isize) -> Vec<f64> {
+    let mut out = vec![0.0; grid.dim()];
+    for y in 0..grid.rows {
+        for x in 0..grid.columns {
+            let (sx, sy) = (x as isize + u, y as isize + v);
+            if sx < 0 || sy < 0 || sx >= grid.columns as isize || sy >= grid.rows as isize {
+                continue;
+            }
+            let (k, j) = (y * grid.columns + x, sy as usize * grid.columns + sx as usize);
+            out[k * REGION_SIZE..(k + 1) * REGION_SIZE]
+                .copy_from_slice(&r[j * REGION_SIZE..(j + 1) * REGION_SIZE]);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A descriptor of `columns × rows` regions, region k pointing along axis `f(k) % 36`.
+    fn regions(grid: &RegionGrid, f: impl Fn(usize) -> usize) -> Vec<f64> {
+        let mut d = vec![0.0; grid.dim()];
+        for k in 0..grid.regions() {
+            d[k * REGION_SIZE + f(k) % REGION_SIZE] = 1.0;
+        }
+        d
+    }
+
+    #[test]
+    fn a_view_moved_sideways_meets_itself_inside_the_window() {
+        let grid = RegionGrid { columns: 8, rows: 3 };
+        let r = regions(&grid, |k| k);
+        // The same scene two regions to the left: region x of q is region x + 2 of r.
+        let q = shifted(&grid, &r, 2, 0);
+        let holistic = window_similarity(&grid, "0x0".parse().unwrap(), &q, &r);
+        let windowed = window_similarity(&grid, "2x0".parse().unwrap(), &q, &r);
+        assert!(holistic < 0.2, "{holistic}");
+        // Every region but the two that fell off the edge finds its match.
+        assert!(windowed > 0.7, "{windowed}");
+        let a = aligned(&grid, "2x0".parse().unwrap(), &q, &r);
+        let dot: f64 = a.iter().zip(&q).map(|(x, y)| x * y).sum();
+        assert!((dot / grid.regions() as f64 - windowed).abs() < 1e-12);
+    }
+
+    #[test]
+    fn specs_parse_and_refuse() {
+        let w: RegionWindow = "7x1".parse().unwrap();
+        assert_eq!((w.across, w.down, w.to_string()), (7, 1, "7x1".to_string()));
+        for bad in ["7", "x1", "7x-1", "99x1", "axb"] {
+            assert!(bad.parse::<RegionWindow>().is_err(), "{bad}");
+        }
+        let hog: DescriptorSpec = "hog:160x88".parse().unwrap();
+        let grid = RegionGrid::of(&hog).unwrap();
+        assert_eq!((grid.columns, grid.rows, grid.dim()), (19, 10, hog.dim().unwrap()));
+        assert!(RegionGrid::of(&"gist".parse().unwrap()).is_err());
+        assert!(grid.unit_regions(&[1.0; 10]).is_err());
+    }
+}

@@ -1,0 +1,221 @@
+//! Place evidence from region window matching ([`crate::features::window_similarity`]): the
+//! nearest-neighbour evidence of place p is `max(0, s(q, r_p))`, the window similarity of the
+//! query to p's reference frame. The ℓ1 evidence solves the query once over the atoms of the
+//! N places of highest `s` (plus the identity, λ relative to `λ₀ = ‖Dᵀb‖∞`) and sums each
+//! place's coefficients as [`super::places`] does over a block; [`RegionAtoms`] says which
+//! atoms a candidate place brings: its reference *aligned* to this query (each query region's
+//! best region in the window, one atom) or its reference *shifted* as a whole by every offset
+//! of the window (`(2DX+1)(2DY+1)` atoms, so that the code may piece a deformation together
+//! from several shifts of one place). Places outside the N get no ℓ1 evidence.
+
+use crate::engine::{
+    Dictionary, EngineError, Formulation, Homotopy, MapAccess, Normalization, Solution, Status,
+};
+use crate::features::{aligned, FeatureError, shifted, window_similarity, RegionGrid, RegionWindow};
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Which atoms a candidate place brings to the ℓ1 code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
+pub enum RegionAtoms {
+    /// Its reference aligned to the query region by region: one atom.
+    Aligned,
+    /// Its reference moved as a whole by every offset of the window: `(2DX+1)(2DY+1)` atoms.
+    Shifts,
+}
+
+/// Settings of region matching.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct RegionSettings {
+    /// The regions of the descriptor.
+    #[serde(skip)]
+    pub grid: RegionGrid,
+    /// How far a query region looks.
+    #[serde(serialize_with = "as_text")]
+    pub window: RegionWindow,
+    /// Places of highest window similarity the ℓ1 code chooses among.
+    pub candidates: usize,
+    /// The atoms each candidate brings.
+    pub atoms: RegionAtoms,
+}
+
+fn as_text<S: serde::Serializer>(w: &RegionWindow, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(w)
+}
+
+/// Default number of ℓ1 candidates (nn's top N).
+pub const REGION_CANDIDATES: usize = 20;
+
+/// One query's region evidence per place.
+#[derive(Debug, Clone)]
+pub struct RegionEvidence {
+    /// Evidence per place.
+    pub evidence: Vec<f64>,
+    /// Window similarity per place.
+    pub similarity: Vec<f64>,
+    /// The ℓ1 code's innovation share (1 for nn).
+    pub innovation_share: f64,
+    /// Homotopy steps (0 for nn).
+    pub steps: usize,
+    /// Solver status.
+    pub status: Status,
+}
+
+/// The reference frames, each scaled region by region to unit norm.
+#[derive(Debug, Clone)]
+pub struct RegionReference {
+    settings: RegionSettings,
+    frames: Vec<Vec<f64>>,
+}
+
+impl RegionReference {
+    /// The reference of unit-norm descriptors `frames`, of the grid's length (checked by the
+    /// caller).
+    pub fn new(settings: RegionSettings, frames: &[Vec<f64>]) -> Result<Self, FeatureError> {
+        let frames = (frames.iter())
+            .map(|f| settings.grid.unit_regions(f))
+            .collect::<Result<_, _>>()?;
+        Ok(RegionReference { settings, frames })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &RegionSettings {
+        &self.settings
+    }
+
+    /// `s(q, r_p)` for every place; `q` unit-region.
+    pub fn similarities(&self, q: &[f64]) -> Vec<f64> {
+        let (grid, window) = (&self.settings.grid, self.settings.window);
+        (self.frames.iter())
+            .map(|r| window_similarity(grid, window, q, r))
+            .collect()
+    }
+
+    /// Each query's place of highest window similarity (in parallel).
+    pub fn nearest(&self, queries: &[Vec<f64>]) -> Result<Vec<usize>, FeatureError> {
+        queries
+            .par_iter()
+            .map(|q| {
+                let q = self.unit(q)?;
+                Ok(argmax(&self.similarities(&q)))
+            })
+            .collect()
+    }
+
+    /// `q` scaled region by region.
+    pub fn unit(&self, q: &[f64]) -> Result<Vec<f64>, FeatureError> {
+        self.settings.grid.unit_regions(q)
+    }
+
+    /// The nearest-neighbour evidence of query `q` (unit-region).
+    pub fn nn(&self, q: &[f64]) -> RegionEvidence {
+        let similarity = self.similarities(q);
+        RegionEvidence {
+            evidence: similarity.iter().map(|s| s.max(0.0)).collect(),
+            similarity,
+            innovation_share: 1.0,
+            steps: 0,
+            status: Status::Solved,
+        }
+    }
+
+    /// The ℓ1 code of `q` (unit-region) over its candidates' atoms at relative λ `lambda`;
+    /// `weight` turns a coefficient into evidence. Evidence `(1 − share)·Σ w(x_j)/‖α‖₂`.
+    pub fn l1(
+        &self,
+        solver: &mut Homotopy,
+        q: &[f64],
+        lambda: f64,
+        weight: impl Fn(f64) -> f64,
+    ) -> Result<RegionEvidence, EngineError> {
+        let similarity = self.similarities(q);
+        let mut order: Vec<usize> = (0..similarity.len()).collect();
+        order.sort_by(|&a, &b| similarity[b].total_cmp(&similarity[a]));
+        order.truncate(self.settings.candidates.max(1));
+        let (columns, owners) = self.atoms(q, &order);
+        let rows = q.len();
+        let dictionary =
+            Dictionary::from_col_major(rows, owners.len(), &columns, Normalization::Normalize)?;
+        let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let b: Vec<f64> = q.iter().map(|v| v / norm).collect();
+        let map = dictionary.prefix(dictionary.cols());
+        let mut cosines = vec![0.0; map.cols()];
+        map.correlate_all(&b, &mut cosines);
+        let top = cosines.iter().chain(&b).fold(0.0f64, |m, v| m.max(v.abs()));
+        solver.forget_hints();
+        let solution = solver.solve_on(
+            &map,
+            &b,
+            Formulation::Lasso {
+                lambda: lambda * top,
+            },
+            true,
+            Some(&cosines),
+        )?;
+        Ok(RegionEvidence {
+            evidence: evidence_of(&solution, &owners, similarity.len(), weight),
+            similarity,
+            innovation_share: solution.innovation_share(),
+            steps: solution.steps,
+            status: solution.status,
+        })
+    }
+
+    /// The candidates' atoms (column-major) and the place owning each.
+    fn atoms(&self, q: &[f64], candidates: &[usize]) -> (Vec<f64>, Vec<usize>) {
+        let (grid, window) = (&self.settings.grid, self.settings.window);
+        let mut columns = Vec::new();
+        let mut owners = Vec::new();
+        for &p in candidates {
+            let r = &self.frames[p];
+            match self.settings.atoms {
+                RegionAtoms::Aligned => {
+                    push_nonzero(&mut columns, &mut owners, aligned(grid, window, q, r), p)
+                }
+                RegionAtoms::Shifts => {
+                    let (dx, dy) = (window.across as isize, window.down as isize);
+                    for v in -dy..=dy {
+                        for u in -dx..=dx {
+                            push_nonzero(&mut columns, &mut owners, shifted(grid, r, u, v), p);
+                        }
+                    }
+                }
+            }
+        }
+        (columns, owners)
+    }
+}
+
+/// Appends `atom` owned by `place` unless it is all zeros (a shift that left the grid).
+fn push_nonzero(columns: &mut Vec<f64>, owners: &mut Vec<usize>, atom: Vec<f64>, place: usize) {
+    if atom.iter().any(|v| *v != 0.0) {
+        columns.extend(atom);
+        owners.push(place);
+    }
+}
+
+/// `(1 − share)·Σ_{j owned by p} w(x_j)/‖α‖₂` for every place.
+fn evidence_of(
+    solution: &Solution,
+    owners: &[usize],
+    places: usize,
+    weight: impl Fn(f64) -> f64,
+) -> Vec<f64> {
+    let norm = solution.l2_norm();
+    let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+    let keep = 1.0 - solution.innovation_share();
+    let mut evidence = vec![0.0; places];
+    for (x, &p) in solution.x.iter().zip(owners) {
+        evidence[p] += weight(*x) * scale * keep;
+    }
+    evidence
+}
+
+/// Index of the largest value (the first of ties; 0 when empty).
+fn argmax(values: &[f64]) -> usize {
+    (0..values.len())
+        .max_by(|&a, &b| values[a].total_cmp(&values[b]).then(b.cmp(&a)))
+        .unwrap_or(0)
+}
