@@ -12,9 +12,9 @@
 //! score farther than the margin radius, μ the mean score).
 
 use super::blocks::{block_max, block_sums, blocks_of};
-use super::regions::{RegionEvidence, RegionReference, RegionSettings};
 use super::loop_closure::scoring::{add_along_line, dilate, slopes};
 use super::loop_closure::{LambdaRule, LoopRecord, Scores, Slack, MATCH_SEQUENCE};
+use super::regions::{RegionEvidence, RegionReference, RegionSettings};
 use super::route::{self, RouteError, RouteTest};
 use super::Method;
 use crate::engine::Status;
@@ -521,8 +521,8 @@ pub fn auto_sequence_regions(
     regions: RegionSettings,
 ) -> Result<(usize, RouteTest), PlaceError> {
     let frames: Vec<Vec<f64>> = places.iter().filter_map(|p| p.first().cloned()).collect();
-    let reference = RegionReference::new(regions, &frames)
-        .map_err(|e| PlaceError::Regions(e.to_string()))?;
+    let reference =
+        RegionReference::new(regions, &frames).map_err(|e| PlaceError::Regions(e.to_string()))?;
     let top1 = (reference.nearest(queries)).map_err(|e| PlaceError::Regions(e.to_string()))?;
     let reach = route::step_reach(max_slope);
     let test = route::route_test(&top1, places.len(), reach, route::ROUTE_ALPHA)
@@ -578,6 +578,59 @@ mod tests {
             assert_eq!(records[0].hypothesis, Some(1), "{method:?}");
             assert_eq!(records[1].hypothesis, Some(0), "{method:?}");
         }
+    }
+
+    #[test]
+    fn region_matching_finds_a_view_moved_sideways() {
+        use crate::features::{shifted, RegionGrid, REGION_SIZE};
+        use crate::tasks::regions::{RegionAtoms, RegionSettings};
+        let grid = RegionGrid {
+            columns: 6,
+            rows: 2,
+        };
+        let frame = |seed: usize| -> Vec<f64> {
+            let mut d = vec![0.0; grid.dim()];
+            for k in 0..grid.regions() {
+                d[k * REGION_SIZE + (seed * 7 + k * 5) % REGION_SIZE] = 1.0;
+            }
+            d
+        };
+        let places: Vec<Vec<Vec<f64>>> = (0..4).map(|p| vec![frame(p)]).collect();
+        let query = shifted(&grid, &places[2][0], 1, 0);
+        for atoms in [
+            RegionAtoms::Aligned,
+            RegionAtoms::Shifts,
+            RegionAtoms::Regions,
+        ] {
+            for method in [Method::L1, Method::Nn] {
+                let regions = RegionSettings {
+                    grid,
+                    window: "1x0".parse().unwrap(),
+                    candidates: 3,
+                    atoms,
+                };
+                let settings = PlaceSettings {
+                    method,
+                    ..PlaceSettings::default()
+                };
+                let matcher = PlaceMatcher::with_regions(settings, &places, regions).unwrap();
+                let records = matcher.locate_all(&[query.clone()], &|| {}).unwrap();
+                assert_eq!(records[0].hypothesis, Some(2), "{atoms:?} {method:?}");
+            }
+        }
+        let regions = RegionSettings {
+            grid,
+            window: "1x0".parse().unwrap(),
+            candidates: 3,
+            atoms: RegionAtoms::Aligned,
+        };
+        let two = vec![vec![frame(0), frame(1)], vec![frame(2)]];
+        assert!(PlaceMatcher::with_regions(PlaceSettings::default(), &two, regions).is_err());
+        let absolute = PlaceSettings {
+            lambda_rule: LambdaRule::Absolute,
+            ..PlaceSettings::default()
+        };
+        assert!(PlaceMatcher::with_regions(absolute, &places, regions).is_err());
     }
 
     #[test]

@@ -11,7 +11,9 @@
 use crate::engine::{
     Dictionary, EngineError, Formulation, Homotopy, MapAccess, Normalization, Solution, Status,
 };
-use crate::features::{aligned, FeatureError, shifted, window_similarity, RegionGrid, RegionWindow};
+use crate::features::{
+    aligned, shifted, window_similarity, FeatureError, RegionGrid, RegionWindow, REGION_SIZE,
+};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -24,6 +26,9 @@ pub enum RegionAtoms {
     Aligned,
     /// Its reference moved as a whole by every offset of the window: `(2DX+1)(2DY+1)` atoms.
     Shifts,
+    /// Each query region coded on its own over the regions the candidates' references met it
+    /// with; evidence averaged over the query's regions.
+    Regions,
 }
 
 /// Settings of region matching.
@@ -134,26 +139,11 @@ impl RegionReference {
         let mut order: Vec<usize> = (0..similarity.len()).collect();
         order.sort_by(|&a, &b| similarity[b].total_cmp(&similarity[a]));
         order.truncate(self.settings.candidates.max(1));
+        if self.settings.atoms == RegionAtoms::Regions {
+            return self.l1_per_region(solver, q, &order, similarity, lambda, weight);
+        }
         let (columns, owners) = self.atoms(q, &order);
-        let rows = q.len();
-        let dictionary =
-            Dictionary::from_col_major(rows, owners.len(), &columns, Normalization::Normalize)?;
-        let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let b: Vec<f64> = q.iter().map(|v| v / norm).collect();
-        let map = dictionary.prefix(dictionary.cols());
-        let mut cosines = vec![0.0; map.cols()];
-        map.correlate_all(&b, &mut cosines);
-        let top = cosines.iter().chain(&b).fold(0.0f64, |m, v| m.max(v.abs()));
-        solver.forget_hints();
-        let solution = solver.solve_on(
-            &map,
-            &b,
-            Formulation::Lasso {
-                lambda: lambda * top,
-            },
-            true,
-            Some(&cosines),
-        )?;
+        let solution = code(solver, q, &columns, owners.len(), lambda)?;
         Ok(RegionEvidence {
             evidence: evidence_of(&solution, &owners, similarity.len(), weight),
             similarity,
@@ -161,6 +151,54 @@ impl RegionReference {
             steps: solution.steps,
             status: solution.status,
         })
+    }
+
+    /// [`RegionAtoms::Regions`]: every non-zero query region coded over the candidates'
+    /// aligned regions at its place; evidence and innovation share averaged over the regions.
+    fn l1_per_region(
+        &self,
+        solver: &mut Homotopy,
+        q: &[f64],
+        candidates: &[usize],
+        similarity: Vec<f64>,
+        lambda: f64,
+        weight: impl Fn(f64) -> f64,
+    ) -> Result<RegionEvidence, EngineError> {
+        let (grid, window) = (&self.settings.grid, self.settings.window);
+        let aligned: Vec<Vec<f64>> = (candidates.iter())
+            .map(|&p| aligned(grid, window, q, &self.frames[p]))
+            .collect();
+        let regions = grid.regions();
+        let mut answer = RegionEvidence {
+            evidence: vec![0.0; similarity.len()],
+            similarity,
+            innovation_share: 0.0,
+            steps: 0,
+            status: Status::Solved,
+        };
+        let part = |v: &[f64], k: usize| v[k * REGION_SIZE..(k + 1) * REGION_SIZE].to_vec();
+        for k in 0..regions {
+            let b = part(q, k);
+            if b.iter().all(|v| *v == 0.0) {
+                answer.innovation_share += 1.0 / regions as f64;
+                continue;
+            }
+            let (mut columns, mut owners) = (Vec::new(), Vec::new());
+            for (a, &p) in aligned.iter().zip(candidates) {
+                push_nonzero(&mut columns, &mut owners, part(a, k), p);
+            }
+            let solution = code(solver, &b, &columns, owners.len(), lambda)?;
+            let votes = evidence_of(&solution, &owners, answer.evidence.len(), &weight);
+            for (e, v) in answer.evidence.iter_mut().zip(votes) {
+                *e += v / regions as f64;
+            }
+            answer.innovation_share += solution.innovation_share() / regions as f64;
+            answer.steps += solution.steps;
+            if solution.status != Status::Solved {
+                answer.status = solution.status;
+            }
+        }
+        Ok(answer)
     }
 
     /// The candidates' atoms (column-major) and the place owning each.
@@ -174,6 +212,7 @@ impl RegionReference {
                 RegionAtoms::Aligned => {
                     push_nonzero(&mut columns, &mut owners, aligned(grid, window, q, r), p)
                 }
+                RegionAtoms::Regions => {}
                 RegionAtoms::Shifts => {
                     let (dx, dy) = (window.across as isize, window.down as isize);
                     for v in -dy..=dy {
@@ -186,6 +225,34 @@ impl RegionReference {
         }
         (columns, owners)
     }
+}
+
+/// The ℓ1 code of `q` (scaled to unit norm) over the `count` columns (column-major) and the
+/// identity, at `λ = lambda·λ₀`.
+fn code(
+    solver: &mut Homotopy,
+    q: &[f64],
+    columns: &[f64],
+    count: usize,
+    lambda: f64,
+) -> Result<Solution, EngineError> {
+    let dictionary = Dictionary::from_col_major(q.len(), count, columns, Normalization::Normalize)?;
+    let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let b: Vec<f64> = q.iter().map(|v| v / norm).collect();
+    let map = dictionary.prefix(dictionary.cols());
+    let mut cosines = vec![0.0; map.cols()];
+    map.correlate_all(&b, &mut cosines);
+    let top = cosines.iter().chain(&b).fold(0.0f64, |m, v| m.max(v.abs()));
+    solver.forget_hints();
+    solver.solve_on(
+        &map,
+        &b,
+        Formulation::Lasso {
+            lambda: lambda * top,
+        },
+        true,
+        Some(&cosines),
+    )
 }
 
 /// Appends `atom` owned by `place` unless it is all zeros (a shift that left the grid).

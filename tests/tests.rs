@@ -21,6 +21,7 @@ mod keyframes;
 mod loop_closure;
 mod map;
 mod map_session;
+mod match_regions;
 mod properties;
 mod skipped;
 mod stream;

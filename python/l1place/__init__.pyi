@@ -111,9 +111,15 @@ def match(
     tau: float = ...,
     margin_radius: int = ...,
     evidence: Literal["abs", "positive"] = ...,
+    regions: str = ...,
+    descriptor: str = ...,
+    region_atoms: Literal["aligned", "shifts", "regions"] = ...,
+    region_candidates: int = ...,
 ) -> Matches:
     """Place recognition as `l1place match`: reference (places, dim), (places, atoms, dim) or a
-    list of (atoms, dim) blocks; query (queries, dim) in playing order."""
+    list of (atoms, dim) blocks; query (queries, dim) in playing order. `regions="7x1"` with
+    `descriptor="hog:160x88"` (the spec both were described with) matches by region windows,
+    as `match --regions` (one descriptor per place)."""
 
 class Scores(TypedDict):
     coefficient: float

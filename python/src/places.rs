@@ -5,8 +5,10 @@
 
 use crate::arrays;
 use crate::settings::apply_kwargs;
+use l1place::features::{DescriptorSpec, RegionGrid, RegionWindow};
 use l1place::tasks::loop_closure::{MATCH_TAU, MATCH_TAU_NN};
-use l1place::tasks::places::{auto_sequence, PlaceMatcher, PlaceSettings};
+use l1place::tasks::places::{auto_sequence, auto_sequence_regions, PlaceMatcher, PlaceSettings};
+use l1place::tasks::regions::{RegionAtoms, RegionSettings, REGION_CANDIDATES};
 use l1place::tasks::Method;
 use numpy::ndarray::Ix3;
 use pyo3::exceptions::PyValueError;
@@ -22,6 +24,10 @@ const KEYWORDS: &[&str] = &[
     "tau",
     "margin_radius",
     "evidence",
+    "regions",
+    "descriptor",
+    "region_atoms",
+    "region_candidates",
 ];
 
 /// The reference as places of atoms: a (places, dim) array is one atom per place; a
@@ -59,10 +65,63 @@ fn places(reference: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<Vec<f64>>>> {
     }
 }
 
+/// The region keywords of `match`, as given.
+struct RegionChoice {
+    window: Option<String>,
+    descriptor: Option<String>,
+    atoms: RegionAtoms,
+    candidates: usize,
+}
+
+impl Default for RegionChoice {
+    fn default() -> Self {
+        RegionChoice {
+            window: None,
+            descriptor: None,
+            atoms: RegionAtoms::Aligned,
+            candidates: REGION_CANDIDATES,
+        }
+    }
+}
+
+impl RegionChoice {
+    /// The region settings, `None` without `regions`; errors name the keyword at fault.
+    fn settings(&self) -> PyResult<Option<RegionSettings>> {
+        let Some(window) = &self.window else {
+            if self.descriptor.is_some() {
+                return Err(PyValueError::new_err(
+                    "descriptor: only read with regions=\"DXxDY\"",
+                ));
+            }
+            return Ok(None);
+        };
+        let bad =
+            |name: &str, e: &dyn std::fmt::Display| PyValueError::new_err(format!("{name}: {e}"));
+        let window: RegionWindow = window.parse().map_err(|e| bad("regions", &e))?;
+        let Some(descriptor) = &self.descriptor else {
+            return Err(PyValueError::new_err(
+                "regions: give descriptor=\"hog:WxH\", the spec the descriptors were computed with",
+            ));
+        };
+        let spec: DescriptorSpec = descriptor.parse().map_err(|e| bad("descriptor", &e))?;
+        let grid = RegionGrid::of(&spec).map_err(|e| bad("descriptor", &e))?;
+        if self.candidates == 0 {
+            return Err(PyValueError::new_err("region_candidates: at least 1"));
+        }
+        Ok(Some(RegionSettings {
+            grid,
+            window,
+            candidates: self.candidates,
+            atoms: self.atoms,
+        }))
+    }
+}
+
 /// Place recognition (`l1place match`) of `query` against `reference`.
 ///
 /// match(reference, query, *, method="l1"|"nn", lam, lambda_rule, sequence="auto"|K,
-/// max_slope, tau, margin_radius, evidence="abs"|"positive") -> dict
+/// max_slope, tau, margin_radius, evidence="abs"|"positive", regions="DXxDY",
+/// descriptor="hog:WxH", region_atoms="aligned"|"shifts"|"regions", region_candidates=20) -> dict
 ///
 /// `reference` is (places, dim), one descriptor per reference frame, or blocks of atoms: a
 /// (places, atoms, dim) array or a list of (atoms, dim) arrays (`describe(..., atoms=...)`); `query` is
@@ -70,8 +129,10 @@ fn places(reference: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<Vec<f64>>>> {
 /// `sequence="auto"` sums K = 20 queries when their nearest places step forward along the
 /// reference (a route), else K = 1; `tau` is 0.45 for l1 and 0.25 for nn. Returns a dict:
 /// `hypothesis` (best place per query), `candidates` (up to 10 places, best first), `score`,
-/// `accepted`, `innovation_share` (lists, one per query) and `sequence` (the K used). The
-/// GIL is released while solving.
+/// `accepted`, `innovation_share` (lists, one per query) and `sequence` (the K used).
+/// `regions="7x1"` with `descriptor="hog:160x88"` (the spec both sets were described with)
+/// matches by region windows as `match --regions` (one descriptor per place). The GIL is
+/// released while solving.
 #[pyfunction(name = "match")]
 #[pyo3(signature = (reference, query, **settings))]
 pub fn match_places<'py>(
@@ -82,6 +143,7 @@ pub fn match_places<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut chosen = PlaceSettings::default();
     let (mut sequence, mut tau) = (None, None);
+    let mut region = RegionChoice::default();
     apply_kwargs(settings, "match", KEYWORDS, |name, value| {
         match name {
             "method" => chosen.method = value.choice(name)?,
@@ -102,6 +164,10 @@ pub fn match_places<'py>(
             "tau" => tau = Some(value.f64(name)?),
             "margin_radius" => chosen.margin_radius = value.usize(name)?,
             "evidence" => chosen.evidence = value.choice(name)?,
+            "regions" => region.window = Some(value.text(name)?),
+            "descriptor" => region.descriptor = Some(value.text(name)?),
+            "region_atoms" => region.atoms = value.choice(name)?,
+            "region_candidates" => region.candidates = value.usize(name)?,
             _ => return Ok(false),
         }
         Ok(true)
@@ -110,15 +176,20 @@ pub fn match_places<'py>(
         Method::L1 => MATCH_TAU,
         Method::Nn => MATCH_TAU_NN,
     });
+    let regions = region.settings()?;
     let places = places(reference)?;
     let array = arrays::float64(query, "query", 2)?;
     let queries = arrays::owned_rows(arrays::matrix(&array, "query")?);
     let records = py.detach(|| -> Result<_, Box<dyn std::error::Error + Send + Sync>> {
-        chosen.sequence = match sequence {
-            Some(k) => k,
-            None => auto_sequence(&places, &queries, chosen.max_slope)?.0,
+        chosen.sequence = match (sequence, regions) {
+            (Some(k), _) => k,
+            (None, Some(r)) => auto_sequence_regions(&places, &queries, chosen.max_slope, r)?.0,
+            (None, None) => auto_sequence(&places, &queries, chosen.max_slope)?.0,
         };
-        let matcher = PlaceMatcher::new(chosen.clone(), &places)?;
+        let matcher = match regions {
+            Some(r) => PlaceMatcher::with_regions(chosen.clone(), &places, r)?,
+            None => PlaceMatcher::new(chosen.clone(), &places)?,
+        };
         Ok((matcher.locate_all(&queries, &|| {})?, chosen.sequence))
     });
     let (records, k) = records.map_err(|e| crate::errors::to_py(e.as_ref(), None))?;

@@ -75,3 +75,37 @@ def test_bad_input_raises_typed_errors():
         l1place.match(a, a, lambda_=0.1)
     with pytest.raises(ValueError):
         l1place.describe("synthetic", atoms="crops:5x3@0.8")
+
+
+def test_regions_give_the_cli_answers_on_gardens_point(cli, tmp_path):
+    root = dataset("gardens-point")
+    pairs = np.loadtxt(root / "gt_pairs.csv", delimiter=",", dtype=int)
+    spec = "hog:160x88"
+    reference = l1place.describe(root / "reference", descriptor=spec)
+    query = l1place.describe(root / "query", descriptor=spec)
+    out = tmp_path / "cli"
+    run_cli(cli, "match", "--reference", root / "reference", "--query", root / "query",
+            "--descriptor", spec, "--regions", "7x1", "--method", "nn", "--sequence", "1",
+            "--out", out)
+    rows = (out / "detections.csv").read_text().splitlines()[1:]
+    theirs = [int(row.split(",")[3]) for row in rows]
+    ours = l1place.match(reference, query, method="nn", sequence=1, regions="7x1",
+                         descriptor=spec)
+    assert ours["hypothesis"] == theirs
+    # Region windows: 0.850 measured against the holistic 0.455.
+    assert recall_at_1(ours["hypothesis"], pairs) >= 0.80
+
+
+def test_region_keywords_raise_typed_errors():
+    a = np.abs(np.random.default_rng(1).standard_normal((3, 1260)))
+    with pytest.raises(ValueError, match="regions"):
+        l1place.match(a, a, regions="7")
+    with pytest.raises(ValueError, match="regions"):
+        l1place.match(a, a, regions="2x0")
+    with pytest.raises(ValueError, match="descriptor"):
+        l1place.match(a, a, regions="2x0", descriptor="gist")
+    with pytest.raises(ValueError, match="descriptor"):
+        l1place.match(a, a, descriptor="hog:64x48")
+    with pytest.raises(ValueError):
+        l1place.match(a, a[:, :100], regions="2x0", descriptor="hog:64x48")
+    assert len(l1place.match(a, a, regions="2x0", descriptor="hog:64x48")["hypothesis"]) == 3

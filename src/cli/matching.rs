@@ -233,7 +233,10 @@ fn check_options(fields: &MatchFields, atoms: &AtomArgs) -> Result<()> {
 }
 
 /// The region settings of a run, when `--regions` is given.
-fn region_settings(atoms: &AtomArgs, descriptor: &DescriptorArgs) -> Result<Option<RegionSettings>> {
+fn region_settings(
+    atoms: &AtomArgs,
+    descriptor: &DescriptorArgs,
+) -> Result<Option<RegionSettings>> {
     let Some(window) = atoms.regions else {
         return Ok(None);
     };
@@ -500,7 +503,10 @@ fn print_summary(summary: &Summary) {
             Some(r) => format!(
                 "regions {} ({} l1 atoms of the top {})",
                 r.window,
-                serde_json::to_value(r.atoms).unwrap_or_default().as_str().unwrap_or(""),
+                serde_json::to_value(r.atoms)
+                    .unwrap_or_default()
+                    .as_str()
+                    .unwrap_or(""),
                 r.candidates
             ),
             None => format!("atoms {} = {} per place", p.atoms, p.atoms_per_place),

@@ -118,14 +118,21 @@ impl RegionGrid {
 
     /// For every query region, its best reference region in the window: `(dot, index)`.
     /// Both descriptors are unit-region ([`RegionGrid::unit_regions`]).
-    fn best_regions(&self, window: RegionWindow, q: &[f64], r: &[f64], out: &mut Vec<(f64, usize)>) {
+    fn best_regions(
+        &self,
+        window: RegionWindow,
+        q: &[f64],
+        r: &[f64],
+        out: &mut Vec<(f64, usize)>,
+    ) {
         out.clear();
         for y in 0..self.rows {
             let ys = y.saturating_sub(window.down)..=(y + window.down).min(self.rows - 1);
             for x in 0..self.columns {
                 let k = y * self.columns + x;
                 let qk = &q[k * REGION_SIZE..(k + 1) * REGION_SIZE];
-                let xs = x.saturating_sub(window.across)..=(x + window.across).min(self.columns - 1);
+                let xs =
+                    x.saturating_sub(window.across)..=(x + window.across).min(self.columns - 1);
                 let mut best = (f64::NEG_INFINITY, k);
                 for v in ys.clone() {
                     for u in xs.clone() {
@@ -170,7 +177,10 @@ pub fn shifted(grid: &RegionGrid, r: &[f64], u: isize, v: isize) -> Vec<f64> {
             if sx < 0 || sy < 0 || sx >= grid.columns as isize || sy >= grid.rows as isize {
                 continue;
             }
-            let (k, j) = (y * grid.columns + x, sy as usize * grid.columns + sx as usize);
+            let (k, j) = (
+                y * grid.columns + x,
+                sy as usize * grid.columns + sx as usize,
+            );
             out[k * REGION_SIZE..(k + 1) * REGION_SIZE]
                 .copy_from_slice(&r[j * REGION_SIZE..(j + 1) * REGION_SIZE]);
         }
@@ -193,7 +203,10 @@ mod tests {
 
     #[test]
     fn a_view_moved_sideways_meets_itself_inside_the_window() {
-        let grid = RegionGrid { columns: 8, rows: 3 };
+        let grid = RegionGrid {
+            columns: 8,
+            rows: 3,
+        };
         let r = regions(&grid, |k| k);
         // The same scene two regions to the left: region x of q is region x + 2 of r.
         let q = shifted(&grid, &r, 2, 0);
@@ -216,7 +229,10 @@ mod tests {
         }
         let hog: DescriptorSpec = "hog:160x88".parse().unwrap();
         let grid = RegionGrid::of(&hog).unwrap();
-        assert_eq!((grid.columns, grid.rows, grid.dim()), (19, 10, hog.dim().unwrap()));
+        assert_eq!(
+            (grid.columns, grid.rows, grid.dim()),
+            (19, 10, hog.dim().unwrap())
+        );
         assert!(RegionGrid::of(&"gist".parse().unwrap()).is_err());
         assert!(grid.unit_regions(&[1.0; 10]).is_err());
     }

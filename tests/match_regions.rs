@@ -1,0 +1,98 @@
+//! `l1place match --regions DXxDY`: region window matching on gardens-point (the other side of
+//! the path) lifts single-image recall far above the holistic descriptor for both methods,
+//! the sequence stage on top of it recognises the route, and bad combinations are one-line
+//! errors (decision 24-region-window-match).
+
+use crate::common;
+use std::path::Path;
+
+/// `match --json` on gardens-point with `extra`, its summary.
+fn gardens(root: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let (reference, query) = (root.join("reference"), root.join("query"));
+    let gt = root.join("gt_pairs.csv");
+    let mut args = vec![
+        "match",
+        "--reference",
+        reference.to_str().unwrap(),
+        "--query",
+        query.to_str().unwrap(),
+        "--gt",
+        gt.to_str().unwrap(),
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let (ok, stdout, stderr) = common::l1place(&args);
+    assert!(ok, "{stderr}");
+    serde_json::from_str(&stdout).expect("summary json")
+}
+
+fn r1(summary: &serde_json::Value, method: &str) -> f64 {
+    summary["methods"][method]["recall_at_1"].as_f64().unwrap()
+}
+
+#[test]
+fn regions_lift_single_image_recall_on_gardens_point() {
+    let Some(root) = common::dataset("gardens-point") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let holistic = gardens(
+        &root,
+        &dir.path().join("one"),
+        &["--sequence", "1", "--method", "both"],
+    );
+    let regions = [
+        "--descriptor",
+        "hog:160x88",
+        "--regions",
+        "7x1",
+        "--evidence",
+        "positive",
+    ];
+    let mut single = vec!["--sequence", "1", "--method", "both"];
+    single.extend(regions);
+    let windowed = gardens(&root, &dir.path().join("regions"), &single);
+    assert_eq!(windowed["parameters"]["regions"]["window"], "7x1");
+    // Measured: nn 0.850 and l1 0.775 against one holistic atom's 0.455 and 0.495.
+    assert!(r1(&windowed, "nn") >= 0.80, "{}", windowed["methods"]["nn"]);
+    assert!(r1(&windowed, "nn") > r1(&holistic, "nn") + 0.3);
+    assert!(r1(&windowed, "l1") >= 0.72, "{}", windowed["methods"]["l1"]);
+    assert!(r1(&windowed, "l1") > r1(&holistic, "l1") + 0.2);
+    let mut auto = vec!["--method", "l1"];
+    auto.extend(regions);
+    let route = gardens(&root, &dir.path().join("auto"), &auto);
+    assert_eq!(
+        route["parameters"]["sequence"], 20,
+        "the queries are a route"
+    );
+    // Measured 1.000 (one atom per place: 0.910).
+    assert!(r1(&route, "l1") >= 0.97, "{}", route["methods"]["l1"]);
+}
+
+#[test]
+fn regions_refuse_what_they_cannot_read() {
+    let synthetic = ["match", "--reference", "synthetic", "--query", "synthetic"];
+    let fails = |extra: &[&str], needle: &str| {
+        let args = [&synthetic[..], extra].concat();
+        let (ok, _, stderr) = common::l1place(&args);
+        assert!(!ok, "{args:?} succeeded");
+        common::assert_one_line_error(&stderr, needle);
+    };
+    let (ok, _, stderr) = common::l1place(&[&synthetic[..], &["--regions", "7"]].concat());
+    assert!(!ok && stderr.contains("expected DXxDY"), "{stderr}");
+    fails(
+        &["--regions", "2x0", "--descriptor", "gist"],
+        "needs a hog:WxH descriptor",
+    );
+    fails(
+        &["--regions", "2x0", "--atoms", "crops:3x1@0.8"],
+        "leave --atoms at one",
+    );
+    fails(
+        &["--regions", "2x0", "--region-candidates", "0"],
+        "at least 1",
+    );
+    fails(&["--regions", "2x0"], "needs image files");
+}
