@@ -614,7 +614,9 @@ mod tests {
                     ..PlaceSettings::default()
                 };
                 let matcher = PlaceMatcher::with_regions(settings, &places, regions).unwrap();
-                let records = matcher.locate_all(&[query.clone()], &|| {}).unwrap();
+                let records = matcher
+                    .locate_all(std::slice::from_ref(&query), &|| {})
+                    .unwrap();
                 assert_eq!(records[0].hypothesis, Some(2), "{atoms:?} {method:?}");
             }
         }

@@ -1,12 +1,14 @@
 //! Place evidence from region window matching ([`crate::features::window_similarity`]): the
 //! nearest-neighbour evidence of place p is `max(0, s(q, r_p))`, the window similarity of the
-//! query to p's reference frame. The ℓ1 evidence solves the query once over the atoms of the
-//! N places of highest `s` (plus the identity, λ relative to `λ₀ = ‖Dᵀb‖∞`) and sums each
-//! place's coefficients as [`super::places`] does over a block; [`RegionAtoms`] says which
-//! atoms a candidate place brings: its reference *aligned* to this query (each query region's
-//! best region in the window, one atom) or its reference *shifted* as a whole by every offset
-//! of the window (`(2DX+1)(2DY+1)` atoms, so that the code may piece a deformation together
-//! from several shifts of one place). Places outside the N get no ℓ1 evidence.
+//! query to p's reference frame. The ℓ1 evidence reads codes over the N places of highest `s`
+//! (plus the identity, λ relative to each problem's `λ₀ = ‖Dᵀb‖∞`), each coefficient's
+//! weight summed per place as [`super::places`] sums a block, `(1 − share)·Σ w(x_j)/‖α‖₂`.
+//! [`RegionAtoms`] says what is coded: each query region alone over the N regions its
+//! candidates met it with, evidence averaged over the query's regions (*regions*, the
+//! default: a region shared by several places is explained by one of them, not credited to
+//! all); or the whole query over each candidate's reference *aligned* to it (each query
+//! region's best region in the window, one atom), or *shifted* as a whole by every offset of
+//! the window (`(2DX+1)(2DY+1)` atoms). Places outside the N get no ℓ1 evidence.
 
 use crate::engine::{
     Dictionary, EngineError, Formulation, Homotopy, MapAccess, Normalization, Solution, Status,
@@ -50,8 +52,8 @@ fn as_text<S: serde::Serializer>(w: &RegionWindow, s: S) -> Result<S::Ok, S::Err
     s.collect_str(w)
 }
 
-/// Default number of ℓ1 candidates (nn's top N).
-pub const REGION_CANDIDATES: usize = 20;
+/// Default number of ℓ1 candidates (nn's top N; decision 24-region-window-match).
+pub const REGION_CANDIDATES: usize = 10;
 
 /// One query's region evidence per place.
 #[derive(Debug, Clone)]

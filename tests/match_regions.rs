@@ -55,11 +55,12 @@ fn regions_lift_single_image_recall_on_gardens_point() {
     single.extend(regions);
     let windowed = gardens(&root, &dir.path().join("regions"), &single);
     assert_eq!(windowed["parameters"]["regions"]["window"], "7x1");
-    // Measured: nn 0.850 and l1 0.775 against one holistic atom's 0.455 and 0.495.
+    assert_eq!(windowed["parameters"]["regions"]["atoms"], "regions");
+    // Measured: nn 0.850 and l1 0.850 against one holistic atom's 0.455 and 0.495.
     assert!(r1(&windowed, "nn") >= 0.80, "{}", windowed["methods"]["nn"]);
     assert!(r1(&windowed, "nn") > r1(&holistic, "nn") + 0.3);
-    assert!(r1(&windowed, "l1") >= 0.72, "{}", windowed["methods"]["l1"]);
-    assert!(r1(&windowed, "l1") > r1(&holistic, "l1") + 0.2);
+    assert!(r1(&windowed, "l1") >= 0.80, "{}", windowed["methods"]["l1"]);
+    assert!(r1(&windowed, "l1") > r1(&holistic, "l1") + 0.3);
     let mut auto = vec!["--method", "l1"];
     auto.extend(regions);
     let route = gardens(&root, &dir.path().join("auto"), &auto);

@@ -113,7 +113,7 @@ def match(
     evidence: Literal["abs", "positive"] = ...,
     regions: str = ...,
     descriptor: str = ...,
-    region_atoms: Literal["aligned", "shifts", "regions"] = ...,
+    region_atoms: Literal["regions", "aligned", "shifts"] = ...,
     region_candidates: int = ...,
 ) -> Matches:
     """Place recognition as `l1place match`: reference (places, dim), (places, atoms, dim) or a

@@ -78,7 +78,7 @@ impl Default for RegionChoice {
         RegionChoice {
             window: None,
             descriptor: None,
-            atoms: RegionAtoms::Aligned,
+            atoms: RegionAtoms::Regions,
             candidates: REGION_CANDIDATES,
         }
     }
@@ -121,7 +121,7 @@ impl RegionChoice {
 ///
 /// match(reference, query, *, method="l1"|"nn", lam, lambda_rule, sequence="auto"|K,
 /// max_slope, tau, margin_radius, evidence="abs"|"positive", regions="DXxDY",
-/// descriptor="hog:WxH", region_atoms="aligned"|"shifts"|"regions", region_candidates=20) -> dict
+/// descriptor="hog:WxH", region_atoms="regions"|"aligned"|"shifts", region_candidates=10) -> dict
 ///
 /// `reference` is (places, dim), one descriptor per reference frame, or blocks of atoms: a
 /// (places, atoms, dim) array or a list of (atoms, dim) arrays (`describe(..., atoms=...)`); `query` is

@@ -51,16 +51,18 @@ pub struct AtomArgs {
     /// traversals): DXxDY, e.g. 7x1. The descriptor must be hog:WxH; its 2x2-cell blocks are
     /// the regions ((W/8-1) x (H/8-1) of them). Each query region meets its best reference
     /// region displaced by at most DX regions across and DY down; a place's nn score is the
-    /// mean over the query's regions. l1 solves the query over the atoms of nn's top
-    /// --region-candidates places (see --region-atoms) and sums each place's coefficients
-    /// (--evidence). One atom per place; hurts a fixed camera (Nordland). E.g.
+    /// mean over the query's regions. l1 codes the query over nn's top --region-candidates
+    /// places (see --region-atoms) and sums each place's coefficients (--evidence). One atom
+    /// per place; hurts a fixed camera (Nordland). Measured best on gardens-point:
     /// `--descriptor hog:160x88 --regions 7x1 --evidence positive`.
     #[arg(long, value_name = "DXxDY")]
     pub regions: Option<RegionWindow>,
-    /// With --regions: the atoms of each l1 candidate — its reference aligned to the query
-    /// region by region (one atom), or shifted as a whole by every offset of the window
-    /// ((2DX+1)(2DY+1) atoms).
-    #[arg(long, value_enum, default_value_t = RegionAtoms::Aligned)]
+    /// With --regions: the l1 code — each query region coded alone over the regions the
+    /// candidates met it with, evidence averaged over the regions (regions); the whole query
+    /// over each candidate's reference aligned to it region by region (aligned, one atom per
+    /// place); or over each reference shifted as a whole by every offset of the window
+    /// (shifts, (2DX+1)(2DY+1) atoms per place).
+    #[arg(long, value_enum, default_value_t = RegionAtoms::Regions)]
     pub region_atoms: RegionAtoms,
     /// With --regions: how many places of highest window similarity the l1 code chooses among.
     #[arg(long, default_value_t = REGION_CANDIDATES, value_name = "N")]
