@@ -540,4 +540,17 @@ fn print_summary(summary: &Summary) {
         }
         emit(&line);
     }
+    if let Some(test) = &p.route {
+        emit(&format!(
+            "  sequence auto: K = {} ({}: {} of {} consecutive query pairs step 1..{} places \
+             forward, p = {:.1e} against α = {:.0e})",
+            p.sequence,
+            if test.route { "a route" } else { "no route" },
+            test.steps_within,
+            test.pairs,
+            test.reach,
+            test.p_value,
+            test.alpha
+        ));
+    }
 }
