@@ -6,7 +6,7 @@
 use crate::arrays;
 use crate::settings::apply_kwargs;
 use l1place::features::{DescriptorSpec, RegionGrid, RegionWindow};
-use l1place::tasks::loop_closure::{MATCH_TAU, MATCH_TAU_NN};
+use l1place::tasks::loop_closure::{LoopRecord, MATCH_TAU, MATCH_TAU_NN};
 use l1place::tasks::places::{auto_sequence, auto_sequence_regions, PlaceMatcher, PlaceSettings};
 use l1place::tasks::regions::{RegionAtoms, RegionSettings, REGION_CANDIDATES};
 use l1place::tasks::Method;
@@ -193,6 +193,11 @@ pub fn match_places<'py>(
         Ok((matcher.locate_all(&queries, &|| {})?, chosen.sequence))
     });
     let (records, k) = records.map_err(|e| crate::errors::to_py(e.as_ref(), None))?;
+    answer(py, &records, k)
+}
+
+/// The dict `match` returns: per-query lists and the K used.
+fn answer<'py>(py: Python<'py>, records: &[LoopRecord], k: usize) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     out.set_item(
         "hypothesis",
