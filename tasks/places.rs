@@ -14,6 +14,7 @@
 use super::blocks::{block_max, block_sums, blocks_of};
 use super::loop_closure::scoring::{add_along_line, dilate, slopes};
 use super::loop_closure::{LambdaRule, LoopRecord, Scores, Slack, MATCH_SEQUENCE};
+use super::regions::{RegionEvidence, RegionReference, RegionSettings};
 use super::route::{self, RouteError, RouteTest};
 use super::Method;
 use crate::engine::Status;
@@ -109,6 +110,10 @@ pub enum PlaceError {
     /// A query of zero norm.
     #[error("query {0} has zero norm")]
     ZeroNormQuery(usize),
+    /// Region matching that does not fit the places (several atoms, a descriptor without
+    /// the grid's regions).
+    #[error("region matching: {0}")]
+    Regions(String),
     /// A descriptor the engine refuses (NaN, infinite, zero).
     #[error("{what} {index}")]
     BadDescriptor {
@@ -171,6 +176,7 @@ pub struct PlaceMatcher {
     settings: PlaceSettings,
     dictionary: Dictionary,
     blocks: Vec<Range<usize>>,
+    regions: Option<RegionReference>,
 }
 
 impl PlaceMatcher {
@@ -213,7 +219,34 @@ impl PlaceMatcher {
             settings,
             dictionary,
             blocks,
+            regions: None,
         })
+    }
+
+    /// The map of `places` (one atom per place, a descriptor of `regions.grid`) read by region
+    /// window matching ([`super::regions`]) instead of whole-descriptor cosines.
+    pub fn with_regions(
+        settings: PlaceSettings,
+        places: &[Vec<Vec<f64>>],
+        regions: RegionSettings,
+    ) -> Result<Self, PlaceError> {
+        if settings.lambda_rule == LambdaRule::Absolute {
+            return Err(PlaceError::Regions(
+                "λ is relative to each query's own λ₀ (its candidates differ per query)".into(),
+            ));
+        }
+        let mut matcher = PlaceMatcher::new(settings, places)?;
+        if let Some(place) = places.iter().position(|p| p.len() != 1) {
+            return Err(PlaceError::Regions(format!(
+                "place {place} has {} atoms; region matching reads one frame per place",
+                places[place].len()
+            )));
+        }
+        let frames: Vec<Vec<f64>> = places.iter().map(|p| p[0].clone()).collect();
+        let reference = RegionReference::new(regions, &frames)
+            .map_err(|e| PlaceError::Regions(e.to_string()))?;
+        matcher.regions = Some(reference);
+        Ok(matcher)
     }
 
     /// The settings.
@@ -281,6 +314,17 @@ impl PlaceMatcher {
     ) -> Result<QueryEvidence, PlaceError> {
         let b = self.checked_query(index, b)?;
         let started = std::time::Instant::now();
+        if let Some(regions) = &self.regions {
+            let answer = self.region_evidence(regions, solver, index, &b)?;
+            return Ok(QueryEvidence {
+                evidence: answer.evidence,
+                cosine: answer.similarity,
+                innovation_share: answer.innovation_share,
+                steps: answer.steps,
+                status: answer.status,
+                seconds: started.elapsed().as_secs_f64(),
+            });
+        }
         let map = self.dictionary.prefix(self.dictionary.cols());
         let mut cosines = vec![0.0; map.cols()];
         map.correlate_all(&b, &mut cosines);
@@ -324,6 +368,34 @@ impl PlaceMatcher {
             status: solution.status,
             seconds: started.elapsed().as_secs_f64(),
         })
+    }
+
+    /// One query's region evidence: window similarities (nn) or the ℓ1 code over the
+    /// candidates' atoms (relative λ only).
+    fn region_evidence(
+        &self,
+        regions: &RegionReference,
+        solver: &mut Homotopy,
+        index: usize,
+        b: &[f64],
+    ) -> Result<RegionEvidence, PlaceError> {
+        let q = regions
+            .unit(b)
+            .map_err(|e| PlaceError::Regions(e.to_string()))?;
+        if self.settings.method == Method::Nn {
+            return Ok(regions.nn(&q));
+        }
+        let weight = match self.settings.evidence {
+            Evidence::Abs => f64::abs,
+            Evidence::Positive => |x: f64| x.max(0.0),
+        };
+        regions
+            .l1(solver, &q, self.settings.lambda, weight)
+            .map_err(|source| PlaceError::BadDescriptor {
+                what: "query",
+                index,
+                source,
+            })
     }
 
     /// Query `index` checked (length, finite, non-zero) and scaled to unit norm.
@@ -440,6 +512,24 @@ pub fn auto_sequence(
     Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
 }
 
+/// `--sequence auto` under region matching: as [`auto_sequence`], each query's nearest place
+/// by window similarity.
+pub fn auto_sequence_regions(
+    places: &[Vec<Vec<f64>>],
+    queries: &[Vec<f64>],
+    max_slope: f64,
+    regions: RegionSettings,
+) -> Result<(usize, RouteTest), PlaceError> {
+    let frames: Vec<Vec<f64>> = places.iter().filter_map(|p| p.first().cloned()).collect();
+    let reference =
+        RegionReference::new(regions, &frames).map_err(|e| PlaceError::Regions(e.to_string()))?;
+    let top1 = (reference.nearest(queries)).map_err(|e| PlaceError::Regions(e.to_string()))?;
+    let reach = route::step_reach(max_slope);
+    let test = route::route_test(&top1, places.len(), reach, route::ROUTE_ALPHA)
+        .map_err(|e| PlaceError::Regions(e.to_string()))?;
+    Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
+}
+
 /// `S(i, p)` for every place: the mean over the K queries ending at i of the dilated evidence
 /// along the line through p, the best of the slopes (a run shorter than K sums what it has).
 fn sequence_scores(dilated: &[Vec<f64>], i: usize, k: usize, slopes: &[f64]) -> Vec<f64> {
@@ -488,6 +578,61 @@ mod tests {
             assert_eq!(records[0].hypothesis, Some(1), "{method:?}");
             assert_eq!(records[1].hypothesis, Some(0), "{method:?}");
         }
+    }
+
+    #[test]
+    fn region_matching_finds_a_view_moved_sideways() {
+        use crate::features::{shifted, RegionGrid, REGION_SIZE};
+        use crate::tasks::regions::{RegionAtoms, RegionSettings};
+        let grid = RegionGrid {
+            columns: 6,
+            rows: 2,
+        };
+        let frame = |seed: usize| -> Vec<f64> {
+            let mut d = vec![0.0; grid.dim()];
+            for k in 0..grid.regions() {
+                d[k * REGION_SIZE + (seed * 7 + k * 5) % REGION_SIZE] = 1.0;
+            }
+            d
+        };
+        let places: Vec<Vec<Vec<f64>>> = (0..4).map(|p| vec![frame(p)]).collect();
+        let query = shifted(&grid, &places[2][0], 1, 0);
+        for atoms in [
+            RegionAtoms::Aligned,
+            RegionAtoms::Shifts,
+            RegionAtoms::Regions,
+        ] {
+            for method in [Method::L1, Method::Nn] {
+                let regions = RegionSettings {
+                    grid,
+                    window: "1x0".parse().unwrap(),
+                    candidates: 3,
+                    atoms,
+                };
+                let settings = PlaceSettings {
+                    method,
+                    ..PlaceSettings::default()
+                };
+                let matcher = PlaceMatcher::with_regions(settings, &places, regions).unwrap();
+                let records = matcher
+                    .locate_all(std::slice::from_ref(&query), &|| {})
+                    .unwrap();
+                assert_eq!(records[0].hypothesis, Some(2), "{atoms:?} {method:?}");
+            }
+        }
+        let regions = RegionSettings {
+            grid,
+            window: "1x0".parse().unwrap(),
+            candidates: 3,
+            atoms: RegionAtoms::Aligned,
+        };
+        let two = vec![vec![frame(0), frame(1)], vec![frame(2)]];
+        assert!(PlaceMatcher::with_regions(PlaceSettings::default(), &two, regions).is_err());
+        let absolute = PlaceSettings {
+            lambda_rule: LambdaRule::Absolute,
+            ..PlaceSettings::default()
+        };
+        assert!(PlaceMatcher::with_regions(absolute, &places, regions).is_err());
     }
 
     #[test]

@@ -1,0 +1,290 @@
+//! Place evidence from region window matching ([`crate::features::window_similarity`]): the
+//! nearest-neighbour evidence of place p is `max(0, s(q, r_p))`, the window similarity of the
+//! query to p's reference frame. The ℓ1 evidence reads codes over the N places of highest `s`
+//! (plus the identity, λ relative to each problem's `λ₀ = ‖Dᵀb‖∞`), each coefficient's
+//! weight summed per place as [`super::places`] sums a block, `(1 − share)·Σ w(x_j)/‖α‖₂`.
+//! [`RegionAtoms`] says what is coded: each query region alone over the N regions its
+//! candidates met it with, evidence averaged over the query's regions (*regions*, the
+//! default: a region shared by several places is explained by one of them, not credited to
+//! all); or the whole query over each candidate's reference *aligned* to it (each query
+//! region's best region in the window, one atom), or *shifted* as a whole by every offset of
+//! the window (`(2DX+1)(2DY+1)` atoms). Places outside the N get no ℓ1 evidence.
+
+use crate::engine::{
+    Dictionary, EngineError, Formulation, Homotopy, MapAccess, Normalization, Solution, Status,
+};
+use crate::features::{
+    aligned, shifted, window_similarity, FeatureError, RegionGrid, RegionWindow, REGION_SIZE,
+};
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Which atoms a candidate place brings to the ℓ1 code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
+pub enum RegionAtoms {
+    /// Its reference aligned to the query region by region: one atom.
+    Aligned,
+    /// Its reference moved as a whole by every offset of the window: `(2DX+1)(2DY+1)` atoms.
+    Shifts,
+    /// Each query region coded on its own over the regions the candidates' references met it
+    /// with; evidence averaged over the query's regions.
+    Regions,
+}
+
+/// Settings of region matching.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct RegionSettings {
+    /// The regions of the descriptor.
+    #[serde(skip)]
+    pub grid: RegionGrid,
+    /// How far a query region looks.
+    #[serde(serialize_with = "as_text")]
+    pub window: RegionWindow,
+    /// Places of highest window similarity the ℓ1 code chooses among.
+    pub candidates: usize,
+    /// The atoms each candidate brings.
+    pub atoms: RegionAtoms,
+}
+
+fn as_text<S: serde::Serializer>(w: &RegionWindow, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(w)
+}
+
+/// Default number of ℓ1 candidates (nn's top N; decision 24-region-window-match).
+pub const REGION_CANDIDATES: usize = 10;
+
+/// One query's region evidence per place.
+#[derive(Debug, Clone)]
+pub struct RegionEvidence {
+    /// Evidence per place.
+    pub evidence: Vec<f64>,
+    /// Window similarity per place.
+    pub similarity: Vec<f64>,
+    /// The ℓ1 code's innovation share (1 for nn).
+    pub innovation_share: f64,
+    /// Homotopy steps (0 for nn).
+    pub steps: usize,
+    /// Solver status.
+    pub status: Status,
+}
+
+/// The reference frames, each scaled region by region to unit norm.
+#[derive(Debug, Clone)]
+pub struct RegionReference {
+    settings: RegionSettings,
+    frames: Vec<Vec<f64>>,
+}
+
+impl RegionReference {
+    /// The reference of unit-norm descriptors `frames`, of the grid's length (checked by the
+    /// caller).
+    pub fn new(settings: RegionSettings, frames: &[Vec<f64>]) -> Result<Self, FeatureError> {
+        let frames = (frames.iter())
+            .map(|f| settings.grid.unit_regions(f))
+            .collect::<Result<_, _>>()?;
+        Ok(RegionReference { settings, frames })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &RegionSettings {
+        &self.settings
+    }
+
+    /// `s(q, r_p)` for every place; `q` unit-region.
+    pub fn similarities(&self, q: &[f64]) -> Vec<f64> {
+        let (grid, window) = (&self.settings.grid, self.settings.window);
+        (self.frames.iter())
+            .map(|r| window_similarity(grid, window, q, r))
+            .collect()
+    }
+
+    /// Each query's place of highest window similarity (in parallel).
+    pub fn nearest(&self, queries: &[Vec<f64>]) -> Result<Vec<usize>, FeatureError> {
+        queries
+            .par_iter()
+            .map(|q| {
+                let q = self.unit(q)?;
+                Ok(argmax(&self.similarities(&q)))
+            })
+            .collect()
+    }
+
+    /// `q` scaled region by region.
+    pub fn unit(&self, q: &[f64]) -> Result<Vec<f64>, FeatureError> {
+        self.settings.grid.unit_regions(q)
+    }
+
+    /// The nearest-neighbour evidence of query `q` (unit-region).
+    pub fn nn(&self, q: &[f64]) -> RegionEvidence {
+        let similarity = self.similarities(q);
+        RegionEvidence {
+            evidence: similarity.iter().map(|s| s.max(0.0)).collect(),
+            similarity,
+            innovation_share: 1.0,
+            steps: 0,
+            status: Status::Solved,
+        }
+    }
+
+    /// The ℓ1 code of `q` (unit-region) over its candidates' atoms at relative λ `lambda`;
+    /// `weight` turns a coefficient into evidence. Evidence `(1 − share)·Σ w(x_j)/‖α‖₂`.
+    pub fn l1(
+        &self,
+        solver: &mut Homotopy,
+        q: &[f64],
+        lambda: f64,
+        weight: impl Fn(f64) -> f64,
+    ) -> Result<RegionEvidence, EngineError> {
+        let similarity = self.similarities(q);
+        let mut order: Vec<usize> = (0..similarity.len()).collect();
+        order.sort_by(|&a, &b| similarity[b].total_cmp(&similarity[a]));
+        order.truncate(self.settings.candidates.max(1));
+        if self.settings.atoms == RegionAtoms::Regions {
+            return self.l1_per_region(solver, q, &order, similarity, lambda, weight);
+        }
+        let (columns, owners) = self.atoms(q, &order);
+        let solution = code(solver, q, &columns, owners.len(), lambda)?;
+        Ok(RegionEvidence {
+            evidence: evidence_of(&solution, &owners, similarity.len(), weight),
+            similarity,
+            innovation_share: solution.innovation_share(),
+            steps: solution.steps,
+            status: solution.status,
+        })
+    }
+
+    /// [`RegionAtoms::Regions`]: every non-zero query region coded over the candidates'
+    /// aligned regions at its place; evidence and innovation share averaged over the regions.
+    fn l1_per_region(
+        &self,
+        solver: &mut Homotopy,
+        q: &[f64],
+        candidates: &[usize],
+        similarity: Vec<f64>,
+        lambda: f64,
+        weight: impl Fn(f64) -> f64,
+    ) -> Result<RegionEvidence, EngineError> {
+        let (grid, window) = (&self.settings.grid, self.settings.window);
+        let aligned: Vec<Vec<f64>> = (candidates.iter())
+            .map(|&p| aligned(grid, window, q, &self.frames[p]))
+            .collect();
+        let regions = grid.regions();
+        let mut answer = RegionEvidence {
+            evidence: vec![0.0; similarity.len()],
+            similarity,
+            innovation_share: 0.0,
+            steps: 0,
+            status: Status::Solved,
+        };
+        let part = |v: &[f64], k: usize| v[k * REGION_SIZE..(k + 1) * REGION_SIZE].to_vec();
+        for k in 0..regions {
+            let b = part(q, k);
+            if b.iter().all(|v| *v == 0.0) {
+                answer.innovation_share += 1.0 / regions as f64;
+                continue;
+            }
+            let (mut columns, mut owners) = (Vec::new(), Vec::new());
+            for (a, &p) in aligned.iter().zip(candidates) {
+                push_nonzero(&mut columns, &mut owners, part(a, k), p);
+            }
+            let solution = code(solver, &b, &columns, owners.len(), lambda)?;
+            let votes = evidence_of(&solution, &owners, answer.evidence.len(), &weight);
+            for (e, v) in answer.evidence.iter_mut().zip(votes) {
+                *e += v / regions as f64;
+            }
+            answer.innovation_share += solution.innovation_share() / regions as f64;
+            answer.steps += solution.steps;
+            if solution.status != Status::Solved {
+                answer.status = solution.status;
+            }
+        }
+        Ok(answer)
+    }
+
+    /// The candidates' atoms (column-major) and the place owning each.
+    fn atoms(&self, q: &[f64], candidates: &[usize]) -> (Vec<f64>, Vec<usize>) {
+        let (grid, window) = (&self.settings.grid, self.settings.window);
+        let mut columns = Vec::new();
+        let mut owners = Vec::new();
+        for &p in candidates {
+            let r = &self.frames[p];
+            match self.settings.atoms {
+                RegionAtoms::Aligned => {
+                    push_nonzero(&mut columns, &mut owners, aligned(grid, window, q, r), p)
+                }
+                RegionAtoms::Regions => {}
+                RegionAtoms::Shifts => {
+                    let (dx, dy) = (window.across as isize, window.down as isize);
+                    for v in -dy..=dy {
+                        for u in -dx..=dx {
+                            push_nonzero(&mut columns, &mut owners, shifted(grid, r, u, v), p);
+                        }
+                    }
+                }
+            }
+        }
+        (columns, owners)
+    }
+}
+
+/// The ℓ1 code of `q` (scaled to unit norm) over the `count` columns (column-major) and the
+/// identity, at `λ = lambda·λ₀`.
+fn code(
+    solver: &mut Homotopy,
+    q: &[f64],
+    columns: &[f64],
+    count: usize,
+    lambda: f64,
+) -> Result<Solution, EngineError> {
+    let dictionary = Dictionary::from_col_major(q.len(), count, columns, Normalization::Normalize)?;
+    let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let b: Vec<f64> = q.iter().map(|v| v / norm).collect();
+    let map = dictionary.prefix(dictionary.cols());
+    let mut cosines = vec![0.0; map.cols()];
+    map.correlate_all(&b, &mut cosines);
+    let top = cosines.iter().chain(&b).fold(0.0f64, |m, v| m.max(v.abs()));
+    solver.forget_hints();
+    solver.solve_on(
+        &map,
+        &b,
+        Formulation::Lasso {
+            lambda: lambda * top,
+        },
+        true,
+        Some(&cosines),
+    )
+}
+
+/// Appends `atom` owned by `place` unless it is all zeros (a shift that left the grid).
+fn push_nonzero(columns: &mut Vec<f64>, owners: &mut Vec<usize>, atom: Vec<f64>, place: usize) {
+    if atom.iter().any(|v| *v != 0.0) {
+        columns.extend(atom);
+        owners.push(place);
+    }
+}
+
+/// `(1 − share)·Σ_{j owned by p} w(x_j)/‖α‖₂` for every place.
+fn evidence_of(
+    solution: &Solution,
+    owners: &[usize],
+    places: usize,
+    weight: impl Fn(f64) -> f64,
+) -> Vec<f64> {
+    let norm = solution.l2_norm();
+    let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+    let keep = 1.0 - solution.innovation_share();
+    let mut evidence = vec![0.0; places];
+    for (x, &p) in solution.x.iter().zip(owners) {
+        evidence[p] += weight(*x) * scale * keep;
+    }
+    evidence
+}
+
+/// Index of the largest value (the first of ties; 0 when empty).
+fn argmax(values: &[f64]) -> usize {
+    (0..values.len())
+        .max_by(|&a, &b| values[a].total_cmp(&values[b]).then(b.cmp(&a)))
+        .unwrap_or(0)
+}
