@@ -4,9 +4,9 @@ import simulate
 
 simulate.RECORDS = {s: simulate.load(s) for s in simulate.SETS + ['propK5', 'propK5L10']}
 OTHERS = ['corr-hog', 'corr-gist', 'corr-thumb', 'syn1', 'syn2', 'syn4']
-for family in ('m1', 'm2', 'n'):
+for family in ('m1', 'm2', 'n', 'm1p', 'm2p'):
     best = {'all': (0, None), 'guard': (0, None), 'six': (0, None)}
-    for cell in (c for c in simulate.cells() if c['family'] == family):
+    for cell in (c for c in list(simulate.cells()) + list(simulate.cells(True)) if c['family'] == family):
         met, margin, result, (bad, gained) = simulate.evaluate(cell)
         gpl = min(result['gpl-hog'][2], result['gpl-gist'][2])
         guard = result['s8'][1] >= 0.8 and bad == 0 and gained > 0

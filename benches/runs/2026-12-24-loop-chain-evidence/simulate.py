@@ -4,8 +4,9 @@ Records: PREFIX_SET/detections.csv (with the study build's `rival` column, rival
 and summary.json; PREFIX defaults to /tmp/ce0, as written by
 `PREFIX=/tmp/ce0 sh ../2026-12-24-loop-chain-bridge/records.sh` with the study build.
 
-  python3 simulate.py grid                     the 123 cells against the ten conditions
-  python3 simulate.py cell FAMILY X DELTA C    one cell (FAMILY m1 | m2 | n; X is rho or p)
+  python3 simulate.py grid [second]            the 123 cells against the ten conditions (with
+                                               the second family's 72: m1p, m2p)
+  python3 simulate.py cell FAMILY X DELTA C    one cell (FAMILY m1 | m2 | n | m1p | m2p; X is rho or p)
   python3 simulate.py check DEFAULTS_PREFIX    today's cell against the binary's default records
 
 Today's chain (chain.rs): a frame with a limit joins when its hypothesis lies at most STEP
@@ -14,6 +15,7 @@ when the frame has no limit). A chain of m + 1 links, m = ceil(c * recent past /
 whose hypothesis moved over them, lifts the limit to max(own, smallest of the m + 1 + bonus).
 m1: a frame whose margin ratio S / R is at least rho gets max(lifted, own + delta).
 m2: the bonus is delta instead of 0.15 when all m + 1 links have S / R >= rho.
+m1p, m2p: m1, m2 with a frame without rival (R = 0) read as ratio 0.
 n:  the bonus is delta instead of 0.15 when the window's smallest limit is at least the
     p-quantile of the null (limits of earlier frames at which the chain restarted; >= 20 of them).
 """
@@ -61,8 +63,12 @@ def simulate(records, family=None, x=None, delta=BONUS, c=1.25):
     """The lifted limit of every frame (None: no limit)."""
     direction, links, out, last, null = 0, [], [], None, []
     memory = math.ceil(c * MAX_WINDOW / RECENT_SPAN) + 1
+    primed = family in ('m1p', 'm2p')
+    family = family[:2] if primed else family
     for h, t, rp, ok, frame, ratio in records:
         before, last = last, h
+        if primed and math.isinf(ratio):
+            ratio = 0.0
         if t is None or h is None:
             direction, links = 0, []
             out.append(t)
@@ -136,7 +142,15 @@ def text(result, property_):
     return f'{sets} property:{property_[0]}bad/{property_[1]}gained'
 
 
-def cells():
+def cells(second=False):
+    if second:
+        for rho in (2, 3, 4, 5):
+            for delta in (0.1, 0.2, 0.3):
+                yield dict(family='m1p', x=rho, delta=delta, c=1.25)
+        for cell in cells():
+            if cell['family'] == 'm2':
+                yield cell | {'family': 'm2p'}
+        return
     for rho in (1.1, 1.25, 1.5, 2, 3):
         for delta in (0.1, 0.2, 0.3):
             yield dict(family='m1', x=rho, delta=delta, c=1.25)
@@ -152,13 +166,13 @@ def cells():
 
 def order(row):
     met, margin, cell, _ = row
-    return (-met, -margin, ['m1', 'm2', 'n'].index(cell['family']), -cell['x'], cell['delta'],
+    return (-met, -margin, ['m1', 'm1p', 'm2', 'm2p', 'n'].index(cell['family']), -cell['x'], cell['delta'],
             abs(cell['c'] - 1.25))
 
 
-def grid():
+def grid(second=False):
     rows = []
-    for cell in cells():
+    for cell in list(cells()) + (list(cells(True)) if second else []):
         met, margin, result, property_ = evaluate(cell)
         rows.append((met, margin, cell, text(result, property_)))
     rows.sort(key=order)
@@ -188,7 +202,7 @@ def check(defaults):
 if __name__ == '__main__':
     RECORDS = {s: load(s) for s in SETS + ['propK5', 'propK5L10']}
     if sys.argv[1] == 'grid':
-        grid()
+        grid(sys.argv[2:] == ['second'])
     elif sys.argv[1] == 'check':
         check(sys.argv[2])
     else:
