@@ -1,8 +1,8 @@
 //! Hostile input. Readers fed seeded random garbage and mutated valid files answer with a typed
 //! error, never a panic; the engine on numerically nasty problems (near-duplicate columns,
 //! wildly scaled columns, b almost orthogonal to everything, λ just below λ₀) returns a finite
-//! solution with its certificate, or says `Degenerate` — for at most a bounded share of the
-//! problems, and still with a finite result.
+//! solved solution with its certificate (the polish finishes a path that degenerates, so none
+//! of these well-posed problems may end `Degenerate`).
 
 use crate::common;
 
@@ -164,9 +164,10 @@ fn engine_survives_numerically_hostile_problems() {
         solves += 3;
     }
     eprintln!("hostile problems: {degenerate} of {solves} solves Degenerate");
-    // Degenerate is an honest answer for near-duplicate atoms, not a free pass: bounded.
-    assert!(
-        degenerate * 4 <= solves,
-        "{degenerate} of {solves} hostile solves were Degenerate (at most a quarter allowed)"
+    // The polish finishes a degenerate path (issue 27): none of these well-posed problems may
+    // end Degenerate, near-duplicate atoms included.
+    assert_eq!(
+        degenerate, 0,
+        "{degenerate} of {solves} hostile solves were Degenerate"
     );
 }
