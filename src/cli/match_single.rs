@@ -9,7 +9,7 @@ use super::loop_report::*;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::map::{MapSession, MapState, PlaceMap};
-use l1place::datasets::{Frames, GroundTruthSpec};
+use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::tasks::loop_closure::{
     LoopDetector, LoopRecord, LoopSettings, Method, MATCH_SEQUENCE,
 };
@@ -52,6 +52,59 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
         .as_deref()
         .filter(|g| !g.starts_with("aligned:"))
         .map(PathBuf::from);
+    let reference = load_reference(&args, &gt_file)?;
+    let query = common::load(&args.query, gt_file.as_slice(), &args.descriptor)?;
+    let (args, route) = resolve_sequence(args, &reference.frames, &query.frames)?;
+    let truth = match &args.gt {
+        Some(spec) => Some(
+            spec.parse::<GroundTruthSpec>()?
+                .load_match(query.frames.source_frames, reference.frames.source_frames)
+                .with_context(|| format!("ground truth {spec}"))?,
+        ),
+        None => None,
+    };
+    let summaries = match_methods(&args, &reference, &query, truth.as_ref())?;
+    let summary = Summary {
+        command: "match",
+        sources: [args.reference.clone(), args.query.clone()].concat(),
+        frames: query.frames.len(),
+        // τ is per method in match (each summary has its own); the first is recorded here.
+        parameters: Parameters {
+            sequence_rule: match route {
+                Some(_) => SequenceRule::Auto,
+                None => SequenceRule::Fixed,
+            },
+            route,
+            ..parameters(
+                &args.descriptor,
+                match_settings(&args, args.detector.methods()[0])?,
+                &args.gt,
+            )
+        },
+        describe_seconds: reference.describe_seconds + query.describe_seconds,
+        skipped: [
+            common::skipped_list(&reference.frames, Some("reference")),
+            common::skipped_list(&query.frames, Some("query")),
+        ]
+        .concat(),
+        interrupted: false,
+        resumed_skipped: None,
+        map: None,
+        methods: Methods::from_vec(summaries)?,
+    };
+    finish(
+        &summary,
+        &args.output,
+        "match",
+        &query,
+        truth.as_ref(),
+        None,
+    )
+}
+
+/// The reference traversal: read from `--map` alone, or described from `--reference` (and
+/// written whole to `--map` when one is given); refused when empty or a single frame.
+fn load_reference(args: &MatchArgs, gt_file: &Option<PathBuf>) -> Result<Loaded> {
     // match stops at once on a signal: its map is written whole, once, atomically.
     let reference = match (&args.map, args.reference.is_empty()) {
         (Some(path), true) => reference_from_map(path, &args.descriptor)?,
@@ -89,20 +142,20 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
             args.reference.join(" ")
         );
     }
-    let query = common::load(&args.query, gt_file.as_slice(), &args.descriptor)?;
-    let (args, route) = resolve_sequence(args, &reference.frames, &query.frames)?;
-    let truth = match &args.gt {
-        Some(spec) => Some(
-            spec.parse::<GroundTruthSpec>()?
-                .load_match(query.frames.source_frames, reference.frames.source_frames)
-                .with_context(|| format!("ground truth {spec}"))?,
-        ),
-        None => None,
-    };
+    Ok(reference)
+}
+
+/// Each method's summary of the queries located against the reference.
+fn match_methods(
+    args: &MatchArgs,
+    reference: &Loaded,
+    query: &Loaded,
+    truth: Option<&GroundTruth>,
+) -> Result<Vec<MethodSummary>> {
     let mut summaries = Vec::new();
     for method in args.detector.methods() {
         // A reference traversal is matched forwards only; τ defaults per method.
-        let settings = match_settings(&args, method)?;
+        let settings = match_settings(args, method)?;
         let tau = settings.tau;
         let mut detector = LoopDetector::new(settings, reference.frames.dimension)?;
         for (k, d) in reference.frames.descriptors.iter().enumerate() {
@@ -110,52 +163,17 @@ pub fn run_match(args: MatchArgs) -> Result<()> {
                 .insert_reference(d)
                 .with_context(|| reference.frames.names[k].clone())?;
         }
-        let (records, seconds) = locate_frames(&query, method, &mut detector)?;
+        let (records, seconds) = locate_frames(query, method, &mut detector)?;
         let records = to_source(records, &query.frames, &reference.frames);
         summaries.push(summarise(
             method,
             records,
-            truth.as_ref(),
+            truth,
             tau,
             seconds + query.describe_seconds,
         ));
     }
-    let summary = Summary {
-        command: "match",
-        sources: [args.reference.clone(), args.query.clone()].concat(),
-        frames: query.frames.len(),
-        // τ is per method in match (each summary has its own); the first is recorded here.
-        parameters: Parameters {
-            sequence_rule: match route {
-                Some(_) => SequenceRule::Auto,
-                None => SequenceRule::Fixed,
-            },
-            route,
-            ..parameters(
-                &args.descriptor,
-                match_settings(&args, args.detector.methods()[0])?,
-                &args.gt,
-            )
-        },
-        describe_seconds: reference.describe_seconds + query.describe_seconds,
-        skipped: [
-            common::skipped_list(&reference.frames, Some("reference")),
-            common::skipped_list(&query.frames, Some("query")),
-        ]
-        .concat(),
-        interrupted: false,
-        resumed_skipped: None,
-        map: None,
-        methods: Methods::from_vec(summaries)?,
-    };
-    finish(
-        &summary,
-        &args.output,
-        "match",
-        &query,
-        truth.as_ref(),
-        None,
-    )
+    Ok(summaries)
 }
 
 /// Replaces `--sequence auto` by the K the route test chooses (K = [`MATCH_SEQUENCE`] when the
