@@ -326,8 +326,8 @@ const BUDGET_PROBES: usize = 8;
 
 /// [`select`] keeping at most `⌊budget·frames⌋` frames (at least the first): when the settings'
 /// τ keeps more, τ is raised, so only the frames whose share is highest, the most
-/// informative, stay; the smallest τ found that fits, in [`BUDGET_ROUNDS`] rounds of
-/// [`BUDGET_PROBES`] thresholds each (kept counts fall as τ rises; the first probe that fits
+/// informative, stay; the smallest τ found that fits, in `BUDGET_ROUNDS` (3) rounds of
+/// `BUDGET_PROBES` (8) thresholds each (kept counts fall as τ rises; the first probe that fits
 /// bounds the next round).
 pub fn select_within_budget(
     settings: &KeyframeSettings,

@@ -5,7 +5,7 @@
 //! certificate `Aᵀr`), and, from that product, the columns with the largest `|aⱼᵀv|` together
 //! with the largest value among all the others. [`MapAccess::top_correlations`] answers the
 //! last question; the dense in-memory [`Dictionary`] implements it with one pass and a
-//! selection, and [`ShardedMap`] shows how a map split across shards (or machines, or a vector
+//! selection, and [`ShardedMap`](super::ShardedMap) shows how a map split across shards (or machines, or a vector
 //! database) answers it: each shard returns its own top k and the largest of its rest, and the
 //! merge keeps the global top k and the largest of everything else. A map on shards answers a
 //! solve's two gathers the same way ([`MapAccess::screened_top`] for the first correlations,

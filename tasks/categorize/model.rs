@@ -112,7 +112,7 @@ pub struct CategorizeSettings {
 
 impl Default for CategorizeSettings {
     /// The sum rule with λ = 0.07·λ₀ (relative, so the same value holds for any descriptor
-    /// length), the middle of [`SelectionSettings::default`]'s grid that cross-validation
+    /// length), the middle of [`SelectionSettings::default`](super::SelectionSettings::default)'s grid that cross-validation
     /// chooses from when the CLI is not given a λ.
     fn default() -> Self {
         CategorizeSettings {

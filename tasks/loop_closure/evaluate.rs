@@ -35,7 +35,7 @@ pub struct LoopEvaluation {
 /// Scores `records` against `truth` (already restricted to candidates outside the window W;
 /// a pair inside a record's own measured recent past counts for no recall either) with the
 /// records' own scores; the operating point is the records' own decisions
-/// (`accepted`, which is `score ≥ tau` under [`Decision::Score`]).
+/// (`accepted`, which is `score ≥ tau` under [`Decision::Score`](super::Decision::Score)).
 pub fn evaluate(records: &[LoopRecord], truth: &GroundTruth, tau: f64) -> LoopEvaluation {
     let mut evaluation = evaluate_with(records, truth, tau, |r| r.score);
     let decided: Vec<Detection> = evaluation

@@ -41,7 +41,7 @@ pub struct LoopRecord {
     pub scores: Scores,
     /// Whether the decision accepted the hypothesis.
     pub accepted: bool,
-    /// What the score was compared with: τ, or τ·ē under [`Decision::Explained`].
+    /// What the score was compared with: τ, or τ·ē under [`Decision::Explained`](super::Decision::Explained).
     pub threshold: f64,
     /// The largest τ at which this record is accepted (`None`: a test that does not read τ
     /// refuses it): `accepted` is `tau_limit ≥ τ`, so a precision–recall sweep over it is what
