@@ -608,6 +608,7 @@ mod tests {
                     window: "1x0".parse().unwrap(),
                     candidates: 3,
                     atoms,
+                    weighting: Default::default(),
                 };
                 let settings = PlaceSettings {
                     method,
@@ -625,6 +626,7 @@ mod tests {
             window: "1x0".parse().unwrap(),
             candidates: 3,
             atoms: RegionAtoms::Aligned,
+            weighting: Default::default(),
         };
         let two = vec![vec![frame(0), frame(1)], vec![frame(2)]];
         assert!(PlaceMatcher::with_regions(PlaceSettings::default(), &two, regions).is_err());

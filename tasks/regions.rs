@@ -9,12 +9,16 @@
 //! all); or the whole query over each candidate's reference *aligned* to it (each query
 //! region's best region in the window, one atom), or *shifted* as a whole by every offset of
 //! the window (`(2DX+1)(2DY+1)` atoms). Places outside the N get no ℓ1 evidence.
+//! [`RegionWeighting`] weights the query's regions by how distinctive they are: `s` becomes
+//! `Σ_k w_k m_k / Σ_k w_k` and the *regions* evidence the same weighted mean of its votes
+//! (uniform weights, the default, give the plain means).
 
 use crate::engine::{
     Dictionary, EngineError, Formulation, Homotopy, MapAccess, Normalization, Solution, Status,
 };
 use crate::features::{
-    aligned, shifted, window_similarity, FeatureError, RegionGrid, RegionWindow, REGION_SIZE,
+    aligned, orientation_entropy, region_matches, shifted, FeatureError, RegionGrid, RegionWindow,
+    REGION_SIZE,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -33,8 +37,77 @@ pub enum RegionAtoms {
     Regions,
 }
 
-/// Settings of region matching.
+/// How much each query region counts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
+pub enum RegionWeights {
+    /// Every region alike.
+    Uniform,
+    /// Its orientation peakedness, `1 − H/ln 36` ([`orientation_entropy`]).
+    Orientation,
+    /// Its orientation entropy `H/ln 36`: texture counts, edges less.
+    Texture,
+    /// How much better it meets its best place than the mean place: `max_p m − mean_p m`.
+    Distinct,
+}
+
+/// The query regions' weights: which, and the fraction of regions kept.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RegionWeighting {
+    /// The weight of a region.
+    pub weights: RegionWeights,
+    /// Below 1: only the top `keep` of the regions by weight count, each at weight 1.
+    pub keep: f64,
+}
+
+impl Default for RegionWeighting {
+    fn default() -> Self {
+        RegionWeighting {
+            weights: RegionWeights::Uniform,
+            keep: 1.0,
+        }
+    }
+}
+
+impl RegionWeighting {
+    /// The weights of a query's regions; `matches[p][k]` is region k's best dot at place p.
+    fn of(&self, grid: &RegionGrid, q: &[f64], matches: &[Vec<f64>]) -> Vec<f64> {
+        let n = grid.regions();
+        let mut w = match self.weights {
+            RegionWeights::Uniform => vec![1.0; n],
+            RegionWeights::Orientation => (orientation_entropy(grid, q).iter())
+                .map(|h| h.map_or(0.0, |h| 1.0 - h))
+                .collect(),
+            RegionWeights::Texture => (orientation_entropy(grid, q).iter())
+                .map(|h| h.unwrap_or(0.0))
+                .collect(),
+            RegionWeights::Distinct => (0..n)
+                .map(|k| {
+                    let column = matches.iter().map(|m| m[k]);
+                    let top = column.clone().fold(f64::NEG_INFINITY, f64::max);
+                    let mean = column.sum::<f64>() / matches.len().max(1) as f64;
+                    (top - mean).max(0.0)
+                })
+                .collect(),
+        };
+        if self.keep < 1.0 {
+            let count = ((self.keep * n as f64).ceil() as usize).clamp(1, n.max(1));
+            let mut order: Vec<usize> = (0..n).collect();
+            order.sort_by(|&a, &b| w[b].total_cmp(&w[a]).then(a.cmp(&b)));
+            w = vec![0.0; n];
+            order[..count].iter().for_each(|&k| w[k] = 1.0);
+        }
+        let total: f64 = w.iter().sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return vec![1.0 / n.max(1) as f64; n];
+        }
+        w.iter().map(|v| v / total).collect()
+    }
+}
+
+/// Settings of region matching.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RegionSettings {
     /// The regions of the descriptor.
     #[serde(skip)]
@@ -46,6 +119,8 @@ pub struct RegionSettings {
     pub candidates: usize,
     /// The atoms each candidate brings.
     pub atoms: RegionAtoms,
+    /// How much each query region counts.
+    pub weighting: RegionWeighting,
 }
 
 fn as_text<S: serde::Serializer>(w: &RegionWindow, s: S) -> Result<S::Ok, S::Error> {
@@ -92,12 +167,22 @@ impl RegionReference {
         &self.settings
     }
 
-    /// `s(q, r_p)` for every place; `q` unit-region.
+    /// `s(q, r_p)` for every place (weighted), `q` unit-region.
     pub fn similarities(&self, q: &[f64]) -> Vec<f64> {
+        self.weighted(q).0
+    }
+
+    /// The weighted window similarity of every place and the query regions' weights (sum 1).
+    fn weighted(&self, q: &[f64]) -> (Vec<f64>, Vec<f64>) {
         let (grid, window) = (&self.settings.grid, self.settings.window);
-        (self.frames.iter())
-            .map(|r| window_similarity(grid, window, q, r))
-            .collect()
+        let matches: Vec<Vec<f64>> = (self.frames.iter())
+            .map(|r| region_matches(grid, window, q, r))
+            .collect();
+        let w = self.settings.weighting.of(grid, q, &matches);
+        let similarity = (matches.iter())
+            .map(|m| m.iter().zip(&w).map(|(a, b)| a * b).sum())
+            .collect();
+        (similarity, w)
     }
 
     /// Each query's place of highest window similarity (in parallel).
@@ -137,12 +222,19 @@ impl RegionReference {
         lambda: f64,
         weight: impl Fn(f64) -> f64,
     ) -> Result<RegionEvidence, EngineError> {
-        let similarity = self.similarities(q);
+        let (similarity, region_weights) = self.weighted(q);
         let mut order: Vec<usize> = (0..similarity.len()).collect();
         order.sort_by(|&a, &b| similarity[b].total_cmp(&similarity[a]));
         order.truncate(self.settings.candidates.max(1));
         if self.settings.atoms == RegionAtoms::Regions {
-            return self.l1_per_region(solver, q, &order, similarity, lambda, weight);
+            let answer = RegionEvidence {
+                evidence: vec![0.0; similarity.len()],
+                similarity,
+                innovation_share: 0.0,
+                steps: 0,
+                status: Status::Solved,
+            };
+            return self.l1_per_region(solver, q, &order, &region_weights, answer, (lambda, weight));
         }
         let (columns, owners) = self.atoms(q, &order);
         let solution = code(solver, q, &columns, owners.len(), lambda)?;
@@ -155,34 +247,30 @@ impl RegionReference {
         })
     }
 
-    /// [`RegionAtoms::Regions`]: every non-zero query region coded over the candidates'
-    /// aligned regions at its place; evidence and innovation share averaged over the regions.
+    /// [`RegionAtoms::Regions`]: every non-zero query region of non-zero weight coded over the
+    /// candidates' aligned regions at its place; evidence and innovation share averaged over
+    /// the regions with `region_weights` (sum 1) into `answer`.
     fn l1_per_region(
         &self,
         solver: &mut Homotopy,
         q: &[f64],
         candidates: &[usize],
-        similarity: Vec<f64>,
-        lambda: f64,
-        weight: impl Fn(f64) -> f64,
+        region_weights: &[f64],
+        mut answer: RegionEvidence,
+        (lambda, weight): (f64, impl Fn(f64) -> f64),
     ) -> Result<RegionEvidence, EngineError> {
         let (grid, window) = (&self.settings.grid, self.settings.window);
         let aligned: Vec<Vec<f64>> = (candidates.iter())
             .map(|&p| aligned(grid, window, q, &self.frames[p]))
             .collect();
-        let regions = grid.regions();
-        let mut answer = RegionEvidence {
-            evidence: vec![0.0; similarity.len()],
-            similarity,
-            innovation_share: 0.0,
-            steps: 0,
-            status: Status::Solved,
-        };
         let part = |v: &[f64], k: usize| v[k * REGION_SIZE..(k + 1) * REGION_SIZE].to_vec();
-        for k in 0..regions {
+        for (k, &share) in region_weights.iter().enumerate() {
             let b = part(q, k);
+            if share == 0.0 {
+                continue;
+            }
             if b.iter().all(|v| *v == 0.0) {
-                answer.innovation_share += 1.0 / regions as f64;
+                answer.innovation_share += share;
                 continue;
             }
             let (mut columns, mut owners) = (Vec::new(), Vec::new());
@@ -192,9 +280,9 @@ impl RegionReference {
             let solution = code(solver, &b, &columns, owners.len(), lambda)?;
             let votes = evidence_of(&solution, &owners, answer.evidence.len(), &weight);
             for (e, v) in answer.evidence.iter_mut().zip(votes) {
-                *e += v / regions as f64;
+                *e += v * share;
             }
-            answer.innovation_share += solution.innovation_share() / regions as f64;
+            answer.innovation_share += solution.innovation_share() * share;
             answer.steps += solution.steps;
             if solution.status != Status::Solved {
                 answer.status = solution.status;

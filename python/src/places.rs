@@ -113,6 +113,7 @@ impl RegionChoice {
             window,
             candidates: self.candidates,
             atoms: self.atoms,
+            weighting: Default::default(),
         }))
     }
 }

@@ -20,7 +20,9 @@ use l1place::tasks::loop_closure::{
 use l1place::tasks::places::{
     auto_sequence, auto_sequence_regions, Evidence, PlaceMatcher, PlaceSettings,
 };
-use l1place::tasks::regions::{RegionAtoms, RegionSettings, REGION_CANDIDATES};
+use l1place::tasks::regions::{
+    RegionAtoms, RegionSettings, RegionWeighting, RegionWeights, REGION_CANDIDATES,
+};
 use l1place::tasks::route::RouteTest;
 use l1place::tasks::Method;
 use serde::Serialize;
@@ -67,6 +69,17 @@ pub struct AtomArgs {
     /// With --regions: how many places of highest window similarity the l1 code chooses among.
     #[arg(long, default_value_t = REGION_CANDIDATES, value_name = "N")]
     pub region_candidates: usize,
+    /// With --regions: how much each query region counts in the window similarity (nn, and
+    /// the l1 candidates) and in the regions evidence: alike (uniform); by its orientation
+    /// peakedness 1 - H/ln 36, H the entropy of its 36 HOG values (orientation); by H/ln 36
+    /// (texture); by how much
+    /// better it meets its best reference place than the mean place (distinct).
+    #[arg(long, value_enum, default_value_t = RegionWeights::Uniform)]
+    pub region_weights: RegionWeights,
+    /// With --regions: below 1, only this fraction of the query's regions counts, those of
+    /// highest --region-weights, each alike; 1 weights every region continuously.
+    #[arg(long, default_value_t = 1.0, value_name = "Q")]
+    pub region_keep: f64,
 }
 
 /// Which view of a query image is described when the reference holds crops.
@@ -218,6 +231,12 @@ fn check_options(fields: &MatchFields, atoms: &AtomArgs) -> Result<()> {
     if atoms.region_candidates == 0 {
         bail!("--region-candidates must be at least 1");
     }
+    if !(atoms.region_keep > 0.0 && atoms.region_keep <= 1.0) {
+        bail!(
+            "--region-keep {}: a fraction in (0, 1]",
+            atoms.region_keep
+        );
+    }
     if fields.map.is_some() {
         bail!("{what}: --map is not supported (a map file holds one whole-frame atom per place)");
     }
@@ -248,6 +267,10 @@ fn region_settings(
         window,
         candidates: atoms.region_candidates,
         atoms: atoms.region_atoms,
+        weighting: RegionWeighting {
+            weights: atoms.region_weights,
+            keep: atoms.region_keep,
+        },
     }))
 }
 
@@ -503,13 +526,18 @@ fn print_summary(summary: &Summary) {
         p.descriptor,
         match &p.regions {
             Some(r) => format!(
-                "regions {} ({} l1 atoms of the top {})",
+                "regions {} ({} l1 atoms of the top {}, {} weights, keep {})",
                 r.window,
                 serde_json::to_value(r.atoms)
                     .unwrap_or_default()
                     .as_str()
                     .unwrap_or(""),
-                r.candidates
+                r.candidates,
+                serde_json::to_value(r.weighting.weights)
+                    .unwrap_or_default()
+                    .as_str()
+                    .unwrap_or(""),
+                r.weighting.keep
             ),
             None => format!("atoms {} = {} per place", p.atoms, p.atoms_per_place),
         },

@@ -153,9 +153,37 @@ impl RegionGrid {
 /// `s(q, r)`: the mean over q's regions of the best dot product with r's regions in the window
 /// (both unit-region, of the grid's length).
 pub fn window_similarity(grid: &RegionGrid, window: RegionWindow, q: &[f64], r: &[f64]) -> f64 {
+    let best = region_matches(grid, window, q, r);
+    best.iter().sum::<f64>() / grid.regions().max(1) as f64
+}
+
+/// `m_k(r)` for every region k of q: its best dot product with r's regions in the window (both
+/// unit-region); their mean is [`window_similarity`].
+pub fn region_matches(grid: &RegionGrid, window: RegionWindow, q: &[f64], r: &[f64]) -> Vec<f64> {
     let mut best = Vec::with_capacity(grid.regions());
     grid.best_regions(window, q, r, &mut best);
-    best.iter().map(|b| b.0).sum::<f64>() / grid.regions().max(1) as f64
+    best.into_iter().map(|b| b.0).collect()
+}
+
+/// Each region's orientation entropy `H/ln 36`, H the entropy of its 36 values taken as a
+/// distribution (HOG values are non-negative): 1 for a uniform block (texture, or noise that
+/// the block normalisation inflated), 0 for a single bin; `None` for a zero region.
+pub fn orientation_entropy(grid: &RegionGrid, q: &[f64]) -> Vec<Option<f64>> {
+    let top = (REGION_SIZE as f64).ln();
+    (q.chunks(REGION_SIZE).take(grid.regions()))
+        .map(|region| {
+            let total: f64 = region.iter().map(|v| v.abs()).sum();
+            if !(total > 0.0 && total.is_finite()) {
+                return None;
+            }
+            let entropy: f64 = (region.iter())
+                .map(|v| v.abs() / total)
+                .filter(|p| *p > 0.0)
+                .map(|p| -p * p.ln())
+                .sum();
+            Some((entropy / top).clamp(0.0, 1.0))
+        })
+        .collect()
 }
 
 /// `r̃`: at each of q's regions, the region of r it met in the window (both unit-region).
@@ -218,6 +246,22 @@ mod tests {
         let a = aligned(&grid, "2x0".parse().unwrap(), &q, &r);
         let dot: f64 = a.iter().zip(&q).map(|(x, y)| x * y).sum();
         assert!((dot / grid.regions() as f64 - windowed).abs() < 1e-12);
+    }
+
+    #[test]
+    fn orientation_entropy_spans_a_single_bin_to_a_uniform_block() {
+        let grid = RegionGrid {
+            columns: 3,
+            rows: 1,
+        };
+        let mut q = vec![1.0; grid.dim()];
+        q[REGION_SIZE..2 * REGION_SIZE].fill(0.0);
+        q[REGION_SIZE + 4] = 1.0;
+        q[2 * REGION_SIZE..].fill(0.0);
+        let h = orientation_entropy(&grid, &q);
+        assert!((h[0].unwrap() - 1.0).abs() < 1e-12, "{h:?}");
+        assert!(h[1].unwrap().abs() < 1e-12, "{h:?}");
+        assert_eq!(h[2], None, "a zero region has no entropy");
     }
 
     #[test]
