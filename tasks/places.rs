@@ -223,6 +223,13 @@ impl PlaceMatcher {
         })
     }
 
+    /// Every query's region weights (by query index) for `--region-weights entropy`.
+    pub fn set_region_query_weights(&mut self, weights: Vec<Vec<f64>>) -> Result<(), PlaceError> {
+        let regions = (self.regions.as_mut())
+            .ok_or_else(|| PlaceError::Regions("region weights need a region map".into()))?;
+        (regions.set_query_weights(weights)).map_err(|e| PlaceError::Regions(e.to_string()))
+    }
+
     /// The map of `places` (one atom per place, a descriptor of `regions.grid`) read by region
     /// window matching ([`super::regions`]) instead of whole-descriptor cosines.
     pub fn with_regions(
@@ -382,15 +389,20 @@ impl PlaceMatcher {
         let q = regions
             .unit(b)
             .map_err(|e| PlaceError::Regions(e.to_string()))?;
+        if !regions.has_weights(index) {
+            return Err(PlaceError::Regions(format!(
+                "entropy region weights need query {index}'s image (set_region_query_weights)"
+            )));
+        }
         if self.settings.method == Method::Nn {
-            return Ok(regions.nn(&q));
+            return Ok(regions.nn(&q, index));
         }
         let weight = match self.settings.evidence {
             Evidence::Abs => f64::abs,
             Evidence::Positive => |x: f64| x.max(0.0),
         };
         regions
-            .l1(solver, &q, self.settings.lambda, weight)
+            .l1(solver, (&q, index), self.settings.lambda, weight)
             .map_err(|source| PlaceError::BadDescriptor {
                 what: "query",
                 index,

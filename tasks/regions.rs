@@ -48,6 +48,9 @@ pub enum RegionWeights {
     Orientation,
     /// Its orientation entropy `H/ln 36`: texture counts, edges less.
     Texture,
+    /// CoHOG's: the entropy of its grey levels in the query image
+    /// ([`crate::features::grey_entropy`]), given per query ([`RegionReference::set_query_weights`]).
+    Entropy,
     /// How much better it meets its best place than the mean place: `max_p m − mean_p m`.
     Distinct,
 }
@@ -71,11 +74,19 @@ impl Default for RegionWeighting {
 }
 
 impl RegionWeighting {
-    /// The weights of a query's regions; `matches[p][k]` is region k's best dot at place p.
-    fn of(&self, grid: &RegionGrid, q: &[f64], matches: &[Vec<f64>]) -> Vec<f64> {
+    /// The weights of a query's regions; `matches[p][k]` is region k's best dot at place p,
+    /// `given` the query's [`RegionWeights::Entropy`] (uniform without).
+    fn of(
+        &self,
+        grid: &RegionGrid,
+        q: &[f64],
+        matches: &[Vec<f64>],
+        given: Option<&[f64]>,
+    ) -> Vec<f64> {
         let n = grid.regions();
         let mut w = match self.weights {
             RegionWeights::Uniform => vec![1.0; n],
+            RegionWeights::Entropy => given.map_or_else(|| vec![1.0; n], <[f64]>::to_vec),
             RegionWeights::Orientation => (orientation_entropy(grid, q).iter())
                 .map(|h| h.map_or(0.0, |h| 1.0 - h))
                 .collect(),
@@ -150,6 +161,7 @@ pub struct RegionEvidence {
 pub struct RegionReference {
     settings: RegionSettings,
     frames: Vec<Vec<f64>>,
+    query_weights: Vec<Vec<f64>>,
 }
 
 impl RegionReference {
@@ -159,7 +171,32 @@ impl RegionReference {
         let frames = (frames.iter())
             .map(|f| settings.grid.unit_regions(f))
             .collect::<Result<_, _>>()?;
-        Ok(RegionReference { settings, frames })
+        Ok(RegionReference {
+            settings,
+            frames,
+            query_weights: Vec::new(),
+        })
+    }
+
+    /// Every query's region weights for [`RegionWeights::Entropy`], by query index: each one
+    /// value per region, finite and not negative.
+    pub fn set_query_weights(&mut self, weights: Vec<Vec<f64>>) -> Result<(), FeatureError> {
+        let n = self.settings.grid.regions();
+        if let Some(i) = (weights.iter())
+            .position(|w| w.len() != n || w.iter().any(|v| !(v.is_finite() && *v >= 0.0)))
+        {
+            return Err(FeatureError::InvalidSpec(format!(
+                "region weights of query {i}: expected {n} finite values >= 0"
+            )));
+        }
+        self.query_weights = weights;
+        Ok(())
+    }
+
+    /// Whether query `index` has the weights its settings read.
+    pub fn has_weights(&self, index: usize) -> bool {
+        self.settings.weighting.weights != RegionWeights::Entropy
+            || index < self.query_weights.len()
     }
 
     /// The settings.
@@ -167,18 +204,20 @@ impl RegionReference {
         &self.settings
     }
 
-    /// `s(q, r_p)` for every place (weighted), `q` unit-region.
-    pub fn similarities(&self, q: &[f64]) -> Vec<f64> {
-        self.weighted(q).0
+    /// `s(q, r_p)` for every place (weighted; query `index`'s given weights if any),
+    /// `q` unit-region.
+    pub fn similarities(&self, q: &[f64], index: usize) -> Vec<f64> {
+        self.weighted(q, index).0
     }
 
     /// The weighted window similarity of every place and the query regions' weights (sum 1).
-    fn weighted(&self, q: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    fn weighted(&self, q: &[f64], index: usize) -> (Vec<f64>, Vec<f64>) {
         let (grid, window) = (&self.settings.grid, self.settings.window);
         let matches: Vec<Vec<f64>> = (self.frames.iter())
             .map(|r| region_matches(grid, window, q, r))
             .collect();
-        let w = self.settings.weighting.of(grid, q, &matches);
+        let given = self.query_weights.get(index).map(Vec::as_slice);
+        let w = self.settings.weighting.of(grid, q, &matches, given);
         let similarity = (matches.iter())
             .map(|m| m.iter().zip(&w).map(|(a, b)| a * b).sum())
             .collect();
@@ -187,11 +226,10 @@ impl RegionReference {
 
     /// Each query's place of highest window similarity (in parallel).
     pub fn nearest(&self, queries: &[Vec<f64>]) -> Result<Vec<usize>, FeatureError> {
-        queries
-            .par_iter()
-            .map(|q| {
+        (queries.par_iter().enumerate())
+            .map(|(i, q)| {
                 let q = self.unit(q)?;
-                Ok(argmax(&self.similarities(&q)))
+                Ok(argmax(&self.similarities(&q, i)))
             })
             .collect()
     }
@@ -201,9 +239,9 @@ impl RegionReference {
         self.settings.grid.unit_regions(q)
     }
 
-    /// The nearest-neighbour evidence of query `q` (unit-region).
-    pub fn nn(&self, q: &[f64]) -> RegionEvidence {
-        let similarity = self.similarities(q);
+    /// The nearest-neighbour evidence of query `index`, `q` (unit-region).
+    pub fn nn(&self, q: &[f64], index: usize) -> RegionEvidence {
+        let similarity = self.similarities(q, index);
         RegionEvidence {
             evidence: similarity.iter().map(|s| s.max(0.0)).collect(),
             similarity,
@@ -213,16 +251,16 @@ impl RegionReference {
         }
     }
 
-    /// The ℓ1 code of `q` (unit-region) over its candidates' atoms at relative λ `lambda`;
-    /// `weight` turns a coefficient into evidence. Evidence `(1 − share)·Σ w(x_j)/‖α‖₂`.
+    /// The ℓ1 code of query `index`, `q` (unit-region), over its candidates' atoms at relative
+    /// λ `lambda`; `weight` turns a coefficient into evidence, `(1 − share)·Σ w(x_j)/‖α‖₂`.
     pub fn l1(
         &self,
         solver: &mut Homotopy,
-        q: &[f64],
+        (q, index): (&[f64], usize),
         lambda: f64,
         weight: impl Fn(f64) -> f64,
     ) -> Result<RegionEvidence, EngineError> {
-        let (similarity, region_weights) = self.weighted(q);
+        let (similarity, region_weights) = self.weighted(q, index);
         let mut order: Vec<usize> = (0..similarity.len()).collect();
         order.sort_by(|&a, &b| similarity[b].total_cmp(&similarity[a]));
         order.truncate(self.settings.candidates.max(1));
@@ -234,7 +272,14 @@ impl RegionReference {
                 steps: 0,
                 status: Status::Solved,
             };
-            return self.l1_per_region(solver, q, &order, &region_weights, answer, (lambda, weight));
+            return self.l1_per_region(
+                solver,
+                q,
+                &order,
+                &region_weights,
+                answer,
+                (lambda, weight),
+            );
         }
         let (columns, owners) = self.atoms(q, &order);
         let solution = code(solver, q, &columns, owners.len(), lambda)?;
@@ -375,4 +420,59 @@ fn argmax(values: &[f64]) -> usize {
     (0..values.len())
         .max_by(|&a, &b| values[a].total_cmp(&values[b]).then(b.cmp(&a)))
         .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keeping_a_fraction_counts_the_heaviest_regions_alike() {
+        let grid = RegionGrid {
+            columns: 4,
+            rows: 1,
+        };
+        let given = [0.1, 0.9, 0.0, 0.5];
+        let weighting = |keep| RegionWeighting {
+            weights: RegionWeights::Entropy,
+            keep,
+        };
+        let q = vec![1.0; grid.dim()];
+        let continuous = weighting(1.0).of(&grid, &q, &[], Some(&given));
+        assert!((continuous[1] - 0.6).abs() < 1e-12, "{continuous:?}");
+        assert_eq!(
+            weighting(0.5).of(&grid, &q, &[], Some(&given)),
+            [0.0, 0.5, 0.0, 0.5]
+        );
+        // No given weights, or all zero: every region alike.
+        assert_eq!(weighting(1.0).of(&grid, &q, &[], None), [0.25; 4]);
+        assert_eq!(
+            weighting(1.0).of(&grid, &q, &[], Some(&[0.0; 4])),
+            [0.25; 4]
+        );
+    }
+
+    #[test]
+    fn query_weights_are_checked() {
+        let grid = RegionGrid {
+            columns: 2,
+            rows: 1,
+        };
+        let settings = RegionSettings {
+            grid,
+            window: "1x0".parse().unwrap(),
+            candidates: 1,
+            atoms: RegionAtoms::Regions,
+            weighting: RegionWeighting {
+                weights: RegionWeights::Entropy,
+                keep: 1.0,
+            },
+        };
+        let mut reference = RegionReference::new(settings, &[vec![1.0; grid.dim()]]).unwrap();
+        assert!(!reference.has_weights(0));
+        assert!(reference.set_query_weights(vec![vec![1.0]]).is_err());
+        assert!(reference.set_query_weights(vec![vec![1.0, -1.0]]).is_err());
+        reference.set_query_weights(vec![vec![1.0, 0.0]]).unwrap();
+        assert!(reference.has_weights(0) && !reference.has_weights(1));
+    }
 }

@@ -70,6 +70,14 @@ fn regions_lift_single_image_recall_on_gardens_point() {
     );
     // Measured 1.000 (one atom per place: 0.910).
     assert!(r1(&route, "l1") >= 0.97, "{}", route["methods"]["l1"]);
+    // CoHOG's weights (grey-level entropy of each query region) run and stay near the
+    // uniform mean: measured l1 0.840, nn 0.850 (decision 24-region-window-match, round 6).
+    single.extend(["--region-weights", "entropy"]);
+    let weighted = gardens(&root, &dir.path().join("entropy"), &single);
+    let weighting = &weighted["parameters"]["regions"]["weighting"];
+    assert_eq!(weighting["weights"], "entropy", "{weighting}");
+    assert!(r1(&weighted, "l1") >= 0.78, "{}", weighted["methods"]["l1"]);
+    assert!(r1(&weighted, "nn") >= 0.80, "{}", weighted["methods"]["nn"]);
 }
 
 #[test]
@@ -96,4 +104,8 @@ fn regions_refuse_what_they_cannot_read() {
         "at least 1",
     );
     fails(&["--regions", "2x0"], "needs image files");
+    fails(
+        &["--regions", "2x0", "--region-keep", "0"],
+        "a fraction in (0, 1]",
+    );
 }

@@ -13,7 +13,9 @@ use anyhow::{bail, Context, Result};
 use clap::{ArgMatches, Args, FromArgMatches};
 use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
 use l1place::eval::csv::write_csv;
-use l1place::features::{describe_atoms, AtomSpec, Extractor, RegionGrid, RegionWindow};
+use l1place::features::{
+    describe_atoms, grey_entropy, load_grey, AtomSpec, Extractor, RegionGrid, RegionWindow,
+};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, LoopEvaluation, LoopRecord, LoopSettings, Slack,
 };
@@ -25,6 +27,7 @@ use l1place::tasks::regions::{
 };
 use l1place::tasks::route::RouteTest;
 use l1place::tasks::Method;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -72,7 +75,7 @@ pub struct AtomArgs {
     /// With --regions: how much each query region counts in the window similarity (nn, and
     /// the l1 candidates) and in the regions evidence: alike (uniform); by its orientation
     /// peakedness 1 - H/ln 36, H the entropy of its 36 HOG values (orientation); by H/ln 36
-    /// (texture); by how much
+    /// (texture); by the entropy of its grey levels in the query image, CoHOG's (entropy); by how much
     /// better it meets its best reference place than the mean place (distinct).
     #[arg(long, value_enum, default_value_t = RegionWeights::Uniform)]
     pub region_weights: RegionWeights,
@@ -232,10 +235,7 @@ fn check_options(fields: &MatchFields, atoms: &AtomArgs) -> Result<()> {
         bail!("--region-candidates must be at least 1");
     }
     if !(atoms.region_keep > 0.0 && atoms.region_keep <= 1.0) {
-        bail!(
-            "--region-keep {}: a fraction in (0, 1]",
-            atoms.region_keep
-        );
+        bail!("--region-keep {}: a fraction in (0, 1]", atoms.region_keep);
     }
     if fields.map.is_some() {
         bail!("{what}: --map is not supported (a map file holds one whole-frame atom per place)");
@@ -320,7 +320,13 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
     let mut summaries = Vec::new();
     for method in fields.detector.methods() {
         let matcher = match regions {
-            Some(r) => PlaceMatcher::with_regions(settings(method)?, &blocks, r)?,
+            Some(r) => {
+                let mut matcher = PlaceMatcher::with_regions(settings(method)?, &blocks, r)?;
+                if r.weighting.weights == RegionWeights::Entropy {
+                    matcher.set_region_query_weights(grey_entropies(&descriptor, &query)?)?;
+                }
+                matcher
+            }
             None => PlaceMatcher::new(settings(method)?, &blocks)?,
         };
         let started = Instant::now();
@@ -354,6 +360,19 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
         methods: Methods::from_vec(summaries)?,
     };
     finish(&summary, &fields.output, &query, truth.as_ref())
+}
+
+/// `--region-weights entropy`: each query image's regions' grey-level entropy (the image read
+/// again, in the order of the query's descriptors).
+fn grey_entropies(descriptor: &DescriptorArgs, query: &Loaded) -> Result<Vec<Vec<f64>>> {
+    (query.frames.names.par_iter())
+        .map(|name| {
+            let path = std::path::Path::new(name);
+            let image = load_grey(path).with_context(|| format!("reading {}", path.display()))?;
+            grey_entropy(&descriptor.descriptor, &image)
+                .with_context(|| format!("--region-weights entropy: {}", path.display()))
+        })
+        .collect()
 }
 
 /// The reference images' blocks of atoms (every image readable, in source order) and the

@@ -45,8 +45,8 @@ pub use gist::{GistExtractor, GIST_SIZE};
 pub use pca::Pca;
 pub use phog::{phog_dim, PHOG_BINS};
 pub use regions::{
-    aligned, orientation_entropy, region_matches, shifted, window_similarity, RegionGrid,
-    RegionWindow, MAX_REGION_SHIFT, REGION_SIZE,
+    aligned, grey_entropy, orientation_entropy, region_matches, shifted, window_similarity,
+    RegionGrid, RegionWindow, MAX_REGION_SHIFT, REGION_SIZE,
 };
 pub use spec::DescriptorSpec;
 

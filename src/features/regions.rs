@@ -14,8 +14,13 @@ use std::str::FromStr;
 
 use super::base::BaseSpec;
 use super::error::FeatureError;
-use super::hog::BINS;
+use super::hog::{BINS, CELL};
+use super::resize::resize_area;
 use super::spec::DescriptorSpec;
+use super::GreyImage;
+
+/// Grey-level bins of [`grey_entropy`] over [0, 1].
+pub const GREY_BINS: usize = 32;
 
 /// Values of one region (a 2×2-cell HOG block).
 pub const REGION_SIZE: usize = 4 * BINS;
@@ -114,6 +119,17 @@ impl RegionGrid {
             }
         }
         Ok(out)
+    }
+
+    /// The `(W, H)` image a `hog:WxH` descriptor reads.
+    fn image_size(spec: &DescriptorSpec) -> Result<(usize, usize), FeatureError> {
+        RegionGrid::of(spec)?;
+        match spec {
+            DescriptorSpec::Base(
+                BaseSpec::Hog { width, height } | BaseSpec::HogShift { width, height, .. },
+            ) => Ok((*width, *height)),
+            _ => unreachable!("RegionGrid::of accepted only hog"),
+        }
     }
 
     /// For every query region, its best reference region in the window: `(dot, index)`.
@@ -216,6 +232,37 @@ pub fn shifted(grid: &RegionGrid, r: &[f64], u: isize, v: isize) -> Vec<f64> {
     out
 }
 
+/// CoHOG's information of each region of `spec`'s grid: the Shannon entropy of the grey
+/// levels ([`GREY_BINS`] bins over [0, 1]) of its 2×2 cells of `image` resized to `W×H`,
+/// divided by `ln GREY_BINS` (0 for a flat region, 1 for every level alike).
+pub fn grey_entropy(spec: &DescriptorSpec, image: &GreyImage) -> Result<Vec<f64>, FeatureError> {
+    let grid = RegionGrid::of(spec)?;
+    let (width, height) = RegionGrid::image_size(spec)?;
+    let pixels = resize_area(image, width, height);
+    let top = (GREY_BINS as f64).ln();
+    let mut out = Vec::with_capacity(grid.regions());
+    for by in 0..grid.rows {
+        for bx in 0..grid.columns {
+            let mut histogram = [0usize; GREY_BINS];
+            for y in by * CELL..(by + 2) * CELL {
+                for v in &pixels[y * width + bx * CELL..y * width + (bx + 2) * CELL] {
+                    let bin = (v * GREY_BINS as f64)
+                        .floor()
+                        .clamp(0.0, (GREY_BINS - 1) as f64);
+                    histogram[bin as usize] += 1;
+                }
+            }
+            let total = (4 * CELL * CELL) as f64;
+            let entropy: f64 = (histogram.iter())
+                .filter(|&&c| c > 0)
+                .map(|&c| -(c as f64 / total) * (c as f64 / total).ln())
+                .sum();
+            out.push(entropy / top);
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -262,6 +309,31 @@ mod tests {
         assert!((h[0].unwrap() - 1.0).abs() < 1e-12, "{h:?}");
         assert!(h[1].unwrap().abs() < 1e-12, "{h:?}");
         assert_eq!(h[2], None, "a zero region has no entropy");
+    }
+
+    #[test]
+    fn grey_entropy_is_zero_on_a_flat_region_and_high_on_texture() {
+        let spec: DescriptorSpec = "hog:32x16".parse().unwrap();
+        // Left half flat, right half a ramp over every grey level.
+        let pixels = (0..32 * 16)
+            .map(|i| {
+                if i % 32 < 16 {
+                    0.5
+                } else {
+                    ((i % 32 - 16) * 16 + i / 32) as f32 / 256.0
+                }
+            })
+            .collect();
+        let image = GreyImage {
+            width: 32,
+            height: 16,
+            pixels,
+        };
+        let h = grey_entropy(&spec, &image).unwrap();
+        assert_eq!(h.len(), 3);
+        assert!(h[0].abs() < 1e-12, "{h:?}");
+        assert!(h[2] > 0.9 && h[1] > h[0] && h[2] > h[1], "{h:?}");
+        assert!(grey_entropy(&"gist".parse().unwrap(), &image).is_err());
     }
 
     #[test]
