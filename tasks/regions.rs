@@ -37,19 +37,19 @@ pub enum RegionAtoms {
     Regions,
 }
 
-/// How much each query region counts.
+/// How much each query region counts (H: [`orientation_entropy`]; the grey-level entropy:
+/// [`crate::features::grey_entropy`], set by [`RegionReference::set_query_weights`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum RegionWeights {
     /// Every region alike.
     Uniform,
-    /// Its orientation peakedness, `1 − H/ln 36` ([`orientation_entropy`]).
+    /// Its orientation peakedness, `1 − H/ln 36`.
     Orientation,
     /// Its orientation entropy `H/ln 36`: texture counts, edges less.
     Texture,
-    /// CoHOG's: the entropy of its grey levels in the query image
-    /// ([`crate::features::grey_entropy`]), given per query ([`RegionReference::set_query_weights`]).
+    /// CoHOG's: the entropy of its grey levels in the query image, given per query.
     Entropy,
     /// How much better it meets its best place than the mean place: `max_p m − mean_p m`.
     Distinct,

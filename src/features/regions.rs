@@ -233,7 +233,7 @@ pub fn shifted(grid: &RegionGrid, r: &[f64], u: isize, v: isize) -> Vec<f64> {
 }
 
 /// CoHOG's information of each region of `spec`'s grid: the Shannon entropy of the grey
-/// levels ([`GREY_BINS`] bins over [0, 1]) of its 2×2 cells of `image` resized to `W×H`,
+/// levels (`GREY_BINS` = 32 bins over [0, 1]) of its 2×2 cells of `image` resized to `W×H`,
 /// divided by `ln GREY_BINS` (0 for a flat region, 1 for every level alike).
 pub fn grey_entropy(spec: &DescriptorSpec, image: &GreyImage) -> Result<Vec<f64>, FeatureError> {
     let grid = RegionGrid::of(spec)?;
