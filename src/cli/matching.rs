@@ -13,16 +13,21 @@ use anyhow::{bail, Context, Result};
 use clap::{ArgMatches, Args, FromArgMatches};
 use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
 use l1place::eval::csv::write_csv;
-use l1place::features::{describe_atoms, AtomSpec, Extractor, RegionGrid, RegionWindow};
+use l1place::features::{
+    describe_atoms, grey_entropy, load_grey, AtomSpec, Extractor, RegionGrid, RegionWindow,
+};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, LoopEvaluation, LoopRecord, LoopSettings, Slack,
 };
 use l1place::tasks::places::{
     auto_sequence, auto_sequence_regions, Evidence, PlaceMatcher, PlaceSettings,
 };
-use l1place::tasks::regions::{RegionAtoms, RegionSettings, REGION_CANDIDATES};
+use l1place::tasks::regions::{
+    RegionAtoms, RegionSettings, RegionWeighting, RegionWeights, REGION_CANDIDATES,
+};
 use l1place::tasks::route::RouteTest;
 use l1place::tasks::Method;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -67,6 +72,19 @@ pub struct AtomArgs {
     /// With --regions: how many places of highest window similarity the l1 code chooses among.
     #[arg(long, default_value_t = REGION_CANDIDATES, value_name = "N")]
     pub region_candidates: usize,
+    /// With --regions: how much each query region counts in the window similarity (nn, and
+    /// the l1 candidates) and in the regions evidence: alike (uniform); by its orientation
+    /// peakedness 1 - H/ln 36, H the entropy of its 36 HOG values (orientation); by H/ln 36
+    /// (texture); by the entropy of its grey levels in the query image, CoHOG's (entropy, each
+    /// query image read again); by how much better it meets its best reference place than the
+    /// mean place (distinct). Measured on gardens-point, every weighting is below uniform
+    /// (entropy: l1 0.840, nn 0.850 single image, against 0.850 / 0.850).
+    #[arg(long, value_enum, default_value_t = RegionWeights::Uniform)]
+    pub region_weights: RegionWeights,
+    /// With --regions: below 1, only this fraction of the query's regions counts, those of
+    /// highest --region-weights, each alike; 1 weights every region continuously.
+    #[arg(long, default_value_t = 1.0, value_name = "Q")]
+    pub region_keep: f64,
 }
 
 /// Which view of a query image is described when the reference holds crops.
@@ -218,6 +236,9 @@ fn check_options(fields: &MatchFields, atoms: &AtomArgs) -> Result<()> {
     if atoms.region_candidates == 0 {
         bail!("--region-candidates must be at least 1");
     }
+    if !(atoms.region_keep > 0.0 && atoms.region_keep <= 1.0) {
+        bail!("--region-keep {}: a fraction in (0, 1]", atoms.region_keep);
+    }
     if fields.map.is_some() {
         bail!("{what}: --map is not supported (a map file holds one whole-frame atom per place)");
     }
@@ -248,6 +269,10 @@ fn region_settings(
         window,
         candidates: atoms.region_candidates,
         atoms: atoms.region_atoms,
+        weighting: RegionWeighting {
+            weights: atoms.region_weights,
+            keep: atoms.region_keep,
+        },
     }))
 }
 
@@ -297,7 +322,13 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
     let mut summaries = Vec::new();
     for method in fields.detector.methods() {
         let matcher = match regions {
-            Some(r) => PlaceMatcher::with_regions(settings(method)?, &blocks, r)?,
+            Some(r) => {
+                let mut matcher = PlaceMatcher::with_regions(settings(method)?, &blocks, r)?;
+                if r.weighting.weights == RegionWeights::Entropy {
+                    matcher.set_region_query_weights(grey_entropies(&descriptor, &query)?)?;
+                }
+                matcher
+            }
             None => PlaceMatcher::new(settings(method)?, &blocks)?,
         };
         let started = Instant::now();
@@ -331,6 +362,19 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
         methods: Methods::from_vec(summaries)?,
     };
     finish(&summary, &fields.output, &query, truth.as_ref())
+}
+
+/// `--region-weights entropy`: each query image's regions' grey-level entropy (the image read
+/// again, in the order of the query's descriptors).
+fn grey_entropies(descriptor: &DescriptorArgs, query: &Loaded) -> Result<Vec<Vec<f64>>> {
+    (query.frames.names.par_iter())
+        .map(|name| {
+            let path = std::path::Path::new(name);
+            let image = load_grey(path).with_context(|| format!("reading {}", path.display()))?;
+            grey_entropy(&descriptor.descriptor, &image)
+                .with_context(|| format!("--region-weights entropy: {}", path.display()))
+        })
+        .collect()
 }
 
 /// The reference images' blocks of atoms (every image readable, in source order) and the
@@ -503,13 +547,18 @@ fn print_summary(summary: &Summary) {
         p.descriptor,
         match &p.regions {
             Some(r) => format!(
-                "regions {} ({} l1 atoms of the top {})",
+                "regions {} ({} l1 atoms of the top {}, {} weights, keep {})",
                 r.window,
                 serde_json::to_value(r.atoms)
                     .unwrap_or_default()
                     .as_str()
                     .unwrap_or(""),
-                r.candidates
+                r.candidates,
+                serde_json::to_value(r.weighting.weights)
+                    .unwrap_or_default()
+                    .as_str()
+                    .unwrap_or(""),
+                r.weighting.keep
             ),
             None => format!("atoms {} = {} per place", p.atoms, p.atoms_per_place),
         },
