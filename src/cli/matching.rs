@@ -321,16 +321,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
     };
     let mut summaries = Vec::new();
     for method in fields.detector.methods() {
-        let matcher = match regions {
-            Some(r) => {
-                let mut matcher = PlaceMatcher::with_regions(settings(method)?, &blocks, r)?;
-                if r.weighting.weights == RegionWeights::Entropy {
-                    matcher.set_region_query_weights(grey_entropies(&descriptor, &query)?)?;
-                }
-                matcher
-            }
-            None => PlaceMatcher::new(settings(method)?, &blocks)?,
-        };
+        let matcher = block_matcher(settings(method)?, &blocks, regions, &descriptor, &query)?;
         let started = Instant::now();
         let bar = common::progress_bar(query.frames.len(), method_name(method));
         let mut records = matcher.locate_all(&query.frames.descriptors, &|| bar.inc(1))?;
@@ -362,6 +353,27 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
         methods: Methods::from_vec(summaries)?,
     };
     finish(&summary, &fields.output, &query, truth.as_ref())
+}
+
+/// The matcher of one method over the reference blocks: by window similarity of regions when
+/// `--regions` is given (with the query's entropy weights under `--region-weights entropy`).
+fn block_matcher(
+    settings: PlaceSettings,
+    blocks: &[Vec<Vec<f64>>],
+    regions: Option<RegionSettings>,
+    descriptor: &DescriptorArgs,
+    query: &Loaded,
+) -> Result<PlaceMatcher> {
+    Ok(match regions {
+        Some(r) => {
+            let mut matcher = PlaceMatcher::with_regions(settings, blocks, r)?;
+            if r.weighting.weights == RegionWeights::Entropy {
+                matcher.set_region_query_weights(grey_entropies(descriptor, query)?)?;
+            }
+            matcher
+        }
+        None => PlaceMatcher::new(settings, blocks)?,
+    })
 }
 
 /// `--region-weights entropy`: each query image's regions' grey-level entropy (the image read
