@@ -279,8 +279,10 @@ def keyframes(
     tau: float = ...,
     rule: Literal["concentration", "innovation"] = ...,
     lambda_rule: Literal["absolute", "relative"] = ...,
+    content_stride: Optional[int] = ...,
 ) -> list[int]:
-    """Sorted indices of the frames kept as keyframes (the rule's share above tau)."""
+    """Sorted indices of the frames kept as keyframes (the rule's share above tau; with
+    content_stride=L, a frame every L frames that moved, as `keyframes --content-stride L`)."""
 
 class Route(TypedDict):
     poses: npt.NDArray[np.float64]

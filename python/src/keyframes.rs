@@ -3,16 +3,17 @@
 
 use crate::arrays;
 use crate::settings::apply_kwargs;
-use l1place::tasks::keyframes::{KeyframeSelector, KeyframeSettings};
+use l1place::tasks::content_stride::{ContentStride, StrideSettings};
+use l1place::tasks::keyframes::{KeyframeError, KeyframeSelector, KeyframeSettings};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-const KEYWORDS: &[&str] = &["lam", "tau", "rule", "lambda_rule"];
+const KEYWORDS: &[&str] = &["lam", "tau", "rule", "lambda_rule", "content_stride"];
 
 /// Keyframe discovery (Latif et al., RSS 2014): keep a frame when the keyframes so far cannot
 /// explain it.
 ///
-/// keyframes(descriptors, *, lam, tau, rule, lambda_rule) -> list[int]
+/// keyframes(descriptors, *, lam, tau, rule, lambda_rule, content_stride) -> list[int]
 ///
 /// Settings left out take the library's defaults (those of the CLI's `keyframes`).
 /// `descriptors` is (frames, dim), one descriptor per row, in playing order. The first frame
@@ -21,6 +22,8 @@ const KEYWORDS: &[&str] = &["lam", "tau", "rule", "lambda_rule"];
 /// share the best keyframe does not carry) or "innovation" (the paper's ||e||_1/||alpha||_1).
 /// `lambda_rule` is "per-coordinate" (the default: lam/sqrt(dim), so one `lam` holds for any
 /// descriptor length), "relative" (lam times ||[K I]^T b||_inf) or "absolute".
+/// `content_stride=L` is the CLI's `--content-stride L` instead: a frame every L frames that
+/// moved, one per still run, with no lam and no tau (giving them too is a ValueError).
 /// Returns the sorted indices of the kept frames. The GIL is released while solving.
 #[pyfunction]
 #[pyo3(signature = (descriptors, **settings))]
@@ -30,24 +33,48 @@ pub fn keyframes(
     settings: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Vec<usize>> {
     let mut chosen = KeyframeSettings::default();
+    let (mut lag, mut selector_keywords) = (None, Vec::new());
     apply_kwargs(settings, "keyframes", KEYWORDS, |name, value| {
         match name {
             "lam" => chosen.lambda = value.f64(name)?,
             "tau" => chosen.tau = value.f64(name)?,
             "rule" => chosen.rule = value.choice(name)?,
             "lambda_rule" => chosen.lambda_rule = value.choice(name)?,
+            "content_stride" => {
+                lag = Some(value.usize(name)?);
+                return Ok(true);
+            }
             _ => return Ok(false),
         }
+        selector_keywords.push(name.to_string());
         Ok(true)
     })?;
+    if let (Some(_), Some(first)) = (lag, selector_keywords.first()) {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "keyframes: content_stride takes no lam, tau, rule or lambda_rule (got {first})"
+        )));
+    }
     let array = arrays::float64(descriptors, "descriptors", 2)?;
     let view = arrays::matrix(&array, "descriptors")?;
-    py.detach(|| {
-        let mut selector = KeyframeSelector::new(chosen, view.ncols())?;
-        for row in view.rows() {
-            selector.process(&arrays::slice(row))?;
+    py.detach(|| match lag {
+        Some(lag) => {
+            let mut stride = ContentStride::new(StrideSettings::moving(lag), view.ncols())?;
+            let mut kept = Vec::new();
+            for row in view.rows() {
+                let record = stride.process(&arrays::slice(row))?;
+                if record.kept {
+                    kept.push(record.frame);
+                }
+            }
+            Ok(kept)
         }
-        Ok(selector.keyframes().to_vec())
+        None => {
+            let mut selector = KeyframeSelector::new(chosen, view.ncols())?;
+            for row in view.rows() {
+                selector.process(&arrays::slice(row))?;
+            }
+            Ok(selector.keyframes().to_vec())
+        }
     })
-    .map_err(|e: l1place::tasks::keyframes::KeyframeError| crate::errors::to_py(&e, None))
+    .map_err(|e: KeyframeError| crate::errors::to_py(&e, None))
 }

@@ -28,6 +28,22 @@ def test_the_kept_frames_match_the_cli(cli, tmp_path, options):
     assert 1 < len(ours) < len(descriptors)
 
 
+def test_the_content_stride_matches_the_cli(cli, tmp_path):
+    descriptors = l1place.describe("synthetic", descriptor="thumb:8x6")
+    ours = l1place.keyframes(descriptors, content_stride=6)
+    out = tmp_path / "run"
+    run_cli(cli, "keyframes", "synthetic", "--descriptor", "thumb:8x6", "--content-stride", "6",
+            "--out", out)
+    with open(out / "keyframes.csv", newline="") as f:
+        theirs = [int(row["frame"]) for row in csv.DictReader(f) if row["kept"] == "true"]
+    assert ours == theirs
+    assert ours[0] == 0 and 1 < len(ours) < len(descriptors) / 3
+    with pytest.raises(ValueError, match="content_stride takes no lam"):
+        l1place.keyframes(descriptors, content_stride=6, tau=0.5)
+    with pytest.raises(ValueError, match="lag"):
+        l1place.keyframes(descriptors, content_stride=0)
+
+
 def test_boundaries_and_errors():
     rng = np.random.default_rng(0)
     descriptors = rng.standard_normal((30, 16))
