@@ -10,6 +10,7 @@
 //! `cargo run --release -p l1place-studies --bin keyframe_anatomy -- DATASETS SETS RULE LAMBDA TAU`, e.g.
 //! `... ../shared/datasets synthetic,corridor,nordland concentration 0.04 0.7`.
 
+use anyhow::{bail, Context, Result};
 use l1place::features::load_grey;
 use l1place::tasks::keyframes::{
     ground_truth_coverage, select, KeyframeRule, KeyframeSettings, LambdaRule,
@@ -43,27 +44,29 @@ fn quantiles(mut v: Vec<f64>) -> String {
     )
 }
 
-fn main() {
+fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let root = PathBuf::from(&args[1]);
-    let cache = keyframe_sets::cache_dir();
-    let rule = match args[3].as_str() {
+    let usage = "DATASETS SETS RULE LAMBDA TAU";
+    let arg = |i| keyframe_sets::arg(&args, i, usage);
+    let root = PathBuf::from(arg(1)?);
+    let cache = keyframe_sets::cache_dir()?;
+    let rule = match arg(3)? {
         "innovation" => KeyframeRule::Innovation,
         "concentration" => KeyframeRule::Concentration,
-        o => panic!("rule {o}"),
+        o => bail!("rule {o}: innovation or concentration"),
     };
     let settings = KeyframeSettings {
         rule,
-        lambda: args[4].parse().unwrap(),
-        tau: args[5].parse().unwrap(),
+        lambda: arg(4)?.parse().context("LAMBDA")?,
+        tau: arg(5)?.parse().context("TAU")?,
         lambda_rule: LambdaRule::Absolute,
     };
-    for name in args[2].split(',') {
+    for name in arg(2)?.split(',') {
         let keyframe_sets::Set {
             descriptors: d,
             part,
             truth,
-        } = keyframe_sets::load(name, &root, &cache);
+        } = keyframe_sets::load(name, &root, &cache)?;
         let n = d.len();
         let parts = part.iter().max().map_or(1, |m| m + 1);
         println!("== {name}: {n} frames, {parts} traversal(s), {settings:?}");
@@ -112,7 +115,7 @@ fn main() {
             );
         }
         if name == "nordland" {
-            let repeat = pixel_repeats(&root.join("nordland"), &d);
+            let repeat = pixel_repeats(&root.join("nordland"), &d)?;
             let keep: Vec<bool> = repeat.iter().map(|r| !r).collect();
             if let Truth::Loops(t) = &truth {
                 println!(
@@ -122,7 +125,7 @@ fn main() {
                 );
             }
         }
-        let records = select(&settings, &d).unwrap();
+        let records = select(&settings, &d)?;
         let kept: Vec<bool> = records.iter().map(|r| r.kept).collect();
         let frames_kept: Vec<usize> = (0..n).filter(|&i| kept[i]).collect();
         for p in 0..parts {
@@ -203,19 +206,20 @@ fn main() {
             );
         }
     }
+    Ok(())
 }
 
 /// Nordland frames that repeat the frame before them in pixels (mean absolute difference below
 /// 2 grey levels of 255: the train standing), and how many of those GIST calls near-repeats;
 /// one flag per frame.
-fn pixel_repeats(dir: &Path, d: &[Vec<f64>]) -> Vec<bool> {
+fn pixel_repeats(dir: &Path, d: &[Vec<f64>]) -> Result<Vec<bool>> {
     let mut flags = vec![false; d.len()];
     let mut files = Vec::new();
     for season in ["summer", "winter"] {
-        let mut f: Vec<PathBuf> = std::fs::read_dir(dir.join(season))
-            .unwrap()
-            .map(|e| e.unwrap().path())
-            .collect();
+        let folder = dir.join(season);
+        let mut f: Vec<PathBuf> = std::fs::read_dir(&folder)
+            .and_then(|entries| entries.map(|e| e.map(|e| e.path())).collect())
+            .with_context(|| format!("{}", folder.display()))?;
         f.sort();
         files.push(f);
     }
@@ -224,7 +228,7 @@ fn pixel_repeats(dir: &Path, d: &[Vec<f64>]) -> Vec<bool> {
     let mut dark = 0;
     let mut offset = 0;
     for f in &files {
-        let images: Vec<_> = f.iter().map(|p| load_grey(p).unwrap()).collect();
+        let images: Vec<_> = f.iter().map(|p| load_grey(p)).collect::<Result<_, _>>()?;
         for (i, pair) in images.windows(2).enumerate() {
             let mad = pair[0]
                 .pixels
@@ -250,5 +254,5 @@ fn pixel_repeats(dir: &Path, d: &[Vec<f64>]) -> Vec<bool> {
     println!(
         "pixel repeats of the frame before (mean |difference| < 2/255): {repeats}, of which GIST cosine ≥ 0.999: {gist_alike}; dark frames (mean < 0.05): {dark}"
     );
-    flags
+    Ok(flags)
 }

@@ -10,6 +10,7 @@
 //! `cargo run --release -p l1place-studies --bin keyframe_nearby -- DATASETS SETS LAMBDA WS TAUS`, e.g.
 //! `... ../shared/datasets synthetic 0.04 0,2,5,10 0.6,0.7,0.8`.
 
+use anyhow::{Context, Result};
 use l1place::engine::{Dictionary, Homotopy, Normalization, Problem, Solver};
 use rayon::prelude::*;
 use std::path::PathBuf;
@@ -18,8 +19,8 @@ use std::path::PathBuf;
 mod keyframe_sets;
 
 /// One run of the selector with the windowed share; the kept flag of every frame.
-fn run(d: &[Vec<f64>], lambda: f64, window: usize, tau: f64) -> Vec<bool> {
-    let mut dict = Dictionary::new(d[0].len(), Normalization::Normalize);
+fn run(d: &[Vec<f64>], lambda: f64, window: usize, tau: f64) -> Result<Vec<bool>> {
+    let mut dict = Dictionary::new(d.first().map_or(0, Vec::len), Normalization::Normalize);
     let mut solver = Homotopy::default();
     // Frame index of each keyframe (column of `dict`).
     let mut at: Vec<usize> = Vec::new();
@@ -30,8 +31,8 @@ fn run(d: &[Vec<f64>], lambda: f64, window: usize, tau: f64) -> Vec<bool> {
         let keep = if dict.is_empty() {
             true
         } else {
-            let problem = Problem::lasso(&dict, &b, lambda).unwrap();
-            let s = solver.solve(&problem).unwrap();
+            let problem = Problem::lasso(&dict, &b, lambda)?;
+            let s = solver.solve(&problem)?;
             let total = s.l1_norm();
             let best =
                 s.x.iter()
@@ -52,24 +53,26 @@ fn run(d: &[Vec<f64>], lambda: f64, window: usize, tau: f64) -> Vec<bool> {
             share > tau
         };
         if keep {
-            dict.push(&b).unwrap();
+            dict.push(&b)?;
             at.push(frame);
         }
         kept.push(keep);
     }
-    kept
+    Ok(kept)
 }
 
-fn main() {
+fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let root = PathBuf::from(&args[1]);
-    let cache = keyframe_sets::cache_dir();
-    let lambda: f64 = args[3].parse().unwrap();
-    let windows: Vec<usize> = keyframe_sets::values(&args[4]);
-    let taus: Vec<f64> = keyframe_sets::values(&args[5]);
+    let usage = "DATASETS SETS LAMBDA WINDOWS TAUS";
+    let arg = |i| keyframe_sets::arg(&args, i, usage);
+    let root = PathBuf::from(arg(1)?);
+    let cache = keyframe_sets::cache_dir()?;
+    let lambda: f64 = arg(3)?.parse().context("LAMBDA")?;
+    let windows: Vec<usize> = keyframe_sets::values(arg(4)?)?;
+    let taus: Vec<f64> = keyframe_sets::values(arg(5)?)?;
     println!("set\tW\ttau\tkept_fraction\tcoverage\tkept_per_traversal");
-    for name in keyframe_sets::values::<String>(&args[2]) {
-        let set = keyframe_sets::load(&name, &root, &cache);
+    for name in keyframe_sets::values::<String>(arg(2)?)? {
+        let set = keyframe_sets::load(&name, &root, &cache)?;
         let d = &set.descriptors;
         let grid: Vec<(usize, f64)> = windows
             .iter()
@@ -78,7 +81,7 @@ fn main() {
         let rows: Vec<String> = grid
             .par_iter()
             .map(|&(w, tau)| {
-                let kept = run(d, lambda, w, tau);
+                let kept = run(d, lambda, w, tau)?;
                 let fraction = kept.iter().filter(|&&k| k).count() as f64 / kept.len() as f64;
                 let parts = set.part.iter().max().map_or(1, |m| m + 1);
                 let per: Vec<String> = (0..parts)
@@ -91,15 +94,16 @@ fn main() {
                         format!("{:.3}", k as f64 / of.len() as f64)
                     })
                     .collect();
-                format!(
+                Ok(format!(
                     "{name}\t{w}\t{tau}\t{fraction:.3}\t{:.3}\t{}",
                     set.truth.coverage(&kept),
                     per.join("/")
-                )
+                ))
             })
-            .collect();
+            .collect::<Result<_>>()?;
         for r in rows {
             println!("{r}");
         }
     }
+    Ok(())
 }

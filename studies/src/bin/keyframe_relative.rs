@@ -6,6 +6,7 @@
 //!
 //! `cargo run --release -p l1place-studies --bin keyframe_relative -- DATASETS SETS LAMBDA QS WS FLOORS`
 
+use anyhow::{Context, Result};
 use l1place::engine::{Dictionary, Homotopy, Normalization, Problem, Solver};
 use rayon::prelude::*;
 use std::path::PathBuf;
@@ -13,8 +14,8 @@ use std::path::PathBuf;
 #[path = "keyframe_sets/mod.rs"]
 mod keyframe_sets;
 
-fn run(d: &[Vec<f64>], lambda: f64, q: f64, w: usize, floor: f64) -> Vec<bool> {
-    let mut dict = Dictionary::new(d[0].len(), Normalization::Normalize);
+fn run(d: &[Vec<f64>], lambda: f64, q: f64, w: usize, floor: f64) -> Result<Vec<bool>> {
+    let mut dict = Dictionary::new(d.first().map_or(0, Vec::len), Normalization::Normalize);
     let mut solver = Homotopy::default();
     let mut shares: Vec<f64> = Vec::new();
     let mut kept = Vec::with_capacity(d.len());
@@ -24,8 +25,8 @@ fn run(d: &[Vec<f64>], lambda: f64, q: f64, w: usize, floor: f64) -> Vec<bool> {
         let share = if dict.is_empty() {
             1.0
         } else {
-            let problem = Problem::lasso(&dict, &b, lambda).unwrap();
-            let s = solver.solve(&problem).unwrap();
+            let problem = Problem::lasso(&dict, &b, lambda)?;
+            let s = solver.solve(&problem)?;
             let total = s.l1_norm();
             let top = s.x.iter().map(|v| v.abs()).fold(0.0, f64::max);
             if total > 0.0 {
@@ -44,25 +45,27 @@ fn run(d: &[Vec<f64>], lambda: f64, q: f64, w: usize, floor: f64) -> Vec<bool> {
         };
         let keep = dict.is_empty() || share > tau;
         if keep {
-            dict.push(&b).unwrap();
+            dict.push(&b)?;
         }
         shares.push(share);
         kept.push(keep);
     }
-    kept
+    Ok(kept)
 }
 
-fn main() {
+fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let root = PathBuf::from(&args[1]);
-    let cache = keyframe_sets::cache_dir();
-    let lambda: f64 = args[3].parse().unwrap();
-    let qs: Vec<f64> = keyframe_sets::values(&args[4]);
-    let ws: Vec<usize> = keyframe_sets::values(&args[5]);
-    let floors: Vec<f64> = keyframe_sets::values(&args[6]);
+    let usage = "DATASETS SETS LAMBDA QS WS FLOORS";
+    let arg = |i| keyframe_sets::arg(&args, i, usage);
+    let root = PathBuf::from(arg(1)?);
+    let cache = keyframe_sets::cache_dir()?;
+    let lambda: f64 = arg(3)?.parse().context("LAMBDA")?;
+    let qs: Vec<f64> = keyframe_sets::values(arg(4)?)?;
+    let ws: Vec<usize> = keyframe_sets::values(arg(5)?)?;
+    let floors: Vec<f64> = keyframe_sets::values(arg(6)?)?;
     println!("set\tq\tW\tfloor\tkept_fraction\tcoverage");
-    for name in keyframe_sets::values::<String>(&args[2]) {
-        let set = keyframe_sets::load(&name, &root, &cache);
+    for name in keyframe_sets::values::<String>(arg(2)?)? {
+        let set = keyframe_sets::load(&name, &root, &cache)?;
         let (d, truth) = (&set.descriptors, &set.truth);
         let mut grid = Vec::new();
         for &q in &qs {
@@ -75,14 +78,17 @@ fn main() {
         let rows: Vec<String> = grid
             .par_iter()
             .map(|&(q, w, f)| {
-                let kept = run(d, lambda, q, w, f);
+                let kept = run(d, lambda, q, w, f)?;
                 let fraction = kept.iter().filter(|&&k| k).count() as f64 / kept.len() as f64;
                 let coverage = truth.coverage(&kept);
-                format!("{name}\t{q}\t{w}\t{f}\t{fraction:.3}\t{coverage:.3}")
+                Ok(format!(
+                    "{name}\t{q}\t{w}\t{f}\t{fraction:.3}\t{coverage:.3}"
+                ))
             })
-            .collect();
+            .collect::<Result<_>>()?;
         for r in rows {
             println!("{r}");
         }
     }
+    Ok(())
 }

@@ -3,6 +3,7 @@
 //! as GIST descriptors cached under `$STUDY_CACHE` (default /tmp/keyframe-cache), the
 //! traversal each frame belongs to, and its ground truth with the coverage it defines.
 
+use anyhow::{bail, Context, Result};
 use l1place::datasets::{
     load_frames, parse_sources, read_matrix, write_npy, FeatureMatrix, GroundTruth,
     GroundTruthSpec, Orientation, Source, SyntheticConfig,
@@ -43,31 +44,32 @@ pub struct Set {
 }
 
 /// The descriptor cache folder (`$STUDY_CACHE`, default /tmp/keyframe-cache), created.
-pub fn cache_dir() -> PathBuf {
+pub fn cache_dir() -> Result<PathBuf> {
     let cache = PathBuf::from(
         std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/keyframe-cache".into()),
     );
-    std::fs::create_dir_all(&cache).expect("cache folder");
-    cache
+    std::fs::create_dir_all(&cache).with_context(|| format!("cache folder {}", cache.display()))?;
+    Ok(cache)
 }
 
 /// The descriptors in `file` if it holds them, else `load()`'s, written there.
-fn cached(file: &Path, load: impl FnOnce() -> Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+fn cached(file: &Path, load: impl FnOnce() -> Result<Vec<Vec<f64>>>) -> Result<Vec<Vec<f64>>> {
     if let Ok(m) = read_matrix(file, Orientation::RowPerFrame) {
-        return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
+        return Ok((0..m.cols).map(|k| m.column(k).to_vec()).collect());
     }
-    let d = load();
+    let d = load()?;
     let matrix = FeatureMatrix {
-        rows: d[0].len(),
+        rows: d.first().map_or(0, Vec::len),
         cols: d.len(),
         data: d.concat(),
     };
-    write_npy(file, &matrix, Orientation::RowPerFrame).expect("write cache");
-    d
+    write_npy(file, &matrix, Orientation::RowPerFrame)
+        .with_context(|| format!("descriptor cache {}", file.display()))?;
+    Ok(d)
 }
 
 /// The set `name` (synthetic, corridor or nordland) from the datasets folder `root`.
-pub fn load(name: &str, root: &Path, cache: &Path) -> Set {
+pub fn load(name: &str, root: &Path, cache: &Path) -> Result<Set> {
     let file = cache.join(format!("{name}-gist.npy"));
     let describe = |source: &Source| {
         let started = Instant::now();
@@ -78,34 +80,36 @@ pub fn load(name: &str, root: &Path, cache: &Path) -> Set {
             false,
             &|_, _| {},
         )
-        .expect("frames");
+        .with_context(|| format!("the frames of {name}"))?;
         eprintln!(
             "{name}: described in {:.0} s",
             started.elapsed().as_secs_f64()
         );
-        frames
+        Ok::<_, anyhow::Error>(frames)
     };
     let single = |descriptors: Vec<Vec<f64>>, truth| Set {
         part: vec![0; descriptors.len()],
         descriptors,
         truth,
     };
-    match name {
+    Ok(match name {
         "synthetic" => {
-            let frames = describe(&Source::Synthetic);
-            let place = frames.world.as_ref().expect("world").place.clone();
+            let frames = describe(&Source::Synthetic)?;
+            let Some(world) = frames.world.as_ref() else {
+                bail!("the synthetic source gave no world");
+            };
+            let place = world.place.clone();
             single(frames.descriptors, Truth::Places(place))
         }
         "corridor" => {
             let dir = root.join("rtabmap-corridor");
             let gt = dir.join("ground_truth.bmp");
-            let source = parse_sources(&[dir.display().to_string()])
-                .unwrap()
-                .excluding(std::slice::from_ref(&gt));
-            let d = cached(&file, || describe(&source).descriptors);
-            let truth = GroundTruthSpec::File(gt)
+            let source =
+                parse_sources(&[dir.display().to_string()])?.excluding(std::slice::from_ref(&gt));
+            let d = cached(&file, || Ok(describe(&source)?.descriptors))?;
+            let truth = GroundTruthSpec::File(gt.clone())
                 .load_loop(d.len(), None, 0)
-                .unwrap();
+                .with_context(|| format!("ground truth {}", gt.display()))?;
             single(d, Truth::Loops(truth))
         }
         "nordland" => {
@@ -113,9 +117,8 @@ pub fn load(name: &str, root: &Path, cache: &Path) -> Set {
             let source = parse_sources(&[
                 dir.join("summer").display().to_string(),
                 dir.join("winter").display().to_string(),
-            ])
-            .unwrap();
-            let d = cached(&file, || describe(&source).descriptors);
+            ])?;
+            let d = cached(&file, || Ok(describe(&source)?.descriptors))?;
             let half = d.len() / 2;
             Set {
                 part: (0..d.len()).map(|i| usize::from(i >= half)).collect(),
@@ -123,15 +126,29 @@ pub fn load(name: &str, root: &Path, cache: &Path) -> Set {
                 descriptors: d,
             }
         }
-        other => panic!("set {other}"),
-    }
+        other => bail!("unknown set {other}: synthetic, corridor or nordland"),
+    })
 }
 
 /// The comma-separated values of one command-line argument, parsed (the studies' grids).
 #[allow(dead_code)]
-pub fn values<T: std::str::FromStr>(arg: &str) -> Vec<T>
+pub fn values<T: std::str::FromStr>(arg: &str) -> Result<Vec<T>>
 where
-    T::Err: std::fmt::Debug,
+    T::Err: std::fmt::Display,
 {
-    arg.split(',').map(|s| s.parse().unwrap()).collect()
+    arg.split(',')
+        .map(|s| {
+            s.parse()
+                .map_err(|e| anyhow::anyhow!("{s:?} in {arg:?}: {e}"))
+        })
+        .collect()
+}
+
+/// Argument `i` of the command line, or an error naming what it should hold.
+#[allow(dead_code)]
+pub fn arg<'a>(args: &'a [String], i: usize, what: &str) -> Result<&'a str> {
+    match args.get(i) {
+        Some(a) => Ok(a),
+        None => bail!("argument {i} is missing: {what}"),
+    }
 }
