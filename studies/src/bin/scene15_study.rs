@@ -11,6 +11,7 @@
 //! (HELD_OUT_PER_CLASS caps the held-out images scored per class and fold, 0 = all;
 //! TEST_PER_CLASS > 0 keeps only that many test images per class, for quick looks).
 
+use anyhow::{bail, Context, Result};
 use l1place::datasets::{labelled_folders, read_matrix, write_npy, FeatureMatrix, Orientation};
 use l1place::features::{DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
@@ -19,15 +20,13 @@ use l1place::tasks::categorize::{
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-fn describe(spec: DescriptorSpec, paths: &[PathBuf], cache: &Path) -> Vec<Vec<f64>> {
+fn describe(spec: DescriptorSpec, paths: &[PathBuf], cache: &Path) -> Result<Vec<Vec<f64>>> {
     if let Ok(m) = read_matrix(cache, Orientation::RowPerFrame) {
-        return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
+        return Ok((0..m.cols).map(|k| m.column(k).to_vec()).collect());
     }
     let started = Instant::now();
-    let extractor = Extractor::new(spec).expect("descriptor");
-    let described = extractor
-        .describe_paths(paths, false, &|_| {})
-        .expect("describe");
+    let extractor = Extractor::new(spec)?;
+    let described = extractor.describe_paths(paths, false, &|_| {})?;
     eprintln!(
         "described {} images with {spec} in {:.1} s ({:.2} ms/image)",
         paths.len(),
@@ -39,48 +38,70 @@ fn describe(spec: DescriptorSpec, paths: &[PathBuf], cache: &Path) -> Vec<Vec<f6
         cols: described.descriptors.len(),
         data: described.descriptors.concat(),
     };
-    write_npy(cache, &matrix, Orientation::RowPerFrame).expect("write cache");
-    described.descriptors
+    write_npy(cache, &matrix, Orientation::RowPerFrame)
+        .with_context(|| format!("descriptor cache {}", cache.display()))?;
+    Ok(described.descriptors)
 }
 
-fn list<T>(arg: Option<&String>, default: &str, parse: impl Fn(&str) -> T) -> Vec<T> {
+/// The comma-separated values of an optional argument (`default` when absent), each parsed.
+fn list<T>(
+    arg: Option<&String>,
+    default: &str,
+    parse: impl Fn(&str) -> Result<T>,
+) -> Result<Vec<T>> {
     arg.map_or(default, String::as_str)
         .split(',')
         .map(parse)
         .collect()
 }
 
-fn main() {
+/// An optional numeric argument, `default` when absent.
+fn count(arg: Option<&String>, default: usize, what: &str) -> Result<usize> {
+    arg.map_or(Ok(default), |s| {
+        s.parse().with_context(|| format!("{what} {s:?}"))
+    })
+}
+
+fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let root = PathBuf::from(args.get(1).expect("ROOT"));
+    let Some(root) = args.get(1).map(PathBuf::from) else {
+        bail!(
+            "usage: ROOT DESCRIPTORS LAMBDAS [RULES] [FOLDS] [HELD_OUT_PER_CLASS] [TEST_PER_CLASS]"
+        );
+    };
     let configs: Vec<(DescriptorSpec, Option<usize>)> = list(args.get(2), "gist", |s| {
         let (spec, pca) = match s.split_once('@') {
-            Some((spec, k)) => (spec, Some(k.parse().expect("PCA components"))),
+            Some((spec, k)) => (
+                spec,
+                Some(k.parse().with_context(|| format!("PCA size {k:?}"))?),
+            ),
             None => (s, None),
         };
-        (spec.parse().expect("descriptor"), pca)
-    });
+        Ok((
+            spec.parse()
+                .with_context(|| format!("descriptor {spec:?}"))?,
+            pca,
+        ))
+    })?;
     let grid: Vec<f64> = list(args.get(3), "0.01,0.02,0.05,0.1", |s| {
-        s.parse().expect("lambda")
-    });
+        s.parse().with_context(|| format!("lambda {s:?}"))
+    })?;
     let rules: Vec<Rule> = list(args.get(4), "sum", |s| match s {
-        "sum" => Rule::Sum,
-        "residual" => Rule::Residual,
-        other => panic!("rule {other}"),
-    });
-    let folds: usize = args.get(5).map_or(5, |s| s.parse().expect("FOLDS"));
-    let held: usize = args
-        .get(6)
-        .map_or(0, |s| s.parse().expect("HELD_OUT_PER_CLASS"));
-    let per_class: usize = args
-        .get(7)
-        .map_or(0, |s| s.parse().expect("TEST_PER_CLASS"));
+        "sum" => Ok(Rule::Sum),
+        "residual" => Ok(Rule::Residual),
+        other => bail!("rule {other}: sum or residual"),
+    })?;
+    let folds = count(args.get(5), 5, "FOLDS")?;
+    let held = count(args.get(6), 0, "HELD_OUT_PER_CLASS")?;
+    let per_class = count(args.get(7), 0, "TEST_PER_CLASS")?;
     let cache =
         PathBuf::from(std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/scene15-cache".into()));
-    std::fs::create_dir_all(&cache).expect("cache folder");
-    let train = labelled_folders(&root.join("train")).expect("train");
-    let test = labelled_folders(&root.join("test")).expect("test");
-    assert_eq!(train.classes, test.classes);
+    std::fs::create_dir_all(&cache).with_context(|| format!("cache folder {}", cache.display()))?;
+    let train = labelled_folders(&root.join("train"))?;
+    let test = labelled_folders(&root.join("test"))?;
+    if train.classes != test.classes {
+        bail!("train and test hold different classes");
+    }
     // The first TEST_PER_CLASS test images of each class (all when 0).
     let mut seen = vec![0; test.classes.len()];
     let keep: Vec<bool> = test
@@ -110,8 +131,8 @@ fn main() {
     println!("descriptor\tpca\tmethod\trule\tlambda\tcv_mean_class_acc\ttest_mean_class_acc\ttest_accuracy\tno_decision\tms_per_test\tsteps");
     for (spec, pca) in configs {
         let tag = spec.to_string().replace(':', "_");
-        let a = describe(spec, &train_paths, &cache.join(format!("{tag}-train.npy")));
-        let b: Vec<Vec<f64>> = describe(spec, &test_paths, &cache.join(format!("{tag}-test.npy")))
+        let a = describe(spec, &train_paths, &cache.join(format!("{tag}-train.npy")))?;
+        let b: Vec<Vec<f64>> = describe(spec, &test_paths, &cache.join(format!("{tag}-test.npy")))?
             .into_iter()
             .zip(&keep)
             .filter(|(_, &k)| k)
@@ -128,8 +149,7 @@ fn main() {
             };
             let (lambda, cv) = if method == Method::L1 {
                 let started = Instant::now();
-                let s = select_lambda(&base, &selection, &a, &train_labels, classes)
-                    .expect("selection");
+                let s = select_lambda(&base, &selection, &a, &train_labels, classes)?;
                 eprintln!(
                     "{spec} pca={pca:?} {rule:?}: CV over {:?} -> {:?} no-decision {:?} ({} held out, {:.0} s)",
                     s.grid,
@@ -155,12 +175,11 @@ fn main() {
             };
             let settings = CategorizeSettings { lambda, ..base };
             let model =
-                Categorizer::new(settings, &a, &train_labels, classes, Some(&train.classes))
-                    .expect("model");
+                Categorizer::new(settings, &a, &train_labels, classes, Some(&train.classes))?;
             let started = Instant::now();
-            let records = model.classify_all(&b, &|| {}).expect("classify");
+            let records = model.classify_all(&b, &|| {})?;
             let wall = started.elapsed().as_secs_f64();
-            let m = evaluate(&records, &test_labels, &train.classes).expect("evaluate");
+            let m = evaluate(&records, &test_labels, &train.classes)?;
             let n = records.len() as f64;
             let steps = records.iter().map(|r| r.steps).sum::<usize>() as f64 / n;
             // ms per test image: summed per-image time (one core's view).
@@ -174,4 +193,5 @@ fn main() {
             );
         }
     }
+    Ok(())
 }
