@@ -21,6 +21,7 @@
 //! with `$TIME_REPEAT=R` each stage counts its least CPU time of R runs. The ℓ1 rules are
 //! `$STUDY_RULES` (default `sum,residual`).
 
+use anyhow::{bail, Context, Result};
 use l1place::datasets::{labelled_folders, read_matrix, write_npy, FeatureMatrix, Orientation};
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
@@ -30,20 +31,25 @@ use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-fn cached(spec: DescriptorSpec, paths: &[PathBuf], file: &Path, mirror: bool) -> Vec<Vec<f64>> {
+fn cached(
+    spec: DescriptorSpec,
+    paths: &[PathBuf],
+    file: &Path,
+    mirror: bool,
+) -> Result<Vec<Vec<f64>>> {
     if let Ok(m) = read_matrix(file, Orientation::RowPerFrame) {
-        return (0..m.cols).map(|k| m.column(k).to_vec()).collect();
+        return Ok((0..m.cols).map(|k| m.column(k).to_vec()).collect());
     }
     let started = Instant::now();
-    let extractor = Extractor::new(spec).expect("descriptor");
+    let extractor = Extractor::new(spec)?;
     let described: Vec<Vec<f64>> = paths
         .par_iter()
         .map(|p| {
-            let image = load_grey(p).expect("image");
+            let image = load_grey(p)?;
             let image = if mirror { image.mirrored() } else { image };
-            extractor.describe(&image).expect("describe")
+            Ok(extractor.describe(&image)?)
         })
-        .collect();
+        .collect::<Result<_>>()?;
     eprintln!(
         "described {} images with {spec}{} in {:.1} s",
         paths.len(),
@@ -55,8 +61,9 @@ fn cached(spec: DescriptorSpec, paths: &[PathBuf], file: &Path, mirror: bool) ->
         cols: described.len(),
         data: described.concat(),
     };
-    write_npy(file, &matrix, Orientation::RowPerFrame).expect("write cache");
-    described
+    write_npy(file, &matrix, Orientation::RowPerFrame)
+        .with_context(|| format!("descriptor cache {}", file.display()))?;
+    Ok(described)
 }
 
 struct Config {
@@ -66,24 +73,32 @@ struct Config {
     mirror: bool,
 }
 
-fn parse(s: &str) -> Config {
+fn parse(s: &str) -> Result<Config> {
     let (s, mirror) = match s.split_once('|') {
         Some((s, m)) => (s, m == "mirror"),
         None => (s, false),
     };
     let (s, pca, whiten) = match s.split_once('@') {
         Some((s, p)) => match p.split_once('~') {
-            Some((k, w)) => (s, Some(k.parse().unwrap()), w.parse().unwrap()),
-            None => (s, Some(p.parse().unwrap()), 0.0),
+            Some((k, w)) => (
+                s,
+                Some(k.parse().with_context(|| format!("PCA size {k:?}"))?),
+                w.parse().with_context(|| format!("whitening {w:?}"))?,
+            ),
+            None => (
+                s,
+                Some(p.parse().with_context(|| format!("PCA size {p:?}"))?),
+                0.0,
+            ),
         },
         None => (s, None, 0.0),
     };
-    Config {
-        spec: s.parse().expect("descriptor spec"),
+    Ok(Config {
+        spec: s.parse().with_context(|| format!("descriptor {s:?}"))?,
         pca,
         whiten,
         mirror,
-    }
+    })
 }
 
 struct Sets {
@@ -94,53 +109,66 @@ struct Sets {
 
 impl Sets {
     /// A single descriptor of every image of `side` (train, test or mirror), cached.
-    fn single(&self, spec: DescriptorSpec, side: &str) -> Vec<Vec<f64>> {
+    fn single(&self, spec: DescriptorSpec, side: &str) -> Result<Vec<Vec<f64>>> {
         let tag = spec.to_string().replace(':', "_");
         let (paths, mirror) = match side {
             "train" => (&self.train, false),
             "test" => (&self.test, false),
             _ => (&self.train, true),
         };
-        let dim = spec.dim().unwrap();
+        let dim = spec
+            .dim()
+            .with_context(|| format!("{spec} has no fixed length"))?;
         let file = self.cache.join(format!("{tag}-{dim}-{side}.npy"));
         cached(spec, paths, &file, mirror)
     }
 
     /// The descriptors of `config.spec`: a concatenation is combined from its cached parts by
     /// the library's own [`ConcatSpec::combine`], so the study measures exactly the spec.
-    fn descriptors(&self, config: &Config, side: &str) -> Vec<Vec<f64>> {
+    fn descriptors(&self, config: &Config, side: &str) -> Result<Vec<Vec<f64>>> {
         let DescriptorSpec::Concat(concat) = config.spec else {
             return self.single(config.spec, side);
         };
         let parts: Vec<Vec<Vec<f64>>> = concat
             .parts()
             .map(|p| self.single(DescriptorSpec::from(p.kind), side))
-            .collect();
-        (0..parts[0].len())
+            .collect::<Result<_>>()?;
+        (0..parts.first().map_or(0, Vec::len))
             .map(|i| {
                 let row: Vec<&[f64]> = parts.iter().map(|p| p[i].as_slice()).collect();
-                concat.combine(&row).expect("combine")
+                Ok(concat.combine(&row)?)
             })
             .collect()
     }
 }
 
-fn main() {
+/// Argument `i` of the command line, or an error with the usage.
+fn arg(args: &[String], i: usize) -> Result<&str> {
+    match args.get(i) {
+        Some(a) => Ok(a),
+        None => bail!("argument {i} is missing: ROOT CONFIGS LAMBDAS FOLDS HELD_OUT [1|time]"),
+    }
+}
+
+fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let root = PathBuf::from(&args[1]);
-    let configs: Vec<(String, Config)> = args[2]
+    let root = PathBuf::from(arg(&args, 1)?);
+    let configs: Vec<(String, Config)> = arg(&args, 2)?
         .split(';')
-        .map(|s| (s.to_string(), parse(s)))
-        .collect();
-    let grid: Vec<f64> = args[3].split(',').map(|s| s.parse().unwrap()).collect();
-    let folds: usize = args[4].parse().unwrap();
-    let held: usize = args[5].parse().unwrap();
+        .map(|s| Ok((s.to_string(), parse(s)?)))
+        .collect::<Result<_>>()?;
+    let grid: Vec<f64> = arg(&args, 3)?
+        .split(',')
+        .map(|s| s.parse().with_context(|| format!("lambda {s:?}")))
+        .collect::<Result<_>>()?;
+    let folds: usize = arg(&args, 4)?.parse().context("FOLDS")?;
+    let held: usize = arg(&args, 5)?.parse().context("HELD_OUT")?;
     let mode = args.get(6).filter(|s| *s == "1" || *s == "time");
     let cache =
         PathBuf::from(std::env::var("STUDY_CACHE").unwrap_or_else(|_| "/tmp/scene15-cache".into()));
-    std::fs::create_dir_all(&cache).unwrap();
-    let train = labelled_folders(&root.join("train")).unwrap();
-    let test = labelled_folders(&root.join("test")).unwrap();
+    std::fs::create_dir_all(&cache).with_context(|| format!("cache folder {}", cache.display()))?;
+    let train = labelled_folders(&root.join("train"))?;
+    let test = labelled_folders(&root.join("test"))?;
     let classes = train.classes.len();
     let labels: Vec<usize> = train.items.iter().map(|(_, c)| *c).collect();
     let test_labels: Vec<usize> = test.items.iter().map(|(_, c)| *c).collect();
@@ -158,18 +186,21 @@ fn main() {
     let rules: Vec<Rule> = std::env::var("STUDY_RULES")
         .unwrap_or_else(|_| "sum,residual".into())
         .split(',')
-        .map(|r| <Rule as clap::ValueEnum>::from_str(r, true).expect("rule"))
-        .collect();
+        .map(|r| {
+            <Rule as clap::ValueEnum>::from_str(r, true)
+                .map_err(|e| anyhow::anyhow!("rule {r}: {e}"))
+        })
+        .collect::<Result<_>>()?;
     println!(
         "config\t(rule: CV-chosen λ, CV mean class accuracy)…\tnn_cv\tfirst_rule_cv_grid\tseconds"
     );
     let mut last = None;
     for (name, config) in &configs {
         let started = Instant::now();
-        let mut a = sets.descriptors(config, "train");
+        let mut a = sets.descriptors(config, "train")?;
         let mut la = labels.clone();
         let extra = if config.mirror {
-            Some(sets.descriptors(config, "mirror"))
+            Some(sets.descriptors(config, "mirror")?)
         } else {
             None
         };
@@ -197,10 +228,10 @@ fn main() {
                         lambda: grid[0],
                         ..settings.clone()
                     };
-                    Categorizer::new(settings, &a, &la, classes, None).unwrap()
+                    Categorizer::new(settings, &a, &la, classes, None)
                 })
-                .collect();
-            timing(config, &models, &sets.test);
+                .collect::<Result<_, _>>()?;
+            timing(config, &models, &sets.test)?;
             continue;
         }
         let mut chosen = select_lambdas(
@@ -211,9 +242,10 @@ fn main() {
             extra.as_deref(),
             classes,
             &variants,
-        )
-        .unwrap();
-        let nn = chosen.pop().unwrap();
+        )?;
+        let Some(nn) = chosen.pop() else {
+            bail!("the selection returned no variant");
+        };
         let best = |s: &l1place::tasks::categorize::LambdaSelection| {
             s.grid
                 .iter()
@@ -244,9 +276,11 @@ fn main() {
         last = Some((config, a, la, lambdas));
     }
     if mode != Some(&"1".to_string()) {
-        return;
+        return Ok(());
     }
-    let (config, a, la, lambdas) = last.unwrap();
+    let Some((config, a, la, lambdas)) = last else {
+        bail!("no configuration to test");
+    };
     let mut variants = vec![(Method::Nn, Rule::Sum, lambdas[0])];
     variants.extend(
         rules
@@ -265,15 +299,15 @@ fn main() {
                 whiten: config.whiten,
                 ..CategorizeSettings::default()
             };
-            Categorizer::new(settings, &a, &la, classes, Some(&train.classes)).unwrap()
+            Categorizer::new(settings, &a, &la, classes, Some(&train.classes))
         })
-        .collect();
-    let b = sets.descriptors(config, "test");
+        .collect::<Result<_, _>>()?;
+    let b = sets.descriptors(config, "test")?;
     for (model, &(method, rule, lambda)) in models.iter().zip(&variants) {
         let started = Instant::now();
-        let records = model.classify_all(&b, &|| {}).unwrap();
+        let records = model.classify_all(&b, &|| {})?;
         let wall = started.elapsed().as_secs_f64();
-        let m = evaluate(&records, &test_labels, &train.classes).unwrap();
+        let m = evaluate(&records, &test_labels, &train.classes)?;
         let n = records.len() as f64;
         let ms = records.iter().map(|r| r.seconds).sum::<f64>() * 1e3 / n;
         let steps = records.iter().map(|r| r.steps).sum::<usize>() as f64 / n;
@@ -282,6 +316,7 @@ fn main() {
             m.mean_class_accuracy, m.accuracy, m.no_decision_rate, records.len(), a.len()
         );
     }
+    Ok(())
 }
 
 /// CPU time of the calling thread in seconds (POSIX `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`,
@@ -313,12 +348,15 @@ fn thread_cpu() -> f64 {
 /// Where the time per test image goes, on one thread, over every `$TIME_STEP`-th (default 50th) test image: decoding,
 /// each descriptor part, and classification by each model (the 1-NN's time is the PCA
 /// projection plus 1,500 dot products, so `l1 − nn` is the solve and the rule).
-fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
+fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) -> Result<()> {
     let parts: Vec<DescriptorSpec> = match config.spec {
         DescriptorSpec::Concat(c) => c.parts().map(|p| DescriptorSpec::from(p.kind)).collect(),
         single => vec![single],
     };
-    let extractors: Vec<Extractor> = parts.iter().map(|&p| Extractor::new(p).unwrap()).collect();
+    let extractors: Vec<Extractor> = parts
+        .iter()
+        .map(|&p| Extractor::new(p))
+        .collect::<Result<_, _>>()?;
     // One solver per model, reused across images as `classify_all` does on each thread.
     let mut solvers: Vec<_> = models
         .iter()
@@ -354,25 +392,25 @@ fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
     };
     for (k, path) in images.iter().enumerate() {
         let mut image = None;
-        decode += least(repeat, &mut || image = Some(load_grey(path).unwrap()));
-        let image = image.expect("ran once");
+        decode += least(repeat, &mut || image = Some(load_grey(path)));
+        let image = image.expect("ran once")?;
         let mut ds = Vec::new();
         for (e, acc) in extractors.iter().zip(per_part.iter_mut()) {
             let mut d = None;
-            *acc += least(repeat, &mut || d = Some(e.describe(&image).unwrap()));
-            ds.push(d.expect("ran once"));
+            *acc += least(repeat, &mut || d = Some(e.describe(&image)));
+            ds.push(d.expect("ran once")?);
         }
         let mut d = None;
         combine += least(repeat, &mut || {
             d = Some(match config.spec {
                 DescriptorSpec::Concat(c) => {
                     let rows: Vec<&[f64]> = ds.iter().map(Vec::as_slice).collect();
-                    c.combine(&rows).unwrap()
+                    c.combine(&rows)
                 }
-                _ => ds.last().unwrap().clone(),
+                _ => Ok(ds.last().cloned().unwrap_or_default()),
             })
         });
-        let d = d.expect("ran once");
+        let d = d.expect("ran once")?;
         for (((model, acc), st), solver) in models
             .iter()
             .zip(per_model.iter_mut())
@@ -386,7 +424,7 @@ fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
             for _ in 0..repeat.max(1) {
                 *solver = before.clone();
                 let t = clock();
-                let r = model.classify(solver, k, &d).unwrap();
+                let r = model.classify(solver, k, &d)?;
                 best = best.min(clock() - t);
                 record = Some(r);
             }
@@ -424,4 +462,5 @@ fn timing(config: &Config, models: &[Categorizer], test: &[PathBuf]) {
             ms(before + *s)
         );
     }
+    Ok(())
 }
