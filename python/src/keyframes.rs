@@ -3,7 +3,7 @@
 
 use crate::arrays;
 use crate::settings::apply_kwargs;
-use l1place::tasks::content_stride::{ContentStride, StrideSettings};
+use l1place::tasks::content_stride::{select_by_content, StrideSettings};
 use l1place::tasks::keyframes::{KeyframeError, KeyframeSelector, KeyframeSettings};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -58,15 +58,9 @@ pub fn keyframes(
     let view = arrays::matrix(&array, "descriptors")?;
     py.detach(|| match lag {
         Some(lag) => {
-            let mut stride = ContentStride::new(StrideSettings::moving(lag), view.ncols())?;
-            let mut kept = Vec::new();
-            for row in view.rows() {
-                let record = stride.process(&arrays::slice(row))?;
-                if record.kept {
-                    kept.push(record.frame);
-                }
-            }
-            Ok(kept)
+            let records =
+                select_by_content(StrideSettings::moving(lag), &arrays::owned_rows(view))?;
+            Ok(records.iter().filter(|r| r.kept).map(|r| r.frame).collect())
         }
         None => {
             let mut selector = KeyframeSelector::new(chosen, view.ncols())?;

@@ -383,9 +383,11 @@ impl LoopDetector {
         let oldest = frame
             .saturating_sub(self.settings.max_window)
             .max(self.first_frame);
-        let listed = (oldest - self.first_frame)..(frame + 1 - self.first_frame).min(map.cols());
+        let listed = &mut self.scratch.listed;
+        listed.clear();
+        listed.extend((oldest - self.first_frame)..(frame + 1 - self.first_frame).min(map.cols()));
         if !listed.is_empty() {
-            map.prefetch(&listed.collect::<Vec<_>>());
+            map.prefetch(listed);
         }
         let Some(b) = self.stored(map, frame) else {
             return;

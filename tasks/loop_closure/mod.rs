@@ -130,6 +130,8 @@ struct Scratch {
     order: Vec<usize>,
     /// The ranking key `(score, cosine)` of every column.
     keys: Vec<(f64, f64)>,
+    /// The map columns the recent-past measurement asks for at once.
+    listed: Vec<usize>,
 }
 
 /// `aᵀb`.
