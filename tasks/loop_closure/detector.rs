@@ -1,20 +1,18 @@
-//! The online detector's life: creation, saving and restoring its state, the temporal
-//! exclusion of the recent past, and one frame at a time, over its own map or over a map held
-//! outside it ([`LoopDetector::process_on`]: its columns on a cluster's workers, say).
+//! The online detector's life: creation, admission of frames into the map, and one frame at a
+//! time, over its own map or over a map held outside it ([`LoopDetector::process_on`]: its columns on a cluster's workers, say).
 //!
 //! Every read of the map and every new column goes through [`GrowingMap`] (and so
 //! [`crate::engine::MapAccess`]); the detector's own [`Dictionary`] is lent to each frame as
-//! that map, so a frame over either map is the same code.
+//! that map, so a frame over either map is the same code. Saving and restoring live in
+//! [`super::state`], the exclusion of the recent past in [`super::exclusion`].
 
 use super::chain::Chain;
-use super::recent::{RecentPast, HALF_DROP_MEMORY};
-use super::scoring::{dilate, slopes};
+use super::recent::RecentPast;
+use super::scoring::slopes;
 use super::solve::Solving;
-use super::{dot, Buffers, LoopDetector, LoopError, LoopRecord, LoopSettings, MapState};
-use super::{Exclusion, Scratch};
+use super::{dot, Buffers, LoopDetector, LoopError, LoopRecord, LoopSettings, Scratch};
 use crate::engine::{Dictionary, GrowingMap, Homotopy, MapAccess, Normalization};
 use crate::tasks::{unit_descriptor, DescriptorFault};
-use std::borrow::Cow;
 use std::collections::VecDeque;
 
 /// Norm below which a whitened vector counts as vanished (the frame is answered unwhitened).
@@ -35,7 +33,7 @@ pub(super) enum MapPlace {
 }
 
 /// Appends a unit column to `map` and to the column sum `sum`.
-fn push_column(
+pub(super) fn push_column(
     map: &mut impl GrowingMap,
     sum: &mut [f64],
     frame: usize,
@@ -84,103 +82,6 @@ impl LoopDetector {
             place: MapPlace::Own,
             settings,
         })
-    }
-
-    /// The map as plain data: every candidate column, the frames still inside the window, the
-    /// sequence score's evidence history and the frame count, enough to continue after a
-    /// restart exactly as if there had been none ([`LoopDetector::from_state`]). A detector
-    /// whose map is held outside it ([`LoopDetector::map_is_outside`]) holds none of the
-    /// map's columns: its state is not a map to save.
-    pub fn state(&self) -> MapState {
-        self.state_from(0)
-    }
-
-    /// [`LoopDetector::state`] with only the dictionary columns from `column` on: what changed
-    /// since a save that held `column` columns (for append-only saves).
-    pub fn state_from(&self, column: usize) -> MapState {
-        let n = self.dictionary.rows();
-        let start = (column * n).min(self.dictionary.as_slice().len());
-        MapState {
-            dimension: n,
-            frames: self.frames,
-            first_frame: self.first_frame,
-            columns: self.dictionary.as_slice()[start..].to_vec(),
-            pending: self.pending.iter().cloned().collect(),
-            history: self.history.iter().cloned().collect(),
-            explained: self.explained.iter().copied().collect(),
-            chain: self.chain.state(),
-        }
-    }
-
-    /// A detector that continues from `state`, with its evidence history (the last K entries
-    /// of it when K changed), so a split run answers as an uninterrupted one.
-    pub fn from_state(settings: LoopSettings, state: MapState) -> Result<Self, LoopError> {
-        let mut detector = LoopDetector::new(settings, state.dimension)?;
-        let n = state.dimension.max(1);
-        let (map, sum) = (&mut detector.dictionary, &mut detector.column_sum);
-        for (k, column) in state.columns.chunks(n).enumerate() {
-            let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if (norm - 1.0).abs() <= 1e-12 || norm == 0.0 || !norm.is_finite() {
-                push_column(map, sum, k, column)?;
-            } else {
-                // A map written elsewhere with columns not quite unit: normalise them once.
-                let unit: Vec<f64> = column.iter().map(|v| v / norm).collect();
-                push_column(map, sum, k, &unit)?;
-            }
-        }
-        for (k, descriptor) in state.pending.into_iter().enumerate() {
-            if descriptor.len() != state.dimension {
-                return Err(LoopError::DescriptorLength {
-                    frame: k,
-                    expected: state.dimension,
-                    found: descriptor.len(),
-                });
-            }
-            detector.pending.push_back(descriptor);
-        }
-        let columns = detector.dictionary.cols();
-        let keep = state.history.len().min(detector.kept());
-        for (k, evidence) in state.history.into_iter().rev().take(keep).rev().enumerate() {
-            if evidence.len() > columns {
-                return Err(LoopError::InvalidSetting {
-                    name: "history",
-                    value: format!("entry {k} of {} values", evidence.len()),
-                    reason: "longer than the dictionary",
-                });
-            }
-            let mut dilated = Vec::new();
-            dilate(&evidence, detector.settings.slack, &mut dilated);
-            detector.dilated.push_back(dilated);
-            detector.history.push_back(evidence);
-        }
-        // A map older than format version 3 has no explained shares: its frames count as fully
-        // explained (the stricter threshold) until they leave the history.
-        let shares = state.explained.len();
-        let scored = keep.min(detector.depth());
-        for k in 0..scored {
-            let from_end = scored - k;
-            let share = if from_end <= shares {
-                state.explained[shares - from_end]
-            } else {
-                1.0
-            };
-            detector.explained.push_back(share);
-        }
-        detector.first_frame = state.first_frame;
-        detector.frames = state.frames;
-        detector.chain = Chain::from_state(&state.chain);
-        // The measured recent past reads only stored frames: replaying the last frames'
-        // measurements restores it exactly.
-        let replay = state
-            .frames
-            .saturating_sub(HALF_DROP_MEMORY)
-            .max(state.first_frame);
-        detector.with_own_map(|detector, map| {
-            for frame in replay..state.frames {
-                detector.measure_recent_past(map, frame);
-            }
-        });
-        Ok(detector)
     }
 
     /// Its settings.
@@ -350,83 +251,6 @@ impl LoopDetector {
             self.pending.pop_front();
         }
         Ok(())
-    }
-
-    /// The frames kept out of the candidates now: W, or the measured recent past under
-    /// [`Exclusion::Measured`].
-    pub(super) fn recent_window(&self) -> usize {
-        match self.settings.exclusion {
-            Exclusion::Measured => self.recent.window(),
-            Exclusion::Fixed | Exclusion::Adaptive => self.settings.window,
-        }
-    }
-
-    /// The stored descriptor of frame `frame` (a column of `map` or a pending frame).
-    fn stored<'a>(&'a self, map: &'a impl MapAccess, frame: usize) -> Option<Cow<'a, [f64]>> {
-        let index = frame.checked_sub(self.first_frame)?;
-        let columns = map.cols();
-        if index < columns {
-            Some(map.column(index))
-        } else {
-            (self.pending.get(index - columns)).map(|p| Cow::Borrowed(p.as_slice()))
-        }
-    }
-
-    /// Updates the measured recent past with frame `frame` (already stored): its cosines with
-    /// the up to `max_window` frames before it, newest first (the columns of `map` among them
-    /// asked for at once).
-    pub(super) fn measure_recent_past(&mut self, map: &impl MapAccess, frame: usize) {
-        if self.settings.exclusion != Exclusion::Measured {
-            return;
-        }
-        let mut cosines = self.recent.take_cosines();
-        let oldest = frame
-            .saturating_sub(self.settings.max_window)
-            .max(self.first_frame);
-        let listed = &mut self.scratch.listed;
-        listed.clear();
-        listed.extend((oldest - self.first_frame)..(frame + 1 - self.first_frame).min(map.cols()));
-        if !listed.is_empty() {
-            map.prefetch(listed);
-        }
-        let Some(b) = self.stored(map, frame) else {
-            return;
-        };
-        cosines.extend(
-            (oldest..frame)
-                .rev()
-                .filter_map(|f| self.stored(map, f).map(|a| dot(&a, &b))),
-        );
-        let s = &self.settings;
-        let (span, floor, cap) = (s.recent_span, s.window, s.max_window);
-        self.recent.observe(cosines, span, floor, cap);
-    }
-
-    /// The mean cosine `(1/m) Σⱼ aⱼᵀb` of a unit descriptor with the map of `m` columns
-    /// (`None` while empty).
-    pub(super) fn mean_cosine(&self, m: usize, b: &[f64]) -> Option<f64> {
-        (m > 0).then(|| dot(&self.column_sum, b) / m as f64)
-    }
-
-    /// Adaptive exclusion: whether the oldest pending frame is still connected to the newest
-    /// (normalised similarity ≥ `connect`), given the newest frame's cosine with the one before
-    /// it and its mean cosine over the map.
-    pub(super) fn still_connected(&self, previous: Option<f64>, background: Option<f64>) -> bool {
-        if self.settings.exclusion == Exclusion::Fixed
-            || self.pending.len() > self.settings.max_window
-        {
-            return false;
-        }
-        let (Some(previous), Some(background), Some(oldest), Some(newest)) = (
-            previous,
-            background,
-            self.pending.front(),
-            self.pending.back(),
-        ) else {
-            return false;
-        };
-        let scale = previous - background;
-        scale > 0.0 && (dot(oldest, newest) - background) >= self.settings.connect * scale
     }
 
     /// Evidence `v_i(j)` the last processed frame left for each dictionary column (empty before

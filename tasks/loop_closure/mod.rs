@@ -46,11 +46,13 @@ mod decision;
 mod detector;
 mod error;
 mod evaluate;
+mod exclusion;
 mod recent;
 mod record;
 pub(crate) mod scoring;
 mod settings;
 mod solve;
+mod state;
 
 pub use crate::datasets::map::MapState;
 pub use chain::CHAIN_STEP;
