@@ -51,13 +51,15 @@ fn spec(s: &str) -> DescriptorSpec {
     s.parse().unwrap()
 }
 
-const ALL: [&str; 7] = [
+const ALL: [&str; 9] = [
     "thumb:8x6",
     "thumb:32x24",
     "thumb:16x12:patch3",
     "thumb:32x24:patch5",
     "hog:64x48",
     "hog:32x16",
+    "hog:64x48:shift1x0",
+    "hog:32x16:shift1x1:patch3",
     "gist",
 ];
 
@@ -296,7 +298,8 @@ fn spec_strings_round_trip_and_garbage_is_rejected() {
         "hog:abc",
         "hog:60x48",
         "hog:8x8",
-        "hog:64x48:patch3",
+        "hog:64x48:patch4",
+        "hog:64x48:shift1x0:patch3:x",
         "hog",
         "gist:128",
         "foo",

@@ -22,6 +22,7 @@ mod keyframes;
 mod loop_closure;
 mod map;
 mod map_session;
+mod match_descriptor;
 mod match_regions;
 mod outside_map;
 mod properties;

@@ -1,4 +1,4 @@
-//! The single computed descriptors — thumbnail, HOG (optionally shift-pooled), GIST, CENTRIST
+//! The single computed descriptors — thumbnail, HOG (optionally shift-pooled or patch-normalised, [`HogVariant`]), GIST, CENTRIST
 //! (optionally at several image scales), PHOG — as one [`BaseSpec`] with its length, its constraints and its string form. A
 //! [`super::DescriptorSpec`] is one of these, a concatenation of them or `file`; a
 //! concatenation's parts are these (see the table in [`super::DescriptorSpec`]'s module).
@@ -8,6 +8,7 @@ use std::fmt;
 use super::centrist::centrist_dim;
 use super::centrist_scales::{centrist_scales_dim, MAX_CENTRIST_SCALES, MIN_CENTRIST_SCALES};
 use super::error::FeatureError;
+use super::hog_variant::{self, HogVariant, Modifiers};
 use super::phog::phog_dim;
 
 /// Largest accepted thumbnail or HOG side, in pixels.
@@ -53,6 +54,9 @@ pub enum BaseSpec {
         /// Pooling radius in cells, `1..=MAX_HOG_SHIFT`.
         shift: usize,
     },
+    /// HOG with cells pooled over a rectangle and/or a patch-normalised image
+    /// (`hog:WxH:shiftAxB`, `hog:WxH[:shiftS|:shiftAxB]:patchK`).
+    HogVariant(HogVariant),
     /// Oliva–Torralba GIST (512 values).
     Gist,
     /// CENTRIST: census-transform histograms over a spatial pyramid with overlapping blocks.
@@ -82,6 +86,7 @@ impl BaseSpec {
             BaseSpec::Hog { width, height } | BaseSpec::HogShift { width, height, .. } => {
                 (width / 8 - 1) * (height / 8 - 1) * 36
             }
+            BaseSpec::HogVariant(v) => v.dim(),
             BaseSpec::Gist => GIST_DIM,
             BaseSpec::Centrist { levels } => centrist_dim(levels),
             BaseSpec::CentristScales { levels, scales } => centrist_scales_dim(levels, scales),
@@ -131,6 +136,17 @@ impl BaseSpec {
                     return bad(format!("the shift must be in 1..={MAX_HOG_SHIFT} cells"));
                 }
                 Ok(())
+            }
+            BaseSpec::HogVariant(v) => {
+                BaseSpec::Hog {
+                    width: v.width,
+                    height: v.height,
+                }
+                .validate()?;
+                if v.across > MAX_HOG_SHIFT || v.down > MAX_HOG_SHIFT {
+                    return bad(format!("the shifts must be in 0..={MAX_HOG_SHIFT} cells"));
+                }
+                v.validate_window()
             }
             BaseSpec::Centrist { levels } if levels > MAX_CENTRIST_LEVEL => bad(format!(
                 "CENTRIST levels must be in 0..={MAX_CENTRIST_LEVEL}"
@@ -183,13 +199,15 @@ impl BaseSpec {
                 let (width, height) = parse_size(size, whole)?;
                 BaseSpec::Hog { width, height }
             }
-            ("hog", [size, pool]) => {
+            ("hog", [size, mods @ ..]) => {
                 let (width, height) = parse_size(size, whole)?;
-                let shift = parse_suffixed(pool, "shift", whole)?;
-                BaseSpec::HogShift {
-                    width,
-                    height,
-                    shift,
+                match hog_variant::parse(width, height, mods, whole)? {
+                    Modifiers::Square(shift) => BaseSpec::HogShift {
+                        width,
+                        height,
+                        shift,
+                    },
+                    Modifiers::Variant(v) => BaseSpec::HogVariant(v),
                 }
             }
             ("thumb", [size]) | ("thumb", [size, _]) => {
@@ -206,7 +224,7 @@ impl BaseSpec {
             }
             _ => {
                 return Err(FeatureError::InvalidSpec(format!(
-                    "{whole:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, hog:WxH:shiftS, gist, centrist[:L], centrist:L:scalesK, phog[:L], file or PART+PART (PART = BASE[^P][*W])"
+                    "{whole:?}: expected thumb:WxH, thumb:WxH:patchK, hog:WxH, hog:WxH:shiftS, hog:WxH:shiftAxB, hog:WxH[:shift…]:patchK, gist, centrist[:L], centrist:L:scalesK, phog[:L], file or PART+PART (PART = BASE[^P][*W])"
                 )))
             }
         };
@@ -235,6 +253,7 @@ impl fmt::Display for BaseSpec {
                 height,
                 shift,
             } => write!(f, "hog:{width}x{height}:shift{shift}"),
+            BaseSpec::HogVariant(v) => v.fmt(f),
             BaseSpec::Gist => f.write_str("gist"),
             BaseSpec::Centrist { levels } => write!(f, "centrist:{levels}"),
             BaseSpec::CentristScales { levels, scales } => {

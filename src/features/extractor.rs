@@ -32,6 +32,7 @@ fn describe_base<'a>(
             height,
             shift,
         } => hog::hog_shift(image, width, height, shift),
+        BaseSpec::HogVariant(v) => v.describe(image),
         BaseSpec::Gist => gist().describe(image),
         BaseSpec::Centrist { levels } => centrist::centrist(image, levels),
         BaseSpec::CentristScales { levels, scales } => {

@@ -32,7 +32,11 @@ fn l2_hys(v: &mut [f64]) {
 /// Per-cell orientation histograms of `image` resized to `width × height`:
 /// `cells_y × cells_x × 9` values, row-major. Errors with `ConstantImage` if no gradient.
 pub(crate) fn cell_histograms(image: &GreyImage, width: usize, height: usize) -> Result<Vec<f64>> {
-    let img = resize_area(image, width, height);
+    cell_histograms_of(&resize_area(image, width, height), width, height)
+}
+
+/// Per-cell orientation histograms of a `width × height` row-major image already resized.
+pub(crate) fn cell_histograms_of(img: &[f64], width: usize, height: usize) -> Result<Vec<f64>> {
     let (ncx, ncy) = (width / CELL, height / CELL);
     let mut hist = vec![0.0f64; ncx * ncy * BINS];
     let at = |x: usize, y: usize| img[y * width + x];
@@ -82,13 +86,19 @@ pub(crate) fn hog_shift(
     shift: usize,
 ) -> Result<Vec<f64>> {
     let hist = cell_histograms(image, width, height)?;
-    let (ncx, ncy) = (width / CELL, height / CELL);
+    let pooled = pool(&hist, width / CELL, height / CELL, shift, shift);
+    blocks(&pooled, width, height)
+}
+
+/// Every cell's bins (`ncy × ncx` cells of [`BINS`]) max-pooled over the cells within
+/// `across` cells across and `down` cells down of it, the window clipped at the borders.
+pub(crate) fn pool(hist: &[f64], ncx: usize, ncy: usize, across: usize, down: usize) -> Vec<f64> {
     let mut pooled = vec![0.0f64; hist.len()];
     for cy in 0..ncy {
         for cx in 0..ncx {
             let out = (cy * ncx + cx) * BINS;
-            for y in cy.saturating_sub(shift)..=(cy + shift).min(ncy - 1) {
-                for x in cx.saturating_sub(shift)..=(cx + shift).min(ncx - 1) {
+            for y in cy.saturating_sub(down)..=(cy + down).min(ncy - 1) {
+                for x in cx.saturating_sub(across)..=(cx + across).min(ncx - 1) {
                     let from = (y * ncx + x) * BINS;
                     for b in 0..BINS {
                         pooled[out + b] = pooled[out + b].max(hist[from + b]);
@@ -97,11 +107,11 @@ pub(crate) fn hog_shift(
             }
         }
     }
-    blocks(&pooled, width, height)
+    pooled
 }
 
 /// L2-Hys blocks of 2×2 cells over the cell histograms `hist`, concatenated, unit norm.
-fn blocks(hist: &[f64], width: usize, height: usize) -> Result<Vec<f64>> {
+pub(crate) fn blocks(hist: &[f64], width: usize, height: usize) -> Result<Vec<f64>> {
     let (ncx, ncy) = (width / CELL, height / CELL);
     let mut out = Vec::with_capacity((ncx - 1) * (ncy - 1) * 4 * BINS);
     let cell = |cx: usize, cy: usize| &hist[(cy * ncx + cx) * BINS..(cy * ncx + cx + 1) * BINS];

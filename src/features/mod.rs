@@ -22,6 +22,7 @@ mod error;
 mod extractor;
 mod gist;
 mod hog;
+mod hog_variant;
 mod pca;
 mod phog;
 mod pyramid;
@@ -42,6 +43,7 @@ pub use decode::{image_dimensions, load_grey, load_grey_u8_raw};
 pub use error::{FeatureError, Result};
 pub use extractor::{describe, DescribedFrames, Extractor};
 pub use gist::{GistExtractor, GIST_SIZE};
+pub use hog_variant::HogVariant;
 pub use pca::Pca;
 pub use phog::{phog_dim, PHOG_BINS};
 pub use regions::{

@@ -8,6 +8,7 @@
 //! | `thumb:WxH:patchK` | the same thumbnail, each pixel normalised over its `K×K` neighbourhood | `W·H` |
 //! | `hog:WxH` | HOG of the image resized to `W×H`: 8×8 cells, 9 bins, 2×2-cell blocks | `(W/8−1)(H/8−1)·36` |
 //! | `hog:WxH:shiftS` | the same HOG, each cell's bins first max-pooled over the cells within `S` (1–3) of it: tolerant to shifts of up to `S` cells between views | `(W/8−1)(H/8−1)·36` |
+//! | `hog:WxH:shiftAxB`, `hog:WxH[:shiftS\|:shiftAxB]:patchK` | the same HOG, cells max-pooled over `A` cells across and `B` down (`A`, `B` in 0–3), and/or the resized image first patch-normalised over `K×K` pixels ([`super::HogVariant`]) | `(W/8−1)(H/8−1)·36` |
 //! | `gist` | Oliva–Torralba GIST: 4 scales × 8 orientations × 4×4 blocks | `512` |
 //! | `centrist[:L]` | census-transform histograms over an `L+1`-level pyramid with overlapping blocks (default `L = 2`) | `31·254 = 7874` for `L = 2` |
 //! | `centrist:L:scalesK` | `centrist:L` of the image and of its `K − 1` successive halvings (`K` = 2 or 3), each scale weighted `1/√K` | `K·31·254` for `L = 2` |
@@ -16,7 +17,7 @@
 //! | `PART+PART…`, `PART = BASE[^P][*W]` | concatenation, each part power-normalised, unit-norm, weighted (see [`ConcatSpec`]), e.g. `centrist+gist*0.6` | sum of the parts |
 //!
 //! Constraints: thumbnail sides `1..=1024` with `W·H ≥ 2`; `K` odd, `3 ≤ K ≤ max(W, H)`;
-//! HOG sides multiples of 8 in `16..=1024`; CENTRIST levels `0..=2`, PHOG levels `0..=4`. Parsing ignores ASCII case and surrounding blanks.
+//! HOG sides multiples of 8 in `16..=1024`, HOG shifts in `0..=3` (`shift0x0` only with `patchK`), HOG patch windows as the thumbnail's; CENTRIST levels `0..=2`, PHOG levels `0..=4`. Parsing ignores ASCII case and surrounding blanks.
 
 use std::fmt;
 use std::str::FromStr;

@@ -28,7 +28,7 @@ pub(crate) fn center_unit(mut v: Vec<f64>) -> Result<Vec<f64>> {
 }
 
 /// Local `k×k` normalisation of a `w×h` thumbnail, as in the module docs.
-fn patch_normalise(t: &[f64], w: usize, h: usize, k: usize) -> Result<Vec<f64>> {
+pub(crate) fn patch_normalise(t: &[f64], w: usize, h: usize, k: usize) -> Result<Vec<f64>> {
     let n = t.len() as f64;
     let mean = t.iter().sum::<f64>() / n;
     let sigma = (t.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
