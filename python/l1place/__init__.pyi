@@ -78,9 +78,9 @@ def describe(
 ) -> npt.NDArray[np.float64]:
     """Descriptors of image folders / files / .txt lists / "synthetic", shape (frames, dim).
 
-    The same numbers as `l1place describe`. descriptor: "thumb:WxH[:patchK]", "hog:WxH",
-    "hog:WxH:shiftS" or "gist". Raises OSError for missing files and ValueError for
-    undecodable images or specs.
+    The same numbers as `l1place describe`. descriptor: "thumb:WxH[:patchK]",
+    "hog:WxH[:shiftS|:shiftAxB][:patchK]" or "gist". Raises OSError for missing files and
+    ValueError for undecodable images or specs.
     """
 
 @overload

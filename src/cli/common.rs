@@ -87,9 +87,10 @@ pub fn check_copy_to(target: &Path, sources: &[String]) -> Result<()> {
 /// How frames become descriptors.
 #[derive(Debug, Clone, Args)]
 pub struct DescriptorArgs {
-    /// Descriptor: thumb:WxH[:patchK], hog:WxH, gist, centrist[:L], phog[:L], a concatenation
-    /// such as centrist+gist*0.6 (PART[^P][*W] joined by +), or file (SOURCE is a .npy/.csv
-    /// matrix, one row per frame; inferred from the extension).
+    /// Descriptor: thumb:WxH[:patchK], hog:WxH[:shiftS|:shiftAxB][:patchK] (cells max-pooled over
+    /// S, or A across and B down; the image patch-normalised first), gist, centrist[:L],
+    /// phog[:L], a concatenation such as centrist+gist*0.6 (PART[^P][*W] joined by +), or file
+    /// (SOURCE is a .npy/.csv matrix, one row per frame; inferred from the extension).
     #[arg(long, default_value = "hog:64x48")]
     pub descriptor: DescriptorSpec,
     /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
