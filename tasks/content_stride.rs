@@ -24,7 +24,7 @@
 
 use super::coverage::NEIGHBOURHOOD;
 use super::keyframes::{unit, KeyframeError};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
 /// Lag-L cosines the threshold averages (it follows a change of speed within them).
@@ -40,7 +40,7 @@ pub const MOVING_LAG: usize = 6;
 pub const MAX_LAG: usize = 100;
 
 /// Which content stride decides.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum StrideRule {
@@ -54,7 +54,7 @@ pub enum StrideRule {
 }
 
 /// Settings of the content stride.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StrideSettings {
     /// The lag L (frames, `1..=MAX_LAG`).
     pub lag: usize,
@@ -106,17 +106,78 @@ pub struct StrideRecord {
 pub struct ContentStride {
     settings: StrideSettings,
     dimension: usize,
-    /// The last L + 1 frames, newest last.
+    state: StrideState,
+    /// Frames of this run kept, and frames of this run seen.
+    kept: Vec<usize>,
+    frames: usize,
+}
+
+/// What the content stride carries from one frame to the next: all a map stores to continue
+/// it, so a continued run keeps the frames one uninterrupted run keeps. Serialized with every
+/// float as its bits, so a save and load changes nothing.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(into = "ExactState", from = "ExactState")]
+pub struct StrideState {
+    /// The last L + 1 frames (unit descriptors; `moving`: the last one), newest last.
     recent: VecDeque<Vec<f64>>,
     /// The last lag-L cosines (`moving`: steps) and their sum.
     cosines: VecDeque<f64>,
     sum: f64,
-    /// `moving`: moving frames since the last keyframe, and whether the last frame was still.
+    /// `moving`: moving frames since the last keyframe, whether the last frame was still and
+    /// whether it was kept.
     count: usize,
     was_still: bool,
+    previous_kept: bool,
+    /// `last`, `nearest`: the keyframes' unit descriptors (`moving` reads none).
     keyframes: Vec<Vec<f64>>,
-    kept: Vec<usize>,
-    frames: usize,
+}
+
+/// [`StrideState`] on the wire: floats as their IEEE-754 bits.
+#[derive(Serialize, Deserialize)]
+struct ExactState {
+    recent: Vec<Vec<u64>>,
+    cosines: Vec<u64>,
+    sum: u64,
+    count: usize,
+    was_still: bool,
+    previous_kept: bool,
+    keyframes: Vec<Vec<u64>>,
+}
+
+fn bits(values: &[f64]) -> Vec<u64> {
+    values.iter().map(|v| v.to_bits()).collect()
+}
+
+fn floats(bits: &[u64]) -> Vec<f64> {
+    bits.iter().map(|&b| f64::from_bits(b)).collect()
+}
+
+impl From<StrideState> for ExactState {
+    fn from(s: StrideState) -> Self {
+        ExactState {
+            recent: s.recent.iter().map(|r| bits(r)).collect(),
+            cosines: s.cosines.iter().map(|c| c.to_bits()).collect(),
+            sum: s.sum.to_bits(),
+            count: s.count,
+            was_still: s.was_still,
+            previous_kept: s.previous_kept,
+            keyframes: s.keyframes.iter().map(|k| bits(k)).collect(),
+        }
+    }
+}
+
+impl From<ExactState> for StrideState {
+    fn from(w: ExactState) -> Self {
+        StrideState {
+            recent: w.recent.iter().map(|r| floats(r)).collect(),
+            cosines: floats(&w.cosines).into(),
+            sum: f64::from_bits(w.sum),
+            count: w.count,
+            was_still: w.was_still,
+            previous_kept: w.previous_kept,
+            keyframes: w.keyframes.iter().map(|k| floats(k)).collect(),
+        }
+    }
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -126,19 +187,64 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 impl ContentStride {
     /// A content stride for descriptors of length `dimension`.
     pub fn new(settings: StrideSettings, dimension: usize) -> Result<Self, KeyframeError> {
+        Self::restore(settings, dimension, StrideState::default())
+    }
+
+    /// A content stride that continues from `state` (an earlier run's [`ContentStride::state`]);
+    /// frame indices of the new run start at 0. A state that does not fit the settings or the
+    /// dimension is [`KeyframeError::InvalidState`].
+    pub fn restore(
+        settings: StrideSettings,
+        dimension: usize,
+        state: StrideState,
+    ) -> Result<Self, KeyframeError> {
         settings.validate()?;
+        let recent = match settings.rule {
+            StrideRule::Moving => 1,
+            _ => settings.lag,
+        };
+        let fault = if state.recent.len() > recent {
+            Some(format!(
+                "{} recent frames for a lag of {}",
+                state.recent.len(),
+                settings.lag
+            ))
+        } else if state.cosines.len() > PROFILE_MEMORY {
+            Some(format!(
+                "{} steps, more than {PROFILE_MEMORY}",
+                state.cosines.len()
+            ))
+        } else if (state.recent.iter().chain(&state.keyframes)).any(|d| d.len() != dimension) {
+            Some(format!("a stored frame without {dimension} values"))
+        } else if !(state.recent.iter().chain(&state.keyframes).flatten())
+            .chain(&state.cosines)
+            .chain([&state.sum])
+            .all(|v| v.is_finite())
+        {
+            Some("a non-finite value".to_string())
+        } else {
+            None
+        };
+        if let Some(reason) = fault {
+            return Err(KeyframeError::InvalidState(reason));
+        }
         Ok(ContentStride {
             settings,
             dimension,
-            recent: VecDeque::with_capacity(settings.lag + 1),
-            cosines: VecDeque::with_capacity(PROFILE_MEMORY),
-            sum: 0.0,
-            count: 0,
-            was_still: false,
-            keyframes: Vec::new(),
+            state,
             kept: Vec::new(),
             frames: 0,
         })
+    }
+
+    /// What a map stores to continue this run.
+    pub fn state(&self) -> &StrideState {
+        &self.state
+    }
+
+    /// Its settings.
+    pub fn settings(&self) -> StrideSettings {
+        self.settings
     }
 
     /// Frame indices kept so far.
@@ -153,22 +259,29 @@ impl ContentStride {
         if self.settings.rule == StrideRule::Moving {
             return Ok(self.moving(b));
         }
-        if self.recent.len() == self.settings.lag {
-            let cos = self.recent.front().map_or(0.0, |old| dot(old, &b));
-            if self.cosines.len() == PROFILE_MEMORY {
-                self.sum -= self.cosines.pop_front().unwrap_or(0.0);
+        if self.state.recent.len() == self.settings.lag {
+            let cos = self.state.recent.front().map_or(0.0, |old| dot(old, &b));
+            if self.state.cosines.len() == PROFILE_MEMORY {
+                self.state.sum -= self.state.cosines.pop_front().unwrap_or(0.0);
             }
-            self.cosines.push_back(cos);
-            self.sum += cos;
-            self.recent.pop_front();
+            self.state.cosines.push_back(cos);
+            self.state.sum += cos;
+            self.state.recent.pop_front();
         }
-        let threshold = match self.cosines.is_empty() {
+        let threshold = match self.state.cosines.is_empty() {
             true => None,
-            false => Some(self.sum / self.cosines.len() as f64),
+            false => Some(self.state.sum / self.state.cosines.len() as f64),
         };
         let similarity = match self.settings.rule {
-            StrideRule::Last | StrideRule::Moving => self.keyframes.last().map(|k| dot(k, &b)),
-            StrideRule::Nearest => self.keyframes.iter().map(|k| dot(k, &b)).reduce(f64::max),
+            StrideRule::Last | StrideRule::Moving => {
+                self.state.keyframes.last().map(|k| dot(k, &b))
+            }
+            StrideRule::Nearest => self
+                .state
+                .keyframes
+                .iter()
+                .map(|k| dot(k, &b))
+                .reduce(f64::max),
         };
         let kept = match (similarity, threshold) {
             (None, _) => true,
@@ -176,10 +289,10 @@ impl ContentStride {
             (Some(_), None) => false,
         };
         if kept {
-            self.keyframes.push(b.clone());
+            self.state.keyframes.push(b.clone());
             self.kept.push(frame);
         }
-        self.recent.push_back(b);
+        self.state.recent.push_back(b);
         self.frames += 1;
         Ok(StrideRecord {
             frame,
@@ -194,40 +307,40 @@ impl ContentStride {
     /// The `moving` rule on the unit descriptor `b` of the next frame.
     fn moving(&mut self, b: Vec<f64>) -> StrideRecord {
         let frame = self.frames;
-        let last_kept = self.kept.last().copied();
-        let previous = self.recent.pop_back();
+        let previous = self.state.recent.pop_back();
         let step = previous.as_ref().map(|p| 1.0 - dot(p, &b));
-        let threshold = step.map(|_| match self.cosines.is_empty() {
+        let threshold = step.map(|_| match self.state.cosines.is_empty() {
             true => 0.0,
-            false => self.settings.still * self.sum / self.cosines.len() as f64,
+            false => self.settings.still * self.state.sum / self.state.cosines.len() as f64,
         });
         let still = matches!((step, threshold), (Some(s), Some(t)) if s < t);
         if let Some(s) = step {
-            if self.cosines.len() == PROFILE_MEMORY {
-                self.sum -= self.cosines.pop_front().unwrap_or(0.0);
+            if self.state.cosines.len() == PROFILE_MEMORY {
+                self.state.sum -= self.state.cosines.pop_front().unwrap_or(0.0);
             }
-            self.cosines.push_back(s);
-            self.sum += s;
+            self.state.cosines.push_back(s);
+            self.state.sum += s;
         }
         let lag = self.settings.lag;
         let kept = match (previous.is_none(), still) {
             (true, _) => true,
-            (false, true) => !self.was_still && last_kept != frame.checked_sub(1),
+            (false, true) => !self.state.was_still && !self.state.previous_kept,
             (false, false) => {
-                if self.was_still {
-                    self.count = self.count.max(lag.saturating_sub(NEIGHBOURHOOD + 1));
+                if self.state.was_still {
+                    self.state.count = self.state.count.max(lag.saturating_sub(NEIGHBOURHOOD + 1));
                 }
-                self.count += 1;
-                self.count >= lag
+                self.state.count += 1;
+                self.state.count >= lag
             }
         };
         if kept {
-            self.count = 0;
+            self.state.count = 0;
             self.kept.push(frame);
         }
-        self.was_still = still;
+        self.state.previous_kept = kept;
+        self.state.was_still = still;
         let similarity = previous.map(|p| dot(&p, &b));
-        self.recent.push_back(b);
+        self.state.recent.push_back(b);
         self.frames += 1;
         StrideRecord {
             frame,

@@ -64,6 +64,37 @@ pub enum KeyframeError {
     /// A content stride's still share must lie in `[0, 1)`.
     #[error("the content stride's still share must be in [0, 1), got {0}")]
     InvalidStillShare(f64),
+    /// A stored content stride's state that does not fit its settings or descriptors.
+    #[error("the content stride's stored state is unusable: {0}")]
+    InvalidState(String),
+    /// A setting of one selector given for the other.
+    #[error(
+        "{setting} is a setting of the {owner} selector, which this run does not use ({hint})"
+    )]
+    SelectorConflict {
+        /// The setting given (a flag or a keyword).
+        setting: String,
+        /// The selector it belongs to (`l1` or `content stride`).
+        owner: &'static str,
+        /// How to use it.
+        hint: String,
+    },
+    /// A map made by one selector continued by the other.
+    #[error("the keyframes stored were chosen by the {map} selector; continue them with it, not the {run}")]
+    MapSelector {
+        /// The selector that made the map.
+        map: &'static str,
+        /// The selector of this run.
+        run: &'static str,
+    },
+    /// A budget below what the content stride keeps at its longest lag.
+    #[error("the content stride keeps {kept:.3} of the frames at its longest lag (100), above the budget {budget}; the l1 selector can keep fewer")]
+    BudgetOutOfReach {
+        /// The budget asked for.
+        budget: f64,
+        /// The smallest kept fraction reached.
+        kept: f64,
+    },
     /// A budget must be a kept fraction in (0, 1].
     #[error("the budget must be a kept fraction in (0, 1], got {0}")]
     InvalidBudget(f64),

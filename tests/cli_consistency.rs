@@ -440,26 +440,38 @@ fn the_stream_flags_the_keyframes_l1place_keyframes_keeps() {
     let dir = tempfile::tempdir().unwrap();
     let frames = described(dir.path());
     let rows = read_matrix(&frames, Orientation::RowPerFrame).unwrap();
-    let out = dir.path().join("k");
-    let (ok, _, stderr) = l1place(&["keyframes", s(&frames), "--out", s(&out)]);
-    assert!(ok, "{stderr}");
-    let table = std::fs::read_to_string(out.join("keyframes.csv")).unwrap();
-    let kept: Vec<bool> = table
-        .lines()
-        .skip(1)
-        .map(|l| l.rsplit(',').next() == Some("true"))
-        .collect();
-    let replies = stream(&[], &rows);
-    assert_eq!(replies.len(), kept.len());
-    let flagged: Vec<bool> = replies.iter().map(|r| r["keyframe"] == true).collect();
-    assert_eq!(
-        flagged, kept,
-        "stream keyframes differ from l1place keyframes"
-    );
-    let count = kept.iter().filter(|k| **k).count();
-    // Neither every frame nor only the first: the rule decides.
-    assert!(count > 1 && count < kept.len(), "{count} keyframes");
-    // Other flags move the decision: a higher threshold keeps fewer.
+    // The default selector (the content stride) and the ℓ1 one, named the same way in both.
+    for (keyframes, streamed) in [
+        (&[][..], &[][..]),
+        (
+            &["--selector", "l1"][..],
+            &["--keyframe-selector", "l1"][..],
+        ),
+    ] {
+        let out = dir.path().join("k");
+        let args = [&["keyframes", s(&frames), "--out", s(&out)][..], keyframes].concat();
+        let (ok, _, stderr) = l1place(&args);
+        assert!(ok, "{stderr}");
+        let table = std::fs::read_to_string(out.join("keyframes.csv")).unwrap();
+        let kept: Vec<bool> = table
+            .lines()
+            .skip(1)
+            .map(|l| l.rsplit(',').next() == Some("true"))
+            .collect();
+        let replies = stream(streamed, &rows);
+        assert_eq!(replies.len(), kept.len());
+        let flagged: Vec<bool> = replies.iter().map(|r| r["keyframe"] == true).collect();
+        assert_eq!(
+            flagged, kept,
+            "stream keyframes differ from l1place keyframes ({keyframes:?})"
+        );
+        let count = kept.iter().filter(|k| **k).count();
+        // Neither every frame nor only the first: the rule decides.
+        assert!(count > 1 && count < kept.len(), "{count} keyframes");
+    }
+    // Other flags move the decision: a higher threshold keeps fewer (it selects ℓ1).
+    let l1 = stream(&["--keyframe-selector", "l1"], &rows);
+    let count = l1.iter().filter(|r| r["keyframe"] == true).count();
     let stricter = (l1place::tasks::keyframes::KeyframeSettings::default().tau + 1.0) / 2.0;
     let strict = stream(&["--keyframe-tau", &stricter.to_string()], &rows);
     let fewer = strict.iter().filter(|r| r["keyframe"] == true).count();

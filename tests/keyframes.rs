@@ -378,11 +378,11 @@ fn rtabmap_corridor_keyframes_cover_the_route() {
     assert!(coverage >= CORRIDOR_COVERAGE_FLOOR, "{coverage}");
 }
 
-/// rtabmap-corridor through the CLI with the paper's thumbnails: the per-coordinate λ keeps
-/// the default's few frames at full route coverage (the absolute λ kept 0.845), and the
-/// summary sets the stride keeping as many frames beside it.
+/// rtabmap-corridor through the CLI with the paper's thumbnails and the ℓ1 selector: its
+/// per-coordinate λ keeps few frames at full route coverage (the absolute λ kept 0.845), and
+/// the summary sets the stride keeping as many frames beside it.
 #[test]
-fn rtabmap_corridor_thumbnails_keep_few_frames_at_the_default() {
+fn rtabmap_corridor_thumbnails_keep_few_frames_at_the_l1_default() {
     let Some(root) = common::dataset("rtabmap-corridor") else {
         return;
     };
@@ -393,6 +393,8 @@ fn rtabmap_corridor_thumbnails_keep_few_frames_at_the_default() {
         root.to_str().unwrap(),
         "--descriptor",
         "thumb:8x6",
+        "--selector",
+        "l1",
         "--gt",
         gt.to_str().unwrap(),
         "--json",
@@ -411,7 +413,7 @@ fn rtabmap_corridor_thumbnails_keep_few_frames_at_the_default() {
     assert!((0.0..=1.0).contains(&s["stride_coverage"].as_f64().unwrap()));
 }
 
-/// Kept fraction 0.393 measured (thumb:8x6, defaults), plus a margin; the target 0.5.
+/// Kept fraction 0.393 measured (thumb:8x6, ℓ1 defaults), plus a margin; the target 0.5.
 const CORRIDOR_THUMB_KEPT_CEILING: f64 = 0.5;
 
 /// Kept fraction 0.345 measured on rtabmap-corridor with the defaults, plus a margin (the
@@ -567,6 +569,8 @@ fn cli_budget_and_decision_spellings() {
     let (ok, stdout, stderr) = l1place(&[
         "keyframes",
         "synthetic",
+        "--selector",
+        "l1",
         "--budget",
         "0.1",
         "--json",

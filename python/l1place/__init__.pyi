@@ -275,14 +275,17 @@ class Categorizer:
 def keyframes(
     descriptors: ArrayLike,
     *,
+    selector: Literal["content-stride", "l1"] = ...,
+    content_stride: int = ...,
     lam: float = ...,
     tau: float = ...,
     rule: Literal["concentration", "innovation"] = ...,
-    lambda_rule: Literal["absolute", "relative"] = ...,
-    content_stride: Optional[int] = ...,
+    lambda_rule: Literal["per-coordinate", "relative", "absolute"] = ...,
 ) -> list[int]:
-    """Sorted indices of the frames kept as keyframes (the rule's share above tau; with
-    content_stride=L, a frame every L frames that moved, as `keyframes --content-stride L`)."""
+    """Sorted indices of the frames kept as keyframes, as `l1place keyframes` keeps them: by
+    default the content stride (a frame every content_stride=6 frames that moved, one per
+    still run); with selector="l1" (or any of lam, tau, rule, lambda_rule) the l1 selector
+    (the rule's share above tau). A setting of the selector not used is a ValueError."""
 
 class Route(TypedDict):
     poses: npt.NDArray[np.float64]

@@ -1,30 +1,40 @@
 //! `keyframes(descriptors)`: online keyframe discovery over the rows of a matrix, in order;
-//! returns the indices of the kept frames.
+//! returns the indices of the kept frames. The selector and its defaults are the CLI's
+//! (`SelectorSettings`, `choose_selector`).
 
 use crate::arrays;
-use crate::settings::apply_kwargs;
-use l1place::tasks::content_stride::{select_by_content, StrideSettings};
-use l1place::tasks::keyframes::{KeyframeError, KeyframeSelector, KeyframeSettings};
+use crate::settings::{apply_kwargs, choices};
+use clap::ValueEnum;
+use l1place::tasks::content_stride::{StrideSettings, MOVING_LAG};
+use l1place::tasks::keyframer::{choose_selector, Keyframer, SelectorKind, SelectorSettings};
+use l1place::tasks::keyframes::{KeyframeError, KeyframeSettings};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-const KEYWORDS: &[&str] = &["lam", "tau", "rule", "lambda_rule", "content_stride"];
+const KEYWORDS: &[&str] = &[
+    "selector",
+    "content_stride",
+    "lam",
+    "tau",
+    "rule",
+    "lambda_rule",
+];
 
-/// Keyframe discovery (Latif et al., RSS 2014): keep a frame when the keyframes so far cannot
-/// explain it.
+/// Keyframe discovery: which frames to keep, as `l1place keyframes` keeps them.
 ///
-/// keyframes(descriptors, *, lam, tau, rule, lambda_rule, content_stride) -> list[int]
+/// keyframes(descriptors, *, selector, content_stride, lam, tau, rule, lambda_rule) -> list[int]
 ///
-/// Settings left out take the library's defaults (those of the CLI's `keyframes`).
-/// `descriptors` is (frames, dim), one descriptor per row, in playing order. The first frame
-/// is kept; a later frame is kept when the share its `rule` compares against the keyframes
-/// kept so far exceeds `tau`: "concentration" (the default; 1 − max_j |x_j|/||alpha||_1, the
-/// share the best keyframe does not carry) or "innovation" (the paper's ||e||_1/||alpha||_1).
-/// `lambda_rule` is "per-coordinate" (the default: lam/sqrt(dim), so one `lam` holds for any
-/// descriptor length), "relative" (lam times ||[K I]^T b||_inf) or "absolute".
-/// `content_stride=L` is the CLI's `--content-stride L` instead: a frame every L frames that
-/// moved, one per still run, with no lam and no tau (giving them too is a ValueError).
-/// Returns the sorted indices of the kept frames. The GIL is released while solving.
+/// `descriptors` is (frames, dim), one descriptor per row, in playing order; the first frame
+/// is kept. `selector` is "content-stride" (the default, as the CLI's: a frame every
+/// `content_stride` = 6 frames that moved, and one per run of still frames; no lam, no tau)
+/// or "l1" (the paper's: a frame is kept when the share its `rule` compares against the
+/// keyframes kept so far exceeds `tau`: "concentration", the default, 1 − max_j
+/// |x_j|/||alpha||_1, or "innovation", ||e||_1/||alpha||_1; `lambda_rule` "per-coordinate",
+/// the default lam/sqrt(dim), "relative" or "absolute"). Without `selector`, `content_stride`
+/// selects the content stride and any of lam, tau, rule, lambda_rule selects l1; a setting of
+/// the selector not used is a ValueError. Settings left out take the CLI's defaults. Returns
+/// the sorted indices of the kept frames. The GIL is released while selecting.
 #[pyfunction]
 #[pyo3(signature = (descriptors, **settings))]
 pub fn keyframes(
@@ -32,43 +42,55 @@ pub fn keyframes(
     descriptors: &Bound<'_, PyAny>,
     settings: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Vec<usize>> {
-    let mut chosen = KeyframeSettings::default();
-    let (mut lag, mut selector_keywords) = (None, Vec::new());
+    let mut l1 = KeyframeSettings::default();
+    let (mut named, mut lag, mut l1_given) = (None, None, None);
     apply_kwargs(settings, "keyframes", KEYWORDS, |name, value| {
         match name {
-            "lam" => chosen.lambda = value.f64(name)?,
-            "tau" => chosen.tau = value.f64(name)?,
-            "rule" => chosen.rule = value.choice(name)?,
-            "lambda_rule" => chosen.lambda_rule = value.choice(name)?,
+            "selector" => {
+                let text = value.text(name)?.replace('_', "-");
+                named = Some(SelectorKind::from_str(&text, true).map_err(|_| {
+                    PyValueError::new_err(format!(
+                        "selector: {text:?} is not one of {}",
+                        choices::<SelectorKind>().join(", ")
+                    ))
+                })?);
+                return Ok(true);
+            }
             "content_stride" => {
                 lag = Some(value.usize(name)?);
                 return Ok(true);
             }
+            "lam" => l1.lambda = value.f64(name)?,
+            "tau" => l1.tau = value.f64(name)?,
+            "rule" => l1.rule = value.choice(name)?,
+            "lambda_rule" => l1.lambda_rule = value.choice(name)?,
             _ => return Ok(false),
         }
-        selector_keywords.push(name.to_string());
+        l1_given.get_or_insert_with(|| name.to_string());
         Ok(true)
     })?;
-    if let (Some(_), Some(first)) = (lag, selector_keywords.first()) {
-        return Err(pyo3::exceptions::PyValueError::new_err(format!(
-            "keyframes: content_stride takes no lam, tau, rule or lambda_rule (got {first})"
-        )));
-    }
+    let to_py = |e: KeyframeError| crate::errors::to_py(&e, None);
+    let chosen = match choose_selector(
+        named,
+        lag.map(|_| "content_stride"),
+        l1_given.as_deref(),
+        "selector=\"l1\"",
+    )
+    .map_err(to_py)?
+    {
+        SelectorKind::ContentStride => {
+            SelectorSettings::ContentStride(StrideSettings::moving(lag.unwrap_or(MOVING_LAG)))
+        }
+        SelectorKind::L1 => SelectorSettings::L1(l1),
+    };
     let array = arrays::float64(descriptors, "descriptors", 2)?;
     let view = arrays::matrix(&array, "descriptors")?;
-    py.detach(|| match lag {
-        Some(lag) => {
-            let records =
-                select_by_content(StrideSettings::moving(lag), &arrays::owned_rows(view))?;
-            Ok(records.iter().filter(|r| r.kept).map(|r| r.frame).collect())
+    py.detach(|| {
+        let mut keyframer = Keyframer::new(&chosen, view.ncols())?;
+        for row in view.rows() {
+            keyframer.process(&arrays::slice(row))?;
         }
-        None => {
-            let mut selector = KeyframeSelector::new(chosen, view.ncols())?;
-            for row in view.rows() {
-                selector.process(&arrays::slice(row))?;
-            }
-            Ok(selector.keyframes().to_vec())
-        }
+        Ok(keyframer.keyframes().to_vec())
     })
-    .map_err(|e: KeyframeError| crate::errors::to_py(&e, None))
+    .map_err(to_py)
 }

@@ -1,31 +1,36 @@
-//! `l1place keyframes`: online keyframe discovery over the frames of SOURCE... played in order
-//! (a frame is kept when its innovation share against the keyframes so far exceeds τ). Writes
-//! keyframes.csv and summary.json (with coverage where ground truth allows, beside that of the
-//! content-blind stride keeping as many frames), optionally copies the kept images;
-//! `--budget F` keeps at most a fraction F; `--sweep` instead draws the kept fraction against τ
-//! for thumbnail sizes 8×6 … 64×48 (the paper's Fig. 3) into sweep.png and sweep.csv, and
-//! coverage against kept fraction with the stride's line into sweep-coverage.png.
+//! `l1place keyframes`: online keyframe discovery over the frames of SOURCE... played in order,
+//! by the content stride (the default: a frame every L = 6 frames that moved, one per run of
+//! still frames) or the paper's ℓ1 selector (`--selector l1`, or any of its settings: a frame
+//! is kept when the share its rule reads from the lasso code over the keyframes so far exceeds
+//! τ); the one rule is [`choose_selector`]. Writes keyframes.csv and summary.json (with
+//! coverage where ground truth allows, beside that of the content-blind stride keeping as many
+//! frames), optionally copies the kept images; `--budget F` keeps at most a fraction F;
+//! `--sweep` (ℓ1) instead draws the kept fraction against τ for thumbnail sizes 8×6 … 64×48
+//! (the paper's Fig. 3) into sweep.png and sweep.csv, and coverage against kept fraction with
+//! the stride's line into sweep-coverage.png.
 
 use super::common::{self, emit, DescriptorArgs, DuplicateArgs, Duplicates, Loaded, OutputArgs};
 use super::interrupt;
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use coverage::{coverage, truth, CoverageReport};
 use l1place::datasets::map::{MapSession, MapState};
-use l1place::datasets::{GroundTruth, GroundTruthSpec};
 use l1place::eval::{csv::write_csv, plots};
-use l1place::features::load_grey;
 use l1place::features::{BaseSpec, DescriptorSpec};
-use l1place::tasks::content_stride::{select_by_content, StrideSettings};
-use l1place::tasks::coverage::{still_steps, stride, Route};
-use l1place::tasks::keyframes::{
-    place_coverage, select, select_within_budget, KeyframeRecord, KeyframeSettings,
+use l1place::tasks::content_stride::{StrideSettings, MOVING_LAG};
+use l1place::tasks::keyframer::{
+    choose_selector, select_keyframes_within_budget, BudgetChoice, Keyframer, SelectorKind,
+    SelectorSettings,
 };
-use l1place::tasks::keyframes::{KeyframeRule, KeyframeSelector, LambdaRule};
+use l1place::tasks::keyframes::{select, KeyframeRecord, KeyframeSettings};
+use l1place::tasks::keyframes::{KeyframeRule, LambdaRule};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+mod coverage;
 
 /// Thumbnail sizes of the sweep.
 const SWEEP_SIZES: [(usize, usize); 4] = [(8, 6), (16, 12), (32, 24), (64, 48)];
@@ -37,7 +42,9 @@ pub struct KeyframesArgs {
     #[arg(required = true)]
     sources: Vec<String>,
     /// Descriptor: thumb:WxH[:patchK], hog:WxH, gist, centrist[:L], phog[:L], a concatenation
-    /// such as centrist+gist*0.6, or file (SOURCE is a .npy/.csv matrix, one row per frame). GIST is the default: the default λ and τ were chosen with it.
+    /// such as centrist+gist*0.6, or file (SOURCE is a .npy/.csv matrix, one row per frame). GIST is the
+    /// default: the l1 selector's λ and τ were chosen with it (the content stride reads no
+    /// descriptor scale).
     #[arg(long, default_value = "gist")]
     descriptor: DescriptorSpec,
     /// Skip (and list in the summary) images that cannot be decoded, instead of stopping.
@@ -46,38 +53,53 @@ pub struct KeyframesArgs {
     /// Seed of the built-in synthetic world (SOURCE = synthetic).
     #[arg(long, default_value_t = l1place::datasets::SyntheticConfig::default().seed)]
     seed: u64,
-    /// Keyframe threshold in [0, 1]: a frame whose share (of --decision) is strictly above it
-    /// becomes a keyframe; spelled as in `stream` (`--tau` and `--innovation` are hidden
-    /// aliases; elsewhere `--tau` is a loop score threshold).
-    #[arg(long = "keyframe-tau", aliases = ["tau", "innovation"], value_name = "SHARE", default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true, conflicts_with = "sweep")]
-    tau: f64,
-    /// Sweep τ = 0.05 … 0.95 for thumbnails 8x6, 16x12, 32x24, 64x48 (ignores --descriptor).
+    /// Which selector keeps the keyframes: content-stride (the default: chosen in
+    /// docs/decisions/25-keyframes-scale-free.md, fifth round, on rtabmap-corridor and the
+    /// synthetic world under gist, hog:64x48 and thumb:8x6, and made the default in its sixth)
+    /// or l1 (the paper's; any of --keyframe-tau, --keyframe-lambda, --lambda-rule, --decision
+    /// or --sweep selects it too, and is an error with --selector content-stride or
+    /// --content-stride) [default: content-stride].
+    #[arg(long, alias = "keyframe-selector", value_enum)]
+    selector: Option<SelectorKind>,
+    /// The content stride's lag L (1 to 100): keep a frame when this many frames that moved
+    /// have passed since the last keyframe, and one frame per run of still frames (a step
+    /// below 0.05 of the mean step) [default: 6, chosen with the selector].
+    #[arg(long, value_name = "FRAMES")]
+    content_stride: Option<usize>,
+    /// l1: keyframe threshold in [0, 1]: a frame whose share (of --decision) is strictly above
+    /// it becomes a keyframe; spelled as in `stream` (`--tau` and `--innovation` are hidden
+    /// aliases; elsewhere `--tau` is a loop score threshold) [default: 0.7].
+    #[arg(long = "keyframe-tau", aliases = ["tau", "innovation"], value_name = "SHARE", allow_negative_numbers = true, conflicts_with = "sweep")]
+    tau: Option<f64>,
+    /// l1: sweep τ = 0.05 … 0.95 for thumbnails 8x6, 16x12, 32x24, 64x48 (ignores
+    /// --descriptor).
     #[arg(long)]
     sweep: bool,
-    /// Lasso weight: λ = LAMBDA/√n, n the descriptor length (per-coordinate, the default), or
-    /// absolute with --lambda-rule absolute; spelled as in `stream` (`--lambda` is an alias).
-    #[arg(long = "keyframe-lambda", alias = "lambda", value_name = "LAMBDA", default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
-    lambda: f64,
-    /// per-coordinate: λ = LAMBDA/√n; relative: λ = LAMBDA·‖[K I]ᵀb‖∞ per frame (below 1);
-    /// absolute: λ = LAMBDA.
-    #[arg(long, value_enum, default_value_t = KeyframeSettings::default().lambda_rule)]
-    lambda_rule: LambdaRule,
-    /// What is compared with the threshold: innovation (‖e‖₁/‖α‖₁) or concentration
+    /// l1: lasso weight: λ = LAMBDA/√n, n the descriptor length (per-coordinate, the default),
+    /// or absolute with --lambda-rule absolute; spelled as in `stream` (`--lambda` is an alias)
+    /// [default: 0.905].
+    #[arg(
+        long = "keyframe-lambda",
+        alias = "lambda",
+        value_name = "LAMBDA",
+        allow_negative_numbers = true
+    )]
+    lambda: Option<f64>,
+    /// l1: per-coordinate: λ = LAMBDA/√n; relative: λ = LAMBDA·‖[K I]ᵀb‖∞ per frame (below 1);
+    /// absolute: λ = LAMBDA [default: per-coordinate].
+    #[arg(long, value_enum)]
+    lambda_rule: Option<LambdaRule>,
+    /// l1: what is compared with the threshold: innovation (‖e‖₁/‖α‖₁) or concentration
     /// (1 − max_j |x_j|/‖α‖₁, the share the best keyframe does not carry); `--rule` is an
-    /// alias.
-    #[arg(long, alias = "rule", value_enum, default_value_t = KeyframeSettings::default().rule)]
-    decision: KeyframeRule,
-    /// Keep at most this fraction of the frames (0, 1]: when the threshold keeps more, it is
-    /// raised until the most informative frames (highest shares) fit; each try replays the
-    /// whole sequence.
+    /// alias [default: concentration].
+    #[arg(long, alias = "rule", value_enum)]
+    decision: Option<KeyframeRule>,
+    /// Keep at most this fraction of the frames (0, 1]. The content stride lengthens its lag
+    /// (from 6, or --content-stride, up to 100) to the shortest that fits, keeping the frames
+    /// evenly spread; l1 raises τ until the most informative frames (highest shares) fit. Each
+    /// try replays the whole sequence.
     #[arg(long, value_name = "FRACTION", conflicts_with_all = ["sweep", "map"], allow_negative_numbers = true)]
     budget: Option<f64>,
-    /// Instead of the ℓ1 selector, the content stride `moving` (no λ, no τ): keep a frame when
-    /// this many frames that moved have passed since the last keyframe, one frame per run of
-    /// still frames (a step below 0.05 of the mean step); 6 (1 to 100) was chosen on
-    /// rtabmap-corridor and the synthetic world (docs/decisions/25-keyframes-scale-free.md).
-    #[arg(long, value_name = "FRAMES", conflicts_with_all = ["sweep", "map", "budget"])]
-    content_stride: Option<usize>,
     /// Copy the kept image files into this folder.
     #[arg(long)]
     copy_to: Option<PathBuf>,
@@ -95,14 +117,46 @@ pub struct KeyframesArgs {
 }
 
 impl KeyframesArgs {
-    /// The selector's settings at threshold `tau`.
-    fn settings(&self, tau: f64) -> KeyframeSettings {
+    /// The ℓ1 selector's settings at threshold `tau` (its defaults for the flags left out).
+    fn l1_settings(&self, tau: f64) -> KeyframeSettings {
+        let default = KeyframeSettings::default();
         KeyframeSettings {
-            lambda: self.lambda,
+            lambda: self.lambda.unwrap_or(default.lambda),
             tau,
-            rule: self.decision,
-            lambda_rule: self.lambda_rule,
+            rule: self.decision.unwrap_or(default.rule),
+            lambda_rule: self.lambda_rule.unwrap_or(default.lambda_rule),
         }
+    }
+
+    /// The selector of the run and its settings ([`choose_selector`]: --selector, else the
+    /// content stride with --content-stride, else l1 with one of its flags, else the default).
+    fn selector_settings(&self) -> Result<SelectorSettings> {
+        let l1 = [
+            ("--keyframe-tau", self.tau.is_some()),
+            ("--keyframe-lambda", self.lambda.is_some()),
+            ("--lambda-rule", self.lambda_rule.is_some()),
+            ("--decision", self.decision.is_some()),
+            ("--sweep", self.sweep),
+        ];
+        let given = l1.iter().find(|(_, given)| *given).map(|(flag, _)| *flag);
+        let lag = self.content_stride.map(|_| "--content-stride");
+        let settings = match choose_selector(self.selector, lag, given, "--selector l1")? {
+            SelectorKind::ContentStride => SelectorSettings::ContentStride(StrideSettings::moving(
+                self.content_stride.unwrap_or(MOVING_LAG),
+            )),
+            SelectorKind::L1 => SelectorSettings::L1(
+                self.l1_settings(self.tau.unwrap_or(KeyframeSettings::default().tau)),
+            ),
+        };
+        settings.validate()?;
+        Ok(settings)
+    }
+
+    /// Whether --gt pairs two traversals (`aligned:TOL`).
+    fn aligned(&self) -> bool {
+        self.gt
+            .as_deref()
+            .is_some_and(|g| g.starts_with("aligned:"))
     }
 
     /// The shared descriptor arguments for `spec`.
@@ -135,15 +189,22 @@ struct Summary {
     #[serde(skip_serializing_if = "Option::is_none")]
     stride_coverage: Option<f64>,
     descriptor: String,
-    /// The threshold used (raised from --keyframe-tau by --budget when it had to be).
-    tau: f64,
-    lambda: f64,
-    lambda_rule: LambdaRule,
-    decision: KeyframeRule,
+    /// The selector that kept the frames: `content_stride` or `l1`.
+    selector: SelectorKind,
+    /// l1: the threshold used (raised from --keyframe-tau by --budget when it had to be).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tau: Option<f64>,
+    /// l1: λ, its rule and the decision.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lambda: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lambda_rule: Option<LambdaRule>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    decision: Option<KeyframeRule>,
     /// --budget, the largest kept fraction allowed.
     #[serde(skip_serializing_if = "Option::is_none")]
     budget: Option<f64>,
-    /// --content-stride: the stride's settings (λ, τ and decision are then not read).
+    /// The content stride's settings used (its lag lengthened by --budget when it had to be).
     #[serde(skip_serializing_if = "Option::is_none")]
     content_stride: Option<StrideSettings>,
     ground_truth: Option<String>,
@@ -177,8 +238,7 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         descriptor: common::infer_descriptor(&args.sources, args.descriptor),
         ..args
     };
-    let settings = args.settings(args.tau);
-    settings.validate()?;
+    let settings = args.selector_settings()?;
     if let Some(budget) = args
         .budget
         .filter(|b| !(b.is_finite() && *b > 0.0 && *b <= 1.0))
@@ -218,21 +278,20 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         &gt_file,
         &args.descriptor_args(args.descriptor),
     )?;
-    let truth = truth(&args, &loaded)?;
+    let truth = truth(args.gt.as_deref(), &loaded)?;
     let started = Instant::now();
     let mut session = map
         .map(|map| open_map(&args, map, &mut loaded, truth.is_some()))
         .transpose()?;
     let resumed_skipped = session.as_ref().and_then(|s| s.resumed_skipped);
-    let (records, tau, selector) = match (args.content_stride, args.budget) {
-        (Some(lag), _) => (by_content(lag, &loaded)?, settings.tau, None),
-        (None, Some(budget)) => {
-            let (records, tau) = within_budget(&settings, &loaded, budget)?;
-            (records, tau, None)
+    let (records, used, selector) = match args.budget {
+        Some(budget) => {
+            let chosen = within_budget(&settings, &loaded, budget)?;
+            (chosen.records, chosen.settings, None)
         }
-        (None, None) => {
+        None => {
             let (records, selector) = process_frames(&settings, &loaded, &session)?;
-            (records, settings.tau, Some(selector))
+            (records, settings, Some(selector))
         }
     };
     let seconds = started.elapsed().as_secs_f64();
@@ -241,15 +300,14 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
         save_session(&mut session.map, &loaded, &records, selector)?;
     }
     let coverage = match interrupted {
-        false => coverage(&records, &loaded, truth.as_ref(), &args)?,
+        false => coverage(&records, &loaded, truth.as_ref(), args.aligned())?,
         true => None,
     };
     let summary = Summary {
-        tau,
         interrupted,
         resumed_skipped,
         ms_per_frame: seconds * 1e3 / records.len().max(1) as f64,
-        ..summarize(&args, &records, &loaded, coverage)
+        ..summarize(&args, &used, &records, &loaded, coverage)
     };
     write_outputs(&args, &summary, &records, &loaded)
 }
@@ -257,12 +315,17 @@ pub fn run(args: KeyframesArgs) -> Result<()> {
 /// The summary of `records` (τ, timing and interruption filled in by the caller).
 fn summarize(
     args: &KeyframesArgs,
+    used: &SelectorSettings,
     records: &[KeyframeRecord],
     loaded: &Loaded,
     coverage: Option<CoverageReport>,
 ) -> Summary {
     let frames = records.len();
     let kept = records.iter().filter(|r| r.kept).count();
+    let (l1, content_stride) = match used {
+        SelectorSettings::L1(s) => (Some(s), None),
+        SelectorSettings::ContentStride(s) => (None, Some(*s)),
+    };
     Summary {
         command: "keyframes",
         sources: loaded.sources.clone(),
@@ -273,12 +336,13 @@ fn summarize(
         coverage_basis: coverage.as_ref().map(|c| c.basis),
         stride_coverage: coverage.as_ref().map(|c| c.stride),
         descriptor: args.descriptor.to_string(),
-        tau: args.tau,
-        lambda: args.lambda,
-        lambda_rule: args.lambda_rule,
-        decision: args.decision,
+        selector: used.kind(),
+        tau: l1.map(|s| s.tau),
+        lambda: l1.map(|s| s.lambda),
+        lambda_rule: l1.map(|s| s.lambda_rule),
+        decision: l1.map(|s| s.rule),
         budget: args.budget,
-        content_stride: args.content_stride.map(StrideSettings::moving),
+        content_stride,
         ground_truth: args.gt.clone(),
         describe_seconds: loaded.describe_seconds,
         ms_per_frame: 0.0,
@@ -336,17 +400,19 @@ fn open_map(
 /// Plays every frame through one selector (continuing the map's keyframes), stopping early
 /// on a signal.
 fn process_frames(
-    settings: &KeyframeSettings,
+    settings: &SelectorSettings,
     loaded: &Loaded,
     session: &Option<KeyframeMap>,
-) -> Result<(Vec<KeyframeRecord>, KeyframeSelector)> {
-    let mut selector = match session.as_ref().and_then(|s| s.map.state()) {
-        Some(state) => KeyframeSelector::with_keyframes(
-            settings.clone(),
+) -> Result<(Vec<KeyframeRecord>, Keyframer)> {
+    let mut selector = match session.as_ref().and_then(|s| s.map.loaded()) {
+        Some(map) => Keyframer::continued(
+            settings,
             loaded.frames.dimension,
-            &state.columns,
-        )?,
-        None => KeyframeSelector::new(settings.clone(), loaded.frames.dimension)?,
+            &map.state.columns,
+            &map.settings_json,
+        )
+        .with_context(|| format!("--map {}", session_path(session)))?,
+        None => Keyframer::new(settings, loaded.frames.dimension)?,
     };
     let bar = common::progress_bar(loaded.frames.len(), "keyframes");
     let mut records = Vec::with_capacity(loaded.frames.len());
@@ -366,43 +432,24 @@ fn process_frames(
     Ok((records, selector))
 }
 
-/// The content stride's verdicts as keyframe records: the share is `1 − cos` with the previous
-/// frame (1 for the first), no steps, no best keyframe.
-fn by_content(lag: usize, loaded: &Loaded) -> Result<Vec<KeyframeRecord>> {
-    let settings = StrideSettings::moving(lag);
-    settings.validate()?;
-    let started = Instant::now();
-    let verdicts = select_by_content(settings, &loaded.frames.descriptors)?;
-    let seconds = started.elapsed().as_secs_f64() / verdicts.len().max(1) as f64;
-    let mut before = 0;
-    let records = verdicts.into_iter().map(|v| {
-        let share = 1.0 - v.similarity.unwrap_or(0.0);
-        let record = KeyframeRecord {
-            frame: v.frame,
-            innovation_share: share,
-            share,
-            kept: v.kept,
-            keyframes_before: before,
-            best_keyframe: None,
-            steps: 0,
-            seconds,
-        };
-        before += usize::from(v.kept);
-        record
-    });
-    Ok(records.collect())
+/// The map file of `session` (for messages).
+fn session_path(session: &Option<KeyframeMap>) -> String {
+    session
+        .as_ref()
+        .map_or(String::new(), |s| s.map.path().display().to_string())
 }
 
-/// The records of [`select_within_budget`] and the τ it settled on.
+/// The records of [`select_keyframes_within_budget`] and the settings it settled on.
 fn within_budget(
-    settings: &KeyframeSettings,
+    settings: &SelectorSettings,
     loaded: &Loaded,
     budget: f64,
-) -> Result<(Vec<KeyframeRecord>, f64)> {
+) -> Result<BudgetChoice> {
     let bar = common::progress_bar(0, "budget");
-    let chosen = select_within_budget(settings, &loaded.frames.descriptors, budget)?;
+    let chosen = select_keyframes_within_budget(settings, &loaded.frames.descriptors, budget)
+        .with_context(|| format!("--budget {budget}"))?;
     bar.finish_and_clear();
-    Ok((chosen.records, chosen.tau))
+    Ok(chosen)
 }
 
 /// Saves every keyframe of the map of `--map` (its earlier ones, then this run's) atomically,
@@ -411,7 +458,7 @@ fn save_session(
     map: &mut MapSession,
     loaded: &Loaded,
     records: &[KeyframeRecord],
-    selector: &KeyframeSelector,
+    selector: &Keyframer,
 ) -> Result<()> {
     let mut ids = map.ids();
     ids.extend(
@@ -430,7 +477,7 @@ fn save_session(
         explained: Vec::new(),
         chain: Default::default(),
     };
-    map.save(&mut ids, serde_json::to_string(selector.settings())?, state)
+    map.save(&mut ids, selector.map_json()?, state)
         .with_context(|| format!("cannot save map {}", map.path().display()))
 }
 
@@ -463,15 +510,18 @@ fn write_outputs(
         emit(&serde_json::to_string_pretty(summary)?);
         return Ok(());
     }
+    let by = match (&summary.content_stride, summary.tau, summary.lambda_rule) {
+        (Some(stride), _, _) => format!("by the content stride (L = {})", stride.lag),
+        (None, Some(tau), Some(rule)) => format!(
+            "by l1 at τ={tau:.3} λ={} ({})",
+            summary.lambda.unwrap_or(f64::NAN),
+            lambda_rule_name(rule)
+        ),
+        _ => "by l1".to_string(),
+    };
     let mut line = format!(
-        "keyframes {} frames ({}), kept {} ({:.3}) at τ={:.3} λ={} ({})",
-        summary.frames,
-        summary.descriptor,
-        summary.kept,
-        summary.kept_fraction,
-        summary.tau,
-        summary.lambda,
-        lambda_rule_name(summary.lambda_rule)
+        "keyframes {} frames ({}), kept {} ({:.3}) {by}",
+        summary.frames, summary.descriptor, summary.kept, summary.kept_fraction,
     );
     if let (Some(c), Some(b), Some(s)) = (
         summary.coverage,
@@ -496,89 +546,6 @@ fn lambda_rule_name(rule: LambdaRule) -> &'static str {
         LambdaRule::Relative => "relative",
         LambdaRule::Absolute => "absolute",
     }
-}
-
-/// Ground truth from --gt (loop setting), if given.
-fn truth(args: &KeyframesArgs, loaded: &Loaded) -> Result<Option<GroundTruth>> {
-    match &args.gt {
-        Some(spec) => Ok(Some(
-            spec.parse::<GroundTruthSpec>()?
-                .load_loop(loaded.frames.source_frames, None, 0)
-                .with_context(|| format!("ground truth {spec}"))?,
-        )),
-        None => Ok(None),
-    }
-}
-
-/// A run's coverage, and that of the stride keeping as many frames.
-struct CoverageReport {
-    coverage: f64,
-    stride: f64,
-    /// `places` (the synthetic world's labels) or `route` (tasks::coverage with --gt).
-    basis: &'static str,
-}
-
-/// Coverage by the synthetic world's place labels, else along the route with --gt (its
-/// pairs, ±2 frames within a traversal, runs of near-identical images), else none; with the
-/// stride at the same kept fraction under the same measure.
-fn coverage(
-    records: &[KeyframeRecord],
-    loaded: &Loaded,
-    truth: Option<&GroundTruth>,
-    args: &KeyframesArgs,
-) -> Result<Option<CoverageReport>> {
-    // Indexed by source position: a skipped frame is a frame not kept.
-    let n = loaded.frames.source_frames.max(records.len());
-    let mut kept = vec![false; n];
-    for r in records {
-        kept[loaded.frames.position(r.frame)] = r.kept;
-    }
-    let base = stride(n, kept.iter().filter(|&&k| k).count());
-    if let Some(world) = &loaded.frames.world {
-        return Ok(Some(CoverageReport {
-            coverage: place_coverage(&kept, &world.place),
-            stride: place_coverage(&base, &world.place),
-            basis: "places",
-        }));
-    }
-    let Some(truth) = truth else {
-        return Ok(None);
-    };
-    let two = args
-        .gt
-        .as_deref()
-        .is_some_and(|g| g.starts_with("aligned:"));
-    let route = Route {
-        still: still_flags(loaded)?,
-        truth: Some(truth),
-        ..Route::new(n, two)
-    };
-    Ok(Some(CoverageReport {
-        coverage: route.coverage(&kept),
-        stride: route.coverage(&base),
-        basis: "route",
-    }))
-}
-
-/// `still[p]`: the image at source position p repeats the one before it (mean absolute grey
-/// difference ≤ 2/255); empty when the frames are not image files.
-fn still_flags(loaded: &Loaded) -> Result<Vec<bool>> {
-    if loaded.frames.world.is_some() || loaded.frames.spec == DescriptorSpec::File {
-        return Ok(Vec::new());
-    }
-    let images = loaded
-        .frames
-        .names
-        .par_iter()
-        .map(|name| load_grey(Path::new(name)).with_context(|| name.clone()))
-        .collect::<Result<Vec<_>>>()?;
-    let steps = still_steps(&images);
-    let mut still = vec![false; loaded.frames.source_frames.max(images.len())];
-    for (k, &s) in steps.iter().enumerate().skip(1) {
-        let (p, q) = (loaded.frames.position(k - 1), loaded.frames.position(k));
-        still[q] = s && q == p + 1;
-    }
-    Ok(still)
 }
 
 /// Copies the kept frames' files into `target` (temporary file + rename per copy).
@@ -658,11 +625,12 @@ fn run_sweep(args: &KeyframesArgs, gt_file: &[PathBuf]) -> Result<()> {
         ground_truth: Option<String>,
         sweep: &'a [SweepPoint],
     }
+    let l1 = args.l1_settings(KeyframeSettings::default().tau);
     let summary = SweepSummary {
         command: "keyframes --sweep",
         sources,
-        lambda: args.lambda,
-        lambda_rule: args.lambda_rule,
+        lambda: l1.lambda,
+        lambda_rule: l1.lambda_rule,
         ground_truth: args.gt.clone(),
         sweep: &points,
     };
@@ -682,14 +650,14 @@ fn sweep_size(
     spec: &DescriptorSpec,
     taus: &[f64],
 ) -> Result<Vec<SweepPoint>> {
-    let truth = truth(args, loaded)?;
+    let truth = truth(args.gt.as_deref(), loaded)?;
     let bar = common::progress_bar(taus.len(), &spec.to_string());
     let results: Vec<Result<SweepPoint>> = taus
         .par_iter()
         .map(|&tau| {
-            let records = select(&args.settings(tau), &loaded.frames.descriptors)?;
+            let records = select(&args.l1_settings(tau), &loaded.frames.descriptors)?;
             let kept = records.iter().filter(|r| r.kept).count();
-            let report = coverage(&records, loaded, truth.as_ref(), args)?;
+            let report = coverage(&records, loaded, truth.as_ref(), args.aligned())?;
             bar.inc(1);
             Ok(SweepPoint {
                 descriptor: spec.to_string(),
@@ -758,10 +726,11 @@ fn plot_sweep(folder: &Path, points: &[SweepPoint]) -> Result<()> {
 
 /// The sweep's short summary: kept fraction at three thresholds per size.
 fn print_sweep(args: &KeyframesArgs, points: &[SweepPoint], folder: &Path) {
+    let l1 = args.l1_settings(KeyframeSettings::default().tau);
     emit(&format!(
         "keyframes sweep, λ={} ({})",
-        args.lambda,
-        lambda_rule_name(args.lambda_rule)
+        l1.lambda,
+        lambda_rule_name(l1.lambda_rule)
     ));
     let mut names: Vec<&str> = points.iter().map(|p| p.descriptor.as_str()).collect();
     names.dedup();

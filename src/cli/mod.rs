@@ -60,7 +60,8 @@ enum Command {
     /// Place categorization of labelled test images against labelled training images.
     #[command(after_help = common::LAMBDA_RULE_HELP)]
     Categorize(categorize::CategorizeArgs),
-    /// Online keyframe discovery: keep the frames the keyframes so far cannot explain.
+    /// Online keyframe discovery: by default the content stride (a frame every 6 frames that
+    /// moved); --selector l1 keeps the frames the keyframes so far cannot explain.
     #[command(after_help = common::LAMBDA_RULE_HELP)]
     Keyframes(keyframes::KeyframesArgs),
 }

@@ -3,12 +3,12 @@
 //! gets one JSON line on stdout, flushed at once:
 //! `{"id", "frame", "hypothesis_id", "hypothesis_frame", "score", "threshold", "tau_limit",
 //! "accepted", "recent_past", "innovation_share", "keyframe", "keyframe_share", "status",
-//! "solve_ms"}`. `keyframe` follows
-//! the rule of `l1place keyframes` through its selector: the share its rule compares over the
-//! keyframes so far (`keyframe_share`, from the lasso at `--keyframe-lambda` over `[K I]`) is
-//! strictly above `--keyframe-tau`, with that command's defaults; with `--map` the keyframes of
-//! the stored frames are found again by replaying them, so a continued stream flags the frames
-//! an uninterrupted one would. `innovation_share` is the loop solve's. A line that cannot be used
+//! "solve_ms"}`. `keyframe` is the decision of `l1place keyframes` with the same settings
+//! ([`Keyframer`]): by default the content stride (`keyframe_share` = 1 − the cosine with the
+//! previous frame), with `--keyframe-selector l1` (or `--keyframe-tau`/`--keyframe-lambda`)
+//! the ℓ1 selector (`keyframe_share`: the share its rule compares, from the lasso over
+//! `[K I]`); with `--map` the keyframe selector's state is found again by replaying the stored
+//! frames, so a continued stream flags the frames an uninterrupted one would. `innovation_share` is the loop solve's. A line that cannot be used
 //! gets `{"error": "...", "line": N}` (1-based, with `"id"` when it was readable) and the stream
 //! goes on; blank lines and unknown fields are ignored. With `--map FILE` the detector continues
 //! from FILE when it exists and saves it at end of input (and every `--save-every` frames),
@@ -27,7 +27,9 @@ use clap::Args;
 use l1place::datasets::map::MapSession;
 use l1place::datasets::FrameSource;
 use l1place::features::{load_grey, DescriptorSpec, Extractor};
-use l1place::tasks::keyframes::{KeyframeSelector, KeyframeSettings};
+use l1place::tasks::content_stride::{StrideSettings, MOVING_LAG};
+use l1place::tasks::keyframer::{choose_selector, Keyframer, SelectorKind, SelectorSettings};
+use l1place::tasks::keyframes::KeyframeSettings;
 use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, MapState};
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
@@ -52,14 +54,23 @@ pub struct StreamArgs {
     detector: DetectorArgs,
     #[command(flatten)]
     recent: RecentArgs,
-    /// A frame is a keyframe when the share its rule compares (as `l1place keyframes`, whose
-    /// default rule and threshold these are) is strictly above this, in [0, 1].
-    #[arg(long, default_value_t = KeyframeSettings::default().tau, allow_negative_numbers = true)]
-    keyframe_tau: f64,
-    /// Lasso weight of the keyframe test, per coordinate: λ = KEYFRAME_LAMBDA/√n, n the
-    /// descriptor length (> 0; as `l1place keyframes --keyframe-lambda`, with its default).
-    #[arg(long, default_value_t = KeyframeSettings::default().lambda, allow_negative_numbers = true)]
-    keyframe_lambda: f64,
+    /// Which selector flags keyframes, as `l1place keyframes --selector`: content-stride (the
+    /// default, docs/decisions/25-keyframes-scale-free.md) or l1 (selected too by
+    /// --keyframe-tau or --keyframe-lambda) [default: content-stride].
+    #[arg(long, value_enum)]
+    keyframe_selector: Option<SelectorKind>,
+    /// The content stride's lag L, as `l1place keyframes --content-stride` [default: 6].
+    #[arg(long, value_name = "FRAMES")]
+    content_stride: Option<usize>,
+    /// l1: a frame is a keyframe when the share its rule compares (as `l1place keyframes
+    /// --selector l1`, whose default rule these follow) is strictly above this, in [0, 1]
+    /// [default: 0.7].
+    #[arg(long, allow_negative_numbers = true)]
+    keyframe_tau: Option<f64>,
+    /// l1: lasso weight of the keyframe test, per coordinate: λ = KEYFRAME_LAMBDA/√n, n the
+    /// descriptor length (> 0; as `l1place keyframes --keyframe-lambda`) [default: 0.905].
+    #[arg(long, allow_negative_numbers = true)]
+    keyframe_lambda: Option<f64>,
     #[command(flatten)]
     duplicates: super::common::DuplicateArgs,
 }
@@ -116,8 +127,8 @@ struct Stream {
     spec: DescriptorSpec,
     extractor: Option<Extractor>,
     detector: Option<LoopDetector>,
-    keyframes: Option<KeyframeSelector>,
-    keyframe_settings: KeyframeSettings,
+    keyframes: Option<Keyframer>,
+    keyframe_settings: SelectorSettings,
     ids: Vec<String>,
     first_frame: usize,
     /// The map file, which knows the ids of the frames it holds.
@@ -160,11 +171,11 @@ fn unit(descriptor: &[f64]) -> Vec<f64> {
 /// A keyframe selector for descriptors of `dimension` values that has seen the frames `state`
 /// stores (dictionary columns, then the frames inside the window, oldest first).
 fn keyframe_selector(
-    settings: &KeyframeSettings,
+    settings: &SelectorSettings,
     dimension: usize,
     state: Option<&MapState>,
-) -> Result<KeyframeSelector> {
-    let mut selector = KeyframeSelector::new(settings.clone(), dimension)?;
+) -> Result<Keyframer> {
+    let mut selector = Keyframer::new(settings, dimension)?;
     if let Some(state) = state {
         let columns = state.columns.chunks(state.dimension.max(1));
         for descriptor in columns.chain(state.pending.iter().map(Vec::as_slice)) {
@@ -399,26 +410,37 @@ pub fn run(args: StreamArgs) -> Result<()> {
     }
 }
 
-/// The keyframe test's settings: `keyframes`' defaults with `--keyframe-tau` and
-/// `--keyframe-lambda`.
-fn keyframe_settings(args: &StreamArgs) -> Result<KeyframeSettings> {
-    if !(0.0..=1.0).contains(&args.keyframe_tau) {
-        bail!(
-            "--keyframe-tau must be in [0, 1], got {}",
-            args.keyframe_tau
-        );
+/// The keyframe test's settings: `keyframes`' selector ([`choose_selector`]) and defaults,
+/// with `--content-stride`, `--keyframe-tau` and `--keyframe-lambda`.
+fn keyframe_settings(args: &StreamArgs) -> Result<SelectorSettings> {
+    let l1 = [
+        ("--keyframe-tau", args.keyframe_tau.is_some()),
+        ("--keyframe-lambda", args.keyframe_lambda.is_some()),
+    ];
+    let given = l1.iter().find(|(_, given)| *given).map(|(flag, _)| *flag);
+    let lag = args.content_stride.map(|_| "--content-stride");
+    let kind = choose_selector(args.keyframe_selector, lag, given, "--keyframe-selector l1")?;
+    if kind == SelectorKind::ContentStride {
+        let settings = StrideSettings::moving(args.content_stride.unwrap_or(MOVING_LAG));
+        settings.validate()?;
+        return Ok(SelectorSettings::ContentStride(settings));
     }
-    if !(args.keyframe_lambda.is_finite() && args.keyframe_lambda > 0.0) {
-        bail!(
-            "--keyframe-lambda must be finite and > 0, got {}",
-            args.keyframe_lambda
-        );
+    let default = KeyframeSettings::default();
+    let (tau, lambda) = (
+        args.keyframe_tau.unwrap_or(default.tau),
+        args.keyframe_lambda.unwrap_or(default.lambda),
+    );
+    if !(0.0..=1.0).contains(&tau) {
+        bail!("--keyframe-tau must be in [0, 1], got {tau}");
     }
-    Ok(KeyframeSettings {
-        lambda: args.keyframe_lambda,
-        tau: args.keyframe_tau,
-        ..KeyframeSettings::default()
-    })
+    if !(lambda.is_finite() && lambda > 0.0) {
+        bail!("--keyframe-lambda must be finite and > 0, got {lambda}");
+    }
+    Ok(SelectorSettings::L1(KeyframeSettings {
+        lambda,
+        tau,
+        ..default
+    }))
 }
 
 impl Stream {
@@ -428,7 +450,7 @@ impl Stream {
     fn open(
         args: &StreamArgs,
         mut map: Option<MapSession>,
-        keyframe_settings: KeyframeSettings,
+        keyframe_settings: SelectorSettings,
     ) -> Result<Stream> {
         let stored = stored_settings(map.as_ref())?;
         let method = args.detector.single_method(stored.method)?;
