@@ -12,3 +12,8 @@ for d in gist hog:64x48 thumb:8x6; do
 done
 $B keyframes synthetic --out $OUT/synthetic
 $B keyframes $D/nordland/summer $D/nordland/winter --gt aligned:2 --out $OUT/nordland
+# Nordland under the other two descriptors (reported, not a target): only --descriptor changed.
+for d in hog:64x48 thumb:8x6; do
+  $B keyframes $D/nordland/summer $D/nordland/winter --descriptor $d --gt aligned:2 \
+    --out $OUT/nordland-$(echo $d | tr : -)
+done
