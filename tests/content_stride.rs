@@ -368,3 +368,46 @@ fn stream(args: &[&str], rows: &[Vec<f64>]) -> Vec<serde_json::Value> {
         .map(|l| serde_json::from_str(l).unwrap())
         .collect()
 }
+
+#[test]
+fn a_keyframer_continued_from_its_map_json_answers_as_the_one_that_saved_it() {
+    use l1place::tasks::keyframer::Keyframer;
+    let rows = walk(70, 10);
+    let settings = SelectorSettings::default();
+    let whole = select_keyframes(&settings, &rows).unwrap();
+    for cut in [1, 20, 35] {
+        let mut first = Keyframer::new(&settings, 16).unwrap();
+        for row in &rows[..cut] {
+            first.process(row).unwrap();
+        }
+        let json = first.map_json().unwrap();
+        let mut second =
+            Keyframer::continued(&settings, 16, first.keyframe_columns(), &json).unwrap();
+        for (k, row) in rows.iter().enumerate().skip(cut) {
+            let (a, b) = (second.process(row).unwrap(), &whole[k]);
+            assert_eq!(
+                (a.kept, a.share.to_bits()),
+                (b.kept, b.share.to_bits()),
+                "frame {k}"
+            );
+        }
+        assert_eq!(
+            second.keyframe_columns().len(),
+            16 * whole.iter().filter(|r| r.kept).count()
+        );
+    }
+    // A state that does not fit the descriptors is a typed error, not a panic.
+    let mut first = Keyframer::new(&settings, 16).unwrap();
+    first.process(&rows[0]).unwrap();
+    let json = first.map_json().unwrap();
+    let error = Keyframer::continued(&settings, 8, &[], &json).unwrap_err();
+    assert!(
+        matches!(
+            error,
+            l1place::tasks::keyframes::KeyframeError::InvalidState(_)
+        ),
+        "{error}"
+    );
+    let broken = json.replace("\"count\"", "\"counted\"");
+    assert!(Keyframer::continued(&settings, 16, &[], &broken).is_err());
+}
