@@ -20,13 +20,14 @@ use l1place::datasets::{
     labelled_folders, read_matrix, synthetic::categorization_split, Orientation, SyntheticConfig,
 };
 use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
-use l1place::features::{DescriptorSpec, Extractor, GreyImage};
+use l1place::features::{BaseSpec, DescriptorSpec, Extractor, GreyImage};
 use l1place::tasks::categorize::{
     choose_settings, evaluate, CategorizeSettings, Categorizer, CategoryRecord, Choice, Fixed,
-    LambdaRule, LambdaSelection, Method, RecipeSelection, Rule, SelectionSettings, TrainingSet,
+    Kernel, LambdaRule, LambdaSelection, Method, RecipeSelection, Rule, SelectionSettings, TrainingSet,
 };
 use rayon::prelude::*;
 use serde::Serialize;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -90,6 +91,12 @@ pub struct CategorizeArgs {
     /// (0: plain projection, 1: full whitening).
     #[arg(long, alias = "whiten", value_name = "W", default_value_t = CategorizeSettings::default().whiten)]
     pca_whiten: f64,
+    /// Kernel the code works in: chi2 (the default; χ² over the descriptor's CENTRIST parts,
+    /// linear over the others, through kernel PCA fitted on the training side, --pca
+    /// coordinates) or linear (the descriptors' principal axes). Descriptors without a
+    /// CENTRIST part, feature matrices and --pca 0 use linear.
+    #[arg(long, value_enum, default_value_t = KernelChoice::Chi2)]
+    kernel: KernelChoice,
     /// Decision of the ℓ1 method: sum (signed coefficient sum, the paper) or residual
     /// (smallest class-wise reconstruction residual, Wright et al. 2009).
     #[arg(long, alias = "rule", value_enum, default_value_t = CategorizeSettings::default().rule)]
@@ -123,6 +130,48 @@ pub struct CategorizeArgs {
     seed: u64,
     #[command(flatten)]
     output: OutputArgs,
+}
+
+/// The `--kernel` choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum KernelChoice {
+    Chi2,
+    Linear,
+}
+
+/// The coordinate ranges of `spec`'s CENTRIST parts (the histogram parts of the χ² kernel).
+fn histogram_ranges(spec: &DescriptorSpec) -> Vec<Range<usize>> {
+    let is_histogram = |kind: &BaseSpec| {
+        matches!(
+            kind,
+            BaseSpec::Centrist { .. } | BaseSpec::CentristScales { .. }
+        )
+    };
+    match spec {
+        DescriptorSpec::Base(kind) if is_histogram(kind) => vec![0..kind.dim()],
+        DescriptorSpec::Concat(concat) => {
+            let mut start = 0;
+            let mut ranges = Vec::new();
+            for part in concat.parts() {
+                if is_histogram(&part.kind) {
+                    ranges.push(start..start + part.dim());
+                }
+                start += part.dim();
+            }
+            ranges
+        }
+        _ => Vec::new(),
+    }
+}
+
+/// The kernel of `args`: χ² when asked for (the default), the descriptor has CENTRIST parts
+/// and a projection is allowed; linear otherwise.
+fn kernel(args: &CategorizeArgs) -> Kernel {
+    let histogram = histogram_ranges(&args.descriptor);
+    match args.kernel == KernelChoice::Chi2 && !histogram.is_empty() && args.pca != Some(0) {
+        true => Kernel::Chi2 { histogram },
+        false => Kernel::Linear,
+    }
 }
 
 /// A parameter `--select` chooses by cross-validation.
@@ -177,6 +226,8 @@ struct Summary {
     center: bool,
     pca: Option<usize>,
     whiten: f64,
+    /// The kernel (χ²: with the histogram parts' coordinate ranges).
+    kernel: Kernel,
     /// Whether the mirrored training images were extra examples.
     mirror: bool,
     train_images: usize,
@@ -204,6 +255,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         center: args.center,
         pca: args.pca.filter(|&k| k > 0),
         whiten: args.pca_whiten,
+        kernel: kernel(&args),
     };
     base.validate()?;
     let started = Instant::now();
@@ -225,6 +277,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         center: choice.settings.center,
         pca: choice.settings.pca,
         whiten: choice.settings.whiten,
+        kernel: choice.settings.kernel.clone(),
         mirror: train.mirrors.is_some(),
         train_images: train.descriptors.len(),
         test_images: test.descriptors.len(),

@@ -38,8 +38,10 @@
 //! for the final number. λ is relative by default, `λ = c·‖[A I]ᵀb‖∞` per test descriptor, so
 //! one grid of c fits any descriptor.
 
+mod kernel;
 mod model;
 mod selection;
 
+pub use kernel::*;
 pub use model::*;
 pub use selection::*;

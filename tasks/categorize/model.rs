@@ -3,6 +3,7 @@
 
 use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
 use crate::eval::{CategorizationMetrics, ConfusionMatrix};
+use super::kernel::{Kernel, KernelPca};
 use crate::features::Pca;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -106,8 +107,11 @@ pub struct CategorizeSettings {
     /// `f32`, [`Pca::with_f32_axes`]); `None`: no projection.
     pub pca: Option<usize>,
     /// Whitening strength of the projection in `[0, 1]` (coordinate i divided by `σ_i^w`;
-    /// 0: none), see [`Pca::whitened`]; only used with `pca`.
+    /// 0: none), see [`Pca::whitened`]; only used with `pca` and the linear kernel.
     pub whiten: f64,
+    /// The kernel whose principal coordinates the code works in ([`Kernel::Linear`]: the
+    /// descriptors, or their projection); a non-linear one needs `pca`, its coordinate count.
+    pub kernel: Kernel,
 }
 
 impl Default for CategorizeSettings {
@@ -124,6 +128,7 @@ impl Default for CategorizeSettings {
             center: false,
             pca: None,
             whiten: 0.0,
+            kernel: Kernel::Linear,
         }
     }
 }
@@ -182,6 +187,8 @@ pub struct Categorizer {
     mean: Vec<f64>,
     /// Projection applied to every descriptor first, fitted on the training descriptors.
     pca: Option<Pca>,
+    /// Kernel PCA applied instead with a non-linear kernel, fitted on the training descriptors.
+    kernel_map: Option<KernelPca>,
 }
 
 impl Categorizer {
@@ -197,12 +204,25 @@ impl Categorizer {
     ) -> Result<Self, CategorizeError> {
         settings.validate()?;
         check_training(train, labels, classes)?;
-        let (pca, projected) = match settings.pca {
-            Some(k) => {
-                let (pca, projected) = fit_projection(train, k, settings.whiten)?;
-                (Some(pca), Some(projected))
+        let (mut pca, mut kernel_map) = (None, None);
+        if !settings.kernel.is_linear() && settings.pca.is_none() {
+            return Err(CategorizeError::Projection(
+                "a non-linear kernel needs a number of coordinates (pca)".into(),
+            ));
+        }
+        let projected = match settings.pca {
+            Some(k) if !settings.kernel.is_linear() => {
+                let (map, projected) = KernelPca::fit(&settings.kernel, train, k)
+                    .map_err(|e| CategorizeError::Projection(format!("training descriptors: {e}")))?;
+                kernel_map = Some(map);
+                Some(projected)
             }
-            None => (None, None),
+            Some(k) => {
+                let (fitted, projected) = fit_projection(train, k, settings.whiten)?;
+                pca = Some(fitted);
+                Some(projected)
+            }
+            None => None,
         };
         let train = projected.as_deref().unwrap_or(train);
         let mean = if settings.center {
@@ -217,6 +237,7 @@ impl Categorizer {
             blocks,
             mean,
             pca,
+            kernel_map,
         })
     }
 
@@ -227,7 +248,11 @@ impl Categorizer {
 
     /// Length of the descriptors it takes (before any projection).
     pub fn dimension(&self) -> usize {
-        self.pca.as_ref().map_or(self.dictionary.rows(), Pca::dim)
+        match (&self.pca, &self.kernel_map) {
+            (Some(pca), _) => pca.dim(),
+            (None, Some(map)) => map.dim(),
+            (None, None) => self.dictionary.rows(),
+        }
     }
 
     /// Number of classes.
@@ -256,11 +281,14 @@ impl Categorizer {
             source,
         };
         crate::engine::check_finite("descriptor", b).map_err(bad)?;
-        let projected = match &self.pca {
-            Some(pca) => Some(pca.project(b).map_err(|e| {
+        let projected = match (&self.pca, &self.kernel_map) {
+            (Some(pca), _) => Some(pca.project(b).map_err(|e| {
                 CategorizeError::Projection(format!("test descriptor {sample}: {e}"))
             })?),
-            None => None,
+            (None, Some(map)) => Some(map.project(b).map_err(|e| {
+                CategorizeError::Projection(format!("test descriptor {sample}: {e}"))
+            })?),
+            (None, None) => None,
         };
         let b = projected.as_deref().unwrap_or(b);
         let b = centred(b, &self.mean).ok_or(CategorizeError::ZeroNormDescriptor {

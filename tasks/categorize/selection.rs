@@ -2,6 +2,7 @@
 //! stratified k-fold cross-validation (each fold's model, projection included, fitted on the
 //! other folds).
 
+use super::kernel::{kernel_gram, Kernel, KernelAxes};
 use super::model::*;
 use crate::eval::ConfusionMatrix;
 use crate::features::Pca;
@@ -177,7 +178,18 @@ pub fn select_recipe(
     let (folds, template) = plan_folds(selection, set)?;
     let plain = CategorizeSettings {
         pca: None,
+        kernel: Kernel::Linear,
         ..settings.clone()
+    };
+    if !settings.kernel.is_linear() && pcas.contains(&None) {
+        return Err(CategorizeError::InvalidSelection(
+            "a non-linear kernel needs a number of coordinates at every size".into(),
+        ));
+    }
+    // A non-linear kernel's Gram matrix over every sample and companion, computed once.
+    let gram = match settings.kernel.is_linear() {
+        true => None,
+        false => Some(KernelGram::new(&settings.kernel, set)?),
     };
     // Per fold: the descriptors, and their unnormalised coordinates along the largest fit's axes.
     let data: Vec<(FoldData, Option<FoldData>)> = folds
@@ -185,10 +197,12 @@ pub fn select_recipe(
         .map(|(fit, held)| {
             let (a, la) = fold_training(set, fit);
             let (b, lb) = fold_held_out(set, held);
-            let projected = largest
-                .map(|k| fold_coordinates(&a, &b, k, settings.whiten))
-                .transpose()?
-                .map(|[pa, pb]| (pa, la.clone(), pb, lb.clone()));
+            let projected = match (largest, &gram) {
+                (Some(k), Some(gram)) => Some(gram.fold_coordinates(fit, held, k)?),
+                (Some(k), None) => Some(fold_coordinates(&a, &b, k, settings.whiten)?),
+                (None, _) => None,
+            }
+            .map(|[pa, pb]| (pa, la.clone(), pb, lb.clone()));
             Ok(((a, la, b, lb), projected))
         })
         .collect::<Result<_, CategorizeError>>()?;
@@ -249,6 +263,48 @@ pub(super) fn fold_coordinates(
     Ok([coordinates(a)?, coordinates(b)?])
 }
 
+/// A kernel's Gram matrix over a training set's samples, then their companions.
+struct KernelGram {
+    values: Vec<f64>,
+    samples: usize,
+    companions: bool,
+}
+
+impl KernelGram {
+    fn new(kernel: &Kernel, set: &TrainingSet<'_>) -> Result<Self, CategorizeError> {
+        let all = [set.descriptors, set.companions.unwrap_or(&[])].concat();
+        let values = kernel_gram(kernel, &all)
+            .map_err(|e| CategorizeError::Projection(format!("training descriptors: {e}")))?;
+        Ok(KernelGram {
+            values,
+            samples: set.descriptors.len(),
+            companions: set.companions.is_some(),
+        })
+    }
+
+    /// A fold's atoms' and held-out samples' kernel-PCA coordinates (`k`, unnormalised), the
+    /// axes fitted on its atoms (the samples `fit`, then their companions) alone.
+    fn fold_coordinates(
+        &self,
+        fit: &[usize],
+        held: &[usize],
+        k: usize,
+    ) -> Result<[Vec<Vec<f64>>; 2], CategorizeError> {
+        let shift = self.samples;
+        let atoms: Vec<usize> = match self.companions {
+            true => fit.iter().copied().chain(fit.iter().map(|i| i + shift)).collect(),
+            false => fit.to_vec(),
+        };
+        let width = (self.values.len() as f64).sqrt() as usize;
+        let row = |i: usize| -> Vec<f64> { atoms.iter().map(|&j| self.values[i * width + j]).collect() };
+        let sub: Vec<f64> = atoms.iter().flat_map(|&i| row(i)).collect();
+        let (axes, own) = KernelAxes::fit(&sub, k)
+            .map_err(|e| CategorizeError::Projection(format!("training descriptors: {e}")))?;
+        let held = held.iter().map(|&i| axes.coordinates(&row(i))).collect();
+        Ok([own, held])
+    }
+}
+
 /// Projection sizes [`choose_settings`] chooses among (those below the descriptor's length
 /// and a fold's atoms), beside no projection for descriptors of at most
 /// [`UNPROJECTED_MAX`] values.
@@ -302,9 +358,22 @@ pub fn choose_settings(
         },
         false => fixed,
     };
-    let pcas = match fixed.pca {
+    let mut pcas = match fixed.pca {
         true => Vec::new(),
         false => projection_sizes(set, selection.folds),
+    };
+    pcas.retain(|k| k.is_some() || base.kernel.is_linear());
+    // A kernel needs a number of coordinates: without one to choose or keep, the linear kernel.
+    let linear;
+    let base = match base.kernel.is_linear() || base.pca.is_some() || !pcas.is_empty() {
+        true => base,
+        false => {
+            linear = CategorizeSettings {
+                kernel: Kernel::Linear,
+                ..base.clone()
+            };
+            &linear
+        }
     };
     if !pcas.is_empty() {
         let selection = SelectionSettings {
