@@ -6,6 +6,7 @@ mod common;
 mod exact_path;
 
 mod categorize;
+mod categorize_kernel;
 mod clarabel;
 mod cli;
 mod cli_consistency;

@@ -5,8 +5,10 @@
 use crate::arrays;
 use crate::errors::IntoPy;
 use crate::settings::{apply_kwargs, choice_name, Value};
+use l1place::features::DescriptorSpec;
 use l1place::tasks::categorize::{
-    choose_settings, CategorizeSettings, Categorizer, Fixed, SelectionSettings, TrainingSet,
+    choose_settings, CategorizeError, CategorizeSettings, Categorizer, Fixed, Kernel,
+    SelectionSettings, TrainingSet,
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -21,6 +23,8 @@ const KEYWORDS: &[&str] = &[
     "center",
     "pca",
     "pca_whiten",
+    "descriptor",
+    "kernel",
 ];
 
 fn set_field(
@@ -42,10 +46,41 @@ fn set_field(
     Ok(true)
 }
 
+/// The kernel of `descriptor=` (the spec the rows were described with) and `kernel=`, as the
+/// CLI's `--descriptor` and `--kernel`: χ² over the spec's CENTRIST parts unless `kernel` is
+/// "linear", `pca=0`/None was given, or no spec was given (rows of unknown layout).
+fn kernel_of(
+    descriptor: Option<String>,
+    kernel: Option<String>,
+    pca_fixed_off: bool,
+) -> PyResult<Kernel> {
+    let wants_chi2 = match kernel.as_deref() {
+        None | Some("chi2") => true,
+        Some("linear") => false,
+        Some(other) => {
+            return Err(PyValueError::new_err(format!(
+                "kernel: {other:?} is not one of chi2, linear"
+            )))
+        }
+    };
+    let Some(spec) = descriptor.filter(|_| wants_chi2 && !pca_fixed_off) else {
+        return Ok(Kernel::Linear);
+    };
+    let spec: DescriptorSpec = spec
+        .parse()
+        .map_err(|e| PyValueError::new_err(format!("descriptor: {e}")))?;
+    Ok(Kernel::chi2_over_centrist(&spec))
+}
+
 /// Place categorization (Carrillo et al., IROS 2014) from labelled training descriptors.
 ///
 /// Categorizer(train, labels, *, method="l1"|"nn", rule="sum"|"residual", lam,
-/// lambda_rule="relative"|"absolute", abstain, center, pca=None|k, pca_whiten)
+/// lambda_rule="relative"|"absolute", abstain, center, pca=None|k, pca_whiten,
+/// descriptor=SPEC, kernel="chi2"|"linear")
+///
+/// `descriptor` names the spec the rows were described with (e.g. l1place.describe's): as in
+/// the CLI, the code then works in the χ² kernel's coordinates over its CENTRIST parts
+/// (kernel="linear": plain PCA); rows of unknown layout (no `descriptor`) use the linear kernel.
 ///
 /// Keywords left out take the CLI's `categorize` defaults: `lam` (relative to
 /// ||[A I]^T b||_inf) and `pca` (128, 256 or 384 axes, those below the descriptor length; else
@@ -76,11 +111,18 @@ impl PyCategorizer {
     ) -> PyResult<Self> {
         let mut chosen = CategorizeSettings::default();
         let mut fixed = Fixed::default();
+        let (mut descriptor, mut kernel) = (None, None);
         apply_kwargs(settings, "Categorizer", KEYWORDS, |name, value| {
             fixed.lambda |= name == "lam";
             fixed.pca |= name == "pca";
-            set_field(&mut chosen, name, value)
+            match name {
+                "descriptor" => descriptor = Some(value.text(name)?),
+                "kernel" => kernel = Some(value.text(name)?),
+                _ => return set_field(&mut chosen, name, value),
+            }
+            Ok(true)
         })?;
+        chosen.kernel = kernel_of(descriptor, kernel, fixed.pca && chosen.pca.is_none())?;
         let array = arrays::float64(train, "train", 2)?;
         let train = arrays::owned_rows(arrays::matrix(&array, "train")?);
         let index = PyDict::new(py);
@@ -118,12 +160,26 @@ impl PyCategorizer {
                     companions: None,
                     classes: count,
                 };
-                // Bad training data is reported against the caller's rows, before any fold.
-                Categorizer::new(chosen.clone(), &train, &numbered, count, Some(&names))?;
+                // Bad training data is reported against the caller's rows, before any fold
+                // (with the linear kernel: a kernel map is fitted once, for the chosen size).
+                let check = CategorizeSettings {
+                    kernel: Kernel::Linear,
+                    ..chosen.clone()
+                };
+                Categorizer::new(check, &train, &numbered, count, Some(&names))?;
+                if let Some(dim) = train.first().map(Vec::len) {
+                    chosen
+                        .kernel
+                        .check_length(dim)
+                        .map_err(|e| CategorizeError::Projection(format!("descriptor: {e}")))?;
+                }
                 let choice = match count >= 2 && numbered.len() == train.len() {
                     true => choose_settings(&chosen, &SelectionSettings::default(), &set, fixed)?,
                     false => l1place::tasks::categorize::Choice {
-                        settings: chosen,
+                        settings: CategorizeSettings {
+                            kernel: Kernel::Linear,
+                            ..chosen
+                        },
                         selection: None,
                         recipe: None,
                         seconds: 0.0,
@@ -131,7 +187,7 @@ impl PyCategorizer {
                 };
                 let model =
                     Categorizer::new(choice.settings, &train, &numbered, count, Some(&names))?;
-                Ok::<_, l1place::tasks::categorize::CategorizeError>((model, choice.selection))
+                Ok::<_, CategorizeError>((model, choice.selection))
             })
             .py()?;
         let selection = selection.map(|s| serde_json::to_string(&s)).transpose();
@@ -202,6 +258,14 @@ impl PyCategorizer {
         dict.set_item("abstain", s.abstain)?;
         dict.set_item("center", s.center)?;
         dict.set_item("pca", s.pca)?;
+        dict.set_item(
+            "kernel",
+            if s.kernel.is_linear() {
+                "linear"
+            } else {
+                "chi2"
+            },
+        )?;
         Ok(dict)
     }
 

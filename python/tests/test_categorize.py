@@ -80,3 +80,32 @@ def test_left_out_lambda_is_chosen_by_cross_validation_like_the_cli(data):
     assert chosen.settings["pca"] is None  # 40 values: shorter than every projection size
     given = l1place.Categorizer(train, labels, lam=0.05)
     assert given.selection is None and given.settings["lam"] == 0.05
+
+
+def histogram_rows(rng, centres, per_class):
+    """Hellinger-mapped histograms (square roots of masses, unit norm) around class centres."""
+    rows, labels = [], []
+    for c, centre in enumerate(centres):
+        for _ in range(per_class):
+            mass = np.abs(centre * (1 + 0.3 * rng.standard_normal(centre.size)))
+            rows.append(np.sqrt(mass / mass.sum()))
+            labels.append(f"class{c}")
+    return np.array(rows), labels
+
+
+def test_a_centrist_descriptor_is_coded_in_chi2_coordinates_like_the_cli():
+    rng = np.random.default_rng(2)
+    centres = [rng.uniform(0, 1, 7874) ** 3 for _ in range(3)]
+    train, labels = histogram_rows(rng, centres, 16)
+    test, truth = histogram_rows(rng, centres, 8)
+    chi2 = l1place.Categorizer(train, labels, descriptor="centrist", pca=12, lam=0.1)
+    assert chi2.settings["kernel"] == "chi2"
+    predicted = chi2.predict(test)
+    assert sum(p == t for p, t in zip(predicted, truth)) >= 0.9 * len(truth)
+    assert l1place.Categorizer(train, labels, pca=12, lam=0.1).settings["kernel"] == "linear"
+    linear = l1place.Categorizer(train, labels, descriptor="centrist", kernel="linear", pca=12, lam=0.1)
+    assert linear.settings["kernel"] == "linear"
+    with pytest.raises(ValueError, match="beyond the descriptor length 7874"):
+        l1place.Categorizer(train, labels, descriptor="centrist+gist", pca=12, lam=0.1)
+    with pytest.raises(ValueError, match="kernel"):
+        l1place.Categorizer(train, labels, descriptor="centrist", kernel="rbf")

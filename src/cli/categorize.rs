@@ -5,9 +5,11 @@
 //! images (`--descriptor centrist|phog|gist|hog|thumb`) or from feature matrices with labels
 //! files (`--descriptor file`); a concatenation such as `centrist+gist*0.6` is one spec.
 //! The defaults are Scene-15's best recipe: `centrist:2:scales2+gist*0.6` (CENTRIST of the
-//! image and of its half-size copy, with GIST), each training image's
-//! left–right mirror as one more example of its class, and λ (relative to ‖[A I]ᵀb‖∞) and the
-//! PCA size chosen by k-fold cross-validation on the training side only, recorded in the
+//! image and of its half-size copy, with GIST), each training image's left–right mirror as
+//! one more example of its class, the code worked in the principal coordinates of the χ²
+//! kernel over the CENTRIST parts (kernel PCA fitted on the training side, `--kernel
+//! linear`: plain PCA), and λ (relative to ‖[A I]ᵀb‖∞) and the number of coordinates chosen
+//! by k-fold cross-validation on the training side only, recorded in the
 //! summary; `--lambda`, `--pca` and `--no-mirror` fix them instead.
 
 use super::common::{self, emit, OutputArgs};
@@ -20,14 +22,14 @@ use l1place::datasets::{
     labelled_folders, read_matrix, synthetic::categorization_split, Orientation, SyntheticConfig,
 };
 use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
-use l1place::features::{BaseSpec, DescriptorSpec, Extractor, GreyImage};
+use l1place::features::{DescriptorSpec, Extractor, GreyImage};
 use l1place::tasks::categorize::{
     choose_settings, evaluate, CategorizeSettings, Categorizer, CategoryRecord, Choice, Fixed,
-    Kernel, LambdaRule, LambdaSelection, Method, RecipeSelection, Rule, SelectionSettings, TrainingSet,
+    Kernel, LambdaRule, LambdaSelection, Method, RecipeSelection, Rule, SelectionSettings,
+    TrainingSet,
 };
 use rayon::prelude::*;
 use serde::Serialize;
-use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -82,9 +84,9 @@ pub struct CategorizeArgs {
     /// cross-validation); every fold's dictionary still holds all its other training images.
     #[arg(long, default_value_t = SelectionSettings::default().held_out_per_class.unwrap_or(usize::MAX))]
     held_out_per_class: usize,
-    /// Project descriptors onto this many principal axes fitted on the training side (0: no
-    /// projection). Not given: cross-validation chooses among 128, 256 and 384 (those below
-    /// the descriptor's length).
+    /// Project descriptors onto this many principal axes fitted on the training side (the
+    /// χ² kernel's coordinates with --kernel chi2; 0: no projection, linear kernel). Not given:
+    /// cross-validation chooses among 128, 256 and 384 (those below the descriptor's length).
     #[arg(long)]
     pca: Option<usize>,
     /// Whitening strength of the projection in [0, 1]: coordinate i is divided by σ_i^W
@@ -139,37 +141,11 @@ enum KernelChoice {
     Linear,
 }
 
-/// The coordinate ranges of `spec`'s CENTRIST parts (the histogram parts of the χ² kernel).
-fn histogram_ranges(spec: &DescriptorSpec) -> Vec<Range<usize>> {
-    let is_histogram = |kind: &BaseSpec| {
-        matches!(
-            kind,
-            BaseSpec::Centrist { .. } | BaseSpec::CentristScales { .. }
-        )
-    };
-    match spec {
-        DescriptorSpec::Base(kind) if is_histogram(kind) => vec![0..kind.dim()],
-        DescriptorSpec::Concat(concat) => {
-            let mut start = 0;
-            let mut ranges = Vec::new();
-            for part in concat.parts() {
-                if is_histogram(&part.kind) {
-                    ranges.push(start..start + part.dim());
-                }
-                start += part.dim();
-            }
-            ranges
-        }
-        _ => Vec::new(),
-    }
-}
-
 /// The kernel of `args`: χ² when asked for (the default), the descriptor has CENTRIST parts
 /// and a projection is allowed; linear otherwise.
 fn kernel(args: &CategorizeArgs) -> Kernel {
-    let histogram = histogram_ranges(&args.descriptor);
-    match args.kernel == KernelChoice::Chi2 && !histogram.is_empty() && args.pca != Some(0) {
-        true => Kernel::Chi2 { histogram },
+    match args.kernel == KernelChoice::Chi2 && args.pca != Some(0) {
+        true => Kernel::chi2_over_centrist(&args.descriptor),
         false => Kernel::Linear,
     }
 }
@@ -694,7 +670,12 @@ fn selection_line(summary: &Summary) -> Option<String> {
         sel.protocol,
         sel.held_out,
         summary.selection_seconds,
-        summary.pca.map_or(String::new(), |k| format!("PCA {k}, ")),
+        summary
+            .pca
+            .map_or(String::new(), |k| match summary.kernel.is_linear() {
+                true => format!("PCA {k}, "),
+                false => format!("χ²-kernel PCA {k}, "),
+            }),
         summary.lambda,
         match summary.lambda_rule {
             LambdaRule::Relative => "relative",

@@ -10,6 +10,7 @@
 //! principal axes, and a training descriptor's own coordinates are `√λ_i V_ji`.
 //! docs/decisions/25-categorize-defaults.md (seventh round) measured it on Scene-15.
 
+use crate::features::{BaseSpec, DescriptorSpec};
 use faer::{Mat, Side};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -39,8 +40,37 @@ impl Kernel {
         *self == Kernel::Linear
     }
 
+    /// χ² over the CENTRIST parts of `spec` (the histogram parts), or [`Kernel::Linear`]
+    /// when it has none (other descriptors, feature matrices).
+    pub fn chi2_over_centrist(spec: &DescriptorSpec) -> Kernel {
+        let is_histogram = |kind: &BaseSpec| {
+            matches!(
+                kind,
+                BaseSpec::Centrist { .. } | BaseSpec::CentristScales { .. }
+            )
+        };
+        let mut histogram = Vec::new();
+        match spec {
+            DescriptorSpec::Base(kind) if is_histogram(kind) => histogram.push(0..kind.dim()),
+            DescriptorSpec::Concat(concat) => {
+                let mut start = 0;
+                for part in concat.parts() {
+                    if is_histogram(&part.kind) {
+                        histogram.push(start..start + part.dim());
+                    }
+                    start += part.dim();
+                }
+            }
+            _ => {}
+        }
+        match histogram.is_empty() {
+            true => Kernel::Linear,
+            false => Kernel::Chi2 { histogram },
+        }
+    }
+
     /// Checks the ranges against a descriptor length.
-    pub(super) fn check(&self, dim: usize) -> Result<(), KernelError> {
+    pub fn check_length(&self, dim: usize) -> Result<(), KernelError> {
         let Kernel::Chi2 { histogram } = self else {
             return Ok(());
         };
@@ -139,7 +169,7 @@ fn linear(x: &[f32], y: &[f32]) -> f64 {
 /// The Gram matrix (row-major `n × n`) of `kernel` over `data` (each of one length, checked).
 pub fn kernel_gram(kernel: &Kernel, data: &[Vec<f64>]) -> Result<Vec<f64>, KernelError> {
     let dim = data.first().map_or(0, Vec::len);
-    kernel.check(dim)?;
+    kernel.check_length(dim)?;
     let packed = Packed::new(kernel, dim);
     let rows: Vec<Vec<f32>> = data.par_iter().map(|d| packed.pack(d)).collect();
     let n = rows.len();
@@ -192,10 +222,16 @@ impl KernelAxes {
         let n = (gram.len() as f64).sqrt() as usize;
         let bad = |msg: String| Err(KernelError(format!("kernel PCA: {msg}")));
         if n * n != gram.len() || n < 2 {
-            return bad(format!("a square Gram matrix of at least 2 samples is needed, got {} values", gram.len()));
+            return bad(format!(
+                "a square Gram matrix of at least 2 samples is needed, got {} values",
+                gram.len()
+            ));
         }
         if components == 0 || components >= n {
-            return bad(format!("{components} components asked, {n} training samples give at most {}", n - 1));
+            return bad(format!(
+                "{components} components asked, {n} training samples give at most {}",
+                n - 1
+            ));
         }
         let column_mean: Vec<f64> = (0..n)
             .map(|j| (0..n).map(|i| gram[i * n + j]).sum::<f64>() / n as f64)
@@ -214,14 +250,20 @@ impl KernelAxes {
         for c in 0..components {
             let lambda = s[n - 1 - c];
             if lambda.is_nan() || lambda <= 1e-10 * top {
-                return bad(format!("only {c} of the {components} components have a non-zero variance"));
+                return bad(format!(
+                    "only {c} of the {components} components have a non-zero variance"
+                ));
             }
             let root = lambda.sqrt();
             axes.extend((0..n).map(|j| u[(j, n - 1 - c)] / root));
             roots.push(root);
         }
         let own = (0..n)
-            .map(|j| (0..components).map(|c| roots[c] * roots[c] * axes[c * n + j]).collect())
+            .map(|j| {
+                (0..components)
+                    .map(|c| roots[c] * roots[c] * axes[c * n + j])
+                    .collect()
+            })
             .collect();
         let fitted = KernelAxes {
             column_mean,
@@ -310,7 +352,11 @@ impl KernelPca {
             )));
         }
         let x = self.packed.pack(d);
-        let row: Vec<f64> = self.atoms.iter().map(|a| self.packed.value(&x, a)).collect();
+        let row: Vec<f64> = self
+            .atoms
+            .iter()
+            .map(|a| self.packed.value(&x, a))
+            .collect();
         Ok(unit(self.axes.coordinates(&row)))
     }
 }

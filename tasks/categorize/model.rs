@@ -1,9 +1,9 @@
 //! The categorizer itself: its settings and errors, the class blocks `[A₁ … A_c I]`, the
 //! decision of one test descriptor, and evaluation against labels.
 
+use super::kernel::{Kernel, KernelPca};
 use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
 use crate::eval::{CategorizationMetrics, ConfusionMatrix};
-use super::kernel::{Kernel, KernelPca};
 use crate::features::Pca;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -212,8 +212,9 @@ impl Categorizer {
         }
         let projected = match settings.pca {
             Some(k) if !settings.kernel.is_linear() => {
-                let (map, projected) = KernelPca::fit(&settings.kernel, train, k)
-                    .map_err(|e| CategorizeError::Projection(format!("training descriptors: {e}")))?;
+                let (map, projected) = KernelPca::fit(&settings.kernel, train, k).map_err(|e| {
+                    CategorizeError::Projection(format!("training descriptors: {e}"))
+                })?;
                 kernel_map = Some(map);
                 Some(projected)
             }

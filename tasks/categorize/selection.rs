@@ -292,11 +292,16 @@ impl KernelGram {
     ) -> Result<[Vec<Vec<f64>>; 2], CategorizeError> {
         let shift = self.samples;
         let atoms: Vec<usize> = match self.companions {
-            true => fit.iter().copied().chain(fit.iter().map(|i| i + shift)).collect(),
+            true => fit
+                .iter()
+                .copied()
+                .chain(fit.iter().map(|i| i + shift))
+                .collect(),
             false => fit.to_vec(),
         };
         let width = (self.values.len() as f64).sqrt() as usize;
-        let row = |i: usize| -> Vec<f64> { atoms.iter().map(|&j| self.values[i * width + j]).collect() };
+        let row =
+            |i: usize| -> Vec<f64> { atoms.iter().map(|&j| self.values[i * width + j]).collect() };
         let sub: Vec<f64> = atoms.iter().flat_map(|&i| row(i)).collect();
         let (axes, own) = KernelAxes::fit(&sub, k)
             .map_err(|e| CategorizeError::Projection(format!("training descriptors: {e}")))?;

@@ -117,7 +117,10 @@ fn gist_gram(g: &[Vec<f32>]) -> Vec<f32> {
 
 fn read_raw(file: &Path, len: usize) -> Option<Vec<f32>> {
     let mut bytes = Vec::new();
-    std::fs::File::open(file).ok()?.read_to_end(&mut bytes).ok()?;
+    std::fs::File::open(file)
+        .ok()?
+        .read_to_end(&mut bytes)
+        .ok()?;
     (bytes.len() == 4 * len).then(|| {
         bytes
             .chunks_exact(4)
@@ -146,9 +149,7 @@ fn base_grams(cache: &Path) -> Result<(usize, [Vec<f32>; 4])> {
         .map(|k| cache.join(format!("kernel-{k}-3000.f32")))
         .collect();
     let n = 3000;
-    if let [Some(a), Some(b), Some(c), Some(d)] =
-        [0, 1, 2, 3].map(|k| read_raw(&files[k], n * n))
-    {
+    if let [Some(a), Some(b), Some(c), Some(d)] = [0, 1, 2, 3].map(|k| read_raw(&files[k], n * n)) {
         return Ok((n, [a, b, c, d]));
     }
     let mut c = load(cache, "centrist_2_scales2-15748-train.npy")?;
@@ -219,7 +220,10 @@ fn kernel_pca(
     let (u, s) = (eig.U(), eig.S().column_vector());
     let lead: Vec<usize> = (0..size).map(|c| n - 1 - c).collect();
     if let Some(&c) = lead.iter().find(|&&c| s[c] <= 1e-10 * s[n - 1]) {
-        return Err(anyhow!("kernel PCA: component {} has no variance", n - 1 - c));
+        return Err(anyhow!(
+            "kernel PCA: component {} has no variance",
+            n - 1 - c
+        ));
     }
     let unit = |mut v: Vec<f64>| {
         let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300);
@@ -256,7 +260,11 @@ fn score(folds: &[Fold], classes: usize, lambda: f64) -> Result<f64> {
             ..CategorizeSettings::default()
         };
         let model = Categorizer::new(settings, &f.atoms, &f.atom_labels, classes, None)?;
-        for (r, &l) in model.classify_all(&f.held, &|| {})?.iter().zip(&f.held_labels) {
+        for (r, &l) in model
+            .classify_all(&f.held, &|| {})?
+            .iter()
+            .zip(&f.held_labels)
+        {
             matrix.add(l, r.prediction)?;
         }
     }
@@ -322,7 +330,9 @@ fn main() -> Result<()> {
                     .step_by(7)
                     .flat_map(|&i| atoms.iter().step_by(5).map(move |&j| (i, j)))
                     .filter(|(i, j)| i != j)
-                    .fold((0.0, 0usize), |(s, c), (i, j)| (s + 2.0 - 2.0 * k(i, j), c + 1));
+                    .fold((0.0, 0usize), |(s, c), (i, j)| {
+                        (s + 2.0 - 2.0 * k(i, j), c + 1)
+                    });
                 sum / count.max(1) as f64
             } else {
                 1.0
