@@ -245,7 +245,9 @@ class Categorizer:
 
     Keywords (left out: the library's defaults, shown by `settings`): method="l1"|"nn",
     rule="sum"|"residual", lam, abstain, center, pca (None or the number of principal
-    components the descriptors are projected on).
+    components the descriptors are projected on), descriptor (the spec the rows were described
+    with: as in the CLI, the code then works in the χ² kernel's coordinates over its CENTRIST
+    parts), kernel="chi2"|"linear".
     """
 
     def __init__(
@@ -259,6 +261,8 @@ class Categorizer:
         abstain: bool = ...,
         center: bool = ...,
         pca: Optional[int] = ...,
+        descriptor: Optional[str] = ...,
+        kernel: Literal["chi2", "linear"] = ...,
     ) -> None: ...
     def predict(self, descriptors: ArrayLike) -> list[Optional[Hashable]]:
         """One label per row, or None for no decision."""

@@ -106,6 +106,6 @@ def test_a_centrist_descriptor_is_coded_in_chi2_coordinates_like_the_cli():
     linear = l1place.Categorizer(train, labels, descriptor="centrist", kernel="linear", pca=12, lam=0.1)
     assert linear.settings["kernel"] == "linear"
     with pytest.raises(ValueError, match="beyond the descriptor length 7874"):
-        l1place.Categorizer(train, labels, descriptor="centrist+gist", pca=12, lam=0.1)
+        l1place.Categorizer(train, labels, descriptor="gist+centrist", pca=12, lam=0.1)
     with pytest.raises(ValueError, match="kernel"):
         l1place.Categorizer(train, labels, descriptor="centrist", kernel="rbf")
