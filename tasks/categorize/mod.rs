@@ -32,6 +32,10 @@
 //!
 //! **Projection** ([`CategorizeSettings::pca`]): long descriptors (CENTRIST, 7874 values) are
 //! projected onto principal axes fitted on the training descriptors in [`Categorizer::new`].
+//! **Kernel** ([`CategorizeSettings::kernel`], [`Kernel`]): with [`Kernel::Chi2`] the
+//! projection is kernel PCA of the χ² kernel over the histogram parts (CENTRIST), every
+//! training descriptor a landmark; `pca` is then its number of coordinates. It is the CLI's
+//! default for descriptors with a CENTRIST part (Scene-15's CV: 0.831 against 0.818 linear).
 //! **Model selection** ([`select_lambda`], [`select_recipe`]): λ (and the projection size) is
 //! chosen by stratified k-fold cross-validation on the training descriptors alone (each fold's
 //! model, projection included, is fitted on the other folds), so the test split is used once,

@@ -206,7 +206,7 @@ fn kernel_pca(
     atoms: &[usize],
     held: &[usize],
     size: usize,
-) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>)> {
+) -> Result<[Vec<Vec<f64>>; 2]> {
     let n = atoms.len();
     let gram = Mat::from_fn(n, n, |i, j| k(atoms[i], atoms[j]));
     let col: Vec<f64> = (0..n)
@@ -246,7 +246,7 @@ fn kernel_pca(
             unit(z)
         })
         .collect();
-    Ok((atom_coords, held_coords))
+    Ok([atom_coords, held_coords])
 }
 
 /// Mean class accuracy of the folds at relative λ.
@@ -271,12 +271,12 @@ fn score(folds: &[Fold], classes: usize, lambda: f64) -> Result<f64> {
     Ok(matrix.summary(&names)?.mean_class_accuracy)
 }
 
-/// The kernel named `name` over the base Gram matrices (`n` samples).
-fn kernel<'a>(
-    name: &str,
-    n: usize,
-    base: &'a [Vec<f32>; 4],
-) -> Result<(bool, Box<dyn Fn(usize, usize) -> f64 + Sync + 'a>)> {
+/// A kernel over sample indices.
+type KernelFn<'a> = Box<dyn Fn(usize, usize) -> f64 + Sync + 'a>;
+
+/// The kernel named `name` over the base Gram matrices (`n` samples), and whether it is the
+/// exponential of its distance.
+fn kernel<'a>(name: &str, n: usize, base: &'a [Vec<f32>; 4]) -> Result<(bool, KernelFn<'a>)> {
     let (exp, part) = match name.strip_prefix("exp-") {
         Some(p) => (true, p),
         None => (false, name),
@@ -345,7 +345,7 @@ fn main() -> Result<()> {
                     v
                 }
             };
-            let (a, h) = kernel_pca(&mapped, &atoms, &held, largest)?;
+            let [a, h] = kernel_pca(&mapped, &atoms, &held, largest)?;
             for (s, &size) in sizes.iter().enumerate() {
                 let cut = |v: &Vec<f64>| {
                     let head = &v[..size];
