@@ -48,9 +48,14 @@ fn histogram_set(
     (data, labels)
 }
 
+/// One coordinate range, as the kernel takes them.
+fn one(range: std::ops::Range<usize>) -> Vec<std::ops::Range<usize>> {
+    std::iter::once(range).collect()
+}
+
 fn chi2(bins: usize) -> Kernel {
     Kernel::Chi2 {
-        histogram: vec![0..bins],
+        histogram: one(0..bins),
     }
 }
 
@@ -127,7 +132,7 @@ fn kernels_that_do_not_fit_the_data_are_typed_errors() {
     let mut rng = Problems::new(9);
     let (data, labels) = histogram_set(&mut rng, 2, 6, 20, 4);
     let bad_range = Kernel::Chi2 {
-        histogram: vec![0..30],
+        histogram: one(0..30),
     };
     assert!(kernel_gram(&bad_range, &data).is_err());
     let overlapping = Kernel::Chi2 {
@@ -168,13 +173,13 @@ fn chi2_covers_exactly_the_centrist_parts_of_a_spec() {
     assert_eq!(
         Kernel::chi2_over_centrist(&spec("centrist:2:scales2+gist*0.6")),
         Kernel::Chi2 {
-            histogram: vec![0..15748]
+            histogram: one(0..15748)
         }
     );
     assert_eq!(
         Kernel::chi2_over_centrist(&spec("gist+centrist")),
         Kernel::Chi2 {
-            histogram: vec![512..512 + 7874]
+            histogram: one(512..512 + 7874)
         }
     );
     assert_eq!(Kernel::chi2_over_centrist(&spec("gist")), Kernel::Linear);
