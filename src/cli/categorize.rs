@@ -5,9 +5,11 @@
 //! images (`--descriptor centrist|phog|gist|hog|thumb`) or from feature matrices with labels
 //! files (`--descriptor file`); a concatenation such as `centrist+gist*0.6` is one spec.
 //! The defaults are Scene-15's best recipe: `centrist:2:scales2+gist*0.6` (CENTRIST of the
-//! image and of its half-size copy, with GIST), each training image's
-//! left–right mirror as one more example of its class, and λ (relative to ‖[A I]ᵀb‖∞) and the
-//! PCA size chosen by k-fold cross-validation on the training side only, recorded in the
+//! image and of its half-size copy, with GIST), each training image's left–right mirror as
+//! one more example of its class, the code worked in the principal coordinates of the χ²
+//! kernel over the CENTRIST parts (kernel PCA fitted on the training side, `--kernel
+//! linear`: plain PCA), and λ (relative to ‖[A I]ᵀb‖∞) and the number of coordinates chosen
+//! by k-fold cross-validation on the training side only, recorded in the
 //! summary; `--lambda`, `--pca` and `--no-mirror` fix them instead.
 
 use super::common::{self, emit, OutputArgs};
@@ -23,7 +25,8 @@ use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
 use l1place::features::{DescriptorSpec, Extractor, GreyImage};
 use l1place::tasks::categorize::{
     choose_settings, evaluate, CategorizeSettings, Categorizer, CategoryRecord, Choice, Fixed,
-    LambdaRule, LambdaSelection, Method, RecipeSelection, Rule, SelectionSettings, TrainingSet,
+    Kernel, LambdaRule, LambdaSelection, Method, RecipeSelection, Rule, SelectionSettings,
+    TrainingSet,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -81,15 +84,21 @@ pub struct CategorizeArgs {
     /// cross-validation); every fold's dictionary still holds all its other training images.
     #[arg(long, default_value_t = SelectionSettings::default().held_out_per_class.unwrap_or(usize::MAX))]
     held_out_per_class: usize,
-    /// Project descriptors onto this many principal axes fitted on the training side (0: no
-    /// projection). Not given: cross-validation chooses among 128, 256 and 384 (those below
-    /// the descriptor's length).
+    /// Project descriptors onto this many principal axes fitted on the training side (the
+    /// χ² kernel's coordinates with --kernel chi2; 0: no projection, linear kernel). Not given:
+    /// cross-validation chooses among 128, 256 and 384 (those below the descriptor's length).
     #[arg(long)]
     pca: Option<usize>,
     /// Whitening strength of the projection in [0, 1]: coordinate i is divided by σ_i^W
     /// (0: plain projection, 1: full whitening).
     #[arg(long, alias = "whiten", value_name = "W", default_value_t = CategorizeSettings::default().whiten)]
     pca_whiten: f64,
+    /// Kernel the code works in: chi2 (the default; χ² over the descriptor's CENTRIST parts,
+    /// linear over the others, through kernel PCA fitted on the training side, --pca
+    /// coordinates) or linear (the descriptors' principal axes). Descriptors without a
+    /// CENTRIST part, feature matrices and --pca 0 use linear.
+    #[arg(long, value_enum, default_value_t = KernelChoice::Chi2)]
+    kernel: KernelChoice,
     /// Decision of the ℓ1 method: sum (signed coefficient sum, the paper) or residual
     /// (smallest class-wise reconstruction residual, Wright et al. 2009).
     #[arg(long, alias = "rule", value_enum, default_value_t = CategorizeSettings::default().rule)]
@@ -123,6 +132,22 @@ pub struct CategorizeArgs {
     seed: u64,
     #[command(flatten)]
     output: OutputArgs,
+}
+
+/// The `--kernel` choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum KernelChoice {
+    Chi2,
+    Linear,
+}
+
+/// The kernel of `args`: χ² when asked for (the default), the descriptor has CENTRIST parts
+/// and a projection is allowed; linear otherwise.
+fn kernel(args: &CategorizeArgs) -> Kernel {
+    match args.kernel == KernelChoice::Chi2 && args.pca != Some(0) {
+        true => Kernel::chi2_over_centrist(&args.descriptor),
+        false => Kernel::Linear,
+    }
 }
 
 /// A parameter `--select` chooses by cross-validation.
@@ -177,6 +202,8 @@ struct Summary {
     center: bool,
     pca: Option<usize>,
     whiten: f64,
+    /// The kernel (χ²: with the histogram parts' coordinate ranges).
+    kernel: Kernel,
     /// Whether the mirrored training images were extra examples.
     mirror: bool,
     train_images: usize,
@@ -204,6 +231,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         center: args.center,
         pca: args.pca.filter(|&k| k > 0),
         whiten: args.pca_whiten,
+        kernel: kernel(&args),
     };
     base.validate()?;
     let started = Instant::now();
@@ -225,6 +253,7 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
         center: choice.settings.center,
         pca: choice.settings.pca,
         whiten: choice.settings.whiten,
+        kernel: choice.settings.kernel.clone(),
         mirror: train.mirrors.is_some(),
         train_images: train.descriptors.len(),
         test_images: test.descriptors.len(),
@@ -641,7 +670,12 @@ fn selection_line(summary: &Summary) -> Option<String> {
         sel.protocol,
         sel.held_out,
         summary.selection_seconds,
-        summary.pca.map_or(String::new(), |k| format!("PCA {k}, ")),
+        summary
+            .pca
+            .map_or(String::new(), |k| match summary.kernel.is_linear() {
+                true => format!("PCA {k}, "),
+                false => format!("χ²-kernel PCA {k}, "),
+            }),
         summary.lambda,
         match summary.lambda_rule {
             LambdaRule::Relative => "relative",
