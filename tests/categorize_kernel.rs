@@ -168,6 +168,20 @@ fn kernels_that_do_not_fit_the_data_are_typed_errors() {
 }
 
 #[test]
+fn whitening_is_refused_with_the_chi2_kernel_and_allowed_with_the_linear_one() {
+    let whitened = |kernel: Kernel| CategorizeSettings {
+        pca: Some(8),
+        whiten: 0.5,
+        kernel,
+        ..CategorizeSettings::default()
+    };
+    let err = whitened(chi2(4)).validate().unwrap_err();
+    assert!(matches!(err, CategorizeError::Projection(_)), "{err}");
+    assert!(err.to_string().contains("linear"), "{err}");
+    whitened(Kernel::Linear).validate().unwrap();
+}
+
+#[test]
 fn chi2_covers_exactly_the_centrist_parts_of_a_spec() {
     let spec = |s: &str| s.parse::<DescriptorSpec>().unwrap();
     assert_eq!(

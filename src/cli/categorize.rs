@@ -90,7 +90,8 @@ pub struct CategorizeArgs {
     #[arg(long)]
     pca: Option<usize>,
     /// Whitening strength of the projection in [0, 1]: coordinate i is divided by σ_i^W
-    /// (0: plain projection, 1: full whitening).
+    /// (0: plain projection, 1: full whitening); the linear kernel's PCA only (with --kernel
+    /// chi2 it is an error).
     #[arg(long, alias = "whiten", value_name = "W", default_value_t = CategorizeSettings::default().whiten)]
     pca_whiten: f64,
     /// Kernel the code works in: chi2 (the default; χ² over the descriptor's CENTRIST parts,

@@ -31,7 +31,7 @@ were chosen with (hog:64x48 for loops, match, describe; centrist:2:scales2+gist*
 categorize, gist \
 for keyframes); a .npy/.csv SOURCE is a feature matrix and is read as --descriptor file. λ is \
 relative to λ₀ = ‖Dᵀb‖∞ of each frame in loops, match and stream (--lambda-rule absolute to \
-give λ itself) and of each test image in categorize, per coordinate (λ/√n) in keyframes, and \
+give λ itself) and of each test image in categorize, per coordinate (λ/√n) in keyframes --selector l1, and \
 absolute in solve.";
 
 /// Whether `--descriptor` was spelled out on the command line, recorded once by the parser

@@ -152,6 +152,13 @@ impl CategorizeSettings {
                 "PCA needs at least 1 component, got 0".into(),
             ));
         }
+        if self.whiten != 0.0 && !self.kernel.is_linear() {
+            return Err(CategorizeError::Projection(format!(
+                "whitening ({}) applies to the linear kernel's PCA only; choose the linear kernel \
+                 (--kernel linear) or leave whitening out",
+                self.whiten
+            )));
+        }
         Ok(())
     }
 }
