@@ -10,9 +10,7 @@ use common::{assert_one_line_error, l1place};
 use l1place::datasets::map::{MapState, PlaceMap};
 use l1place::datasets::matrix::{read_matrix, write_npy, FeatureMatrix, Orientation};
 use serde_json::Value;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 
 fn s(path: &Path) -> &str {
     path.to_str().unwrap()
@@ -407,32 +405,12 @@ fn every_help_states_the_defaults_rule_and_each_lambda_says_how_it_is_read() {
 
 /// Replies of `l1place stream ARGS` to one `descriptor` line per row of `rows`.
 fn stream(args: &[&str], rows: &FeatureMatrix) -> Vec<Value> {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_l1place"))
-        .arg("stream")
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
     let mut input = String::new();
     for k in 0..rows.cols {
         let line = serde_json::json!({ "id": format!("f{k}"), "descriptor": rows.column(k) });
         input.push_str(&format!("{line}\n"));
     }
-    let mut stdin = child.stdin.take().unwrap();
-    let writer = std::thread::spawn(move || stdin.write_all(input.as_bytes()));
-    let out = child.wait_with_output().unwrap();
-    writer.join().unwrap().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
+    common::stream_replies(args, input)
 }
 
 #[test]

@@ -341,32 +341,11 @@ fn the_default_stream_flags_the_keyframes_of_l1place_keyframes_across_a_map() {
 /// Replies of `l1place stream ARGS` to one `descriptor` line per row (ids f0, f1, …, numbered
 /// on from the map's frames).
 fn stream(args: &[&str], rows: &[Vec<f64>]) -> Vec<serde_json::Value> {
-    use std::io::Write;
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_l1place"))
-        .arg("stream")
-        .args(args)
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
     let input: String = rows
         .iter()
         .map(|row| format!("{}\n", serde_json::json!({ "descriptor": row })))
         .collect();
-    let mut stdin = child.stdin.take().unwrap();
-    let writer = std::thread::spawn(move || stdin.write_all(input.as_bytes()));
-    let out = child.wait_with_output().unwrap();
-    writer.join().unwrap().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
+    common::stream_replies(args, input)
 }
 
 #[test]

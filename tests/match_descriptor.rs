@@ -3,36 +3,14 @@
 //! both methods, ℓ1 above nn, where the square pooling `shift1` hardly moved it.
 
 use crate::common;
+use common::recall_at_1 as r1;
 use std::path::Path;
 
 /// `match --json --sequence 1 --method both` on gardens-point with `extra`, its summary.
 fn single_image(root: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
-    let (reference, query) = (root.join("reference"), root.join("query"));
-    let gt = root.join("gt_pairs.csv");
-    let mut args = vec![
-        "match",
-        "--reference",
-        reference.to_str().unwrap(),
-        "--query",
-        query.to_str().unwrap(),
-        "--gt",
-        gt.to_str().unwrap(),
-        "--sequence",
-        "1",
-        "--method",
-        "both",
-        "--json",
-        "--out",
-        out.to_str().unwrap(),
-    ];
+    let mut args = vec!["--sequence", "1", "--method", "both"];
     args.extend(extra);
-    let (ok, stdout, stderr) = common::l1place(&args);
-    assert!(ok, "{stderr}");
-    serde_json::from_str(&stdout).expect("summary json")
-}
-
-fn r1(summary: &serde_json::Value, method: &str) -> f64 {
-    summary["methods"][method]["recall_at_1"].as_f64().unwrap()
+    common::gardens_point_match(root, out, &args)
 }
 
 #[test]

@@ -4,33 +4,7 @@
 //! errors (decision 24-region-window-match).
 
 use crate::common;
-use std::path::Path;
-
-/// `match --json` on gardens-point with `extra`, its summary.
-fn gardens(root: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
-    let (reference, query) = (root.join("reference"), root.join("query"));
-    let gt = root.join("gt_pairs.csv");
-    let mut args = vec![
-        "match",
-        "--reference",
-        reference.to_str().unwrap(),
-        "--query",
-        query.to_str().unwrap(),
-        "--gt",
-        gt.to_str().unwrap(),
-        "--json",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend(extra);
-    let (ok, stdout, stderr) = common::l1place(&args);
-    assert!(ok, "{stderr}");
-    serde_json::from_str(&stdout).expect("summary json")
-}
-
-fn r1(summary: &serde_json::Value, method: &str) -> f64 {
-    summary["methods"][method]["recall_at_1"].as_f64().unwrap()
-}
+use common::{gardens_point_match as gardens, recall_at_1 as r1};
 
 #[test]
 fn regions_lift_single_image_recall_on_gardens_point() {

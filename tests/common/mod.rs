@@ -4,7 +4,7 @@
 
 pub mod problems;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The folder holding the real datasets: `$L1PLACE_DATASETS`, else `../shared/datasets`.
 pub fn datasets_root() -> PathBuf {
@@ -50,4 +50,60 @@ pub fn assert_one_line_error(stderr: &str, needle: &str) {
     assert_eq!(lines.len(), 1, "one line expected: {stderr}");
     assert!(lines[0].starts_with("error:"), "{stderr}");
     assert!(lines[0].contains(needle), "{needle:?} not in {stderr}");
+}
+
+/// `match --json` of gardens-point's query/ against its reference/ with its ground truth and
+/// `extra`, into `out`: the summary.
+pub fn gardens_point_match(root: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let (reference, query) = (root.join("reference"), root.join("query"));
+    let gt = root.join("gt_pairs.csv");
+    let mut args = vec![
+        "match",
+        "--reference",
+        reference.to_str().unwrap(),
+        "--query",
+        query.to_str().unwrap(),
+        "--gt",
+        gt.to_str().unwrap(),
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let (ok, stdout, stderr) = l1place(&args);
+    assert!(ok, "{stderr}");
+    serde_json::from_str(&stdout).expect("summary json")
+}
+
+/// Recall@1 of `method` in a `loops`/`match` summary.
+pub fn recall_at_1(summary: &serde_json::Value, method: &str) -> f64 {
+    summary["methods"][method]["recall_at_1"].as_f64().unwrap()
+}
+
+/// The JSON replies of `l1place stream ARGS` to `input` (one JSON line per frame), asserting
+/// the run succeeds.
+pub fn stream_replies(args: &[&str], input: String) -> Vec<serde_json::Value> {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_l1place"))
+        .arg("stream")
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || stdin.write_all(input.as_bytes()));
+    let out = child.wait_with_output().unwrap();
+    writer.join().unwrap().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
 }
