@@ -177,6 +177,18 @@ proptest! {
     }
 }
 
+/// Our answer is optimal to 1e-7 of the objective's scale: never above Clarabel's objective
+/// (an upper bound on the optimum, up to Clarabel's own accuracy), its objective recomputed
+/// independently, and its own duality gap (a lower bound that does not trust Clarabel) small.
+/// Clarabel may stop above the optimum by more than 1e-7, so the two objectives are not
+/// compared from below.
+fn agrees_with_clarabel(ours: f64, independent: &Certificate, clarabel: f64) -> bool {
+    let scale = clarabel.abs().max(1.0);
+    ours <= clarabel + 1e-10 * scale
+        && (ours - independent.objective).abs() <= 1e-10 * scale
+        && independent.duality_gap <= 1e-7 * scale
+}
+
 proptest! {
     #![proptest_config(config(256))]
 
@@ -204,12 +216,11 @@ proptest! {
         let independent = Certificate::lasso(&problem, lambda, &ours.x, &ours.e);
         prop_assert!(independent.kkt_violation <= tolerance, "KKT {}", independent.kkt_violation);
         let reference = ClarabelSolver::default().solve(&problem).unwrap();
-        let scale = reference.objective.abs().max(1.0);
         prop_assert!(
-            (ours.objective - reference.objective).abs() <= 1e-7 * scale,
-            "objective {} vs clarabel {}", ours.objective, reference.objective
+            agrees_with_clarabel(ours.objective, &independent, reference.objective),
+            "objective {} (gap {}) vs clarabel {}",
+            ours.objective, independent.duality_gap, reference.objective
         );
-        prop_assert!(ours.objective <= reference.objective + 1e-10 * scale);
     }
 }
 
@@ -248,11 +259,11 @@ fn seeded_general_norm_family_near_breakpoints_is_certified() {
                 assert_eq!(ours.e, path.e, "{label}");
             }
             let reference = ClarabelSolver::default().solve(&problem).unwrap();
-            let scale = reference.objective.abs().max(1.0);
             assert!(
-                (ours.objective - reference.objective).abs() <= 1e-7 * scale,
-                "{label}: objective {} vs clarabel {}",
+                agrees_with_clarabel(ours.objective, &independent, reference.objective),
+                "{label}: objective {} (gap {}) vs clarabel {}",
                 ours.objective,
+                independent.duality_gap,
                 reference.objective
             );
         }
