@@ -496,6 +496,7 @@ impl PlaceMatcher {
             dictionary_size: self.atoms(),
             steps: answer.steps,
             recent_past: None,
+            camera_step: None,
             status: answer.status,
             solve_seconds: answer.seconds,
         }

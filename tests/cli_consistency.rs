@@ -62,7 +62,7 @@ fn a_matrix_source_is_read_as_file_without_saying_so() {
             .map(|l| l.rsplit_once(',').unwrap().0.to_string());
         rows.collect()
     };
-    assert!(detections(&inferred)[0].ends_with(",dictionary_size,recent_past"));
+    assert!(detections(&inferred)[0].ends_with(",dictionary_size,recent_past,camera_step"));
     assert_eq!(detections(&inferred), detections(&explicit));
     // keyframes and describe infer it too (describe re-writes the matrix it read, as CSV).
     let k = json_summary(&[

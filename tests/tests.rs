@@ -5,6 +5,7 @@
 mod common;
 mod exact_path;
 
+mod camera_step;
 mod categorize;
 mod categorize_kernel;
 mod clarabel;

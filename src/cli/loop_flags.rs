@@ -150,6 +150,16 @@ pub struct RecentArgs {
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recent_span: Option<f64>,
+    /// The camera's step, f in [0, 1): the lag at which a frame's similarity to the frames
+    /// before it (above the background μ, averaged over the last 200 frames) falls below f of
+    /// its similarity to itself (1 − μ). Each frame is decided with s = that step clamped to
+    /// [1, 8] frames: K and L read as round(K·s) and round(L·s) frames and W (the recent
+    /// past's floor) as ⌈W·s⌉, so a camera recording r times as many frames per metre is
+    /// judged over the same stretch of route; every record carries its camera_step; 0 turns
+    /// it off, every length in frames [default: 0.0].
+    #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera_step: Option<f64>,
 }
 
 /// `--sequence`: a length K, or `auto` (K = 20 when the queries are a route, else 1).

@@ -412,6 +412,7 @@ pub(super) fn write_detections(
                 common::status_name(r.status),
                 r.dictionary_size.to_string(),
                 r.recent_past.map_or(String::new(), |w| w.to_string()),
+                r.camera_step.map_or(String::new(), |s| s.to_string()),
                 (r.solve_seconds * 1e3).to_string(),
             ]
         })
@@ -433,6 +434,7 @@ pub(super) fn write_detections(
             "status",
             "dictionary_size",
             "recent_past",
+            "camera_step",
             "solve_ms",
         ],
         rows,

@@ -2,7 +2,7 @@
 //! frame, `{"id": "...", "descriptor": [...]}` or `{"id": "...", "image": "path"}`; each frame
 //! gets one JSON line on stdout, flushed at once:
 //! `{"id", "frame", "hypothesis_id", "hypothesis_frame", "score", "threshold", "tau_limit",
-//! "accepted", "recent_past", "innovation_share", "keyframe", "keyframe_share", "status",
+//! "accepted", "recent_past", "camera_step", "innovation_share", "keyframe", "keyframe_share", "status",
 //! "solve_ms"}`. `keyframe` is the decision of `l1place keyframes` with the same settings
 //! ([`Keyframer`]): by default the content stride (`keyframe_share` = 1 − the cosine with the
 //! previous frame), with `--keyframe-selector l1` (or `--keyframe-tau`/`--keyframe-lambda`)
@@ -101,6 +101,8 @@ struct Reply<'a> {
     accepted: bool,
     /// Frames of the recent past kept out of the hypotheses.
     recent_past: Option<usize>,
+    /// The camera's step in frames the frame was decided with (null: `--camera-step` off).
+    camera_step: Option<f64>,
     innovation_share: f64,
     keyframe: bool,
     /// The share the keyframe rule compared with `--keyframe-tau` (the innovation share for the
@@ -140,7 +142,7 @@ struct Stream {
 /// What one frame line became: a processed frame, or one the map already held (`--resume`).
 enum Outcome {
     /// Processed.
-    Frame(Processed),
+    Frame(Box<Processed>),
     /// Skipped: the map holds the frame with this id, as this frame.
     Held { id: String, frame: usize },
 }
@@ -255,12 +257,12 @@ impl Stream {
         if let Some(map) = &mut self.map {
             map.push_source(source);
         }
-        Ok(Outcome::Frame(Processed {
+        Ok(Outcome::Frame(Box::new(Processed {
             id,
             record,
             keyframe_share: keyframe.share,
             keyframe: keyframe.kept,
-        }))
+        })))
     }
 
     /// The frame the map holds from `source` when `--resume` skips it; an error when the
@@ -357,6 +359,7 @@ impl Stream {
             tau_limit: record.tau_limit,
             accepted: record.accepted,
             recent_past: record.recent_past,
+            camera_step: record.camera_step,
             innovation_share: record.innovation_share,
             keyframe: processed.keyframe,
             keyframe_share: processed.keyframe_share,

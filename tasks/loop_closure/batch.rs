@@ -60,19 +60,21 @@ impl LoopDetector {
     }
 
     /// Admits a block's frames to the map in order (when `grow`), noting the map's size and
-    /// the recent past each frame is solved with.
+    /// the recent past and camera step each frame is solved with.
+    #[allow(clippy::type_complexity)]
     fn admit_block(
         &mut self,
         first: usize,
         units: &[Vec<f64>],
         grow: bool,
-    ) -> Result<(Vec<Option<usize>>, Vec<usize>), LoopError> {
+    ) -> Result<(Vec<(Option<usize>, Option<f64>)>, Vec<usize>), LoopError> {
         let mut sizes = Vec::with_capacity(units.len());
         let mut recents = Vec::with_capacity(units.len());
         self.with_own_map(|detector, map| {
             for (i, unit) in units.iter().enumerate() {
                 sizes.push(map.cols());
-                recents.push(grow.then(|| detector.recent_window()));
+                let recent = grow.then(|| detector.recent_window());
+                recents.push((recent, recent.and(detector.camera_step())));
                 if grow {
                     detector.admit(map, first + i, unit.clone())?;
                 }
@@ -129,9 +131,10 @@ impl LoopDetector {
                 || self.score_all(previous),
             );
             let mut answers = answers;
-            for (answer, recent) in answers.iter_mut().zip(&recents) {
+            for (answer, (recent, step)) in answers.iter_mut().zip(&recents) {
                 if let Ok(answer) = answer {
                     answer.record.recent_past = *recent;
+                    answer.record.camera_step = *step;
                 }
             }
             self.dictionary = dictionary;

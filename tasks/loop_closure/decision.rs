@@ -199,7 +199,11 @@ impl LoopDetector {
         scores: &mut Vec<f64>,
     ) -> Option<usize> {
         let rows = self.dilated.len();
-        let length = self.settings.sequence;
+        let length = self
+            .lengths
+            .first()
+            .copied()
+            .unwrap_or(self.settings.sequence);
         if rows < 2 {
             return None;
         }
@@ -296,7 +300,10 @@ impl LoopDetector {
             (Decision::Explained | Decision::Concentrated, Score::Sequence)
                 if !self.explained.is_empty() =>
             {
-                self.explained.iter().sum::<f64>() / self.explained.len() as f64
+                // The last L frames' shares (all of them but under the camera step).
+                let n = self.depth().min(self.explained.len());
+                let skip = self.explained.len() - n;
+                self.explained.iter().skip(skip).sum::<f64>() / n as f64
             }
             (Decision::Explained | Decision::Concentrated, Score::Sequence) => 1.0,
         }

@@ -10,7 +10,7 @@ use super::chain::Chain;
 use super::recent::RecentPast;
 use super::scoring::slopes;
 use super::solve::Solving;
-use super::{dot, Buffers, LoopDetector, LoopError, LoopRecord, LoopSettings, Scratch};
+use super::{dot, Buffers, LoopDetector, LoopError, LoopRecord, LoopSettings, Scratch, STEP_CAP};
 use crate::engine::{Dictionary, GrowingMap, Homotopy, MapAccess, Normalization};
 use crate::tasks::{unit_descriptor, DescriptorFault};
 use std::collections::VecDeque;
@@ -97,10 +97,32 @@ impl LoopDetector {
             .unwrap_or(self.settings.sequence)
     }
 
-    /// Frames of evidence kept: the depth, and one more when the consistency test reads the
-    /// K frames before the current one.
+    /// Frames of evidence the sequence score may read: its longest length, in the largest
+    /// camera step ([`STEP_CAP`]) when [`LoopSettings::camera_step`] is on.
+    pub(super) fn depth_cap(&self) -> usize {
+        match self.settings.camera_step > 0.0 {
+            true => self
+                .settings
+                .lengths_in_steps(STEP_CAP)
+                .last()
+                .copied()
+                .unwrap_or(self.settings.sequence),
+            false => self.depth(),
+        }
+    }
+
+    /// Frames of evidence kept: the depth's cap, and one more when the consistency test reads
+    /// the K frames before the current one.
     pub(super) fn kept(&self) -> usize {
-        self.depth() + usize::from(self.settings.consistent)
+        self.depth_cap() + usize::from(self.settings.consistent)
+    }
+
+    /// Reads the sequence lengths in the camera step `step` a frame is decided with (`None`:
+    /// in frames, as the settings give them).
+    pub(super) fn set_lengths(&mut self, step: Option<f64>) {
+        if self.settings.camera_step > 0.0 {
+            self.lengths = self.settings.lengths_in_steps(step.unwrap_or(1.0));
+        }
     }
 
     /// Frames processed so far.
@@ -322,6 +344,7 @@ impl LoopDetector {
         };
         let mut answer = solving.answer(map, &mut self.solver, frame, b, buffers)?;
         answer.record.recent_past = recent;
+        answer.record.camera_step = recent.and(self.camera_step());
         Ok(self.score(answer))
     }
 
@@ -379,6 +402,7 @@ impl LoopDetector {
         self.solver.forget_hints();
         let mut answer = answer?;
         answer.record.recent_past = recent;
+        answer.record.camera_step = recent.and(self.camera_step());
         Ok(self.score(answer))
     }
 

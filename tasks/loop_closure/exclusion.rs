@@ -3,18 +3,28 @@
 //! the measured recent past of [`super::recent`]) and the cosines the measurement reads from
 //! the map.
 
-use super::{dot, Exclusion, LoopDetector};
+use super::{dot, Exclusion, LoopDetector, STEP_CAP};
 use crate::engine::MapAccess;
 use std::borrow::Cow;
 
 impl LoopDetector {
-    /// The frames kept out of the candidates now: W, or the measured recent past under
-    /// [`Exclusion::Measured`].
+    /// The frames kept out of the candidates now: W (⌈W·s⌉ in camera steps s), or the
+    /// measured recent past under [`Exclusion::Measured`].
     pub(super) fn recent_window(&self) -> usize {
         match self.settings.exclusion {
             Exclusion::Measured => self.recent.window(),
-            Exclusion::Fixed | Exclusion::Adaptive => self.settings.window,
+            Exclusion::Fixed | Exclusion::Adaptive => match self.camera_step() {
+                Some(scale) => ((self.settings.window as f64 * scale).ceil() as usize)
+                    .min(self.settings.max_window.max(self.settings.window)),
+                None => self.settings.window,
+            },
         }
+    }
+
+    /// The camera's step in frames now (`None` when [`super::LoopSettings::camera_step`] is
+    /// off): at least 1, at most [`STEP_CAP`].
+    pub(super) fn camera_step(&self) -> Option<f64> {
+        (self.settings.camera_step > 0.0).then(|| self.recent.scale(STEP_CAP))
     }
 
     /// The stored descriptor of frame `frame` (a column of `map` or a pending frame).
@@ -32,7 +42,7 @@ impl LoopDetector {
     /// the up to `max_window` frames before it, newest first (the columns of `map` among them
     /// asked for at once).
     pub(super) fn measure_recent_past(&mut self, map: &impl MapAccess, frame: usize) {
-        if self.settings.exclusion != Exclusion::Measured {
+        if self.settings.exclusion != Exclusion::Measured && self.settings.camera_step == 0.0 {
             return;
         }
         let mut cosines = self.recent.take_cosines();
@@ -55,7 +65,8 @@ impl LoopDetector {
         );
         let s = &self.settings;
         let (span, floor, cap) = (s.recent_span, s.window, s.max_window);
-        self.recent.observe(cosines, span, floor, cap);
+        let step = (s.camera_step > 0.0).then_some((s.camera_step, STEP_CAP));
+        self.recent.observe_with(cosines, span, floor, cap, step);
     }
 
     /// The mean cosine `(1/m) Σⱼ aⱼᵀb` of a unit descriptor with the map of `m` columns

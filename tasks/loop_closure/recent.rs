@@ -9,6 +9,12 @@
 //! recording more frames per metre gets a longer window; at the start of a run, while the
 //! profile has not halved, the whole past is recent. It reads only the descriptors, so a
 //! restored detector recomputes it exactly from its stored frames.
+//!
+//! The same profiles give the camera's *step* ([`super::LoopSettings::camera_step`]): with
+//! `p_0 = 1 − μ` (a frame's similarity to itself above the background) averaged alongside,
+//! the lag, interpolated between whole lags, at which the mean profile falls below a fraction
+//! f of `p_0`. Read from lag 0 rather than lag 1, it is r times as long when every frame is
+//! repeated r times, which the half-drop is not.
 
 use std::collections::VecDeque;
 
@@ -21,7 +27,11 @@ pub const HALF_DROP_MEMORY: usize = 200;
 pub(super) struct RecentPast {
     /// `c_k − μ` for k = 1, 2, … of each of the last frames, oldest first.
     profiles: VecDeque<Vec<f64>>,
+    /// `1 − μ` of each of those frames, oldest first.
+    origins: VecDeque<f64>,
     window: usize,
+    /// The camera's step in frames, when measured (a fraction f was given).
+    step: Option<f64>,
     /// Workspaces refilled every frame: the new frame's cosines, and the sums and counts of
     /// the profiles at each lag (the sums become the mean profile).
     cosines: Vec<f64>,
@@ -39,7 +49,7 @@ impl RecentPast {
     }
 
     /// The cosine workspace, emptied, for the caller to fill and hand back to
-    /// [`RecentPast::observe`].
+    /// [`RecentPast::observe_with`].
     pub(super) fn take_cosines(&mut self) -> Vec<f64> {
         let mut cosines = std::mem::take(&mut self.cosines);
         cosines.clear();
@@ -51,19 +61,51 @@ impl RecentPast {
         self.window
     }
 
+    /// The camera's step in frames, at least 1 and at most `cap` (1 before it is measured or
+    /// when no fraction is given).
+    pub(super) fn scale(&self, cap: f64) -> f64 {
+        self.step.map_or(1.0, |s| s.clamp(1.0, cap.max(1.0)))
+    }
+
+    /// The measured step itself (`None` when no fraction is given or nothing was measured).
+    #[cfg(test)]
+    pub(super) fn step(&self) -> Option<f64> {
+        self.step
+    }
+
     /// Adds a new frame's cosines `c_1, c_2, …` with the frames before it (newest first) and
-    /// updates the window: `⌈span · half-drop⌉` of the mean profile, clamped to `[floor, cap]`.
+    /// updates the window: `⌈span · half-drop⌉` of the mean profile, clamped to `[floor, cap]`;
+    /// with a `step` rule, also the camera's step, and the floor is then read in steps.
+    #[cfg(test)]
     pub(super) fn observe(&mut self, cosines: Vec<f64>, span: f64, floor: usize, cap: usize) {
+        self.observe_with(cosines, span, floor, cap, None);
+    }
+
+    /// Adds a new frame's cosines and updates the window as `observe` does, with the camera's
+    /// step measured at fraction `step.0` of the lag-0 similarity and capped at `step.1`
+    /// (`None`: no step, the floor in frames).
+    pub(super) fn observe_with(
+        &mut self,
+        cosines: Vec<f64>,
+        span: f64,
+        floor: usize,
+        cap: usize,
+        step: Option<(f64, f64)>,
+    ) {
         if cosines.len() >= 2 {
             let mean = cosines.iter().sum::<f64>() / cosines.len() as f64;
             // The oldest profile's vector, when it retires, holds the new one.
             let mut profile = match self.profiles.len() == HALF_DROP_MEMORY {
-                true => self.profiles.pop_front().unwrap_or_default(),
+                true => {
+                    self.origins.pop_front();
+                    self.profiles.pop_front().unwrap_or_default()
+                }
                 false => Vec::new(),
             };
             profile.clear();
             profile.extend(cosines.iter().map(|c| c - mean));
             self.profiles.push_back(profile);
+            self.origins.push_back(1.0 - mean);
         }
         self.cosines = cosines;
         let longest = self.profiles.iter().map(Vec::len).max().unwrap_or(0);
@@ -81,11 +123,43 @@ impl RecentPast {
         for (sum, &n) in sums.iter_mut().zip(counts.iter()) {
             *sum /= n as f64;
         }
+        let floor = match step {
+            Some((fraction, most)) => {
+                let origin = match self.origins.is_empty() {
+                    true => 0.0,
+                    false => self.origins.iter().sum::<f64>() / self.origins.len() as f64,
+                };
+                let step = step_length(origin, sums, fraction);
+                let scale = step.map_or(1.0, |s| s.clamp(1.0, most.max(1.0)));
+                self.step = step;
+                ((floor as f64 * scale).ceil() as usize).min(cap.max(floor))
+            }
+            None => floor,
+        };
         self.window = match half_drop(sums) {
             Some(drop) => ((span * drop as f64).ceil() as usize).clamp(floor, cap.max(floor)),
             None => floor,
         };
     }
+}
+
+/// The lag at which a mean similarity profile (`profile[k]` at lag k + 1, `origin` at lag 0)
+/// first falls below `fraction · origin`, linearly interpolated between whole lags; the
+/// profile's length when it never does (the whole past seen is one step), `None` when the
+/// origin is not positive or nothing was measured.
+pub(super) fn step_length(origin: f64, profile: &[f64], fraction: f64) -> Option<f64> {
+    if !(origin.is_finite() && origin > 0.0) || profile.is_empty() {
+        return None;
+    }
+    let target = fraction * origin;
+    let mut before = origin;
+    for (k, &value) in profile.iter().enumerate() {
+        if value < target {
+            return Some(k as f64 + (before - target) / (before - value));
+        }
+        before = value;
+    }
+    Some(profile.len() as f64)
 }
 
 /// The first lag k (1-based) at which `p_k < ½ p_1` in a mean similarity profile; `None`
@@ -132,6 +206,52 @@ mod tests {
             fast.window()
         );
         assert!(fast.window() >= 10);
+    }
+
+    #[test]
+    fn a_step_read_from_lag_zero_grows_with_repeated_frames() {
+        // A camera whose views decay as e^(−k/3) against its own: the lag-0 value 1, lag k
+        // e^(−k/3); repeating every frame r times repeats each lag's value r times.
+        let profile: Vec<f64> = (1..=60).map(|k| (-(k as f64) / 3.0).exp()).collect();
+        let once = step_length(1.0, &profile, 0.25).unwrap();
+        for r in [2usize, 4] {
+            let repeated: Vec<f64> = (1..=60 * r)
+                .map(|j| (-((j / r) as f64) / 3.0).exp())
+                .collect();
+            let step = step_length(1.0, &repeated, 0.25).unwrap();
+            // r times as long, up to the r − 1 lags of the repeats of the last lag above.
+            let r = r as f64;
+            assert!(
+                step >= r * once - 1e-9 && step <= r * once + r - 1.0,
+                "{once} {step}"
+            );
+        }
+        assert_eq!(step_length(0.0, &profile, 0.5), None);
+        assert_eq!(step_length(1.0, &[0.9, 0.8], 0.5), Some(2.0));
+    }
+
+    #[test]
+    fn the_step_lengthens_the_floor_of_the_recent_past() {
+        let decay: Vec<f64> = (1..=300)
+            .map(|k| 0.5 + 0.5 * (-(k as f64) / 8.0).exp())
+            .collect();
+        let mut recent = RecentPast::new(10);
+        for _ in 0..20 {
+            recent.observe_with(decay.clone(), 0.5, 10, 300, Some((0.5, 8.0)));
+        }
+        let scale = recent.scale(8.0);
+        assert!(
+            recent.step().is_some_and(|s| s > 2.0),
+            "{:?}",
+            recent.step()
+        );
+        assert!(recent.window() >= (10.0 * scale).ceil() as usize);
+        let mut frames = RecentPast::new(10);
+        for _ in 0..20 {
+            frames.observe(decay.clone(), 0.5, 10, 300);
+        }
+        assert_eq!(frames.window(), 10);
+        assert_eq!(frames.scale(8.0), 1.0);
     }
 
     #[test]

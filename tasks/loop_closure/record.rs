@@ -60,6 +60,10 @@ pub struct LoopRecord {
     /// Frames of the recent past kept out of the hypotheses when this frame was decided
     /// (`None` for a frame located against a fixed map).
     pub recent_past: Option<usize>,
+    /// The camera's step in frames this frame was decided with (K, L and W read in it;
+    /// `None` when [`LoopSettings::camera_step`](super::LoopSettings::camera_step) is off or
+    /// the frame is located against a fixed map).
+    pub camera_step: Option<f64>,
     /// Solver status (`Solved` for the nearest-neighbour method).
     pub status: Status,
     /// Solve time in seconds (descriptor given; excludes description).

@@ -12,6 +12,7 @@ impl LoopDetector {
             evidence,
             coefficients,
         } = answer;
+        self.set_lengths(record.camera_step);
         self.similarity = similarity;
         self.coefficients = coefficients;
         self.history.push_back(evidence);
@@ -34,7 +35,7 @@ impl LoopDetector {
             dilate(newest, self.settings.slack, &mut spare);
             self.dilated.push_back(spare);
         }
-        while self.explained.len() > self.depth() {
+        while self.explained.len() > self.depth_cap() {
             self.explained.pop_front();
         }
         if record.dictionary_size > 0 {

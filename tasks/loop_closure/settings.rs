@@ -123,6 +123,10 @@ pub const PLACE_SHARE: f64 = 0.3;
 /// The measured recent past in half-drops ([`Exclusion::Measured`]).
 pub const RECENT_SPAN: f64 = 10.0;
 
+/// The largest camera step [`LoopSettings::camera_step`] counts: K, L and the recent past's floor
+/// grow at most this many times (the evidence history holds `STEP_CAP · L` frames).
+pub const STEP_CAP: f64 = 8.0;
+
 /// The smallest score a hypothesis may be accepted with, whatever its ratio to the explained
 /// share: a line whose evidence is tiny in absolute terms is no loop (ℓ1 and the baseline alike).
 pub const SCORE_FLOOR: f64 = 0.05;
@@ -244,6 +248,14 @@ pub struct LoopSettings {
     /// The chain's length in half-drops of the recent past (`recent_past / recent_span`
     /// frames; under fixed exclusion W / `recent_span`), rounded up, plus the frame itself.
     pub chain_span: f64,
+    /// The camera's step, measured: f in [0, 1), 0 off (every length in frames). When on, the
+    /// step σ is the lag (interpolated between whole lags) at which the similarity profile
+    /// averaged over the recent past's last 200 frames falls below f of its lag-0 value 1 − μ
+    /// (a frame's similarity to itself above the background), and each frame is decided with
+    /// `s = clamp(σ, 1, STEP_CAP)`: K and L read as `round(K·s)`, `round(L·s)` frames and the
+    /// window W (the recent past's floor) as `⌈W·s⌉`, so a camera recording r times as many
+    /// frames per metre is judged over the same stretch of its route.
+    pub camera_step: f64,
 }
 
 impl Default for LoopSettings {
@@ -274,6 +286,7 @@ impl Default for LoopSettings {
             center: false,
             chain_bonus: CHAIN_BONUS,
             chain_span: CHAIN_SPAN,
+            camera_step: 0.0,
         }
     }
 }
@@ -361,6 +374,15 @@ impl LoopSettings {
         }
     }
 
+    /// The sequence lengths read in camera steps of `scale` frames ([`LoopSettings::camera_step`]):
+    /// [`LoopSettings::lengths`] with K and L each `round(length · scale)` (at least 1).
+    pub fn lengths_in_steps(&self, scale: f64) -> Vec<usize> {
+        self.lengths()
+            .into_iter()
+            .map(|l| ((l as f64 * scale).round() as usize).max(1))
+            .collect()
+    }
+
     /// Settings from their JSON (a map's or a summary's), checked; fields left out take their
     /// defaults and unknown fields are ignored.
     pub fn from_json(text: &str) -> Result<Self, LoopError> {
@@ -439,6 +461,13 @@ impl LoopSettings {
                 name: "chain_span",
                 value: self.chain_span.to_string(),
                 reason: "must be finite and > 0",
+            });
+        }
+        if !(self.camera_step.is_finite() && (0.0..1.0).contains(&self.camera_step)) {
+            return Err(LoopError::InvalidSetting {
+                name: "camera_step",
+                value: self.camera_step.to_string(),
+                reason: "must be in [0, 1) (0 turns the camera step off)",
             });
         }
         if !(0.0..=1.0).contains(&self.pattern_threshold) {

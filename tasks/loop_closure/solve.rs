@@ -127,6 +127,7 @@ impl Solving<'_> {
             dictionary_size: columns,
             steps: 0,
             recent_past: None,
+            camera_step: None,
             tau_limit: None,
             status: Status::Solved,
             solve_seconds: 0.0,

@@ -79,7 +79,7 @@ impl LoopDetector {
         // A map older than format version 3 has no explained shares: its frames count as fully
         // explained (the stricter threshold) until they leave the history.
         let shares = state.explained.len();
-        let scored = keep.min(detector.depth());
+        let scored = keep.min(detector.depth_cap());
         for k in 0..scored {
             let from_end = scored - k;
             let share = if from_end <= shares {
