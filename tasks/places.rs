@@ -159,15 +159,19 @@ impl PlaceSettings {
 
 /// One query's evidence for every place, before the sequence score.
 #[derive(Debug, Clone)]
-struct QueryEvidence {
+pub struct QueryEvidence {
     /// `v(p)` per place.
-    evidence: Vec<f64>,
+    pub evidence: Vec<f64>,
     /// Best cosine per place (ties of the ranking).
-    cosine: Vec<f64>,
-    innovation_share: f64,
-    steps: usize,
-    status: Status,
-    seconds: f64,
+    pub cosine: Vec<f64>,
+    /// The code's innovation share (1 for nn).
+    pub innovation_share: f64,
+    /// Homotopy steps (0 for nn).
+    pub steps: usize,
+    /// Solver status.
+    pub status: Status,
+    /// Seconds the query took.
+    pub seconds: f64,
 }
 
 /// A fixed reference map of places, each a block of atoms.
@@ -284,15 +288,40 @@ impl PlaceMatcher {
         queries: &[Vec<f64>],
         progress: &(dyn Fn() + Sync),
     ) -> Result<Vec<LoopRecord>, PlaceError> {
-        let answers: Vec<QueryEvidence> = queries
+        let all: Vec<usize> = (0..queries.len()).collect();
+        let answers = self.query_evidence(queries, &all, progress)?;
+        Ok(self.records(&answers))
+    }
+
+    /// The evidence of the queries `which` (indices into `queries`, in that order; in
+    /// parallel), before the sequence score.
+    pub fn query_evidence(
+        &self,
+        queries: &[Vec<f64>],
+        which: &[usize],
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<Vec<QueryEvidence>, PlaceError> {
+        if let Some(&index) = which.iter().find(|&&i| i >= queries.len()) {
+            return Err(PlaceError::InvalidSetting {
+                field: "query index",
+                value: index as f64,
+                reason: "below the number of queries",
+            });
+        }
+        which
             .par_iter()
-            .enumerate()
-            .map_init(Homotopy::default, |solver, (index, b)| {
-                let answer = self.evidence(solver, index, b);
+            .map_init(Homotopy::default, |solver, &index| {
+                let answer = self.evidence(solver, index, &queries[index]);
                 progress();
                 answer
             })
-            .collect::<Result<_, _>>()?;
+            .collect()
+    }
+
+    /// The records of consecutive queries from their evidence ([`Self::query_evidence`] of
+    /// every query, or evidence fused from several maps of the same places): the sequence
+    /// score, hypothesis and margin test of each.
+    pub fn records(&self, answers: &[QueryEvidence]) -> Vec<LoopRecord> {
         let slopes = slopes(self.settings.max_slope, false);
         let dilated: Vec<Vec<f64>> = (answers.iter())
             .map(|a| {
@@ -301,7 +330,7 @@ impl PlaceMatcher {
                 row
             })
             .collect();
-        Ok((0..answers.len())
+        (0..answers.len())
             .map(|i| {
                 self.record(
                     i,
@@ -309,7 +338,7 @@ impl PlaceMatcher {
                     &sequence_scores(&dilated, i, self.settings.sequence, &slopes),
                 )
             })
-            .collect())
+            .collect()
     }
 
     /// One query's evidence per place: the ℓ1 code's block sums or the cosines' block maxima.
