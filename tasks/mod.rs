@@ -5,6 +5,7 @@ pub mod blocks;
 pub mod categorize;
 pub mod content_stride;
 pub mod coverage;
+pub mod fusion;
 pub mod keyframer;
 pub mod keyframes;
 pub mod loop_closure;

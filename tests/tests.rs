@@ -24,6 +24,7 @@ mod loop_closure;
 mod map;
 mod map_session;
 mod match_descriptor;
+mod match_fusion;
 mod match_regions;
 mod outside_map;
 mod properties;

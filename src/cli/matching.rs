@@ -1,5 +1,6 @@
-//! `l1place match` with places as blocks of atoms: `--atoms one` (the default) runs the
-//! one-column-per-place pipeline of [`super::loops`]; `--atoms crops:CxR@S[:mirror][:whole]`
+//! `l1place match` with places as blocks of atoms (dispatched by [`super::match_command`];
+//! `--atoms one`, the default, runs the one-column-per-place pipeline of [`super::loops`]):
+//! `--atoms crops:CxR@S[:mirror][:whole]`
 //! describes every reference image as several views and solves each query once against all
 //! of them ([`PlaceMatcher`]), summing the evidence per place, with the same sequence length
 //! rule (`--sequence auto`), margin decision, ground truth and evaluation, and writes
@@ -8,14 +9,15 @@
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
 use super::loop_report::{method_name, MethodSection, Methods, Scores};
-use super::loops::{self, DetectorArgs, SequenceArg};
+use super::loops::{DetectorArgs, SequenceArg};
 use anyhow::{bail, Context, Result};
-use clap::{ArgMatches, Args, FromArgMatches};
+use clap::Args;
 use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
 use l1place::eval::csv::write_csv;
 use l1place::features::{
     describe_atoms, grey_entropy, load_grey, AtomSpec, Extractor, RegionGrid, RegionWindow,
 };
+use l1place::tasks::fusion::{FuseForm, FusionReport};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, LoopEvaluation, LoopRecord, LoopSettings, Slack,
 };
@@ -44,10 +46,11 @@ pub struct AtomArgs {
     /// `one` (slack max, decision margin).
     #[arg(long, default_value = "one")]
     pub atoms: AtomSpec,
-    /// With crops: a place's evidence from its atoms' coefficients, abs (Σ|x̂|) or positive
-    /// (Σ max(x̂, 0)).
-    #[arg(long, value_enum, default_value_t = Evidence::Abs)]
-    pub evidence: Evidence,
+    /// With crops or --regions: a place's evidence from its atoms' coefficients, abs (Σ|x̂|,
+    /// the default) or positive (Σ max(x̂, 0)); with --fuse, the regions' (default positive;
+    /// the whole frame's is abs).
+    #[arg(long, value_enum)]
+    pub evidence: Option<Evidence>,
     /// With crops: the query described whole, or by its centred crop of the atoms' scale S
     /// (`crops:1x1@S`, the same size of scene as each reference crop).
     #[arg(long, value_enum, default_value_t = QueryView::Whole)]
@@ -99,79 +102,49 @@ pub enum QueryView {
 
 /// The fields of [`loops::MatchArgs`] the block pipeline reads, from the same command line.
 #[derive(Debug, Args)]
-struct MatchFields {
+pub(super) struct MatchFields {
     #[arg(long)]
-    reference: Vec<String>,
+    pub(super) reference: Vec<String>,
     #[arg(long)]
-    map: Option<PathBuf>,
+    pub(super) map: Option<PathBuf>,
     #[arg(long)]
-    query: Vec<String>,
+    pub(super) query: Vec<String>,
     #[command(flatten)]
-    descriptor: DescriptorArgs,
+    pub(super) descriptor: DescriptorArgs,
     #[command(flatten)]
-    detector: DetectorArgs,
+    pub(super) detector: DetectorArgs,
     #[arg(long)]
-    gt: Option<String>,
+    pub(super) gt: Option<String>,
     #[command(flatten)]
-    output: OutputArgs,
-}
-
-/// Arguments of `l1place match`: those of [`loops::MatchArgs`] and [`AtomArgs`].
-#[derive(Debug)]
-pub struct MatchCommand {
-    inner: loops::MatchArgs,
-    fields: MatchFields,
-    atoms: AtomArgs,
-}
-
-impl FromArgMatches for MatchCommand {
-    fn from_arg_matches(matches: &ArgMatches) -> Result<Self, clap::Error> {
-        Ok(MatchCommand {
-            inner: loops::MatchArgs::from_arg_matches(matches)?,
-            fields: MatchFields::from_arg_matches(matches)?,
-            atoms: AtomArgs::from_arg_matches(matches)?,
-        })
-    }
-
-    fn update_from_arg_matches(&mut self, matches: &ArgMatches) -> Result<(), clap::Error> {
-        *self = MatchCommand::from_arg_matches(matches)?;
-        Ok(())
-    }
-}
-
-impl Args for MatchCommand {
-    fn augment_args(command: clap::Command) -> clap::Command {
-        AtomArgs::augment_args(loops::MatchArgs::augment_args(command))
-    }
-
-    fn augment_args_for_update(command: clap::Command) -> clap::Command {
-        MatchCommand::augment_args(command)
-    }
+    pub(super) output: OutputArgs,
 }
 
 /// The parameters of a block run, as recorded in the summary.
 #[derive(Debug, Serialize)]
-struct Parameters {
-    descriptor: String,
-    atoms: String,
-    atoms_per_place: usize,
-    evidence: Evidence,
-    query_view: QueryView,
+pub(super) struct Parameters {
+    pub(super) descriptor: String,
+    pub(super) atoms: String,
+    pub(super) atoms_per_place: usize,
+    pub(super) evidence: Evidence,
+    pub(super) query_view: QueryView,
     /// Region window matching, when asked.
     #[serde(skip_serializing_if = "Option::is_none")]
-    regions: Option<RegionSettings>,
-    sequence: usize,
+    pub(super) regions: Option<RegionSettings>,
+    pub(super) sequence: usize,
     /// fixed or auto (K from the route test).
-    sequence_rule: &'static str,
+    pub(super) sequence_rule: &'static str,
     #[serde(skip_serializing_if = "Option::is_none")]
-    route: Option<RouteTest>,
-    settings: PlaceSettings,
-    ground_truth: Option<String>,
+    pub(super) route: Option<RouteTest>,
+    pub(super) settings: PlaceSettings,
+    pub(super) ground_truth: Option<String>,
+    /// Whole-frame and region evidence fused, when asked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) fusion: Option<FusionReport>,
 }
 
 /// One method's results.
 #[derive(Debug, Serialize)]
-struct MethodSummary {
+pub(super) struct MethodSummary {
     #[serde(skip)]
     method: Method,
     tau: f64,
@@ -185,9 +158,9 @@ struct MethodSummary {
     solve_ms_per_frame: f64,
     steps_per_frame: f64,
     places: usize,
-    atoms: usize,
+    pub(super) atoms: usize,
     /// Atom storage of the map (f64 columns) per place.
-    bytes_per_place: f64,
+    pub(super) bytes_per_place: f64,
     statuses: std::collections::BTreeMap<String, usize>,
     #[serde(skip)]
     records: Vec<LoopRecord>,
@@ -202,31 +175,18 @@ impl MethodSection for MethodSummary {
 /// What `summary.json` holds: the schema of `loops` and `match` (docs/loop-closure.md) with
 /// the block parameters and each method's atom storage.
 #[derive(Debug, Serialize)]
-struct Summary {
-    command: &'static str,
-    sources: Vec<String>,
-    frames: usize,
-    parameters: Parameters,
-    describe_seconds: f64,
-    methods: Methods<MethodSummary>,
-}
-
-/// Runs `l1place match`.
-pub fn run(args: MatchCommand) -> Result<()> {
-    if args.atoms.atoms == AtomSpec::One && args.atoms.regions.is_none() {
-        return loops::run_match(args.inner);
-    }
-    run_blocks(args.fields, &args.atoms)
+pub(super) struct Summary {
+    pub(super) command: &'static str,
+    pub(super) sources: Vec<String>,
+    pub(super) frames: usize,
+    pub(super) parameters: Parameters,
+    pub(super) describe_seconds: f64,
+    pub(super) methods: Methods<MethodSummary>,
 }
 
 /// Refuses the options the block pipeline does not have.
-fn check_options(fields: &MatchFields, atoms: &AtomArgs) -> Result<()> {
+pub(super) fn check_options(fields: &MatchFields, atoms: &AtomArgs, what: &str) -> Result<()> {
     let d = &fields.detector;
-    let what = if atoms.regions.is_some() {
-        "--regions"
-    } else {
-        "--atoms crops"
-    };
     if atoms.regions.is_some() && atoms.atoms != AtomSpec::One {
         bail!("--regions reads one frame per place: leave --atoms at one");
     }
@@ -256,7 +216,7 @@ fn check_options(fields: &MatchFields, atoms: &AtomArgs) -> Result<()> {
 }
 
 /// The region settings of a run, when `--regions` is given.
-fn region_settings(
+pub(super) fn region_settings(
     atoms: &AtomArgs,
     descriptor: &DescriptorArgs,
 ) -> Result<Option<RegionSettings>> {
@@ -276,15 +236,21 @@ fn region_settings(
     }))
 }
 
-fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
-    check_options(&fields, atoms)?;
+/// Runs `l1place match` with crops or `--regions`.
+pub(super) fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
+    let what = if atoms.regions.is_some() {
+        "--regions"
+    } else {
+        "--atoms crops"
+    };
+    check_options(&fields, atoms, what)?;
     let descriptor = fields.descriptor.clone().for_sources(&fields.query);
     let regions = region_settings(atoms, &descriptor)?;
     let gt_file: Vec<PathBuf> = (fields.gt.iter())
         .filter(|g| !g.starts_with("aligned:"))
         .map(PathBuf::from)
         .collect();
-    let (blocks, atoms_seconds) = reference_blocks(&fields, &gt_file, &descriptor, atoms)?;
+    let (blocks, atoms_seconds) = reference_blocks(&fields, &gt_file, &descriptor, (atoms, what))?;
     let mut query = common::load(&fields.query, &gt_file, &descriptor)?;
     if atoms.query_view == QueryView::Centre {
         centre_views(
@@ -304,21 +270,8 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
         ),
         None => None,
     };
-    let settings = |method| -> Result<PlaceSettings> {
-        let flags =
-            (fields.detector).settings_over(LoopSettings::match_defaults(method), method)?;
-        Ok(PlaceSettings {
-            method,
-            lambda: flags.lambda,
-            lambda_rule: flags.lambda_rule,
-            evidence: atoms.evidence,
-            sequence: k,
-            max_slope: flags.max_slope,
-            tau: flags.tau,
-            margin_radius: flags.margin_radius,
-            ..PlaceSettings::default()
-        })
-    };
+    let evidence = atoms.evidence.unwrap_or(Evidence::Abs);
+    let settings = |method| place_settings(&fields.detector, method, evidence, k);
     let mut summaries = Vec::new();
     for method in fields.detector.methods() {
         let matcher = block_matcher(settings(method)?, &blocks, regions, &descriptor, &query)?;
@@ -340,7 +293,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
             descriptor: descriptor.descriptor.to_string(),
             atoms: atoms.atoms.to_string(),
             atoms_per_place: atoms.atoms.per_place(),
-            evidence: atoms.evidence,
+            evidence,
             query_view: atoms.query_view,
             regions,
             sequence: k,
@@ -348,6 +301,7 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
             route,
             settings: settings(Method::L1)?,
             ground_truth: fields.gt.clone(),
+            fusion: None,
         },
         describe_seconds: atoms_seconds + query.describe_seconds,
         methods: Methods::from_vec(summaries)?,
@@ -355,9 +309,31 @@ fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
     finish(&summary, &fields.output, &query, truth.as_ref())
 }
 
+/// The settings of one method's pass: the flags given over [`LoopSettings::match_defaults`],
+/// with the block evidence and K.
+pub(super) fn place_settings(
+    detector: &DetectorArgs,
+    method: Method,
+    evidence: Evidence,
+    k: usize,
+) -> Result<PlaceSettings> {
+    let flags = detector.settings_over(LoopSettings::match_defaults(method), method)?;
+    Ok(PlaceSettings {
+        method,
+        lambda: flags.lambda,
+        lambda_rule: flags.lambda_rule,
+        evidence,
+        sequence: k,
+        max_slope: flags.max_slope,
+        tau: flags.tau,
+        margin_radius: flags.margin_radius,
+        ..PlaceSettings::default()
+    })
+}
+
 /// The matcher of one method over the reference blocks: by window similarity of regions when
 /// `--regions` is given (with the query's entropy weights under `--region-weights entropy`).
-fn block_matcher(
+pub(super) fn block_matcher(
     settings: PlaceSettings,
     blocks: &[Vec<Vec<f64>>],
     regions: Option<RegionSettings>,
@@ -391,16 +367,16 @@ fn grey_entropies(descriptor: &DescriptorArgs, query: &Loaded) -> Result<Vec<Vec
 
 /// The reference images' blocks of atoms (every image readable, in source order) and the
 /// seconds reading and describing took.
-fn reference_blocks(
+pub(super) fn reference_blocks(
     fields: &MatchFields,
     gt_file: &[PathBuf],
     descriptor: &DescriptorArgs,
-    atoms: &AtomArgs,
+    (atoms, what): (&AtomArgs, &str),
 ) -> Result<(Vec<Vec<Vec<f64>>>, f64)> {
     let started = Instant::now();
     let Ok(Source::Images(paths)) = parse_sources(&fields.reference).map(|s| s.excluding(gt_file))
     else {
-        bail!("--atoms crops needs image files as --reference (crops are cut from the images)");
+        bail!("{what} needs image files as --reference (its atoms are described from the images)");
     };
     if paths.is_empty() {
         bail!("the reference set {} is empty", fields.reference.join(" "));
@@ -436,7 +412,7 @@ fn centre_views(
 }
 
 /// K as given, or by the route test over each query's nearest place (`--sequence auto`).
-fn sequence_length(
+pub(super) fn sequence_length(
     detector: &DetectorArgs,
     blocks: &[Vec<Vec<f64>>],
     query: &Loaded,
@@ -458,7 +434,7 @@ fn sequence_length(
     }
 }
 
-fn summarise(
+pub(super) fn summarise(
     matcher: &PlaceMatcher,
     records: Vec<LoopRecord>,
     truth: Option<&GroundTruth>,
@@ -485,7 +461,7 @@ fn summarise(
 }
 
 /// Writes summary.json and detections.csv and prints the summary.
-fn finish(
+pub(super) fn finish(
     summary: &Summary,
     output: &OutputArgs,
     query: &Loaded,
@@ -600,6 +576,25 @@ fn print_summary(summary: &Summary) {
             ));
         }
         emit(&line);
+    }
+    if let Some(f) = &p.fusion {
+        emit(&format!(
+            "  fused with {} regions ({:?}, {:?} norm{}{})",
+            f.region_descriptor,
+            f.settings.form,
+            f.settings.norm,
+            match f.settings.form {
+                FuseForm::Prior => format!(", γ = {}", f.settings.weight),
+                _ => String::new(),
+            },
+            match &f.choice {
+                Some(c) => format!(
+                    "; {:?} test chose {:?}: whole {:.3}, regions {:.3} over {} pairs",
+                    f.settings.test, c.chosen, c.whole, c.regions, c.pairs
+                ),
+                None => String::new(),
+            }
+        ));
     }
     if let Some(test) = &p.route {
         emit(&format!(

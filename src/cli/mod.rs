@@ -11,6 +11,8 @@ mod loop_flags;
 mod loop_map;
 mod loop_report;
 mod loops;
+mod match_command;
+mod match_fuse;
 mod match_single;
 mod matching;
 mod solve;
@@ -49,7 +51,7 @@ enum Command {
     Loops(loops::LoopsArgs),
     /// Place recognition of a query traversal against a fixed reference map.
     #[command(after_help = common::LAMBDA_RULE_HELP)]
-    Match(Box<matching::MatchCommand>),
+    Match(Box<match_command::MatchCommand>),
     /// Write the descriptors of SOURCE... as a .npy matrix, one row per frame.
     #[command(after_help = common::LAMBDA_RULE_HELP)]
     Describe(describe::DescribeArgs),
@@ -72,7 +74,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(args),
         Command::Solve(args) => solve::run(args),
         Command::Loops(args) => loops::run_loops(args),
-        Command::Match(args) => matching::run(*args),
+        Command::Match(args) => match_command::run(*args),
         Command::Describe(args) => describe::run(args),
         Command::Stream(args) => stream::run(args),
         Command::Categorize(args) => categorize::run(args),
