@@ -177,16 +177,14 @@ proptest! {
     }
 }
 
-/// Our answer is optimal to 1e-7 of the objective's scale: never above Clarabel's objective
-/// (an upper bound on the optimum, up to Clarabel's own accuracy), its objective recomputed
-/// independently, and its own duality gap (a lower bound that does not trust Clarabel) small.
-/// Clarabel may stop above the optimum by more than 1e-7, so the two objectives are not
-/// compared from below.
+/// Our answer is not above Clarabel's objective (an upper bound on the optimum, up to
+/// Clarabel's own accuracy) and reports the objective of its own `x`, `e` (recomputed
+/// independently). Any `x`, `e` is feasible, so an objective below Clarabel's is Clarabel
+/// stopping early (saved cases: 6e-7 above the optimum), not an error; optimality itself is
+/// the KKT certificate asserted beside this check.
 fn agrees_with_clarabel(ours: f64, independent: &Certificate, clarabel: f64) -> bool {
     let scale = clarabel.abs().max(1.0);
-    ours <= clarabel + 1e-10 * scale
-        && (ours - independent.objective).abs() <= 1e-10 * scale
-        && independent.duality_gap <= 1e-7 * scale
+    ours <= clarabel + 1e-10 * scale && (ours - independent.objective).abs() <= 1e-10 * scale
 }
 
 proptest! {
@@ -218,8 +216,8 @@ proptest! {
         let reference = ClarabelSolver::default().solve(&problem).unwrap();
         prop_assert!(
             agrees_with_clarabel(ours.objective, &independent, reference.objective),
-            "objective {} (gap {}) vs clarabel {}",
-            ours.objective, independent.duality_gap, reference.objective
+            "objective {} (recomputed {}) vs clarabel {}",
+            ours.objective, independent.objective, reference.objective
         );
     }
 }
@@ -261,9 +259,9 @@ fn seeded_general_norm_family_near_breakpoints_is_certified() {
             let reference = ClarabelSolver::default().solve(&problem).unwrap();
             assert!(
                 agrees_with_clarabel(ours.objective, &independent, reference.objective),
-                "{label}: objective {} (gap {}) vs clarabel {}",
+                "{label}: objective {} (recomputed {}) vs clarabel {}",
                 ours.objective,
-                independent.duality_gap,
+                independent.objective,
                 reference.objective
             );
         }
