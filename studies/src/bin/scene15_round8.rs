@@ -10,7 +10,9 @@
 //! The kernel of an image pair is `(K_c + w²·K_g)/(1 + w²)` over the Gram matrices cached by
 //! `scene15_kernel` ($STUDY_CACHE, default /tmp/scene15-cache, images then mirrors; the GIST
 //! χ² and crop matrices are added there). Each of the command's folds (5, 6 held-out per
-//! class and fold) fits kernel PCA on its atoms alone, as the library does.
+//! class and fold) fits kernel PCA on its atoms alone, as the library does; with
+//! `STUDY_HELD_FROM=6` the scored images are the next six per class and fold instead, which
+//! the command's cross-validation never scores (a confirmation set inside the training split).
 //!
 //! `cargo run --release -p l1place-studies --bin scene15_round8 -- ROOT CANDIDATES SIZES LAMBDAS`,
 //! e.g. `... ../shared/datasets/scene15 T,w0.4,w0.8,w1.0,gchi2,gchi2m 128,256 0.07,0.1,0.15`.
@@ -254,6 +256,7 @@ fn base(cache: &Path, paths: &[PathBuf], gist_kind: &str, crops: bool) -> Result
 /// Each fold's atoms (indices into the samples: images, mirrors, crops) and held-out images.
 fn splits(labels: &[usize], views: usize) -> Vec<(Vec<usize>, Vec<usize>)> {
     let images = labels.len();
+    let from = held_from();
     let mut count = vec![0usize; labels.iter().max().map_or(0, |l| l + 1)];
     let rank: Vec<usize> = labels
         .iter()
@@ -266,12 +269,23 @@ fn splits(labels: &[usize], views: usize) -> Vec<(Vec<usize>, Vec<usize>)> {
         .map(|f| {
             let fit: Vec<usize> = (0..images).filter(|&i| rank[i] % FOLDS != f).collect();
             let held = (0..images)
-                .filter(|&i| rank[i] % FOLDS == f && rank[i] / FOLDS < HELD)
+                .filter(|&i| {
+                    rank[i] % FOLDS == f && (from..from + HELD).contains(&(rank[i] / FOLDS))
+                })
                 .collect();
             let atoms = (0..views).flat_map(|v| fit.iter().map(move |i| i + v * images));
             (atoms.collect(), held)
         })
         .collect()
+}
+
+/// The first held-out rank (`STUDY_HELD_FROM`, default 0: the command's held-out images; 6:
+/// the next six per class and fold, which the command's cross-validation never scores).
+fn held_from() -> usize {
+    std::env::var("STUDY_HELD_FROM")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
 }
 
 /// Kernel PCA on `atoms` of `k(i, j)`: the leading `size` unnormalised coordinates of the
