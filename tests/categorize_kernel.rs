@@ -1,7 +1,8 @@
 //! Kernel PCA for categorization: the χ² kernel is 1 on a unit-norm descriptor, a new
 //! descriptor's coordinates are the fitted ones when it is a training descriptor, histogram
-//! clusters are categorized in the kernel's coordinates, bad kernels are typed errors, and the
-//! CLI records the kernel it used (χ² over the CENTRIST parts by default).
+//! clusters are categorized in the kernel's coordinates, bad kernels are typed errors, the
+//! final model fitted on the cross-validation's Gram matrix answers as one that computes its
+//! own, and the CLI records the kernel it used (χ² over the CENTRIST parts by default).
 
 use crate::common;
 
@@ -9,8 +10,8 @@ use common::l1place;
 use common::problems::Problems;
 use l1place::features::DescriptorSpec;
 use l1place::tasks::categorize::{
-    choose_settings, kernel_gram, CategorizeError, CategorizeSettings, Categorizer, Fixed, Kernel,
-    KernelPca, SelectionSettings, TrainingSet,
+    choose_settings, choose_settings_with_gram, kernel_gram, CategorizeError, CategorizeSettings,
+    Categorizer, Fixed, Kernel, KernelPca, SelectionSettings, TrainingGram, TrainingSet,
 };
 
 /// A Hellinger-mapped histogram of `bins` bins around `centre` (masses jittered by `noise`),
@@ -165,6 +166,85 @@ fn kernels_that_do_not_fit_the_data_are_typed_errors() {
     )
     .unwrap();
     assert!(choice.settings.kernel.is_linear());
+}
+
+#[test]
+fn the_model_on_the_cross_validations_gram_answers_as_one_computing_its_own() {
+    let mut rng = Problems::new(21);
+    let (bins, extra) = (150, 8);
+    let (data, labels) = histogram_set(&mut rng, 3, 100, bins, extra);
+    // Per class of 100: 40 descriptors, each with the next sample of its class as its companion
+    // (a stand-in for its mirror), then 20 test samples.
+    let pick = |part: usize| -> Vec<usize> {
+        (0..data.len())
+            .filter(|i| match i % 100 {
+                r if r < 80 => part == r % 2,
+                _ => part == 2,
+            })
+            .collect()
+    };
+    let (train, paired, test) = (pick(0), pick(1), pick(2));
+    let descriptors: Vec<Vec<f64>> = train.iter().map(|&i| data[i].clone()).collect();
+    let train_labels: Vec<usize> = train.iter().map(|&i| labels[i]).collect();
+    let companions: Vec<Vec<f64>> = paired.iter().map(|&i| data[i].clone()).collect();
+    let set = TrainingSet {
+        descriptors: &descriptors,
+        labels: &train_labels,
+        companions: Some(&companions),
+        classes: 3,
+    };
+    let base = CategorizeSettings {
+        kernel: chi2(bins),
+        ..CategorizeSettings::default()
+    };
+    let selection = SelectionSettings {
+        folds: 3,
+        ..SelectionSettings::default()
+    };
+    let (choice, gram) =
+        choose_settings_with_gram(&base, &selection, &set, Fixed::default()).unwrap();
+    let plain = choose_settings(&base, &selection, &set, Fixed::default()).unwrap();
+    assert_eq!(choice.settings, plain.settings);
+    assert_eq!(choice.selection, plain.selection);
+    assert_eq!(choice.settings.pca, Some(128), "{:?}", choice.settings);
+    let gram = gram.expect("the χ² cross-validation computes a Gram matrix");
+    let atoms = [descriptors.clone(), companions.clone()].concat();
+    let atom_labels = [train_labels.clone(), train_labels.clone()].concat();
+    assert_eq!(gram.len(), atoms.len());
+    let queries: Vec<Vec<f64>> = test.iter().map(|&i| data[i].clone()).collect();
+    let answers = |model: &Categorizer| model.classify_all(&queries, &|| {}).unwrap();
+    let fresh = Categorizer::new(choice.settings.clone(), &atoms, &atom_labels, 3, None).unwrap();
+    let reused = Categorizer::with_gram(
+        choice.settings.clone(),
+        &atoms,
+        &atom_labels,
+        3,
+        None,
+        Some(&gram),
+    )
+    .unwrap();
+    for (a, b) in answers(&fresh).iter().zip(answers(&reused)) {
+        assert_eq!(a.prediction, b.prediction);
+        assert_eq!(a.scores, b.scores, "sample {}", a.sample);
+        assert_eq!(a.innovation_norm, b.innovation_norm);
+    }
+    // A Gram matrix of other atoms (the same ones, rotated by one) or of another kernel is refused.
+    let mut swapped = atoms.clone();
+    swapped.rotate_left(1);
+    let e = Categorizer::with_gram(
+        choice.settings.clone(),
+        &swapped,
+        &atom_labels,
+        3,
+        None,
+        Some(&gram),
+    )
+    .unwrap_err();
+    assert!(matches!(e, CategorizeError::Projection(_)), "{e}");
+    let other = TrainingGram::new(&chi2(bins - 1), &atoms).unwrap();
+    let e = Categorizer::with_gram(choice.settings, &atoms, &atom_labels, 3, None, Some(&other))
+        .unwrap_err();
+    assert!(e.to_string().contains("not that of"), "{e}");
 }
 
 #[test]

@@ -24,9 +24,9 @@ use l1place::datasets::{
 use l1place::eval::{csv::write_csv, plots, CategorizationMetrics};
 use l1place::features::{DescriptorSpec, Extractor, GreyImage};
 use l1place::tasks::categorize::{
-    choose_settings, evaluate, CategorizeSettings, Categorizer, CategoryRecord, Choice, Fixed,
-    Kernel, LambdaRule, LambdaSelection, Method, RecipeSelection, Rule, SelectionSettings,
-    TrainingSet,
+    choose_settings_with_gram, evaluate, CategorizeSettings, Categorizer, CategoryRecord, Choice,
+    Fixed, Kernel, LambdaRule, LambdaSelection, Method, RecipeSelection, Rule, SelectionSettings,
+    TrainingGram, TrainingSet,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -238,8 +238,8 @@ pub fn run(args: CategorizeArgs) -> Result<()> {
     let started = Instant::now();
     let (classes, train, test, test_name) = read_sides(&args)?;
     let describe_seconds = started.elapsed().as_secs_f64();
-    let choice = choose(&args, base, &train, classes.len())?;
-    let summaries = classify(&args, &choice.settings, &classes, &train, &test)?;
+    let (choice, gram) = choose(&args, base, &train, classes.len())?;
+    let summaries = classify(&args, &choice.settings, gram, &classes, &train, &test)?;
     let summary = Summary {
         command: "categorize",
         train: args.train.clone(),
@@ -325,13 +325,14 @@ fn read_sides(args: &CategorizeArgs) -> Result<(Vec<String>, Side, Side, String)
 }
 
 /// λ (and, without --pca, the projection size) by cross-validation on the training side,
-/// unless given.
+/// unless given; with the kernel's Gram matrix over the images then their mirrors, when the
+/// cross-validation computed one.
 fn choose(
     args: &CategorizeArgs,
     base: CategorizeSettings,
     train: &Side,
     classes: usize,
-) -> Result<Choice> {
+) -> Result<(Choice, Option<TrainingGram>)> {
     let selection = SelectionSettings {
         folds: args.folds,
         grid: args.lambdas.clone(),
@@ -348,14 +349,16 @@ fn choose(
         lambda: args.lambda.is_some() && args.select.is_none(),
         pca: args.pca.is_some(),
     };
-    Ok(choose_settings(&base, &selection, &set, fixed)?)
+    Ok(choose_settings_with_gram(&base, &selection, &set, fixed)?)
 }
 
-/// Classifies the test side with every method asked for, trained on the images and their
-/// mirrors (same labels).
+/// Classifies the test side with every method asked for, by one model trained on the images
+/// and their mirrors (same labels; a kernel map fitted on the cross-validation's `gram` of
+/// those atoms when given).
 fn classify(
     args: &CategorizeArgs,
     settings: &CategorizeSettings,
+    gram: Option<TrainingGram>,
     classes: &[String],
     train: &Side,
     test: &Side,
@@ -367,13 +370,18 @@ fn classify(
         ),
         None => (train.descriptors.clone(), train.labels.clone()),
     };
+    let mut model = Categorizer::with_gram(
+        settings.clone(),
+        &atoms,
+        &atom_labels,
+        classes.len(),
+        Some(classes),
+        gram.as_ref(),
+    )?;
+    drop(gram);
     let mut summaries = Vec::new();
     for method in args.method.methods() {
-        let settings = CategorizeSettings {
-            method,
-            ..settings.clone()
-        };
-        let model = Categorizer::new(settings, &atoms, &atom_labels, classes.len(), Some(classes))?;
+        model.set_method(method);
         let bar = common::progress_bar(test.descriptors.len(), method_name(method));
         let started = Instant::now();
         let records = model.classify_all(&test.descriptors, &|| bar.inc(1))?;

@@ -15,6 +15,7 @@ use faer::{Mat, Side};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::ops::Range;
+use std::sync::Arc;
 
 /// Why a kernel map could not be fitted or applied (the task maps it to its projection error).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -203,6 +204,89 @@ pub fn kernel_gram(kernel: &Kernel, data: &[Vec<f64>]) -> Result<Vec<f64>, Kerne
     Ok(gram)
 }
 
+/// A kernel's Gram matrix over training descriptors, computed once and shared: the
+/// cross-validation of [`choose_settings_with_gram`](super::choose_settings_with_gram) fits
+/// every fold's axes on its sub-matrix, and the final model
+/// ([`Categorizer::with_gram`](super::Categorizer::with_gram)) fits its own on all of it.
+#[derive(Clone)]
+pub struct TrainingGram {
+    kernel: Kernel,
+    n: usize,
+    values: Arc<Vec<f64>>,
+}
+
+impl std::fmt::Debug for TrainingGram {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "TrainingGram({} × {}, {:?})",
+            self.n, self.n, self.kernel
+        )
+    }
+}
+
+impl TrainingGram {
+    /// The Gram matrix of `kernel` over `data` (see [`kernel_gram`]).
+    pub fn new(kernel: &Kernel, data: &[Vec<f64>]) -> Result<Self, KernelError> {
+        Ok(TrainingGram {
+            kernel: kernel.clone(),
+            n: data.len(),
+            values: Arc::new(kernel_gram(kernel, data)?),
+        })
+    }
+
+    /// Its kernel.
+    pub fn kernel(&self) -> &Kernel {
+        &self.kernel
+    }
+
+    /// Number of descriptors it covers.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Whether it covers no descriptor.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// The values, row-major `n × n`.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// Checks that this is the Gram matrix of `kernel` over `data`: the kernel, the count, and
+    /// a few entries recomputed (in the order [`kernel_gram`] computes them, so bit for bit).
+    fn check(&self, kernel: &Kernel, data: &[Vec<f64>]) -> Result<(), KernelError> {
+        let n = data.len();
+        let bad = |what: String| {
+            Err(KernelError(format!(
+                "the Gram matrix given ({self:?}) is not that of these {n} training \
+                 descriptors: {what}"
+            )))
+        };
+        if *kernel != self.kernel {
+            return bad(format!("the model's kernel is {kernel:?}"));
+        }
+        if n != self.n {
+            return bad("another count".into());
+        }
+        if n == 0 {
+            return Ok(());
+        }
+        let dim = data[0].len();
+        kernel.check_length(dim)?;
+        let packed = Packed::new(kernel, dim);
+        for (i, j) in [(n - 1, 0), (n / 2, n / 3), (n - 1, n - 1), (n / 3, n / 7)] {
+            let value = packed.value(&packed.pack(&data[i]), &packed.pack(&data[j]));
+            if value.to_bits() != self.values[i * n + j].to_bits() {
+                return bad(format!("entry ({i}, {j}) differs"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The centring and leading axes of a Gram matrix.
 #[derive(Debug, Clone)]
 pub struct KernelAxes {
@@ -320,9 +404,21 @@ impl KernelPca {
         train: &[Vec<f64>],
         components: usize,
     ) -> Result<(Self, Vec<Vec<f64>>), KernelError> {
+        let gram = TrainingGram::new(kernel, train)?;
+        Self::fit_with_gram(kernel, train, components, &gram)
+    }
+
+    /// [`KernelPca::fit`] with the Gram matrix of `kernel` over `train` already computed
+    /// (checked to be it: kernel, count and a few entries).
+    pub fn fit_with_gram(
+        kernel: &Kernel,
+        train: &[Vec<f64>],
+        components: usize,
+        gram: &TrainingGram,
+    ) -> Result<(Self, Vec<Vec<f64>>), KernelError> {
+        gram.check(kernel, train)?;
         let dim = train.first().map_or(0, Vec::len);
-        let gram = kernel_gram(kernel, train)?;
-        let (axes, own) = KernelAxes::fit(&gram, components)?;
+        let (axes, own) = KernelAxes::fit(gram.values(), components)?;
         let packed = Packed::new(kernel, dim);
         let atoms = train.par_iter().map(|d| packed.pack(d)).collect();
         let own = own.into_iter().map(unit).collect();

@@ -1,7 +1,7 @@
 //! The categorizer itself: its settings and errors, the class blocks `[A₁ … A_c I]`, the
 //! decision of one test descriptor, and evaluation against labels.
 
-use super::kernel::{Kernel, KernelPca};
+use super::kernel::{Kernel, KernelPca, TrainingGram};
 use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
 use crate::eval::{CategorizationMetrics, ConfusionMatrix};
 use crate::features::Pca;
@@ -209,6 +209,20 @@ impl Categorizer {
         classes: usize,
         names: Option<&[String]>,
     ) -> Result<Self, CategorizeError> {
+        Self::with_gram(settings, train, labels, classes, names, None)
+    }
+
+    /// [`Categorizer::new`], a non-linear kernel's map fitted on `gram` when given (the
+    /// kernel's Gram matrix over `train`, as the cross-validation computed it; checked) instead
+    /// of computing it again. The model is the same either way.
+    pub fn with_gram(
+        settings: CategorizeSettings,
+        train: &[Vec<f64>],
+        labels: &[usize],
+        classes: usize,
+        names: Option<&[String]>,
+        gram: Option<&TrainingGram>,
+    ) -> Result<Self, CategorizeError> {
         settings.validate()?;
         check_training(train, labels, classes)?;
         let (mut pca, mut kernel_map) = (None, None);
@@ -219,7 +233,11 @@ impl Categorizer {
         }
         let projected = match settings.pca {
             Some(k) if !settings.kernel.is_linear() => {
-                let (map, projected) = KernelPca::fit(&settings.kernel, train, k).map_err(|e| {
+                let fitted = match gram {
+                    Some(gram) => KernelPca::fit_with_gram(&settings.kernel, train, k, gram),
+                    None => KernelPca::fit(&settings.kernel, train, k),
+                };
+                let (map, projected) = fitted.map_err(|e| {
                     CategorizeError::Projection(format!("training descriptors: {e}"))
                 })?;
                 kernel_map = Some(map);
@@ -252,6 +270,11 @@ impl Categorizer {
     /// Its settings.
     pub fn settings(&self) -> &CategorizeSettings {
         &self.settings
+    }
+
+    /// Switches between the ℓ1 code and the nearest-neighbour baseline over the same atoms.
+    pub fn set_method(&mut self, method: Method) {
+        self.settings.method = method;
     }
 
     /// Length of the descriptors it takes (before any projection).

@@ -2,7 +2,7 @@
 //! stratified k-fold cross-validation (each fold's model, projection included, fitted on the
 //! other folds).
 
-use super::kernel::{kernel_gram, Kernel, KernelAxes};
+use super::kernel::{Kernel, KernelAxes, TrainingGram};
 use super::model::*;
 use crate::eval::ConfusionMatrix;
 use crate::features::Pca;
@@ -168,6 +168,18 @@ pub fn select_recipe(
     set: &TrainingSet<'_>,
     pcas: &[Option<usize>],
 ) -> Result<RecipeSelection, CategorizeError> {
+    select_recipe_with(settings, selection, set, pcas, None)
+}
+
+/// [`select_recipe`] with a non-linear kernel's Gram matrix over the set's samples, then
+/// their companions, already computed (`None`: computed here).
+fn select_recipe_with(
+    settings: &CategorizeSettings,
+    selection: &SelectionSettings,
+    set: &TrainingSet<'_>,
+    pcas: &[Option<usize>],
+    gram: Option<&TrainingGram>,
+) -> Result<RecipeSelection, CategorizeError> {
     let started = Instant::now();
     if pcas.is_empty() {
         return Err(CategorizeError::InvalidSelection(
@@ -187,9 +199,10 @@ pub fn select_recipe(
         ));
     }
     // A non-linear kernel's Gram matrix over every sample and companion, computed once.
-    let gram = match settings.kernel.is_linear() {
-        true => None,
-        false => Some(KernelGram::new(&settings.kernel, set)?),
+    let gram = match (settings.kernel.is_linear(), gram) {
+        (true, _) => None,
+        (false, Some(gram)) => Some(KernelGram::of(gram.clone(), set)),
+        (false, None) => Some(KernelGram::of(set_gram(&settings.kernel, set)?, set)),
     };
     // Per fold: the descriptors, and their unnormalised coordinates along the largest fit's axes.
     let data: Vec<(FoldData, Option<FoldData>)> = folds
@@ -263,23 +276,28 @@ pub(super) fn fold_coordinates(
     Ok([coordinates(a)?, coordinates(b)?])
 }
 
+/// The Gram matrix of `kernel` over a training set's samples, then their companions (the
+/// final model's atoms, in its order).
+fn set_gram(kernel: &Kernel, set: &TrainingSet<'_>) -> Result<TrainingGram, CategorizeError> {
+    let all = [set.descriptors, set.companions.unwrap_or(&[])].concat();
+    TrainingGram::new(kernel, &all)
+        .map_err(|e| CategorizeError::Projection(format!("training descriptors: {e}")))
+}
+
 /// A kernel's Gram matrix over a training set's samples, then their companions.
 struct KernelGram {
-    values: Vec<f64>,
+    gram: TrainingGram,
     samples: usize,
     companions: bool,
 }
 
 impl KernelGram {
-    fn new(kernel: &Kernel, set: &TrainingSet<'_>) -> Result<Self, CategorizeError> {
-        let all = [set.descriptors, set.companions.unwrap_or(&[])].concat();
-        let values = kernel_gram(kernel, &all)
-            .map_err(|e| CategorizeError::Projection(format!("training descriptors: {e}")))?;
-        Ok(KernelGram {
-            values,
+    fn of(gram: TrainingGram, set: &TrainingSet<'_>) -> Self {
+        KernelGram {
+            gram,
             samples: set.descriptors.len(),
             companions: set.companions.is_some(),
-        })
+        }
     }
 
     /// A fold's atoms' and held-out samples' kernel-PCA coordinates (`k`, unnormalised), the
@@ -299,9 +317,8 @@ impl KernelGram {
                 .collect(),
             false => fit.to_vec(),
         };
-        let width = (self.values.len() as f64).sqrt() as usize;
-        let row =
-            |i: usize| -> Vec<f64> { atoms.iter().map(|&j| self.values[i * width + j]).collect() };
+        let (values, width) = (self.gram.values(), self.gram.len());
+        let row = |i: usize| -> Vec<f64> { atoms.iter().map(|&j| values[i * width + j]).collect() };
         let sub: Vec<f64> = atoms.iter().flat_map(|&i| row(i)).collect();
         let (axes, own) = KernelAxes::fit(&sub, k)
             .map_err(|e| CategorizeError::Projection(format!("training descriptors: {e}")))?;
@@ -351,6 +368,19 @@ pub fn choose_settings(
     set: &TrainingSet<'_>,
     fixed: Fixed,
 ) -> Result<Choice, CategorizeError> {
+    choose_settings_with_gram(base, selection, set, fixed).map(|(choice, _)| choice)
+}
+
+/// [`choose_settings`], also handing back the non-linear kernel's Gram matrix its
+/// cross-validation computed over the set's samples then their companions (`None` when it
+/// computed none), so that the final model on those atoms, in that order, need not compute it
+/// again ([`Categorizer::with_gram`]).
+pub fn choose_settings_with_gram(
+    base: &CategorizeSettings,
+    selection: &SelectionSettings,
+    set: &TrainingSet<'_>,
+    fixed: Fixed,
+) -> Result<(Choice, Option<TrainingGram>), CategorizeError> {
     let started = Instant::now();
     let selection = &SelectionSettings {
         folds: selection.folds.min(smallest_class(set)),
@@ -381,37 +411,20 @@ pub fn choose_settings(
         }
     };
     if !pcas.is_empty() {
-        let selection = SelectionSettings {
-            grid: match fixed.lambda {
-                true => vec![base.lambda],
-                false => selection.grid.clone(),
-            },
-            ..selection.clone()
-        };
-        let recipe = select_recipe(base, &selection, set, &pcas)?;
-        let chosen = pcas.iter().position(|&k| k == recipe.chosen_pca);
-        return Ok(Choice {
-            settings: CategorizeSettings {
-                lambda: recipe.lambda,
-                pca: recipe.chosen_pca,
-                ..base.clone()
-            },
-            selection: chosen.map(|c| recipe.by_pca[c].clone()),
-            seconds: recipe.seconds,
-            recipe: Some(recipe),
-        });
+        return choose_recipe(base, selection, set, &pcas, fixed.lambda, started);
     }
     let base = CategorizeSettings {
         pca: base.pca.filter(|_| fixed.pca),
         ..base.clone()
     };
     if fixed.lambda {
-        return Ok(Choice {
+        let choice = Choice {
             settings: base,
             selection: None,
             recipe: None,
             seconds: 0.0,
-        });
+        };
+        return Ok((choice, None));
     }
     let variant = [(base.method, base.rule)];
     let chosen = select_lambdas(
@@ -424,7 +437,7 @@ pub fn choose_settings(
         &variant,
     )?
     .remove(0);
-    Ok(Choice {
+    let choice = Choice {
         settings: CategorizeSettings {
             lambda: chosen.lambda,
             ..base
@@ -432,7 +445,46 @@ pub fn choose_settings(
         selection: Some(chosen),
         recipe: None,
         seconds: started.elapsed().as_secs_f64(),
-    })
+    };
+    Ok((choice, None))
+}
+
+/// The projection size among `pcas` and λ (kept when `keep_lambda`) of
+/// [`choose_settings_with_gram`], with the non-linear kernel's Gram matrix it computed.
+fn choose_recipe(
+    base: &CategorizeSettings,
+    selection: &SelectionSettings,
+    set: &TrainingSet<'_>,
+    pcas: &[Option<usize>],
+    keep_lambda: bool,
+    started: Instant,
+) -> Result<(Choice, Option<TrainingGram>), CategorizeError> {
+    let selection = SelectionSettings {
+        grid: match keep_lambda {
+            true => vec![base.lambda],
+            false => selection.grid.clone(),
+        },
+        ..selection.clone()
+    };
+    // Checked first: the Gram matrix is the expensive part.
+    check_selection(&selection, set)?;
+    let gram = match base.kernel.is_linear() {
+        true => None,
+        false => Some(set_gram(&base.kernel, set)?),
+    };
+    let recipe = select_recipe_with(base, &selection, set, pcas, gram.as_ref())?;
+    let chosen = pcas.iter().position(|&k| k == recipe.chosen_pca);
+    let choice = Choice {
+        settings: CategorizeSettings {
+            lambda: recipe.lambda,
+            pca: recipe.chosen_pca,
+            ..base.clone()
+        },
+        selection: chosen.map(|c| recipe.by_pca[c].clone()),
+        seconds: started.elapsed().as_secs_f64(),
+        recipe: Some(recipe),
+    };
+    Ok((choice, gram))
 }
 
 /// The number of samples of the smallest class of `set`.
