@@ -1102,3 +1102,23 @@ fn tau_limit_is_the_largest_tau_that_accepts() {
         }
     }
 }
+
+/// A hypothesis or candidate inside its frame's recent past is no hit: with every frame's
+/// answer its predecessor (a ground-truth pair, inside a recent past of 5) and one real loop
+/// elsewhere, no recall exceeds 1 and no answer counts as correct.
+#[test]
+fn answers_inside_the_recent_past_are_no_hits() {
+    let frames = synthetic(1.0, "thumb:8x6");
+    let mut records = run(&frames.descriptors[..40], LoopSettings::default());
+    for r in records.iter_mut().skip(1) {
+        r.hypothesis = Some(r.frame - 1);
+        r.candidates = vec![r.frame - 1];
+        r.recent_past = Some(5);
+    }
+    let pairs = (1..40).map(|i| (i, i - 1)).chain([(30, 2)]);
+    let truth = GroundTruth::from_pairs(Setting::Loop, 40, 40, pairs);
+    let e = evaluate(&records, &truth, 0.0);
+    assert!(e.detections.iter().all(|d| !d.correct), "an answer in the recent past counted");
+    assert_eq!(e.metrics.recall_at_1, 0.0);
+    assert!(e.recall_at_5 <= 1.0 && e.recall_at_10 <= 1.0);
+}

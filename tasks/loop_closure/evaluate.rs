@@ -70,6 +70,15 @@ pub fn evaluate_with(
     tau: f64,
     score: impl Fn(&LoopRecord) -> f64,
 ) -> LoopEvaluation {
+    // A ground-truth pair inside a frame's recent past is no candidate (the protocol's
+    // temporal window, measured per frame): it counts for no frame's recall, and a hypothesis
+    // or candidate there is no hit (so no recall exceeds 1).
+    let mut recent = vec![None; truth.frames];
+    for r in records.iter().filter(|r| r.frame < truth.frames) {
+        recent[r.frame] = r.recent_past;
+    }
+    let is_loop =
+        |i: usize, j: usize| truth.is_match(i, j) && recent[i].is_none_or(|w: usize| j + w < i);
     let detections: Vec<Detection> = records
         .iter()
         .filter(|r| r.frame < truth.frames)
@@ -77,21 +86,15 @@ pub fn evaluate_with(
             query: r.frame,
             hypothesis: r.hypothesis,
             score: score(r),
-            correct: r.hypothesis.is_some_and(|h| truth.is_match(r.frame, h)),
+            correct: r.hypothesis.is_some_and(|h| is_loop(r.frame, h)),
         })
         .collect();
-    // A ground-truth pair inside a frame's recent past is no candidate (the protocol's
-    // temporal window, measured per frame): it counts for no frame's recall.
-    let mut recent = vec![None; truth.frames];
-    for r in records.iter().filter(|r| r.frame < truth.frames) {
-        recent[r.frame] = r.recent_past;
-    }
     let positives = (0..truth.frames)
-        .filter(|&i| (truth.matches(i).iter()).any(|&j| recent[i].is_none_or(|w: usize| j + w < i)))
+        .filter(|&i| (truth.matches(i).iter()).any(|&j| is_loop(i, j)))
         .count();
     let ranked: Vec<Vec<usize>> = records.iter().map(|r| r.candidates.clone()).collect();
     let frames: Vec<usize> = records.iter().map(|r| r.frame).collect();
-    let is_match = |q: usize, c: usize| frames[q] < truth.frames && truth.is_match(frames[q], c);
+    let is_match = |q: usize, c: usize| frames[q] < truth.frames && is_loop(frames[q], c);
     let pr = pr_curve(&detections, positives);
     LoopEvaluation {
         metrics: LoopMetrics::from_detections(records.len(), positives, &detections, tau),
