@@ -7,8 +7,8 @@ use crate::errors::IntoPy;
 use crate::settings::{apply_kwargs, choice_name, Value};
 use l1place::features::DescriptorSpec;
 use l1place::tasks::categorize::{
-    choose_settings, CategorizeError, CategorizeSettings, Categorizer, Fixed, Kernel,
-    SelectionSettings, TrainingSet,
+    choose_settings_with_gram, CategorizeError, CategorizeSettings, Categorizer, Choice, Fixed,
+    Kernel, LambdaSelection, SelectionSettings, TrainingSet,
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -99,6 +99,85 @@ pub struct PyCategorizer {
     selection: Option<String>,
 }
 
+/// Numbers `labels` in order of first appearance: the distinct labels and each row's number.
+fn number_labels(
+    py: Python<'_>,
+    labels: &Bound<'_, PyAny>,
+) -> PyResult<(Vec<Py<PyAny>>, Vec<usize>)> {
+    let index = PyDict::new(py);
+    let mut classes: Vec<Py<PyAny>> = Vec::new();
+    let mut numbered = Vec::new();
+    for label in labels.try_iter()? {
+        let label = label?;
+        let class = match index.get_item(&label)? {
+            Some(k) => k.extract::<usize>()?,
+            None => {
+                index.set_item(&label, classes.len())?;
+                classes.push(label.unbind());
+                classes.len() - 1
+            }
+        };
+        numbered.push(class);
+    }
+    Ok((classes, numbered))
+}
+
+/// Checks the training rows, chooses the settings not given by cross-validation (when every
+/// class can be split) and fits the model on the χ² Gram matrix the cross-validation computed.
+fn fit(
+    chosen: CategorizeSettings,
+    fixed: Fixed,
+    train: &[Vec<f64>],
+    numbered: &[usize],
+    names: &[String],
+) -> Result<(Categorizer, Option<LambdaSelection>), CategorizeError> {
+    let count = names.len();
+    let set = TrainingSet {
+        descriptors: train,
+        labels: numbered,
+        companions: None,
+        classes: count,
+    };
+    // Bad training data is reported against the caller's rows, before any fold
+    // (with the linear kernel: a kernel map is fitted once, for the chosen size).
+    let check = CategorizeSettings {
+        kernel: Kernel::Linear,
+        ..chosen.clone()
+    };
+    Categorizer::new(check, train, numbered, count, Some(names))?;
+    if let Some(dim) = train.first().map(Vec::len) {
+        chosen
+            .kernel
+            .check_length(dim)
+            .map_err(|e| CategorizeError::Projection(format!("descriptor: {e}")))?;
+    }
+    let (choice, gram) = match count >= 2 {
+        true => choose_settings_with_gram(&chosen, &SelectionSettings::default(), &set, fixed)?,
+        false => {
+            let settings = CategorizeSettings {
+                kernel: Kernel::Linear,
+                ..chosen
+            };
+            let choice = Choice {
+                settings,
+                selection: None,
+                recipe: None,
+                seconds: 0.0,
+            };
+            (choice, None)
+        }
+    };
+    let model = Categorizer::with_gram(
+        choice.settings,
+        train,
+        numbered,
+        count,
+        Some(names),
+        gram.as_ref(),
+    )?;
+    Ok((model, choice.selection))
+}
+
 #[pymethods]
 impl PyCategorizer {
     #[new]
@@ -125,21 +204,7 @@ impl PyCategorizer {
         chosen.kernel = kernel_of(descriptor, kernel, fixed.pca && chosen.pca.is_none())?;
         let array = arrays::float64(train, "train", 2)?;
         let train = arrays::owned_rows(arrays::matrix(&array, "train")?);
-        let index = PyDict::new(py);
-        let mut classes: Vec<Py<PyAny>> = Vec::new();
-        let mut numbered = Vec::with_capacity(train.len());
-        for label in labels.try_iter()? {
-            let label = label?;
-            let class = match index.get_item(&label)? {
-                Some(k) => k.extract::<usize>()?,
-                None => {
-                    index.set_item(&label, classes.len())?;
-                    classes.push(label.unbind());
-                    classes.len() - 1
-                }
-            };
-            numbered.push(class);
-        }
+        let (classes, numbered) = number_labels(py, labels)?;
         if numbered.len() != train.len() {
             return Err(PyValueError::new_err(format!(
                 "labels: {} labels for {} training descriptors",
@@ -151,44 +216,8 @@ impl PyCategorizer {
             .iter()
             .map(|c| c.bind(py).str().map(|s| s.to_string()))
             .collect::<PyResult<_>>()?;
-        let count = classes.len();
         let (inner, selection) = py
-            .detach(|| {
-                let set = TrainingSet {
-                    descriptors: &train,
-                    labels: &numbered,
-                    companions: None,
-                    classes: count,
-                };
-                // Bad training data is reported against the caller's rows, before any fold
-                // (with the linear kernel: a kernel map is fitted once, for the chosen size).
-                let check = CategorizeSettings {
-                    kernel: Kernel::Linear,
-                    ..chosen.clone()
-                };
-                Categorizer::new(check, &train, &numbered, count, Some(&names))?;
-                if let Some(dim) = train.first().map(Vec::len) {
-                    chosen
-                        .kernel
-                        .check_length(dim)
-                        .map_err(|e| CategorizeError::Projection(format!("descriptor: {e}")))?;
-                }
-                let choice = match count >= 2 && numbered.len() == train.len() {
-                    true => choose_settings(&chosen, &SelectionSettings::default(), &set, fixed)?,
-                    false => l1place::tasks::categorize::Choice {
-                        settings: CategorizeSettings {
-                            kernel: Kernel::Linear,
-                            ..chosen
-                        },
-                        selection: None,
-                        recipe: None,
-                        seconds: 0.0,
-                    },
-                };
-                let model =
-                    Categorizer::new(choice.settings, &train, &numbered, count, Some(&names))?;
-                Ok::<_, CategorizeError>((model, choice.selection))
-            })
+            .detach(|| fit(chosen, fixed, &train, &numbered, &names))
             .py()?;
         let selection = selection.map(|s| serde_json::to_string(&s)).transpose();
         let selection = selection.map_err(|e| PyValueError::new_err(e.to_string()))?;
