@@ -1118,7 +1118,10 @@ fn answers_inside_the_recent_past_are_no_hits() {
     let pairs = (1..40).map(|i| (i, i - 1)).chain([(30, 2)]);
     let truth = GroundTruth::from_pairs(Setting::Loop, 40, 40, pairs);
     let e = evaluate(&records, &truth, 0.0);
-    assert!(e.detections.iter().all(|d| !d.correct), "an answer in the recent past counted");
+    assert!(
+        e.detections.iter().all(|d| !d.correct),
+        "an answer in the recent past counted"
+    );
     assert_eq!(e.metrics.recall_at_1, 0.0);
     assert!(e.recall_at_5 <= 1.0 && e.recall_at_10 <= 1.0);
 }
