@@ -13,18 +13,28 @@ const RADII: [usize; 7] = [0, 1, 2, 3, 4, 6, 8];
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    anyhow::ensure!(args.len() >= 2, "usage: loop_step_slack SOURCE GT [descriptor] [f]");
+    anyhow::ensure!(
+        args.len() >= 2,
+        "usage: loop_step_slack SOURCE GT [descriptor] [f]"
+    );
     let spec: DescriptorSpec = args.get(2).map_or("gist", |s| s.as_str()).parse()?;
     let f: f64 = args.get(3).map_or(Ok(0.5), |s| s.parse())?;
     let source = parse_sources(&args[..1])?.excluding(&[PathBuf::from(&args[1])]);
-    let frames = load_frames(&source, spec, &SyntheticConfig::default(), false, &|_, _| {})?;
+    let frames = load_frames(
+        &source,
+        spec,
+        &SyntheticConfig::default(),
+        false,
+        &|_, _| {},
+    )?;
     let settings = LoopSettings {
         camera_step: f,
         ..Default::default()
     };
-    let truth = args[1]
-        .parse::<GroundTruthSpec>()?
-        .load_loop(frames.len(), None, settings.window)?;
+    let truth =
+        args[1]
+            .parse::<GroundTruthSpec>()?
+            .load_loop(frames.len(), None, settings.window)?;
     let mut detector = LoopDetector::new(settings, frames.dimension)?;
     let (mut shares, mut read, mut steps, mut n) = ([0.0; RADII.len()], 0.0, 0.0, 0usize);
     for d in &frames.descriptors {
@@ -52,9 +62,15 @@ fn main() -> anyhow::Result<()> {
     }
     anyhow::ensure!(n > 0, "no frame with a true hypothesis");
     let n = n as f64;
-    println!("{n} frames with a true hypothesis, mean camera step {:.2}", steps / n);
+    println!(
+        "{n} frames with a true hypothesis, mean camera step {:.2}",
+        steps / n
+    );
     for (share, r) in shares.iter().zip(&RADII) {
-        println!("share of the code's weight within ±{r} columns: {:.3}", share / n);
+        println!(
+            "share of the code's weight within ±{r} columns: {:.3}",
+            share / n
+        );
     }
     println!("max over ±1 / sum over ±ceil(s): {:.3}", read / n);
     Ok(())
