@@ -9,12 +9,7 @@ use common::{gardens_point_match as gardens, recall_at_1 as r1};
 #[test]
 fn fusion_refuses_what_it_cannot_read() {
     let synthetic = ["match", "--reference", "synthetic", "--query", "synthetic"];
-    let fails = |extra: &[&str], needle: &str| {
-        let args = [&synthetic[..], extra].concat();
-        let (ok, _, stderr) = common::l1place(&args);
-        assert!(!ok, "{args:?} succeeded");
-        common::assert_one_line_error(&stderr, needle);
-    };
+    let fails = |extra: &[&str], needle: &str| common::assert_refused(&synthetic, extra, needle);
     fails(&["--fuse", "select"], "--fuse needs image files");
     fails(
         &["--fuse", "sum", "--atoms", "crops:3x1@0.8"],

@@ -57,12 +57,7 @@ fn regions_lift_single_image_recall_on_gardens_point() {
 #[test]
 fn regions_refuse_what_they_cannot_read() {
     let synthetic = ["match", "--reference", "synthetic", "--query", "synthetic"];
-    let fails = |extra: &[&str], needle: &str| {
-        let args = [&synthetic[..], extra].concat();
-        let (ok, _, stderr) = common::l1place(&args);
-        assert!(!ok, "{args:?} succeeded");
-        common::assert_one_line_error(&stderr, needle);
-    };
+    let fails = |extra: &[&str], needle: &str| common::assert_refused(&synthetic, extra, needle);
     let (ok, _, stderr) = common::l1place(&[&synthetic[..], &["--regions", "7"]].concat());
     assert!(!ok && stderr.contains("expected DXxDY"), "{stderr}");
     fails(

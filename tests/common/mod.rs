@@ -52,6 +52,14 @@ pub fn assert_one_line_error(stderr: &str, needle: &str) {
     assert!(lines[0].contains(needle), "{needle:?} not in {stderr}");
 }
 
+/// Asserts the command `base` + `extra` fails with one `error:` line containing `needle`.
+pub fn assert_refused(base: &[&str], extra: &[&str], needle: &str) {
+    let args = [base, extra].concat();
+    let (ok, _, stderr) = l1place(&args);
+    assert!(!ok, "{args:?} succeeded");
+    assert_one_line_error(&stderr, needle);
+}
+
 /// `match --json` of gardens-point's query/ against its reference/ with its ground truth and
 /// `extra`, into `out`: the summary.
 pub fn gardens_point_match(root: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
