@@ -11,6 +11,7 @@
 //! frame.
 
 use super::places::{Evidence, QueryEvidence};
+use super::regions::argmax;
 use super::route::{self, RouteError};
 use serde::Serialize;
 
@@ -299,13 +300,6 @@ pub fn fuse(
         status: chosen.status,
         seconds: chosen.seconds + other.seconds,
     })
-}
-
-/// Index of the largest value (the first of ties; 0 when empty).
-fn argmax(values: &[f64]) -> usize {
-    (0..values.len())
-        .max_by(|&a, &b| values[a].total_cmp(&values[b]).then(b.cmp(&a)))
-        .unwrap_or(0)
 }
 
 #[cfg(test)]

@@ -416,7 +416,7 @@ fn evidence_of(
 }
 
 /// Index of the largest value (the first of ties; 0 when empty).
-fn argmax(values: &[f64]) -> usize {
+pub(crate) fn argmax(values: &[f64]) -> usize {
     (0..values.len())
         .max_by(|&a, &b| values[a].total_cmp(&values[b]).then(b.cmp(&a)))
         .unwrap_or(0)

@@ -3,6 +3,7 @@
 //! the measured recent past of [`super::recent`]) and the cosines the measurement reads from
 //! the map.
 
+use super::recent::floor_in_steps;
 use super::{dot, Exclusion, LoopDetector, STEP_CAP};
 use crate::engine::MapAccess;
 use std::borrow::Cow;
@@ -14,8 +15,9 @@ impl LoopDetector {
         match self.settings.exclusion {
             Exclusion::Measured => self.recent.window(),
             Exclusion::Fixed | Exclusion::Adaptive => match self.camera_step() {
-                Some(scale) => ((self.settings.window as f64 * scale).ceil() as usize)
-                    .min(self.settings.max_window.max(self.settings.window)),
+                Some(scale) => {
+                    floor_in_steps(self.settings.window, scale, self.settings.max_window)
+                }
                 None => self.settings.window,
             },
         }

@@ -64,7 +64,7 @@ impl RecentPast {
     /// The camera's step in frames, at least 1 and at most `cap` (1 before it is measured or
     /// when no fraction is given).
     pub(super) fn scale(&self, cap: f64) -> f64 {
-        self.step.map_or(1.0, |s| s.clamp(1.0, cap.max(1.0)))
+        clamp_step(self.step, cap)
     }
 
     /// The measured step itself (`None` when no fraction is given or nothing was measured).
@@ -130,9 +130,8 @@ impl RecentPast {
                     false => self.origins.iter().sum::<f64>() / self.origins.len() as f64,
                 };
                 let step = step_length(origin, sums, fraction);
-                let scale = step.map_or(1.0, |s| s.clamp(1.0, most.max(1.0)));
                 self.step = step;
-                ((floor as f64 * scale).ceil() as usize).min(cap.max(floor))
+                floor_in_steps(floor, clamp_step(step, most), cap)
             }
             None => floor,
         };
@@ -141,6 +140,17 @@ impl RecentPast {
             None => floor,
         };
     }
+}
+
+/// A measured step clamped to `[1, cap]` frames (1 when nothing was measured).
+fn clamp_step(step: Option<f64>, cap: f64) -> f64 {
+    step.map_or(1.0, |s| s.clamp(1.0, cap.max(1.0)))
+}
+
+/// `⌈floor · scale⌉` frames, at most `cap` (and never below `floor`'s own cap): a length of
+/// `floor` camera steps of `scale` frames.
+pub(super) fn floor_in_steps(floor: usize, scale: f64, cap: usize) -> usize {
+    ((floor as f64 * scale).ceil() as usize).min(cap.max(floor))
 }
 
 /// The lag at which a mean similarity profile (`profile[k]` at lag k + 1, `origin` at lag 0)
