@@ -9,8 +9,9 @@ use common::{assert_one_line_error, l1place};
 use l1place::datasets::labelled_folders;
 use l1place::features::{BaseSpec, DescriptorSpec, Extractor};
 use l1place::tasks::categorize::{
-    choose_settings, evaluate, select_lambda, CategorizeError, CategorizeSettings, Categorizer,
-    Fixed, LambdaRule, Method, Rule, SelectionSettings, TrainingSet,
+    choose_settings, cross_validation_folds, evaluate, select_lambda, CategorizeError,
+    CategorizeSettings, Categorizer, Fixed, LambdaRule, Method, Rule, SelectionSettings,
+    TrainingSet,
 };
 use std::path::{Path, PathBuf};
 
@@ -226,6 +227,62 @@ fn cross_validation_prefers_a_lambda_that_keeps_the_class_structure() {
     };
     let few = select_lambda(&absolute, &capped, &train, &labels, c).unwrap();
     assert_eq!(few.held_out, 5 * c);
+}
+
+#[test]
+fn the_default_cross_validation_scores_every_training_sample_exactly_once() {
+    // Unequal classes in shuffled order: every sample is held out in exactly one fold, never
+    // in that fold's training part, and each class is spread evenly over the folds.
+    let mut rng = Problems::new(25);
+    let (n, c) = (40, 3);
+    let centres = centres(&mut rng, n, c);
+    let (mut train, mut labels) = clusters(&mut rng, n, c, 7, 0.1, &centres);
+    let (extra, extra_labels) = clusters(&mut rng, n, 1, 5, 0.1, &centres);
+    train.extend(extra);
+    labels.extend(extra_labels);
+    let order: Vec<usize> = (0..train.len()).map(|i| (i * 7) % train.len()).collect();
+    let train: Vec<Vec<f64>> = order.iter().map(|&i| train[i].clone()).collect();
+    let labels: Vec<usize> = order.iter().map(|&i| labels[i]).collect();
+    let set = TrainingSet {
+        descriptors: &train,
+        labels: &labels,
+        companions: None,
+        classes: c,
+    };
+    let selection = SelectionSettings::default();
+    assert_eq!(selection.held_out_per_class, None);
+    let folds = cross_validation_folds(&selection, &set).unwrap();
+    assert_eq!(folds.len(), selection.folds);
+    let mut scored = vec![0usize; train.len()];
+    for (fit, held) in &folds {
+        assert_eq!(fit.len() + held.len(), train.len());
+        for &i in held {
+            scored[i] += 1;
+            assert!(
+                !fit.contains(&i),
+                "sample {i} is in its own fold's dictionary"
+            );
+        }
+        for class in 0..c {
+            let count = |part: &[usize]| part.iter().filter(|&&i| labels[i] == class).count();
+            let total = labels.iter().filter(|&&l| l == class).count();
+            let k = selection.folds;
+            assert!(count(held) == total / k || count(held) == total.div_ceil(k));
+        }
+    }
+    assert!(scored.iter().all(|&s| s == 1), "{scored:?}");
+    // The selection records it, and the choice is the same when run again.
+    let base = CategorizeSettings::default();
+    let first = choose_settings(&base, &selection, &set, Fixed::default()).unwrap();
+    let record = first.selection.as_ref().unwrap();
+    assert_eq!(record.held_out, train.len());
+    assert!(
+        record.protocol.contains("every training sample"),
+        "{record:?}"
+    );
+    let again = choose_settings(&base, &selection, &set, Fixed::default()).unwrap();
+    assert_eq!(first.settings, again.settings);
+    assert_eq!(first.selection, again.selection);
 }
 
 #[test]

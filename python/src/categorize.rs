@@ -83,9 +83,9 @@ fn kernel_of(
 /// (kernel="linear": plain PCA); rows of unknown layout (no `descriptor`) use the linear kernel.
 ///
 /// Keywords left out take the CLI's `categorize` defaults: `lam` (relative to
-/// ||[A I]^T b||_inf) and `pca` (128, 256 or 384 axes, those below the descriptor length; else
-/// none) are chosen by 5-fold cross-validation on `train` (6 held-out rows per class and fold;
-/// fewer folds when a class has fewer rows, none below 2); the `settings` property shows the
+/// ||[A I]^T b||_inf) and `pca` (128, 256, 384 or 512 axes, those below the descriptor length;
+/// else none) are chosen by 5-fold cross-validation on `train` (every row held out and scored
+/// once; fewer folds when a class has fewer rows, none below 2); the `settings` property shows the
 /// values in use and `selection` what the cross-validation scored.
 /// `train` is (samples, dim), one descriptor per row; `labels` one hashable label per row
 /// (at least two distinct ones). `predict(descriptors)` codes each row over

@@ -76,6 +76,7 @@ def test_left_out_lambda_is_chosen_by_cross_validation_like_the_cli(data):
     assert chosen.settings["lambda_rule"] == "relative"
     record = json.loads(chosen.selection)
     assert "training split" in record["protocol"]
+    assert record["held_out"] == len(labels)  # every training row held out and scored once
     assert chosen.settings["lam"] == record["lambda"] and record["lambda"] in record["grid"]
     assert chosen.settings["pca"] is None  # 40 values: shorter than every projection size
     given = l1place.Categorizer(train, labels, lam=0.05)

@@ -9,8 +9,9 @@
 //! one more example of its class, the code worked in the principal coordinates of the χ²
 //! kernel over the CENTRIST parts (kernel PCA fitted on the training side, `--kernel
 //! linear`: plain PCA), and λ (relative to ‖[A I]ᵀb‖∞) and the number of coordinates chosen
-//! by k-fold cross-validation on the training side only, recorded in the
-//! summary; `--lambda`, `--pca` and `--no-mirror` fix them instead.
+//! by k-fold cross-validation on the training side only (every training image held out and
+//! scored once), recorded in the summary; `--lambda`, `--pca` and `--no-mirror` fix them
+//! instead.
 
 use super::common::{self, emit, OutputArgs};
 use super::common::{MethodChoice, MethodResults};
@@ -80,13 +81,15 @@ pub struct CategorizeArgs {
     /// Number of cross-validation folds.
     #[arg(long, default_value_t = SelectionSettings::default().folds)]
     folds: usize,
-    /// Score this many held-out images per class in each fold (the time budget of the
-    /// cross-validation); every fold's dictionary still holds all its other training images.
-    #[arg(long, default_value_t = SelectionSettings::default().held_out_per_class.unwrap_or(usize::MAX))]
-    held_out_per_class: usize,
+    /// Score at most this many held-out images per class in each fold, a cheaper but noisier
+    /// cross-validation; every fold's dictionary still holds all its other training images.
+    /// Not given: every training image is held out and scored exactly once.
+    #[arg(long, value_name = "N")]
+    held_out_per_class: Option<usize>,
     /// Project descriptors onto this many principal axes fitted on the training side (the
     /// χ² kernel's coordinates with --kernel chi2; 0: no projection, linear kernel). Not given:
-    /// cross-validation chooses among 128, 256 and 384 (those below the descriptor's length).
+    /// cross-validation chooses among 128, 256, 384 and 512 (those below the descriptor's
+    /// length).
     #[arg(long)]
     pca: Option<usize>,
     /// Whitening strength of the projection in [0, 1]: coordinate i is divided by σ_i^W
@@ -336,7 +339,7 @@ fn choose(
     let selection = SelectionSettings {
         folds: args.folds,
         grid: args.lambdas.clone(),
-        held_out_per_class: Some(args.held_out_per_class).filter(|&n| n != usize::MAX),
+        held_out_per_class: args.held_out_per_class,
     };
     let set = TrainingSet {
         descriptors: &train.descriptors,
@@ -674,10 +677,19 @@ fn finish(summary: &Summary, output: &OutputArgs, classes: &[String], test: &Sid
 /// What cross-validation chose, in one line (none when nothing was chosen).
 fn selection_line(summary: &Summary) -> Option<String> {
     let sel = summary.selection.as_ref()?;
+    let sizes = summary.pca_selection.as_ref().map_or(String::new(), |r| {
+        let sizes: Vec<String> = r
+            .pca
+            .iter()
+            .map(|k| k.map_or("none".to_string(), |k| k.to_string()))
+            .collect();
+        format!(", sizes {}", sizes.join("/"))
+    });
     Some(format!(
-        "  chosen by {} ({} held-out images, {:.0} s): {}λ = {} ({}), CV mean class accuracy {:.3}",
+        "  chosen by {} ({} held-out images × {} λ{sizes}, {:.0} s): {}λ = {} ({}), CV mean class accuracy {:.3}",
         sel.protocol,
         sel.held_out,
+        sel.grid.len(),
         summary.selection_seconds,
         summary
             .pca

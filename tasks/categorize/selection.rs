@@ -18,18 +18,22 @@ pub struct SelectionSettings {
     pub folds: usize,
     /// Candidate λ values, tried in this order (read by the settings' [`LambdaRule`]).
     pub grid: Vec<f64>,
-    /// Score at most this many held-out samples per class in each fold (`None`: all), to make
-    /// a grid affordable; every fold's dictionary still holds all its training samples.
+    /// Score at most this many held-out samples per class in each fold (`None`, the default:
+    /// all, so every training sample is held out and scored exactly once); a cap makes a grid
+    /// cheaper at the price of a noisier score. Every fold's dictionary still holds all its
+    /// training samples.
     pub held_out_per_class: Option<usize>,
 }
 
 impl Default for SelectionSettings {
-    /// 5 folds, 6 held-out samples per class and fold, relative λ ∈ {0.04 … 0.2}·λ₀.
+    /// 5 folds, every training sample scored once, relative λ ∈ {0.04 … 0.2}·λ₀ (Scene-15's
+    /// 450 scored images of a cap of 6 per class and fold could not resolve the sizes: decision
+    /// 25, ninth and tenth rounds).
     fn default() -> Self {
         SelectionSettings {
             folds: 5,
             grid: vec![0.04, 0.07, 0.1, 0.15, 0.2],
-            held_out_per_class: Some(6),
+            held_out_per_class: None,
         }
     }
 }
@@ -37,7 +41,8 @@ impl Default for SelectionSettings {
 /// What [`select_lambda`] measured and chose; written into summaries.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LambdaSelection {
-    /// How: `"k-fold stratified cross-validation on the training split"`.
+    /// How: `"k-fold stratified cross-validation on the training split"`, then which
+    /// held-out samples it scored (every one once, or a cap per class and fold).
     pub protocol: String,
     /// Number of folds.
     pub folds: usize,
@@ -329,8 +334,9 @@ impl KernelGram {
 
 /// Projection sizes [`choose_settings`] chooses among (those below the descriptor's length
 /// and a fold's atoms), beside no projection for descriptors of at most
-/// [`UNPROJECTED_MAX`] values.
-pub const DEFAULT_PCA_SIZES: [usize; 3] = [128, 256, 384];
+/// [`UNPROJECTED_MAX`] values; 512 brackets Scene-15's best sizes (256–384 on the ninth
+/// round's second set of held-out images) from above.
+pub const DEFAULT_PCA_SIZES: [usize; 4] = [128, 256, 384, 512];
 
 /// The longest descriptor [`choose_settings`] also tries unprojected (longer ones cost too
 /// much per solve: CENTRIST + GIST has 8,386 values).
@@ -521,6 +527,32 @@ pub(super) fn plan_folds(
     selection: &SelectionSettings,
     set: &TrainingSet<'_>,
 ) -> Result<(Folds, LambdaSelection), CategorizeError> {
+    let folds = cross_validation_folds(selection, set)?;
+    let k = selection.folds;
+    let scored = match selection.held_out_per_class {
+        None => "every training sample held out and scored once".to_string(),
+        Some(cap) => format!("at most {cap} held-out samples per class and fold scored"),
+    };
+    let template = LambdaSelection {
+        protocol: format!("{k}-fold stratified cross-validation on the training split, {scored}"),
+        folds: k,
+        held_out_per_class: selection.held_out_per_class,
+        held_out: folds.iter().map(|(_, h)| h.len()).sum(),
+        grid: selection.grid.clone(),
+        mean_class_accuracy: Vec::new(),
+        no_decision_rate: Vec::new(),
+        lambda: selection.grid[0],
+    };
+    Ok((folds, template))
+}
+
+/// The folds of `selection` on `set`, checked: per fold, the sample indices of its training
+/// part and of its scored held-out part. The r-th sample of each class (in input order) is
+/// held out in fold `r mod k`; without a cap every sample is scored in exactly one fold.
+pub fn cross_validation_folds(
+    selection: &SelectionSettings,
+    set: &TrainingSet<'_>,
+) -> Result<Vec<(Vec<usize>, Vec<usize>)>, CategorizeError> {
     let rank = check_selection(selection, set)?;
     let (n, k) = (set.descriptors.len(), selection.folds);
     let folds: Folds = (0..k)
@@ -537,17 +569,7 @@ pub(super) fn plan_folds(
             (fit, held)
         })
         .collect();
-    let template = LambdaSelection {
-        protocol: format!("{k}-fold stratified cross-validation on the training split"),
-        folds: k,
-        held_out_per_class: selection.held_out_per_class,
-        held_out: folds.iter().map(|(_, h)| h.len()).sum(),
-        grid: selection.grid.clone(),
-        mean_class_accuracy: Vec::new(),
-        no_decision_rate: Vec::new(),
-        lambda: selection.grid[0],
-    };
-    Ok((folds, template))
+    Ok(folds)
 }
 
 /// Checks `selection` against `set` and returns each sample's rank within its class.
