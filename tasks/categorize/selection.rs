@@ -109,7 +109,7 @@ pub(super) type FoldModel = (Categorizer, Vec<Vec<f64>>, Vec<usize>);
 pub(super) type FoldData = (Vec<Vec<f64>>, Vec<usize>, Vec<Vec<f64>>, Vec<usize>);
 
 /// The folds of a cross-validation: (training part, held-out part) sample indices.
-pub(super) type Folds = Vec<(Vec<usize>, Vec<usize>)>;
+pub type Folds = Vec<(Vec<usize>, Vec<usize>)>;
 
 /// [`select_lambda`] for several (method, rule) variants over the same fold models (each
 /// fold's projection is fitted once), optionally with companion descriptors (see
@@ -552,7 +552,7 @@ pub(super) fn plan_folds(
 pub fn cross_validation_folds(
     selection: &SelectionSettings,
     set: &TrainingSet<'_>,
-) -> Result<Vec<(Vec<usize>, Vec<usize>)>, CategorizeError> {
+) -> Result<Folds, CategorizeError> {
     let rank = check_selection(selection, set)?;
     let (n, k) = (set.descriptors.len(), selection.folds);
     let folds: Folds = (0..k)

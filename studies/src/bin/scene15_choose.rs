@@ -1,7 +1,8 @@
 //! The full choice `l1place categorize` makes at its defaults (`choose_settings`: PCA size
-//! among {128, 256, 384} and relative λ among the default grid, 5 folds, 6 held-out images per
-//! class and fold, mirrors as extra atoms) for one descriptor spec, on the Scene-15 training
-//! split only: the test split is never read. Prints every (size, λ) score and the choice.
+//! among `DEFAULT_PCA_SIZES` and relative λ among the default grid, 5 folds, every training
+//! image held out and scored once, mirrors as extra atoms) for one descriptor spec, on the
+//! Scene-15 training split only: the test split is never read. Prints every (size, λ) score
+//! and the choice.
 //! Descriptors come from `scene15_levers`' cache ($STUDY_CACHE, default /tmp/scene15-cache:
 //! run that study first for the spec's parts) or are computed here.
 //!
