@@ -107,6 +107,7 @@ fn sample_map(seed: u64, n: usize, columns: usize, pending: usize) -> PlaceMap {
             history: Vec::new(),
             explained: Vec::new(),
             chain: Default::default(),
+            blocks: Vec::new(),
         },
     }
 }
@@ -427,6 +428,7 @@ fn absurd_header_sizes_are_refused_without_allocating() {
     extra.extend_from_slice(&1u64.to_le_bytes()); // no chain direction
     extra.extend_from_slice(&0u64.to_le_bytes()); // no chain limits
     extra.extend_from_slice(&0u64.to_le_bytes()); // no chain hypotheses
+    extra.extend_from_slice(&0u64.to_le_bytes()); // no blocks of atoms
     extra.extend_from_slice(&[0; 3]);
     for (name, mut bytes) in [
         ("zero", zero),
@@ -925,6 +927,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                                 history: &tail.history,
                                 explained: &tail.explained,
                                 chain: &tail.chain,
+                                blocks: &tail.blocks,
                             })
                             .unwrap();
                         let reread = PlaceMap::load(&path).unwrap();
@@ -967,6 +970,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                             history: &tail.history,
                             explained: &tail.explained,
                             chain: &tail.chain,
+                            blocks: &tail.blocks,
                         })
                         .unwrap();
                 }
@@ -1018,6 +1022,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
             history: &history,
             explained: &[],
             chain: &Default::default(),
+            blocks: &[],
         })
         .unwrap();
     drop(writer);
@@ -1070,6 +1075,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
             history: &history,
             explained: &[],
             chain: &Default::default(),
+            blocks: &[],
         })
         .unwrap();
     assert_eq!(std::fs::read(&path).unwrap(), full);
@@ -1173,11 +1179,11 @@ fn a_format_3_map_loads_with_unknown_sources_and_its_next_save_writes_format_4()
     let path = dir.path().join("old.map");
     let map = sample_map(5, 12, 7, 3);
     map.save(&path).unwrap();
-    // Format 3 is format 5 without the sources' count and the (empty) chain's 32 bytes before
-    // the checksum.
+    // Format 3 is format 6 without the sources' count, the (empty) chain's 32 bytes and the
+    // (empty) blocks' count before the checksum.
     let mut bytes = std::fs::read(&path).unwrap();
     let body = bytes.len() - 4;
-    bytes.drain(body - 40..body);
+    bytes.drain(body - 48..body);
     bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
     std::fs::write(&path, reseal(bytes)).unwrap();
     let old = PlaceMap::load(&path).unwrap();
@@ -1209,16 +1215,25 @@ fn a_format_4_map_loads_with_an_empty_chain_and_a_bad_direction_is_malformed() {
     map.save(&path).unwrap();
     let mut bytes = std::fs::read(&path).unwrap();
     let body = bytes.len() - 4;
-    // Format 4 is format 5 without the chain (32 bytes when it is empty).
+    // Format 4 is format 6 without the chain (32 bytes when it is empty) and the blocks (8
+    // bytes when there are none).
     let mut four = bytes.clone();
-    four.drain(body - 32..body);
+    four.drain(body - 40..body);
     four[8..12].copy_from_slice(&4u32.to_le_bytes());
     std::fs::write(&path, reseal(four)).unwrap();
     let old = PlaceMap::load(&path).unwrap();
     assert_eq!(old.state, map.state);
     assert_eq!(old.state.chain, ChainState::default());
+    // Format 5 is format 6 without the blocks: it loads with one atom per frame.
+    let mut five = bytes.clone();
+    five.drain(body - 8..body);
+    five[8..12].copy_from_slice(&5u32.to_le_bytes());
+    std::fs::write(&path, reseal(five)).unwrap();
+    let old = PlaceMap::load(&path).unwrap();
+    assert_eq!(old.state, map.state);
+    assert!(old.state.blocks.is_empty());
     // A direction outside {-1, 0, 1} (stored as 0..=2) is refused, naming the field.
-    bytes[body - 24..body - 16].copy_from_slice(&7u64.to_le_bytes());
+    bytes[body - 32..body - 24].copy_from_slice(&7u64.to_le_bytes());
     std::fs::write(&path, reseal(bytes)).unwrap();
     let err = PlaceMap::load(&path).unwrap_err();
     assert!(matches!(err, MapError::Malformed { .. }), "{err:?}");
@@ -1261,6 +1276,7 @@ fn sources_survive_saves_and_appends() {
             history: &[],
             explained: &[],
             chain: &Default::default(),
+            blocks: &[],
             new_sources: &new_sources,
         })
         .unwrap();

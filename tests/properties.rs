@@ -111,6 +111,9 @@ proptest! {
                     limits: vec![0.5, 0.25, value(7)],
                     hypotheses: vec![0, 1, columns],
                 },
+                blocks: (0..columns + pending)
+                    .map(|k| (0..1 + k % 3).map(|a| (0..n).map(|i| value(5000 + (k * 3 + a) * n + i)).collect()).collect())
+                    .collect(),
             },
         };
         let dir = tempfile::tempdir().unwrap();

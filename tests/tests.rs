@@ -21,6 +21,7 @@ mod homotopy;
 mod hostile;
 mod interrupt;
 mod keyframes;
+mod loop_atoms;
 mod loop_closure;
 mod map;
 mod map_session;

@@ -124,7 +124,7 @@ fn map_error(error: MapError, context: impl FnOnce() -> String) -> PyErr {
 /// LoopDetector(dim, map=None, *, descriptor="file", method="l1"|"nn", lam,
 /// lambda_rule="relative"|"absolute", tau, decision="explained"|"concentrated"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
-/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent, center, chain_bonus, chain_span, camera_step)
+/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent, center, chain_bonus, chain_span, camera_step, atoms="one"|"crops:CxR@S[:mirror][:whole]")
 ///
 /// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
 /// `settings` property shows the values in use. `lam` is relative to λ0 = max|Dᵀb| of each
@@ -237,14 +237,17 @@ impl PyLoopDetector {
     /// map it was loaded from) already holds raises ValueError unless `allow_duplicates`.
     /// Raises ValueError for a descriptor of the wrong length, with NaN/inf or zero norm; the
     /// detector is then unchanged. A frame is added whole or not at all, so a
-    /// KeyboardInterrupt between calls leaves the detector consistent.
-    #[pyo3(signature = (descriptor, id=None, allow_duplicates=false))]
+    /// KeyboardInterrupt between calls leaves the detector consistent. With the setting
+    /// `atoms` other than "one", `atoms` (2-D, one row per atom of the frame, e.g. crops of its
+    /// image) is the frame's block and is required; without it, it must be left out.
+    #[pyo3(signature = (descriptor, id=None, allow_duplicates=false, atoms=None))]
     fn add<'py>(
         &mut self,
         py: Python<'py>,
         descriptor: &Bound<'py, PyAny>,
         id: Option<&Bound<'py, PyAny>>,
         allow_duplicates: bool,
+        atoms: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let (id, source) = match id {
             None => (self.inner.frames().to_string(), FrameSource::Unknown),
@@ -261,11 +264,25 @@ impl PyLoopDetector {
         }
         let array = arrays::float64(descriptor, "descriptor", 1)?;
         let values = arrays::slice(arrays::vector(&array, "descriptor")?);
+        let block = match atoms {
+            Some(atoms) => {
+                let array = arrays::float64(atoms, "atoms", 2)?;
+                Some(arrays::owned_rows(arrays::matrix(&array, "atoms")?))
+            }
+            None => None,
+        };
         let inner = &mut self.inner;
-        let record = match &mut self.cluster {
+        let record = match (&mut self.cluster, block) {
+            (Some(_), Some(_)) => {
+                return Err(PyValueError::new_err(
+                    "atoms: a detector whose map lives on shards (map=) holds one column per \
+                     frame; blocks of atoms need the detector's own map",
+                ))
+            }
             // The shards are called from this thread, under the GIL.
-            Some(cluster) => cluster.process(py, inner, &values)?,
-            None => py.detach(|| inner.process(&values)).py()?,
+            (Some(cluster), None) => cluster.process(py, inner, &values)?,
+            (None, Some(block)) => py.detach(|| inner.process_block(&values, &block)).py()?,
+            (None, None) => py.detach(|| inner.process(&values)).py()?,
         };
         self.ids.push(id);
         let frame = self.sources.len();

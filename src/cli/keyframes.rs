@@ -476,6 +476,7 @@ fn save_session(
         history: Vec::new(),
         explained: Vec::new(),
         chain: Default::default(),
+        blocks: Vec::new(),
     };
     map.save(&mut ids, selector.map_json()?, state)
         .with_context(|| format!("cannot save map {}", map.path().display()))

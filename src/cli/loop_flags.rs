@@ -7,6 +7,7 @@
 use super::common::MethodChoice;
 use anyhow::{bail, Result};
 use clap::Args;
+use l1place::features::AtomSpec;
 use l1place::tasks::loop_closure::{
     Decision, Exclusion, Hypotheses, LambdaRule, LoopSettings, Method, Score, Slack,
 };
@@ -162,6 +163,27 @@ pub struct RecentArgs {
     pub camera_step: Option<f64>,
 }
 
+/// The map's places as blocks of atoms, for `loops` and `stream` (`match` has its own
+/// `--atoms`, for its reference).
+#[derive(Debug, Clone, Default, Args, Serialize)]
+pub struct AtomsArgs {
+    /// Each frame enters the map as a block of atoms: one (the whole frame) or
+    /// crops:CxR@S[:mirror][:whole], C x R crops of S times its width and height, spread from
+    /// edge to edge (:mirror adds each mirrored, :whole the whole frame); the query stays the
+    /// whole frame, solved over every atom, and a frame's evidence is its block's sum (nn: its
+    /// best atom's cosine). Image sources only [default: one].
+    #[arg(long, value_name = "SPEC")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub atoms: Option<AtomSpec>,
+}
+
+impl AtomsArgs {
+    /// The changes this flag makes.
+    pub fn changes(&self) -> Map<String, Value> {
+        given(self)
+    }
+}
+
 /// `--sequence`: a length K, or `auto` (K = 20 when the queries are a route, else 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SequenceArg {
@@ -242,6 +264,8 @@ mod tests {
         detector: DetectorArgs,
         #[command(flatten)]
         recent: RecentArgs,
+        #[command(flatten)]
+        atoms: AtomsArgs,
     }
 
     /// Every flag's id is a setting's name, and its help states the loops default of that

@@ -12,7 +12,8 @@
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
 use super::common::{DuplicateArgs, Duplicates};
 use super::interrupt;
-use super::loop_flags::RecentArgs;
+use super::loop_atoms;
+use super::loop_flags::{AtomsArgs, RecentArgs};
 pub use super::loop_flags::{DetectorArgs, SequenceArg};
 use super::loop_map::{self, stored_settings};
 use super::loop_report::*;
@@ -37,6 +38,8 @@ pub struct LoopsArgs {
     detector: DetectorArgs,
     #[command(flatten)]
     recent: RecentArgs,
+    #[command(flatten)]
+    atoms: AtomsArgs,
     /// Ground truth: matrix image (.bmp/.png), CSV of pairs i,j, CSV of poses (with --radius),
     /// or aligned:TOL for two traversals played one after the other (a ground-truth image
     /// among the frames is left out).
@@ -130,7 +133,14 @@ pub fn run_loops(args: LoopsArgs) -> Result<()> {
         true => None,
         false => loop_truth(&args, &loaded, window)?,
     };
+    let atoms = loop_settings(&args, &base, Method::L1)?.atoms;
+    let blocks = loop_atoms::frame_blocks(&loaded, args.descriptor.descriptor, &atoms)?;
+    let blocks = blocks.map(|(blocks, seconds)| {
+        loaded.describe_seconds += seconds;
+        blocks
+    });
     let run = LoopsRun {
+        blocks,
         ids: map.as_ref().map(MapSession::ids).unwrap_or_default(),
         args: &args,
         loaded,
@@ -195,6 +205,8 @@ struct LoopsRun<'a> {
     truth: Option<GroundTruth>,
     ids: Vec<String>,
     continued: bool,
+    /// Each frame's block of atoms (`--atoms` other than one).
+    blocks: Option<Vec<Vec<Vec<f64>>>>,
 }
 
 impl LoopsRun<'_> {
@@ -234,6 +246,7 @@ impl LoopsRun<'_> {
             map,
             sources,
             ids,
+            blocks,
             ..
         } = self;
         let mut saving = map.as_mut().filter(|_| pass == 0);
@@ -253,7 +266,8 @@ impl LoopsRun<'_> {
             }
             Ok(())
         };
-        let (records, seconds) = run_frames(loaded, method, &mut detector, segment, saved)?;
+        let frames = (&*loaded, blocks.as_deref());
+        let (records, seconds) = run_frames(frames, method, &mut detector, segment, saved)?;
         if let Some(map) = saving {
             loop_map::save(map, &detector, ids)?;
         }
@@ -350,13 +364,14 @@ fn prefix_truth(truth: &GroundTruth, frames: usize) -> GroundTruth {
 }
 
 /// Runs the frames through the online detector with [`LoopDetector::process_batch`] (frames
-/// solved in parallel, the same records as one by one), a few blocks at a time so that a
+/// solved in parallel, the same records as one by one; with their blocks of atoms when given,
+/// [`LoopDetector::process_batch_blocks`]), a few blocks at a time so that a
 /// signal ([`interrupt::requested`]) stops it between blocks, telling `saved` after each block
 /// with its range of frames and whether it ends a `segment` (for the map's intermediate
 /// saves); with a progress bar. The records (of the frames processed before a stop) and the
 /// wall time.
 fn run_frames(
-    loaded: &Loaded,
+    (loaded, blocks): (&Loaded, Option<&[Vec<Vec<f64>>]>),
     method: Method,
     detector: &mut LoopDetector,
     segment: usize,
@@ -380,9 +395,13 @@ fn run_frames(
         let next_segment = (start / segment + 1).saturating_mul(segment);
         let next_block = ((first + start) / block + 1) * block - first;
         let end = next_block.min(next_segment).min(frames.len());
-        let done = detector
-            .process_batch(&frames.descriptors[start..end], |k| bar.inc(k as u64))
-            .map_err(|error| named(error, first + records.len(), &frames.names[start..end]))?;
+        let descriptors = &frames.descriptors[start..end];
+        let tell = |k: usize| bar.inc(k as u64);
+        let done = match blocks {
+            Some(blocks) => detector.process_batch_blocks(descriptors, &blocks[start..end], tell),
+            None => detector.process_batch(descriptors, tell),
+        }
+        .map_err(|error| named(error, first + records.len(), &frames.names[start..end]))?;
         records.extend(done);
         saved(detector, start..end, end == next_segment)?;
         start = end;
@@ -395,7 +414,8 @@ fn run_frames(
 /// map's stored settings, else the defaults).
 fn loop_settings(args: &LoopsArgs, base: &LoopSettings, method: Method) -> Result<LoopSettings> {
     let settings = args.detector.settings_over(base.clone(), method)?;
-    Ok(settings.with_changes(&args.recent.changes())?)
+    let settings = settings.with_changes(&args.recent.changes())?;
+    Ok(settings.with_changes(&args.atoms.changes())?)
 }
 
 /// Ground truth of a `loops` run: from --gt, or the synthetic world's own.

@@ -247,6 +247,7 @@ pub(super) fn save_reference_map(
             history: Vec::new(),
             explained: Vec::new(),
             chain: Default::default(),
+            blocks: Vec::new(),
         },
         sources,
     };

@@ -7,6 +7,7 @@ mod demo;
 mod describe;
 mod interrupt;
 mod keyframes;
+mod loop_atoms;
 mod loop_flags;
 mod loop_map;
 mod loop_report;

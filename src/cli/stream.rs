@@ -20,13 +20,14 @@
 
 use super::common::Duplicates;
 use super::interrupt;
-use super::loop_flags::{DetectorArgs, RecentArgs};
+use super::loop_atoms;
+use super::loop_flags::{AtomsArgs, DetectorArgs, RecentArgs};
 use super::loop_map::{self, stored_settings};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::map::MapSession;
 use l1place::datasets::FrameSource;
-use l1place::features::{load_grey, DescriptorSpec, Extractor};
+use l1place::features::{load_grey, AtomSpec, DescriptorSpec, Extractor};
 use l1place::tasks::content_stride::{StrideSettings, MOVING_LAG};
 use l1place::tasks::keyframer::{choose_selector, Keyframer, SelectorKind, SelectorSettings};
 use l1place::tasks::keyframes::KeyframeSettings;
@@ -54,6 +55,9 @@ pub struct StreamArgs {
     detector: DetectorArgs,
     #[command(flatten)]
     recent: RecentArgs,
+    /// With --atoms other than one the frames must be `image` lines.
+    #[command(flatten)]
+    atoms: AtomsArgs,
     /// Which selector flags keyframes, as `l1place keyframes --selector`: content-stride (the
     /// default, docs/decisions/25-keyframes-scale-free.md) or l1 (selected too by
     /// --keyframe-tau or --keyframe-lambda) [default: content-stride].
@@ -223,7 +227,7 @@ impl Stream {
         if let Some(held) = self.held(&source).map_err(|message| fail(&id, message))? {
             return Ok(Outcome::Held { id, frame: held });
         }
-        let descriptor = self
+        let (descriptor, block) = self
             .descriptor(input.descriptor, input.image)
             .map_err(|message| fail(&id, message))?;
         if self.detector.is_none() {
@@ -243,9 +247,11 @@ impl Stream {
             .detector
             .as_mut()
             .ok_or_else(|| fail(&id, "no detector".into()))?;
-        let record = detector
-            .process(&descriptor)
-            .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?;
+        let record = match &block {
+            Some(block) => detector.process_block(&descriptor, block),
+            None => detector.process(&descriptor),
+        }
+        .map_err(|e| fail(&id, super::common::error_line(&anyhow::Error::from(e))))?;
         // The detector accepted the descriptor (length, finite, non-zero): so does the selector.
         let keyframe = self
             .keyframes
@@ -284,18 +290,33 @@ impl Stream {
         }
     }
 
-    /// The descriptor of a line: given, or described from its image.
+    /// The descriptor of a line: given, or described from its image (with its block of atoms
+    /// when the map's frames are blocks, [`LoopSettings::atoms`]).
+    #[allow(clippy::type_complexity)]
     fn descriptor(
         &self,
         descriptor: Option<Vec<f64>>,
         image: Option<PathBuf>,
-    ) -> std::result::Result<Vec<f64>, String> {
+    ) -> std::result::Result<(Vec<f64>, Option<Vec<Vec<f64>>>), String> {
+        let atoms = self.settings.atoms;
+        let blocks = atoms != AtomSpec::One;
         match (descriptor, image) {
-            (Some(d), None) => Ok(d),
+            (Some(_), None) if blocks => Err(format!(
+                "this stream's frames are blocks of atoms (--atoms {atoms}), cut from each \
+                 image: send \"image\" lines"
+            )),
+            (Some(d), None) => Ok((d, None)),
             (None, Some(path)) => match &self.extractor {
-                Some(extractor) => load_grey(&path)
-                    .and_then(|image| extractor.describe(&image))
-                    .map_err(|e| super::common::error_line(&anyhow::Error::from(e))),
+                Some(extractor) => {
+                    let whole = load_grey(&path)
+                        .and_then(|image| extractor.describe(&image))
+                        .map_err(|e| super::common::error_line(&anyhow::Error::from(e)))?;
+                    let block = blocks
+                        .then(|| loop_atoms::image_block(extractor, &atoms, &path))
+                        .transpose()
+                        .map_err(|e| super::common::error_line(&e))?;
+                    Ok((whole, block))
+                }
                 None => Err(format!(
                     "this stream uses --descriptor {}: send \"descriptor\" lines, or start it \
                      with an image descriptor such as --descriptor thumb:8x6",
@@ -460,7 +481,8 @@ impl Stream {
         let settings = args
             .detector
             .settings_over(stored, method)?
-            .with_changes(&args.recent.changes())?;
+            .with_changes(&args.recent.changes())?
+            .with_changes(&args.atoms.changes())?;
         let spec = map
             .as_ref()
             .map(MapSession::spec)

@@ -20,10 +20,13 @@ use super::{load_grey, Extractor, FeatureError, GreyImage, Result};
 /// The largest number of crops on one side of the grid.
 pub const MAX_CROP_GRID: usize = 9;
 
-/// Which views of a reference image become its atoms.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Which views of a reference image become its atoms (serialised as its text, `one` or
+/// `crops:CxR@S[:mirror][:whole]`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(into = "String", try_from = "String")]
 pub enum AtomSpec {
     /// The whole image: one atom per place.
+    #[default]
     One,
     /// A grid of crops, optionally mirrored, optionally with the whole image.
     Crops {
@@ -164,6 +167,20 @@ impl fmt::Display for AtomSpec {
     }
 }
 
+impl From<AtomSpec> for String {
+    fn from(spec: AtomSpec) -> String {
+        spec.to_string()
+    }
+}
+
+impl TryFrom<String> for AtomSpec {
+    type Error = FeatureError;
+
+    fn try_from(text: String) -> Result<Self> {
+        text.parse()
+    }
+}
+
 impl FromStr for AtomSpec {
     type Err = FeatureError;
 
@@ -233,7 +250,7 @@ pub fn describe_atoms(
 
 /// The descriptors of `views`, leaving out a constant view (a crop of sky or of a black
 /// border has no unit-norm descriptor); an error when every view is constant.
-fn describe_views(extractor: &Extractor, views: &[GreyImage]) -> Result<Vec<Vec<f64>>> {
+pub fn describe_views(extractor: &Extractor, views: &[GreyImage]) -> Result<Vec<Vec<f64>>> {
     let mut block = Vec::with_capacity(views.len());
     for view in views {
         match extractor.describe(view) {

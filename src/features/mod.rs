@@ -31,7 +31,7 @@ mod resize;
 mod spec;
 mod thumb;
 
-pub use atoms::{describe_atoms, AtomSpec, MAX_CROP_GRID};
+pub use atoms::{describe_atoms, describe_views, AtomSpec, MAX_CROP_GRID};
 pub use base::{
     BaseSpec, DEFAULT_CENTRIST_LEVEL, DEFAULT_PHOG_LEVEL, GIST_DIM, MAX_CENTRIST_LEVEL,
     MAX_HOG_SHIFT, MAX_PHOG_LEVEL, MAX_SIDE,

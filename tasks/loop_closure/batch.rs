@@ -25,7 +25,8 @@ impl LoopDetector {
         descriptors: &[Vec<f64>],
         done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
-        self.pipeline(descriptors, true, done)
+        self.check_blocks(false)?;
+        self.pipeline(descriptors, None, true, done)
     }
 
     /// Frames in one block of the batch calls: [`CHUNKS_PER_THREAD`] chunks per thread, fewer
@@ -33,7 +34,7 @@ impl LoopDetector {
     /// frame, would pass [`BATCH_BYTES`].
     pub(super) fn batch_block(&self) -> usize {
         let threads = rayon::current_num_threads().max(1);
-        let per_frame = 2 * 3 * std::mem::size_of::<f64>() * self.dictionary.cols().max(1);
+        let per_frame = 2 * 3 * std::mem::size_of::<f64>() * self.atom_columns().max(1);
         (BATCH_BYTES / per_frame).clamp(
             BATCH_CHUNK * threads,
             BATCH_CHUNK * CHUNKS_PER_THREAD * threads,
@@ -59,23 +60,29 @@ impl LoopDetector {
         Ok(records)
     }
 
-    /// Admits a block's frames to the map in order (when `grow`), noting the map's size and
-    /// the recent past and camera step each frame is solved with.
+    /// Admits a block's frames (with their blocks of atoms, when frames are blocks) to the map
+    /// in order (when `grow`), noting the map's size and the recent past and camera step each
+    /// frame is solved with.
     #[allow(clippy::type_complexity)]
     fn admit_block(
         &mut self,
         first: usize,
         units: &[Vec<f64>],
+        blocks: Vec<Vec<Vec<f64>>>,
         grow: bool,
     ) -> Result<(Vec<(Option<usize>, Option<f64>)>, Vec<usize>), LoopError> {
         let mut sizes = Vec::with_capacity(units.len());
         let mut recents = Vec::with_capacity(units.len());
+        let mut blocks = blocks.into_iter();
         self.with_own_map(|detector, map| {
             for (i, unit) in units.iter().enumerate() {
                 sizes.push(map.cols());
                 let recent = grow.then(|| detector.recent_window());
                 recents.push((recent, recent.and(detector.camera_step())));
                 if grow {
+                    if let Some(block) = blocks.next() {
+                        detector.pending_blocks.push_back(block);
+                    }
                     detector.admit(map, first + i, unit.clone())?;
                 }
             }
@@ -84,11 +91,13 @@ impl LoopDetector {
     }
 
     /// The batch calls, block by block: settle each frame's map (`grow`: the frames enter the
-    /// map as [`LoopDetector::process`] would put them; else the map stays as it is), then
-    /// solve the block in parallel while the block before it is scored.
+    /// map as [`LoopDetector::process`] would put them, with their blocks of atoms when given;
+    /// else the map stays as it is), then solve the block in parallel while the block before
+    /// it is scored.
     pub(super) fn pipeline(
         &mut self,
         descriptors: &[Vec<f64>],
+        atoms: Option<&[Vec<Vec<f64>>]>,
         grow: bool,
         mut done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
@@ -104,24 +113,38 @@ impl LoopDetector {
             let (frames, after) = rest.split_at(self.batch_block().min(rest.len()));
             rest = after;
             let first = self.frames + unscored.len();
+            let done_before = descriptors.len() - rest.len() - frames.len();
             let mut units = Vec::with_capacity(frames.len());
+            let mut blocks = Vec::new();
             for (i, descriptor) in frames.iter().enumerate() {
-                match self.unit_descriptor(first + i, descriptor) {
-                    Ok(unit) => units.push(unit),
-                    Err(error) => {
+                let block = atoms.map(|a| self.unit_block(first + i, &a[done_before + i]));
+                match (self.unit_descriptor(first + i, descriptor), block) {
+                    (Ok(unit), None) => units.push(unit),
+                    (Ok(unit), Some(Ok(block))) => {
+                        units.push(unit);
+                        blocks.push(block);
+                    }
+                    (Err(error), _) | (_, Some(Err(error))) => {
                         fault = Some(error);
                         break;
                     }
                 }
             }
-            let (recents, sizes) = self.admit_block(first, &units, grow)?;
+            let (recents, sizes) = self.admit_block(first, &units, blocks, grow)?;
             // Solving reads only the map, the settings and the solvers; scoring never reads
-            // the map, so the map is lent to the solves for the time of the block.
-            let dictionary = std::mem::take(&mut self.dictionary);
+            // the map, so the map (its atoms, when frames are blocks) is lent to the solves for
+            // the time of the block.
+            let with_blocks = self.has_blocks();
+            let dictionary = match with_blocks {
+                true => std::mem::take(&mut self.atoms),
+                false => std::mem::take(&mut self.dictionary),
+            };
+            let ends = std::mem::take(&mut self.block_ends);
             let settings = self.settings.clone();
             let solving = Solving {
                 settings: &settings,
                 first_frame: self.first_frame,
+                blocks: with_blocks.then_some(ends.as_slice()),
             };
             let solvers = self.block_solvers(first, units.len());
             let previous = std::mem::take(&mut unscored);
@@ -137,7 +160,11 @@ impl LoopDetector {
                     answer.record.camera_step = *step;
                 }
             }
-            self.dictionary = dictionary;
+            match with_blocks {
+                true => self.atoms = dictionary,
+                false => self.dictionary = dictionary,
+            }
+            self.block_ends = ends;
             if let Some(solver) = solver {
                 self.solver = solver;
             }
@@ -200,6 +227,6 @@ impl LoopDetector {
         descriptors: &[Vec<f64>],
         done: impl FnMut(usize),
     ) -> Result<Vec<LoopRecord>, LoopError> {
-        self.pipeline(descriptors, false, done)
+        self.pipeline(descriptors, None, false, done)
     }
 }

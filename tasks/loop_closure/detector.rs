@@ -67,6 +67,9 @@ impl LoopDetector {
             column_sum: vec![0.0; dimension],
             first_frame: 0,
             pending: VecDeque::new(),
+            atoms: Dictionary::new(dimension, Normalization::Require),
+            block_ends: Vec::new(),
+            pending_blocks: VecDeque::new(),
             solver: Homotopy::default(),
             frames: 0,
             similarity: Vec::new(),
@@ -143,6 +146,7 @@ impl LoopDetector {
     /// Processes the next frame's descriptor and returns its record.
     pub fn process(&mut self, descriptor: &[f64]) -> Result<LoopRecord, LoopError> {
         self.own_map()?;
+        self.check_blocks(false)?;
         let frame = self.frames;
         let unit = self.unit_descriptor(frame, descriptor)?;
         self.with_own_map(|detector, map| detector.process_over(map, frame, unit))
@@ -209,6 +213,11 @@ impl LoopDetector {
                 return Err(refused("map", "lost".into(), reason));
             }
         };
+        if self.has_blocks() {
+            let reason = "a map held outside the detector (on shards) holds one column per \
+                          frame: blocks of atoms need the detector's own map";
+            return Err(refused("atoms", self.settings.atoms.to_string(), reason));
+        }
         if self.settings.center {
             let reason = "whitening needs the whole map's mean column and a whitened copy of \
                           every column each frame, which a map held outside the detector \
@@ -271,6 +280,9 @@ impl LoopDetector {
             };
             push_column(map, &mut self.column_sum, frame, oldest)?;
             self.pending.pop_front();
+            if let Some(block) = self.pending_blocks.pop_front() {
+                self.push_block(frame, &block)?;
+            }
         }
         Ok(())
     }
@@ -300,6 +312,7 @@ impl LoopDetector {
     /// Adds a frame straight to the dictionary (a reference map), bypassing the window.
     pub fn insert_reference(&mut self, descriptor: &[f64]) -> Result<(), LoopError> {
         self.own_map()?;
+        self.check_blocks(false)?;
         let frame = self.dictionary.cols();
         let unit = self.unit_descriptor(frame, descriptor)?;
         push_column(&mut self.dictionary, &mut self.column_sum, frame, &unit)
@@ -341,6 +354,11 @@ impl LoopDetector {
         let solving = Solving {
             settings: &self.settings,
             first_frame: self.first_frame,
+            blocks: self.has_blocks().then_some(self.block_ends.as_slice()),
+        };
+        let map: &dyn MapAccess = match solving.blocks {
+            Some(_) => &self.atoms,
+            None => map,
         };
         let mut answer = solving.answer(map, &mut self.solver, frame, b, buffers)?;
         answer.record.recent_past = recent;
@@ -396,6 +414,7 @@ impl LoopDetector {
         let solving = Solving {
             settings: &self.settings,
             first_frame: self.first_frame,
+            blocks: None,
         };
         self.solver.forget_hints();
         let answer = solving.answer(map, &mut self.solver, frame, b, buffers);

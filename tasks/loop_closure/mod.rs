@@ -40,6 +40,7 @@
 //! 100 % precision from 0.25 (`coefficient`) to 0.73; see the README for the defaults. The dictionary, the solver
 //! workspaces and the evidence history persist across frames.
 
+mod atoms;
 mod batch;
 mod chain;
 mod decision;
@@ -96,6 +97,13 @@ pub struct LoopDetector {
     first_frame: usize,
     /// Descriptors of the last W frames, not yet candidates.
     pending: VecDeque<Vec<f64>>,
+    /// The atoms of the map's frames, block after block ([`LoopSettings::atoms`]; empty with
+    /// one atom per frame, whose atom is its column of `dictionary`).
+    atoms: Dictionary,
+    /// The atom count of `atoms` after each frame of the map.
+    block_ends: Vec<usize>,
+    /// The blocks of the pending frames, oldest first (empty with one atom per frame).
+    pending_blocks: VecDeque<Vec<Vec<f64>>>,
     solver: Homotopy,
     frames: usize,
     similarity: Vec<f64>,

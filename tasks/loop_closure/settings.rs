@@ -2,6 +2,7 @@
 //! the defaults `match` uses instead.
 
 use super::{LoopError, Method};
+use crate::features::AtomSpec;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
@@ -256,6 +257,11 @@ pub struct LoopSettings {
     /// window W (the recent past's floor) as `⌈W·s⌉`, so a camera recording r times as many
     /// frames per metre is judged over the same stretch of its route.
     pub camera_step: f64,
+    /// Each frame admitted into the map as a block of its atoms ([`AtomSpec`]: `one`, the whole
+    /// frame, or shifted and scaled crops of it): the query stays the whole frame, the solve
+    /// runs over the atoms, and a frame's evidence is its block's sum (the baseline's cosine
+    /// its block's best), as `match --atoms` reads places. Not with `center`.
+    pub atoms: AtomSpec,
 }
 
 impl Default for LoopSettings {
@@ -287,6 +293,7 @@ impl Default for LoopSettings {
             chain_bonus: CHAIN_BONUS,
             chain_span: CHAIN_SPAN,
             camera_step: 0.0,
+            atoms: AtomSpec::One,
         }
     }
 }
@@ -468,6 +475,20 @@ impl LoopSettings {
                 name: "camera_step",
                 value: self.camera_step.to_string(),
                 reason: "must be in [0, 1) (0 turns the camera step off)",
+            });
+        }
+        if let Err(error) = self.atoms.validate() {
+            return Err(LoopError::InvalidSetting {
+                name: "atoms",
+                value: error.to_string(),
+                reason: "not a valid block of atoms",
+            });
+        }
+        if self.center && self.atoms != AtomSpec::One {
+            return Err(LoopError::InvalidSetting {
+                name: "atoms",
+                value: self.atoms.to_string(),
+                reason: "centring whitens one column per frame: blocks of atoms need center off",
             });
         }
         if !(0.0..=1.0).contains(&self.pattern_threshold) {

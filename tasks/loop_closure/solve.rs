@@ -15,13 +15,17 @@ use rayon::prelude::*;
 /// chunk of 256 and one of 44).
 pub const BATCH_CHUNK: usize = 64;
 
-/// What a frame's solve reads of its detector besides the map: the settings and the frame
-/// index of column 0. Borrowing only these lets a block of frames be solved while the frames
+/// What a frame's solve reads of its detector besides the map: the settings, the frame
+/// index of column 0 and, when frames are blocks of atoms, where each frame's block ends in
+/// the map of atoms. Borrowing only these lets a block of frames be solved while the frames
 /// before it are scored.
 #[derive(Clone, Copy)]
 pub(super) struct Solving<'a> {
     pub(super) settings: &'a LoopSettings,
     pub(super) first_frame: usize,
+    /// The atom count after each frame of the map ([`LoopSettings::atoms`]; `None`: one
+    /// column per frame).
+    pub(super) blocks: Option<&'a [usize]>,
 }
 
 impl Solving<'_> {
@@ -49,7 +53,7 @@ impl Solving<'_> {
             .map(|(range, mut solver)| {
                 let answers = range
                     .map(|i| {
-                        let map = dictionary.prefix(sizes[i]);
+                        let map = dictionary.prefix(self.map_columns(sizes[i]));
                         self.answer(&map, &mut solver, first + i, &units[i], Buffers::default())
                     })
                     .collect();
@@ -63,6 +67,15 @@ impl Solving<'_> {
             last = Some(solver);
         }
         (answers, last)
+    }
+
+    /// Columns of the solve's map for a map of `frames` frames: the frames, or their atoms.
+    pub(super) fn map_columns(&self, frames: usize) -> usize {
+        match (self.blocks, frames.checked_sub(1)) {
+            (Some(ends), Some(last)) => ends.get(last).copied().unwrap_or(0),
+            (Some(_), None) => 0,
+            (None, _) => frames,
+        }
     }
 
     /// What one frame's solve (or match) against `map` (the dictionary as the frame saw it, in
@@ -109,6 +122,9 @@ impl Solving<'_> {
                     answer.record.solve_seconds = started.elapsed().as_secs_f64();
                 }
             }
+        }
+        if let Some(ends) = self.blocks {
+            self.fold_blocks(ends, &mut answer);
         }
         Ok(answer)
     }

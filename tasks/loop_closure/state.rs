@@ -32,6 +32,7 @@ impl LoopDetector {
             history: self.history.iter().cloned().collect(),
             explained: self.explained.iter().copied().collect(),
             chain: self.chain.state(),
+            blocks: self.blocks_from(column),
         }
     }
 
@@ -40,6 +41,19 @@ impl LoopDetector {
     pub fn from_state(settings: LoopSettings, state: MapState) -> Result<Self, LoopError> {
         let mut detector = LoopDetector::new(settings, state.dimension)?;
         let n = state.dimension.max(1);
+        let stored = state.columns.len() / n + state.pending.len();
+        detector.check_restored_blocks(stored, state.blocks.len())?;
+        let mut blocks = state.blocks.into_iter();
+        for k in 0..state.columns.len() / n {
+            if let Some(block) = blocks.next() {
+                detector.check_restored_block(k, &block)?;
+                detector.push_block(k, &block)?;
+            }
+        }
+        for block in blocks {
+            detector.check_restored_block(detector.block_ends.len(), &block)?;
+            detector.pending_blocks.push_back(block);
+        }
         let (map, sum) = (&mut detector.dictionary, &mut detector.column_sum);
         for (k, column) in state.columns.chunks(n).enumerate() {
             let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();

@@ -33,6 +33,9 @@ pub struct MapDelta<'a> {
     pub new_sources: &'a [FrameSource],
     /// The chain of hypotheses now (it replaces the stored one).
     pub chain: &'a ChainState,
+    /// The blocks of atoms of the new columns, then of the pending frames (these replace the
+    /// stored pending blocks); empty with one atom per frame.
+    pub blocks: &'a [Vec<Vec<f64>>],
 }
 
 /// A map file held by one writer: the lock, and what the file holds, so that saves can append
@@ -174,6 +177,7 @@ impl MapAppender {
         put_floats(&mut body, delta.explained);
         put_sources(&mut body, delta.new_sources);
         put_chain(&mut body, delta.chain);
+        put_blocks(&mut body, delta.blocks);
         let mut segment = Vec::with_capacity(body.len() + 20);
         segment.extend_from_slice(&SEGMENT_MAGIC);
         put_u64(&mut segment, body.len());

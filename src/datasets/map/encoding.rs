@@ -14,7 +14,7 @@ pub const MAGIC: [u8; 8] = *b"L1PLMAP\0";
 /// The first eight bytes of every append segment.
 pub const SEGMENT_MAGIC: [u8; 8] = *b"L1PLSEG\0";
 /// The format version this build writes, and the newest it reads.
-pub const FORMAT_VERSION: u32 = 5;
+pub const FORMAT_VERSION: u32 = 6;
 /// Bytes before the spec: magic, version, total length.
 pub(super) const PREFIX: u64 = 8 + 4 + 8;
 /// Smallest possible file: prefix, empty spec, five counts, empty settings, checksum.
@@ -65,6 +65,18 @@ pub(super) fn put_chain(out: &mut Vec<u8>, chain: &ChainState) {
     put_u64(out, chain.hypotheses.len());
     for &h in &chain.hypotheses {
         put_u64(out, h);
+    }
+}
+
+/// The blocks of atoms: a count b (`u64`), the b block sizes (`u64` each), then every atom of
+/// every block in order (`f64`, n values each).
+pub(super) fn put_blocks(out: &mut Vec<u8>, blocks: &[Vec<Vec<f64>>]) {
+    put_u64(out, blocks.len());
+    for block in blocks {
+        put_u64(out, block.len());
+    }
+    for atom in blocks.iter().flatten() {
+        out.extend_from_slice(&le_bytes(atom));
     }
 }
 
@@ -280,6 +292,33 @@ impl<R: Read> Fields<'_, R> {
             limits,
             hypotheses,
         })
+    }
+
+    /// The blocks of atoms of `dimension` values (version ≥ 6; none before).
+    pub(super) fn blocks(
+        &mut self,
+        version: u32,
+        dimension: usize,
+    ) -> Result<Vec<Vec<Vec<f64>>>, MapError> {
+        if version < 6 {
+            return Ok(Vec::new());
+        }
+        let count = self.count("blocks")?;
+        if (count as u64).saturating_mul(8) > self.left {
+            return Err(self.too_large(format!("{count} blocks")));
+        }
+        let sizes = (0..count)
+            .map(|_| self.count("block size"))
+            .collect::<Result<Vec<_>, _>>()?;
+        let atoms = sizes
+            .iter()
+            .try_fold(0usize, |total, &size| total.checked_add(size))
+            .ok_or_else(|| self.too_large(format!("blocks of {count} sizes")))?;
+        let mut atoms = self.descriptors(atoms, dimension, "atoms")?.into_iter();
+        Ok(sizes
+            .iter()
+            .map(|&size| atoms.by_ref().take(size).collect())
+            .collect())
     }
 
     /// The frame sources (version ≥ 4; none before).

@@ -107,6 +107,22 @@ impl PlaceMap {
                 self.state.frames
             ));
         }
+        let blocks = &self.state.blocks;
+        if !blocks.is_empty() && blocks.len() != self.stored() {
+            return Some(format!(
+                "{} blocks of atoms for {} stored frames",
+                blocks.len(),
+                self.stored()
+            ));
+        }
+        if let Some(k) = blocks
+            .iter()
+            .position(|b| b.is_empty() || b.iter().any(|a| a.len() != n))
+        {
+            return Some(format!(
+                "block {k} is empty or holds an atom not of {n} values"
+            ));
+        }
         let columns = self.state.columns.len() / n;
         if let Some(k) = self.state.history.iter().position(|h| h.len() > columns) {
             return Some(format!(
@@ -164,6 +180,7 @@ impl PlaceMap {
         put_floats(&mut history, &state.explained);
         put_sources(&mut history, &self.sources);
         put_chain(&mut history, &state.chain);
+        put_blocks(&mut history, &state.blocks);
         let total = (header.len() + payload_bytes + history.len() + 4) as u64;
         header[12..20].copy_from_slice(&total.to_le_bytes());
 
@@ -435,6 +452,7 @@ impl<R: Read> Fields<'_, R> {
         let explained = self.explained(version)?;
         let sources = self.sources(version)?;
         let chain = self.chain(version)?;
+        let blocks = self.blocks(version, dimension)?;
         if self.left != 0 {
             return Err(self.malformed(format!(
                 "{} unexplained bytes before the checksum",
@@ -454,6 +472,7 @@ impl<R: Read> Fields<'_, R> {
                 history,
                 explained,
                 chain,
+                blocks,
             },
             sources,
         })
@@ -484,8 +503,16 @@ impl<R: Read> Fields<'_, R> {
         let explained = self.explained(version)?;
         let sources = self.sources(version)?;
         let chain = self.chain(version)?;
+        let blocks = self.blocks(version, n)?;
         if self.left != 0 {
             return Err(self.malformed(format!("{} unexplained bytes in a segment", self.left)));
+        }
+        if !blocks.is_empty() || !map.state.blocks.is_empty() {
+            // The pending frames' blocks are replaced, the new columns' follow the stored ones.
+            map.state
+                .blocks
+                .truncate(map.state.columns.len() / n.max(1));
+            map.state.blocks.extend(blocks);
         }
         map.sources.extend(sources);
         map.ids.extend(new_ids);

@@ -144,6 +144,7 @@ impl MapSession {
                 history: std::mem::take(&mut state.history),
                 explained: std::mem::take(&mut state.explained),
                 chain: std::mem::take(&mut state.chain),
+                blocks: std::mem::take(&mut state.blocks),
                 ..*state
             },
         })
@@ -245,6 +246,7 @@ impl MapSession {
             history: &tail.history,
             explained: &tail.explained,
             chain: &tail.chain,
+            blocks: &tail.blocks,
             new_sources: sources
                 .get(self.writer.saved_sources()..)
                 .unwrap_or_default(),

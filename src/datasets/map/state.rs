@@ -22,6 +22,11 @@ pub struct MapState {
     /// The chain of hypotheses the last frames pointed to (empty for maps before format
     /// version 5).
     pub chain: ChainState,
+    /// The atoms of every stored frame when frames are blocks of atoms (the loop detector's
+    /// `atoms`): one block per dictionary column, then one per pending frame, each a list of
+    /// unit descriptors of n values (empty with one atom per frame and for maps before format
+    /// version 6).
+    pub blocks: Vec<Vec<Vec<f64>>>,
 }
 
 /// The chain of hypotheses the last frames pointed to, one step after another in one

@@ -33,6 +33,7 @@ fn main() {
             history: Vec::new(),
             explained: Vec::new(),
             chain: Default::default(),
+            blocks: Vec::new(),
         },
         sources: Vec::new(),
     };
@@ -58,6 +59,7 @@ fn main() {
                 history: &[],
                 explained: &[],
                 chain: &Default::default(),
+                blocks: &[],
                 new_sources: &[],
             })
             .expect("append");
