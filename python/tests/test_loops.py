@@ -340,3 +340,27 @@ def test_an_id_the_detector_holds_is_refused_unless_duplicates_are_allowed(tmp_p
     with pytest.raises(ValueError, match="frame 7"):
         loaded.add(world[7], id="f7")
     assert loaded.add(world[7], id="f7", allow_duplicates=True)["frame"] == 20
+
+
+def test_frames_as_blocks_of_atoms_round_trip_and_need_their_atoms(tmp_path, world):
+    rng = np.random.default_rng(3)
+    blocks = [np.stack([d, d + 0.05 * rng.standard_normal(d.shape)]) for d in world[:200]]
+    detector = l1place.LoopDetector(48, atoms="crops:2x1@0.8")
+    assert detector.settings["atoms"] == "crops:2x1@0.8"
+    with pytest.raises(ValueError, match="atoms"):
+        detector.add(world[0])
+    first = [detector.add(d, id=f"f{k}", atoms=b) for k, (d, b) in enumerate(zip(world[:128], blocks))]
+    assert all(r["dictionary_size"] <= r["frame"] for r in first)
+    path = tmp_path / "blocks.map"
+    detector.save(path)
+    loaded = l1place.LoopDetector.load(path)
+    assert loaded.settings["atoms"] == "crops:2x1@0.8"
+    pairs = list(zip(world[128:200], blocks[128:200]))
+    rest = [loaded.add(d, id=f"f{128 + k}", atoms=b) for k, (d, b) in enumerate(pairs)]
+    whole = l1place.LoopDetector(48, atoms="crops:2x1@0.8")
+    expected = [whole.add(d, id=f"f{k}", atoms=b) for k, (d, b) in enumerate(zip(world[:200], blocks))]
+    assert all(same(a, b) for a, b in zip(first + rest, expected))
+    with pytest.raises(ValueError, match="atoms"):
+        l1place.LoopDetector(48).add(world[0], atoms=blocks[0])
+    with pytest.raises(ValueError, match="atoms"):
+        l1place.LoopDetector(48, atoms="crops:2x1@0.8", center=True)

@@ -293,13 +293,15 @@ impl LoopDetector {
         self.history.back().map_or(&[], Vec::as_slice)
     }
 
-    /// Cosines `aⱼᵀb` of the last processed frame with each dictionary column.
+    /// Cosines `aⱼᵀb` of the last processed frame with each dictionary column (with blocks of
+    /// atoms, each frame's best atom).
     pub fn cosines(&self) -> &[f64] {
         &self.similarity
     }
 
     /// Signed normalised coefficients `x̂_j` of the last ℓ1 solve, one per dictionary column
-    /// (empty for the nearest-neighbour method).
+    /// (with blocks of atoms, each frame's block summed; empty for the nearest-neighbour
+    /// method).
     pub fn coefficients(&self) -> &[f64] {
         &self.coefficients
     }
