@@ -54,6 +54,7 @@ pub(crate) mod scoring;
 mod settings;
 mod solve;
 mod state;
+mod validation;
 
 pub use crate::datasets::map::MapState;
 pub use chain::CHAIN_STEP;
