@@ -4,23 +4,9 @@
 //! constant is a typed error (a one-line error in the CLI).
 
 use crate::common;
+use crate::common::loops::world;
 
-use l1place::datasets::{load_frames, Source, SyntheticConfig};
-use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{LoopDetector, LoopError, LoopRecord, LoopSettings, STEP_CAP};
-
-fn world() -> Vec<Vec<f64>> {
-    let spec: DescriptorSpec = "thumb:8x6".parse().unwrap();
-    let frames = load_frames(
-        &Source::Synthetic,
-        spec,
-        &SyntheticConfig::default(),
-        false,
-        &|_, _| {},
-    )
-    .unwrap();
-    frames.descriptors
-}
 
 fn with_step(fraction: f64) -> LoopSettings {
     LoopSettings {

@@ -4,34 +4,11 @@
 //! and closer the crops give the true place more of the evidence than one atom does.
 
 use crate::common;
+use crate::common::loops::{refused_setting, untimed, world};
 use l1place::datasets::map::{MapAppender, MapDelta, PlaceMap};
-use l1place::datasets::{load_frames, Source, SyntheticConfig};
 use l1place::engine::{Dictionary, Normalization};
 use l1place::features::{describe_views, AtomSpec, Extractor, GreyImage};
-use l1place::tasks::loop_closure::{
-    Exclusion, LoopDetector, LoopError, LoopRecord, LoopSettings, Method, BATCH_CHUNK,
-};
-
-fn world() -> Vec<Vec<f64>> {
-    let spec = "thumb:8x6".parse().unwrap();
-    let config = SyntheticConfig::default();
-    load_frames(&Source::Synthetic, spec, &config, false, &|_, _| {})
-        .unwrap()
-        .descriptors
-}
-
-/// A record without its timing, the one field that differs from run to run.
-fn untimed(mut record: LoopRecord) -> LoopRecord {
-    record.solve_seconds = 0.0;
-    record
-}
-
-fn refused_setting(error: LoopError) -> &'static str {
-    match error {
-        LoopError::InvalidSetting { name, .. } => name,
-        other => panic!("expected a refused setting, got {other:?}"),
-    }
-}
+use l1place::tasks::loop_closure::{Exclusion, LoopDetector, LoopSettings, Method, BATCH_CHUNK};
 
 fn with_atoms(method: Method, atoms: &str) -> LoopSettings {
     LoopSettings {

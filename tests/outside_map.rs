@@ -2,30 +2,9 @@
 //! a cluster's workers uses): the same records and the same columns as over its own map, and
 //! typed refusals of what an outside map cannot do.
 
-use l1place::datasets::{load_frames, Source, SyntheticConfig};
+use crate::common::loops::{refused_setting, untimed, world};
 use l1place::engine::{Dictionary, Normalization};
-use l1place::tasks::loop_closure::{LoopDetector, LoopError, LoopRecord, LoopSettings, Method};
-
-fn world() -> Vec<Vec<f64>> {
-    let spec = "thumb:8x6".parse().unwrap();
-    let config = SyntheticConfig::default();
-    load_frames(&Source::Synthetic, spec, &config, false, &|_, _| {})
-        .unwrap()
-        .descriptors
-}
-
-/// A record without its timing, the one field that differs from run to run.
-fn untimed(mut record: LoopRecord) -> LoopRecord {
-    record.solve_seconds = 0.0;
-    record
-}
-
-fn refused_setting(error: LoopError) -> &'static str {
-    match error {
-        LoopError::InvalidSetting { name, .. } => name,
-        other => panic!("expected a refused setting, got {other:?}"),
-    }
-}
+use l1place::tasks::loop_closure::{LoopDetector, LoopSettings, Method};
 
 #[test]
 fn an_outside_map_gives_the_records_and_columns_of_the_detectors_own() {

@@ -5,6 +5,7 @@
 //! parallel batches (what `loops` does) answer exactly as frames processed one by one.
 
 use crate::common;
+use crate::common::loops::untimed;
 
 use l1place::datasets::PlaceMap;
 use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings};
@@ -337,12 +338,6 @@ fn a_long_stream_with_malformed_lines_answers_every_line_in_order() {
             frame_index += 1;
         }
     }
-}
-
-/// A record without its timing, for exact comparisons.
-fn untimed(mut record: LoopRecord) -> LoopRecord {
-    record.solve_seconds = 0.0;
-    record
 }
 
 #[test]

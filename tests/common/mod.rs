@@ -2,6 +2,7 @@
 //! their absence is a skip locally but a failure in CI (`L1PLACE_REQUIRE_DATA=1`).
 #![allow(dead_code)]
 
+pub mod loops;
 pub mod problems;
 
 use std::path::{Path, PathBuf};
