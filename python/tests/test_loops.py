@@ -1,6 +1,7 @@
 """LoopDetector: the same answers as the CLI's `loops`, maps shared with the CLI, save/load,
 and errors."""
 
+import ast
 import csv
 import fcntl
 import json
@@ -98,6 +99,17 @@ def test_python_answers_as_the_cli(cli, tmp_path, world, score):
         "--score", score,
     )
     same_as_cli(ours, theirs)
+
+
+def test_the_type_stub_lists_every_setting_as_a_keyword():
+    stub = ast.parse(open(os.path.join(os.path.dirname(l1place.__file__), "__init__.pyi")).read())
+    detector = next(n for n in stub.body if isinstance(n, ast.ClassDef) and n.name == "LoopDetector")
+    init = next(n for n in detector.body if isinstance(n, ast.FunctionDef) and n.name == "__init__")
+    stubbed = {a.arg for a in init.args.kwonlyargs}
+    settings = set(l1place.LoopDetector(8).settings)
+    assert settings - stubbed == set(), "settings missing from __init__.pyi"
+    # `descriptor` names what the rows are; it is the one keyword that is no setting.
+    assert stubbed - settings == {"descriptor"}, "keywords in __init__.pyi that are no setting"
 
 
 def test_every_setting_the_cli_takes_is_a_keyword_with_the_same_answers(cli, tmp_path, world):
