@@ -233,6 +233,24 @@ fn loop_truth(path: &std::path::Path, frames: usize, window: usize) -> GroundTru
         .outside_window(window)
 }
 
+/// A robot that never returns must never be told it did: gardens-point's two walks (day_right
+/// and day_left, 200 frames each, no place visited twice) accept no loop at the defaults.
+#[test]
+fn walks_that_never_return_accept_no_loop_at_the_defaults() {
+    let Some(root) = common::dataset("gardens-point") else {
+        return;
+    };
+    for walk in ["reference", "query"] {
+        let source = Source::Images(l1place::datasets::list_images(&root.join(walk)).unwrap());
+        let frames = default_frames(&source);
+        let records = run(&frames.descriptors, LoopSettings::default());
+        let accepted: Vec<_> = (records.iter().filter(|r| r.accepted))
+            .map(|r| (r.frame, r.hypothesis))
+            .collect();
+        assert!(accepted.is_empty(), "{walk}: false loops {accepted:?}");
+    }
+}
+
 /// gardens-point-loop (one walk along a path, then the other side of it): at the defaults the
 /// chain of consistent hypotheses (`chain_bonus`) lifts recall well above the same run without
 /// it, keeps precision at 0.9 or more, and accepts no hypothesis inside the recent past.
