@@ -147,29 +147,168 @@ pub fn binomial_tail(n: usize, k: usize, p: f64) -> f64 {
     tail.min(1.0)
 }
 
+/// Queries scored together against each group of reference columns: every column is read
+/// once per group of this many queries while its values stay in cache.
+const QUERY_GROUP: usize = 64;
+/// Queries per vector of sums (one `f64` lane each).
+const LANES: usize = 4;
+
 /// Each query's reference of largest cosine (the first on ties); `None` for an all-zero or
-/// non-finite query. Zero reference columns are never chosen.
+/// non-finite query. Zero reference columns are never chosen. Every cosine is summed in index
+/// order, exactly as one query against one column at a time would be, but four columns and
+/// four queries per pass, so the products run in vector lanes instead of one dependent chain.
 pub fn nearest_references(references: &[Vec<f64>], queries: &[Vec<f64>]) -> Vec<Option<usize>> {
-    let unit = |v: &Vec<f64>| -> Option<Vec<f64>> {
-        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        (norm > 0.0 && norm.is_finite()).then(|| v.iter().map(|x| x / norm).collect())
-    };
     let columns: Vec<Option<Vec<f64>>> = references.par_iter().map(unit).collect();
-    queries
-        .par_iter()
+    let units: Vec<Option<Vec<f64>>> = queries.par_iter().map(unit).collect();
+    let n = queries.first().map_or(0, Vec::len);
+    let listed: Vec<(usize, &[f64])> = (columns.iter().enumerate())
+        .filter_map(|(j, c)| c.as_deref().map(|c| (j, c)))
+        .collect();
+    let same_length =
+        listed.iter().all(|(_, c)| c.len() == n) && units.iter().flatten().all(|q| q.len() == n);
+    if !same_length {
+        return nearest_plain(&columns, &units);
+    }
+    units
+        .par_chunks(QUERY_GROUP)
+        .flat_map_iter(|group| nearest_in_group(&listed, group, n))
+        .collect()
+}
+
+/// `v / ‖v‖₂`, or `None` for a zero or non-finite norm.
+fn unit(v: &Vec<f64>) -> Option<Vec<f64>> {
+    let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    (norm > 0.0 && norm.is_finite()).then(|| v.iter().map(|x| x / norm).collect())
+}
+
+/// The straightforward search: each unit query against each unit column in turn.
+fn nearest_plain(columns: &[Option<Vec<f64>>], units: &[Option<Vec<f64>>]) -> Vec<Option<usize>> {
+    (units.par_iter())
         .map(|q| {
-            let q = unit(q)?;
-            let mut best: Option<(usize, f64)> = None;
+            let q = q.as_ref()?;
+            let mut best = Best::default();
             for (j, column) in columns.iter().enumerate() {
                 let Some(column) = column else { continue };
-                let cosine: f64 = column.iter().zip(&q).map(|(a, b)| a * b).sum();
-                if best.is_none_or(|(_, c)| cosine > c) {
-                    best = Some((j, cosine));
-                }
+                best.offer(j, column.iter().zip(q).map(|(a, b)| a * b).sum());
             }
-            best.map(|(j, _)| j)
+            best.index()
         })
         .collect()
+}
+
+/// The largest cosine offered so far and its column (the first on ties).
+#[derive(Default, Clone, Copy)]
+struct Best(Option<(usize, f64)>);
+
+impl Best {
+    fn offer(&mut self, j: usize, cosine: f64) {
+        if self.0.is_none_or(|(_, c)| cosine > c) {
+            self.0 = Some((j, cosine));
+        }
+    }
+
+    fn index(self) -> Option<usize> {
+        self.0.map(|(j, _)| j)
+    }
+}
+
+/// [`nearest_references`] for one group of unit queries (each of length `n`) against the
+/// listed unit columns `(j, a_j)`, in increasing j.
+fn nearest_in_group(
+    listed: &[(usize, &[f64])],
+    group: &[Option<Vec<f64>>],
+    n: usize,
+) -> Vec<Option<usize>> {
+    let present: Vec<usize> = (0..group.len()).filter(|&q| group[q].is_some()).collect();
+    // Each tile of up to four queries stored interleaved: value i of every query together.
+    let tiles: Vec<Vec<[f64; LANES]>> = present
+        .chunks(LANES)
+        .map(|tile| {
+            (0..n)
+                .map(|i| {
+                    let mut lanes = [0.0; LANES];
+                    for (lane, &q) in lanes.iter_mut().zip(tile) {
+                        *lane = group[q].as_ref().map_or(0.0, |v| v[i]);
+                    }
+                    lanes
+                })
+                .collect()
+        })
+        .collect();
+    let mut best = vec![Best::default(); present.len()];
+    let mut quads = listed.chunks_exact(4);
+    for quad in &mut quads {
+        let quad = [quad[0], quad[1], quad[2], quad[3]];
+        for (t, tile) in tiles.iter().enumerate() {
+            let sums = tile_cosines(quad.map(|(_, c)| c), tile);
+            offer_tile(&mut best[t * LANES..], &quad, &sums);
+        }
+    }
+    for &column in quads.remainder() {
+        for (t, tile) in tiles.iter().enumerate() {
+            let sums = tile_cosines([column.1], tile);
+            offer_tile(&mut best[t * LANES..], &[column], &sums);
+        }
+    }
+    let mut answers = vec![None; group.len()];
+    for (&q, b) in present.iter().zip(best) {
+        answers[q] = b.index();
+    }
+    answers
+}
+
+/// Offers each query of a tile (its slots of `best`) the tile's columns in order.
+fn offer_tile<const C: usize>(
+    best: &mut [Best],
+    columns: &[(usize, &[f64]); C],
+    sums: &[[f64; LANES]; C],
+) {
+    for ((j, _), lanes) in columns.iter().zip(sums) {
+        for (b, &cosine) in best.iter_mut().zip(lanes) {
+            b.offer(*j, cosine);
+        }
+    }
+}
+
+/// `sums[c][k] = Σᵢ columns[c][i]·tile[i][k]`, each sum in increasing i from −0 (as
+/// `Iterator::sum` adds), compiled for AVX2 when the CPU has it.
+fn tile_cosines<const C: usize>(columns: [&[f64]; C], tile: &[[f64; LANES]]) -> [[f64; LANES]; C] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU was just checked to support the feature the function enables.
+            return unsafe { tile_cosines_avx2(columns, tile) };
+        }
+    }
+    tile_cosines_body(columns, tile)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn tile_cosines_avx2<const C: usize>(
+    columns: [&[f64]; C],
+    tile: &[[f64; LANES]],
+) -> [[f64; LANES]; C] {
+    tile_cosines_body(columns, tile)
+}
+
+/// The body of [`tile_cosines`]: separate multiplies and adds (never fused), lane by lane.
+#[inline(always)]
+fn tile_cosines_body<const C: usize>(
+    columns: [&[f64]; C],
+    tile: &[[f64; LANES]],
+) -> [[f64; LANES]; C] {
+    let columns = columns.map(|c| &c[..tile.len()]);
+    let mut sums = [[-0.0; LANES]; C];
+    for (i, q) in tile.iter().enumerate() {
+        for (sum, column) in sums.iter_mut().zip(&columns) {
+            let a = column[i];
+            for (s, &qk) in sum.iter_mut().zip(q) {
+                *s += a * qk;
+            }
+        }
+    }
+    sums
 }
 
 #[cfg(test)]
@@ -302,6 +441,84 @@ mod tests {
         assert_eq!(
             nearest_references(&references, &queries),
             vec![Some(0), Some(3), None, Some(0)]
+        );
+    }
+
+    /// Seeded values in [-1, 1) (xorshift), with some repeated to make exact ties.
+    fn values(count: usize, seed: u64) -> Vec<f64> {
+        let mut state = seed.max(1);
+        (0..count)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state % 2001) as f64 / 1000.0 - 1.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn tiled_cosines_are_the_plain_sums_bit_for_bit() {
+        for n in [1, 5, 64, 1261] {
+            let columns: Vec<Vec<f64>> = (0..4).map(|c| values(n, 3 + c)).collect();
+            let queries: Vec<Vec<f64>> = (0..LANES).map(|k| values(n, 40 + k as u64)).collect();
+            let tile: Vec<[f64; LANES]> = (0..n)
+                .map(|i| std::array::from_fn(|k| queries[k][i]))
+                .collect();
+            let quad: [&[f64]; 4] = std::array::from_fn(|c| columns[c].as_slice());
+            let sums = tile_cosines(quad, &tile);
+            for (c, column) in columns.iter().enumerate() {
+                for (k, query) in queries.iter().enumerate() {
+                    let plain: f64 = column.iter().zip(query).map(|(a, b)| a * b).sum();
+                    assert_eq!(sums[c][k].to_bits(), plain.to_bits(), "n {n} c {c} k {k}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tiled_nearest_references_are_the_plain_search() {
+        for (m, q, n, seed) in [
+            (2, 2, 3, 1),
+            (7, 130, 9, 2),
+            (131, 67, 48, 3),
+            (300, 200, 33, 4),
+        ] {
+            let mut references: Vec<Vec<f64>> =
+                (0..m).map(|j| values(n, seed * 1000 + j)).collect();
+            // Zero columns, duplicated columns (exact ties) and a non-finite one.
+            for j in (0..m as usize).step_by(5) {
+                references[j] = vec![0.0; n];
+            }
+            for j in (3..m as usize).step_by(7) {
+                references[j] = references[j - 2].clone();
+            }
+            if m > 10 {
+                references[9][0] = f64::NAN;
+            }
+            let mut queries: Vec<Vec<f64>> = (0..q).map(|k| values(n, seed * 7000 + k)).collect();
+            for k in (0..q as usize).step_by(11) {
+                queries[k] = vec![0.0; n];
+            }
+            let columns: Vec<Option<Vec<f64>>> = references.iter().map(unit).collect();
+            let units: Vec<Option<Vec<f64>>> = queries.iter().map(unit).collect();
+            let plain = nearest_plain(&columns, &units);
+            assert!(plain.iter().any(Option::is_some));
+            assert_eq!(
+                nearest_references(&references, &queries),
+                plain,
+                "m {m} q {q} n {n}"
+            );
+        }
+    }
+
+    #[test]
+    fn ragged_descriptors_take_the_plain_search() {
+        let references = vec![vec![1.0, 0.0, 0.0], vec![0.0, 1.0]];
+        let queries = vec![vec![0.1, 2.0, 5.0], vec![3.0, 0.0]];
+        assert_eq!(
+            nearest_references(&references, &queries),
+            vec![Some(1), Some(0)]
         );
     }
 }
