@@ -158,8 +158,8 @@ const LANES: usize = 4;
 /// order, exactly as one query against one column at a time would be, but four columns and
 /// four queries per pass, so the products run in vector lanes instead of one dependent chain.
 pub fn nearest_references(references: &[Vec<f64>], queries: &[Vec<f64>]) -> Vec<Option<usize>> {
-    let columns: Vec<Option<Vec<f64>>> = references.par_iter().map(unit).collect();
-    let units: Vec<Option<Vec<f64>>> = queries.par_iter().map(unit).collect();
+    let columns: Vec<Option<Vec<f64>>> = references.par_iter().map(|v| unit(v)).collect();
+    let units: Vec<Option<Vec<f64>>> = queries.par_iter().map(|v| unit(v)).collect();
     let n = queries.first().map_or(0, Vec::len);
     let listed: Vec<(usize, &[f64])> = (columns.iter().enumerate())
         .filter_map(|(j, c)| c.as_deref().map(|c| (j, c)))
@@ -176,7 +176,7 @@ pub fn nearest_references(references: &[Vec<f64>], queries: &[Vec<f64>]) -> Vec<
 }
 
 /// `v / ‖v‖₂`, or `None` for a zero or non-finite norm.
-fn unit(v: &Vec<f64>) -> Option<Vec<f64>> {
+fn unit(v: &[f64]) -> Option<Vec<f64>> {
     let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
     (norm > 0.0 && norm.is_finite()).then(|| v.iter().map(|x| x / norm).collect())
 }
@@ -500,8 +500,8 @@ mod tests {
             for k in (0..q as usize).step_by(11) {
                 queries[k] = vec![0.0; n];
             }
-            let columns: Vec<Option<Vec<f64>>> = references.iter().map(unit).collect();
-            let units: Vec<Option<Vec<f64>>> = queries.iter().map(unit).collect();
+            let columns: Vec<Option<Vec<f64>>> = references.iter().map(|v| unit(v)).collect();
+            let units: Vec<Option<Vec<f64>>> = queries.iter().map(|v| unit(v)).collect();
             let plain = nearest_plain(&columns, &units);
             assert!(plain.iter().any(Option::is_some));
             assert_eq!(
