@@ -543,14 +543,16 @@ fn the_explained_decision_scales_tau_by_the_explained_share() {
     // score reaches the threshold.
     // (The `max` slack and K alone: a threshold of τ·ē itself.)
     let frames = synthetic(1.0, "thumb:8x6");
-    // (Without the consistency test, which refuses some of what the threshold passes, and
-    // without the chain, which lowers the threshold of a chained hypothesis.)
+    // (Without the consistency test, which refuses some of what the threshold passes, without
+    // the chain, which lowers the threshold of a chained hypothesis, and with the share read
+    // as is: read above chance it raises the threshold on a small map, tests/loop_chance.rs.)
     let single = LoopSettings {
         slack: Slack::Max,
         long_sequence: 0,
         decision: Decision::Explained,
         consistent: false,
         chain_bonus: 0.0,
+        chance_width: 0.0,
         ..Default::default()
     };
     let explained = run(&frames.descriptors, single.clone());

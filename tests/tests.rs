@@ -22,6 +22,7 @@ mod hostile;
 mod interrupt;
 mod keyframes;
 mod loop_atoms;
+mod loop_chance;
 mod loop_closure;
 mod map;
 mod map_session;

@@ -113,6 +113,14 @@ pub struct DetectorArgs {
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub chain_span: Option<f64>,
+    /// Read the line's share of its frames' code above chance: with m frames to choose among,
+    /// a line reading this many columns per frame takes w/m by chance, and the τ limit r
+    /// becomes (r − w/m)/(1 − w/m); 0 turns it off [default: 5.0 (chosen with Nordland walks
+    /// and the harness's choice runs, docs/decisions/23-loop-atoms.md round 5); match decides
+    /// by its margin, which this does not touch].
+    #[arg(long, value_name = "W")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chance_width: Option<f64>,
     /// l1, nn (cosine nearest neighbour), or both (loops and match) [default: l1; stream: the
     /// map's].
     #[arg(long, value_enum)]

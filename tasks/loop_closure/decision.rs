@@ -65,7 +65,8 @@ impl LoopDetector {
                 &past,
             ),
             Decision::Score | Decision::Explained | Decision::Concentrated => {
-                self.explained_limit(best, record.score, sequence, tau)
+                let chance = self.chance(columns, &past);
+                self.explained_limit(best, record.score, sequence, tau, chance)
             }
         };
         record.threshold = threshold;
@@ -149,12 +150,35 @@ impl LoopDetector {
         gates
     }
 
+    /// The share c = w/m a line takes by chance among the m columns outside the recent past
+    /// ([`super::LoopSettings::chance_width`] w; 0 when off or under the score decision).
+    fn chance(&self, columns: usize, past: &impl Fn(usize) -> bool) -> f64 {
+        let width = self.settings.chance_width;
+        if width <= 0.0 || self.settings.decision == Decision::Score {
+            return 0.0;
+        }
+        let m = (0..columns).filter(|&j| past(j)).count() as f64;
+        if m > width {
+            width / m
+        } else {
+            1.0
+        }
+    }
+
     /// The explained (and score, concentrated) decision's τ limit and threshold at `tau`:
     /// accepted when the test passes over any searched length, the best over the lengths L of
     /// M_L/ē_L, M_L the decision score of the hypothesis's line over L frames (the `max` slack
     /// for `place-rank`, else the score itself) and ē_L the mean explained share of those
-    /// frames (1 under `score`); the threshold is the score scaled by τ over that ratio.
-    fn explained_limit(&self, best: usize, score: f64, sequence: bool, tau: f64) -> (f64, f64) {
+    /// frames (1 under `score`); the threshold is the score scaled by τ over that ratio;
+    /// read above `chance` (c): (r − c)/(1 − c).
+    fn explained_limit(
+        &self,
+        best: usize,
+        score: f64,
+        sequence: bool,
+        tau: f64,
+        chance: f64,
+    ) -> (f64, f64) {
         let lengths: &[usize] = match sequence {
             true => &self.lengths,
             false => &[1],
@@ -178,8 +202,15 @@ impl LoopDetector {
                 }
             })
             .fold(0.0, f64::max);
+        // Above chance: r' = (r − c)/(1 − c) ≥ τ ⇔ r ≥ c + τ(1 − c).
+        let above = match chance {
+            c if c >= 1.0 => f64::NEG_INFINITY,
+            c if c > 0.0 => (ratio - c) / (1.0 - c),
+            _ => ratio,
+        };
         match (ratio > 0.0, place_rank || lengths.len() > 1) {
-            (true, _) => (ratio, score * tau / ratio),
+            (true, _) if above == f64::NEG_INFINITY => (above, f64::INFINITY),
+            (true, _) => (above, score * (chance + tau * (1.0 - chance)) / ratio),
             // A score of 0 against τ·ē itself.
             (false, false) => (f64::NEG_INFINITY, tau * self.decision_scale()),
             (false, true) => (f64::NEG_INFINITY, f64::INFINITY),

@@ -137,6 +137,12 @@ pub const SCORE_FLOOR: f64 = 0.05;
 /// 2, 4) with Nordland held out (docs/decisions/23-loop-chain.md).
 pub const CHAIN_BONUS: f64 = 0.15;
 
+/// [`LoopSettings::chance_width`]'s default: a line reads its frames' best of 3 columns over
+/// several slopes and two lengths, and takes about 5/m of a code spread by chance over m frames.
+/// Chosen on the harness's 20 choice runs and 12 Nordland walks among 1, 2, 3, 5 and 8, with
+/// 19 held-out runs and 12 other walks held out (docs/decisions/23-loop-atoms.md, round 5).
+pub const CHANCE_WIDTH: f64 = 5.0;
+
 /// The chain's length in the camera's half-drops ([`LoopSettings::chain_span`]), chosen with
 /// [`CHAIN_BONUS`].
 pub const CHAIN_SPAN: f64 = 1.25;
@@ -262,6 +268,11 @@ pub struct LoopSettings {
     /// runs over the atoms, and a frame's evidence is its block's sum (the baseline's cosine
     /// its block's best), as `match --atoms` reads places. Not with `center`.
     pub atoms: AtomSpec,
+    /// The explained family's line share read above chance: with m frames to choose among
+    /// (outside the recent past), a line reading `chance_width` columns per frame takes
+    /// c = w/m of a code spread evenly by chance, and the τ limit r becomes (r − c)/(1 − c);
+    /// 0 turns it off.
+    pub chance_width: f64,
 }
 
 impl Default for LoopSettings {
@@ -294,6 +305,7 @@ impl Default for LoopSettings {
             chain_span: CHAIN_SPAN,
             camera_step: 0.0,
             atoms: AtomSpec::One,
+            chance_width: CHANCE_WIDTH,
         }
     }
 }

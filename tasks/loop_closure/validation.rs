@@ -77,6 +77,13 @@ impl LoopSettings {
                 reason: "must be finite and > 0",
             });
         }
+        if !(self.chance_width.is_finite() && self.chance_width >= 0.0) {
+            return Err(LoopError::InvalidSetting {
+                name: "chance_width",
+                value: self.chance_width.to_string(),
+                reason: "must be finite and ≥ 0",
+            });
+        }
         if !(self.camera_step.is_finite() && (0.0..1.0).contains(&self.camera_step)) {
             return Err(LoopError::InvalidSetting {
                 name: "camera_step",
