@@ -1,7 +1,7 @@
 //! The line's share read above chance (`LoopSettings::chance_width`): it never moves a
 //! hypothesis and never raises a τ limit, it refuses every loop on a map no larger than the
-//! line's width, it fades as the map grows, and a bad width is a typed error (a one-line error in
-//! the CLI).
+//! line's width, it fades as the map grows, a map saved before the setting existed keeps
+//! reading the share as is, and a bad width is a typed error (a one-line error in the CLI).
 
 use crate::common;
 use crate::common::loops::world;
@@ -95,4 +95,17 @@ fn a_bad_chance_width_is_a_typed_error_and_a_one_line_cli_error() {
     ]);
     assert!(!ok);
     common::assert_one_line_error(&stderr, "chance_width");
+}
+
+#[test]
+fn settings_saved_before_the_chance_width_existed_read_the_share_as_is() {
+    let mut saved = serde_json::to_value(LoopSettings::default()).unwrap();
+    saved.as_object_mut().unwrap().remove("chance_width");
+    let old = LoopSettings::from_json(&saved.to_string()).unwrap();
+    assert_eq!(old.chance_width, 0.0);
+    let new = serde_json::to_string(&LoopSettings::default()).unwrap();
+    assert_eq!(
+        LoopSettings::from_json(&new).unwrap(),
+        LoopSettings::default()
+    );
 }

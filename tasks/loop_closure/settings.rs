@@ -403,9 +403,15 @@ impl LoopSettings {
     }
 
     /// Settings from their JSON (a map's or a summary's), checked; fields left out take their
-    /// defaults and unknown fields are ignored.
+    /// defaults and unknown fields are ignored, but for `chance_width`: settings written before
+    /// it existed decided with the share read as is, so its absence reads as 0.
     pub fn from_json(text: &str) -> Result<Self, LoopError> {
-        let settings: LoopSettings = serde_json::from_str(text)
+        let mut value: Value = serde_json::from_str(text)
+            .map_err(|e| LoopError::InvalidSettingsJson(e.to_string()))?;
+        if let Value::Object(fields) = &mut value {
+            fields.entry("chance_width").or_insert(Value::from(0.0));
+        }
+        let settings: LoopSettings = serde_json::from_value(value)
             .map_err(|e| LoopError::InvalidSettingsJson(e.to_string()))?;
         settings.validate()?;
         Ok(settings)
