@@ -8,6 +8,7 @@ mod exact_path;
 mod camera_step;
 mod categorize;
 mod categorize_kernel;
+mod checkpoints;
 mod clarabel;
 mod cli;
 mod cli_consistency;

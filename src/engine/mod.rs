@@ -37,6 +37,7 @@ pub use certificate::Certificate;
 pub use dictionary::{Dictionary, Normalization, Prefix};
 pub use homotopy::{Homotopy, HomotopySettings};
 pub use map_access::{GrowingMap, MapAccess, RoundCorrelations, TopCorrelations};
+pub use path::PathCheckpoints;
 pub use screen::ShardRounds;
 pub use sharded_map::ShardedMap;
 pub use single_map::SingleMap;

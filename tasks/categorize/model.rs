@@ -2,7 +2,9 @@
 //! decision of one test descriptor, and evaluation against labels.
 
 use super::kernel::{Kernel, KernelPca, TrainingGram};
-use crate::engine::{Dictionary, EngineError, Homotopy, Normalization, Problem, Solver};
+use crate::engine::{
+    Dictionary, EngineError, Homotopy, Normalization, PathCheckpoints, Problem, Solution, Solver,
+};
 use crate::eval::{CategorizationMetrics, ConfusionMatrix};
 use crate::features::Pca;
 use rayon::prelude::*;
@@ -299,6 +301,50 @@ impl Categorizer {
         b: &[f64],
     ) -> Result<CategoryRecord, CategorizeError> {
         let started = Instant::now();
+        let b = self.prepared(sample, b)?;
+        let mut record = match self.settings.method {
+            Method::Nn => self.nearest(sample, &b),
+            Method::L1 => self.sparse(solver, sample, &b).map_err(bad_test(sample))?,
+        };
+        record.seconds = started.elapsed().as_secs_f64();
+        Ok(record)
+    }
+
+    /// [`Categorizer::classify`] at every λ of `lambdas` (in the settings' [`LambdaRule`])
+    /// from one homotopy path ([`PathCheckpoints`]): one record per λ, in order, each the
+    /// record `classify` gives at that λ (the lasso's solution at each λ is the same; the
+    /// baseline ignores λ). `seconds` is the whole grid's time.
+    pub fn classify_grid(
+        &self,
+        solver: &mut PathCheckpoints,
+        sample: usize,
+        b: &[f64],
+        lambdas: &[f64],
+    ) -> Result<Vec<CategoryRecord>, CategorizeError> {
+        let started = Instant::now();
+        let b = self.prepared(sample, b)?;
+        let mut records = match self.settings.method {
+            Method::Nn => vec![self.nearest(sample, &b); lambdas.len()],
+            Method::L1 => {
+                let lambda0 = self.lambda_zero(&b);
+                let absolute: Vec<f64> = match self.settings.lambda_rule {
+                    LambdaRule::Absolute => lambdas.to_vec(),
+                    LambdaRule::Relative => lambdas.iter().map(|c| c * lambda0).collect(),
+                };
+                let solutions = (solver.solve(&self.dictionary, &b, &absolute, true))
+                    .map_err(bad_test(sample))?;
+                (solutions.iter())
+                    .map(|solution| self.record(sample, &b, solution))
+                    .collect()
+            }
+        };
+        let seconds = started.elapsed().as_secs_f64();
+        records.iter_mut().for_each(|r| r.seconds = seconds);
+        Ok(records)
+    }
+
+    /// The descriptor as the dictionary's atoms are: checked, projected, centred, unit norm.
+    fn prepared(&self, sample: usize, b: &[f64]) -> Result<Vec<f64>, CategorizeError> {
         if b.len() != self.dimension() {
             return Err(CategorizeError::DimensionMismatch {
                 what: "test descriptor length",
@@ -306,12 +352,7 @@ impl Categorizer {
                 found: b.len(),
             });
         }
-        let bad = |source| CategorizeError::BadDescriptor {
-            what: "test descriptor",
-            index: sample,
-            source,
-        };
-        crate::engine::check_finite("descriptor", b).map_err(bad)?;
+        crate::engine::check_finite("descriptor", b).map_err(bad_test(sample))?;
         let projected = match (&self.pca, &self.kernel_map) {
             (Some(pca), _) => Some(pca.project(b).map_err(|e| {
                 CategorizeError::Projection(format!("test descriptor {sample}: {e}"))
@@ -322,16 +363,10 @@ impl Categorizer {
             (None, None) => None,
         };
         let b = projected.as_deref().unwrap_or(b);
-        let b = centred(b, &self.mean).ok_or(CategorizeError::ZeroNormDescriptor {
+        centred(b, &self.mean).ok_or(CategorizeError::ZeroNormDescriptor {
             what: "test descriptor",
             index: sample,
-        })?;
-        let mut record = match self.settings.method {
-            Method::Nn => self.nearest(sample, &b),
-            Method::L1 => self.sparse(solver, sample, &b).map_err(bad)?,
-        };
-        record.seconds = started.elapsed().as_secs_f64();
-        Ok(record)
+        })
     }
 
     /// Classifies every descriptor of `test` in parallel (one solver per worker thread),
@@ -347,6 +382,21 @@ impl Categorizer {
                 let record = self.classify(solver, k, b);
                 progress();
                 record
+            })
+            .collect()
+    }
+
+    /// [`Categorizer::classify_grid`] for every descriptor of `test` in parallel (one solver
+    /// per worker thread): per descriptor, in input order, one record per λ of `lambdas`.
+    pub fn classify_all_grid(
+        &self,
+        test: &[Vec<f64>],
+        lambdas: &[f64],
+    ) -> Result<Vec<Vec<CategoryRecord>>, CategorizeError> {
+        test.par_iter()
+            .enumerate()
+            .map_init(PathCheckpoints::default, |solver, (k, b)| {
+                self.classify_grid(solver, k, b, lambdas)
             })
             .collect()
     }
@@ -387,6 +437,11 @@ impl Categorizer {
         };
         let problem = Problem::lasso(&self.dictionary, b, lambda)?;
         let solution = solver.solve(&problem)?;
+        Ok(self.record(sample, b, &solution))
+    }
+
+    /// The record of the lasso's `solution` for the prepared descriptor `b`.
+    fn record(&self, sample: usize, b: &[f64], solution: &Solution) -> CategoryRecord {
         let x_hat = solution.x_hat();
         // ‖A_i x_i‖₂ for every class, from the non-zero coefficients only.
         let mut part = vec![0.0; b.len()];
@@ -433,7 +488,7 @@ impl Categorizer {
         let innovation_norm = solution.e.iter().map(|v| v * v).sum::<f64>().sqrt();
         let best_class_norm = energy.iter().copied().fold(0.0, f64::max);
         let abstained = self.settings.abstain && innovation_norm > best_class_norm;
-        Ok(CategoryRecord {
+        CategoryRecord {
             sample,
             prediction: (!abstained).then_some(best),
             best,
@@ -442,7 +497,16 @@ impl Categorizer {
             best_class_norm,
             steps: solution.steps,
             seconds: 0.0,
-        })
+        }
+    }
+}
+
+/// The error of test descriptor `sample` that the engine rejects.
+fn bad_test(sample: usize) -> impl Fn(EngineError) -> CategorizeError {
+    move |source| CategorizeError::BadDescriptor {
+        what: "test descriptor",
+        index: sample,
+        source,
     }
 }
 

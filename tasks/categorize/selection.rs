@@ -649,8 +649,9 @@ pub(super) fn fold_held_out(set: &TrainingSet<'_>, held: &[usize]) -> (Vec<Vec<f
     (b, lb)
 }
 
-/// Every λ of `template.grid` with (method, rule) over the fold models: the held-out
-/// predictions of all folds scored together; the best λ (the larger on ties) chosen.
+/// Every λ of `template.grid` with (method, rule) over the fold models, read off one homotopy
+/// path per held-out sample ([`Categorizer::classify_all_grid`]): the held-out predictions of
+/// all folds scored together; the best λ (the larger on ties) chosen.
 pub(super) fn score_grid(
     models: &[FoldModel],
     template: &LambdaSelection,
@@ -660,20 +661,26 @@ pub(super) fn score_grid(
 ) -> Result<LambdaSelection, CategorizeError> {
     let names: Vec<String> = (0..classes).map(|c| c.to_string()).collect();
     let invalid = |e: crate::eval::EvalError| CategorizeError::InvalidSelection(e.to_string());
-    let mut result = template.clone();
-    let mut best = f64::NEG_INFINITY;
-    for &lambda in &template.grid {
-        let mut matrix = ConfusionMatrix::new(classes);
-        for (model, b, lb) in models {
-            let mut model = model.clone();
+    let grid = &template.grid;
+    let mut matrices = vec![ConfusionMatrix::new(classes); grid.len()];
+    for (model, b, lb) in models {
+        let mut model = model.clone();
+        model.settings.method = method;
+        model.settings.rule = rule;
+        for &lambda in grid {
             model.settings.lambda = lambda;
-            model.settings.method = method;
-            model.settings.rule = rule;
             model.settings.validate()?;
-            for r in model.classify_all(b, &|| {})? {
+        }
+        // One homotopy path per held-out sample answers every λ of the grid.
+        for records in model.classify_all_grid(b, grid)? {
+            for (matrix, r) in matrices.iter_mut().zip(records) {
                 matrix.add(lb[r.sample], r.prediction).map_err(invalid)?;
             }
         }
+    }
+    let mut result = template.clone();
+    let mut best = f64::NEG_INFINITY;
+    for (matrix, &lambda) in matrices.iter().zip(grid) {
         let m = matrix.summary(&names).map_err(invalid)?;
         if m.mean_class_accuracy > best || (m.mean_class_accuracy == best && lambda > result.lambda)
         {

@@ -21,12 +21,14 @@
 //! [`SupportPath::exact_coefficients`]) and certified over the whole map by the caller.
 
 mod candidates;
+mod checkpoints;
 mod rows;
 #[cfg(test)]
 mod tests;
 mod warm;
 
 pub use self::candidates::Candidates;
+pub use self::checkpoints::PathCheckpoints;
 pub(super) use self::rows::innovation;
 use self::rows::{first_crossing, residual_values, row_step, scan_rows_body};
 use super::dense::{gram, times, transpose_gram, transpose_times};
