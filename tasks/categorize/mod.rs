@@ -40,7 +40,9 @@
 //! chosen by stratified k-fold cross-validation on the training descriptors alone (each fold's
 //! model, projection included, is fitted on the other folds), so the test split is used once,
 //! for the final number. λ is relative by default, `λ = c·‖[A I]ᵀb‖∞` per test descriptor, so
-//! one grid of c fits any descriptor.
+//! one grid of c fits any descriptor. The whole grid of a held-out descriptor is answered by
+//! one descent of the homotopy ([`Categorizer::classify_grid`], `engine::PathCheckpoints`),
+//! each λ's record the one a solve at that λ alone gives.
 
 mod kernel;
 mod model;
