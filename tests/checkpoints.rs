@@ -11,6 +11,7 @@ use l1place::engine::{
 };
 use l1place::tasks::categorize::{CategorizeSettings, Categorizer, Method, Rule};
 use proptest::prelude::*;
+use proptest::test_runner::{Config, FileFailurePersistence};
 
 /// Settings with a working set of `width` columns at most (narrow: the jump and several
 /// rounds are exercised on small problems), the jump allowed or not.
@@ -39,6 +40,17 @@ fn lambda_zero(problem: &Problem<'_>) -> f64 {
     columns.max(rows)
 }
 
+/// 96 cases; failing ones kept in `tests/regressions/checkpoints.txt` and replayed first.
+fn config() -> Config {
+    Config {
+        cases: 96,
+        failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
+            "tests/regressions/checkpoints.txt",
+        ))),
+        ..Config::default()
+    }
+}
+
 fn shape() -> impl Strategy<Value = Shape> {
     prop_oneof![
         4 => Just(Shape::Random),
@@ -50,7 +62,7 @@ fn shape() -> impl Strategy<Value = Shape> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+    #![proptest_config(config())]
 
     #[test]
     fn every_checkpoint_is_the_separate_solve_at_its_lambda(
