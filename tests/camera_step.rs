@@ -4,7 +4,7 @@
 //! constant is a typed error (a one-line error in the CLI).
 
 use crate::common;
-use crate::common::loops::world;
+use crate::common::loops::{run, world};
 
 use l1place::tasks::loop_closure::{LoopDetector, LoopError, LoopRecord, LoopSettings, STEP_CAP};
 
@@ -13,14 +13,6 @@ fn with_step(fraction: f64) -> LoopSettings {
         camera_step: fraction,
         ..LoopSettings::default()
     }
-}
-
-fn run(descriptors: &[Vec<f64>], settings: LoopSettings) -> Vec<LoopRecord> {
-    let mut detector = LoopDetector::new(settings, descriptors[0].len()).unwrap();
-    descriptors
-        .iter()
-        .map(|d| detector.process(d).unwrap())
-        .collect()
 }
 
 fn median_step(records: &[LoopRecord]) -> f64 {

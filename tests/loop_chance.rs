@@ -4,7 +4,7 @@
 //! reading the share as is, and a bad width is a typed error (a one-line error in the CLI).
 
 use crate::common;
-use crate::common::loops::world;
+use crate::common::loops::{run, world};
 
 use l1place::tasks::loop_closure::{LoopDetector, LoopError, LoopRecord, LoopSettings};
 
@@ -13,14 +13,6 @@ fn with_width(width: f64) -> LoopSettings {
         chance_width: width,
         ..LoopSettings::default()
     }
-}
-
-fn run(descriptors: &[Vec<f64>], settings: LoopSettings) -> Vec<LoopRecord> {
-    let mut detector = LoopDetector::new(settings, descriptors[0].len()).unwrap();
-    descriptors
-        .iter()
-        .map(|d| detector.process(d).unwrap())
-        .collect()
 }
 
 #[test]

@@ -3,6 +3,7 @@
 //! on average precision and recall at 100 % precision), and bad input.
 
 use crate::common;
+use crate::common::loops::run;
 
 use l1place::datasets::SyntheticConfig;
 use l1place::datasets::{load_frames, Frames, GroundTruth, GroundTruthSpec, Setting, Source};
@@ -13,14 +14,6 @@ use l1place::tasks::loop_closure::{
     MATCH_SEQUENCE, MATCH_TAU,
 };
 use std::collections::BTreeSet;
-
-fn run(descriptors: &[Vec<f64>], settings: LoopSettings) -> Vec<LoopRecord> {
-    let mut detector = LoopDetector::new(settings, descriptors[0].len()).unwrap();
-    descriptors
-        .iter()
-        .map(|d| detector.process(d).unwrap())
-        .collect()
-}
 
 /// Best recall over the thresholds whose precision is at least 0.9.
 fn best_recall_at_09(e: &LoopEvaluation) -> f64 {
