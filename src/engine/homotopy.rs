@@ -124,7 +124,8 @@ impl HomotopySettings {
         positive("kkt_tolerance", self.kkt_tolerance)
     }
 
-    fn limits(&self) -> PathLimits {
+    /// The path's limits these settings set.
+    pub(crate) fn limits(&self) -> PathLimits {
         PathLimits {
             max_steps: self.max_steps,
             stall_steps: self.stall_steps,
@@ -133,7 +134,8 @@ impl HomotopySettings {
         }
     }
 
-    fn jump_limits(&self) -> JumpLimits {
+    /// The active-set jump's limits these settings set.
+    pub(crate) fn jump_limits(&self) -> JumpLimits {
         JumpLimits {
             iterations: self.active_set_iterations,
             entries: JUMP_ENTRIES,
@@ -147,15 +149,15 @@ impl HomotopySettings {
 /// letting all violators in at once oscillates.
 const JUMP_ENTRIES: usize = 8;
 /// Breakpoints of the path before the jump takes over (most easy problems end within them).
-const JUMP_LEAD_STEPS: usize = 8;
+pub(crate) const JUMP_LEAD_STEPS: usize = 8;
 /// Map values (m·n) per column of a first working set on the path (n ≤ w): a larger map makes
 /// a further round dearer, so it starts with more columns. A path of ~150 breakpoints on w
 /// columns then costs about what one more pass over the map would (chosen on the 100k × 48
 /// cell, where 2¹² and 2¹³ took 2.9 Aᵀv products against 3.2 for 2¹⁴ and 4.8 for 2¹⁵; maps of
 /// up to 5,460 columns of 48 values keep the smallest working set).
-const PATH_VALUES_PER_COLUMN: usize = 1 << 13;
+pub(crate) const PATH_VALUES_PER_COLUMN: usize = 1 << 13;
 /// Largest first working set on the path.
-const PATH_MAX_WORKING_SET: usize = 4096;
+pub(crate) const PATH_MAX_WORKING_SET: usize = 4096;
 /// Ratio between the active-set jump's λ stages.
 const JUMP_STAGE_RATIO: f64 = 0.5;
 

@@ -14,24 +14,15 @@
 //! up to rounding).
 
 use super::{Candidates, PathLimits, PathOutcome, SupportPath, SupportSolution, Target};
-use crate::engine::active_set::{ActiveSet, JumpLimits};
-use crate::engine::homotopy::{Homotopy, HomotopySettings};
+use crate::engine::active_set::ActiveSet;
+use crate::engine::homotopy::{
+    Homotopy, HomotopySettings, JUMP_LEAD_STEPS, PATH_MAX_WORKING_SET, PATH_VALUES_PER_COLUMN,
+};
 use crate::engine::map_access::{select_top, MapAccess};
 use crate::engine::rounds::{certify, checked_target, outside_violators, Prior};
 use crate::engine::{Formulation, Result, Solution, Status};
 use std::collections::HashMap;
 use std::time::Instant;
-
-/// Map values (m·n) per column of a first working set when n is small, as the homotopy's.
-const VALUES_PER_COLUMN: usize = 1 << 13;
-/// Largest first working set when n is small.
-const MAX_FIRST_WORKING_SET: usize = 4096;
-/// Columns that may enter per active-set iteration, as the homotopy's jump.
-const JUMP_ENTRIES: usize = 8;
-/// Breakpoints of the path before the first jump, as the homotopy's.
-const JUMP_LEAD_STEPS: usize = 8;
-/// Ratio between the jump's λ stages, as the homotopy's.
-const JUMP_STAGE_RATIO: f64 = 0.5;
 
 /// One descent, many λ: the lasso's solutions at every requested λ (see the module docs);
 /// workspaces are reused across calls.
@@ -126,7 +117,7 @@ impl PathCheckpoints {
         let m = self.c0.len();
         let mut size = settings.max_working_set.max(settings.min_working_set);
         if n <= size {
-            size = ((m * n) / VALUES_PER_COLUMN).clamp(size, MAX_FIRST_WORKING_SET.max(size));
+            size = ((m * n) / PATH_VALUES_PER_COLUMN).clamp(size, PATH_MAX_WORKING_SET.max(size));
         }
         let top = select_top(&self.c0, size.min(m), 0);
         top.best.iter().map(|&(j, _)| j).collect()
@@ -154,12 +145,7 @@ impl PathCheckpoints {
         descent: &mut Descent,
         settings: &HomotopySettings,
     ) -> Option<SupportSolution> {
-        let limits = PathLimits {
-            max_steps: settings.max_steps,
-            stall_steps: settings.stall_steps,
-            pivot_tolerance: settings.pivot_tolerance,
-            drift_tolerance: settings.drift_tolerance,
-        };
+        let limits = settings.limits();
         let jump = settings.active_set_iterations > 0 && b.len() > self.candidates.len();
         let reached = match jump {
             true => self.jump_to(b, identity, lambda, descent.anchor.as_ref(), &limits),
@@ -211,13 +197,7 @@ impl PathCheckpoints {
         anchor: Option<&(SupportSolution, f64)>,
         limits: &PathLimits,
     ) -> Option<(SupportSolution, usize)> {
-        let settings = &self.fallback.settings;
-        let jump_limits = JumpLimits {
-            iterations: settings.active_set_iterations,
-            entries: JUMP_ENTRIES,
-            stage_ratio: JUMP_STAGE_RATIO,
-            pivot_tolerance: settings.pivot_tolerance,
-        };
+        let jump_limits = self.fallback.settings.jump_limits();
         if let Some((answer, from)) = anchor {
             let prior = self.prior(answer, b.len());
             let start = prior.state(*from);
