@@ -11,7 +11,6 @@
 use super::solve::Solving;
 use super::{FrameAnswer, LoopDetector, LoopError, LoopRecord, Method};
 use crate::features::AtomSpec;
-use crate::tasks::blocks::{block_max, block_sums};
 use std::ops::Range;
 
 /// A refusal naming the `atoms` setting.
@@ -41,13 +40,16 @@ impl Solving<'_> {
     /// sparsity pattern read per frame.
     pub(super) fn fold_blocks(&self, ends: &[usize], answer: &mut FrameAnswer) {
         let frames = ends.partition_point(|&end| end <= answer.similarity.len());
-        let blocks = ranges(&ends[..frames]);
-        answer.similarity = block_max(&blocks, &answer.similarity);
+        let ends = &ends[..frames];
+        fold_in_place(&mut answer.similarity, ends, |block| {
+            block.iter().fold(f64::NEG_INFINITY, |a, &c| a.max(c))
+        });
         answer.record.dictionary_size = frames;
         let best = |values: &[f64]| values.iter().copied().fold(0.0, f64::max);
         match self.settings.method {
             Method::Nn => {
-                answer.evidence = answer.similarity.iter().map(|c| c.max(0.0)).collect();
+                answer.evidence.clear();
+                (answer.evidence).extend(answer.similarity.iter().map(|c| c.max(0.0)));
                 answer.record.scores.coefficient = best(&answer.evidence);
                 answer.record.scores.explained = best(&answer.evidence);
             }
@@ -55,20 +57,39 @@ impl Solving<'_> {
                 if answer.coefficients.is_empty() {
                     return; // an empty map: no solve
                 }
-                let magnitudes: Vec<f64> = answer.coefficients.iter().map(|x| x.abs()).collect();
-                let magnitudes = block_sums(&blocks, &magnitudes);
-                answer.evidence = block_sums(&blocks, &answer.evidence);
-                answer.coefficients = block_sums(&blocks, &answer.coefficients);
-                answer.record.scores.coefficient = best(&magnitudes);
-                answer.record.scores.explained = best(&answer.evidence);
                 let threshold = self.settings.pattern_threshold;
-                answer.record.pattern = (magnitudes.iter().enumerate())
-                    .filter(|(_, m)| **m > threshold)
-                    .map(|(k, m)| (self.first_frame + k, *m))
-                    .collect();
+                let (mut top, mut start) = (0.0f64, 0);
+                answer.record.pattern.clear();
+                for (k, &end) in ends.iter().enumerate() {
+                    let block = &answer.coefficients[start..end];
+                    let magnitude: f64 = block.iter().map(|x| x.abs()).sum();
+                    top = top.max(magnitude);
+                    if magnitude > threshold {
+                        answer
+                            .record
+                            .pattern
+                            .push((self.first_frame + k, magnitude));
+                    }
+                    start = end;
+                }
+                answer.record.scores.coefficient = top;
+                fold_in_place(&mut answer.evidence, ends, |block| block.iter().sum());
+                fold_in_place(&mut answer.coefficients, ends, |block| block.iter().sum());
+                answer.record.scores.explained = best(&answer.evidence);
             }
         }
     }
+}
+
+/// Replaces `values` (one per atom) by one value per block, `read` of the block's atoms; the
+/// blocks end at `ends` and are contiguous, so block k's value goes where no unread atom is.
+fn fold_in_place(values: &mut Vec<f64>, ends: &[usize], read: impl Fn(&[f64]) -> f64) {
+    let mut start = 0;
+    for (k, &end) in ends.iter().enumerate() {
+        values[k] = read(&values[start..end]);
+        start = end;
+    }
+    values.truncate(ends.len());
 }
 
 impl LoopDetector {
