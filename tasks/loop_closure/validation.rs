@@ -14,104 +14,104 @@ impl LoopSettings {
         if !(self.lambda.is_finite() && self.lambda > 0.0) {
             return Err(LoopError::InvalidLambda(self.lambda));
         }
-        if self.sequence == 0 {
-            return Err(LoopError::InvalidSetting {
-                name: "sequence",
-                value: "0".into(),
-                reason: "the sequence score needs at least one frame",
-            });
-        }
-        if !(self.max_slope.is_finite() && (1.0..=8.0).contains(&self.max_slope)) {
-            return Err(LoopError::InvalidSetting {
-                name: "max_slope",
-                value: self.max_slope.to_string(),
-                reason: "must be in [1, 8]",
-            });
-        }
-        if !(self.connect.is_finite() && self.connect > 0.0) {
-            return Err(LoopError::InvalidSetting {
-                name: "connect",
-                value: self.connect.to_string(),
-                reason: "must be finite and > 0",
-            });
-        }
-        if !(self.recent_span.is_finite() && self.recent_span > 0.0) {
-            return Err(LoopError::InvalidSetting {
-                name: "recent_span",
-                value: self.recent_span.to_string(),
-                reason: "must be finite and > 0",
-            });
-        }
-        if self.max_window < self.window {
-            return Err(LoopError::InvalidSetting {
-                name: "max_window",
-                value: self.max_window.to_string(),
-                reason: "must be at least the window W",
-            });
-        }
-        if self.lambda_rule == LambdaRule::Relative && self.lambda >= 1.0 {
-            return Err(LoopError::InvalidSetting {
-                name: "lambda",
-                value: self.lambda.to_string(),
-                reason: "a relative lambda must be below 1 (at λ₀ every coefficient is 0)",
-            });
-        }
-        if !(0.0..=1.0).contains(&self.place_share) {
-            return Err(LoopError::InvalidSetting {
-                name: "place_share",
-                value: self.place_share.to_string(),
-                reason: "must be in [0, 1]",
-            });
-        }
-        if !(0.0..=1.0).contains(&self.chain_bonus) {
-            return Err(LoopError::InvalidSetting {
-                name: "chain_bonus",
-                value: self.chain_bonus.to_string(),
-                reason: "must be in [0, 1]",
-            });
-        }
-        if !(self.chain_span.is_finite() && self.chain_span > 0.0) {
-            return Err(LoopError::InvalidSetting {
-                name: "chain_span",
-                value: self.chain_span.to_string(),
-                reason: "must be finite and > 0",
-            });
-        }
-        if !(self.chance_width.is_finite() && self.chance_width >= 0.0) {
-            return Err(LoopError::InvalidSetting {
-                name: "chance_width",
-                value: self.chance_width.to_string(),
-                reason: "must be finite and ≥ 0",
-            });
-        }
-        if !(self.camera_step.is_finite() && (0.0..1.0).contains(&self.camera_step)) {
-            return Err(LoopError::InvalidSetting {
-                name: "camera_step",
-                value: self.camera_step.to_string(),
-                reason: "must be in [0, 1) (0 turns the camera step off)",
-            });
-        }
+        refuse_if(
+            self.sequence == 0,
+            "sequence",
+            0,
+            "the sequence score needs at least one frame",
+        )?;
+        refuse_if(
+            !(self.max_slope.is_finite() && (1.0..=8.0).contains(&self.max_slope)),
+            "max_slope",
+            self.max_slope,
+            "must be in [1, 8]",
+        )?;
+        refuse_if(
+            !(self.connect.is_finite() && self.connect > 0.0),
+            "connect",
+            self.connect,
+            "must be finite and > 0",
+        )?;
+        refuse_if(
+            !(self.recent_span.is_finite() && self.recent_span > 0.0),
+            "recent_span",
+            self.recent_span,
+            "must be finite and > 0",
+        )?;
+        refuse_if(
+            self.max_window < self.window,
+            "max_window",
+            self.max_window,
+            "must be at least the window W",
+        )?;
+        refuse_if(
+            self.lambda_rule == LambdaRule::Relative && self.lambda >= 1.0,
+            "lambda",
+            self.lambda,
+            "a relative lambda must be below 1 (at λ₀ every coefficient is 0)",
+        )?;
+        refuse_if(
+            !(0.0..=1.0).contains(&self.place_share),
+            "place_share",
+            self.place_share,
+            "must be in [0, 1]",
+        )?;
+        refuse_if(
+            !(0.0..=1.0).contains(&self.chain_bonus),
+            "chain_bonus",
+            self.chain_bonus,
+            "must be in [0, 1]",
+        )?;
+        refuse_if(
+            !(self.chain_span.is_finite() && self.chain_span > 0.0),
+            "chain_span",
+            self.chain_span,
+            "must be finite and > 0",
+        )?;
+        refuse_if(
+            !(self.chance_width.is_finite() && self.chance_width >= 0.0),
+            "chance_width",
+            self.chance_width,
+            "must be finite and ≥ 0",
+        )?;
+        refuse_if(
+            !(self.camera_step.is_finite() && (0.0..1.0).contains(&self.camera_step)),
+            "camera_step",
+            self.camera_step,
+            "must be in [0, 1) (0 turns the camera step off)",
+        )?;
         if let Err(error) = self.atoms.validate() {
-            return Err(LoopError::InvalidSetting {
-                name: "atoms",
-                value: error.to_string(),
-                reason: "not a valid block of atoms",
-            });
+            refuse_if(true, "atoms", error, "not a valid block of atoms")?;
         }
-        if self.center && self.atoms != AtomSpec::One {
-            return Err(LoopError::InvalidSetting {
-                name: "atoms",
-                value: self.atoms.to_string(),
-                reason: "centring whitens one column per frame: blocks of atoms need center off",
-            });
-        }
-        if !(0.0..=1.0).contains(&self.pattern_threshold) {
-            return Err(LoopError::InvalidSetting {
-                name: "pattern_threshold",
-                value: self.pattern_threshold.to_string(),
-                reason: "must be in [0, 1]",
-            });
-        }
+        refuse_if(
+            self.center && self.atoms != AtomSpec::One,
+            "atoms",
+            self.atoms,
+            "centring whitens one column per frame: blocks of atoms need center off",
+        )?;
+        refuse_if(
+            !(0.0..=1.0).contains(&self.pattern_threshold),
+            "pattern_threshold",
+            self.pattern_threshold,
+            "must be in [0, 1]",
+        )?;
         Ok(())
+    }
+}
+
+/// A setting refused by name, with its value and why, when `refused` holds.
+fn refuse_if(
+    refused: bool,
+    name: &'static str,
+    value: impl ToString,
+    reason: &'static str,
+) -> Result<(), LoopError> {
+    match refused {
+        true => Err(LoopError::InvalidSetting {
+            name,
+            value: value.to_string(),
+            reason,
+        }),
+        false => Ok(()),
     }
 }
