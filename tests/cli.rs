@@ -583,7 +583,7 @@ fn match_atoms_one_crop_is_one_atom_and_crops_lift_single_image_recall() {
         )
     };
     let r1 = |s: &serde_json::Value, m: &str| s["methods"][m]["recall_at_1"].as_f64().unwrap();
-    let one = run("one", &[]);
+    let one = run("one", &["--fuse", "none"]);
     let crop = run("crop", &["--atoms", "crops:1x1@1"]);
     for m in ["l1", "nn"] {
         assert_eq!(

@@ -19,7 +19,7 @@ fn pooling_across_lifts_single_image_recall_on_gardens_point() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let plain = single_image(&root, &dir.path().join("plain"), &[]);
+    let plain = single_image(&root, &dir.path().join("plain"), &["--fuse", "none"]);
     assert_eq!(plain["parameters"]["descriptor"], "hog:64x48");
     let across = ["--descriptor", "HOG:64x48:shift1x0"];
     let pooled = single_image(&root, &dir.path().join("across"), &across);

@@ -1,7 +1,8 @@
 //! `l1place match --fuse`: the whole-frame code and the region window match of the same places,
 //! chosen per query set or fused per query (decision 24-match-fusion). On gardens-point (the
 //! other side of the path) the route test trusts the regions, on Nordland's fixed camera the
-//! whole frame; bad combinations are one-line errors.
+//! whole frame; bad combinations are one-line errors. `match`'s default (`--fuse auto`) is the
+//! margin test's select wherever it can run (decision 24-match-select-default).
 
 use crate::common;
 use common::{gardens_point_match as gardens, recall_at_1 as r1};
@@ -128,5 +129,56 @@ fn on_a_fixed_camera_select_trusts_the_whole_frame_and_answers_as_today() {
         let (a, b) = (&today["methods"][method], &select["methods"][method]);
         assert_eq!(r1(&today, method), r1(&select, method), "{a} {b}");
         assert_eq!(a["accepted"], b["accepted"], "{a} {b}");
+    }
+}
+
+#[test]
+fn the_default_chooses_per_query_set_and_a_named_descriptor_keeps_the_whole_frame() {
+    let Some(root) = common::dataset("gardens-point") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let single = ["--sequence", "1", "--method", "both"];
+    let default = gardens(&root, &dir.path().join("default"), &single);
+    let fusion = &default["parameters"]["fusion"];
+    assert_eq!(fusion["settings"]["form"], "select", "{fusion}");
+    assert_eq!(fusion["settings"]["test"], "margin", "{fusion}");
+    assert_eq!(fusion["choice"]["chosen"], "regions", "{fusion}");
+    let whole = gardens(
+        &root,
+        &dir.path().join("whole"),
+        &[&single[..], &["--fuse", "none"]].concat(),
+    );
+    assert!(whole["parameters"].get("fusion").is_none(), "{whole}");
+    // Measured: the default 0.850 for both methods, the whole frame alone 0.495 / 0.455.
+    for method in ["l1", "nn"] {
+        assert!(r1(&default, method) >= 0.80, "{}", default["methods"]);
+        assert!(r1(&default, method) > r1(&whole, method) + 0.25);
+    }
+    assert!(
+        r1(&default, "l1") >= r1(&default, "nn"),
+        "{}",
+        default["methods"]
+    );
+    let named = gardens(
+        &root,
+        &dir.path().join("named"),
+        &[&single[..], &["--descriptor", "hog:64x48"]].concat(),
+    );
+    assert!(named["parameters"].get("fusion").is_none(), "{named}");
+    for method in ["l1", "nn"] {
+        assert_eq!(r1(&named, method), r1(&whole, method));
+    }
+    for output in [
+        "pr.csv",
+        "pr.png",
+        "sparsity.png",
+        "timing.png",
+        "detections.csv",
+    ] {
+        assert!(
+            dir.path().join("default").join(output).is_file(),
+            "{output}"
+        );
     }
 }

@@ -15,7 +15,7 @@ fn regions_lift_single_image_recall_on_gardens_point() {
     let holistic = gardens(
         &root,
         &dir.path().join("one"),
-        &["--sequence", "1", "--method", "both"],
+        &["--sequence", "1", "--method", "both", "--fuse", "none"],
     );
     let regions = [
         "--descriptor",

@@ -45,8 +45,9 @@ def test_gardens_point_reaches_the_cli_recall(cli, tmp_path):
     reference = l1place.describe(root / "reference")
     query = l1place.describe(root / "query")
     out = tmp_path / "cli"
+    # The whole-frame pipeline: on image files the CLI's default may choose region windows.
     run_cli(cli, "match", "--reference", root / "reference", "--query", root / "query",
-            "--gt", root / "gt_pairs.csv", "--out", out)
+            "--gt", root / "gt_pairs.csv", "--fuse", "none", "--out", out)
     cli_r1 = json.loads((out / "summary.json").read_text())["methods"]["l1"]["recall_at_1"]
     default = l1place.match(reference, query)
     assert default["sequence"] == 20

@@ -43,13 +43,18 @@ pub fn note_descriptor_given(given: bool) {
     let _ = DESCRIPTOR_GIVEN.set(given);
 }
 
+/// Whether `--descriptor` was spelled out on the command line.
+pub fn descriptor_given() -> bool {
+    DESCRIPTOR_GIVEN.get().copied().unwrap_or(false)
+}
+
 /// The descriptor `sources` are read with: `file` when they are one `.npy`/`.csv` feature
 /// matrix (the extension says so) and `--descriptor` was left at its default, `given`
 /// otherwise (an image descriptor spelled out for a matrix is then refused where it is
 /// checked: by a map built with another descriptor, or by the reader, naming both).
 pub fn infer_descriptor(sources: &[String], given: DescriptorSpec) -> DescriptorSpec {
     let matrix = matches!(parse_sources(sources), Ok(Source::Matrix(_)));
-    if matrix && !DESCRIPTOR_GIVEN.get().copied().unwrap_or(false) {
+    if matrix && !descriptor_given() {
         DescriptorSpec::File
     } else {
         given

@@ -51,6 +51,14 @@ pub(super) trait MethodSection {
     fn method(&self) -> Method;
 }
 
+/// What pr.csv and the plots read of one method's run (`loops`' and `match`'s summaries).
+pub(super) trait ReportedMethod: MethodSection {
+    /// Its evaluation against ground truth, when given.
+    fn evaluation(&self) -> Option<&LoopEvaluation>;
+    /// Its records, one per frame.
+    fn records(&self) -> &[LoopRecord];
+}
+
 impl<T: MethodSection> Methods<T> {
     /// From the sections in [`super::common::MethodChoice::methods`] order (one or two).
     pub(super) fn from_vec(sections: Vec<T>) -> Result<Self> {
@@ -139,6 +147,15 @@ pub(super) struct MethodSummary {
 impl MethodSection for MethodSummary {
     fn method(&self) -> Method {
         self.method
+    }
+}
+
+impl ReportedMethod for MethodSummary {
+    fn evaluation(&self) -> Option<&LoopEvaluation> {
+        self.evaluation.as_ref()
+    }
+    fn records(&self) -> &[LoopRecord] {
+        &self.records
     }
 }
 
@@ -270,12 +287,34 @@ pub(super) fn finish(
     Ok(())
 }
 
+/// The human summary's evaluation of one method: loops, precision, recall, recall@100%P, AP,
+/// recall@1 and, for `match` (`ranks`), R@5 and R@10.
+pub(super) fn evaluation_text(e: &LoopEvaluation, ranks: bool) -> String {
+    let x = &e.metrics;
+    let mut text = format!(
+        "  | loops {}  precision {:.3}  recall {:.3}  recall@100%P {:.3}  AP {:.3}  recall@1 {:.3}",
+        x.frames_with_loop,
+        x.precision,
+        x.recall,
+        x.recall_at_100_precision,
+        x.average_precision,
+        x.recall_at_1
+    );
+    if ranks {
+        text.push_str(&format!(
+            "  R@5 {:.3}  R@10 {:.3}",
+            e.recall_at_5, e.recall_at_10
+        ));
+    }
+    text
+}
+
 /// pr.csv and pr.png: precision and recall at every τ, per evaluated method; the legend names
 /// each method's AP and a cross marks what its τ gave.
-fn write_pr(folder: &Path, methods: &[&MethodSummary]) -> Result<()> {
+pub(super) fn write_pr<M: ReportedMethod>(folder: &Path, methods: &[&M]) -> Result<()> {
     let evaluated: Vec<(&str, &LoopEvaluation)> = methods
         .iter()
-        .filter_map(|m| m.evaluation.as_ref().map(|e| (method_name(m.method), e)))
+        .filter_map(|m| m.evaluation().map(|e| (method_name(m.method()), e)))
         .collect();
     if evaluated.is_empty() {
         return Ok(());
@@ -312,17 +351,17 @@ fn write_pr(folder: &Path, methods: &[&MethodSummary]) -> Result<()> {
 /// sparsity.png (ℓ1 only: the baseline has no sparse code), timing.png (every method, a dot
 /// per frame) and,
 /// with poses, trajectory.png (ℓ1's accepted loops); each title says which methods it shows.
-fn write_plots(
+pub(super) fn write_plots<M: ReportedMethod>(
     folder: &Path,
-    methods: &[&MethodSummary],
+    methods: &[&M],
     truth: Option<&GroundTruth>,
     poses: Option<&[[f64; 2]]>,
 ) -> Result<()> {
     let timing: Vec<(&str, Vec<(f64, f64)>)> = (methods.iter())
         .map(|m| {
-            let points = m.records.iter();
+            let points = m.records().iter();
             let points = points.map(|r| (r.dictionary_size as f64, r.solve_seconds * 1e3));
-            (method_name(m.method), points.collect())
+            (method_name(m.method()), points.collect())
         })
         .collect();
     let names: Vec<&str> = timing.iter().map(|(name, _)| *name).collect();
@@ -333,10 +372,12 @@ fn write_plots(
         "solve time (ms)",
         &timing,
     )?;
-    let Some(l1) = methods.iter().find(|m| m.method == Method::L1) else {
+    let Some(l1) = methods.iter().find(|m| m.method() == Method::L1) else {
         return Ok(());
     };
-    let accepted: Vec<(usize, usize, Option<bool>)> = (l1.records.iter())
+    let l1_records = l1.records();
+    let accepted: Vec<(usize, usize, Option<bool>)> = l1_records
+        .iter()
         .filter(|r| r.accepted)
         .filter_map(|r| {
             let h = r.hypothesis?;
@@ -347,7 +388,8 @@ fn write_plots(
             ))
         })
         .collect();
-    let dots: Vec<(usize, usize)> = (l1.records.iter())
+    let dots: Vec<(usize, usize)> = l1_records
+        .iter()
         .flat_map(|r| r.pattern.iter().map(move |&(j, _)| (r.frame, j)))
         .collect();
     let gt_cells: Vec<(usize, usize)> = truth
@@ -357,7 +399,7 @@ fn write_plots(
                 .collect()
         })
         .unwrap_or_default();
-    let size = l1.records.iter().map(|r| r.frame + 1).max().unwrap_or(0);
+    let size = l1_records.iter().map(|r| r.frame + 1).max().unwrap_or(0);
     plots::plot_sparsity_pattern(
         &folder.join("sparsity.png"),
         "ℓ1 sparsity pattern: coefficients above 0.1 of ‖α‖",
@@ -456,22 +498,7 @@ pub(super) fn print_human(summary: &Summary, folder: &Path) {
             m.ms_per_frame
         );
         if let Some(e) = &m.evaluation {
-            let x = &e.metrics;
-            line.push_str(&format!(
-                "  | loops {}  precision {:.3}  recall {:.3}  recall@100%P {:.3}  AP {:.3}  recall@1 {:.3}",
-                x.frames_with_loop,
-                x.precision,
-                x.recall,
-                x.recall_at_100_precision,
-                x.average_precision,
-                x.recall_at_1
-            ));
-            if summary.command == "match" {
-                line.push_str(&format!(
-                    "  R@5 {:.3}  R@10 {:.3}",
-                    e.recall_at_5, e.recall_at_10
-                ));
-            }
+            line.push_str(&evaluation_text(e, summary.command == "match"));
         }
         emit(&line);
     }

@@ -50,8 +50,9 @@ impl Args for MatchCommand {
 
 /// Runs `l1place match`.
 pub fn run(args: MatchCommand) -> Result<()> {
-    if args.fuse.fuse != FuseForm::None {
-        return match_fuse::run(args.fields, &args.atoms, &args.fuse);
+    let form = args.fuse.form(&args.fields, &args.atoms);
+    if form != FuseForm::None {
+        return match_fuse::run(args.fields, &args.atoms, &args.fuse, form);
     }
     if args.atoms.atoms == AtomSpec::One && args.atoms.regions.is_none() {
         return loops::run_match(args.inner);

@@ -13,7 +13,7 @@ use super::matching::{
 };
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use l1place::datasets::{GroundTruth, GroundTruthSpec};
+use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
 use l1place::features::{AtomSpec, DescriptorSpec, RegionWindow};
 use l1place::tasks::fusion::{
     choose, fuse, sample_pairs, sampled_queries, Choice, Evidences, FuseForm, FuseNorm,
@@ -26,24 +26,44 @@ use l1place::tasks::Method;
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// `--fuse`'s value: a form of [`FuseForm`], or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FuseFlag {
+    /// select on image files when neither --descriptor nor a whole-frame option is given, none
+    /// elsewhere.
+    Auto,
+    /// The whole-frame code alone.
+    None,
+    /// Both evidences, normalised and added.
+    Sum,
+    /// The evidence --fuse-test trusts for the query set, alone.
+    Select,
+    /// The trusted evidence plus --fuse-weight times the other.
+    Prior,
+}
+
 /// The fusion options of `match`.
 #[derive(Debug, Clone, Args)]
 pub struct FuseArgs {
     /// Fuse the whole-frame code (--descriptor) with the region window match
     /// (--region-descriptor, --regions): none (the whole frame alone); sum (each query's two
     /// evidences normalised by --fuse-norm and added); select (the one --fuse-test trusts for
-    /// the query set, alone); prior (the trusted one plus --fuse-weight times the other).
-    /// Needs image files as --reference and --query, and no --map.
-    #[arg(long, value_enum, default_value_t = FuseForm::None)]
-    pub fuse: FuseForm,
+    /// the query set, alone); prior (the trusted one plus --fuse-weight times the other);
+    /// auto: select when --reference and --query are image files and no option names the
+    /// whole-frame pipeline (--descriptor, --atoms, --regions, --query-view, --map, and the
+    /// loops-only options), none otherwise. Fusing needs image files and no --map.
+    #[arg(long, value_enum, default_value_t = FuseFlag::Auto)]
+    pub fuse: FuseFlag,
     /// With --fuse sum|prior: each query's evidence over the places as a z-score (z) or
     /// scaled to its best (top).
     #[arg(long, value_enum, default_value_t = FuseNorm::Z)]
     pub fuse_norm: FuseNorm,
-    /// With --fuse select|prior: which evidence to trust, read from the nn top-1 places of at
-    /// most 100 sampled consecutive query pairs — the one stepping forward along the
-    /// reference more often than chance (route) or of larger mean margin (margin).
-    #[arg(long, value_enum, default_value_t = FuseTest::Route)]
+    /// With --fuse select|prior (and auto): which evidence to trust, read from the nn top-1
+    /// places of at most 100 sampled consecutive query pairs — the one of larger mean margin
+    /// of its best place over the best rival outside the margin radius (margin; it does not
+    /// need the queries in order), or the one stepping forward along the reference more often
+    /// than chance (route).
+    #[arg(long, value_enum, default_value_t = FuseTest::Margin)]
     pub fuse_test: FuseTest,
     /// With --fuse prior: γ, the other evidence's weight.
     #[arg(
@@ -56,6 +76,36 @@ pub struct FuseArgs {
     /// With --fuse: the region window match's descriptor (a hog:WxH).
     #[arg(long, default_value = "hog:160x88")]
     pub region_descriptor: DescriptorSpec,
+}
+
+impl FuseArgs {
+    /// The form this run uses: `--fuse` as given, `auto` resolved by [`default_form`].
+    pub fn form(&self, fields: &MatchFields, atoms: &AtomArgs) -> FuseForm {
+        match self.fuse {
+            FuseFlag::Auto => default_form(fields, atoms),
+            FuseFlag::None => FuseForm::None,
+            FuseFlag::Sum => FuseForm::Sum,
+            FuseFlag::Select => FuseForm::Select,
+            FuseFlag::Prior => FuseForm::Prior,
+        }
+    }
+}
+
+/// `--fuse auto`: select (decision `24-match-select-default`) when both sources are image
+/// files, `--descriptor` was left at its default and every option is one the fused pipeline
+/// reads; none otherwise, so a run that names the whole-frame pipeline gets it.
+pub fn default_form(fields: &MatchFields, atoms: &AtomArgs) -> FuseForm {
+    let images = |sources: &[String]| matches!(parse_sources(sources), Ok(Source::Images(_)));
+    let fusable = images(&fields.reference)
+        && images(&fields.query)
+        && !common::descriptor_given()
+        && atoms.regions.is_none()
+        && check(fields, atoms, None).is_ok();
+    if fusable {
+        FuseForm::Select
+    } else {
+        FuseForm::None
+    }
 }
 
 /// The window of the region match when --regions is not given.
@@ -71,11 +121,11 @@ struct Inputs {
 }
 
 /// Runs `l1place match --fuse FORM`.
-pub fn run(fields: MatchFields, atoms: &AtomArgs, args: &FuseArgs) -> Result<()> {
-    check(&fields, atoms, args)?;
+pub fn run(fields: MatchFields, atoms: &AtomArgs, args: &FuseArgs, form: FuseForm) -> Result<()> {
+    check(&fields, atoms, Some(args.fuse_weight))?;
     let descriptor = fields.descriptor.clone().for_sources(&fields.query);
     let settings = FuseSettings {
-        form: args.fuse,
+        form,
         norm: args.fuse_norm,
         test: args.fuse_test,
         weight: args.fuse_weight,
@@ -153,8 +203,8 @@ pub fn run(fields: MatchFields, atoms: &AtomArgs, args: &FuseArgs) -> Result<()>
     finish(&summary, &fields.output, whole_query, truth.as_ref())
 }
 
-/// Refuses what the fused pipeline does not read.
-fn check(fields: &MatchFields, atoms: &AtomArgs, args: &FuseArgs) -> Result<()> {
+/// Refuses what the fused pipeline does not read (and a bad `--fuse-weight`, when given).
+fn check(fields: &MatchFields, atoms: &AtomArgs, weight: Option<f64>) -> Result<()> {
     check_options(fields, atoms, "--fuse")?;
     if atoms.atoms != AtomSpec::One {
         bail!("--fuse reads one whole-frame atom per place: leave --atoms at one");
@@ -162,8 +212,8 @@ fn check(fields: &MatchFields, atoms: &AtomArgs, args: &FuseArgs) -> Result<()> 
     if atoms.query_view != QueryView::Whole {
         bail!("--fuse: the query is matched whole (leave --query-view at whole)");
     }
-    if !(args.fuse_weight.is_finite() && args.fuse_weight >= 0.0) {
-        bail!("--fuse-weight {}: finite and at least 0", args.fuse_weight);
+    if let Some(w) = weight.filter(|w| !(w.is_finite() && *w >= 0.0)) {
+        bail!("--fuse-weight {w}: finite and at least 0");
     }
     Ok(())
 }

@@ -8,7 +8,7 @@
 //! describes each query by its centred crop at the atoms' scale instead of whole.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
-use super::loop_report::{method_name, MethodSection, Methods, Scores};
+use super::loop_report::{self, method_name, MethodSection, Methods, ReportedMethod, Scores};
 use super::loops::{DetectorArgs, SequenceArg};
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -169,6 +169,15 @@ pub(super) struct MethodSummary {
 impl MethodSection for MethodSummary {
     fn method(&self) -> Method {
         self.method
+    }
+}
+
+impl ReportedMethod for MethodSummary {
+    fn evaluation(&self) -> Option<&LoopEvaluation> {
+        self.evaluation.as_ref()
+    }
+    fn records(&self) -> &[LoopRecord] {
+        &self.records
     }
 }
 
@@ -381,6 +390,7 @@ pub(super) fn reference_blocks(
     if paths.is_empty() {
         bail!("the reference set {} is empty", fields.reference.join(" "));
     }
+    refuse_one_frame(paths.len(), &fields.reference)?;
     let extractor = Extractor::new(descriptor.descriptor)?;
     let bar = common::progress_bar(paths.len(), "atoms");
     let blocks = describe_atoms(&extractor, &atoms.atoms, &paths, &|k| {
@@ -389,6 +399,18 @@ pub(super) fn reference_blocks(
     .with_context(|| format!("reading {}", fields.reference.join(" ")))?;
     bar.finish_and_clear();
     Ok((blocks, started.elapsed().as_secs_f64()))
+}
+
+/// Refuses a reference set of one frame: every query would match it.
+pub(super) fn refuse_one_frame(frames: usize, sources: &[String]) -> Result<()> {
+    if frames == 1 {
+        bail!(
+            "the reference set {} holds one frame: every query would match it; give the \
+             reference traversal (a folder, a list or several images)",
+            sources.join(" ")
+        );
+    }
+    Ok(())
 }
 
 /// Replaces each query's descriptor by its centred crop's ([`AtomSpec::query_view`]).
@@ -486,6 +508,9 @@ pub(super) fn finish(
             (m.records.iter()).map(move |r| detection_row(m.method, r, query, truth))
         });
     write_csv(&folder.join("detections.csv"), &header, rows)?;
+    let methods = summary.methods.all();
+    loop_report::write_pr(&folder, &methods)?;
+    loop_report::write_plots(&folder, &methods, truth, None)?;
     common::write_json(&folder.join("summary.json"), summary)?;
     if output.json {
         emit(&serde_json::to_string_pretty(summary)?);
@@ -568,12 +593,7 @@ fn print_summary(summary: &Summary) {
             m.bytes_per_place
         );
         if let Some(e) = &m.evaluation {
-            let x = &e.metrics;
-            line.push_str(&format!(
-                "  | precision {:.3}  recall {:.3}  AP {:.3}  recall@1 {:.3}  R@5 {:.3}  R@10 {:.3}",
-                x.precision, x.recall, x.average_precision, x.recall_at_1, e.recall_at_5,
-                e.recall_at_10
-            ));
+            line.push_str(&loop_report::evaluation_text(e, true));
         }
         emit(&line);
     }
