@@ -20,9 +20,15 @@ def recall_at_1(root: Path, sequence="auto") -> float:
     """The share of queries whose best reference place is a true match."""
     reference = l1place.describe(root / "reference")  # one row per image, hog:64x48
     query = l1place.describe(root / "query")
+    # The same images as HOG region windows: `match` trusts whichever of the two gives its
+    # answers the larger margin over their rivals (the CLI's default on image files).
+    regions = {side: l1place.describe(root / side, descriptor="hog:160x88")
+               for side in ("reference", "query")}
     # Each query's sparse code over the reference; its evidence is summed over the last K
     # queries along the route ("auto": K = 20 when the queries are a route, else 1).
-    found = l1place.match(reference, query, sequence=sequence)
+    found = l1place.match(reference, query, sequence=sequence,
+                          region_reference=regions["reference"], region_query=regions["query"])
+    print(f"  trusted: {found['fusion']['chosen']}")
     truth = {}
     for q, r in np.loadtxt(root / "gt_pairs.csv", delimiter=",", dtype=int):
         truth.setdefault(q, set()).add(r)

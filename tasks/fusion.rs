@@ -10,7 +10,8 @@
 //! place over the best rival farther than the margin radius (*margin*); ties go to the whole
 //! frame.
 
-use super::places::{Evidence, QueryEvidence};
+use super::loop_closure::LoopRecord;
+use super::places::{Evidence, PlaceError, PlaceMatcher, QueryEvidence};
 use super::regions::argmax;
 use super::route::{self, RouteError};
 use serde::Serialize;
@@ -87,6 +88,9 @@ pub enum FuseError {
     /// The route statistic's top-1 places do not fit the map.
     #[error(transparent)]
     Route(#[from] RouteError),
+    /// A matcher refused the queries.
+    #[error(transparent)]
+    Place(#[from] PlaceError),
 }
 
 impl FuseSettings {
@@ -150,6 +154,53 @@ pub fn sampled_queries(starts: &[usize]) -> Vec<usize> {
     queries.sort_unstable();
     queries.dedup();
     queries
+}
+
+/// [`choose`] read off two nearest-neighbour matchers of the same places, the whole frame's
+/// and the regions', over at most [`FUSE_PAIRS`] sampled pairs of the queries (each matcher's
+/// own description of them); the route test's reach and the margin radius are `whole`'s.
+pub fn choose_between(
+    test: FuseTest,
+    (whole, regions): (&PlaceMatcher, &PlaceMatcher),
+    (whole_queries, region_queries): (&[Vec<f64>], &[Vec<f64>]),
+) -> Result<Choice, FuseError> {
+    if whole_queries.len() != region_queries.len() {
+        return Err(FuseError::Invalid(format!(
+            "{} whole-frame and {} region descriptions of the queries",
+            whole_queries.len(),
+            region_queries.len()
+        )));
+    }
+    let starts = sample_pairs(whole_queries.len(), FUSE_PAIRS);
+    let queries = sampled_queries(&starts);
+    let w = whole.query_evidence(whole_queries, &queries, &|| {})?;
+    let r = regions.query_evidence(region_queries, &queries, &|| {})?;
+    let settings = whole.settings();
+    let reach = route::step_reach(settings.max_slope);
+    choose(
+        test,
+        (&starts, &queries),
+        &w,
+        &r,
+        (reach, settings.margin_radius),
+    )
+}
+
+/// The records of a select run: every query located by the chosen evidence's matcher and
+/// scored by `whole` (the two share K, slopes, margin and τ).
+pub fn selected_records(
+    chosen: Evidences,
+    (whole, regions): (&PlaceMatcher, &PlaceMatcher),
+    (whole_queries, region_queries): (&[Vec<f64>], &[Vec<f64>]),
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<LoopRecord>, FuseError> {
+    let (matcher, queries) = match chosen {
+        Evidences::Whole => (whole, whole_queries),
+        Evidences::Regions => (regions, region_queries),
+    };
+    let all: Vec<usize> = (0..queries.len()).collect();
+    let evidence = matcher.query_evidence(queries, &all, progress)?;
+    Ok(whole.records(&evidence))
 }
 
 /// Chooses the evidence to trust. `whole` and `regions` are the nearest-neighbour evidence of

@@ -93,13 +93,20 @@ def describe(
     """atoms="crops:CxR@S[:mirror][:whole]": one (atoms, dim) array per image, as
     `match --atoms` (a constant crop is left out)."""
 
-class Matches(TypedDict):
+class FusionChoice(TypedDict):
+    chosen: Literal["whole", "regions"]
+    whole: float
+    regions: float
+    pairs: int
+
+class Matches(TypedDict, total=False):
     hypothesis: list[int]
     candidates: list[list[int]]
     score: list[float]
     accepted: list[bool]
     innovation_share: list[float]
     sequence: int
+    fusion: FusionChoice
 
 def match(
     reference: Union[ArrayLike, Sequence[ArrayLike]],
@@ -117,11 +124,18 @@ def match(
     descriptor: str = ...,
     region_atoms: Literal["regions", "aligned", "shifts"] = ...,
     region_candidates: int = ...,
+    region_reference: Optional[ArrayLike] = ...,
+    region_query: Optional[ArrayLike] = ...,
+    region_descriptor: str = ...,
+    fuse_test: Literal["margin", "route"] = ...,
 ) -> Matches:
     """Place recognition as `l1place match`: reference (places, dim), (places, atoms, dim) or a
     list of (atoms, dim) blocks; query (queries, dim) in playing order. `regions="7x1"` with
     `descriptor="hog:160x88"` (the spec both were described with) matches by region windows,
-    as `match --regions` (one descriptor per place)."""
+    as `match --regions` (one descriptor per place). `region_reference` / `region_query` (the
+    same frames described with `region_descriptor`, default hog:160x88) give the CLI's default
+    on image files: the margin test chooses the whole frame or the region windows for the
+    query set, and the result adds `fusion`."""
 
 class Scores(TypedDict):
     coefficient: float

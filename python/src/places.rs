@@ -6,8 +6,11 @@
 use crate::arrays;
 use crate::settings::apply_kwargs;
 use l1place::features::{DescriptorSpec, RegionGrid, RegionWindow};
+use l1place::tasks::fusion::{choose_between, selected_records, Choice, Evidences, FuseTest};
 use l1place::tasks::loop_closure::{LoopRecord, MATCH_TAU, MATCH_TAU_NN};
-use l1place::tasks::places::{auto_sequence, auto_sequence_regions, PlaceMatcher, PlaceSettings};
+use l1place::tasks::places::{
+    auto_sequence, auto_sequence_regions, Evidence, PlaceError, PlaceMatcher, PlaceSettings,
+};
 use l1place::tasks::regions::{RegionAtoms, RegionSettings, REGION_CANDIDATES};
 use l1place::tasks::Method;
 use numpy::ndarray::Ix3;
@@ -28,7 +31,15 @@ const KEYWORDS: &[&str] = &[
     "descriptor",
     "region_atoms",
     "region_candidates",
+    "region_reference",
+    "region_query",
+    "region_descriptor",
+    "fuse_test",
 ];
+
+/// The window and descriptor of the region side of a fused `match` when not given (the CLI's).
+const FUSE_WINDOW: &str = "7x1";
+const FUSE_DESCRIPTOR: &str = "hog:160x88";
 
 /// The reference as places of atoms: a (places, dim) array is one atom per place; a
 /// (places, atoms, dim) array or a sequence of (atoms, dim) arrays a block per place.
@@ -118,11 +129,88 @@ impl RegionChoice {
     }
 }
 
+/// The second description of the same frames a fused `match` chooses from
+/// (`region_reference`, `region_query`, `region_descriptor`, `fuse_test`).
+#[derive(Default)]
+struct FuseChoice {
+    reference: Option<Py<PyAny>>,
+    query: Option<Py<PyAny>>,
+    descriptor: Option<String>,
+    test: Option<FuseTest>,
+}
+
+impl FuseChoice {
+    /// Whether both region arrays were given (either alone, or a fuse keyword without them,
+    /// is refused naming it).
+    fn given(&self) -> PyResult<bool> {
+        match (&self.reference, &self.query) {
+            (Some(_), Some(_)) => Ok(true),
+            (None, None) if self.descriptor.is_none() && self.test.is_none() => Ok(false),
+            (None, None) => Err(PyValueError::new_err(
+                "region_descriptor, fuse_test: only read with region_reference and region_query",
+            )),
+            _ => Err(PyValueError::new_err(
+                "region_reference and region_query: give both (the same frames described with region_descriptor)",
+            )),
+        }
+    }
+}
+
+/// The records of a fused match (the CLI's default on image files): the margin test (or
+/// `fuse_test`) chooses, from nn answers on sampled query pairs, whether the whole-frame
+/// arrays or the region arrays locate the queries; K comes from the whole-frame arrays.
+struct Fused {
+    places: Vec<Vec<Vec<f64>>>,
+    queries: Vec<Vec<f64>>,
+    region_settings: RegionSettings,
+    test: FuseTest,
+}
+
+impl Fused {
+    /// The chosen evidence and the records of `chosen` (its `sequence` already set).
+    fn records(
+        &self,
+        chosen: &PlaceSettings,
+        region_evidence: Evidence,
+        whole: (&[Vec<Vec<f64>>], &[Vec<f64>]),
+    ) -> Result<(Choice, Vec<LoopRecord>), Box<dyn std::error::Error + Send + Sync>> {
+        let nn = PlaceSettings {
+            method: Method::Nn,
+            sequence: 1,
+            evidence: Evidence::Abs,
+            tau: MATCH_TAU_NN,
+            ..chosen.clone()
+        };
+        let pair = |settings: &PlaceSettings, evidence| -> Result<_, PlaceError> {
+            let regions = PlaceSettings {
+                evidence,
+                ..settings.clone()
+            };
+            Ok((
+                PlaceMatcher::new(settings.clone(), whole.0)?,
+                PlaceMatcher::with_regions(regions, &self.places, self.region_settings)?,
+            ))
+        };
+        let queries = (whole.1, self.queries.as_slice());
+        let (w, r) = pair(&nn, Evidence::Abs)?;
+        let choice = choose_between(self.test, (&w, &r), queries)?;
+        let whole_settings = PlaceSettings {
+            evidence: Evidence::Abs,
+            ..chosen.clone()
+        };
+        let (w, r) = pair(&whole_settings, region_evidence)?;
+        let records = selected_records(choice.chosen, (&w, &r), queries, &|| {})?;
+        Ok((choice, records))
+    }
+}
+
 /// Place recognition (`l1place match`) of `query` against `reference`.
 ///
 /// match(reference, query, *, method="l1"|"nn", lam, lambda_rule, sequence="auto"|K,
 /// max_slope, tau, margin_radius, evidence="abs"|"positive", regions="DXxDY",
-/// descriptor="hog:WxH", region_atoms="regions"|"aligned"|"shifts", region_candidates=10) -> dict
+/// descriptor="hog:WxH", region_atoms="regions"|"aligned"|"shifts", region_candidates=10,
+/// region_reference, region_query, region_descriptor="hog:160x88", fuse_test="margin"|"route")
+/// -> dict
 ///
 /// `reference` is (places, dim), one descriptor per reference frame, or blocks of atoms: a
 /// (places, atoms, dim) array or a list of (atoms, dim) arrays (`describe(..., atoms=...)`); `query` is
@@ -132,8 +220,12 @@ impl RegionChoice {
 /// `hypothesis` (best place per query), `candidates` (up to 10 places, best first), `score`,
 /// `accepted`, `innovation_share` (lists, one per query) and `sequence` (the K used).
 /// `regions="7x1"` with `descriptor="hog:160x88"` (the spec both sets were described with)
-/// matches by region windows as `match --regions` (one descriptor per place). The GIL is
-/// released while solving.
+/// matches by region windows as `match --regions` (one descriptor per place).
+/// `region_reference` and `region_query` (the same frames described with `region_descriptor`)
+/// give the CLI's default on image files (`match --fuse auto`): the margin test (or
+/// `fuse_test`) chooses, from nn answers on 100 sampled query pairs, whether the whole-frame
+/// arrays or the region windows (`regions`, default 7x1) locate the queries, and the dict adds
+/// `fusion` (`chosen`, each evidence's statistic, `pairs`). The GIL is released while solving.
 #[pyfunction(name = "match")]
 #[pyo3(signature = (reference, query, **settings))]
 pub fn match_places<'py>(
@@ -145,6 +237,8 @@ pub fn match_places<'py>(
     let mut chosen = PlaceSettings::default();
     let (mut sequence, mut tau) = (None, None);
     let mut region = RegionChoice::default();
+    let mut fuse = FuseChoice::default();
+    let mut evidence = None;
     apply_kwargs(settings, "match", KEYWORDS, |name, value| {
         match name {
             "method" => chosen.method = value.choice(name)?,
@@ -164,11 +258,15 @@ pub fn match_places<'py>(
             "max_slope" => chosen.max_slope = value.f64(name)?,
             "tau" => tau = Some(value.f64(name)?),
             "margin_radius" => chosen.margin_radius = value.usize(name)?,
-            "evidence" => chosen.evidence = value.choice(name)?,
+            "evidence" => evidence = Some(value.choice(name)?),
             "regions" => region.window = Some(value.text(name)?),
             "descriptor" => region.descriptor = Some(value.text(name)?),
             "region_atoms" => region.atoms = value.choice(name)?,
             "region_candidates" => region.candidates = value.usize(name)?,
+            "region_reference" => fuse.reference = Some(value.object().unbind()),
+            "region_query" => fuse.query = Some(value.object().unbind()),
+            "region_descriptor" => fuse.descriptor = Some(value.text(name)?),
+            "fuse_test" => fuse.test = Some(value.choice(name)?),
             _ => return Ok(false),
         }
         Ok(true)
@@ -177,24 +275,93 @@ pub fn match_places<'py>(
         Method::L1 => MATCH_TAU,
         Method::Nn => MATCH_TAU_NN,
     });
-    let regions = region.settings()?;
+    let fused = match fuse.given()? {
+        true => Some(fused_inputs(py, &fuse, &region, evidence)?),
+        false => None,
+    };
+    chosen.evidence = evidence.unwrap_or(chosen.evidence);
+    let regions = match fused {
+        Some(_) => None,
+        None => region.settings()?,
+    };
     let places = places(reference)?;
     let array = arrays::float64(query, "query", 2)?;
     let queries = arrays::owned_rows(arrays::matrix(&array, "query")?);
-    let records = py.detach(|| -> Result<_, Box<dyn std::error::Error + Send + Sync>> {
+    let answers = py.detach(|| -> Result<_, Box<dyn std::error::Error + Send + Sync>> {
         chosen.sequence = match (sequence, regions) {
             (Some(k), _) => k,
             (None, Some(r)) => auto_sequence_regions(&places, &queries, chosen.max_slope, r)?.0,
             (None, None) => auto_sequence(&places, &queries, chosen.max_slope)?.0,
         };
+        if let Some((fused, region_evidence)) = &fused {
+            let (choice, records) =
+                fused.records(&chosen, *region_evidence, (&places, &queries))?;
+            return Ok((records, chosen.sequence, Some(choice)));
+        }
         let matcher = match regions {
             Some(r) => PlaceMatcher::with_regions(chosen.clone(), &places, r)?,
             None => PlaceMatcher::new(chosen.clone(), &places)?,
         };
-        Ok((matcher.locate_all(&queries, &|| {})?, chosen.sequence))
+        Ok((matcher.locate_all(&queries, &|| {})?, chosen.sequence, None))
     });
-    let (records, k) = records.map_err(|e| crate::errors::to_py(e.as_ref(), None))?;
-    answer(py, &records, k)
+    let (records, k, choice) = answers.map_err(|e| crate::errors::to_py(e.as_ref(), None))?;
+    let out = answer(py, &records, k)?;
+    if let Some(choice) = choice {
+        let fusion = PyDict::new(py);
+        fusion.set_item("chosen", choice_name_of(choice.chosen))?;
+        fusion.set_item("whole", choice.whole)?;
+        fusion.set_item("regions", choice.regions)?;
+        fusion.set_item("pairs", choice.pairs)?;
+        out.set_item("fusion", fusion)?;
+    }
+    Ok(out)
+}
+
+/// `"whole"` or `"regions"`, as `summary.json` names them.
+fn choice_name_of(chosen: Evidences) -> &'static str {
+    match chosen {
+        Evidences::Whole => "whole",
+        Evidences::Regions => "regions",
+    }
+}
+
+/// The fused match's region side: the region arrays, their settings (the window `regions`,
+/// default 7x1, over `region_descriptor`, default hog:160x88) and the test; the region
+/// evidence is `evidence` when given, else positive (as the CLI's).
+fn fused_inputs(
+    py: Python<'_>,
+    fuse: &FuseChoice,
+    region: &RegionChoice,
+    evidence: Option<Evidence>,
+) -> PyResult<(Fused, Evidence)> {
+    if region.descriptor.is_some() {
+        return Err(PyValueError::new_err(
+            "descriptor: with region_reference, name the region arrays' spec as region_descriptor",
+        ));
+    }
+    let side = RegionChoice {
+        window: Some(region.window.clone().unwrap_or(FUSE_WINDOW.into())),
+        descriptor: Some(fuse.descriptor.clone().unwrap_or(FUSE_DESCRIPTOR.into())),
+        ..*region
+    };
+    let Some(region_settings) = side.settings()? else {
+        return Err(PyValueError::new_err(
+            "regions: the fused window is missing",
+        ));
+    };
+    let (Some(reference), Some(query)) = (&fuse.reference, &fuse.query) else {
+        return Err(PyValueError::new_err(
+            "region_reference and region_query: give both",
+        ));
+    };
+    let array = arrays::float64(query.bind(py), "region_query", 2)?;
+    let fused = Fused {
+        places: places(reference.bind(py))?,
+        queries: arrays::owned_rows(arrays::matrix(&array, "region_query")?),
+        region_settings,
+        test: fuse.test.unwrap_or(FuseTest::Margin),
+    };
+    Ok((fused, evidence.unwrap_or(Evidence::Positive)))
 }
 
 /// The dict `match` returns: per-query lists and the K used.

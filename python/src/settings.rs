@@ -12,7 +12,12 @@ use pyo3::types::PyDict;
 /// One setting's value: a keyword argument.
 pub struct Value<'a, 'py>(&'a Bound<'py, PyAny>);
 
-impl Value<'_, '_> {
+impl<'py> Value<'_, 'py> {
+    /// The object itself (an array the caller converts).
+    pub fn object(&self) -> Bound<'py, PyAny> {
+        self.0.clone()
+    }
+
     /// A float.
     pub fn f64(&self, name: &str) -> PyResult<f64> {
         let v = self.0;

@@ -18,8 +18,10 @@ def example(name):
 def test_place_recognition_on_gardens_point():
     root = dataset("gardens-point")
     recognise = example("place_recognition")
-    assert recognise.recall_at_1(root) >= 0.85
-    assert recognise.recall_at_1(root, sequence=1) >= 0.45
+    # The region windows are trusted here: 1.000 and 0.850 measured (the whole frame alone:
+    # 0.910 and 0.495).
+    assert recognise.recall_at_1(root) >= 0.95
+    assert recognise.recall_at_1(root, sequence=1) >= 0.80
 
 
 def test_categorization_on_scene15():

@@ -62,6 +62,29 @@ def test_gardens_point_reaches_the_cli_recall(cli, tmp_path):
     assert recall_at_1(blocks["hypothesis"], pairs) >= 0.62
 
 
+def test_region_arrays_give_the_cli_default_on_images(cli, tmp_path):
+    root = dataset("gardens-point")
+    pairs = np.loadtxt(root / "gt_pairs.csv", delimiter=",", dtype=int)
+    out = tmp_path / "cli"
+    run_cli(cli, "match", "--reference", root / "reference", "--query", root / "query",
+            "--method", "both", "--sequence", "1", "--out", out)
+    summary = json.loads((out / "summary.json").read_text())
+    rows = [row.split(",") for row in (out / "detections.csv").read_text().splitlines()[1:]]
+    arrays = {}
+    for side in ("reference", "query"):
+        arrays[side] = (l1place.describe(root / side),
+                        l1place.describe(root / side, descriptor="hog:160x88"))
+    for method in ("l1", "nn"):
+        found = l1place.match(arrays["reference"][0], arrays["query"][0], method=method,
+                              sequence=1, region_reference=arrays["reference"][1],
+                              region_query=arrays["query"][1])
+        assert found["fusion"]["chosen"] == summary["parameters"]["fusion"]["choice"]["chosen"]
+        theirs = [int(r[3]) for r in rows if r[0] == method]
+        assert found["hypothesis"] == theirs, method
+    # The regions, chosen here, lift single-image recall (0.850 measured; whole frame 0.495).
+    assert recall_at_1(found["hypothesis"], pairs) >= 0.80
+
+
 def test_bad_input_raises_typed_errors():
     a = np.eye(4)
     with pytest.raises(ValueError):
@@ -76,6 +99,12 @@ def test_bad_input_raises_typed_errors():
         l1place.match(a, a, lambda_=0.1)
     with pytest.raises(ValueError):
         l1place.describe("synthetic", atoms="crops:5x3@0.8")
+    with pytest.raises(ValueError, match="give both"):
+        l1place.match(a, a, region_reference=a)
+    with pytest.raises(ValueError, match="only read with region_reference"):
+        l1place.match(a, a, fuse_test="margin")
+    with pytest.raises(ValueError, match="fuse_test"):
+        l1place.match(a, a, region_reference=a, region_query=a, fuse_test="coin")
 
 
 def test_regions_give_the_cli_answers_on_gardens_point(cli, tmp_path):

@@ -16,12 +16,11 @@ use clap::Args;
 use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
 use l1place::features::{AtomSpec, DescriptorSpec, RegionWindow};
 use l1place::tasks::fusion::{
-    choose, fuse, sample_pairs, sampled_queries, Choice, Evidences, FuseForm, FuseNorm,
-    FuseSettings, FuseTest, FusionReport, FUSE_PAIRS,
+    choose_between, fuse, Choice, Evidences, FuseForm, FuseNorm, FuseSettings, FuseTest,
+    FusionReport,
 };
 use l1place::tasks::places::{Evidence, PlaceMatcher, QueryEvidence};
 use l1place::tasks::regions::RegionSettings;
-use l1place::tasks::route;
 use l1place::tasks::Method;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -270,24 +269,17 @@ fn choice_of(fields: &MatchFields, inputs: &Inputs, test: FuseTest) -> Result<Ch
     let settings = place_settings(&fields.detector, Method::Nn, Evidence::Abs, 1)?;
     let whole = PlaceMatcher::new(settings.clone(), &inputs.whole.0)?;
     let regions = block_matcher(
-        settings.clone(),
+        settings,
         &inputs.regions.0,
         Some(inputs.region_settings),
         &inputs.region_descriptor,
         &inputs.regions.1,
     )?;
-    let starts = sample_pairs(inputs.whole.1.frames.len(), FUSE_PAIRS);
-    let queries = sampled_queries(&starts);
-    let w = whole.query_evidence(&inputs.whole.1.frames.descriptors, &queries, &|| {})?;
-    let r = regions.query_evidence(&inputs.regions.1.frames.descriptors, &queries, &|| {})?;
-    let reach = route::step_reach(settings.max_slope);
-    Ok(choose(
-        test,
-        (&starts, &queries),
-        &w,
-        &r,
-        (reach, settings.margin_radius),
-    )?)
+    let queries = (
+        inputs.whole.1.frames.descriptors.as_slice(),
+        inputs.regions.1.frames.descriptors.as_slice(),
+    );
+    Ok(choose_between(test, (&whole, &regions), queries)?)
 }
 
 /// One method's fused records and summary: the evidences the form needs for every query,
