@@ -94,9 +94,9 @@ pub enum FuseError {
 }
 
 impl FuseSettings {
-    /// Checks γ (finite, ≥ 0).
+    /// Checks γ (finite, ≥ 0) where the form reads it (prior).
     pub fn validate(&self) -> Result<(), FuseError> {
-        if !(self.weight.is_finite() && self.weight >= 0.0) {
+        if self.form == FuseForm::Prior && !(self.weight.is_finite() && self.weight >= 0.0) {
             return Err(FuseError::Invalid(format!(
                 "weight {}: finite and at least 0",
                 self.weight

@@ -182,3 +182,46 @@ fn the_default_chooses_per_query_set_and_a_named_descriptor_keeps_the_whole_fram
         );
     }
 }
+
+#[test]
+fn auto_keeps_the_whole_frame_where_an_option_or_the_source_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("synthetic");
+    let (ok, stdout, stderr) = common::l1place(&[
+        "match",
+        "--reference",
+        "synthetic",
+        "--query",
+        "synthetic",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(
+        summary["parameters"].get("fusion").is_none(),
+        "a feature source"
+    );
+    let Some(root) = common::dataset("gardens-point") else {
+        return;
+    };
+    let single = ["--sequence", "1"];
+    for flag in [&["--score", "coefficient"][..], &["--consistent", "true"]] {
+        let name = flag[0].trim_start_matches('-');
+        let run = gardens(&root, &dir.path().join(name), &[&single[..], flag].concat());
+        assert!(run["parameters"].get("fusion").is_none(), "{flag:?}");
+    }
+    let (reference, query) = (root.join("reference"), root.join("query"));
+    let base = [
+        "match",
+        "--reference",
+        reference.to_str().unwrap(),
+        "--query",
+        query.to_str().unwrap(),
+    ];
+    let explicit = [&base[..], &["--fuse", "select"]].concat();
+    common::assert_refused(&explicit, &["--score", "coefficient"], "--score");
+    // A bad value of the region match is refused, not a reason to run something else.
+    common::assert_refused(&base, &["--region-candidates", "0"], "--region-candidates");
+}

@@ -1,7 +1,9 @@
 //! `match(reference, query)`: place recognition of query descriptors against a fixed
-//! reference, with the CLI's `match` defaults (λ relative to λ₀, `sequence="auto"`, margin
-//! decision, τ 0.45 for l1 and 0.25 for nn) through [`PlaceMatcher`]; a 3-D reference gives
-//! each place a block of atoms (`describe(..., atoms="crops:5x3@0.7")`).
+//! reference, with the CLI's `match` defaults on feature matrices (λ relative to λ₀,
+//! `sequence="auto"`, margin decision, τ 0.45 for l1 and 0.25 for nn) through
+//! [`PlaceMatcher`]; a 3-D reference gives each place a block of atoms
+//! (`describe(..., atoms="crops:5x3@0.7")`); `region_reference` / `region_query` add the
+//! CLI's default on image files, the per-set choice of [`choose_between`].
 
 use crate::arrays;
 use crate::settings::apply_kwargs;

@@ -61,6 +61,18 @@ pub fn infer_descriptor(sources: &[String], given: DescriptorSpec) -> Descriptor
     }
 }
 
+/// Refuses a reference set of one frame: every query would match it.
+pub fn refuse_one_frame(frames: usize, sources: &[String]) -> Result<()> {
+    if frames == 1 {
+        anyhow::bail!(
+            "the reference set {} holds one frame: every query would match it; give the \
+             reference traversal (a folder, a list or several images)",
+            sources.join(" ")
+        );
+    }
+    Ok(())
+}
+
 /// Checks before a run that `target` can take the files a run will write there: it is (or
 /// can be created as) a folder and a file can be written in it.
 pub fn check_output_folder(target: &Path, flag: &str) -> Result<()> {

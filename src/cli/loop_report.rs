@@ -422,20 +422,20 @@ pub(super) fn write_plots<M: ReportedMethod>(
     Ok(())
 }
 
-pub(super) fn write_detections(
+pub(super) fn write_detections<M: ReportedMethod>(
     path: &Path,
-    methods: &[&MethodSummary],
+    methods: &[&M],
     queries: &Loaded,
     truth: Option<&GroundTruth>,
 ) -> Result<()> {
     let rows = methods.iter().flat_map(|m| {
-        m.records.iter().map(move |r| {
+        m.records().iter().map(move |r| {
             let correct = match (truth, r.hypothesis) {
                 (Some(t), Some(h)) => (r.frame < t.frames && t.is_match(r.frame, h)).to_string(),
                 _ => String::new(),
             };
             vec![
-                method_name(m.method).to_string(),
+                method_name(m.method()).to_string(),
                 r.frame.to_string(),
                 queries
                     .frames

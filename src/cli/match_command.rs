@@ -1,6 +1,7 @@
-//! `l1place match`'s arguments and dispatch: one atom per place ([`super::match_single`],
-//! the default), blocks of atoms or region windows ([`super::matching`]), or the whole frame
-//! fused with region windows ([`super::match_fuse`]).
+//! `l1place match`'s arguments and dispatch: the whole frame fused with region windows
+//! ([`super::match_fuse`]; the default on image files, `--fuse auto`), one atom per place
+//! ([`super::match_single`]; the default elsewhere, and with `--fuse none`), or blocks of
+//! atoms or region windows alone ([`super::matching`]).
 
 use super::loops;
 use super::match_fuse::{self, FuseArgs};

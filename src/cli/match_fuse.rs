@@ -3,13 +3,15 @@
 //! (`--region-descriptor`, window `--regions`, default 7x1), fused per query or chosen once
 //! for the query set ([`l1place::tasks::fusion`], decision `24-match-fusion`), then the
 //! sequence score, margin test and evaluation of the block pipeline ([`super::matching`]).
+//! `--fuse auto`, the default, is select with the margin test on image files unless an option
+//! names the whole-frame pipeline ([`default_form`], decision `24-match-select-default`).
 
 use super::common::{self, DescriptorArgs, Loaded};
 use super::loop_report::{method_name, Methods};
 use super::matching::{
-    block_matcher, check_options, finish, place_settings, reference_blocks, region_settings,
-    sequence_length, summarise, AtomArgs, MatchFields, MethodSummary, Parameters, QueryView,
-    Summary,
+    block_matcher, check_options, check_region_values, finish, place_settings, reference_blocks,
+    region_settings, sequence_length, summarise, AtomArgs, MatchFields, MethodSummary, Parameters,
+    QueryView, Summary,
 };
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -91,15 +93,17 @@ impl FuseArgs {
 }
 
 /// `--fuse auto`: select (decision `24-match-select-default`) when both sources are image
-/// files, `--descriptor` was left at its default and every option is one the fused pipeline
-/// reads; none otherwise, so a run that names the whole-frame pipeline gets it.
+/// files, `--descriptor` was left at its default, `--regions` is not given and every other
+/// option is one the fused pipeline reads ([`check`]: no `--map`, crops, centred query or
+/// option of the whole-frame detector alone); none otherwise, so a run that names the
+/// whole-frame pipeline gets it. Values are checked by the pipeline that runs.
 pub fn default_form(fields: &MatchFields, atoms: &AtomArgs) -> FuseForm {
     let images = |sources: &[String]| matches!(parse_sources(sources), Ok(Source::Images(_)));
     let fusable = images(&fields.reference)
         && images(&fields.query)
         && !common::descriptor_given()
         && atoms.regions.is_none()
-        && check(fields, atoms, None).is_ok();
+        && check(fields, atoms).is_ok();
     if fusable {
         FuseForm::Select
     } else {
@@ -121,7 +125,11 @@ struct Inputs {
 
 /// Runs `l1place match --fuse FORM`.
 pub fn run(fields: MatchFields, atoms: &AtomArgs, args: &FuseArgs, form: FuseForm) -> Result<()> {
-    check(&fields, atoms, Some(args.fuse_weight))?;
+    check(&fields, atoms)?;
+    check_region_values(atoms)?;
+    if form == FuseForm::Prior && !(args.fuse_weight.is_finite() && args.fuse_weight >= 0.0) {
+        bail!("--fuse-weight {}: finite and at least 0", args.fuse_weight);
+    }
     let descriptor = fields.descriptor.clone().for_sources(&fields.query);
     let settings = FuseSettings {
         form,
@@ -202,17 +210,14 @@ pub fn run(fields: MatchFields, atoms: &AtomArgs, args: &FuseArgs, form: FuseFor
     finish(&summary, &fields.output, whole_query, truth.as_ref())
 }
 
-/// Refuses what the fused pipeline does not read (and a bad `--fuse-weight`, when given).
-fn check(fields: &MatchFields, atoms: &AtomArgs, weight: Option<f64>) -> Result<()> {
+/// Refuses what the fused pipeline does not read.
+fn check(fields: &MatchFields, atoms: &AtomArgs) -> Result<()> {
     check_options(fields, atoms, "--fuse")?;
     if atoms.atoms != AtomSpec::One {
         bail!("--fuse reads one whole-frame atom per place: leave --atoms at one");
     }
     if atoms.query_view != QueryView::Whole {
         bail!("--fuse: the query is matched whole (leave --query-view at whole)");
-    }
-    if let Some(w) = weight.filter(|w| !(w.is_finite() && *w >= 0.0)) {
-        bail!("--fuse-weight {w}: finite and at least 0");
     }
     Ok(())
 }

@@ -6,7 +6,6 @@ use super::common::{self, DescriptorArgs, Loaded, OutputArgs};
 use super::interrupt;
 use super::loop_flags::{DetectorArgs, SequenceArg};
 use super::loop_report::*;
-use super::matching::refuse_one_frame;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::map::{MapSession, MapState, PlaceMap};
@@ -136,7 +135,7 @@ fn load_reference(args: &MatchArgs, gt_file: &Option<PathBuf>) -> Result<Loaded>
             _ => bail!("the reference set {} is empty", args.reference.join(" ")),
         }
     }
-    refuse_one_frame(reference.frames.len(), &args.reference)?;
+    common::refuse_one_frame(reference.frames.len(), &args.reference)?;
     Ok(reference)
 }
 

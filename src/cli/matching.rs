@@ -1,10 +1,11 @@
-//! `l1place match` with places as blocks of atoms (dispatched by [`super::match_command`];
-//! `--atoms one`, the default, runs the one-column-per-place pipeline of [`super::loops`]):
+//! `l1place match` with places as blocks of atoms or region windows (dispatched by
+//! [`super::match_command`]; one whole-frame atom per place runs [`super::match_single`]):
 //! `--atoms crops:CxR@S[:mirror][:whole]`
 //! describes every reference image as several views and solves each query once against all
 //! of them ([`PlaceMatcher`]), summing the evidence per place, with the same sequence length
 //! rule (`--sequence auto`), margin decision, ground truth and evaluation, and writes
-//! summary.json (with the map's bytes per place) and detections.csv. `--query-view centre`
+//! summary.json (with the map's bytes per place), detections.csv, pr.csv and the plots as
+//! [`super::loop_report`] does. `--query-view centre`
 //! describes each query by its centred crop at the atoms' scale instead of whole.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
@@ -13,11 +14,10 @@ use super::loops::{DetectorArgs, SequenceArg};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
-use l1place::eval::csv::write_csv;
 use l1place::features::{
     describe_atoms, grey_entropy, load_grey, AtomSpec, Extractor, RegionGrid, RegionWindow,
 };
-use l1place::tasks::fusion::{FuseForm, FusionReport};
+use l1place::tasks::fusion::{Evidences, FuseForm, FusionReport};
 use l1place::tasks::loop_closure::{
     evaluate, Decision, LoopEvaluation, LoopRecord, LoopSettings, Slack,
 };
@@ -202,11 +202,23 @@ pub(super) fn check_options(fields: &MatchFields, atoms: &AtomArgs, what: &str) 
     if atoms.regions.is_some() && atoms.query_view != QueryView::Whole {
         bail!("--regions: the query is matched whole (leave --query-view at whole)");
     }
-    if atoms.region_candidates == 0 {
-        bail!("--region-candidates must be at least 1");
-    }
-    if !(atoms.region_keep > 0.0 && atoms.region_keep <= 1.0) {
-        bail!("--region-keep {}: a fraction in (0, 1]", atoms.region_keep);
+    let unread: Vec<&str> = [
+        ("--place-share", d.place_share.is_some()),
+        ("--hypotheses", d.hypotheses.is_some()),
+        ("--score", d.score.is_some()),
+        ("--consistent", d.consistent.is_some()),
+        ("--chain-bonus", d.chain_bonus.is_some()),
+        ("--chain-span", d.chain_span.is_some()),
+        ("--chance-width", d.chance_width.is_some()),
+    ]
+    .into_iter()
+    .filter_map(|(flag, given)| given.then_some(flag))
+    .collect();
+    if !unread.is_empty() {
+        bail!(
+            "{what}: {} not read here (only by one whole-frame atom per place, --fuse none)",
+            unread.join(", ")
+        );
     }
     if fields.map.is_some() {
         bail!("{what}: --map is not supported (a map file holds one whole-frame atom per place)");
@@ -220,6 +232,17 @@ pub(super) fn check_options(fields: &MatchFields, atoms: &AtomArgs, what: &str) 
     }
     if d.long_sequence.is_some_and(|l| l > 0) {
         bail!("{what}: --long-sequence is not supported");
+    }
+    Ok(())
+}
+
+/// Refuses region match values out of range (`--region-candidates`, `--region-keep`).
+pub(super) fn check_region_values(atoms: &AtomArgs) -> Result<()> {
+    if atoms.region_candidates == 0 {
+        bail!("--region-candidates must be at least 1");
+    }
+    if !(atoms.region_keep > 0.0 && atoms.region_keep <= 1.0) {
+        bail!("--region-keep {}: a fraction in (0, 1]", atoms.region_keep);
     }
     Ok(())
 }
@@ -253,6 +276,7 @@ pub(super) fn run_blocks(fields: MatchFields, atoms: &AtomArgs) -> Result<()> {
         "--atoms crops"
     };
     check_options(&fields, atoms, what)?;
+    check_region_values(atoms)?;
     let descriptor = fields.descriptor.clone().for_sources(&fields.query);
     let regions = region_settings(atoms, &descriptor)?;
     let gt_file: Vec<PathBuf> = (fields.gt.iter())
@@ -390,7 +414,7 @@ pub(super) fn reference_blocks(
     if paths.is_empty() {
         bail!("the reference set {} is empty", fields.reference.join(" "));
     }
-    refuse_one_frame(paths.len(), &fields.reference)?;
+    common::refuse_one_frame(paths.len(), &fields.reference)?;
     let extractor = Extractor::new(descriptor.descriptor)?;
     let bar = common::progress_bar(paths.len(), "atoms");
     let blocks = describe_atoms(&extractor, &atoms.atoms, &paths, &|k| {
@@ -399,18 +423,6 @@ pub(super) fn reference_blocks(
     .with_context(|| format!("reading {}", fields.reference.join(" ")))?;
     bar.finish_and_clear();
     Ok((blocks, started.elapsed().as_secs_f64()))
-}
-
-/// Refuses a reference set of one frame: every query would match it.
-pub(super) fn refuse_one_frame(frames: usize, sources: &[String]) -> Result<()> {
-    if frames == 1 {
-        bail!(
-            "the reference set {} holds one frame: every query would match it; give the \
-             reference traversal (a folder, a list or several images)",
-            sources.join(" ")
-        );
-    }
-    Ok(())
 }
 
 /// Replaces each query's descriptor by its centred crop's ([`AtomSpec::query_view`]).
@@ -490,25 +502,8 @@ pub(super) fn finish(
     truth: Option<&GroundTruth>,
 ) -> Result<()> {
     let folder = output.folder("match")?;
-    let header = [
-        "method",
-        "frame",
-        "name",
-        "hypothesis",
-        "score",
-        "threshold",
-        "accepted",
-        "correct",
-        "innovation_share",
-        "steps",
-        "solve_ms",
-    ];
-    let rows =
-        summary.methods.all().into_iter().flat_map(|m| {
-            (m.records.iter()).map(move |r| detection_row(m.method, r, query, truth))
-        });
-    write_csv(&folder.join("detections.csv"), &header, rows)?;
     let methods = summary.methods.all();
+    loop_report::write_detections(&folder.join("detections.csv"), &methods, query, truth)?;
     loop_report::write_pr(&folder, &methods)?;
     loop_report::write_plots(&folder, &methods, truth, None)?;
     common::write_json(&folder.join("summary.json"), summary)?;
@@ -521,34 +516,43 @@ pub(super) fn finish(
     Ok(())
 }
 
-/// One line of detections.csv.
-fn detection_row(
-    method: Method,
-    r: &LoopRecord,
-    query: &Loaded,
-    truth: Option<&GroundTruth>,
-) -> Vec<String> {
-    let correct = match (truth, r.hypothesis) {
-        (Some(t), Some(h)) => (r.frame < t.frames && t.is_match(r.frame, h)).to_string(),
-        _ => String::new(),
+/// The human summary's line on a fused run: the form, and which evidence its test trusted.
+fn fusion_line(f: &FusionReport) -> String {
+    let name = |v: serde_json::Result<serde_json::Value>| {
+        (v.ok().and_then(|v| v.as_str().map(String::from))).unwrap_or_default()
     };
-    let name = (query.frames.at_position(r.frame))
-        .and_then(|k| query.frames.names.get(k))
-        .cloned()
-        .unwrap_or_default();
-    vec![
-        method_name(method).to_string(),
-        r.frame.to_string(),
-        name,
-        r.hypothesis.map_or(String::new(), |h| h.to_string()),
-        r.score.to_string(),
-        r.threshold.to_string(),
-        r.accepted.to_string(),
-        correct,
-        r.innovation_share.to_string(),
-        r.steps.to_string(),
-        (r.solve_seconds * 1e3).to_string(),
-    ]
+    let form = match f.settings.form {
+        FuseForm::Select => "select".to_string(),
+        FuseForm::Prior => format!(
+            "prior, γ = {}, {} norm",
+            f.settings.weight,
+            name(serde_json::to_value(f.settings.norm))
+        ),
+        other => format!(
+            "{}, {} norm",
+            name(serde_json::to_value(other)),
+            name(serde_json::to_value(f.settings.norm))
+        ),
+    };
+    let choice = match &f.choice {
+        Some(c) if c.pairs == 0 => "; no query pairs to test: the whole frame".to_string(),
+        Some(c) => format!(
+            "; the {} test trusts the {}: whole frame {:.3}, regions {:.3} over {} query pairs",
+            name(serde_json::to_value(f.settings.test)),
+            match c.chosen {
+                Evidences::Whole => "whole frame",
+                Evidences::Regions => "regions",
+            },
+            c.whole,
+            c.regions,
+            c.pairs
+        ),
+        None => String::new(),
+    };
+    format!(
+        "  fused with {} regions ({form}{choice})",
+        f.region_descriptor
+    )
 }
 
 /// The human summary: the run's parameters, then one line per method.
@@ -598,23 +602,7 @@ fn print_summary(summary: &Summary) {
         emit(&line);
     }
     if let Some(f) = &p.fusion {
-        emit(&format!(
-            "  fused with {} regions ({:?}, {:?} norm{}{})",
-            f.region_descriptor,
-            f.settings.form,
-            f.settings.norm,
-            match f.settings.form {
-                FuseForm::Prior => format!(", γ = {}", f.settings.weight),
-                _ => String::new(),
-            },
-            match &f.choice {
-                Some(c) => format!(
-                    "; {:?} test chose {:?}: whole {:.3}, regions {:.3} over {} pairs",
-                    f.settings.test, c.chosen, c.whole, c.regions, c.pairs
-                ),
-                None => String::new(),
-            }
-        ));
+        emit(&fusion_line(f));
     }
     if let Some(test) = &p.route {
         emit(&format!(
