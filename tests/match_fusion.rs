@@ -207,11 +207,18 @@ fn auto_keeps_the_whole_frame_where_an_option_or_the_source_names_it() {
         return;
     };
     let single = ["--sequence", "1"];
-    for flag in [&["--score", "coefficient"][..], &["--consistent", "true"]] {
+    let map = dir.path().join("places.l1map");
+    let map_flag = ["--map", map.to_str().unwrap()];
+    for flag in [
+        &["--score", "coefficient"][..],
+        &["--consistent", "true"],
+        &map_flag,
+    ] {
         let name = flag[0].trim_start_matches('-');
         let run = gardens(&root, &dir.path().join(name), &[&single[..], flag].concat());
         assert!(run["parameters"].get("fusion").is_none(), "{flag:?}");
     }
+    assert!(map.is_file(), "the whole-frame pipeline saved its map");
     let (reference, query) = (root.join("reference"), root.join("query"));
     let base = [
         "match",
