@@ -51,6 +51,9 @@ enum Command {
     #[command(after_help = common::LAMBDA_RULE_HELP)]
     Loops(loops::LoopsArgs),
     /// Place recognition of a query traversal against a fixed reference map.
+    ///
+    /// On image files each query set is located by the whole frame (--descriptor) or by HOG
+    /// region windows, whichever gives its nearest places the larger margin (--fuse auto).
     #[command(after_help = common::LAMBDA_RULE_HELP)]
     Match(Box<match_command::MatchCommand>),
     /// Write the descriptors of SOURCE... as a .npy matrix, one row per frame.
