@@ -142,6 +142,8 @@ impl RegionGrid {
         out: &mut Vec<(f64, usize)>,
     ) {
         out.clear();
+        let mut window_regions = Vec::new();
+        let mut dots = Vec::new();
         for y in 0..self.rows {
             let ys = y.saturating_sub(window.down)..=(y + window.down).min(self.rows - 1);
             for x in 0..self.columns {
@@ -149,20 +151,49 @@ impl RegionGrid {
                 let qk = &q[k * REGION_SIZE..(k + 1) * REGION_SIZE];
                 let xs =
                     x.saturating_sub(window.across)..=(x + window.across).min(self.columns - 1);
-                let mut best = (f64::NEG_INFINITY, k);
+                window_regions.clear();
                 for v in ys.clone() {
-                    for u in xs.clone() {
-                        let j = v * self.columns + u;
-                        let rj = &r[j * REGION_SIZE..(j + 1) * REGION_SIZE];
-                        let dot: f64 = qk.iter().zip(rj).map(|(a, b)| a * b).sum();
-                        if dot > best.0 {
-                            best = (dot, j);
-                        }
+                    window_regions.extend(xs.clone().map(|u| v * self.columns + u));
+                }
+                region_dots(qk, r, &window_regions, &mut dots);
+                let mut best = (f64::NEG_INFINITY, k);
+                for (&dot, &j) in dots.iter().zip(&window_regions) {
+                    if dot > best.0 {
+                        best = (dot, j);
                     }
                 }
                 out.push(best);
             }
         }
+    }
+}
+
+/// The dot product of `qk` with each region `j` of `r` in `regions`, four at a time in
+/// independent sums so they overlap; each sum adds its products in index order from −0.0, as
+/// `Iterator::sum` does, so every dot is bit for bit the plain one.
+fn region_dots(qk: &[f64], r: &[f64], regions: &[usize], dots: &mut Vec<f64>) {
+    let region = |j: usize| &r[j * REGION_SIZE..(j + 1) * REGION_SIZE];
+    dots.clear();
+    let mut quads = regions.chunks_exact(4);
+    for quad in &mut quads {
+        let (r0, r1, r2, r3) = (
+            region(quad[0]),
+            region(quad[1]),
+            region(quad[2]),
+            region(quad[3]),
+        );
+        let mut sums = [-0.0f64; 4];
+        for i in 0..REGION_SIZE {
+            let a = qk[i];
+            sums[0] += a * r0[i];
+            sums[1] += a * r1[i];
+            sums[2] += a * r2[i];
+            sums[3] += a * r3[i];
+        }
+        dots.extend_from_slice(&sums);
+    }
+    for &j in quads.remainder() {
+        dots.push(qk.iter().zip(region(j)).map(|(a, b)| a * b).sum());
     }
 }
 
@@ -266,6 +297,34 @@ pub fn grey_entropy(spec: &DescriptorSpec, image: &GreyImage) -> Result<Vec<f64>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn region_dots_are_the_plain_dot_products_bit_for_bit() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let r: Vec<f64> = (0..9 * REGION_SIZE).map(|_| next()).collect();
+        let qk: Vec<f64> = (0..REGION_SIZE).map(|_| next()).collect();
+        for count in 0..=9 {
+            let regions: Vec<usize> = (0..count).map(|j| (j * 7) % 9).collect();
+            let mut dots = Vec::new();
+            region_dots(&qk, &r, &regions, &mut dots);
+            for (&dot, &j) in dots.iter().zip(&regions) {
+                let rj = &r[j * REGION_SIZE..(j + 1) * REGION_SIZE];
+                let plain: f64 = qk.iter().zip(rj).map(|(a, b)| a * b).sum();
+                assert_eq!(
+                    dot.to_bits(),
+                    plain.to_bits(),
+                    "{count} regions, region {j}"
+                );
+            }
+            assert_eq!(dots.len(), count);
+        }
+    }
 
     /// A descriptor of `columns × rows` regions, region k pointing along axis `f(k) % 36`.
     fn regions(grid: &RegionGrid, f: impl Fn(usize) -> usize) -> Vec<f64> {
