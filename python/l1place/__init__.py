@@ -5,7 +5,8 @@ questions a mapping system asks of every new observation:
 
 * loop closure: ``LoopDetector(dim).add(descriptor)``, with maps shared with the CLI;
 * place categorization: ``Categorizer(train, labels).predict(descriptors)``;
-* place recognition: ``match(reference, query)``, as ``l1place match``;
+* place recognition: ``match(reference, query)`` on descriptors, ``match_images(reference,
+  query)`` on image folders, as ``l1place match``;
 * keyframe discovery: ``keyframes(descriptors)``.
 
 ``solve`` runs the engine on its own and ``describe`` computes the CLI's image descriptors.
@@ -34,6 +35,26 @@ __all__ = [
     "describe",
     "keyframes",
     "match",
+    "match_images",
     "solve",
     "synthetic_route",
 ]
+
+#: The region side of `match_images`: the CLI's `--region-descriptor` default.
+REGION_DESCRIPTOR = "hog:160x88"
+
+
+def match_images(reference, query, *, descriptor="hog:64x48", **settings):
+    """Place recognition of image folders / files / .txt lists, as `l1place match` on image
+    files at its defaults: both sets described whole (`descriptor`) and as HOG region windows
+    (`hog:160x88`), and the query set located by whichever evidence the margin test trusts.
+    `settings` are `match`'s keywords; the result adds `fusion` (the choice)."""
+    region_descriptor = settings.pop("region_descriptor", REGION_DESCRIPTOR)
+    return match(
+        describe(reference, descriptor=descriptor),
+        describe(query, descriptor=descriptor),
+        region_reference=describe(reference, descriptor=region_descriptor),
+        region_query=describe(query, descriptor=region_descriptor),
+        region_descriptor=region_descriptor,
+        **settings,
+    )

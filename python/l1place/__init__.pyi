@@ -137,6 +137,17 @@ def match(
     on image files: the margin test chooses the whole frame or the region windows for the
     query set, and the result adds `fusion`."""
 
+def match_images(
+    reference: Union[PathLike, Sequence[PathLike]],
+    query: Union[PathLike, Sequence[PathLike]],
+    *,
+    descriptor: str = ...,
+    **settings: Any,
+) -> Matches:
+    """Place recognition of image folders / files / lists as `l1place match` on image files:
+    the whole frame or HOG region windows (hog:160x88), whichever the margin test trusts;
+    `settings` are `match`'s keywords."""
+
 class Scores(TypedDict):
     coefficient: float
     explained: float

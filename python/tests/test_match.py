@@ -85,6 +85,17 @@ def test_region_arrays_give_the_cli_default_on_images(cli, tmp_path):
     assert recall_at_1(found["hypothesis"], pairs) >= 0.80
 
 
+def test_match_images_is_the_cli_default(cli, tmp_path):
+    root = dataset("gardens-point")
+    out = tmp_path / "cli"
+    run_cli(cli, "match", "--reference", root / "reference", "--query", root / "query",
+            "--out", out)
+    rows = [row.split(",") for row in (out / "detections.csv").read_text().splitlines()[1:]]
+    found = l1place.match_images(root / "reference", root / "query")
+    assert found["hypothesis"] == [int(r[3]) for r in rows]
+    assert found["sequence"] == 20 and found["fusion"]["chosen"] == "regions"
+
+
 def test_bad_input_raises_typed_errors():
     a = np.eye(4)
     with pytest.raises(ValueError):
