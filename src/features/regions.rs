@@ -172,6 +172,25 @@ impl RegionGrid {
 /// independent sums so they overlap; each sum adds its products in index order from −0.0, as
 /// `Iterator::sum` does, so every dot is bit for bit the plain one.
 fn region_dots(qk: &[f64], r: &[f64], regions: &[usize], dots: &mut Vec<f64>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU was just checked to support the feature the function enables.
+            return unsafe { region_dots_avx2(qk, r, regions, dots) };
+        }
+    }
+    region_dots_body(qk, r, regions, dots)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn region_dots_avx2(qk: &[f64], r: &[f64], regions: &[usize], dots: &mut Vec<f64>) {
+    region_dots_body(qk, r, regions, dots)
+}
+
+/// The body of [`region_dots`]: separate multiplies and adds (never fused).
+#[inline(always)]
+fn region_dots_body(qk: &[f64], r: &[f64], regions: &[usize], dots: &mut Vec<f64>) {
     let region = |j: usize| &r[j * REGION_SIZE..(j + 1) * REGION_SIZE];
     dots.clear();
     let mut quads = regions.chunks_exact(4);
