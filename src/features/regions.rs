@@ -142,8 +142,6 @@ impl RegionGrid {
         out: &mut Vec<(f64, usize)>,
     ) {
         out.clear();
-        let mut window_regions = Vec::new();
-        let mut dots = Vec::new();
         for y in 0..self.rows {
             let ys = y.saturating_sub(window.down)..=(y + window.down).min(self.rows - 1);
             for x in 0..self.columns {
@@ -151,16 +149,10 @@ impl RegionGrid {
                 let qk = &q[k * REGION_SIZE..(k + 1) * REGION_SIZE];
                 let xs =
                     x.saturating_sub(window.across)..=(x + window.across).min(self.columns - 1);
-                window_regions.clear();
-                for v in ys.clone() {
-                    window_regions.extend(xs.clone().map(|u| v * self.columns + u));
-                }
-                region_dots(qk, r, &window_regions, &mut dots);
                 let mut best = (f64::NEG_INFINITY, k);
-                for (&dot, &j) in dots.iter().zip(&window_regions) {
-                    if dot > best.0 {
-                        best = (dot, j);
-                    }
+                for v in ys.clone() {
+                    let row = v * self.columns;
+                    best_in_row(qk, r, row + xs.start()..row + xs.end() + 1, &mut best);
                 }
                 out.push(best);
             }
@@ -168,39 +160,49 @@ impl RegionGrid {
     }
 }
 
-/// The dot product of `qk` with each region `j` of `r` in `regions`, four at a time in
-/// independent sums so they overlap; each sum adds its products in index order from −0.0, as
+/// Raises `best` to the largest dot product of `qk` with the regions `regions` of `r` (one
+/// row of a window, in order; the first of equal dots wins). Four dots at a time in
+/// independent sums so they overlap; each adds its products in index order from −0.0, as
 /// `Iterator::sum` does, so every dot is bit for bit the plain one.
-fn region_dots(qk: &[f64], r: &[f64], regions: &[usize], dots: &mut Vec<f64>) {
+fn best_in_row(qk: &[f64], r: &[f64], regions: std::ops::Range<usize>, best: &mut (f64, usize)) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU was just checked to support the feature the function enables.
-            return unsafe { region_dots_avx2(qk, r, regions, dots) };
+            return unsafe { best_in_row_avx2(qk, r, regions, best) };
         }
     }
-    region_dots_body(qk, r, regions, dots)
+    best_in_row_body(qk, r, regions, best)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn region_dots_avx2(qk: &[f64], r: &[f64], regions: &[usize], dots: &mut Vec<f64>) {
-    region_dots_body(qk, r, regions, dots)
+fn best_in_row_avx2(
+    qk: &[f64],
+    r: &[f64],
+    regions: std::ops::Range<usize>,
+    best: &mut (f64, usize),
+) {
+    best_in_row_body(qk, r, regions, best)
 }
 
-/// The body of [`region_dots`]: separate multiplies and adds (never fused).
+/// The body of [`best_in_row`]: separate multiplies and adds (never fused).
 #[inline(always)]
-fn region_dots_body(qk: &[f64], r: &[f64], regions: &[usize], dots: &mut Vec<f64>) {
+fn best_in_row_body(
+    qk: &[f64],
+    r: &[f64],
+    regions: std::ops::Range<usize>,
+    best: &mut (f64, usize),
+) {
     let region = |j: usize| &r[j * REGION_SIZE..(j + 1) * REGION_SIZE];
-    dots.clear();
-    let mut quads = regions.chunks_exact(4);
-    for quad in &mut quads {
-        let (r0, r1, r2, r3) = (
-            region(quad[0]),
-            region(quad[1]),
-            region(quad[2]),
-            region(quad[3]),
-        );
+    let mut keep = |dot: f64, j: usize| {
+        if dot > best.0 {
+            *best = (dot, j);
+        }
+    };
+    let mut j = regions.start;
+    while j + 4 <= regions.end {
+        let (r0, r1, r2, r3) = (region(j), region(j + 1), region(j + 2), region(j + 3));
         let mut sums = [-0.0f64; 4];
         for i in 0..REGION_SIZE {
             let a = qk[i];
@@ -209,10 +211,13 @@ fn region_dots_body(qk: &[f64], r: &[f64], regions: &[usize], dots: &mut Vec<f64
             sums[2] += a * r2[i];
             sums[3] += a * r3[i];
         }
-        dots.extend_from_slice(&sums);
+        for (l, dot) in sums.into_iter().enumerate() {
+            keep(dot, j + l);
+        }
+        j += 4;
     }
-    for &j in quads.remainder() {
-        dots.push(qk.iter().zip(region(j)).map(|(a, b)| a * b).sum());
+    for j in j..regions.end {
+        keep(qk.iter().zip(region(j)).map(|(a, b)| a * b).sum(), j);
     }
 }
 
@@ -318,31 +323,36 @@ mod tests {
     use super::*;
 
     #[test]
-    fn region_dots_are_the_plain_dot_products_bit_for_bit() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let r: Vec<f64> = (0..9 * REGION_SIZE).map(|_| next()).collect();
-        let qk: Vec<f64> = (0..REGION_SIZE).map(|_| next()).collect();
-        for count in 0..=9 {
-            let regions: Vec<usize> = (0..count).map(|j| (j * 7) % 9).collect();
-            let mut dots = Vec::new();
-            region_dots(&qk, &r, &regions, &mut dots);
-            for (&dot, &j) in dots.iter().zip(&regions) {
-                let rj = &r[j * REGION_SIZE..(j + 1) * REGION_SIZE];
-                let plain: f64 = qk.iter().zip(rj).map(|(a, b)| a * b).sum();
-                assert_eq!(
-                    dot.to_bits(),
-                    plain.to_bits(),
-                    "{count} regions, region {j}"
-                );
+    fn the_best_of_a_row_is_the_plain_argmax_bit_for_bit() {
+        use rand::rngs::StdRng;
+        use rand::{RngExt, SeedableRng};
+        let mut rng = StdRng::seed_from_u64(7);
+        let r: Vec<f64> = (0..11 * REGION_SIZE)
+            .map(|_| rng.random::<f64>() - 0.5)
+            .collect();
+        let qk: Vec<f64> = (0..REGION_SIZE)
+            .map(|_| rng.random::<f64>() - 0.5)
+            .collect();
+        for start in 0..4 {
+            for end in start..=11 {
+                let mut best = (f64::NEG_INFINITY, usize::MAX);
+                best_in_row(&qk, &r, start..end, &mut best);
+                let mut plain = (f64::NEG_INFINITY, usize::MAX);
+                for j in start..end {
+                    let rj = &r[j * REGION_SIZE..(j + 1) * REGION_SIZE];
+                    let dot: f64 = qk.iter().zip(rj).map(|(a, b)| a * b).sum();
+                    if dot > plain.0 {
+                        plain = (dot, j);
+                    }
+                }
+                assert_eq!((best.0.to_bits(), best.1), (plain.0.to_bits(), plain.1));
             }
-            assert_eq!(dots.len(), count);
         }
+        // Equal dots: the first wins, as in the plain loop.
+        let same: Vec<f64> = (0..6).flat_map(|_| qk.iter().copied()).collect();
+        let mut best = (f64::NEG_INFINITY, usize::MAX);
+        best_in_row(&qk, &same, 0..6, &mut best);
+        assert_eq!(best.1, 0);
     }
 
     /// A descriptor of `columns × rows` regions, region k pointing along axis `f(k) % 36`.
