@@ -517,6 +517,7 @@ impl PlaceMatcher {
                 cosine: answer.cosine[best],
             },
             accepted: score > 0.0 && score >= threshold,
+            tau: self.settings.tau,
             threshold,
             tau_limit,
             innovation_share: answer.innovation_share,

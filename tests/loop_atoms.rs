@@ -142,6 +142,7 @@ fn a_map_saved_with_blocks_reloads_and_answers_as_an_uninterrupted_run() {
             new_sources: &[],
             chain: &tail.chain,
             blocks: &tail.blocks,
+            new_null_limits: &[],
         })
         .unwrap();
     drop(appender);

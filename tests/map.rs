@@ -108,6 +108,7 @@ fn sample_map(seed: u64, n: usize, columns: usize, pending: usize) -> PlaceMap {
             explained: Vec::new(),
             chain: Default::default(),
             blocks: Vec::new(),
+            null_limits: Vec::new(),
         },
     }
 }
@@ -429,6 +430,7 @@ fn absurd_header_sizes_are_refused_without_allocating() {
     extra.extend_from_slice(&0u64.to_le_bytes()); // no chain limits
     extra.extend_from_slice(&0u64.to_le_bytes()); // no chain hypotheses
     extra.extend_from_slice(&0u64.to_le_bytes()); // no blocks of atoms
+    extra.extend_from_slice(&0u64.to_le_bytes()); // no τ limits
     extra.extend_from_slice(&[0; 3]);
     for (name, mut bytes) in [
         ("zero", zero),
@@ -928,6 +930,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                                 explained: &tail.explained,
                                 chain: &tail.chain,
                                 blocks: &tail.blocks,
+                                new_null_limits: &[],
                             })
                             .unwrap();
                         let reread = PlaceMap::load(&path).unwrap();
@@ -971,6 +974,7 @@ fn split_runs_answer_exactly_as_one_uninterrupted_run() {
                             explained: &tail.explained,
                             chain: &tail.chain,
                             blocks: &tail.blocks,
+                            new_null_limits: &[],
                         })
                         .unwrap();
                 }
@@ -1023,6 +1027,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
             explained: &[],
             chain: &Default::default(),
             blocks: &[],
+            new_null_limits: &[],
         })
         .unwrap();
     drop(writer);
@@ -1076,6 +1081,7 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
             explained: &[],
             chain: &Default::default(),
             blocks: &[],
+            new_null_limits: &[],
         })
         .unwrap();
     assert_eq!(std::fs::read(&path).unwrap(), full);
@@ -1115,58 +1121,64 @@ fn split_loops_runs_answer_exactly_as_one_run() {
     // The revisit comes 140 frames later: outside the walk's measured recent past.
     let route = walk(31, 150, 24);
     let frames: Vec<Vec<f64>> = route.iter().chain(&route[10..60]).cloned().collect();
-    let loops = |frames: &[Vec<f64>], map: &Path, out: &str, save_every: Option<&str>| {
-        let source = d.join(format!("{out}.npy"));
-        write_frames(&source, frames);
-        let mut cmd = l1place();
-        cmd.arg("loops")
-            .arg(&source)
-            .args(["--descriptor", "file", "--window", "4", "--map"])
-            .arg(map)
-            .arg("--out")
-            .arg(d.join(out));
-        if let Some(n) = save_every {
-            cmd.args(["--save-every", n]);
-        }
-        run_ok(&mut cmd);
-        detection_rows(&d.join(out).join("detections.csv"))
-    };
-    let whole = loops(&frames, &d.join("whole.map"), "whole", None);
-    assert!(
-        whole.iter().filter(|r| r.3 == "true").count() > 5,
-        "too few accepted loops to compare"
-    );
-    for splits in [vec![6], vec![33, 171], vec![6, 7, 160, 189]] {
-        let map = d.join(format!("split{}.map", splits.len()));
-        let mut rows = Vec::new();
-        let mut start = 0;
-        for (k, &end) in splits.iter().chain([frames.len()].iter()).enumerate() {
-            let every = (k % 2 == 1).then_some("3");
-            rows.extend(loops(
-                &frames[start..end],
-                &map,
-                &format!("s{}-{k}", splits.len()),
-                every,
-            ));
-            start = end;
-        }
-        assert_eq!(rows.len(), whole.len());
-        for (a, b) in rows.iter().zip(&whole) {
-            assert_eq!(
-                (a.0, &a.1, &a.3, &a.4),
-                (b.0, &b.1, &b.3, &b.4),
-                "split at {splits:?}"
-            );
-            assert!(
-                (a.2 - b.2).abs() <= 1e-12,
-                "split at {splits:?}: {a:?} vs {b:?}"
-            );
-        }
-        let (split_map, whole_map) = (
-            PlaceMap::load(&map).unwrap(),
-            PlaceMap::load(&d.join("whole.map")).unwrap(),
+    // Also with τ following the run's null, whose limits the map must carry across splits.
+    for extra in [&[][..], &["--tau-floor", "0.3", "--null-offset", "0"][..]] {
+        let loops = |frames: &[Vec<f64>], map: &Path, out: &str, save_every: Option<&str>| {
+            let source = d.join(format!("{out}.npy"));
+            write_frames(&source, frames);
+            let mut cmd = l1place();
+            cmd.arg("loops")
+                .arg(&source)
+                .args(["--descriptor", "file", "--window", "4", "--map"])
+                .arg(map)
+                .arg("--out")
+                .arg(d.join(out))
+                .args(extra);
+            if let Some(n) = save_every {
+                cmd.args(["--save-every", n]);
+            }
+            run_ok(&mut cmd);
+            detection_rows(&d.join(out).join("detections.csv"))
+        };
+        let whole_map = d.join(format!("whole{}.map", extra.len()));
+        let whole = loops(&frames, &whole_map, "whole", None);
+        assert!(
+            whole.iter().filter(|r| r.3 == "true").count() > 5,
+            "too few accepted loops to compare"
         );
-        assert_eq!(split_map.state, whole_map.state, "split at {splits:?}");
+        for splits in [vec![6], vec![33, 171], vec![6, 7, 160, 189]] {
+            let map = d.join(format!("split{}-{}.map", splits.len(), extra.len()));
+            let mut rows = Vec::new();
+            let mut start = 0;
+            for (k, &end) in splits.iter().chain([frames.len()].iter()).enumerate() {
+                let every = (k % 2 == 1).then_some("3");
+                rows.extend(loops(
+                    &frames[start..end],
+                    &map,
+                    &format!("s{}-{k}", splits.len()),
+                    every,
+                ));
+                start = end;
+            }
+            assert_eq!(rows.len(), whole.len());
+            for (a, b) in rows.iter().zip(&whole) {
+                assert_eq!(
+                    (a.0, &a.1, &a.3, &a.4),
+                    (b.0, &b.1, &b.3, &b.4),
+                    "split at {splits:?}"
+                );
+                assert!(
+                    (a.2 - b.2).abs() <= 1e-12,
+                    "split at {splits:?}: {a:?} vs {b:?}"
+                );
+            }
+            let (split_map, whole_map) = (
+                PlaceMap::load(&map).unwrap(),
+                PlaceMap::load(&whole_map).unwrap(),
+            );
+            assert_eq!(split_map.state, whole_map.state, "split at {splits:?}");
+            assert_eq!(split_map.state.null_limits.is_empty(), extra.is_empty());
+        }
     }
 }
 
@@ -1179,11 +1191,11 @@ fn a_format_3_map_loads_with_unknown_sources_and_its_next_save_writes_format_4()
     let path = dir.path().join("old.map");
     let map = sample_map(5, 12, 7, 3);
     map.save(&path).unwrap();
-    // Format 3 is format 6 without the sources' count, the (empty) chain's 32 bytes and the
-    // (empty) blocks' count before the checksum.
+    // Format 3 is format 7 without the sources' count, the (empty) chain's 32 bytes, the
+    // (empty) blocks' count and the (empty) τ limits' count before the checksum.
     let mut bytes = std::fs::read(&path).unwrap();
     let body = bytes.len() - 4;
-    bytes.drain(body - 48..body);
+    bytes.drain(body - 56..body);
     bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
     std::fs::write(&path, reseal(bytes)).unwrap();
     let old = PlaceMap::load(&path).unwrap();
@@ -1215,25 +1227,34 @@ fn a_format_4_map_loads_with_an_empty_chain_and_a_bad_direction_is_malformed() {
     map.save(&path).unwrap();
     let mut bytes = std::fs::read(&path).unwrap();
     let body = bytes.len() - 4;
-    // Format 4 is format 6 without the chain (32 bytes when it is empty) and the blocks (8
-    // bytes when there are none).
+    // Format 4 is format 7 without the chain (32 bytes when it is empty), the blocks and the
+    // τ limits (8 bytes each when there are none).
     let mut four = bytes.clone();
-    four.drain(body - 40..body);
+    four.drain(body - 48..body);
     four[8..12].copy_from_slice(&4u32.to_le_bytes());
     std::fs::write(&path, reseal(four)).unwrap();
     let old = PlaceMap::load(&path).unwrap();
     assert_eq!(old.state, map.state);
     assert_eq!(old.state.chain, ChainState::default());
-    // Format 5 is format 6 without the blocks: it loads with one atom per frame.
+    // Format 5 is format 7 without the blocks and the τ limits: it loads with one atom per
+    // frame.
     let mut five = bytes.clone();
-    five.drain(body - 8..body);
+    five.drain(body - 16..body);
     five[8..12].copy_from_slice(&5u32.to_le_bytes());
     std::fs::write(&path, reseal(five)).unwrap();
     let old = PlaceMap::load(&path).unwrap();
     assert_eq!(old.state, map.state);
     assert!(old.state.blocks.is_empty());
+    // Format 6 is format 7 without the τ limits: it loads with none (τ starts its warm-up).
+    let mut six = bytes.clone();
+    six.drain(body - 8..body);
+    six[8..12].copy_from_slice(&6u32.to_le_bytes());
+    std::fs::write(&path, reseal(six)).unwrap();
+    let old = PlaceMap::load(&path).unwrap();
+    assert_eq!(old.state, map.state);
+    assert!(old.state.null_limits.is_empty());
     // A direction outside {-1, 0, 1} (stored as 0..=2) is refused, naming the field.
-    bytes[body - 32..body - 24].copy_from_slice(&7u64.to_le_bytes());
+    bytes[body - 40..body - 32].copy_from_slice(&7u64.to_le_bytes());
     std::fs::write(&path, reseal(bytes)).unwrap();
     let err = PlaceMap::load(&path).unwrap_err();
     assert!(matches!(err, MapError::Malformed { .. }), "{err:?}");
@@ -1277,6 +1298,7 @@ fn sources_survive_saves_and_appends() {
             explained: &[],
             chain: &Default::default(),
             blocks: &[],
+            new_null_limits: &[],
             new_sources: &new_sources,
         })
         .unwrap();

@@ -114,6 +114,7 @@ proptest! {
                 blocks: (0..columns + pending)
                     .map(|k| (0..1 + k % 3).map(|a| (0..n).map(|i| value(5000 + (k * 3 + a) * n + i)).collect()).collect())
                     .collect(),
+                null_limits: (0..columns + 2).map(|k| value(9000 + k)).collect(),
             },
         };
         let dir = tempfile::tempdir().unwrap();

@@ -25,6 +25,7 @@ mod keyframes;
 mod loop_atoms;
 mod loop_chance;
 mod loop_closure;
+mod loop_null;
 mod map;
 mod map_session;
 mod match_descriptor;

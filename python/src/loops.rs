@@ -124,7 +124,7 @@ fn map_error(error: MapError, context: impl FnOnce() -> String) -> PyErr {
 /// LoopDetector(dim, map=None, *, descriptor="file", method="l1"|"nn", lam,
 /// lambda_rule="relative"|"absolute", tau, decision="explained"|"concentrated"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
 /// max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
-/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent, center, chain_bonus, chain_span, camera_step, atoms="one"|"crops:CxR@S[:mirror][:whole]", chance_width)
+/// slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent, center, chain_bonus, chain_span, camera_step, atoms="one"|"crops:CxR@S[:mirror][:whole]", chance_width, tau_floor, null_offset)
 ///
 /// Keywords left out take the library's defaults (the CLI's `loops` defaults); the
 /// `settings` property shows the values in use. `lam` is relative to λ0 = max|Dᵀb| of each
@@ -172,6 +172,7 @@ impl PyLoopDetector {
         dict.set_item("accepted", record.accepted)?;
         dict.set_item("threshold", record.threshold)?;
         dict.set_item("tau_limit", record.tau_limit)?;
+        dict.set_item("tau", record.tau)?;
         dict.set_item("recent_past", record.recent_past)?;
         dict.set_item("status", status_name(record.status))?;
         dict.set_item("innovation_share", record.innovation_share)?;

@@ -18,7 +18,7 @@ import l1place
 from conftest import cli_error, run_cli
 
 KEYS = {
-    "frame", "id", "hypothesis", "hypothesis_id", "score", "accepted", "threshold", "tau_limit",
+    "frame", "id", "hypothesis", "hypothesis_id", "score", "accepted", "threshold", "tau_limit", "tau",
     "recent_past", "status", "innovation_share", "candidates", "scores", "dictionary_size", "steps", "solve_seconds",
 }
 COMPARED = (

@@ -477,6 +477,7 @@ fn save_session(
         explained: Vec::new(),
         chain: Default::default(),
         blocks: Vec::new(),
+        null_limits: Vec::new(),
     };
     map.save(&mut ids, selector.map_json()?, state)
         .with_context(|| format!("cannot save map {}", map.path().display()))

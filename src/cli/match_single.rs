@@ -242,6 +242,7 @@ pub(super) fn save_reference_map(
             explained: Vec::new(),
             chain: Default::default(),
             blocks: Vec::new(),
+            null_limits: Vec::new(),
         },
         sources,
     };

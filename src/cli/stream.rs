@@ -2,7 +2,7 @@
 //! frame, `{"id": "...", "descriptor": [...]}` or `{"id": "...", "image": "path"}`; each frame
 //! gets one JSON line on stdout, flushed at once:
 //! `{"id", "frame", "hypothesis_id", "hypothesis_frame", "score", "threshold", "tau_limit",
-//! "accepted", "recent_past", "camera_step", "innovation_share", "keyframe", "keyframe_share", "status",
+//! "tau", "accepted", "recent_past", "camera_step", "innovation_share", "keyframe", "keyframe_share", "status",
 //! "solve_ms"}`. `keyframe` is the decision of `l1place keyframes` with the same settings
 //! ([`Keyframer`]): by default the content stride (`keyframe_share` = 1 − the cosine with the
 //! previous frame), with `--keyframe-selector l1` (or `--keyframe-tau`/`--keyframe-lambda`)
@@ -102,6 +102,8 @@ struct Reply<'a> {
     threshold: f64,
     /// The largest τ that accepts this hypothesis (null: a test that does not read τ refuses it).
     tau_limit: Option<f64>,
+    /// The τ this frame was compared with (below --tau where the run's null lowered it).
+    tau: f64,
     accepted: bool,
     /// Frames of the recent past kept out of the hypotheses.
     recent_past: Option<usize>,
@@ -378,6 +380,7 @@ impl Stream {
             score: record.score,
             threshold: record.threshold,
             tau_limit: record.tau_limit,
+            tau: record.tau,
             accepted: record.accepted,
             recent_past: record.recent_past,
             camera_step: record.camera_step,

@@ -1,5 +1,6 @@
 //! The hypothesis of each frame and whether it is accepted.
 
+use super::null::RunNull;
 use super::scoring::{add_along_line, top_into};
 use super::{Decision, Hypotheses, LoopDetector, LoopRecord, Method, Score, Scratch, Slack};
 use super::{CONSISTENCY_SLACK, SCORE_FLOOR};
@@ -53,7 +54,7 @@ impl LoopDetector {
         record.scores.cosine = similarity[best];
         record.score = record.scores.get(self.settings.score);
         // The largest τ the hypothesis passes τ's test at; the threshold on the score's scale.
-        let tau = self.settings.tau;
+        let tau = record.tau;
         let (limit, threshold) = match self.settings.decision {
             Decision::Margin => margin_limit(
                 best,
@@ -76,7 +77,8 @@ impl LoopDetector {
     }
 
     /// Sets the record's `tau_limit` from its own limit (`None` when a test that does not read
-    /// τ refused it) and the chain's, and whether it is accepted: exactly `tau_limit ≥ τ`.
+    /// τ refused it) and the chain's, and whether it is accepted: exactly `tau_limit ≥ τ` (the
+    /// record's τ); the limit joins the run's null.
     fn settle(&mut self, record: &mut LoopRecord, own: Option<f64>) {
         // The chain lifts the explained family's limits, whose threshold is score·τ/limit.
         let chained = match self.settings.decision {
@@ -93,7 +95,10 @@ impl LoopDetector {
             }
             (own, _) => own,
         };
-        record.accepted = record.tau_limit.is_some_and(|t| t >= self.settings.tau);
+        record.accepted = record.tau_limit.is_some_and(|t| t >= record.tau);
+        if let Some(limit) = record.tau_limit.filter(|_| RunNull::active(&self.settings)) {
+            self.null.push(limit);
+        }
     }
 
     /// Extends the chain of hypotheses with this frame's (see [`super::chain`]) and returns

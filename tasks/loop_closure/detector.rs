@@ -7,6 +7,7 @@
 //! [`super::state`], the exclusion of the recent past in [`super::exclusion`].
 
 use super::chain::Chain;
+use super::null::RunNull;
 use super::recent::RecentPast;
 use super::scoring::slopes;
 use super::solve::Solving;
@@ -82,6 +83,7 @@ impl LoopDetector {
             scratch: Scratch::default(),
             recent: RecentPast::new(settings.window),
             chain: Chain::default(),
+            null: RunNull::default(),
             place: MapPlace::Own,
             settings,
         })

@@ -48,6 +48,7 @@ mod detector;
 mod error;
 mod evaluate;
 mod exclusion;
+mod null;
 mod recent;
 mod record;
 pub(crate) mod scoring;
@@ -60,6 +61,7 @@ pub use crate::datasets::map::MapState;
 pub use chain::CHAIN_STEP;
 pub use error::LoopError;
 pub use evaluate::{evaluate, evaluate_with, LoopEvaluation};
+pub use null::NULL_WARMUP;
 pub use recent::HALF_DROP_MEMORY;
 pub use record::{LoopRecord, Scores};
 pub use settings::*;
@@ -126,6 +128,8 @@ pub struct LoopDetector {
     recent: recent::RecentPast,
     /// The chain of hypotheses the last frames pointed to ([`LoopSettings::chain_bonus`]).
     chain: chain::Chain,
+    /// The τ limits of the run so far, which τ follows ([`LoopSettings::tau_floor`]).
+    null: null::RunNull,
     /// Where the map lives: in `dictionary`, or outside ([`LoopDetector::process_on`]).
     place: detector::MapPlace,
 }

@@ -41,6 +41,9 @@ pub struct LoopRecord {
     pub scores: Scores,
     /// Whether the decision accepted the hypothesis.
     pub accepted: bool,
+    /// The τ this frame was compared with: the configured τ, or lower where the run's null
+    /// lowered it ([`LoopSettings::tau_floor`](super::LoopSettings::tau_floor)).
+    pub tau: f64,
     /// What the score was compared with: τ, or τ·ē under [`Decision::Explained`](super::Decision::Explained).
     pub threshold: f64,
     /// The largest τ at which this record is accepted (`None`: a test that does not read τ

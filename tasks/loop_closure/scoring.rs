@@ -12,6 +12,9 @@ impl LoopDetector {
             evidence,
             coefficients,
         } = answer;
+        // The run's null is read in played order, whatever order the frames were solved in.
+        record.tau = self.null.tau(&self.settings);
+        record.threshold = record.tau;
         self.set_lengths(record.camera_step);
         self.similarity = similarity;
         self.coefficients = coefficients;

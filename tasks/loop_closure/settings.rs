@@ -137,6 +137,20 @@ pub const SCORE_FLOOR: f64 = 0.05;
 /// 2, 4) with Nordland held out (docs/decisions/23-loop-chain.md).
 pub const CHAIN_BONUS: f64 = 0.15;
 
+/// [`LoopSettings::tau_floor`]'s default: 1, at or above any τ, so τ is fixed. The run's null
+/// (`tau_floor` 0.45, [`NULL_OFFSET`]) met every condition today's τ meets on the 20 choice runs
+/// of docs/decisions/23-loop-null-tau.md and lifted gardens-point-loop to its recall target, but
+/// on the held-out runs it took two precisions below 0.9, so it is opt-in.
+pub const TAU_FLOOR: f64 = 1.0;
+
+/// The floor of the run's null as chosen (M1 of docs/decisions/23-loop-null-tau.md, opt-in):
+/// `--tau-floor 0.45`.
+pub const NULL_TAU_FLOOR: f64 = 0.45;
+
+/// [`LoopSettings::null_offset`]'s default: chosen on the 20 choice runs of
+/// docs/decisions/23-loop-null-tau.md (M1), the rest held out.
+pub const NULL_OFFSET: f64 = 0.15;
+
 /// [`LoopSettings::chance_width`]'s default: a line reads its frames' best of 3 columns over
 /// several slopes and two lengths, and takes about 5/m of a code spread by chance over m frames.
 /// Chosen on the harness's 20 choice runs and 12 Nordland walks among 1, 2, 3, 5 and 8, with
@@ -192,8 +206,16 @@ pub struct LoopSettings {
     pub lambda: f64,
     /// How `lambda` is read.
     pub lambda_rule: LambdaRule,
-    /// Acceptance threshold τ ∈ [0, 1] on the chosen score (scaled as `decision` says).
+    /// Acceptance threshold τ ∈ [0, 1] on the chosen score (scaled as `decision` says); with
+    /// the run's null on (`tau_floor` below τ), the highest τ a frame is compared with.
     pub tau: f64,
+    /// The lowest τ the run's null may lower τ to, in [0, 1]: each frame is compared with
+    /// `clamp(median of the run's τ limits so far + null_offset, tau_floor, τ)` once 20 limits
+    /// have arrived; at or above τ, τ is fixed.
+    pub tau_floor: f64,
+    /// How far above the median τ limit of the run so far (where its chance hypotheses lie) a
+    /// frame's τ sits, when the run's null is on.
+    pub null_offset: f64,
     /// How τ decides.
     pub decision: Decision,
     /// Temporal window W: frame j is a candidate for frame i only when `i − j > W` (a lower
@@ -282,6 +304,8 @@ impl Default for LoopSettings {
             lambda: 0.02,
             lambda_rule: LambdaRule::Relative,
             tau: 0.6,
+            tau_floor: TAU_FLOOR,
+            null_offset: NULL_OFFSET,
             decision: Decision::Explained,
             window: 10,
             exclusion: Exclusion::Measured,
@@ -313,8 +337,8 @@ impl Default for LoopSettings {
 impl LoopSettings {
     /// The defaults of `match` (a query traversal located against a reference traversal) for
     /// one method: [`MATCH_SEQUENCE`], [`MATCH_DECISION`], [`MATCH_SLACK`],
-    /// [`MATCH_HYPOTHESES`], [`MATCH_CONSISTENT`], τ by method, forwards only, no longer
-    /// length, and no recent past (a reference map has none).
+    /// [`MATCH_HYPOTHESES`], [`MATCH_CONSISTENT`], τ by method and fixed, forwards only, no
+    /// longer length, and no recent past (a reference map has none).
     pub fn match_defaults(method: Method) -> Self {
         LoopSettings {
             method,
@@ -403,13 +427,15 @@ impl LoopSettings {
     }
 
     /// Settings from their JSON (a map's or a summary's), checked; fields left out take their
-    /// defaults and unknown fields are ignored, but for `chance_width`: settings written before
-    /// it existed decided with the share read as is, so its absence reads as 0.
+    /// defaults and unknown fields are ignored, but for `chance_width` and `tau_floor`:
+    /// settings written before they existed decided with the share read as is and a fixed τ,
+    /// so their absence reads as 0 and 1.
     pub fn from_json(text: &str) -> Result<Self, LoopError> {
         let mut value: Value = serde_json::from_str(text)
             .map_err(|e| LoopError::InvalidSettingsJson(e.to_string()))?;
         if let Value::Object(fields) = &mut value {
             fields.entry("chance_width").or_insert(Value::from(0.0));
+            fields.entry("tau_floor").or_insert(Value::from(1.0));
         }
         let settings: LoopSettings = serde_json::from_value(value)
             .map_err(|e| LoopError::InvalidSettingsJson(e.to_string()))?;

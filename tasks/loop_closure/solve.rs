@@ -136,6 +136,7 @@ impl Solving<'_> {
             score: 0.0,
             scores: Scores::default(),
             accepted: false,
+            tau: self.settings.tau,
             threshold: self.settings.tau,
             innovation_share: 1.0,
             candidates: Vec::new(),

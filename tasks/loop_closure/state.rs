@@ -1,9 +1,10 @@
 //! Saving and restoring an online detector: its state as a [`MapState`] (the map's columns,
-//! the pending frames, the evidence history, the explained shares and the chain), and a
+//! the pending frames, the evidence history, the explained shares, the chain and the run's τ limits), and a
 //! detector that continues from one exactly as if the run had not stopped.
 
 use super::chain::Chain;
 use super::detector::push_column;
+use super::null::RunNull;
 use super::recent::HALF_DROP_MEMORY;
 use super::scoring::dilate;
 use super::{LoopDetector, LoopError, LoopSettings, MapState};
@@ -32,6 +33,7 @@ impl LoopDetector {
             history: self.history.iter().cloned().collect(),
             explained: self.explained.iter().copied().collect(),
             chain: self.chain.state(),
+            null_limits: self.null.limits().to_vec(),
             blocks: self.blocks_from(column),
         }
     }
@@ -106,6 +108,7 @@ impl LoopDetector {
         detector.first_frame = state.first_frame;
         detector.frames = state.frames;
         detector.chain = Chain::from_state(&state.chain);
+        detector.null = RunNull::from_limits(&state.null_limits);
         // The measured recent past reads only stored frames: replaying the last frames'
         // measurements restores it exactly.
         let replay = state

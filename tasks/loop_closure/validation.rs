@@ -11,6 +11,18 @@ impl LoopSettings {
         if !(0.0..=1.0).contains(&self.tau) {
             return Err(LoopError::InvalidTau(self.tau));
         }
+        refuse_if(
+            !(0.0..=1.0).contains(&self.tau_floor),
+            "tau_floor",
+            self.tau_floor,
+            "must be in [0, 1] (at or above tau, tau is fixed)",
+        )?;
+        refuse_if(
+            !(self.null_offset.is_finite() && (-1.0..=1.0).contains(&self.null_offset)),
+            "null_offset",
+            self.null_offset,
+            "must be in [-1, 1]",
+        )?;
         if !(self.lambda.is_finite() && self.lambda > 0.0) {
             return Err(LoopError::InvalidLambda(self.lambda));
         }

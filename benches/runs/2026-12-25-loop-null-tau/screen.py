@@ -1,9 +1,15 @@
 """Decision 23-loop-null-tau-screen: score causal τ rules offline from runs' detections.csv.
-Usage: python3 screen.py PREFIX (e.g. /tmp/fr/cw5 or /tmp/fr/hcw5). A record is accepted at τ
-exactly when its tau_limit >= τ; τ_t comes from the tau_limits of the records before t."""
+Usage: python3 screen.py PREFIX [ROUND] (e.g. /tmp/fr/cw5 or /tmp/fr/hcw5; ROUND 1, the default,
+is decision 23-loop-null-tau-screen's candidates, 2 those of 23-loop-null-tau). A record is
+accepted at τ exactly when its tau_limit >= τ; τ_t comes from the tau_limits of the records
+before t."""
 import csv, glob, json, sys
 
-CANDIDATES = {"today": None, "N1": (0.5, 0.2), "N2": (0.5, 0.3), "N3": (0.9, 0.05), "N4": (0.9, 0.1)}
+ROUNDS = {
+    "1": {"N1": (0.5, 0.2), "N2": (0.5, 0.3), "N3": (0.9, 0.05), "N4": (0.9, 0.1)},
+    "2": {"M1": (0.5, 0.15), "M2": (0.5, 0.125), "M3": (0.5, 0.1), "M4": (0.75, 0.05), "M5": (0.75, 0.0)},
+}
+CANDIDATES = {"today": None, **ROUNDS[sys.argv[2] if len(sys.argv) > 2 else "1"]}
 LOW, HIGH, WARMUP = 0.45, 0.6, 20
 
 

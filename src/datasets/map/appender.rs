@@ -36,6 +36,8 @@ pub struct MapDelta<'a> {
     /// The blocks of atoms of the new columns, then of the pending frames (these replace the
     /// stored pending blocks); empty with one atom per frame.
     pub blocks: &'a [Vec<Vec<f64>>],
+    /// The run's τ limits since the last save (they follow the stored ones).
+    pub new_null_limits: &'a [f64],
 }
 
 /// A map file held by one writer: the lock, and what the file holds, so that saves can append
@@ -55,6 +57,8 @@ pub struct MapAppender {
     dimension: usize,
     /// Frame sources in the file.
     sources: usize,
+    /// The run's τ limits in the file.
+    null_limits: usize,
     /// Format version of the file (segments are appended only to files of this build's).
     version: u32,
 }
@@ -81,6 +85,7 @@ impl MapAppender {
             ids: 0,
             dimension: 0,
             sources: 0,
+            null_limits: 0,
             version: FORMAT_VERSION,
         };
         let map = loaded.map(|(map, end, version)| {
@@ -102,6 +107,7 @@ impl MapAppender {
         self.columns = map.state.columns.len() / map.state.dimension.max(1);
         self.ids = map.ids.len();
         self.sources = map.sources.len();
+        self.null_limits = map.state.null_limits.len();
     }
 
     /// Dictionary columns and frame ids the file holds (what a delta starts after).
@@ -112,6 +118,11 @@ impl MapAppender {
     /// Frame sources the file holds (what a delta's sources follow).
     pub fn saved_sources(&self) -> usize {
         self.sources
+    }
+
+    /// The run's τ limits the file holds (what a delta's limits follow).
+    pub fn saved_null_limits(&self) -> usize {
+        self.null_limits
     }
 
     /// Whether the file exists in this build's format, so that [`MapAppender::append`] can
@@ -178,6 +189,7 @@ impl MapAppender {
         put_sources(&mut body, delta.new_sources);
         put_chain(&mut body, delta.chain);
         put_blocks(&mut body, delta.blocks);
+        put_floats(&mut body, delta.new_null_limits);
         let mut segment = Vec::with_capacity(body.len() + 20);
         segment.extend_from_slice(&SEGMENT_MAGIC);
         put_u64(&mut segment, body.len());
@@ -200,6 +212,7 @@ impl MapAppender {
         self.columns += new_columns;
         self.ids += delta.new_ids.len();
         self.sources += delta.new_sources.len();
+        self.null_limits += delta.new_null_limits.len();
         remove_stale_temporaries(&self.path);
         Ok(())
     }

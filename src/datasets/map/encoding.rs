@@ -14,7 +14,7 @@ pub const MAGIC: [u8; 8] = *b"L1PLMAP\0";
 /// The first eight bytes of every append segment.
 pub const SEGMENT_MAGIC: [u8; 8] = *b"L1PLSEG\0";
 /// The format version this build writes, and the newest it reads.
-pub const FORMAT_VERSION: u32 = 6;
+pub const FORMAT_VERSION: u32 = 7;
 /// Bytes before the spec: magic, version, total length.
 pub(super) const PREFIX: u64 = 8 + 4 + 8;
 /// Smallest possible file: prefix, empty spec, five counts, empty settings, checksum.
@@ -266,6 +266,15 @@ impl<R: Read> Fields<'_, R> {
         }
         let count = self.count("explained shares")?;
         self.floats(count, "explained shares")
+    }
+
+    /// The run's τ limits (version ≥ 7; none before).
+    pub(super) fn null_limits(&mut self, version: u32) -> Result<Vec<f64>, MapError> {
+        if version < 7 {
+            return Ok(Vec::new());
+        }
+        let count = self.count("tau limits")?;
+        self.floats(count, "tau limits")
     }
 
     /// The chain of hypotheses (version ≥ 5; an empty chain before).

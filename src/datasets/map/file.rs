@@ -181,6 +181,7 @@ impl PlaceMap {
         put_sources(&mut history, &self.sources);
         put_chain(&mut history, &state.chain);
         put_blocks(&mut history, &state.blocks);
+        put_floats(&mut history, &state.null_limits);
         let total = (header.len() + payload_bytes + history.len() + 4) as u64;
         header[12..20].copy_from_slice(&total.to_le_bytes());
 
@@ -453,6 +454,7 @@ impl<R: Read> Fields<'_, R> {
         let sources = self.sources(version)?;
         let chain = self.chain(version)?;
         let blocks = self.blocks(version, dimension)?;
+        let null_limits = self.null_limits(version)?;
         if self.left != 0 {
             return Err(self.malformed(format!(
                 "{} unexplained bytes before the checksum",
@@ -473,6 +475,7 @@ impl<R: Read> Fields<'_, R> {
                 explained,
                 chain,
                 blocks,
+                null_limits,
             },
             sources,
         })
@@ -504,6 +507,7 @@ impl<R: Read> Fields<'_, R> {
         let sources = self.sources(version)?;
         let chain = self.chain(version)?;
         let blocks = self.blocks(version, n)?;
+        let null_limits = self.null_limits(version)?;
         if self.left != 0 {
             return Err(self.malformed(format!("{} unexplained bytes in a segment", self.left)));
         }
@@ -523,6 +527,7 @@ impl<R: Read> Fields<'_, R> {
         map.state.history = history;
         map.state.explained = explained;
         map.state.chain = chain;
+        map.state.null_limits.extend(null_limits);
         Ok(())
     }
 }

@@ -19,6 +19,7 @@
 //! | … | 8 + Σ | (version ≥ 4) frame sources: count s ≤ frames (`u64`), then s sources (frame k's is entry k) |
 //! | … | Σ | (version ≥ 5) the chain of hypotheses |
 //! | … | 8 + 8·b + 8·n·a | (version ≥ 6) blocks of atoms: count b (0, or m + p: columns then pending), the b block sizes (`u64`), then the a atoms (`f64`) |
+//! | … | 8 + 8·l | (version ≥ 7) the run's τ limits so far, in order: count l (`u64`), then l `f64` |
 //! | end − 4 | 4 | CRC-32 (IEEE) of every byte before it |
 //!
 //! A sparse vector is its length, its count of non-zeros k (`u64` each) and k pairs of index
@@ -30,9 +31,10 @@
 //! the body — frames, first frame, new columns c, new ids k, pending p, history h (`u64` each),
 //! the k new ids, the c new columns, then the p pending descriptors and h history vectors that
 //! replace the previous ones, (version ≥ 3) the explained shares as in the base, (version ≥
-//! 4) the sources of the frames since the last save, as in the base, (version ≥ 5) the chain
-//! and (version ≥ 6) the blocks of atoms of the new columns and then of the pending frames
-//! (these replace the stored pending blocks) — and a CRC-32 of the segment. A file of an older version is never appended to: its first save rewrites it whole. A segment cut short by a crash
+//! 4) the sources of the frames since the last save, as in the base, (version ≥ 5) the chain,
+//! (version ≥ 6) the blocks of atoms of the new columns and then of the pending frames
+//! (these replace the stored pending blocks) and (version ≥ 7) the run's τ limits since the
+//! last save, as in the base (they follow the stored ones) — and a CRC-32 of the segment. A file of an older version is never appended to: its first save rewrites it whole. A segment cut short by a crash
 //! (its stated length runs past the end of the file) was never committed and is ignored; the
 //! next writer truncates it. Anything else after the base is an error. A full save
 //! ([`PlaceMap::save`]) writes the base alone again.

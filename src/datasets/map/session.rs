@@ -145,6 +145,7 @@ impl MapSession {
                 explained: std::mem::take(&mut state.explained),
                 chain: std::mem::take(&mut state.chain),
                 blocks: std::mem::take(&mut state.blocks),
+                null_limits: std::mem::take(&mut state.null_limits),
                 ..*state
             },
         })
@@ -247,6 +248,10 @@ impl MapSession {
             explained: &tail.explained,
             chain: &tail.chain,
             blocks: &tail.blocks,
+            new_null_limits: tail
+                .null_limits
+                .get(self.writer.saved_null_limits()..)
+                .unwrap_or_default(),
             new_sources: sources
                 .get(self.writer.saved_sources()..)
                 .unwrap_or_default(),

@@ -27,6 +27,9 @@ pub struct MapState {
     /// unit descriptors of n values (empty with one atom per frame and for maps before format
     /// version 6).
     pub blocks: Vec<Vec<Vec<f64>>>,
+    /// The τ limits of the run's frames so far, in order, which τ follows (the loop detector's
+    /// `tau_floor`; empty when τ is fixed and for maps before format version 7).
+    pub null_limits: Vec<f64>,
 }
 
 /// The chain of hypotheses the last frames pointed to, one step after another in one

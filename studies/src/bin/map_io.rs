@@ -34,6 +34,7 @@ fn main() {
             explained: Vec::new(),
             chain: Default::default(),
             blocks: Vec::new(),
+            null_limits: Vec::new(),
         },
         sources: Vec::new(),
     };
@@ -60,6 +61,7 @@ fn main() {
                 explained: &[],
                 chain: &Default::default(),
                 blocks: &[],
+                new_null_limits: &[],
                 new_sources: &[],
             })
             .expect("append");
