@@ -105,6 +105,32 @@ fn a_detector_continued_from_its_state_keeps_the_runs_null() {
 }
 
 #[test]
+fn a_batch_run_reads_the_null_in_played_order_as_the_online_detector() {
+    let frames = world();
+    let settings = with_null(-0.1);
+    let online = run(&frames, settings.clone());
+    let mut detector = LoopDetector::new(settings.clone(), frames[0].len()).unwrap();
+    let batch = detector.process_batch(&frames, |_| {}).unwrap();
+    assert_eq!(batch.len(), online.len());
+    for (a, b) in batch.iter().zip(&online) {
+        assert_eq!(
+            (a.hypothesis, a.accepted),
+            (b.hypothesis, b.accepted),
+            "frame {}",
+            b.frame
+        );
+        assert!(
+            (a.tau - b.tau).abs() <= 1e-9,
+            "frame {}: τ {} vs {}",
+            b.frame,
+            a.tau,
+            b.tau
+        );
+    }
+    assert!(batch.iter().any(|r| r.tau < settings.tau));
+}
+
+#[test]
 fn settings_saved_before_the_null_existed_keep_tau_fixed() {
     let mut saved = serde_json::to_value(with_null(NULL_OFFSET)).unwrap();
     saved.as_object_mut().unwrap().remove("tau_floor");
@@ -137,6 +163,11 @@ fn bad_null_settings_are_typed_errors_and_one_line_cli_errors() {
             other => panic!("{name}: expected a refusal, got {:?}", other.err()),
         }
     }
+    common::assert_refused(
+        &["match", "--reference", "none", "--query", "none"],
+        &["--tau-floor", "0.3"],
+        "--tau-floor",
+    );
     let out = std::env::temp_dir().join("l1place-null-bad");
     for (flag, name) in [
         ("--tau-floor=2", "tau_floor"),

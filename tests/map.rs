@@ -1088,17 +1088,18 @@ fn a_torn_segment_is_ignored_and_a_damaged_one_is_refused() {
 }
 
 /// Rows (frame, hypothesis, score, accepted, status) of a detections.csv.
-fn detection_rows(path: &Path) -> Vec<(usize, String, f64, String, String)> {
+fn detection_rows(path: &Path) -> Vec<(usize, String, f64, String, String, f64)> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let at = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (frame, hypothesis, score, accepted, status) = (
+    let (frame, hypothesis, score, accepted, status, tau) = (
         at("frame"),
         at("hypothesis"),
         at("score"),
         at("accepted"),
         at("status"),
+        at("tau"),
     );
     lines
         .map(|l| {
@@ -1109,6 +1110,7 @@ fn detection_rows(path: &Path) -> Vec<(usize, String, f64, String, String)> {
                 f[score].parse().unwrap(),
                 f[accepted].to_string(),
                 f[status].to_string(),
+                f[tau].parse().unwrap(),
             )
         })
         .collect()
@@ -1122,7 +1124,7 @@ fn split_loops_runs_answer_exactly_as_one_run() {
     let route = walk(31, 150, 24);
     let frames: Vec<Vec<f64>> = route.iter().chain(&route[10..60]).cloned().collect();
     // Also with τ following the run's null, whose limits the map must carry across splits.
-    for extra in [&[][..], &["--tau-floor", "0.3", "--null-offset", "0"][..]] {
+    for extra in [&[][..], &["--tau-floor", "0", "--null-offset", "-0.9"][..]] {
         let loops = |frames: &[Vec<f64>], map: &Path, out: &str, save_every: Option<&str>| {
             let source = d.join(format!("{out}.npy"));
             write_frames(&source, frames);
@@ -1168,7 +1170,7 @@ fn split_loops_runs_answer_exactly_as_one_run() {
                     "split at {splits:?}"
                 );
                 assert!(
-                    (a.2 - b.2).abs() <= 1e-12,
+                    (a.2 - b.2).abs() <= 1e-12 && (a.5 - b.5).abs() <= 1e-12,
                     "split at {splits:?}: {a:?} vs {b:?}"
                 );
             }
@@ -1178,6 +1180,7 @@ fn split_loops_runs_answer_exactly_as_one_run() {
             );
             assert_eq!(split_map.state, whole_map.state, "split at {splits:?}");
             assert_eq!(split_map.state.null_limits.is_empty(), extra.is_empty());
+            assert_eq!(whole.iter().any(|r| r.5 < 0.6), !extra.is_empty());
         }
     }
 }

@@ -161,6 +161,10 @@ class LoopRecord(TypedDict):
     hypothesis_id: Optional[str]
     score: float
     accepted: bool
+    threshold: float
+    tau_limit: Optional[float]
+    tau: float
+    recent_past: Optional[int]
     status: str
     innovation_share: float
     candidates: list[int]
@@ -176,7 +180,7 @@ class LoopDetector:
     method="l1"|"nn", lam, lambda_rule="relative"|"absolute", tau,
     decision="explained"|"concentrated"|"score"|"margin", window, exclusion="measured"|"fixed"|"adaptive", recent_span, connect,
     max_window, score="coefficient"|"explained"|"sequence", sequence, long_sequence,
-    slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent (the K frames before point to the same place; on), center (against the map's running mean; off; "whiten" also read), chain_bonus (τ's bonus for a chain of consistent hypotheses; 0.15), chain_span (its length in half-drops; 1.25), camera_step (K, L and W read in the camera's measured step: the lag at which similarity falls below this fraction of a frame's own; 0, off), atoms ("one", or "crops:CxR@S[:mirror][:whole]": each frame enters the map as the block of atoms passed to add(atoms=...); "one"), chance_width (the line's share read above chance, (r − w/m)/(1 − w/m) on a map of m frames; 5; 0 off), tau_floor (the lowest τ the run's own null may lower τ to: each frame's τ is clamp(median τ limit so far + null_offset, tau_floor, tau) after 20 limits; 1, off, τ fixed; 0.45 follows the run), null_offset (0.15). Each record carries `tau`, the τ it was compared with. `lam` is relative to lam0 = max|D^T b| of each frame
+    slack="max"|"place"|"place-rank", max_slope, backward, keep_candidates, pattern_threshold, margin_radius, hypotheses="supported"|"all", place_share, consistent (the K frames before point to the same place; on), center (against the map's running mean; off; "whiten" also read), chain_bonus (τ's bonus for a chain of consistent hypotheses; 0.15), chain_span (its length in half-drops; 1.25), camera_step (K, L and W read in the camera's measured step: the lag at which similarity falls below this fraction of a frame's own; 0, off), atoms ("one", or "crops:CxR@S[:mirror][:whole]": each frame enters the map as the block of atoms passed to add(atoms=...); "one"), chance_width (the line's share read above chance, (r − w/m)/(1 − w/m) on a map of m frames; 5; 0 off), tau_floor (the lowest τ the run's own null may lower τ to: each frame's τ is clamp(median τ limit of the earlier frames that passed every test not reading τ + null_offset, tau_floor, tau) after 20 limits; 1, off, τ fixed; 0.45 follows the run), null_offset (0.15). Each record carries `tau`, the τ it was compared with. `lam` is relative to lam0 = max|D^T b| of each frame
     unless lambda_rule="absolute".
 
     `map`: an empty `l1place.shards.ShardedMap` built with normalize=False; the detector's
@@ -263,6 +267,11 @@ class LoopDetector:
         center: bool = ...,
         chain_bonus: float = ...,
         chain_span: float = ...,
+        camera_step: float = ...,
+        atoms: str = ...,
+        chance_width: float = ...,
+        tau_floor: float = ...,
+        null_offset: float = ...,
     ) -> "LoopDetector":
         """Continue from a map written by save() or by the CLI's --map."""
     @property

@@ -232,7 +232,7 @@ impl PyLoopDetector {
 
     /// Process the next frame's descriptor (1-D, length dim; normalised here) and return a
     /// dict: frame, id, hypothesis (earlier frame index or None), hypothesis_id, score,
-    /// accepted (exactly when tau_limit >= tau), threshold (what the score was compared with), tau_limit (the largest tau that accepts it; None when a test that does not read tau refuses it), recent_past, status, innovation_share, candidates (best first), scores
+    /// accepted (exactly when tau_limit >= the record's tau), threshold (what the score was compared with), tau_limit (the largest tau that accepts it; None when a test that does not read tau refuses it), tau (the τ it was compared with: the detector's, or lower under tau_floor), recent_past, status, innovation_share, candidates (best first), scores
     /// (every confidence measure), dictionary_size, steps, solve_seconds. `id` (default: the
     /// frame index) is stored in saved maps, as the frame's source: an id the detector (or the
     /// map it was loaded from) already holds raises ValueError unless `allow_duplicates`.

@@ -491,9 +491,16 @@ pub(super) fn print_human(summary: &Summary, folder: &Path) {
         "{} {} frames ({}), described in {:.2} s",
         summary.command, summary.frames, summary.parameters.descriptor, summary.describe_seconds
     ));
+    // Under the run's null τ is each frame's own, at most the configured one.
+    let settings = &summary.parameters.settings;
+    let at = if settings.tau_floor < settings.tau {
+        "τ≤"
+    } else {
+        "τ="
+    };
     for m in summary.methods.all() {
         let mut line = format!(
-            "  {:<3} accepted {:>5} at τ={}  {:.2} ms/frame",
+            "  {:<3} accepted {:>5} at {at}{}  {:.2} ms/frame",
             method_name(m.method),
             m.accepted,
             m.tau,

@@ -6,7 +6,7 @@
 use super::loops;
 use super::match_fuse::{self, FuseArgs};
 use super::matching::{run_blocks, AtomArgs, MatchFields};
-use anyhow::Result;
+use anyhow::{bail, Result};
 use clap::{ArgMatches, Args, FromArgMatches};
 use l1place::features::AtomSpec;
 use l1place::tasks::fusion::FuseForm;
@@ -51,6 +51,13 @@ impl Args for MatchCommand {
 
 /// Runs `l1place match`.
 pub fn run(args: MatchCommand) -> Result<()> {
+    let d = &args.fields.detector;
+    if d.tau_floor.is_some() || d.null_offset.is_some() {
+        bail!(
+            "--tau-floor and --null-offset are loops and stream options: match decides each \
+             query by its margin at a fixed τ"
+        );
+    }
     let form = args.fuse.form(&args.fields, &args.atoms);
     if form != FuseForm::None {
         return match_fuse::run(args.fields, &args.atoms, &args.fuse, form);

@@ -210,8 +210,6 @@ pub(super) fn check_options(fields: &MatchFields, atoms: &AtomArgs, what: &str) 
         ("--chain-bonus", d.chain_bonus.is_some()),
         ("--chain-span", d.chain_span.is_some()),
         ("--chance-width", d.chance_width.is_some()),
-        ("--tau-floor", d.tau_floor.is_some()),
-        ("--null-offset", d.null_offset.is_some()),
     ]
     .into_iter()
     .filter_map(|(flag, given)| given.then_some(flag))

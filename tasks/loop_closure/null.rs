@@ -1,29 +1,55 @@
-//! τ read from the run's own null: the τ limits of the frames decided so far. Most frames of a
-//! run are no revisit, so the median of their limits is where chance hypotheses lie on this
-//! sequence with this descriptor; τ sits [`LoopSettings::null_offset`] above it, never above
-//! the configured τ and never below [`LoopSettings::tau_floor`]
-//! (docs/decisions/23-loop-null-tau.md; opt-in, off by default).
+//! τ read from the run's own null: the τ limits of the earlier frames that passed every test
+//! that does not read τ (map support, score floor, recent past, consistency). Their median is
+//! where this sequence's hypotheses lie with this descriptor, revisits and look-alikes alike; τ
+//! sits [`LoopSettings::null_offset`] above it, never above the configured τ and never below
+//! [`LoopSettings::tau_floor`] (docs/decisions/23-loop-null-tau.md; opt-in, off by default).
 
 use super::LoopSettings;
+use std::cmp::{Ordering, Reverse};
+use std::collections::BinaryHeap;
 
 /// Limits the run must have seen before its median is read; until then τ is the configured τ.
 pub const NULL_WARMUP: usize = 20;
 
-/// The τ limits of the run so far, in arrival order and sorted.
+/// A limit ordered by [`f64::total_cmp`] (limits are finite), for the heaps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Limit(f64);
+
+impl Eq for Limit {}
+
+impl PartialOrd for Limit {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Limit {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+/// The τ limits of the run so far, in arrival order, and split at their median: `lower` holds
+/// the ⌊n/2⌋ smallest, `upper` the rest, so the median (the value at index ⌊n/2⌋ of the sorted
+/// limits) is `upper`'s least; O(log n) a frame.
 #[derive(Debug, Clone, Default)]
 pub(super) struct RunNull {
     arrived: Vec<f64>,
-    sorted: Vec<f64>,
+    lower: BinaryHeap<Limit>,
+    upper: BinaryHeap<Reverse<Limit>>,
 }
 
 impl RunNull {
     /// A null holding `limits` (a restored map's, in arrival order).
     pub(super) fn from_limits(limits: &[f64]) -> Self {
-        let mut null = RunNull::default();
-        for &limit in limits {
-            null.push(limit);
+        let mut sorted: Vec<Limit> = limits.iter().map(|&v| Limit(v)).collect();
+        sorted.sort();
+        let upper = sorted.split_off(sorted.len() / 2);
+        RunNull {
+            arrived: limits.to_vec(),
+            lower: sorted.into_iter().collect(),
+            upper: upper.into_iter().map(Reverse).collect(),
         }
-        null
     }
 
     /// Whether the settings let τ follow the run (`tau_floor` below τ).
@@ -34,19 +60,33 @@ impl RunNull {
     /// The τ the next frame is compared with: `clamp(median + null_offset, tau_floor, τ)` once
     /// [`NULL_WARMUP`] limits have arrived, else τ.
     pub(super) fn tau(&self, settings: &LoopSettings) -> f64 {
-        let n = self.sorted.len();
-        if !Self::active(settings) || n < NULL_WARMUP {
-            return settings.tau;
+        match self.upper.peek() {
+            Some(Reverse(Limit(median)))
+                if Self::active(settings) && self.arrived.len() >= NULL_WARMUP =>
+            {
+                (median + settings.null_offset).clamp(settings.tau_floor, settings.tau)
+            }
+            _ => settings.tau,
         }
-        let median = self.sorted[n / 2];
-        (median + settings.null_offset).clamp(settings.tau_floor, settings.tau)
     }
 
     /// Adds one frame's τ limit.
     pub(super) fn push(&mut self, limit: f64) {
-        let at = self.sorted.partition_point(|&v| v < limit);
-        self.sorted.insert(at, limit);
         self.arrived.push(limit);
+        match self.lower.peek() {
+            Some(&top) if Limit(limit) < top => self.lower.push(Limit(limit)),
+            _ => self.upper.push(Reverse(Limit(limit))),
+        }
+        // Rebalance: `upper` holds ⌈n/2⌉.
+        if self.upper.len() > self.lower.len() + 1 {
+            if let Some(Reverse(v)) = self.upper.pop() {
+                self.lower.push(v);
+            }
+        } else if self.lower.len() > self.upper.len() {
+            if let Some(v) = self.lower.pop() {
+                self.upper.push(Reverse(v));
+            }
+        }
     }
 
     /// The limits in arrival order (what a map stores).
@@ -88,6 +128,30 @@ mod tests {
         assert!((null.tau(&s) - expected).abs() < 1e-12);
         let high = RunNull::from_limits(&[0.9; 30]);
         assert_eq!(high.tau(&s), s.tau);
+    }
+
+    #[test]
+    fn the_median_is_the_sorted_limits_middle_however_they_arrive() {
+        let s = LoopSettings {
+            null_offset: 0.0,
+            tau_floor: 0.0,
+            tau: 1.0,
+            ..settings()
+        };
+        let limits: Vec<f64> = (0..301)
+            .map(|k| f64::from((k * 37) % 101) / 100.0)
+            .collect();
+        let mut null = RunNull::default();
+        for (n, &limit) in limits.iter().enumerate() {
+            null.push(limit);
+            let mut sorted = limits[..=n].to_vec();
+            sorted.sort_by(f64::total_cmp);
+            if n + 1 >= NULL_WARMUP {
+                assert_eq!(null.tau(&s), sorted[(n + 1) / 2], "after {} limits", n + 1);
+            }
+            let restored = RunNull::from_limits(&limits[..=n]);
+            assert_eq!(restored.tau(&s), null.tau(&s), "restored after {}", n + 1);
+        }
     }
 
     #[test]

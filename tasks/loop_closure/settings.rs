@@ -210,10 +210,11 @@ pub struct LoopSettings {
     /// the run's null on (`tau_floor` below τ), the highest τ a frame is compared with.
     pub tau: f64,
     /// The lowest τ the run's null may lower τ to, in [0, 1]: each frame is compared with
-    /// `clamp(median of the run's τ limits so far + null_offset, tau_floor, τ)` once 20 limits
+    /// `clamp(median τ limit of the earlier frames that passed every test not reading τ +
+    /// null_offset, tau_floor, τ)` once 20 limits
     /// have arrived; at or above τ, τ is fixed.
     pub tau_floor: f64,
-    /// How far above the median τ limit of the run so far (where its chance hypotheses lie) a
+    /// How far above the median τ limit of the run so far (revisits and look-alikes alike) a
     /// frame's τ sits, when the run's null is on.
     pub null_offset: f64,
     /// How τ decides.

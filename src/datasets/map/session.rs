@@ -238,6 +238,16 @@ impl MapSession {
         let started = Instant::now();
         let (_, saved_ids) = self.writer.saved();
         let sources = &self.sources[..tail.frames.min(self.sources.len())];
+        let saved_limits = self.writer.saved_null_limits();
+        let Some(new_null_limits) = tail.null_limits.get(saved_limits..) else {
+            return Err(MapError::Inconsistent {
+                path: self.path().to_path_buf(),
+                reason: format!(
+                    "{} τ limits to save after the file's {saved_limits}",
+                    tail.null_limits.len()
+                ),
+            });
+        };
         let delta = MapDelta {
             frames: tail.frames,
             first_frame: tail.first_frame,
@@ -248,10 +258,7 @@ impl MapSession {
             explained: &tail.explained,
             chain: &tail.chain,
             blocks: &tail.blocks,
-            new_null_limits: tail
-                .null_limits
-                .get(self.writer.saved_null_limits()..)
-                .unwrap_or_default(),
+            new_null_limits,
             new_sources: sources
                 .get(self.writer.saved_sources()..)
                 .unwrap_or_default(),
