@@ -142,15 +142,16 @@ mod tests {
             .map(|k| f64::from((k * 37) % 101) / 100.0)
             .collect();
         let mut null = RunNull::default();
-        for (n, &limit) in limits.iter().enumerate() {
+        for (k, &limit) in limits.iter().enumerate() {
             null.push(limit);
-            let mut sorted = limits[..=n].to_vec();
+            let count = k + 1;
+            let mut sorted = limits[..count].to_vec();
             sorted.sort_by(f64::total_cmp);
-            if n + 1 >= NULL_WARMUP {
-                assert_eq!(null.tau(&s), sorted[(n + 1) / 2], "after {} limits", n + 1);
+            if count >= NULL_WARMUP {
+                assert_eq!(null.tau(&s), sorted[count / 2], "after {count} limits");
             }
-            let restored = RunNull::from_limits(&limits[..=n]);
-            assert_eq!(restored.tau(&s), null.tau(&s), "restored after {}", n + 1);
+            let restored = RunNull::from_limits(&limits[..count]);
+            assert_eq!(restored.tau(&s), null.tau(&s), "restored after {count}");
         }
     }
 
