@@ -138,10 +138,22 @@ pub(super) struct MethodSummary {
     pub(super) ms_per_frame: f64,
     pub(super) solve_ms_per_frame: f64,
     pub(super) steps_per_frame: f64,
+    /// `match`'s map of places (absent for `loops`).
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub(super) storage: Option<PlaceStorage>,
     /// How many solves ended in each status (`solved`, `max_iterations`, `degenerate`, …).
     pub(super) statuses: std::collections::BTreeMap<String, usize>,
     #[serde(skip)]
     pub(super) records: Vec<LoopRecord>,
+}
+
+/// The reference map of a `match` run: its places, their atoms and the bytes a place costs.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub(super) struct PlaceStorage {
+    pub(super) places: usize,
+    pub(super) atoms: usize,
+    /// Atom storage of the map (f64 columns) per place.
+    pub(super) bytes_per_place: f64,
 }
 
 impl MethodSection for MethodSummary {
@@ -259,6 +271,7 @@ pub(super) fn summarise(
         ms_per_frame: seconds * 1e3 / frames,
         solve_ms_per_frame: records.iter().map(|r| r.solve_seconds).sum::<f64>() * 1e3 / frames,
         steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64 / frames,
+        storage: None,
         statuses: common::count_statuses(records.iter().map(|r| r.status)),
         records,
     }

@@ -327,7 +327,9 @@ fn fused_method(
         r.frame = inputs.whole.1.frames.position(r.frame);
     }
     let mut summary = summarise(whole, records, truth, seconds);
-    summary.atoms += regions.atoms();
-    summary.bytes_per_place += regions.bytes_per_place();
+    if let Some(storage) = &mut summary.storage {
+        storage.atoms += regions.atoms();
+        storage.bytes_per_place += regions.bytes_per_place();
+    }
     Ok(summary)
 }

@@ -9,7 +9,8 @@
 //! describes each query by its centred crop at the atoms' scale instead of whole.
 
 use super::common::{self, emit, DescriptorArgs, Loaded, OutputArgs};
-use super::loop_report::{self, method_name, MethodSection, Methods, ReportedMethod, Scores};
+pub(super) use super::loop_report::MethodSummary;
+use super::loop_report::{self, method_name, Methods, PlaceStorage};
 use super::loops::{DetectorArgs, SequenceArg};
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -18,9 +19,7 @@ use l1place::features::{
     describe_atoms, grey_entropy, load_grey, AtomSpec, Extractor, RegionGrid, RegionWindow,
 };
 use l1place::tasks::fusion::{Evidences, FuseForm, FusionReport};
-use l1place::tasks::loop_closure::{
-    evaluate, Decision, LoopEvaluation, LoopRecord, LoopSettings, Slack,
-};
+use l1place::tasks::loop_closure::{Decision, LoopRecord, LoopSettings, Slack};
 use l1place::tasks::places::{
     auto_sequence, auto_sequence_regions, Evidence, PlaceMatcher, PlaceSettings,
 };
@@ -140,45 +139,6 @@ pub(super) struct Parameters {
     /// Whole-frame and region evidence fused, when asked.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub(super) fusion: Option<FusionReport>,
-}
-
-/// One method's results.
-#[derive(Debug, Serialize)]
-pub(super) struct MethodSummary {
-    #[serde(skip)]
-    method: Method,
-    tau: f64,
-    accepted: usize,
-    /// Against ground truth (absent without it).
-    #[serde(flatten, skip_serializing_if = "Option::is_none")]
-    scores: Option<Scores>,
-    #[serde(skip)]
-    evaluation: Option<LoopEvaluation>,
-    ms_per_frame: f64,
-    solve_ms_per_frame: f64,
-    steps_per_frame: f64,
-    places: usize,
-    pub(super) atoms: usize,
-    /// Atom storage of the map (f64 columns) per place.
-    pub(super) bytes_per_place: f64,
-    statuses: std::collections::BTreeMap<String, usize>,
-    #[serde(skip)]
-    records: Vec<LoopRecord>,
-}
-
-impl MethodSection for MethodSummary {
-    fn method(&self) -> Method {
-        self.method
-    }
-}
-
-impl ReportedMethod for MethodSummary {
-    fn evaluation(&self) -> Option<&LoopEvaluation> {
-        self.evaluation.as_ref()
-    }
-    fn records(&self) -> &[LoopRecord] {
-        &self.records
-    }
 }
 
 /// What `summary.json` holds: the schema of `loops` and `match` (docs/loop-closure.md) with
@@ -468,30 +428,23 @@ pub(super) fn sequence_length(
     }
 }
 
+/// One method's summary over a map of places: [`loop_report::summarise`] with the map's
+/// storage.
 pub(super) fn summarise(
     matcher: &PlaceMatcher,
     records: Vec<LoopRecord>,
     truth: Option<&GroundTruth>,
     seconds: f64,
 ) -> MethodSummary {
-    let frames = records.len().max(1) as f64;
-    let tau = matcher.settings().tau;
-    let evaluation = truth.map(|t| evaluate(&records, t, tau));
-    MethodSummary {
-        method: matcher.settings().method,
-        tau,
-        accepted: records.iter().filter(|r| r.accepted).count(),
-        scores: evaluation.as_ref().map(Scores::of),
-        evaluation,
-        ms_per_frame: seconds * 1e3 / frames,
-        solve_ms_per_frame: records.iter().map(|r| r.solve_seconds).sum::<f64>() * 1e3 / frames,
-        steps_per_frame: records.iter().map(|r| r.steps).sum::<usize>() as f64 / frames,
+    let settings = matcher.settings();
+    let mut summary =
+        loop_report::summarise(settings.method, records, truth, settings.tau, seconds);
+    summary.storage = Some(PlaceStorage {
         places: matcher.places(),
         atoms: matcher.atoms(),
         bytes_per_place: matcher.bytes_per_place(),
-        statuses: common::count_statuses(records.iter().map(|r| r.status)),
-        records,
-    }
+    });
+    summary
 }
 
 /// Writes summary.json and detections.csv and prints the summary.
@@ -594,7 +547,7 @@ fn print_summary(summary: &Summary) {
             m.accepted,
             m.tau,
             m.ms_per_frame,
-            m.bytes_per_place
+            m.storage.map_or(0.0, |s| s.bytes_per_place)
         );
         if let Some(e) = &m.evaluation {
             line.push_str(&loop_report::evaluation_text(e, true));
