@@ -8,7 +8,7 @@ use crate::common;
 use crate::common::loops::{run, world};
 
 use l1place::tasks::loop_closure::{
-    LoopDetector, LoopError, LoopSettings, NULL_OFFSET, NULL_TAU_FLOOR, NULL_WARMUP,
+    LoopDetector, LoopError, LoopRecord, LoopSettings, NULL_OFFSET, NULL_TAU_FLOOR, NULL_WARMUP,
 };
 
 fn with_null(offset: f64) -> LoopSettings {
@@ -59,9 +59,33 @@ fn the_null_moves_only_acceptance_and_each_record_decides_at_its_own_tau() {
         null.iter().any(|r| r.tau < settings.tau),
         "τ never fell ({limits} limits)"
     );
-    let accepted =
-        |r: &[l1place::tasks::loop_closure::LoopRecord]| r.iter().filter(|r| r.accepted).count();
+    let accepted = |r: &[LoopRecord]| r.iter().filter(|r| r.accepted).count();
     assert!(accepted(&null) > accepted(&fixed));
+}
+
+/// The same hypotheses, acceptances, τ and τ limits, frame by frame; the values to rounding (a
+/// restored or batch solver starts without the online one's warm-start hints).
+fn assert_same_decisions(records: &[LoopRecord], expected: &[LoopRecord], what: &str) {
+    assert_eq!(records.len(), expected.len(), "{what}");
+    let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(a), Some(b)) => (a - b).abs() <= 1e-9,
+        (a, b) => a == b,
+    };
+    for (a, b) in records.iter().zip(expected) {
+        let at = format!("{what}, frame {}", b.frame);
+        assert_eq!(
+            (a.hypothesis, a.accepted),
+            (b.hypothesis, b.accepted),
+            "{at}"
+        );
+        assert!(
+            close(Some(a.tau), Some(b.tau)),
+            "{at}: τ {} vs {}",
+            a.tau,
+            b.tau
+        );
+        assert!(close(a.tau_limit, b.tau_limit), "{at}");
+    }
 }
 
 #[test]
@@ -78,28 +102,7 @@ fn a_detector_continued_from_its_state_keeps_the_runs_null() {
         assert!(!state.null_limits.is_empty(), "split at {split}");
         let mut second = LoopDetector::from_state(settings.clone(), state).unwrap();
         records.extend((frames[split..].iter()).map(|d| second.process(d).unwrap()));
-        assert_eq!(records.len(), whole.len());
-        // A restored solver starts without its warm-start hints: the same decisions, the
-        // values equal to rounding.
-        let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
-            (Some(a), Some(b)) => (a - b).abs() <= 1e-9,
-            (a, b) => a == b,
-        };
-        for (a, b) in records.iter().zip(&whole) {
-            let at = format!("split at {split}, frame {}", b.frame);
-            assert_eq!(
-                (a.hypothesis, a.accepted),
-                (b.hypothesis, b.accepted),
-                "{at}"
-            );
-            assert!(
-                (a.tau - b.tau).abs() <= 1e-9,
-                "{at}: τ {} vs {}",
-                a.tau,
-                b.tau
-            );
-            assert!(close(a.tau_limit, b.tau_limit), "{at}");
-        }
+        assert_same_decisions(&records, &whole, &format!("split at {split}"));
         assert!(whole[split..].iter().any(|r| r.tau < settings.tau));
     }
 }
@@ -111,22 +114,7 @@ fn a_batch_run_reads_the_null_in_played_order_as_the_online_detector() {
     let online = run(&frames, settings.clone());
     let mut detector = LoopDetector::new(settings.clone(), frames[0].len()).unwrap();
     let batch = detector.process_batch(&frames, |_| {}).unwrap();
-    assert_eq!(batch.len(), online.len());
-    for (a, b) in batch.iter().zip(&online) {
-        assert_eq!(
-            (a.hypothesis, a.accepted),
-            (b.hypothesis, b.accepted),
-            "frame {}",
-            b.frame
-        );
-        assert!(
-            (a.tau - b.tau).abs() <= 1e-9,
-            "frame {}: τ {} vs {}",
-            b.frame,
-            a.tau,
-            b.tau
-        );
-    }
+    assert_same_decisions(&batch, &online, "batch");
     assert!(batch.iter().any(|r| r.tau < settings.tau));
 }
 
