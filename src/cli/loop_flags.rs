@@ -32,7 +32,8 @@ pub struct DetectorArgs {
     #[arg(long, allow_negative_numbers = true)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tau: Option<f64>,
-    /// The lowest τ the run's own null may lower τ to, in [0, 1]: each frame is compared with
+    /// loops and stream (match refuses it): the lowest τ the run's own null may lower τ to, in
+    /// [0, 1]: each frame is compared with
     /// the median τ limit of the earlier frames that passed every test not reading τ, plus
     /// --null-offset, clamped to [this, τ],
     /// once 20 limits have arrived; at or above --tau, τ is fixed [default: 1.0, fixed; 0.45
@@ -41,7 +42,8 @@ pub struct DetectorArgs {
     #[arg(long, allow_negative_numbers = true)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tau_floor: Option<f64>,
-    /// How far above the run's median τ limit (revisits and look-alikes alike) a frame's τ
+    /// loops and stream: how far above the run's median τ limit (revisits and look-alikes
+    /// alike) a frame's τ
     /// sits when --tau-floor is below --tau, in [-1, 1] [default: 0.15, chosen on the 20
     /// choice runs of docs/decisions/23-loop-null-tau.md].
     #[arg(long, allow_negative_numbers = true)]
