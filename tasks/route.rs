@@ -13,7 +13,9 @@
 //! route; for uniform top-1 indices `p₀ ≈ d/M`. The set is a route when the one-sided binomial
 //! tail `P(Bin(Q − 1, p₀) ≥ S)` of the S forward steps seen is below α ([`ROUTE_ALPHA`]).
 //! Steps count forwards only because `match` searches forward slopes only: a route walked
-//! backwards gains nothing from the sequence score and is judged single image.
+//! backwards gains nothing from the sequence score and is judged single image. The test also
+//! reads the route's *pace* — reference frames per query — which the sequence score's slopes
+//! must follow (`max_slope`): a report, it decides nothing.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -21,6 +23,9 @@ use serde::Serialize;
 /// The significance level of the route test: the query order is a route when chance would
 /// give as many forward steps with probability below this.
 pub const ROUTE_ALPHA: f64 = 1e-3;
+
+/// Queries apart over which the pace is read.
+pub const PACE_SPAN: usize = 10;
 
 /// Why a route test could not run.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -54,6 +59,10 @@ pub struct RouteTest {
     pub p_value: f64,
     /// The significance level the decision used.
     pub alpha: f64,
+    /// Reference frames a query moves, the median of `(t_{q+10} − t_q)/10` over the queries
+    /// whose top-1 moves forward by at most 10·d in 10 queries (`None` with fewer than 10
+    /// such queries): 1 when query and reference keep the same pace.
+    pub pace: Option<f64>,
 }
 
 /// The step reach d for a largest slope S: ⌈2·S⌉, at least 2 (one frame of slope plus one of
@@ -116,7 +125,24 @@ pub fn route_test(
         chance,
         p_value,
         alpha,
+        pace: pace(top1, reach),
     })
+}
+
+/// The route's pace ([`RouteTest::pace`]).
+fn pace(top1: &[usize], reach: usize) -> Option<f64> {
+    let mut moves: Vec<f64> = top1
+        .windows(PACE_SPAN + 1)
+        .filter_map(|w| {
+            let moved = w[PACE_SPAN].checked_sub(w[0])?;
+            (moved > 0 && moved <= PACE_SPAN * reach).then(|| moved as f64 / PACE_SPAN as f64)
+        })
+        .collect();
+    if moves.len() < PACE_SPAN {
+        return None;
+    }
+    moves.sort_by(f64::total_cmp);
+    Some(moves[moves.len() / 2])
 }
 
 /// P(X ≥ k) for X ~ Bin(n, p), summed in log space (exact to rounding for any n).
@@ -338,6 +364,27 @@ mod tests {
         assert!(test.route, "{test:?}");
         assert_eq!((test.steps_within, test.pairs), (199, 199));
         assert!(test.p_value < 1e-100, "{test:?}");
+    }
+
+    #[test]
+    fn the_pace_is_the_reference_frames_a_query_moves() {
+        let aligned: Vec<usize> = (0..200).collect();
+        let test = route_test(&aligned, 200, 2, ROUTE_ALPHA).unwrap();
+        assert_eq!(test.pace, Some(1.0));
+        // A query 4/3 as fast as the reference, half of its answers elsewhere.
+        let fast: Vec<usize> = (0..300)
+            .map(|q| match q % 2 {
+                0 => q * 4 / 3,
+                _ => (q * 7919) % 400,
+            })
+            .collect();
+        let pace = route_test(&fast, 400, 3, ROUTE_ALPHA)
+            .unwrap()
+            .pace
+            .unwrap();
+        assert!((pace - 4.0 / 3.0).abs() <= 0.1, "pace {pace}");
+        let still = vec![5; 100];
+        assert_eq!(route_test(&still, 200, 2, ROUTE_ALPHA).unwrap().pace, None);
     }
 
     #[test]

@@ -499,6 +499,21 @@ pub(super) fn write_detections<M: ReportedMethod>(
     Ok(())
 }
 
+/// A line for a route whose pace the searched slopes cannot follow (more than 10 % beyond
+/// `max_slope` either way), naming the `--max-slope` that would; `None` otherwise.
+pub(super) fn pace_hint(test: &RouteTest, max_slope: f64) -> Option<String> {
+    let pace = test.pace.filter(|_| test.route)?;
+    let needed = pace.max(1.0 / pace);
+    (needed > 1.1 * max_slope).then(|| {
+        format!(
+            "  pace: the queries move {pace:.2} reference frames each, beyond the searched \
+             slopes (up to {max_slope}); --max-slope {:.2} follows it \
+             (docs/decisions/24-match-sequence-length.md)",
+            (needed * 20.0).ceil() / 20.0
+        )
+    })
+}
+
 pub(super) fn print_human(summary: &Summary, folder: &Path) {
     emit(&format!(
         "{} {} frames ({}), described in {:.2} s",
@@ -549,6 +564,9 @@ pub(super) fn print_human(summary: &Summary, folder: &Path) {
             test.p_value,
             test.alpha
         ));
+        if let Some(hint) = pace_hint(test, summary.parameters.settings.max_slope) {
+            emit(&hint);
+        }
     }
     if let Some(map) = &summary.map {
         emit(&format!(
@@ -560,4 +578,35 @@ pub(super) fn print_human(summary: &Summary, folder: &Path) {
         ));
     }
     emit(&format!("  outputs in {}", folder.display()));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use l1place::tasks::route::{route_test, ROUTE_ALPHA};
+
+    #[test]
+    fn a_route_faster_than_the_slopes_gets_a_hint_naming_the_slope_that_follows_it() {
+        let aligned: Vec<usize> = (0..200).collect();
+        let test = route_test(&aligned, 200, 2, ROUTE_ALPHA).unwrap();
+        assert_eq!(pace_hint(&test, 1.0), None);
+        let fast: Vec<usize> = (0..150).map(|q| q * 4 / 3).collect();
+        let test = route_test(&fast, 200, 3, ROUTE_ALPHA).unwrap();
+        let hint = pace_hint(&test, 1.0).expect("a hint at slope 1");
+        let named: f64 = (hint.split("--max-slope ").nth(1))
+            .and_then(|rest| rest.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .expect("the hint names a slope");
+        assert!((1.25..=1.45).contains(&named), "{hint}");
+        assert_eq!(
+            pace_hint(&test, named),
+            None,
+            "the named slope follows the pace"
+        );
+        let shuffled = RouteTest {
+            route: false,
+            ..test
+        };
+        assert_eq!(pace_hint(&shuffled, 1.0), None);
+    }
 }

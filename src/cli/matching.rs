@@ -569,5 +569,8 @@ fn print_summary(summary: &Summary) {
             test.p_value,
             test.alpha
         ));
+        if let Some(hint) = loop_report::pace_hint(test, p.settings.max_slope) {
+            emit(&hint);
+        }
     }
 }
