@@ -156,6 +156,13 @@ pub fn sampled_queries(starts: &[usize]) -> Vec<usize> {
     queries
 }
 
+/// The region window the fused pipeline reads when none is given (decision
+/// 24-region-window-match).
+pub const FUSE_WINDOW: &str = "7x1";
+
+/// The region side's descriptor when none is given: the spec [`FUSE_WINDOW`] was chosen on.
+pub const FUSE_REGION_DESCRIPTOR: &str = "hog:160x88";
+
 /// [`choose`] read off two nearest-neighbour matchers of the same places, the whole frame's
 /// and the regions', over at most [`FUSE_PAIRS`] sampled pairs of the queries (each matcher's
 /// own description of them); the route test's reach and the margin radius are `whole`'s.

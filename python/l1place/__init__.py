@@ -16,6 +16,7 @@ the command line's one-line message.
 """
 
 from ._l1place import (
+    REGION_DESCRIPTOR,
     Categorizer,
     LoopDetector,
     Solution,
@@ -39,9 +40,6 @@ __all__ = [
     "solve",
     "synthetic_route",
 ]
-
-#: The region side of `match_images`: the CLI's `--region-descriptor` default.
-REGION_DESCRIPTOR = "hog:160x88"
 
 
 def match_images(reference, query, *, descriptor="hog:64x48", **settings):

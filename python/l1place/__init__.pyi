@@ -9,6 +9,8 @@ import numpy.typing as npt
 from .shards import ShardedMap
 
 __version__: str
+#: The region side's descriptor of `match_images` and `match(region_reference=...)`: the CLI's `--region-descriptor` default.
+REGION_DESCRIPTOR: str
 
 ArrayLike = npt.ArrayLike
 PathLike = Union[str, os.PathLike[str]]

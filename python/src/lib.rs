@@ -25,6 +25,10 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _l1place(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add(
+        "REGION_DESCRIPTOR",
+        l1place::tasks::fusion::FUSE_REGION_DESCRIPTOR,
+    )?;
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
     m.add_function(wrap_pyfunction!(describe::describe, m)?)?;
     m.add_function(wrap_pyfunction!(keyframes::keyframes, m)?)?;

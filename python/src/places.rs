@@ -8,7 +8,10 @@
 use crate::arrays;
 use crate::settings::apply_kwargs;
 use l1place::features::{DescriptorSpec, RegionGrid, RegionWindow};
-use l1place::tasks::fusion::{choose_between, selected_records, Choice, Evidences, FuseTest};
+use l1place::tasks::fusion::{
+    choose_between, selected_records, Choice, Evidences, FuseTest, FUSE_REGION_DESCRIPTOR,
+    FUSE_WINDOW,
+};
 use l1place::tasks::loop_closure::{LoopRecord, MATCH_TAU, MATCH_TAU_NN};
 use l1place::tasks::places::{
     auto_sequence, auto_sequence_regions, Evidence, PlaceError, PlaceMatcher, PlaceSettings,
@@ -38,10 +41,6 @@ const KEYWORDS: &[&str] = &[
     "region_descriptor",
     "fuse_test",
 ];
-
-/// The window and descriptor of the region side of a fused `match` when not given (the CLI's).
-const FUSE_WINDOW: &str = "7x1";
-const FUSE_DESCRIPTOR: &str = "hog:160x88";
 
 /// The reference as places of atoms: a (places, dim) array is one atom per place; a
 /// (places, atoms, dim) array or a sequence of (atoms, dim) arrays a block per place.
@@ -142,12 +141,12 @@ struct FuseChoice {
 }
 
 impl FuseChoice {
-    /// Whether both region arrays were given (either alone, or a fuse keyword without them,
-    /// is refused naming it).
-    fn given(&self) -> PyResult<bool> {
+    /// The two region arrays when both were given (either alone, or a fuse keyword without
+    /// them, is refused naming it).
+    fn arrays(&self) -> PyResult<Option<(&Py<PyAny>, &Py<PyAny>)>> {
         match (&self.reference, &self.query) {
-            (Some(_), Some(_)) => Ok(true),
-            (None, None) if self.descriptor.is_none() && self.test.is_none() => Ok(false),
+            (Some(reference), Some(query)) => Ok(Some((reference, query))),
+            (None, None) if self.descriptor.is_none() && self.test.is_none() => Ok(None),
             (None, None) => Err(PyValueError::new_err(
                 "region_descriptor, fuse_test: only read with region_reference and region_query",
             )),
@@ -277,9 +276,9 @@ pub fn match_places<'py>(
         Method::L1 => MATCH_TAU,
         Method::Nn => MATCH_TAU_NN,
     });
-    let fused = match fuse.given()? {
-        true => Some(fused_inputs(py, &fuse, &region, evidence)?),
-        false => None,
+    let fused = match fuse.arrays()? {
+        Some(arrays) => Some(fused_inputs(py, arrays, &fuse, &region, evidence)?),
+        None => None,
     };
     chosen.evidence = evidence.unwrap_or(chosen.evidence);
     let regions = match fused {
@@ -332,6 +331,7 @@ fn choice_name_of(chosen: Evidences) -> &'static str {
 /// evidence is `evidence` when given, else positive (as the CLI's).
 fn fused_inputs(
     py: Python<'_>,
+    (reference, query): (&Py<PyAny>, &Py<PyAny>),
     fuse: &FuseChoice,
     region: &RegionChoice,
     evidence: Option<Evidence>,
@@ -343,17 +343,16 @@ fn fused_inputs(
     }
     let side = RegionChoice {
         window: Some(region.window.clone().unwrap_or(FUSE_WINDOW.into())),
-        descriptor: Some(fuse.descriptor.clone().unwrap_or(FUSE_DESCRIPTOR.into())),
+        descriptor: Some(
+            fuse.descriptor
+                .clone()
+                .unwrap_or(FUSE_REGION_DESCRIPTOR.into()),
+        ),
         ..*region
     };
     let Some(region_settings) = side.settings()? else {
         return Err(PyValueError::new_err(
             "regions: the fused window is missing",
-        ));
-    };
-    let (Some(reference), Some(query)) = (&fuse.reference, &fuse.query) else {
-        return Err(PyValueError::new_err(
-            "region_reference and region_query: give both",
         ));
     };
     let array = arrays::float64(query.bind(py), "region_query", 2)?;

@@ -19,7 +19,7 @@ use l1place::datasets::{parse_sources, GroundTruth, GroundTruthSpec, Source};
 use l1place::features::{AtomSpec, DescriptorSpec, RegionWindow};
 use l1place::tasks::fusion::{
     choose_between, fuse, Choice, Evidences, FuseForm, FuseNorm, FuseSettings, FuseTest,
-    FusionReport,
+    FusionReport, FUSE_REGION_DESCRIPTOR, FUSE_WINDOW,
 };
 use l1place::tasks::places::{Evidence, PlaceMatcher, QueryEvidence};
 use l1place::tasks::regions::RegionSettings;
@@ -75,7 +75,7 @@ pub struct FuseArgs {
     )]
     pub fuse_weight: f64,
     /// With --fuse: the region window match's descriptor (a hog:WxH).
-    #[arg(long, default_value = "hog:160x88")]
+    #[arg(long, default_value = FUSE_REGION_DESCRIPTOR)]
     pub region_descriptor: DescriptorSpec,
 }
 
@@ -110,9 +110,6 @@ pub fn default_form(fields: &MatchFields, atoms: &AtomArgs) -> FuseForm {
         FuseForm::None
     }
 }
-
-/// The window of the region match when --regions is not given.
-const FUSE_WINDOW: &str = "7x1";
 
 /// The two maps of the same places and their queries.
 struct Inputs {
