@@ -1,6 +1,7 @@
 """Decision 23-loop-null-tau-screen: score causal τ rules offline from runs' detections.csv.
 Usage: python3 screen.py PREFIX [ROUND] (e.g. /tmp/fr/cw5 or /tmp/fr/hcw5; ROUND 1, the default,
-is decision 23-loop-null-tau-screen's candidates, 2 those of 23-loop-null-tau). A record is
+is decision 23-loop-null-tau-screen's candidates, 2 those of 23-loop-null-tau, 3 those of
+23-loop-null-warmup: (quantile, offset[, warm-up, floor])). A record is
 accepted at τ exactly when its tau_limit >= τ; τ_t comes from the tau_limits of the records
 before t."""
 import csv, glob, json, sys
@@ -8,6 +9,8 @@ import csv, glob, json, sys
 ROUNDS = {
     "1": {"N1": (0.5, 0.2), "N2": (0.5, 0.3), "N3": (0.9, 0.05), "N4": (0.9, 0.1)},
     "2": {"M1": (0.5, 0.15), "M2": (0.5, 0.125), "M3": (0.5, 0.1), "M4": (0.75, 0.05), "M5": (0.75, 0.0)},
+    "3": {"M1": (0.5, 0.15), "W1": (0.5, 0.15, 50), "W2": (0.5, 0.15, 100), "F1": (0.5, 0.15, 20, 0.5),
+          "WF": (0.5, 0.15, 100, 0.5)},
 }
 CANDIDATES = {"today": None, **ROUNDS[sys.argv[2] if len(sys.argv) > 2 else "1"]}
 LOW, HIGH, WARMUP = 0.45, 0.6, 20
@@ -21,10 +24,11 @@ def quantile(values, q):
 def score(rows, rule):
     past, acc, correct = [], 0, 0
     for r in rows:
-        if rule is None or len(past) < WARMUP:
+        warmup, low = (rule[2:] + (WARMUP, LOW)[len(rule) - 2:])[:2] if rule else (WARMUP, LOW)
+        if rule is None or len(past) < warmup:
             tau = HIGH
         else:
-            tau = min(HIGH, max(LOW, quantile(past, rule[0]) + rule[1]))
+            tau = min(HIGH, max(low, quantile(past, rule[0]) + rule[1]))
         if r["tau_limit"]:
             t = float(r["tau_limit"])
             if t >= tau:
