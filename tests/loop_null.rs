@@ -168,7 +168,7 @@ fn bad_null_settings_are_typed_errors_and_one_line_cli_errors() {
     }
 }
 
-/// gardens-point-loop at `--tau-floor 0.45` (the chosen M1): issue 23's targets, precision ≥ 0.9
+/// gardens-point-loop at `--tau-floor 0.45` (the chosen W1): issue 23's targets, precision ≥ 0.9
 /// and recall ≥ 0.7 × the best recall at precision ≥ 0.9, where τ fixed at 0.6 reaches 0.22
 /// (hog:64x48) and 0.49 (gist) of the best.
 #[test]
@@ -202,7 +202,7 @@ fn gardens_point_loop_meets_the_recall_target_when_tau_follows_the_run() {
             value("recall"),
             value("best_recall_at_precision_90")
         );
-        // Measured: hog 0.929 / 0.195 (best 0.230), gist 0.918 / 0.280 (best 0.360).
+        // Measured: hog 0.951 / 0.195 (best 0.230), gist 0.966 / 0.280 (best 0.360).
         assert!(value("precision") >= 0.9, "{descriptor}");
         assert!(
             value("recall") >= 0.7 * value("best_recall_at_precision_90"),

@@ -1122,7 +1122,8 @@ fn split_loops_runs_answer_exactly_as_one_run() {
     let d = dir.path();
     // The revisit comes 140 frames later: outside the walk's measured recent past.
     let route = walk(31, 150, 24);
-    let frames: Vec<Vec<f64>> = route.iter().chain(&route[10..60]).cloned().collect();
+    // A revisit long enough for the null's warm-up of limits to pass before it ends.
+    let frames: Vec<Vec<f64>> = route.iter().chain(&route[10..140]).cloned().collect();
     // Also with τ following the run's null, whose limits the map must carry across splits.
     for extra in [&[][..], &["--tau-floor", "0", "--null-offset", "-0.9"][..]] {
         let loops = |frames: &[Vec<f64>], map: &Path, out: &str, save_every: Option<&str>| {

@@ -36,9 +36,9 @@ pub struct DetectorArgs {
     /// [0, 1]: each frame is compared with
     /// the median τ limit of the earlier frames that passed every test not reading τ, plus
     /// --null-offset, clamped to [this, τ],
-    /// once 20 limits have arrived; at or above --tau, τ is fixed [default: 1.0, fixed; 0.45
-    /// follows the run, docs/decisions/23-loop-null-tau.md: gardens-point-loop's recall
-    /// rises from 0.05-0.18 to 0.20-0.28, but two held-out runs fell below precision 0.9].
+    /// once 50 limits have arrived; at or above --tau, τ is fixed [default: 1.0, fixed; 0.45
+    /// follows the run, docs/decisions/23-loop-null-warmup.md: gardens-point-loop's recall
+    /// rises from 0.05-0.18 to 0.20-0.28, but four real held-out runs fell below precision 0.9].
     #[arg(long, allow_negative_numbers = true)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tau_floor: Option<f64>,

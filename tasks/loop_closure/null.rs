@@ -2,14 +2,16 @@
 //! that does not read τ (map support, score floor, recent past, consistency). Their median is
 //! where this sequence's hypotheses lie with this descriptor, revisits and look-alikes alike; τ
 //! sits [`LoopSettings::null_offset`] above it, never above the configured τ and never below
-//! [`LoopSettings::tau_floor`] (docs/decisions/23-loop-null-tau.md; opt-in, off by default).
+//! [`LoopSettings::tau_floor`] (docs/decisions/23-loop-null-tau.md, 23-loop-null-warmup.md;
+//! opt-in, off by default).
 
 use super::LoopSettings;
 use std::cmp::{Ordering, Reverse};
 use std::collections::BinaryHeap;
 
-/// Limits the run must have seen before its median is read; until then τ is the configured τ.
-pub const NULL_WARMUP: usize = 20;
+/// Limits the run must have seen before its median is read; until then τ is the configured τ
+/// (50, W1 of docs/decisions/23-loop-null-warmup.md: 20 let early false loops in).
+pub const NULL_WARMUP: usize = 50;
 
 /// A limit ordered by [`f64::total_cmp`] (limits are finite), for the heaps.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,12 +123,13 @@ mod tests {
     fn tau_is_the_median_plus_the_offset_between_the_floor_and_tau() {
         let s = settings();
         let mut null = RunNull::default();
-        for k in 0..41 {
-            null.push(0.3 + 0.002 * f64::from(k % 41));
+        let count = NULL_WARMUP | 1;
+        for k in (0..count).rev() {
+            null.push(0.3 + 0.002 * k as f64);
         }
-        let expected = 0.34 + s.null_offset;
+        let expected = 0.3 + 0.002 * (count / 2) as f64 + s.null_offset;
         assert!((null.tau(&s) - expected).abs() < 1e-12);
-        let high = RunNull::from_limits(&[0.9; 30]);
+        let high = RunNull::from_limits(&[0.9; NULL_WARMUP]);
         assert_eq!(high.tau(&s), s.tau);
     }
 

@@ -138,12 +138,14 @@ pub const SCORE_FLOOR: f64 = 0.05;
 pub const CHAIN_BONUS: f64 = 0.15;
 
 /// [`LoopSettings::tau_floor`]'s default: 1, at or above any τ, so τ is fixed. The run's null
-/// (`tau_floor` 0.45, [`NULL_OFFSET`]) met every condition today's τ meets on the 20 choice runs
-/// of docs/decisions/23-loop-null-tau.md and lifted gardens-point-loop to its recall target, but
-/// on the held-out runs it took two precisions below 0.9, so it is opt-in.
+/// (`tau_floor` 0.45, [`NULL_OFFSET`], after [`super::NULL_WARMUP`] limits) met every condition
+/// today's τ meets on the 20 choice runs of docs/decisions/23-loop-null-warmup.md and lifted
+/// gardens-point-loop to its recall target, but on the held-out runs it took five precisions
+/// below 0.9 (four on Nordland with gist), so it is opt-in.
 pub const TAU_FLOOR: f64 = 1.0;
 
-/// The floor of the run's null as chosen (M1 of docs/decisions/23-loop-null-tau.md, opt-in):
+/// The floor of the run's null as chosen (M1 of docs/decisions/23-loop-null-tau.md, kept by W1 of
+/// docs/decisions/23-loop-null-warmup.md; opt-in):
 /// `--tau-floor 0.45`.
 pub const NULL_TAU_FLOOR: f64 = 0.45;
 
@@ -211,7 +213,7 @@ pub struct LoopSettings {
     pub tau: f64,
     /// The lowest τ the run's null may lower τ to, in [0, 1]: each frame is compared with
     /// `clamp(median τ limit of the earlier frames that passed every test not reading τ +
-    /// null_offset, tau_floor, τ)` once 20 limits
+    /// null_offset, tau_floor, τ)` once 50 limits
     /// have arrived; at or above τ, τ is fixed.
     pub tau_floor: f64,
     /// How far above the median τ limit of the run so far (revisits and look-alikes alike) a

@@ -1,5 +1,5 @@
 """Decision 23-loop-frame-rate: `loops --method both` on the choice sets (or, with HELD=1, the
-held-out ones), one line per set with the five conditions, then the count of conditions met.
+held-out ones; HELD=fresh, decision 23-loop-null-warmup's fresh held-out), one line per set with the five conditions, then the count of conditions met.
 B = the binary (default: this worktree's); extra arguments go to every run; SETS=a,b limits
 the sets; DENSE / ZOOM = the folders make.py / make_zoom.py wrote (default /tmp/fr/dense, zoom)."""
 import csv, json, os, subprocess, sys
@@ -31,7 +31,15 @@ for desc in ('hog:64x48', 'gist', 'thumb:8x6'):
     short = desc.split(':')[0]
     choice[f'dense-{short}'] = [f'{DENSE}/list.txt', '--gt', f'{DENSE}/gt.csv', '--descriptor', desc]
     held[f'zoom-{short}'] = [f'{ZOOM}/list.txt', '--gt', f'{ZOOM}/gt.csv', '--descriptor', desc]
-sets = held if os.environ.get('HELD') == '1' else choice
+W = os.path.join(HERE, '../2026-12-25-loop-null-warmup')
+fresh = {}
+for part in ('d', 'd-ws', 'e', 'e-ws'):
+    for desc in ('hog:64x48', 'gist'):
+        fresh[f"nord{part}-{desc.split(':')[0]}"] = [f'{W}/nord-{part}.txt', '--gt', 'aligned:2', '--descriptor', desc]
+for seed in range(13, 19):
+    for d in (1, 2, 4):
+        fresh[f'syn-s{seed}-d{d}'] = ['synthetic', '--seed', str(seed), '--density', str(d)]
+sets = {'1': held, 'fresh': fresh}.get(os.environ.get('HELD'), choice)
 only = os.environ.get('SETS')
 tag = os.environ.get('TAG', 'run')
 print(f"{'set':14} {'acc':>4} {'prec':>5} {'rec':>5} {'best':>5} {'ratio':>5} {'AP':>5} {'nnAP':>5} "
