@@ -13,7 +13,7 @@
 
 use super::blocks::{block_max, block_sums, blocks_of};
 use super::loop_closure::scoring::{add_along_line, dilate, slopes};
-use super::loop_closure::{LambdaRule, LoopRecord, Scores, Slack, MATCH_SEQUENCE};
+use super::loop_closure::{LambdaRule, LoopRecord, Scores, Slack};
 use super::regions::{RegionEvidence, RegionReference, RegionSettings};
 use super::route::{self, RouteError, RouteTest};
 use super::Method;
@@ -534,7 +534,7 @@ impl PlaceMatcher {
 }
 
 /// `--sequence auto` over places: each query's nearest place (its best atom by cosine) goes
-/// through [`route::route_test`]; K = [`MATCH_SEQUENCE`] when the queries are a route, else 1.
+/// through [`route::route_test`]; K = [`route::sequence_length`] (1 off a route).
 /// With one atom per place this is `match`'s own test.
 pub fn auto_sequence(
     places: &[Vec<Vec<f64>>],
@@ -552,7 +552,7 @@ pub fn auto_sequence(
         .collect();
     let reach = route::step_reach(max_slope);
     let test = route::route_test(&top1, places.len(), reach, route::ROUTE_ALPHA)?;
-    Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
+    Ok((route::sequence_length(&test, max_slope), test))
 }
 
 /// `--sequence auto` under region matching: as [`auto_sequence`], each query's nearest place
@@ -570,7 +570,7 @@ pub fn auto_sequence_regions(
     let reach = route::step_reach(max_slope);
     let test = route::route_test(&top1, places.len(), reach, route::ROUTE_ALPHA)
         .map_err(|e| PlaceError::Regions(e.to_string()))?;
-    Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
+    Ok((route::sequence_length(&test, max_slope), test))
 }
 
 /// `S(i, p)` for every place: the mean over the K queries ending at i of the dilated evidence

@@ -15,8 +15,10 @@
 //! Steps count forwards only because `match` searches forward slopes only: a route walked
 //! backwards gains nothing from the sequence score and is judged single image. The test also
 //! reads the route's *pace* — reference frames per query — which the sequence score's slopes
-//! must follow (`max_slope`): a report, it decides nothing.
+//! must follow (`max_slope`), and [`sequence_length`] reads from it how long a line may run
+//! before it drifts off the route (docs/decisions/24-match-sequence-pace.md).
 
+use super::loop_closure::{scoring::slopes, MATCH_SEQUENCE};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -24,8 +26,14 @@ use serde::Serialize;
 /// give as many forward steps with probability below this.
 pub const ROUTE_ALPHA: f64 = 1e-3;
 
-/// Queries apart over which the pace is read.
-pub const PACE_SPAN: usize = 10;
+/// Queries apart over which the pace is read (40: it resolves 0.025 reference frames a query).
+pub const PACE_SPAN: usize = 40;
+
+/// The longest sequence `--sequence auto` sums, on a route walked at a searched slope.
+pub const LONGEST_SEQUENCE: usize = 40;
+
+/// Reference frames a line of K queries may drift off the route at the measured pace.
+pub const PACE_DRIFT: f64 = 2.0;
 
 /// Why a route test could not run.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -59,8 +67,8 @@ pub struct RouteTest {
     pub p_value: f64,
     /// The significance level the decision used.
     pub alpha: f64,
-    /// Reference frames a query moves, the median of `(t_{q+10} − t_q)/10` over the queries
-    /// whose top-1 moves forward by at most 10·d in 10 queries (`None` with fewer than 10
+    /// Reference frames a query moves, the median of `(t_{q+40} − t_q)/40` over the queries
+    /// whose top-1 moves forward by at most 40·d in 40 queries (`None` with fewer than 40
     /// such queries): 1 when query and reference keep the same pace.
     pub pace: Option<f64>,
 }
@@ -127,6 +135,30 @@ pub fn route_test(
         alpha,
         pace: pace(top1, reach),
     })
+}
+
+/// The K `--sequence auto` sums after `test`: 1 off a route; on one, the longest line, between
+/// [`MATCH_SEQUENCE`] and [`LONGEST_SEQUENCE`], that drifts at most [`PACE_DRIFT`] reference
+/// frames at the measured pace from the nearest slope up to `max_slope` searches
+/// ([`MATCH_SEQUENCE`] when no pace was read).
+pub fn sequence_length(test: &RouteTest, max_slope: f64) -> usize {
+    if !test.route {
+        return 1;
+    }
+    let Some(pace) = test.pace else {
+        return MATCH_SEQUENCE;
+    };
+    let gap = (slopes(max_slope, false).iter())
+        .map(|s| (pace - s).abs())
+        .fold(f64::INFINITY, f64::min);
+    let longest = LONGEST_SEQUENCE as f64;
+    // The pace is a multiple of 1/PACE_SPAN; the nudge keeps 2/0.05 at 40 under rounding.
+    let fits = if gap > 0.0 {
+        (PACE_DRIFT / gap + 1e-9).floor()
+    } else {
+        longest
+    };
+    fits.clamp(MATCH_SEQUENCE as f64, longest) as usize
 }
 
 /// The route's pace ([`RouteTest::pace`]).
@@ -382,9 +414,39 @@ mod tests {
             .unwrap()
             .pace
             .unwrap();
-        assert!((pace - 4.0 / 3.0).abs() <= 0.1, "pace {pace}");
+        assert!((pace - 4.0 / 3.0).abs() <= 0.05, "pace {pace}");
         let still = vec![5; 100];
         assert_eq!(route_test(&still, 200, 2, ROUTE_ALPHA).unwrap().pace, None);
+    }
+
+    fn with_pace(route: bool, pace: Option<f64>) -> RouteTest {
+        let mut test = route_test(&(0..200).collect::<Vec<_>>(), 200, 2, ROUTE_ALPHA).unwrap();
+        test.route = route;
+        test.pace = pace;
+        test
+    }
+
+    #[test]
+    fn the_sequence_is_as_long_as_the_pace_lets_a_line_stay_on_the_route() {
+        assert_eq!(sequence_length(&with_pace(false, Some(1.0)), 1.0), 1);
+        assert_eq!(sequence_length(&with_pace(true, None), 1.0), MATCH_SEQUENCE);
+        assert_eq!(
+            sequence_length(&with_pace(true, Some(1.0)), 1.0),
+            LONGEST_SEQUENCE
+        );
+        // 2 frames of drift: 0.05 off the slope allows 40 queries, 0.08 allows 25.
+        assert_eq!(sequence_length(&with_pace(true, Some(1.05)), 1.0), 40);
+        assert_eq!(sequence_length(&with_pace(true, Some(0.92)), 1.0), 25);
+        assert_eq!(
+            sequence_length(&with_pace(true, Some(1.1)), 1.0),
+            MATCH_SEQUENCE
+        );
+        assert_eq!(
+            sequence_length(&with_pace(true, Some(1.5)), 1.0),
+            MATCH_SEQUENCE
+        );
+        // Slopes up to 1.25 follow a pace of 1.25 as slope 1 follows 1.
+        assert_eq!(sequence_length(&with_pace(true, Some(1.25)), 1.25), 40);
     }
 
     #[test]

@@ -28,7 +28,7 @@ def test_feature_matrices_give_the_cli_hypotheses(cli, tmp_path, sequence):
     theirs = cli_hypotheses(cli, tmp_path, route, query, "--sequence", sequence)
     ours = l1place.match(route, query, sequence=sequence if sequence == "auto" else 1)
     assert ours["hypothesis"] == theirs
-    assert ours["sequence"] in (1, 20)
+    assert ours["sequence"] == 1 or 20 <= ours["sequence"] <= 40
     assert len(ours["candidates"][0]) == 10 and ours["candidates"][0][0] == ours["hypothesis"][0]
 
 
@@ -48,9 +48,10 @@ def test_gardens_point_reaches_the_cli_recall(cli, tmp_path):
     # The whole-frame pipeline: on image files the CLI's default may choose region windows.
     run_cli(cli, "match", "--reference", root / "reference", "--query", root / "query",
             "--gt", root / "gt_pairs.csv", "--fuse", "none", "--out", out)
-    cli_r1 = json.loads((out / "summary.json").read_text())["methods"]["l1"]["recall_at_1"]
+    summary = json.loads((out / "summary.json").read_text())
+    cli_r1 = summary["methods"]["l1"]["recall_at_1"]
     default = l1place.match(reference, query)
-    assert default["sequence"] == 20
+    assert default["sequence"] == summary["parameters"]["sequence"] == 40
     assert recall_at_1(default["hypothesis"], pairs) == pytest.approx(cli_r1, abs=1e-12)
     assert cli_r1 >= 0.88
     single = l1place.match(reference, query, sequence=1)
@@ -93,7 +94,7 @@ def test_match_images_is_the_cli_default(cli, tmp_path):
     rows = [row.split(",") for row in (out / "detections.csv").read_text().splitlines()[1:]]
     found = l1place.match_images(root / "reference", root / "query")
     assert found["hypothesis"] == [int(r[3]) for r in rows]
-    assert found["sequence"] == 20 and found["fusion"]["chosen"] == "regions"
+    assert found["sequence"] == 40 and found["fusion"]["chosen"] == "regions"
 
 
 def test_bad_input_raises_typed_errors():

@@ -514,6 +514,28 @@ pub(super) fn pace_hint(test: &RouteTest, max_slope: f64) -> Option<String> {
     })
 }
 
+/// The route test's lines: the K chosen, the test's statistics and pace (`unit`: what the top-1
+/// indices name, "references" or "places"), then any [`pace_hint`].
+pub(super) fn route_lines(test: &RouteTest, k: usize, unit: &str, max_slope: f64) {
+    let pace = test
+        .pace
+        .map_or(String::new(), |p| format!(", pace {p:.3}"));
+    emit(&format!(
+        "  sequence auto: K = {k} ({}: {} of {} consecutive query pairs step 1..{} {unit} \
+         forward, chance {:.3}, p = {:.1e} against α = {:.0e}{pace})",
+        if test.route { "a route" } else { "no route" },
+        test.steps_within,
+        test.pairs,
+        test.reach,
+        test.chance,
+        test.p_value,
+        test.alpha
+    ));
+    if let Some(hint) = pace_hint(test, max_slope) {
+        emit(&hint);
+    }
+}
+
 pub(super) fn print_human(summary: &Summary, folder: &Path) {
     emit(&format!(
         "{} {} frames ({}), described in {:.2} s",
@@ -552,21 +574,8 @@ pub(super) fn print_human(summary: &Summary, folder: &Path) {
         ));
     }
     if let Some(test) = &summary.parameters.route {
-        emit(&format!(
-            "  sequence auto: K = {} ({}: {} of {} consecutive query pairs step 1..{} references \
-             forward, chance {:.3}, p = {:.1e} against α = {:.0e})",
-            summary.parameters.settings.sequence,
-            if test.route { "a route" } else { "no route" },
-            test.steps_within,
-            test.pairs,
-            test.reach,
-            test.chance,
-            test.p_value,
-            test.alpha
-        ));
-        if let Some(hint) = pace_hint(test, summary.parameters.settings.max_slope) {
-            emit(&hint);
-        }
+        let settings = &summary.parameters.settings;
+        route_lines(test, settings.sequence, "references", settings.max_slope);
     }
     if let Some(map) = &summary.map {
         emit(&format!(

@@ -10,9 +10,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use l1place::datasets::map::{MapSession, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
-use l1place::tasks::loop_closure::{
-    LoopDetector, LoopRecord, LoopSettings, Method, MATCH_SEQUENCE,
-};
+use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, Method};
 use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -170,7 +168,7 @@ fn match_methods(
     Ok(summaries)
 }
 
-/// Replaces `--sequence auto` by the K the route test chooses (K = [`MATCH_SEQUENCE`] when the
+/// Replaces `--sequence auto` by the K the route test chooses ([`route::sequence_length`] when the
 /// queries' nearest references progress along the reference, 1 otherwise), with the test; an
 /// explicit K is left as given, with no test.
 pub(super) fn resolve_sequence(
@@ -185,9 +183,10 @@ pub(super) fn resolve_sequence(
         .into_iter()
         .flatten()
         .collect();
-    let reach = route::step_reach(match_settings(&args, Method::L1)?.max_slope);
+    let max_slope = match_settings(&args, Method::L1)?.max_slope;
+    let reach = route::step_reach(max_slope);
     let test = route::route_test(&top1, reference.len(), reach, ROUTE_ALPHA)?;
-    let k = if test.route { MATCH_SEQUENCE } else { 1 };
+    let k = route::sequence_length(&test, max_slope);
     let detector = DetectorArgs {
         sequence: Some(SequenceArg::Frames(k)),
         ..args.detector.clone()

@@ -558,19 +558,6 @@ fn print_summary(summary: &Summary) {
         emit(&fusion_line(f));
     }
     if let Some(test) = &p.route {
-        emit(&format!(
-            "  sequence auto: K = {} ({}: {} of {} consecutive query pairs step 1..{} places \
-             forward, p = {:.1e} against α = {:.0e})",
-            p.sequence,
-            if test.route { "a route" } else { "no route" },
-            test.steps_within,
-            test.pairs,
-            test.reach,
-            test.p_value,
-            test.alpha
-        ));
-        if let Some(hint) = loop_report::pace_hint(test, p.settings.max_slope) {
-            emit(&hint);
-        }
+        loop_report::route_lines(test, p.sequence, "places", p.settings.max_slope);
     }
 }
