@@ -137,6 +137,16 @@ pub fn route_test(
     })
 }
 
+/// The largest slope that follows the route's pace when it lies more than 10 % beyond
+/// `max_slope` either way: max(pace, 1/pace) rounded up to 0.05; `None` off a route, with no
+/// pace, or when the searched slopes follow it (the pace then costs precision:
+/// docs/decisions/24-match-slope-pace.md).
+pub fn pace_slope(test: &RouteTest, max_slope: f64) -> Option<f64> {
+    let pace = test.pace.filter(|_| test.route)?;
+    let needed = pace.max(1.0 / pace);
+    (needed > 1.1 * max_slope).then(|| (needed * 20.0).ceil() / 20.0)
+}
+
 /// The K `--sequence auto` sums after `test`: 1 off a route; on one, the longest line, between
 /// [`MATCH_SEQUENCE`] and [`LONGEST_SEQUENCE`], that drifts at most [`PACE_DRIFT`] reference
 /// frames at the measured pace from the nearest slope up to `max_slope` searches

@@ -101,6 +101,11 @@ class FusionChoice(TypedDict):
     regions: float
     pairs: int
 
+class RouteInfo(TypedDict):
+    route: bool
+    p_value: float
+    pace: Optional[float]
+
 class Matches(TypedDict, total=False):
     hypothesis: list[int]
     candidates: list[list[int]]
@@ -108,6 +113,7 @@ class Matches(TypedDict, total=False):
     accepted: list[bool]
     innovation_share: list[float]
     sequence: int
+    route: RouteInfo
     fusion: FusionChoice
 
 def match(
@@ -137,7 +143,9 @@ def match(
     as `match --regions` (one descriptor per place). `region_reference` / `region_query` (the
     same frames described with `region_descriptor`, default hog:160x88) give the CLI's default
     on image files: the margin test chooses the whole frame or the region windows for the
-    query set, and the result adds `fusion`."""
+    query set, and the result adds `fusion`. Under `sequence="auto"` the result adds `route`
+    (the route test and the pace, reference frames per query); a pace more than 10 % beyond
+    `max_slope` raises a UserWarning naming the `max_slope` that follows it."""
 
 def match_images(
     reference: Union[PathLike, Sequence[PathLike]],

@@ -17,6 +17,7 @@ use l1place::tasks::places::{
     auto_sequence, auto_sequence_regions, Evidence, PlaceError, PlaceMatcher, PlaceSettings,
 };
 use l1place::tasks::regions::{RegionAtoms, RegionSettings, REGION_CANDIDATES};
+use l1place::tasks::route::{self, RouteTest};
 use l1place::tasks::Method;
 use numpy::ndarray::Ix3;
 use pyo3::exceptions::PyValueError;
@@ -220,7 +221,9 @@ impl Fused {
 /// reference (a route; 40 at the reference's own pace, shorter as the pace strays from the
 /// searched slopes), else K = 1; `tau` is 0.45 for l1 and 0.25 for nn. Returns a dict:
 /// `hypothesis` (best place per query), `candidates` (up to 10 places, best first), `score`,
-/// `accepted`, `innovation_share` (lists, one per query) and `sequence` (the K used).
+/// `accepted`, `innovation_share` (lists, one per query), `sequence` (the K used) and, under
+/// `sequence="auto"`, `route` (`route`, `p_value`, `pace`); a pace more than 10 % beyond
+/// `max_slope` raises a UserWarning naming the `max_slope` that follows it.
 /// `regions="7x1"` with `descriptor="hog:160x88"` (the spec both sets were described with)
 /// matches by region windows as `match --regions` (one descriptor per place).
 /// `region_reference` and `region_query` (the same frames described with `region_descriptor`)
@@ -290,24 +293,40 @@ pub fn match_places<'py>(
     let array = arrays::float64(query, "query", 2)?;
     let queries = arrays::owned_rows(arrays::matrix(&array, "query")?);
     let answers = py.detach(|| -> Result<_, Box<dyn std::error::Error + Send + Sync>> {
-        chosen.sequence = match (sequence, regions) {
-            (Some(k), _) => k,
-            (None, Some(r)) => auto_sequence_regions(&places, &queries, chosen.max_slope, r)?.0,
-            (None, None) => auto_sequence(&places, &queries, chosen.max_slope)?.0,
+        let route = match (sequence, regions) {
+            (Some(_), _) => None,
+            (None, Some(r)) => Some(auto_sequence_regions(
+                &places,
+                &queries,
+                chosen.max_slope,
+                r,
+            )?),
+            (None, None) => Some(auto_sequence(&places, &queries, chosen.max_slope)?),
         };
+        chosen.sequence = route.map_or(sequence.unwrap_or(1), |(k, _)| k);
+        let route = route.map(|(_, test)| test);
         if let Some((fused, region_evidence)) = &fused {
             let (choice, records) =
                 fused.records(&chosen, *region_evidence, (&places, &queries))?;
-            return Ok((records, chosen.sequence, Some(choice)));
+            return Ok((records, chosen.sequence, route, Some(choice)));
         }
         let matcher = match regions {
             Some(r) => PlaceMatcher::with_regions(chosen.clone(), &places, r)?,
             None => PlaceMatcher::new(chosen.clone(), &places)?,
         };
-        Ok((matcher.locate_all(&queries, &|| {})?, chosen.sequence, None))
+        Ok((
+            matcher.locate_all(&queries, &|| {})?,
+            chosen.sequence,
+            route,
+            None,
+        ))
     });
-    let (records, k, choice) = answers.map_err(|e| crate::errors::to_py(e.as_ref(), None))?;
+    let (records, k, route, choice) =
+        answers.map_err(|e| crate::errors::to_py(e.as_ref(), None))?;
     let out = answer(py, &records, k)?;
+    if let Some(test) = route {
+        out.set_item("route", route_info(py, &test, chosen.max_slope)?)?;
+    }
     if let Some(choice) = choice {
         let fusion = PyDict::new(py);
         fusion.set_item("chosen", choice_name_of(choice.chosen))?;
@@ -367,6 +386,30 @@ fn fused_inputs(
 }
 
 /// The dict `match` returns: per-query lists and the K used.
+/// `sequence="auto"`'s route test as a dict (`route`, `p_value`, `pace`), with a `UserWarning`
+/// naming the `max_slope` that follows a pace the searched slopes cannot (as the CLI's line).
+fn route_info<'py>(
+    py: Python<'py>,
+    test: &RouteTest,
+    max_slope: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let info = PyDict::new(py);
+    info.set_item("route", test.route)?;
+    info.set_item("p_value", test.p_value)?;
+    info.set_item("pace", test.pace)?;
+    if let Some(slope) = route::pace_slope(test, max_slope) {
+        let message = format!(
+            "match: the queries move {:.2} reference frames each, beyond the searched slopes \
+             (up to {max_slope}); max_slope={slope:.2} follows it (at the unit slope such a \
+             route was answered at precision 0.06-0.57: docs/decisions/24-match-slope-pace.md)",
+            test.pace.unwrap_or(1.0)
+        );
+        let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+        PyErr::warn(py, &category, &std::ffi::CString::new(message)?, 1)?;
+    }
+    Ok(info)
+}
+
 fn answer<'py>(py: Python<'py>, records: &[LoopRecord], k: usize) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     out.set_item(

@@ -2,6 +2,7 @@
 Recall@1 on gardens-point at its defaults, blocks of crops as a 3-D reference, typed errors."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -30,6 +31,20 @@ def test_feature_matrices_give_the_cli_hypotheses(cli, tmp_path, sequence):
     assert ours["hypothesis"] == theirs
     assert ours["sequence"] == 1 or 20 <= ours["sequence"] <= 40
     assert len(ours["candidates"][0]) == 10 and ours["candidates"][0][0] == ours["hypothesis"][0]
+
+
+def test_a_route_off_the_references_pace_is_reported_and_warned_with_the_slope_that_follows():
+    rng = np.random.default_rng(7)
+    route = random_walk(rng, 40, 300).T
+    query = route[::2][:140] + 0.02 * rng.standard_normal((140, 40))
+    with pytest.warns(UserWarning, match="max_slope=2.00 follows it"):
+        fast = l1place.match(route, query)
+    assert fast["route"]["route"] and fast["route"]["pace"] == pytest.approx(2.0, abs=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        followed = l1place.match(route, query, max_slope=2.0)
+        assert "route" not in l1place.match(route, query, sequence=1)
+    assert followed["route"]["pace"] == pytest.approx(2.0, abs=0.05)
 
 
 def recall_at_1(hypotheses, pairs):

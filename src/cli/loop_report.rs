@@ -10,7 +10,7 @@ use l1place::eval::{csv::write_csv, plots, PrPoint};
 use l1place::tasks::loop_closure::{
     evaluate, LoopError, LoopEvaluation, LoopRecord, LoopSettings, Method,
 };
-use l1place::tasks::route::RouteTest;
+use l1place::tasks::route::{self, RouteTest};
 use serde::ser::SerializeMap;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -502,16 +502,13 @@ pub(super) fn write_detections<M: ReportedMethod>(
 /// A line for a route whose pace the searched slopes cannot follow (more than 10 % beyond
 /// `max_slope` either way), naming the `--max-slope` that would; `None` otherwise.
 pub(super) fn pace_hint(test: &RouteTest, max_slope: f64) -> Option<String> {
-    let pace = test.pace.filter(|_| test.route)?;
-    let needed = pace.max(1.0 / pace);
-    (needed > 1.1 * max_slope).then(|| {
-        format!(
-            "  pace: the queries move {pace:.2} reference frames each, beyond the searched \
-             slopes (up to {max_slope}); --max-slope {:.2} follows it \
-             (docs/decisions/24-match-sequence-length.md)",
-            (needed * 20.0).ceil() / 20.0
-        )
-    })
+    let slope = route::pace_slope(test, max_slope)?;
+    Some(format!(
+        "  pace: the queries move {:.2} reference frames each, beyond the searched slopes (up \
+         to {max_slope}); --max-slope {slope:.2} follows it \
+         (docs/decisions/24-match-slope-pace.md)",
+        test.pace.unwrap_or(1.0)
+    ))
 }
 
 /// The route test's lines: the K chosen, the test's statistics and pace (`unit`: what the top-1
