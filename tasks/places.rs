@@ -534,7 +534,7 @@ impl PlaceMatcher {
 }
 
 /// `--sequence auto` over places: each query's nearest place (its best atom by cosine) goes
-/// through [`route::route_test`]; K = [`route::sequence_length`] (1 off a route).
+/// through [`route::auto_length`] (K = 1 off a route).
 /// With one atom per place this is `match`'s own test.
 pub fn auto_sequence(
     places: &[Vec<Vec<f64>>],
@@ -550,9 +550,7 @@ pub fn auto_sequence(
         .flatten()
         .map(|atom| owner[atom])
         .collect();
-    let reach = route::step_reach(max_slope);
-    let test = route::route_test(&top1, places.len(), reach, route::ROUTE_ALPHA)?;
-    Ok((route::sequence_length(&test, max_slope), test))
+    route::auto_length(&top1, places.len(), max_slope)
 }
 
 /// `--sequence auto` under region matching: as [`auto_sequence`], each query's nearest place
@@ -567,10 +565,8 @@ pub fn auto_sequence_regions(
     let reference =
         RegionReference::new(regions, &frames).map_err(|e| PlaceError::Regions(e.to_string()))?;
     let top1 = (reference.nearest(queries)).map_err(|e| PlaceError::Regions(e.to_string()))?;
-    let reach = route::step_reach(max_slope);
-    let test = route::route_test(&top1, places.len(), reach, route::ROUTE_ALPHA)
-        .map_err(|e| PlaceError::Regions(e.to_string()))?;
-    Ok((route::sequence_length(&test, max_slope), test))
+    route::auto_length(&top1, places.len(), max_slope)
+        .map_err(|e| PlaceError::Regions(e.to_string()))
 }
 
 /// `S(i, p)` for every place: the mean over the K queries ending at i of the dilated evidence

@@ -15,10 +15,10 @@
 //! Steps count forwards only because `match` searches forward slopes only: a route walked
 //! backwards gains nothing from the sequence score and is judged single image. The test also
 //! reads the route's *pace* — reference frames per query — which the sequence score's slopes
-//! must follow (`max_slope`), and [`sequence_length`] reads from it how long a line may run
-//! before it drifts off the route (docs/decisions/24-match-sequence-pace.md).
+//! must follow (`max_slope`), and [`auto_length`] reads from it how long a line may run before
+//! it drifts off the route (docs/decisions/24-match-sequence-pace.md).
 
-use super::loop_closure::{scoring::slopes, MATCH_SEQUENCE};
+use super::loop_closure::{scoring::slopes, MATCH_SEQUENCE, MAX_SLOPE};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -36,8 +36,11 @@ pub const LONGEST_SEQUENCE: usize = 40;
 pub const PACE_DRIFT: f64 = 2.0;
 
 /// Why a route test could not run.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RouteError {
+    /// The largest slope is not a finite number of at least 1.
+    #[error("max_slope {0}: must be finite and at least 1")]
+    Slope(f64),
     /// A top-1 index names no reference.
     #[error("top-1 reference {index} of query {query} is outside the {references} references")]
     IndexOutOfRange {
@@ -137,21 +140,36 @@ pub fn route_test(
     })
 }
 
-/// The largest slope that follows the route's pace when it lies more than 10 % beyond
-/// `max_slope` either way: max(pace, 1/pace) rounded up to 0.05; `None` off a route, with no
-/// pace, or when the searched slopes follow it (the pace then costs precision:
-/// docs/decisions/24-match-slope-pace.md).
-pub fn pace_slope(test: &RouteTest, max_slope: f64) -> Option<f64> {
+/// `--sequence auto`'s K for queries whose cosine top-1 references are `top1`: the route test
+/// at the reach of `max_slope`'s slopes, then the length its pace allows, with the test.
+pub fn auto_length(
+    top1: &[usize],
+    references: usize,
+    max_slope: f64,
+) -> Result<(usize, RouteTest), RouteError> {
+    if !(max_slope.is_finite() && max_slope >= 1.0) {
+        return Err(RouteError::Slope(max_slope));
+    }
+    let test = route_test(top1, references, step_reach(max_slope), ROUTE_ALPHA)?;
+    Ok((sequence_length(&test, max_slope), test))
+}
+
+/// The route's pace and the largest slope that follows it, when the pace lies more than 10 %
+/// beyond `max_slope` either way (max(pace, 1/pace) rounded up to 0.05, at most
+/// [`MAX_SLOPE`]); `None` off a route, with no pace, or when the searched slopes follow it (at
+/// such a pace the unit slope costs precision: docs/decisions/24-match-slope-pace.md).
+pub fn pace_slope(test: &RouteTest, max_slope: f64) -> Option<(f64, f64)> {
     let pace = test.pace.filter(|_| test.route)?;
     let needed = pace.max(1.0 / pace);
-    (needed > 1.1 * max_slope).then(|| (needed * 20.0).ceil() / 20.0)
+    let slope = ((needed * 20.0).ceil() / 20.0).min(MAX_SLOPE);
+    (needed > 1.1 * max_slope && slope > max_slope).then_some((pace, slope))
 }
 
 /// The K `--sequence auto` sums after `test`: 1 off a route; on one, the longest line, between
 /// [`MATCH_SEQUENCE`] and [`LONGEST_SEQUENCE`], that drifts at most [`PACE_DRIFT`] reference
 /// frames at the measured pace from the nearest slope up to `max_slope` searches
-/// ([`MATCH_SEQUENCE`] when no pace was read).
-pub fn sequence_length(test: &RouteTest, max_slope: f64) -> usize {
+/// ([`MATCH_SEQUENCE`] when no pace was read); `max_slope` finite and at least 1.
+fn sequence_length(test: &RouteTest, max_slope: f64) -> usize {
     if !test.route {
         return 1;
     }
@@ -455,8 +473,29 @@ mod tests {
             sequence_length(&with_pace(true, Some(1.5)), 1.0),
             MATCH_SEQUENCE
         );
-        // Slopes up to 1.25 follow a pace of 1.25 as slope 1 follows 1.
+        // Slopes up to 1.25 follow a pace of 1.25 as slope 1 follows 1; 1.06 lies 0.058 from
+        // the nearest of them (1.25^0.5), which allows 34.
         assert_eq!(sequence_length(&with_pace(true, Some(1.25)), 1.25), 40);
+        assert_eq!(sequence_length(&with_pace(true, Some(1.06)), 1.25), 34);
+    }
+
+    #[test]
+    fn auto_refuses_a_slope_it_cannot_search_and_the_hint_stays_within_the_settings() {
+        let top1: Vec<usize> = (0..200).collect();
+        for bad in [f64::INFINITY, f64::NAN, 0.5] {
+            let refused = matches!(auto_length(&top1, 200, bad), Err(RouteError::Slope(_)));
+            assert!(refused, "max_slope {bad}");
+        }
+        assert_eq!(auto_length(&top1, 200, 1.0).unwrap().0, LONGEST_SEQUENCE);
+        assert_eq!(
+            pace_slope(&with_pace(true, Some(1.3)), 1.0),
+            Some((1.3, 1.3))
+        );
+        assert_eq!(pace_slope(&with_pace(true, Some(1.05)), 1.0), None);
+        assert_eq!(pace_slope(&with_pace(false, Some(1.3)), 1.0), None);
+        let beyond = with_pace(true, Some(12.0));
+        assert_eq!(pace_slope(&beyond, 7.0), Some((12.0, MAX_SLOPE)));
+        assert_eq!(pace_slope(&beyond, MAX_SLOPE), None);
     }
 
     #[test]

@@ -385,7 +385,6 @@ fn fused_inputs(
     Ok((fused, evidence.unwrap_or(Evidence::Positive)))
 }
 
-/// The dict `match` returns: per-query lists and the K used.
 /// `sequence="auto"`'s route test as a dict (`route`, `p_value`, `pace`), with a `UserWarning`
 /// naming the `max_slope` that follows a pace the searched slopes cannot (as the CLI's line).
 fn route_info<'py>(
@@ -397,12 +396,11 @@ fn route_info<'py>(
     info.set_item("route", test.route)?;
     info.set_item("p_value", test.p_value)?;
     info.set_item("pace", test.pace)?;
-    if let Some(slope) = route::pace_slope(test, max_slope) {
+    if let Some((pace, slope)) = route::pace_slope(test, max_slope) {
         let message = format!(
-            "match: the queries move {:.2} reference frames each, beyond the searched slopes \
-             (up to {max_slope}); max_slope={slope:.2} follows it (at the unit slope such a \
-             route was answered at precision 0.06-0.57: docs/decisions/24-match-slope-pace.md)",
-            test.pace.unwrap_or(1.0)
+            "match: the queries move {pace:.2} reference frames each, beyond the searched \
+             slopes (up to {max_slope}); max_slope={slope:.2} follows it (at the unit slope such \
+             a route was answered at precision 0.06-0.57: docs/decisions/24-match-slope-pace.md)"
         );
         let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
         PyErr::warn(py, &category, &std::ffi::CString::new(message)?, 1)?;
@@ -410,6 +408,7 @@ fn route_info<'py>(
     Ok(info)
 }
 
+/// The dict `match` returns: per-query lists and the K used.
 fn answer<'py>(py: Python<'py>, records: &[LoopRecord], k: usize) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     out.set_item(

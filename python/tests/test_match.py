@@ -29,7 +29,8 @@ def test_feature_matrices_give_the_cli_hypotheses(cli, tmp_path, sequence):
     theirs = cli_hypotheses(cli, tmp_path, route, query, "--sequence", sequence)
     ours = l1place.match(route, query, sequence=sequence if sequence == "auto" else 1)
     assert ours["hypothesis"] == theirs
-    assert ours["sequence"] == 1 or 20 <= ours["sequence"] <= 40
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert ours["sequence"] == summary["parameters"]["sequence"]
     assert len(ours["candidates"][0]) == 10 and ours["candidates"][0][0] == ours["hypothesis"][0]
 
 
@@ -40,6 +41,8 @@ def test_a_route_off_the_references_pace_is_reported_and_warned_with_the_slope_t
     with pytest.warns(UserWarning, match="max_slope=2.00 follows it"):
         fast = l1place.match(route, query)
     assert fast["route"]["route"] and fast["route"]["pace"] == pytest.approx(2.0, abs=0.05)
+    with pytest.raises(ValueError, match="max_slope"):
+        l1place.match(route, query, max_slope=float("inf"))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         followed = l1place.match(route, query, max_slope=2.0)

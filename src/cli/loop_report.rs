@@ -502,12 +502,11 @@ pub(super) fn write_detections<M: ReportedMethod>(
 /// A line for a route whose pace the searched slopes cannot follow (more than 10 % beyond
 /// `max_slope` either way), naming the `--max-slope` that would; `None` otherwise.
 pub(super) fn pace_hint(test: &RouteTest, max_slope: f64) -> Option<String> {
-    let slope = route::pace_slope(test, max_slope)?;
+    let (pace, slope) = route::pace_slope(test, max_slope)?;
     Some(format!(
-        "  pace: the queries move {:.2} reference frames each, beyond the searched slopes (up \
-         to {max_slope}); --max-slope {slope:.2} follows it \
-         (docs/decisions/24-match-slope-pace.md)",
-        test.pace.unwrap_or(1.0)
+        "  pace: the queries move {pace:.2} reference frames each, beyond the searched slopes \
+         (up to {max_slope}); --max-slope {slope:.2} follows it \
+         (docs/decisions/24-match-slope-pace.md)"
     ))
 }
 

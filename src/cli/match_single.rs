@@ -11,7 +11,7 @@ use clap::Args;
 use l1place::datasets::map::{MapSession, MapState, PlaceMap};
 use l1place::datasets::{Frames, GroundTruth, GroundTruthSpec};
 use l1place::tasks::loop_closure::{LoopDetector, LoopRecord, LoopSettings, Method};
-use l1place::tasks::route::{self, RouteTest, ROUTE_ALPHA};
+use l1place::tasks::route::{self, RouteTest};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -168,9 +168,9 @@ fn match_methods(
     Ok(summaries)
 }
 
-/// Replaces `--sequence auto` by the K the route test chooses ([`route::sequence_length`] when the
-/// queries' nearest references progress along the reference, 1 otherwise), with the test; an
-/// explicit K is left as given, with no test.
+/// Replaces `--sequence auto` by the K the route test chooses ([`route::auto_length`]: 1 unless
+/// the queries' nearest references progress along the reference), with the test; an explicit K
+/// is left as given, with no test.
 pub(super) fn resolve_sequence(
     args: MatchArgs,
     reference: &Frames,
@@ -184,9 +184,7 @@ pub(super) fn resolve_sequence(
         .flatten()
         .collect();
     let max_slope = match_settings(&args, Method::L1)?.max_slope;
-    let reach = route::step_reach(max_slope);
-    let test = route::route_test(&top1, reference.len(), reach, ROUTE_ALPHA)?;
-    let k = route::sequence_length(&test, max_slope);
+    let (k, test) = route::auto_length(&top1, reference.len(), max_slope)?;
     let detector = DetectorArgs {
         sequence: Some(SequenceArg::Frames(k)),
         ..args.detector.clone()

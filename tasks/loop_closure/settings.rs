@@ -17,6 +17,9 @@ pub const SETTING_ALIASES: &[(&str, &str)] = &[("whiten", "center")];
 /// within one run keeps [`LoopSettings::sequence`].
 pub const MATCH_SEQUENCE: usize = 20;
 
+/// The largest `max_slope` the settings accept: lines up to 8 reference frames a frame.
+pub const MAX_SLOPE: f64 = 8.0;
+
 /// The decision `match` uses unless told otherwise: [`Decision::Margin`], chosen on the first
 /// third of Nordland's winter queries (`studies/src/bin/loop_match_decide.rs`), where the `loops`
 /// rule at its τ accepted 82 of 1,192 queries (recall 0.07).

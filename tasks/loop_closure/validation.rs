@@ -1,7 +1,7 @@
 //! The checks of [`LoopSettings`]: every field's range, and the combinations the detector
 //! cannot run, each refusal naming the setting.
 
-use super::settings::LambdaRule;
+use super::settings::{LambdaRule, MAX_SLOPE};
 use super::{LoopError, LoopSettings};
 use crate::features::AtomSpec;
 
@@ -33,7 +33,7 @@ impl LoopSettings {
             "the sequence score needs at least one frame",
         )?;
         refuse_if(
-            !(self.max_slope.is_finite() && (1.0..=8.0).contains(&self.max_slope)),
+            !(self.max_slope.is_finite() && (1.0..=MAX_SLOPE).contains(&self.max_slope)),
             "max_slope",
             self.max_slope,
             "must be in [1, 8]",
