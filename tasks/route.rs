@@ -74,6 +74,11 @@ pub struct RouteTest {
     /// whose top-1 moves forward by at most 40·d in 40 queries (`None` with fewer than 40
     /// such queries): 1 when query and reference keep the same pace.
     pub pace: Option<f64>,
+    /// The pace read as [`RouteTest::pace`] but over moves of up to 80·d, when that one could
+    /// not be read: a route near or past the pace the searched slopes carry. Only the pace hint
+    /// reads it; K never does.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fast_pace: Option<f64>,
 }
 
 /// The step reach d for a largest slope S: ⌈2·S⌉, at least 2 (one frame of slope plus one of
@@ -137,6 +142,7 @@ pub fn route_test(
         p_value,
         alpha,
         pace: pace(top1, reach),
+        fast_pace: pace(top1, reach).map_or_else(|| pace(top1, 2 * reach), |_| None),
     })
 }
 
@@ -154,12 +160,13 @@ pub fn auto_length(
     Ok((sequence_length(&test, max_slope), test))
 }
 
-/// The route's pace and the largest slope that follows it, when the pace lies more than 10 %
+/// The route's pace ([`RouteTest::pace`], else [`RouteTest::fast_pace`]) and the largest slope
+/// that follows it, when the pace lies more than 10 %
 /// beyond `max_slope` either way (max(pace, 1/pace) rounded up to 0.05, at most
 /// [`MAX_SLOPE`]); `None` off a route, with no pace, or when the searched slopes follow it (at
 /// such a pace the unit slope costs precision: docs/decisions/24-match-slope-pace.md).
 pub fn pace_slope(test: &RouteTest, max_slope: f64) -> Option<(f64, f64)> {
-    let pace = test.pace.filter(|_| test.route)?;
+    let pace = test.pace.or(test.fast_pace).filter(|_| test.route)?;
     let needed = pace.max(1.0 / pace);
     let slope = ((needed * 20.0).ceil() / 20.0).min(MAX_SLOPE);
     (needed > 1.1 * max_slope && slope > max_slope).then_some((pace, slope))
@@ -189,7 +196,7 @@ fn sequence_length(test: &RouteTest, max_slope: f64) -> usize {
     fits.clamp(MATCH_SEQUENCE as f64, longest) as usize
 }
 
-/// The route's pace ([`RouteTest::pace`]).
+/// The route's pace ([`RouteTest::pace`]) over moves of up to `PACE_SPAN · reach`.
 fn pace(top1: &[usize], reach: usize) -> Option<f64> {
     let mut moves: Vec<f64> = top1
         .windows(PACE_SPAN + 1)
@@ -477,6 +484,20 @@ mod tests {
         // the nearest of them (1.25^0.5), which allows 34.
         assert_eq!(sequence_length(&with_pace(true, Some(1.25)), 1.25), 40);
         assert_eq!(sequence_length(&with_pace(true, Some(1.06)), 1.25), 34);
+    }
+
+    #[test]
+    fn a_short_route_at_twice_the_pace_is_hinted_from_the_fast_pace_and_keeps_k() {
+        // 100 queries at pace 2.05: every move over 40 queries (82) lies beyond 40·d.
+        let top1: Vec<usize> = (0..100).map(|q| q * 41 / 20).collect();
+        let test = route_test(&top1, 210, 2, ROUTE_ALPHA).unwrap();
+        assert!(test.route && test.pace.is_none(), "{test:?}");
+        let fast = test.fast_pace.expect("the fast pace");
+        assert!((fast - 2.05).abs() <= 0.03, "{test:?}");
+        assert_eq!(pace_slope(&test, 1.0), Some((fast, 2.05)));
+        assert_eq!(sequence_length(&test, 1.0), MATCH_SEQUENCE);
+        let aligned = route_test(&(0..200).collect::<Vec<_>>(), 200, 2, ROUTE_ALPHA).unwrap();
+        assert_eq!((aligned.pace, aligned.fast_pace), (Some(1.0), None));
     }
 
     #[test]
