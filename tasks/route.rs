@@ -15,10 +15,10 @@
 //! Steps count forwards only because `match` searches forward slopes only: a route walked
 //! backwards gains nothing from the sequence score and is judged single image. The test also
 //! reads the route's *pace* — reference frames per query — which the sequence score's slopes
-//! must follow (`max_slope`), and [`auto_length`] reads from it how long a line may run before
-//! it drifts off the route (docs/decisions/24-match-sequence-pace.md).
+//! must follow (`max_slope`): a report, naming the slope that follows it
+//! ([`pace_slope`]); it decides nothing.
 
-use super::loop_closure::{scoring::slopes, MATCH_SEQUENCE, MAX_SLOPE};
+use super::loop_closure::{MATCH_SEQUENCE, MAX_SLOPE};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -28,12 +28,6 @@ pub const ROUTE_ALPHA: f64 = 1e-3;
 
 /// Queries apart over which the pace is read (40: it resolves 0.025 reference frames a query).
 pub const PACE_SPAN: usize = 40;
-
-/// The longest sequence `--sequence auto` sums, on a route walked at a searched slope.
-pub const LONGEST_SEQUENCE: usize = 40;
-
-/// Reference frames a line of K queries may drift off the route at the measured pace.
-pub const PACE_DRIFT: f64 = 2.0;
 
 /// Why a route test could not run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -146,8 +140,9 @@ pub fn route_test(
     })
 }
 
-/// `--sequence auto`'s K for queries whose cosine top-1 references are `top1`: the route test
-/// at the reach of `max_slope`'s slopes, then the length its pace allows, with the test.
+/// `--sequence auto`'s K for queries whose cosine top-1 references are `top1`, with the route
+/// test at the reach of `max_slope`'s slopes: [`MATCH_SEQUENCE`] on a route, else 1 (K read
+/// from the pace was adopted and then withdrawn: docs/decisions/24-match-sequence-pace.md).
 pub fn auto_length(
     top1: &[usize],
     references: usize,
@@ -157,7 +152,7 @@ pub fn auto_length(
         return Err(RouteError::Slope(max_slope));
     }
     let test = route_test(top1, references, step_reach(max_slope), ROUTE_ALPHA)?;
-    Ok((sequence_length(&test, max_slope), test))
+    Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
 }
 
 /// The route's pace ([`RouteTest::pace`], else [`RouteTest::fast_pace`]) and the largest slope
@@ -170,30 +165,6 @@ pub fn pace_slope(test: &RouteTest, max_slope: f64) -> Option<(f64, f64)> {
     let needed = pace.max(1.0 / pace);
     let slope = ((needed * 20.0).ceil() / 20.0).min(MAX_SLOPE);
     (needed > 1.1 * max_slope && slope > max_slope).then_some((pace, slope))
-}
-
-/// The K `--sequence auto` sums after `test`: 1 off a route; on one, the longest line, between
-/// [`MATCH_SEQUENCE`] and [`LONGEST_SEQUENCE`], that drifts at most [`PACE_DRIFT`] reference
-/// frames at the measured pace from the nearest slope up to `max_slope` searches
-/// ([`MATCH_SEQUENCE`] when no pace was read); `max_slope` finite and at least 1.
-fn sequence_length(test: &RouteTest, max_slope: f64) -> usize {
-    if !test.route {
-        return 1;
-    }
-    let Some(pace) = test.pace else {
-        return MATCH_SEQUENCE;
-    };
-    let gap = (slopes(max_slope, false).iter())
-        .map(|s| (pace - s).abs())
-        .fold(f64::INFINITY, f64::min);
-    let longest = LONGEST_SEQUENCE as f64;
-    // The pace is a multiple of 1/PACE_SPAN; the nudge keeps 2/0.05 at 40 under rounding.
-    let fits = if gap > 0.0 {
-        (PACE_DRIFT / gap + 1e-9).floor()
-    } else {
-        longest
-    };
-    fits.clamp(MATCH_SEQUENCE as f64, longest) as usize
 }
 
 /// The route's pace ([`RouteTest::pace`]) over moves of up to `PACE_SPAN · reach`.
@@ -462,31 +433,6 @@ mod tests {
     }
 
     #[test]
-    fn the_sequence_is_as_long_as_the_pace_lets_a_line_stay_on_the_route() {
-        assert_eq!(sequence_length(&with_pace(false, Some(1.0)), 1.0), 1);
-        assert_eq!(sequence_length(&with_pace(true, None), 1.0), MATCH_SEQUENCE);
-        assert_eq!(
-            sequence_length(&with_pace(true, Some(1.0)), 1.0),
-            LONGEST_SEQUENCE
-        );
-        // 2 frames of drift: 0.05 off the slope allows 40 queries, 0.08 allows 25.
-        assert_eq!(sequence_length(&with_pace(true, Some(1.05)), 1.0), 40);
-        assert_eq!(sequence_length(&with_pace(true, Some(0.92)), 1.0), 25);
-        assert_eq!(
-            sequence_length(&with_pace(true, Some(1.1)), 1.0),
-            MATCH_SEQUENCE
-        );
-        assert_eq!(
-            sequence_length(&with_pace(true, Some(1.5)), 1.0),
-            MATCH_SEQUENCE
-        );
-        // Slopes up to 1.25 follow a pace of 1.25 as slope 1 follows 1; 1.06 lies 0.058 from
-        // the nearest of them (1.25^0.5), which allows 34.
-        assert_eq!(sequence_length(&with_pace(true, Some(1.25)), 1.25), 40);
-        assert_eq!(sequence_length(&with_pace(true, Some(1.06)), 1.25), 34);
-    }
-
-    #[test]
     fn a_short_route_at_twice_the_pace_is_hinted_from_the_fast_pace_and_keeps_k() {
         // 100 queries at pace 2.05: every move over 40 queries (82) lies beyond 40·d.
         let top1: Vec<usize> = (0..100).map(|q| q * 41 / 20).collect();
@@ -495,7 +441,7 @@ mod tests {
         let fast = test.fast_pace.expect("the fast pace");
         assert!((fast - 2.05).abs() <= 0.03, "{test:?}");
         assert_eq!(pace_slope(&test, 1.0), Some((fast, 2.05)));
-        assert_eq!(sequence_length(&test, 1.0), MATCH_SEQUENCE);
+        assert_eq!(auto_length(&top1, 210, 1.0).unwrap().0, MATCH_SEQUENCE);
         let aligned = route_test(&(0..200).collect::<Vec<_>>(), 200, 2, ROUTE_ALPHA).unwrap();
         assert_eq!((aligned.pace, aligned.fast_pace), (Some(1.0), None));
     }
@@ -507,7 +453,8 @@ mod tests {
             let refused = matches!(auto_length(&top1, 200, bad), Err(RouteError::Slope(_)));
             assert!(refused, "max_slope {bad}");
         }
-        assert_eq!(auto_length(&top1, 200, 1.0).unwrap().0, LONGEST_SEQUENCE);
+        assert_eq!(auto_length(&top1, 200, 1.0).unwrap().0, MATCH_SEQUENCE);
+        assert_eq!(auto_length(&shuffled(200, 3), 200, 1.0).unwrap().0, 1);
         assert_eq!(
             pace_slope(&with_pace(true, Some(1.3)), 1.0),
             Some((1.3, 1.3))

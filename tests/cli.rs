@@ -433,7 +433,7 @@ fn write_shifted_pairs(path: &Path, perm: &[usize], references: usize, tolerance
 }
 
 /// Asserts auto judged the shuffled set single image (no worse than --sequence 1 by 0.02) and
-/// the ordered one a route (K as its pace allows).
+/// the ordered one a route (K = 20).
 fn assert_auto_tells_shuffled_from_ordered(
     ordered: &serde_json::Value,
     shuffled: &serde_json::Value,
@@ -442,11 +442,7 @@ fn assert_auto_tells_shuffled_from_ordered(
     let params = &ordered["parameters"];
     assert_eq!(params["sequence_rule"], "auto", "{params}");
     assert_eq!(params["route"]["route"], true, "{params}");
-    let k = params["sequence"].as_u64().unwrap();
-    assert!(
-        k >= 20 && k == common::expected_auto_sequence(params),
-        "{params}"
-    );
+    assert_eq!(params["sequence"], 20, "{params}");
     let params = &shuffled["parameters"];
     assert_eq!(params["sequence_rule"], "auto", "{params}");
     assert_eq!(params["route"]["route"], false, "{params}");

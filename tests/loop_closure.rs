@@ -586,9 +586,9 @@ fn the_explained_decision_scales_tau_by_the_explained_share() {
 }
 
 #[test]
-fn match_sums_forty_frames_on_a_route_at_its_pace_and_loops_five_unless_told() {
-    // K was chosen per command: 5 for loops (rtabmap-corridor); for match 20, 40 on a route
-    // walked at the reference's pace (Nordland); an explicit --sequence wins in both.
+fn match_sums_twenty_frames_and_loops_five_unless_told() {
+    // K was chosen per command: 5 for loops (rtabmap-corridor), 20 for match (Nordland); an
+    // explicit --sequence wins in both.
     let dir = tempfile::tempdir().unwrap();
     let sequence_of = |args: &[&str]| -> serde_json::Value {
         let out = dir.path().join(format!("run{}", args.len()));
@@ -608,9 +608,7 @@ fn match_sums_forty_frames_on_a_route_at_its_pace_and_loops_five_unless_told() {
     let pair = ["--reference", "synthetic", "--query", "synthetic"];
     assert_eq!(sequence_of(&["loops", "synthetic"])["sequence"], 5);
     let matched = sequence_of(&[&["match"][..], &pair].concat());
-    // The synthetic pair walks the reference's own pace.
-    assert_eq!(matched["sequence"], 40, "{}", matched["route"]);
-    assert_eq!(common::expected_auto_sequence(&matched), 40);
+    assert_eq!(matched["sequence"], 20);
     // The decision too: explained at τ 0.6 for loops, the margin at τ 0.45 (l1) for match.
     let looped = sequence_of(&["loops", "synthetic"]);
     assert_eq!(

@@ -217,9 +217,8 @@ impl Fused {
 /// `reference` is (places, dim), one descriptor per reference frame, or blocks of atoms: a
 /// (places, atoms, dim) array or a list of (atoms, dim) arrays (`describe(..., atoms=...)`); `query` is
 /// (queries, dim), in playing order. Keywords left out take the CLI's `match` defaults:
-/// `sequence="auto"` sums K = 20 to 40 queries when their nearest places step forward along the
-/// reference (a route; 40 at the reference's own pace, shorter as the pace strays from the
-/// searched slopes), else K = 1; `tau` is 0.45 for l1 and 0.25 for nn. Returns a dict:
+/// `sequence="auto"` sums K = 20 queries when their nearest places step forward along the
+/// reference (a route), else K = 1; `tau` is 0.45 for l1 and 0.25 for nn. Returns a dict:
 /// `hypothesis` (best place per query), `candidates` (up to 10 places, best first), `score`,
 /// `accepted`, `innovation_share` (lists, one per query), `sequence` (the K used) and, under
 /// `sequence="auto"`, `route` (`route`, `p_value`, `pace`); a pace more than 10 % beyond

@@ -69,7 +69,7 @@ def test_gardens_point_reaches_the_cli_recall(cli, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     cli_r1 = summary["methods"]["l1"]["recall_at_1"]
     default = l1place.match(reference, query)
-    assert default["sequence"] == summary["parameters"]["sequence"] == 40
+    assert default["sequence"] == summary["parameters"]["sequence"] == 20
     assert recall_at_1(default["hypothesis"], pairs) == pytest.approx(cli_r1, abs=1e-12)
     assert cli_r1 >= 0.88
     single = l1place.match(reference, query, sequence=1)
@@ -112,7 +112,7 @@ def test_match_images_is_the_cli_default(cli, tmp_path):
     rows = [row.split(",") for row in (out / "detections.csv").read_text().splitlines()[1:]]
     found = l1place.match_images(root / "reference", root / "query")
     assert found["hypothesis"] == [int(r[3]) for r in rows]
-    assert found["sequence"] == 40 and found["fusion"]["chosen"] == "regions"
+    assert found["sequence"] == 20 and found["fusion"]["chosen"] == "regions"
 
 
 def test_bad_input_raises_typed_errors():

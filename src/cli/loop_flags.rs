@@ -83,12 +83,10 @@ pub struct DetectorArgs {
     /// Frames K summed by the sequence score; K = 1 is single-image recognition. `auto` (match
     /// only) tests whether consecutive queries progress along the reference: it counts the
     /// consecutive pairs whose nearest references (cosine) step 1 to max(2, ⌈2·max-slope⌉)
-    /// forward and, when a one-sided binomial test rejects a random query order at p < 0.001,
-    /// takes the longest K between 20 and 40 whose line drifts at most 2 reference frames at
-    /// the route's measured pace (40 at the reference's own pace), K = 1 otherwise (shuffled
-    /// queries, fixed cameras); summary.json records the test and the pace [default: 5 for
-    /// loops and stream (chosen on rtabmap-corridor), auto for match
-    /// (docs/decisions/24-match-sequence-pace.md)].
+    /// forward and takes K = 20 when a one-sided binomial test rejects a random query order at
+    /// p < 0.001, K = 1 otherwise (shuffled queries, fixed cameras); summary.json records the
+    /// test and the route's pace [default: 5 for loops and stream (chosen on rtabmap-corridor),
+    /// auto for match (K = 20 chosen on Nordland)].
     #[arg(long, value_name = "K|auto")]
     #[serde(skip)]
     pub sequence: Option<SequenceArg>,
@@ -211,8 +209,7 @@ impl AtomsArgs {
     }
 }
 
-/// `--sequence`: a length K, or `auto` (K from the route's pace when the queries are a route,
-/// else 1).
+/// `--sequence`: a length K, or `auto` (K = 20 when the queries are a route, else 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SequenceArg {
     /// Decide K from the query order (`route::route_test`).

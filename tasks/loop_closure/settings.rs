@@ -12,9 +12,8 @@ pub const SETTING_ALIASES: &[(&str, &str)] = &[("whiten", "center")];
 /// The sequence length K that `match` (a query traversal against a reference traversal) uses
 /// unless told otherwise: chosen on the first third of Nordland's winter queries (Recall@1 rose
 /// with K up to 20, the largest tried) and confirmed on the other two thirds
-/// (`studies/src/bin/loop_match.rs`). `--sequence auto` takes it on a route whose pace it
-/// cannot read, and never sums fewer on a route (`tasks::route::sequence_length`). Loop closure
-/// within one run keeps [`LoopSettings::sequence`].
+/// (`studies/src/bin/loop_match.rs`); `--sequence auto` takes it on a route
+/// (`tasks::route::auto_length`). Loop closure within one run keeps [`LoopSettings::sequence`].
 pub const MATCH_SEQUENCE: usize = 20;
 
 /// The largest `max_slope` the settings accept: lines up to 8 reference frames a frame.

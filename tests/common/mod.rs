@@ -85,19 +85,6 @@ pub fn gardens_point_match(root: &Path, out: &Path, extra: &[&str]) -> serde_jso
 }
 
 /// Recall@1 of `method` in a `loops`/`match` summary.
-/// The K `match --sequence auto` must take by its documented rule (decision
-/// 24-match-sequence-pace) from the route test in `parameters`: 1 off a route, 20 with no pace,
-/// else clamp(⌊2 / |pace − 1|⌋, 20, 40) at the unit slope.
-pub fn expected_auto_sequence(parameters: &serde_json::Value) -> u64 {
-    let route = &parameters["route"];
-    if route["route"] != true {
-        return 1;
-    }
-    route["pace"].as_f64().map_or(20, |pace| {
-        ((2.0 / (pace - 1.0).abs() + 1e-9).floor() as u64).clamp(20, 40)
-    })
-}
-
 pub fn recall_at_1(summary: &serde_json::Value, method: &str) -> f64 {
     summary["methods"][method]["recall_at_1"].as_f64().unwrap()
 }
