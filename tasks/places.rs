@@ -114,6 +114,9 @@ pub enum PlaceError {
     /// the grid's regions).
     #[error("region matching: {0}")]
     Regions(String),
+    /// The route test of `sequence = auto` could not run.
+    #[error("route test: {0}")]
+    Route(#[from] RouteError),
     /// A descriptor the engine refuses (NaN, infinite, zero).
     #[error("{what} {index}")]
     BadDescriptor {
@@ -565,8 +568,7 @@ pub fn auto_sequence_regions(
     let reference =
         RegionReference::new(regions, &frames).map_err(|e| PlaceError::Regions(e.to_string()))?;
     let top1 = (reference.nearest(queries)).map_err(|e| PlaceError::Regions(e.to_string()))?;
-    route::auto_length(&top1, places.len(), max_slope)
-        .map_err(|e| PlaceError::Regions(e.to_string()))
+    Ok(route::auto_length(&top1, places.len(), max_slope)?)
 }
 
 /// `S(i, p)` for every place: the mean over the K queries ending at i of the dilated evidence

@@ -127,6 +127,7 @@ pub fn route_test(
         0.0
     };
     let p_value = binomial_tail(pairs, steps_within, chance);
+    let read = pace(top1, reach);
     Ok(RouteTest {
         route: p_value < alpha,
         steps_within,
@@ -135,8 +136,8 @@ pub fn route_test(
         chance,
         p_value,
         alpha,
-        pace: pace(top1, reach),
-        fast_pace: pace(top1, reach).map_or_else(|| pace(top1, 2 * reach), |_| None),
+        pace: read,
+        fast_pace: read.map_or_else(|| pace(top1, 2 * reach), |_| None),
     })
 }
 
@@ -156,10 +157,10 @@ pub fn auto_length(
 }
 
 /// The route's pace ([`RouteTest::pace`], else [`RouteTest::fast_pace`]) and the largest slope
-/// that follows it, when the pace lies more than 10 %
-/// beyond `max_slope` either way (max(pace, 1/pace) rounded up to 0.05, at most
-/// [`MAX_SLOPE`]); `None` off a route, with no pace, or when the searched slopes follow it (at
-/// such a pace the unit slope costs precision: docs/decisions/24-match-slope-pace.md).
+/// that follows it, when the pace lies more than 10 % beyond `max_slope` either way
+/// (max(pace, 1/pace) rounded up to 0.05, at most [`MAX_SLOPE`]); `None` off a route, with no
+/// pace, or when the searched slopes follow it (at such a pace the unit slope mostly costs
+/// precision: docs/decisions/24-match-slope-pace.md).
 pub fn pace_slope(test: &RouteTest, max_slope: f64) -> Option<(f64, f64)> {
     let pace = test.pace.or(test.fast_pace).filter(|_| test.route)?;
     let needed = pace.max(1.0 / pace);

@@ -398,8 +398,9 @@ fn route_info<'py>(
     if let Some((pace, slope)) = route::pace_slope(test, max_slope) {
         let message = format!(
             "match: the queries move {pace:.2} reference frames each, beyond the searched \
-             slopes (up to {max_slope}); max_slope={slope:.2} follows it (at the unit slope such \
-             a route was answered at precision 0.06-0.57: docs/decisions/24-match-slope-pace.md)"
+             slopes (up to {max_slope}); max_slope={slope:.2} follows it (at the unit slope 7 of 8 \
+             such routes tried were answered at precision 0.06-0.57: \
+             docs/decisions/24-match-slope-pace.md)"
         );
         let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
         PyErr::warn(py, &category, &std::ffi::CString::new(message)?, 1)?;
