@@ -1,6 +1,6 @@
 #!/bin/sh
 # Decision 24-match-fine-slopes: `match --method both` at every default over the sets named in
-# $SETS (choice or held), with the binary $B; one block per set (the recall@1 lines and the
+# $SETS (choice, held = lists + full), with the binary $B; one block per set (the recall@1 lines and the
 # route line). Lists: make-sets.py, ../2026-12-25-match-sequence/make-speed.py (speed20, slow10),
 # the probe lists of ../2026-12-25-match-sequence-pace (gp109, gp114, gp092, gpsw109),
 # ../2026-12-25-match-select (gp-swap, gp-shuffled, select-corridor).
@@ -22,8 +22,11 @@ choice)
   run swap $G/query $G/reference /tmp/gp-swap/gt_pairs.csv
   run shuffled $G/reference /tmp/gp-shuffled/query /tmp/gp-shuffled/gt_pairs.csv
   run corridor $C/ref.txt $C/query.txt $C/gt.csv ;;
-held)
-  for s in nord16 nordref12 nordsw9 gp20 gpswref14 gpsw8 gpref6 corrsw; do list $s; done
+held) # lists then full; `lists` and `full` run each half alone (full timed on an idle machine)
+  SETS=lists sh $0; SETS=full sh $0 ;;
+lists)
+  for s in nord16 nordref12 nordsw9 gp20 gpswref14 gpsw8 gpref6 corrsw; do list $s; done ;;
+full)
   run full $N/summer $N/winter aligned:2
   run full-swapped $N/winter $N/summer aligned:2 ;;
 esac
