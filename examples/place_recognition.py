@@ -24,8 +24,8 @@ def recall_at_1(root: Path, sequence="auto") -> float:
     # answers the larger margin over their rivals (the CLI's default on image files).
     regions = {side: l1place.describe(root / side, descriptor="hog:160x88")
                for side in ("reference", "query")}
-    # Each query's sparse code over the reference; its evidence is summed over the last K
-    # queries along the route ("auto": K = 20 when the queries are a route, else 1).
+    # Each query's sparse code over the reference; its evidence is summed over the K queries
+    # around it along the route ("auto": K = 40 when the queries are a route, else 1).
     found = l1place.match(reference, query, sequence=sequence,
                           region_reference=regions["reference"], region_query=regions["query"])
     print(f"  trusted: {found['fusion']['chosen']}")

@@ -12,8 +12,10 @@
 //! score farther than the margin radius, μ the mean score).
 
 use super::blocks::{block_max, block_sums, blocks_of};
-use super::loop_closure::scoring::{add_along_line, dilate, slopes};
-use super::loop_closure::{LambdaRule, LoopRecord, Scores, Slack};
+use super::loop_closure::scoring::{add_along_line, centred_slopes, dilate, slopes};
+use super::loop_closure::{
+    LambdaRule, LoopRecord, Scores, Slack, MATCH_SEQUENCE, MATCH_SEQUENCE_TRAILING,
+};
 use super::regions::{RegionEvidence, RegionReference, RegionSettings};
 use super::route::{self, RouteError, RouteTest};
 use super::Method;
@@ -55,6 +57,40 @@ pub struct PlaceSettings {
     pub margin_radius: usize,
     /// Ranked candidates kept per query (for Recall@N).
     pub keep_candidates: usize,
+    /// Where the sequence line lies against its query.
+    pub line: Line,
+}
+
+/// Where the K queries of a sequence line lie against the query it answers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Line {
+    /// K/2 before the query, the query and the rest after it, over geometric slopes in steps
+    /// of at most 1 + 4/K (docs/decisions/24-match-centred-line.md).
+    Centred,
+    /// The K ending at the query, over the slopes of `loops` (its whole-frame detector).
+    Trailing,
+}
+
+impl PlaceSettings {
+    /// The settings with which one atom per place answers exactly as `match`'s whole-frame
+    /// detector (`match --fuse none`, descriptor files): a trailing line at the unit slope,
+    /// [`MATCH_SEQUENCE_TRAILING`] on a route.
+    pub fn whole_frame() -> Self {
+        PlaceSettings {
+            max_slope: super::loop_closure::LoopSettings::default().max_slope,
+            line: Line::Trailing,
+            ..PlaceSettings::default()
+        }
+    }
+
+    /// The K `--sequence auto` takes on a route for this line.
+    pub fn route_sequence(&self) -> usize {
+        match self.line {
+            Line::Centred => MATCH_SEQUENCE,
+            Line::Trailing => MATCH_SEQUENCE_TRAILING,
+        }
+    }
 }
 
 impl Default for PlaceSettings {
@@ -66,10 +102,11 @@ impl Default for PlaceSettings {
             lambda_rule: LambdaRule::Relative,
             evidence: Evidence::Abs,
             sequence: 1,
-            max_slope: loops.max_slope,
+            max_slope: super::loop_closure::MATCH_MAX_SLOPE,
             tau: super::loop_closure::MATCH_TAU,
             margin_radius: super::loop_closure::MATCH_MARGIN_RADIUS,
             keep_candidates: 10,
+            line: Line::Centred,
         }
     }
 }
@@ -325,7 +362,11 @@ impl PlaceMatcher {
     /// every query, or evidence fused from several maps of the same places): the sequence
     /// score, hypothesis and margin test of each.
     pub fn records(&self, answers: &[QueryEvidence]) -> Vec<LoopRecord> {
-        let slopes = slopes(self.settings.max_slope, false);
+        let (k, top) = (self.settings.sequence, self.settings.max_slope);
+        let slopes = match self.settings.line {
+            Line::Centred => centred_slopes(top, k),
+            Line::Trailing => slopes(top, false),
+        };
         let dilated: Vec<Vec<f64>> = (answers.iter())
             .map(|a| {
                 let mut row = Vec::new();
@@ -338,7 +379,7 @@ impl PlaceMatcher {
                 self.record(
                     i,
                     &answers[i],
-                    &sequence_scores(&dilated, i, self.settings.sequence, &slopes),
+                    &sequence_scores(&dilated, i, k, self.settings.line, &slopes),
                 )
             })
             .collect()
@@ -543,6 +584,7 @@ pub fn auto_sequence(
     places: &[Vec<Vec<f64>>],
     queries: &[Vec<f64>],
     max_slope: f64,
+    on_route: usize,
 ) -> Result<(usize, RouteTest), RouteError> {
     let atoms: Vec<Vec<f64>> = places.iter().flatten().cloned().collect();
     let owner: Vec<usize> = (places.iter().enumerate())
@@ -553,7 +595,7 @@ pub fn auto_sequence(
         .flatten()
         .map(|atom| owner[atom])
         .collect();
-    route::auto_length(&top1, places.len(), max_slope)
+    route::auto_length(&top1, places.len(), max_slope, on_route)
 }
 
 /// `--sequence auto` under region matching: as [`auto_sequence`], each query's nearest place
@@ -568,19 +610,39 @@ pub fn auto_sequence_regions(
     let reference =
         RegionReference::new(regions, &frames).map_err(|e| PlaceError::Regions(e.to_string()))?;
     let top1 = (reference.nearest(queries)).map_err(|e| PlaceError::Regions(e.to_string()))?;
-    Ok(route::auto_length(&top1, places.len(), max_slope)?)
+    Ok(route::auto_length(
+        &top1,
+        places.len(),
+        max_slope,
+        MATCH_SEQUENCE,
+    )?)
 }
 
-/// `S(i, p)` for every place: the mean over the K queries ending at i of the dilated evidence
-/// along the line through p, the best of the slopes (a run shorter than K sums what it has).
-fn sequence_scores(dilated: &[Vec<f64>], i: usize, k: usize, slopes: &[f64]) -> Vec<f64> {
+/// `S(i, p)` for every place: the mean over K queries of the dilated evidence along the line
+/// through (i, p), the best of the slopes; the queries are those centred on i (the K/2 before
+/// it, i and the K − K/2 − 1 after it: every query is at hand when `match` answers, and a line
+/// pinned from both sides anchors the query's own place best) or the K ending at i, clipped at
+/// the ends of the list and still divided by K.
+fn sequence_scores(
+    dilated: &[Vec<f64>],
+    i: usize,
+    k: usize,
+    line: Line,
+    slopes: &[f64],
+) -> Vec<f64> {
     let places = dilated[i].len();
     let mut best = vec![0.0f64; places];
     let mut totals = vec![0.0; places];
+    let before = match line {
+        Line::Centred => k / 2,
+        Line::Trailing => k.saturating_sub(1),
+    };
+    let first = i.saturating_sub(before);
+    let end = (i + k - before).min(dilated.len());
     for &slope in slopes {
         totals.fill(0.0);
-        for back in 0..k.min(i + 1) {
-            add_along_line(&mut totals, &dilated[i - back], slope, back);
+        for (q, row) in dilated.iter().enumerate().take(end).skip(first) {
+            add_along_line(&mut totals, row, slope, i as isize - q as isize);
         }
         for (b, t) in best.iter_mut().zip(&totals) {
             *b = b.max(t / k as f64);
@@ -596,6 +658,63 @@ mod tests {
     fn unit(v: &[f64]) -> Vec<f64> {
         let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
         v.iter().map(|x| x / n).collect()
+    }
+
+    /// Ten queries walking places 0..10, each pointing at its own place, except `wrong`'s rows.
+    fn walk(wrong: &[(usize, usize)]) -> Vec<Vec<f64>> {
+        (0..10)
+            .map(|q| {
+                let mut row = vec![0.0; 10];
+                let place = wrong.iter().find(|w| w.0 == q).map_or(q, |w| w.1);
+                row[place] = 1.0;
+                row
+            })
+            .collect()
+    }
+
+    fn best(scores: &[f64]) -> usize {
+        (0..scores.len())
+            .max_by(|&a, &b| scores[a].total_cmp(&scores[b]))
+            .unwrap()
+    }
+
+    #[test]
+    fn the_centred_line_reads_the_queries_on_both_sides() {
+        // The first query looks like place 7; the two after it put it at place 0, which a
+        // trailing line (the query alone) cannot see.
+        let rows = walk(&[(0, 7)]);
+        let scores = sequence_scores(&rows, 0, 6, Line::Centred, &[1.0]);
+        assert_eq!(best(&scores), 0, "{scores:?}");
+        assert!((scores[0] - 2.0 / 6.0).abs() < 1e-12, "{scores:?}");
+        // Inside the list: queries 3, 4 and 6 carry query 5 (which looks like place 9) to 5.
+        let rows = walk(&[(5, 9)]);
+        let scores = sequence_scores(&rows, 5, 4, Line::Centred, &[1.0]);
+        assert_eq!(best(&scores), 5, "{scores:?}");
+        assert!((scores[5] - 3.0 / 4.0).abs() < 1e-12, "{scores:?}");
+        // At the end the line is clipped and still divided by K.
+        let scores = sequence_scores(&walk(&[]), 9, 4, Line::Centred, &[1.0]);
+        assert!((scores[9] - 3.0 / 4.0).abs() < 1e-12, "{scores:?}");
+        // The trailing line at the first query reads the query alone: place 7.
+        let rows = walk(&[(0, 7)]);
+        assert_eq!(
+            best(&sequence_scores(&rows, 0, 6, Line::Trailing, &[1.0])),
+            7
+        );
+    }
+
+    #[test]
+    fn centred_slopes_step_by_at_most_one_plus_four_over_k() {
+        let three = centred_slopes(1.1, 40);
+        assert_eq!(three.len(), 3, "{three:?}");
+        assert!((three[0] * 1.1 - 1.0).abs() < 1e-12 && (three[2] - 1.1).abs() < 1e-12);
+        assert_eq!(centred_slopes(1.1, 1), vec![1.0]);
+        assert_eq!(centred_slopes(1.0, 40), vec![1.0]);
+        let many = centred_slopes(2.0, 40);
+        assert!(
+            many.windows(2).all(|w| w[1] / w[0] <= 1.1 + 1e-12),
+            "{many:?}"
+        );
+        assert!((many[many.len() - 1] - 2.0).abs() < 1e-12 && many.contains(&1.0));
     }
 
     #[test]

@@ -18,7 +18,7 @@
 //! must follow (`max_slope`): a report, naming the slope that follows it
 //! ([`pace_slope`]); it decides nothing.
 
-use super::loop_closure::{MATCH_SEQUENCE, MAX_SLOPE};
+use super::loop_closure::MAX_SLOPE;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -142,30 +142,33 @@ pub fn route_test(
 }
 
 /// `--sequence auto`'s K for queries whose cosine top-1 references are `top1`, with the route
-/// test at the reach of `max_slope`'s slopes: [`MATCH_SEQUENCE`] on a route, else 1 (K read
-/// from the pace was adopted and then withdrawn: docs/decisions/24-match-sequence-pace.md).
+/// test at the reach of `max_slope`'s slopes: `on_route` (the caller's K, [`MATCH_SEQUENCE`](super::loop_closure::MATCH_SEQUENCE) or
+/// [`MATCH_SEQUENCE_TRAILING`](super::loop_closure::MATCH_SEQUENCE_TRAILING)) on a route, else 1 (K read from the pace was adopted and then
+/// withdrawn: docs/decisions/24-match-sequence-pace.md).
 pub fn auto_length(
     top1: &[usize],
     references: usize,
     max_slope: f64,
+    on_route: usize,
 ) -> Result<(usize, RouteTest), RouteError> {
     if !(max_slope.is_finite() && max_slope >= 1.0) {
         return Err(RouteError::Slope(max_slope));
     }
     let test = route_test(top1, references, step_reach(max_slope), ROUTE_ALPHA)?;
-    Ok((if test.route { MATCH_SEQUENCE } else { 1 }, test))
+    Ok((if test.route { on_route.max(1) } else { 1 }, test))
 }
 
 /// The route's pace ([`RouteTest::pace`], else [`RouteTest::fast_pace`]) and the largest slope
-/// that follows it, when the pace lies more than 10 % beyond `max_slope` either way
-/// (max(pace, 1/pace) rounded up to 0.05, at most [`MAX_SLOPE`]); `None` off a route, with no
-/// pace, or when the searched slopes follow it (at such a pace the unit slope mostly costs
-/// precision: docs/decisions/24-match-slope-pace.md).
-pub fn pace_slope(test: &RouteTest, max_slope: f64) -> Option<(f64, f64)> {
+/// that follows it, when a line of `k` queries at the pace drifts more than two reference
+/// frames from the searched slopes (max(pace, 1/pace) > `max_slope` + 2/k; at K 20 and slope 1,
+/// 10 % beyond) and the slope (max(pace, 1/pace) rounded up to 0.05, at most [`MAX_SLOPE`]) is
+/// beyond `max_slope`; `None` off a route, with no pace, or when the searched slopes follow it
+/// (at such a pace the unit slope mostly costs precision: docs/decisions/24-match-slope-pace.md).
+pub fn pace_slope(test: &RouteTest, max_slope: f64, k: usize) -> Option<(f64, f64)> {
     let pace = test.pace.or(test.fast_pace).filter(|_| test.route)?;
     let needed = pace.max(1.0 / pace);
     let slope = ((needed * 20.0).ceil() / 20.0).min(MAX_SLOPE);
-    (needed > 1.1 * max_slope && slope > max_slope).then_some((pace, slope))
+    (needed > max_slope + 2.0 / k.max(1) as f64 && slope > max_slope).then_some((pace, slope))
 }
 
 /// The route's pace ([`RouteTest::pace`]) over moves of up to `PACE_SPAN · reach`.
@@ -379,6 +382,7 @@ fn tile_cosines_body<const C: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tasks::loop_closure::MATCH_SEQUENCE;
 
     /// A seeded Fisher–Yates shuffle of 0..n (xorshift; no dependency).
     fn shuffled(n: usize, seed: u64) -> Vec<usize> {
@@ -441,8 +445,11 @@ mod tests {
         assert!(test.route && test.pace.is_none(), "{test:?}");
         let fast = test.fast_pace.expect("the fast pace");
         assert!((fast - 2.05).abs() <= 0.03, "{test:?}");
-        assert_eq!(pace_slope(&test, 1.0), Some((fast, 2.05)));
-        assert_eq!(auto_length(&top1, 210, 1.0).unwrap().0, MATCH_SEQUENCE);
+        assert_eq!(pace_slope(&test, 1.0, 20), Some((fast, 2.05)));
+        assert_eq!(
+            auto_length(&top1, 210, 1.0, MATCH_SEQUENCE).unwrap().0,
+            MATCH_SEQUENCE
+        );
         let aligned = route_test(&(0..200).collect::<Vec<_>>(), 200, 2, ROUTE_ALPHA).unwrap();
         assert_eq!((aligned.pace, aligned.fast_pace), (Some(1.0), None));
     }
@@ -451,20 +458,37 @@ mod tests {
     fn auto_refuses_a_slope_it_cannot_search_and_the_hint_stays_within_the_settings() {
         let top1: Vec<usize> = (0..200).collect();
         for bad in [f64::INFINITY, f64::NAN, 0.5] {
-            let refused = matches!(auto_length(&top1, 200, bad), Err(RouteError::Slope(_)));
+            let refused = matches!(
+                auto_length(&top1, 200, bad, MATCH_SEQUENCE),
+                Err(RouteError::Slope(_))
+            );
             assert!(refused, "max_slope {bad}");
         }
-        assert_eq!(auto_length(&top1, 200, 1.0).unwrap().0, MATCH_SEQUENCE);
-        assert_eq!(auto_length(&shuffled(200, 3), 200, 1.0).unwrap().0, 1);
         assert_eq!(
-            pace_slope(&with_pace(true, Some(1.3)), 1.0),
+            auto_length(&top1, 200, 1.0, MATCH_SEQUENCE).unwrap().0,
+            MATCH_SEQUENCE
+        );
+        assert_eq!(
+            auto_length(&shuffled(200, 3), 200, 1.0, MATCH_SEQUENCE)
+                .unwrap()
+                .0,
+            1
+        );
+        assert_eq!(
+            pace_slope(&with_pace(true, Some(1.3)), 1.0, 20),
             Some((1.3, 1.3))
         );
-        assert_eq!(pace_slope(&with_pace(true, Some(1.05)), 1.0), None);
-        assert_eq!(pace_slope(&with_pace(false, Some(1.3)), 1.0), None);
+        assert_eq!(pace_slope(&with_pace(true, Some(1.05)), 1.0, 20), None);
+        assert_eq!(pace_slope(&with_pace(false, Some(1.3)), 1.0, 20), None);
         let beyond = with_pace(true, Some(12.0));
-        assert_eq!(pace_slope(&beyond, 7.0), Some((12.0, MAX_SLOPE)));
-        assert_eq!(pace_slope(&beyond, MAX_SLOPE), None);
+        assert_eq!(pace_slope(&beyond, 7.0, 20), Some((12.0, MAX_SLOPE)));
+        assert_eq!(pace_slope(&beyond, MAX_SLOPE, 20), None);
+        // A line of 40 over the slopes up to 1.1 follows paces up to 1.1 + 2/40.
+        assert_eq!(pace_slope(&with_pace(true, Some(1.12)), 1.1, 40), None);
+        assert_eq!(
+            pace_slope(&with_pace(true, Some(1.2)), 1.1, 40),
+            Some((1.2, 1.2))
+        );
     }
 
     #[test]

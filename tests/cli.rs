@@ -4,6 +4,7 @@
 use crate::common;
 
 use l1place::datasets::matrix::{read_matrix, Orientation};
+use l1place::tasks::loop_closure::{MATCH_SEQUENCE, MATCH_SEQUENCE_TRAILING};
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -433,16 +434,17 @@ fn write_shifted_pairs(path: &Path, perm: &[usize], references: usize, tolerance
 }
 
 /// Asserts auto judged the shuffled set single image (no worse than --sequence 1 by 0.02) and
-/// the ordered one a route (K = 20).
+/// the ordered one a route (K = `on_route`).
 fn assert_auto_tells_shuffled_from_ordered(
     ordered: &serde_json::Value,
     shuffled: &serde_json::Value,
     single: &serde_json::Value,
+    on_route: usize,
 ) {
     let params = &ordered["parameters"];
     assert_eq!(params["sequence_rule"], "auto", "{params}");
     assert_eq!(params["route"]["route"], true, "{params}");
-    assert_eq!(params["sequence"], 20, "{params}");
+    assert_eq!(params["sequence"], on_route, "{params}");
     let params = &shuffled["parameters"];
     assert_eq!(params["sequence_rule"], "auto", "{params}");
     assert_eq!(params["route"]["route"], false, "{params}");
@@ -501,7 +503,8 @@ fn match_auto_sums_a_route_and_judges_shuffled_queries_single_image() {
     let ordered = run("ordered.npy", "ordered.csv", &[]);
     let auto = run("shuffled.npy", "shuffled.csv", &["--sequence", "auto"]);
     let single = run("shuffled.npy", "shuffled.csv", &["--sequence", "1"]);
-    assert_auto_tells_shuffled_from_ordered(&ordered, &auto, &single);
+    // Descriptor files go to the whole-frame detector, whose line trails the query.
+    assert_auto_tells_shuffled_from_ordered(&ordered, &auto, &single, MATCH_SEQUENCE_TRAILING);
 }
 
 #[test]
@@ -541,7 +544,8 @@ fn match_auto_on_gardens_point_in_order_and_shuffled() {
     let q = queries.to_str().unwrap();
     let auto = match_summary(reference, q, &gt, &out("auto"), &[]);
     let single = match_summary(reference, q, &gt, &out("single"), &["--sequence", "1"]);
-    assert_auto_tells_shuffled_from_ordered(&ordered, &auto, &single);
+    // Image files go to the fused pipeline, whose line is centred on the query.
+    assert_auto_tells_shuffled_from_ordered(&ordered, &auto, &single, MATCH_SEQUENCE);
 }
 
 #[test]

@@ -11,7 +11,7 @@ use l1place::features::DescriptorSpec;
 use l1place::tasks::loop_closure::{
     evaluate, Decision, Exclusion, LoopDetector, LoopError, LoopEvaluation, LoopRecord,
     LoopSettings, Method, Slack, MATCH_CONSISTENT, MATCH_DECISION, MATCH_HYPOTHESES,
-    MATCH_SEQUENCE, MATCH_TAU,
+    MATCH_SEQUENCE_TRAILING, MATCH_TAU,
 };
 use std::collections::BTreeSet;
 
@@ -684,7 +684,7 @@ fn synthetic_pair(mapped: usize) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, GroundTruth) 
 
 fn match_records(reference: &[Vec<f64>], query: &[Vec<f64>]) -> Vec<LoopRecord> {
     let settings = LoopSettings {
-        sequence: MATCH_SEQUENCE,
+        sequence: MATCH_SEQUENCE_TRAILING,
         tau: MATCH_TAU,
         decision: MATCH_DECISION,
         hypotheses: MATCH_HYPOTHESES,
@@ -723,7 +723,7 @@ fn the_margin_decision_is_monotone_in_tau() {
     let (reference, query, _) = synthetic_pair(usize::MAX);
     let at = |tau: f64| -> Vec<LoopRecord> {
         let settings = LoopSettings {
-            sequence: MATCH_SEQUENCE,
+            sequence: MATCH_SEQUENCE_TRAILING,
             tau,
             decision: MATCH_DECISION,
             hypotheses: MATCH_HYPOTHESES,

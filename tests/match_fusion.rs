@@ -6,6 +6,7 @@
 
 use crate::common;
 use common::{gardens_point_match as gardens, recall_at_1 as r1};
+use l1place::tasks::loop_closure::MATCH_SEQUENCE;
 
 #[test]
 fn fusion_refuses_what_it_cannot_read() {
@@ -63,7 +64,7 @@ fn on_gardens_point_the_route_test_trusts_the_regions_and_the_prior_lifts_l1_ove
     auto.extend(prior);
     let route = gardens(&root, &dir.path().join("auto"), &auto);
     assert_eq!(
-        route["parameters"]["sequence"], 20,
+        route["parameters"]["sequence"], MATCH_SEQUENCE,
         "the queries are a route"
     );
     // Measured 1.000 (one atom per place: 0.910).

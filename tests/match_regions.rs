@@ -5,6 +5,7 @@
 
 use crate::common;
 use common::{gardens_point_match as gardens, recall_at_1 as r1};
+use l1place::tasks::loop_closure::MATCH_SEQUENCE;
 
 #[test]
 fn regions_lift_single_image_recall_on_gardens_point() {
@@ -39,7 +40,7 @@ fn regions_lift_single_image_recall_on_gardens_point() {
     auto.extend(regions);
     let route = gardens(&root, &dir.path().join("auto"), &auto);
     assert_eq!(
-        route["parameters"]["sequence"], 20,
+        route["parameters"]["sequence"], MATCH_SEQUENCE,
         "the queries are a route"
     );
     // Measured 1.000 (one atom per place: 0.910).

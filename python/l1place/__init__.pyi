@@ -143,9 +143,12 @@ def match(
     as `match --regions` (one descriptor per place). `region_reference` / `region_query` (the
     same frames described with `region_descriptor`, default hog:160x88) give the CLI's default
     on image files: the margin test chooses the whole frame or the region windows for the
-    query set, and the result adds `fusion`. Under `sequence="auto"` the result adds `route`
-    (the route test and the pace, reference frames per query); a pace more than 10 % beyond
-    `max_slope` raises a UserWarning naming the `max_slope` that follows it."""
+    query set, and the result adds `fusion`. `sequence="auto"` sums K queries on a route: 40 on
+    a line centred on each query over the slopes up to `max_slope=1.1`, or 20 on a trailing line
+    at the unit slope for one atom per place with neither regions nor fusion (the CLI's
+    whole-frame detector); the result adds `route` (the route test and the pace, reference frames
+    per query), and a pace beyond `max_slope` + 2/K raises a UserWarning naming the `max_slope`
+    that follows it."""
 
 def match_images(
     reference: Union[PathLike, Sequence[PathLike]],

@@ -217,12 +217,15 @@ impl Fused {
 /// `reference` is (places, dim), one descriptor per reference frame, or blocks of atoms: a
 /// (places, atoms, dim) array or a list of (atoms, dim) arrays (`describe(..., atoms=...)`); `query` is
 /// (queries, dim), in playing order. Keywords left out take the CLI's `match` defaults:
-/// `sequence="auto"` sums K = 20 queries when their nearest places step forward along the
-/// reference (a route), else K = 1; `tau` is 0.45 for l1 and 0.25 for nn. Returns a dict:
+/// `sequence="auto"` sums K queries when their nearest places step forward along the
+/// reference (a route), else K = 1: K = 40 on a line centred on each query over the slopes
+/// 1/1.1, 1, 1.1 (`max_slope=1.1`), or, for one atom per place with neither regions nor
+/// fusion (as the CLI's whole-frame detector on descriptor files), K = 20 on a trailing line at
+/// the unit slope; `tau` is 0.45 for l1 and 0.25 for nn. Returns a dict:
 /// `hypothesis` (best place per query), `candidates` (up to 10 places, best first), `score`,
 /// `accepted`, `innovation_share` (lists, one per query), `sequence` (the K used) and, under
-/// `sequence="auto"`, `route` (`route`, `p_value`, `pace`); a pace more than 10 % beyond
-/// `max_slope` raises a UserWarning naming the `max_slope` that follows it.
+/// `sequence="auto"`, `route` (`route`, `p_value`, `pace`); a pace beyond `max_slope` + 2/K
+/// raises a UserWarning naming the `max_slope` that follows it.
 /// `regions="7x1"` with `descriptor="hog:160x88"` (the spec both sets were described with)
 /// matches by region windows as `match --regions` (one descriptor per place).
 /// `region_reference` and `region_query` (the same frames described with `region_descriptor`)
@@ -239,7 +242,7 @@ pub fn match_places<'py>(
     settings: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut chosen = PlaceSettings::default();
-    let (mut sequence, mut tau) = (None, None);
+    let (mut sequence, mut tau, mut max_slope) = (None, None, None);
     let mut region = RegionChoice::default();
     let mut fuse = FuseChoice::default();
     let mut evidence = None;
@@ -259,7 +262,7 @@ pub fn match_places<'py>(
                     Err(_) => Some(value.usize(name)?),
                 }
             }
-            "max_slope" => chosen.max_slope = value.f64(name)?,
+            "max_slope" => max_slope = Some(value.f64(name)?),
             "tau" => tau = Some(value.f64(name)?),
             "margin_radius" => chosen.margin_radius = value.usize(name)?,
             "evidence" => evidence = Some(value.choice(name)?),
@@ -289,6 +292,12 @@ pub fn match_places<'py>(
         None => region.settings()?,
     };
     let places = places(reference)?;
+    // One atom per place alone answers as the CLI's whole-frame detector (its trailing line).
+    if fused.is_none() && regions.is_none() && places.iter().all(|block| block.len() == 1) {
+        let whole = PlaceSettings::whole_frame();
+        (chosen.line, chosen.max_slope) = (whole.line, whole.max_slope);
+    }
+    chosen.max_slope = max_slope.unwrap_or(chosen.max_slope);
     let array = arrays::float64(query, "query", 2)?;
     let queries = arrays::owned_rows(arrays::matrix(&array, "query")?);
     let answers = py.detach(|| -> Result<_, Box<dyn std::error::Error + Send + Sync>> {
@@ -300,7 +309,12 @@ pub fn match_places<'py>(
                 chosen.max_slope,
                 r,
             )?),
-            (None, None) => Some(auto_sequence(&places, &queries, chosen.max_slope)?),
+            (None, None) => Some(auto_sequence(
+                &places,
+                &queries,
+                chosen.max_slope,
+                chosen.route_sequence(),
+            )?),
         };
         chosen.sequence = route.map_or(sequence.unwrap_or(1), |(k, _)| k);
         let route = route.map(|(_, test)| test);
@@ -324,7 +338,10 @@ pub fn match_places<'py>(
         answers.map_err(|e| crate::errors::to_py(e.as_ref(), None))?;
     let out = answer(py, &records, k)?;
     if let Some(test) = route {
-        out.set_item("route", route_info(py, &test, chosen.max_slope)?)?;
+        out.set_item(
+            "route",
+            route_info(py, &test, chosen.max_slope, chosen.sequence)?,
+        )?;
     }
     if let Some(choice) = choice {
         let fusion = PyDict::new(py);
@@ -390,12 +407,13 @@ fn route_info<'py>(
     py: Python<'py>,
     test: &RouteTest,
     max_slope: f64,
+    k: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let info = PyDict::new(py);
     info.set_item("route", test.route)?;
     info.set_item("p_value", test.p_value)?;
     info.set_item("pace", test.pace)?;
-    if let Some((pace, slope)) = route::pace_slope(test, max_slope) {
+    if let Some((pace, slope)) = route::pace_slope(test, max_slope, k) {
         let message = format!(
             "match: the queries move {pace:.2} reference frames each, beyond the searched \
              slopes (up to {max_slope}); max_slope={slope:.2} follows it (at the unit slope 7 of 8 \

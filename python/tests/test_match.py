@@ -112,7 +112,7 @@ def test_match_images_is_the_cli_default(cli, tmp_path):
     rows = [row.split(",") for row in (out / "detections.csv").read_text().splitlines()[1:]]
     found = l1place.match_images(root / "reference", root / "query")
     assert found["hypothesis"] == [int(r[3]) for r in rows]
-    assert found["sequence"] == 20 and found["fusion"]["chosen"] == "regions"
+    assert found["sequence"] == 40 and found["fusion"]["chosen"] == "regions"
 
 
 def test_bad_input_raises_typed_errors():

@@ -83,10 +83,12 @@ pub struct DetectorArgs {
     /// Frames K summed by the sequence score; K = 1 is single-image recognition. `auto` (match
     /// only) tests whether consecutive queries progress along the reference: it counts the
     /// consecutive pairs whose nearest references (cosine) step 1 to max(2, ⌈2·max-slope⌉)
-    /// forward and takes K = 20 when a one-sided binomial test rejects a random query order at
-    /// p < 0.001, K = 1 otherwise (shuffled queries, fixed cameras); summary.json records the
-    /// test and the route's pace [default: 5 for loops and stream (chosen on rtabmap-corridor),
-    /// auto for match (K = 20 chosen on Nordland)].
+    /// forward and takes K on a route when a one-sided binomial test rejects a random query
+    /// order at p < 0.001, K = 1 otherwise (shuffled queries, fixed cameras); summary.json
+    /// records the test and the route's pace. On image files (and with --atoms or --regions)
+    /// match's line of K is centred on each query, K = 40 on a route; the whole-frame detector
+    /// (--fuse none, descriptor files, --map) trails it, K = 20 [default: 5 for loops and stream
+    /// (chosen on rtabmap-corridor), auto for match (docs/decisions/24-match-centred-line.md)].
     #[arg(long, value_name = "K|auto")]
     #[serde(skip)]
     pub sequence: Option<SequenceArg>,
@@ -97,7 +99,9 @@ pub struct DetectorArgs {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub long_sequence: Option<usize>,
     /// Largest slope (reference frames per query frame) the sequence score searches, from
-    /// 1/S to S in geometric steps; 1 searches the unit slope only [default: 1.0].
+    /// 1/S to S in geometric steps; 1 searches the unit slope only [default: 1.0 for loops,
+    /// stream and match's whole-frame detector; 1.1 for match's centred line, in steps of at
+    /// most 1 + 4/K: 1/1.1, 1, 1.1 at K = 40].
     #[arg(long)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_slope: Option<f64>,
@@ -209,7 +213,7 @@ impl AtomsArgs {
     }
 }
 
-/// `--sequence`: a length K, or `auto` (K = 20 when the queries are a route, else 1).
+/// `--sequence`: a length K, or `auto` (match's K when the queries are a route, else 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SequenceArg {
     /// Decide K from the query order (`route::route_test`).

@@ -499,10 +499,10 @@ pub(super) fn write_detections<M: ReportedMethod>(
     Ok(())
 }
 
-/// A line for a route whose pace the searched slopes cannot follow (more than 10 % beyond
-/// `max_slope` either way), naming the `--max-slope` that would; `None` otherwise.
-pub(super) fn pace_hint(test: &RouteTest, max_slope: f64) -> Option<String> {
-    let (pace, slope) = route::pace_slope(test, max_slope)?;
+/// A line for a route whose pace a line of `k` queries over the searched slopes cannot follow
+/// ([`route::pace_slope`]), naming the `--max-slope` that would; `None` otherwise.
+pub(super) fn pace_hint(test: &RouteTest, max_slope: f64, k: usize) -> Option<String> {
+    let (pace, slope) = route::pace_slope(test, max_slope, k)?;
     Some(format!(
         "  pace: the queries move {pace:.2} reference frames each, beyond the searched slopes \
          (up to {max_slope}); --max-slope {slope:.2} follows it \
@@ -527,7 +527,7 @@ pub(super) fn route_lines(test: &RouteTest, k: usize, unit: &str, max_slope: f64
         test.p_value,
         test.alpha
     ));
-    if let Some(hint) = pace_hint(test, max_slope) {
+    if let Some(hint) = pace_hint(test, max_slope, k) {
         emit(&hint);
     }
 }
@@ -594,17 +594,17 @@ mod tests {
     fn a_route_faster_than_the_slopes_gets_a_hint_naming_the_slope_that_follows_it() {
         let aligned: Vec<usize> = (0..200).collect();
         let test = route_test(&aligned, 200, 2, ROUTE_ALPHA).unwrap();
-        assert_eq!(pace_hint(&test, 1.0), None);
+        assert_eq!(pace_hint(&test, 1.0, 20), None);
         let fast: Vec<usize> = (0..150).map(|q| q * 4 / 3).collect();
         let test = route_test(&fast, 200, 3, ROUTE_ALPHA).unwrap();
-        let hint = pace_hint(&test, 1.0).expect("a hint at slope 1");
+        let hint = pace_hint(&test, 1.0, 20).expect("a hint at slope 1");
         let named: f64 = (hint.split("--max-slope ").nth(1))
             .and_then(|rest| rest.split_whitespace().next())
             .and_then(|v| v.parse().ok())
             .expect("the hint names a slope");
         assert!((1.25..=1.45).contains(&named), "{hint}");
         assert_eq!(
-            pace_hint(&test, named),
+            pace_hint(&test, named, 20),
             None,
             "the named slope follows the pace"
         );
@@ -612,6 +612,6 @@ mod tests {
             route: false,
             ..test
         };
-        assert_eq!(pace_hint(&shuffled, 1.0), None);
+        assert_eq!(pace_hint(&shuffled, 1.0, 20), None);
     }
 }

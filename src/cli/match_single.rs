@@ -183,8 +183,13 @@ pub(super) fn resolve_sequence(
         .into_iter()
         .flatten()
         .collect();
-    let max_slope = match_settings(&args, Method::L1)?.max_slope;
-    let (k, test) = route::auto_length(&top1, reference.len(), max_slope)?;
+    let settings = match_settings(&args, Method::L1)?;
+    let (k, test) = route::auto_length(
+        &top1,
+        reference.len(),
+        settings.max_slope,
+        settings.sequence,
+    )?;
     let detector = DetectorArgs {
         sequence: Some(SequenceArg::Frames(k)),
         ..args.detector.clone()
@@ -264,9 +269,9 @@ pub(super) fn locate_frames(
     Ok((records, started.elapsed().as_secs_f64()))
 }
 
-/// The settings of one method's pass of `match`: the flags given set over
-/// [`LoopSettings::match_defaults`].
+/// The settings of one method's pass of `match`'s whole-frame detector: the flags given set
+/// over [`LoopSettings::match_trailing_defaults`] (its line trails the query).
 pub(super) fn match_settings(args: &MatchArgs, method: Method) -> Result<LoopSettings> {
     args.detector
-        .settings_over(LoopSettings::match_defaults(method), method)
+        .settings_over(LoopSettings::match_trailing_defaults(method), method)
 }

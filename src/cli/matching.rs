@@ -19,7 +19,9 @@ use l1place::features::{
     describe_atoms, grey_entropy, load_grey, AtomSpec, Extractor, RegionGrid, RegionWindow,
 };
 use l1place::tasks::fusion::{Evidences, FuseForm, FusionReport};
-use l1place::tasks::loop_closure::{Decision, LoopRecord, LoopSettings, Slack};
+use l1place::tasks::loop_closure::{
+    Decision, LoopRecord, LoopSettings, Slack, MATCH_MAX_SLOPE, MATCH_SEQUENCE,
+};
 use l1place::tasks::places::{
     auto_sequence, auto_sequence_regions, Evidence, PlaceMatcher, PlaceSettings,
 };
@@ -153,16 +155,9 @@ pub(super) struct Summary {
     pub(super) methods: Methods<MethodSummary>,
 }
 
-/// Refuses the options the block pipeline does not have.
-pub(super) fn check_options(fields: &MatchFields, atoms: &AtomArgs, what: &str) -> Result<()> {
-    let d = &fields.detector;
-    if atoms.regions.is_some() && atoms.atoms != AtomSpec::One {
-        bail!("--regions reads one frame per place: leave --atoms at one");
-    }
-    if atoms.regions.is_some() && atoms.query_view != QueryView::Whole {
-        bail!("--regions: the query is matched whole (leave --query-view at whole)");
-    }
-    let unread: Vec<&str> = [
+/// The whole-frame detector's options given that the place matcher does not read.
+fn unread_flags(d: &DetectorArgs) -> Vec<&'static str> {
+    [
         ("--place-share", d.place_share.is_some()),
         ("--hypotheses", d.hypotheses.is_some()),
         ("--score", d.score.is_some()),
@@ -173,7 +168,19 @@ pub(super) fn check_options(fields: &MatchFields, atoms: &AtomArgs, what: &str) 
     ]
     .into_iter()
     .filter_map(|(flag, given)| given.then_some(flag))
-    .collect();
+    .collect()
+}
+
+/// Refuses the options the block pipeline does not have.
+pub(super) fn check_options(fields: &MatchFields, atoms: &AtomArgs, what: &str) -> Result<()> {
+    let d = &fields.detector;
+    if atoms.regions.is_some() && atoms.atoms != AtomSpec::One {
+        bail!("--regions reads one frame per place: leave --atoms at one");
+    }
+    if atoms.regions.is_some() && atoms.query_view != QueryView::Whole {
+        bail!("--regions: the query is matched whole (leave --query-view at whole)");
+    }
+    let unread = unread_flags(d);
     if !unread.is_empty() {
         bail!(
             "{what}: {} not read here (only by one whole-frame atom per place, --fuse none)",
@@ -415,13 +422,11 @@ pub(super) fn sequence_length(
     match detector.sequence.unwrap_or(SequenceArg::Auto) {
         SequenceArg::Frames(k) => Ok((k.max(1), None)),
         SequenceArg::Auto => {
-            let slope = detector
-                .max_slope
-                .unwrap_or(LoopSettings::default().max_slope);
+            let slope = detector.max_slope.unwrap_or(MATCH_MAX_SLOPE);
             let queries = &query.frames.descriptors;
             let (k, test) = match regions {
                 Some(r) => auto_sequence_regions(blocks, queries, slope, r)?,
-                None => auto_sequence(blocks, queries, slope)?,
+                None => auto_sequence(blocks, queries, slope, MATCH_SEQUENCE)?,
             };
             Ok((k, Some(test)))
         }

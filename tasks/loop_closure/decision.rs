@@ -253,7 +253,7 @@ impl LoopDetector {
                 let Some(evidence) = rows.checked_sub(k + 2).map(|r| &self.dilated[r]) else {
                     break;
                 };
-                add_along_line(totals, evidence, slope, k);
+                add_along_line(totals, evidence, slope, k as isize);
             }
             for (out, total) in scores.iter_mut().zip(totals.iter()) {
                 *out = out.max(*total);

@@ -76,7 +76,7 @@ impl LoopDetector {
                 let Some(evidence) = rows.checked_sub(k + 1).map(|r| &self.dilated[r]) else {
                     continue;
                 };
-                add_along_line(totals, evidence, slope, k);
+                add_along_line(totals, evidence, slope, k as isize);
             }
             let length = self.depth() as f64;
             for (out, total) in scores.iter_mut().zip(totals.iter()) {
@@ -127,10 +127,26 @@ pub(crate) fn slopes(top: f64, backward: bool) -> Vec<f64> {
     all
 }
 
-/// Adds to each column j's total the evidence of frame k back on the line of `slope` through
-/// j: column round(j − slope·k), that is j + ⌊0.5 − slope·k⌋ (rounding half away from zero for
-/// j ≥ slope·k), one shifted slice per frame instead of a rounding per entry.
-pub(crate) fn add_along_line(totals: &mut [f64], evidence: &[f64], slope: f64, k: usize) {
+/// The slopes of a line of `k` queries centred on the query, up to `top`: geometric steps of
+/// ratio at most 1 + 4/k (never coarser than [`slopes`]' 2^(1/4)), so that a pace between two
+/// of them drifts at most one column from the nearer over either half of the line; the unit
+/// slope alone when `top` is 1 or the line is one query.
+pub(crate) fn centred_slopes(top: f64, k: usize) -> Vec<f64> {
+    if top <= 1.0 || k <= 1 {
+        return vec![1.0];
+    }
+    let ratio = (1.0 + 4.0 / k as f64).min(2f64.powf(0.25));
+    // The tolerance keeps a top that is itself one step (ln 1.1 / ln 1.1 = 1 + 1e-16) one step.
+    let steps = (top.ln() / ratio.ln() - 1e-9).ceil().max(1.0) as i32;
+    (-steps..=steps)
+        .map(|s| top.powf(f64::from(s) / f64::from(steps)))
+        .collect()
+}
+
+/// Adds to each column j's total the evidence of frame k back (k < 0: −k ahead) on the line of
+/// `slope` through j: column round(j − slope·k), that is j + ⌊0.5 − slope·k⌋ (rounding half
+/// away from zero for j ≥ slope·k), one shifted slice per frame instead of a rounding per entry.
+pub(crate) fn add_along_line(totals: &mut [f64], evidence: &[f64], slope: f64, k: isize) {
     let columns = totals.len();
     let offset = (0.5 - slope * k as f64).floor() as isize;
     let first = (-offset).max(0) as usize;

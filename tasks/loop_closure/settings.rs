@@ -9,12 +9,21 @@ use serde_json::{Map, Value};
 /// Earlier names of settings, still read from maps, summaries and callers: (old, new).
 pub const SETTING_ALIASES: &[(&str, &str)] = &[("whiten", "center")];
 
-/// The sequence length K that `match` (a query traversal against a reference traversal) uses
-/// unless told otherwise: chosen on the first third of Nordland's winter queries (Recall@1 rose
-/// with K up to 20, the largest tried) and confirmed on the other two thirds
-/// (`studies/src/bin/loop_match.rs`); `--sequence auto` takes it on a route
+/// The sequence length K that `match`'s place matcher (a query traversal against a reference
+/// traversal, every query at hand) takes on a route, its line centred on the query
+/// (docs/decisions/24-match-centred-line.md); `--sequence auto` takes it on a route
 /// (`tasks::route::auto_length`). Loop closure within one run keeps [`LoopSettings::sequence`].
-pub const MATCH_SEQUENCE: usize = 20;
+pub const MATCH_SEQUENCE: usize = 40;
+
+/// The sequence length K of `match`'s whole-frame detector, whose line trails the query (it is
+/// the online loop detector): chosen on the first third of Nordland's winter queries
+/// (Recall@1 rose with K up to 20, the largest tried; `studies/src/bin/loop_match.rs`).
+pub const MATCH_SEQUENCE_TRAILING: usize = 20;
+
+/// The largest slope `match`'s place matcher searches unless told otherwise: paces within 10 %
+/// of the reference's (docs/decisions/24-match-centred-line.md); the whole-frame detector,
+/// `loops` and `stream` keep [`LoopSettings::max_slope`].
+pub const MATCH_MAX_SLOPE: f64 = 1.1;
 
 /// The largest `max_slope` the settings accept: lines up to 8 reference frames a frame.
 pub const MAX_SLOPE: f64 = 8.0;
@@ -45,8 +54,8 @@ pub const MATCH_HYPOTHESES: Hypotheses = Hypotheses::All;
 /// were chosen without it (on Nordland), and a reference map has no recent past to confuse.
 pub const MATCH_CONSISTENT: bool = false;
 
-/// The neighbourhood of [`Decision::Margin`] in columns: half of [`MATCH_SEQUENCE`] (2, 5, 10
-/// and 20 met the target at the same τ on the choose third).
+/// The neighbourhood of [`Decision::Margin`] in columns: half of [`MATCH_SEQUENCE_TRAILING`]
+/// (2, 5, 10 and 20 met the target at the same τ on the choose third).
 pub const MATCH_MARGIN_RADIUS: usize = 10;
 
 /// Confidence measure of a hypothesis.
@@ -343,9 +352,10 @@ impl Default for LoopSettings {
 
 impl LoopSettings {
     /// The defaults of `match` (a query traversal located against a reference traversal) for
-    /// one method: [`MATCH_SEQUENCE`], [`MATCH_DECISION`], [`MATCH_SLACK`],
-    /// [`MATCH_HYPOTHESES`], [`MATCH_CONSISTENT`], τ by method and fixed, forwards only, no
-    /// longer length, and no recent past (a reference map has none).
+    /// one method, as its place matcher reads them: [`MATCH_SEQUENCE`], [`MATCH_MAX_SLOPE`],
+    /// [`MATCH_DECISION`], [`MATCH_SLACK`], [`MATCH_HYPOTHESES`], [`MATCH_CONSISTENT`], τ by
+    /// method and fixed, forwards only, no longer length, and no recent past (a reference map
+    /// has none).
     pub fn match_defaults(method: Method) -> Self {
         LoopSettings {
             method,
@@ -355,6 +365,7 @@ impl LoopSettings {
             },
             decision: MATCH_DECISION,
             sequence: MATCH_SEQUENCE,
+            max_slope: MATCH_MAX_SLOPE,
             long_sequence: 0,
             slack: MATCH_SLACK,
             hypotheses: MATCH_HYPOTHESES,
@@ -364,6 +375,17 @@ impl LoopSettings {
             window: 0,
             exclusion: Exclusion::Fixed,
             ..LoopSettings::default()
+        }
+    }
+
+    /// The defaults of `match`'s whole-frame detector, whose line trails the query (the online
+    /// loop detector, for the options only it reads): [`Self::match_defaults`] with
+    /// [`MATCH_SEQUENCE_TRAILING`] and the unit slope of `loops`.
+    pub fn match_trailing_defaults(method: Method) -> Self {
+        LoopSettings {
+            sequence: MATCH_SEQUENCE_TRAILING,
+            max_slope: LoopSettings::default().max_slope,
+            ..Self::match_defaults(method)
         }
     }
 
