@@ -308,6 +308,20 @@ def test_a_keyboard_interrupt_between_frames_leaves_the_detector_consistent(tmp_
     """SIGINT while frames are added (wherever it lands: inside add, with the GIL released,
     or between calls) raises KeyboardInterrupt between frames: the detector holds whole frames
     only, saves, and answers the next frame as a detector fed the same frames."""
+    import signal
+
+    # Python turns SIGINT into KeyboardInterrupt only with its own handler, which it does not
+    # install when the process inherits SIGINT ignored (a job started in the background by a
+    # non-interactive shell): set it here, or the loop below never ends.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        interrupt_between_frames(tmp_path, world)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def interrupt_between_frames(tmp_path, world):
+    """Three trials of the test above, with Python's SIGINT handler in place."""
     import random
     import signal
     import threading
